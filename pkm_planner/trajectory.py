@@ -1,0 +1,222 @@
+"""Pick-and-place paths of the end effector: straight lines in (x, y, alpha) with a
+rest-to-rest quintic time law (paper section 4: "accelerations and velocities in
+these limiting positions are null").
+
+A :class:`PosePath` is a sequence of poses ``X_k = [x, y, alpha]`` (m, m, rad), the
+duration of each move between consecutive poses (s) and an optional hold (dwell)
+at each pose (s).  Evaluated on time ``t`` (s) it returns ``(X, Xd, Xdd)``, each a
+``(3,)`` array in m, m/s, m/s^2 for x, y and rad, rad/s, rad/s^2 for alpha.
+Before ``start_time`` the path holds its first pose; after its last hold it holds
+its last pose.
+
+The move between two poses is ``X(t) = X_a + s(tau) (X_b - X_a)`` with
+``tau = (t - t_a) / T`` and ``s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5``: the unique
+quintic with ``s(0) = 0, s(1) = 1`` and zero first and second derivatives at both
+ends.  alpha is interpolated as given (no wrapping): a path from 170 deg to
+-170 deg turns through 340 deg, as written.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from pkm_sim.errors import ConfigError
+
+__all__ = ["quintic", "PosePath", "PickAndPlace", "paper_path", "PAPER_START", "PAPER_END"]
+
+#: Start pose of the paper's pick-and-place path (paper-notes): m, m, rad.
+PAPER_START = (0.150, 0.000, math.radians(25.0))
+#: End pose of the paper's pick-and-place path: m, m, rad.
+PAPER_END = (-0.190, 0.020, math.radians(37.0))
+#: Duration of the paper's move (s) and the end of the simulation (s).
+PAPER_MOVE_TIME = 0.3
+PAPER_END_TIME = 1.2
+
+
+def quintic(tau: float | np.ndarray) -> tuple[Any, Any, Any]:
+    """Rest-to-rest quintic time law and its derivatives with respect to tau.
+
+    ``s = 10 tau^3 - 15 tau^4 + 6 tau^5``, ``s' = 30 tau^2 (1 - tau)^2``,
+    ``s'' = 60 tau (1 - tau) (1 - 2 tau)``; tau is clipped to [0, 1] (unit-free).
+    """
+    t = np.clip(tau, 0.0, 1.0)
+    s = t * t * t * (10.0 + t * (-15.0 + 6.0 * t))
+    ds = 30.0 * t * t * (1.0 - t) ** 2
+    dds = 60.0 * t * (1.0 - t) * (1.0 - 2.0 * t)
+    return s, ds, dds
+
+
+def _finite(name: str, value: Any, valid: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise ConfigError(f"parameter {name!r} has value {value!r}; valid: {valid}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ConfigError(f"parameter {name!r} has value {value!r}; valid: {valid}")
+    return v
+
+
+@dataclass(frozen=True)
+class _Move:
+    t0: float  # s, start of the move
+    T: float  # s, duration
+    xa: np.ndarray  # (3,) start pose
+    dx: np.ndarray  # (3,) end - start
+
+
+class PosePath:
+    """A sequence of poses joined by straight rest-to-rest quintic moves.
+
+    Parameters
+    ----------
+    poses:
+        ``(n, 3)`` poses ``[x, y, alpha]`` (m, m, rad), n >= 1.
+    durations:
+        ``(n - 1,)`` duration of each move (s), each > 0.
+    holds:
+        ``(n,)`` time spent at rest at pose k before the next move starts (s), each >= 0;
+        ``holds[-1]`` is the final hold.  Default: all 0.
+    start_time:
+        time at which the first hold starts (s).
+    """
+
+    def __init__(
+        self,
+        poses: Sequence[Sequence[float]] | np.ndarray,
+        durations: Sequence[float] | np.ndarray,
+        holds: Sequence[float] | np.ndarray | None = None,
+        start_time: float = 0.0,
+    ) -> None:
+        try:
+            P = np.array(poses, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"parameter 'poses' has value {poses!r}; valid: a list of [x, y, alpha] (m, m, rad)") from exc
+        if P.ndim == 1 and P.size % 3 == 0 and P.size > 0:
+            P = P.reshape(-1, 3)  # flat ROS double array [x0 y0 a0 x1 y1 a1 ...]
+        if P.ndim != 2 or P.shape[1] != 3 or P.shape[0] < 1:
+            raise ConfigError(
+                f"parameter 'poses' has shape {P.shape}; valid: (n, 3) poses [x, y, alpha] (m, m, rad) "
+                "with n >= 1, or a flat list of 3 n numbers"
+            )
+        if not np.all(np.isfinite(P)):
+            raise ConfigError(f"parameter 'poses' has value {P.tolist()}; valid: finite numbers (m, m, rad)")
+        n = P.shape[0]
+        D = np.atleast_1d(np.asarray(durations, dtype=float))
+        if D.shape != (n - 1,):
+            raise ConfigError(
+                f"parameter 'durations' has {D.size} entries {D.tolist()}; valid: one duration (s) per move, "
+                f"{n - 1} for {n} poses"
+            )
+        for k, d in enumerate(D):
+            if not math.isfinite(d) or d <= 0.0:
+                raise ConfigError(f"parameter 'durations[{k}]' has value {d!r}; valid: a finite duration > 0 s")
+        H = np.zeros(n) if holds is None else np.atleast_1d(np.array(holds, dtype=float))
+        if H.shape != (n,):
+            raise ConfigError(
+                f"parameter 'holds' has {H.size} entries {H.tolist()}; valid: one hold time (s) per pose, {n} for {n} poses"
+            )
+        for k, hk in enumerate(H):
+            if not math.isfinite(hk) or hk < 0.0:
+                raise ConfigError(f"parameter 'holds[{k}]' has value {hk!r}; valid: a finite time >= 0 s")
+        t0 = _finite("start_time", start_time, "a finite time (s)")
+        self.poses = P
+        self.durations = D
+        self.holds = H
+        self.start_time = t0
+        moves = []
+        t = t0 + H[0]
+        for k in range(n - 1):
+            moves.append(_Move(t, D[k], P[k].copy(), P[k + 1] - P[k]))
+            t += D[k] + H[k + 1]
+        self._moves = moves
+        self._t_starts = np.array([m.t0 for m in moves])
+        #: s, time at which the last hold ends (the path holds its last pose afterwards).
+        self.end_time = t
+
+    @property
+    def motion_end_time(self) -> float:
+        """s, time at which the last move ends (before the final hold)."""
+        if not self._moves:
+            return self.start_time
+        m = self._moves[-1]
+        return m.t0 + m.T
+
+    def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Pose, velocity and acceleration at time ``t`` (s): three ``(3,)`` arrays."""
+        if not math.isfinite(t):
+            raise ValueError(f"parameter 't' has value {t!r}; valid: a finite time (s)")
+        zero = np.zeros(3)
+        if not self._moves:
+            return self.poses[0].copy(), zero, zero.copy()
+        k = int(np.searchsorted(self._t_starts, t, side="right")) - 1
+        if k < 0:
+            return self.poses[0].copy(), zero, zero.copy()
+        m = self._moves[k]
+        tau = (t - m.t0) / m.T
+        if tau >= 1.0:
+            return self.poses[k + 1].copy(), zero, zero.copy()
+        s, ds, dds = quintic(tau)
+        return m.xa + s * m.dx, (ds / m.T) * m.dx, (dds / (m.T * m.T)) * m.dx
+
+    __call__ = evaluate
+
+    def sample(self, ts: Sequence[float] | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Vectorised :meth:`evaluate`: three ``(N, 3)`` arrays for the times ``ts`` (s)."""
+        ts = np.asarray(ts, dtype=float)
+        X = np.empty((ts.size, 3))
+        Xd = np.empty_like(X)
+        Xdd = np.empty_like(X)
+        for j, t in enumerate(ts.ravel()):
+            X[j], Xd[j], Xdd[j] = self.evaluate(float(t))
+        return X, Xd, Xdd
+
+    # --- parameters ---------------------------------------------------------
+    def to_params(self) -> dict[str, Any]:
+        """Flat parameters (ROS 2 friendly: double arrays), inverse of :meth:`from_params`."""
+        return {
+            "poses": [float(v) for v in self.poses.ravel()],
+            "durations": [float(v) for v in self.durations],
+            "holds": [float(v) for v in self.holds],
+            "start_time": float(self.start_time),
+        }
+
+    @classmethod
+    def from_params(cls, params: Mapping[str, Any]) -> "PosePath":
+        """Build from a mapping with keys ``poses`` (flat [x0 y0 a0 x1 ...] or (n, 3); m, rad),
+        ``durations`` (s), optional ``holds`` (s) and ``start_time`` (s)."""
+        valid = {"poses", "durations", "holds", "start_time"}
+        unknown = set(params) - valid
+        if unknown:
+            raise ConfigError(f"path parameters: unknown key(s) {sorted(unknown)}; valid: {sorted(valid)}")
+        if "poses" not in params or "durations" not in params:
+            raise ConfigError("path parameters: 'poses' and 'durations' are required")
+        holds = params.get("holds")
+        if holds is not None and len(holds) == 0:
+            holds = None
+        return cls(params["poses"], params["durations"], holds, params.get("start_time", 0.0))
+
+    def __repr__(self) -> str:
+        return (
+            f"PosePath(poses={self.poses.tolist()}, durations={self.durations.tolist()}, "
+            f"holds={self.holds.tolist()}, start_time={self.start_time})"
+        )
+
+
+#: Alias: a pick-and-place task is a pose path.
+PickAndPlace = PosePath
+
+
+def paper_path(start_time: float = 0.0) -> PosePath:
+    """The pick-and-place path of paper-notes that reproduces Fig. 3-7.
+
+    (0.150 m, 0.000 m, 25 deg) -> (-0.190 m, 0.020 m, 37 deg) in 0.3 s, straight line
+    in (x, y, alpha), quintic rest-to-rest, then held until 1.2 s.
+    """
+    return PosePath(
+        [PAPER_START, PAPER_END],
+        [PAPER_MOVE_TIME],
+        [0.0, PAPER_END_TIME - PAPER_MOVE_TIME],
+        start_time=start_time,
+    )
