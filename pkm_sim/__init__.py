@@ -1,0 +1,19 @@
+"""pkm_sim: the ROS-free model of planar (P)RRR parallel manipulators.
+
+Kinematics (paper eq. 1-8), dynamics (eq. 9-20), forward dynamics of the DAE
+(eq. 21) and the :class:`Simulator` that the ROS simulator node wraps.
+"""
+from .errors import ConfigError, ConvergenceError, SingularConfigurationError, UnreachablePoseError
+from .robot import (
+    ACTUATOR_NAMES,
+    JOINT_NAMES,
+    Q_NAMES,
+    RobotDescription,
+    load_robot,
+    robot_names,
+)
+
+__all__ = [
+    "ACTUATOR_NAMES", "JOINT_NAMES", "Q_NAMES", "RobotDescription", "load_robot", "robot_names",
+    "ConfigError", "ConvergenceError", "SingularConfigurationError", "UnreachablePoseError",
+]

@@ -1,0 +1,41 @@
+"""ament_python package redundant_pkm: the pkm_sim, pkm_planner and pkm_control modules."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "redundant_pkm"
+
+NODES = {
+    "simulator": "pkm_sim.simulator_node:main",
+    "planner": "pkm_planner.planner_node:main",
+    "controller": "pkm_control.controller_node:main",
+}
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    description="Simulation and control of planar kinematically redundant parallel manipulators (ROS 2).",
+    license="Apache-2.0",
+    packages=find_packages(include=["pkm_sim", "pkm_sim.*", "pkm_planner", "pkm_planner.*",
+                                    "pkm_control", "pkm_control.*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/config/robots", glob("config/robots/*.yaml")),
+        (f"share/{PACKAGE}/config/scenarios", glob("config/scenarios/*.yaml")),
+        (f"share/{PACKAGE}/launch", glob("launch/*.py")),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=False,
+    python_requires=">=3.10",
+    entry_points={
+        "console_scripts": [
+            # `ros2 run redundant_pkm <node>` on a ROS 2 install
+            *(f"{name} = {target}" for name, target in NODES.items()),
+            # the same nodes and the `pkm` tool on the PATH of the venv
+            *(f"pkm-{name} = {target}" for name, target in NODES.items()),
+            "pkm = pkm_sim.tools.cli:main",
+        ],
+    },
+)
