@@ -4,7 +4,7 @@
 # project editable.  Idempotent: each stage is redone only when its inputs
 # change (a hash of them is kept in .venv/.pkm-stamps).  See docs/install.md.
 #
-#   scripts/setup_venv.sh [all|deps|msgs|project|warmup]
+#   scripts/setup_venv.sh [all|deps|msgs|project|warmup|bench]
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -21,9 +21,11 @@ mark() { mkdir -p "$STAMPS"; printf '%s' "$2" > "$STAMPS/$1"; }
 
 # --- 1. an interpreter the ROS 2 wheels exist for: CPython 3.11, x86-64 Linux ---
 find_python() {
-    local c
-    for c in "${PKM_PYTHON:-}" python3.11 python3 python \
-             "$HOME"/.pyenv/versions/3.11*/bin/python3.11 /usr/bin/python3.11 /usr/local/bin/python3.11; do
+    local c candidates=("${PKM_PYTHON:-}")
+    # PKM_PYTHON_ONLY=1: consider PKM_PYTHON alone (used by the test of this check)
+    [ "${PKM_PYTHON_ONLY:-0}" = 1 ] || candidates+=(python3.11 python3 python \
+        "$HOME"/.pyenv/versions/3.11*/bin/python3.11 /usr/bin/python3.11 /usr/local/bin/python3.11)
+    for c in "${candidates[@]}"; do
         [ -n "$c" ] || continue
         command -v "$c" >/dev/null 2>&1 || [ -x "$c" ] || continue
         if "$c" -c 'import sys, platform, venv, ensurepip
@@ -128,6 +130,16 @@ stage_warmup() {
     mark warmup "$h"
 }
 
+# Benchmark-only packages (MuJoCo), kept out of the runtime set.
+stage_bench() {
+    stage_warmup
+    local h; h="$(hash_of "$ROOT/requirements-bench.txt")"
+    if up_to_date bench "$h"; then return; fi
+    say "installing benchmark-only packages (requirements-bench.txt)"
+    "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -r "$ROOT/requirements-bench.txt"
+    mark bench "$h"
+}
+
 mkdir -p "$(dirname "$VENV")"
 exec 9>"$ROOT/.venv.lock"
 flock 9
@@ -136,5 +148,6 @@ case "$STAGE" in
     msgs) stage_msgs ;;
     project) stage_project ;;
     all|warmup) stage_warmup ;;
-    *) die "unknown stage '$STAGE' (all|deps|msgs|project|warmup)" ;;
+    bench) stage_bench ;;
+    *) die "unknown stage '$STAGE' (all|deps|msgs|project|warmup|bench)" ;;
 esac

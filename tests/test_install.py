@@ -1,0 +1,89 @@
+"""The set-up gives a real ROS 2: rclpy over Fast DDS, pkm_msgs built by rosidl, a colcon workspace build."""
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_rclpy_is_real_and_uses_fast_dds():
+    import rclpy
+    from rclpy.utilities import get_rmw_implementation_identifier
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    try:
+        node = rclpy.create_node("install_probe", context=ctx)
+        assert node.get_name() == "install_probe"
+        node.destroy_node()
+        assert get_rmw_implementation_identifier() == "rmw_fastrtps_cpp"
+    finally:
+        rclpy.shutdown(context=ctx)
+
+
+def test_pkm_msgs_is_built_by_rosidl():
+    import pkm_msgs.msg
+    import pkm_msgs.srv
+    from rosidl_runtime_py.utilities import get_message  # noqa: F401  (rosidl runtime present)
+
+    msgs = [n for n in dir(pkm_msgs.msg) if n[0].isupper()]
+    srvs = [n for n in dir(pkm_msgs.srv) if n[0].isupper()]
+    assert msgs and srvs
+    # generated C type support is loaded (a pure-Python imitation would have none)
+    cls = getattr(pkm_msgs.msg, msgs[0])
+    assert cls._TYPE_SUPPORT is not None or hasattr(cls, "__import_type_support__")
+
+
+def test_package_manifests_are_valid():
+    from catkin_pkg.package import parse_package
+
+    pkg = parse_package(ROOT / "package.xml")
+    assert pkg.name == "redundant_pkm" and pkg.package_format == 3
+    assert pkg.get_build_type() == "ament_python"
+    deps = {d.name for d in pkg.exec_depends}
+    assert {"rclpy", "pkm_msgs", "sensor_msgs", "geometry_msgs", "rosgraph_msgs", "visualization_msgs"} <= deps
+    msgs = parse_package(ROOT / "msgs" / "package.xml")
+    assert msgs.name == "pkm_msgs" and msgs.get_build_type() == "ament_cmake"
+    assert "rosidl_interface_packages" in {g.name for g in msgs.member_of_groups}
+
+
+def test_no_python_3_11_means_a_clear_stop_before_anything_is_installed(tmp_path):
+    # an interpreter of the wrong version, and nothing else to fall back on
+    fake = tmp_path / "bin"
+    fake.mkdir()
+    (fake / "python3").write_text("#!/bin/sh\necho 'Python 3.12.0'; exit 1\n")
+    (fake / "python3").chmod(0o755)
+    env = dict(os.environ, PKM_VENV=str(tmp_path / "venv"), PKM_PYTHON=str(fake / "python3"),
+               PKM_PYTHON_ONLY="1", HOME=str(tmp_path))
+    r = subprocess.run(["bash", str(ROOT / "scripts" / "setup_venv.sh"), "deps"], env=env,
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode != 0
+    assert "CPython 3.11" in r.stderr and "Nothing was installed" in r.stderr
+    assert not (tmp_path / "venv").exists()
+
+
+def test_colcon_builds_both_packages(tmp_path):
+    """A normal ROS 2 workspace build: `colcon build --paths . msgs` (scripts/colcon_build.sh)."""
+    r = subprocess.run(["bash", str(ROOT / "scripts" / "colcon_build.sh"), str(tmp_path)],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    inst = tmp_path / "install"
+    for exe in ("simulator", "planner", "controller"):  # what `ros2 run redundant_pkm <exe>` runs
+        assert (inst / "redundant_pkm" / "lib" / "redundant_pkm" / exe).is_file()
+    share = inst / "redundant_pkm" / "share" / "redundant_pkm"
+    assert (share / "package.xml").is_file() and (share / "config" / "robots" / "3prrr.yaml").is_file()
+    assert (inst / "share" / "ament_index" / "resource_index" / "packages" / "pkm_msgs").exists() or (
+        inst / "pkm_msgs" / "share" / "ament_index" / "resource_index" / "packages" / "pkm_msgs").exists()
+    # the installed copies import and find their data through the ament index
+    site = [str(p) for p in inst.glob("*/lib/python3.11/site-packages")]
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(site),
+               AMENT_PREFIX_PATH=os.pathsep.join([str(inst / "redundant_pkm"), str(inst / "pkm_msgs"), sys.prefix]))
+    code = ("import pkm_msgs.msg, pkm_sim, pkm_sim.robot as r; print(pkm_sim.__file__); print(r.robots_dir()); "
+            "print(pkm_sim.load_robot('3prrr').name)")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.split()
+    assert str(inst) in lines[0] and str(share) in lines[1] and lines[2] == "3prrr"
