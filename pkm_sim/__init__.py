@@ -12,6 +12,7 @@ from .robot import (
     load_robot,
     robot_names,
 )
+from . import kinematics  # eq. 1-8
 
 __all__ = [
     "ACTUATOR_NAMES", "JOINT_NAMES", "Q_NAMES", "RobotDescription", "load_robot", "robot_names",
