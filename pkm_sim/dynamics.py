@@ -76,9 +76,9 @@ class ModelConstants:
     """
 
     robot: RobotDescription
-    cos_gamma: np.ndarray  #: (3,)
-    sin_gamma: np.ndarray  #: (3,)
-    base: np.ndarray  #: (3, 2) m, a e(gamma_i + pi/2): middle of each linear actuator
+    cos_gamma: tuple[float, float, float]
+    sin_gamma: tuple[float, float, float]
+    base: tuple[tuple[float, float], ...]  #: m, a e(gamma_i + pi/2): middle of each linear actuator
     m_zz: float
     m_tt: float
     m_bb: float
@@ -88,6 +88,11 @@ class ModelConstants:
     platform_mass: np.ndarray  #: (3,) diag(m_n, m_n, I_n) of eq. 13
     lock: np.ndarray  #: (n_locked, 12) rows of lock_matrix
     locked_zeta_idx: np.ndarray  #: indices in q of the locked zeta_i
+    # plain floats for the per-chain scalar code below (faster than numpy on 3-vectors)
+    gamma: tuple[float, float, float]  #: rad
+    l2: float  #: m
+    l3: float  #: m
+    h: float  #: m
 
 
 RobotLike = Union[RobotDescription, ModelConstants]
@@ -104,10 +109,9 @@ def model_constants(robot: RobotLike) -> ModelConstants:
     lock = np.zeros((locked.size, N_Q))
     lock[np.arange(locked.size), ZETA_IDX[locked]] = 1.0
     lock.setflags(write=False)
-    cg, sg = np.cos(r.gamma), np.sin(r.gamma)
-    base = np.array([r.base_point(i) for i in range(3)])
-    for arr in (cg, sg, base):
-        arr.setflags(write=False)
+    cg = tuple(math.cos(float(g)) for g in r.gamma)
+    sg = tuple(math.sin(float(g)) for g in r.gamma)
+    base = tuple(tuple(float(v) for v in r.base_point(i)) for i in range(3))
     pm = np.array([r.mn, r.mn, r.In])
     pm.setflags(write=False)
     lz = ZETA_IDX[locked].copy()
@@ -121,6 +125,7 @@ def model_constants(robot: RobotLike) -> ModelConstants:
         c_zb=r.m3 * r.s3,
         c_tb=r.m3 * r.l2 * r.s3,
         platform_mass=pm, lock=lock, locked_zeta_idx=lz,
+        gamma=tuple(float(g) for g in r.gamma), l2=float(r.l2), l3=float(r.l3), h=float(r.h),
     )
 
 
@@ -148,19 +153,16 @@ def mass_matrix(robot: RobotLike, q: Sequence[float]) -> np.ndarray:
     Units: kg on length rows/columns, kg m and kg m^2 on angle ones.
     """
     k = model_constants(robot)
-    q = np.asarray(q, dtype=float)
+    qv = np.asarray(q, dtype=float).tolist()
     M = np.zeros((N_Q, N_Q))
-    gamma = k.robot.gamma
     for i in range(3):
-        z, t, b = 3 * i, 3 * i + 1, 3 * i + 2
-        th, be = q[t], q[b]
-        M[z, z] = k.m_zz
-        M[t, t] = k.m_tt
-        M[b, b] = k.m_bb
-        M[z, t] = M[t, z] = k.c_zt * math.sin(gamma[i] - th)
-        M[z, b] = M[b, z] = k.c_zb * math.sin(gamma[i] - be)
-        M[t, b] = M[b, t] = k.c_tb * math.cos(th - be)
-    M[POSE_IDX, POSE_IDX] = k.platform_mass
+        th, be = qv[3 * i + 1], qv[3 * i + 2]
+        m_zt = k.c_zt * math.sin(k.gamma[i] - th)
+        m_zb = k.c_zb * math.sin(k.gamma[i] - be)
+        m_tb = k.c_tb * math.cos(th - be)
+        M[3 * i:3 * i + 3, 3 * i:3 * i + 3] = ((k.m_zz, m_zt, m_zb), (m_zt, k.m_tt, m_tb), (m_zb, m_tb, k.m_bb))
+    M[9, 9] = M[10, 10] = k.robot.mn
+    M[11, 11] = k.robot.In
     return M
 
 
@@ -178,17 +180,17 @@ def bias_forces(robot: RobotLike, q: Sequence[float], qd: Sequence[float]) -> np
     b_theta = c_tb sin(theta - beta) betad^2, b_beta = -c_tb sin(theta - beta) thetad^2 (N m).
     """
     k = model_constants(robot)
-    q = np.asarray(q, dtype=float)
-    qd = np.asarray(qd, dtype=float)
-    th, be = q[THETA_IDX], q[BETA_IDX]
-    thd, bed = qd[THETA_IDX], qd[BETA_IDX]
-    gamma = k.robot.gamma
-    s_tb = np.sin(th - be)
-    out = np.zeros(N_Q)
-    out[ZETA_IDX] = -k.c_zt * np.cos(gamma - th) * thd**2 - k.c_zb * np.cos(gamma - be) * bed**2
-    out[THETA_IDX] = k.c_tb * s_tb * bed**2
-    out[BETA_IDX] = -k.c_tb * s_tb * thd**2
-    return out
+    qv = np.asarray(q, dtype=float).tolist()
+    vv = np.asarray(qd, dtype=float).tolist()
+    out = [0.0] * N_Q
+    for i in range(3):
+        z, t, b = 3 * i, 3 * i + 1, 3 * i + 2
+        th, be, thd2, bed2 = qv[t], qv[b], vv[t] ** 2, vv[b] ** 2
+        s_tb = math.sin(th - be)
+        out[z] = -k.c_zt * math.cos(k.gamma[i] - th) * thd2 - k.c_zb * math.cos(k.gamma[i] - be) * bed2
+        out[t] = k.c_tb * s_tb * bed2
+        out[b] = -k.c_tb * s_tb * thd2
+    return np.array(out)
 
 
 # --------------------------------------------------------------------------- g, G, Gdot qd
@@ -201,14 +203,17 @@ def constraints(robot: RobotLike, q: Sequence[float]) -> np.ndarray:
           - h e(alpha + gamma_i + pi/2) - [x, y].
     """
     k = model_constants(robot)
-    r = k.robot
-    q = np.asarray(q, dtype=float)
-    ze, th, be = q[ZETA_IDX], q[THETA_IDX], q[BETA_IDX]
-    x, y, al = q[POSE_IDX]
-    phi = al + r.gamma + 0.5 * math.pi
-    gx = k.base[:, 0] + ze * k.cos_gamma + r.l2 * np.cos(th) + r.l3 * np.cos(be) - r.h * np.cos(phi) - x
-    gy = k.base[:, 1] + ze * k.sin_gamma + r.l2 * np.sin(th) + r.l3 * np.sin(be) - r.h * np.sin(phi) - y
-    return np.column_stack([gx, gy]).ravel()
+    qv = np.asarray(q, dtype=float).tolist()
+    x, y, al = qv[9], qv[10], qv[11]
+    out = [0.0] * 6
+    for i in range(3):
+        ze, th, be = qv[3 * i], qv[3 * i + 1], qv[3 * i + 2]
+        phi = al + k.gamma[i] + 0.5 * math.pi
+        out[2 * i] = (k.base[i][0] + ze * k.cos_gamma[i] + k.l2 * math.cos(th) + k.l3 * math.cos(be)
+                      - k.h * math.cos(phi) - x)
+        out[2 * i + 1] = (k.base[i][1] + ze * k.sin_gamma[i] + k.l2 * math.sin(th) + k.l3 * math.sin(be)
+                          - k.h * math.sin(phi) - y)
+    return np.array(out)
 
 
 def constraint_jacobian(robot: RobotLike, q: Sequence[float]) -> np.ndarray:
@@ -219,21 +224,19 @@ def constraint_jacobian(robot: RobotLike, q: Sequence[float]) -> np.ndarray:
     with e'(phi) = [-sin phi, cos phi].
     """
     k = model_constants(robot)
-    r = k.robot
-    q = np.asarray(q, dtype=float)
-    G = np.zeros((6, N_Q))
-    al = q[POSE_IDX[2]]
+    qv = np.asarray(q, dtype=float).tolist()
+    rows = []
     for i in range(3):
-        rx, ry = 2 * i, 2 * i + 1
-        th, be = q[THETA_IDX[i]], q[BETA_IDX[i]]
-        phi = al + r.gamma[i] + 0.5 * math.pi
-        G[rx, ZETA_IDX[i]], G[ry, ZETA_IDX[i]] = k.cos_gamma[i], k.sin_gamma[i]
-        G[rx, THETA_IDX[i]], G[ry, THETA_IDX[i]] = -r.l2 * math.sin(th), r.l2 * math.cos(th)
-        G[rx, BETA_IDX[i]], G[ry, BETA_IDX[i]] = -r.l3 * math.sin(be), r.l3 * math.cos(be)
-        G[rx, POSE_IDX[0]] = -1.0
-        G[ry, POSE_IDX[1]] = -1.0
-        G[rx, POSE_IDX[2]], G[ry, POSE_IDX[2]] = r.h * math.sin(phi), -r.h * math.cos(phi)
-    return G
+        z, t, b = 3 * i, 3 * i + 1, 3 * i + 2
+        phi = qv[11] + k.gamma[i] + 0.5 * math.pi
+        rx, ry = [0.0] * N_Q, [0.0] * N_Q
+        rx[z], ry[z] = k.cos_gamma[i], k.sin_gamma[i]
+        rx[t], ry[t] = -k.l2 * math.sin(qv[t]), k.l2 * math.cos(qv[t])
+        rx[b], ry[b] = -k.l3 * math.sin(qv[b]), k.l3 * math.cos(qv[b])
+        rx[9], ry[10] = -1.0, -1.0
+        rx[11], ry[11] = k.h * math.sin(phi), -k.h * math.cos(phi)
+        rows += [rx, ry]
+    return np.array(rows)
 
 
 def constraint_bias(robot: RobotLike, q: Sequence[float], qd: Sequence[float]) -> np.ndarray:
@@ -242,16 +245,16 @@ def constraint_bias(robot: RobotLike, q: Sequence[float], qd: Sequence[float]) -
     Chain i: -l2 e(theta_i) thetad_i^2 - l3 e(beta_i) betad_i^2 + h e(alpha + gamma_i + pi/2) alphad^2.
     """
     k = model_constants(robot)
-    r = k.robot
-    q = np.asarray(q, dtype=float)
-    qd = np.asarray(qd, dtype=float)
-    th, be = q[THETA_IDX], q[BETA_IDX]
-    thd2, bed2 = qd[THETA_IDX] ** 2, qd[BETA_IDX] ** 2
-    phi = q[POSE_IDX[2]] + r.gamma + 0.5 * math.pi
-    ald2 = qd[POSE_IDX[2]] ** 2
-    cx = -r.l2 * np.cos(th) * thd2 - r.l3 * np.cos(be) * bed2 + r.h * np.cos(phi) * ald2
-    cy = -r.l2 * np.sin(th) * thd2 - r.l3 * np.sin(be) * bed2 + r.h * np.sin(phi) * ald2
-    return np.column_stack([cx, cy]).ravel()
+    qv = np.asarray(q, dtype=float).tolist()
+    vv = np.asarray(qd, dtype=float).tolist()
+    ald2 = vv[11] ** 2
+    out = [0.0] * 6
+    for i in range(3):
+        th, be, thd2, bed2 = qv[3 * i + 1], qv[3 * i + 2], vv[3 * i + 1] ** 2, vv[3 * i + 2] ** 2
+        phi = qv[11] + k.gamma[i] + 0.5 * math.pi
+        out[2 * i] = -k.l2 * math.cos(th) * thd2 - k.l3 * math.cos(be) * bed2 + k.h * math.cos(phi) * ald2
+        out[2 * i + 1] = -k.l2 * math.sin(th) * thd2 - k.l3 * math.sin(be) * bed2 + k.h * math.sin(phi) * ald2
+    return np.array(out)
 
 
 # --------------------------------------------------------------------------- locked sliders
@@ -268,19 +271,22 @@ def lock_matrix(robot: RobotLike) -> np.ndarray:
 def extended_constraints(robot: RobotLike, q: Sequence[float]) -> np.ndarray:
     """[g(q); L q] (6 + n_locked,), m: loop constraints and slider locks."""
     k = model_constants(robot)
-    return np.concatenate([constraints(k, q), k.lock @ np.asarray(q, dtype=float)])
+    g = constraints(k, q)
+    return np.concatenate([g, np.asarray(q, dtype=float)[k.locked_zeta_idx]]) if k.lock.shape[0] else g
 
 
 def extended_constraint_jacobian(robot: RobotLike, q: Sequence[float]) -> np.ndarray:
     """[G(q); L] ((6 + n_locked) x 12): the constraint Jacobian of the forward dynamics."""
     k = model_constants(robot)
-    return np.vstack([constraint_jacobian(k, q), k.lock])
+    G = constraint_jacobian(k, q)
+    return np.vstack([G, k.lock]) if k.lock.shape[0] else G
 
 
 def extended_constraint_bias(robot: RobotLike, q: Sequence[float], qd: Sequence[float]) -> np.ndarray:
     """[Gdot qd; 0] (6 + n_locked,), m/s^2 (L is constant)."""
     k = model_constants(robot)
-    return np.concatenate([constraint_bias(k, q, qd), np.zeros(k.lock.shape[0])])
+    c = constraint_bias(k, q, qd)
+    return np.concatenate([c, np.zeros(k.lock.shape[0])]) if k.lock.shape[0] else c
 
 
 # --------------------------------------------------------------------------- derivatives for Newton
@@ -292,9 +298,9 @@ def mass_matrix_derivative_product(robot: RobotLike, q: Sequence[float], v: Sequ
     Only theta_i and beta_i enter M, so only those columns are non-zero.
     """
     k = model_constants(robot)
-    q = np.asarray(q, dtype=float)
-    v = np.asarray(v, dtype=float)
-    gamma = k.robot.gamma
+    q = np.asarray(q, dtype=float).tolist()
+    v = np.asarray(v, dtype=float).tolist()
+    gamma = k.gamma
     D = np.zeros((N_Q, N_Q))
     for i in range(3):
         z, t, b = 3 * i, 3 * i + 1, 3 * i + 2
@@ -314,9 +320,9 @@ def mass_matrix_derivative_product(robot: RobotLike, q: Sequence[float], v: Sequ
 def bias_jacobians(robot: RobotLike, q: Sequence[float], qd: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
     """(db/dq, db/dqd), each 12x12, of :func:`bias_forces` (eq. 19)."""
     k = model_constants(robot)
-    q = np.asarray(q, dtype=float)
-    qd = np.asarray(qd, dtype=float)
-    gamma = k.robot.gamma
+    q = np.asarray(q, dtype=float).tolist()
+    qd = np.asarray(qd, dtype=float).tolist()
+    gamma = k.gamma
     Bq = np.zeros((N_Q, N_Q))
     Bv = np.zeros((N_Q, N_Q))
     for i in range(3):
@@ -347,20 +353,18 @@ def constraint_force_jacobian(robot: RobotLike, q: Sequence[float], lam: Sequenc
     The lock rows are constant and contribute nothing.
     """
     k = model_constants(robot)
-    r = k.robot
-    q = np.asarray(q, dtype=float)
-    lam = np.asarray(lam, dtype=float)
+    q = np.asarray(q, dtype=float).tolist()
+    lam = np.asarray(lam, dtype=float).tolist()
     D = np.zeros((N_Q, N_Q))
-    al = q[POSE_IDX[2]]
     daa = 0.0
     for i in range(3):
         lx, ly = lam[2 * i], lam[2 * i + 1]
-        th, be = q[THETA_IDX[i]], q[BETA_IDX[i]]
-        phi = al + r.gamma[i] + 0.5 * math.pi
-        D[THETA_IDX[i], THETA_IDX[i]] = -r.l2 * (math.cos(th) * lx + math.sin(th) * ly)
-        D[BETA_IDX[i], BETA_IDX[i]] = -r.l3 * (math.cos(be) * lx + math.sin(be) * ly)
-        daa += r.h * (math.cos(phi) * lx + math.sin(phi) * ly)
-    D[POSE_IDX[2], POSE_IDX[2]] = daa
+        t, b = 3 * i + 1, 3 * i + 2
+        phi = q[11] + k.gamma[i] + 0.5 * math.pi
+        D[t, t] = -k.l2 * (math.cos(q[t]) * lx + math.sin(q[t]) * ly)
+        D[b, b] = -k.l3 * (math.cos(q[b]) * lx + math.sin(q[b]) * ly)
+        daa += k.h * (math.cos(phi) * lx + math.sin(phi) * ly)
+    D[11, 11] = daa
     return D
 
 
