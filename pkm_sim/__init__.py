@@ -13,8 +13,12 @@ from .robot import (
     robot_names,
 )
 from . import kinematics  # eq. 1-8
+from . import dynamics  # eq. 9-20
+from .integrators import INTEGRATORS  # eq. 21 and the index-1 KKT form
+from .simulator import SimState, Simulator
 
 __all__ = [
     "ACTUATOR_NAMES", "JOINT_NAMES", "Q_NAMES", "RobotDescription", "load_robot", "robot_names",
     "ConfigError", "ConvergenceError", "SingularConfigurationError", "UnreachablePoseError",
+    "dynamics", "INTEGRATORS", "SimState", "Simulator",
 ]

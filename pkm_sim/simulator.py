@@ -1,0 +1,278 @@
+"""The ROS-free simulator that the simulator node wraps.
+
+    sim = pkm_sim.Simulator("3prrr", dt=1e-3, integrator="kkt_rk4")
+    sim.reset(pose, zeta, branches=(1, 1, 1))      # consistent initial state (at rest by default)
+    state = sim.step(effort, wrench=(0.0, 0.0, 0.0))  # one control period, efforts held
+
+One :meth:`Simulator.step` advances one control period ``dt`` (s) in
+``substeps`` internal steps of the integrator (:data:`pkm_sim.INTEGRATORS`).
+``effort`` (6,) is in actuator order [theta1 theta2 theta3 zeta1 zeta2 zeta3]
+(N m, N) and is held over the period (zero-order hold); the zeta entries of
+locked chains are ignored.  ``wrench`` = [Fx, Fy, Mz] (N, N, N m) acts on the
+platform at its centre.  Either may instead be a callable of the simulation
+time ``f(t) -> (6,)`` / ``(3,)``, evaluated at the integrator's own stage times
+(for an exact feed-forward of a planned trajectory).
+
+If a step cannot be completed (Newton or projection does not converge, the
+state leaves the model's domain) :class:`~pkm_sim.ConvergenceError` is raised
+and the simulator keeps the last good state.  States are immutable
+:class:`SimState` snapshots: ``saved = sim.state`` ... ``sim.set_state(saved)``
+restores exactly (including the BDF history).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable, Sequence, Union
+
+import numpy as np
+
+from . import dynamics as dy
+from . import kinematics as kin
+from .errors import ConvergenceError
+from .integrators import INTEGRATORS, IntegratorState, make_integrator
+from .robot import ACTUATOR_IDX, BETA_IDX, POSE_IDX, THETA_IDX, ZETA_IDX, RobotDescription, load_robot
+
+__all__ = ["Simulator", "SimState"]
+
+ArrayOrFunction = Union[Sequence[float], np.ndarray, Callable[[float], Sequence[float]]]
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a = np.array(a, dtype=float)  # a copy
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True)
+class SimState:
+    """One simulation state (immutable; arrays are read-only copies). SI units, radians.
+
+    ``q``, ``qd``, ``qdd`` (12,) in eq. 14 order; ``lam`` (6 + n_locked,) the
+    multipliers of the loop constraints (N) and of the slider locks (the
+    locked sliders' reactions are ``-lam[6:]``, N).  ``effort`` (6,, actuator
+    order, N m and N, locked zeta entries 0) and ``wrench`` (3,) are those
+    applied over the step that ended at ``t`` (for a callable: the value at
+    ``t``).  ``constraint_residual`` = max |g(q)| (m, locks included),
+    ``velocity_residual`` = max |G qd| (m/s); ``newton_iterations`` is the
+    number of Newton iterations of the step (0 for explicit methods).
+    """
+
+    t: float
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    lam: np.ndarray
+    effort: np.ndarray
+    wrench: np.ndarray
+    det_A_normalized: float
+    type2_margin: float
+    constraint_residual: float
+    velocity_residual: float
+    newton_iterations: int = 0
+    memory: tuple = field(default=(), repr=False, compare=False)  #: integrator history (BDF)
+    f_last: np.ndarray | None = field(default=None, repr=False, compare=False)  #: generalized force at t
+
+    @property
+    def pose(self) -> np.ndarray:
+        """[x, y, alpha] (m, m, rad) of the platform."""
+        return self.q[POSE_IDX]
+
+    @property
+    def pose_velocity(self) -> np.ndarray:
+        """[xdot, ydot, alphadot] (m/s, m/s, rad/s)."""
+        return self.qd[POSE_IDX]
+
+    @property
+    def actuator_position(self) -> np.ndarray:
+        """Theta = [theta1 theta2 theta3 zeta1 zeta2 zeta3] (rad, m), eq. 8."""
+        return self.q[ACTUATOR_IDX]
+
+    @property
+    def actuator_velocity(self) -> np.ndarray:
+        """Thetadot in actuator order (rad/s, m/s)."""
+        return self.qd[ACTUATOR_IDX]
+
+    @property
+    def theta(self) -> np.ndarray:
+        return self.q[THETA_IDX]
+
+    @property
+    def beta(self) -> np.ndarray:
+        return self.q[BETA_IDX]
+
+    @property
+    def zeta(self) -> np.ndarray:
+        return self.q[ZETA_IDX]
+
+
+class Simulator:
+    """Forward dynamics of one robot over control periods of ``dt`` (s).
+
+    Parameters: ``robot`` a :class:`~pkm_sim.RobotDescription` or a bundled name
+    (``"3prrr"``); ``dt`` the control period (s, > 0); ``integrator`` one of
+    :data:`pkm_sim.INTEGRATORS` (default the first, ``"kkt_rk4"``);
+    ``substeps`` internal integrator steps per period (>= 1; fixed, so the BDF
+    step stays constant); ``margin_measure`` ``"det"`` or ``"sigma"`` for
+    :attr:`SimState.type2_margin` (see :func:`pkm_sim.kinematics.type2_margin`);
+    ``integrator_options`` go to the integrator (e.g. ``ftol``, ``xtol``,
+    ``max_iterations`` for BDF, ``projection_tol`` for kkt_rk4).
+
+    The simulator must be :meth:`reset` before the first :meth:`step`.
+    """
+
+    def __init__(
+        self,
+        robot: RobotDescription | str,
+        dt: float = 1e-3,
+        integrator: str = INTEGRATORS[0],
+        *,
+        substeps: int = 1,
+        margin_measure: str = "det",
+        **integrator_options,
+    ):
+        self.robot = load_robot(robot) if not isinstance(robot, RobotDescription) else robot
+        if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not math.isfinite(dt) or not 0.0 < dt <= 1.0:
+            raise ValueError(f"dt: expected a control period in (0, 1] s, got {dt!r}")
+        if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or not 1 <= substeps <= 100000:
+            raise ValueError(f"substeps: expected an integer in [1, 100000], got {substeps!r}")
+        if integrator not in INTEGRATORS:
+            raise ValueError(f"integrator: expected one of {list(INTEGRATORS)}, got {integrator!r}")
+        if margin_measure not in ("det", "sigma"):
+            raise ValueError(f"margin_measure: expected 'det' or 'sigma', got {margin_measure!r}")
+        self.dt = float(dt)
+        self.substeps = int(substeps)
+        self.h = self.dt / self.substeps  #: s, the integrator's internal step
+        self.integrator_name = integrator
+        self.margin_measure = margin_measure
+        self._k = dy.model_constants(self.robot)
+        self._integrator = make_integrator(integrator, self._k, **integrator_options)
+        self._state: SimState | None = None
+
+    # ------------------------------------------------------------------ state
+    @property
+    def state(self) -> SimState:
+        """The current state (an immutable snapshot)."""
+        if self._state is None:
+            raise RuntimeError("Simulator: call reset(pose, zeta, branches) before using the state")
+        return self._state
+
+    @property
+    def t(self) -> float:
+        """Simulation time (s)."""
+        return self.state.t
+
+    def set_state(self, state: SimState) -> SimState:
+        """Restore a state previously read from :attr:`state` (of a simulator of the same robot)."""
+        if not isinstance(state, SimState):
+            raise TypeError(f"state: expected a SimState, got {type(state).__name__}")
+        if state.lam.shape != (6 + self._k.lock.shape[0],):
+            raise ValueError(f"state: its multipliers have shape {state.lam.shape}, not those of robot {self.robot.name!r}")
+        self._state = state
+        return state
+
+    def reset(
+        self,
+        pose: Sequence[float],
+        zeta: Sequence[float] | None = None,
+        branches: Sequence[int] | None = None,
+        *,
+        pose_rate: Sequence[float] = (0.0, 0.0, 0.0),
+        zeta_rate: Sequence[float] = (0.0, 0.0, 0.0),
+        t: float = 0.0,
+    ) -> SimState:
+        """Start from a consistent state: q by inverse kinematics, qd from G qd = 0.
+
+        ``pose`` [x, y, alpha] (m, m, rad); ``zeta`` (m, default 0; locked
+        chains must be 0); ``branches`` per chain +1/-1 (default the robot's);
+        ``pose_rate`` (m/s, rad/s) and ``zeta_rate`` (m/s) default to rest
+        (the rates of locked chains must be 0); ``t`` the start time (s).
+        """
+        zeta = (0.0, 0.0, 0.0) if zeta is None else zeta
+        zr = dy._vec("zeta_rate", zeta_rate, 3)
+        if np.any(zr[self.robot.locked] != 0.0):
+            raise ValueError(f"zeta_rate: locked chains {(np.flatnonzero(self.robot.locked) + 1).tolist()} need 0, got {zr.tolist()}")
+        if not math.isfinite(t):
+            raise ValueError(f"t: expected a finite start time (s), got {t!r}")
+        q, qd, _ = dy.complete_state(self._k, pose, pose_rate, (0.0, 0.0, 0.0), zeta, zr, (0.0, 0.0, 0.0), branches)
+        zero_effort = np.zeros(6)
+        s = self._integrator.initial_state(q, qd, dy.generalized_force(self._k, zero_effort), self.h)
+        self._state = self._make_state(float(t), s, zero_effort, np.zeros(3))
+        return self._state
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, effort: ArrayOrFunction, wrench: ArrayOrFunction = (0.0, 0.0, 0.0)) -> SimState:
+        """Advance one control period ``dt`` and return the new state.
+
+        ``effort`` (6,) actuator order (N m, N), held over the period, or a
+        callable ``effort(t)``; ``wrench`` (3,) [Fx, Fy, Mz] (N, N, N m) or a callable.
+        Raises ValueError for bad input and ConvergenceError if the step fails
+        (the state is then unchanged).
+        """
+        s0 = self.state
+        k = self._k
+        held = not (callable(effort) or callable(wrench))
+        if not held:
+            eff_fn = effort if callable(effort) else (lambda _t, e=dy._vec("effort", effort, 6): e)
+            wr_fn = wrench if callable(wrench) else (lambda _t, w=dy._vec("wrench", wrench, 3): w)
+
+            def force(tt: float) -> np.ndarray:
+                return dy.generalized_force(k, dy._vec("effort", eff_fn(tt), 6), dy._vec("wrench", wr_fn(tt), 3))
+        else:
+            e = dy._vec("effort", effort, 6)
+            w = dy._vec("wrench", wrench, 3)
+            f_held = dy.generalized_force(k, e, w)
+
+            def force(tt: float) -> np.ndarray:
+                return f_held
+
+        y = IntegratorState(q=s0.q, qd=s0.qd, qdd=s0.qdd, lam=s0.lam, memory=s0.memory, f_last=s0.f_last)
+        iterations = 0
+        t = s0.t
+        try:
+            for n in range(self.substeps):
+                y = self._integrator.step(t, self.h, y, force, held=held and n == 0)
+                iterations += y.newton_iterations
+                t = s0.t + (n + 1) * self.h
+            if not (np.isfinite(y.q).all() and np.isfinite(y.qd).all() and np.isfinite(y.qdd).all()
+                    and np.isfinite(y.lam).all()):
+                raise ConvergenceError("the state became non-finite")
+        except ConvergenceError as exc:
+            raise ConvergenceError(
+                f"Simulator ({self.integrator_name}, h = {self.h:g} s): step from t = {s0.t:.9g} s failed at "
+                f"t = {t:.9g} s: {exc}; the state is left at t = {s0.t:.9g} s"
+            ) from exc
+        t_end = s0.t + self.dt
+        applied_e = np.asarray(effort(t_end) if callable(effort) else effort, dtype=float).copy()
+        applied_e[3:][self.robot.locked] = 0.0
+        applied_w = np.asarray(wrench(t_end) if callable(wrench) else wrench, dtype=float)
+        y = IntegratorState(q=y.q, qd=y.qd, qdd=y.qdd, lam=y.lam, newton_iterations=iterations, memory=y.memory,
+                            f_last=y.f_last)
+        self._state = self._make_state(t_end, y, applied_e, applied_w)
+        return self._state
+
+    def run(self, n_steps: int, effort: ArrayOrFunction, wrench: ArrayOrFunction = (0.0, 0.0, 0.0)) -> list[SimState]:
+        """``n_steps`` periods under the same effort/wrench (arrays held, or callables of t); the states."""
+        return [self.step(effort, wrench) for _ in range(int(n_steps))]
+
+    # ------------------------------------------------------------------ helpers
+    def _make_state(self, t: float, y: IntegratorState, effort: np.ndarray, wrench: np.ndarray) -> SimState:
+        k, q = self._k, y.q
+        A, _ = kin.jacobian_matrices(self.robot, q[POSE_IDX], q[THETA_IDX], q[BETA_IDX], q[ZETA_IDX], check_stroke=False)
+        Ge = dy.extended_constraint_jacobian(k, q)
+        memory = tuple((_frozen(mq), _frozen(mu)) for mq, mu in y.memory)
+        return SimState(
+            t=t, q=_frozen(q), qd=_frozen(y.qd), qdd=_frozen(y.qdd), lam=_frozen(y.lam),
+            effort=_frozen(effort), wrench=_frozen(wrench),
+            det_A_normalized=float(kin.det_A_normalized(A, self.robot)),
+            type2_margin=float(kin.type2_margin(A, self.robot, self.margin_measure)),
+            constraint_residual=float(np.abs(dy.extended_constraints(k, q)).max()),
+            velocity_residual=float(np.abs(Ge @ y.qd).max()),
+            newton_iterations=int(y.newton_iterations), memory=memory,
+            f_last=None if y.f_last is None else _frozen(y.f_last),
+        )
+
+    def __repr__(self) -> str:
+        t = "unset" if self._state is None else f"{self._state.t:.6g} s"
+        return (f"Simulator(robot={self.robot.name!r}, dt={self.dt:g}, integrator={self.integrator_name!r}, "
+                f"substeps={self.substeps}, t={t})")
