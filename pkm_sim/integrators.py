@@ -17,8 +17,13 @@ Two formulations, selected by name (:data:`INTEGRATORS`, the default first):
 
 ``"bdf1"``, ``"bdf2"`` (the paper's method)
     The index-3 DAE of eq. 21 discretised by the backward differentiation
-    formula of order 1 or 2 with a fixed step (BDF2 starts with one BDF1
-    step).  Eliminating u by the BDF formula leaves the unknowns (q, lam) of
+    formula of order 1 or 2 with a fixed step.  BDF2 starts from a past point
+    given by the backward Taylor expansion of the consistent initial state
+    (BDF1 only if no history is available), and at a jump of a held
+    (zero-order-hold) force its past point is shifted to the new force, so it
+    stays second order under a controller's piecewise-constant efforts (the
+    textbook stencil across the jump is first order: ``history_shift=False``).
+    Eliminating u by the BDF formula leaves the unknowns (q, lam) of
     one step, solved by Newton with the analytic Jacobian of the step
     equations, safeguarded by a dogleg trust region (the paper used MATLAB's
     trust-region dogleg).  The momentum equations are multiplied by
@@ -30,7 +35,9 @@ Two formulations, selected by name (:data:`INTEGRATORS`, the default first):
 An integrator advances an :class:`IntegratorState` by one step ``h`` (s) under a
 generalized force ``force(t) -> (12,)`` (tau + Q_ext, eq. 17), evaluated at the
 times the method needs (stage times for RK4, t + h for BDF), so a held
-(zero-order-hold) effort and a time-dependent feed-forward are treated alike.
+(zero-order-hold) effort and a time-dependent feed-forward are treated alike;
+``held=True`` tells a multistep method that the force is constant over the
+step and may have jumped at its start.
 Failures raise :class:`~pkm_sim.ConvergenceError`; the input state is never
 modified (states are immutable).
 """
