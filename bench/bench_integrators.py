@@ -9,12 +9,12 @@ hold, open loop), precomputed so the timing is the simulator's alone.
 type-II singularity near t = 0.26 s.
 
 For each robot and integrator: microseconds per control step, real-time
-factor, max constraint residual max|g| (m), max velocity residual max|G qd|
-(m/s), mean Newton iterations per step, and the max pose deviation from a
-tight reference run of the same held efforts (kkt_rk4 with 10x smaller
-internal steps, unless --ref-substeps says otherwise).
+factor (best of --repeat runs), max constraint residual max|g| (m), max
+velocity residual max|G qd| (m/s), mean Newton iterations per step, and the
+max pose deviation from a tight reference run of the same held efforts
+(kkt_rk4 with 10x smaller internal steps, unless --ref-substeps says otherwise).
 
-    .venv/bin/python bench/bench_integrators.py [--dt 1e-3] [--T 0.45] [--ref-substeps 10]
+    .venv/bin/python bench/bench_integrators.py [--dt 1e-3] [--T 0.45] [--ref-substeps 10] [--repeat 3]
 """
 from __future__ import annotations
 
@@ -79,6 +79,7 @@ def main(argv=None) -> int:
     ap.add_argument("--ref-substeps", type=int, default=10, help="internal steps per period of the reference run")
     ap.add_argument("--robots", default="3prrr,3rrr")
     ap.add_argument("--integrators", default=",".join(pkm_sim.INTEGRATORS))
+    ap.add_argument("--repeat", type=int, default=3, help="timed runs per row; the fastest counts (shared machines)")
     args = ap.parse_args(argv)
     n = int(round(args.T / args.dt))
     rows = []
@@ -88,6 +89,8 @@ def main(argv=None) -> int:
         ref, *_ = run(robot, "kkt_rk4", args.dt, eff, substeps=args.ref_substeps)
         for integ in args.integrators.split(","):
             poses, wall, res, vres, it = run(robot, integ, args.dt, eff)
+            for _ in range(args.repeat - 1):
+                wall = min(wall, run(robot, integ, args.dt, eff)[1])
             dev_xy = np.abs(poses[:, :2] - ref[:, :2]).max()
             dev_a = np.abs(poses[:, 2] - ref[:, 2]).max()
             us = wall / n * 1e6
