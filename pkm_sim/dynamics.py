@@ -417,7 +417,7 @@ def inverse_dynamics_full(
     qdd: Sequence[float],
     wrench: Sequence[float] = (0.0, 0.0, 0.0),
     *,
-    cond_threshold: float = 1e6,
+    cond_threshold: float = 1e4,
 ) -> InverseDynamicsResult:
     """Inverse dynamics by eq. 20, with the multipliers and the conditioning of G_kc.
 
@@ -431,7 +431,10 @@ def inverse_dynamics_full(
 
     Raises :class:`~pkm_sim.SingularConfigurationError` if G_kc is singular to
     machine precision; returns large values with ``ill_conditioned = True`` when
-    cond(G_kc) > ``cond_threshold``.
+    cond(G_kc) > ``cond_threshold``.  For the paper's robots cond(G_kc) is 17-45
+    away from singularities (3PRRR on the paper path); the default 1e4 flags
+    efforts some hundreds of times their regular size (the 3RRR on the paper
+    path reaches 3.8e4 and 398 N m on a 1 ms grid near t = 0.26 s).
     """
     k = model_constants(robot)
     q = _vec("q", q, N_Q)
@@ -458,7 +461,7 @@ def inverse_dynamics(
     qdd: Sequence[float],
     wrench: Sequence[float] = (0.0, 0.0, 0.0),
     *,
-    cond_threshold: float = 1e6,
+    cond_threshold: float = 1e4,
 ) -> np.ndarray:
     """Actuator efforts (6,) [theta1 theta2 theta3 zeta1 zeta2 zeta3] (N m, N) by eq. 20.
 
