@@ -1,0 +1,37 @@
+# Planner core parameters (pkm_planner.Planner.from_params), ROS 2 parameter-file format;
+# "/**" matches any node name.  SI units, radians.  Load in Python with
+# pkm_planner.load_planner_params("config/planner.yaml") -> Planner.from_params(...).
+#
+# Default: the paper's pick-and-place path (shared/paper-notes.md): (0.150 m, 0.000 m, 25 deg)
+# -> (-0.190 m, 0.020 m, 37 deg) in 0.3 s, straight line in (x, y, alpha), rest-to-rest
+# quintic, held until 1.2 s; branches (+1, +1, +1); 3PRRR with the gradient flow (eq. 22).
+/**:
+  ros__parameters:
+    robot: 3prrr                 # robot description name (config/robots/<name>.yaml) or path
+    branches: [1, 1, 1]          # IK working mode per chain (sign of the root of eq. 4); [] = the robot's default
+    path:
+      poses: [0.150, 0.000, 0.4363323129985824, -0.190, 0.020, 0.6457718232379019]  # flat [x0 y0 alpha0 x1 y1 alpha1 ...], m, m, rad
+      durations: [0.3]           # s, one per move
+      holds: [0.0, 0.9]          # s, rest at each pose before the next move (the last: final hold)
+      start_time: 0.0            # s, sim time at which the path starts
+    strategy: gradient           # none | fixed | gradient (registered names; pkm_planner.strategy_names())
+    fixed:
+      zeta: [0.100, -0.050, 0.020]   # m, held slider positions (paper-notes baseline); locked chains ignored
+    gradient:                    # paper eq. 22: zeta'' = gain grad phi(zeta, t) + Gamma(zeta, zeta')
+      measure: log_det           # det: |det A|/(l3^3 h); log_det: its log (a barrier, same maximisers); sigma: sigma_min of normalised A
+      margin_target: 0.0         # unit-free; > 0: margin term only acts while the margin is below it (not with log_det)
+      weight_type2: 1.0          # unit-free weight of the margin term
+      weight_type1: 1.0          # unit-free weight of the reach penalty (legs near stretched/folded)
+      type1_threshold: 0.3       # |sin(beta_i - theta_i)| below which the type-I factor and penalty act
+      preview_time: 0.15         # s, phi also looks at the planned pose this far ahead (phi depends on t)
+      gain: 5.0                  # m^2/s^2, k_phi: zeta'' = k_phi grad phi (grad phi in 1/m)
+      damping: 30.0              # 1/s, -c zeta'
+      stroke_margin: 0.015       # m, end-of-stroke zone width at each end
+      stroke_stiffness: 40000.0  # 1/s^2, spring in the end zone
+      stroke_damping: 400.0      # 1/s, damper in the end zone
+      max_acceleration: 80.0     # m/s^2, bound on |zeta''| (with a braking governor before the ends); 0 = none
+      step: 0.0002               # s, fixed integration step (grid t0 + k step; quintic Hermite in between)
+      gradient: analytic         # analytic | central_difference
+      fd_step: 1.0e-6            # m, central-difference step
+      initial_zeta: [0.0, 0.0, 0.0]  # m, start positions (the simulator should start here)
+      settle_time: 0.0           # s, > 0: first run the flow at the frozen start pose, start at rest where it settles
