@@ -1,0 +1,359 @@
+"""The joint-space controller: one PID per actuator (paper section 4, Table 3), optional
+inverse-dynamics feed-forward, effort saturation from the robot description.
+
+Actuator order (eq. 8): ``[theta1 theta2 theta3 zeta1 zeta2 zeta3]``; efforts in N m for
+theta, N for zeta.  The error is setpoint minus measured actuator position, wrapped to
+(-pi, pi] for the rotary actuators (IK returns wrapped angles, so a planned theta can
+jump by 2 pi).  The derivative acts on the velocity error (setpoint velocity minus
+measured velocity, ``derivative_source = "velocity"``, default) or on the backward
+difference of the error (``"difference"``).  Locked sliders (RRR chains) output 0.
+
+With ``feedforward`` on, the command is ``tau = ID(q*, qd*, qdd*) + PID`` where ID is
+:func:`pkm_sim.dynamics.inverse_dynamics` at the planned full state (no external wrench:
+a disturbance is unknown to the controller).  The total is clamped to
+``robot.effort_limits``; the PID sees the clamp through its command bounds, so its
+anti-windup acts on the total (``saturated`` in the diagnostics).
+
+Sampling: the default control period is 0.2 ms.  The Table 3 rotary D = 12.3 N m s/rad
+is unstable when sampled at 1 kHz on the lightest rotary mode (about 5e-3 kg m^2: the
+velocity loop multiplies by 1 - D dt / J = -1.46 per sample); see
+``STABLE_1KHZ_GAINS`` for gains that are stable at 1 kHz.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from pkm_sim.robot import ACTUATOR_NAMES, RobotDescription, load_robot
+
+from .pid import ANTIWINDUP_STRATEGIES, PidGains, VectorPid, validate_gain
+
+__all__ = [
+    "ActuatorGains", "ControllerConfig", "ControllerDiagnostics", "Controller",
+    "TABLE3_ROTARY", "TABLE3_LINEAR", "STABLE_1KHZ_GAINS", "DEFAULT_CONTROL_PERIOD",
+    "wrap_angle", "load_controller_config",
+]
+
+#: s, default control period (5 kHz): the Table 3 gains are unstable sampled at 1 kHz.
+DEFAULT_CONTROL_PERIOD = 2e-4
+DERIVATIVE_SOURCES = ("velocity", "difference")
+GAIN_KEYS = ("p", "i", "d", "i_clamp_min", "i_clamp_max", "u_clamp_min", "u_clamp_max",
+             "tracking_time_constant", "derivative_filter_time_constant")
+
+
+def wrap_angle(x: np.ndarray | float) -> np.ndarray | float:
+    """Wrap angles (rad) to (-pi, pi]; values already inside are returned unchanged (bit for bit)."""
+    a = np.asarray(x, dtype=float)
+    inside = (a > -math.pi) & (a <= math.pi)
+    return np.where(inside, a, math.pi - np.mod(math.pi - a, 2.0 * math.pi))
+
+
+@dataclass
+class ActuatorGains:
+    """PID gains for one actuator type.
+
+    Rotary: p N m/rad, i N m/(rad s), d N m s/rad, clamps N m.
+    Linear: p N/m, i N/(m s), d N s/m, clamps N.
+    tracking_time_constant (s, back-calculation; 0 = sqrt(d/i)),
+    derivative_filter_time_constant (s, 0 = no filter).
+    """
+
+    p: float
+    i: float
+    d: float
+    i_clamp_min: float = -math.inf
+    i_clamp_max: float = math.inf
+    u_clamp_min: float = -math.inf
+    u_clamp_max: float = math.inf
+    tracking_time_constant: float = 0.0
+    derivative_filter_time_constant: float = 0.0
+
+    def validate(self, prefix: str) -> None:
+        for k in GAIN_KEYS:
+            setattr(self, k, validate_gain(f"{prefix}.{k}", getattr(self, k)))
+        for lo, hi in (("i_clamp_min", "i_clamp_max"), ("u_clamp_min", "u_clamp_max")):
+            if getattr(self, lo) > getattr(self, hi):
+                raise ValueError(
+                    f"parameters {prefix}.{lo} = {getattr(self, lo)!r} and {prefix}.{hi} = {getattr(self, hi)!r}; "
+                    f"valid: {lo} <= {hi}"
+                )
+
+    def to_dict(self) -> dict[str, float]:
+        return {k: float(getattr(self, k)) for k in GAIN_KEYS}
+
+
+#: Paper Table 3, rotary actuators: P N m/rad, I N m/(rad s), D N m s/rad.
+TABLE3_ROTARY = ActuatorGains(p=113.4, i=46.7, d=12.3)
+#: Paper Table 3, linear actuators: P N/m, I N/(m s), D N s/m.
+TABLE3_LINEAR = ActuatorGains(p=3360.0, i=8774.0, d=218.0)
+#: Gains stable at 1 kHz (realtime mode): rotary D lowered to 3.0 N m s/rad so that
+#: D dt / J = 0.6 on a 5e-3 kg m^2 mode (1.0 on 3e-3); the linear Table 3 gains are
+#: stable at 1 kHz already (D dt / m = 0.36 on the 0.6 kg carriage).
+STABLE_1KHZ_GAINS = {
+    "rotary": ActuatorGains(p=113.4, i=46.7, d=3.0),
+    "linear": ActuatorGains(p=3360.0, i=8774.0, d=218.0),
+}
+
+
+@dataclass
+class ControllerConfig:
+    """Parameters of :class:`Controller` (flat names as in ``config/controller.yaml``)."""
+
+    rotary: ActuatorGains = field(default_factory=lambda: ActuatorGains(**TABLE3_ROTARY.to_dict()))
+    linear: ActuatorGains = field(default_factory=lambda: ActuatorGains(**TABLE3_LINEAR.to_dict()))
+    antiwindup: str = "back_calculation"
+    derivative_source: str = "velocity"
+    feedforward: bool = False
+    control_period: float = DEFAULT_CONTROL_PERIOD  # s
+
+    def validate(self) -> None:
+        self.rotary.validate("rotary")
+        self.linear.validate("linear")
+        if self.antiwindup not in ANTIWINDUP_STRATEGIES:
+            raise ValueError(
+                f"parameter 'antiwindup' has value {self.antiwindup!r}; valid: one of {list(ANTIWINDUP_STRATEGIES)}"
+            )
+        if self.derivative_source not in DERIVATIVE_SOURCES:
+            raise ValueError(
+                f"parameter 'derivative_source' has value {self.derivative_source!r}; valid: one of {list(DERIVATIVE_SOURCES)}"
+            )
+        if not isinstance(self.feedforward, (bool, np.bool_)):
+            raise ValueError(f"parameter 'feedforward' has value {self.feedforward!r}; valid: true or false")
+        cp = self.control_period
+        if isinstance(cp, bool) or not isinstance(cp, (int, float)) or not (math.isfinite(cp) and 0.0 < cp <= 0.1):
+            raise ValueError(f"parameter 'control_period' has value {cp!r}; valid: a period in (0, 0.1] s")
+        self.control_period = float(cp)
+
+    # --- flat parameters ----------------------------------------------------
+    def to_params(self) -> dict[str, Any]:
+        """Flat parameters: ``rotary.p``, ..., ``antiwindup``, ``feedforward``, ``control_period``."""
+        out: dict[str, Any] = {}
+        for t in ("rotary", "linear"):
+            for k, v in getattr(self, t).to_dict().items():
+                out[f"{t}.{k}"] = v
+        out.update(antiwindup=self.antiwindup, derivative_source=self.derivative_source,
+                   feedforward=bool(self.feedforward), control_period=self.control_period)
+        return out
+
+    def with_params(self, params: Mapping[str, Any]) -> "ControllerConfig":
+        """A validated copy with the given flat (``rotary.p``) or nested parameters changed."""
+        flat = _flatten(params)
+        valid = set(self.to_params())
+        unknown = set(flat) - valid - {"robot"}
+        if unknown:
+            raise ValueError(f"unknown controller parameter(s) {sorted(unknown)}; valid: {sorted(valid)}")
+        cfg = ControllerConfig(
+            rotary=ActuatorGains(**self.rotary.to_dict()), linear=ActuatorGains(**self.linear.to_dict()),
+            antiwindup=self.antiwindup, derivative_source=self.derivative_source,
+            feedforward=self.feedforward, control_period=self.control_period,
+        )
+        for k, v in flat.items():
+            if k == "robot":
+                continue
+            if "." in k:
+                t, g = k.split(".", 1)
+                if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
+                    raise ValueError(f"parameter {k!r} has value {v!r}; valid: a number")
+                setattr(getattr(cfg, t), g, float(v))
+            else:
+                setattr(cfg, k, v)
+        cfg.validate()
+        return cfg
+
+    @classmethod
+    def from_params(cls, params: Mapping[str, Any]) -> "ControllerConfig":
+        return cls().with_params(params)
+
+
+def _flatten(params: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in params.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, Mapping):
+            out.update(_flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def _ros_parameters(data: Any, source: str) -> dict[str, Any]:
+    """The ``ros__parameters`` mapping of a ROS 2 parameter file (any node key), or the file itself."""
+    if isinstance(data, Mapping):
+        for v in data.values():
+            if isinstance(v, Mapping) and "ros__parameters" in v:
+                return dict(v["ros__parameters"])
+        return dict(data)
+    raise ValueError(f"{source}: expected a mapping of parameters")
+
+
+def load_controller_config(path: str | Path) -> tuple[ControllerConfig, str | None]:
+    """Read ``config/controller.yaml`` (ROS 2 parameter file): (config, robot name or None)."""
+    import yaml
+
+    p = Path(path)
+    params = _ros_parameters(yaml.safe_load(p.read_text()), str(p))
+    return ControllerConfig.from_params(params), params.get("robot")
+
+
+@dataclass
+class ControllerDiagnostics:
+    """Per-actuator record of one step, each field ``(6,)`` in actuator order (N m / N, rad / m)."""
+
+    setpoint: np.ndarray
+    measured: np.ndarray
+    error: np.ndarray
+    p_term: np.ndarray
+    i_term: np.ndarray
+    d_term: np.ndarray
+    ff_term: np.ndarray
+    output: np.ndarray
+    saturated: np.ndarray
+    feedforward_ok: bool = True  #: False when the feed-forward could not be computed (then 0)
+
+    def records(self) -> list[dict[str, Any]]:
+        """One dict per actuator (name, setpoint, measured, error, p, i, d, ff, output, saturated)."""
+        return [
+            dict(name=n, setpoint=float(self.setpoint[j]), measured=float(self.measured[j]),
+                 error=float(self.error[j]), p=float(self.p_term[j]), i=float(self.i_term[j]),
+                 d=float(self.d_term[j]), ff=float(self.ff_term[j]), output=float(self.output[j]),
+                 saturated=bool(self.saturated[j]))
+            for j, n in enumerate(ACTUATOR_NAMES)
+        ]
+
+
+class Controller:
+    """Per-actuator PID + optional inverse-dynamics feed-forward for one robot.
+
+    ``step`` is called once per control period with the setpoint and the measured
+    actuator positions and velocities (actuator order) and returns the efforts.
+    Parameter changes (:meth:`set_parameters`) are validated at once (ValueError naming the
+    parameter and the valid range) and take effect at the next step.
+    """
+
+    def __init__(self, robot: RobotDescription | str, config: ControllerConfig | None = None) -> None:
+        self.robot = load_robot(robot) if not isinstance(robot, RobotDescription) else robot
+        self.config = ControllerConfig() if config is None else config
+        self.config.validate()
+        self.limits = np.asarray(self.robot.effort_limits, dtype=float)
+        self.rotary = np.array([True, True, True, False, False, False])
+        #: (6,) True for actuators that exist (locked sliders do not).
+        self.active = np.concatenate([np.ones(3, bool), ~np.asarray(self.robot.locked, bool)])
+        self._pid = VectorPid(self._gains(self.config), self.config.control_period)
+        self._pending_cfg: ControllerConfig | None = None
+        self.diagnostics: ControllerDiagnostics | None = None
+
+    @property
+    def dt(self) -> float:
+        """s, control period."""
+        return self.config.control_period
+
+    def _gains(self, cfg: ControllerConfig) -> PidGains:
+        rows = [cfg.rotary] * 3 + [cfg.linear] * 3
+        g = PidGains(
+            **{k: np.array([getattr(r, k) for r in rows], dtype=float) for k in PidGains.array_fields()},
+            antiwindup=cfg.antiwindup, names=tuple(f"{'rotary' if j < 3 else 'linear'}[{ACTUATOR_NAMES[j]}]" for j in range(6)),
+        )
+        # a locked slider has no actuator: zero gains keep its (unused) channel at rest
+        for k in ("p", "i", "d"):
+            getattr(g, k)[~self.active] = 0.0
+        return g
+
+    def set_parameters(self, params: Mapping[str, Any]) -> None:
+        """Change parameters (flat ``rotary.p`` / nested); validated now, applied at the next step.
+
+        ``control_period`` cannot change while running (it sets the discretisation): ValueError.
+        """
+        base = self._pending_cfg or self.config
+        cfg = base.with_params(params)
+        if cfg.control_period != self.config.control_period:
+            raise ValueError(
+                f"parameter 'control_period' has value {cfg.control_period!r}; it cannot change at run time "
+                f"(valid: {self.config.control_period!r} s; create a new Controller)"
+            )
+        self._pid.set_gains(self._gains(cfg))
+        self._pending_cfg = cfg
+
+    def reset(self) -> None:
+        """Zero the PID states (integral, derivative filter, previous error)."""
+        self._pid.reset()
+        self.diagnostics = None
+
+    def feedforward(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        """Inverse-dynamics efforts (6,) for the planned state, 0 on locked sliders."""
+        from pkm_sim.dynamics import inverse_dynamics
+
+        tau = np.asarray(inverse_dynamics(self.robot, q, qd, qdd, np.zeros(3)), dtype=float)
+        tau = np.where(self.active, tau, 0.0)
+        return tau
+
+    def step(
+        self,
+        setpoint_position: np.ndarray,
+        setpoint_velocity: np.ndarray,
+        measured_position: np.ndarray,
+        measured_velocity: np.ndarray,
+        q: np.ndarray | None = None,
+        qd: np.ndarray | None = None,
+        qdd: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Efforts (6,) for one control period (actuator order, N m / N).
+
+        setpoint_position/velocity, measured_position/velocity: (6,) actuator order (rad, m;
+        rad/s, m/s).  q, qd, qdd: the planned full state (12,) for the feed-forward (needed
+        when ``feedforward`` is on; ignored otherwise).
+        """
+        if self._pending_cfg is not None:
+            self.config = self._pending_cfg
+            self._pending_cfg = None
+        xs = np.asarray(setpoint_position, dtype=float)
+        vs = np.asarray(setpoint_velocity, dtype=float)
+        xm = np.asarray(measured_position, dtype=float)
+        vm = np.asarray(measured_velocity, dtype=float)
+        for name, a in (("setpoint_position", xs), ("setpoint_velocity", vs),
+                        ("measured_position", xm), ("measured_velocity", vm)):
+            if a.shape != (6,) or not np.all(np.isfinite(a)):
+                raise ValueError(f"parameter {name!r} has value {a.tolist()}; valid: 6 finite numbers (actuator order)")
+        e = xs - xm
+        e[:3] = wrap_angle(e[:3])
+        e[~self.active] = 0.0
+        ed = vs - vm
+        ed[~self.active] = 0.0
+        ff = np.zeros(6)
+        ff_ok = True
+        if self.config.feedforward:
+            if q is None or qd is None or qdd is None:
+                raise ValueError("feed-forward is on: parameters 'q', 'qd', 'qdd' (12,) of the setpoint are required")
+            try:
+                ff = self.feedforward(q, qd, qdd)
+                if not np.all(np.isfinite(ff)):
+                    raise FloatingPointError("non-finite inverse dynamics")
+            except (ArithmeticError, RuntimeError, ValueError, np.linalg.LinAlgError):
+                # at a type-II singularity the inverse dynamics has no solution: no feed-forward
+                ff = np.zeros(6)
+                ff_ok = False
+        lim = self.limits
+        if self.config.derivative_source == "velocity":
+            u_pid = self._pid.compute(e, ed, u_min=-lim - ff, u_max=lim - ff)
+        else:
+            delta = e - self._pid._e_prev
+            delta[:3] = wrap_angle(delta[:3])
+            u_pid = self._pid.compute(e, None, u_min=-lim - ff, u_max=lim - ff, error_delta=delta)
+        total = u_pid + ff
+        out = np.minimum(np.maximum(total, -lim), lim)
+        out[~self.active] = 0.0
+        sat = (self._pid.saturated | (out != total)) & self.active
+        self.diagnostics = ControllerDiagnostics(
+            setpoint=xs, measured=xm, error=e,
+            p_term=self._pid.p_term.copy(), i_term=self._pid.i_term_used.copy(), d_term=self._pid.d_term.copy(),
+            ff_term=ff, output=out, saturated=sat, feedforward_ok=ff_ok,
+        )
+        return out
+
+    def step_setpoint(self, setpoint: Any, measured_position: np.ndarray, measured_velocity: np.ndarray) -> np.ndarray:
+        """:meth:`step` with a :class:`pkm_planner.setpoints.Setpoint` (fields position, velocity, q, qd, qdd)."""
+        return self.step(setpoint.position, setpoint.velocity, measured_position, measured_velocity,
+                         setpoint.q, setpoint.qd, setpoint.qdd)
