@@ -41,6 +41,19 @@ _HALF_PI = 0.5 * math.pi
 
 #: name -> strategy class
 STRATEGIES: dict[str, type["RedundancyStrategy"]] = {}
+#: strategies defined in other modules, imported on first use (name -> module)
+PLUGIN_MODULES: dict[str, str] = {"optimized": "pkm_planner.optimized"}
+
+
+def _load_plugins() -> None:
+    import importlib
+
+    for name, module in PLUGIN_MODULES.items():
+        if name not in STRATEGIES:
+            try:
+                importlib.import_module(module)
+            except ImportError:  # optional module absent
+                pass
 
 
 def register_strategy(name: str) -> Callable[[type], type]:
@@ -57,7 +70,8 @@ def register_strategy(name: str) -> Callable[[type], type]:
 
 
 def strategy_names() -> list[str]:
-    """Registered strategy names."""
+    """Registered strategy names (including the plug-in modules of :data:`PLUGIN_MODULES` that import)."""
+    _load_plugins()
     return sorted(STRATEGIES)
 
 
@@ -69,6 +83,8 @@ def make_strategy(
     **params: Any,
 ) -> "RedundancyStrategy":
     """Build the strategy registered as ``name`` (ConfigError for an unknown name or parameter)."""
+    if name not in STRATEGIES:
+        _load_plugins()
     if name not in STRATEGIES:
         raise ConfigError(f"parameter 'strategy' has value {name!r}; valid: one of {strategy_names()}")
     return STRATEGIES[name](robot, path, branches, **params)
@@ -141,8 +157,8 @@ def _check_zeta(robot: RobotDescription, name: str, zeta: Sequence[float]) -> np
             continue
         if not (math.isfinite(z[i]) and lim[i, 0] <= z[i] <= lim[i, 1]):
             raise ConfigError(
-                f"parameter '{name}[{i}]' (zeta_{i + 1}) has value {z[i]!r} m; valid: "
-                f"[{lim[i, 0]!r}, {lim[i, 1]!r}] m (stroke {robot.stroke!r} m centred on 0)"
+                f"parameter '{name}[{i}]' (zeta_{i + 1}) has value {float(z[i])!r} m; valid: "
+                f"[{float(lim[i, 0])!r}, {float(lim[i, 1])!r}] m (stroke {robot.stroke!r} m centred on 0)"
             )
     return z
 

@@ -111,7 +111,7 @@ class PosePath:
             )
         for k, d in enumerate(D):
             if not math.isfinite(d) or d <= 0.0:
-                raise ConfigError(f"parameter 'durations[{k}]' has value {d!r}; valid: a finite duration > 0 s")
+                raise ConfigError(f"parameter 'durations[{k}]' has value {float(d)!r}; valid: a finite duration > 0 s")
         H = np.zeros(n) if holds is None else np.atleast_1d(np.array(holds, dtype=float))
         if H.shape != (n,):
             raise ConfigError(
@@ -119,7 +119,7 @@ class PosePath:
             )
         for k, hk in enumerate(H):
             if not math.isfinite(hk) or hk < 0.0:
-                raise ConfigError(f"parameter 'holds[{k}]' has value {hk!r}; valid: a finite time >= 0 s")
+                raise ConfigError(f"parameter 'holds[{k}]' has value {float(hk)!r}; valid: a finite time >= 0 s")
         t0 = _finite("start_time", start_time, "a finite time (s)")
         self.poses = P
         self.durations = D
