@@ -1,0 +1,22 @@
+"""The paper's experiment (issue 5): run matrix, runs on the ROS-free core or through the
+node set, summary, figures, animation and the README results section.
+
+    python -m pkm_sim.experiment [--no-ros] [--out results] [--runs PATTERN]
+
+Modules: :mod:`.spec` (run matrix), :mod:`.runs` (ROS-free lockstep loop),
+:mod:`.ros_runs` (the node set in lockstep, bags), :mod:`.record` (time series),
+:mod:`.summary`, :mod:`.figures`, :mod:`.animation`, :mod:`.readme`, :mod:`.app`.
+Importing this package does not import rclpy or matplotlib.
+"""
+from .spec import CONFIGURATIONS, FIXED_ZETA, REDUNDANT_PLANNERS, RunSpec, run_matrix, select_runs
+
+
+def run_experiment(argv=None) -> int:
+    """Entry point (``python -m pkm_sim.experiment`` / ``pkm experiment``); returns the exit status."""
+    from .app import run_experiment as _run
+
+    return _run(argv)
+
+
+__all__ = ["CONFIGURATIONS", "FIXED_ZETA", "REDUNDANT_PLANNERS", "RunSpec", "run_matrix", "select_runs",
+           "run_experiment"]

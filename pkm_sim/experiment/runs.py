@@ -1,0 +1,180 @@
+"""One run of the experiment, on the ROS-free core (``--no-ros``) or through the node set.
+
+The ROS-free loop mirrors the lockstep protocol of ``docs/architecture.md`` step
+by step, so that both modes call the same cores with the same arguments in the
+same order (the nodes must not change the physics):
+
+1. the simulator holds the state at t_k;
+2. the planner gives the setpoint for t_k;
+3. the controller, with the state and the setpoint of t_k, gives the efforts of t_k;
+4. the simulator steps to t_k+1 under those efforts (held) and the wrench scheduled at t_k.
+"""
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from pkm_control.controller import Controller, load_controller_config
+from pkm_planner.setpoints import Planner, load_planner_params
+from pkm_sim.errors import ConvergenceError, UnreachablePoseError
+from pkm_sim.robot import RobotDescription, load_robot, robots_dir
+from pkm_sim.simulator import Simulator
+
+from .record import RunRecord
+from .spec import RunSpec
+
+__all__ = ["run_core", "make_planner", "make_controller", "make_simulator", "Progress"]
+
+Progress = Callable[[str], None]
+
+
+def _stderr(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def planner_config_path() -> Path:
+    """``config/planner.yaml``: the planner node's default parameters, used by both modes."""
+    return robots_dir().parent / "planner.yaml"
+
+
+def planner_parameters(spec: RunSpec) -> dict[str, Any]:
+    """The planner parameters of the run: ``config/planner.yaml`` (the node's defaults) with the
+    run's robot, strategy and fixed zeta (locked chains ignore their entry)."""
+    params = load_planner_params(planner_config_path())
+    params["robot"] = spec.configuration
+    params["strategy"] = spec.planner
+    params["fixed.zeta"] = [float(z) for z in spec.fixed_zeta]
+    return params
+
+
+def make_planner(spec: RunSpec, robot: RobotDescription) -> Planner:
+    """The planner core of the run (what the planner node wraps), reset at the path's start."""
+    ensure_strategies()
+    return Planner.from_params(planner_parameters(spec), robot=robot)
+
+
+def ensure_strategies() -> list[str]:
+    """Register every strategy the planner package provides (``optimized`` lives in its own
+    module) and return the registered names."""
+    from pkm_planner import redundancy
+
+    try:
+        import pkm_planner.optimized  # noqa: F401  (registers "optimized")
+    except ImportError:
+        pass
+    return redundancy.strategy_names()
+
+
+def make_controller(spec: RunSpec, robot: RobotDescription) -> Controller:
+    """The controller core with ``config/controller.yaml`` (the node's defaults: Table 3 gains) and
+    the run's period and feed-forward."""
+    cfg, _ = load_controller_config(robots_dir().parent / "controller.yaml")
+    cfg = cfg.with_params({"feedforward": bool(spec.feedforward), "control_period": float(spec.control_period)})
+    return Controller(robot, cfg)
+
+
+def make_simulator(spec: RunSpec, robot: RobotDescription) -> Simulator:
+    kw = {} if spec.integrator is None else {"integrator": spec.integrator}
+    return Simulator(robot, dt=spec.control_period, **kw)
+
+
+class _Buffers:
+    def __init__(self, n: int) -> None:
+        self.t = np.full(n + 1, np.nan)
+        self.q = np.full((n + 1, 12), np.nan)
+        self.qd = np.full((n + 1, 12), np.nan)
+        self.margin = np.full(n + 1, np.nan)
+        self.det = np.full(n + 1, np.nan)
+        self.res = np.full(n + 1, np.nan)
+        self.sp_pos = np.full((n, 6), np.nan)
+        self.sp_vel = np.full((n, 6), np.nan)
+        self.sp_acc = np.full((n, 6), np.nan)
+        self.pq = np.full((n, 12), np.nan)
+        self.pqd = np.full((n, 12), np.nan)
+        self.pqdd = np.full((n, 12), np.nan)
+        self.effort = np.full((n, 6), np.nan)
+        self.wrench = np.full((n, 3), np.nan)
+        self.sat = np.zeros((n, 6), dtype=bool)
+
+    def state(self, k: int, s) -> None:
+        self.t[k] = s.t
+        self.q[k] = s.q
+        self.qd[k] = s.qd
+        self.margin[k] = s.type2_margin
+        self.det[k] = s.det_A_normalized
+        self.res[k] = s.constraint_residual
+
+    def record(self, name: str, mode: str, n_states: int, path, completed: bool, error: str, wall: float,
+               notes: list[str]) -> RunRecord:
+        ns, nc = n_states, max(n_states - 1, 0)
+        t = self.t[:ns]
+        pose_d = np.array([path.evaluate(float(tk))[0] for tk in t]).reshape(ns, 3)
+        return RunRecord(
+            name=name, mode=mode, t=t, q=self.q[:ns], qd=self.qd[:ns], pose=self.q[:ns, 9:12].copy(),
+            pose_desired=pose_d, type2_margin=self.margin[:ns], det_A_normalized=self.det[:ns],
+            constraint_residual=self.res[:ns], setpoint_position=self.sp_pos[:nc], setpoint_velocity=self.sp_vel[:nc],
+            setpoint_acceleration=self.sp_acc[:nc], plan_q=self.pq[:nc], plan_qd=self.pqd[:nc],
+            plan_qdd=self.pqdd[:nc], effort=self.effort[:nc], wrench=self.wrench[:nc], saturated=self.sat[:nc],
+            completed=completed, error=error, wall_time_s=wall, notes=notes,
+        )
+
+
+def run_core(spec: RunSpec, *, progress: Progress | None = _stderr) -> RunRecord:
+    """Run ``spec`` on the ROS-free cores (simulator, planner, controller) in lockstep order."""
+    t_wall = time.perf_counter()
+    robot = load_robot(spec.configuration)
+    planner = make_planner(spec, robot)
+    path = planner.path
+    controller = make_controller(spec, robot)
+    sim = make_simulator(spec, robot)
+    n = spec.n_steps
+    buf = _Buffers(n)
+    notes: list[str] = []
+    sp = planner.setpoint(0.0)
+    state = sim.reset(sp.pose, sp.zeta, planner.branches)
+    buf.state(0, state)
+    completed, error, k = True, "", 0
+    n_invalid, first_invalid = 0, None
+    report_every = max(n // 4, 1)
+    try:
+        for k in range(n):
+            t_k = state.t
+            sp = planner.setpoint(t_k)
+            effort = controller.step_setpoint(sp, state.actuator_position, state.actuator_velocity)
+            wrench = spec.disturbance_at(t_k)
+            buf.sp_pos[k], buf.sp_vel[k], buf.sp_acc[k] = sp.position, sp.velocity, sp.acceleration
+            buf.pq[k], buf.pqd[k], buf.pqdd[k] = sp.q, sp.qd, sp.qdd
+            buf.effort[k], buf.wrench[k] = effort, wrench
+            buf.sat[k] = controller.diagnostics.saturated
+            if not sp.valid:
+                n_invalid += 1
+                first_invalid = first_invalid or sp.error
+            state = sim.step(effort, wrench)
+            buf.state(k + 1, state)
+            if progress and (k + 1) % report_every == 0:
+                progress(f"  {spec.name} [core] t = {state.t:.3f} s ({time.perf_counter() - t_wall:.1f} s wall)")
+        k = n
+    except (ConvergenceError, UnreachablePoseError, FloatingPointError) as exc:
+        completed, error = False, f"{type(exc).__name__} at t = {state.t:.6f} s: {exc}"
+        if progress:
+            progress(f"  {spec.name} [core] stopped: {error[:200]}")
+    notes += planner_notes(planner, n_invalid, first_invalid, spec.control_period)
+    rec = buf.record(spec.name, "core", k + 1, path, completed, error, time.perf_counter() - t_wall, notes)
+    rec.planner_params = dict(planner.strategy.params())
+    return rec
+
+
+def planner_notes(planner: Planner, n_invalid: int, first_invalid: str | None, dt: float) -> list[str]:
+    """What the planner had to give up on, in words (for the summary)."""
+    notes = []
+    if n_invalid:
+        notes.append(f"planner: the planned pose was unreachable for {n_invalid} control periods "
+                     f"({n_invalid * dt:.4f} s); the last valid setpoint was held (first: {first_invalid})")
+    hits = getattr(planner.strategy, "stroke_hits", 0)
+    if hits:
+        notes.append(f"planner: a slider reached the end of its stroke in {hits} integration steps")
+    return notes
