@@ -1,0 +1,260 @@
+"""``python -m pkm_sim.experiment``: the paper's experiment for all configurations (issue 5).
+
+    python -m pkm_sim.experiment [--no-ros] [--out results] [--runs PATTERN] [--duration 1.2] ...
+
+Runs the run matrix (:func:`pkm_sim.experiment.spec.run_matrix`) through the ROS 2
+node set in lockstep (one rosbag2 MCAP bag per run under ``OUT/bags/<run>/``) or,
+with ``--no-ros``, on the ROS-free cores; then writes ``OUT/summary.json``,
+``OUT/summary.md``, the figures, the animation, and the results section of README.md.
+Progress goes to stderr.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from pkm_sim.errors import ConfigError
+
+from .record import RunRecord
+from .spec import CONFIGURATIONS, REDUNDANT_PLANNERS, RunSpec, run_matrix, select_runs
+
+__all__ = ["run_experiment", "build_parser", "available_planners", "make_outputs"]
+
+
+def _log(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def available_planners() -> list[str]:
+    """Planners of the matrix that the planner package provides (``optimized`` only when it exists)."""
+    from .runs import ensure_strategies
+
+    names = ensure_strategies()
+    return [p for p in REDUNDANT_PLANNERS if p in names]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m pkm_sim.experiment",
+        description="Run the paper's experiment (issue 5) for the four configurations and write results/.",
+    )
+    p.add_argument("--no-ros", action="store_true", help="run on the ROS-free cores (no nodes, no bags)")
+    p.add_argument("--out", default="results", help="output folder (default: results)")
+    p.add_argument("--runs", default=None,
+                   help="comma-separated shell patterns of run names, e.g. '3rrr_*,3prrr_gradient_*' (default: all)")
+    p.add_argument("--list", action="store_true", help="print the run names and exit")
+    p.add_argument("--duration", type=float, default=1.2, help="simulated time per run, s (default 1.2)")
+    p.add_argument("--control-period", type=float, default=2e-4, help="PID period = simulator step, s (default 2e-4)")
+    p.add_argument("--mz", type=float, default=0.2, help="disturbance torque Mz on the end effector, N m (default 0.2)")
+    p.add_argument("--disturbance-start", type=float, default=0.0, help="s (default 0: from the start)")
+    p.add_argument("--disturbance-duration", type=float, default=None,
+                   help="s (default: until the end of the run)")
+    p.add_argument("--integrator", default=None, help="simulator integrator (default: pkm_sim's default)")
+    p.add_argument("--jobs", type=int, default=1, help="runs in parallel processes (default 1)")
+    p.add_argument("--no-figures", action="store_true", help="skip figures and animation")
+    p.add_argument("--no-animation", action="store_true", help="skip the GIF")
+    p.add_argument("--readme", default="README.md",
+                   help="README whose results section is regenerated (default README.md; '' to skip)")
+    p.add_argument("--save-records", action="store_true",
+                   help="also save each run's time series as OUT/records/<run>.npz")
+    return p
+
+
+def _specs(args: argparse.Namespace) -> list[RunSpec]:
+    settings: dict[str, Any] = dict(
+        duration=args.duration, control_period=args.control_period, disturbance_wrench=(0.0, 0.0, args.mz),
+        disturbance_start=args.disturbance_start, disturbance_duration=args.disturbance_duration,
+        integrator=args.integrator,
+    )
+    return select_runs(run_matrix(planners=available_planners(), **settings), args.runs)
+
+
+def _one(spec: RunSpec, ros: bool, bag_root: str | None, domain_id: int | None) -> RunRecord:
+    from . import runs
+
+    if not ros:
+        return runs.run_core(spec)
+    from . import ros_runs
+
+    return ros_runs.run_ros(spec, bag_root=bag_root, domain_id=domain_id)
+
+
+def _run_all(specs: Sequence[RunSpec], ros: bool, out: Path, jobs: int) -> list[RunRecord]:
+    bag_root = str(out / "bags") if ros else None
+    records: list[RunRecord] = []
+    t0 = time.perf_counter()
+    if jobs <= 1:
+        for i, spec in enumerate(specs):
+            _log(f"[{i + 1}/{len(specs)}] {spec.name} ({'ROS node set' if ros else 'core'}) ...")
+            rec = _one(spec, ros, bag_root, None)
+            records.append(rec)
+            _log(f"[{i + 1}/{len(specs)}] {spec.name}: {'completed' if rec.completed else 'STOPPED'} in "
+                 f"{rec.wall_time_s:.1f} s (total {time.perf_counter() - t0:.0f} s)")
+        return records
+    import multiprocessing as mp
+
+    ctx = mp.get_context("spawn")
+    with ctx.Pool(jobs) as pool:
+        futures = [pool.apply_async(_one, (spec, ros, bag_root, None if not ros else _domain(i)))
+                   for i, spec in enumerate(specs)]
+        for i, (spec, fut) in enumerate(zip(specs, futures)):
+            rec = fut.get()
+            records.append(rec)
+            _log(f"[{i + 1}/{len(specs)}] {spec.name}: {'completed' if rec.completed else 'STOPPED'} in "
+                 f"{rec.wall_time_s:.1f} s (total {time.perf_counter() - t0:.0f} s)")
+    return records
+
+
+def _domain(i: int) -> int:
+    """A ROS_DOMAIN_ID per parallel run (distinct among concurrently running runs)."""
+    return 40 + (i % 60)
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    if isinstance(x, (np.floating, float)):
+        v = float(x)
+        return v if math.isfinite(v) else None
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    return x
+
+
+def workspace_map_summary(configurations: Sequence[str] = CONFIGURATIONS) -> tuple[dict[str, Any], list[Any]]:
+    """The workspace maps (pkm_sim.workspace) of the configurations: JSON summary and the map objects."""
+    from pkm_sim import workspace
+
+    maps = [workspace.workspace_map(cfg) for cfg in configurations]
+    out: dict[str, Any] = {
+        "alpha_rad": float(maps[0].alpha), "threshold": float(maps[0].threshold), "n_grid": int(maps[0].x.size),
+        "n_zeta": int(maps[0].zeta_grid.size) if maps[0].zeta_grid is not None else None,
+        "configurations": {},
+    }
+    for cfg, wm in zip(configurations, maps):
+        out["configurations"][cfg] = _jsonable({
+            "fraction_free_zeta0": wm.fraction_free_zeta0, "fraction_free_best": wm.fraction_free_best,
+            "fraction_free_best_any": wm.fraction_free_best_any, "n_poses": wm.n_poses,
+            "n_reachable0": wm.n_reachable0, "n_reachable_any": wm.n_reachable_any,
+        })
+    return out, maps
+
+
+def make_outputs(specs: Sequence[RunSpec], records: Sequence[RunRecord], out: Path, *, figures: bool = True,
+                 animation: bool = True, readme: str | None = "README.md", command: str = "",
+                 wall_time_s: float = 0.0) -> dict[str, Any]:
+    """Summary files, figures, animation and README section from the records; returns the summary doc."""
+    from pkm_sim.robot import load_robot
+
+    from . import summary as S
+
+    entries = [_jsonable(S.run_summary(spec, load_robot(spec.configuration), rec)) for spec, rec in zip(specs, records)]
+    extra: dict[str, Any] = {"command": command, "wall_time_s": wall_time_s}
+    maps: list[Any] = []
+    try:
+        wm, maps = workspace_map_summary()
+        extra["workspace_map"] = wm
+    except Exception as exc:  # noqa: BLE001 - the map is an addition; report instead of failing the experiment
+        _log(f"workspace map failed: {type(exc).__name__}: {exc}")
+    figs: dict[str, str] = {}
+    if figures:
+        _log("figures ...")
+        figs = _figures(specs, records, entries, maps, out, animation)
+    extra["figures"] = figs
+    jpath, mpath = S.write_summary(entries, specs, out, extra=extra)
+    _log(f"wrote {jpath} and {mpath}")
+    if readme:
+        from .readme import update_readme
+
+        update_readme(jpath, readme)
+        _log(f"updated the results section of {readme}")
+    return json.loads(jpath.read_text())
+
+
+def _figures(specs, records, entries, maps, out: Path, animation: bool) -> dict[str, str]:
+    from pkm_sim.robot import load_robot
+
+    from . import figures as F
+    from .summary import inverse_dynamics_along_plan
+
+    recs = {r.name: r for r in records}
+    spec_of = {s.name: s for s in specs}
+    figs: dict[str, str] = {}
+    planners = [p for p in REDUNDANT_PLANNERS if f"3prrr_{p}_noff" in recs]
+    key_runs = ["3rrr_none_noff"] + [f"3prrr_{p}_noff" for p in planners]
+    main_pair = ["3rrr_none_noff", "3prrr_gradient_noff" if "3prrr_gradient_noff" in recs else key_runs[-1]]
+
+    def rel(p: Path) -> str:
+        return p.relative_to(out).as_posix()
+
+    def attempt(key: str, fn, *a, **kw) -> None:
+        try:
+            figs[key] = rel(fn(*a, **kw))
+        except Exception as exc:  # noqa: BLE001 - one failed figure must not lose the others
+            _log(f"figure {key} failed: {type(exc).__name__}: {exc}")
+
+    if any(r in recs for r in key_runs):
+        attempt("workspace", F.workspace_figure, recs, key_runs, out / "fig_workspace.png")
+        attempt("tracking", F.tracking_figure, recs, main_pair, out / "fig_tracking.png")
+        ids = {}
+        for r in key_runs:
+            if r in recs:
+                t, e, _ = inverse_dynamics_along_plan(load_robot(spec_of[r].configuration), recs[r], spec_of[r].id_stride)
+                ids[r] = (t, e)
+        attempt("efforts", F.efforts_figure, recs, key_runs, out / "fig_efforts.png", ids, specs[0].id_time_step)
+    attempt("margin", F.margin_figure, recs, [r.name for r in records if not r.name.endswith("_ff")],
+            out / "fig_margin.png")
+    attempt("zeta", F.zeta_figure, recs, [r.name for r in records if not r.name.endswith("_ff")], out / "fig_zeta.png")
+    attempt("planners", F.planner_comparison_figure, entries, out / "fig_planners.png")
+    if maps:
+        attempt("workspace_map", F.workspace_map_figure, maps, out / "fig_workspace_map.png")
+    for r in records:
+        try:
+            F.run_dashboard(r, out / "runs" / f"{r.name}.png")
+        except Exception as exc:  # noqa: BLE001
+            _log(f"dashboard {r.name} failed: {type(exc).__name__}: {exc}")
+    if animation and all(r in recs for r in main_pair):
+        from .animation import animate_runs
+
+        attempt("animation", animate_runs, [recs[r] for r in main_pair], out / "animation.gif")
+    return figs
+
+
+def run_experiment(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``python -m pkm_sim.experiment`` / ``pkm experiment``; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    try:
+        specs = _specs(args)
+    except ConfigError as exc:
+        _log(f"error: {exc}")
+        return 2
+    if args.list:
+        print("\n".join(s.name for s in specs))
+        return 0
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    _log(f"experiment: {len(specs)} runs, {'ROS-free cores' if args.no_ros else 'ROS 2 node set in lockstep'}, "
+         f"{args.duration:g} s each, output {out}/")
+    records = _run_all(specs, not args.no_ros, out, args.jobs)
+    if args.save_records:
+        for r in records:
+            r.save(out / "records" / f"{r.name}.npz")
+    command = "python -m pkm_sim.experiment " + " ".join(argv if argv is not None else sys.argv[1:])
+    make_outputs(specs, records, out, figures=not args.no_figures, animation=not args.no_animation,
+                 readme=args.readme or None, command=command.strip(), wall_time_s=time.perf_counter() - t0)
+    _log(f"experiment done in {time.perf_counter() - t0:.0f} s")
+    return 0  # a run that stopped early is a result (reported in the summary), not a failure
