@@ -18,7 +18,7 @@
     robot: 3prrr                 # robot description name (config/robots/<name>.yaml) or path
     control_period: 0.0002       # s, PID sampling period (5 kHz); see above before raising it
     feedforward: false           # add inverse dynamics of the planned (q, qd, qdd), no external wrench
-    antiwindup: back_calculation # none | back_calculation | conditional_integration
+    antiwindup: conditional_integration  # none | back_calculation | conditional_integration (freeze the integral while saturated and pushing on)
     derivative_source: velocity  # velocity: D acts on (setpoint - measured) velocity; difference: on (e_k - e_{k-1}) / dt
     rotary:                      # theta_1..3
       p: 113.4                   # N m / rad

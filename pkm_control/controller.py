@@ -22,6 +22,7 @@ velocity loop multiplies by 1 - D dt / J = -1.46 per sample); see
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
@@ -105,7 +106,7 @@ class ControllerConfig:
 
     rotary: ActuatorGains = field(default_factory=lambda: ActuatorGains(**TABLE3_ROTARY.to_dict()))
     linear: ActuatorGains = field(default_factory=lambda: ActuatorGains(**TABLE3_LINEAR.to_dict()))
-    antiwindup: str = "back_calculation"
+    antiwindup: str = "conditional_integration"
     derivative_source: str = "velocity"
     feedforward: bool = False
     control_period: float = DEFAULT_CONTROL_PERIOD  # s
@@ -242,6 +243,8 @@ class Controller:
         self.rotary = np.array([True, True, True, False, False, False])
         #: (6,) True for actuators that exist (locked sliders do not).
         self.active = np.concatenate([np.ones(3, bool), ~np.asarray(self.robot.locked, bool)])
+        self._locked6 = ~self.active
+        self._any_locked = bool(np.any(self._locked6))
         self._pid = VectorPid(self._gains(self.config), self.config.control_period)
         self._pending_cfg: ControllerConfig | None = None
         self.diagnostics: ControllerDiagnostics | None = None
@@ -284,9 +287,12 @@ class Controller:
 
     def feedforward(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
         """Inverse-dynamics efforts (6,) for the planned state, 0 on locked sliders."""
-        from pkm_sim.dynamics import inverse_dynamics
+        from pkm_sim.dynamics import IllConditionedWarning, inverse_dynamics
 
-        tau = np.asarray(inverse_dynamics(self.robot, q, qd, qdd, np.zeros(3)), dtype=float)
+        with warnings.catch_warnings():
+            # near a type-II singularity the values are large but finite; saturation handles them
+            warnings.simplefilter("ignore", IllConditionedWarning)
+            tau = np.asarray(inverse_dynamics(self.robot, q, qd, qdd, np.zeros(3)), dtype=float)
         tau = np.where(self.active, tau, 0.0)
         return tau
 
@@ -313,15 +319,20 @@ class Controller:
         vs = np.asarray(setpoint_velocity, dtype=float)
         xm = np.asarray(measured_position, dtype=float)
         vm = np.asarray(measured_velocity, dtype=float)
-        for name, a in (("setpoint_position", xs), ("setpoint_velocity", vs),
-                        ("measured_position", xm), ("measured_velocity", vm)):
-            if a.shape != (6,) or not np.all(np.isfinite(a)):
-                raise ValueError(f"parameter {name!r} has value {a.tolist()}; valid: 6 finite numbers (actuator order)")
+        # one cheap test on the hot path (a NaN or inf anywhere makes the sum non-finite)
+        if (xs.shape != (6,) or vs.shape != (6,) or xm.shape != (6,) or vm.shape != (6,)
+                or not math.isfinite(float(xs.sum() + vs.sum() + xm.sum() + vm.sum()))):
+            for name, a in (("setpoint_position", xs), ("setpoint_velocity", vs),
+                            ("measured_position", xm), ("measured_velocity", vm)):
+                if a.shape != (6,) or not np.all(np.isfinite(a)):
+                    raise ValueError(f"parameter {name!r} has value {a.tolist()}; valid: 6 finite numbers (actuator order)")
         e = xs - xm
-        e[:3] = wrap_angle(e[:3])
-        e[~self.active] = 0.0
+        if abs(e[0]) > math.pi or abs(e[1]) > math.pi or abs(e[2]) > math.pi:
+            e[:3] = wrap_angle(e[:3])
         ed = vs - vm
-        ed[~self.active] = 0.0
+        if self._any_locked:
+            e[self._locked6] = 0.0
+            ed[self._locked6] = 0.0
         ff = np.zeros(6)
         ff_ok = True
         if self.config.feedforward:
@@ -344,8 +355,10 @@ class Controller:
             u_pid = self._pid.compute(e, None, u_min=-lim - ff, u_max=lim - ff, error_delta=delta)
         total = u_pid + ff
         out = np.minimum(np.maximum(total, -lim), lim)
-        out[~self.active] = 0.0
-        sat = (self._pid.saturated | (out != total)) & self.active
+        sat = self._pid.saturated | (out != total)
+        if self._any_locked:
+            out[self._locked6] = 0.0
+            sat[self._locked6] = False
         self.diagnostics = ControllerDiagnostics(
             setpoint=xs, measured=xm, error=e,
             p_term=self._pid.p_term.copy(), i_term=self._pid.i_term_used.copy(), d_term=self._pid.d_term.copy(),

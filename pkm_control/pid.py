@@ -231,12 +231,12 @@ class VectorPid:
         g = self.gains
         dt = self.dt
         e = np.asarray(error, dtype=float)
-        if not np.all(np.isfinite(e)):
+        if not math.isfinite(float(e.sum())):
             raise ValueError(f"parameter 'error' has value {e.tolist()}; valid: finite numbers")
         self.p_term = g.p * e
         if error_dot is not None:
             r = np.asarray(error_dot, dtype=float)
-            if not np.all(np.isfinite(r)):
+            if not math.isfinite(float(r.sum())):
                 raise ValueError(f"parameter 'error_dot' has value {r.tolist()}; valid: finite numbers")
         elif self._first:
             r = np.zeros(self.n)

@@ -1,0 +1,144 @@
+"""Controller: Table 3 gains, angle wrapping, locked sliders, saturation, run-time gains,
+inverse-dynamics feed-forward, diagnostics, the YAML file."""
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pkm_control import Controller, ControllerConfig, load_controller_config, wrap_angle
+from pkm_control.controller import STABLE_1KHZ_GAINS
+from pkm_planner import Planner, paper_path
+from pkm_sim import dynamics as D
+from pkm_sim import load_robot
+
+ROOT = Path(__file__).resolve().parents[1]
+Z6 = np.zeros(6)
+
+
+def test_wrap_angle_half_open_interval():
+    a = wrap_angle(np.array([0.1, math.pi, -math.pi, 3 * math.pi, -3 * math.pi + 1e-9, 6.2]))
+    np.testing.assert_allclose(a, [0.1, math.pi, math.pi, math.pi, -math.pi + 1e-9, 6.2 - 2 * math.pi], atol=1e-12)
+    assert wrap_angle(0.1) == 0.1  # unchanged bit for bit inside the interval
+
+
+def test_table3_proportional_response_and_angle_wrap():
+    c = Controller("3prrr")
+    assert c.dt == 2e-4
+    sp = np.array([3.1, 0.2, 0.0, 0.01, 0.0, 0.0])
+    meas = np.array([-3.1, 0.0, 0.0, 0.0, 0.0, 0.0])
+    u = c.step(sp, Z6, meas, Z6)
+    e0 = 6.2 - 2 * math.pi  # -0.083 rad the short way round, not 6.2 rad
+    np.testing.assert_allclose(u, [113.4 * e0, 113.4 * 0.2, 0.0, 3360.0 * 0.01, 0.0, 0.0], rtol=1e-12)
+    d = c.diagnostics
+    assert d.error[0] == pytest.approx(e0)
+    # next step: the integral term of the first step appears (forward Euler), D acts on the velocity error
+    u2 = c.step(sp, Z6, meas, np.array([0.0, 1.0, 0, 0, 0, 0]))
+    assert u2[1] == pytest.approx(113.4 * 0.2 + 46.7 * 0.2 * 2e-4 - 12.3 * 1.0)
+    assert c.diagnostics.d_term[1] == pytest.approx(-12.3)
+
+
+def test_locked_sliders_output_zero():
+    c = Controller("prrr_2rrr")
+    u = c.step(np.array([0, 0, 0, 0.01, 0.01, 0.01]), np.ones(6), Z6, Z6)
+    assert u[3] != 0.0 and u[4] == 0.0 and u[5] == 0.0
+    assert not c.diagnostics.saturated[4]
+
+
+def test_saturation_at_robot_limits_and_antiwindup():
+    r = load_robot("3prrr")
+    c = Controller(r)
+    u = c.step(np.array([3.0, 0, 0, 0.1, 0, 0]), Z6, Z6, Z6)  # 340 N m and 336 N demanded
+    assert u[0] == pytest.approx(r.rotary_effort_limit) and c.diagnostics.saturated[0]
+    assert u[3] == pytest.approx(336.0) and not c.diagnostics.saturated[3]
+    for _ in range(2000):
+        c.step(np.array([3.0, 0, 0, 0, 0, 0]), Z6, Z6, Z6)
+    # conditional integration (default) freezes the integral while saturated and pushing on
+    # (without anti-windup it would reach 46.7 N m/(rad s) * 3 rad * 0.4 s = 56 N m)
+    assert c.config.antiwindup == "conditional_integration"
+    assert c._pid.i_term[0] == 0.0
+    cn = Controller(r, ControllerConfig(antiwindup="none"))
+    for _ in range(2001):
+        cn.step(np.array([3.0, 0, 0, 0, 0, 0]), Z6, Z6, Z6)
+    assert cn._pid.i_term[0] == pytest.approx(46.7 * 3.0 * 2001 * 2e-4)
+
+
+def test_run_time_gain_changes_apply_at_next_step_and_are_validated():
+    c = Controller("3prrr")
+    sp = np.array([0.1, 0, 0, 0, 0, 0])
+    assert c.step(sp, Z6, Z6, Z6)[0] == pytest.approx(11.34)
+    c.set_parameters({"rotary.p": 200.0, "rotary.i": 0.0})
+    assert c.config.rotary.p == 113.4  # not yet
+    c.reset()
+    assert c.step(sp, Z6, Z6, Z6)[0] == pytest.approx(20.0)
+    assert c.config.rotary.p == 200.0
+    with pytest.raises(ValueError, match=r"rotary\.d.*-1.*>= 0"):
+        c.set_parameters({"rotary.d": -1.0})
+    with pytest.raises(ValueError, match=r"linear\.p.*nan"):
+        c.set_parameters({"linear.p": float("nan")})
+    with pytest.raises(ValueError, match="i_clamp_min.*i_clamp_max"):
+        c.set_parameters({"linear": {"i_clamp_min": 5.0, "i_clamp_max": 1.0}})
+    with pytest.raises(ValueError, match="antiwindup"):
+        c.set_parameters({"antiwindup": "legacy"})
+    with pytest.raises(ValueError, match="control_period"):
+        c.set_parameters({"control_period": 1e-3})
+    with pytest.raises(ValueError, match="unknown"):
+        c.set_parameters({"rotary.kp": 1.0})
+    assert c.config.rotary.d == 12.3  # rejected changes left nothing behind
+    assert c.step(sp, Z6, Z6, Z6)[0] == pytest.approx(20.0)
+
+
+def test_feedforward_is_inverse_dynamics_of_the_setpoint():
+    r = load_robot("prrr_2rrr")
+    pl = Planner(r, paper_path(), "gradient")
+    sp = pl.setpoint(0.12)
+    c = Controller(r, ControllerConfig(feedforward=True))
+    u = c.step_setpoint(sp, sp.position, sp.velocity)  # on the plan: PID output 0
+    tau = D.inverse_dynamics(r, sp.q, sp.qd, sp.qdd)
+    np.testing.assert_allclose(u[:4], tau[:4], rtol=1e-12, atol=1e-12)
+    assert u[4] == 0.0 and u[5] == 0.0  # the reactions of locked sliders are not efforts
+    d = c.diagnostics
+    np.testing.assert_array_equal(d.p_term + d.i_term + d.d_term, 0.0)
+    assert d.feedforward_ok and np.any(np.abs(d.ff_term) > 0.1)
+
+
+def test_feedforward_through_the_3rrr_singularity_stays_bounded():
+    r = load_robot("3rrr")
+    pl = Planner(r, paper_path(), "none")
+    c = Controller(r, ControllerConfig(feedforward=True))
+    for t in np.arange(0.255, 0.267, 2e-4):
+        sp = pl.setpoint(t)
+        u = c.step_setpoint(sp, sp.position, sp.velocity)
+        assert np.all(np.isfinite(u)) and np.all(np.abs(u) <= r.effort_limits + 1e-9)
+
+
+def test_diagnostics_sum_to_output_and_records():
+    c = Controller("3prrr")
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        u = c.step(rng.normal(0, 0.01, 6), rng.normal(0, 0.1, 6), rng.normal(0, 0.01, 6), rng.normal(0, 0.1, 6))
+        d = c.diagnostics
+        np.testing.assert_allclose(d.p_term + d.i_term + d.d_term + d.ff_term, u, atol=1e-12)
+    recs = d.records()
+    assert [x["name"] for x in recs] == ["theta_1", "theta_2", "theta_3", "zeta_1", "zeta_2", "zeta_3"]
+    assert set(recs[0]) == {"name", "setpoint", "measured", "error", "p", "i", "d", "ff", "output", "saturated"}
+
+
+def test_yaml_defaults_are_table3():
+    cfg, robot = load_controller_config(ROOT / "config" / "controller.yaml")
+    assert robot == "3prrr"
+    assert (cfg.rotary.p, cfg.rotary.i, cfg.rotary.d) == (113.4, 46.7, 12.3)
+    assert (cfg.linear.p, cfg.linear.i, cfg.linear.d) == (3360.0, 8774.0, 218.0)
+    assert cfg.control_period == 2e-4 and cfg.feedforward is False
+    assert cfg.to_params() == ControllerConfig().to_params()
+    # round trip of the flat parameters
+    assert ControllerConfig.from_params(cfg.to_params()).to_params() == cfg.to_params()
+    assert STABLE_1KHZ_GAINS["rotary"].d < 12.3
+
+
+def test_bad_measurements_rejected():
+    c = Controller("3prrr")
+    with pytest.raises(ValueError, match="measured_position"):
+        c.step(Z6, Z6, np.array([0, 0, np.nan, 0, 0, 0]), Z6)
+    with pytest.raises(ValueError, match="setpoint_velocity"):
+        c.step(Z6, np.zeros(5), Z6, Z6)

@@ -1,0 +1,95 @@
+"""Setpoints and the Planner: velocities and accelerations vs finite differences of the
+positions, loop closure and A Xdot = B Thetadot, holding on unreachable poses, parameters."""
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pkm_planner import Planner, PosePath, load_planner_params, paper_path
+from pkm_sim import dynamics as D
+from pkm_sim import kinematics as K
+from pkm_sim import load_robot
+from pkm_sim.errors import ConfigError, UnreachablePoseError
+from pkm_sim.robot import ACTUATOR_IDX
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def unwrap_diff(a, b):
+    d = a - b
+    d[:3] = (d[:3] + np.pi) % (2 * np.pi) - np.pi  # theta entries are wrapped angles
+    return d
+
+
+@pytest.mark.parametrize("robot, strategy", [("3prrr", "gradient"), ("3rrr", "none"), ("prrr_2rrr", "gradient")])
+def test_setpoint_rates_match_finite_differences(robot, strategy):
+    h = 1e-6
+    for t in (0.05, 0.1537, 0.2609, 0.29, 0.45):  # 0.2609 s: the 3RRR's type-II crossing
+        pl = Planner(robot, paper_path(), strategy)
+        m = pl.setpoint(t - h)
+        c = pl.setpoint(t)
+        p = pl.setpoint(t + h)
+        assert c.valid
+        np.testing.assert_allclose(unwrap_diff(p.position, m.position) / (2 * h), c.velocity, atol=1e-6 + 1e-6 * np.abs(c.velocity).max())
+        np.testing.assert_allclose((p.velocity - m.velocity) / (2 * h), c.acceleration, atol=1e-3 + 1e-5 * np.abs(c.acceleration).max())
+
+
+def test_setpoint_state_closes_the_loops_and_satisfies_eq8():
+    r = load_robot("3prrr")
+    pl = Planner(r, paper_path(), "gradient")
+    for t in np.linspace(0.0, 0.6, 13):
+        sp = pl.setpoint(t)
+        np.testing.assert_allclose(D.constraints(r, sp.q), 0.0, atol=1e-12)
+        np.testing.assert_array_equal(sp.q[ACTUATOR_IDX], sp.position)
+        np.testing.assert_array_equal(sp.q[[9, 10, 11]], sp.pose)
+        th, be = sp.q[[1, 4, 7]], sp.q[[2, 5, 8]]
+        A, B = K.jacobian_matrices(r, sp.pose, th, be, sp.zeta)
+        np.testing.assert_allclose(A @ sp.pose_d, B @ sp.velocity, atol=1e-12)
+        # forward kinematics of the actuator setpoint returns the planned pose
+        X = K.forward_kinematics(r, th, sp.zeta, sp.pose + np.array([1e-3, -1e-3, 1e-3]))
+        np.testing.assert_allclose(X, sp.pose, atol=1e-10)
+
+
+def test_fixed_strategy_setpoints_and_locked_chains():
+    pl = Planner("prrr_2rrr", paper_path(), "fixed", strategy_params={"zeta": [0.05, 0.3, -0.3]})
+    sp = pl.setpoint(0.2)
+    np.testing.assert_array_equal(sp.position[3:], [0.05, 0.0, 0.0])
+    np.testing.assert_array_equal(sp.velocity[3:], 0.0)
+
+
+def test_unreachable_pose_holds_the_last_valid_setpoint():
+    far = PosePath([[0.0, 0.0, 0.0], [0.6, 0.0, 0.0]], [1.0])  # leaves the workspace on the way
+    pl = Planner("3rrr", far, "none")
+    good = pl.setpoint(0.0)
+    last = good
+    held = None
+    for t in np.linspace(0.0, 1.0, 101):
+        sp = pl.setpoint(t)
+        if not sp.valid:
+            held = sp
+            break
+        last = sp
+    assert held is not None, "the path was meant to leave the workspace"
+    np.testing.assert_array_equal(held.position, last.position)
+    assert np.all(held.velocity == 0.0) and np.all(held.acceleration == 0.0)
+    assert "unreachable" in held.error and pl.last_error == held.error
+    # no valid setpoint yet: the error is raised
+    with pytest.raises(UnreachablePoseError):
+        Planner("3rrr", PosePath([[0.6, 0.0, 0.0]], []), "none").setpoint(0.0)
+
+
+def test_planner_from_config_file():
+    params = load_planner_params(ROOT / "config" / "planner.yaml")
+    pl = Planner.from_params(params)
+    assert pl.robot.name == "3prrr" and pl.strategy_name == "gradient"
+    np.testing.assert_allclose(pl.path.poses, paper_path().poses, atol=1e-15)
+    np.testing.assert_array_equal(pl.path.holds, [0.0, 0.9])
+    q0, qd0 = pl.initial_state()
+    np.testing.assert_allclose(q0[[9, 10, 11]], paper_path().poses[0])
+    assert np.all(qd0 == 0.0)
+    pf = Planner.from_params({**params, "strategy": "fixed"})
+    np.testing.assert_array_equal(pf.setpoint(0.5).zeta, [0.1, -0.05, 0.02])
+    with pytest.raises(ConfigError, match="strategy"):
+        Planner.from_params({**params, "strategy": "magic"})
+    with pytest.raises(ConfigError, match="unknown"):
+        Planner.from_params({**params, "speed": 2.0})
