@@ -118,8 +118,10 @@ class RunSpec:
 
     def disturbance_at(self, t: float) -> tuple[float, float, float]:
         """Wrench [Fx, Fy, Mz] (N, N, N m) held over the control period that starts at ``t`` (s)."""
-        end = math.inf if self.disturbance_duration is None else self.disturbance_start + self.disturbance_duration
-        if self.disturbance_start <= t < end:
+        # compared in integer nanoseconds (ROS time), so 0.1 s + 0.2 s ends at 0.3 s exactly
+        t_ns, start_ns = _ns(t), _ns(self.disturbance_start)
+        end_ns = None if self.disturbance_duration is None else start_ns + _ns(self.disturbance_duration)
+        if start_ns <= t_ns and (end_ns is None or t_ns < end_ns):
             return tuple(float(w) for w in self.disturbance_wrench)
         return (0.0, 0.0, 0.0)
 
@@ -129,6 +131,10 @@ class RunSpec:
         d["fixed_zeta"] = list(self.fixed_zeta)
         d["name"] = self.name
         return d
+
+
+def _ns(t: float) -> int:
+    return int(round(t * 1e9))
 
 
 def _is_multiple(x: float, base: float) -> bool:

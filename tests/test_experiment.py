@@ -1,0 +1,131 @@
+"""The paper experiment (issue 5): summary keys, the 3RRR's singularity crossing and the
+redundant robot's margin, against the reference values of shared/paper-notes.md; the README
+section; and the ROS node set reproducing the ROS-free summary (test_ros_run_matches_core)."""
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from pkm_sim.errors import ConfigError
+from pkm_sim.experiment import RunSpec, run_matrix, select_runs
+from pkm_sim.experiment.readme import END, START, update_readme
+from pkm_sim.experiment.runs import run_core
+from pkm_sim.experiment.summary import NON_PHYSICS_KEYS, REQUIRED_KEYS, run_summary, write_summary
+from pkm_sim.robot import load_robot
+
+# Shortened runs: the move is 0.3 s; 0.32 s covers it and the crossing at 0.26 s.
+SHORT = 0.32
+
+
+@pytest.fixture(scope="module")
+def core_runs():
+    specs = [RunSpec("3rrr", "none", False, duration=SHORT),
+             RunSpec("3prrr", "gradient", False, duration=SHORT),
+             RunSpec("3prrr", "fixed", False, duration=0.3)]
+    out = {}
+    for s in specs:
+        rec = run_core(s, progress=None)
+        out[s.name] = (s, rec, run_summary(s, load_robot(s.configuration), rec))
+    return out
+
+
+def test_run_matrix_is_the_issue_matrix():
+    names = [r.name for r in run_matrix(planners=("fixed", "gradient", "optimized"))]
+    assert names[:2] == ["3rrr_none_noff", "3rrr_none_ff"]
+    assert len(names) == 2 + 3 * 3 * 2 and len(set(names)) == len(names)
+    assert {r.planner for r in run_matrix() if r.configuration == "3rrr"} == {"none"}
+    assert [r.name for r in select_runs(run_matrix(), "3prrr_grad*")] == ["3prrr_gradient_noff", "3prrr_gradient_ff"]
+    with pytest.raises(ConfigError, match="matches no run"):
+        select_runs(run_matrix(), "5rrr_*")
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(configuration="4rrr", planner="none"), "configuration"),
+    (dict(configuration="3rrr", planner="gradient"), "planner"),
+    (dict(configuration="3prrr", planner="none"), "planner"),
+    (dict(configuration="3prrr", planner="fixed", duration=-1.0), "duration"),
+    (dict(configuration="3prrr", planner="fixed", id_time_step=3e-4), "id_time_step"),
+    (dict(configuration="3prrr", planner="fixed", disturbance_duration=0.0), "disturbance_duration"),
+])
+def test_bad_run_specs_are_rejected(kw, match):
+    with pytest.raises(ConfigError, match=match):
+        RunSpec(feedforward=False, **kw)
+
+
+def test_disturbance_schedule():
+    s = RunSpec("3prrr", "fixed", False, disturbance_start=0.1, disturbance_duration=0.2)
+    assert s.disturbance_at(0.0) == (0.0, 0.0, 0.0)
+    assert s.disturbance_at(0.1) == (0.0, 0.0, 0.2)
+    assert s.disturbance_at(0.2999) == (0.0, 0.0, 0.2)
+    assert s.disturbance_at(0.3) == (0.0, 0.0, 0.0)
+    assert RunSpec("3prrr", "fixed", False).disturbance_at(1.19) == (0.0, 0.0, 0.2)  # default: whole run
+
+
+def test_summary_has_the_issue_keys(core_runs):
+    for spec, rec, s in core_runs.values():
+        assert set(REQUIRED_KEYS) <= set(s)
+        assert s["configuration"] == spec.configuration and s["planner"] == spec.planner
+        assert s["completed"] is True and s["bag"] is None and s["id_time_step_s"] == 1e-3
+        assert rec.t.size == spec.n_steps + 1 and rec.effort.shape == (spec.n_steps, 6)
+        assert np.all(rec.wrench == [0.0, 0.0, 0.2])  # the disturbance acted on every period
+        json.dumps(s, allow_nan=False)  # JSON-safe, no NaN
+
+
+def test_3rrr_crosses_the_type2_singularity_near_026s(core_runs):
+    _, rec, s = core_runs["3rrr_none_noff"]
+    # paper-notes: along the plan det(A)/(l3^3 h) goes from -1.39 and crosses 0 once, at 0.2609 s
+    assert rec.det_A_normalized[0] == pytest.approx(-1.39, abs=0.01)
+    assert s["t_type2_crossing_plan_s"] == pytest.approx(0.2609, abs=1e-3)
+    # the actual state crosses too (PID lag moves it a little)
+    assert 0.24 < s["t_type2_crossing_s"] < 0.28
+    assert s["min_type2_margin"] < 0.01 and 0.24 < s["t_min_type2_margin_s"] < 0.28
+    # paper-notes: inverse dynamics 398 N m on a 1 ms grid
+    assert s["peak_id_torque_Nm"] == pytest.approx(398.0, rel=0.01)
+    assert s["peak_force_N"] is None  # no active slider
+
+
+def test_3prrr_keeps_its_margin(core_runs):
+    _, _, fixed = core_runs["3prrr_fixed_noff"]
+    # paper-notes: zeta held at (0.10, -0.05, 0.02): |det A|/(l3^3 h) >= 1.06 along the plan,
+    # inverse dynamics peaks 1.43 N m and 8.8 N
+    assert fixed["min_type2_margin_plan"] >= 1.06
+    assert fixed["peak_id_torque_Nm"] == pytest.approx(1.43, abs=0.01)
+    assert fixed["peak_id_force_N"] == pytest.approx(8.8, abs=0.05)
+    _, rec, grad = core_runs["3prrr_gradient_noff"]
+    assert grad["min_type2_margin"] > 0.5  # far from the 3RRR's crossing
+    assert grad["t_type2_crossing_s"] is None
+    assert grad["peak_orientation_error_rad"] < 0.1 * core_runs["3rrr_none_noff"][2]["peak_orientation_error_rad"] + 0.05
+    assert np.ptp(rec.zeta_planned, axis=0).max() > 0.01  # the planner moved the sliders
+
+
+def test_summary_files_and_readme_section(core_runs, tmp_path):
+    specs = [v[0] for v in core_runs.values()]
+    entries = [v[2] for v in core_runs.values()]
+    jpath, mpath = write_summary(entries, specs, tmp_path / "results")
+    doc = json.loads(jpath.read_text())
+    assert [r["run"] for r in doc["runs"]] == [s.name for s in specs]
+    assert "| 3rrr | none |" in mpath.read_text()
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# title\n\nintro\n\n{START}\nold text 12345\n{END}\n\n## After\n")
+    update_readme(jpath, readme)
+    text = readme.read_text()
+    assert text.startswith("# title\n\nintro\n\n") and text.rstrip().endswith("## After")
+    assert "old text 12345" not in text and text.count(START) == 1 and text.count(END) == 1
+    r0 = doc["runs"][0]
+    assert f"{r0['peak_id_torque_Nm']:.3g} N m" in text  # the numbers come from the summary
+    update_readme(jpath, readme)
+    assert readme.read_text() == text  # idempotent
+
+
+def _assert_same_physics(a: dict, b: dict, tol: float = 1e-9) -> None:
+    for key, va in a.items():
+        if key in NON_PHYSICS_KEYS:
+            continue
+        vb = b[key]
+        if isinstance(va, bool) or va is None or isinstance(va, (str, list, dict)):
+            assert va == vb, key
+        elif isinstance(va, (int, float)):
+            assert math.isclose(va, vb, rel_tol=tol, abs_tol=tol), (key, va, vb)
