@@ -140,11 +140,15 @@ class ControllerConfig:
                    feedforward=bool(self.feedforward), control_period=self.control_period)
         return out
 
-    def with_params(self, params: Mapping[str, Any]) -> "ControllerConfig":
-        """A validated copy with the given flat (``rotary.p``) or nested parameters changed."""
-        flat = _flatten(params)
+    def with_params(self, params: Mapping[str, Any], ignore: tuple[str, ...] = ()) -> "ControllerConfig":
+        """A validated copy with the given flat (``rotary.p``) or nested parameters changed.
+
+        ``robot``, ``use_sim_time`` and the keys in ``ignore`` are skipped; other unknown keys raise.
+        """
+        skip = {"robot", "use_sim_time", *ignore}
+        flat = {k: v for k, v in _flatten(params).items() if k not in skip}
         valid = set(self.to_params())
-        unknown = set(flat) - valid - {"robot"}
+        unknown = set(flat) - valid
         if unknown:
             raise ValueError(f"unknown controller parameter(s) {sorted(unknown)}; valid: {sorted(valid)}")
         cfg = ControllerConfig(
@@ -153,8 +157,6 @@ class ControllerConfig:
             feedforward=self.feedforward, control_period=self.control_period,
         )
         for k, v in flat.items():
-            if k == "robot":
-                continue
             if "." in k:
                 t, g = k.split(".", 1)
                 if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
@@ -166,8 +168,9 @@ class ControllerConfig:
         return cfg
 
     @classmethod
-    def from_params(cls, params: Mapping[str, Any]) -> "ControllerConfig":
-        return cls().with_params(params)
+    def from_params(cls, params: Mapping[str, Any], ignore: tuple[str, ...] = ()) -> "ControllerConfig":
+        """Defaults (Table 3, 0.2 ms) overridden by ``params`` (see :meth:`with_params`)."""
+        return cls().with_params(params, ignore)
 
 
 def _flatten(params: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:

@@ -508,23 +508,34 @@ def _num(name: str, v: Any, lo: float, hi: float, unit: str, lo_open: bool = Fal
 class GradientFlow(RedundancyStrategy):
     """Paper eq. 22: zeta'' = k_phi grad phi(zeta, t) + Gamma(zeta, zeta'), active sliders only.
 
-    phi(zeta, t) is evaluated at the planned pose X(t) (see :func:`phi_terms`, unit-free), so
-    grad phi is in 1/m and the gain ``gain`` k_phi is in m^2/s^2.  Gamma (m/s^2) is
+    phi(zeta, t) (see :func:`phi_terms`, unit-free) is the mean of the fixed-pose phi at the
+    planned pose X(t) and, with ``preview_time`` tau > 0 (s), at X(t + tau): the paper lets phi
+    depend on t, and looking ahead lets the sliders start moving before the margin drops.
+    grad phi is in 1/m, so the gain ``gain`` k_phi is in m^2/s^2.  Gamma (m/s^2) is
 
-    * ``-damping * zeta'`` (damping c, 1/s): guarantees convergence to a maximiser;
+    * ``-damping * zeta'`` (damping c, 1/s): convergence to a maximiser;
     * end-of-stroke springs and dampers: within ``stroke_margin`` (m) of either end,
       ``-stroke_stiffness * penetration - stroke_damping * zeta'`` (1/s^2, 1/s);
 
-    and ``max_acceleration`` (m/s^2, 0 = none) bounds each slider's non-damping acceleration
-    (k_phi grad phi + spring), which bounds the carriage forces near type-I limits where the
-    gradient is steep.  A hard stop at the stroke ends (zeta clipped, zeta' = 0) is a last
-    resort; :attr:`stroke_hits` counts it.
+    ``max_acceleration`` (m/s^2, 0 = none) bounds |zeta''| per slider (so the carriage forces
+    stay bounded), with a braking governor that, once the deceleration needed to stop half-way
+    into the end zone exceeds half that bound, applies it, so a bounded acceleration cannot carry
+    a carriage into the hard stop.  A hard stop (zeta clipped, zeta' = 0) is the last resort;
+    :attr:`stroke_hits` counts it, :attr:`governor_steps` the braking steps.
+
+    Defaults (tuned on the paper path, branches +1): ``log_det`` (a barrier: the flow cannot
+    cross det A = 0, which the plain ``det`` measure does on the PRRR+2RRR), gain 5 m^2/s^2,
+    damping 30 1/s, preview 0.15 s, |zeta''| <= 80 m/s^2.  min |det A|/(l3^3 h) along the path:
+    3PRRR 1.23, 2PRRR+RRR 1.24 (fixed zeta = (0.1, -0.05, 0.02) m: 1.06), PRRR+2RRR 0.31 (the
+    best attainable on the det < 0 side at the end pose is about 0.36); zeta = 0 crosses 0 at
+    t = 0.261 s.  Without the preview and the bound the maximiser jumps across the stroke during
+    the fast move (paper-notes) and the carriages are driven at several hundred m/s^2.
 
     Integration: fixed step ``step`` (s) on the grid t0 + k step, velocity Verlet with the
-    (linear) damping treated by the trapezoidal rule, one phi-gradient per step; between grid
-    points (zeta, zeta', zeta'') come from the quintic Hermite interpolant of the grid values,
-    so positions, velocities and accelerations are consistent and the result depends only on
-    the parameters, not on when it is sampled.  ``gradient``: ``analytic`` (default) or
+    (linear) damping treated by the trapezoidal rule, one phi-gradient per pose per step; between
+    grid points (zeta, zeta', zeta'') come from the quintic Hermite interpolant of the grid values,
+    so positions, velocities and accelerations are consistent and the result depends only on the
+    parameters, not on when it is sampled.  ``gradient``: ``analytic`` (default) or
     ``central_difference`` (step ``fd_step`` m; required for measure ``sigma``).
 
     ``initial_zeta`` (m) is the start position (locked chains 0); with ``settle_time`` > 0 (s) the

@@ -152,13 +152,16 @@ class Planner:
 
     # --- parameters -----------------------------------------------------------
     @classmethod
-    def from_params(cls, params: Mapping[str, Any], robot: RobotDescription | str | None = None) -> "Planner":
+    def from_params(cls, params: Mapping[str, Any], robot: RobotDescription | str | None = None,
+                    ignore: Sequence[str] = ()) -> "Planner":
         """Build from flat (``path.poses``) or nested parameters as in ``config/planner.yaml``.
 
         Keys: ``robot``, ``branches`` (empty = the robot's default), ``path.poses`` (flat
         [x0 y0 alpha0 x1 ...], m and rad), ``path.durations`` (s), ``path.holds`` (s),
         ``path.start_time`` (s), ``strategy`` (a registered name), and ``<strategy>.<param>``
-        for the strategy's parameters (only the selected strategy's are used).
+        for the strategy's parameters (only the selected strategy's are used).  Keys in ``ignore``
+        (and ``use_sim_time``) are skipped, e.g. a node's own publishing parameters; any other
+        unknown key is a ConfigError.
         """
         flat = _flatten(params)
         rb = robot if robot is not None else flat.pop("robot", None)
@@ -175,8 +178,8 @@ class Planner:
         if branches is not None and len(branches) == 0:
             branches = None
         known_prefixes = tuple(f"{n}." for n in strategy_names()) + ("path.",)
-        unknown = [k for k in flat if not k.startswith(known_prefixes)
-                   and k not in ("strategy", "branches", "publish_period", "frame_id")]
+        skip = {"strategy", "branches", "use_sim_time", *ignore}
+        unknown = [k for k in flat if not k.startswith(known_prefixes) and k not in skip]
         if unknown:
             raise ConfigError(f"planner parameters: unknown key(s) {sorted(unknown)}")
         return cls(rb, path, name, branches, sp)
