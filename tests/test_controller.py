@@ -142,3 +142,35 @@ def test_bad_measurements_rejected():
         c.step(Z6, Z6, np.array([0, 0, np.nan, 0, 0, 0]), Z6)
     with pytest.raises(ValueError, match="setpoint_velocity"):
         c.step(Z6, np.zeros(5), Z6, Z6)
+
+
+def closed_loop_robot(dt, rotary, T=0.3):
+    """The controller on the project's simulator: 3PRRR, paper path, fixed zeta, 0.2 N m on the platform."""
+    from pkm_control import ActuatorGains
+    from pkm_sim.simulator import Simulator
+
+    r = load_robot("3prrr")
+    pl = Planner(r, paper_path(), "fixed", strategy_params={"zeta": [0.1, -0.05, 0.02]})
+    c = Controller(r, ControllerConfig(rotary=ActuatorGains(**rotary.to_dict()), control_period=dt))
+    sim = Simulator(r, dt=dt)
+    sp = pl.setpoint(0.0)
+    s = sim.reset(sp.pose, sp.zeta, pl.branches)
+    peak_u, peak_e = 0.0, 0.0
+    for k in range(int(round(T / dt))):
+        sp = pl.setpoint(k * dt)
+        u = c.step_setpoint(sp, s.actuator_position, s.actuator_velocity)
+        peak_u = max(peak_u, float(np.abs(u[:3]).max()))
+        s = sim.step(u, (0.0, 0.0, 0.2))
+        peak_e = max(peak_e, float(np.abs(wrap_angle(pl.setpoint(s.t).position[:3] - s.actuator_position[:3])).max()))
+    return peak_u, peak_e
+
+
+def test_robot_closed_loop_sampling_stability():
+    from pkm_control.controller import TABLE3_ROTARY
+
+    u5, e5 = closed_loop_robot(2e-4, TABLE3_ROTARY, T=0.15)
+    assert u5 < 5.0 and e5 < 0.02  # Table 3 at 5 kHz: a few N m, errors of a few mrad
+    u1, e1 = closed_loop_robot(1e-3, TABLE3_ROTARY)
+    assert u1 >= 99.9  # Table 3 sampled at 1 kHz: grows until the 100 N m clamp
+    ur, er = closed_loop_robot(1e-3, STABLE_1KHZ_GAINS["rotary"])
+    assert ur < 5.0 and er < 0.02  # the reduced gains are stable at 1 kHz
