@@ -10,7 +10,7 @@ velocity and acceleration loop constraints (eq. 7-8 and their time derivative), 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
