@@ -10,7 +10,7 @@ float64 det_a_normalized       # det(A) / (l3^3 h), signed, unit-free (A of eq. 
 float64 type2_margin           # unit-free type-II margin (|det_a_normalized| or sigma_min of normalised A, see type2_measure)
 string type2_measure           # "det" or "sigma": which measure type2_margin is
 float64 type1_indicator        # min_i |sin(beta_i - theta_i)|, unit-free; 0 at a type-I singularity
-float64[] singular_values_j    # singular values of J = A^-1 B over the moving actuators, descending; mixed units (m/rad, rad/m, ...); inf if A is singular
+float64[] singular_values_j    # singular values of J = A^-1 B over the moving actuators, descending; mixed units (m/rad, rad/m, ...); empty if A is singular
 uint8 classification           # CLASS_REGULAR, CLASS_NEAR_TYPE_1 or CLASS_NEAR_TYPE_2
 float64 type2_threshold        # unit-free threshold used for CLASS_NEAR_TYPE_2
 float64 type1_threshold        # unit-free threshold used for CLASS_NEAR_TYPE_1

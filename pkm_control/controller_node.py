@@ -1,0 +1,309 @@
+"""The controller node: a thin rclpy adapter over :class:`pkm_control.Controller`.
+
+    ros2 run redundant_pkm controller --ros-args --params-file config/controller.yaml
+    pkm-controller --ros-args -p feedforward:=true            # in the venv
+
+Subscribes to ``joint_states`` (the simulator's measured state) and ``pkm/setpoints``
+(the planner's ActuatorSetpoints).  For every state stamped t it waits until it holds
+the setpoint stamped t (pairing by stamp: the order in which DDS delivers the two
+cannot change the result), runs one PID step and publishes
+
+* ``pkm/actuator_efforts``: sensor_msgs/JointState with the 6 actuator names
+  (:data:`pkm_sim.ACTUATOR_NAMES`) and ``effort`` in N m / N, stamped t;
+* ``pkm/controller_state``: pkm_msgs/ControllerState (setpoint, measured, error, p/i/d
+  and feed-forward terms, output, saturated), stamped t.
+
+A state seen twice (the simulator re-publishes after an effort timeout) is answered
+with the same efforts again, without another PID step.  A state older than the last
+one answered means the simulation was reset: the PID restarts.
+
+Gains change at run time through ROS parameters (``rotary.p``, ``linear.d``, ...,
+``feedforward``, ``antiwindup``, ``derivative_source``); they are validated by the core
+(an invalid value is rejected with the reason) and apply from the next step.
+"""
+from __future__ import annotations
+
+import math
+import threading
+from typing import Any, Sequence
+
+import numpy as np
+
+from rcl_interfaces.msg import ParameterType
+from sensor_msgs.msg import JointState
+
+from pkm_msgs.msg import ActuatorSetpoints, ControllerState
+
+from pkm_sim.robot import ACTUATOR_NAMES, JOINT_NAMES, load_robot
+from pkm_sim.ros_common import (TOPICS, HotNode, ParamSpec, control_qos, darray, declare_parameters,
+                                diagnostic_array, parameters_result, period_ns, run_node_main, set_stamp,
+                                stamp_ns, status_qos)
+
+from .controller import ANTIWINDUP_STRATEGIES, DERIVATIVE_SOURCES, Controller, ControllerConfig
+
+__all__ = ["ControllerNode", "CONTROLLER_PARAMETERS", "main"]
+
+_GAIN_DOC = {
+    "p": ("N m/rad", "N/m", "proportional gain"),
+    "i": ("N m/(rad s)", "N/(m s)", "integral gain"),
+    "d": ("N m s/rad", "N s/m", "derivative gain"),
+    "i_clamp_min": ("N m", "N", "lower bound of the integral term"),
+    "i_clamp_max": ("N m", "N", "upper bound of the integral term"),
+    "u_clamp_min": ("N m", "N", "lower bound of the PID command (the total is also clamped to the robot's limits)"),
+    "u_clamp_max": ("N m", "N", "upper bound of the PID command"),
+    "tracking_time_constant": ("s", "s", "back-calculation anti-windup time constant (0 = sqrt(d / i))"),
+    "derivative_filter_time_constant": ("s", "s", "first-order filter on the derivative term (0 = none)"),
+}
+
+
+def _controller_specs() -> tuple[ParamSpec, ...]:
+    d = ControllerConfig()
+    specs = [
+        ParamSpec("robot", "3prrr", "robot description: a bundled name (config/robots/<name>.yaml) or a YAML path"),
+        ParamSpec("control_period", d.control_period, "s, PID sampling period = the simulator's control period "
+                  "(Table 3 gains need <= 0.5 ms); a whole number of ns", lo=1e-6, hi=0.1),
+        ParamSpec("feedforward", bool(d.feedforward), "add the inverse dynamics of the planned (q, qd, qdd) "
+                  "(no external wrench)", dynamic=True),
+        ParamSpec("antiwindup", d.antiwindup, "anti-windup strategy", choices=tuple(ANTIWINDUP_STRATEGIES),
+                  dynamic=True),
+        ParamSpec("derivative_source", d.derivative_source, "velocity: D on (setpoint - measured) velocity; "
+                  "difference: on (e_k - e_k-1) / dt", choices=tuple(DERIVATIVE_SOURCES), dynamic=True),
+        ParamSpec("qos_depth", 100, "keep-last depth of the published topics", lo=1, hi=100000),
+        ParamSpec("state_decimation", 1, "publish pkm/controller_state every N steps", lo=1, hi=1000000, dynamic=True),
+    ]
+    for kind, g in (("rotary", d.rotary), ("linear", d.linear)):
+        for key, (ur, ul, what) in _GAIN_DOC.items():
+            unit = ur if kind == "rotary" else ul
+            who = "theta_1..3" if kind == "rotary" else "zeta_1..3"
+            clamp = key.endswith(("_min", "_max"))
+            specs.append(ParamSpec(f"{kind}.{key}", float(getattr(g, key)), f"{unit}, {what} ({who})",
+                                   lo=None if clamp else 0.0, hi=None if clamp else 1e9, dynamic=True,
+                                   finite=not clamp))
+    return tuple(specs)
+
+
+#: Parameters of the controller node (defaults = config/controller.yaml).
+CONTROLLER_PARAMETERS: tuple[ParamSpec, ...] = _controller_specs()
+_NODE_ONLY = ("qos_depth", "state_decimation")
+
+#: Index in the 9 joint_states joints (q order) of each actuator (eq. 8 order).
+_JOINT_OF_ACTUATOR = np.array([JOINT_NAMES.index(n) for n in ACTUATOR_NAMES])
+
+
+class ControllerNode(HotNode):
+    """The controller node (see the module docstring)."""
+
+    def __init__(self, *, fast_path: bool = False, node_name: str = "controller", **kwargs: Any) -> None:
+        super().__init__(node_name, fast_path=fast_path, **kwargs)
+        self._lock = threading.RLock()
+        p = declare_parameters(self, CONTROLLER_PARAMETERS)
+        self._specs = {s.name: s for s in CONTROLLER_PARAMETERS}
+        self.p = p
+        period_ns("control_period", p["control_period"])
+        self.robot = load_robot(p["robot"])
+        cfg = ControllerConfig.from_params({k: v for k, v in p.items() if k not in _NODE_ONLY})
+        self.controller = Controller(self.robot, cfg)
+        depth = p["qos_depth"]
+        self.pub_efforts = self.create_publisher(JointState, TOPICS["efforts"], control_qos(depth))
+        self.pub_state = self.create_publisher(ControllerState, TOPICS["controller_state"], control_qos(depth))
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        self.pub_diag = self.create_publisher(DiagnosticArray, TOPICS["diagnostics"], status_qos())
+        self.hot_subscription(JointState, TOPICS["joint_states"], self._on_state, control_qos(50))
+        self.hot_subscription(ActuatorSetpoints, TOPICS["setpoints"], self._on_setpoint, control_qos(200))
+        self.add_on_set_parameters_callback(self._on_parameters)
+
+        self._states: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._setpoints: dict[int, ActuatorSetpoints] = {}
+        self._last: int | None = None  # stamp (ns) of the last state answered
+        self._last_msgs: tuple[JointState, ControllerState | None] | None = None
+        self._joint_map: dict[tuple[str, ...], np.ndarray | None] = {}
+        self._sp_map: dict[tuple[str, ...], np.ndarray | None] = {}
+        self._m_eff = JointState()
+        self._m_eff.name = list(ACTUATOR_NAMES)
+        self.steps = 0
+        self.get_logger().info(
+            f"{self.robot.name}: PID every {cfg.control_period:g} s, antiwindup {cfg.antiwindup}, "
+            f"feed-forward {'on' if cfg.feedforward else 'off'}; rotary p/i/d {cfg.rotary.p}/{cfg.rotary.i}/"
+            f"{cfg.rotary.d}, linear {cfg.linear.p}/{cfg.linear.i}/{cfg.linear.d}")
+
+    # ------------------------------------------------------------------ messages in
+    def _map(self, cache: dict, names: Sequence[str], where: str, n_default: int) -> np.ndarray | None:
+        key = tuple(names)
+        if key in cache:
+            return cache[key]
+        idx = None
+        if where == "joint_states":
+            if all(n in names for n in ACTUATOR_NAMES):
+                idx = np.array([list(names).index(n) for n in ACTUATOR_NAMES])
+            elif not names:
+                idx = _JOINT_OF_ACTUATOR
+        else:
+            if all(n in names for n in ACTUATOR_NAMES):
+                idx = np.array([list(names).index(n) for n in ACTUATOR_NAMES])
+            elif not names:
+                idx = np.arange(6)
+        if idx is None:
+            self.get_logger().error(f"{where}: names {list(names)} lack actuator(s) of {list(ACTUATOR_NAMES)}; "
+                                    "messages with these names are ignored")
+        cache[key] = idx
+        return idx
+
+    def _on_state(self, msg: JointState) -> None:
+        s = stamp_ns(msg.header.stamp)
+        with self._lock:
+            if self._last is not None:
+                if s == self._last:
+                    if self._last_msgs is not None:  # re-published state: same answer, no second PID step
+                        self.pub_efforts.publish(self._last_msgs[0])
+                    return
+                if s < self._last:
+                    self._restart(s)
+            idx = self._map(self._joint_map, msg.name, "joint_states", 9)
+            if idx is None:
+                return
+            pos = np.frombuffer(msg.position, dtype=float)
+            vel = np.frombuffer(msg.velocity, dtype=float)
+            if pos.shape[0] <= idx.max() or vel.shape[0] <= idx.max():
+                self.get_logger().warning("joint_states without positions/velocities ignored",
+                                          throttle_duration_sec=2.0)
+                return
+            xm, vm = pos[idx], vel[idx]
+            if not math.isfinite(float(xm.sum() + vm.sum())):
+                self.get_logger().warning(f"joint_states at {s * 1e-9:.6f} s has non-finite values: ignored",
+                                          throttle_duration_sec=2.0)
+                return
+            self._states[s] = (xm, vm)
+            if len(self._states) > 1000:  # no setpoints are coming for old states
+                for k in sorted(self._states)[:500]:
+                    del self._states[k]
+            if s in self._setpoints:
+                self._answer(s)
+
+    def _on_setpoint(self, msg: ActuatorSetpoints) -> None:
+        s = stamp_ns(msg.header.stamp)
+        with self._lock:
+            if self._last is not None and s <= self._last and s not in self._states:
+                # an old setpoint (re-sent after a restart, or from before a reset); keep only
+                # what can still be used: after a reset the states start again from 0
+                if len(self._setpoints) > 2000:
+                    return
+            self._setpoints[s] = msg
+            if len(self._setpoints) > 4000:
+                for k in sorted(self._setpoints)[:2000]:
+                    del self._setpoints[k]
+            if s in self._states:
+                self._answer(s)
+
+    def _restart(self, s: int) -> None:
+        self.controller.reset()
+        self._states.clear()
+        self._setpoints = {k: v for k, v in self._setpoints.items() if k >= s}
+        self._last = None
+        self._last_msgs = None
+        self._publish_diag(0, f"time jumped back to {s * 1e-9:.6f} s (simulation reset): PID restarted", s)
+
+    # ------------------------------------------------------------------ one step
+    def _answer(self, s: int) -> None:
+        xm, vm = self._states.pop(s)
+        sp = self._setpoints.pop(s)
+        idx = self._map(self._sp_map, sp.name, "setpoints", 6)
+        if idx is None:
+            return
+        xs = np.frombuffer(sp.position, dtype=float)
+        vs = np.frombuffer(sp.velocity, dtype=float)
+        if xs.shape[0] != len(idx) or vs.shape[0] != len(idx):
+            self.get_logger().warning("setpoint with missing positions/velocities ignored", throttle_duration_sec=2.0)
+            return
+        xs, vs = xs[idx], vs[idx]
+        q = np.frombuffer(sp.q, dtype=float) if len(sp.q) == 12 else None
+        qd = np.frombuffer(sp.qd, dtype=float) if len(sp.qd) == 12 else None
+        qdd = np.frombuffer(sp.qdd, dtype=float) if len(sp.qdd) == 12 else None
+        ctl = self.controller
+        try:
+            if ctl.config.feedforward and q is None:
+                raise ValueError("the setpoint carries no q, qd, qdd: feed-forward needs them")
+            out = ctl.step(xs, vs, xm, vm, q, qd, qdd)
+        except ValueError as exc:
+            self.get_logger().error(f"no effort for t = {s * 1e-9:.6f} s: {exc}", throttle_duration_sec=2.0)
+            return
+        if not math.isfinite(float(out.sum())):  # never send NaN
+            self.get_logger().error(f"non-finite efforts at t = {s * 1e-9:.6f} s: sending zeros",
+                                    throttle_duration_sec=2.0)
+            out = np.zeros(6)
+        m = JointState()
+        m.name = self._m_eff.name
+        set_stamp(m.header.stamp, s)
+        m.effort = darray(out)
+        self.pub_efforts.publish(m)
+        cs = None
+        self.steps += 1
+        if self.steps % self.p["state_decimation"] == 0 or self.p["state_decimation"] == 1:
+            cs = self._controller_state(s, sp, out)
+            self.pub_state.publish(cs)
+        self._last = s
+        self._last_msgs = (m, cs)
+        # setpoints older than this state can never be used (states arrive in order)
+        if len(self._setpoints) > 64:
+            for k in [k for k in self._setpoints if k < s]:
+                del self._setpoints[k]
+
+    def _controller_state(self, s: int, sp: ActuatorSetpoints, out: np.ndarray) -> ControllerState:
+        dg = self.controller.diagnostics
+        cs = ControllerState()
+        set_stamp(cs.header.stamp, s)
+        cs.setpoint_stamp = sp.header.stamp
+        cs.setpoint_status = sp.status
+        cs.name = self._m_eff.name
+        cs.setpoint = darray(dg.setpoint)
+        cs.measured = darray(dg.measured)
+        cs.error = darray(dg.error)
+        cs.p_term = darray(dg.p_term)
+        cs.i_term = darray(dg.i_term)
+        cs.d_term = darray(dg.d_term)
+        cs.feedforward = darray(dg.ff_term)
+        cs.output = darray(out)
+        cs.saturated = [bool(v) for v in dg.saturated]
+        cs.feedforward_ok = bool(dg.feedforward_ok)
+        return cs
+
+    def _publish_diag(self, level: int, message: str, s: int | None = None) -> None:
+        (self.get_logger().info, self.get_logger().warning, self.get_logger().error)[level](message)
+        self.pub_diag.publish(diagnostic_array(self, level, message, {"steps": self.steps}, s))
+
+    # ------------------------------------------------------------------ parameters
+    def _on_parameters(self, params: list) -> Any:
+        changes: dict[str, Any] = {}
+        for prm in params:
+            spec = self._specs.get(prm.name)
+            if spec is None:
+                return parameters_result(f"unknown parameter {prm.name!r}")
+            if not spec.dynamic:
+                return parameters_result(f"parameter {prm.name!r} cannot change at run time")
+            v = prm.value
+            if prm.type_ == prm.Type.INTEGER and isinstance(spec.default, float):
+                v = float(v)
+            changes[prm.name] = v
+        core = {k: v for k, v in changes.items() if k not in _NODE_ONLY}
+        with self._lock:
+            if "state_decimation" in changes and not (isinstance(changes["state_decimation"], int)
+                                                      and changes["state_decimation"] >= 1):
+                return parameters_result(f"parameter 'state_decimation' has value {changes['state_decimation']!r}; "
+                                         "valid: an integer >= 1")
+            if core:
+                try:
+                    self.controller.set_parameters(core)  # validated now, applied at the next step
+                except ValueError as exc:
+                    return parameters_result(str(exc))
+            self.p.update(changes)
+        self.get_logger().info(f"parameters changed (from the next step): {changes}")
+        return parameters_result(None)
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Console entry point (``pkm-controller``, ``ros2 run redundant_pkm controller``)."""
+    return run_node_main(lambda fast_path: ControllerNode(fast_path=fast_path), args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

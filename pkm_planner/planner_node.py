@@ -1,0 +1,339 @@
+"""The planner node: a thin rclpy adapter over :class:`pkm_planner.Planner`.
+
+    ros2 run redundant_pkm planner --ros-args --params-file config/planner.yaml
+    pkm-planner --ros-args -p strategy:=fixed                 # in the venv
+
+On ``/clock`` (the simulator's sim time t_k) it publishes the setpoints of the control
+grid t = k * control_period up to ``lookahead_steps`` periods ahead of t_k (the plan is
+open loop in time, so publishing ahead changes nothing but lets the controller find
+the setpoint of t_k waiting when the state of t_k arrives):
+
+* ``pkm/setpoints``: pkm_msgs/ActuatorSetpoints (actuator order, position, velocity,
+  acceleration, and the planned q, qd, qdd for the feed-forward), stamped with the time
+  it is for;
+* ``pkm/planned_pose``: geometry_msgs/PoseStamped of the planned end-effector pose.
+
+A repeated clock (the simulator re-publishes after an effort timeout) re-sends the
+setpoints from t_k on, so a restarted controller finds them; a clock that goes back
+(a reset) restarts the plan.  An unreachable planned pose is reported on the log and
+``/diagnostics`` and the last valid setpoint is held (status ``STATUS_HOLDING``).
+
+Parameters: the core's (``robot``, ``branches``, ``path.*``, ``strategy``,
+``<strategy>.*``, see ``config/planner.yaml``) and the node's (``control_period``,
+``lookahead_steps``, ``frame_id``, ``qos_depth``).  The core's parameters may be changed
+while running: a change is validated at once (a plan that leaves the workspace is
+rejected with the reason) and takes effect at the next reset of the simulation.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import threading
+from typing import Any, Sequence
+
+import numpy as np
+
+from geometry_msgs.msg import PoseStamped
+from rcl_interfaces.msg import ParameterType
+from rosgraph_msgs.msg import Clock
+
+from pkm_msgs.msg import ActuatorSetpoints
+
+from pkm_sim import kinematics as kin
+from pkm_sim.errors import ConfigError, SingularConfigurationError, UnreachablePoseError
+from pkm_sim.robot import ACTUATOR_NAMES, load_robot
+from pkm_sim.ros_common import (TOPICS, HotNode, ParamSpec, check_parameter, control_qos, darray,
+                                declare_parameters, diagnostic_array, parameters_result, period_ns, run_node_main,
+                                set_stamp, stamp_ns, status_qos)
+
+from .redundancy import GradientFlow, strategy_names
+from .setpoints import Planner
+from .trajectory import paper_path
+
+__all__ = ["PlannerNode", "planner_parameters", "main", "unreachable_reason"]
+
+_DA = ParameterType.PARAMETER_DOUBLE_ARRAY
+_IA = ParameterType.PARAMETER_INTEGER_ARRAY
+
+_GRADIENT_DOC = {
+    "measure": "type-II margin in phi: det = |det A|/(l3^3 h), log_det = its log (a barrier), sigma = sigma_min of "
+               "normalised A (unit-free)",
+    "margin_target": "unit-free; > 0: the margin term acts only while the margin is below it (not with log_det)",
+    "weight_type2": "unit-free weight of the margin term of phi",
+    "weight_type1": "unit-free weight of the reach penalty (legs near stretched/folded)",
+    "type1_threshold": "unit-free |sin(beta_i - theta_i)| below which the type-I factor and penalty act",
+    "gain": "m^2/s^2, k_phi in zeta'' = k_phi grad phi + Gamma (eq. 22)",
+    "damping": "1/s, Gamma damping -c zeta'",
+    "stroke_margin": "m, width of the end-of-stroke zone at each end",
+    "stroke_stiffness": "1/s^2, spring in the end-of-stroke zone",
+    "stroke_damping": "1/s, damper in the end-of-stroke zone",
+    "max_acceleration": "m/s^2, bound on |zeta''| (0 = none)",
+    "step": "s, fixed integration step of eq. 22",
+    "gradient": "analytic or central_difference",
+    "fd_step": "m, central-difference step",
+    "initial_zeta": "m, slider start positions (the simulator should start there)",
+    "settle_time": "s, > 0: first run the flow at the frozen start pose and start where it settles",
+    "preview_time": "s, phi also looks at the planned pose this far ahead",
+}
+
+
+def planner_parameters() -> tuple[ParamSpec, ...]:
+    """Parameters of the planner node (defaults = config/planner.yaml)."""
+    pp = paper_path().to_params()
+    specs = [
+        ParamSpec("robot", "3prrr", "robot description: a bundled name (config/robots/<name>.yaml) or a YAML path",
+                  dynamic=True),
+        ParamSpec("branches", [1, 1, 1], "IK working mode per chain (+1/-1); [] = the robot's default", lo=-1, hi=1,
+                  ptype=_IA, dynamic=True),
+        ParamSpec("path.poses", pp["poses"], "flat [x0 y0 alpha0 x1 y1 alpha1 ...] (m, m, rad): the poses of the "
+                  "pick-and-place path", ptype=_DA, dynamic=True),
+        ParamSpec("path.durations", pp["durations"], "s, one per move (rest-to-rest quintic, straight line in "
+                  "(x, y, alpha))", ptype=_DA, dynamic=True),
+        ParamSpec("path.holds", pp["holds"], "s, rest at each pose before the next move (the last: final hold)",
+                  ptype=_DA, dynamic=True),
+        ParamSpec("path.start_time", pp["start_time"], "s of sim time at which the path starts", lo=0.0, hi=1e9,
+                  dynamic=True),
+        ParamSpec("strategy", "gradient", "redundancy strategy for zeta(t)", choices=tuple(strategy_names()),
+                  dynamic=True),
+        ParamSpec("fixed.zeta", [0.100, -0.050, 0.020], "m, slider positions held by strategy 'fixed' "
+                  "(locked chains ignored)", length=3, dynamic=True),
+        ParamSpec("control_period", 0.0002, "s, the simulator's control period: setpoints are published on the "
+                  "grid k * control_period; a whole number of ns", lo=1e-6, hi=0.1),
+        ParamSpec("lookahead_steps", 20, "setpoints published ahead of the clock, in control periods", lo=0,
+                  hi=10000),
+        ParamSpec("frame_id", "world", "frame of the planned pose"),
+        ParamSpec("qos_depth", 200, "keep-last depth of the published topics (>= lookahead_steps)", lo=1, hi=100000),
+    ]
+    for k, v in GradientFlow.DEFAULTS.items():
+        if isinstance(v, tuple):
+            v = [float(x) for x in v]
+        specs.append(ParamSpec(f"gradient.{k}", v, _GRADIENT_DOC.get(k, "see pkm_planner.redundancy.GradientFlow"),
+                               choices=(("det", "log_det", "sigma") if k == "measure" else
+                                        ("analytic", "central_difference") if k == "gradient" else None),
+                               length=3 if k == "initial_zeta" else None, dynamic=True))
+    try:
+        from .optimized import OptimizerOptions
+
+        for f in dataclasses.fields(OptimizerOptions):
+            doc = "see pkm_planner.optimized.OptimizerOptions (SI units)"
+            specs.append(ParamSpec(f"optimized.{f.name}", f.default, doc, dynamic=True))
+        specs.append(ParamSpec("optimized.start_zeta", None, "m, (3,) start of the optimised profile; unset/[]: "
+                               "optimised too", ptype=_DA, dynamic=True))
+        specs.append(ParamSpec("optimized.cache_dir", "default", "profile cache: 'default', '' (none) or a folder",
+                               dynamic=True))
+    except ImportError:  # the optional strategy module is absent
+        pass
+    return tuple(specs)
+
+
+_NODE_ONLY = ("control_period", "lookahead_steps", "frame_id", "qos_depth")
+
+
+def _core_params(p: dict[str, Any]) -> dict[str, Any]:
+    out = {k: v for k, v in p.items() if k not in _NODE_ONLY}
+    if out.get("branches") is not None and len(out["branches"]) == 0:
+        out["branches"] = None
+    return out
+
+
+def unreachable_reason(planner: Planner, samples_per_move: int = 25, zeta_samples: int = 33) -> str | None:
+    """Why the planned path leaves the workspace (None if every sampled pose is reachable).
+
+    Poses are sampled along every move (straight lines in (x, y, alpha)).  With strategy
+    ``none`` or ``fixed`` the chains use that zeta; otherwise a chain passes if some slider
+    position within its stroke reaches the pose (the chains are independent given the pose).
+    """
+    robot = planner.robot
+    path = planner.path
+    P = path.poses
+    poses = [P[0]]
+    for k in range(P.shape[0] - 1):
+        s = np.linspace(0.0, 1.0, samples_per_move)[1:]
+        poses.extend(P[k] + si * (P[k + 1] - P[k]) for si in s)
+    X = np.array(poses)  # (N, 3)
+    strat = planner.strategy
+    if planner.strategy_name in ("none", "fixed"):
+        zs = np.asarray(getattr(strat, "zeta", np.zeros(3)), dtype=float)[None, :]  # (1, 3)
+    else:
+        lim = robot.zeta_limits
+        zs = np.stack([np.linspace(lim[i, 0], lim[i, 1], zeta_samples) for i in range(3)], axis=1)  # (Z, 3)
+    ok_any = np.zeros((X.shape[0], 3), dtype=bool)
+    for z in zs:
+        rho = kin.rho(robot, X, np.broadcast_to(z, X.shape), check_stroke=False)  # (N, 3, 2)
+        e1, e2, e3 = kin.ik_coefficients(robot, rho)
+        ok_any |= (e1 * e1 + e2 * e2 - e3 * e3) >= 0.0
+    bad = ~ok_any
+    if not bad.any():
+        return None
+    n, i = np.argwhere(bad)[0]
+    x = X[n]
+    how = "with zeta = " + str(zs[0].tolist()) + " m" if zs.shape[0] == 1 else "at any slider position in its stroke"
+    return (f"the planned pose (x = {x[0]:.4f} m, y = {x[1]:.4f} m, alpha = {x[2]:.4f} rad) is unreachable for chain "
+            f"{i + 1} {how} ({int(bad.any(axis=1).sum())} of {X.shape[0]} sampled poses of the path are)")
+
+
+class PlannerNode(HotNode):
+    """The planner node (see the module docstring)."""
+
+    def __init__(self, *, fast_path: bool = False, node_name: str = "planner", **kwargs: Any) -> None:
+        super().__init__(node_name, fast_path=fast_path, **kwargs)
+        self._lock = threading.RLock()
+        specs = planner_parameters()
+        self._specs = {s.name: s for s in specs}
+        p = declare_parameters(self, specs)
+        self.p = p
+        self.dt_ns = period_ns("control_period", p["control_period"])
+        self.planner = Planner.from_params(_core_params(p))
+        depth = max(p["qos_depth"], p["lookahead_steps"] + 10)
+        self.pub_sp = self.create_publisher(ActuatorSetpoints, TOPICS["setpoints"], control_qos(depth))
+        self.pub_pose = self.create_publisher(PoseStamped, TOPICS["planned_pose"], control_qos(depth))
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        self.pub_diag = self.create_publisher(DiagnosticArray, TOPICS["diagnostics"], status_qos())
+        self.hot_subscription(Clock, TOPICS["clock"], self._on_clock, control_qos(50))
+        self.add_on_set_parameters_callback(self._on_parameters)
+        self._pending: Planner | None = None
+        self._last_clock: int | None = None
+        self._next_k: int | None = None
+        self._cache: dict[int, tuple[ActuatorSetpoints, PoseStamped]] = {}
+        self._holding = False
+        self._no_plan_reported = False
+        self.published = 0
+        why = unreachable_reason(self.planner)
+        if why:
+            self._diag(2, f"the configured path leaves the workspace: {why}; the last valid setpoint will be held")
+        self.get_logger().info(
+            f"{self.planner.robot.name}: strategy {self.planner.strategy_name}, path {self.planner.path.poses.tolist()} "
+            f"(ends {self.planner.path.end_time:g} s), setpoints every {self.dt_ns * 1e-9:g} s, "
+            f"{p['lookahead_steps']} ahead")
+
+    # ------------------------------------------------------------------ clock
+    def _on_clock(self, msg: Clock) -> None:
+        c = stamp_ns(msg.clock)
+        with self._lock:
+            if self._last_clock is not None and c < self._last_clock:
+                self._restart(c)
+            elif self._last_clock is not None and c == self._last_clock:
+                self._resend(c)
+                return
+            self._last_clock = c
+            k_now = -(-c // self.dt_ns)  # first grid point at or after the clock
+            if self._next_k is None or self._next_k < k_now:
+                self._next_k = k_now
+            last = k_now + self.p["lookahead_steps"]
+            while self._next_k <= last:
+                if not self._publish(self._next_k):
+                    break
+                self._next_k += 1
+            if len(self._cache) > 4 * (self.p["lookahead_steps"] + 1) + 16:
+                for k in [k for k in self._cache if k < k_now]:
+                    del self._cache[k]
+
+    def _restart(self, c: int) -> None:
+        if self._pending is not None:
+            self.planner = self._pending
+            self._pending = None
+            self.get_logger().info(f"new plan in effect: strategy {self.planner.strategy_name}, path "
+                                   f"{self.planner.path.poses.tolist()}")
+        self.planner.reset()
+        self._cache.clear()
+        self._next_k = None
+        self._holding = False
+        self._diag(0, f"time jumped back to {c * 1e-9:.6f} s (simulation reset): plan restarted", c)
+
+    def _resend(self, c: int) -> None:
+        k0 = -(-c // self.dt_ns)
+        for k in sorted(self._cache):
+            if k >= k0:
+                sp, pose = self._cache[k]
+                self.pub_sp.publish(sp)
+                self.pub_pose.publish(pose)
+
+    def _publish(self, k: int) -> bool:
+        ns = k * self.dt_ns
+        t = ns * 1e-9
+        try:
+            sp = self.planner.setpoint(t)
+        except (UnreachablePoseError, SingularConfigurationError, ValueError, ArithmeticError) as exc:
+            if not self._no_plan_reported:
+                self._no_plan_reported = True
+                self._diag(2, f"no valid setpoint at t = {t:.6f} s and none to hold: {exc}", ns)
+            return False
+        if not sp.valid and not self._holding:
+            self._holding = True
+            self._diag(1, f"planned pose unreachable: holding the last valid setpoint ({sp.error})", ns)
+        elif sp.valid and self._holding:
+            self._holding = False
+            self._diag(0, f"planned pose reachable again at t = {t:.6f} s", ns)
+        m = ActuatorSetpoints()
+        set_stamp(m.header.stamp, ns)
+        m.status = ActuatorSetpoints.STATUS_OK if sp.valid else ActuatorSetpoints.STATUS_HOLDING
+        m.name = list(ACTUATOR_NAMES)
+        m.position = darray(sp.position)
+        m.velocity = darray(sp.velocity)
+        m.acceleration = darray(sp.acceleration)
+        m.q = darray(sp.q)
+        m.qd = darray(sp.qd)
+        m.qdd = darray(sp.qdd)
+        pm = PoseStamped()
+        pm.header.stamp = m.header.stamp
+        pm.header.frame_id = self.p["frame_id"]
+        x, y, a = sp.pose
+        pm.pose.position.x, pm.pose.position.y = float(x), float(y)
+        pm.pose.orientation.z, pm.pose.orientation.w = math.sin(0.5 * a), math.cos(0.5 * a)
+        self.pub_sp.publish(m)
+        self.pub_pose.publish(pm)
+        self._cache[k] = (m, pm)
+        self.published += 1
+        return True
+
+    def _diag(self, level: int, message: str, s: int | None = None) -> None:
+        (self.get_logger().info, self.get_logger().warning, self.get_logger().error)[level](message)
+        self.pub_diag.publish(diagnostic_array(self, level, message, {"strategy": self.planner.strategy_name}, s))
+
+    # ------------------------------------------------------------------ parameters
+    def _on_parameters(self, params: list) -> Any:
+        changes: dict[str, Any] = {}
+        for prm in params:
+            spec = self._specs.get(prm.name)
+            if spec is None:
+                return parameters_result(f"unknown parameter {prm.name!r}")
+            if not spec.dynamic:
+                return parameters_result(f"parameter {prm.name!r} cannot change at run time")
+            v = prm.value
+            if hasattr(v, "tolist"):
+                v = v.tolist()
+            elif isinstance(v, tuple):
+                v = list(v)
+            why = check_parameter(spec, v)
+            if why:
+                return parameters_result(why)
+            changes[prm.name] = v
+        new = dict(self.p)
+        new.update(changes)
+        try:
+            load_robot(new["robot"])
+            cand = Planner.from_params(_core_params(new))
+        except (ConfigError, ValueError, UnreachablePoseError, SingularConfigurationError) as exc:
+            return parameters_result(f"rejected: {exc}")
+        why = unreachable_reason(cand)
+        if why:
+            return parameters_result(f"rejected: {why}")
+        try:
+            cand.setpoint(cand.path.start_time)
+        except (UnreachablePoseError, SingularConfigurationError, ValueError) as exc:
+            return parameters_result(f"rejected: the plan has no valid start: {exc}")
+        with self._lock:
+            self.p.update(changes)
+            self._pending = cand
+        self.get_logger().info(f"plan parameters changed {sorted(changes)}: in effect at the next reset")
+        return parameters_result(None)
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Console entry point (``pkm-planner``, ``ros2 run redundant_pkm planner``)."""
+    return run_node_main(lambda fast_path: PlannerNode(fast_path=fast_path), args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

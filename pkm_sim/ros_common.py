@@ -1,0 +1,424 @@
+"""What the three rclpy nodes and the ``pkm`` tools share: names, QoS, stamps, parameter
+declaration with descriptors, and the spin loops.
+
+Only the nodes and the tools import this module (it imports rclpy); the cores do not.
+
+Names (relative, so a namespace moves the whole set; ``/clock`` is global):
+
+==========================  ==============================  ==========================
+topic                       type                            publisher
+==========================  ==============================  ==========================
+``/clock``                  rosgraph_msgs/Clock             simulator
+``joint_states``            sensor_msgs/JointState          simulator (9 chain joints)
+``pkm/end_effector_pose``   geometry_msgs/PoseStamped       simulator
+``pkm/kinematic_state``     pkm_msgs/KinematicState         simulator
+``pkm/disturbance``         geometry_msgs/WrenchStamped     simulator (when it changes)
+``pkm/markers``             visualization_msgs/MarkerArray  simulator (display rate)
+``pkm/setpoints``           pkm_msgs/ActuatorSetpoints      planner
+``pkm/planned_pose``        geometry_msgs/PoseStamped       planner
+``pkm/actuator_efforts``    sensor_msgs/JointState          controller (6 actuators, effort)
+``pkm/controller_state``    pkm_msgs/ControllerState        controller
+``/diagnostics``            diagnostic_msgs/DiagnosticArray all three (status changes)
+==========================  ==============================  ==========================
+
+Services of the simulator: ``pkm/inject_disturbance``, ``pkm/clear_disturbance``,
+``pkm/reset_simulation``, ``pkm/step_simulation``, ``pkm/set_simulation_state``,
+``pkm/get_simulation_state``.
+
+Spinning: :func:`spin_node` runs a node either on a standard rclpy executor (what a
+normal ROS 2 install does with any node, and what the in-process tests use) or on the
+*fast path*: the node's hot subscriptions (the per-control-period messages) are waited
+on directly with one rcl wait set in the main thread, while a standard executor in a
+background thread serves everything else (services, parameters, timers).  The
+standard executor rebuilds its wait set and wraps every callback in a task, about
+0.3 ms per message here; the direct wait takes a few tens of microseconds.  Both paths
+call the same callbacks, so they give the same results.
+"""
+from __future__ import annotations
+
+import array
+import math
+import os
+import threading
+import time
+from dataclasses import dataclass
+from typing import Any, Callable, Iterable, Sequence
+
+import numpy as np
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult
+from rclpy.callback_groups import CallbackGroup
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+__all__ = [
+    "TOPICS", "SERVICES", "NODE_NAMES", "control_qos", "status_qos", "stamp_ns", "set_stamp", "ns_to_sec",
+    "darray", "ParamSpec", "declare_parameters", "check_parameter", "DirectCallbackGroup", "spin_node",
+    "run_node_main", "topic_types",
+]
+
+#: Node names (also the keys of their sections in parameter files).
+NODE_NAMES = ("simulator", "planner", "controller")
+
+TOPICS: dict[str, str] = {
+    "clock": "/clock",
+    "joint_states": "joint_states",
+    "pose": "pkm/end_effector_pose",
+    "kinematic_state": "pkm/kinematic_state",
+    "disturbance": "pkm/disturbance",
+    "markers": "pkm/markers",
+    "setpoints": "pkm/setpoints",
+    "planned_pose": "pkm/planned_pose",
+    "efforts": "pkm/actuator_efforts",
+    "controller_state": "pkm/controller_state",
+    "diagnostics": "/diagnostics",
+}
+
+SERVICES: dict[str, str] = {
+    "inject_disturbance": "pkm/inject_disturbance",
+    "clear_disturbance": "pkm/clear_disturbance",
+    "reset_simulation": "pkm/reset_simulation",
+    "step_simulation": "pkm/step_simulation",
+    "set_simulation_state": "pkm/set_simulation_state",
+    "get_simulation_state": "pkm/get_simulation_state",
+}
+
+
+def topic_types() -> dict[str, str]:
+    """ROS type name of every topic of :data:`TOPICS` (for bags and ``pkm topic``)."""
+    return {
+        "clock": "rosgraph_msgs/msg/Clock",
+        "joint_states": "sensor_msgs/msg/JointState",
+        "pose": "geometry_msgs/msg/PoseStamped",
+        "kinematic_state": "pkm_msgs/msg/KinematicState",
+        "disturbance": "geometry_msgs/msg/WrenchStamped",
+        "markers": "visualization_msgs/msg/MarkerArray",
+        "setpoints": "pkm_msgs/msg/ActuatorSetpoints",
+        "planned_pose": "geometry_msgs/msg/PoseStamped",
+        "efforts": "sensor_msgs/msg/JointState",
+        "controller_state": "pkm_msgs/msg/ControllerState",
+        "diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+    }
+
+
+def control_qos(depth: int = 100) -> QoSProfile:
+    """QoS of the control loop topics: reliable, keep-last ``depth``, volatile.
+
+    Reliable so lockstep never loses a message; keep-last so a slow reader (a bag
+    recorder) can lag by up to ``depth`` messages without blocking the loop.
+    """
+    return QoSProfile(depth=int(depth), reliability=ReliabilityPolicy.RELIABLE,
+                      history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.VOLATILE)
+
+
+def status_qos() -> QoSProfile:
+    """QoS of /diagnostics: reliable, keep-last 20, volatile (the ROS default for diagnostics)."""
+    return QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+
+
+# ----------------------------------------------------------------------------- stamps
+def stamp_ns(stamp: Any) -> int:
+    """builtin_interfaces/Time -> integer nanoseconds (the pairing key of lockstep)."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def set_stamp(stamp: Any, ns: int) -> None:
+    """Write integer nanoseconds ``ns`` (>= 0) into a builtin_interfaces/Time."""
+    sec, nsec = divmod(int(ns), 1_000_000_000)
+    stamp.sec = sec
+    stamp.nanosec = nsec
+
+
+def ns_to_sec(ns: int) -> float:
+    """Integer nanoseconds -> seconds (float)."""
+    return ns * 1e-9
+
+
+def period_ns(name: str, period: float) -> int:
+    """A period in s as integer nanoseconds; ValueError unless it is a whole number of ns in (0, 0.1] s."""
+    if not (isinstance(period, (int, float)) and math.isfinite(period) and 0.0 < period <= 0.1):
+        raise ValueError(f"parameter {name!r} has value {period!r}; valid: a period in (0, 0.1] s")
+    ns = int(round(period * 1e9))
+    if ns < 1 or abs(ns - period * 1e9) > 1e-3:
+        raise ValueError(f"parameter {name!r} has value {period!r}; valid: a whole number of nanoseconds (s)")
+    return ns
+
+
+def darray(values: Any) -> array.array:
+    """float64 values as array.array('d') (the fast path of the generated message setters)."""
+    a = array.array("d")
+    a.frombytes(np.ascontiguousarray(values, dtype=np.float64).tobytes())
+    return a
+
+
+# ----------------------------------------------------------------------------- parameters
+@dataclass(frozen=True)
+class ParamSpec:
+    """One ROS parameter: name, default, description (with its unit), optional range/choices.
+
+    ``lo``/``hi`` give a FloatingPointRange (float) or IntegerRange (int) that ROS itself
+    enforces; ``choices`` is checked by :func:`check_parameter`; ``ptype`` is needed
+    only when the default is an empty list or None (e.g. ``ParameterType.PARAMETER_DOUBLE_ARRAY``).
+    ``dynamic``: may change while running (otherwise read-only after start).
+    """
+
+    name: str
+    default: Any
+    description: str
+    lo: float | None = None
+    hi: float | None = None
+    choices: tuple[str, ...] | None = None
+    ptype: int | None = None
+    dynamic: bool = False
+    length: int | None = None  #: required array length, if any
+    finite: bool = True
+
+
+def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    extra = []
+    if spec.choices:
+        extra.append("one of " + ", ".join(spec.choices))
+    if spec.length is not None:
+        extra.append(f"{spec.length} entries")
+    d = ParameterDescriptor(
+        name=spec.name, description=spec.description, read_only=not spec.dynamic,
+        additional_constraints="; ".join(extra),
+    )
+    if spec.ptype is not None:
+        d.type = spec.ptype
+    if spec.lo is not None and spec.hi is not None:
+        is_int = isinstance(spec.default, int) and not isinstance(spec.default, bool) or (
+            isinstance(spec.default, (list, tuple)) and spec.default and isinstance(spec.default[0], int))
+        if is_int and float(spec.lo).is_integer() and float(spec.hi).is_integer():
+            d.integer_range = [IntegerRange(from_value=int(spec.lo), to_value=int(spec.hi), step=0)]
+        elif not isinstance(spec.default, (list, tuple)):
+            d.floating_point_range = [FloatingPointRange(from_value=float(spec.lo), to_value=float(spec.hi), step=0.0)]
+    return d
+
+
+def check_parameter(spec: ParamSpec, value: Any) -> str | None:
+    """Why ``value`` is not valid for ``spec`` (None if it is): type, finiteness, range, choices, length."""
+    def bad(valid: str) -> str:
+        return f"parameter {spec.name!r} has value {value!r}; valid: {valid}"
+
+    if value is None:
+        return None if spec.default is None or spec.ptype is not None else bad("a value")
+    if spec.choices is not None:
+        return None if value in spec.choices else bad("one of " + ", ".join(spec.choices))
+    vals = list(value) if isinstance(value, (list, tuple, array.array, np.ndarray)) else [value]
+    if spec.length is not None and isinstance(value, (list, tuple, array.array, np.ndarray)) and len(vals) != spec.length:
+        return bad(f"{spec.length} entries")
+    for v in vals:
+        if isinstance(v, (bool, str)):
+            continue
+        if isinstance(v, (int, float)):
+            if spec.finite and not math.isfinite(v):
+                return bad("finite numbers")
+            if spec.lo is not None and v < spec.lo or spec.hi is not None and v > spec.hi:
+                return bad(f"numbers in [{spec.lo}, {spec.hi}]")
+    return None
+
+
+def declare_parameters(node: Node, specs: Iterable[ParamSpec]) -> dict[str, Any]:
+    """Declare every spec on ``node`` (overrides from parameter files apply) and check the values.
+
+    Returns name -> value.  Raises ValueError naming the first invalid parameter.
+    """
+    out: dict[str, Any] = {}
+    for s in specs:
+        default = s.default
+        if default is None or (isinstance(default, (list, tuple)) and len(default) == 0):
+            if s.ptype is None:
+                raise AssertionError(f"ParamSpec {s.name}: an empty default needs ptype")
+            p = node.declare_parameter(s.name, Parameter.Type(s.ptype), _descriptor(s))
+        else:
+            p = node.declare_parameter(s.name, list(default) if isinstance(default, tuple) else default, _descriptor(s))
+        v = p.value
+        if isinstance(v, array.array):
+            v = v.tolist()
+        why = check_parameter(s, v)
+        if why:
+            raise ValueError(why)
+        out[s.name] = v
+    return out
+
+
+def parameters_result(reason: str | None) -> SetParametersResult:
+    return SetParametersResult(successful=reason is None, reason=reason or "")
+
+
+# ----------------------------------------------------------------------------- diagnostics
+def diagnostic_array(node: Node, level: int, message: str, values: dict[str, Any] | None = None,
+                     stamp_ns_: int | None = None) -> Any:
+    """A diagnostic_msgs/DiagnosticArray with one status named after the node.
+
+    ``level``: 0 OK, 1 WARN, 2 ERROR (diagnostic_msgs/DiagnosticStatus); ``stamp_ns_`` the
+    sim time (ns) the status refers to (default: the node clock).
+    """
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    arr = DiagnosticArray()
+    if stamp_ns_ is None:
+        arr.header.stamp = node.get_clock().now().to_msg()
+    else:
+        set_stamp(arr.header.stamp, stamp_ns_)
+    st = DiagnosticStatus(level=bytes([int(level)]), name=node.get_fully_qualified_name(), message=message,
+                          hardware_id="redundant_pkm")
+    st.values = [KeyValue(key=str(k), value=str(v)) for k, v in (values or {}).items()]
+    arr.status = [st]
+    return arr
+
+
+# ----------------------------------------------------------------------------- spinning
+class DirectCallbackGroup(CallbackGroup):
+    """A callback group no executor runs: its entities are served by the fast loop."""
+
+    def can_execute(self, entity: Any) -> bool:  # noqa: D102
+        return False
+
+    def beginning_execution(self, entity: Any) -> bool:  # noqa: D102
+        return False
+
+    def ending_execution(self, entity: Any) -> None:  # noqa: D102
+        pass
+
+
+class HotNode(Node):
+    """A node with a fast path: ``hot_subscriptions`` are served directly by :func:`spin_node`.
+
+    Subclasses create their per-period subscriptions with :meth:`hot_subscription` and may
+    implement :meth:`hot_deadline_ns` / :meth:`on_hot_deadline` (a wall-clock deadline on
+    ``time.monotonic_ns``, used by the simulator's realtime mode instead of a timer).
+    """
+
+    def __init__(self, name: str, *, fast_path: bool = False, **kwargs: Any) -> None:
+        super().__init__(name, **kwargs)
+        self.fast_path = bool(fast_path)
+        self.hot_subscriptions: list[Any] = []
+        self._direct_group = DirectCallbackGroup() if self.fast_path else None
+
+    def hot_subscription(self, msg_type: Any, topic: str, callback: Callable[[Any], None], qos: QoSProfile,
+                         raw: bool = False) -> Any:
+        sub = self.create_subscription(msg_type, topic, callback, qos, raw=raw, callback_group=self._direct_group)
+        self.hot_subscriptions.append(sub)
+        return sub
+
+    def hot_deadline_ns(self) -> int | None:
+        """Monotonic time (ns) at which :meth:`on_hot_deadline` must run next, or None."""
+        return None
+
+    def on_hot_deadline(self) -> None:
+        """Called by the fast loop at (or just after) :meth:`hot_deadline_ns`."""
+
+
+def spin_node(node: Node, *, fast: bool | None = None, until: Callable[[], bool] | None = None) -> None:
+    """Spin ``node`` until shutdown (or ``until()`` is true): fast path if the node was built for it."""
+    fast = getattr(node, "fast_path", False) if fast is None else fast
+    if not fast:
+        ex = rclpy.executors.SingleThreadedExecutor(context=node.context)
+        ex.add_node(node)
+        try:
+            while node.context.ok() and not (until and until()):
+                ex.spin_once(timeout_sec=0.1)
+        finally:
+            ex.remove_node(node)
+            ex.shutdown()
+        return
+    _spin_fast(node, until)
+
+
+def _spin_fast(node: HotNode, until: Callable[[], bool] | None) -> None:
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+    from rclpy.signals import SignalHandlerGuardCondition
+
+    ctx = node.context
+    ex = rclpy.executors.SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    stop = threading.Event()
+
+    def background() -> None:
+        while ctx.ok() and not stop.is_set():
+            try:
+                ex.spin_once(timeout_sec=0.05)
+            except Exception as exc:  # noqa: BLE001 - a failed callback must not stop the services
+                if ctx.ok() and not stop.is_set():
+                    node.get_logger().error(f"callback failed: {type(exc).__name__}: {exc}")
+    th = threading.Thread(target=background, name=f"{node.get_name()}-executor", daemon=True)
+    th.start()
+    subs = list(node.hot_subscriptions)
+    sigint = SignalHandlerGuardCondition(context=ctx)
+    ws = _rclpy.WaitSet(len(subs), 1, 0, 0, 0, 0, ctx.handle)
+    pointers = [(s.handle.pointer, s) for s in subs]
+    max_wait = 50_000_000
+    try:
+        while ctx.ok() and not (until and until()):
+            dl = node.hot_deadline_ns()
+            timeout = max_wait
+            if dl is not None:
+                timeout = min(max_wait, max(0, dl - time.monotonic_ns()))
+            ws.clear_entities()
+            for s in subs:
+                ws.add_subscription(s.handle)
+            ws.add_guard_condition(sigint.handle)
+            ws.wait(timeout)
+            if not ctx.ok():
+                break
+            ready = ws.get_ready_entities("subscription")
+            if ready:
+                for ptr, s in pointers:
+                    if ptr in ready:
+                        while True:
+                            taken = s.handle.take_message(s.msg_type, s.raw)
+                            if taken is None:
+                                break
+                            try:
+                                s.callback(taken[0])
+                            except Exception as exc:  # noqa: BLE001 - one bad message must not stop the node
+                                node.get_logger().error(
+                                    f"callback on {s.topic_name} failed: {type(exc).__name__}: {exc}",
+                                    throttle_duration_sec=1.0)
+            if dl is not None and time.monotonic_ns() >= dl:
+                node.on_hot_deadline()
+    finally:
+        stop.set()
+        th.join(timeout=2.0)
+        try:
+            sigint.destroy()
+        except Exception:  # noqa: BLE001
+            pass
+        ex.remove_node(node)
+        ex.shutdown()
+
+
+def run_node_main(make_node: Callable[..., Node], args: Sequence[str] | None = None) -> int:
+    """The body of every node's ``main``: init, build, spin (fast path unless PKM_STANDARD_EXECUTOR=1), shut down.
+
+    Errors in the parameters are reported on one line and exit with status 2 (no traceback).
+    """
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        fast = os.environ.get("PKM_STANDARD_EXECUTOR", "") not in ("1", "true", "yes")
+        node = make_node(fast_path=fast)
+        spin_node(node)
+    except KeyboardInterrupt:
+        pass
+    except rclpy.executors.ExternalShutdownException:
+        pass
+    except ValueError as exc:
+        import sys
+
+        print(f"[ERROR] {exc}", file=sys.stderr, flush=True)
+        code = 2
+    finally:
+        if node is not None:
+            close = getattr(node, "close", None)
+            if close:
+                close()
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.try_shutdown()
+    return code

@@ -1,0 +1,750 @@
+"""The simulator node: a thin rclpy adapter over :class:`pkm_sim.Simulator`.
+
+    ros2 run redundant_pkm simulator --ros-args --params-file config/simulator.yaml
+    pkm-simulator --ros-args -p mode:=realtime          # in the venv
+
+Publishes (names in :mod:`pkm_sim.ros_common`): ``/clock`` and ``joint_states`` (the 9
+chain joints in q order, :data:`pkm_sim.JOINT_NAMES`; effort = applied actuator effort,
+N m / N, the reaction force of a locked slider, 0 on the passive beta joints) every
+control period; ``pkm/end_effector_pose`` and ``pkm/kinematic_state`` every
+``state_decimation`` periods; ``pkm/disturbance`` when the applied wrench changes;
+``pkm/markers`` at ``marker_rate`` (Hz of sim time); ``/diagnostics`` on status changes.
+Subscribes to ``pkm/actuator_efforts`` (sensor_msgs/JointState, the 6 actuators by
+name, effort in N m / N).  Serves disturbance injection/clearing and simulation control.
+
+Modes:
+
+* ``lockstep`` (default): after publishing the state stamped t_k the node waits for the
+  efforts stamped t_k, then steps to t_k+1.  Nothing depends on wall time, so a scenario
+  run twice gives identical joint states.  If no answer comes within ``effort_timeout``
+  (wall s) it warns, re-publishes the state (so a restarted controller picks up) and
+  keeps waiting (``lockstep_timeout_action: wait``) or steps once with the last efforts
+  (``hold``).
+* ``realtime``: steps every control period of wall time (divided by ``realtime_factor``)
+  with the latest efforts; when none arrived for ``effort_timeout`` s it applies zero
+  efforts and says so, and says so again when they come back.
+
+The disturbance wrench held over the period [t_k, t_k+1) is the one scheduled at t_k
+(compared in integer nanoseconds), like :meth:`pkm_sim.experiment.spec.RunSpec.disturbance_at`.
+"""
+from __future__ import annotations
+
+import math
+import threading
+import time
+from typing import Any, Sequence
+
+import numpy as np
+
+from builtin_interfaces.msg import Time as TimeMsg
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rcl_interfaces.msg import ParameterType
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from visualization_msgs.msg import Marker, MarkerArray
+
+from pkm_msgs.msg import KinematicState
+from pkm_msgs.srv import (ClearDisturbance, GetSimulationState, InjectDisturbance, ResetSimulation,
+                          SetSimulationState, StepSimulation)
+
+from . import kinematics as kin
+from .errors import ConvergenceError
+from .integrators import INTEGRATORS
+from .robot import ACTUATOR_NAMES, BETA_IDX, JOINT_NAMES, POSE_IDX, THETA_IDX, ZETA_IDX, load_robot
+from .ros_common import (SERVICES, TOPICS, HotNode, ParamSpec, check_parameter, control_qos, darray,
+                         declare_parameters, diagnostic_array, parameters_result, period_ns, run_node_main,
+                         set_stamp, stamp_ns, status_qos)
+from .simulator import Simulator
+
+__all__ = ["SimulatorNode", "SIMULATOR_PARAMETERS", "main", "mechanism_markers", "Disturbance"]
+
+_PAPER_START = [0.150, 0.000, math.radians(25.0)]
+_DA = ParameterType.PARAMETER_DOUBLE_ARRAY
+
+#: Parameters of the simulator node (defaults = config/simulator.yaml).
+SIMULATOR_PARAMETERS: tuple[ParamSpec, ...] = (
+    ParamSpec("robot", "3prrr", "robot description: a bundled name (config/robots/<name>.yaml) or a YAML path"),
+    ParamSpec("integrator", INTEGRATORS[0], "integrator of the DAE (pkm_sim.INTEGRATORS)", choices=tuple(INTEGRATORS)),
+    ParamSpec("substeps", 1, "integrator steps per control period (1)", lo=1, hi=10000),
+    ParamSpec("control_period", 0.0002, "s, control period = one simulator step (default 0.2 ms: the Table 3 "
+              "gains are unstable sampled at 1 kHz); a whole number of ns", lo=1e-6, hi=0.1),
+    ParamSpec("mode", "lockstep", "lockstep: step when the efforts answering the current state arrive "
+              "(deterministic); realtime: step on a wall-clock schedule", choices=("lockstep", "realtime")),
+    ParamSpec("realtime_factor", 1.0, "realtime mode: sim seconds per wall second (1 = real time)", lo=1e-3, hi=100.0),
+    ParamSpec("initial_pose", list(_PAPER_START), "[x m, y m, alpha rad]: start pose (at rest); "
+              "default the paper path's start", length=3),
+    ParamSpec("initial_zeta", [0.0, 0.0, 0.0], "m, start slider positions from mid-stroke (locked chains 0)", length=3),
+    ParamSpec("branches", [1, 1, 1], "IK working mode per chain (+1/-1, sign of the root of eq. 4)", lo=-1, hi=1,
+              length=3),
+    ParamSpec("margin_measure", "det", "type-II margin: det = |det A|/(l3^3 h), sigma = sigma_min of normalised A "
+              "(unit-free)", choices=("det", "sigma")),
+    ParamSpec("type2_threshold", kin.TYPE2_THRESHOLD, "unit-free type-II margin below which the state is "
+              "classified near_type_2", lo=0.0, hi=10.0, dynamic=True),
+    ParamSpec("type1_threshold", kin.TYPE1_THRESHOLD, "unit-free type-I indicator below which the state is "
+              "classified near_type_1", lo=0.0, hi=1.0, dynamic=True),
+    ParamSpec("state_decimation", 1, "publish pose and kinematic state every N control periods (1 = every one)",
+              lo=1, hi=1000000, dynamic=True),
+    ParamSpec("marker_rate", 30.0, "Hz of sim time, MarkerArray rate (0 = off)", lo=0.0, hi=1000.0, dynamic=True),
+    ParamSpec("frame_id", "world", "frame of the base (pose, markers)"),
+    ParamSpec("effort_timeout", 0.5, "s of wall time without efforts before the node warns (lockstep) or "
+              "applies zero efforts (realtime)", lo=1e-3, hi=3600.0, dynamic=True),
+    ParamSpec("lockstep_timeout_action", "wait", "lockstep, after effort_timeout: wait (re-publish the state "
+              "and keep waiting) or hold (step once with the last efforts)", choices=("wait", "hold"), dynamic=True),
+    ParamSpec("wait_for_subscribers", True, "lockstep: publish the first state only once a controller and a "
+              "planner are connected (no message lost at start-up)"),
+    ParamSpec("start_paused", False, "start paused (resume with pkm/set_simulation_state)"),
+    ParamSpec("end_time", 0.0, "s of sim time at which the simulation stops (0 = never)", lo=0.0, hi=1e9, dynamic=True),
+    ParamSpec("qos_depth", 100, "keep-last depth of the published topics (a recorder may lag this many messages)",
+              lo=1, hi=100000),
+    ParamSpec("max_force", 1000.0, "N, largest |(Fx, Fy)| a disturbance request may ask for", lo=0.0, hi=1e6,
+              dynamic=True),
+    ParamSpec("max_torque", 100.0, "N m, largest |Mz| a disturbance request may ask for", lo=0.0, hi=1e6,
+              dynamic=True),
+    ParamSpec("disturbance.wrench", [0.0, 0.0, 0.0], "[Fx N, Fy N, Mz N m] scheduled at start-up and after "
+              "every reset (zero: none)", length=3),
+    ParamSpec("disturbance.start_time", 0.0, "s of sim time at which the scheduled disturbance starts", lo=0.0,
+              hi=1e9),
+    ParamSpec("disturbance.duration", -1.0, "s at full value (< 0: until cleared)", lo=-1.0, hi=1e9),
+    ParamSpec("disturbance.ramp", 0.0, "s, linear ramp in and out (0: a step)", lo=0.0, hi=100.0),
+)
+
+
+# ----------------------------------------------------------------------------- disturbances
+class Disturbance:
+    """One scheduled wrench (N, N, N m) with integer-ns times: ramp in, hold, ramp out."""
+
+    __slots__ = ("id", "wrench", "start_ns", "duration_ns", "ramp_ns")
+
+    def __init__(self, id_: int, wrench: Sequence[float], start_ns: int, duration_ns: int | None, ramp_ns: int):
+        self.id = id_
+        self.wrench = np.asarray(wrench, dtype=float)
+        self.start_ns = start_ns
+        self.duration_ns = duration_ns  # None: until cleared
+        self.ramp_ns = ramp_ns
+
+    def factor(self, t_ns: int) -> float:
+        """0..1 at sim time t_ns; active on [start, start + ramp + duration + ramp)."""
+        dt = t_ns - self.start_ns
+        if dt < 0:
+            return 0.0
+        r = self.ramp_ns
+        if r > 0 and dt < r:
+            return dt / r
+        if self.duration_ns is None:
+            return 1.0
+        full_end = r + self.duration_ns
+        if dt < full_end:
+            return 1.0
+        if r > 0 and dt < full_end + r:
+            return 1.0 - (dt - full_end) / r
+        return 0.0
+
+    def expired(self, t_ns: int) -> bool:
+        return self.duration_ns is not None and t_ns - self.start_ns >= 2 * self.ramp_ns + self.duration_ns
+
+    def describe(self) -> str:
+        d = "until cleared" if self.duration_ns is None else f"for {self.duration_ns * 1e-9:g} s"
+        w = self.wrench
+        return (f"disturbance {self.id}: Fx = {w[0]:g} N, Fy = {w[1]:g} N, Mz = {w[2]:g} N m from t = "
+                f"{self.start_ns * 1e-9:.9g} s {d}" + (f", ramp {self.ramp_ns * 1e-9:g} s" if self.ramp_ns else ""))
+
+
+def validate_disturbance(wrench: Any, start_time: float, duration: float, ramp: float,
+                         max_force: float, max_torque: float) -> str | None:
+    """Why an InjectDisturbance request must be rejected (None if it is acceptable)."""
+    comps = {"force.x": wrench.force.x, "force.y": wrench.force.y, "force.z": wrench.force.z,
+             "torque.x": wrench.torque.x, "torque.y": wrench.torque.y, "torque.z": wrench.torque.z}
+    for k, v in list(comps.items()) + [("start_time", start_time), ("duration", duration), ("ramp", ramp)]:
+        if not math.isfinite(v):
+            return f"{k} = {v!r}: every field must be a finite number"
+    for k in ("force.z", "torque.x", "torque.y"):
+        if comps[k] != 0.0:
+            return (f"{k} = {comps[k]!r}: the planar robot takes only force.x, force.y (N) and torque.z (N m); "
+                    f"{k} must be 0")
+    f = math.hypot(comps["force.x"], comps["force.y"])
+    if f > max_force:
+        return f"|(force.x, force.y)| = {f:g} N exceeds max_force = {max_force:g} N"
+    if abs(comps["torque.z"]) > max_torque:
+        return f"|torque.z| = {abs(comps['torque.z']):g} N m exceeds max_torque = {max_torque:g} N m"
+    if ramp < 0.0 or ramp > 100.0:
+        return f"ramp = {ramp!r} s; valid: [0, 100] s"
+    if duration > 1e9 or start_time > 1e9:
+        return f"start_time = {start_time!r} s, duration = {duration!r} s; valid: at most 1e9 s"
+    return None
+
+
+# ----------------------------------------------------------------------------- markers
+def _margin_colour(margin: float) -> tuple[float, float, float]:
+    """Red at a type-II singularity, through yellow, to green at a margin >= 0.5 (unit-free)."""
+    u = min(max(margin / 0.5, 0.0), 1.0)
+    return (min(1.0, 2.0 * (1.0 - u)), min(1.0, 2.0 * u), 0.1)
+
+
+def mechanism_markers(robot: Any, q: np.ndarray, margin: float, wrench: np.ndarray, stamp: TimeMsg,
+                      frame_id: str) -> MarkerArray:
+    """The mechanism as a MarkerArray (a closed chain has no URDF): rails, sliders, links, joints,
+    platform (coloured by the type-II margin), the disturbance (force arrow, torque arc) and a label."""
+    from geometry_msgs.msg import Point
+
+    def pt(xy: Sequence[float], z: float = 0.0) -> Point:
+        return Point(x=float(xy[0]), y=float(xy[1]), z=z)
+
+    def marker(mid: int, ns: str, mtype: int, scale: tuple[float, float, float], rgba: tuple) -> Marker:
+        m = Marker()
+        m.header.frame_id = frame_id
+        m.header.stamp = stamp
+        m.ns, m.id, m.type, m.action = ns, mid, mtype, Marker.ADD
+        m.pose.orientation.w = 1.0
+        m.scale.x, m.scale.y, m.scale.z = scale
+        m.color.r, m.color.g, m.color.b, m.color.a = (float(c) for c in rgba)
+        return m
+
+    pose = q[POSE_IDX]
+    A, B, C = kin.chain_points(robot, pose, q[THETA_IDX], q[BETA_IDX], q[ZETA_IDX], check_stroke=False)
+    col = _margin_colour(margin)
+    out = MarkerArray()
+    rails = marker(0, "base", Marker.LINE_LIST, (0.004, 0.0, 0.0), (0.5, 0.5, 0.5, 1.0))
+    half = 0.5 * robot.stroke
+    for i in range(3):
+        g = robot.gamma[i]
+        e = np.array([math.cos(g), math.sin(g)])
+        c0 = robot.base_point(i)
+        if robot.prismatic_active[i]:
+            rails.points += [pt(c0 - half * e), pt(c0 + half * e)]
+        else:
+            rails.points += [pt(c0 - 0.01 * e), pt(c0 + 0.01 * e)]
+    out.markers.append(rails)
+    sliders = marker(1, "sliders", Marker.CUBE_LIST, (0.025, 0.025, 0.01), (0.2, 0.3, 0.8, 1.0))
+    sliders.points = [pt(a) for a in A]
+    out.markers.append(sliders)
+    links = marker(2, "links", Marker.LINE_LIST, (0.008, 0.0, 0.0), (*col, 1.0))
+    for i in range(3):
+        links.points += [pt(A[i]), pt(B[i]), pt(B[i]), pt(C[i])]
+    out.markers.append(links)
+    joints = marker(3, "joints", Marker.SPHERE_LIST, (0.012, 0.012, 0.012), (0.1, 0.1, 0.1, 1.0))
+    joints.points = [pt(p) for p in (*A, *B, *C)]
+    out.markers.append(joints)
+    plat = marker(4, "platform", Marker.TRIANGLE_LIST, (1.0, 1.0, 1.0), (*col, 0.8))
+    plat.points = [pt(C[0]), pt(C[1]), pt(C[2])]
+    out.markers.append(plat)
+    w = np.asarray(wrench, dtype=float)
+    centre = pose[:2]
+    force = marker(5, "disturbance_force", Marker.ARROW, (0.006, 0.012, 0.012), (1.0, 0.0, 1.0, 1.0))
+    fn = math.hypot(w[0], w[1])
+    if fn > 0.0:
+        length = 0.02 + 0.08 * min(fn / 10.0, 1.0)  # 10 N and above: 0.1 m
+        force.points = [pt(centre, 0.01), pt(centre + length * w[:2] / fn, 0.01)]
+    else:
+        force.action = Marker.DELETE
+    out.markers.append(force)
+    torque = marker(6, "disturbance_torque", Marker.LINE_STRIP, (0.005, 0.0, 0.0), (1.0, 0.0, 1.0, 1.0))
+    if w[2] != 0.0:
+        span = math.copysign(min(abs(w[2]) / 0.2, 1.0) * 1.5 * math.pi, w[2])  # 0.2 N m: 270 deg
+        r = 0.7 * robot.h
+        a0 = pose[2]
+        angs = a0 + np.linspace(0.0, span, 24)
+        torque.points = [pt(centre + r * np.array([math.cos(a), math.sin(a)]), 0.01) for a in angs]
+        tip = angs[-1]
+        back = tip - math.copysign(0.35, span)
+        for s in (0.8, 1.2):  # arrow head
+            torque.points.append(pt(centre + s * r * np.array([math.cos(back), math.sin(back)]), 0.01))
+            torque.points.append(pt(centre + r * np.array([math.cos(tip), math.sin(tip)]), 0.01))
+    else:
+        torque.action = Marker.DELETE
+    out.markers.append(torque)
+    label = marker(7, "label", Marker.TEXT_VIEW_FACING, (0.0, 0.0, 0.02), (1.0, 1.0, 1.0, 1.0))
+    label.pose.position.x, label.pose.position.y, label.pose.position.z = float(centre[0]), float(centre[1]), 0.05
+    label.text = f"type-II margin {margin:.3f}"
+    out.markers.append(label)
+    return out
+
+
+# ----------------------------------------------------------------------------- the node
+class SimulatorNode(HotNode):
+    """The simulator node (see the module docstring). ``fast_path``: see :func:`pkm_sim.ros_common.spin_node`."""
+
+    def __init__(self, *, fast_path: bool = False, node_name: str = "simulator", **kwargs: Any) -> None:
+        super().__init__(node_name, fast_path=fast_path, **kwargs)
+        self._lock = threading.RLock()
+        p = declare_parameters(self, SIMULATOR_PARAMETERS)
+        self._specs = {s.name: s for s in SIMULATOR_PARAMETERS}
+        self.p = p
+        self.robot = load_robot(p["robot"])
+        self.dt_ns = period_ns("control_period", p["control_period"])
+        self.mode = p["mode"]
+        self.sim = Simulator(self.robot, dt=self.dt_ns * 1e-9, integrator=p["integrator"], substeps=p["substeps"],
+                             margin_measure=p["margin_measure"])
+        self._initial = (list(p["initial_pose"]), list(p["initial_zeta"]), [int(b) for b in p["branches"]])
+        self._locked_idx = np.flatnonzero(self.robot.locked)
+        depth = p["qos_depth"]
+        qos = control_qos(depth)
+        self.pub_clock = self.create_publisher(Clock, TOPICS["clock"], qos)
+        self.pub_joints = self.create_publisher(JointState, TOPICS["joint_states"], qos)
+        self.pub_pose = self.create_publisher(PoseStamped, TOPICS["pose"], qos)
+        self.pub_kin = self.create_publisher(KinematicState, TOPICS["kinematic_state"], qos)
+        self.pub_wrench = self.create_publisher(WrenchStamped, TOPICS["disturbance"], qos)
+        self.pub_markers = self.create_publisher(MarkerArray, TOPICS["markers"], control_qos(10))
+        self.pub_diag = self.create_publisher(
+            __import__("diagnostic_msgs.msg", fromlist=["DiagnosticArray"]).DiagnosticArray,
+            TOPICS["diagnostics"], status_qos())
+        self.sub_efforts = self.hot_subscription(JointState, TOPICS["efforts"], self._on_efforts, control_qos(10))
+        self.create_service(InjectDisturbance, SERVICES["inject_disturbance"], self._srv_inject)
+        self.create_service(ClearDisturbance, SERVICES["clear_disturbance"], self._srv_clear)
+        self.create_service(ResetSimulation, SERVICES["reset_simulation"], self._srv_reset)
+        self.create_service(StepSimulation, SERVICES["step_simulation"], self._srv_step)
+        self.create_service(SetSimulationState, SERVICES["set_simulation_state"], self._srv_set_state)
+        self.create_service(GetSimulationState, SERVICES["get_simulation_state"], self._srv_get_state)
+        self.add_on_set_parameters_callback(self._on_parameters)
+
+        # messages reused every period (the fast path of the generated setters)
+        self._m_clock = Clock()
+        self._m_joints = JointState()
+        self._m_joints.name = list(JOINT_NAMES)
+        self._m_joints.header.frame_id = ""
+        self._m_pose = PoseStamped()
+        self._m_pose.header.frame_id = p["frame_id"]
+        self._m_kin = KinematicState()
+        self._m_kin.header.frame_id = p["frame_id"]
+        self._m_kin.type2_measure = p["margin_measure"]
+        self._effort_map: dict[tuple[str, ...], np.ndarray] = {}
+        self._limits = self.robot.effort_limits
+
+        # loop state
+        self._disturbances: list[Disturbance] = []
+        self._next_id = 1
+        self._playing = not p["start_paused"]
+        self._steps_left = 0  # StepSimulation while paused
+        self._finished = False
+        self._status = "starting"
+        self._started = False  # initial state published
+        self._ready_since: float | None = None
+        self._wait_since = time.monotonic()
+        self._warned_timeout = False
+        self._last_effort = np.zeros(6)
+        self._last_effort_wall = time.monotonic()
+        self._effort_now: np.ndarray | None = None  # lockstep: the efforts answering the current state
+        self._zeroed = False
+        self._published_wrench: np.ndarray | None = None
+        self._next_marker_ns = 0
+        self._clamp_warned = False
+        self._rt_next: int | None = None
+        self._rt_overruns = 0
+        self.steps_taken = 0  # since start (for tools and tests)
+        self._reset_core(*self._initial)
+
+        self._watchdog = self.create_timer(0.02, self._on_watchdog)
+        self._rt_timer = None
+        if self.mode == "realtime" and not self.fast_path:
+            self._rt_timer = self.create_timer(self._wall_period(), self._on_realtime_timer)
+        self.get_logger().info(
+            f"{self.robot.name}, {self.mode}, control period {self.dt_ns * 1e-9:g} s, integrator "
+            f"{p['integrator']}, start pose {self._initial[0]} zeta {self._initial[1]}"
+            + (", paused" if not self._playing else ""))
+
+    # ------------------------------------------------------------------ core state
+    def _reset_core(self, pose: Sequence[float], zeta: Sequence[float], branches: Sequence[int]) -> None:
+        self.state = self.sim.reset(pose, zeta, branches)
+        self.k = 0
+        self.stamp = 0
+        self._effort_now = None
+        self._last_effort = np.zeros(6)
+        self._next_marker_ns = 0
+        self._published_wrench = None
+        self._finished = False
+        self._disturbances = []
+        w = self.p["disturbance.wrench"]
+        if any(v != 0.0 for v in w):
+            d = self.p["disturbance.duration"]
+            self._disturbances.append(Disturbance(
+                0, w, int(round(self.p["disturbance.start_time"] * 1e9)),
+                None if d < 0 else int(round(d * 1e9)), int(round(self.p["disturbance.ramp"] * 1e9))))
+
+    def wrench_at(self, t_ns: int) -> np.ndarray:
+        """[Fx, Fy, Mz] (N, N, N m) scheduled at sim time t_ns: the sum of the active disturbances."""
+        if not self._disturbances:
+            return np.zeros(3)
+        w = np.zeros(3)
+        keep = []
+        for d in self._disturbances:
+            f = d.factor(t_ns)
+            if f:
+                w = w + f * d.wrench
+            if not d.expired(t_ns):
+                keep.append(d)
+        self._disturbances = keep
+        return w
+
+    def _wall_period(self) -> float:
+        return self.dt_ns * 1e-9 / self.p["realtime_factor"]
+
+    # ------------------------------------------------------------------ publishing
+    def _publish_state(self) -> None:
+        s = self.state
+        ns = self.stamp
+        m = self._m_clock
+        set_stamp(m.clock, ns)
+        self.pub_clock.publish(m)
+        j = self._m_joints
+        set_stamp(j.header.stamp, ns)
+        j.position = darray(s.q[:9])
+        j.velocity = darray(s.qd[:9])
+        eff = np.zeros(9)
+        e = s.effort
+        eff[THETA_IDX] = e[:3]
+        eff[ZETA_IDX] = e[3:]
+        if self._locked_idx.size:
+            eff[ZETA_IDX[self._locked_idx]] = -s.lam[6:6 + self._locked_idx.size]
+        j.effort = darray(eff)
+        self.pub_joints.publish(j)
+        if self.k % self.p["state_decimation"] == 0:
+            self._publish_pose_and_kinematics(ns)
+        w = self.wrench_at(ns) if self._disturbances else np.zeros(3)
+        if self._published_wrench is None or not np.array_equal(w, self._published_wrench):
+            ws = WrenchStamped()
+            set_stamp(ws.header.stamp, ns)
+            ws.header.frame_id = self.p["frame_id"]
+            ws.wrench.force.x, ws.wrench.force.y, ws.wrench.torque.z = float(w[0]), float(w[1]), float(w[2])
+            self.pub_wrench.publish(ws)
+            self._published_wrench = w
+        rate = self.p["marker_rate"]
+        if rate > 0.0 and ns >= self._next_marker_ns:
+            self._next_marker_ns = ns + int(round(1e9 / rate))
+            self.pub_markers.publish(mechanism_markers(self.robot, s.q, s.type2_margin, w,
+                                                       self._m_joints.header.stamp, self.p["frame_id"]))
+        self._wait_since = time.monotonic()
+
+    def _publish_pose_and_kinematics(self, ns: int) -> None:
+        s = self.state
+        q = s.q
+        pm = self._m_pose
+        set_stamp(pm.header.stamp, ns)
+        x, y, a = q[POSE_IDX]
+        pm.pose.position.x, pm.pose.position.y = float(x), float(y)
+        pm.pose.orientation.z, pm.pose.orientation.w = math.sin(0.5 * a), math.cos(0.5 * a)
+        self.pub_pose.publish(pm)
+        km = self._m_kin
+        set_stamp(km.header.stamp, ns)
+        theta, beta, zeta = q[THETA_IDX], q[BETA_IDX], q[ZETA_IDX]
+        A, B = kin.jacobian_matrices(self.robot, q[POSE_IDX], theta, beta, zeta, check_stroke=False)
+        try:
+            J = np.linalg.solve(A, B)
+            sv = kin.jacobian_singular_values(J, self.robot)
+            if not np.all(np.isfinite(sv)):
+                sv = np.zeros(0)
+        except np.linalg.LinAlgError:
+            sv = np.zeros(0)
+        t1 = float(kin.type1_indicator(theta, beta))
+        m2 = float(s.type2_margin)
+        th2, th1 = self.p["type2_threshold"], self.p["type1_threshold"]
+        cls = kin.classify(m2, t1, type2_threshold=th2, type1_threshold=th1)
+        km.det_a_normalized = float(s.det_A_normalized)
+        km.type2_margin = m2
+        km.type1_indicator = t1
+        km.singular_values_j = darray(sv)
+        km.classification = {"regular": KinematicState.CLASS_REGULAR, "near_type_1": KinematicState.CLASS_NEAR_TYPE_1,
+                             "near_type_2": KinematicState.CLASS_NEAR_TYPE_2}[cls]
+        km.type2_threshold, km.type1_threshold = float(th2), float(th1)
+        km.constraint_residual = float(s.constraint_residual)
+        km.velocity_residual = float(s.velocity_residual)
+        km.zeta = darray(zeta)
+        self.pub_kin.publish(km)
+
+    def _diag(self, level: int, message: str, **values: Any) -> None:
+        self._status = message
+        log = (self.get_logger().info, self.get_logger().warning, self.get_logger().error)[min(level, 2)]
+        log(message)
+        values.setdefault("sim_time", f"{self.stamp * 1e-9:.9f}")
+        values.setdefault("step", self.k)
+        values.setdefault("mode", self.mode)
+        self.pub_diag.publish(diagnostic_array(self, level, message, values, self.stamp))
+
+    # ------------------------------------------------------------------ stepping
+    def _can_step(self) -> bool:
+        return self._started and not self._finished and (self._playing or self._steps_left > 0)
+
+    def _advance(self, effort: np.ndarray) -> bool:
+        """One control period under ``effort`` (held) and the wrench scheduled at the current stamp."""
+        w = self.wrench_at(self.stamp)
+        try:
+            self.state = self.sim.step(effort, w)
+        except (ConvergenceError, ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
+            self._finished = True
+            self._diag(2, f"simulation stopped at t = {self.stamp * 1e-9:.6f} s: {exc}")
+            return False
+        self.k += 1
+        self.stamp = self.k * self.dt_ns
+        self.steps_taken += 1
+        self._effort_now = None
+        if self._steps_left > 0 and not self._playing:
+            self._steps_left -= 1
+        end = self.p["end_time"]
+        if end > 0.0 and self.stamp >= int(round(end * 1e9)):
+            self._finished = True
+        self._publish_state()
+        if self._finished:
+            self._diag(0, f"end_time reached: stopped at t = {self.stamp * 1e-9:.6f} s after {self.k} steps")
+        return True
+
+    def _parse_efforts(self, msg: JointState) -> np.ndarray | None:
+        names = msg.name
+        e = np.frombuffer(msg.effort, dtype=float) if len(msg.effort) else np.zeros(0)
+        key = tuple(names)
+        idx = self._effort_map.get(key)
+        if idx is None:
+            if not names:
+                idx = np.arange(6)
+            else:
+                if any(n not in ACTUATOR_NAMES for n in names) or len(set(names)) != len(names):
+                    self._reject_effort(f"names {list(names)}: valid names are {list(ACTUATOR_NAMES)}")
+                    return None
+                idx = np.array([ACTUATOR_NAMES.index(n) for n in names])
+            self._effort_map[key] = idx
+        if e.shape[0] != idx.shape[0] or (not names and e.shape[0] != 6):
+            self._reject_effort(f"{e.shape[0]} efforts for {len(names) or 6} actuators")
+            return None
+        if not np.all(np.isfinite(e)):
+            self._reject_effort(f"non-finite efforts {e.tolist()}")
+            return None
+        out = np.zeros(6)
+        out[idx] = e
+        lim = self._limits
+        if np.any(np.abs(out) > lim):
+            if not self._clamp_warned:
+                self.get_logger().warning(f"efforts {out.tolist()} exceed the robot's limits {lim.tolist()} "
+                                          "(N m, N): clamped")
+                self._clamp_warned = True
+            out = np.clip(out, -lim, lim)
+        return out
+
+    def _reject_effort(self, why: str) -> None:
+        self.get_logger().warning(f"ignored an effort message on {TOPICS['efforts']}: {why}",
+                                  throttle_duration_sec=2.0)
+
+    def _on_efforts(self, msg: JointState) -> None:
+        e = self._parse_efforts(msg)
+        if e is None:
+            return
+        with self._lock:
+            now = time.monotonic()
+            if self._zeroed or self._warned_timeout:
+                self._zeroed = False
+                self._warned_timeout = False
+                self._diag(0, f"efforts received again at t = {self.stamp * 1e-9:.6f} s: loop resumed")
+            self._last_effort_wall = now
+            if self.mode == "realtime":
+                self._last_effort = e
+                return
+            if stamp_ns(msg.header.stamp) != self.stamp:
+                return  # an answer to an older state (e.g. a re-published one): already used
+            self._last_effort = e
+            self._effort_now = e
+            if self._can_step():
+                self._advance(e)
+
+    # ------------------------------------------------------------------ timers
+    def _loop_ready(self) -> bool:
+        """Lockstep start-up: a controller (efforts publisher, state subscriber) and a planner are connected."""
+        return (self.sub_efforts.get_publisher_count() >= 1 and self.pub_joints.get_subscription_count() >= 1
+                and self.pub_clock.get_subscription_count() >= 1
+                and self.count_publishers(self._resolved(TOPICS["setpoints"])) >= 1)
+
+    def _resolved(self, name: str) -> str:
+        if name.startswith("/"):
+            return name
+        ns = self.get_namespace().rstrip("/")
+        return f"{ns}/{name}"
+
+    def _start(self) -> None:
+        self._started = True
+        self._publish_state()
+        self._last_effort_wall = time.monotonic()
+        if self.mode == "realtime":
+            self._rt_next = time.monotonic_ns() + int(self._wall_period() * 1e9)
+        self._diag(0, f"running: first state published at t = {self.stamp * 1e-9:.6f} s")
+
+    def _on_watchdog(self) -> None:
+        with self._lock:
+            now = time.monotonic()
+            if not self._started:
+                if not (self._playing or self._steps_left > 0):
+                    return
+                if self.mode == "lockstep" and self.p["wait_for_subscribers"]:
+                    if not self._loop_ready():
+                        self._ready_since = None
+                        return
+                    if self._ready_since is None:
+                        self._ready_since = now
+                    if now - self._ready_since < 0.25:  # let the remaining endpoint pairs match
+                        return
+                self._start()
+                return
+            timeout = self.p["effort_timeout"]
+            if self.mode == "realtime":
+                if (not self._zeroed and self._can_step() and now - self._last_effort_wall > timeout):
+                    self._zeroed = True
+                    self._diag(1, f"no efforts for {timeout:g} s (wall): applying zero efforts from t = "
+                                  f"{self.stamp * 1e-9:.6f} s")
+                return
+            if self._can_step() and self._effort_now is None and now - self._wait_since > timeout:
+                if not self._warned_timeout:
+                    self._warned_timeout = True
+                    self._diag(1, f"lockstep: no efforts for t = {self.stamp * 1e-9:.6f} s within {timeout:g} s "
+                                  f"(wall); {'re-publishing the state and waiting' if self.p['lockstep_timeout_action'] == 'wait' else 'holding the last efforts'}")
+                if self.p["lockstep_timeout_action"] == "hold":
+                    self._advance(self._last_effort)
+                else:
+                    self._publish_state()  # a restarted controller or planner picks up from here
+
+    def _realtime_step(self) -> None:
+        with self._lock:
+            if not self._can_step():
+                return
+            e = np.zeros(6) if self._zeroed else self._last_effort
+            self._advance(e)
+
+    def _on_realtime_timer(self) -> None:
+        self._realtime_step()
+
+    def hot_deadline_ns(self) -> int | None:
+        if self.mode != "realtime" or self._rt_next is None:
+            return None
+        return self._rt_next
+
+    def on_hot_deadline(self) -> None:
+        period = int(self._wall_period() * 1e9)
+        now = time.monotonic_ns()
+        self._rt_next += period
+        if now - self._rt_next > 10 * period:  # far behind (e.g. paused by the OS): do not burst
+            self._rt_overruns += 1
+            self._rt_next = now + period
+        self._realtime_step()
+
+    # ------------------------------------------------------------------ services
+    def _srv_inject(self, req: InjectDisturbance.Request, res: InjectDisturbance.Response):
+        with self._lock:
+            why = validate_disturbance(req.wrench, req.start_time, req.duration, req.ramp,
+                                       self.p["max_force"], self.p["max_torque"])
+            if why:
+                res.accepted, res.message, res.id = False, f"rejected: {why}", 0
+                self.get_logger().warning(f"inject_disturbance {res.message}")
+                return res
+            start = self.stamp if req.start_time < 0 else int(round(req.start_time * 1e9))
+            d = Disturbance(self._next_id, (req.wrench.force.x, req.wrench.force.y, req.wrench.torque.z), start,
+                            None if req.duration < 0 else int(round(req.duration * 1e9)), int(round(req.ramp * 1e9)))
+            self._next_id += 1
+            self._disturbances.append(d)
+            res.accepted, res.message, res.id = True, "scheduled " + d.describe(), d.id
+            self.get_logger().info(res.message)
+            return res
+
+    def _srv_clear(self, req: ClearDisturbance.Request, res: ClearDisturbance.Response):
+        with self._lock:
+            before = len(self._disturbances)
+            if req.id == 0:
+                self._disturbances = []
+            else:
+                self._disturbances = [d for d in self._disturbances if d.id != req.id]
+            res.cleared = before - len(self._disturbances)
+            res.accepted = req.id == 0 or res.cleared > 0
+            res.message = (f"cleared {res.cleared} disturbance(s)" if res.accepted
+                           else f"no disturbance with id {req.id} (active ids: {[d.id for d in self._disturbances]})")
+            return res
+
+    def _srv_reset(self, req: ResetSimulation.Request, res: ResetSimulation.Response):
+        with self._lock:
+            pose = list(req.pose) if len(req.pose) else self._initial[0]
+            zeta = list(req.zeta) if len(req.zeta) else self._initial[1]
+            br = [int(b) for b in req.branches] if len(req.branches) else self._initial[2]
+            for name, v, n in (("pose", pose, 3), ("zeta", zeta, 3), ("branches", br, 3)):
+                if len(v) != n or not all(math.isfinite(x) for x in v):
+                    res.success, res.message = False, f"rejected: {name} = {list(v)}; valid: {n} finite numbers or empty"
+                    return res
+            if any(b not in (1, -1) for b in br):
+                res.success, res.message = False, f"rejected: branches = {br}; valid: each +1 or -1"
+                return res
+            saved = self.sim.state
+            try:
+                self._reset_core(pose, zeta, br)
+            except (ValueError, ArithmeticError, ConvergenceError) as exc:
+                self.sim.set_state(saved)
+                self.state = saved
+                res.success, res.message = False, f"rejected: {exc}"
+                return res
+            res.success, res.message = True, f"reset to pose {pose}, zeta {zeta}, branches {br} at t = 0"
+            self._diag(0, res.message)
+            if self._started:
+                self._publish_state()
+            return res
+
+    def _srv_step(self, req: StepSimulation.Request, res: StepSimulation.Response):
+        with self._lock:
+            if req.steps < 1:
+                res.success, res.message = False, "rejected: steps must be >= 1"
+            elif self._playing:
+                res.success, res.message = False, "rejected: the simulation is playing; pause it first"
+            elif self._finished:
+                res.success, res.message = False, f"rejected: the simulation has finished ({self._status})"
+            else:
+                self._steps_left += int(req.steps)
+                res.success, res.message = True, f"{self._steps_left} step(s) scheduled"
+                self._kick()
+            return res
+
+    def _srv_set_state(self, req: SetSimulationState.Request, res: SetSimulationState.Response):
+        with self._lock:
+            if req.state == SetSimulationState.Request.STATE_PLAYING:
+                self._playing = True
+                res.success, res.message = True, "playing"
+                self._kick()
+            elif req.state == SetSimulationState.Request.STATE_PAUSED:
+                self._playing = False
+                self._steps_left = 0
+                res.success, res.message = True, f"paused at t = {self.stamp * 1e-9:.6f} s"
+            else:
+                res.success, res.message = False, (f"rejected: state {req.state}; valid: STATE_PLAYING (1) or "
+                                                   "STATE_PAUSED (2)")
+            return res
+
+    def _kick(self) -> None:
+        """After resume/step: take the step whose efforts already arrived while paused."""
+        if self.mode == "lockstep" and self._started and self._effort_now is not None and self._can_step():
+            self._advance(self._effort_now)
+        if self.mode == "realtime" and self._started:
+            self._rt_next = time.monotonic_ns() + int(self._wall_period() * 1e9)
+            self._last_effort_wall = time.monotonic()
+
+    def _srv_get_state(self, req: GetSimulationState.Request, res: GetSimulationState.Response):
+        with self._lock:
+            R = GetSimulationState.Response
+            res.state = R.STATE_FINISHED if self._finished else (R.STATE_PLAYING if self._playing else R.STATE_PAUSED)
+            set_stamp(res.sim_time, self.stamp)
+            res.step = self.k
+            res.mode = self.mode
+            waiting = self.mode == "lockstep" and self._started and self._effort_now is None and not self._finished
+            res.message = self._status + ("; waiting for efforts" if waiting and self._can_step() else "")
+            return res
+
+    # ------------------------------------------------------------------ parameters
+    def _on_parameters(self, params: list) -> Any:
+        for prm in params:
+            spec = self._specs.get(prm.name)
+            if spec is None:
+                return parameters_result(f"unknown parameter {prm.name!r}")
+            if not spec.dynamic:
+                return parameters_result(f"parameter {prm.name!r} cannot change at run time")
+            why = check_parameter(spec, prm.value)
+            if why:
+                return parameters_result(why)
+        with self._lock:
+            for prm in params:
+                self.p[prm.name] = prm.value
+        return parameters_result(None)
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Console entry point (``pkm-simulator``, ``ros2 run redundant_pkm simulator``)."""
+    return run_node_main(lambda fast_path: SimulatorNode(fast_path=fast_path), args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
