@@ -35,3 +35,17 @@
       fd_step: 1.0e-6            # m, central-difference step
       initial_zeta: [0.0, 0.0, 0.0]  # m, start positions (the simulator should start here)
       settle_time: 0.0           # s, > 0: first run the flow at the frozen start pose, start at rest where it settles
+    optimized:                   # offline optimisation of the whole zeta(t) profile (pkm_planner.optimized)
+      sample_dt: 0.005           # s, spacing of the margin / type-I samples along each move
+      dense_dt: 0.001            # s, spacing of the final checks and reported metrics
+      n_bumps: 4                 # bump functions per move and active chain (0: a quintic between optimised knots)
+      max_acceleration: 20.0     # m/s^2, bound on |zeta''| of every active slider
+      max_velocity: 0.0          # m/s, bound on |zeta'| (0 = none)
+      type1_threshold: 0.2       # unit-free, lower bound on |sin(beta_i - theta_i)| of the active chains
+      stroke_clearance: 0.0001   # m, kept from each end of the stroke
+      smoothing: 0.001           # unit-free weight of the mean squared normalised zeta''
+      relax: 0.02                # unit-free: phase 2 keeps (1 - relax) of the best margin, minimising zeta''
+      n_start: 7                 # starting values per active chain (odd: includes 0)
+      maxiter: 100               # SLSQP iterations per start
+      ftol: 1.0e-8               # SLSQP tolerance
+      cache_dir: default         # "default" = <venv>/cache/redundant_pkm; "" = no disk cache; or a folder

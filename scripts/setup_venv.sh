@@ -110,10 +110,11 @@ stage_msgs() {
 
 stage_project() {
     stage_msgs
-    local h; h="$(hash_of "$ROOT/setup.py" "$ROOT/setup.cfg" "$ROOT/package.xml")"
+    local h; h="$(hash_of "$ROOT/setup.py" "$ROOT/setup.cfg" "$ROOT/package.xml" "$ROOT/scripts/venv-install.cfg")"
     if up_to_date project "$h" && "$VENV/bin/python" -c 'import pkm_sim' 2>/dev/null; then return; fi
     say "installing redundant_pkm into the venv (editable)"
-    "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e "$ROOT"
+    DIST_EXTRA_CONFIG="$ROOT/scripts/venv-install.cfg" \
+        "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e "$ROOT"
     mark project "$h"
 }
 

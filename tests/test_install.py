@@ -87,3 +87,9 @@ def test_colcon_builds_both_packages(tmp_path):
     assert out.returncode == 0, out.stderr
     lines = out.stdout.split()
     assert str(inst) in lines[0] and str(share) in lines[1] and lines[2] == "3prrr"
+
+
+def test_console_scripts_are_on_the_venv_path():
+    bindir = Path(sys.prefix) / "bin"
+    for exe in ("pkm", "pkm-simulator", "pkm-planner", "pkm-controller"):
+        assert (bindir / exe).is_file(), f"{exe} missing from {bindir}"
