@@ -1,0 +1,21 @@
+# The 3PRRR paper path in realtime mode at 1 kHz (wall clock), with gains that are stable
+# sampled at 1 kHz (rotary D lowered to 3.0 N m s/rad, see config/controller.yaml); the
+# simulator applies zero efforts if the controller is silent for effort_timeout s.
+/**:
+  ros__parameters:
+    robot: 3prrr
+    control_period: 0.001
+simulator:
+  ros__parameters:
+    mode: realtime
+    initial_pose: [0.150, 0.000, 0.4363323129985824]
+    initial_zeta: [0.0, 0.0, 0.0]
+    effort_timeout: 0.05
+    end_time: 1.2
+planner:
+  ros__parameters:
+    strategy: gradient
+controller:
+  ros__parameters:
+    rotary:
+      d: 3.0

@@ -1,0 +1,435 @@
+"""``pkm``: the project's command line, standing in for the ros2cli verbs that cannot be
+installed from PyPI (ros2 launch / topic / param / service / bag).
+
+    pkm launch [SCENARIO] [--record BAG_DIR] [--until SIM_SECONDS]
+    pkm topic list [-t] | echo TOPIC [-n N] | hz TOPIC [--duration S]
+    pkm disturb [--fx N] [--fy N] [--mz N_M] [--start S] [--duration S] [--ramp S] | --clear [--id ID]
+    pkm sim state | pause | play | step N | reset
+    pkm param get NODE NAME | set NODE NAME VALUE | list NODE
+    pkm bag record BAG_DIR [--topics ...] [--until SIM_SECONDS] | info BAG_DIR
+    pkm experiment ...            (python -m pkm_sim.experiment)
+
+Every command talks to the node set over DDS (ROS_DOMAIN_ID and
+ROS_AUTOMATIC_DISCOVERY_RANGE as usual; ``--domain-id`` overrides the first).
+"""
+from __future__ import annotations
+
+import argparse
+import array
+import math
+import sys
+import threading
+import time
+from typing import Any, Sequence
+
+__all__ = ["main", "build_parser", "message_to_yaml"]
+
+
+def _ctx(domain_id: int | None):
+    import rclpy
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain_id)
+    return ctx
+
+
+def _node(ctx: Any, name: str):
+    from rclpy.node import Node
+
+    return Node(name, context=ctx, start_parameter_services=False)
+
+
+def _wait_future(ex: Any, fut: Any, timeout: float) -> Any:
+    t0 = time.monotonic()
+    while not fut.done() and time.monotonic() - t0 < timeout:
+        ex.spin_once(timeout_sec=0.05)
+    return fut.result() if fut.done() else None
+
+
+def _call(ctx: Any, srv_type: Any, name: str, req: Any, timeout: float = 5.0) -> Any:
+    import rclpy
+
+    node = _node(ctx, "pkm_cli")
+    ex = rclpy.executors.SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    try:
+        cli = node.create_client(srv_type, name)
+        t0 = time.monotonic()
+        while not cli.service_is_ready():
+            if time.monotonic() - t0 > timeout:
+                raise SystemExit(f"pkm: service {name} not available (is the node set running in this domain?)")
+            ex.spin_once(timeout_sec=0.05)
+        res = _wait_future(ex, cli.call_async(req), timeout)
+        if res is None:
+            raise SystemExit(f"pkm: no answer from {name} within {timeout:g} s")
+        return res
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+
+
+# ----------------------------------------------------------------------------- messages as text
+def _plain(v: Any) -> Any:
+    if hasattr(v, "get_fields_and_field_types"):
+        return {k: _plain(getattr(v, k)) for k in v.get_fields_and_field_types()}
+    if isinstance(v, (list, tuple)):
+        return [_plain(x) for x in v]
+    if isinstance(v, array.array) or hasattr(v, "tolist"):
+        return v.tolist()
+    if isinstance(v, bytes):
+        return list(v)
+    return v
+
+
+def message_to_yaml(msg: Any) -> str:
+    """A message as YAML (like ``ros2 topic echo``)."""
+    import yaml
+
+    return yaml.safe_dump(_plain(msg), sort_keys=False, default_flow_style=None, width=120).rstrip()
+
+
+# ----------------------------------------------------------------------------- launch
+def cmd_launch(a: argparse.Namespace) -> int:
+    from .launch import launch
+
+    overrides: dict[str, dict[str, Any]] = {}
+    for item in a.set or []:
+        key, _, value = item.partition("=")
+        node, _, pname = key.partition(".")
+        if not pname or not value:
+            raise SystemExit(f"pkm launch: --set {item!r}: expected NODE.PARAM=VALUE, e.g. controller.rotary.p=100")
+        import yaml
+
+        overrides.setdefault(node, {})[pname] = yaml.safe_load(value)
+    r = launch(a.scenario, record=a.record, until=a.until, overrides=overrides, domain_id=a.domain_id,
+               log_dir=a.log_dir, exit_when_finished=not a.keep_running)
+    print(f"pkm launch: {'finished' if r.finished else 'stopped'} at t = {r.sim_time:.6f} s after {r.steps} steps "
+          f"({r.wall_time:.1f} s wall{'; ' + r.message if r.message else ''})", file=sys.stderr)
+    if r.bag:
+        print(f"pkm launch: bag {r.bag}: {sum(r.counts.values())} messages", file=sys.stderr)
+    bad = {n: c for n, c in r.returncodes.items() if c not in (0, None, -2, 130)}
+    if bad:
+        print(f"pkm launch: node exit codes {bad}", file=sys.stderr)
+    return 0 if (r.finished or r.interrupted) and not bad else 1
+
+
+# ----------------------------------------------------------------------------- topic
+def _discover(node: Any, ex: Any, topic: str, timeout: float) -> str:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        for name, types in node.get_topic_names_and_types():
+            if name == topic and types:
+                return types[0]
+        ex.spin_once(timeout_sec=0.05)
+    raise SystemExit(f"pkm topic: {topic} not found within {timeout:g} s")
+
+
+def _full(topic: str) -> str:
+    return topic if topic.startswith("/") else "/" + topic
+
+
+def cmd_topic(a: argparse.Namespace) -> int:
+    import rclpy
+
+    from pkm_sim.ros_common import HotNode, control_qos, spin_node
+
+    from .bag import import_type
+
+    ctx = _ctx(a.domain_id)
+    try:
+        if a.verb == "list":
+            node = _node(ctx, "pkm_topic")
+            ex = rclpy.executors.SingleThreadedExecutor(context=ctx)
+            ex.add_node(node)
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < a.wait:
+                ex.spin_once(timeout_sec=0.05)
+            for name, types in sorted(node.get_topic_names_and_types()):
+                print(f"{name} [{', '.join(types)}]" if a.show_types else name)
+            ex.shutdown()
+            node.destroy_node()
+            return 0
+        topic = _full(a.topic)
+        probe = _node(ctx, "pkm_topic_probe")
+        ex = rclpy.executors.SingleThreadedExecutor(context=ctx)
+        ex.add_node(probe)
+        tname = _discover(probe, ex, topic, a.wait)
+        ex.shutdown()
+        probe.destroy_node()
+        cls = import_type(tname)
+        node = HotNode("pkm_topic", fast_path=True, context=ctx, start_parameter_services=False)
+        if a.verb == "echo":
+            n = {"count": 0}
+
+            def on_msg(m: Any) -> None:
+                if a.count and n["count"] >= a.count:
+                    return
+                print(message_to_yaml(m) + "\n---", flush=True)
+                n["count"] += 1
+
+            node.hot_subscription(cls, topic, on_msg, control_qos(100))
+            spin_node(node, until=lambda: bool(a.count) and n["count"] >= a.count)
+            node.destroy_node()
+            return 0
+        # hz: raw messages, wall rate and (for stamped messages) sim-time rate
+        import struct
+
+        stamps: list[tuple[float, int | None]] = []
+        stamped = "header" in getattr(cls, "get_fields_and_field_types", lambda: {})() or tname.endswith("/Clock")
+
+        def on_raw(data: bytes) -> None:
+            s = None
+            if stamped and len(data) >= 12:
+                sec, nsec = struct.unpack_from("<iI" if data[1] == 1 else ">iI", data, 4)
+                s = sec * 1_000_000_000 + nsec
+            stamps.append((time.monotonic(), s))
+
+        node.hot_subscription(cls, topic, on_raw, control_qos(1000), raw=True)
+        t_end = time.monotonic() + a.duration if a.duration else None
+        state = {"last": time.monotonic(), "i": 0}
+
+        def report() -> bool:
+            now = time.monotonic()
+            if now - state["last"] >= 1.0:
+                new = stamps[state["i"]:]
+                state["i"] = len(stamps)
+                if len(new) >= 2:
+                    w = (len(new) - 1) / (new[-1][0] - new[0][0])
+                    line = f"{topic}: {w:.1f} msgs per wall s over {len(new)} msgs"
+                    if new[0][1] is not None and new[-1][1] is not None and new[-1][1] > new[0][1]:
+                        line += f", {(len(new) - 1) / ((new[-1][1] - new[0][1]) * 1e-9):.1f} per sim s"
+                    print(line, flush=True)
+                else:
+                    print(f"{topic}: {len(new)} msgs in the last second", flush=True)
+                state["last"] = now
+            return t_end is not None and now >= t_end
+
+        spin_node(node, until=report)
+        node.destroy_node()
+        return 0
+    except KeyboardInterrupt:
+        return 0
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+# ----------------------------------------------------------------------------- services
+def cmd_disturb(a: argparse.Namespace) -> int:
+    import rclpy
+
+    from pkm_msgs.srv import ClearDisturbance, InjectDisturbance
+    from pkm_sim.ros_common import SERVICES
+
+    ctx = _ctx(a.domain_id)
+    try:
+        if a.clear:
+            r = _call(ctx, ClearDisturbance, _full(SERVICES["clear_disturbance"]), ClearDisturbance.Request(id=a.id))
+            print(f"accepted: {r.accepted}\nmessage: {r.message}\ncleared: {r.cleared}")
+            return 0 if r.accepted else 1
+        req = InjectDisturbance.Request()
+        req.wrench.force.x, req.wrench.force.y, req.wrench.torque.z = a.fx, a.fy, a.mz
+        req.wrench.force.z, req.wrench.torque.x, req.wrench.torque.y = a.fz, a.mx, a.my
+        req.start_time, req.duration, req.ramp = a.start, a.duration, a.ramp
+        r = _call(ctx, InjectDisturbance, _full(SERVICES["inject_disturbance"]), req)
+        print(f"accepted: {r.accepted}\nmessage: {r.message}\nid: {r.id}")
+        return 0 if r.accepted else 1
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+def cmd_sim(a: argparse.Namespace) -> int:
+    import rclpy
+
+    from pkm_msgs.srv import GetSimulationState, ResetSimulation, SetSimulationState, StepSimulation
+    from pkm_sim.ros_common import SERVICES
+
+    ctx = _ctx(a.domain_id)
+    try:
+        if a.verb == "state":
+            r = _call(ctx, GetSimulationState, _full(SERVICES["get_simulation_state"]), GetSimulationState.Request())
+            names = {1: "playing", 2: "paused", 3: "finished"}
+            print(f"state: {names.get(r.state, r.state)}\nsim_time: {r.sim_time.sec + r.sim_time.nanosec * 1e-9:.9f}"
+                  f"\nstep: {r.step}\nmode: {r.mode}\nmessage: {r.message}")
+            return 0
+        if a.verb in ("pause", "play"):
+            st = SetSimulationState.Request.STATE_PAUSED if a.verb == "pause" else SetSimulationState.Request.STATE_PLAYING
+            r = _call(ctx, SetSimulationState, _full(SERVICES["set_simulation_state"]), SetSimulationState.Request(state=st))
+        elif a.verb == "step":
+            r = _call(ctx, StepSimulation, _full(SERVICES["step_simulation"]), StepSimulation.Request(steps=a.steps))
+        else:
+            r = _call(ctx, ResetSimulation, _full(SERVICES["reset_simulation"]), ResetSimulation.Request())
+        print(f"success: {r.success}\nmessage: {r.message}")
+        return 0 if r.success else 1
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+def cmd_param(a: argparse.Namespace) -> int:
+    import rclpy
+    import yaml
+    from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters
+    from rclpy.parameter import Parameter
+
+    ctx = _ctx(a.domain_id)
+    node = "/" + a.node.lstrip("/")
+    try:
+        if a.verb == "list":
+            r = _call(ctx, ListParameters, f"{node}/list_parameters", ListParameters.Request())
+            print("\n".join(sorted(r.result.names)))
+            return 0
+        if a.verb == "get":
+            r = _call(ctx, GetParameters, f"{node}/get_parameters", GetParameters.Request(names=[a.name]))
+            if not r.values:
+                print(f"parameter {a.name!r} not found on {node}", file=sys.stderr)
+                return 1
+            print(Parameter.from_parameter_msg(
+                __import__("rcl_interfaces.msg", fromlist=["Parameter"]).Parameter(name=a.name, value=r.values[0])).value)
+            return 0
+        value = yaml.safe_load(a.value)
+        r = _call(ctx, SetParameters, f"{node}/set_parameters",
+                  SetParameters.Request(parameters=[Parameter(a.name, value=value).to_parameter_msg()]))
+        res = r.results[0]
+        print("Set parameter successful" if res.successful else f"Setting parameter failed: {res.reason}")
+        return 0 if res.successful else 1
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+# ----------------------------------------------------------------------------- bag
+def cmd_bag(a: argparse.Namespace) -> int:
+    from .bag import bag_info
+
+    if a.verb == "info":
+        print(bag_info(a.bag))
+        return 0
+    import rclpy
+
+    from pkm_sim.ros_common import HotNode, spin_node
+
+    from .bag import Recorder, default_topics
+
+    topics = default_topics(a.topics) if a.topics else default_topics()
+    ctx = _ctx(a.domain_id)
+    node = HotNode("pkm_bag_record", fast_path=True, context=ctx, start_parameter_services=False)
+    rec = Recorder(a.bag, topics)
+    rec.attach(node)
+    until_ns = None if a.until is None else int(round(a.until * 1e9))
+    t_end = None if a.duration is None else time.monotonic() + a.duration
+    print(f"pkm bag record: {a.bag}: {len(topics)} topics; Ctrl-C to stop", file=sys.stderr)
+    try:
+        spin_node(node, until=lambda: (until_ns is not None and rec.clock_ns >= until_ns)
+                  or (t_end is not None and time.monotonic() >= t_end))
+        if until_ns is not None:  # the messages of the last step are on their way
+            t0 = time.monotonic()
+            spin_node(node, until=lambda: time.monotonic() - t0 > 0.5)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        rec.close()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    print(f"pkm bag record: {sum(rec.counts.values())} messages", file=sys.stderr)
+    return 0
+
+
+def cmd_experiment(a: argparse.Namespace, rest: Sequence[str]) -> int:
+    from pkm_sim.experiment.app import run_experiment
+
+    return int(run_experiment(list(rest)) or 0)
+
+
+# ----------------------------------------------------------------------------- parser
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="pkm", description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: the environment's)")
+    sub = p.add_subparsers(dest="cmd", required=True)
+
+    s = sub.add_parser("launch", help="start simulator, planner and controller as processes")
+    s.add_argument("scenario", nargs="?", default=None,
+                   help="scenario YAML (ROS 2 parameter file) or a name in config/scenarios (default paper_3prrr)")
+    s.add_argument("--record", metavar="BAG_DIR", help="record every topic into a new rosbag2 MCAP bag")
+    s.add_argument("--until", metavar="SIM_SECONDS", type=float, help="stop at this sim time (s)")
+    s.add_argument("--set", action="append", metavar="NODE.PARAM=VALUE",
+                   help="override a parameter, e.g. --set controller.feedforward=true (repeatable)")
+    s.add_argument("--log-dir", help="write each node's output to LOG_DIR/<node>.log")
+    s.add_argument("--keep-running", action="store_true", help="do not exit when the simulation finishes")
+
+    s = sub.add_parser("topic", help="list, echo or measure topics")
+    tv = s.add_subparsers(dest="verb", required=True)
+    t = tv.add_parser("list")
+    t.add_argument("-t", "--show-types", action="store_true")
+    t.add_argument("--wait", type=float, default=1.5, help="s of discovery (default 1.5)")
+    t = tv.add_parser("echo")
+    t.add_argument("topic")
+    t.add_argument("-n", "--count", type=int, default=0, help="stop after N messages")
+    t.add_argument("--wait", type=float, default=5.0, help="s to wait for the topic (default 5)")
+    t = tv.add_parser("hz")
+    t.add_argument("topic")
+    t.add_argument("--duration", type=float, default=None, help="stop after this many wall s")
+    t.add_argument("--wait", type=float, default=5.0, help="s to wait for the topic (default 5)")
+
+    s = sub.add_parser("disturb", help="inject (or clear) a disturbance wrench on the end effector")
+    s.add_argument("--fx", type=float, default=0.0, help="N")
+    s.add_argument("--fy", type=float, default=0.0, help="N")
+    s.add_argument("--mz", type=float, default=0.0, help="N m")
+    s.add_argument("--fz", type=float, default=0.0, help=argparse.SUPPRESS)
+    s.add_argument("--mx", type=float, default=0.0, help=argparse.SUPPRESS)
+    s.add_argument("--my", type=float, default=0.0, help=argparse.SUPPRESS)
+    s.add_argument("--start", type=float, default=-1.0, help="s of sim time (default: now)")
+    s.add_argument("--duration", type=float, default=-1.0, help="s at full value (default: until cleared)")
+    s.add_argument("--ramp", type=float, default=0.0, help="s of linear ramp in and out (default 0)")
+    s.add_argument("--clear", action="store_true", help="clear disturbances instead")
+    s.add_argument("--id", type=int, default=0, help="with --clear: the id to clear (default 0 = all)")
+
+    s = sub.add_parser("sim", help="simulation control: state, pause, play, step N, reset")
+    sv = s.add_subparsers(dest="verb", required=True)
+    for v in ("state", "pause", "play", "reset"):
+        sv.add_parser(v)
+    t = sv.add_parser("step")
+    t.add_argument("steps", type=int)
+
+    s = sub.add_parser("param", help="get, set or list a node's parameters")
+    pv = s.add_subparsers(dest="verb", required=True)
+    t = pv.add_parser("list")
+    t.add_argument("node")
+    t = pv.add_parser("get")
+    t.add_argument("node")
+    t.add_argument("name")
+    t = pv.add_parser("set")
+    t.add_argument("node")
+    t.add_argument("name")
+    t.add_argument("value", help="YAML value, e.g. 100.0, true, [1, 2, 3]")
+
+    s = sub.add_parser("bag", help="record or describe rosbag2 bags")
+    bv = s.add_subparsers(dest="verb", required=True)
+    t = bv.add_parser("record")
+    t.add_argument("bag", help="new bag folder")
+    t.add_argument("--topics", nargs="*", help="topic names or keys (default: every topic of the node set)")
+    t.add_argument("--until", type=float, default=None, help="stop at this sim time (s)")
+    t.add_argument("--duration", type=float, default=None, help="stop after this many wall s")
+    t = bv.add_parser("info")
+    t.add_argument("bag")
+
+    sub.add_parser("experiment", help="the paper's experiment (python -m pkm_sim.experiment ...)", add_help=False)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    i = 2 if argv[:1] == ["--domain-id"] else 0
+    if len(argv) > i and argv[i] == "experiment":  # its own options, passed through untouched
+        return cmd_experiment(argparse.Namespace(), argv[i + 1:])
+    a = build_parser().parse_args(argv)
+    try:
+        return {"launch": cmd_launch, "topic": cmd_topic, "disturb": cmd_disturb, "sim": cmd_sim,
+                "param": cmd_param, "bag": cmd_bag}[a.cmd](a)
+    except KeyboardInterrupt:
+        return 130
+    except ValueError as exc:  # ConfigError etc.: one line, no traceback
+        print(f"pkm: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,318 @@
+"""``pkm launch``: the three nodes as processes with a scenario's parameters (a stand-in for
+``ros2 launch redundant_pkm pkm.launch.py`` where the launch package is not installed).
+
+Each node runs as ``python -m <module> --ros-args -r __node:=<name> --params-file
+config/<name>.yaml --params-file SCENARIO [-p ...]`` in its own process group.  With
+``record`` the simulator starts paused, the recorder waits until it is matched with
+every publisher, then starts the simulation, so the bag holds every message from the
+first one.  With ``until`` (s of sim time) the simulator stops there and everything is
+shut down cleanly once the last messages are in; Ctrl-C does the same at any time.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+__all__ = ["NODE_MODULES", "scenario_path", "node_command", "launch", "LaunchResult", "scenarios_dir"]
+
+#: Node name -> module with ``main`` (the console scripts pkm-simulator etc. run the same).
+NODE_MODULES = {
+    "simulator": "pkm_sim.simulator_node",
+    "planner": "pkm_planner.planner_node",
+    "controller": "pkm_control.controller_node",
+}
+
+
+def config_dir() -> Path:
+    from pkm_sim.robot import robots_dir
+
+    return robots_dir().parent
+
+
+def scenarios_dir() -> Path:
+    return config_dir() / "scenarios"
+
+
+def scenario_path(scenario: str | os.PathLike | None) -> Path:
+    """A scenario file: a path, or a name in config/scenarios (default ``paper_3prrr``)."""
+    from pkm_sim.errors import ConfigError
+
+    if scenario is None:
+        scenario = "paper_3prrr"
+    p = Path(scenario)
+    if p.exists():
+        return p.resolve()
+    q = scenarios_dir() / (p.name if p.suffix in (".yaml", ".yml") else f"{p.name}.yaml")
+    if q.exists():
+        return q
+    names = sorted(f.stem for f in scenarios_dir().glob("*.yaml"))
+    raise ConfigError(f"scenario {str(scenario)!r}: no such file; bundled scenarios: {names}")
+
+
+def _ros_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (list, tuple)):
+        return "[" + ",".join(_ros_value(x) for x in v) + "]"
+    return str(v)
+
+
+def node_command(node: str, scenario: Path | None, overrides: dict[str, Any] | None = None,
+                 extra_params_files: Sequence[Path] = ()) -> list[str]:
+    """The command line of one node process."""
+    cmd = [sys.executable, "-m", NODE_MODULES[node], "--ros-args", "-r", f"__node:={node}"]
+    base = config_dir() / f"{node}.yaml"
+    if base.exists():
+        cmd += ["--params-file", str(base)]
+    if scenario is not None:
+        cmd += ["--params-file", str(scenario)]
+    for f in extra_params_files:
+        cmd += ["--params-file", str(f)]
+    for k, v in (overrides or {}).items():
+        cmd += ["-p", f"{k}:={_ros_value(v)}"]
+    return cmd
+
+
+@dataclass
+class LaunchResult:
+    """What a launch did: exit codes, sim time and steps reached, wall time, bag, counts."""
+
+    returncodes: dict[str, int | None] = field(default_factory=dict)
+    sim_time: float = 0.0
+    steps: int = 0
+    wall_time: float = 0.0
+    finished: bool = False  #: the simulator reached end_time (or --until)
+    interrupted: bool = False
+    bag: str | None = None
+    counts: dict[str, int] = field(default_factory=dict)
+    message: str = ""
+    processes: dict[str, int] = field(default_factory=dict)  #: pids
+
+
+class NodeProcesses:
+    """The node processes of a launch; each in its own process group (clean shutdown)."""
+
+    def __init__(self, env: dict[str, str], log_dir: Path | None = None, echo: bool = True) -> None:
+        self.env = env
+        self.log_dir = log_dir
+        self.echo = echo
+        self.procs: dict[str, subprocess.Popen] = {}
+        self._logs: list[Any] = []
+
+    def start(self, name: str, cmd: list[str]) -> subprocess.Popen:
+        if self.log_dir is not None:
+            self.log_dir.mkdir(parents=True, exist_ok=True)
+            out = open(self.log_dir / f"{name}.log", "ab")
+            self._logs.append(out)
+            stdout, stderr = out, subprocess.STDOUT
+        elif self.echo:
+            stdout, stderr = None, None
+        else:
+            stdout, stderr = subprocess.DEVNULL, subprocess.DEVNULL
+        p = subprocess.Popen(cmd, env=self.env, stdout=stdout, stderr=stderr, start_new_session=True)
+        self.procs[name] = p
+        return p
+
+    def alive(self) -> dict[str, bool]:
+        return {n: p.poll() is None for n, p in self.procs.items()}
+
+    def stop(self, name: str, timeout: float = 5.0) -> int | None:
+        """SIGINT (the nodes shut down cleanly), then SIGTERM, then SIGKILL."""
+        p = self.procs.get(name)
+        if p is None:
+            return None
+        for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0)):
+            if p.poll() is not None:
+                break
+            try:
+                os.killpg(p.pid, sig)
+            except ProcessLookupError:
+                break
+            try:
+                p.wait(wait)
+            except subprocess.TimeoutExpired:
+                continue
+        return p.poll()
+
+    def stop_all(self, timeout: float = 5.0) -> dict[str, int | None]:
+        for p in self.procs.values():  # signal every node first, then wait for each
+            if p.poll() is None:
+                try:
+                    os.killpg(p.pid, signal.SIGINT)
+                except ProcessLookupError:
+                    pass
+        codes = {n: self.stop(n, timeout) for n in list(self.procs)}
+        for f in self._logs:
+            f.close()
+        self._logs = []
+        return codes
+
+
+def launch(
+    scenario: str | os.PathLike | None = None,
+    *,
+    record: str | os.PathLike | None = None,
+    until: float | None = None,
+    overrides: dict[str, dict[str, Any]] | None = None,
+    domain_id: int | None = None,
+    log_dir: str | os.PathLike | None = None,
+    echo: bool = True,
+    progress: Callable[[str], None] | None = None,
+    stop_event: threading.Event | None = None,
+    exit_when_finished: bool = True,
+    timeout: float | None = None,
+    on_started: Callable[[NodeProcesses], None] | None = None,
+) -> LaunchResult:
+    """Run the node set of ``scenario`` as three processes (see the module docstring).
+
+    ``overrides``: {node: {parameter: value}} set on the command line (after the files);
+    ``domain_id``: ROS_DOMAIN_ID for the nodes (default: inherited); ``log_dir``: one log per
+    node instead of the terminal; ``stop_event``: set it to stop (like Ctrl-C);
+    ``timeout``: wall seconds after which the run is stopped (``interrupted``).
+    Returns when the simulation finished (``exit_when_finished``), on Ctrl-C/``stop_event``,
+    when a node process exits on its own, or at ``timeout``.
+    """
+    import rclpy
+
+    from pkm_msgs.srv import GetSimulationState, SetSimulationState
+    from pkm_sim.ros_common import SERVICES, HotNode, spin_node
+
+    from .bag import Recorder, default_topics
+
+    scen = scenario_path(scenario)
+    env = dict(os.environ)
+    if domain_id is not None:
+        env["ROS_DOMAIN_ID"] = str(int(domain_id))
+    ov = {n: dict((overrides or {}).get(n, {})) for n in NODE_MODULES}
+    if until is not None:
+        ov["simulator"]["end_time"] = float(until)
+    if record is not None:
+        ov["simulator"]["start_paused"] = True
+        for n in NODE_MODULES:  # a recorder may lag: let the writers keep what it has not read
+            ov[n].setdefault("qos_depth", 20000)
+    say = progress or (lambda m: print(m, file=sys.stderr, flush=True))
+    result = LaunchResult(bag=None if record is None else str(record))
+    procs = NodeProcesses(env, None if log_dir is None else Path(log_dir), echo=echo)
+    t_start = time.monotonic()
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=None if domain_id is None else int(domain_id),
+               signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    node = HotNode("pkm_launch", fast_path=True, context=ctx, start_parameter_services=False)
+    topics = default_topics() if record is not None else default_topics(["clock"])
+    recorder = Recorder(record, topics)
+    recorder.attach(node)
+    get_cli = node.create_client(GetSimulationState, "/" + SERVICES["get_simulation_state"])
+    set_cli = node.create_client(SetSimulationState, "/" + SERVICES["set_simulation_state"])
+    stop = stop_event or threading.Event()
+    done = threading.Event()
+    prev_handler = None
+    if threading.current_thread() is threading.main_thread():
+        prev_handler = signal.signal(signal.SIGINT, lambda *_: (setattr(result, "interrupted", True), stop.set()))
+
+    def call(cli: Any, req: Any, wait: float = 2.0) -> Any:
+        if not cli.wait_for_service(timeout_sec=wait):
+            return None
+        fut = cli.call_async(req)
+        t0 = time.monotonic()
+        while not fut.done() and time.monotonic() - t0 < wait and not done.is_set():
+            time.sleep(0.005)
+        return fut.result() if fut.done() else None
+
+    def supervise() -> None:
+        try:
+            for name in NODE_MODULES:
+                procs.start(name, node_command(name, scen, ov[name]))
+                result.processes[name] = procs.procs[name].pid
+            if on_started:
+                on_started(procs)
+            say(f"pkm launch: {scen.name}: simulator, planner, controller started"
+                + (f", recording to {record}" if record else "") + (f", until t = {until:g} s" if until else ""))
+            if record is not None:  # start only once the recorder hears every publisher
+                t0 = time.monotonic()
+                while not stop.is_set():
+                    m = recorder.matched()
+                    if all(v >= 1 for k, v in m.items() if not k.endswith(("markers", "diagnostics", "disturbance"))):
+                        break
+                    if time.monotonic() - t0 > 60.0:
+                        raise RuntimeError(f"recorder: publishers not found within 60 s: {m}")
+                    if not all(procs.alive().values()):
+                        return
+                    time.sleep(0.05)
+                time.sleep(0.3)  # let the node pairs match among themselves
+                req = SetSimulationState.Request(state=SetSimulationState.Request.STATE_PLAYING)
+                r = None
+                while r is None and not stop.is_set():
+                    r = call(set_cli, req)
+                    if not all(procs.alive().values()):
+                        return
+            last_report = time.monotonic()
+            last_t, last_k = 0.0, 0
+            while not stop.is_set():
+                if timeout is not None and time.monotonic() - t_start > timeout:
+                    result.interrupted = True
+                    result.message = f"timeout after {timeout:g} s"
+                    return
+                if not all(procs.alive().values()):
+                    dead = [n for n, a in procs.alive().items() if not a]
+                    result.message = f"node process(es) {dead} exited"
+                    return
+                st = call(get_cli, GetSimulationState.Request(), wait=1.0)
+                if st is not None:
+                    result.sim_time = st.sim_time.sec + st.sim_time.nanosec * 1e-9
+                    result.steps = int(st.step)
+                    if st.state == GetSimulationState.Response.STATE_FINISHED:
+                        result.finished = True
+                        result.message = st.message
+                        if exit_when_finished:
+                            _drain(recorder, result.steps)
+                            return
+                now = time.monotonic()
+                if now - last_report > 2.0:
+                    rate = (result.steps - last_k) / (now - last_report)
+                    say(f"pkm launch: t = {result.sim_time:.4f} s, {result.steps} steps, {rate:.0f} steps per wall s")
+                    last_report, last_k = now, result.steps
+                time.sleep(0.1)
+        except Exception as exc:  # noqa: BLE001 - report and shut down cleanly
+            result.message = f"launch failed: {type(exc).__name__}: {exc}"
+        finally:
+            done.set()
+
+    def _drain(rec: Recorder, steps: int) -> None:
+        """Wait until the recorder has the clock of the last step and traffic has stopped."""
+        t0 = time.monotonic()
+        last_total, quiet_since = -1, time.monotonic()
+        while time.monotonic() - t0 < 10.0:
+            total = sum(rec.counts.values())
+            if total != last_total:
+                last_total, quiet_since = total, time.monotonic()
+            clock_ok = rec.counts.get("/clock", 0) >= steps + 1 or record is None
+            if clock_ok and time.monotonic() - quiet_since > 0.3:
+                return
+            time.sleep(0.05)
+
+    sup = threading.Thread(target=supervise, name="pkm-launch", daemon=True)
+    sup.start()
+    try:
+        spin_node(node, until=lambda: done.is_set() or stop.is_set())
+    finally:
+        done.set()
+        sup.join(timeout=15.0)
+        result.returncodes = procs.stop_all()
+        recorder.close()
+        result.counts = dict(recorder.counts)
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+        if prev_handler is not None:
+            signal.signal(signal.SIGINT, prev_handler)
+        result.wall_time = time.monotonic() - t_start
+    if stop.is_set() and not result.finished:
+        result.interrupted = True
+    return result
