@@ -56,8 +56,23 @@ _GAIN_DOC = {
 }
 
 
+def _default_config() -> ControllerConfig:
+    """config/controller.yaml (the node's defaults), or the core's defaults where it is not installed."""
+    try:
+        from pkm_sim.robot import robots_dir
+
+        from .controller import load_controller_config
+
+        f = robots_dir().parent / "controller.yaml"
+        if f.exists():
+            return load_controller_config(f)[0]
+    except Exception:  # noqa: BLE001
+        pass
+    return ControllerConfig()
+
+
 def _controller_specs() -> tuple[ParamSpec, ...]:
-    d = ControllerConfig()
+    d = _default_config()
     specs = [
         ParamSpec("robot", "3prrr", "robot description: a bundled name (config/robots/<name>.yaml) or a YAML path"),
         ParamSpec("control_period", d.control_period, "s, PID sampling period = the simulator's control period "

@@ -77,8 +77,39 @@ _GRADIENT_DOC = {
 }
 
 
+def _yaml_defaults() -> dict[str, Any]:
+    """config/planner.yaml flattened (the node's defaults), or {} where it is not installed."""
+    try:
+        from pkm_sim.robot import robots_dir
+
+        from .setpoints import load_planner_params
+
+        f = robots_dir().parent / "planner.yaml"
+        return load_planner_params(f) if f.exists() else {}
+    except Exception:  # noqa: BLE001 - fall back to the core's defaults
+        return {}
+
+
+def _like(default: Any, value: Any) -> Any:
+    """``value`` with the element type of ``default`` (a YAML 0 for a float parameter is 0.0)."""
+    if isinstance(default, bool) or value is None:
+        return value
+    if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if isinstance(default, (list, tuple)) and isinstance(value, (list, tuple)) and default:
+        return [_like(default[0], v) for v in value]
+    return value
+
+
 def planner_parameters() -> tuple[ParamSpec, ...]:
-    """Parameters of the planner node (defaults = config/planner.yaml)."""
+    """Parameters of the planner node; defaults from config/planner.yaml where it has them."""
+    specs = _planner_specs()
+    y = _yaml_defaults()
+    return tuple(dataclasses.replace(s, default=_like(s.default, y[s.name])) if s.name in y and y[s.name] is not None
+                 and not (isinstance(y[s.name], list) and not y[s.name]) else s for s in specs)
+
+
+def _planner_specs() -> tuple[ParamSpec, ...]:
     pp = paper_path().to_params()
     specs = [
         ParamSpec("robot", "3prrr", "robot description: a bundled name (config/robots/<name>.yaml) or a YAML path",
