@@ -2,6 +2,7 @@
 import os
 import subprocess
 import sys
+import sysconfig
 from pathlib import Path
 
 import pytest
@@ -27,7 +28,6 @@ def test_rclpy_is_real_and_uses_fast_dds():
 def test_pkm_msgs_is_built_by_rosidl():
     import pkm_msgs.msg
     import pkm_msgs.srv
-    from rosidl_runtime_py.utilities import get_message  # noqa: F401  (rosidl runtime present)
 
     msgs = [n for n in dir(pkm_msgs.msg) if n[0].isupper()]
     srvs = [n for n in dir(pkm_msgs.srv) if n[0].isupper()]
@@ -78,12 +78,14 @@ def test_colcon_builds_both_packages(tmp_path):
     assert (inst / "share" / "ament_index" / "resource_index" / "packages" / "pkm_msgs").exists() or (
         inst / "pkm_msgs" / "share" / "ament_index" / "resource_index" / "packages" / "pkm_msgs").exists()
     # the installed copies import and find their data through the ament index
+    # -S: no .pth processing, so the venv's editable finder cannot shadow the installed copies
     site = [str(p) for p in inst.glob("*/lib/python3.11/site-packages")]
+    site.append(sysconfig.get_paths()["purelib"])
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(site),
                AMENT_PREFIX_PATH=os.pathsep.join([str(inst / "redundant_pkm"), str(inst / "pkm_msgs"), sys.prefix]))
     code = ("import pkm_msgs.msg, pkm_sim, pkm_sim.robot as r; print(pkm_sim.__file__); print(r.robots_dir()); "
             "print(pkm_sim.load_robot('3prrr').name)")
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+    out = subprocess.run([sys.executable, "-S", "-c", code], env=env, cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     lines = out.stdout.split()
     assert str(inst) in lines[0] and str(share) in lines[1] and lines[2] == "3prrr"
