@@ -36,7 +36,7 @@ from pkm_msgs.msg import ActuatorSetpoints, ControllerState
 
 from pkm_sim.robot import ACTUATOR_NAMES, JOINT_NAMES, load_robot
 from pkm_sim.ros_common import (TOPICS, HotNode, ParamSpec, control_qos, darray, declare_parameters,
-                                diagnostic_array, parameters_result, period_ns, run_node_main, set_stamp,
+                                diagnostic_array, log_at, parameters_result, period_ns, run_node_main, set_stamp,
                                 stamp_ns, status_qos)
 
 from .controller import ANTIWINDUP_STRATEGIES, DERIVATIVE_SOURCES, Controller, ControllerConfig
@@ -283,7 +283,7 @@ class ControllerNode(HotNode):
         return cs
 
     def _publish_diag(self, level: int, message: str, s: int | None = None) -> None:
-        (self.get_logger().info, self.get_logger().warning, self.get_logger().error)[level](message)
+        log_at(self.get_logger(), level, message)
         self.pub_diag.publish(diagnostic_array(self, level, message, {"steps": self.steps}, s))
 
     # ------------------------------------------------------------------ parameters

@@ -43,7 +43,7 @@ from pkm_sim import kinematics as kin
 from pkm_sim.errors import ConfigError, SingularConfigurationError, UnreachablePoseError
 from pkm_sim.robot import ACTUATOR_NAMES, load_robot
 from pkm_sim.ros_common import (TOPICS, HotNode, ParamSpec, check_parameter, control_qos, darray,
-                                declare_parameters, diagnostic_array, parameters_result, period_ns, run_node_main,
+                                declare_parameters, diagnostic_array, log_at, parameters_result, period_ns, run_node_main,
                                 set_stamp, stamp_ns, status_qos)
 
 from .redundancy import GradientFlow, strategy_names
@@ -319,7 +319,7 @@ class PlannerNode(HotNode):
         return True
 
     def _diag(self, level: int, message: str, s: int | None = None) -> None:
-        (self.get_logger().info, self.get_logger().warning, self.get_logger().error)[level](message)
+        log_at(self.get_logger(), level, message)
         self.pub_diag.publish(diagnostic_array(self, level, message, {"strategy": self.planner.strategy_name}, s))
 
     # ------------------------------------------------------------------ parameters

@@ -250,6 +250,16 @@ def parameters_result(reason: str | None) -> SetParametersResult:
 
 
 # ----------------------------------------------------------------------------- diagnostics
+def log_at(logger: Any, level: int, message: str) -> None:
+    """Log at 0 info, 1 warning, 2 error (one call site per severity, as rclpy requires)."""
+    if level <= 0:
+        logger.info(message)
+    elif level == 1:
+        logger.warning(message)
+    else:
+        logger.error(message)
+
+
 def diagnostic_array(node: Node, level: int, message: str, values: dict[str, Any] | None = None,
                      stamp_ns_: int | None = None) -> Any:
     """A diagnostic_msgs/DiagnosticArray with one status named after the node.

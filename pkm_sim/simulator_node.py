@@ -52,7 +52,7 @@ from .errors import ConvergenceError
 from .integrators import INTEGRATORS
 from .robot import ACTUATOR_NAMES, BETA_IDX, JOINT_NAMES, POSE_IDX, THETA_IDX, ZETA_IDX, load_robot
 from .ros_common import (SERVICES, TOPICS, HotNode, ParamSpec, check_parameter, control_qos, darray,
-                         declare_parameters, diagnostic_array, parameters_result, period_ns, run_node_main,
+                         declare_parameters, diagnostic_array, log_at, parameters_result, period_ns, run_node_main,
                          set_stamp, stamp_ns, status_qos)
 from .simulator import Simulator
 
@@ -451,8 +451,7 @@ class SimulatorNode(HotNode):
 
     def _diag(self, level: int, message: str, **values: Any) -> None:
         self._status = message
-        log = (self.get_logger().info, self.get_logger().warning, self.get_logger().error)[min(level, 2)]
-        log(message)
+        log_at(self.get_logger(), level, message)
         values.setdefault("sim_time", f"{self.stamp * 1e-9:.9f}")
         values.setdefault("step", self.k)
         values.setdefault("mode", self.mode)

@@ -1,0 +1,406 @@
+"""The node set in one process on real rclpy + Fast DDS: the closed loop on the paper path,
+lockstep determinism, the disturbance service, bad requests, run-time gains.
+
+Truths: the ROS-free core loop (the same cores called in the lockstep order, without
+ROS), the planned path, and the type hashes the middleware itself advertises.
+"""
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+import rclpy
+from rclpy.parameter import Parameter
+
+from geometry_msgs.msg import Wrench
+from sensor_msgs.msg import JointState
+
+from pkm_control.controller import Controller, load_controller_config
+from pkm_control.controller_node import CONTROLLER_PARAMETERS, ControllerNode
+from pkm_msgs.msg import ActuatorSetpoints, ControllerState, KinematicState
+from pkm_msgs.srv import ClearDisturbance, GetSimulationState, InjectDisturbance, ResetSimulation, SetSimulationState, StepSimulation
+from pkm_planner.planner_node import PlannerNode, planner_parameters
+from pkm_planner.setpoints import Planner, load_planner_params
+from pkm_sim import Simulator
+from pkm_sim.robot import JOINT_NAMES, robots_dir
+from pkm_sim.ros_common import SERVICES, TOPICS, control_qos, stamp_ns
+from pkm_sim.simulator_node import SIMULATOR_PARAMETERS, SimulatorNode
+
+CONFIG = robots_dir().parent
+DT = 2e-4
+DT_NS = 200_000
+
+
+def _flatten(d, prefix=""):
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flatten(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+class Probe:
+    """A node recording what the node set publishes (stamps and payloads)."""
+
+    def __init__(self, ctx):
+        self.node = rclpy.create_node("probe", context=ctx, start_parameter_services=False)
+        self.joints: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self.efforts: dict[int, np.ndarray] = {}
+        self.setpoints: dict[int, np.ndarray] = {}
+        self.ctl: dict[int, ControllerState] = {}
+        self.kin: list[KinematicState] = []
+        self.counts = {"joints": 0, "efforts": 0, "setpoints": 0}
+        qos = control_qos(1000)
+        self.node.create_subscription(JointState, TOPICS["joint_states"], self._j, qos)
+        self.node.create_subscription(JointState, TOPICS["efforts"], self._e, qos)
+        self.node.create_subscription(ActuatorSetpoints, TOPICS["setpoints"], self._s, qos)
+        self.node.create_subscription(ControllerState, TOPICS["controller_state"], self._c, qos)
+        self.node.create_subscription(KinematicState, TOPICS["kinematic_state"], self.kin.append, qos)
+
+    def _j(self, m):
+        self.counts["joints"] += 1
+        self.joints[stamp_ns(m.header.stamp)] = (np.array(m.position), np.array(m.velocity), np.array(m.effort))
+
+    def _e(self, m):
+        self.counts["efforts"] += 1
+        self.efforts[stamp_ns(m.header.stamp)] = np.array(m.effort)
+
+    def _s(self, m):
+        self.counts["setpoints"] += 1
+        self.setpoints[stamp_ns(m.header.stamp)] = np.array(m.position)
+
+    def _c(self, m):
+        self.ctl[stamp_ns(m.header.stamp)] = m
+
+
+class NodeSet:
+    """Simulator, planner, controller (and a probe) in one SingleThreadedExecutor."""
+
+    def __init__(self, ctx, sim=(), planner=(), controller=()):
+        self.ctx = ctx
+        self.sim = SimulatorNode(context=ctx, parameter_overrides=[Parameter(k, value=v) for k, v in sim])
+        self.planner = PlannerNode(context=ctx, parameter_overrides=[Parameter(k, value=v) for k, v in planner])
+        self.controller = ControllerNode(context=ctx, parameter_overrides=[Parameter(k, value=v) for k, v in controller])
+        self.probe = Probe(ctx)
+        self.client = rclpy.create_node("client", context=ctx, start_parameter_services=False)
+        self.ex = rclpy.executors.SingleThreadedExecutor(context=ctx)
+        for n in (self.sim, self.planner, self.controller, self.probe.node, self.client):
+            self.ex.add_node(n)
+
+    def spin_until(self, cond, timeout=60.0):
+        t0 = time.monotonic()
+        while not cond():
+            assert time.monotonic() - t0 < timeout, "timed out"
+            self.ex.spin_once(timeout_sec=0.01)
+
+    def spin_for(self, seconds):
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < seconds:
+            self.ex.spin_once(timeout_sec=0.01)
+
+    def call(self, srv_type, name, req, node_name=None):
+        cli = self.client.create_client(srv_type, name)
+        self.spin_until(cli.service_is_ready, 10.0)
+        fut = cli.call_async(req)
+        self.spin_until(fut.done, 10.0)
+        self.client.destroy_client(cli)
+        return fut.result()
+
+    def set_params(self, node, **values):
+        return node.set_parameters([Parameter(k, value=v) for k, v in values.items()])
+
+    def close(self):
+        self.ex.shutdown()
+        for n in (self.sim, self.planner, self.controller, self.probe.node, self.client):
+            n.destroy_node()
+
+
+def core_run(n_steps, wrench_at=lambda k: (0.0, 0.0, 0.0), strategy="gradient", robot="3prrr", zeta0=(0, 0, 0)):
+    """The ROS-free loop in lockstep order with the nodes' default parameters: joint states per step."""
+    pp = load_planner_params(CONFIG / "planner.yaml")
+    pp.update(robot=robot, strategy=strategy)
+    planner = Planner.from_params(pp)
+    cfg, _ = load_controller_config(CONFIG / "controller.yaml")
+    ctl = Controller(robot, cfg)
+    sim = Simulator(robot, dt=DT)
+    s = sim.reset([0.150, 0.0, math.radians(25.0)], zeta0, (1, 1, 1))
+    out = {0: s.q[:9].copy()}
+    for k in range(n_steps):
+        sp = planner.setpoint(k * DT_NS * 1e-9)
+        e = ctl.step_setpoint(sp, s.actuator_position, s.actuator_velocity)
+        s = sim.step(e, wrench_at(k))
+        out[(k + 1) * DT_NS] = s.q[:9].copy()
+    return out, s
+
+
+# ----------------------------------------------------------------------------- defaults
+def _same(a, b) -> bool:
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    if isinstance(a, (int, float)) and isinstance(b, (int, float)) and not isinstance(a, bool):
+        return a == pytest.approx(b, rel=1e-15, abs=0.0) or (math.isinf(a) and a == b)
+    return a == b
+
+
+def test_node_defaults_are_the_config_files():
+    sim_yaml = _flatten(yaml.safe_load((CONFIG / "simulator.yaml").read_text())["simulator"]["ros__parameters"])
+    code = {s.name: s.default for s in SIMULATOR_PARAMETERS}
+    assert set(sim_yaml) == set(code)
+    for k, v in sim_yaml.items():
+        assert _same(v, code[k]), k
+    pl = {s.name: s.default for s in planner_parameters()}
+    for k, v in load_planner_params(CONFIG / "planner.yaml").items():
+        if v is None or v == []:
+            continue
+        assert k in pl and _same(v, pl[k]), k
+    ctl_yaml = _flatten(yaml.safe_load((CONFIG / "controller.yaml").read_text())["/**"]["ros__parameters"])
+    ctl = {s.name: s.default for s in CONTROLLER_PARAMETERS}
+    for k, v in ctl_yaml.items():
+        assert _same(v, ctl[k]), k
+    # every parameter says what it is and, for numbers, its unit or that it has none
+    for s in (*SIMULATOR_PARAMETERS, *CONTROLLER_PARAMETERS, *planner_parameters()):
+        assert len(s.description) > 10, s.name
+
+
+# ----------------------------------------------------------------------------- closed loop
+def test_closed_loop_in_process_follows_the_plan_and_matches_the_core(ros_context):
+    n = 250
+    ns = NodeSet(ros_context, sim=[("end_time", n * DT)])
+    try:
+        ns.spin_until(lambda: ns.sim._finished and ns.probe.counts["efforts"] >= n + 1)
+        ns.spin_for(0.2)
+        p = ns.probe
+        grid = [k * DT_NS for k in range(n + 1)]
+        # one message per control period on each loop topic, each stamped on the control grid
+        assert sorted(p.joints) == grid
+        assert p.counts["joints"] == n + 1
+        assert sorted(p.efforts) == grid and p.counts["efforts"] == n + 1
+        assert set(grid) <= set(p.setpoints)
+        assert all(s % DT_NS == 0 for s in p.setpoints)
+        assert sorted(p.ctl) == grid
+        # the node set does not change the physics: bit-identical to the ROS-free loop
+        ref, last = core_run(n)
+        for s in grid:
+            np.testing.assert_array_equal(p.joints[s][0], ref[s])
+        # the end effector follows the plan (truth: the planned path, not the loop's output)
+        planner = Planner.from_params(load_planner_params(CONFIG / "planner.yaml"))
+        X_plan = planner.path.evaluate(n * DT)[0]
+        pose = ns.sim.state.pose
+        assert np.linalg.norm(pose[:2] - X_plan[:2]) < 2e-3
+        assert abs(pose[2] - X_plan[2]) < 2e-2
+        # measured = what the simulator published; error = setpoint - measured
+        cs = p.ctl[n * DT_NS]
+        np.testing.assert_allclose(np.array(cs.error), np.array(cs.setpoint) - np.array(cs.measured), atol=1e-12)
+        # kinematic state: finite, and its margin is the one of the state it describes
+        assert p.kin and all(math.isfinite(k.type2_margin) and k.type2_margin > 0.5 for k in p.kin)
+        assert all(np.all(np.isfinite(np.array(k.singular_values_j))) for k in p.kin)
+        assert p.kin[-1].type2_margin == pytest.approx(ns.sim.state.type2_margin, rel=1e-12)
+        assert p.kin[-1].constraint_residual < 1e-9
+        # joint_states names and efforts: 9 joints, efforts of the actuated ones = applied efforts
+        np.testing.assert_array_equal(p.joints[n * DT_NS][2][[1, 4, 7]], p.efforts[(n - 1) * DT_NS][:3])
+        st = ns.call(GetSimulationState, "/" + SERVICES["get_simulation_state"], GetSimulationState.Request())
+        assert st.state == GetSimulationState.Response.STATE_FINISHED and st.step == n
+    finally:
+        ns.close()
+
+
+def test_lockstep_is_deterministic_whatever_the_interleaving(ros_domain):
+    """Two runs give identical joint states, also when the planner publishes just in time
+    instead of ahead (a different interleaving of the three nodes' messages)."""
+    n = 120
+    runs = []
+    for lookahead in (20, 20, 0):
+        ctx = rclpy.Context()
+        rclpy.init(context=ctx, domain_id=ros_domain)
+        ns = NodeSet(ctx, sim=[("end_time", n * DT)], planner=[("lookahead_steps", lookahead)])
+        try:
+            ns.spin_until(lambda: ns.sim._finished)
+            ns.spin_for(0.1)
+            runs.append({k: v[0] for k, v in ns.probe.joints.items()})
+        finally:
+            ns.close()
+            rclpy.try_shutdown(context=ctx)
+    assert len(runs[0]) == n + 1
+    for r in runs[1:]:
+        assert r.keys() == runs[0].keys()
+        for k in r:
+            np.testing.assert_array_equal(r[k], runs[0][k])
+
+
+# ----------------------------------------------------------------------------- disturbance
+def _step(ns, steps):
+    k0 = ns.sim.k
+    r = ns.call(StepSimulation, "/" + SERVICES["step_simulation"], StepSimulation.Request(steps=steps))
+    assert r.success, r.message
+    ns.spin_until(lambda: ns.sim.k == k0 + steps)
+
+
+def test_disturbance_service_changes_the_response_and_clearing_restores_it(ros_context):
+    n1, n2 = 100, 250
+    ns = NodeSet(ros_context, sim=[("start_paused", True)])
+    try:
+        req = InjectDisturbance.Request(wrench=Wrench(), start_time=0.0, duration=-1.0, ramp=0.0)
+        req.wrench.torque.z = 0.5
+        r = ns.call(InjectDisturbance, "/" + SERVICES["inject_disturbance"], req)
+        assert r.accepted and r.id > 0, r.message
+        _step(ns, n1)  # returns at once; applied by sim time while stepping
+        alpha_dist = ns.sim.state.pose[2]
+        c = ns.call(ClearDisturbance, "/" + SERVICES["clear_disturbance"], ClearDisturbance.Request(id=r.id))
+        assert c.accepted and c.cleared == 1
+        _step(ns, n2)
+        alpha_cleared = ns.sim.state.pose[2]
+        joints = {k: v[0] for k, v in ns.probe.joints.items()}
+    finally:
+        ns.close()
+    # truths: the ROS-free loop without disturbance, and with it for exactly the first n1 periods
+    refd, _ = core_run(n1 + n2, wrench_at=lambda k: (0.0, 0.0, 0.5) if k < n1 else (0.0, 0.0, 0.0))
+    for s, q in joints.items():
+        np.testing.assert_array_equal(q, refd[s])
+    # the platform orientation alpha: with the torque on it turns away from the undisturbed
+    # response; once cleared it returns towards it, where keeping the torque does not
+    alpha_free_on = core_run(n1)[1].pose[2]
+    alpha_free_end = core_run(n1 + n2)[1].pose[2]
+    alpha_kept_end = core_run(n1 + n2, wrench_at=lambda k: (0.0, 0.0, 0.5))[1].pose[2]
+    dev_on = abs(alpha_dist - alpha_free_on)
+    dev_end = abs(alpha_cleared - alpha_free_end)
+    dev_kept = abs(alpha_kept_end - alpha_free_end)
+    assert dev_on > 2e-3
+    assert dev_end < 0.6 * dev_on
+    assert dev_end < 0.35 * dev_kept
+
+
+# ----------------------------------------------------------------------------- bad requests
+def test_bad_requests_are_rejected_with_reasons_and_nothing_dies(ros_context):
+    ns = NodeSet(ros_context, sim=[("start_paused", True)])
+    try:
+        inject = "/" + SERVICES["inject_disturbance"]
+
+        def ask(**kw):
+            req = InjectDisturbance.Request(wrench=Wrench(), start_time=kw.pop("start_time", -1.0),
+                                            duration=kw.pop("duration", -1.0), ramp=kw.pop("ramp", 0.0))
+            for k, v in kw.items():
+                part, comp = k.split("_")
+                setattr(getattr(req.wrench, part), comp, v)
+            return ns.call(InjectDisturbance, inject, req)
+
+        for kw, word in ((dict(torque_z=math.nan), "finite"), (dict(force_x=math.inf), "finite"),
+                         (dict(force_z=1.0), "planar"), (dict(torque_x=0.1), "planar"),
+                         (dict(force_x=1e7), "max_force"), (dict(torque_z=-1e4), "max_torque"),
+                         (dict(torque_z=0.1, ramp=-1.0), "ramp"), (dict(torque_z=0.1, duration=math.nan), "finite")):
+            r = ask(**kw)
+            assert not r.accepted and r.id == 0, kw
+            assert word in r.message, (kw, r.message)
+        assert ns.call(ClearDisturbance, "/" + SERVICES["clear_disturbance"], ClearDisturbance.Request(id=999)).accepted is False
+        r = ns.call(ResetSimulation, "/" + SERVICES["reset_simulation"], ResetSimulation.Request(pose=[5.0, 0.0, 0.0]))
+        assert not r.success and "rejected" in r.message
+        r = ns.call(ResetSimulation, "/" + SERVICES["reset_simulation"], ResetSimulation.Request(pose=[math.nan, 0, 0]))
+        assert not r.success
+        r = ns.call(StepSimulation, "/" + SERVICES["step_simulation"], StepSimulation.Request(steps=0))
+        assert not r.success
+        r = ns.call(SetSimulationState, "/" + SERVICES["set_simulation_state"], SetSimulationState.Request(state=7))
+        assert not r.success
+        # non-finite efforts on the topic are ignored: the simulator neither steps nor publishes NaN
+        pub = ns.client.create_publisher(JointState, TOPICS["efforts"], control_qos(10))
+        bad = JointState(name=["theta_1"], effort=[math.nan])
+        ns.spin_for(0.3)
+        pub.publish(bad)
+        pub.publish(JointState(name=["nonsense"], effort=[1.0]))
+        ns.spin_for(0.2)
+        assert ns.sim.k == 0
+        # controller gains: validated, rejected with the reason, valid ones accepted
+        res = ns.set_params(ns.controller, **{"rotary.p": -5.0})[0]
+        assert not res.successful and res.reason
+        res = ns.set_params(ns.controller, **{"linear.d": math.nan})[0]
+        assert not res.successful
+        res = ns.set_params(ns.controller, antiwindup="bogus")[0]
+        assert not res.successful and "antiwindup" in res.reason
+        res = ns.set_params(ns.controller, control_period=0.001)[0]
+        assert not res.successful
+        assert ns.set_params(ns.controller, **{"rotary.p": 150.0})[0].successful
+        assert ns.controller.controller._pending_cfg is not None or ns.controller.controller.config.rotary.p == 150.0
+        # the planner: an unreachable goal and a bad path are rejected with reasons
+        poses = [0.15, 0.0, 0.436, 0.9, 0.0, 0.5]
+        res = ns.set_params(ns.planner, **{"path.poses": poses})[0]
+        assert not res.successful and "unreachable" in res.reason, res.reason
+        res = ns.set_params(ns.planner, **{"path.durations": [-0.3]})[0]
+        assert not res.successful and "durations" in res.reason
+        res = ns.set_params(ns.planner, strategy="nonsense")[0]
+        assert not res.successful
+        ok = ns.set_params(ns.planner, **{"path.poses": [0.15, 0.0, 0.436, 0.0, 0.05, 0.5]})[0]
+        assert ok.successful, ok.reason
+        # still alive: it answers and still steps
+        st = ns.call(GetSimulationState, "/" + SERVICES["get_simulation_state"], GetSimulationState.Request())
+        assert st.state == GetSimulationState.Response.STATE_PAUSED
+        _step(ns, 5)
+        assert all(np.all(np.isfinite(v[0])) and np.all(np.isfinite(v[2])) for v in ns.probe.joints.values())
+    finally:
+        ns.close()
+
+
+def test_unreachable_planned_pose_holds_the_last_valid_setpoint(ros_context):
+    """A path whose goal leaves the workspace (configured at start): reported, last valid setpoint held."""
+    poses = [0.15, 0.0, math.radians(25.0), 0.60, 0.0, math.radians(25.0)]
+    ns = NodeSet(ros_context, sim=[("end_time", 200 * DT)],
+                 planner=[("path.poses", poses), ("path.durations", [0.01]), ("path.holds", [0.0, 0.1]),
+                          ("strategy", "none")])
+    try:
+        diag = []
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        ns.probe.node.create_subscription(DiagnosticArray, TOPICS["diagnostics"], diag.append, control_qos(100))
+        ns.spin_until(lambda: ns.sim._finished)
+        ns.spin_for(0.2)
+        sp = ns.probe.setpoints
+        last = max(sp)
+        assert last >= 200 * DT_NS
+        msgs = [s.message for d in diag for s in d.status]
+        assert any("unreachable" in m for m in msgs), msgs
+        # once unreachable, the position stays at the last valid one
+        held = [sp[k] for k in sorted(sp) if k >= 150 * DT_NS]
+        for h in held[1:]:
+            np.testing.assert_array_equal(h, held[0])
+    finally:
+        ns.close()
+
+
+def test_run_time_gain_change_applies_from_the_next_step(ros_context):
+    n = 60
+    ns = NodeSet(ros_context, sim=[("start_paused", True)])
+    try:
+        _step(ns, n)
+        assert ns.set_params(ns.controller, **{"rotary.p": 0.0, "rotary.i": 0.0, "rotary.d": 0.0})[0].successful
+        _step(ns, 1)
+        cs = ns.probe.ctl[n * DT_NS]
+        assert np.all(np.array(cs.p_term)[:3] == 0.0) and np.all(np.array(cs.d_term)[:3] == 0.0)
+        prev = ns.probe.ctl[(n - 1) * DT_NS]
+        assert np.any(np.array(prev.p_term)[:3] != 0.0)
+    finally:
+        ns.close()
+
+
+def test_bag_types_are_the_types_the_middleware_advertises(ros_context):
+    """The rosbags definitions registered from the .msg text hash to what rosidl generated."""
+    from pkm_sim.tools.bag import typestore
+
+    node = rclpy.create_node("hashes", context=ros_context)
+    try:
+        store = typestore()
+        names = {"a": (KinematicState, "pkm_msgs/msg/KinematicState"),
+                 "b": (ActuatorSetpoints, "pkm_msgs/msg/ActuatorSetpoints"),
+                 "c": (ControllerState, "pkm_msgs/msg/ControllerState"),
+                 "d": (JointState, "sensor_msgs/msg/JointState")}
+        for topic, (cls, _) in names.items():
+            node.create_publisher(cls, topic, 10)
+        for topic, (_, tname) in names.items():
+            info = node.get_publishers_info_by_topic("/" + topic)
+            assert info, topic
+            assert str(info[0].topic_type_hash) == store.hash_rihs01(tname), tname
+    finally:
+        node.destroy_node()
