@@ -129,3 +129,25 @@ def _assert_same_physics(a: dict, b: dict, tol: float = 1e-9) -> None:
             assert va == vb, key
         elif isinstance(va, (int, float)):
             assert math.isclose(va, vb, rel_tol=tol, abs_tol=tol), (key, va, vb)
+
+
+def test_ros_run_matches_core(tmp_path, monkeypatch):
+    """The same run through the real node set (three processes over DDS, lockstep, bagged)
+    and on the ROS-free cores: every numeric summary key agrees to 1e-9."""
+    from pkm_sim.experiment.ros_runs import run_ros
+    from pkm_sim.tools.bag import topic_counts
+
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    spec = RunSpec("3prrr", "gradient", True, duration=0.04)
+    robot = load_robot("3prrr")
+    ros = run_ros(spec, bag_root=tmp_path / "bags", domain_id=93, progress=None, timeout=120.0)
+    assert ros.completed, (ros.error, ros.info)
+    counts = topic_counts(ros.bag)
+    assert counts["/joint_states"] >= spec.n_steps + 1 and counts["/pkm/actuator_efforts"] >= spec.n_steps
+    core = run_core(spec, progress=None)
+    a, b = run_summary(spec, robot, ros), run_summary(spec, robot, core)
+    assert a["mode"] == "ros" and b["mode"] == "core" and a["bag"] == str(tmp_path / "bags" / spec.name)
+    assert a["peak_force_N"] > 0.0 and a["peak_carriage_acceleration_m_s2"] > 0.0  # the sliders moved
+    _assert_same_physics(a, b)
+    np.testing.assert_allclose(ros.q, core.q, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(ros.effort, core.effort)

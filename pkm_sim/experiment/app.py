@@ -57,7 +57,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--disturbance-duration", type=float, default=None,
                    help="s (default: until the end of the run)")
     p.add_argument("--integrator", default=None, help="simulator integrator (default: pkm_sim's default)")
-    p.add_argument("--jobs", type=int, default=1, help="runs in parallel processes (default 1)")
+    p.add_argument("--jobs", type=int, default=1,
+                   help="runs in parallel (default 1); with ROS each on its own ROS_DOMAIN_ID")
+    p.add_argument("--domain-id", type=int, default=None,
+                   help="ROS_DOMAIN_ID of the node sets (default 57; parallel runs use the next ones)")
     p.add_argument("--no-figures", action="store_true", help="skip figures and animation")
     p.add_argument("--no-animation", action="store_true", help="skip the GIF")
     p.add_argument("--readme", default="README.md",
@@ -77,23 +80,27 @@ def _specs(args: argparse.Namespace) -> list[RunSpec]:
 
 
 def _one(spec: RunSpec, ros: bool, bag_root: str | None, domain_id: int | None) -> RunRecord:
-    from . import runs
-
     if not ros:
-        return runs.run_core(spec)
-    from . import ros_runs
+        from .runs import run_core
 
-    return ros_runs.run_ros(spec, bag_root=bag_root, domain_id=domain_id)
+        return run_core(spec)
+    from .ros_runs import run_ros
+
+    return run_ros(spec, bag_root=bag_root, domain_id=domain_id)
 
 
-def _run_all(specs: Sequence[RunSpec], ros: bool, out: Path, jobs: int) -> list[RunRecord]:
+def _run_all(specs: Sequence[RunSpec], ros: bool, out: Path, jobs: int, domain_id: int | None = None
+             ) -> list[RunRecord]:
+    from .ros_runs import DEFAULT_DOMAIN_ID
+
+    base = DEFAULT_DOMAIN_ID if domain_id is None else int(domain_id)
     bag_root = str(out / "bags") if ros else None
     records: list[RunRecord] = []
     t0 = time.perf_counter()
     if jobs <= 1:
         for i, spec in enumerate(specs):
             _log(f"[{i + 1}/{len(specs)}] {spec.name} ({'ROS node set' if ros else 'core'}) ...")
-            rec = _one(spec, ros, bag_root, None)
+            rec = _one(spec, ros, bag_root, base)
             records.append(rec)
             _log(f"[{i + 1}/{len(specs)}] {spec.name}: {'completed' if rec.completed else 'STOPPED'} in "
                  f"{rec.wall_time_s:.1f} s (total {time.perf_counter() - t0:.0f} s)")
@@ -102,7 +109,7 @@ def _run_all(specs: Sequence[RunSpec], ros: bool, out: Path, jobs: int) -> list[
 
     ctx = mp.get_context("spawn")
     with ctx.Pool(jobs) as pool:
-        futures = [pool.apply_async(_one, (spec, ros, bag_root, None if not ros else _domain(i)))
+        futures = [pool.apply_async(_one, (spec, ros, bag_root, base + (i % 40)))  # distinct while running
                    for i, spec in enumerate(specs)]
         for i, (spec, fut) in enumerate(zip(specs, futures)):
             rec = fut.get()
@@ -110,11 +117,6 @@ def _run_all(specs: Sequence[RunSpec], ros: bool, out: Path, jobs: int) -> list[
             _log(f"[{i + 1}/{len(specs)}] {spec.name}: {'completed' if rec.completed else 'STOPPED'} in "
                  f"{rec.wall_time_s:.1f} s (total {time.perf_counter() - t0:.0f} s)")
     return records
-
-
-def _domain(i: int) -> int:
-    """A ROS_DOMAIN_ID per parallel run (distinct among concurrently running runs)."""
-    return 40 + (i % 60)
 
 
 def _jsonable(x: Any) -> Any:
@@ -249,7 +251,7 @@ def run_experiment(argv: Sequence[str] | None = None) -> int:
     t0 = time.perf_counter()
     _log(f"experiment: {len(specs)} runs, {'ROS-free cores' if args.no_ros else 'ROS 2 node set in lockstep'}, "
          f"{args.duration:g} s each, output {out}/")
-    records = _run_all(specs, not args.no_ros, out, args.jobs)
+    records = _run_all(specs, not args.no_ros, out, max(1, args.jobs), args.domain_id)
     if args.save_records:
         for r in records:
             r.save(out / "records" / f"{r.name}.npz")

@@ -275,7 +275,7 @@ def planner_comparison_figure(summary_runs: Sequence[Mapping[str, Any]], path: P
     """Bars per configuration and planner (no feed-forward): min margin, peak orientation error,
     peak applied force, peak carriage acceleration."""
     rows = [r for r in summary_runs if not r["feedforward"]]
-    metrics = (("min_type2_margin", "min type-II margin", 1.0, False),
+    metrics = (("min_type2_margin", "min type-II margin (actual)", 1.0, True),
                ("peak_orientation_error_rad", "peak orientation error [mrad]", 1e3, True),
                ("peak_force_N", "peak applied force [N]", 1.0, True),
                ("peak_id_torque_Nm", "peak ID torque [N m]", 1.0, True))
@@ -307,8 +307,7 @@ def workspace_map_figure(maps: Sequence[Any], path: Path) -> Path:
         ax.contourf(X, Y, reach, levels=[0.5, 1.5], colors=["0.9"])
         ax.contourf(X, Y, np.where(wm.free_best, 1.0, np.nan), levels=[0.5, 1.5], colors=["lightsteelblue"])
         ax.contourf(X, Y, np.where(wm.free0, 1.0, np.nan), levels=[0.5, 1.5], colors=["tab:blue"], alpha=0.6)
-        ax.contour(X, Y, np.nan_to_num(wm.det0, nan=0.0) * wm.reachable0, levels=[0.0], colors=["tab:red"],
-                   linewidths=0.8)
+        ax.contour(X, Y, np.ma.masked_invalid(wm.det0), levels=[0.0], colors=["tab:red"], linewidths=0.8)
         ax.set_aspect("equal")
         ax.set_title(f"{CONFIG_LABELS.get(wm.robot, wm.robot)}\nfree: {100 * wm.fraction_free_zeta0:.0f}% at zeta=0, "
                      f"{100 * wm.fraction_free_best:.0f}% at best zeta", fontsize=9)

@@ -61,6 +61,7 @@ class RunRecord:
     bag: str | None = None
     notes: list[str] = field(default_factory=list)  #: planner / controller warnings worth reporting
     planner_params: dict = field(default_factory=dict)  #: parameters of the redundancy strategy
+    info: str = ""  #: how the run went on this machine (not physics: e.g. the node processes' exit codes)
 
     @property
     def n_steps(self) -> int:
@@ -82,7 +83,7 @@ class RunRecord:
         path.parent.mkdir(parents=True, exist_ok=True)
         meta = {"name": self.name, "mode": self.mode, "completed": self.completed, "error": self.error,
                 "wall_time_s": self.wall_time_s, "bag": self.bag, "notes": self.notes,
-                "planner_params": self.planner_params}
+                "planner_params": self.planner_params, "info": self.info}
         np.savez_compressed(path, meta=np.array(json.dumps(meta)), **{k: getattr(self, k) for k in _ARRAYS})
         return path
 

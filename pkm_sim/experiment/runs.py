@@ -20,7 +20,7 @@ import numpy as np
 
 from pkm_control.controller import Controller, load_controller_config
 from pkm_planner.setpoints import Planner, load_planner_params
-from pkm_sim.errors import ConvergenceError, UnreachablePoseError
+from pkm_sim.errors import ConvergenceError, SingularConfigurationError, UnreachablePoseError
 from pkm_sim.robot import RobotDescription, load_robot, robots_dir
 from pkm_sim.simulator import Simulator
 
@@ -77,9 +77,18 @@ def make_controller(spec: RunSpec, robot: RobotDescription) -> Controller:
     return Controller(robot, cfg)
 
 
+def period_ns(name: str, period: float) -> int:
+    """A period (s) as integer nanoseconds, as the nodes take ``control_period``."""
+    ns = int(round(period * 1e9))
+    if ns < 1 or abs(ns - period * 1e9) > 1e-3:
+        raise ValueError(f"parameter {name!r} has value {period!r}; valid: a whole number of nanoseconds (s)")
+    return ns
+
+
 def make_simulator(spec: RunSpec, robot: RobotDescription) -> Simulator:
+    """The simulator core as the simulator node builds it (step = control_period in whole ns)."""
     kw = {} if spec.integrator is None else {"integrator": spec.integrator}
-    return Simulator(robot, dt=spec.control_period, **kw)
+    return Simulator(robot, dt=period_ns("control_period", spec.control_period) * 1e-9, **kw)
 
 
 class _Buffers:
@@ -100,8 +109,8 @@ class _Buffers:
         self.wrench = np.full((n, 3), np.nan)
         self.sat = np.zeros((n, 6), dtype=bool)
 
-    def state(self, k: int, s) -> None:
-        self.t[k] = s.t
+    def state(self, k: int, t: float, s) -> None:
+        self.t[k] = t
         self.q[k] = s.q
         self.qd[k] = s.qd
         self.margin[k] = s.type2_margin
@@ -124,27 +133,34 @@ class _Buffers:
 
 
 def run_core(spec: RunSpec, *, progress: Progress | None = _stderr) -> RunRecord:
-    """Run ``spec`` on the ROS-free cores (simulator, planner, controller) in lockstep order."""
+    """Run ``spec`` on the ROS-free cores (simulator, planner, controller) in lockstep order.
+
+    Times as the nodes have them: the step is ``dt_ns`` integer nanoseconds (the simulator
+    node's ``control_period``), state k is stamped ``k dt_ns`` and the planner is asked for
+    ``t = k dt_ns 1e-9`` s; the wrench is the one scheduled at that stamp.
+    """
     t_wall = time.perf_counter()
     robot = load_robot(spec.configuration)
     planner = make_planner(spec, robot)
     path = planner.path
     controller = make_controller(spec, robot)
     sim = make_simulator(spec, robot)
+    dt_ns = period_ns("control_period", spec.control_period)
     n = spec.n_steps
     buf = _Buffers(n)
-    notes: list[str] = []
-    sp = planner.setpoint(0.0)
+    sp = planner.setpoint(path.start_time)
     state = sim.reset(sp.pose, sp.zeta, planner.branches)
-    buf.state(0, state)
+    buf.state(0, 0.0, state)
     completed, error, k = True, "", 0
     n_invalid, first_invalid = 0, None
     report_every = max(n // 4, 1)
     try:
         for k in range(n):
-            t_k = state.t
+            t_ns = k * dt_ns
+            t_k = t_ns * 1e-9
             sp = planner.setpoint(t_k)
-            effort = controller.step_setpoint(sp, state.actuator_position, state.actuator_velocity)
+            effort = controller.step(sp.position, sp.velocity, state.actuator_position, state.actuator_velocity,
+                                     sp.q, sp.qd, sp.qdd)
             wrench = spec.disturbance_at(t_k)
             buf.sp_pos[k], buf.sp_vel[k], buf.sp_acc[k] = sp.position, sp.velocity, sp.acceleration
             buf.pq[k], buf.pqd[k], buf.pqdd[k] = sp.q, sp.qd, sp.qdd
@@ -152,28 +168,30 @@ def run_core(spec: RunSpec, *, progress: Progress | None = _stderr) -> RunRecord
             buf.sat[k] = controller.diagnostics.saturated
             if not sp.valid:
                 n_invalid += 1
-                first_invalid = first_invalid or sp.error
+                first_invalid = t_k if first_invalid is None else first_invalid
             state = sim.step(effort, wrench)
-            buf.state(k + 1, state)
+            buf.state(k + 1, (k + 1) * dt_ns * 1e-9, state)
             if progress and (k + 1) % report_every == 0:
                 progress(f"  {spec.name} [core] t = {state.t:.3f} s ({time.perf_counter() - t_wall:.1f} s wall)")
         k = n
-    except (ConvergenceError, UnreachablePoseError, FloatingPointError) as exc:
-        completed, error = False, f"{type(exc).__name__} at t = {state.t:.6f} s: {exc}"
+    except (ConvergenceError, UnreachablePoseError, SingularConfigurationError, ValueError, FloatingPointError,
+            np.linalg.LinAlgError) as exc:
+        completed, error = False, f"{type(exc).__name__} at t = {k * dt_ns * 1e-9:.6f} s: {exc}"
         if progress:
             progress(f"  {spec.name} [core] stopped: {error[:200]}")
-    notes += planner_notes(planner, n_invalid, first_invalid, spec.control_period)
+    notes = planner_notes(planner, n_invalid, first_invalid, spec.control_period)
     rec = buf.record(spec.name, "core", k + 1, path, completed, error, time.perf_counter() - t_wall, notes)
     rec.planner_params = dict(planner.strategy.params())
     return rec
 
 
-def planner_notes(planner: Planner, n_invalid: int, first_invalid: str | None, dt: float) -> list[str]:
-    """What the planner had to give up on, in words (for the summary)."""
+def planner_notes(planner: Planner, n_invalid: int, first_invalid: float | None, dt: float) -> list[str]:
+    """What the planner had to give up on, in words (for the summary); ``first_invalid`` in s."""
     notes = []
     if n_invalid:
-        notes.append(f"planner: the planned pose was unreachable for {n_invalid} control periods "
-                     f"({n_invalid * dt:.4f} s); the last valid setpoint was held (first: {first_invalid})")
+        notes.append(f"planner: the planned pose was unreachable (or type-I singular) for {n_invalid} control "
+                     f"periods ({n_invalid * dt:.4f} s) from t = {first_invalid:.6f} s; the last valid setpoint "
+                     "was held")
     hits = getattr(planner.strategy, "stroke_hits", 0)
     if hits:
         notes.append(f"planner: a slider reached the end of its stroke in {hits} integration steps")

@@ -27,7 +27,9 @@ the plan, on the control grid), ``min_type1_indicator`` (actual state),
 sliders), ``zeta_min_m`` / ``zeta_max_m`` (planned), ``saturated_steps`` (control
 periods with a clamped output), ``max_constraint_residual_m``, ``duration_s``,
 ``control_period_s``, ``final_time_s``, ``n_steps``, ``error``, ``wall_time_s``.
-``wall_time_s`` is the only key that is not a property of the physics.
+``wall_time_s``, ``bag``, ``mode``, ``info`` (how the run went on this machine) and ``error``
+(the words of why a run stopped; ``completed`` and ``final_time_s`` say whether and when) are the
+keys that are not properties of the physics (:data:`NON_PHYSICS_KEYS`).
 """
 from __future__ import annotations
 
@@ -61,7 +63,7 @@ REQUIRED_KEYS: tuple[str, ...] = (
     "min_type2_margin", "t_min_type2_margin_s", "bag",
 )
 #: Keys that depend on the machine, the mode or the output folder, not on the physics.
-NON_PHYSICS_KEYS: frozenset[str] = frozenset({"wall_time_s", "bag", "mode"})
+NON_PHYSICS_KEYS: frozenset[str] = frozenset({"wall_time_s", "bag", "mode", "info", "error"})
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:
@@ -167,6 +169,7 @@ def run_summary(spec: RunSpec, robot: RobotDescription, record: RunRecord) -> di
         "notes": list(record.notes),
         "planner_params": dict(record.planner_params),
         "wall_time_s": float(record.wall_time_s),
+        "info": record.info,
         "bag": record.bag,
     }
     return entry
