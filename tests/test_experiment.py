@@ -131,17 +131,19 @@ def _assert_same_physics(a: dict, b: dict, tol: float = 1e-9) -> None:
             assert math.isclose(va, vb, rel_tol=tol, abs_tol=tol), (key, va, vb)
 
 
-def test_ros_run_matches_core(tmp_path, monkeypatch):
+def test_ros_run_matches_core(tmp_path, ros_domain):
     """The same run through the real node set (three processes over DDS, lockstep, bagged)
     and on the ROS-free cores: every numeric summary key agrees to 1e-9."""
     from pkm_sim.experiment.ros_runs import run_ros
     from pkm_sim.tools.bag import topic_counts
 
-    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    from conftest import processes_in_domain
+
     spec = RunSpec("3prrr", "gradient", True, duration=0.04)
     robot = load_robot("3prrr")
-    ros = run_ros(spec, bag_root=tmp_path / "bags", domain_id=93, progress=None, timeout=120.0)
+    ros = run_ros(spec, bag_root=tmp_path / "bags", domain_id=ros_domain, progress=None, timeout=120.0)
     assert ros.completed, (ros.error, ros.info)
+    assert not processes_in_domain(ros_domain)  # the node processes are gone
     counts = topic_counts(ros.bag)
     assert counts["/joint_states"] >= spec.n_steps + 1 and counts["/pkm/actuator_efforts"] >= spec.n_steps
     core = run_core(spec, progress=None)
