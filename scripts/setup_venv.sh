@@ -122,7 +122,7 @@ stage_project() {
 # so that a user's first run starts at once.
 stage_warmup() {
     stage_project
-    local h; h="$(cat "$ROOT"/pkm_sim/*.py "$ROOT"/requirements.txt 2>/dev/null | sha256sum | cut -d' ' -f1)"
+    local h; h="$(cat "$ROOT"/pkm_sim/fast*.py "$ROOT"/pkm_sim/fast/*.py "$ROOT"/requirements.txt 2>/dev/null | sha256sum | cut -d' ' -f1)"
     if up_to_date warmup "$h"; then return; fi
     if "$VENV/bin/python" -c 'import pkm_sim.fast' 2>/dev/null; then
         say "compiling the fast kernels (once; cached on disk)"
