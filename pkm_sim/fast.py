@@ -1,0 +1,1891 @@
+"""Compiled (numba) kernels of the dynamic model and of whole control steps.
+
+The readable numpy reference is :mod:`pkm_sim.dynamics` and :mod:`pkm_sim.integrators`;
+this module computes the same quantities (paper eq. 10-21) and is tested against them
+(``tests/test_fast.py``).  It exploits the structure of the model:
+
+* ``M`` (eq. 15) is block diagonal: three 3x3 chain blocks ``M_i`` and the constant
+  platform diagonal ``M_N = diag(m_n, m_n, I_n)``;
+* the two constraint rows of chain ``i`` (eq. 16) touch only its own coordinates
+  (``G_i``, 2x3) and the platform pose (``P_i = [-I_2 | p_i]``, ``p_i = dg_i/dalpha``).
+
+So the KKT system ``[[H, G^T], [G, 0]] [x; lam] = [f; c]`` (``H = M`` for the
+accelerations and projections, ``H`` = the Newton matrix of a BDF step) is solved by
+eliminating the chains onto the platform, a 3x3 system:
+
+    W_i = H_i^-1 G_i^T,  E_i = (G_i W_i)^-1,  r_i = G_i H_i^-1 f_i - c_i,
+    (H_N + sum_i P_i^T E_i P_i) x_N = f_N - sum_i P_i^T E_i r_i,
+    lam_i = E_i (r_i + P_i x_N),  x_i = H_i^-1 f_i - W_i lam_i,
+
+with a fallback to the dense 6x6 Schur complement ``G H^-1 G^T`` (LU) when a chain's
+``G_i W_i`` is ill-conditioned (a locked chain at its type-I singularity).  A locked
+chain (RRR, ``zeta_i = 0``) is one mechanism: its block is inverted on (theta_i, beta_i)
+and padded with zeros, which is the exact elimination of the extra constraint row
+``zeta_i = 0`` of :func:`pkm_sim.dynamics.lock_matrix`; the lock multiplier is the
+residual of that zeta row.
+
+A whole control step (``substeps`` RK4 steps of the index-1 KKT form, each followed by
+the projection onto ``g = 0`` and ``G qd = 0``; or ``substeps`` BDF1/BDF2 steps of the
+index-3 DAE with Newton) is one compiled call that reads and writes a preallocated
+workspace: no allocation and no Python in the hot loop.  :class:`FastStepper` wraps it
+for :class:`pkm_sim.Simulator`; :func:`run_batch` runs many independent closed-loop
+simulations on all cores.
+
+JIT cache: compiled code is cached on disk outside the source tree, in
+``$NUMBA_CACHE_DIR`` if set, else ``<venv>/var/numba-cache`` in a writable virtual
+environment, else ``$XDG_CACHE_HOME/pkm_sim/numba`` (default ``~/.cache/pkm_sim/numba``).
+Run :func:`warmup` once after installation (``python -m pkm_sim.fast``) so that a
+user's first run loads the cache instead of compiling.
+
+Array conventions (float64): ``q``, ``qd`` (12,) in eq. 14 order
+``[zeta1 theta1 beta1 | ... | x y alpha]`` (m, rad and rates); ``effort`` (6,) in the
+actuator order of eq. 8 ``[theta1 theta2 theta3 zeta1 zeta2 zeta3]`` (N m, N; the
+zeta entries of locked chains are ignored); ``wrench`` (3,) ``[Fx, Fy, Mz]``
+(N, N, N m) on the platform at its centre.
+"""
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+
+def _default_cache_dir() -> Path:
+    """Folder for numba's on-disk cache, never inside the source tree."""
+    if sys.prefix != sys.base_prefix and os.access(sys.prefix, os.W_OK):
+        return Path(sys.prefix) / "var" / "numba-cache"
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "pkm_sim" / "numba"
+
+
+if not os.environ.get("NUMBA_CACHE_DIR"):
+    os.environ["NUMBA_CACHE_DIR"] = str(_default_cache_dir())
+
+import numba  # noqa: E402  (after NUMBA_CACHE_DIR is set)
+import numpy as np  # noqa: E402
+from numba import njit  # noqa: E402
+
+if not numba.config.CACHE_DIR:  # numba was imported before us: use the same folder
+    numba.config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
+
+from .errors import ConvergenceError  # noqa: E402
+
+__all__ = [
+    "FAST_INTEGRATORS", "FastStepper", "make_stepper", "warmup", "cache_dir",
+    "model_terms", "mass_matrix", "bias_forces", "constraints", "constraint_jacobian", "constraint_bias",
+    "accelerations", "BatchResult", "run_batch",
+]
+
+#: Integrators with a compiled step (the names of :data:`pkm_sim.INTEGRATORS`).
+FAST_INTEGRATORS: tuple[str, ...] = ("kkt_rk4", "bdf2", "bdf1")
+
+_JIT = dict(cache=True, fastmath=False, nogil=True, error_model="numpy")
+
+# ============================================================== workspace layout
+# One float64 array per simulation holds the parameters, the configuration, the state
+# and every scratch value.  Offsets are module constants (compile-time in numba).
+# -- robot parameters
+P_H, P_A, P_L2, P_L3 = 0, 1, 2, 3
+P_M1, P_M2, P_M3, P_MN, P_IN = 4, 5, 6, 7, 8
+P_MZZ, P_MTT, P_MBB, P_CZT, P_CZB, P_CTB = 9, 10, 11, 12, 13, 14  # eq. 12 coefficients
+P_CG = 15  # (3,) cos gamma_i
+P_SG = 18  # (3,) sin gamma_i
+P_AX = 21  # (3,) a e(gamma_i + pi/2): middle of linear actuator i, x
+P_AY = 24  # (3,) y
+P_LOCK = 27  # (3,) 1.0 if chain i is locked (zeta_i = 0)
+P_LOCKPOS = 30  # (3,) position of chain i's multiplier among the lock rows (or -1)
+P_NLOCK = 33
+# -- configuration of the stepper
+C_DT = 34  # s, control period
+C_SUB = 35  # internal steps per period
+C_METHOD = 36  # 0 kkt_rk4, 1 bdf1, 2 bdf2
+C_PTOL = 37  # m, position projection tolerance (kkt_rk4)
+C_PMAXIT = 38  # max projection Newton steps
+C_FTOL = 39  # BDF: tolerance on the scaled residual
+C_XTOL = 40  # BDF: tolerance on the scaled Newton increment
+C_MAXIT = 41  # BDF: max Newton iterations per step
+C_MREF = 42  # kg, scale of Lam in the BDF increment test (max diag M)
+C_DENSE_TOL = 43  # relative conditioning threshold of G_i W_i for the dense fallback
+C_HSHIFT = 44  # BDF2: shift the history at a jump of the held force (1.0) or not
+# -- state (what a SimState holds); copied out after each step
+S0 = 48
+ST_T, ST_Q, ST_QD, ST_QDD, ST_LAM = 0, 1, 13, 25, 37  # lam: 6 loop + n_locked lock multipliers (N)
+ST_EFF, ST_WR = 46, 52  # applied effort (6, locked zeta entries 0), wrench (3)
+ST_DETA, ST_RESG, ST_RESV, ST_ITERS, ST_STATUS = 55, 56, 57, 58, 59
+ST_NMEM, ST_MEMQ, ST_MEMQD = 60, 61, 73  # BDF2 history (q, qd) of the previous step
+ST_TYPE1 = 85  # min_i |sin(beta_i - theta_i)|
+ST_FLAST = 86  # (12) generalised force (tau + Q_ext, q order) of the last step
+ST_SIZE = 98
+# -- structured model terms at one configuration
+W_M = S0 + ST_SIZE  # (27) chain blocks of M, row major
+W_HI = W_M + 27  # (27) chain blocks of H^-1 (zero-padded for locked chains)
+W_HN = W_HI + 27  # (3) diagonal of the platform block of H
+W_GC = W_HN + 3  # (18) G_i: [x-row 3 | y-row 3] per chain
+W_P = W_GC + 18  # (6) p_i = dg_i/dalpha
+W_G = W_P + 6  # (6) g(q), eq. 16
+W_C = W_G + 6  # (6) -Gdot qd
+W_B = W_C + 6  # (12) b(q, qd), eq. 19
+W_TRIG = W_B + 12  # (20) cos/sin theta_i, beta_i, alpha + gamma_i per chain; cos/sin alpha
+W_WC = W_TRIG + 20  # (18) W_i = H_i^-1 G_i^T, 3x2 row major
+W_E = W_WC + 18  # (12) E_i = (G_i W_i)^-1, 2x2
+W_NI = W_E + 12  # (9) (H_N + sum P_i^T E_i P_i)^-1
+W_DENSE = W_NI + 9  # (1) 1.0 if the dense fallback is in use
+W_S = W_DENSE + 1  # (36) dense Schur complement / LU factors
+W_PIV = W_S + 36  # (6) LU pivots
+W_SCR = W_PIV + 6  # (12) scratch of the solver
+# -- integrator scratch
+W_TAU = W_SCR + 12  # (12) tau + Q_ext in q order
+W_F = W_TAU + 12  # (12) right-hand side of the solver
+W_CV = W_F + 12  # (6) constraint right-hand side
+W_X = W_CV + 6  # (12) solution
+W_LAM = W_X + 12  # (6) multipliers of the solution
+W_K = W_LAM + 6  # (72) RK4 stages: a1, a2, a3, a4, v2, v3
+W_QS = W_K + 72  # (12) stage q
+W_QDS = W_QS + 12  # (12) stage qd
+W_Q0 = W_QDS + 12  # (12) state at the start of the control step, restored on failure
+W_QD0 = W_Q0 + 12
+W_BK = W_QD0 + 12  # (ST_SIZE) backup of the whole state block
+W_PSQ = W_BK + ST_SIZE  # BDF: psi_q, psi_u, u, d, trial q, trial Lam, Lam, dz (q 12 + Lam 6)
+W_PSU = W_PSQ + 12
+W_U = W_PSU + 12
+W_D = W_U + 12
+W_ZQ = W_D + 12
+W_ZL = W_ZQ + 12
+W_TQ = W_ZL + 6
+W_TL = W_TQ + 12
+W_FR = W_TL + 6  # (18) residual F1 (12), F2 (6)
+W_MU = W_FR + 18  # (3) lock multipliers (scaled) per chain
+W_JB = W_MU + 3  # (27) chain blocks of the BDF Newton matrix
+W_VALID = W_JB + 27  # (1) 1.0 if the terms, b, -Gdot qd and M-factors in w are those of the state
+W_SIZE = W_VALID + 1
+
+STATUS_TEXT = {
+    0: "ok",
+    1: "Newton iteration did not converge",
+    2: "singular matrix (a type-I singularity or a locked-up mechanism)",
+    3: "the state became non-finite",
+    4: "effort or wrench not finite",
+    5: "position projection did not converge",
+    6: "effort must have shape (6,) and wrench (3,)",
+}
+_METHOD_CODE = {"kkt_rk4": 0, "bdf1": 1, "bdf2": 2}
+
+
+def cache_dir() -> Path:
+    """The folder of numba's on-disk cache used by this module."""
+    return Path(numba.config.CACHE_DIR or os.environ["NUMBA_CACHE_DIR"])
+
+
+def pack_params(robot: Any, w: np.ndarray | None = None) -> np.ndarray:
+    """A workspace (W_SIZE,) holding the parameters of a :class:`pkm_sim.RobotDescription`
+    (SI units), default configuration (1 ms period, one kkt_rk4 step) and a zero state."""
+    if w is None:
+        w = np.zeros(W_SIZE)
+    r = robot
+    w[P_H], w[P_A], w[P_L2], w[P_L3] = r.h, r.a, r.l2, r.l3
+    w[P_M1], w[P_M2], w[P_M3], w[P_MN], w[P_IN] = r.m1, r.m2, r.m3, r.mn, r.In
+    w[P_MZZ] = r.m1 + r.m2 + r.m3
+    w[P_MTT] = r.m2 * r.s2**2 + r.I2 + r.m3 * r.l2**2
+    w[P_MBB] = r.m3 * r.s3**2 + r.I3
+    w[P_CZT] = r.m2 * r.s2 + r.m3 * r.l2
+    w[P_CZB] = r.m3 * r.s3
+    w[P_CTB] = r.m3 * r.l2 * r.s3
+    g = np.asarray(r.gamma, dtype=float)
+    w[P_CG:P_CG + 3] = np.cos(g)
+    w[P_SG:P_SG + 3] = np.sin(g)
+    w[P_AX:P_AX + 3] = r.a * np.cos(g + 0.5 * math.pi)
+    w[P_AY:P_AY + 3] = r.a * np.sin(g + 0.5 * math.pi)
+    locked = np.asarray(r.locked, dtype=bool)
+    w[P_LOCK:P_LOCK + 3] = locked
+    w[P_LOCKPOS:P_LOCKPOS + 3] = np.where(locked, np.cumsum(locked) - 1, -1)
+    w[P_NLOCK] = locked.sum()
+    w[C_DT], w[C_SUB], w[C_METHOD] = 1e-3, 1, 0
+    w[C_PTOL], w[C_PMAXIT] = 1e-14, 10
+    w[C_FTOL], w[C_XTOL], w[C_MAXIT] = 1e-13, 1e-14, 30
+    w[C_MREF] = max(w[P_MZZ], w[P_MTT], w[P_MBB], r.mn, r.In)
+    w[C_DENSE_TOL] = 1e-9
+    w[C_HSHIFT] = 1.0
+    return w
+
+
+# ================================================================ model terms
+@njit(**_JIT)
+def _terms(w, oq, oqd, want_b):
+    """Structured terms at (q, qd) = (w[oq:oq+12], w[oqd:oqd+12]): M blocks (eq. 12),
+    G_i and p_i (Jacobian of eq. 16), g (eq. 16), -Gdot qd, b (eq. 19) if ``want_b``,
+    and the trig cache.  H := M (its inverse blocks in W_HI, platform in W_HN)."""
+    h = w[P_H]
+    l2 = w[P_L2]
+    l3 = w[P_L3]
+    czt = w[P_CZT]
+    czb = w[P_CZB]
+    ctb = w[P_CTB]
+    mzz = w[P_MZZ]
+    mtt = w[P_MTT]
+    mbb = w[P_MBB]
+    al = w[oq + 11]
+    ad = w[oqd + 11]
+    ca = math.cos(al)
+    sa = math.sin(al)
+    w[W_TRIG + 18] = ca
+    w[W_TRIG + 19] = sa
+    ad2 = ad * ad
+    for i in range(3):
+        cg = w[P_CG + i]
+        sg = w[P_SG + i]
+        z = w[oq + 3 * i]
+        th = w[oq + 3 * i + 1]
+        be = w[oq + 3 * i + 2]
+        thd = w[oqd + 3 * i + 1]
+        bd = w[oqd + 3 * i + 2]
+        ct = math.cos(th)
+        st = math.sin(th)
+        cb = math.cos(be)
+        sb = math.sin(be)
+        cag = ca * cg - sa * sg  # cos(alpha + gamma_i)
+        sag = sa * cg + ca * sg  # sin(alpha + gamma_i)
+        o = W_TRIG + 6 * i
+        w[o] = ct
+        w[o + 1] = st
+        w[o + 2] = cb
+        w[o + 3] = sb
+        w[o + 4] = cag
+        w[o + 5] = sag
+        # eq. 12: M_i = [[mzz, czt sin(g - th), czb sin(g - be)], [., mtt, ctb cos(th - be)], [., ., mbb]]
+        m12 = czt * (sg * ct - cg * st)
+        m13 = czb * (sg * cb - cg * sb)
+        m23 = ctb * (ct * cb + st * sb)
+        o = W_M + 9 * i
+        w[o] = mzz
+        w[o + 1] = m12
+        w[o + 2] = m13
+        w[o + 3] = m12
+        w[o + 4] = mtt
+        w[o + 5] = m23
+        w[o + 6] = m13
+        w[o + 7] = m23
+        w[o + 8] = mbb
+        # G_i (chain columns) and p_i = d g_i / d alpha = h (cos(alpha+g), sin(alpha+g))
+        o = W_GC + 6 * i
+        w[o] = cg
+        w[o + 1] = -l2 * st
+        w[o + 2] = -l3 * sb
+        w[o + 3] = sg
+        w[o + 4] = l2 * ct
+        w[o + 5] = l3 * cb
+        w[W_P + 2 * i] = h * cag
+        w[W_P + 2 * i + 1] = h * sag
+        # eq. 16 with h e(alpha + gamma + pi/2) = h (-sin(alpha+gamma), cos(alpha+gamma))
+        w[W_G + 2 * i] = w[P_AX + i] + z * cg + l2 * ct + l3 * cb + h * sag - w[oq + 9]
+        w[W_G + 2 * i + 1] = w[P_AY + i] + z * sg + l2 * st + l3 * sb - h * cag - w[oq + 10]
+        thd2 = thd * thd
+        bd2 = bd * bd
+        w[W_C + 2 * i] = l2 * thd2 * ct + l3 * bd2 * cb + h * ad2 * sag
+        w[W_C + 2 * i + 1] = l2 * thd2 * st + l3 * bd2 * sb - h * ad2 * cag
+        if want_b:
+            stb = st * cb - ct * sb  # sin(theta - beta)
+            w[W_B + 3 * i] = -czt * (cg * ct + sg * st) * thd2 - czb * (cg * cb + sg * sb) * bd2
+            w[W_B + 3 * i + 1] = ctb * stb * bd2
+            w[W_B + 3 * i + 2] = -ctb * stb * thd2
+    if want_b:
+        w[W_B + 9] = 0.0
+        w[W_B + 10] = 0.0
+        w[W_B + 11] = 0.0
+    w[W_HN] = w[P_MN]
+    w[W_HN + 1] = w[P_MN]
+    w[W_HN + 2] = w[P_IN]
+
+
+@njit(**_JIT)
+def _qd_terms(w, oqd, want_b):
+    """-Gdot qd and b for a new qd at the configuration of the last :func:`_terms` (trig cache)."""
+    h = w[P_H]
+    l2 = w[P_L2]
+    l3 = w[P_L3]
+    ad = w[oqd + 11]
+    ad2 = ad * ad
+    for i in range(3):
+        o = W_TRIG + 6 * i
+        ct = w[o]
+        st = w[o + 1]
+        cb = w[o + 2]
+        sb = w[o + 3]
+        cag = w[o + 4]
+        sag = w[o + 5]
+        thd = w[oqd + 3 * i + 1]
+        bd = w[oqd + 3 * i + 2]
+        thd2 = thd * thd
+        bd2 = bd * bd
+        w[W_C + 2 * i] = l2 * thd2 * ct + l3 * bd2 * cb + h * ad2 * sag
+        w[W_C + 2 * i + 1] = l2 * thd2 * st + l3 * bd2 * sb - h * ad2 * cag
+        if want_b:
+            cg = w[P_CG + i]
+            sg = w[P_SG + i]
+            stb = st * cb - ct * sb
+            w[W_B + 3 * i] = -w[P_CZT] * (cg * ct + sg * st) * thd2 - w[P_CZB] * (cg * cb + sg * sb) * bd2
+            w[W_B + 3 * i + 1] = w[P_CTB] * stb * bd2
+            w[W_B + 3 * i + 2] = -w[P_CTB] * stb * thd2
+
+
+@njit(**_JIT)
+def _invert_blocks(w, src):
+    """W_HI := inverse of the 3x3 chain blocks at w[src:] (general matrices); locked chains
+    are inverted on (theta, beta) and padded with zeros.  Returns 0, or 2 if singular."""
+    for i in range(3):
+        o = src + 9 * i
+        d = W_HI + 9 * i
+        if w[P_LOCK + i] != 0.0:
+            a = w[o + 4]
+            b = w[o + 5]
+            c = w[o + 7]
+            e = w[o + 8]
+            det = a * e - b * c
+            if det == 0.0 or not math.isfinite(det):
+                return 2
+            inv = 1.0 / det
+            w[d] = 0.0
+            w[d + 1] = 0.0
+            w[d + 2] = 0.0
+            w[d + 3] = 0.0
+            w[d + 4] = e * inv
+            w[d + 5] = -b * inv
+            w[d + 6] = 0.0
+            w[d + 7] = -c * inv
+            w[d + 8] = a * inv
+        else:
+            a00 = w[o]
+            a01 = w[o + 1]
+            a02 = w[o + 2]
+            a10 = w[o + 3]
+            a11 = w[o + 4]
+            a12 = w[o + 5]
+            a20 = w[o + 6]
+            a21 = w[o + 7]
+            a22 = w[o + 8]
+            c00 = a11 * a22 - a12 * a21
+            c01 = a12 * a20 - a10 * a22
+            c02 = a10 * a21 - a11 * a20
+            det = a00 * c00 + a01 * c01 + a02 * c02
+            if det == 0.0 or not math.isfinite(det):
+                return 2
+            inv = 1.0 / det
+            w[d] = c00 * inv
+            w[d + 1] = (a02 * a21 - a01 * a22) * inv
+            w[d + 2] = (a01 * a12 - a02 * a11) * inv
+            w[d + 3] = c01 * inv
+            w[d + 4] = (a00 * a22 - a02 * a20) * inv
+            w[d + 5] = (a02 * a10 - a00 * a12) * inv
+            w[d + 6] = c02 * inv
+            w[d + 7] = (a01 * a20 - a00 * a21) * inv
+            w[d + 8] = (a00 * a11 - a01 * a10) * inv
+    return 0
+
+
+@njit(**_JIT)
+def _prepare(w):
+    """Factor the KKT matrix [[H, G^T], [G, 0]] from W_HI, W_HN, W_GC, W_P (see module doc).
+    Returns 0, or 2 if singular."""
+    dense = False
+    for i in range(3):
+        oh = W_HI + 9 * i
+        og = W_GC + 6 * i
+        ow = W_WC + 6 * i
+        for r in range(3):
+            for c in range(2):
+                w[ow + 2 * r + c] = (w[oh + 3 * r] * w[og + 3 * c] + w[oh + 3 * r + 1] * w[og + 3 * c + 1]
+                                     + w[oh + 3 * r + 2] * w[og + 3 * c + 2])
+        d00 = w[og] * w[ow] + w[og + 1] * w[ow + 2] + w[og + 2] * w[ow + 4]
+        d01 = w[og] * w[ow + 1] + w[og + 1] * w[ow + 3] + w[og + 2] * w[ow + 5]
+        d10 = w[og + 3] * w[ow] + w[og + 4] * w[ow + 2] + w[og + 5] * w[ow + 4]
+        d11 = w[og + 3] * w[ow + 1] + w[og + 4] * w[ow + 3] + w[og + 5] * w[ow + 5]
+        det = d00 * d11 - d01 * d10
+        scale = abs(d00) + abs(d11) + abs(d01) + abs(d10)
+        if not abs(det) > w[C_DENSE_TOL] * scale * scale:
+            dense = True
+            continue
+        inv = 1.0 / det
+        oe = W_E + 4 * i
+        w[oe] = d11 * inv
+        w[oe + 1] = -d01 * inv
+        w[oe + 2] = -d10 * inv
+        w[oe + 3] = d00 * inv
+    w[W_DENSE] = 1.0 if dense else 0.0
+    if dense:
+        return _prepare_dense(w)
+    # N = H_N + sum_i P_i^T E_i P_i, P_i = [-I | p_i]
+    n00 = w[W_HN]
+    n11 = w[W_HN + 1]
+    n22 = w[W_HN + 2]
+    n01 = 0.0
+    n10 = 0.0
+    n02 = 0.0
+    n20 = 0.0
+    n12 = 0.0
+    n21 = 0.0
+    for i in range(3):
+        oe = W_E + 4 * i
+        e00 = w[oe]
+        e01 = w[oe + 1]
+        e10 = w[oe + 2]
+        e11 = w[oe + 3]
+        p0 = w[W_P + 2 * i]
+        p1 = w[W_P + 2 * i + 1]
+        n00 += e00
+        n01 += e01
+        n10 += e10
+        n11 += e11
+        n02 -= e00 * p0 + e01 * p1
+        n12 -= e10 * p0 + e11 * p1
+        n20 -= p0 * e00 + p1 * e10
+        n21 -= p0 * e01 + p1 * e11
+        n22 += p0 * (e00 * p0 + e01 * p1) + p1 * (e10 * p0 + e11 * p1)
+    c00 = n11 * n22 - n12 * n21
+    c01 = n12 * n20 - n10 * n22
+    c02 = n10 * n21 - n11 * n20
+    det = n00 * c00 + n01 * c01 + n02 * c02
+    if det == 0.0 or not math.isfinite(det):
+        return 2
+    inv = 1.0 / det
+    o = W_NI
+    w[o] = c00 * inv
+    w[o + 1] = (n02 * n21 - n01 * n22) * inv
+    w[o + 2] = (n01 * n12 - n02 * n11) * inv
+    w[o + 3] = c01 * inv
+    w[o + 4] = (n00 * n22 - n02 * n20) * inv
+    w[o + 5] = (n02 * n10 - n00 * n12) * inv
+    w[o + 6] = c02 * inv
+    w[o + 7] = (n01 * n20 - n00 * n21) * inv
+    w[o + 8] = (n00 * n11 - n01 * n10) * inv
+    return 0
+
+
+@njit(**_JIT)
+def _prepare_dense(w):
+    """Dense fallback: LU (partial pivoting) of S = G H^-1 G^T (6x6)."""
+    for ri in range(3):
+        for r in range(2):
+            row = 2 * ri + r
+            pr0 = -1.0 if r == 0 else 0.0
+            pr1 = 0.0 if r == 0 else -1.0
+            pr2 = w[W_P + 2 * ri + r]
+            for cj in range(3):
+                for c in range(2):
+                    col = 2 * cj + c
+                    pc0 = -1.0 if c == 0 else 0.0
+                    pc1 = 0.0 if c == 0 else -1.0
+                    pc2 = w[W_P + 2 * cj + c]
+                    s = pr0 * pc0 / w[W_HN] + pr1 * pc1 / w[W_HN + 1] + pr2 * pc2 / w[W_HN + 2]
+                    if ri == cj:
+                        og = W_GC + 6 * ri + 3 * r
+                        ow = W_WC + 6 * ri
+                        s += w[og] * w[ow + c] + w[og + 1] * w[ow + 2 + c] + w[og + 2] * w[ow + 4 + c]
+                    w[W_S + 6 * row + col] = s
+    for k in range(6):
+        p = k
+        big = abs(w[W_S + 7 * k])
+        for r in range(k + 1, 6):
+            v = abs(w[W_S + 6 * r + k])
+            if v > big:
+                big = v
+                p = r
+        if big == 0.0 or not math.isfinite(big):
+            return 2
+        w[W_PIV + k] = p
+        if p != k:
+            for c in range(6):
+                t = w[W_S + 6 * k + c]
+                w[W_S + 6 * k + c] = w[W_S + 6 * p + c]
+                w[W_S + 6 * p + c] = t
+        piv = w[W_S + 7 * k]
+        for r in range(k + 1, 6):
+            f = w[W_S + 6 * r + k] / piv
+            w[W_S + 6 * r + k] = f
+            for c in range(k + 1, 6):
+                w[W_S + 6 * r + c] -= f * w[W_S + 6 * k + c]
+    return 0
+
+
+@njit(**_JIT)
+def _solve(w, of, oc, ox, ol):
+    """Solve [[H, G^T], [G, 0]] [x; lam] = [f; c] with the factors of :func:`_prepare`
+    (f (12,) at w[of:], c (6,) at w[oc:]; x (12,) at w[ox:], lam (6,) at w[ol:]).
+    x and lam must not overlap f or c."""
+    if w[W_DENSE] != 0.0:
+        _solve_dense(w, of, oc, ox, ol)
+        return
+    b0 = w[of + 9]
+    b1 = w[of + 10]
+    b2 = w[of + 11]
+    for i in range(3):
+        # y_i = H_i^-1 f_i (into x), r_i = G_i y_i - c_i (into lam), platform right-hand side
+        oh = W_HI + 9 * i
+        f0 = w[of + 3 * i]
+        f1 = w[of + 3 * i + 1]
+        f2 = w[of + 3 * i + 2]
+        y0 = w[oh] * f0 + w[oh + 1] * f1 + w[oh + 2] * f2
+        y1 = w[oh + 3] * f0 + w[oh + 4] * f1 + w[oh + 5] * f2
+        y2 = w[oh + 6] * f0 + w[oh + 7] * f1 + w[oh + 8] * f2
+        og = W_GC + 6 * i
+        r0 = w[og] * y0 + w[og + 1] * y1 + w[og + 2] * y2 - w[oc + 2 * i]
+        r1 = w[og + 3] * y0 + w[og + 4] * y1 + w[og + 5] * y2 - w[oc + 2 * i + 1]
+        oe = W_E + 4 * i
+        v0 = w[oe] * r0 + w[oe + 1] * r1
+        v1 = w[oe + 2] * r0 + w[oe + 3] * r1
+        b0 += v0
+        b1 += v1
+        b2 -= v0 * w[W_P + 2 * i] + v1 * w[W_P + 2 * i + 1]
+        w[ox + 3 * i] = y0
+        w[ox + 3 * i + 1] = y1
+        w[ox + 3 * i + 2] = y2
+        w[ol + 2 * i] = r0
+        w[ol + 2 * i + 1] = r1
+    # platform: (H_N + sum P^T E P) x_N = f_N - sum P^T E r, with P^T v = [-v0, -v1, p . v]
+    xn0 = w[W_NI] * b0 + w[W_NI + 1] * b1 + w[W_NI + 2] * b2
+    xn1 = w[W_NI + 3] * b0 + w[W_NI + 4] * b1 + w[W_NI + 5] * b2
+    xn2 = w[W_NI + 6] * b0 + w[W_NI + 7] * b1 + w[W_NI + 8] * b2
+    for i in range(3):
+        # lam_i = E_i (r_i + P_i x_N), x_i = y_i - W_i lam_i
+        a0 = w[ol + 2 * i] - xn0 + w[W_P + 2 * i] * xn2
+        a1 = w[ol + 2 * i + 1] - xn1 + w[W_P + 2 * i + 1] * xn2
+        oe = W_E + 4 * i
+        l0 = w[oe] * a0 + w[oe + 1] * a1
+        l1 = w[oe + 2] * a0 + w[oe + 3] * a1
+        ow = W_WC + 6 * i
+        w[ox + 3 * i] -= w[ow] * l0 + w[ow + 1] * l1
+        w[ox + 3 * i + 1] -= w[ow + 2] * l0 + w[ow + 3] * l1
+        w[ox + 3 * i + 2] -= w[ow + 4] * l0 + w[ow + 5] * l1
+        w[ol + 2 * i] = l0
+        w[ol + 2 * i + 1] = l1
+    w[ox + 9] = xn0
+    w[ox + 10] = xn1
+    w[ox + 11] = xn2
+
+
+@njit(**_JIT)
+def _solve_dense(w, of, oc, ox, ol):
+    """Dense fallback of :func:`_solve`: S lam = G H^-1 f - c, x = H^-1 (f - G^T lam)."""
+    s = W_SCR
+    for i in range(3):
+        oh = W_HI + 9 * i
+        for r in range(3):
+            w[s + 3 * i + r] = (w[oh + 3 * r] * w[of + 3 * i] + w[oh + 3 * r + 1] * w[of + 3 * i + 1]
+                                + w[oh + 3 * r + 2] * w[of + 3 * i + 2])
+    yn0 = w[of + 9] / w[W_HN]
+    yn1 = w[of + 10] / w[W_HN + 1]
+    yn2 = w[of + 11] / w[W_HN + 2]
+    for i in range(3):
+        for r in range(2):
+            og = W_GC + 6 * i + 3 * r
+            v = w[og] * w[s + 3 * i] + w[og + 1] * w[s + 3 * i + 1] + w[og + 2] * w[s + 3 * i + 2]
+            v += (-yn0 if r == 0 else -yn1) + w[W_P + 2 * i + r] * yn2
+            w[ol + 2 * i + r] = v - w[oc + 2 * i + r]
+    for k in range(6):  # forward substitution with the row swaps
+        p = int(w[W_PIV + k])
+        if p != k:
+            t = w[ol + k]
+            w[ol + k] = w[ol + p]
+            w[ol + p] = t
+        for r in range(k + 1, 6):
+            w[ol + r] -= w[W_S + 6 * r + k] * w[ol + k]
+    for k in range(5, -1, -1):
+        v = w[ol + k]
+        for cc in range(k + 1, 6):
+            v -= w[W_S + 6 * k + cc] * w[ol + cc]
+        w[ol + k] = v / w[W_S + 7 * k]
+    fn0 = w[of + 9]
+    fn1 = w[of + 10]
+    fn2 = w[of + 11]
+    for i in range(3):
+        l0 = w[ol + 2 * i]
+        l1 = w[ol + 2 * i + 1]
+        og = W_GC + 6 * i
+        v0 = w[of + 3 * i] - (w[og] * l0 + w[og + 3] * l1)
+        v1 = w[of + 3 * i + 1] - (w[og + 1] * l0 + w[og + 4] * l1)
+        v2 = w[of + 3 * i + 2] - (w[og + 2] * l0 + w[og + 5] * l1)
+        oh = W_HI + 9 * i
+        for r in range(3):
+            w[ox + 3 * i + r] = w[oh + 3 * r] * v0 + w[oh + 3 * r + 1] * v1 + w[oh + 3 * r + 2] * v2
+        fn0 += l0
+        fn1 += l1
+        fn2 -= w[W_P + 2 * i] * l0 + w[W_P + 2 * i + 1] * l1
+    w[ox + 9] = fn0 / w[W_HN]
+    w[ox + 10] = fn1 / w[W_HN + 1]
+    w[ox + 11] = fn2 / w[W_HN + 2]
+
+
+@njit(**_JIT)
+def _factor_chain(w, i, ca, sa, ad2, oq, oqd, want_b):
+    """Chain i of :func:`_factor_m`: terms, M_i^-1, W_i, E_i; returns (ok, platform terms)."""
+    h = w[P_H]
+    l2 = w[P_L2]
+    l3 = w[P_L3]
+    cg = w[P_CG + i]
+    sg = w[P_SG + i]
+    z = w[oq + 3 * i]
+    th = w[oq + 3 * i + 1]
+    be = w[oq + 3 * i + 2]
+    thd = w[oqd + 3 * i + 1]
+    bd = w[oqd + 3 * i + 2]
+    ct = math.cos(th)
+    st = math.sin(th)
+    cb = math.cos(be)
+    sb = math.sin(be)
+    cag = ca * cg - sa * sg  # cos(alpha + gamma_i)
+    sag = sa * cg + ca * sg  # sin(alpha + gamma_i)
+    # eq. 12
+    m11 = w[P_MZZ]
+    m22 = w[P_MTT]
+    m33 = w[P_MBB]
+    m12 = w[P_CZT] * (sg * ct - cg * st)
+    m13 = w[P_CZB] * (sg * cb - cg * sb)
+    m23 = w[P_CTB] * (ct * cb + st * sb)
+    # M_i^-1 (symmetric); locked: on (theta, beta), zero-padded
+    if w[P_LOCK + i] != 0.0:
+        det = m22 * m33 - m23 * m23
+        inv = 1.0 / det
+        i00 = 0.0
+        i01 = 0.0
+        i02 = 0.0
+        i11 = m33 * inv
+        i12 = -m23 * inv
+        i22 = m22 * inv
+    else:
+        a00 = m22 * m33 - m23 * m23
+        a01 = m13 * m23 - m12 * m33
+        a02 = m12 * m23 - m13 * m22
+        det = m11 * a00 + m12 * a01 + m13 * a02
+        inv = 1.0 / det
+        i00 = a00 * inv
+        i01 = a01 * inv
+        i02 = a02 * inv
+        i11 = (m11 * m33 - m13 * m13) * inv
+        i12 = (m12 * m13 - m11 * m23) * inv
+        i22 = (m11 * m22 - m12 * m12) * inv
+    # G_i and p_i
+    g00 = cg
+    g01 = -l2 * st
+    g02 = -l3 * sb
+    g10 = sg
+    g11 = l2 * ct
+    g12 = l3 * cb
+    p0 = h * cag
+    p1 = h * sag
+    # W_i = M_i^-1 G_i^T, D_i = G_i W_i, E_i = D_i^-1
+    w00 = i00 * g00 + i01 * g01 + i02 * g02
+    w01 = i00 * g10 + i01 * g11 + i02 * g12
+    w10 = i01 * g00 + i11 * g01 + i12 * g02
+    w11 = i01 * g10 + i11 * g11 + i12 * g12
+    w20 = i02 * g00 + i12 * g01 + i22 * g02
+    w21 = i02 * g10 + i12 * g11 + i22 * g12
+    d00 = g00 * w00 + g01 * w10 + g02 * w20
+    d01 = g00 * w01 + g01 * w11 + g02 * w21
+    d11 = g10 * w01 + g11 * w11 + g12 * w21
+    ddet = d00 * d11 - d01 * d01
+    tr = d00 + d11
+    ok = det > 0.0 and ddet > w[C_DENSE_TOL] * tr * tr
+    dinv = 1.0 / ddet if ok else 0.0
+    e00 = d11 * dinv
+    e01 = -d01 * dinv
+    e11 = d00 * dinv
+    ep0 = e00 * p0 + e01 * p1
+    ep1 = e01 * p0 + e11 * p1
+    thd2 = thd * thd
+    bd2 = bd * bd
+    # stores
+    o = W_TRIG + 6 * i
+    w[o] = ct
+    w[o + 1] = st
+    w[o + 2] = cb
+    w[o + 3] = sb
+    w[o + 4] = cag
+    w[o + 5] = sag
+    o = W_M + 9 * i
+    w[o] = m11
+    w[o + 1] = m12
+    w[o + 2] = m13
+    w[o + 3] = m12
+    w[o + 4] = m22
+    w[o + 5] = m23
+    w[o + 6] = m13
+    w[o + 7] = m23
+    w[o + 8] = m33
+    o = W_HI + 9 * i
+    w[o] = i00
+    w[o + 1] = i01
+    w[o + 2] = i02
+    w[o + 3] = i01
+    w[o + 4] = i11
+    w[o + 5] = i12
+    w[o + 6] = i02
+    w[o + 7] = i12
+    w[o + 8] = i22
+    o = W_GC + 6 * i
+    w[o] = g00
+    w[o + 1] = g01
+    w[o + 2] = g02
+    w[o + 3] = g10
+    w[o + 4] = g11
+    w[o + 5] = g12
+    w[W_P + 2 * i] = p0
+    w[W_P + 2 * i + 1] = p1
+    o = W_WC + 6 * i
+    w[o] = w00
+    w[o + 1] = w01
+    w[o + 2] = w10
+    w[o + 3] = w11
+    w[o + 4] = w20
+    w[o + 5] = w21
+    o = W_E + 4 * i
+    w[o] = e00
+    w[o + 1] = e01
+    w[o + 2] = e01
+    w[o + 3] = e11
+    # eq. 16 (h e(alpha + gamma + pi/2) = h (-sin(alpha+gamma), cos(alpha+gamma))) and -Gdot qd
+    w[W_G + 2 * i] = w[P_AX + i] + z * cg + l2 * ct + l3 * cb + h * sag - w[oq + 9]
+    w[W_G + 2 * i + 1] = w[P_AY + i] + z * sg + l2 * st + l3 * sb - h * cag - w[oq + 10]
+    w[W_C + 2 * i] = l2 * thd2 * ct + l3 * bd2 * cb + h * ad2 * sag
+    w[W_C + 2 * i + 1] = l2 * thd2 * st + l3 * bd2 * sb - h * ad2 * cag
+    if want_b:  # eq. 19
+        stb = st * cb - ct * sb  # sin(theta - beta)
+        w[W_B + 3 * i] = -w[P_CZT] * (cg * ct + sg * st) * thd2 - w[P_CZB] * (cg * cb + sg * sb) * bd2
+        w[W_B + 3 * i + 1] = w[P_CTB] * stb * bd2
+        w[W_B + 3 * i + 2] = -w[P_CTB] * stb * thd2
+    o = W_SCR + 4 * i  # platform terms of P_i^T E_i P_i (12 scratch slots: 3 chains x 4)
+    w[o] = ep0
+    w[o + 1] = ep1
+    w[o + 2] = p0 * ep0 + p1 * ep1
+    w[o + 3] = 1.0 if ok else 0.0
+    return ok
+
+
+@njit(**_JIT)
+def _factor_m(w, oq, oqd, want_b):
+    """_terms + _invert_blocks(M) + _prepare in one pass (H = M, symmetric): the terms
+    at (q, qd) and the factors of [[M, G^T], [G, 0]].  Returns 0, or 2 if singular."""
+    al = w[oq + 11]
+    ad = w[oqd + 11]
+    ca = math.cos(al)
+    sa = math.sin(al)
+    ad2 = ad * ad
+    ok = True
+    for i in range(3):
+        if not _factor_chain(w, i, ca, sa, ad2, oq, oqd, want_b):
+            ok = False
+    w[W_TRIG + 18] = ca
+    w[W_TRIG + 19] = sa
+    if want_b:
+        w[W_B + 9] = 0.0
+        w[W_B + 10] = 0.0
+        w[W_B + 11] = 0.0
+    mn = w[P_MN]
+    w[W_HN] = mn
+    w[W_HN + 1] = mn
+    w[W_HN + 2] = w[P_IN]
+    if not ok:
+        for i in range(3):
+            o = W_M + 9 * i
+            det = w[o] * (w[o + 4] * w[o + 8] - w[o + 5] * w[o + 7])
+            if w[P_LOCK + i] != 0.0:
+                det = w[o + 4] * w[o + 8] - w[o + 5] * w[o + 7]
+            if not det > 0.0:
+                return 2
+        w[W_DENSE] = 1.0
+        return _prepare_dense(w)
+    w[W_DENSE] = 0.0
+    # N = M_N + sum_i P_i^T E_i P_i (symmetric)
+    n00 = mn + w[W_E] + w[W_E + 4] + w[W_E + 8]
+    n01 = w[W_E + 1] + w[W_E + 5] + w[W_E + 9]
+    n11 = mn + w[W_E + 3] + w[W_E + 7] + w[W_E + 11]
+    n02 = -(w[W_SCR] + w[W_SCR + 4] + w[W_SCR + 8])
+    n12 = -(w[W_SCR + 1] + w[W_SCR + 5] + w[W_SCR + 9])
+    n22 = w[P_IN] + w[W_SCR + 2] + w[W_SCR + 6] + w[W_SCR + 10]
+    k00 = n11 * n22 - n12 * n12
+    k01 = n02 * n12 - n01 * n22
+    k02 = n01 * n12 - n02 * n11
+    det = n00 * k00 + n01 * k01 + n02 * k02
+    if not det > 0.0:
+        return 2
+    inv = 1.0 / det
+    k11 = (n00 * n22 - n02 * n02) * inv
+    k12 = (n02 * n01 - n00 * n12) * inv
+    k22 = (n00 * n11 - n01 * n01) * inv
+    k00 *= inv
+    k01 *= inv
+    k02 *= inv
+    o = W_NI
+    w[o] = k00
+    w[o + 1] = k01
+    w[o + 2] = k02
+    w[o + 3] = k01
+    w[o + 4] = k11
+    w[o + 5] = k12
+    w[o + 6] = k02
+    w[o + 7] = k12
+    w[o + 8] = k22
+    return 0
+
+
+@njit(**_JIT)
+def _lock_residuals(w, src, ox, ol, oo):
+    """For locked chains: w[oo + i] = f_zeta_i - (M x)_zeta_i - (G^T lam)_zeta_i with
+    f at w[src:] (the lock multiplier of the zeta row); 0 for active chains."""
+    for i in range(3):
+        if w[P_LOCK + i] == 0.0:
+            w[oo + i] = 0.0
+            continue
+        om = W_M + 9 * i
+        og = W_GC + 6 * i
+        v = w[src + 3 * i]
+        for k in range(3):
+            v -= w[om + k] * w[ox + 3 * i + k]
+        v -= w[og] * w[ol + 2 * i] + w[og + 3] * w[ol + 2 * i + 1]
+        w[oo + i] = v
+
+
+@njit(**_JIT)
+def _accel(w, oq, oqd, oo):
+    """Index-1 KKT accelerations (eq. 17 with G qdd = -Gdot qd) at (q, qd) into w[oo:oo+12]
+    and the multipliers into w[W_LAM:]; tau + Q_ext must be in w[W_TAU:].  Status code."""
+    if _factor_m(w, oq, oqd, True) != 0:
+        return 2
+    for k in range(12):
+        w[W_F + k] = w[W_TAU + k] - w[W_B + k]
+    _solve(w, W_F, W_C, oo, W_LAM)
+    return 0
+
+
+@njit(**_JIT)
+def _set_tau(w, effort, wrench):
+    """W_TAU := tau + Q_ext in q order; the applied effort/wrench into the state.  4 if not
+    finite, 6 if of the wrong length."""
+    if effort.shape[0] != 6 or wrench.shape[0] != 3:
+        return 6
+    for k in range(6):
+        if not math.isfinite(effort[k]):
+            return 4
+    for k in range(3):
+        if not math.isfinite(wrench[k]):
+            return 4
+    for i in range(3):
+        fz = 0.0 if w[P_LOCK + i] != 0.0 else effort[3 + i]
+        w[W_TAU + 3 * i] = fz
+        w[W_TAU + 3 * i + 1] = effort[i]
+        w[W_TAU + 3 * i + 2] = 0.0
+        w[S0 + ST_EFF + i] = effort[i]
+        w[S0 + ST_EFF + 3 + i] = fz
+    for k in range(3):
+        w[W_TAU + 9 + k] = wrench[k]
+        w[S0 + ST_WR + k] = wrench[k]
+    return 0
+
+
+# ================================================================ projection
+@njit(**_JIT)
+def _project(w):
+    """Project the state q onto g(q) = 0 (Newton, minimum-norm steps in the metric of M) and
+    qd onto G qd = 0 (M-orthogonal).  Leaves the terms and factors of the final q in w.
+    Returns the status."""
+    oq = S0 + ST_Q
+    oqd = S0 + ST_QD
+    it = 0
+    maxit = int(w[C_PMAXIT])
+    while True:
+        st = _factor_m(w, oq, oqd, False)
+        res = 0.0
+        for k in range(6):
+            a = abs(w[W_G + k])
+            if a > res or not a == a:
+                res = a
+        if not math.isfinite(res):
+            return 3
+        if st != 0:
+            return 2
+        if res <= w[C_PTOL]:
+            break
+        if it >= maxit:
+            w[S0 + ST_RESG] = res
+            return 5
+        for k in range(12):
+            w[W_F + k] = 0.0
+        for k in range(6):
+            w[W_CV + k] = -w[W_G + k]
+        _solve(w, W_F, W_CV, W_X, W_LAM)
+        for k in range(12):
+            w[oq + k] += w[W_X + k]
+        it += 1
+    # velocity: qd += dqd with [[M, G^T], [G, 0]] [dqd; nu] = [0; -G qd]
+    _g_times(w, oqd, W_CV)
+    for k in range(6):
+        w[W_CV + k] = -w[W_CV + k]
+    for k in range(12):
+        w[W_F + k] = 0.0
+    _solve(w, W_F, W_CV, W_X, W_LAM)
+    for k in range(12):
+        w[oqd + k] += w[W_X + k]
+    return 0
+
+
+@njit(**_JIT)
+def _g_times(w, ov, oo):
+    """w[oo:oo+6] = G v, v (12,) at w[ov:]."""
+    for i in range(3):
+        og = W_GC + 6 * i
+        p0 = w[W_P + 2 * i]
+        p1 = w[W_P + 2 * i + 1]
+        w[oo + 2 * i] = (w[og] * w[ov + 3 * i] + w[og + 1] * w[ov + 3 * i + 1] + w[og + 2] * w[ov + 3 * i + 2]
+                           - w[ov + 9] + p0 * w[ov + 11])
+        w[oo + 2 * i + 1] = (w[og + 3] * w[ov + 3 * i] + w[og + 4] * w[ov + 3 * i + 1]
+                               + w[og + 5] * w[ov + 3 * i + 2] - w[ov + 10] + p1 * w[ov + 11])
+
+
+@njit(**_JIT)
+def _finish(w):
+    """Outputs of the state whose terms (at its q) are in w: det(A)/(l3^3 h), the type-I
+    indicator, max |g| and max |G qd| (the lock rows zeta_i = 0 included)."""
+    # normalised A (eq. 7, rows / l3, alpha column / h): [cos b_i, sin b_i, -cos(b_i - alpha - gamma_i)]
+    t = W_TRIG
+    a00 = w[t + 2]
+    a01 = w[t + 3]
+    a02 = -(w[t + 2] * w[t + 4] + w[t + 3] * w[t + 5])
+    a10 = w[t + 8]
+    a11 = w[t + 9]
+    a12 = -(w[t + 8] * w[t + 10] + w[t + 9] * w[t + 11])
+    a20 = w[t + 14]
+    a21 = w[t + 15]
+    a22 = -(w[t + 14] * w[t + 16] + w[t + 15] * w[t + 17])
+    w[S0 + ST_DETA] = a00 * (a11 * a22 - a12 * a21) - a01 * (a10 * a22 - a12 * a20) + a02 * (a10 * a21 - a11 * a20)
+    r = 1e300
+    for i in range(3):
+        o = t + 6 * i
+        s = abs(w[o + 3] * w[o] - w[o + 2] * w[o + 1])  # |sin(beta_i - theta_i)|
+        if s < r:
+            r = s
+    w[S0 + ST_TYPE1] = r
+    res = 0.0
+    for k in range(6):
+        v = abs(w[W_G + k])
+        if v > res:
+            res = v
+    _g_times(w, S0 + ST_QD, W_CV)
+    vres = 0.0
+    for k in range(6):
+        v = abs(w[W_CV + k])
+        if v > vres:
+            vres = v
+    for i in range(3):
+        if w[P_LOCK + i] != 0.0:
+            res = max(res, abs(w[S0 + ST_Q + 3 * i]))
+            vres = max(vres, abs(w[S0 + ST_QD + 3 * i]))
+    w[S0 + ST_RESG] = res
+    w[S0 + ST_RESV] = vres
+
+
+# ================================================================ kkt_rk4
+@njit(**_JIT)
+def _rk4_substep(w, h):
+    """One classical RK4 step of length h (s) on the state (q, qd), then the projection."""
+    oq = S0 + ST_Q
+    oqd = S0 + ST_QD
+    a1 = W_K
+    a2 = W_K + 12
+    a3 = W_K + 24
+    a4 = W_K + 36
+    v2 = W_K + 48
+    v3 = W_K + 60
+    hh = 0.5 * h
+    if w[W_VALID] != 0.0:  # stage 1 at the state: only the right-hand side changed
+        for k in range(12):
+            w[W_F + k] = w[W_TAU + k] - w[W_B + k]
+        _solve(w, W_F, W_C, a1, W_LAM)
+    elif _accel(w, oq, oqd, a1) != 0:
+        return 2
+    w[W_VALID] = 0.0
+    for k in range(12):
+        w[W_QS + k] = w[oq + k] + hh * w[oqd + k]
+        w[v2 + k] = w[oqd + k] + hh * w[a1 + k]
+    if _accel(w, W_QS, v2, a2) != 0:
+        return 2
+    for k in range(12):
+        w[W_QS + k] = w[oq + k] + hh * w[v2 + k]
+        w[v3 + k] = w[oqd + k] + hh * w[a2 + k]
+    if _accel(w, W_QS, v3, a3) != 0:
+        return 2
+    for k in range(12):
+        w[W_QS + k] = w[oq + k] + h * w[v3 + k]
+        w[W_QDS + k] = w[oqd + k] + h * w[a3 + k]
+    if _accel(w, W_QS, W_QDS, a4) != 0:
+        return 2
+    h6 = h / 6.0
+    for k in range(12):
+        w[oq + k] += h6 * (w[oqd + k] + 2.0 * w[v2 + k] + 2.0 * w[v3 + k] + w[W_QDS + k])
+        w[oqd + k] += h6 * (w[a1 + k] + 2.0 * w[a2 + k] + 2.0 * w[a3 + k] + w[a4 + k])
+    st = _project(w)
+    if st == 0:  # b and -Gdot qd at the projected state: the factors of its q are in w already
+        _qd_terms(w, oqd, True)
+        w[W_VALID] = 1.0
+    return st
+
+
+@njit(**_JIT)
+def _state_kkt(w):
+    """qdd and lam (loop + lock multipliers) of the state from the KKT system, reusing the
+    terms and factors already in w (those of the state, W_VALID)."""
+    for k in range(12):
+        w[W_F + k] = w[W_TAU + k] - w[W_B + k]
+    _solve(w, W_F, W_C, S0 + ST_QDD, S0 + ST_LAM)
+    _lock_residuals(w, W_F, S0 + ST_QDD, S0 + ST_LAM, W_MU)
+    for i in range(3):
+        if w[P_LOCK + i] != 0.0:
+            w[S0 + ST_LAM + 6 + int(w[P_LOCKPOS + i])] = w[W_MU + i]
+
+
+# ================================================================ BDF (index 3)
+@njit(**_JIT)
+def _bdf_residual(w, oz, ol, hb):
+    """Step equations of the paper's BDF at z = (q at w[oz:], Lam at w[ol:]) into W_FR:
+    F1 = M(q) (q - psi_q - hb psi_u) + hb^2 (b(q, u) - f) + G^T Lam, F2 = g(q), with
+    u = (q - psi_q) / hb.  Locked chains: the zeta row is eliminated, its value is the
+    lock multiplier (W_MU, scaled by hb^2).  Returns (max |scaled F|, |scaled F|^2);
+    F1 rows are scaled by 1/diag(M) (constant)."""
+    for k in range(12):
+        w[W_U + k] = (w[oz + k] - w[W_PSQ + k]) / hb
+        w[W_D + k] = w[oz + k] - w[W_PSQ + k] - hb * w[W_PSU + k]
+    _terms(w, oz, W_U, True)
+    hb2 = hb * hb
+    fmax = 0.0
+    f2 = 0.0
+    fn0 = w[P_MN] * w[W_D + 9] - hb2 * w[W_TAU + 9]
+    fn1 = w[P_MN] * w[W_D + 10] - hb2 * w[W_TAU + 10]
+    fn2 = w[P_IN] * w[W_D + 11] - hb2 * w[W_TAU + 11]
+    for i in range(3):
+        om = W_M + 9 * i
+        og = W_GC + 6 * i
+        l0 = w[ol + 2 * i]
+        l1 = w[ol + 2 * i + 1]
+        for r in range(3):
+            k = 3 * i + r
+            v = (w[om + 3 * r] * w[W_D + 3 * i] + w[om + 3 * r + 1] * w[W_D + 3 * i + 1]
+                 + w[om + 3 * r + 2] * w[W_D + 3 * i + 2] + hb2 * (w[W_B + k] - w[W_TAU + k])
+                 + w[og + r] * l0 + w[og + 3 + r] * l1)
+            if r == 0 and w[P_LOCK + i] != 0.0:
+                w[W_MU + i] = -v  # the lock row's multiplier balances the zeta row
+                v = 0.0
+            w[W_FR + k] = v
+            s = v / w[om + 4 * r]  # diag(M) is constant
+            f2 += s * s
+            if abs(s) > fmax or not s == s:
+                fmax = abs(s)
+        fn0 -= l0
+        fn1 -= l1
+        fn2 += w[W_P + 2 * i] * l0 + w[W_P + 2 * i + 1] * l1
+    w[W_FR + 9] = fn0
+    w[W_FR + 10] = fn1
+    w[W_FR + 11] = fn2
+    for k, d in ((9, P_MN), (10, P_MN), (11, P_IN)):
+        s = w[W_FR + k] / w[d]
+        f2 += s * s
+        if abs(s) > fmax or not s == s:
+            fmax = abs(s)
+    for k in range(6):
+        s = w[W_G + k]
+        w[W_FR + 12 + k] = s
+        f2 += s * s
+        if abs(s) > fmax or not s == s:
+            fmax = abs(s)
+    return fmax, f2
+
+
+@njit(**_JIT)
+def _bdf_jacobian(w, ol, hb):
+    """Newton matrix of the step equations at the z of the last :func:`_bdf_residual`
+    (analytic: M + d(M v)/dq + hb^2 db/dq + hb db/du + d(G^T Lam)/dq), factored."""
+    hb2 = hb * hb
+    h = w[P_H]
+    l2 = w[P_L2]
+    l3 = w[P_L3]
+    czt = w[P_CZT]
+    czb = w[P_CZB]
+    ctb = w[P_CTB]
+    daa = 0.0
+    for i in range(3):
+        o = W_TRIG + 6 * i
+        ct = w[o]
+        st = w[o + 1]
+        cb = w[o + 2]
+        sb = w[o + 3]
+        cag = w[o + 4]
+        sag = w[o + 5]
+        cg = w[P_CG + i]
+        sg = w[P_SG + i]
+        vz = w[W_D + 3 * i]
+        vt = w[W_D + 3 * i + 1]
+        vb = w[W_D + 3 * i + 2]
+        thd = w[W_U + 3 * i + 1]
+        bd = w[W_U + 3 * i + 2]
+        l0 = w[ol + 2 * i]
+        l1 = w[ol + 2 * i + 1]
+        cgt = cg * ct + sg * st  # cos(gamma - theta)
+        cgb = cg * cb + sg * sb
+        sgt = sg * ct - cg * st  # sin(gamma - theta)
+        sgb = sg * cb - cg * sb
+        ctb_ = ct * cb + st * sb  # cos(theta - beta)
+        stb = st * cb - ct * sb  # sin(theta - beta)
+        dzt = -czt * cgt
+        dzb = -czb * cgb
+        dtb = -ctb * stb
+        om = W_M + 9 * i
+        oj = W_JB + 9 * i
+        for k in range(9):
+            w[oj + k] = w[om + k]
+        # d(M v)/dq, v = q - psi_q - hb psi_u (columns theta, beta)
+        w[oj + 1] += dzt * vt
+        w[oj + 4] += dzt * vz + dtb * vb
+        w[oj + 7] += dtb * vt
+        w[oj + 2] += dzb * vb
+        w[oj + 5] += -dtb * vb
+        w[oj + 8] += dzb * vz - dtb * vt
+        # hb^2 db/dq + hb db/du (du/dq = I / hb)
+        w[oj + 1] += hb2 * (-czt * sgt * thd * thd) + hb * (-2.0 * czt * cgt * thd)
+        w[oj + 2] += hb2 * (-czb * sgb * bd * bd) + hb * (-2.0 * czb * cgb * bd)
+        w[oj + 4] += hb2 * (ctb * ctb_ * bd * bd)
+        w[oj + 5] += hb2 * (-ctb * ctb_ * bd * bd) + hb * (2.0 * ctb * stb * bd)
+        w[oj + 7] += hb2 * (-ctb * ctb_ * thd * thd) + hb * (-2.0 * ctb * stb * thd)
+        w[oj + 8] += hb2 * (ctb * ctb_ * thd * thd)
+        # d(G^T Lam)/dq
+        w[oj + 4] += -l2 * (ct * l0 + st * l1)
+        w[oj + 8] += -l3 * (cb * l0 + sb * l1)
+        daa += h * (-sag * l0 + cag * l1)
+    if _invert_blocks(w, W_JB) != 0:
+        return 2
+    w[W_HN] = w[P_MN]
+    w[W_HN + 1] = w[P_MN]
+    w[W_HN + 2] = w[P_IN] + daa
+    return _prepare(w)
+
+
+@njit(**_JIT)
+def _bdf_substep(w, h, order_max):
+    """One BDF step (order 1, or 2 once a previous step is in memory) of length h (s) of
+    the index-3 DAE (eq. 21); Newton with the analytic Jacobian and a backtracking line
+    search on the scaled residual.  Returns (status, Newton iterations)."""
+    oq = S0 + ST_Q
+    oqd = S0 + ST_QD
+    oqdd = S0 + ST_QDD
+    olam = S0 + ST_LAM
+    two = order_max == 2 and w[S0 + ST_NMEM] > 0.0
+    if two:
+        beta0 = 2.0 / 3.0
+        for k in range(12):
+            w[W_PSQ + k] = (4.0 * w[oq + k] - w[S0 + ST_MEMQ + k]) / 3.0
+            w[W_PSU + k] = (4.0 * w[oqd + k] - w[S0 + ST_MEMQD + k]) / 3.0
+    else:
+        beta0 = 1.0
+        for k in range(12):
+            w[W_PSQ + k] = w[oq + k]
+            w[W_PSU + k] = w[oqd + k]
+    hb = h * beta0
+    hb2 = hb * hb
+    for k in range(12):  # Taylor predictor
+        w[W_ZQ + k] = w[oq + k] + h * w[oqd + k] + 0.5 * h * h * w[oqdd + k]
+    for k in range(6):
+        w[W_ZL + k] = hb2 * w[olam + k]
+    ftol = w[C_FTOL]
+    xtol = w[C_XTOL]
+    mref = w[C_MREF]
+    maxit = int(w[C_MAXIT])
+    fmax, f2 = _bdf_residual(w, W_ZQ, W_ZL, hb)
+    it = 0
+    converged = fmax <= ftol
+    while not converged:
+        if it >= maxit or not math.isfinite(f2):
+            return 1, it
+        if _bdf_jacobian(w, W_ZL, hb) != 0:
+            return 2, it
+        for k in range(12):
+            w[W_FR + k] = -w[W_FR + k]
+        for k in range(6):
+            w[W_FR + 12 + k] = -w[W_FR + 12 + k]
+        _solve(w, W_FR, W_FR + 12, W_X, W_LAM)
+        it += 1
+        t = 1.0
+        accepted = False
+        for _ in range(40):
+            for k in range(12):
+                w[W_TQ + k] = w[W_ZQ + k] + t * w[W_X + k]
+            for k in range(6):
+                w[W_TL + k] = w[W_ZL + k] + t * w[W_LAM + k]
+            fm_try, f2_try = _bdf_residual(w, W_TQ, W_TL, hb)
+            if f2_try < f2 or fm_try <= ftol:
+                accepted = True
+                break
+            t *= 0.5
+        if not accepted:
+            return 1, it
+        inc = 0.0
+        for k in range(12):
+            w[W_ZQ + k] = w[W_TQ + k]
+            inc = max(inc, abs(t * w[W_X + k]))
+        for k in range(6):
+            w[W_ZL + k] = w[W_TL + k]
+            inc = max(inc, abs(t * w[W_LAM + k]) / mref)
+        fmax = fm_try
+        f2 = f2_try
+        converged = fmax <= ftol or (inc <= xtol and fmax <= 1e3 * ftol)
+    # accept: history, then the new state (the terms in w are those of the final z)
+    if order_max == 2:
+        for k in range(12):
+            w[S0 + ST_MEMQ + k] = w[oq + k]
+            w[S0 + ST_MEMQD + k] = w[oqd + k]
+        w[S0 + ST_NMEM] = 1.0
+    for k in range(12):
+        w[oq + k] = w[W_ZQ + k]
+        w[oqd + k] = w[W_U + k]
+        w[oqdd + k] = (w[W_U + k] - w[W_PSU + k]) / hb
+    for k in range(6):
+        w[olam + k] = w[W_ZL + k] / hb2
+    for i in range(3):
+        if w[P_LOCK + i] != 0.0:
+            w[olam + 6 + int(w[P_LOCKPOS + i])] = w[W_MU + i] / hb2
+    return 0, it
+
+
+@njit(**_JIT)
+def _shift_history(w, h):
+    """BDF2 history as if the new held force had acted over it (the reference's
+    ``BDFIndex3._shift_history``): qdd jumps by da = [[M, G^T], [G, 0]]^-1 [f - f_last; 0]
+    at a zero-order-hold jump, so the past point moves to (q_-1 + h^2/2 da, qd_-1 - h da)."""
+    jump = False
+    for k in range(12):
+        w[W_F + k] = w[W_TAU + k] - w[S0 + ST_FLAST + k]
+        if w[W_F + k] != 0.0:
+            jump = True
+    if not jump:
+        return 0
+    w[W_VALID] = 0.0
+    if _factor_m(w, S0 + ST_Q, S0 + ST_QD, False) != 0:
+        return 2
+    for k in range(6):
+        w[W_CV + k] = 0.0
+    _solve(w, W_F, W_CV, W_X, W_LAM)
+    for k in range(12):
+        w[S0 + ST_MEMQ + k] += 0.5 * h * h * w[W_X + k]
+        w[S0 + ST_MEMQD + k] -= h * w[W_X + k]
+    return 0
+
+
+# ================================================================ one control step
+@njit(**_JIT)
+def step_kernel(w, effort, wrench):
+    """One control period w[C_DT] (s) of the configured integrator under the held effort
+    (6,) and wrench (3,).  Updates the state block of w; returns the status (0 ok).  On
+    failure the state block is restored unchanged."""
+    oq = S0 + ST_Q
+    for k in range(ST_SIZE):
+        w[W_BK + k] = w[S0 + k]
+    st = _set_tau(w, effort, wrench)
+    method = int(w[C_METHOD])
+    n = int(w[C_SUB])
+    h = w[C_DT] / n
+    iters = 0
+    if method != 0:
+        w[W_VALID] = 0.0
+    if st == 0 and method == 2 and w[C_HSHIFT] != 0.0 and w[S0 + ST_NMEM] > 0.0:
+        st = _shift_history(w, h)
+    if st == 0:
+        for _ in range(n):
+            if method == 0:
+                st = _rk4_substep(w, h)
+            else:
+                st, it = _bdf_substep(w, h, method)
+                iters += it
+            if st != 0:
+                break
+    if st == 0:
+        if method == 0:
+            _state_kkt(w)
+        _finish(w)
+        for k in range(ST_QD + 12 + 12 + 9 - ST_Q):  # q, qd, qdd, lam
+            if not math.isfinite(w[oq + k]):
+                st = 3
+    if st != 0:
+        for k in range(ST_SIZE):
+            w[S0 + k] = w[W_BK + k]
+        w[W_VALID] = 0.0
+        return st
+    w[S0 + ST_T] = w[W_BK + ST_T] + w[C_DT]
+    for k in range(12):
+        w[S0 + ST_FLAST + k] = w[W_TAU + k]
+    w[S0 + ST_ITERS] = iters
+    w[S0 + ST_STATUS] = 0.0
+    return 0
+
+
+@njit(**_JIT)
+def load_kernel(w, t, q, qd, qdd, lam, memq, memqd, nmem, flast, use_flast, effort, wrench, compute_kkt):
+    """Load a state into w.  With ``compute_kkt`` qdd and lam are recomputed from the KKT
+    system under effort/wrench (an integrator's initial state, with the BDF2 past point),
+    else taken as given (lam: 6 + n_locked).  f_last is ``flast`` if ``use_flast``, else the
+    force of effort/wrench.  Returns the status."""
+    st = _set_tau(w, effort, wrench)
+    if st != 0:
+        return st
+    w[S0 + ST_T] = t
+    for k in range(12):
+        w[S0 + ST_FLAST + k] = flast[k] if use_flast else w[W_TAU + k]
+        w[S0 + ST_Q + k] = q[k]
+        w[S0 + ST_QD + k] = qd[k]
+        w[S0 + ST_MEMQ + k] = memq[k]
+        w[S0 + ST_MEMQD + k] = memqd[k]
+    w[S0 + ST_NMEM] = nmem
+    if _factor_m(w, S0 + ST_Q, S0 + ST_QD, True) != 0:
+        return 2
+    w[W_VALID] = 1.0  # the terms and factors in w are those of the state
+    if compute_kkt:
+        _state_kkt(w)
+        if int(w[C_METHOD]) == 2:  # backward Taylor past point for the first BDF2 step
+            h = w[C_DT] / w[C_SUB]
+            for k in range(12):
+                w[S0 + ST_MEMQ + k] = q[k] - h * qd[k] + 0.5 * h * h * w[S0 + ST_QDD + k]
+                w[S0 + ST_MEMQD + k] = qd[k] - h * w[S0 + ST_QDD + k]
+            w[S0 + ST_NMEM] = 1.0
+    else:
+        for k in range(12):
+            w[S0 + ST_QDD + k] = qdd[k]
+        for k in range(9):
+            w[S0 + ST_LAM + k] = lam[k] if k < lam.size else 0.0
+    _finish(w)
+    w[S0 + ST_ITERS] = 0.0
+    w[S0 + ST_STATUS] = 0.0
+    return 0
+
+
+# ================================================================ dense wrappers
+@njit(**_JIT)
+def _dense_terms(w, q, qd, M, b, G, gdq, g):
+    """Dense M (12x12), b (12), G (6x12), Gdot qd (6), g (6) from the structured terms."""
+    for k in range(12):
+        w[W_QS + k] = q[k]
+        w[W_QDS + k] = qd[k]
+    _terms(w, W_QS, W_QDS, True)
+    for r in range(12):
+        b[r] = w[W_B + r]
+        for c in range(12):
+            M[r, c] = 0.0
+    for r in range(6):
+        g[r] = w[W_G + r]
+        gdq[r] = -w[W_C + r]
+        for c in range(12):
+            G[r, c] = 0.0
+    for i in range(3):
+        for r in range(3):
+            for c in range(3):
+                M[3 * i + r, 3 * i + c] = w[W_M + 9 * i + 3 * r + c]
+        for r in range(2):
+            for c in range(3):
+                G[2 * i + r, 3 * i + c] = w[W_GC + 6 * i + 3 * r + c]
+        G[2 * i, 9] = -1.0
+        G[2 * i + 1, 10] = -1.0
+        G[2 * i, 11] = w[W_P + 2 * i]
+        G[2 * i + 1, 11] = w[W_P + 2 * i + 1]
+    M[9, 9] = w[P_MN]
+    M[10, 10] = w[P_MN]
+    M[11, 11] = w[P_IN]
+
+
+@njit(**_JIT)
+def _accel_kernel(w, q, qd, effort, wrench, force_dense, qdd, lam):
+    """Accelerations and multipliers (6 + n_locked) at (q, qd); ``force_dense`` uses the
+    dense fallback path (for tests).  Returns the status."""
+    st = _set_tau(w, effort, wrench)
+    if st != 0:
+        return st
+    w[C_DENSE_TOL] = 1e300 if force_dense else w[C_DENSE_TOL]
+    for k in range(12):
+        w[W_QS + k] = q[k]
+        w[W_QDS + k] = qd[k]
+    st = _accel(w, W_QS, W_QDS, W_X)
+    if st != 0:
+        return st
+    for k in range(12):
+        qdd[k] = w[W_X + k]
+    for k in range(6):
+        lam[k] = w[W_LAM + k]
+    _lock_residuals(w, W_F, W_X, W_LAM, W_MU)
+    for i in range(3):
+        if w[P_LOCK + i] != 0.0:
+            lam[6 + int(w[P_LOCKPOS + i])] = w[W_MU + i]
+    return 0
+
+
+def _vec(name: str, value: Any, n: int) -> np.ndarray:
+    """A finite contiguous float64 (n,) copy-or-view of ``value``, else ValueError naming it."""
+    a = np.ascontiguousarray(value, dtype=np.float64)
+    if a.shape != (n,):
+        raise ValueError(f"{name}: expected shape ({n},), got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name}: all entries must be finite, got {a.tolist()}")
+    return a
+
+
+def _robot(robot: Any):
+    from .robot import RobotDescription, load_robot
+
+    if isinstance(robot, RobotDescription):
+        return robot
+    if isinstance(robot, str):
+        return load_robot(robot)
+    k = getattr(robot, "robot", None)  # pkm_sim.dynamics.ModelConstants
+    if isinstance(k, RobotDescription):
+        return k
+    raise TypeError(f"robot: expected a RobotDescription, a robot name or ModelConstants, got {type(robot).__name__}")
+
+
+def model_terms(robot: Any, q: Sequence[float], qd: Sequence[float]) -> dict[str, np.ndarray]:
+    """Dense model terms computed by the kernels at q (12,) (m, rad) and qd (12,) (m/s, rad/s):
+    ``M`` (12x12, eq. 15), ``b`` (12, eq. 19, N and N m), ``G`` (6x12, Jacobian of eq. 16),
+    ``gdot_qd`` (6, Gdot qd, m/s^2) and ``g`` (6, eq. 16, m)."""
+    w = pack_params(_robot(robot))
+    out = dict(M=np.zeros((12, 12)), b=np.zeros(12), G=np.zeros((6, 12)), gdot_qd=np.zeros(6), g=np.zeros(6))
+    _dense_terms(w, _vec("q", q, 12), _vec("qd", qd, 12), out["M"], out["b"], out["G"], out["gdot_qd"], out["g"])
+    return out
+
+
+def mass_matrix(robot: Any, q: Sequence[float]) -> np.ndarray:
+    """M(q) (12x12; kg, kg m, kg m^2), eq. 10-15."""
+    return model_terms(robot, q, np.zeros(12))["M"]
+
+
+def bias_forces(robot: Any, q: Sequence[float], qd: Sequence[float]) -> np.ndarray:
+    """b(q, qd) = Mdot qd - dT/dq (12,), eq. 19 (N, N m)."""
+    return model_terms(robot, q, qd)["b"]
+
+
+def constraints(robot: Any, q: Sequence[float]) -> np.ndarray:
+    """g(q) (6,), eq. 16 (m)."""
+    return model_terms(robot, q, np.zeros(12))["g"]
+
+
+def constraint_jacobian(robot: Any, q: Sequence[float]) -> np.ndarray:
+    """G = dg/dq (6x12)."""
+    return model_terms(robot, q, np.zeros(12))["G"]
+
+
+def constraint_bias(robot: Any, q: Sequence[float], qd: Sequence[float]) -> np.ndarray:
+    """Gdot qd (6,), m/s^2."""
+    return model_terms(robot, q, qd)["gdot_qd"]
+
+
+def accelerations(
+    robot: Any, q: Sequence[float], qd: Sequence[float], effort: Sequence[float],
+    wrench: Sequence[float] = (0.0, 0.0, 0.0), *, dense: bool = False,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Index-1 KKT forward dynamics at (q, qd) under ``effort`` (6,) (actuator order, N m, N)
+    and ``wrench`` (3,) (N, N, N m): ``(qdd (12,), lam (6 + n_locked,))``, the multipliers of
+    [g; L q] as in :func:`pkm_sim.integrators.kkt_accelerations`.  ``dense`` forces the
+    dense 6x6 fallback solver (for tests)."""
+    r = _robot(robot)
+    w = pack_params(r)
+    qdd = np.zeros(12)
+    lam = np.zeros(6 + int(w[P_NLOCK]))
+    st = _accel_kernel(w, _vec("q", q, 12), _vec("qd", qd, 12), _vec("effort", effort, 6),
+                       _vec("wrench", wrench, 3), bool(dense), qdd, lam)
+    if st != 0:
+        raise ConvergenceError(f"accelerations: {STATUS_TEXT.get(st, st)} at q = {np.asarray(q).tolist()}")
+    return qdd, lam
+
+
+# ================================================================ stepper
+# never written (kept writable: numba compiles read-only arrays as another type)
+_ZERO3 = np.zeros(3)
+_ZERO12 = np.zeros(12)
+
+
+class FastStepper:
+    """Compiled control steps of one robot: the engine behind :class:`pkm_sim.Simulator`.
+
+    ``integrator`` one of :data:`FAST_INTEGRATORS`; ``dt`` the control period (s);
+    ``substeps`` integrator steps per period; options as in :mod:`pkm_sim.integrators`:
+    ``projection_tol`` (m) and ``max_projection_iterations`` (kkt_rk4), ``ftol``,
+    ``xtol``, ``max_iterations`` and ``history_shift`` (bdf1/bdf2; the Newton step is
+    safeguarded by a backtracking line search instead of the reference's dogleg, so
+    ``initial_radius`` is accepted and ignored; same fixed point).
+
+    The state lives in a flat array; :meth:`step` returns a fresh copy of it (the
+    *state block*, ``ST_SIZE`` floats, see the ``ST_*`` offsets), which
+    :func:`state_views` splits into named arrays.
+    """
+
+    def __init__(
+        self, robot: Any, integrator: str = "kkt_rk4", dt: float = 1e-3, substeps: int = 1, *,
+        projection_tol: float = 1e-14, max_projection_iterations: int = 10,
+        ftol: float = 1e-13, xtol: float = 1e-14, max_iterations: int = 30, initial_radius: float | None = None,
+        history_shift: bool = True,
+    ):
+        if integrator not in _METHOD_CODE:
+            raise ValueError(f"integrator: expected one of {list(FAST_INTEGRATORS)}, got {integrator!r}")
+        if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not (math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"dt: expected a control period > 0 s, got {dt!r}")
+        if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
+            raise ValueError(f"substeps: expected an integer >= 1, got {substeps!r}")
+        for name, v in (("projection_tol", projection_tol), ("ftol", ftol), ("xtol", xtol)):
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
+                raise ValueError(f"{name}: expected a tolerance > 0, got {v!r}")
+        for name, v in (("max_projection_iterations", max_projection_iterations), ("max_iterations", max_iterations)):
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+                raise ValueError(f"{name}: expected an integer >= 1, got {v!r}")
+        self.robot = _robot(robot)
+        self.integrator = integrator
+        self.dt = float(dt)
+        self.substeps = int(substeps)
+        w = pack_params(self.robot)
+        w[C_DT], w[C_SUB], w[C_METHOD] = self.dt, self.substeps, _METHOD_CODE[integrator]
+        w[C_PTOL], w[C_PMAXIT] = projection_tol, max_projection_iterations
+        w[C_FTOL], w[C_XTOL], w[C_MAXIT] = ftol, xtol, max_iterations
+        w[C_HSHIFT] = 1.0 if history_shift else 0.0
+        self._w = w
+        self.n_locked = int(w[P_NLOCK])
+        self._loaded = False
+
+    # -- state
+    def reset(self, q: Sequence[float], qd: Sequence[float], t: float = 0.0,
+              effort: Sequence[float] = (0.0,) * 6, wrench: Sequence[float] = (0.0, 0.0, 0.0)) -> np.ndarray:
+        """Start at (q, qd) at time t (s), qdd and lam from the KKT system under effort/wrench
+        (what the integrators' ``initial_state`` does).  Returns the state block."""
+        st = load_kernel(self._w, float(t), _vec("q", q, 12), _vec("qd", qd, 12), _ZERO12, np.zeros(9),
+                         _ZERO12, _ZERO12, 0.0, _ZERO12, False, _vec("effort", effort, 6), _vec("wrench", wrench, 3),
+                         True)
+        self._check(st, "reset")
+        self._loaded = True
+        return self.state_block()
+
+    def load(self, t: float, q: Sequence[float], qd: Sequence[float], qdd: Sequence[float], lam: Sequence[float],
+             memory: Sequence[tuple[Sequence[float], Sequence[float]]] = (), f_last: Sequence[float] | None = None,
+             effort: Sequence[float] = (0.0,) * 6, wrench: Sequence[float] = (0.0, 0.0, 0.0)) -> np.ndarray:
+        """Restore a full state (e.g. a :class:`pkm_sim.SimState`): ``lam`` (6 + n_locked,),
+        ``memory`` the BDF history ((q, qd) of the previous step, newest first), ``f_last``
+        (12,) the generalised force of the last step (default: that of effort/wrench)."""
+        lam = np.ascontiguousarray(lam, dtype=float)
+        if lam.shape != (6 + self.n_locked,):
+            raise ValueError(f"lam: expected shape ({6 + self.n_locked},), got {lam.shape}")
+        mq, mqd, nmem = _ZERO12, _ZERO12, 0.0
+        if len(memory):
+            mq, mqd, nmem = _vec("memory q", memory[0][0], 12), _vec("memory qd", memory[0][1], 12), 1.0
+        fl = _ZERO12 if f_last is None else _vec("f_last", f_last, 12)
+        st = load_kernel(self._w, float(t), _vec("q", q, 12), _vec("qd", qd, 12), _vec("qdd", qdd, 12), lam,
+                         mq, mqd, nmem, fl, f_last is not None, _vec("effort", effort, 6), _vec("wrench", wrench, 3),
+                         False)
+        self._check(st, "load")
+        self._loaded = True
+        return self.state_block()
+
+    def state_block(self) -> np.ndarray:
+        """A copy of the current state block (ST_SIZE,)."""
+        return self._w[S0:S0 + ST_SIZE].copy()
+
+    # -- stepping
+    def step(self, effort: np.ndarray, wrench: np.ndarray = _ZERO3) -> np.ndarray:
+        """One control period under held ``effort`` (6,) and ``wrench`` (3,); returns a copy
+        of the new state block.  Raises ValueError (bad input) or ConvergenceError (the
+        state is then unchanged)."""
+        if type(effort) is not np.ndarray or effort.dtype != np.float64 or not effort.flags.c_contiguous:
+            effort = np.ascontiguousarray(effort, dtype=np.float64)
+        if type(wrench) is not np.ndarray or wrench.dtype != np.float64 or not wrench.flags.c_contiguous:
+            wrench = np.ascontiguousarray(wrench, dtype=np.float64)
+        if effort.ndim != 1 or wrench.ndim != 1:
+            raise ValueError(f"effort and wrench must be vectors (6,) and (3,), got shapes {effort.shape}, {wrench.shape}")
+        st = step_kernel(self._w, effort, wrench)
+        if st:
+            self._check(st, "step", effort, wrench)
+        return self._w[S0:S0 + ST_SIZE].copy()
+
+    def _check(self, st: int, what: str, effort: Any = None, wrench: Any = None) -> None:
+        if st == 0:
+            return
+        if st in (4, 6):
+            raise ValueError(f"{what}: {STATUS_TEXT[st]}; effort = {np.asarray(effort).tolist()}, "
+                             f"wrench = {np.asarray(wrench).tolist()}")
+        t = self._w[S0 + ST_T]
+        raise ConvergenceError(
+            f"{self.integrator} (compiled, h = {self.dt / self.substeps:g} s): {what} from t = {t:.9g} s failed: "
+            f"{STATUS_TEXT.get(st, st)}; the state is left at t = {t:.9g} s"
+        )
+
+    def __repr__(self) -> str:
+        return (f"FastStepper(robot={self.robot.name!r}, integrator={self.integrator!r}, dt={self.dt:g}, "
+                f"substeps={self.substeps})")
+
+
+def state_views(block: np.ndarray, n_locked: int) -> dict[str, Any]:
+    """Named views of a state block: t, q, qd, qdd, lam (6 + n_locked), effort, wrench,
+    det_A_normalized, constraint_residual, velocity_residual, newton_iterations, memory,
+    type1_indicator."""
+    memory = ((block[ST_MEMQ:ST_MEMQ + 12], block[ST_MEMQD:ST_MEMQD + 12]),) if block[ST_NMEM] > 0 else ()
+    return dict(
+        t=float(block[ST_T]), q=block[ST_Q:ST_Q + 12], qd=block[ST_QD:ST_QD + 12], qdd=block[ST_QDD:ST_QDD + 12],
+        lam=block[ST_LAM:ST_LAM + 6 + n_locked], effort=block[ST_EFF:ST_EFF + 6], wrench=block[ST_WR:ST_WR + 3],
+        det_A_normalized=float(block[ST_DETA]), constraint_residual=float(block[ST_RESG]),
+        velocity_residual=float(block[ST_RESV]), newton_iterations=int(block[ST_ITERS]), memory=memory,
+        type1_indicator=float(block[ST_TYPE1]), f_last=block[ST_FLAST:ST_FLAST + 12],
+    )
+
+
+def make_stepper(robot: Any, integrator: str = "kkt_rk4", dt: float = 1e-3, substeps: int = 1, **options) -> FastStepper:
+    """The :class:`FastStepper` for ``robot`` (the hook :class:`pkm_sim.Simulator` calls)."""
+    return FastStepper(robot, integrator, dt, substeps, **options)
+
+
+# ================================================================ batch runner
+_AW_CODE = {"none": 0, "conditional_integration": 2}
+
+
+@njit(**_JIT)
+def _batch_kernel(ws, sp_pos, sp_vel, sp_idx, gains, ff, ff_idx, wrench, desired, lim, aw, dt, record_every,
+                  poses, err_xy, err_alpha, status, steps_done, n_first, n_stop):
+    """Closed-loop simulations n_first .. n_stop - 1 (rows of ws), without the GIL so that
+    threads run them in parallel: per control
+    period the PID of :class:`pkm_control.Controller` (velocity derivative, wrapped
+    rotary error, anti-windup ``aw`` 0 none / 2 conditional integration, total clamped to
+    ``lim``) plus the feed-forward row, then one :func:`step_kernel`.  Pose errors (max
+    over time of |(x, y) - desired| in m and |alpha - desired| in rad) at t_1 .. t_K."""
+    n_k = sp_pos.shape[1]
+    for n in range(n_first, n_stop):
+        w = ws[n]
+        s = sp_idx[n]
+        fi = ff_idx[n]
+        i_term = np.zeros(6)
+        effort = np.zeros(6)
+        wr = np.zeros(3)
+        exy = 0.0
+        eal = 0.0
+        st = 0
+        k_done = 0
+        for k in range(n_k):
+            # errors at t_k (actuator order: theta_i at q[3i+1], zeta_i at q[3i])
+            for j in range(6):
+                iq = 3 * j + 1 if j < 3 else 3 * (j - 3)
+                locked = j >= 3 and w[P_LOCK + j - 3] != 0.0
+                e = sp_pos[s, k, j] - w[S0 + ST_Q + iq]
+                if j < 3 and (e > math.pi or e <= -math.pi):
+                    e = math.pi - ((math.pi - e) % (2.0 * math.pi))
+                ed = sp_vel[s, k, j] - w[S0 + ST_QD + iq]
+                if locked:
+                    e = 0.0
+                    ed = 0.0
+                f = ff[fi, k, j] if ff.shape[0] > 0 else 0.0
+                u_unsat = gains[n, j, 0] * e + i_term[j] + gains[n, j, 2] * ed
+                u = min(max(u_unsat, -lim[j] - f), lim[j] - f)
+                sat = u != u_unsat
+                if not (aw == 2 and sat and e * u_unsat > 0.0):
+                    i_term[j] += dt * gains[n, j, 1] * e
+                total = min(max(u + f, -lim[j]), lim[j])
+                effort[j] = 0.0 if locked else total
+            for j in range(3):
+                wr[j] = wrench[k, j] if wrench.shape[0] > 0 else 0.0
+            st = step_kernel(w, effort, wr)
+            if st != 0:
+                break
+            k_done = k + 1
+            if desired.shape[0] > 0:  # platform pose error at t_{k+1}
+                dx = w[S0 + ST_Q + 9] - desired[s, k + 1, 0]
+                dy = w[S0 + ST_Q + 10] - desired[s, k + 1, 1]
+                exy = max(exy, math.sqrt(dx * dx + dy * dy))
+                eal = max(eal, abs(w[S0 + ST_Q + 11] - desired[s, k + 1, 2]))
+            if record_every > 0 and (k + 1) % record_every == 0:
+                m = (k + 1) // record_every
+                for j in range(3):
+                    poses[n, m, j] = w[S0 + ST_Q + 9 + j]
+        status[n] = st
+        steps_done[n] = k_done
+        err_xy[n] = exy
+        err_alpha[n] = eal
+
+
+@dataclass
+class BatchResult:
+    """Result of :func:`run_batch` for N simulations.
+
+    ``status`` (N,) 0 ok, else the :data:`STATUS_TEXT` code of the failed step;
+    ``steps`` (N,) periods completed; ``final_q``, ``final_qd`` (N, 12);
+    ``max_position_error`` (N,) m and ``max_alpha_error`` (N,) rad: max over t_1..t_K of
+    the platform pose error against ``desired_pose`` (NaN without it); ``poses``
+    (N, K // record_every + 1, 3) or None; ``wall_time`` s; ``simulations_per_second``;
+    ``steps_per_second`` (control periods of all simulations per wall second).
+    """
+
+    status: np.ndarray
+    steps: np.ndarray
+    final_q: np.ndarray
+    final_qd: np.ndarray
+    max_position_error: np.ndarray
+    max_alpha_error: np.ndarray
+    poses: np.ndarray | None
+    wall_time: float
+    simulations_per_second: float
+    steps_per_second: float
+
+
+def run_batch(
+    robot: Any, q0: Any, qd0: Any, setpoint_position: Any, setpoint_velocity: Any, gains: Any, *,
+    setpoint_index: Any = None, feedforward: Any = None, feedforward_index: Any = None,
+    wrench: Any = None, desired_pose: Any = None, integrator: str = "kkt_rk4", dt: float = 2e-4,
+    substeps: int = 1, antiwindup: str = "conditional_integration", effort_limits: Any = None,
+    record_every: int = 0, threads: int | None = None, **options,
+) -> BatchResult:
+    """Run N independent closed-loop simulations (a gain sweep, a path sweep) on all cores.
+
+    Each simulation starts at its consistent state ``q0``, ``qd0`` ((12,) shared or (N, 12))
+    and runs K control periods of ``dt`` (s): the controller of :class:`pkm_control.Controller`
+    (PID per actuator on the wrapped position error and the velocity error, anti-windup
+    ``"conditional_integration"`` or ``"none"``, no PID clamps, total clamped to
+    ``effort_limits`` (default the robot's), locked sliders 0) plus an optional
+    feed-forward, then one :class:`FastStepper` period (``integrator``, ``substeps``).
+
+    ``setpoint_position`` / ``setpoint_velocity``: (K, 6) or (S, K, 6) actuator order
+    (rad, m; rad/s, m/s) at t_0 .. t_{K-1}; ``setpoint_index`` (N,) picks the set of each
+    simulation (default all 0).  ``gains`` (N, 6, 3): [P, I, D] per actuator (N m/rad,
+    N m/(rad s), N m s/rad rotary; N/m, N/(m s), N s/m linear), or (6, 3) shared.
+    ``feedforward`` (K, 6) or (F, K, 6) efforts (N m, N) with ``feedforward_index``;
+    ``wrench`` (K, 3) [Fx, Fy, Mz] (N, N, N m) per period; ``desired_pose`` (K + 1, 3) or
+    (S, K + 1, 3) for the error statistics; ``record_every`` > 0 stores the pose every
+    that many periods.  ``threads``: worker threads (default all cores).
+
+    The N simulations are split into ``threads`` contiguous slices (default: the number of
+    CPUs) run by Python threads; the compiled kernel releases the GIL, so they run on all
+    cores.  The result carries the throughput.
+    """
+    r = _robot(robot)
+    if antiwindup not in _AW_CODE:
+        raise ValueError(f"antiwindup: expected one of {list(_AW_CODE)}, got {antiwindup!r}")
+    sp = np.ascontiguousarray(setpoint_position, dtype=float)
+    sv = np.ascontiguousarray(setpoint_velocity, dtype=float)
+    if sp.ndim == 2:
+        sp = sp[None]
+    if sv.ndim == 2:
+        sv = sv[None]
+    if sp.ndim != 3 or sp.shape[2] != 6 or sv.shape != sp.shape:
+        raise ValueError(f"setpoint_position/velocity: expected (K, 6) or (S, K, 6) of equal shapes, got "
+                         f"{np.shape(setpoint_position)} and {np.shape(setpoint_velocity)}")
+    n_set, n_k = sp.shape[0], sp.shape[1]
+    g = np.ascontiguousarray(gains, dtype=float)
+    if g.ndim == 2:
+        g = g[None]
+    if g.ndim != 3 or g.shape[1:] != (6, 3):
+        raise ValueError(f"gains: expected (6, 3) or (N, 6, 3) [P, I, D] per actuator, got {np.shape(gains)}")
+    q0 = np.asarray(q0, dtype=float)
+    qd0 = np.asarray(qd0, dtype=float)
+    n = max(g.shape[0], q0.shape[0] if q0.ndim == 2 else 1,
+            np.size(setpoint_index) if setpoint_index is not None else 1)
+    g = np.ascontiguousarray(np.broadcast_to(g, (n, 6, 3)))
+    q0 = np.broadcast_to(q0, (n, 12))
+    qd0 = np.broadcast_to(qd0, (n, 12))
+    sidx = np.zeros(n, dtype=np.int64) if setpoint_index is None else np.asarray(setpoint_index, dtype=np.int64)
+    if sidx.shape != (n,) or np.any(sidx < 0) or np.any(sidx >= n_set):
+        raise ValueError(f"setpoint_index: expected (N,) = ({n},) integers in [0, {n_set}), got {sidx}")
+    if feedforward is None:
+        ff = np.zeros((0, n_k, 6))
+        fidx = np.zeros(n, dtype=np.int64)
+    else:
+        ff = np.ascontiguousarray(feedforward, dtype=float)
+        if ff.ndim == 2:
+            ff = ff[None]
+        if ff.ndim != 3 or ff.shape[1:] != (n_k, 6):
+            raise ValueError(f"feedforward: expected (K, 6) or (F, K, 6) with K = {n_k}, got {np.shape(feedforward)}")
+        fidx = np.zeros(n, dtype=np.int64) if feedforward_index is None else np.asarray(feedforward_index, dtype=np.int64)
+        if fidx.shape != (n,) or np.any(fidx < 0) or np.any(fidx >= ff.shape[0]):
+            raise ValueError(f"feedforward_index: expected (N,) integers in [0, {ff.shape[0]}), got {fidx}")
+    wr = np.zeros((0, 3)) if wrench is None else np.ascontiguousarray(wrench, dtype=float)
+    if wr.shape[0] and wr.shape != (n_k, 3):
+        raise ValueError(f"wrench: expected (K, 3) = ({n_k}, 3), got {wr.shape}")
+    if desired_pose is None:
+        des = np.zeros((0, n_k + 1, 3))
+    else:
+        des = np.ascontiguousarray(desired_pose, dtype=float)
+        if des.ndim == 2:
+            des = des[None]
+        if des.shape != (n_set, n_k + 1, 3):
+            raise ValueError(f"desired_pose: expected (K + 1, 3) or (S, K + 1, 3) with K = {n_k}, got {np.shape(desired_pose)}")
+    lim = np.asarray(r.effort_limits if effort_limits is None else effort_limits, dtype=float)
+    if lim.shape != (6,) or np.any(~(lim > 0)):
+        raise ValueError(f"effort_limits: expected 6 values > 0 (N m, N), got {lim}")
+    if not all(np.isfinite(a).all() for a in (sp, sv, g, q0, qd0, ff, wr, des)):
+        raise ValueError("run_batch: all inputs must be finite")
+    proto = FastStepper(r, integrator, dt, substeps, **options)
+    ws = np.empty((n, W_SIZE))
+    for j in range(n):  # consistent initial states: qdd, lam and the BDF2 history as reset() makes them
+        proto.reset(q0[j], qd0[j])
+        ws[j] = proto._w
+    rec = int(record_every)
+    poses = np.zeros((n, n_k // rec + 1, 3) if rec > 0 else (n, 0, 3))
+    if rec > 0:
+        poses[:, 0] = q0[:, 9:12]
+    err_xy = np.zeros(n)
+    err_al = np.zeros(n)
+    status = np.zeros(n, dtype=np.int64)
+    steps = np.zeros(n, dtype=np.int64)
+    n_thr = max(1, min(n, int(threads) if threads is not None else (os.cpu_count() or 1)))
+    bounds = np.linspace(0, n, n_thr + 1).astype(int)
+    args = (ws, sp, sv, sidx, g, ff, fidx, wr, des, lim, _AW_CODE[antiwindup], float(dt), rec,
+            poses, err_xy, err_al, status, steps)
+    t0 = time.perf_counter()
+    if n_thr == 1:
+        _batch_kernel(*args, 0, n)
+    else:
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(max_workers=n_thr) as pool:
+            for f in [pool.submit(_batch_kernel, *args, int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]:
+                f.result()
+    wall = time.perf_counter() - t0
+    if desired_pose is None:
+        err_xy[:] = np.nan
+        err_al[:] = np.nan
+    return BatchResult(
+        status=status, steps=steps, final_q=ws[:, S0 + ST_Q:S0 + ST_Q + 12].copy(),
+        final_qd=ws[:, S0 + ST_QD:S0 + ST_QD + 12].copy(), max_position_error=err_xy, max_alpha_error=err_al,
+        poses=poses if rec > 0 else None, wall_time=wall, simulations_per_second=n / wall if wall > 0 else math.inf,
+        steps_per_second=float(steps.sum()) / wall if wall > 0 else math.inf,
+    )
+
+
+# ================================================================ warm-up
+def warmup(verbose: bool = False) -> float:
+    """Compile (first run after installation) or load from the on-disk cache every kernel
+    of this module, by running each once on the bundled 3PRRR.  Returns the time taken (s).
+
+    Run once after installation: ``python -m pkm_sim.fast``."""
+    from .robot import load_robot
+
+    t0 = time.perf_counter()
+    robot = load_robot("3prrr")
+    q = np.array([0.1, 2.0, 0.5, -0.05, -1.0, 0.8, 0.02, 1.5, -2.6, 0.03, 0.09, 0.56])
+    model_terms(robot, q, np.zeros(12))
+    for name in FAST_INTEGRATORS:
+        s = FastStepper(robot, name, 1e-3, 1)
+        s.load(0.0, q, np.zeros(12), np.zeros(12), np.zeros(6))
+        s.reset(s.state_block()[ST_Q:ST_Q + 12], np.zeros(12))
+    try:
+        from .kinematics import inverse_kinematics  # noqa: F401  (a consistent state for one step)
+        from . import dynamics as dy
+
+        qq, qqd, _ = dy.complete_state(robot, (0.05, 0.0, 0.4), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        for name in FAST_INTEGRATORS:
+            s = FastStepper(robot, name, 1e-3, 1)
+            s.reset(qq, qqd)
+            s.step(np.zeros(6), np.zeros(3))
+        accelerations(robot, qq, qqd, np.zeros(6))
+        accelerations(robot, qq, qqd, np.zeros(6), dense=True)
+        run_batch(robot, qq, qqd, np.zeros((2, 6)), np.zeros((2, 6)), np.zeros((2, 6, 3)), threads=1)
+    except ImportError:  # pragma: no cover
+        pass
+    dt = time.perf_counter() - t0
+    if verbose:
+        print(f"pkm_sim.fast: kernels ready in {dt:.2f} s (numba {numba.__version__}, cache {cache_dir()})")
+    return dt
+
+
+if __name__ == "__main__":  # python -m pkm_sim.fast
+    warmup(verbose=True)

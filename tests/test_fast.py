@@ -1,0 +1,260 @@
+"""The compiled fast path (pkm_sim.fast) against the readable numpy reference and against
+independent truths (cases.json, the equations of motion, energy).  No timing assertions."""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import pkm_sim
+from pkm_sim import dynamics as dy
+from pkm_sim import fast
+from pkm_sim import integrators as itg
+from pkm_sim.robot import ACTUATOR_IDX, ZETA_IDX
+
+ROBOTS = ["3prrr", "3rrr", "prrr_2rrr", "2prrr_rrr"]
+CASES = Path(__file__).resolve().parents[2] / "shared" / "reference" / "cases.json"
+
+
+def moving_state(robot, seed=0):
+    """A consistent state (g = 0, G qd = 0) with every joint moving, locked sliders at 0."""
+    rng = np.random.default_rng(seed)
+    active = np.asarray(robot.prismatic_active, float)
+    pose = np.array([0.05, 0.02, 0.3]) + rng.normal(0, [0.03, 0.03, 0.1])
+    return dy.complete_state(
+        robot, pose, rng.normal(0, 0.3, 3), rng.normal(0, 3.0, 3),
+        np.array([0.05, -0.03, 0.02]) * active, rng.normal(0, 0.3, 3) * active, rng.normal(0, 2.0, 3) * active,
+    )
+
+
+def effort_sequence(n, seed=1):
+    """Piecewise-constant efforts that change every period (N m, N): exercises the ZOH jumps."""
+    rng = np.random.default_rng(seed)
+    return rng.normal(0, [0.5, 0.5, 0.5, 3.0, 3.0, 3.0], (n, 6))
+
+
+def test_cache_is_outside_the_source_tree():
+    """The JIT cache lives in the virtual environment or a user cache folder, never next to
+    the sources (numba's default is __pycache__ beside the module)."""
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    cache = fast.cache_dir().resolve()
+    pkg = Path(fast.__file__).resolve().parent
+    assert pkg not in cache.parents and cache != pkg
+    assert root not in cache.parents or Path(sys.prefix).resolve() in cache.parents
+
+
+@pytest.mark.skipif(not CASES.exists(), reason="shared/reference/cases.json not available")
+def test_terms_and_accelerations_against_cases_json():
+    """M, b, G, g of the independent implementation; forward dynamics under the case's
+    inverse-dynamics efforts (with and without the wrench) returns the case's qdd."""
+    data = json.loads(CASES.read_text())
+    robot = pkm_sim.load_robot("3prrr")
+    for case in data["cases"]:
+        q, qd, qdd = (np.array(case[k]) for k in ("q", "qd", "qdd"))
+        t = fast.model_terms(robot, q, qd)
+        for k in ("M", "b", "G", "g"):
+            np.testing.assert_allclose(t[k], np.array(case[k]), rtol=0, atol=1e-12)
+        for effort, wrench in ((case["effort"], (0.0, 0.0, 0.0)), (case["effort_with_wrench"], case["wrench"])):
+            for dense in (False, True):
+                a, _ = fast.accelerations(robot, q, qd, effort, wrench, dense=dense)
+                np.testing.assert_allclose(a, qdd, rtol=0, atol=1e-11 * np.abs(qdd).max())
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_terms_against_numpy_reference(name):
+    robot = pkm_sim.load_robot(name)
+    k = dy.model_constants(robot)
+    for seed in range(5):
+        q, qd, _ = moving_state(robot, seed)
+        t = fast.model_terms(robot, q, qd)
+        np.testing.assert_allclose(t["M"], dy.mass_matrix(k, q), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(t["b"], dy.bias_forces(k, q, qd), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(t["G"], dy.constraint_jacobian(k, q), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(t["gdot_qd"], dy.constraint_bias(k, q, qd), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(t["g"], dy.constraints(k, q), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(fast.mass_matrix(robot, q), t["M"], rtol=0, atol=0)
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_accelerations_against_reference_and_equations(name):
+    """Structured (chains eliminated onto the platform) and dense Schur solves agree with the
+    reference KKT solve, and satisfy eq. 17 and G qdd = -Gdot qd (locks included)."""
+    robot = pkm_sim.load_robot(name)
+    k = dy.model_constants(robot)
+    rng = np.random.default_rng(3)
+    for seed in range(5):
+        q, qd, _ = moving_state(robot, seed)
+        effort = rng.normal(0, [1, 1, 1, 5, 5, 5])
+        wrench = rng.normal(0, [1, 1, 0.2])
+        f = dy.generalized_force(k, effort, wrench)
+        a_ref, lam_ref = itg.kkt_accelerations(k, q, qd, f)
+        scale_a, scale_l = 1.0 + np.abs(a_ref).max(), 1.0 + np.abs(lam_ref).max()
+        for dense in (False, True):
+            a, lam = fast.accelerations(robot, q, qd, effort, wrench, dense=dense)
+            assert lam.shape == lam_ref.shape == (6 + int(robot.locked.sum()),)
+            np.testing.assert_allclose(a, a_ref, rtol=0, atol=1e-12 * scale_a)
+            np.testing.assert_allclose(lam, lam_ref, rtol=0, atol=1e-12 * scale_l)
+            # the equations themselves, with the reference matrices
+            Ge = dy.extended_constraint_jacobian(k, q)
+            res = dy.mass_matrix(k, q) @ a + dy.bias_forces(k, q, qd) + Ge.T @ lam - f
+            assert np.abs(res).max() <= 1e-12 * scale_l
+            assert np.abs(Ge @ a + dy.extended_constraint_bias(k, q, qd)).max() <= 1e-12 * scale_a
+
+
+def test_inverse_dynamics_round_trip():
+    """The fast forward dynamics under eq. 20 efforts returns the planned accelerations."""
+    for name in ROBOTS:
+        robot = pkm_sim.load_robot(name)
+        q, qd, qdd = moving_state(robot, 7)
+        effort = dy.inverse_dynamics(robot, q, qd, qdd, (0.2, -0.1, 0.05))
+        a, _ = fast.accelerations(robot, q, qd, effort, (0.2, -0.1, 0.05))
+        np.testing.assert_allclose(a, qdd, rtol=0, atol=1e-10 * (1 + np.abs(qdd).max()))
+
+
+def _run_both(name, integrator, substeps, n=25, **options):
+    robot = pkm_sim.load_robot(name)
+    k = dy.model_constants(robot)
+    q, qd, _ = moving_state(robot, 11)
+    dt = 1e-3
+    h = dt / substeps
+    ref = itg.make_integrator(integrator, k, **options)
+    y = ref.initial_state(q, qd, dy.generalized_force(k, np.zeros(6)), h)
+    st = fast.FastStepper(robot, integrator, dt, substeps, **options)
+    block = st.reset(q, qd)
+    np.testing.assert_allclose(block[fast.ST_QDD:fast.ST_QDD + 12], y.qdd, rtol=0, atol=1e-12 * (1 + np.abs(y.qdd).max()))
+    worst = dict(q=0.0, qd=0.0, lam=0.0)
+    for e in effort_sequence(n):
+        f = dy.generalized_force(k, e)
+        iters = 0
+        for j in range(substeps):
+            y = ref.step(j * h, h, y, lambda _t: f, held=(j == 0))
+            iters += y.newton_iterations
+        block = st.step(e)
+        v = fast.state_views(block, st.n_locked)
+        worst["q"] = max(worst["q"], np.abs(v["q"] - y.q).max())
+        worst["qd"] = max(worst["qd"], np.abs(v["qd"] - y.qd).max() / (1 + np.abs(y.qd).max()))
+        worst["lam"] = max(worst["lam"], np.abs(v["lam"] - y.lam).max() / (1 + np.abs(y.lam).max()))
+        if integrator != "kkt_rk4":
+            assert v["newton_iterations"] == iters
+        np.testing.assert_array_equal(v["effort"][3:][robot.locked], 0.0)
+        assert v["constraint_residual"] <= 1e-13
+        assert abs(v["constraint_residual"] - np.abs(dy.extended_constraints(k, v["q"])).max()) <= 1e-15
+    return worst
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+@pytest.mark.parametrize("substeps", [1, 3])
+def test_kkt_rk4_trajectory_matches_reference(name, substeps):
+    worst = _run_both(name, "kkt_rk4", substeps)
+    assert worst["q"] <= 1e-13 and worst["qd"] <= 1e-12 and worst["lam"] <= 1e-11, worst
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+@pytest.mark.parametrize("integrator,options", [("bdf2", {}), ("bdf1", {}), ("bdf2", {"history_shift": False})])
+def test_bdf_trajectory_matches_reference(name, integrator, options):
+    """Same fixed point as the reference's dogleg Newton (to its tolerances), same number of
+    Newton iterations, the BDF2 start-up and zero-order-hold history shift included."""
+    worst = _run_both(name, integrator, 2, **options)
+    assert worst["q"] <= 1e-11 and worst["qd"] <= 1e-7 and worst["lam"] <= 1e-6, worst
+
+
+@pytest.mark.parametrize("integrator", fast.FAST_INTEGRATORS)
+def test_state_metrics_are_the_reference_ones(integrator):
+    robot = pkm_sim.load_robot("2prrr_rrr")
+    k = dy.model_constants(robot)
+    q, qd, _ = moving_state(robot, 5)
+    st = fast.FastStepper(robot, integrator, 1e-3, 2)
+    st.reset(q, qd)
+    v = fast.state_views(st.step(np.array([0.1, -0.2, 0.3, 2.0, -1.0, 5.0]), np.array([0.1, 0.2, 0.05])), st.n_locked)
+    A, _ = pkm_sim.kinematics.jacobian_matrices(robot, v["q"][9:], v["q"][[1, 4, 7]], v["q"][[2, 5, 8]],
+                                                v["q"][ZETA_IDX], check_stroke=False)
+    assert v["det_A_normalized"] == pytest.approx(pkm_sim.kinematics.det_A_normalized(A, robot), abs=1e-13)
+    Ge = dy.extended_constraint_jacobian(k, v["q"])
+    assert v["velocity_residual"] == pytest.approx(np.abs(Ge @ v["qd"]).max(), abs=1e-15)
+    assert v["t"] == pytest.approx(1e-3, abs=1e-18)
+    np.testing.assert_array_equal(v["wrench"], [0.1, 0.2, 0.05])
+    np.testing.assert_array_equal(v["effort"], [0.1, -0.2, 0.3, 2.0, -1.0, 0.0])  # chain 3 locked
+    np.testing.assert_allclose(v["f_last"], dy.generalized_force(k, v["effort"], v["wrench"]), atol=0)
+
+
+def test_load_restores_a_state_exactly():
+    robot = pkm_sim.load_robot("3prrr")
+    q, qd, _ = moving_state(robot, 2)
+    a = fast.FastStepper(robot, "bdf2", 1e-3, 2)
+    a.reset(q, qd)
+    for e in effort_sequence(3):
+        a.step(e)
+    v = fast.state_views(a.state_block(), 0)
+    b = fast.FastStepper(robot, "bdf2", 1e-3, 2)
+    b.load(v["t"], v["q"], v["qd"], v["qdd"], v["lam"], v["memory"], v["f_last"])
+    e = effort_sequence(4)[3]
+    np.testing.assert_array_equal(a.step(e), b.step(e))
+
+
+def test_kinetic_energy_is_conserved_in_free_motion():
+    """Zero effort, no wrench: T = 1/2 qd^T M qd is an invariant (truth of the physics)."""
+    robot = pkm_sim.load_robot("3prrr")
+    k = dy.model_constants(robot)
+    q, qd, _ = moving_state(robot, 4)
+    st = fast.FastStepper(robot, "kkt_rk4", 1e-3, 2)
+    st.reset(q, qd)
+    T0 = dy.kinetic_energy(k, q, qd)
+    zero = np.zeros(6)
+    for _ in range(300):
+        v = fast.state_views(st.step(zero), 0)
+    assert abs(dy.kinetic_energy(k, v["q"], v["qd"]) / T0 - 1.0) <= 1e-6
+    assert v["constraint_residual"] <= 1e-13 and v["velocity_residual"] <= 1e-12
+
+
+def test_bad_input_and_failures_keep_the_state():
+    robot = pkm_sim.load_robot("3prrr")
+    q, qd, _ = moving_state(robot, 1)
+    st = fast.FastStepper(robot, "bdf2", 1e-3, 1, max_iterations=2)
+    before = st.reset(q, qd)
+    with pytest.raises(ValueError, match="effort"):
+        st.step(np.array([0.0, math.nan, 0, 0, 0, 0]))
+    with pytest.raises(ValueError, match="shape"):
+        st.step(np.zeros(5))
+    with pytest.raises(pkm_sim.ConvergenceError, match="bdf2"):
+        st.step(np.full(6, 1e7))  # far beyond what 2 Newton iterations can absorb
+    np.testing.assert_array_equal(st.state_block(), before)
+    with pytest.raises(ValueError, match="integrator"):
+        fast.FastStepper(robot, "rk45")
+    with pytest.raises(ValueError, match="substeps"):
+        fast.FastStepper(robot, "kkt_rk4", 1e-3, 0)
+
+
+def test_batch_matches_the_python_controller_loop():
+    """run_batch (compiled PID + step, threads) equals pkm_control.Controller + FastStepper."""
+    from pkm_control.controller import Controller
+
+    robot = pkm_sim.load_robot("prrr_2rrr")
+    q0, qd0, _ = moving_state(robot, 9)
+    n_k, dt = 60, 2e-4
+    rng = np.random.default_rng(0)
+    sp = q0[ACTUATOR_IDX] + np.cumsum(rng.normal(0, 1e-4, (n_k, 6)), axis=0)
+    sp[:, 3:][:, robot.locked] = 0.0
+    sv = rng.normal(0, 0.05, (n_k, 6))
+    wrench = np.tile([0.0, 0.0, 0.2], (n_k, 1))
+    base = np.array([[113.4, 46.7, 12.3]] * 3 + [[3360.0, 8774.0, 218.0]] * 3)
+    scales = [1.0, 0.5, 2.0]
+    gains = np.stack([base * s for s in scales])
+    res = fast.run_batch(robot, q0, qd0, sp, sv, gains, wrench=wrench, dt=dt, threads=2, record_every=20)
+    assert res.status.tolist() == [0, 0, 0] and res.steps.tolist() == [n_k] * 3
+    assert res.poses.shape == (3, n_k // 20 + 1, 3) and res.simulations_per_second > 0
+    for j, s in enumerate(scales):
+        c = Controller(robot)
+        c.set_parameters({f"{a}.{g}": base[0 if a == "rotary" else 3][m] * s
+                          for a in ("rotary", "linear") for m, g in enumerate("pid")})
+        st = fast.FastStepper(robot, "kkt_rk4", dt, 1)
+        b = st.reset(q0, qd0)
+        for kk in range(n_k):
+            qq, vv = b[fast.ST_Q:fast.ST_Q + 12], b[fast.ST_QD:fast.ST_QD + 12]
+            b = st.step(c.step(sp[kk], sv[kk], qq[ACTUATOR_IDX], vv[ACTUATOR_IDX]), wrench[kk])
+        np.testing.assert_allclose(res.final_q[j], b[fast.ST_Q:fast.ST_Q + 12], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(res.poses[j, -1], b[fast.ST_Q + 9:fast.ST_Q + 12], rtol=0, atol=1e-12)
