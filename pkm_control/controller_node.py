@@ -25,19 +25,19 @@ from __future__ import annotations
 
 import math
 import threading
+import time
 from typing import Any, Sequence
 
 import numpy as np
 
-from rcl_interfaces.msg import ParameterType
 from sensor_msgs.msg import JointState
 
 from pkm_msgs.msg import ActuatorSetpoints, ControllerState
 
+from pkm_sim import cdr
 from pkm_sim.robot import ACTUATOR_NAMES, JOINT_NAMES, load_robot
-from pkm_sim.ros_common import (TOPICS, HotNode, ParamSpec, control_qos, darray, declare_parameters,
-                                diagnostic_array, log_at, parameters_result, period_ns, run_node_main, set_stamp,
-                                stamp_ns, status_qos)
+from pkm_sim.ros_common import (TOPICS, HotNode, ParamSpec, control_qos, declare_parameters, diagnostic_array,
+                                log_at, parameters_result, period_ns, run_node_main, status_qos)
 
 from .controller import ANTIWINDUP_STRATEGIES, DERIVATIVE_SOURCES, Controller, ControllerConfig
 
@@ -124,18 +124,16 @@ class ControllerNode(HotNode):
         from diagnostic_msgs.msg import DiagnosticArray
 
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPICS["diagnostics"], status_qos())
-        self.hot_subscription(JointState, TOPICS["joint_states"], self._on_state, control_qos(50))
-        self.hot_subscription(ActuatorSetpoints, TOPICS["setpoints"], self._on_setpoint, control_qos(200))
+        self.hot_subscription(JointState, TOPICS["joint_states"], self._on_state, control_qos(50), raw=True)
+        self.hot_subscription(ActuatorSetpoints, TOPICS["setpoints"], self._on_setpoint, control_qos(200), raw=True)
         self.add_on_set_parameters_callback(self._on_parameters)
 
         self._states: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-        self._setpoints: dict[int, ActuatorSetpoints] = {}
+        self._setpoints: dict[int, tuple] = {}  # stamp -> decoded ActuatorSetpoints (pkm_sim.cdr)
         self._last: int | None = None  # stamp (ns) of the last state answered
-        self._last_msgs: tuple[JointState, ControllerState | None] | None = None
+        self._last_msgs: tuple[bytes, bytes | None] | None = None  # serialized answer to the last state
         self._joint_map: dict[tuple[str, ...], np.ndarray | None] = {}
         self._sp_map: dict[tuple[str, ...], np.ndarray | None] = {}
-        self._m_eff = JointState()
-        self._m_eff.name = list(ACTUATOR_NAMES)
         self.steps = 0
         self.get_logger().info(
             f"{self.robot.name}: PID every {cfg.control_period:g} s, antiwindup {cfg.antiwindup}, "
@@ -164,8 +162,12 @@ class ControllerNode(HotNode):
         cache[key] = idx
         return idx
 
-    def _on_state(self, msg: JointState) -> None:
-        s = stamp_ns(msg.header.stamp)
+    def _on_state(self, data: bytes) -> None:
+        try:
+            s, names, pos, vel, _ = cdr.decode_joint_state(data)
+        except cdr.CdrError as exc:
+            self.get_logger().warning(f"ignored a joint_states message: {exc}", throttle_duration_sec=2.0)
+            return
         with self._lock:
             if self._last is not None:
                 if s == self._last:
@@ -174,11 +176,9 @@ class ControllerNode(HotNode):
                     return
                 if s < self._last:
                     self._restart(s)
-            idx = self._map(self._joint_map, msg.name, "joint_states", 9)
+            idx = self._map(self._joint_map, names, "joint_states", 9)
             if idx is None:
                 return
-            pos = np.frombuffer(msg.position, dtype=float)
-            vel = np.frombuffer(msg.velocity, dtype=float)
             if pos.shape[0] <= idx.max() or vel.shape[0] <= idx.max():
                 self.get_logger().warning("joint_states without positions/velocities ignored",
                                           throttle_duration_sec=2.0)
@@ -195,8 +195,13 @@ class ControllerNode(HotNode):
             if s in self._setpoints:
                 self._answer(s)
 
-    def _on_setpoint(self, msg: ActuatorSetpoints) -> None:
-        s = stamp_ns(msg.header.stamp)
+    def _on_setpoint(self, data: bytes) -> None:
+        try:
+            msg = cdr.decode_actuator_setpoints(data)
+        except cdr.CdrError as exc:
+            self.get_logger().warning(f"ignored a setpoints message: {exc}", throttle_duration_sec=2.0)
+            return
+        s = msg[0]
         with self._lock:
             if self._last is not None and s <= self._last and s not in self._states:
                 # an old setpoint (re-sent after a restart, or from before a reset); keep only
@@ -221,24 +226,24 @@ class ControllerNode(HotNode):
     # ------------------------------------------------------------------ one step
     def _answer(self, s: int) -> None:
         xm, vm = self._states.pop(s)
-        sp = self._setpoints.pop(s)
-        idx = self._map(self._sp_map, sp.name, "setpoints", 6)
+        sp_ns, status, names, xs, vs, _, q, qd, qdd = self._setpoints.pop(s)
+        idx = self._map(self._sp_map, names, "setpoints", 6)
         if idx is None:
             return
-        xs = np.frombuffer(sp.position, dtype=float)
-        vs = np.frombuffer(sp.velocity, dtype=float)
         if xs.shape[0] != len(idx) or vs.shape[0] != len(idx):
             self.get_logger().warning("setpoint with missing positions/velocities ignored", throttle_duration_sec=2.0)
             return
         xs, vs = xs[idx], vs[idx]
-        q = np.frombuffer(sp.q, dtype=float) if len(sp.q) == 12 else None
-        qd = np.frombuffer(sp.qd, dtype=float) if len(sp.qd) == 12 else None
-        qdd = np.frombuffer(sp.qdd, dtype=float) if len(sp.qdd) == 12 else None
+        q = q if q.shape[0] == 12 else None
+        qd = qd if qd.shape[0] == 12 else None
+        qdd = qdd if qdd.shape[0] == 12 else None
         ctl = self.controller
         try:
             if ctl.config.feedforward and q is None:
                 raise ValueError("the setpoint carries no q, qd, qdd: feed-forward needs them")
+            t0 = time.perf_counter()
             out = ctl.step(xs, vs, xm, vm, q, qd, qdd)
+            self.core_time += time.perf_counter() - t0
         except ValueError as exc:
             self.get_logger().error(f"no effort for t = {s * 1e-9:.6f} s: {exc}", throttle_duration_sec=2.0)
             return
@@ -246,15 +251,17 @@ class ControllerNode(HotNode):
             self.get_logger().error(f"non-finite efforts at t = {s * 1e-9:.6f} s: sending zeros",
                                     throttle_duration_sec=2.0)
             out = np.zeros(6)
-        m = JointState()
-        m.name = self._m_eff.name
-        set_stamp(m.header.stamp, s)
-        m.effort = darray(out)
+        m = cdr.encode_joint_state(s, ACTUATOR_NAMES, (), (), out)
         self.pub_efforts.publish(m)
         cs = None
         self.steps += 1
-        if self.steps % self.p["state_decimation"] == 0 or self.p["state_decimation"] == 1:
-            cs = self._controller_state(s, sp, out)
+        dec = self.p["state_decimation"]
+        if dec == 1 or self.steps % dec == 0:
+            dg = ctl.diagnostics
+            cs = cdr.encode_controller_state(
+                s, sp_ns, status, ACTUATOR_NAMES,
+                (dg.setpoint, dg.measured, dg.error, dg.p_term, dg.i_term, dg.d_term, dg.ff_term, out),
+                [bool(v) for v in dg.saturated], bool(dg.feedforward_ok))
             self.pub_state.publish(cs)
         self._last = s
         self._last_msgs = (m, cs)
@@ -262,25 +269,6 @@ class ControllerNode(HotNode):
         if len(self._setpoints) > 64:
             for k in [k for k in self._setpoints if k < s]:
                 del self._setpoints[k]
-
-    def _controller_state(self, s: int, sp: ActuatorSetpoints, out: np.ndarray) -> ControllerState:
-        dg = self.controller.diagnostics
-        cs = ControllerState()
-        set_stamp(cs.header.stamp, s)
-        cs.setpoint_stamp = sp.header.stamp
-        cs.setpoint_status = sp.status
-        cs.name = self._m_eff.name
-        cs.setpoint = darray(dg.setpoint)
-        cs.measured = darray(dg.measured)
-        cs.error = darray(dg.error)
-        cs.p_term = darray(dg.p_term)
-        cs.i_term = darray(dg.i_term)
-        cs.d_term = darray(dg.d_term)
-        cs.feedforward = darray(dg.ff_term)
-        cs.output = darray(out)
-        cs.saturated = [bool(v) for v in dg.saturated]
-        cs.feedforward_ok = bool(dg.feedforward_ok)
-        return cs
 
     def _publish_diag(self, level: int, message: str, s: int | None = None) -> None:
         log_at(self.get_logger(), level, message)

@@ -27,8 +27,8 @@ rejected with the reason) and takes effect at the next reset of the simulation.
 from __future__ import annotations
 
 import dataclasses
-import math
 import threading
+import time
 from typing import Any, Sequence
 
 import numpy as np
@@ -39,12 +39,12 @@ from rosgraph_msgs.msg import Clock
 
 from pkm_msgs.msg import ActuatorSetpoints
 
+from pkm_sim import cdr
 from pkm_sim import kinematics as kin
 from pkm_sim.errors import ConfigError, SingularConfigurationError, UnreachablePoseError
 from pkm_sim.robot import ACTUATOR_NAMES, load_robot
-from pkm_sim.ros_common import (TOPICS, HotNode, ParamSpec, check_parameter, control_qos, darray,
-                                declare_parameters, diagnostic_array, log_at, parameters_result, period_ns, run_node_main,
-                                set_stamp, stamp_ns, status_qos)
+from pkm_sim.ros_common import (TOPICS, HotNode, ParamSpec, check_parameter, control_qos, declare_parameters,
+                                diagnostic_array, log_at, parameters_result, period_ns, run_node_main, status_qos)
 
 from .redundancy import GradientFlow, strategy_names
 from .setpoints import Planner
@@ -221,12 +221,12 @@ class PlannerNode(HotNode):
         from diagnostic_msgs.msg import DiagnosticArray
 
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPICS["diagnostics"], status_qos())
-        self.hot_subscription(Clock, TOPICS["clock"], self._on_clock, control_qos(50))
+        self.hot_subscription(Clock, TOPICS["clock"], self._on_clock, control_qos(50), raw=True)
         self.add_on_set_parameters_callback(self._on_parameters)
         self._pending: Planner | None = None
         self._last_clock: int | None = None
         self._next_k: int | None = None
-        self._cache: dict[int, tuple[ActuatorSetpoints, PoseStamped]] = {}
+        self._cache: dict[int, tuple[bytes, bytes]] = {}  # serialized setpoint and planned pose per grid index
         self._holding = False
         self._no_plan_reported = False
         self.published = 0
@@ -239,8 +239,12 @@ class PlannerNode(HotNode):
             f"{p['lookahead_steps']} ahead")
 
     # ------------------------------------------------------------------ clock
-    def _on_clock(self, msg: Clock) -> None:
-        c = stamp_ns(msg.clock)
+    def _on_clock(self, data: bytes) -> None:
+        try:
+            c = cdr.decode_clock_ns(data)
+        except cdr.CdrError as exc:
+            self.get_logger().warning(f"ignored a /clock message: {exc}", throttle_duration_sec=2.0)
+            return
         with self._lock:
             if self._last_clock is not None and c < self._last_clock:
                 self._restart(c)
@@ -283,8 +287,10 @@ class PlannerNode(HotNode):
     def _publish(self, k: int) -> bool:
         ns = k * self.dt_ns
         t = ns * 1e-9
+        t0 = time.perf_counter()
         try:
             sp = self.planner.setpoint(t)
+            self.core_time += time.perf_counter() - t0
         except (UnreachablePoseError, SingularConfigurationError, ValueError, ArithmeticError) as exc:
             if not self._no_plan_reported:
                 self._no_plan_reported = True
@@ -296,22 +302,11 @@ class PlannerNode(HotNode):
         elif sp.valid and self._holding:
             self._holding = False
             self._diag(0, f"planned pose reachable again at t = {t:.6f} s", ns)
-        m = ActuatorSetpoints()
-        set_stamp(m.header.stamp, ns)
-        m.status = ActuatorSetpoints.STATUS_OK if sp.valid else ActuatorSetpoints.STATUS_HOLDING
-        m.name = list(ACTUATOR_NAMES)
-        m.position = darray(sp.position)
-        m.velocity = darray(sp.velocity)
-        m.acceleration = darray(sp.acceleration)
-        m.q = darray(sp.q)
-        m.qd = darray(sp.qd)
-        m.qdd = darray(sp.qdd)
-        pm = PoseStamped()
-        pm.header.stamp = m.header.stamp
-        pm.header.frame_id = self.p["frame_id"]
+        m = cdr.encode_actuator_setpoints(
+            ns, ActuatorSetpoints.STATUS_OK if sp.valid else ActuatorSetpoints.STATUS_HOLDING, ACTUATOR_NAMES,
+            sp.position, sp.velocity, sp.acceleration, sp.q, sp.qd, sp.qdd)
         x, y, a = sp.pose
-        pm.pose.position.x, pm.pose.position.y = float(x), float(y)
-        pm.pose.orientation.z, pm.pose.orientation.w = math.sin(0.5 * a), math.cos(0.5 * a)
+        pm = cdr.encode_pose_stamped(ns, self.p["frame_id"], float(x), float(y), float(a))
         self.pub_sp.publish(m)
         self.pub_pose.publish(pm)
         self._cache[k] = (m, pm)

@@ -47,7 +47,7 @@ from typing import Any, Callable, Iterable, Sequence
 import numpy as np
 
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.callback_groups import CallbackGroup
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -308,6 +308,10 @@ class HotNode(Node):
         self.fast_path = bool(fast_path)
         self.hot_subscriptions: list[Any] = []
         self._direct_group = DirectCallbackGroup() if self.fast_path else None
+        #: s of wall time spent in the ROS-free core (sim.step, planner.setpoint, controller.step)
+        self.core_time = 0.0
+        #: hot-path accounting of the fast loop: messages taken, s in their callbacks, s waiting
+        self.hot_stats = {"messages": 0, "callback_s": 0.0, "wait_s": 0.0, "loops": 0}
 
     def hot_subscription(self, msg_type: Any, topic: str, callback: Callable[[Any], None], qos: QoSProfile,
                          raw: bool = False) -> Any:
@@ -362,6 +366,8 @@ def _spin_fast(node: HotNode, until: Callable[[], bool] | None) -> None:
     ws = _rclpy.WaitSet(len(subs), 1, 0, 0, 0, 0, ctx.handle)
     pointers = [(s.handle.pointer, s) for s in subs]
     max_wait = 50_000_000
+    stats = node.hot_stats
+    perf = time.perf_counter
     try:
         while ctx.ok() and not (until and until()):
             dl = node.hot_deadline_ns()
@@ -372,7 +378,11 @@ def _spin_fast(node: HotNode, until: Callable[[], bool] | None) -> None:
             for s in subs:
                 ws.add_subscription(s.handle)
             ws.add_guard_condition(sigint.handle)
+            t0 = perf()
             ws.wait(timeout)
+            t1 = perf()
+            stats["wait_s"] += t1 - t0
+            stats["loops"] += 1
             if not ctx.ok():
                 break
             ready = ws.get_ready_entities("subscription")
@@ -383,6 +393,7 @@ def _spin_fast(node: HotNode, until: Callable[[], bool] | None) -> None:
                             taken = s.handle.take_message(s.msg_type, s.raw)
                             if taken is None:
                                 break
+                            stats["messages"] += 1
                             try:
                                 s.callback(taken[0])
                             except Exception as exc:  # noqa: BLE001 - one bad message must not stop the node
@@ -391,6 +402,7 @@ def _spin_fast(node: HotNode, until: Callable[[], bool] | None) -> None:
                                     throttle_duration_sec=1.0)
             if dl is not None and time.monotonic_ns() >= dl:
                 node.on_hot_deadline()
+            stats["callback_s"] += perf() - t1
     finally:
         stop.set()
         th.join(timeout=2.0)
@@ -400,6 +412,17 @@ def _spin_fast(node: HotNode, until: Callable[[], bool] | None) -> None:
             pass
         ex.remove_node(node)
         ex.shutdown()
+
+
+def hot_summary(node: Any) -> str:
+    """One line on where the fast loop's time went (for the log at shutdown)."""
+    st = getattr(node, "hot_stats", None)
+    if not st or not st["messages"]:
+        return ""
+    n = st["messages"]
+    return (f"fast loop: {n} messages, {1e6 * st['callback_s'] / n:.1f} us of work per message "
+            f"({1e6 * getattr(node, 'core_time', 0.0) / n:.1f} us of it in the core), "
+            f"{st['wait_s']:.2f} s waiting in {st['loops']} waits")
 
 
 def run_node_main(make_node: Callable[..., Node], args: Sequence[str] | None = None) -> int:
@@ -425,6 +448,12 @@ def run_node_main(make_node: Callable[..., Node], args: Sequence[str] | None = N
         code = 2
     finally:
         if node is not None:
+            line = hot_summary(node)
+            if line:
+                try:
+                    node.get_logger().info(line)
+                except Exception:  # noqa: BLE001 - logging may be shut down already
+                    print(line, flush=True)
             close = getattr(node, "close", None)
             if close:
                 close()

@@ -47,13 +47,14 @@ from pkm_msgs.msg import KinematicState
 from pkm_msgs.srv import (ClearDisturbance, GetSimulationState, InjectDisturbance, ResetSimulation,
                           SetSimulationState, StepSimulation)
 
+from . import cdr
 from . import kinematics as kin
 from .errors import ConvergenceError
 from .integrators import INTEGRATORS
 from .robot import ACTUATOR_NAMES, BETA_IDX, JOINT_NAMES, POSE_IDX, THETA_IDX, ZETA_IDX, load_robot
-from .ros_common import (SERVICES, TOPICS, HotNode, ParamSpec, check_parameter, control_qos, darray,
+from .ros_common import (SERVICES, TOPICS, HotNode, ParamSpec, check_parameter, control_qos,
                          declare_parameters, diagnostic_array, log_at, parameters_result, period_ns, run_node_main,
-                         set_stamp, stamp_ns, status_qos)
+                         set_stamp, status_qos)
 from .simulator import Simulator
 
 __all__ = ["SimulatorNode", "SIMULATOR_PARAMETERS", "main", "mechanism_markers", "Disturbance"]
@@ -287,7 +288,8 @@ class SimulatorNode(HotNode):
         self.pub_diag = self.create_publisher(
             __import__("diagnostic_msgs.msg", fromlist=["DiagnosticArray"]).DiagnosticArray,
             TOPICS["diagnostics"], status_qos())
-        self.sub_efforts = self.hot_subscription(JointState, TOPICS["efforts"], self._on_efforts, control_qos(10))
+        self.sub_efforts = self.hot_subscription(JointState, TOPICS["efforts"], self._on_efforts, control_qos(10),
+                                                raw=True)
         self.create_service(InjectDisturbance, SERVICES["inject_disturbance"], self._srv_inject)
         self.create_service(ClearDisturbance, SERVICES["clear_disturbance"], self._srv_clear)
         self.create_service(ResetSimulation, SERVICES["reset_simulation"], self._srv_reset)
@@ -296,16 +298,8 @@ class SimulatorNode(HotNode):
         self.create_service(GetSimulationState, SERVICES["get_simulation_state"], self._srv_get_state)
         self.add_on_set_parameters_callback(self._on_parameters)
 
-        # messages reused every period (the fast path of the generated setters)
-        self._m_clock = Clock()
-        self._m_joints = JointState()
-        self._m_joints.name = list(JOINT_NAMES)
-        self._m_joints.header.frame_id = ""
-        self._m_pose = PoseStamped()
-        self._m_pose.header.frame_id = p["frame_id"]
-        self._m_kin = KinematicState()
-        self._m_kin.header.frame_id = p["frame_id"]
-        self._m_kin.type2_measure = p["margin_measure"]
+        self._frame = p["frame_id"]
+        self._stamp_msg = TimeMsg()  # for the markers
         self._effort_map: dict[tuple[str, ...], np.ndarray] = {}
         self._limits = self.robot.effort_limits
 
@@ -379,23 +373,17 @@ class SimulatorNode(HotNode):
 
     # ------------------------------------------------------------------ publishing
     def _publish_state(self) -> None:
+        """Clock and joint states every period (serialized here: the hot path), the rest as configured."""
         s = self.state
         ns = self.stamp
-        m = self._m_clock
-        set_stamp(m.clock, ns)
-        self.pub_clock.publish(m)
-        j = self._m_joints
-        set_stamp(j.header.stamp, ns)
-        j.position = darray(s.q[:9])
-        j.velocity = darray(s.qd[:9])
         eff = np.zeros(9)
         e = s.effort
         eff[THETA_IDX] = e[:3]
         eff[ZETA_IDX] = e[3:]
         if self._locked_idx.size:
             eff[ZETA_IDX[self._locked_idx]] = -s.lam[6:6 + self._locked_idx.size]
-        j.effort = darray(eff)
-        self.pub_joints.publish(j)
+        self.pub_joints.publish(cdr.encode_joint_state(ns, JOINT_NAMES, s.q[:9], s.qd[:9], eff))  # critical path first
+        self.pub_clock.publish(cdr.encode_clock(ns))
         if self.k % self.p["state_decimation"] == 0:
             self._publish_pose_and_kinematics(ns)
         w = self.wrench_at(ns) if self._disturbances else np.zeros(3)
@@ -409,21 +397,16 @@ class SimulatorNode(HotNode):
         rate = self.p["marker_rate"]
         if rate > 0.0 and ns >= self._next_marker_ns:
             self._next_marker_ns = ns + int(round(1e9 / rate))
-            self.pub_markers.publish(mechanism_markers(self.robot, s.q, s.type2_margin, w,
-                                                       self._m_joints.header.stamp, self.p["frame_id"]))
+            set_stamp(self._stamp_msg, ns)
+            self.pub_markers.publish(mechanism_markers(self.robot, s.q, s.type2_margin, w, self._stamp_msg,
+                                                       self._frame))
         self._wait_since = time.monotonic()
 
     def _publish_pose_and_kinematics(self, ns: int) -> None:
         s = self.state
         q = s.q
-        pm = self._m_pose
-        set_stamp(pm.header.stamp, ns)
         x, y, a = q[POSE_IDX]
-        pm.pose.position.x, pm.pose.position.y = float(x), float(y)
-        pm.pose.orientation.z, pm.pose.orientation.w = math.sin(0.5 * a), math.cos(0.5 * a)
-        self.pub_pose.publish(pm)
-        km = self._m_kin
-        set_stamp(km.header.stamp, ns)
+        self.pub_pose.publish(cdr.encode_pose_stamped(ns, self._frame, float(x), float(y), float(a)))
         theta, beta, zeta = q[THETA_IDX], q[BETA_IDX], q[ZETA_IDX]
         A, B = kin.jacobian_matrices(self.robot, q[POSE_IDX], theta, beta, zeta, check_stroke=False)
         try:
@@ -437,17 +420,11 @@ class SimulatorNode(HotNode):
         m2 = float(s.type2_margin)
         th2, th1 = self.p["type2_threshold"], self.p["type1_threshold"]
         cls = kin.classify(m2, t1, type2_threshold=th2, type1_threshold=th1)
-        km.det_a_normalized = float(s.det_A_normalized)
-        km.type2_margin = m2
-        km.type1_indicator = t1
-        km.singular_values_j = darray(sv)
-        km.classification = {"regular": KinematicState.CLASS_REGULAR, "near_type_1": KinematicState.CLASS_NEAR_TYPE_1,
-                             "near_type_2": KinematicState.CLASS_NEAR_TYPE_2}[cls]
-        km.type2_threshold, km.type1_threshold = float(th2), float(th1)
-        km.constraint_residual = float(s.constraint_residual)
-        km.velocity_residual = float(s.velocity_residual)
-        km.zeta = darray(zeta)
-        self.pub_kin.publish(km)
+        code = {"regular": KinematicState.CLASS_REGULAR, "near_type_1": KinematicState.CLASS_NEAR_TYPE_1,
+                "near_type_2": KinematicState.CLASS_NEAR_TYPE_2}[cls]
+        self.pub_kin.publish(cdr.encode_kinematic_state(
+            ns, self._frame, float(s.det_A_normalized), m2, self.p["margin_measure"], t1, sv, code, float(th2),
+            float(th1), float(s.constraint_residual), float(s.velocity_residual), zeta))
 
     def _diag(self, level: int, message: str, **values: Any) -> None:
         self._status = message
@@ -464,8 +441,10 @@ class SimulatorNode(HotNode):
     def _advance(self, effort: np.ndarray) -> bool:
         """One control period under ``effort`` (held) and the wrench scheduled at the current stamp."""
         w = self.wrench_at(self.stamp)
+        t0 = time.perf_counter()
         try:
             self.state = self.sim.step(effort, w)
+            self.core_time += time.perf_counter() - t0
         except (ConvergenceError, ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
             self._finished = True
             self._diag(2, f"simulation stopped at t = {self.stamp * 1e-9:.6f} s: {exc}")
@@ -484,9 +463,7 @@ class SimulatorNode(HotNode):
             self._diag(0, f"end_time reached: stopped at t = {self.stamp * 1e-9:.6f} s after {self.k} steps")
         return True
 
-    def _parse_efforts(self, msg: JointState) -> np.ndarray | None:
-        names = msg.name
-        e = np.frombuffer(msg.effort, dtype=float) if len(msg.effort) else np.zeros(0)
+    def _parse_efforts(self, names: list[str], e: np.ndarray) -> np.ndarray | None:
         key = tuple(names)
         idx = self._effort_map.get(key)
         if idx is None:
@@ -519,8 +496,13 @@ class SimulatorNode(HotNode):
         self.get_logger().warning(f"ignored an effort message on {TOPICS['efforts']}: {why}",
                                   throttle_duration_sec=2.0)
 
-    def _on_efforts(self, msg: JointState) -> None:
-        e = self._parse_efforts(msg)
+    def _on_efforts(self, data: bytes) -> None:
+        try:
+            stamp, names, _, _, eff = cdr.decode_joint_state(data)
+        except cdr.CdrError as exc:
+            self._reject_effort(str(exc))
+            return
+        e = self._parse_efforts(names, eff)
         if e is None:
             return
         with self._lock:
@@ -533,7 +515,7 @@ class SimulatorNode(HotNode):
             if self.mode == "realtime":
                 self._last_effort = e
                 return
-            if stamp_ns(msg.header.stamp) != self.stamp:
+            if stamp != self.stamp:
                 return  # an answer to an older state (e.g. a re-published one): already used
             self._last_effort = e
             self._effort_now = e

@@ -16,9 +16,7 @@ from __future__ import annotations
 
 import argparse
 import array
-import math
 import sys
-import threading
 import time
 from typing import Any, Sequence
 

@@ -1,0 +1,336 @@
+"""Plain CDR (XCDR1, little endian) for the control-loop messages, without rclpy.
+
+The nodes publish serialized bytes (``publisher.publish(bytes)``) and take raw bytes
+(``raw=True`` subscriptions) on the hot path: the generated Python message classes
+convert every field through Python on each publish and take (tens of microseconds per
+message), while packing the few numbers here takes a few.  The middleware sees the
+same bytes either way; ``tests/test_cdr.py`` checks every encoder against rosidl's own
+deserializer and every decoder against its serializer.
+
+Format (what rmw_fastrtps writes): a 4-byte encapsulation header ``00 01 00 00``
+(CDR, little endian), then the fields in order, each primitive aligned to its size
+relative to the start of the payload (after the header); strings as uint32 length
+(with the terminating NUL) + bytes + NUL; sequences as uint32 count + elements.
+"""
+from __future__ import annotations
+
+import struct
+from typing import Sequence
+
+import numpy as np
+
+__all__ = [
+    "CdrWriter", "CdrReader", "CdrError",
+    "encode_clock", "decode_clock_ns", "encode_joint_state", "decode_joint_state", "encode_pose_stamped",
+    "encode_actuator_setpoints", "decode_actuator_setpoints", "encode_kinematic_state",
+    "encode_controller_state", "stamp_of",
+]
+
+_HEADER = b"\x00\x01\x00\x00"
+_U32 = struct.Struct("<I")
+_I32 = struct.Struct("<i")
+_F64 = struct.Struct("<d")
+_TIME = struct.Struct("<iI")
+_ZEROS = bytes(8)
+
+
+class CdrError(ValueError):
+    """Bytes that are not little-endian plain CDR of the expected type."""
+
+
+class CdrWriter:
+    """Append fields in declaration order; :meth:`getvalue` gives the serialized message."""
+
+    __slots__ = ("parts", "o")
+
+    def __init__(self) -> None:
+        self.parts: list[bytes] = [_HEADER]
+        self.o = 0  # payload offset (alignment is relative to the payload start)
+
+    def _pad(self, n: int) -> None:
+        p = -self.o % n
+        if p:
+            self.parts.append(_ZEROS[:p])
+            self.o += p
+
+    def u8(self, v: int) -> None:
+        self.parts.append(bytes((v & 0xFF,)))
+        self.o += 1
+
+    def u32(self, v: int) -> None:
+        self._pad(4)
+        self.parts.append(_U32.pack(v))
+        self.o += 4
+
+    def time(self, ns: int) -> None:
+        """builtin_interfaces/Time from integer nanoseconds."""
+        sec, nsec = divmod(int(ns), 1_000_000_000)
+        self._pad(4)
+        self.parts.append(_TIME.pack(sec, nsec))
+        self.o += 8
+
+    def f64(self, v: float) -> None:
+        self._pad(8)
+        self.parts.append(_F64.pack(v))
+        self.o += 8
+
+    def string(self, s: str) -> None:
+        b = s.encode() + b"\x00"
+        self.u32(len(b))
+        self.parts.append(b)
+        self.o += len(b)
+
+    def strings(self, items: Sequence[str]) -> None:
+        self.u32(len(items))
+        for s in items:
+            self.string(s)
+
+    def f64seq(self, a: np.ndarray | Sequence[float]) -> None:
+        b = np.ascontiguousarray(a, dtype="<f8").tobytes()
+        n = len(b) >> 3
+        self.u32(n)
+        if n:
+            self._pad(8)
+            self.parts.append(b)
+            self.o += len(b)
+
+    def boolseq(self, a: Sequence[bool]) -> None:
+        self.u32(len(a))
+        b = bytes(1 if v else 0 for v in a)
+        self.parts.append(b)
+        self.o += len(b)
+
+    def raw(self, chunk: bytes, offset_after: int) -> None:
+        """Append pre-serialized bytes that bring the payload offset to ``offset_after``."""
+        self.parts.append(chunk)
+        self.o = offset_after
+
+    def getvalue(self) -> bytes:
+        return b"".join(self.parts)
+
+
+class CdrReader:
+    """Read fields in declaration order from serialized bytes."""
+
+    __slots__ = ("b", "o")
+
+    def __init__(self, data: bytes | memoryview) -> None:
+        if len(data) < 4 or data[0] != 0 or data[1] != 1:
+            raise CdrError(f"not little-endian plain CDR (encapsulation {bytes(data[:4]).hex()})")
+        self.b = data
+        self.o = 4  # buffer offset; alignment relative to the payload start (offset 4)
+
+    def _align(self, n: int) -> None:
+        self.o += -(self.o - 4) % n
+
+    def u8(self) -> int:
+        v = self.b[self.o]
+        self.o += 1
+        return v
+
+    def u32(self) -> int:
+        self._align(4)
+        v = _U32.unpack_from(self.b, self.o)[0]
+        self.o += 4
+        return v
+
+    def time_ns(self) -> int:
+        self._align(4)
+        sec, nsec = _TIME.unpack_from(self.b, self.o)
+        self.o += 8
+        return sec * 1_000_000_000 + nsec
+
+    def f64(self) -> float:
+        self._align(8)
+        v = _F64.unpack_from(self.b, self.o)[0]
+        self.o += 8
+        return v
+
+    def string(self) -> str:
+        n = self.u32()
+        if n == 0 or self.o + n > len(self.b):
+            raise CdrError("bad string length")
+        s = bytes(self.b[self.o:self.o + n - 1]).decode()
+        self.o += n
+        return s
+
+    def strings(self) -> list[str]:
+        return [self.string() for _ in range(self.u32())]
+
+    def f64seq(self) -> np.ndarray:
+        n = self.u32()
+        if not n:
+            return np.zeros(0)
+        self._align(8)
+        if self.o + 8 * n > len(self.b):
+            raise CdrError("sequence runs past the end of the message")
+        a = np.frombuffer(self.b, dtype="<f8", count=n, offset=self.o)
+        self.o += 8 * n
+        return a
+
+    def boolseq(self) -> list[bool]:
+        n = self.u32()
+        v = [bool(x) for x in self.b[self.o:self.o + n]]
+        self.o += n
+        return v
+
+    def skip_strings(self) -> None:
+        for _ in range(self.u32()):
+            n = self.u32()
+            self.o += n
+
+
+def stamp_of(data: bytes | memoryview) -> int:
+    """The header stamp (ns) of a stamped message (its first field), or of a Clock."""
+    if len(data) < 12 or data[1] != 1:
+        raise CdrError("not little-endian plain CDR")
+    sec, nsec = _TIME.unpack_from(data, 4)
+    return sec * 1_000_000_000 + nsec
+
+
+# ----------------------------------------------------------------------------- messages
+def encode_clock(ns: int) -> bytes:
+    """rosgraph_msgs/Clock."""
+    sec, nsec = divmod(int(ns), 1_000_000_000)
+    return _HEADER + _TIME.pack(sec, nsec)
+
+
+def decode_clock_ns(data: bytes | memoryview) -> int:
+    try:
+        return stamp_of(data)
+    except struct.error as exc:
+        raise CdrError(f"decode_clock_ns: malformed message ({exc})") from None
+
+
+def _header(w: CdrWriter, ns: int, frame_id: str) -> None:
+    w.time(ns)
+    w.string(frame_id)
+
+
+class _NamesChunk:
+    """The serialized ``string[] name`` of fixed names after a fixed frame_id (cached)."""
+
+    cache: dict[tuple[str, tuple[str, ...]], tuple[bytes, int]] = {}
+
+    @classmethod
+    def get(cls, frame_id: str, names: Sequence[str]) -> tuple[bytes, int]:
+        key = (frame_id, tuple(names))
+        hit = cls.cache.get(key)
+        if hit is None:
+            w = CdrWriter()
+            _header(w, 0, frame_id)
+            n_parts = len(w.parts)
+            w.strings(list(names))
+            hit = (b"".join(w.parts[n_parts:]), w.o)  # depends only on the offset after frame_id
+            cls.cache[key] = hit
+        return hit
+
+
+def encode_joint_state(ns: int, names: Sequence[str], position: Sequence[float] = (), velocity: Sequence[float] = (),
+                       effort: Sequence[float] = (), frame_id: str = "") -> bytes:
+    """sensor_msgs/JointState."""
+    w = CdrWriter()
+    _header(w, ns, frame_id)
+    chunk, after = _NamesChunk.get(frame_id, names)
+    w.raw(chunk, after)
+    w.f64seq(position)
+    w.f64seq(velocity)
+    w.f64seq(effort)
+    return w.getvalue()
+
+
+def _guarded(fn):
+    """Turn the low-level errors of a truncated or foreign message into CdrError."""
+    import functools
+
+    @functools.wraps(fn)
+    def wrapper(data):
+        try:
+            return fn(data)
+        except (struct.error, IndexError, UnicodeDecodeError, ValueError) as exc:
+            if isinstance(exc, CdrError):
+                raise
+            raise CdrError(f"{fn.__name__}: malformed message ({exc})") from None
+    return wrapper
+
+
+@_guarded
+def decode_joint_state(data: bytes | memoryview) -> tuple[int, list[str], np.ndarray, np.ndarray, np.ndarray]:
+    """sensor_msgs/JointState -> (stamp ns, names, position, velocity, effort) (arrays are read-only views)."""
+    r = CdrReader(data)
+    ns = r.time_ns()
+    r.string()
+    names = r.strings()
+    return ns, names, r.f64seq(), r.f64seq(), r.f64seq()
+
+
+def encode_pose_stamped(ns: int, frame_id: str, x: float, y: float, alpha: float) -> bytes:
+    """geometry_msgs/PoseStamped of a planar pose (z = 0, rotation alpha about z)."""
+    import math
+
+    w = CdrWriter()
+    _header(w, ns, frame_id)
+    w._pad(8)
+    # Pose: position (x, y, z), orientation quaternion (x, y, z, w)
+    w.parts.append(struct.pack("<7d", x, y, 0.0, 0.0, 0.0, math.sin(0.5 * alpha), math.cos(0.5 * alpha)))
+    w.o += 56
+    return w.getvalue()
+
+
+def encode_actuator_setpoints(ns: int, status: int, names: Sequence[str], position, velocity, acceleration,
+                              q, qd, qdd, frame_id: str = "") -> bytes:
+    """pkm_msgs/ActuatorSetpoints."""
+    w = CdrWriter()
+    _header(w, ns, frame_id)
+    w.u8(status)
+    w.strings(list(names))
+    for a in (position, velocity, acceleration, q, qd, qdd):
+        w.f64seq(a)
+    return w.getvalue()
+
+
+@_guarded
+def decode_actuator_setpoints(data: bytes | memoryview):
+    """pkm_msgs/ActuatorSetpoints -> (stamp ns, status, names, position, velocity, acceleration, q, qd, qdd)."""
+    r = CdrReader(data)
+    ns = r.time_ns()
+    r.string()
+    status = r.u8()
+    names = r.strings()
+    return (ns, status, names, r.f64seq(), r.f64seq(), r.f64seq(), r.f64seq(), r.f64seq(), r.f64seq())
+
+
+def encode_kinematic_state(ns: int, frame_id: str, det_a: float, margin: float, measure: str, type1: float,
+                           sv: Sequence[float], classification: int, th2: float, th1: float, residual: float,
+                           vresidual: float, zeta: Sequence[float]) -> bytes:
+    """pkm_msgs/KinematicState."""
+    w = CdrWriter()
+    _header(w, ns, frame_id)
+    w.f64(det_a)
+    w.f64(margin)
+    w.string(measure)
+    w.f64(type1)
+    w.f64seq(sv)
+    w.u8(classification)
+    w.f64(th2)
+    w.f64(th1)
+    w.f64(residual)
+    w.f64(vresidual)
+    w.f64seq(zeta)
+    return w.getvalue()
+
+
+def encode_controller_state(ns: int, setpoint_ns: int, setpoint_status: int, names: Sequence[str],
+                            arrays: Sequence[Sequence[float]], saturated: Sequence[bool], feedforward_ok: bool,
+                            frame_id: str = "") -> bytes:
+    """pkm_msgs/ControllerState; ``arrays`` = (setpoint, measured, error, p, i, d, feedforward, output)."""
+    w = CdrWriter()
+    _header(w, ns, frame_id)
+    w.time(setpoint_ns)
+    w.u8(setpoint_status)
+    w.strings(list(names))
+    for a in arrays:
+        w.f64seq(a)
+    w.boolseq(saturated)
+    w.u8(1 if feedforward_ok else 0)
+    return w.getvalue()

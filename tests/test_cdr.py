@@ -1,0 +1,97 @@
+"""The hand-written CDR of pkm_sim.cdr against rosidl's own (de)serializer (the truth)."""
+import math
+
+import numpy as np
+import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+
+from geometry_msgs.msg import PoseStamped
+from pkm_msgs.msg import ActuatorSetpoints, ControllerState, KinematicState
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from pkm_sim import cdr
+
+RNG = np.random.default_rng(4)
+
+
+@pytest.mark.parametrize("frame", ["", "w", "world", "base_link_x"])
+@pytest.mark.parametrize("names,n", [(["zeta_1", "theta_1", "beta_1", "zeta_2", "theta_2", "beta_2", "zeta_3",
+                                       "theta_3", "beta_3"], 9), (["theta_1", "theta_2", "theta_3", "zeta_1", "zeta_2",
+                                                                    "zeta_3"], 6), (["a"], 1), ([], 0)])
+def test_joint_state_round_trips_through_rosidl(frame, names, n):
+    pos, vel, eff = RNG.normal(size=n), RNG.normal(size=n), RNG.normal(size=n if n != 6 else 0)
+    ns = 1_234_567_891_234
+    m = deserialize_message(cdr.encode_joint_state(ns, names, pos, vel, eff, frame), JointState)
+    assert (m.header.stamp.sec, m.header.stamp.nanosec) == (1234, 567_891_234)
+    assert m.header.frame_id == frame and list(m.name) == names
+    np.testing.assert_array_equal(np.array(m.position), pos)
+    np.testing.assert_array_equal(np.array(m.velocity), vel)
+    np.testing.assert_array_equal(np.array(m.effort), eff)
+    # and back: our decoder reads what rosidl serialized
+    s, nm, p2, v2, e2 = cdr.decode_joint_state(serialize_message(m))
+    assert s == ns and nm == names
+    np.testing.assert_array_equal(p2, pos)
+    np.testing.assert_array_equal(v2, vel)
+    np.testing.assert_array_equal(e2, eff)
+    assert cdr.stamp_of(serialize_message(m)) == ns
+
+
+def test_clock_and_pose():
+    m = deserialize_message(cdr.encode_clock(5_000_000_123), Clock)
+    assert (m.clock.sec, m.clock.nanosec) == (5, 123)
+    assert cdr.decode_clock_ns(serialize_message(m)) == 5_000_000_123
+    p = deserialize_message(cdr.encode_pose_stamped(7, "world", 0.1, -0.2, 0.7), PoseStamped)
+    assert p.header.frame_id == "world" and p.header.stamp.nanosec == 7
+    assert (p.pose.position.x, p.pose.position.y, p.pose.position.z) == (0.1, -0.2, 0.0)
+    q = p.pose.orientation
+    assert (q.x, q.y) == (0.0, 0.0) and q.z == pytest.approx(math.sin(0.35)) and q.w == pytest.approx(math.cos(0.35))
+
+
+@pytest.mark.parametrize("status", [0, 1])
+def test_actuator_setpoints(status):
+    names = ["theta_1", "theta_2", "theta_3", "zeta_1", "zeta_2", "zeta_3"]
+    a6 = [RNG.normal(size=6) for _ in range(3)]
+    a12 = [RNG.normal(size=12) for _ in range(3)]
+    b = cdr.encode_actuator_setpoints(42, status, names, *a6, *a12)
+    m = deserialize_message(b, ActuatorSetpoints)
+    assert m.status == status and list(m.name) == names and m.header.stamp.nanosec == 42
+    for got, want in zip((m.position, m.velocity, m.acceleration, m.q, m.qd, m.qdd), (*a6, *a12)):
+        np.testing.assert_array_equal(np.array(got), want)
+    out = cdr.decode_actuator_setpoints(serialize_message(m))
+    assert out[0] == 42 and out[1] == status and out[2] == names
+    for got, want in zip(out[3:], (*a6, *a12)):
+        np.testing.assert_array_equal(got, want)
+    # empty q (no feed-forward data)
+    out = cdr.decode_actuator_setpoints(cdr.encode_actuator_setpoints(1, 0, names, *a6, [], [], []))
+    assert out[6].size == 0
+
+
+@pytest.mark.parametrize("sv", [[3.0, 2.0, 1.0], []])
+def test_kinematic_state(sv):
+    b = cdr.encode_kinematic_state(9, "world", -1.25, 1.25, "det", 0.3, sv, 2, 0.05, 0.04, 1e-15, 2e-16,
+                                   [0.1, -0.2, 0.0])
+    m = deserialize_message(b, KinematicState)
+    assert (m.det_a_normalized, m.type2_margin, m.type2_measure, m.type1_indicator) == (-1.25, 1.25, "det", 0.3)
+    assert list(m.singular_values_j) == sv and m.classification == 2
+    assert (m.type2_threshold, m.type1_threshold, m.constraint_residual, m.velocity_residual) == (0.05, 0.04, 1e-15, 2e-16)
+    assert list(m.zeta) == [0.1, -0.2, 0.0] and m.header.frame_id == "world"
+
+
+def test_controller_state():
+    names = ["theta_1", "theta_2", "theta_3", "zeta_1", "zeta_2", "zeta_3"]
+    arrays = [RNG.normal(size=6) for _ in range(8)]
+    sat = [True, False, False, True, False, True]
+    m = deserialize_message(cdr.encode_controller_state(11, 10, 1, names, arrays, sat, False), ControllerState)
+    assert m.header.stamp.nanosec == 11 and m.setpoint_stamp.nanosec == 10 and m.setpoint_status == 1
+    fields = (m.setpoint, m.measured, m.error, m.p_term, m.i_term, m.d_term, m.feedforward, m.output)
+    for got, want in zip(fields, arrays):
+        np.testing.assert_array_equal(np.array(got), want)
+    assert list(m.saturated) == sat and m.feedforward_ok is False
+
+
+def test_bad_bytes_are_refused():
+    with pytest.raises(cdr.CdrError):
+        cdr.decode_joint_state(b"\x00\x00\x00\x00" + bytes(20))  # big endian / not ours
+    with pytest.raises(cdr.CdrError):
+        cdr.decode_joint_state(cdr.encode_joint_state(1, ["a"], [1.0, 2.0])[:-4])
