@@ -67,6 +67,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="README whose results section is regenerated (default README.md; '' to skip)")
     p.add_argument("--save-records", action="store_true",
                    help="also save each run's time series as OUT/records/<run>.npz")
+    p.add_argument("--from-records", default=None, metavar="DIR",
+                   help="do not run: rebuild the outputs from DIR/<run>.npz saved by --save-records")
     return p
 
 
@@ -251,7 +253,15 @@ def run_experiment(argv: Sequence[str] | None = None) -> int:
     t0 = time.perf_counter()
     _log(f"experiment: {len(specs)} runs, {'ROS-free cores' if args.no_ros else 'ROS 2 node set in lockstep'}, "
          f"{args.duration:g} s each, output {out}/")
-    records = _run_all(specs, not args.no_ros, out, max(1, args.jobs), args.domain_id)
+    if args.from_records:
+        src = Path(args.from_records)
+        missing = [s.name for s in specs if not (src / f"{s.name}.npz").exists()]
+        if missing:
+            _log(f"error: --from-records {src}: no record for {missing}")
+            return 2
+        records = [RunRecord.load(src / f"{s.name}.npz") for s in specs]
+    else:
+        records = _run_all(specs, not args.no_ros, out, max(1, args.jobs), args.domain_id)
     if args.save_records:
         for r in records:
             r.save(out / "records" / f"{r.name}.npz")

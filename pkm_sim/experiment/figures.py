@@ -130,7 +130,8 @@ def workspace_figure(records: Mapping[str, RunRecord], panels: Sequence[str], pa
         ax.set_xlim(-lim, lim)
         ax.set_ylim(-lim, lim)
         ax.set_xlabel("x [m]")
-        ax.set_ylabel("y [m]")
+        if ax is axes[0][0]:
+            ax.set_ylabel("y [m]")
         zs = ", ".join(f"{1e3 * z:.0f}" for z in zeta_k)
         ax.set_title(f"{_label(run)}\nalpha(t*) = {math.degrees(alpha):.1f} deg, zeta = ({zs}) mm", fontsize=9)
     h0 = plt.Line2D([], [], color="tab:red", ls="--", label="det A = 0, zeta = 0")
@@ -158,15 +159,16 @@ def tracking_figure(records: Mapping[str, RunRecord], runs: Sequence[str], path:
             ax.set_ylabel(f"{name} [{unit}]")
             if i == 0:
                 ax.set_title(_label(run), fontsize=10)
-                ax.legend(fontsize=8)
+                ax.legend(fontsize=8, loc="upper right")
         ax = axes[3][j]
         pe = np.hypot(*(rec.pose[:, :2] - rec.pose_desired[:, :2]).T) * 1e3
         oe = np.abs(_wrap(rec.pose[:, 2] - rec.pose_desired[:, 2])) * 1e3
-        ax.semilogy(t, np.maximum(pe, 1e-6), label="position [mm]")
-        ax.semilogy(t, np.maximum(oe, 1e-6), label="orientation [mrad]")
+        ax.semilogy(t, np.maximum(pe, 1e-4), label="position [mm]")
+        ax.semilogy(t, np.maximum(oe, 1e-4), label="orientation [mrad]")
+        ax.set_ylim(1e-2, max(1.0, 2.0 * float(max(pe.max(), oe.max()))))
         ax.set_ylabel("|error|")
         ax.set_xlabel("t [s]")
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=8, loc="upper right")
         ax.grid(True, which="major", alpha=0.3)
     return _save(fig, path)
 
@@ -178,6 +180,7 @@ def efforts_figure(records: Mapping[str, RunRecord], runs: Sequence[str], path: 
     run -> (t (M,), efforts (M, 6)) on a grid of ``id_step`` s; symlog axis), one column per run."""
     runs = [r for r in runs if r in records]
     fig, axes = plt.subplots(3, len(runs), figsize=(4.2 * len(runs), 7.5), sharex=True, squeeze=False)
+    fig.suptitle("Applied efforts (rows 1-2) and inverse dynamics along the plan (row 3)", fontsize=10)
     for j, run in enumerate(runs):
         rec = records[run]
         robot = load_robot(_split(run)[0])
@@ -185,18 +188,18 @@ def efforts_figure(records: Mapping[str, RunRecord], runs: Sequence[str], path: 
         ax = axes[0][j]
         for i in range(3):
             ax.plot(tt, rec.effort[:, i], color=CHAIN_COLORS[i], lw=1.0, label=f"theta_{i + 1}")
-        ax.set_ylabel("applied torque [N m]")
+        ax.set_ylabel("torque [N m]")
         ax.set_title(_label(run), fontsize=10)
-        ax.legend(fontsize=7, ncol=3)
+        ax.legend(fontsize=7, ncol=3, loc="upper right")
         ax = axes[1][j]
         if any(robot.prismatic_active):
             for i in range(3):
                 if robot.prismatic_active[i]:
                     ax.plot(tt, rec.effort[:, 3 + i], color=CHAIN_COLORS[i], lw=1.0, label=f"zeta_{i + 1}")
-            ax.legend(fontsize=7, ncol=3)
+            ax.legend(fontsize=7, ncol=3, loc="upper right")
         else:
             ax.text(0.5, 0.5, "no active slider", ha="center", va="center", transform=ax.transAxes)
-        ax.set_ylabel("applied force [N]")
+        ax.set_ylabel("force [N]")
         ax = axes[2][j]
         if run in id_series:
             t_id, e_id = id_series[run]
@@ -206,8 +209,8 @@ def efforts_figure(records: Mapping[str, RunRecord], runs: Sequence[str], path: 
                 if robot.prismatic_active[i]:
                     ax.plot(t_id, e_id[:, 3 + i], color=CHAIN_COLORS[i], lw=1.0, ls=":", label=f"force {i + 1} [N]")
             ax.set_yscale("symlog", linthresh=1.0)
-            ax.legend(fontsize=6, ncol=2)
-        ax.set_ylabel(f"ID along plan ({id_step * 1e3:g} ms grid)")
+            ax.legend(fontsize=6, ncol=2, loc="upper right")
+        ax.set_ylabel(f"ID, plan ({id_step * 1e3:g} ms grid)")
         ax.set_xlabel("t [s]")
     return _save(fig, path)
 
@@ -229,7 +232,7 @@ def margin_figure(records: Mapping[str, RunRecord], runs: Sequence[str], path: P
     axes[0].set_xlabel("t [s]")
     axes[0].set_ylabel("|det A| / (l3^3 h)")
     axes[0].set_title("Type-II margin of the actual state (0 = singular)", fontsize=10)
-    axes[0].legend(fontsize=7, ncol=2)
+    axes[0].legend(fontsize=7, ncol=2, loc="lower left")
     axes[1].set_xlim(0.0, 0.4)
     axes[1].set_title("during the move", fontsize=10)
     axes[1].set_xlabel("t [s]")
@@ -262,9 +265,9 @@ def zeta_figure(records: Mapping[str, RunRecord], runs: Sequence[str], path: Pat
         ax.axhspan(-half * 1.1, -half, color="0.85")
         ax.set_title(CONFIG_LABELS[cfg], fontsize=10)
         ax.set_xlabel("t [s]")
-        ax.legend(fontsize=7, ncol=1)
+        ax.legend(fontsize=7, ncol=1, loc="lower right")
         ax.grid(True, alpha=0.3)
-    axes[0][0].set_ylabel("zeta [mm] (stroke +-124.6 mm)")
+    axes[0][0].set_ylabel(f"zeta [mm] (stroke +-{0.5e3 * load_robot(cfgs[0]).stroke:.1f} mm)" if cfgs else "zeta [mm]")
     fig.suptitle("Slider positions: planned (thick; dotted fixed, solid gradient, dashed optimised), actual (thin)",
                  fontsize=10)
     return _save(fig, path)
@@ -329,19 +332,19 @@ def run_dashboard(rec: RunRecord, path: Path) -> Path:
     for i, (name, scale) in enumerate((("x [mm]", 1e3), ("y [mm]", 1e3))):
         axes[0][0].plot(t, rec.pose_desired[:, i] * scale, "k--", lw=0.8)
         axes[0][0].plot(t, rec.pose[:, i] * scale, lw=1.0, label=name)
-    axes[0][0].legend(fontsize=7)
+    axes[0][0].legend(fontsize=7, loc="upper right")
     axes[0][0].set_ylabel("position [mm]")
     axes[0][1].plot(t, np.degrees(rec.pose_desired[:, 2]), "k--", lw=0.8, label="desired")
     axes[0][1].plot(t, np.degrees(rec.pose[:, 2]), lw=1.0, label="actual")
     axes[0][1].set_ylabel("alpha [deg]")
-    axes[0][1].legend(fontsize=7)
+    axes[0][1].legend(fontsize=7, loc="lower right")
     for i in range(3):
         axes[1][0].plot(t[:-1], rec.effort[:, i], color=CHAIN_COLORS[i], lw=0.8, label=f"theta_{i + 1}")
         if robot.prismatic_active[i]:
             axes[1][1].plot(t[:-1], rec.effort[:, 3 + i], color=CHAIN_COLORS[i], lw=0.8, label=f"zeta_{i + 1}")
     axes[1][0].set_ylabel("torque [N m]")
     axes[1][1].set_ylabel("force [N]")
-    axes[1][0].legend(fontsize=7)
+    axes[1][0].legend(fontsize=7, loc="upper right")
     axes[2][0].semilogy(t, np.maximum(rec.type2_margin, 1e-6), "k", lw=1.0)
     axes[2][0].set_ylabel("|det A|/(l3^3 h)")
     for i in range(3):

@@ -32,7 +32,8 @@ def _find(runs: Sequence[Mapping[str, Any]], cfg: str, planner: str, ff: bool = 
 def _g(x: Any, digits: int = 3) -> str:
     if x is None:
         return "n/a"
-    return f"{float(x):.{digits}g}"
+    v = float(x)
+    return "0" if abs(v) < 1e-9 else f"{v:.{digits}g}"
 
 
 def _mm(x: Any) -> str:
@@ -64,6 +65,53 @@ def _figure_links(figures: Mapping[str, str], rel: str) -> list[str]:
         if key in figures:
             link = f"{rel}/{figures[key]}" if rel else figures[key]
             out.append(f"![{cap}]({link})\n\n*{cap}*\n")
+    return out
+
+
+def _best(rows: Sequence[Mapping[str, Any]], key: str) -> Mapping[str, Any] | None:
+    rows = [r for r in rows if r.get(key) is not None]
+    return max(rows, key=lambda r: r[key]) if rows else None
+
+
+def _findings(runs: Sequence[Mapping[str, Any]], r0: Mapping[str, Any] | None) -> list[str]:
+    """Comparisons computed from the summary (planners, configurations, stiffness at the end)."""
+    out = []
+    noff = [r for r in runs if not r["feedforward"]]
+    crossed = [r["run"] for r in noff + [r for r in runs if r["feedforward"]]
+               if r["configuration"] != "3rrr" and r.get("t_type2_crossing_s") is not None]
+    red = [r for r in runs if r["configuration"] != "3rrr"]
+    if red:
+        out.append("- Type-II crossings of the actual state in the redundant runs: "
+                   + (", ".join(f"`{c}`" for c in crossed) if crossed else "none") + "; smallest margin among them "
+                   f"{_g(min(r['min_type2_margin'] for r in red))}"
+                   + (f" (3RRR: {_g(r0['min_type2_margin'])})." if r0 else "."))
+    for cfg in ("3prrr", "2prrr_rrr", "prrr_2rrr"):
+        f, g, o = (_find(runs, cfg, p) for p in ("fixed", "gradient", "optimized"))
+        if f and g:
+            txt = (f"- {_LABEL[cfg]}, planning strategy: the gradient flow changes the minimum margin from "
+                   f"{_g(f['min_type2_margin'])} (fixed zeta) to {_g(g['min_type2_margin'])} and the peak carriage force "
+                   f"from {_g(f['peak_force_N'])} N to {_g(g['peak_force_N'])} N (carriage acceleration up to "
+                   f"{_g(g.get('peak_carriage_acceleration_m_s2'))} m/s^2)")
+            if o:
+                txt += (f"; the offline-optimised profile reaches {_g(o['min_type2_margin'])} with "
+                        f"{_g(o['peak_force_N'])} N (up to {_g(o.get('peak_carriage_acceleration_m_s2'))} m/s^2)")
+            out.append(txt + ".")
+    best = {cfg: _best([r for r in noff if r["configuration"] == cfg], "min_type2_margin")
+            for cfg in ("3rrr", "prrr_2rrr", "2prrr_rrr", "3prrr")}
+    if sum(v is not None for v in best.values()) > 1:
+        out.append("- Best minimum margin per configuration (no FF): " + "; ".join(
+            f"{_LABEL[c]} {_g(b['min_type2_margin'])} ({b['planner']})" for c, b in best.items() if b) + ".")
+    amp = []
+    for cfg, b in best.items():
+        if b and b.get("final_actuator_error_rad") and b.get("final_orientation_error_rad") is not None \
+                and not b.get("assembly_mode_changed"):
+            amp.append(f"{_LABEL[cfg]} ({b['planner']}): {_mrad(b['final_orientation_error_rad'])} of orientation "
+                       f"error for {_mrad(b['final_actuator_error_rad'])} of actuator error, final margin "
+                       f"{_g(b.get('final_type2_margin'))}")
+    if amp:
+        out.append("- At the end of the hold the integral action has not yet removed the actuator errors caused by "
+                   "the constant disturbance; how much of that reaches the platform depends on the margin: "
+                   + "; ".join(amp) + ".")
     return out
 
 
@@ -105,7 +153,8 @@ def results_section(doc: Mapping[str, Any], results_rel: str = "results") -> str
                f"{1e3 * r0['id_time_step_s']:g} ms grid; it diverges like 1/|t - t_c| there, so a finer grid gives a "
                f"larger number. In closed loop the actuators only see their own errors: the actual state reaches a "
                f"margin of {_g(r0['min_type2_margin'])} (first sign change of det(A) at t = "
-               f"{_g(r0.get('t_type2_crossing_s'))} s), the platform is free to rotate under the disturbance, and the "
+               f"{_g(r0.get('t_type2_crossing_s'))} s); there the actuators cannot hold the platform, which turns "
+               f"under the disturbance torque, and the "
                f"peak errors are {_mm(r0['peak_position_error_m'])} and {_mrad(r0['peak_orientation_error_rad'])}; at "
                f"the end they are still {_mm(r0['final_position_error_m'])} and "
                f"{_mrad(r0['final_orientation_error_rad'])}")
@@ -143,6 +192,7 @@ def results_section(doc: Mapping[str, Any], results_rel: str = "results") -> str
                 f"{_g(r.get('peak_carriage_acceleration_m_s2'))} m/s^2"
                 + ("" if r["completed"] else f" (**stopped**: {r.get('error', '')[:120]})"))
         comp.append(f"- **{_LABEL[cfg]}** — " + "; ".join(parts) + ".")
+    comp += _findings(runs, r0)
     if comp:
         lines.append("### How much redundancy helps, per configuration and planner (no FF)\n")
         if r0:

@@ -147,6 +147,7 @@ def run_summary(spec: RunSpec, robot: RobotDescription, record: RunRecord) -> di
         "id_time_step_s": float(spec.id_time_step),
         "min_type2_margin": _f(record.type2_margin[i_min]),
         "t_min_type2_margin_s": _f(record.t[i_min]),
+        "final_type2_margin": _f(record.type2_margin[-1]),
         "t_type2_crossing_s": _first_crossing(record.t, record.det_A_normalized),
         "min_type2_margin_plan": _f(plan_margin.min()) if plan_margin.size else None,
         "t_type2_crossing_plan_s": _first_crossing(record.t[:n], _plan_det(robot, record)) if n else None,
