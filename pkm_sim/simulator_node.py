@@ -277,6 +277,8 @@ class SimulatorNode(HotNode):
                              margin_measure=p["margin_measure"])
         self._initial = (list(p["initial_pose"]), list(p["initial_zeta"]), [int(b) for b in p["branches"]])
         self._locked_idx = np.flatnonzero(self.robot.locked)
+        #: columns of J of the moving actuators (as kinematics.jacobian_singular_values uses)
+        self._moving_cols = np.r_[np.arange(3), 3 + np.flatnonzero(np.asarray(self.robot.prismatic_active, bool))]
         depth = p["qos_depth"]
         qos = control_qos(depth)
         self.pub_clock = self.create_publisher(Clock, TOPICS["clock"], qos)
@@ -408,15 +410,16 @@ class SimulatorNode(HotNode):
         x, y, a = q[POSE_IDX]
         self.pub_pose.publish(cdr.encode_pose_stamped(ns, self._frame, float(x), float(y), float(a)))
         theta, beta, zeta = q[THETA_IDX], q[BETA_IDX], q[ZETA_IDX]
-        A, B = kin.jacobian_matrices(self.robot, q[POSE_IDX], theta, beta, zeta, check_stroke=False)
+        # eq. 7-8 on the state just integrated (already validated): the unchecked kernel
+        A, B = kin._jacobian_matrices(self.robot, q[POSE_IDX], theta, beta)
         try:
             J = np.linalg.solve(A, B)
-            sv = kin.jacobian_singular_values(J, self.robot)
+            sv = np.linalg.svd(J[:, self._moving_cols], compute_uv=False)
             if not np.all(np.isfinite(sv)):
                 sv = np.zeros(0)
         except np.linalg.LinAlgError:
             sv = np.zeros(0)
-        t1 = float(kin.type1_indicator(theta, beta))
+        t1 = min(abs(math.sin(b - th)) for b, th in zip(beta.tolist(), theta.tolist()))  # type-I indicator
         m2 = float(s.type2_margin)
         th2, th1 = self.p["type2_threshold"], self.p["type1_threshold"]
         cls = kin.classify(m2, t1, type2_threshold=th2, type1_threshold=th1)

@@ -7,33 +7,28 @@ ROS), the planned path, and the type hashes the middleware itself advertises.
 from __future__ import annotations
 
 import math
-import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 
 import rclpy
-from rclpy.parameter import Parameter
 
 from geometry_msgs.msg import Wrench
 from sensor_msgs.msg import JointState
 
-from pkm_control.controller import Controller, load_controller_config
-from pkm_control.controller_node import CONTROLLER_PARAMETERS, ControllerNode
+from pkm_control.controller_node import CONTROLLER_PARAMETERS
 from pkm_msgs.msg import ActuatorSetpoints, ControllerState, KinematicState
-from pkm_msgs.srv import ClearDisturbance, GetSimulationState, InjectDisturbance, ResetSimulation, SetSimulationState, StepSimulation
-from pkm_planner.planner_node import PlannerNode, planner_parameters
+from pkm_msgs.srv import (ClearDisturbance, GetSimulationState, InjectDisturbance, ResetSimulation, SetSimulationState,
+                          StepSimulation)
+from pkm_planner.planner_node import planner_parameters
 from pkm_planner.setpoints import Planner, load_planner_params
-from pkm_sim import Simulator
-from pkm_sim.robot import JOINT_NAMES, robots_dir
-from pkm_sim.ros_common import SERVICES, TOPICS, control_qos, stamp_ns
-from pkm_sim.simulator_node import SIMULATOR_PARAMETERS, SimulatorNode
+from pkm_sim import kinematics as kin
+from pkm_sim.robot import BETA_IDX, POSE_IDX, THETA_IDX, ZETA_IDX
+from pkm_sim.ros_common import SERVICES, TOPICS, control_qos
+from pkm_sim.simulator_node import SIMULATOR_PARAMETERS
 
-CONFIG = robots_dir().parent
-DT = 2e-4
-DT_NS = 200_000
+from ros_helpers import CONFIG, DT, DT_NS, NodeSet, core_run
 
 
 def _flatten(d, prefix=""):
@@ -44,100 +39,6 @@ def _flatten(d, prefix=""):
         else:
             out[f"{prefix}{k}"] = v
     return out
-
-
-class Probe:
-    """A node recording what the node set publishes (stamps and payloads)."""
-
-    def __init__(self, ctx):
-        self.node = rclpy.create_node("probe", context=ctx, start_parameter_services=False)
-        self.joints: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-        self.efforts: dict[int, np.ndarray] = {}
-        self.setpoints: dict[int, np.ndarray] = {}
-        self.ctl: dict[int, ControllerState] = {}
-        self.kin: list[KinematicState] = []
-        self.counts = {"joints": 0, "efforts": 0, "setpoints": 0}
-        qos = control_qos(1000)
-        self.node.create_subscription(JointState, TOPICS["joint_states"], self._j, qos)
-        self.node.create_subscription(JointState, TOPICS["efforts"], self._e, qos)
-        self.node.create_subscription(ActuatorSetpoints, TOPICS["setpoints"], self._s, qos)
-        self.node.create_subscription(ControllerState, TOPICS["controller_state"], self._c, qos)
-        self.node.create_subscription(KinematicState, TOPICS["kinematic_state"], self.kin.append, qos)
-
-    def _j(self, m):
-        self.counts["joints"] += 1
-        self.joints[stamp_ns(m.header.stamp)] = (np.array(m.position), np.array(m.velocity), np.array(m.effort))
-
-    def _e(self, m):
-        self.counts["efforts"] += 1
-        self.efforts[stamp_ns(m.header.stamp)] = np.array(m.effort)
-
-    def _s(self, m):
-        self.counts["setpoints"] += 1
-        self.setpoints[stamp_ns(m.header.stamp)] = np.array(m.position)
-
-    def _c(self, m):
-        self.ctl[stamp_ns(m.header.stamp)] = m
-
-
-class NodeSet:
-    """Simulator, planner, controller (and a probe) in one SingleThreadedExecutor."""
-
-    def __init__(self, ctx, sim=(), planner=(), controller=()):
-        self.ctx = ctx
-        self.sim = SimulatorNode(context=ctx, parameter_overrides=[Parameter(k, value=v) for k, v in sim])
-        self.planner = PlannerNode(context=ctx, parameter_overrides=[Parameter(k, value=v) for k, v in planner])
-        self.controller = ControllerNode(context=ctx, parameter_overrides=[Parameter(k, value=v) for k, v in controller])
-        self.probe = Probe(ctx)
-        self.client = rclpy.create_node("client", context=ctx, start_parameter_services=False)
-        self.ex = rclpy.executors.SingleThreadedExecutor(context=ctx)
-        for n in (self.sim, self.planner, self.controller, self.probe.node, self.client):
-            self.ex.add_node(n)
-
-    def spin_until(self, cond, timeout=60.0):
-        t0 = time.monotonic()
-        while not cond():
-            assert time.monotonic() - t0 < timeout, "timed out"
-            self.ex.spin_once(timeout_sec=0.01)
-
-    def spin_for(self, seconds):
-        t0 = time.monotonic()
-        while time.monotonic() - t0 < seconds:
-            self.ex.spin_once(timeout_sec=0.01)
-
-    def call(self, srv_type, name, req, node_name=None):
-        cli = self.client.create_client(srv_type, name)
-        self.spin_until(cli.service_is_ready, 10.0)
-        fut = cli.call_async(req)
-        self.spin_until(fut.done, 10.0)
-        self.client.destroy_client(cli)
-        return fut.result()
-
-    def set_params(self, node, **values):
-        return node.set_parameters([Parameter(k, value=v) for k, v in values.items()])
-
-    def close(self):
-        self.ex.shutdown()
-        for n in (self.sim, self.planner, self.controller, self.probe.node, self.client):
-            n.destroy_node()
-
-
-def core_run(n_steps, wrench_at=lambda k: (0.0, 0.0, 0.0), strategy="gradient", robot="3prrr", zeta0=(0, 0, 0)):
-    """The ROS-free loop in lockstep order with the nodes' default parameters: joint states per step."""
-    pp = load_planner_params(CONFIG / "planner.yaml")
-    pp.update(robot=robot, strategy=strategy)
-    planner = Planner.from_params(pp)
-    cfg, _ = load_controller_config(CONFIG / "controller.yaml")
-    ctl = Controller(robot, cfg)
-    sim = Simulator(robot, dt=DT)
-    s = sim.reset([0.150, 0.0, math.radians(25.0)], zeta0, (1, 1, 1))
-    out = {0: s.q[:9].copy()}
-    for k in range(n_steps):
-        sp = planner.setpoint(k * DT_NS * 1e-9)
-        e = ctl.step_setpoint(sp, s.actuator_position, s.actuator_velocity)
-        s = sim.step(e, wrench_at(k))
-        out[(k + 1) * DT_NS] = s.q[:9].copy()
-    return out, s
 
 
 # ----------------------------------------------------------------------------- defaults
@@ -203,6 +104,14 @@ def test_closed_loop_in_process_follows_the_plan_and_matches_the_core(ros_contex
         assert all(np.all(np.isfinite(np.array(k.singular_values_j))) for k in p.kin)
         assert p.kin[-1].type2_margin == pytest.approx(ns.sim.state.type2_margin, rel=1e-12)
         assert p.kin[-1].constraint_residual < 1e-9
+        q = ns.sim.state.q  # the published measures are those of pkm_sim.kinematics at the published state
+        A, B = kin.jacobian_matrices(ns.sim.robot, q[POSE_IDX], q[THETA_IDX], q[BETA_IDX], q[ZETA_IDX])
+        sv = kin.jacobian_singular_values(kin.jacobian(ns.sim.robot, q[POSE_IDX], q[THETA_IDX], q[BETA_IDX],
+                                                       q[ZETA_IDX]), ns.sim.robot)
+        np.testing.assert_allclose(np.array(p.kin[-1].singular_values_j), sv, rtol=1e-12)
+        assert p.kin[-1].type1_indicator == pytest.approx(kin.type1_indicator(q[THETA_IDX], q[BETA_IDX]), rel=1e-14)
+        assert p.kin[-1].det_a_normalized == pytest.approx(kin.det_A_normalized(A, ns.sim.robot), rel=1e-12)
+        assert list(p.kin[-1].zeta) == q[ZETA_IDX].tolist()
         # joint_states names and efforts: 9 joints, efforts of the actuated ones = applied efforts
         np.testing.assert_array_equal(p.joints[n * DT_NS][2][[1, 4, 7]], p.efforts[(n - 1) * DT_NS][:3])
         st = ns.call(GetSimulationState, "/" + SERVICES["get_simulation_state"], GetSimulationState.Request())
@@ -377,6 +286,7 @@ def test_run_time_gain_change_applies_from_the_next_step(ros_context):
         _step(ns, n)
         assert ns.set_params(ns.controller, **{"rotary.p": 0.0, "rotary.i": 0.0, "rotary.d": 0.0})[0].successful
         _step(ns, 1)
+        ns.spin_until(lambda: n * DT_NS in ns.probe.ctl)
         cs = ns.probe.ctl[n * DT_NS]
         assert np.all(np.array(cs.p_term)[:3] == 0.0) and np.all(np.array(cs.d_term)[:3] == 0.0)
         prev = ns.probe.ctl[(n - 1) * DT_NS]

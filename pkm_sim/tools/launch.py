@@ -169,13 +169,18 @@ def launch(
     exit_when_finished: bool = True,
     timeout: float | None = None,
     on_started: Callable[[NodeProcesses], None] | None = None,
+    status: LaunchResult | None = None,
+    supervise_processes: bool = True,
 ) -> LaunchResult:
     """Run the node set of ``scenario`` as three processes (see the module docstring).
 
     ``overrides``: {node: {parameter: value}} set on the command line (after the files);
     ``domain_id``: ROS_DOMAIN_ID for the nodes (default: inherited); ``log_dir``: one log per
     node instead of the terminal; ``stop_event``: set it to stop (like Ctrl-C);
-    ``timeout``: wall seconds after which the run is stopped (``interrupted``).
+    ``timeout``: wall seconds after which the run is stopped (``interrupted``);
+    ``on_started(processes)``: called once the nodes are started (tests use it to kill and
+    restart one); ``status``: a LaunchResult updated while running (sim time, steps);
+    ``supervise_processes``: stop everything when a node process exits (default).
     Returns when the simulation finished (``exit_when_finished``), on Ctrl-C/``stop_event``,
     when a node process exits on its own, or at ``timeout``.
     """
@@ -198,7 +203,8 @@ def launch(
         for n in NODE_MODULES:  # a recorder may lag: let the writers keep what it has not read
             ov[n].setdefault("qos_depth", 20000)
     say = progress or (lambda m: print(m, file=sys.stderr, flush=True))
-    result = LaunchResult(bag=None if record is None else str(record))
+    result = status if status is not None else LaunchResult()
+    result.bag = None if record is None else str(record)
     procs = NodeProcesses(env, None if log_dir is None else Path(log_dir), echo=echo)
     t_start = time.monotonic()
 
@@ -260,7 +266,7 @@ def launch(
                     result.interrupted = True
                     result.message = f"timeout after {timeout:g} s"
                     return
-                if not all(procs.alive().values()):
+                if supervise_processes and not all(procs.alive().values()):
                     dead = [n for n, a in procs.alive().items() if not a]
                     result.message = f"node process(es) {dead} exited"
                     return
