@@ -1424,6 +1424,8 @@ def _accel_kernel(w, q, qd, effort, wrench, force_dense, qdd, lam):
 def _vec(name: str, value: Any, n: int) -> np.ndarray:
     """A finite contiguous float64 (n,) copy-or-view of ``value``, else ValueError naming it."""
     a = np.ascontiguousarray(value, dtype=np.float64)
+    if not a.flags.writeable:  # numba would compile a read-only variant
+        a = a.copy()
     if a.shape != (n,):
         raise ValueError(f"{name}: expected shape ({n},), got shape {a.shape}")
     if not np.all(np.isfinite(a)):
@@ -1499,6 +1501,18 @@ def accelerations(
 
 
 # ================================================================ stepper
+_F64 = np.dtype(np.float64)
+_new = object.__new__
+_S8 = (8,)
+
+
+def _arg(x: Any) -> np.ndarray:
+    """A contiguous, writable float64 vector for the kernels (numba types read-only and
+    strided arrays differently: they would be compiled again)."""
+    a = np.array(x, dtype=np.float64)  # a copy
+    if a.ndim != 1:
+        raise ValueError(f"effort and wrench must be vectors (6,) and (3,), got shape {a.shape}")
+    return a
 # never written (kept writable: numba compiles read-only arrays as another type)
 _ZERO3 = np.zeros(3)
 _ZERO12 = np.zeros(12)
@@ -1523,7 +1537,7 @@ class FastStepper:
         self, robot: Any, integrator: str = "kkt_rk4", dt: float = 1e-3, substeps: int = 1, *,
         projection_tol: float = 1e-14, max_projection_iterations: int = 10,
         ftol: float = 1e-13, xtol: float = 1e-14, max_iterations: int = 30, initial_radius: float | None = None,
-        history_shift: bool = True,
+        history_shift: bool = True, margin_measure: str = "det",
     ):
         if integrator not in _METHOD_CODE:
             raise ValueError(f"integrator: expected one of {list(FAST_INTEGRATORS)}, got {integrator!r}")
@@ -1534,9 +1548,10 @@ class FastStepper:
         for name, v in (("projection_tol", projection_tol), ("ftol", ftol), ("xtol", xtol)):
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
                 raise ValueError(f"{name}: expected a tolerance > 0, got {v!r}")
-        for name, v in (("max_projection_iterations", max_projection_iterations), ("max_iterations", max_iterations)):
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-                raise ValueError(f"{name}: expected an integer >= 1, got {v!r}")
+        for name, v, lo in (("max_projection_iterations", max_projection_iterations, 0),
+                            ("max_iterations", max_iterations, 1)):
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
+                raise ValueError(f"{name}: expected an integer >= {lo}, got {v!r}")
         self.robot = _robot(robot)
         self.integrator = integrator
         self.dt = float(dt)
@@ -1549,6 +1564,12 @@ class FastStepper:
         self._w = w
         self.n_locked = int(w[P_NLOCK])
         self._loaded = False
+        if margin_measure not in ("det", "sigma"):
+            raise ValueError(f"margin_measure: expected 'det' or 'sigma', got {margin_measure!r}")
+        self.margin_measure = margin_measure
+        # per-stepper subclass: the constants are class attributes, a state holds only its block
+        self._cls = type("BlockSimState", (state_class(),), {"_nl": self.n_locked, "_mm": margin_measure,
+                                                             "_robot": self.robot, "__module__": __name__})
 
     # -- state
     def reset(self, q: Sequence[float], qd: Sequence[float], t: float = 0.0,
@@ -1568,7 +1589,7 @@ class FastStepper:
         """Restore a full state (e.g. a :class:`pkm_sim.SimState`): ``lam`` (6 + n_locked,),
         ``memory`` the BDF history ((q, qd) of the previous step, newest first), ``f_last``
         (12,) the generalised force of the last step (default: that of effort/wrench)."""
-        lam = np.ascontiguousarray(lam, dtype=float)
+        lam = np.array(lam, dtype=float)  # a writable copy
         if lam.shape != (6 + self.n_locked,):
             raise ValueError(f"lam: expected shape ({6 + self.n_locked},), got {lam.shape}")
         mq, mqd, nmem = _ZERO12, _ZERO12, 0.0
@@ -1591,16 +1612,46 @@ class FastStepper:
         """One control period under held ``effort`` (6,) and ``wrench`` (3,); returns a copy
         of the new state block.  Raises ValueError (bad input) or ConvergenceError (the
         state is then unchanged)."""
-        if type(effort) is not np.ndarray or effort.dtype != np.float64 or not effort.flags.c_contiguous:
-            effort = np.ascontiguousarray(effort, dtype=np.float64)
-        if type(wrench) is not np.ndarray or wrench.dtype != np.float64 or not wrench.flags.c_contiguous:
-            wrench = np.ascontiguousarray(wrench, dtype=np.float64)
-        if effort.ndim != 1 or wrench.ndim != 1:
-            raise ValueError(f"effort and wrench must be vectors (6,) and (3,), got shapes {effort.shape}, {wrench.shape}")
+        if type(effort) is not np.ndarray or effort.dtype is not _F64 or effort.strides != _S8:
+            effort = _arg(effort)
+        if type(wrench) is not np.ndarray or wrench.dtype is not _F64 or wrench.strides != _S8:
+            wrench = _arg(wrench)
         st = step_kernel(self._w, effort, wrench)
         if st:
             self._check(st, "step", effort, wrench)
         return self._w[S0:S0 + ST_SIZE].copy()
+
+    # -- the Simulator hook: SimState in, SimState out
+    def _state(self, block: np.ndarray) -> Any:
+        block.setflags(write=False)
+        s = _new(self._cls)
+        s.__dict__["_b"] = block
+        return s
+
+    def reset_state(self, q: Sequence[float], qd: Sequence[float], t: float = 0.0) -> Any:
+        """:meth:`reset` returning a :class:`pkm_sim.SimState` (zero effort and wrench)."""
+        return self._state(self.reset(q, qd, t))
+
+    def step_state(self, effort: np.ndarray, wrench: np.ndarray = _ZERO3) -> Any:
+        """:meth:`step` returning a :class:`pkm_sim.SimState` (the hot path of Simulator.step)."""
+        if type(effort) is not np.ndarray or effort.dtype is not _F64 or effort.strides != _S8:
+            effort = _arg(effort)
+        if type(wrench) is not np.ndarray or wrench.dtype is not _F64 or wrench.strides != _S8:
+            wrench = _arg(wrench)
+        st = step_kernel(self._w, effort, wrench)
+        if st:
+            self._check(st, "step", effort, wrench)
+        return self._state(self._w[S0:S0 + ST_SIZE].copy())
+
+    def load_state(self, state: Any) -> Any:
+        """Load a :class:`pkm_sim.SimState` (any backend's) so that the next step continues from it."""
+        b = getattr(state, "__dict__", {}).get("_b")
+        if b is not None and b.shape == (ST_SIZE,) and self._w[S0 + ST_T] == b[ST_T] and np.array_equal(
+                self._w[S0:S0 + ST_SIZE], b):
+            return state  # already the current state
+        f_last = getattr(state, "f_last", None)
+        self.load(state.t, state.q, state.qd, state.qdd, state.lam, state.memory, f_last, state.effort, state.wrench)
+        return state
 
     def _check(self, st: int, what: str, effort: Any = None, wrench: Any = None) -> None:
         if st == 0:
@@ -1617,6 +1668,84 @@ class FastStepper:
     def __repr__(self) -> str:
         return (f"FastStepper(robot={self.robot.name!r}, integrator={self.integrator!r}, dt={self.dt:g}, "
                 f"substeps={self.substeps})")
+
+
+_STATE_CLASS: Any = None
+
+
+def state_class() -> type:
+    """:class:`pkm_sim.SimState` subclass whose fields are read-only views of one state block
+    (what :meth:`FastStepper.step_state` returns): same attributes, nothing computed until
+    read.  ``type2_margin`` with ``margin_measure="sigma"`` is computed from q on access."""
+    global _STATE_CLASS
+    if _STATE_CLASS is not None:
+        return _STATE_CLASS
+    from .simulator import SimState
+
+    def _field(off: int, n: int):
+        return property(lambda self: self.__dict__["_b"][off:off + n])
+
+    class BlockSimState(SimState):
+        """A :class:`pkm_sim.SimState` backed by a read-only state block of pkm_sim.fast."""
+
+        _nl = 0  # number of locked chains (per-stepper subclasses set these three)
+        _mm = "det"  # margin measure
+        _robot = None
+
+        q = _field(ST_Q, 12)
+        qd = _field(ST_QD, 12)
+        qdd = _field(ST_QDD, 12)
+        effort = _field(ST_EFF, 6)
+        wrench = _field(ST_WR, 3)
+        f_last = _field(ST_FLAST, 12)
+
+        @property
+        def t(self) -> float:
+            return float(self.__dict__["_b"][ST_T])
+
+        @property
+        def lam(self) -> np.ndarray:
+            return self.__dict__["_b"][ST_LAM:ST_LAM + 6 + self._nl]
+
+        @property
+        def det_A_normalized(self) -> float:
+            return float(self.__dict__["_b"][ST_DETA])
+
+        @property
+        def type2_margin(self) -> float:
+            if self._mm == "det":
+                return abs(float(self.__dict__["_b"][ST_DETA]))
+            from . import kinematics as kin
+
+            q = self.q
+            A, _ = kin.jacobian_matrices(self._robot, q[9:12], q[[1, 4, 7]], q[[2, 5, 8]], q[[0, 3, 6]],
+                                         check_stroke=False)
+            return float(kin.type2_margin(A, self._robot, self._mm))
+
+        @property
+        def constraint_residual(self) -> float:
+            return float(self.__dict__["_b"][ST_RESG])
+
+        @property
+        def velocity_residual(self) -> float:
+            return float(self.__dict__["_b"][ST_RESV])
+
+        @property
+        def newton_iterations(self) -> int:
+            return int(self.__dict__["_b"][ST_ITERS])
+
+        @property
+        def memory(self) -> tuple:
+            b = self.__dict__["_b"]
+            return ((b[ST_MEMQ:ST_MEMQ + 12], b[ST_MEMQD:ST_MEMQD + 12]),) if b[ST_NMEM] > 0 else ()
+
+        @property
+        def block(self) -> np.ndarray:
+            """The read-only state block (pkm_sim.fast layout)."""
+            return self.__dict__["_b"]
+
+    _STATE_CLASS = BlockSimState
+    return BlockSimState
 
 
 def state_views(block: np.ndarray, n_locked: int) -> dict[str, Any]:

@@ -258,3 +258,46 @@ def test_batch_matches_the_python_controller_loop():
             b = st.step(c.step(sp[kk], sv[kk], qq[ACTUATOR_IDX], vv[ACTUATOR_IDX]), wrench[kk])
         np.testing.assert_allclose(res.final_q[j], b[fast.ST_Q:fast.ST_Q + 12], rtol=0, atol=1e-12)
         np.testing.assert_allclose(res.poses[j, -1], b[fast.ST_Q + 9:fast.ST_Q + 12], rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("integrator,measure", [("kkt_rk4", "det"), ("bdf2", "sigma")])
+def test_simstate_hook_matches_the_numpy_simulator(integrator, measure):
+    """FastStepper.reset_state/step_state/load_state (the Simulator hook) give SimStates with
+    the reference Simulator's values; they are immutable with read-only arrays."""
+    import dataclasses
+    import inspect
+
+    robot = pkm_sim.load_robot("prrr_2rrr")
+    kw = {"backend": "numpy"} if "backend" in inspect.signature(pkm_sim.Simulator.__init__).parameters else {}
+    sim = pkm_sim.Simulator(robot, dt=1e-3, integrator=integrator, substeps=2, margin_measure=measure, **kw)
+    pose, zeta = (0.05, 0.02, 0.3), (0.05, 0.0, 0.0)
+    ref = [sim.reset(pose, zeta)]
+    q0, qd0 = ref[0].q, ref[0].qd
+    st = fast.FastStepper(robot, integrator, 1e-3, 2, margin_measure=measure)
+    got = [st.reset_state(q0, qd0)]
+    efforts = effort_sequence(6)
+    for e in efforts:
+        ref.append(sim.step(e, (0.0, 0.0, 0.1)))
+        got.append(st.step_state(e, np.array([0.0, 0.0, 0.1])))
+    for a, b in zip(got, ref):
+        assert isinstance(a, pkm_sim.SimState)
+        assert a.t == pytest.approx(b.t, abs=1e-15)
+        for name in ("q", "qd", "pose", "actuator_position", "actuator_velocity"):
+            np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=1e-11)
+        np.testing.assert_allclose(a.lam, b.lam, rtol=0, atol=1e-6 * (1 + np.abs(b.lam).max()))
+        for name in ("effort", "wrench", "f_last"):
+            np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=0)
+        assert a.det_A_normalized == pytest.approx(b.det_A_normalized, abs=1e-10)
+        assert a.type2_margin == pytest.approx(b.type2_margin, abs=1e-10)
+        assert a.newton_iterations == b.newton_iterations
+        assert a.constraint_residual <= 1e-13 and b.constraint_residual <= 1e-13
+        assert a.velocity_residual == pytest.approx(b.velocity_residual, abs=1e-9)
+        assert len(a.memory) == len(b.memory)
+        assert not a.q.flags.writeable
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        got[-1].q = np.zeros(12)
+    # restoring a reference SimState continues exactly as the reference does
+    st.load_state(ref[3])
+    sim.set_state(ref[3])
+    a, b = st.step_state(efforts[0]), sim.step(efforts[0])
+    np.testing.assert_allclose(a.q, b.q, rtol=0, atol=1e-12)

@@ -1,0 +1,320 @@
+"""Speed and accuracy of the simulation paths, side by side in one run (issue 6).
+
+Scenario (paper-notes): the 3PRRR on the paper's pick-and-place path with the sliders held
+at zeta = (0.10, -0.05, 0.02) m; the inverse-dynamics efforts of the planned motion
+(eq. 20) sampled at t_k = k T and held over each period T (zero-order hold), fed forward
+open loop from the planned start state.  Every method integrates *the same held efforts*;
+its error is the deviation from a tight reference integration of them (our index-1 KKT
+form, RK4 with 32 sub-steps per period, checked by self-convergence).
+
+Deviation = max over the periods of max(|(x, y) - (x, y)_ref|, h |alpha - alpha_ref|) in m
+(alpha converted by the platform radius h = 0.0597 m, the displacement of the points C_i).
+Residual = max |g(q)| (m) for ours, the largest opening of the loop-closing connect
+constraints for MuJoCo.  Times are medians over repeated runs of the whole scenario, in
+microseconds per control period (including the Python call of each period); the real-time
+factor is T / (time per period).
+
+Run ``python bench/run_all.py`` (``make bench``) for the table.
+"""
+from __future__ import annotations
+
+import math
+import os
+import platform
+import statistics
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+import pkm_sim  # noqa: E402
+from pkm_sim import dynamics as dy  # noqa: E402
+from pkm_sim import fast  # noqa: E402
+from pkm_sim.robot import ACTUATOR_IDX  # noqa: E402
+
+ZETA = (0.10, -0.05, 0.02)  # m, the paper-notes baseline (constant slider positions)
+#: MuJoCo settings reaching <= 1e-6 m on the scenario (found by a sweep of timestep, integrator
+#: and constraint stiffness; stiffer solref is unstable at this step, softer is less accurate).
+MUJOCO_TIGHT = dict(integrator="RK4", solref=(-3e7, -1.1e4), solimp=(0.9999, 0.9999, 0.001, 0.5, 2.0),
+                    tolerance=1e-12, iterations=100)
+MUJOCO_TIGHT_SUBSTEPS = 4  # 0.25 ms steps per 1 ms period
+
+
+@dataclass
+class Scenario:
+    """Held efforts E (K, 6) over periods T (s) from the consistent start (q0, qd0)."""
+
+    robot: Any
+    T: float
+    q0: np.ndarray
+    qd0: np.ndarray
+    E: np.ndarray
+    ref_pose: np.ndarray  # (K + 1, 3) tight reference poses at t_0 .. t_K
+
+    @property
+    def K(self) -> int:
+        return self.E.shape[0]
+
+
+@dataclass
+class Row:
+    method: str
+    h: float  # s, internal step
+    us_per_period: float
+    rtf: float
+    deviation: float  # m
+    residual: float  # m
+    note: str = ""
+
+
+def paper_feedforward(robot_name: str = "3prrr", T: float = 1e-3, duration: float = 0.45,
+                      zeta: tuple[float, float, float] = ZETA, ref_substeps: int = 32) -> Scenario:
+    """The scenario of the module docstring with its tight reference."""
+    from pkm_planner.trajectory import paper_path
+
+    robot = pkm_sim.load_robot(robot_name)
+    path = paper_path()
+    K = int(round(duration / T))
+    E = np.zeros((K, 6))
+    for k in range(K):
+        X, Xd, Xdd = path.evaluate(k * T)
+        q, qd, qdd = dy.complete_state(robot, X, Xd, Xdd, zeta)
+        E[k] = dy.inverse_dynamics(robot, q, qd, qdd)
+    q0, qd0, _ = dy.complete_state(robot, path.evaluate(0.0)[0], (0, 0, 0), (0, 0, 0), zeta)
+    ref = reference_poses(robot, T, q0, qd0, E, ref_substeps)
+    return Scenario(robot, T, q0, qd0, E, ref)
+
+
+def reference_poses(robot: Any, T: float, q0: np.ndarray, qd0: np.ndarray, E: np.ndarray, substeps: int) -> np.ndarray:
+    st = fast.FastStepper(robot, "kkt_rk4", T, substeps)
+    st.reset(q0, qd0)
+    out = [q0[9:12].copy()]
+    for e in E:
+        out.append(st.step(e)[fast.ST_Q + 9:fast.ST_Q + 12])
+    return np.array(out)
+
+
+def deviation(robot: Any, poses: np.ndarray, ref: np.ndarray) -> float:
+    """max_k max(|(x, y) - ref|, h |alpha - ref|) (m)."""
+    d = poses - ref[: len(poses)]
+    return float(max(np.sqrt((d[:, :2] ** 2).sum(axis=1)).max(), robot.h * np.abs(d[:, 2]).max()))
+
+
+def _median_time(run: Callable[[], None], n_periods: int, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        run()
+        times.append((time.perf_counter() - t0) / n_periods)
+    return statistics.median(times) * 1e6
+
+
+# ------------------------------------------------------------------ our methods
+def bench_fast(sc: Scenario, integrator: str, substeps: int, repeats: int = 15) -> Row:
+    """The compiled stepper (FastStepper.step per period)."""
+    st = fast.FastStepper(sc.robot, integrator, sc.T, substeps)
+    blocks: list[np.ndarray] = []
+
+    def run() -> None:
+        st.reset(sc.q0, sc.qd0)
+        blocks.clear()
+        step, append = st.step, blocks.append
+        for e in sc.E:
+            append(step(e))
+
+    run()
+    poses = np.array([sc.q0[9:12]] + [b[fast.ST_Q + 9:fast.ST_Q + 12] for b in blocks])
+    res = max(b[fast.ST_RESG] for b in blocks)
+    us = _median_time(run, sc.K, repeats)
+    return Row(f"fast {integrator}", sc.T / substeps, us, sc.T / (us * 1e-6), deviation(sc.robot, poses, sc.ref_pose), res)
+
+
+def bench_simulator(sc: Scenario, integrator: str, substeps: int, repeats: int = 3, max_periods: int | None = None,
+                    label: str | None = None, **kw: Any) -> Row:
+    """The public :class:`pkm_sim.Simulator` (whatever backend it uses by default, or ``kw``)."""
+    from pkm_planner.trajectory import paper_path
+
+    sim = pkm_sim.Simulator(sc.robot, dt=sc.T, integrator=integrator, substeps=substeps, **kw)
+    pose0 = paper_path().evaluate(0.0)[0]
+    E = sc.E if max_periods is None else sc.E[:max_periods]
+    states: list[Any] = []
+
+    def run() -> None:
+        sim.reset(pose0, ZETA)
+        states.clear()
+        step, append = sim.step, states.append
+        for e in E:
+            append(step(e))
+
+    run()
+    poses = np.array([sc.q0[9:12]] + [np.asarray(s.pose) for s in states])
+    res = max(float(s.constraint_residual) for s in states)
+    us = _median_time(run, len(E), repeats)
+    backend = getattr(sim, "backend", None)
+    name = label or f"pkm_sim.Simulator {integrator}" + (f" ({backend})" if backend else "")
+    note = "" if max_periods is None else f"first {len(E)} periods"
+    return Row(name, sc.T / substeps, us, sc.T / (us * 1e-6), deviation(sc.robot, poses, sc.ref_pose), res, note)
+
+
+def bench_numpy(sc: Scenario, integrator: str, substeps: int, max_periods: int = 60, repeats: int = 3) -> Row:
+    """The readable numpy reference (pkm_sim.integrators), driven period by period."""
+    from pkm_sim import integrators as itg
+
+    k = dy.model_constants(sc.robot)
+    integ = itg.make_integrator(integrator, k)
+    h = sc.T / substeps
+    E = sc.E[:max_periods]
+    out: list[np.ndarray] = []
+    res = [0.0]
+
+    def run() -> None:
+        y = integ.initial_state(sc.q0, sc.qd0, dy.generalized_force(k, np.zeros(6)), h)
+        out.clear()
+        for e in E:
+            f = dy.generalized_force(k, e)
+            for j in range(substeps):
+                y = integ.step(j * h, h, y, lambda _t: f, held=(j == 0))
+            out.append(y.q)
+
+    run()
+    res = max(float(np.abs(dy.extended_constraints(k, q)).max()) for q in out)
+    poses = np.array([sc.q0[9:12]] + [q[9:12] for q in out])
+    us = _median_time(run, len(E), repeats)
+    return Row(f"numpy reference {integrator}", h, us, sc.T / (us * 1e-6), deviation(sc.robot, poses, sc.ref_pose), res,
+               f"first {len(E)} periods")
+
+
+# ------------------------------------------------------------------ MuJoCo
+def bench_mujoco(sc: Scenario, label: str, substeps: int, repeats: int = 7, **options: Any) -> Row:
+    """MuJoCo on the same mechanism (bench/mujoco_model.py), ``substeps`` mj_step per period."""
+    import mujoco
+
+    from mujoco_model import MujocoPkm
+
+    mj = MujocoPkm(sc.robot, timestep=sc.T / substeps, **options)
+    poses: list[np.ndarray] = []
+
+    def run() -> None:
+        mj.set_state(sc.q0, sc.qd0)
+        poses.clear()
+        m, d, step, set_effort = mj.model, mj.data, mujoco.mj_step, mj.set_effort
+        for e in sc.E:
+            set_effort(e)
+            step(m, d, substeps)
+            poses.append(d.qpos[mj._pose].copy())
+
+    # accuracy pass with the loop residual (not timed)
+    mj.set_state(sc.q0, sc.qd0)
+    res = 0.0
+    for e in sc.E:
+        mj.set_effort(e)
+        mujoco.mj_step(mj.model, mj.data, substeps)
+        res = max(res, mj.loop_residual())
+    run()
+    dev = deviation(sc.robot, np.array([sc.q0[9:12]] + poses), sc.ref_pose)
+    us = _median_time(run, sc.K, repeats)
+    return Row(label, sc.T / substeps, us, sc.T / (us * 1e-6), dev, res)
+
+
+# ------------------------------------------------------------------ closed loop and batch
+def closed_loop_inputs(robot_name: str = "3prrr", dt: float = 2e-4, duration: float = 1.2,
+                       zeta: tuple[float, float, float] = ZETA):
+    """Setpoints (actuator positions and rates) of the paper path with constant zeta, at the
+    control period dt (s), the desired poses, and the 0.2 N m disturbance over the whole run."""
+    from pkm_planner.trajectory import paper_path
+
+    robot = pkm_sim.load_robot(robot_name)
+    path = paper_path()
+    K = int(round(duration / dt))
+    sp, sv, des = np.zeros((K, 6)), np.zeros((K, 6)), np.zeros((K + 1, 3))
+    for k in range(K + 1):
+        X, Xd, Xdd = path.evaluate(k * dt)
+        des[k] = X
+        if k < K:
+            q, qd, _ = dy.complete_state(robot, X, Xd, Xdd, zeta)
+            sp[k], sv[k] = q[ACTUATOR_IDX], qd[ACTUATOR_IDX]
+    q0, qd0, _ = dy.complete_state(robot, path.evaluate(0.0)[0], (0, 0, 0), (0, 0, 0), zeta)
+    wrench = np.tile([0.0, 0.0, 0.2], (K, 1))
+    return robot, q0, qd0, sp, sv, des, wrench
+
+
+TABLE3 = np.array([[113.4, 46.7, 12.3]] * 3 + [[3360.0, 8774.0, 218.0]] * 3)  # [P, I, D] per actuator
+
+
+def bench_closed_loop(repeats: int = 3) -> dict[str, Any]:
+    """The 1.2 s paper scenario (3PRRR, Table 3 PID at 0.2 ms, 0.2 N m disturbance on):
+    compiled PID + step (run_batch, N = 1) and pkm_control.Controller + Simulator in Python."""
+    from pkm_control.controller import Controller
+
+    robot, q0, qd0, sp, sv, des, wrench = closed_loop_inputs()
+    dt, K = 2e-4, sp.shape[0]
+    walls, res = [], None
+    for _ in range(repeats):
+        res = fast.run_batch(robot, q0, qd0, sp, sv, TABLE3, wrench=wrench, desired_pose=des, dt=dt, threads=1)
+        walls.append(res.wall_time)
+    compiled = dict(wall=statistics.median(walls), err=float(res.max_position_error[0]),
+                    err_alpha=float(res.max_alpha_error[0]), status=int(res.status[0]))
+    # Python controller + public Simulator, the way run_core drives them (one repeat: slower)
+    sim = pkm_sim.Simulator(robot, dt=dt)
+    from pkm_planner.trajectory import paper_path
+
+    ctl = Controller(robot)
+    s = sim.reset(paper_path().evaluate(0.0)[0], ZETA)
+    t0 = time.perf_counter()
+    err = 0.0
+    for k in range(K):
+        e = ctl.step(sp[k], sv[k], s.actuator_position, s.actuator_velocity)
+        s = sim.step(e, wrench[k])
+        err = max(err, float(np.hypot(*(np.asarray(s.pose[:2]) - des[k + 1, :2]))))
+    py_wall = time.perf_counter() - t0
+    backend = getattr(sim, "backend", "default")
+    return dict(duration=K * dt, dt=dt, compiled=compiled, python=dict(wall=py_wall, err=err, backend=backend))
+
+
+def bench_batch(n: int = 64, threads: tuple[int, ...] = (1, 2)) -> list[dict[str, Any]]:
+    """A gain sweep of the closed-loop paper scenario: N simulations with gains scaled 0.5..1.5."""
+    robot, q0, qd0, sp, sv, des, wrench = closed_loop_inputs()
+    gains = np.stack([TABLE3 * s for s in np.linspace(0.5, 1.5, n)])
+    out = []
+    for th in threads:
+        r = fast.run_batch(robot, q0, qd0, sp, sv, gains, wrench=wrench, desired_pose=des, dt=2e-4, threads=th)
+        out.append(dict(n=n, threads=th, wall=r.wall_time, sims_per_second=r.simulations_per_second,
+                        steps_per_second=r.steps_per_second, ok=int((r.status == 0).sum()),
+                        duration=sp.shape[0] * 2e-4))
+    return out
+
+
+# ------------------------------------------------------------------ machine
+def machine() -> dict[str, str]:
+    cpu = "unknown"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    import numba
+
+    versions = f"Python {platform.python_version()}, numpy {np.__version__}, numba {numba.__version__}"
+    try:
+        import mujoco
+
+        versions += f", mujoco {mujoco.__version__}"
+    except ImportError:
+        versions += ", mujoco not installed"
+    load = " / ".join(f"{x:.2f}" for x in os.getloadavg()) if hasattr(os, "getloadavg") else "n/a"
+    return dict(date=time.strftime("%Y-%m-%d %H:%M %Z"), cpu=cpu, cores=str(os.cpu_count()), versions=versions,
+                load=load)
+
+
+def fmt_row(r: Row) -> str:
+    h = f"{r.h * 1e3:g} ms"
+    return f"| {r.method} | {h} | {r.us_per_period:.2f} | {r.rtf:,.0f}x | {r.deviation:.1e} | {r.residual:.1e} | {r.note} |"
