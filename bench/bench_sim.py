@@ -5,7 +5,8 @@ at zeta = (0.10, -0.05, 0.02) m; the inverse-dynamics efforts of the planned mot
 (eq. 20) sampled at t_k = k T and held over each period T (zero-order hold), fed forward
 open loop from the planned start state.  Every method integrates *the same held efforts*;
 its error is the deviation from a tight reference integration of them (our index-1 KKT
-form, RK4 with 32 sub-steps per period, checked by self-convergence).
+form, RK4 with 32 sub-steps per period, checked against 64 sub-steps and against scipy's
+DOP853 on the numpy model).
 
 Deviation = max over the periods of max(|(x, y) - (x, y)_ref|, h |alpha - alpha_ref|) in m
 (alpha converted by the platform radius h = 0.0597 m, the displacement of the points C_i).
@@ -318,3 +319,32 @@ def machine() -> dict[str, str]:
 def fmt_row(r: Row) -> str:
     h = f"{r.h * 1e3:g} ms"
     return f"| {r.method} | {h} | {r.us_per_period:.2f} | {r.rtf:,.0f}x | {r.deviation:.1e} | {r.residual:.1e} | {r.note} |"
+
+
+def reference_self_check(sc: Scenario, substeps: int = 32) -> float:
+    """Deviation (m) between the reference (``substeps``) and one with twice the sub-steps."""
+    finer = reference_poses(sc.robot, sc.T, sc.q0, sc.qd0, sc.E, 2 * substeps)
+    return deviation(sc.robot, sc.ref_pose, finer)
+
+
+def reference_vs_dop853(sc: Scenario, periods: int = 60, rtol: float = 1e-12, atol: float = 1e-14) -> float:
+    """Deviation (m) of the reference from scipy's DOP853 on the numpy model's index-1 ODE
+    (pkm_sim.integrators.kkt_accelerations), restarted at every effort jump: an independent
+    integrator and implementation of the same equations."""
+    from scipy.integrate import solve_ivp
+
+    from pkm_sim import integrators as itg
+
+    k = dy.model_constants(sc.robot)
+    y = np.concatenate([sc.q0, sc.qd0])
+    poses = [sc.q0[9:12].copy()]
+    for j in range(periods):
+        f = dy.generalized_force(k, sc.E[j])
+
+        def rhs(_t, yy):
+            return np.concatenate([yy[12:], itg.kkt_accelerations(k, yy[:12], yy[12:], f)[0]])
+
+        sol = solve_ivp(rhs, (0.0, sc.T), y, method="DOP853", rtol=rtol, atol=atol)
+        y = sol.y[:, -1]
+        poses.append(y[9:12].copy())
+    return deviation(sc.robot, np.array(poses), sc.ref_pose)

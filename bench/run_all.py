@@ -78,6 +78,9 @@ def main(argv: list[str] | None = None) -> int:
         mj_rows.append(B.bench_mujoco(sc, "MuJoCo tight (RK4, stiff solref, solimp 0.9999)", B.MUJOCO_TIGHT_SUBSTEPS,
                                       repeats=max(3, rep // 2), **B.MUJOCO_TIGHT))
     print("## Feed-forward of the paper path, efforts held 1 ms (3PRRR, zeta = (0.10, -0.05, 0.02) m, 0.45 s)\n")
+    print(f"Reference: fast kkt_rk4 with 32 sub-steps per period. Its deviation from 64 sub-steps: "
+          f"{B.reference_self_check(sc):.1e} m; from scipy's DOP853 (rtol 1e-12) on the numpy model: "
+          f"{B.reference_vs_dop853(sc, periods=sc.K):.1e} m.\n")
     print(HEADER)
     for r in rows + mj_rows:
         print(B.fmt_row(r))
