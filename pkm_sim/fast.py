@@ -1526,7 +1526,11 @@ class FastStepper:
     ``projection_tol`` (m) and ``max_projection_iterations`` (kkt_rk4), ``ftol``,
     ``xtol``, ``max_iterations`` and ``history_shift`` (bdf1/bdf2; the Newton step is
     safeguarded by a backtracking line search instead of the reference's dogleg, so
-    ``initial_radius`` is accepted and ignored; same fixed point).
+    ``initial_radius`` is accepted and ignored; same fixed point).  ``margin_measure``
+    ("det" or "sigma") is that of the states' ``type2_margin``.  ``dense_tol``: a chain
+    block G_i W_i with det <= dense_tol trace^2 switches the solve to the dense 6x6 Schur
+    complement (a locked chain near its type-I singularity); a huge value forces the dense
+    path everywhere (tests).
 
     The state lives in a flat array; :meth:`step` returns a fresh copy of it (the
     *state block*, ``ST_SIZE`` floats, see the ``ST_*`` offsets), which
@@ -1537,7 +1541,7 @@ class FastStepper:
         self, robot: Any, integrator: str = "kkt_rk4", dt: float = 1e-3, substeps: int = 1, *,
         projection_tol: float = 1e-14, max_projection_iterations: int = 10,
         ftol: float = 1e-13, xtol: float = 1e-14, max_iterations: int = 30, initial_radius: float | None = None,
-        history_shift: bool = True, margin_measure: str = "det",
+        history_shift: bool = True, margin_measure: str = "det", dense_tol: float = 1e-9,
     ):
         if integrator not in _METHOD_CODE:
             raise ValueError(f"integrator: expected one of {list(FAST_INTEGRATORS)}, got {integrator!r}")
@@ -1561,6 +1565,9 @@ class FastStepper:
         w[C_PTOL], w[C_PMAXIT] = projection_tol, max_projection_iterations
         w[C_FTOL], w[C_XTOL], w[C_MAXIT] = ftol, xtol, max_iterations
         w[C_HSHIFT] = 1.0 if history_shift else 0.0
+        if not (isinstance(dense_tol, (int, float)) and dense_tol >= 0.0):
+            raise ValueError(f"dense_tol: expected a number >= 0, got {dense_tol!r}")
+        w[C_DENSE_TOL] = dense_tol
         self._w = w
         self.n_locked = int(w[P_NLOCK])
         self._loaded = False

@@ -116,7 +116,7 @@ def test_inverse_dynamics_round_trip():
         np.testing.assert_allclose(a, qdd, rtol=0, atol=1e-10 * (1 + np.abs(qdd).max()))
 
 
-def _run_both(name, integrator, substeps, n=25, **options):
+def _run_both(name, integrator, substeps, n=25, dense_tol=None, **options):
     robot = pkm_sim.load_robot(name)
     k = dy.model_constants(robot)
     q, qd, _ = moving_state(robot, 11)
@@ -124,7 +124,8 @@ def _run_both(name, integrator, substeps, n=25, **options):
     h = dt / substeps
     ref = itg.make_integrator(integrator, k, **options)
     y = ref.initial_state(q, qd, dy.generalized_force(k, np.zeros(6)), h)
-    st = fast.FastStepper(robot, integrator, dt, substeps, **options)
+    st = fast.FastStepper(robot, integrator, dt, substeps, **options,
+                          **({} if dense_tol is None else {"dense_tol": dense_tol}))
     block = st.reset(q, qd)
     np.testing.assert_allclose(block[fast.ST_QDD:fast.ST_QDD + 12], y.qdd, rtol=0, atol=1e-12 * (1 + np.abs(y.qdd).max()))
     worst = dict(q=0.0, qd=0.0, lam=0.0)
@@ -161,6 +162,13 @@ def test_bdf_trajectory_matches_reference(name, integrator, options):
     Newton iterations, the BDF2 start-up and zero-order-hold history shift included."""
     worst = _run_both(name, integrator, 2, **options)
     assert worst["q"] <= 1e-11 and worst["qd"] <= 1e-7 and worst["lam"] <= 1e-6, worst
+
+
+@pytest.mark.parametrize("integrator", fast.FAST_INTEGRATORS)
+def test_dense_fallback_path_matches_reference(integrator):
+    """The dense 6x6 Schur solve (forced everywhere) gives the same trajectories."""
+    worst = _run_both("2prrr_rrr", integrator, 2, n=10, dense_tol=1e300)
+    assert worst["q"] <= 1e-11 and worst["qd"] <= 1e-7, worst
 
 
 @pytest.mark.parametrize("integrator", fast.FAST_INTEGRATORS)
