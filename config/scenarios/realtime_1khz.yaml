@@ -1,5 +1,7 @@
 # The 3PRRR paper path in realtime mode at 1 kHz (wall clock), with gains that are stable
-# sampled at 1 kHz (rotary D lowered to 3.0 N m s/rad, see config/controller.yaml); the
+# sampled at 1 kHz (rotary D lowered to 3.0 N m s/rad, see config/controller.yaml).  The
+# sliders are held at the paper-notes baseline zeta (strategy fixed): the planner then
+# costs one inverse kinematics per setpoint and keeps up with the wall clock.  The
 # simulator applies zero efforts if the controller is silent for effort_timeout s.
 /**:
   ros__parameters:
@@ -9,12 +11,15 @@ simulator:
   ros__parameters:
     mode: realtime
     initial_pose: [0.150, 0.000, 0.4363323129985824]
-    initial_zeta: [0.0, 0.0, 0.0]
+    initial_zeta: [0.100, -0.050, 0.020]   # = planner fixed.zeta
     effort_timeout: 0.05
     end_time: 1.2
 planner:
   ros__parameters:
-    strategy: gradient
+    strategy: fixed
+    fixed:
+      zeta: [0.100, -0.050, 0.020]
+    lookahead_steps: 50
 controller:
   ros__parameters:
     rotary:

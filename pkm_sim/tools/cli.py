@@ -112,14 +112,21 @@ def cmd_launch(a: argparse.Namespace) -> int:
 
 
 # ----------------------------------------------------------------------------- topic
-def _discover(node: Any, ex: Any, topic: str, timeout: float) -> str:
+def _discover(node: Any, topic: str, timeout: float) -> str:
+    """The type of ``topic`` from the ROS graph (the middleware updates it in the background)."""
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout:
         for name, types in node.get_topic_names_and_types():
             if name == topic and types:
                 return types[0]
-        ex.spin_once(timeout_sec=0.05)
+        time.sleep(0.05)
     raise SystemExit(f"pkm topic: {topic} not found within {timeout:g} s")
+
+
+def _wait_matched(sub: Any, timeout: float) -> None:
+    t0 = time.monotonic()
+    while sub.get_publisher_count() < 1 and time.monotonic() - t0 < timeout:
+        time.sleep(0.02)
 
 
 def _full(topic: str) -> str:
@@ -148,14 +155,9 @@ def cmd_topic(a: argparse.Namespace) -> int:
             node.destroy_node()
             return 0
         topic = _full(a.topic)
-        probe = _node(ctx, "pkm_topic_probe")
-        ex = rclpy.executors.SingleThreadedExecutor(context=ctx)
-        ex.add_node(probe)
-        tname = _discover(probe, ex, topic, a.wait)
-        ex.shutdown()
-        probe.destroy_node()
-        cls = import_type(tname)
         node = HotNode("pkm_topic", fast_path=True, context=ctx, start_parameter_services=False)
+        tname = _discover(node, topic, a.wait)
+        cls = import_type(tname)
         if a.verb == "echo":
             n = {"count": 0}
 
@@ -165,7 +167,7 @@ def cmd_topic(a: argparse.Namespace) -> int:
                 print(message_to_yaml(m) + "\n---", flush=True)
                 n["count"] += 1
 
-            node.hot_subscription(cls, topic, on_msg, control_qos(100))
+            _wait_matched(node.hot_subscription(cls, topic, on_msg, control_qos(100)), a.wait)
             spin_node(node, until=lambda: bool(a.count) and n["count"] >= a.count)
             node.destroy_node()
             return 0
@@ -182,7 +184,7 @@ def cmd_topic(a: argparse.Namespace) -> int:
                 s = sec * 1_000_000_000 + nsec
             stamps.append((time.monotonic(), s))
 
-        node.hot_subscription(cls, topic, on_raw, control_qos(1000), raw=True)
+        _wait_matched(node.hot_subscription(cls, topic, on_raw, control_qos(1000), raw=True), a.wait)
         t_end = time.monotonic() + a.duration if a.duration else None
         state = {"last": time.monotonic(), "i": 0}
 
@@ -245,9 +247,13 @@ def cmd_sim(a: argparse.Namespace) -> int:
     try:
         if a.verb == "state":
             r = _call(ctx, GetSimulationState, _full(SERVICES["get_simulation_state"]), GetSimulationState.Request())
+            import yaml
+
             names = {1: "playing", 2: "paused", 3: "finished"}
-            print(f"state: {names.get(r.state, r.state)}\nsim_time: {r.sim_time.sec + r.sim_time.nanosec * 1e-9:.9f}"
-                  f"\nstep: {r.step}\nmode: {r.mode}\nmessage: {r.message}")
+            print(yaml.safe_dump({"state": names.get(r.state, r.state),
+                                  "sim_time": round(r.sim_time.sec + r.sim_time.nanosec * 1e-9, 9),
+                                  "step": int(r.step), "mode": r.mode, "message": r.message},
+                                 sort_keys=False, width=1000).rstrip())
             return 0
         if a.verb in ("pause", "play"):
             st = SetSimulationState.Request.STATE_PAUSED if a.verb == "pause" else SetSimulationState.Request.STATE_PLAYING

@@ -94,6 +94,7 @@ class LaunchResult:
     counts: dict[str, int] = field(default_factory=dict)
     message: str = ""
     processes: dict[str, int] = field(default_factory=dict)  #: pids
+    sim_status: str = ""  #: the simulator's latest status text (pkm/get_simulation_state)
 
 
 class NodeProcesses:
@@ -274,6 +275,7 @@ def launch(
                 if st is not None:
                     result.sim_time = st.sim_time.sec + st.sim_time.nanosec * 1e-9
                     result.steps = int(st.step)
+                    result.sim_status = st.message
                     if st.state == GetSimulationState.Response.STATE_FINISHED:
                         result.finished = True
                         result.message = st.message

@@ -1,0 +1,279 @@
+"""The node set as processes (``pkm launch``), bags read back with rosbags, and faults:
+a controller killed and restarted mid-run in lockstep and in realtime, bad requests
+through the ``pkm`` tools.  Each test has its own ROS domain and leaves no process behind
+(the ``ros_processes`` fixture checks).
+"""
+from __future__ import annotations
+
+import math
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from pkm_sim.tools.bag import default_topics, read_bag
+from pkm_sim.tools.launch import LaunchResult, launch, node_command, scenario_path
+
+from ros_helpers import DT_NS, core_run
+
+PKM = [sys.executable, "-m", "pkm_sim.tools.cli"]
+
+
+def _run(ros_processes, args, timeout=120.0, check=True):
+    p = ros_processes.start(PKM + list(args))
+    try:
+        out, _ = p.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        ros_processes.stop(p)
+        out, _ = p.communicate()
+        raise AssertionError(f"pkm {' '.join(args)} timed out:\n{out.decode(errors='replace')[-3000:]}")
+    text = out.decode(errors="replace")
+    if check:
+        assert p.returncode == 0, f"pkm {' '.join(args)} exited {p.returncode}:\n{text[-3000:]}"
+    return p.returncode, text
+
+
+def test_launch_records_a_complete_bag(ros_processes, tmp_path):
+    n = 150
+    bag = tmp_path / "bag"
+    _, out = _run(ros_processes, ["launch", "paper_3prrr", "--record", str(bag), "--until", str(n * DT_NS * 1e-9),
+                                  "--log-dir", str(tmp_path / "logs")])
+    assert "finished at t = 0.030000 s after 150 steps" in out, out
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["version"] == 9 and meta["storage_identifier"] == "mcap"
+    msgs = read_bag(bag)  # every message deserializes with the definitions stored in the bag's typestore
+    assert set(msgs) == set(default_topics()), set(default_topics()) ^ set(msgs)
+    grid = [k * DT_NS for k in range(n + 1)]
+
+    def stamps(topic):
+        return [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, m in msgs[topic]]
+
+    # one state, pose, kinematic state, effort and controller state per simulated step, no more
+    for topic in ("/joint_states", "/pkm/end_effector_pose", "/pkm/kinematic_state", "/pkm/actuator_efforts",
+                  "/pkm/controller_state"):
+        assert stamps(topic) == grid, topic
+    assert [m.clock.sec * 10**9 + m.clock.nanosec for _, m in msgs["/clock"]] == grid
+    sp = stamps("/pkm/setpoints")
+    assert sp == sorted(sp) and set(grid) <= set(sp) and len(sp) == len(set(sp))
+    assert stamps("/pkm/planned_pose") == sp
+    assert len(msgs["/pkm/markers"]) == 1 + int(n * DT_NS * 1e-9 * 30.0)
+    w = msgs["/pkm/disturbance"][0][1]
+    assert (w.wrench.force.x, w.wrench.force.y, w.wrench.torque.z) == (0.0, 0.0, 0.2)  # the scenario's torque
+    # bag time is sim time (the latest /clock when received; the state is sent just before its clock)
+    assert msgs["/joint_states"][-1][0] in ((n - 1) * DT_NS, n * DT_NS)
+    assert msgs["/clock"][-1][0] == n * DT_NS
+    # the physics through three processes and DDS equals the ROS-free loop, bit for bit
+    ref, _ = core_run(n, wrench_at=lambda k: (0.0, 0.0, 0.2))
+    for (_, m), s in zip(msgs["/joint_states"], grid):
+        np.testing.assert_array_equal(np.array(m.position), ref[s])
+    assert all(len(m.name) == 9 for _, m in msgs["/joint_states"])
+    assert all(np.all(np.isfinite(m.effort)) for _, m in msgs["/pkm/actuator_efforts"])
+    info = subprocess.run(PKM + ["bag", "info", str(bag)], capture_output=True, text=True, timeout=60)
+    assert info.returncode == 0 and "Topic: /joint_states | Type: sensor_msgs/msg/JointState | Count: 151" in info.stdout
+
+
+class _Launch:
+    """``launch`` in a thread, with its processes and live status reachable from the test."""
+
+    def __init__(self, scenario, domain, tmp_path, until, overrides=None):
+        self.status = LaunchResult()
+        self.procs = None
+        self.stop = threading.Event()
+        self.bag = tmp_path / "bag"
+        self.scenario = scenario_path(scenario)
+        self.overrides = overrides or {}
+        started = threading.Event()
+
+        def on_started(procs):
+            self.procs = procs
+            started.set()
+
+        def run():
+            try:
+                self.result = launch(scenario, record=self.bag, until=until, overrides=self.overrides,
+                                     domain_id=domain, log_dir=tmp_path / "logs", stop_event=self.stop,
+                                     on_started=on_started, status=self.status, supervise_processes=False,
+                                     timeout=240.0, progress=lambda m: None)
+            finally:
+                started.set()
+
+        self.thread = threading.Thread(target=run, daemon=True)
+        self.thread.start()
+        assert started.wait(60.0)
+        assert self.procs is not None
+
+    def wait_steps(self, k, timeout=120.0):
+        t0 = time.monotonic()
+        while self.status.steps < k:
+            assert time.monotonic() - t0 < timeout, f"stuck at {self.status.steps} steps"
+            assert self.thread.is_alive(), self.status.message
+            time.sleep(0.05)
+
+    def kill(self, name):
+        p = self.procs.procs[name]
+        import os
+
+        os.killpg(p.pid, signal.SIGKILL)
+        p.wait(10.0)
+
+    def restart(self, name):
+        ov = dict(self.overrides.get(name, {}))
+        ov.setdefault("qos_depth", 20000)
+        self.procs.start(name, node_command(name, self.scenario, ov))
+
+    def join(self, timeout=180.0):
+        self.thread.join(timeout)
+        assert not self.thread.is_alive(), "launch did not finish"
+        return self.result
+
+    def diagnostics(self):
+        return [s.message for _, d in read_bag(self.bag, ["/diagnostics"]).get("/diagnostics", []) for s in d.status]
+
+
+def test_controller_killed_and_restarted_in_lockstep(ros_processes, ros_domain, tmp_path):
+    n = 300
+    L = _Launch("paper_3prrr", ros_domain, tmp_path, until=n * DT_NS * 1e-9,
+                overrides={"simulator": {"effort_timeout": 0.3}})
+    try:
+        L.wait_steps(100)
+        L.kill("controller")
+        time.sleep(0.3)
+        k_held = L.status.steps
+        time.sleep(1.2)
+        assert L.status.steps == k_held, "lockstep must wait while the controller is gone"
+        assert L.procs.alive()["simulator"] and L.procs.alive()["planner"]
+        L.restart("controller")
+        r = L.join()
+    finally:
+        L.stop.set()
+    assert r.finished and r.steps == n, r.message
+    msgs = read_bag(L.bag, ["/joint_states", "/pkm/actuator_efforts"])
+    js = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, m in msgs["/joint_states"]]
+    assert sorted(set(js)) == [k * DT_NS for k in range(n + 1)]  # every step once, plus re-published waits
+    assert len(js) > n + 1  # the held state was re-published for the new controller
+    assert all(np.all(np.isfinite(m.position)) for _, m in msgs["/joint_states"])
+    diag = L.diagnostics()
+    assert any("lockstep: no efforts" in m for m in diag), diag
+    assert any("loop resumed" in m for m in diag), diag
+
+
+def test_controller_killed_in_realtime_holds_then_zeroes_efforts(ros_processes, ros_domain, tmp_path):
+    """Realtime: the robot holds its start pose against a small constant force; the controller
+    is killed: the simulator keeps stepping with the last efforts, zeroes them after the timeout
+    and says so, and takes the restarted controller's efforts again."""
+    start = [0.150, 0.000, 0.4363323129985824]
+    L = _Launch("realtime_1khz", ros_domain, tmp_path, until=100.0,
+                overrides={"simulator": {"effort_timeout": 0.1, "disturbance.wrench": [0.02, 0.0, 0.0]},
+                           "planner": {"path.poses": start + start, "path.durations": [0.3],
+                                       "path.holds": [0.0, 100.0]}})
+    def wait_status(text, timeout=60.0):
+        t0 = time.monotonic()
+        while text not in L.status.sim_status:
+            assert time.monotonic() - t0 < timeout, L.status.sim_status
+            assert L.thread.is_alive(), L.status.message
+            time.sleep(0.02)
+
+    try:
+        L.wait_steps(300)
+        t0 = time.monotonic()
+        while "applying zero" in L.status.sim_status:  # efforts flowing (not the start-up wait)
+            assert time.monotonic() - t0 < 60.0
+            time.sleep(0.02)
+        L.kill("controller")
+        wait_status("applying zero efforts")  # after effort_timeout of wall time, however slow the machine
+        assert L.procs.alive()["simulator"]
+        L.wait_steps(L.status.steps + 100)
+        L.restart("controller")
+        wait_status("loop resumed")
+        L.wait_steps(L.status.steps + 300)
+    finally:
+        L.stop.set()
+    r = L.join(60.0)
+    assert r.interrupted and not r.finished, r.sim_status
+    diag = L.diagnostics()
+    i_zero = next(i for i, m in enumerate(diag) if "applying zero efforts" in m)
+    assert any("loop resumed" in m for m in diag[i_zero:]), diag
+    msgs = read_bag(L.bag, ["/joint_states", "/pkm/actuator_efforts"])
+    applied = [np.array(m.effort)[[1, 4, 7, 0, 3, 6]] for _, m in msgs["/joint_states"]]  # actuator order
+    assert all(np.all(np.isfinite(e)) for e in applied)
+    zero = np.array([np.all(e == 0.0) for e in applied])
+    # the longest run of states stepped under exactly zero efforts: the controller's outage
+    runs, i = [], 0
+    while i < len(zero):
+        if zero[i]:
+            j = i
+            while j < len(zero) and zero[j]:
+                j += 1
+            runs.append((j - i, i, j))
+            i = j
+        else:
+            i += 1
+    first = int(np.argmin(zero))  # the controller's first efforts (before them the start-up run)
+    length, z0, z1 = max(r for r in runs if r[1] > first)
+    assert length >= 100, runs  # zero efforts after the timeout, until the controller is back
+    # before it, the last efforts the controller sent were held (the same values over several
+    # periods; the bag may lack the very last effort messages of the killed process)
+    before = applied[z0 - 1]
+    assert np.any(before != 0.0)
+    hold = 0
+    while z0 - 1 - hold >= 0 and np.array_equal(applied[z0 - 1 - hold], before):
+        hold += 1
+    assert hold >= 2, hold  # stepped again with the same efforts before the timeout
+    # after it, the restarted controller's efforts are applied again
+    assert z1 < len(applied) - 100 and all(np.any(e != 0.0) for e in applied[z1 + 10:])
+
+
+def test_pkm_tools_against_running_processes(ros_processes, ros_domain, tmp_path):
+    """topic list/echo/hz, disturb, param and sim through the ``pkm`` tools against the node
+    processes; bad requests are rejected with reasons.  (The tools run side by side: each
+    spends most of its time in DDS discovery.)"""
+    L = _Launch("paper_3prrr", ros_domain, tmp_path, until=None)
+    try:
+        L.wait_steps(20)
+        unreachable = "[0.15, 0.0, 0.44, 0.9, 0.0, 0.5]"
+        calls = {
+            "list": ["topic", "list", "-t"],
+            "echo": ["topic", "echo", "/pkm/kinematic_state", "-n", "2"],
+            "hz": ["topic", "hz", "/clock", "--duration", "2.0"],
+            "nan": ["disturb", "--mz", "nan"],
+            "fz": ["disturb", "--fz", "1.0"],
+            "ok": ["disturb", "--mz", "0.2", "--duration", "0.01"],
+            "goal": ["param", "set", "planner", "path.poses", unreachable],
+            "gain": ["param", "set", "controller", "rotary.p", "-3.0"],
+        }
+        procs = {k: ros_processes.start(PKM + v) for k, v in calls.items()}
+        out = {}
+        for k, p in procs.items():
+            o, _ = p.communicate(timeout=120)
+            out[k] = (p.returncode, o.decode(errors="replace"))
+        code, text = out["list"]
+        assert code == 0
+        for t in ("/joint_states [sensor_msgs/msg/JointState]", "/pkm/setpoints [pkm_msgs/msg/ActuatorSetpoints]",
+                  "/pkm/kinematic_state [pkm_msgs/msg/KinematicState]", "/clock [rosgraph_msgs/msg/Clock]"):
+            assert t in text, text
+        code, text = out["echo"]
+        docs = [d for d in yaml.safe_load_all(text) if d]
+        assert code == 0 and len(docs) == 2 and docs[0]["type2_margin"] > 0.5, text
+        code, text = out["hz"]
+        assert code == 0 and "msgs per wall s" in text and "per sim s" in text, text
+        for k, word in (("nan", "finite"), ("fz", "planar")):
+            code, text = out[k]
+            assert code == 1 and "accepted: False" in text and word in text, text
+        assert out["ok"][0] == 0 and "accepted: True" in out["ok"][1]
+        code, text = out["goal"]
+        assert code == 1 and "unreachable" in text, text
+        code, text = out["gain"]
+        assert code == 1 and "failed" in text, text
+        _run(ros_processes, ["sim", "pause"])
+        st = yaml.safe_load(_run(ros_processes, ["sim", "state"])[1])
+        assert st["state"] == "paused" and st["mode"] == "lockstep" and st["step"] > 20
+        assert all(L.procs.alive().values())
+    finally:
+        L.stop.set()
+        L.thread.join(60.0)
