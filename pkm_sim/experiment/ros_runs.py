@@ -82,7 +82,7 @@ def run_ros(spec: RunSpec, *, bag_root: str | os.PathLike | None = "results/bags
     scen, planner = scenario_for(spec)
     scen_path = root / f"{spec.name}.scenario.yaml"
     scen_path.write_text(f"# scenario of experiment run {spec.name} (written by pkm_sim.experiment)\n"
-                         + yaml.safe_dump(scen, sort_keys=False))
+                         + yaml.safe_dump(scen, sort_keys=False, default_flow_style=None))
     if timeout is None:
         timeout = 120.0 + 200.0 * spec.duration  # wall s: a stuck run is stopped, not waited for
     res = launch(scen_path, record=bag, until=spec.duration, domain_id=DEFAULT_DOMAIN_ID if domain_id is None else domain_id,
