@@ -1325,6 +1325,16 @@ def step_kernel(w, effort, wrench):
 
 
 @njit(**_JIT)
+def step_out_kernel(w, effort, wrench, pool, row):
+    """:func:`step_kernel`, then (on success) the new state block copied into pool[row]."""
+    st = step_kernel(w, effort, wrench)
+    if st == 0:
+        for k in range(ST_SIZE):
+            pool[row, k] = w[S0 + k]
+    return st
+
+
+@njit(**_JIT)
 def load_kernel(w, t, q, qd, qdd, lam, memq, memqd, nmem, flast, use_flast, effort, wrench, compute_kkt):
     """Load a state into w.  With ``compute_kkt`` qdd and lam are recomputed from the KKT
     system under effort/wrench (an integrator's initial state, with the BDF2 past point),
@@ -1502,6 +1512,7 @@ def accelerations(
 
 # ================================================================ stepper
 _F64 = np.dtype(np.float64)
+_POOL_ROWS = 256
 _new = object.__new__
 _S8 = (8,)
 
@@ -1577,6 +1588,7 @@ class FastStepper:
         # per-stepper subclass: the constants are class attributes, a state holds only its block
         self._cls = type("BlockSimState", (state_class(),), {"_nl": self.n_locked, "_mm": margin_measure,
                                                              "_robot": self.robot, "__module__": __name__})
+        self._new_pool()
 
     # -- state
     def reset(self, q: Sequence[float], qd: Sequence[float], t: float = 0.0,
@@ -1635,6 +1647,14 @@ class FastStepper:
         s.__dict__["_b"] = block
         return s
 
+    def _new_pool(self) -> None:
+        # states are rows of a pool: the kernel writes the next row, a read-only view of it is
+        # the state (no copy, no flag change per step); a pool lives while one of its states does
+        self._pool = np.empty((_POOL_ROWS, ST_SIZE))
+        self._pool_ro = self._pool.view()
+        self._pool_ro.setflags(write=False)
+        self._row = 0
+
     def reset_state(self, q: Sequence[float], qd: Sequence[float], t: float = 0.0) -> Any:
         """:meth:`reset` returning a :class:`pkm_sim.SimState` (zero effort and wrench)."""
         return self._state(self.reset(q, qd, t))
@@ -1645,10 +1665,17 @@ class FastStepper:
             effort = _arg(effort)
         if type(wrench) is not np.ndarray or wrench.dtype is not _F64 or wrench.strides != _S8:
             wrench = _arg(wrench)
-        st = step_kernel(self._w, effort, wrench)
+        row = self._row
+        st = step_out_kernel(self._w, effort, wrench, self._pool, row)
         if st:
             self._check(st, "step", effort, wrench)
-        return self._state(self._w[S0:S0 + ST_SIZE].copy())
+        s = _new(self._cls)
+        s.__dict__["_b"] = self._pool_ro[row]
+        if row + 1 == _POOL_ROWS:
+            self._new_pool()
+        else:
+            self._row = row + 1
+        return s
 
     def load_state(self, state: Any) -> Any:
         """Load a :class:`pkm_sim.SimState` (any backend's) so that the next step continues from it."""
@@ -2012,6 +2039,7 @@ def warmup(verbose: bool = False) -> float:
             s = FastStepper(robot, name, 1e-3, 1)
             s.reset(qq, qqd)
             s.step(np.zeros(6), np.zeros(3))
+            s.step_state(np.zeros(6), np.zeros(3))
         accelerations(robot, qq, qqd, np.zeros(6))
         accelerations(robot, qq, qqd, np.zeros(6), dense=True)
         run_batch(robot, qq, qqd, np.zeros((2, 6)), np.zeros((2, 6)), np.zeros((2, 6, 3)), threads=1)

@@ -309,3 +309,17 @@ def test_simstate_hook_matches_the_numpy_simulator(integrator, measure):
     sim.set_state(ref[3])
     a, b = st.step_state(efforts[0]), sim.step(efforts[0])
     np.testing.assert_allclose(a.q, b.q, rtol=0, atol=1e-12)
+
+
+def test_states_survive_the_state_pool_rollover():
+    """step_state hands out read-only rows of a pool; a full pool is replaced, never reused."""
+    robot = pkm_sim.load_robot("3prrr")
+    q, qd, _ = moving_state(robot, 3)
+    st = fast.FastStepper(robot)
+    st.reset(q, qd)
+    e = np.array([0.05, -0.05, 0.02, 0.5, -0.5, 0.2])
+    states = [st.step_state(e) for _ in range(fast._POOL_ROWS + 10)]
+    first = states[0].q.copy()
+    more = [st.step_state(e) for _ in range(fast._POOL_ROWS)]
+    np.testing.assert_array_equal(states[0].q, first)
+    assert all(b.t > a.t for a, b in zip(states + more, (states + more)[1:]))
