@@ -326,6 +326,7 @@ class SimulatorNode(HotNode):
         self._rt_next: int | None = None
         self._rt_overruns = 0
         self.steps_taken = 0  # since start (for tools and tests)
+        self._first_step_wall: float | None = None
         self._reset_core(*self._initial)
 
         self._watchdog = self.create_timer(0.02, self._on_watchdog)
@@ -452,6 +453,8 @@ class SimulatorNode(HotNode):
             self._finished = True
             self._diag(2, f"simulation stopped at t = {self.stamp * 1e-9:.6f} s: {exc}")
             return False
+        if self.k == 0:
+            self._first_step_wall = time.monotonic()
         self.k += 1
         self.stamp = self.k * self.dt_ns
         self.steps_taken += 1
@@ -463,7 +466,9 @@ class SimulatorNode(HotNode):
             self._finished = True
         self._publish_state()
         if self._finished:
-            self._diag(0, f"end_time reached: stopped at t = {self.stamp * 1e-9:.6f} s after {self.k} steps")
+            wall = time.monotonic() - self._first_step_wall if self._first_step_wall else 0.0
+            rate = f"; {self.k / wall:.0f} control periods per wall s" if wall > 0 else ""
+            self._diag(0, f"end_time reached: stopped at t = {self.stamp * 1e-9:.6f} s after {self.k} steps{rate}")
         return True
 
     def _parse_efforts(self, names: list[str], e: np.ndarray) -> np.ndarray | None:

@@ -32,6 +32,7 @@ class Probe:
     def __init__(self, ctx):
         self.node = rclpy.create_node("probe", context=ctx, start_parameter_services=False)
         self.joints: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self.joint_list: list[tuple[int, np.ndarray]] = []  # in arrival order (a reset repeats stamps)
         self.efforts: dict[int, np.ndarray] = {}
         self.setpoints: dict[int, np.ndarray] = {}
         self.ctl: dict[int, ControllerState] = {}
@@ -47,6 +48,7 @@ class Probe:
     def _j(self, m):
         self.counts["joints"] += 1
         self.joints[stamp_ns(m.header.stamp)] = (np.array(m.position), np.array(m.velocity), np.array(m.effort))
+        self.joint_list.append((stamp_ns(m.header.stamp), np.array(m.position)))
 
     def _e(self, m):
         self.counts["efforts"] += 1

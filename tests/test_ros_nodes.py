@@ -279,6 +279,29 @@ def test_unreachable_planned_pose_holds_the_last_valid_setpoint(ros_context):
         ns.close()
 
 
+def test_reset_restarts_plan_and_controller_and_repeats_the_run(ros_context):
+    """ResetSimulation: time jumps back to 0, the planner and the controller restart on the
+    jump, and the run after the reset repeats the first one exactly (lockstep determinism)."""
+    n = 80
+    ns = NodeSet(ros_context, sim=[("start_paused", True)])
+    try:
+        _step(ns, n)
+        ns.spin_until(lambda: len(ns.probe.joint_list) >= n + 1)
+        first = list(ns.probe.joint_list)
+        r = ns.call(ResetSimulation, "/" + SERVICES["reset_simulation"], ResetSimulation.Request())
+        assert r.success, r.message
+        assert ns.sim.k == 0 and ns.sim.state.t == 0.0
+        _step(ns, n)
+        ns.spin_until(lambda: len(ns.probe.joint_list) >= 2 * (n + 1))
+        second = ns.probe.joint_list[n + 1:]
+    finally:
+        ns.close()
+    assert [s for s, _ in first] == [k * DT_NS for k in range(n + 1)]
+    assert [s for s, _ in second] == [s for s, _ in first]
+    for (_, a), (_, b) in zip(first, second):
+        np.testing.assert_array_equal(a, b)
+
+
 def test_run_time_gain_change_applies_from_the_next_step(ros_context):
     n = 60
     ns = NodeSet(ros_context, sim=[("start_paused", True)])
@@ -314,3 +337,32 @@ def test_bag_types_are_the_types_the_middleware_advertises(ros_context):
             assert str(info[0].topic_type_hash) == store.hash_rihs01(tname), tname
     finally:
         node.destroy_node()
+
+
+def test_markers_draw_the_mechanism_and_its_margin():
+    from builtin_interfaces.msg import Time
+    from visualization_msgs.msg import Marker
+
+    from pkm_sim.robot import load_robot
+    from pkm_sim.simulator_node import mechanism_markers
+
+    robot = load_robot("3prrr")
+    pose = np.array([0.05, 0.02, 0.4])
+    zeta = np.array([0.05, -0.03, 0.01])
+    theta, beta = kin.inverse_kinematics(robot, pose, zeta, (1, 1, 1))
+    q = np.zeros(12)
+    q[ZETA_IDX], q[THETA_IDX], q[BETA_IDX], q[POSE_IDX] = zeta, theta, beta, pose
+    by_ns = {m.ns: m for m in mechanism_markers(robot, q, 1.2, np.zeros(3), Time(), "world").markers}
+    # the platform triangle is at the platform points of the pose: [x, y] + h e(alpha + gamma_i + pi/2)
+    C = np.array([[p.x, p.y] for p in by_ns["platform"].points])
+    np.testing.assert_allclose(C, kin.platform_points(robot, pose), atol=1e-12)
+    A = np.array([[p.x, p.y] for p in by_ns["sliders"].points])
+    np.testing.assert_allclose(A, kin.base_points(robot, zeta), atol=1e-12)
+    assert by_ns["platform"].color.g > 0.9 and by_ns["platform"].color.r < 0.1  # far from type II: green
+    assert by_ns["disturbance_force"].action == Marker.DELETE and by_ns["disturbance_torque"].action == Marker.DELETE
+    near = {m.ns: m for m in mechanism_markers(robot, q, 0.0, np.array([1.0, 0.0, 0.2]), Time(), "w").markers}
+    assert near["platform"].color.r > 0.9 and near["platform"].color.g < 0.1  # on the singularity: red
+    arrow = near["disturbance_force"].points
+    assert near["disturbance_force"].action == Marker.ADD and arrow[1].x > arrow[0].x  # along +x
+    assert near["disturbance_torque"].action == Marker.ADD and len(near["disturbance_torque"].points) > 10
+    assert all(m.header.frame_id == "w" for m in near.values())
