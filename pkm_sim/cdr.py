@@ -15,7 +15,7 @@ relative to the start of the payload (after the header); strings as uint32 lengt
 from __future__ import annotations
 
 import struct
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -254,14 +254,80 @@ def _guarded(fn):
     return wrapper
 
 
+class _LayoutCache:
+    """Offsets of the float64 sequences of messages whose other fields repeat (fixed names).
+
+    The first message of a layout is parsed field by field; later ones whose bytes from the
+    frame_id up to the first sequence of numbers are the same (a bytes comparison) are read
+    at the cached offsets, which is what makes the hot path cheap.
+    """
+
+    def __init__(self, n_arrays: int, limit: int = 8) -> None:
+        self.n = n_arrays
+        self.limit = limit
+        self.entries: dict[tuple[int, bytes], tuple[Any, tuple[tuple[int, int], ...]]] = {}
+        self.static_end: dict[int, int] = {}  # message length -> end of the repeated part
+
+    def lookup(self, data: bytes | memoryview):
+        end = self.static_end.get(len(data))
+        if end is None:
+            return None
+        return self.entries.get((len(data), bytes(data[12:end])))
+
+    def store(self, data: bytes | memoryview, static_end: int, meta: Any, spans: tuple[tuple[int, int], ...]) -> None:
+        if len(self.entries) >= self.limit:
+            self.entries.clear()
+            self.static_end.clear()
+        self.static_end[len(data)] = static_end
+        self.entries[(len(data), bytes(data[12:static_end]))] = (meta, spans)
+
+
+_JS_LAYOUTS = _LayoutCache(3)
+_SP_LAYOUTS = _LayoutCache(6)
+
+
+def _arrays(data: bytes | memoryview, spans: tuple[tuple[int, int, int], ...]) -> list[np.ndarray] | None:
+    """The sequences at cached (count offset, data offset, length), or None if a count differs."""
+    out = []
+    for co, o, n in spans:
+        if _U32.unpack_from(data, co)[0] != n:
+            return None
+        out.append(np.frombuffer(data, dtype="<f8", count=n, offset=o) if n else np.zeros(0))
+    return out
+
+
+def _read_arrays(r: CdrReader, count: int) -> tuple[list[np.ndarray], tuple[tuple[int, int, int], ...]]:
+    """Read ``count`` float64 sequences, and their (count offset, data offset, length)."""
+    out, spans = [], []
+    for _ in range(count):
+        r._align(4)
+        co = r.o
+        a = r.f64seq()
+        out.append(a)
+        spans.append((co, r.o - 8 * a.size, a.size))
+    return out, tuple(spans)
+
+
 @_guarded
 def decode_joint_state(data: bytes | memoryview) -> tuple[int, list[str], np.ndarray, np.ndarray, np.ndarray]:
     """sensor_msgs/JointState -> (stamp ns, names, position, velocity, effort) (arrays are read-only views)."""
+    if len(data) < 12 or data[1] != 1:
+        raise CdrError("not little-endian plain CDR")
+    sec, nsec = _TIME.unpack_from(data, 4)
+    hit = _JS_LAYOUTS.lookup(data)
+    if hit is not None:
+        names, spans = hit
+        arrays = _arrays(data, spans)
+        if arrays is not None:
+            return sec * 1_000_000_000 + nsec, names, arrays[0], arrays[1], arrays[2]
     r = CdrReader(data)
-    ns = r.time_ns()
+    r.time_ns()
     r.string()
     names = r.strings()
-    return ns, names, r.f64seq(), r.f64seq(), r.f64seq()
+    (p, v, e), spans = _read_arrays(r, 3)
+    if r.o == len(data):  # cache exact layouts only (every byte accounted for)
+        _JS_LAYOUTS.store(data, spans[0][0], list(names), spans)
+    return sec * 1_000_000_000 + nsec, names, p, v, e
 
 
 def encode_pose_stamped(ns: int, frame_id: str, x: float, y: float, alpha: float) -> bytes:
@@ -292,12 +358,24 @@ def encode_actuator_setpoints(ns: int, status: int, names: Sequence[str], positi
 @_guarded
 def decode_actuator_setpoints(data: bytes | memoryview):
     """pkm_msgs/ActuatorSetpoints -> (stamp ns, status, names, position, velocity, acceleration, q, qd, qdd)."""
+    if len(data) < 12 or data[1] != 1:
+        raise CdrError("not little-endian plain CDR")
+    sec, nsec = _TIME.unpack_from(data, 4)
+    hit = _SP_LAYOUTS.lookup(data)
+    if hit is not None:
+        (status, names), spans = hit
+        arrays = _arrays(data, spans)
+        if arrays is not None:
+            return (sec * 1_000_000_000 + nsec, status, names, *arrays)
     r = CdrReader(data)
-    ns = r.time_ns()
+    r.time_ns()
     r.string()
     status = r.u8()
     names = r.strings()
-    return (ns, status, names, r.f64seq(), r.f64seq(), r.f64seq(), r.f64seq(), r.f64seq(), r.f64seq())
+    arrays, spans = _read_arrays(r, 6)
+    if r.o == len(data):
+        _SP_LAYOUTS.store(data, spans[0][0], (status, list(names)), spans)
+    return (sec * 1_000_000_000 + nsec, status, names, *arrays)
 
 
 def encode_kinematic_state(ns: int, frame_id: str, det_a: float, margin: float, measure: str, type1: float,

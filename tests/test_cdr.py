@@ -95,3 +95,24 @@ def test_bad_bytes_are_refused():
         cdr.decode_joint_state(b"\x00\x00\x00\x00" + bytes(20))  # big endian / not ours
     with pytest.raises(cdr.CdrError):
         cdr.decode_joint_state(cdr.encode_joint_state(1, ["a"], [1.0, 2.0])[:-4])
+
+
+def test_cached_layouts_still_read_every_message_right():
+    """The decoders cache the layout of repeated messages: varying stamps, values, status and
+    lengths must still decode exactly as rosidl serialized them."""
+    names = ["theta_1", "theta_2", "theta_3", "zeta_1", "zeta_2", "zeta_3"]
+    for k in range(30):
+        n_p, n_e = (6, 0) if k % 3 else (0, 6)  # same total length, different split
+        m = JointState(name=names, position=RNG.normal(size=n_p).tolist(), effort=RNG.normal(size=n_e).tolist())
+        m.header.stamp.sec, m.header.stamp.nanosec = k, 1000 * k
+        s, nm, p, v, e = cdr.decode_joint_state(serialize_message(m))
+        assert s == k * 10**9 + 1000 * k and nm == names
+        np.testing.assert_array_equal(p, np.array(m.position))
+        np.testing.assert_array_equal(e, np.array(m.effort))
+        b = cdr.encode_actuator_setpoints(k, k % 2, names, *[RNG.normal(size=6) for _ in range(3)],
+                                          *[RNG.normal(size=12 if k % 5 else 0) for _ in range(3)])
+        ref = deserialize_message(b, ActuatorSetpoints)
+        out = cdr.decode_actuator_setpoints(b)
+        assert out[0] == k and out[1] == ref.status == k % 2
+        for got, want in zip(out[3:], (ref.position, ref.velocity, ref.acceleration, ref.q, ref.qd, ref.qdd)):
+            np.testing.assert_array_equal(got, np.array(want))
