@@ -366,3 +366,13 @@ def test_markers_draw_the_mechanism_and_its_margin():
     assert near["disturbance_force"].action == Marker.ADD and arrow[1].x > arrow[0].x  # along +x
     assert near["disturbance_torque"].action == Marker.ADD and len(near["disturbance_torque"].points) > 10
     assert all(m.header.frame_id == "w" for m in near.values())
+
+
+def test_docs_list_every_parameter_topic_and_service():
+    from pkm_sim.tools import ros_doc
+
+    text = ros_doc.doc_path().read_text()
+    assert ros_doc.generated_section(text) == ros_doc.parameter_tables(), \
+        "docs/ros.md is stale: run python -m pkm_sim.tools.ros_doc --write"
+    for name in (*TOPICS.values(), *SERVICES.values()):
+        assert f"`{name}`" in text, name
