@@ -315,7 +315,16 @@ class HotNode(Node):
 
     def hot_subscription(self, msg_type: Any, topic: str, callback: Callable[[Any], None], qos: QoSProfile,
                          raw: bool = False) -> Any:
-        sub = self.create_subscription(msg_type, topic, callback, qos, raw=raw, callback_group=self._direct_group)
+        """A per-period subscription; an exception in ``callback`` is logged, never fatal (any executor)."""
+        logger = self.get_logger()
+
+        def guarded(msg: Any) -> None:
+            try:
+                callback(msg)
+            except Exception as exc:  # noqa: BLE001 - one bad message must not stop the node
+                logger.error(f"callback on {topic} failed: {type(exc).__name__}: {exc}", throttle_duration_sec=1.0)
+
+        sub = self.create_subscription(msg_type, topic, guarded, qos, raw=raw, callback_group=self._direct_group)
         self.hot_subscriptions.append(sub)
         return sub
 
