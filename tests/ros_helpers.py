@@ -1,6 +1,7 @@
 """Helpers of the ROS tests: the node set in one executor, a probe node, the ROS-free loop."""
 from __future__ import annotations
 
+import functools
 import math
 import time
 
@@ -104,8 +105,8 @@ class NodeSet:
             n.destroy_node()
 
 
-def core_run(n_steps, wrench_at=lambda k: (0.0, 0.0, 0.0), strategy="gradient", robot="3prrr", zeta0=(0, 0, 0)):
-    """The ROS-free loop in lockstep order with the nodes' default parameters: joint states per step."""
+@functools.lru_cache(maxsize=16)
+def _core_run(n_steps: int, schedule: tuple, strategy: str, robot: str, zeta0: tuple):
     pp = load_planner_params(CONFIG / "planner.yaml")
     pp.update(robot=robot, strategy=strategy)
     planner = Planner.from_params(pp)
@@ -113,10 +114,21 @@ def core_run(n_steps, wrench_at=lambda k: (0.0, 0.0, 0.0), strategy="gradient", 
     ctl = Controller(robot, cfg)
     sim = Simulator(robot, dt=DT)
     s = sim.reset([0.150, 0.0, math.radians(25.0)], zeta0, (1, 1, 1))
-    out = {0: s.q[:9].copy()}
+    q = {0: s.q.copy()}
     for k in range(n_steps):
         sp = planner.setpoint(k * DT_NS * 1e-9)
         e = ctl.step_setpoint(sp, s.actuator_position, s.actuator_velocity)
-        s = sim.step(e, wrench_at(k))
-        out[(k + 1) * DT_NS] = s.q[:9].copy()
-    return out, s
+        w = next((wr for k0, k1, wr in schedule if k0 <= k < k1), (0.0, 0.0, 0.0))
+        s = sim.step(e, w)
+        q[(k + 1) * DT_NS] = s.q.copy()
+    return q
+
+
+def core_run(n_steps: int, schedule: tuple = (), strategy: str = "gradient", robot: str = "3prrr",
+             zeta0: tuple = (0.0, 0.0, 0.0)) -> dict[int, np.ndarray]:
+    """The ROS-free loop in lockstep order with the nodes' default parameters (config/*.yaml).
+
+    ``schedule``: ((k_from, k_to, (Fx, Fy, Mz)), ...) the wrench held over periods k_from..k_to-1.
+    Returns stamp (ns) -> q (12,) after each period (cached: several tests share runs).
+    """
+    return _core_run(int(n_steps), tuple(schedule), strategy, robot, tuple(float(z) for z in zeta0))

@@ -87,9 +87,9 @@ def test_closed_loop_in_process_follows_the_plan_and_matches_the_core(ros_contex
         assert all(s % DT_NS == 0 for s in p.setpoints)
         assert sorted(p.ctl) == grid
         # the node set does not change the physics: bit-identical to the ROS-free loop
-        ref, last = core_run(n)
+        ref = core_run(n)
         for s in grid:
-            np.testing.assert_array_equal(p.joints[s][0], ref[s])
+            np.testing.assert_array_equal(p.joints[s][0], ref[s][:9])
         # the end effector follows the plan (truth: the planned path, not the loop's output)
         planner = Planner.from_params(load_planner_params(CONFIG / "planner.yaml"))
         X_plan = planner.path.evaluate(n * DT)[0]
@@ -169,14 +169,15 @@ def test_disturbance_service_changes_the_response_and_clearing_restores_it(ros_c
     finally:
         ns.close()
     # truths: the ROS-free loop without disturbance, and with it for exactly the first n1 periods
-    refd, _ = core_run(n1 + n2, wrench_at=lambda k: (0.0, 0.0, 0.5) if k < n1 else (0.0, 0.0, 0.0))
+    big = 10**9
+    refd = core_run(n1 + n2, ((0, n1, (0.0, 0.0, 0.5)),))
     for s, q in joints.items():
-        np.testing.assert_array_equal(q, refd[s])
+        np.testing.assert_array_equal(q, refd[s][:9])
     # the platform orientation alpha: with the torque on it turns away from the undisturbed
     # response; once cleared it returns towards it, where keeping the torque does not
-    alpha_free_on = core_run(n1)[1].pose[2]
-    alpha_free_end = core_run(n1 + n2)[1].pose[2]
-    alpha_kept_end = core_run(n1 + n2, wrench_at=lambda k: (0.0, 0.0, 0.5))[1].pose[2]
+    free = core_run(n1 + n2)
+    alpha_free_on, alpha_free_end = free[n1 * DT_NS][11], free[(n1 + n2) * DT_NS][11]
+    alpha_kept_end = core_run(n1 + n2, ((0, big, (0.0, 0.0, 0.5)),))[(n1 + n2) * DT_NS][11]
     dev_on = abs(alpha_dist - alpha_free_on)
     dev_end = abs(alpha_cleared - alpha_free_end)
     dev_kept = abs(alpha_kept_end - alpha_free_end)

@@ -69,9 +69,9 @@ def test_launch_records_a_complete_bag(ros_processes, tmp_path):
     assert msgs["/joint_states"][-1][0] in ((n - 1) * DT_NS, n * DT_NS)
     assert msgs["/clock"][-1][0] == n * DT_NS
     # the physics through three processes and DDS equals the ROS-free loop, bit for bit
-    ref, _ = core_run(n, wrench_at=lambda k: (0.0, 0.0, 0.2))
+    ref = core_run(n, ((0, n, (0.0, 0.0, 0.2)),))
     for (_, m), s in zip(msgs["/joint_states"], grid):
-        np.testing.assert_array_equal(np.array(m.position), ref[s])
+        np.testing.assert_array_equal(np.array(m.position), ref[s][:9])
     assert all(len(m.name) == 9 for _, m in msgs["/joint_states"])
     assert all(np.all(np.isfinite(m.effort)) for _, m in msgs["/pkm/actuator_efforts"])
     info = subprocess.run(PKM + ["bag", "info", str(bag)], capture_output=True, text=True, timeout=60)
