@@ -17,7 +17,7 @@ from pkm_sim import kinematics as K
 from pkm_sim import load_robot
 from pkm_sim.errors import ConfigError
 
-CASES = Path("/work/shared/reference/cases.json")
+CASES = Path(__file__).resolve().parents[2] / "shared" / "reference" / "cases.json"
 R3P = load_robot("3prrr")
 
 
