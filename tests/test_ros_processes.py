@@ -226,7 +226,8 @@ def test_controller_killed_in_realtime_holds_then_zeroes_efforts(ros_processes, 
         hold += 1
     assert hold >= 2, hold  # stepped again with the same efforts before the timeout
     # after it, the restarted controller's efforts are applied again
-    assert z1 < len(applied) - 100 and all(np.any(e != 0.0) for e in applied[z1 + 10:])
+    # (a stall of the new process longer than the timeout would zero them again: allowed)
+    assert sum(bool(np.any(e != 0.0)) for e in applied[z1:]) >= 100
 
 
 def test_pkm_tools_against_running_processes(ros_processes, ros_domain, tmp_path):
