@@ -1664,7 +1664,7 @@ class FastStepper:
         if type(effort) is not np.ndarray or effort.dtype is not _F64 or effort.strides != _S8:
             effort = _arg(effort)
         if type(wrench) is not np.ndarray or wrench.dtype is not _F64 or wrench.strides != _S8:
-            wrench = _arg(wrench)
+            wrench = _ZERO3 if type(wrench) is tuple and wrench == (0.0, 0.0, 0.0) else _arg(wrench)
         row = self._row
         st = step_out_kernel(self._w, effort, wrench, self._pool, row)
         if st:
@@ -1705,6 +1705,12 @@ class FastStepper:
 
 
 _STATE_CLASS: Any = None
+
+
+def _plain_state(fields: dict) -> Any:
+    from .simulator import SimState
+
+    return SimState(**fields)
 
 
 def state_class() -> type:
@@ -1777,6 +1783,12 @@ def state_class() -> type:
         def block(self) -> np.ndarray:
             """The read-only state block (pkm_sim.fast layout)."""
             return self.__dict__["_b"]
+
+        def __reduce__(self):
+            # pickled / copied as a plain SimState with the same values (the class is per stepper)
+            import dataclasses
+
+            return _plain_state, ({f.name: getattr(self, f.name) for f in dataclasses.fields(SimState)},)
 
     _STATE_CLASS = BlockSimState
     return BlockSimState

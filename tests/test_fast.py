@@ -304,6 +304,11 @@ def test_simstate_hook_matches_the_numpy_simulator(integrator, measure):
         assert not a.q.flags.writeable
     with pytest.raises(dataclasses.FrozenInstanceError):
         got[-1].q = np.zeros(12)
+    import pickle
+
+    plain = pickle.loads(pickle.dumps(got[-1]))
+    assert type(plain) is pkm_sim.SimState and plain.t == got[-1].t
+    np.testing.assert_array_equal(plain.q, got[-1].q)
     # restoring a reference SimState continues exactly as the reference does
     st.load_state(ref[3])
     sim.set_state(ref[3])
