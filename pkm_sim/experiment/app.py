@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -57,8 +58,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--disturbance-duration", type=float, default=None,
                    help="s (default: until the end of the run)")
     p.add_argument("--integrator", default=None, help="simulator integrator (default: pkm_sim's default)")
-    p.add_argument("--jobs", type=int, default=1,
-                   help="runs in parallel (default 1); with ROS each on its own ROS_DOMAIN_ID")
+    p.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1),
+                   help="runs in parallel processes (default: 2, or 1 on a single core); with ROS each run "
+                        "on its own ROS_DOMAIN_ID")
     p.add_argument("--domain-id", type=int, default=None,
                    help="ROS_DOMAIN_ID of the node sets (default 57; parallel runs use the next ones)")
     p.add_argument("--no-figures", action="store_true", help="skip figures and animation")
@@ -253,6 +255,13 @@ def run_experiment(argv: Sequence[str] | None = None) -> int:
     t0 = time.perf_counter()
     _log(f"experiment: {len(specs)} runs, {'ROS-free cores' if args.no_ros else 'ROS 2 node set in lockstep'}, "
          f"{args.duration:g} s each, output {out}/")
+    if not args.no_ros and not args.from_records:
+        try:
+            import pkm_msgs.msg  # noqa: F401
+            import rclpy  # noqa: F401
+        except ImportError as exc:
+            _log(f"error: the ROS runs need rclpy and pkm_msgs ({exc}); build the venv (make venv) or use --no-ros")
+            return 2
     if args.from_records:
         src = Path(args.from_records)
         missing = [s.name for s in specs if not (src / f"{s.name}.npz").exists()]
