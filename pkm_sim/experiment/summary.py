@@ -278,7 +278,7 @@ def _fmt(x: Any, scale: float = 1.0, digits: int = 3) -> str:
     if isinstance(x, bool):
         return "yes" if x else "no"
     v = float(x) * scale
-    if v == 0.0:
+    if abs(v) < 1e-12:  # round-off of a zero (e.g. the acceleration of a constant profile)
         return "0"
     if abs(v) >= 1000 or abs(v) < 0.01:
         return f"{v:.{digits - 1}e}"
