@@ -1517,6 +1517,19 @@ _new = object.__new__
 _S8 = (8,)
 
 
+_ZERO6 = np.zeros(6)
+
+
+def _entry_point(dispatcher: Any, *args: Any) -> Any:
+    """The compiled (cached) entry point of ``dispatcher`` for the types of ``args``."""
+    sig = tuple(numba.typeof(a) for a in args)
+    ov = dispatcher.overloads.get(sig)
+    if ov is None:
+        dispatcher.compile(sig)  # loads the on-disk cache when it is there
+        ov = dispatcher.overloads[sig]
+    return ov.entry_point
+
+
 def _arg(x: Any) -> np.ndarray:
     """A contiguous, writable float64 vector for the kernels (numba types read-only and
     strided arrays differently: they would be compiled again)."""
@@ -1589,6 +1602,8 @@ class FastStepper:
         self._cls = type("BlockSimState", (state_class(),), {"_nl": self.n_locked, "_mm": margin_measure,
                                                              "_robot": self.robot, "__module__": __name__})
         self._new_pool()
+        self._ep_step: Any = None
+        self._ep_out: Any = None
 
     # -- state
     def reset(self, q: Sequence[float], qd: Sequence[float], t: float = 0.0,
@@ -1635,10 +1650,21 @@ class FastStepper:
             effort = _arg(effort)
         if type(wrench) is not np.ndarray or wrench.dtype is not _F64 or wrench.strides != _S8:
             wrench = _arg(wrench)
-        st = step_kernel(self._w, effort, wrench)
+        st = (self._ep_step or self._entry_step())(self._w, effort, wrench)
         if st:
             self._check(st, "step", effort, wrench)
         return self._w[S0:S0 + ST_SIZE].copy()
+
+    # The compiled entry points for exactly the argument types step/step_state pass (float64
+    # C-contiguous vectors, checked above; the pool; an int): calling them directly skips
+    # numba's per-call type dispatch, about a microsecond per period here.
+    def _entry_step(self) -> Any:
+        self._ep_step = _entry_point(step_kernel, self._w, _ZERO6, _ZERO3)
+        return self._ep_step
+
+    def _entry_out(self) -> Any:
+        self._ep_out = _entry_point(step_out_kernel, self._w, _ZERO6, _ZERO3, self._pool, 0)
+        return self._ep_out
 
     # -- the Simulator hook: SimState in, SimState out
     def _state(self, block: np.ndarray) -> Any:
@@ -1666,7 +1692,7 @@ class FastStepper:
         if type(wrench) is not np.ndarray or wrench.dtype is not _F64 or wrench.strides != _S8:
             wrench = _ZERO3 if type(wrench) is tuple and wrench == (0.0, 0.0, 0.0) else _arg(wrench)
         row = self._row
-        st = step_out_kernel(self._w, effort, wrench, self._pool, row)
+        st = (self._ep_out or self._entry_out())(self._w, effort, wrench, self._pool, row)
         if st:
             self._check(st, "step", effort, wrench)
         s = _new(self._cls)
