@@ -40,12 +40,13 @@ def run_once(scenario: str, until: float, decimate: int, domain_id: int | None) 
     m = re.search(r"([0-9.]+) control periods per wall s", r.message)
     out = {"rate": float(m.group(1)) if m else float("nan"), "steps": r.steps, "finished": r.finished}
     for n, text in logs.items():
-        f = re.search(r"fast loop: (\d+) messages, ([0-9.]+) us of work per message \(([0-9.]+) us of it in the core\)", text)
+        f = re.search(r"fast loop: (\d+) messages, ([0-9.]+) us of work per message \(([0-9.]+) us CPU, "
+                      r"([0-9.]+) us CPU of it in the core\)", text)
         if f:
-            msgs, work, core = int(f.group(1)), float(f.group(2)), float(f.group(3))
+            msgs, work, cpu, core = int(f.group(1)), float(f.group(2)), float(f.group(3)), float(f.group(4))
             per_step = msgs / max(r.steps, 1)
-            out[n] = {"work_us_per_period": work * per_step, "core_us_per_period": core * per_step,
-                      "messages_per_period": per_step}
+            out[n] = {"work_us_per_period": work * per_step, "cpu_us_per_period": cpu * per_step,
+                      "core_us_per_period": core * per_step, "messages_per_period": per_step}
     return out
 
 
@@ -64,12 +65,13 @@ def main(argv=None) -> int:
           f"decimation {a.decimate}: median {statistics.median(rates):.0f} control periods per wall s "
           f"(runs: {', '.join(f'{x:.0f}' for x in rates)})")
     last = runs[-1]
-    print("| node | messages / period | work us / period | of which core us | ROS us |\n|---|---|---|---|---|")
+    print("| node | messages / period | wall us / period | CPU us / period | of which core (CPU us) | "
+          "ROS: serialization, DDS, loop (CPU us) |\n|---|---|---|---|---|---|")
     for n in ("simulator", "planner", "controller"):
         if n in last:
             d = last[n]
-            print(f"| {n} | {d['messages_per_period']:.2f} | {d['work_us_per_period']:.0f} | "
-                  f"{d['core_us_per_period']:.0f} | {d['work_us_per_period'] - d['core_us_per_period']:.0f} |")
+            print(f"| {n} | {d['messages_per_period']:.2f} | {d['work_us_per_period']:.0f} | {d['cpu_us_per_period']:.0f} | "
+                  f"{d['core_us_per_period']:.0f} | {d['cpu_us_per_period'] - d['core_us_per_period']:.0f} |")
     return 0 if all(r["finished"] for r in runs) else 1
 
 

@@ -255,7 +255,12 @@ class PlannerNode(HotNode):
             k_now = -(-c // self.dt_ns)  # first grid point at or after the clock
             if self._next_k is None or self._next_k < k_now:
                 self._next_k = k_now
-            last = k_now + self.p["lookahead_steps"]
+            ahead = self.p["lookahead_steps"]
+            # refill in chunks (when half the look-ahead is used up): the controller then wakes
+            # once for several setpoints instead of once per period
+            if self._next_k > k_now + ahead // 2:
+                return
+            last = k_now + ahead
             while self._next_k <= last:
                 if not self._publish(self._next_k):
                     break
@@ -287,10 +292,10 @@ class PlannerNode(HotNode):
     def _publish(self, k: int) -> bool:
         ns = k * self.dt_ns
         t = ns * 1e-9
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         try:
             sp = self.planner.setpoint(t)
-            self.core_time += time.perf_counter() - t0
+            self.core_time += time.thread_time() - t0
         except (UnreachablePoseError, SingularConfigurationError, ValueError, ArithmeticError) as exc:
             if not self._no_plan_reported:
                 self._no_plan_reported = True

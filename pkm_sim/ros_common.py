@@ -308,10 +308,11 @@ class HotNode(Node):
         self.fast_path = bool(fast_path)
         self.hot_subscriptions: list[Any] = []
         self._direct_group = DirectCallbackGroup() if self.fast_path else None
-        #: s of wall time spent in the ROS-free core (sim.step, planner.setpoint, controller.step)
+        #: s of CPU time (this thread) spent in the ROS-free core (sim.step, planner.setpoint, controller.step)
         self.core_time = 0.0
-        #: hot-path accounting of the fast loop: messages taken, s in their callbacks, s waiting
-        self.hot_stats = {"messages": 0, "callback_s": 0.0, "wait_s": 0.0, "loops": 0}
+        #: hot-path accounting of the fast loop: messages taken, wall and CPU s in their callbacks
+        #: (CPU time does not count the time the OS gives other processes), wall s waiting
+        self.hot_stats = {"messages": 0, "callback_s": 0.0, "callback_cpu_s": 0.0, "wait_s": 0.0, "loops": 0}
 
     def hot_subscription(self, msg_type: Any, topic: str, callback: Callable[[Any], None], qos: QoSProfile,
                          raw: bool = False) -> Any:
@@ -377,6 +378,7 @@ def _spin_fast(node: HotNode, until: Callable[[], bool] | None) -> None:
     max_wait = 50_000_000
     stats = node.hot_stats
     perf = time.perf_counter
+    cpu = time.thread_time
     try:
         while ctx.ok() and not (until and until()):
             dl = node.hot_deadline_ns()
@@ -390,6 +392,7 @@ def _spin_fast(node: HotNode, until: Callable[[], bool] | None) -> None:
             t0 = perf()
             ws.wait(timeout)
             t1 = perf()
+            c1 = cpu()
             stats["wait_s"] += t1 - t0
             stats["loops"] += 1
             if not ctx.ok():
@@ -412,6 +415,7 @@ def _spin_fast(node: HotNode, until: Callable[[], bool] | None) -> None:
             if dl is not None and time.monotonic_ns() >= dl:
                 node.on_hot_deadline()
             stats["callback_s"] += perf() - t1
+            stats["callback_cpu_s"] += cpu() - c1
     finally:
         stop.set()
         th.join(timeout=2.0)
@@ -430,8 +434,8 @@ def hot_summary(node: Any) -> str:
         return ""
     n = st["messages"]
     return (f"fast loop: {n} messages, {1e6 * st['callback_s'] / n:.1f} us of work per message "
-            f"({1e6 * getattr(node, 'core_time', 0.0) / n:.1f} us of it in the core), "
-            f"{st['wait_s']:.2f} s waiting in {st['loops']} waits")
+            f"({1e6 * st['callback_cpu_s'] / n:.1f} us CPU, {1e6 * getattr(node, 'core_time', 0.0) / n:.1f} us CPU "
+            f"of it in the core), {st['wait_s']:.2f} s waiting in {st['loops']} waits")
 
 
 def run_node_main(make_node: Callable[..., Node], args: Sequence[str] | None = None) -> int:

@@ -260,6 +260,26 @@ def mechanism_markers(robot: Any, q: np.ndarray, margin: float, wrench: np.ndarr
     return out
 
 
+# ----------------------------------------------------------------------------- 3x3 helpers
+def _a_inv_d_a_inv_t(A: list, d: list) -> tuple[float, ...] | None:
+    """M = A^-1 diag(d) A^-T for a 3x3 A (rows), as (m00, m01, m02, m11, m12, m22); None if singular."""
+    (a, b, c), (e, f, g), (h, i, j) = A
+    c00, c01, c02 = f * j - g * i, c * i - b * j, b * g - c * f  # adjugate rows
+    c10, c11, c12 = g * h - e * j, a * j - c * h, c * e - a * g
+    c20, c21, c22 = e * i - f * h, b * h - a * i, a * f - b * e
+    det = a * c00 + b * c10 + c * c20
+    if det == 0.0 or not math.isfinite(det):
+        return None
+    r = 1.0 / det
+    inv = ((c00 * r, c01 * r, c02 * r), (c10 * r, c11 * r, c12 * r), (c20 * r, c21 * r, c22 * r))
+    d0, d1, d2 = d
+
+    def m(p: int, q: int) -> float:
+        x, y = inv[p], inv[q]
+        return x[0] * d0 * y[0] + x[1] * d1 * y[1] + x[2] * d2 * y[2]
+    return m(0, 0), m(0, 1), m(0, 2), m(1, 1), m(1, 2), m(2, 2)
+
+
 # ----------------------------------------------------------------------------- the node
 class SimulatorNode(HotNode):
     """The simulator node (see the module docstring). ``fast_path``: see :func:`pkm_sim.ros_common.spin_node`."""
@@ -277,8 +297,8 @@ class SimulatorNode(HotNode):
                              margin_measure=p["margin_measure"])
         self._initial = (list(p["initial_pose"]), list(p["initial_zeta"]), [int(b) for b in p["branches"]])
         self._locked_idx = np.flatnonzero(self.robot.locked)
-        #: columns of J of the moving actuators (as kinematics.jacobian_singular_values uses)
-        self._moving_cols = np.r_[np.arange(3), 3 + np.flatnonzero(np.asarray(self.robot.prismatic_active, bool))]
+        self._gamma = [float(g) for g in self.robot.gamma]
+        self._active = [1.0 if a else 0.0 for a in self.robot.prismatic_active]  # zeta columns of J that move
         depth = p["qos_depth"]
         qos = control_qos(depth)
         self.pub_clock = self.create_publisher(Clock, TOPICS["clock"], qos)
@@ -410,17 +430,8 @@ class SimulatorNode(HotNode):
         q = s.q
         x, y, a = q[POSE_IDX]
         self.pub_pose.publish(cdr.encode_pose_stamped(ns, self._frame, float(x), float(y), float(a)))
-        theta, beta, zeta = q[THETA_IDX], q[BETA_IDX], q[ZETA_IDX]
-        # eq. 7-8 on the state just integrated (already validated): the unchecked kernel
-        A, B = kin._jacobian_matrices(self.robot, q[POSE_IDX], theta, beta)
-        try:
-            J = np.linalg.solve(A, B)
-            sv = np.linalg.svd(J[:, self._moving_cols], compute_uv=False)
-            if not np.all(np.isfinite(sv)):
-                sv = np.zeros(0)
-        except np.linalg.LinAlgError:
-            sv = np.zeros(0)
-        t1 = min(abs(math.sin(b - th)) for b, th in zip(beta.tolist(), theta.tolist()))  # type-I indicator
+        zeta = q[ZETA_IDX]
+        sv, t1 = self._singular_values_and_type1(q)
         m2 = float(s.type2_margin)
         th2, th1 = self.p["type2_threshold"], self.p["type1_threshold"]
         cls = kin.classify(m2, t1, type2_threshold=th2, type1_threshold=th1)
@@ -429,6 +440,32 @@ class SimulatorNode(HotNode):
         self.pub_kin.publish(cdr.encode_kinematic_state(
             ns, self._frame, float(s.det_A_normalized), m2, self.p["margin_measure"], t1, sv, code, float(th2),
             float(th1), float(s.constraint_residual), float(s.velocity_residual), zeta))
+
+    def _singular_values_and_type1(self, q: np.ndarray) -> tuple[np.ndarray, float]:
+        """Singular values of J = A^-1 B over the moving actuators (eq. 7-8), and the type-I indicator.
+
+        B is diagonal per chain (b_ii on theta_i, b_i,i+3 on zeta_i), so J J^T = A^-1 D A^-T with
+        D = diag(b_ii^2 + [active_i] b_i,i+3^2): a 3x3 symmetric eigenproblem instead of an SVD
+        of the 3x6 J, a few microseconds per published state.  Empty if A is singular.
+        """
+        r = self.robot
+        l2, l3, h = r.l2, r.l3, r.h
+        a = float(q[11])
+        rows, d, t1 = [], [], 1.0
+        for i, (th, b) in enumerate(zip(q[THETA_IDX].tolist(), q[BETA_IDX].tolist())):
+            g = self._gamma[i]
+            rows.append((l3 * math.cos(b), l3 * math.sin(b), l3 * h * math.sin(b - g - a - 0.5 * math.pi)))
+            sb = math.sin(b - th)
+            t1 = min(t1, abs(sb))
+            d.append((l2 * l3 * sb) ** 2 + (self._active[i] * l3 * math.cos(b - g)) ** 2)
+        m = _a_inv_d_a_inv_t(rows, d)
+        if m is None:
+            return np.zeros(0), t1
+        m00, m01, m02, m11, m12, m22 = m
+        ev = np.linalg.eigvalsh(np.array(((m00, m01, m02), (m01, m11, m12), (m02, m12, m22))))
+        if not np.all(np.isfinite(ev)):
+            return np.zeros(0), t1
+        return np.sqrt(np.maximum(ev[::-1], 0.0)), t1
 
     def _diag(self, level: int, message: str, **values: Any) -> None:
         self._status = message
@@ -445,10 +482,10 @@ class SimulatorNode(HotNode):
     def _advance(self, effort: np.ndarray) -> bool:
         """One control period under ``effort`` (held) and the wrench scheduled at the current stamp."""
         w = self.wrench_at(self.stamp)
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         try:
             self.state = self.sim.step(effort, w)
-            self.core_time += time.perf_counter() - t0
+            self.core_time += time.thread_time() - t0
         except (ConvergenceError, ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
             self._finished = True
             self._diag(2, f"simulation stopped at t = {self.stamp * 1e-9:.6f} s: {exc}")
