@@ -12,6 +12,8 @@ VENV="${PKM_VENV:-$ROOT/.venv}"
 STAMPS="$VENV/.pkm-stamps"
 STAGE="${1:-all}"
 
+# pip warns about every find-links folder of this machine's pip.conf that is missing
+quiet_pip() { "$VENV/bin/python" -m pip "$@" 2> >(grep -v "is ignored: it is neither a file nor a directory" >&2); }
 say() { printf '[setup] %s\n' "$*" >&2; }
 die() { printf '[setup] error: %s\n' "$*" >&2; exit 1; }
 
@@ -57,7 +59,7 @@ stage_deps() {
     local h; h="$(hash_of "$ROOT/requirements.txt")"
     if up_to_date deps "$h"; then return; fi
     say "installing pinned dependencies (requirements.txt)"
-    "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -r "$ROOT/requirements.txt"
+    quiet_pip install --quiet --disable-pip-version-check -r "$ROOT/requirements.txt"
     fix_cmake_paths
     rm -f "$STAMPS/msgs" "$STAMPS/project"   # everything built on the deps is stale
     mark deps "$h"
@@ -114,7 +116,7 @@ stage_project() {
     if up_to_date project "$h" && "$VENV/bin/python" -c 'import pkm_sim' 2>/dev/null; then return; fi
     say "installing redundant_pkm into the venv (editable)"
     DIST_EXTRA_CONFIG="$ROOT/scripts/venv-install.cfg" \
-        "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e "$ROOT"
+        quiet_pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e "$ROOT"
     mark project "$h"
 }
 
@@ -137,7 +139,7 @@ stage_bench() {
     local h; h="$(hash_of "$ROOT/requirements-bench.txt")"
     if up_to_date bench "$h"; then return; fi
     say "installing benchmark-only packages (requirements-bench.txt)"
-    "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -r "$ROOT/requirements-bench.txt"
+    quiet_pip install --quiet --disable-pip-version-check -r "$ROOT/requirements-bench.txt"
     mark bench "$h"
 }
 
