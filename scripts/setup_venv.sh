@@ -17,7 +17,8 @@ quiet_pip() { "$VENV/bin/python" -m pip "$@" 2> >(grep -v "is ignored: it is nei
 say() { printf '[setup] %s\n' "$*" >&2; }
 die() { printf '[setup] error: %s\n' "$*" >&2; exit 1; }
 
-hash_of() { cat "$@" 2>/dev/null | sha256sum | cut -d' ' -f1; }
+# sha256 of the files that exist among "$@" (missing ones are skipped, not fatal)
+hash_of() { local f; for f in "$@"; do if [ -f "$f" ]; then cat "$f"; fi; done | sha256sum | cut -d' ' -f1; }
 up_to_date() { [ -f "$STAMPS/$1" ] && [ "$(cat "$STAMPS/$1")" = "$2" ]; }
 mark() { mkdir -p "$STAMPS"; printf '%s' "$2" > "$STAMPS/$1"; }
 
@@ -124,7 +125,7 @@ stage_project() {
 # so that a user's first run starts at once.
 stage_warmup() {
     stage_project
-    local h; h="$(cat "$ROOT"/pkm_sim/fast*.py "$ROOT"/pkm_sim/fast/*.py "$ROOT"/requirements.txt 2>/dev/null | sha256sum | cut -d' ' -f1)"
+    local h; h="$(hash_of "$ROOT"/pkm_sim/fast*.py "$ROOT"/pkm_sim/fast/*.py "$ROOT/requirements.txt")"
     if up_to_date warmup "$h"; then return; fi
     if "$VENV/bin/python" -c 'import pkm_sim.fast' 2>/dev/null; then
         say "compiling the fast kernels (once; cached on disk)"
