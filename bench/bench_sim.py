@@ -73,6 +73,7 @@ class Row:
     deviation: float  # m
     residual: float  # m
     note: str = ""
+    best_us: float = math.nan  # us / period, best run
 
 
 def paper_feedforward(robot_name: str = "3prrr", T: float = 1e-3, duration: float = 0.45,
@@ -108,17 +109,42 @@ def deviation(robot: Any, poses: np.ndarray, ref: np.ndarray) -> float:
     return float(max(np.sqrt((d[:, :2] ** 2).sum(axis=1)).max(), robot.h * np.abs(d[:, 2]).max()))
 
 
-def _median_time(run: Callable[[], None], n_periods: int, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        run()
-        times.append((time.perf_counter() - t0) / n_periods)
-    return statistics.median(times) * 1e6
+@dataclass
+class Pending:
+    """A row whose accuracy is known and whose timing is still to be measured by :func:`measure`."""
+
+    row: Row
+    run: Callable[[], None]
+    n_periods: int
+    repeats: int
+    period: float  # s, control period of the scenario
+
+
+def _pending(row: Row, run: Callable[[], None], n_periods: int, repeats: int, period: float) -> Pending:
+    return Pending(row, run, n_periods, repeats, period)
+
+
+def measure(items: list[Pending]) -> list[Row]:
+    """Time every item, interleaved: round r runs each item whose ``repeats`` > r once, so a
+    burst of load from other processes hits all rows alike.  Median (and best) wall time per
+    control period; the real-time factor from the median."""
+    times: list[list[float]] = [[] for _ in items]
+    for r in range(max(p.repeats for p in items)):
+        for j, p in enumerate(items):
+            if r < p.repeats:
+                t0 = time.perf_counter()
+                p.run()
+                times[j].append((time.perf_counter() - t0) / p.n_periods)
+    rows = []
+    for p, t in zip(items, times):
+        us = statistics.median(t) * 1e6
+        p.row.us_per_period, p.row.best_us, p.row.rtf = us, min(t) * 1e6, p.period / (us * 1e-6)
+        rows.append(p.row)
+    return rows
 
 
 # ------------------------------------------------------------------ our methods
-def bench_fast(sc: Scenario, integrator: str, substeps: int, repeats: int = 15) -> Row:
+def bench_fast(sc: Scenario, integrator: str, substeps: int, repeats: int = 41) -> Pending:
     """The compiled stepper (FastStepper.step per period)."""
     st = fast.FastStepper(sc.robot, integrator, sc.T, substeps)
     blocks: list[np.ndarray] = []
@@ -133,12 +159,12 @@ def bench_fast(sc: Scenario, integrator: str, substeps: int, repeats: int = 15) 
     run()
     poses = np.array([sc.q0[9:12]] + [b[fast.ST_Q + 9:fast.ST_Q + 12] for b in blocks])
     res = max(b[fast.ST_RESG] for b in blocks)
-    us = _median_time(run, sc.K, repeats)
-    return Row(f"fast {integrator}", sc.T / substeps, us, sc.T / (us * 1e-6), deviation(sc.robot, poses, sc.ref_pose), res)
+    return _pending(Row(f"fast {integrator}", sc.T / substeps, math.nan, math.nan,
+                        deviation(sc.robot, poses, sc.ref_pose), res), run, sc.K, repeats, sc.T)
 
 
 def bench_simulator(sc: Scenario, integrator: str, substeps: int, repeats: int = 3, max_periods: int | None = None,
-                    label: str | None = None, **kw: Any) -> Row:
+                    label: str | None = None, **kw: Any) -> Pending:
     """The public :class:`pkm_sim.Simulator` (whatever backend it uses by default, or ``kw``)."""
     from pkm_planner.trajectory import paper_path
 
@@ -157,14 +183,14 @@ def bench_simulator(sc: Scenario, integrator: str, substeps: int, repeats: int =
     run()
     poses = np.array([sc.q0[9:12]] + [np.asarray(s.pose) for s in states])
     res = max(float(s.constraint_residual) for s in states)
-    us = _median_time(run, len(E), repeats)
     backend = getattr(sim, "backend", None)
     name = label or f"pkm_sim.Simulator {integrator}" + (f" ({backend})" if backend else "")
     note = "" if max_periods is None else f"first {len(E)} periods"
-    return Row(name, sc.T / substeps, us, sc.T / (us * 1e-6), deviation(sc.robot, poses, sc.ref_pose), res, note)
+    return _pending(Row(name, sc.T / substeps, math.nan, math.nan, deviation(sc.robot, poses, sc.ref_pose), res, note),
+                    run, len(E), repeats, sc.T)
 
 
-def bench_numpy(sc: Scenario, integrator: str, substeps: int, max_periods: int = 60, repeats: int = 3) -> Row:
+def bench_numpy(sc: Scenario, integrator: str, substeps: int, max_periods: int = 60, repeats: int = 3) -> Pending:
     """The readable numpy reference (pkm_sim.integrators), driven period by period."""
     from pkm_sim import integrators as itg
 
@@ -187,13 +213,12 @@ def bench_numpy(sc: Scenario, integrator: str, substeps: int, max_periods: int =
     run()
     res = max(float(np.abs(dy.extended_constraints(k, q)).max()) for q in out)
     poses = np.array([sc.q0[9:12]] + [q[9:12] for q in out])
-    us = _median_time(run, len(E), repeats)
-    return Row(f"numpy reference {integrator}", h, us, sc.T / (us * 1e-6), deviation(sc.robot, poses, sc.ref_pose), res,
-               f"first {len(E)} periods")
+    return _pending(Row(f"numpy reference {integrator}", h, math.nan, math.nan, deviation(sc.robot, poses, sc.ref_pose),
+                        res, f"first {len(E)} periods"), run, len(E), repeats, sc.T)
 
 
 # ------------------------------------------------------------------ MuJoCo
-def bench_mujoco(sc: Scenario, label: str, substeps: int, repeats: int = 7, **options: Any) -> Row:
+def bench_mujoco(sc: Scenario, label: str, substeps: int, repeats: int = 7, **options: Any) -> Pending:
     """MuJoCo on the same mechanism (bench/mujoco_model.py), ``substeps`` mj_step per period."""
     import mujoco
 
@@ -220,8 +245,7 @@ def bench_mujoco(sc: Scenario, label: str, substeps: int, repeats: int = 7, **op
         res = max(res, mj.loop_residual())
     run()
     dev = deviation(sc.robot, np.array([sc.q0[9:12]] + poses), sc.ref_pose)
-    us = _median_time(run, sc.K, repeats)
-    return Row(label, sc.T / substeps, us, sc.T / (us * 1e-6), dev, res)
+    return _pending(Row(label, sc.T / substeps, math.nan, math.nan, dev, res), run, sc.K, repeats, sc.T)
 
 
 # ------------------------------------------------------------------ closed loop and batch
@@ -318,7 +342,8 @@ def machine() -> dict[str, str]:
 
 def fmt_row(r: Row) -> str:
     h = f"{r.h * 1e3:g} ms"
-    return f"| {r.method} | {h} | {r.us_per_period:.2f} | {r.rtf:,.0f}x | {r.deviation:.1e} | {r.residual:.1e} | {r.note} |"
+    return (f"| {r.method} | {h} | {r.us_per_period:.2f} | {r.best_us:.2f} | {r.rtf:,.0f}x | {r.deviation:.1e} | "
+            f"{r.residual:.1e} | {r.note} |")
 
 
 def reference_self_check(sc: Scenario, substeps: int = 32) -> float:

@@ -25,8 +25,8 @@ import bench_sim as B  # noqa: E402
 import pkm_sim  # noqa: E402
 from pkm_sim import fast  # noqa: E402
 
-HEADER = ("| method | step h | us / period | real-time factor | max deviation (m) | max residual (m) | note |\n"
-          "|---|---|---|---|---|---|---|")
+HEADER = ("| method | step h | us / period (median) | best run | real-time factor (median) | max deviation (m) | max residual (m) | note |\n"
+          "|---|---|---|---|---|---|---|---|")
 
 
 def _has_mujoco() -> bool:
@@ -48,55 +48,59 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="fewer repeats and a smaller batch")
     ap.add_argument("--no-mujoco", action="store_true", help="skip the MuJoCo rows")
     args = ap.parse_args(argv)
-    rep = 5 if args.quick else 15
+    rep = 9 if args.quick else 41
     fast.warmup()
     m = B.machine()
     print(f"# pkm_sim simulation benchmark\n\n{m['date']}; {m['cpu']}, {m['cores']} cores "
           f"(load average {m['load']} at start); {m['versions']}\n")
 
     sc = B.paper_feedforward(T=1e-3)
-    rows = []
+    items = []
     backends = _simulator_backends()
     if backends:
-        rows.append(B.bench_simulator(sc, "kkt_rk4", 1, repeats=rep, label="pkm_sim.Simulator kkt_rk4 (default)"))
-        rows.append(B.bench_simulator(sc, "bdf2", 4, repeats=rep, label="pkm_sim.Simulator bdf2"))
+        items.append(B.bench_simulator(sc, "kkt_rk4", 1, repeats=rep, label="pkm_sim.Simulator kkt_rk4 (default)"))
+        items.append(B.bench_simulator(sc, "bdf2", 4, repeats=rep, label="pkm_sim.Simulator bdf2"))
     else:
-        rows.append(B.bench_simulator(sc, "kkt_rk4", 1, repeats=2, max_periods=100,
-                                      label="pkm_sim.Simulator kkt_rk4 (default, numpy: fast hook not in yet)"))
-    rows.append(B.bench_fast(sc, "kkt_rk4", 1, rep))
-    rows.append(B.bench_fast(sc, "kkt_rk4", 2, rep))
+        items.append(B.bench_simulator(sc, "kkt_rk4", 1, repeats=3, max_periods=100,
+                                       label="pkm_sim.Simulator kkt_rk4 (default, numpy: fast hook not in yet)"))
+    items.append(B.bench_fast(sc, "kkt_rk4", 1, rep))
+    items.append(B.bench_fast(sc, "kkt_rk4", 2, rep))
     for n in (4, 10, 20):
-        rows.append(B.bench_fast(sc, "bdf2", n, rep))
-    rows.append(B.bench_fast(sc, "bdf1", 20, rep))
+        items.append(B.bench_fast(sc, "bdf2", n, rep))
+    items.append(B.bench_fast(sc, "bdf1", 20, rep))
     if backends:
-        rows.append(B.bench_simulator(sc, "kkt_rk4", 1, repeats=2, max_periods=100, backend="numpy",
-                                      label="plain numpy (Simulator backend=numpy) kkt_rk4"))
-    rows.append(B.bench_numpy(sc, "kkt_rk4", 1, max_periods=100, repeats=2))
-    rows.append(B.bench_numpy(sc, "bdf2", 4, max_periods=50, repeats=2))
-    mj_rows = []
-    if not args.no_mujoco and _has_mujoco():
-        mj_rows.append(B.bench_mujoco(sc, "MuJoCo tight (RK4, stiff solref, solimp 0.9999)", B.MUJOCO_TIGHT_SUBSTEPS,
-                                      repeats=max(3, rep // 2), **B.MUJOCO_TIGHT))
+        items.append(B.bench_simulator(sc, "kkt_rk4", 1, repeats=3, max_periods=100, backend="numpy",
+                                       label="plain numpy (Simulator backend=numpy) kkt_rk4"))
+    items.append(B.bench_numpy(sc, "kkt_rk4", 1, max_periods=100, repeats=3))
+    items.append(B.bench_numpy(sc, "bdf2", 4, max_periods=50, repeats=3))
+    mujoco_ok = not args.no_mujoco and _has_mujoco()
+    if mujoco_ok:
+        items.append(B.bench_mujoco(sc, "MuJoCo tight (RK4, stiff solref, solimp 0.9999)", B.MUJOCO_TIGHT_SUBSTEPS,
+                                    repeats=max(5, rep // 3), **B.MUJOCO_TIGHT))
+    # at MuJoCo's defaults: 2 ms steps, so the efforts are held 2 ms (and the reference too)
+    items2 = []
+    if mujoco_ok:
+        sc2 = B.paper_feedforward(T=2e-3, ref_substeps=64)
+        items2 = [B.bench_fast(sc2, "kkt_rk4", 1, rep),
+                  B.bench_mujoco(sc2, "MuJoCo defaults (Euler, 2 ms, default solref/solimp)", 1, repeats=rep)]
+    rows_all = B.measure(items + items2)  # interleaved rounds: the load of other processes hits every row alike
+    rows, r2 = rows_all[:len(items)], rows_all[len(items):]
     print("## Feed-forward of the paper path, efforts held 1 ms (3PRRR, zeta = (0.10, -0.05, 0.02) m, 0.45 s)\n")
     print(f"Reference: fast kkt_rk4 with 32 sub-steps per period. Its deviation from 64 sub-steps: "
           f"{B.reference_self_check(sc):.1e} m; from scipy's DOP853 (rtol 1e-12) on the numpy model: "
           f"{B.reference_vs_dop853(sc, periods=sc.K):.1e} m.\n")
     print(HEADER)
-    for r in rows + mj_rows:
+    for r in rows:
         print(B.fmt_row(r))
-    # at MuJoCo's defaults: 2 ms steps, so the efforts are held 2 ms (and the reference too)
-    if not args.no_mujoco and _has_mujoco():
-        sc2 = B.paper_feedforward(T=2e-3, ref_substeps=64)
-        r2 = [B.bench_fast(sc2, "kkt_rk4", 1, rep),
-              B.bench_mujoco(sc2, "MuJoCo defaults (Euler, 2 ms, default solref/solimp)", 1, repeats=rep)]
+    if mujoco_ok:
         print("\n## At MuJoCo's defaults: the same path, efforts held 2 ms (one 2 ms step per period)\n")
         print(HEADER.replace("us / period", "us / 2 ms period"))
         for r in r2:
             print(B.fmt_row(r))
-        tight, ours = mj_rows[0], (rows[0] if backends else rows[1])
-        print(f"\nMatched accuracy (<= 1e-6 m): ours {ours.us_per_period:.2f} us vs MuJoCo tight "
-              f"{tight.us_per_period:.1f} us per 1 ms period: {tight.us_per_period / ours.us_per_period:.0f}x faster "
-              f"(deviation {ours.deviation:.1e} m vs {tight.deviation:.1e} m).")
+        tight, ours = rows[-1], (rows[0] if backends else rows[1])
+        print(f"\nMatched accuracy (<= 1e-6 m): {ours.method} {ours.us_per_period:.2f} us vs MuJoCo tight "
+              f"{tight.us_per_period:.1f} us per 1 ms period (medians): {tight.us_per_period / ours.us_per_period:.0f}x "
+              f"faster (deviation {ours.deviation:.1e} m vs {tight.deviation:.1e} m).")
         print(f"MuJoCo defaults: ours {r2[0].us_per_period:.2f} us vs {r2[1].us_per_period:.1f} us per 2 ms period "
               f"({r2[1].us_per_period / r2[0].us_per_period:.1f}x faster), deviation {r2[0].deviation:.1e} m vs "
               f"{r2[1].deviation:.1e} m ({r2[1].deviation / max(r2[0].deviation, 1e-300):.0e}x more accurate).")
