@@ -120,7 +120,7 @@ class ControllerNode(HotNode):
         self.controller = Controller(self.robot, cfg)
         depth = p["qos_depth"]
         self.pub_efforts = self.create_publisher(JointState, TOPICS["efforts"], control_qos(depth))
-        self.pub_state = self.create_publisher(ControllerState, TOPICS["controller_state"], control_qos(depth))
+        self.pub_state = self.optional_publisher(ControllerState, TOPICS["controller_state"], control_qos(depth))
         from diagnostic_msgs.msg import DiagnosticArray
 
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPICS["diagnostics"], status_qos())
@@ -241,9 +241,9 @@ class ControllerNode(HotNode):
         try:
             if ctl.config.feedforward and q is None:
                 raise ValueError("the setpoint carries no q, qd, qdd: feed-forward needs them")
-            t0 = time.perf_counter()
+            t0 = time.thread_time()
             out = ctl.step(xs, vs, xm, vm, q, qd, qdd)
-            self.core_time += time.perf_counter() - t0
+            self.core_time += time.thread_time() - t0
         except ValueError as exc:
             self.get_logger().error(f"no effort for t = {s * 1e-9:.6f} s: {exc}", throttle_duration_sec=2.0)
             return
@@ -256,7 +256,7 @@ class ControllerNode(HotNode):
         cs = None
         self.steps += 1
         dec = self.p["state_decimation"]
-        if dec == 1 or self.steps % dec == 0:
+        if (dec == 1 or self.steps % dec == 0) and self.listened(self.pub_state):
             dg = ctl.diagnostics
             cs = cdr.encode_controller_state(
                 s, sp_ns, status, ACTUATOR_NAMES,

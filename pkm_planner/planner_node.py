@@ -217,7 +217,7 @@ class PlannerNode(HotNode):
         self.planner = Planner.from_params(_core_params(p))
         depth = max(p["qos_depth"], p["lookahead_steps"] + 10)
         self.pub_sp = self.create_publisher(ActuatorSetpoints, TOPICS["setpoints"], control_qos(depth))
-        self.pub_pose = self.create_publisher(PoseStamped, TOPICS["planned_pose"], control_qos(depth))
+        self.pub_pose = self.optional_publisher(PoseStamped, TOPICS["planned_pose"], control_qos(depth))
         from diagnostic_msgs.msg import DiagnosticArray
 
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPICS["diagnostics"], status_qos())
@@ -287,7 +287,8 @@ class PlannerNode(HotNode):
             if k >= k0:
                 sp, pose = self._cache[k]
                 self.pub_sp.publish(sp)
-                self.pub_pose.publish(pose)
+                if pose:
+                    self.pub_pose.publish(pose)
 
     def _publish(self, k: int) -> bool:
         ns = k * self.dt_ns
@@ -310,10 +311,12 @@ class PlannerNode(HotNode):
         m = cdr.encode_actuator_setpoints(
             ns, ActuatorSetpoints.STATUS_OK if sp.valid else ActuatorSetpoints.STATUS_HOLDING, ACTUATOR_NAMES,
             sp.position, sp.velocity, sp.acceleration, sp.q, sp.qd, sp.qdd)
-        x, y, a = sp.pose
-        pm = cdr.encode_pose_stamped(ns, self.p["frame_id"], float(x), float(y), float(a))
         self.pub_sp.publish(m)
-        self.pub_pose.publish(pm)
+        pm = b""
+        if self.listened(self.pub_pose):
+            x, y, a = sp.pose
+            pm = cdr.encode_pose_stamped(ns, self.p["frame_id"], float(x), float(y), float(a))
+            self.pub_pose.publish(pm)
         self._cache[k] = (m, pm)
         self.published += 1
         return True

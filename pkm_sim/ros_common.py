@@ -329,6 +329,28 @@ class HotNode(Node):
         self.hot_subscriptions.append(sub)
         return sub
 
+    def optional_publisher(self, msg_type: Any, topic: str, qos: QoSProfile) -> Any:
+        """A publisher whose messages are built only while someone subscribes (see :meth:`listened`).
+
+        Diagnostic streams (pose, kinematic state, controller state, markers) cost more to build
+        than to send; nobody listening, they are skipped.  A new subscriber is seen within
+        ``0.05`` s (a timer refreshes the matched-subscription counts).
+        """
+        pub = self.create_publisher(msg_type, topic, qos)
+        if not hasattr(self, "_optional"):
+            self._optional: dict[Any, bool] = {}
+            self.create_timer(0.05, self.refresh_listeners)
+        self._optional[pub] = False
+        return pub
+
+    def refresh_listeners(self) -> None:
+        for pub in self._optional:
+            self._optional[pub] = pub.get_subscription_count() > 0
+
+    def listened(self, pub: Any) -> bool:
+        """True if ``pub`` (an optional publisher) had a subscriber at the last refresh."""
+        return self._optional[pub]
+
     def hot_deadline_ns(self) -> int | None:
         """Monotonic time (ns) at which :meth:`on_hot_deadline` must run next, or None."""
         return None

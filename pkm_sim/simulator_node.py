@@ -303,10 +303,10 @@ class SimulatorNode(HotNode):
         qos = control_qos(depth)
         self.pub_clock = self.create_publisher(Clock, TOPICS["clock"], qos)
         self.pub_joints = self.create_publisher(JointState, TOPICS["joint_states"], qos)
-        self.pub_pose = self.create_publisher(PoseStamped, TOPICS["pose"], qos)
-        self.pub_kin = self.create_publisher(KinematicState, TOPICS["kinematic_state"], qos)
+        self.pub_pose = self.optional_publisher(PoseStamped, TOPICS["pose"], qos)
+        self.pub_kin = self.optional_publisher(KinematicState, TOPICS["kinematic_state"], qos)
         self.pub_wrench = self.create_publisher(WrenchStamped, TOPICS["disturbance"], qos)
-        self.pub_markers = self.create_publisher(MarkerArray, TOPICS["markers"], control_qos(10))
+        self.pub_markers = self.optional_publisher(MarkerArray, TOPICS["markers"], control_qos(10))
         self.pub_diag = self.create_publisher(
             __import__("diagnostic_msgs.msg", fromlist=["DiagnosticArray"]).DiagnosticArray,
             TOPICS["diagnostics"], status_qos())
@@ -408,7 +408,7 @@ class SimulatorNode(HotNode):
         self.pub_joints.publish(cdr.encode_joint_state(ns, JOINT_NAMES, s.q[:9], s.qd[:9], eff))  # critical path first
         self.pub_clock.publish(cdr.encode_clock(ns))
         if self.k % self.p["state_decimation"] == 0:
-            self._publish_pose_and_kinematics(ns)
+            self._publish_pose_and_kinematics(ns)  # (each only while someone listens)
         w = self.wrench_at(ns) if self._disturbances else np.zeros(3)
         if self._published_wrench is None or not np.array_equal(w, self._published_wrench):
             ws = WrenchStamped()
@@ -418,7 +418,7 @@ class SimulatorNode(HotNode):
             self.pub_wrench.publish(ws)
             self._published_wrench = w
         rate = self.p["marker_rate"]
-        if rate > 0.0 and ns >= self._next_marker_ns:
+        if rate > 0.0 and ns >= self._next_marker_ns and self.listened(self.pub_markers):
             self._next_marker_ns = ns + int(round(1e9 / rate))
             set_stamp(self._stamp_msg, ns)
             self.pub_markers.publish(mechanism_markers(self.robot, s.q, s.type2_margin, w, self._stamp_msg,
@@ -428,8 +428,11 @@ class SimulatorNode(HotNode):
     def _publish_pose_and_kinematics(self, ns: int) -> None:
         s = self.state
         q = s.q
-        x, y, a = q[POSE_IDX]
-        self.pub_pose.publish(cdr.encode_pose_stamped(ns, self._frame, float(x), float(y), float(a)))
+        if self.listened(self.pub_pose):
+            x, y, a = q[POSE_IDX]
+            self.pub_pose.publish(cdr.encode_pose_stamped(ns, self._frame, float(x), float(y), float(a)))
+        if not self.listened(self.pub_kin):
+            return
         zeta = q[ZETA_IDX]
         sv, t1 = self._singular_values_and_type1(q)
         m2 = float(s.type2_margin)
@@ -581,6 +584,7 @@ class SimulatorNode(HotNode):
         return f"{ns}/{name}"
 
     def _start(self) -> None:
+        self.refresh_listeners()
         self._started = True
         self._publish_state()
         self._last_effort_wall = time.monotonic()

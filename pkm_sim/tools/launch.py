@@ -246,7 +246,7 @@ def launch(
                 t0 = time.monotonic()
                 while not stop.is_set():
                     m = recorder.matched()
-                    if all(v >= 1 for k, v in m.items() if not k.endswith(("markers", "diagnostics", "disturbance"))):
+                    if all(v >= 1 for v in m.values()):  # every publisher exists from its node's start
                         break
                     if time.monotonic() - t0 > 60.0:
                         raise RuntimeError(f"recorder: publishers not found within 60 s: {m}")
