@@ -20,7 +20,7 @@ simulator:
     frame_id: world              # frame of the base
     effort_timeout: 0.5          # s (wall): lockstep warns and re-publishes; realtime applies zero efforts
     lockstep_timeout_action: wait   # wait | hold (step once with the last efforts)
-    wait_for_subscribers: true   # lockstep: first state only once controller and planner are connected
+    wait_for_subscribers: true   # first state (and the clock) only once controller and planner are connected
     start_paused: false          # start paused (pkm/set_simulation_state to play)
     end_time: 0.0                # s of sim time at which to stop (0 = never)
     qos_depth: 100               # keep-last depth of the published topics

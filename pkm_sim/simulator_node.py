@@ -91,8 +91,8 @@ SIMULATOR_PARAMETERS: tuple[ParamSpec, ...] = (
               "applies zero efforts (realtime)", lo=1e-3, hi=3600.0, dynamic=True),
     ParamSpec("lockstep_timeout_action", "wait", "lockstep, after effort_timeout: wait (re-publish the state "
               "and keep waiting) or hold (step once with the last efforts)", choices=("wait", "hold"), dynamic=True),
-    ParamSpec("wait_for_subscribers", True, "lockstep: publish the first state only once a controller and a "
-              "planner are connected (no message lost at start-up)"),
+    ParamSpec("wait_for_subscribers", True, "publish the first state (and start the clock) only once a controller "
+              "and a planner are connected: no message lost at start-up"),
     ParamSpec("start_paused", False, "start paused (resume with pkm/set_simulation_state)"),
     ParamSpec("end_time", 0.0, "s of sim time at which the simulation stops (0 = never)", lo=0.0, hi=1e9, dynamic=True),
     ParamSpec("qos_depth", 100, "keep-last depth of the published topics (a recorder may lag this many messages)",
@@ -597,10 +597,12 @@ class SimulatorNode(HotNode):
             now = time.monotonic()
             if not self._started:
                 if not (self._playing or self._steps_left > 0):
+                    self._status = "paused before the first state"
                     return
-                if self.mode == "lockstep" and self.p["wait_for_subscribers"]:
+                if self.p["wait_for_subscribers"]:
                     if not self._loop_ready():
                         self._ready_since = None
+                        self._status = "waiting for a controller and a planner to connect"
                         return
                     if self._ready_since is None:
                         self._ready_since = now
