@@ -75,9 +75,9 @@ if not numba.config.CACHE_DIR:  # numba was imported before us: use the same fol
 from .errors import ConvergenceError  # noqa: E402
 
 __all__ = [
-    "FAST_INTEGRATORS", "FastStepper", "make_stepper", "warmup", "cache_dir",
+    "FAST_INTEGRATORS", "FastStepper", "make_stepper", "state_views", "state_class", "warmup", "cache_dir",
     "model_terms", "mass_matrix", "bias_forces", "constraints", "constraint_jacobian", "constraint_bias",
-    "accelerations", "BatchResult", "run_batch",
+    "accelerations", "BatchResult", "run_batch", "pack_params", "step_kernel", "load_kernel",
 ]
 
 #: Integrators with a compiled step (the names of :data:`pkm_sim.INTEGRATORS`).
