@@ -41,7 +41,6 @@ from dataclasses import dataclass
 from typing import NamedTuple, Sequence
 
 import numpy as np
-from scipy.optimize import brentq
 
 from .errors import ConvergenceError, SingularConfigurationError, UnreachablePoseError
 from .robot import RobotDescription
@@ -359,6 +358,8 @@ def assembly_modes(
     (modes exactly on a type-II singularity) may be missed.  Returns shape
     (0, 3) if the actuators admit no assembly; rows sorted by alpha.
     """
+    from scipy.optimize import brentq  # imported here: scipy.optimize costs ~0.5 s at start-up
+
     th = _vector(theta, "theta")
     z = _zeta(robot, zeta, check_stroke)
     if int(n_alpha) < 16:

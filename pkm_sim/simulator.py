@@ -116,7 +116,10 @@ class Simulator:
     step stays constant); ``margin_measure`` ``"det"`` or ``"sigma"`` for
     :attr:`SimState.type2_margin` (see :func:`pkm_sim.kinematics.type2_margin`);
     ``integrator_options`` go to the integrator (e.g. ``ftol``, ``xtol``,
-    ``max_iterations`` for BDF, ``projection_tol`` for kkt_rk4).
+    ``max_iterations`` for BDF, ``projection_tol`` for kkt_rk4).  ``backend``
+    ``"fast"`` (default) steps held efforts with the compiled kernels of
+    :mod:`pkm_sim.fast`; ``"numpy"`` with the readable reference of
+    :mod:`pkm_sim.integrators` (callable efforts always run on the reference).
 
     The simulator must be :meth:`reset` before the first :meth:`step`.
     """
@@ -129,6 +132,7 @@ class Simulator:
         *,
         substeps: int = 1,
         margin_measure: str = "det",
+        backend: str = "fast",
         **integrator_options,
     ):
         self.robot = load_robot(robot) if not isinstance(robot, RobotDescription) else robot
@@ -148,6 +152,16 @@ class Simulator:
         self._k = dy.model_constants(self.robot)
         self._integrator = make_integrator(integrator, self._k, **integrator_options)
         self._state: SimState | None = None
+        if backend not in ("fast", "numpy"):
+            raise ValueError(f"backend: expected 'fast' (compiled, pkm_sim.fast) or 'numpy' (the readable reference), "
+                             f"got {backend!r}")
+        self.backend = backend
+        self._fast = None
+        if backend == "fast":  # the same method compiled (pkm_sim.fast), tested against this reference
+            from . import fast
+
+            self._fast = fast.make_stepper(self.robot, integrator, self.dt, self.substeps,
+                                           margin_measure=margin_measure, **integrator_options)
 
     # ------------------------------------------------------------------ state
     @property
@@ -168,6 +182,8 @@ class Simulator:
             raise TypeError(f"state: expected a SimState, got {type(state).__name__}")
         if state.lam.shape != (6 + self._k.lock.shape[0],):
             raise ValueError(f"state: its multipliers have shape {state.lam.shape}, not those of robot {self.robot.name!r}")
+        if self._fast is not None:
+            self._fast.load_state(state)
         self._state = state
         return state
 
@@ -195,6 +211,9 @@ class Simulator:
         if not math.isfinite(t):
             raise ValueError(f"t: expected a finite start time (s), got {t!r}")
         q, qd, _ = dy.complete_state(self._k, pose, pose_rate, (0.0, 0.0, 0.0), zeta, zr, (0.0, 0.0, 0.0), branches)
+        if self._fast is not None:
+            self._state = self._fast.reset_state(q, qd, float(t))
+            return self._state
         zero_effort = np.zeros(6)
         s = self._integrator.initial_state(q, qd, dy.generalized_force(self._k, zero_effort), self.h)
         self._state = self._make_state(float(t), s, zero_effort, np.zeros(3))
@@ -209,9 +228,14 @@ class Simulator:
         Raises ValueError for bad input and ConvergenceError if the step fails
         (the state is then unchanged).
         """
+        held = not (callable(effort) or callable(wrench))
+        if self._fast is not None and held:
+            if self._state is None:
+                raise RuntimeError("Simulator: call reset(pose, zeta, branches) before using the state")
+            self._state = self._fast.step_state(effort, wrench)
+            return self._state
         s0 = self.state
         k = self._k
-        held = not (callable(effort) or callable(wrench))
         if not held:
             eff_fn = effort if callable(effort) else (lambda _t, e=dy._vec("effort", effort, 6): e)
             wr_fn = wrench if callable(wrench) else (lambda _t, w=dy._vec("wrench", wrench, 3): w)
@@ -249,6 +273,8 @@ class Simulator:
         y = IntegratorState(q=y.q, qd=y.qd, qdd=y.qdd, lam=y.lam, newton_iterations=iterations, memory=y.memory,
                             f_last=y.f_last)
         self._state = self._make_state(t_end, y, applied_e, applied_w)
+        if self._fast is not None:  # a callable effort/wrench ran on the reference: continue from its state
+            self._fast.load_state(self._state)
         return self._state
 
     def run(self, n_steps: int, effort: ArrayOrFunction, wrench: ArrayOrFunction = (0.0, 0.0, 0.0)) -> list[SimState]:
