@@ -6,6 +6,7 @@ simulator:
     robot: 3prrr                 # robot description name (config/robots/<name>.yaml) or path
     integrator: kkt_rk4          # kkt_rk4 | bdf2 | bdf1 (pkm_sim.INTEGRATORS)
     substeps: 1                  # integrator steps per control period
+    backend: fast                # fast (compiled, pkm_sim.fast) | numpy (the readable reference)
     control_period: 0.0002       # s, one simulator step = one PID period (Table 3 gains need <= 0.5 ms)
     mode: lockstep               # lockstep (deterministic, waits for the efforts) | realtime (wall clock)
     realtime_factor: 1.0         # realtime: sim seconds per wall second

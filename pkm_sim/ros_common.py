@@ -482,6 +482,10 @@ def run_node_main(make_node: Callable[..., Node], args: Sequence[str] | None = N
         print(f"[ERROR] {exc}", file=sys.stderr, flush=True)
         code = 2
     finally:
+        import signal
+
+        if threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not break the clean-up
         if node is not None:
             line = hot_summary(node)
             if line:

@@ -67,6 +67,8 @@ SIMULATOR_PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("robot", "3prrr", "robot description: a bundled name (config/robots/<name>.yaml) or a YAML path"),
     ParamSpec("integrator", INTEGRATORS[0], "integrator of the DAE (pkm_sim.INTEGRATORS)", choices=tuple(INTEGRATORS)),
     ParamSpec("substeps", 1, "integrator steps per control period (1)", lo=1, hi=10000),
+    ParamSpec("backend", "fast", "fast: the compiled kernels of pkm_sim.fast; numpy: the readable reference "
+              "(pkm_sim.Simulator backend)", choices=("fast", "numpy")),
     ParamSpec("control_period", 0.0002, "s, control period = one simulator step (default 0.2 ms: the Table 3 "
               "gains are unstable sampled at 1 kHz); a whole number of ns", lo=1e-6, hi=0.1),
     ParamSpec("mode", "lockstep", "lockstep: step when the efforts answering the current state arrive "
@@ -294,7 +296,7 @@ class SimulatorNode(HotNode):
         self.dt_ns = period_ns("control_period", p["control_period"])
         self.mode = p["mode"]
         self.sim = Simulator(self.robot, dt=self.dt_ns * 1e-9, integrator=p["integrator"], substeps=p["substeps"],
-                             margin_measure=p["margin_measure"])
+                             margin_measure=p["margin_measure"], backend=p["backend"])
         self._initial = (list(p["initial_pose"]), list(p["initial_zeta"]), [int(b) for b in p["branches"]])
         self._locked_idx = np.flatnonzero(self.robot.locked)
         self._gamma = [float(g) for g in self.robot.gamma]
@@ -345,6 +347,8 @@ class SimulatorNode(HotNode):
         self._clamp_warned = False
         self._rt_next: int | None = None
         self._rt_overruns = 0
+        self._rt_late = np.zeros(1 << 16, dtype=np.int64)  # realtime (fast path): lateness of recent periods, ns
+        self._rt_count = 0
         self.steps_taken = 0  # since start (for tools and tests)
         self._first_step_wall: float | None = None
         self._reset_core(*self._initial)
@@ -508,7 +512,8 @@ class SimulatorNode(HotNode):
         if self._finished:
             wall = time.monotonic() - self._first_step_wall if self._first_step_wall else 0.0
             rate = f"; {self.k / wall:.0f} control periods per wall s" if wall > 0 else ""
-            self._diag(0, f"end_time reached: stopped at t = {self.stamp * 1e-9:.6f} s after {self.k} steps{rate}")
+            self._diag(0, f"end_time reached: stopped at t = {self.stamp * 1e-9:.6f} s after {self.k} steps{rate}"
+                          + self.jitter_summary())
         return True
 
     def _parse_efforts(self, names: list[str], e: np.ndarray) -> np.ndarray | None:
@@ -645,6 +650,10 @@ class SimulatorNode(HotNode):
     def on_hot_deadline(self) -> None:
         period = int(self._wall_period() * 1e9)
         now = time.monotonic_ns()
+        late = now - self._rt_next  # ns after the scheduled start of this period (the jitter)
+        n = self._rt_count % self._rt_late.size
+        self._rt_late[n] = late
+        self._rt_count += 1
         self._rt_next += period
         if now - self._rt_next > 10 * period:  # far behind (e.g. paused by the OS): do not burst
             self._rt_overruns += 1
@@ -652,6 +661,15 @@ class SimulatorNode(HotNode):
         self._realtime_step()
 
     # ------------------------------------------------------------------ services
+    def jitter_summary(self) -> str:
+        """Realtime mode on the fast path: how late the periods started (median, p99, max) and overruns."""
+        n = min(self._rt_count, self._rt_late.size)
+        if self.mode != "realtime" or n == 0:
+            return ""
+        late = np.sort(self._rt_late[:n]) * 1e-6
+        return (f"; period start lateness over the last {n} periods: median {late[n // 2]:.3f} ms, "
+                f"p99 {late[min(n - 1, int(0.99 * n))]:.3f} ms, max {late[-1]:.3f} ms; {self._rt_overruns} overruns")
+
     def _srv_inject(self, req: InjectDisturbance.Request, res: InjectDisturbance.Response):
         with self._lock:
             why = validate_disturbance(req.wrench, req.start_time, req.duration, req.ramp,

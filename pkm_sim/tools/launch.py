@@ -124,12 +124,23 @@ class NodeProcesses:
     def alive(self) -> dict[str, bool]:
         return {n: p.poll() is None for n, p in self.procs.items()}
 
-    def stop(self, name: str, timeout: float = 5.0) -> int | None:
-        """SIGINT (the nodes shut down cleanly), then SIGTERM, then SIGKILL."""
+    def stop(self, name: str, timeout: float = 5.0, interrupted: bool = False) -> int | None:
+        """SIGINT once (the nodes shut down cleanly), then SIGTERM, then SIGKILL.
+
+        ``interrupted``: SIGINT was sent already (a second one could hit the node's clean-up).
+        """
         p = self.procs.get(name)
         if p is None:
             return None
-        for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0)):
+        steps = ((signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0))
+        if not interrupted:
+            steps = ((signal.SIGINT, timeout),) + steps
+        else:
+            try:
+                p.wait(timeout)
+            except subprocess.TimeoutExpired:
+                pass
+        for sig, wait in steps:
             if p.poll() is not None:
                 break
             try:
@@ -143,13 +154,15 @@ class NodeProcesses:
         return p.poll()
 
     def stop_all(self, timeout: float = 5.0) -> dict[str, int | None]:
-        for p in self.procs.values():  # signal every node first, then wait for each
+        sent = set()
+        for n, p in self.procs.items():  # signal every node first, then wait for each
             if p.poll() is None:
                 try:
                     os.killpg(p.pid, signal.SIGINT)
+                    sent.add(n)
                 except ProcessLookupError:
                     pass
-        codes = {n: self.stop(n, timeout) for n in list(self.procs)}
+        codes = {n: self.stop(n, timeout, interrupted=n in sent) for n in list(self.procs)}
         for f in self._logs:
             f.close()
         self._logs = []
