@@ -26,7 +26,7 @@ demo: venv
 
 bench: venv
 	@scripts/setup_venv.sh bench
-	$(PY) bench/run_all.py
+	$(PY) bench/run_all.py --readme README.md
 
 colcon: venv
 	@scripts/colcon_build.sh .build/colcon
