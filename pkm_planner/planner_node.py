@@ -47,7 +47,7 @@ from pkm_sim.ros_common import (TOPICS, HotNode, ParamSpec, check_parameter, con
                                 diagnostic_array, log_at, parameters_result, period_ns, run_node_main, status_qos)
 
 from .redundancy import GradientFlow, strategy_names
-from .setpoints import Planner
+from .setpoints import GridSetpoints, Planner
 from .trajectory import paper_path
 
 __all__ = ["PlannerNode", "planner_parameters", "main", "unreachable_reason"]
@@ -215,6 +215,7 @@ class PlannerNode(HotNode):
         self.p = p
         self.dt_ns = period_ns("control_period", p["control_period"])
         self.planner = Planner.from_params(_core_params(p))
+        self.grid = GridSetpoints(self.planner, self.dt_ns)
         depth = max(p["qos_depth"], p["lookahead_steps"] + 10)
         self.pub_sp = self.create_publisher(ActuatorSetpoints, TOPICS["setpoints"], control_qos(depth))
         self.pub_pose = self.optional_publisher(PoseStamped, TOPICS["planned_pose"], control_qos(depth))
@@ -257,10 +258,11 @@ class PlannerNode(HotNode):
                 self._next_k = k_now
             ahead = self.p["lookahead_steps"]
             # refill in chunks (when half the look-ahead is used up): the controller then wakes
-            # once for several setpoints instead of once per period
+            # once for several setpoints instead of once per period; whole grid chunks of the
+            # batched planner (GridSetpoints), as the ROS-free loop computes them
             if self._next_k > k_now + ahead // 2:
                 return
-            last = k_now + ahead
+            last = self.grid.chunk_end(k_now + ahead)
             while self._next_k <= last:
                 if not self._publish(self._next_k):
                     break
@@ -272,10 +274,12 @@ class PlannerNode(HotNode):
     def _restart(self, c: int) -> None:
         if self._pending is not None:
             self.planner = self._pending
+            self.grid = GridSetpoints(self.planner, self.dt_ns)
             self._pending = None
             self.get_logger().info(f"new plan in effect: strategy {self.planner.strategy_name}, path "
                                    f"{self.planner.path.poses.tolist()}")
         self.planner.reset()
+        self.grid.clear()
         self._cache.clear()
         self._next_k = None
         self._holding = False
@@ -295,7 +299,7 @@ class PlannerNode(HotNode):
         t = ns * 1e-9
         t0 = time.thread_time()
         try:
-            sp = self.planner.setpoint(t)
+            sp = self.grid.get(k)
             self.core_time += time.thread_time() - t0
         except (UnreachablePoseError, SingularConfigurationError, ValueError, ArithmeticError) as exc:
             if not self._no_plan_reported:

@@ -17,12 +17,18 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from pkm_sim.errors import ConfigError, SingularConfigurationError, UnreachablePoseError
-from pkm_sim.robot import ACTUATOR_IDX, RobotDescription, load_robot
+from pkm_sim.robot import ACTUATOR_IDX, BETA_IDX, POSE_IDX, THETA_IDX, ZETA_IDX, RobotDescription, load_robot
 
 from .redundancy import RedundancyStrategy, make_strategy, strategy_names
 from .trajectory import PosePath, paper_path
 
-__all__ = ["Setpoint", "actuator_setpoints", "Planner", "load_planner_params", "UnreachablePoseError"]
+__all__ = ["Setpoint", "actuator_setpoints", "complete_states", "Planner", "GridSetpoints", "GRID_CHUNK",
+           "load_planner_params", "UnreachablePoseError"]
+
+#: grid points per batch of :meth:`Planner.setpoints` on the control grid (:class:`GridSetpoints`): the
+#: planner node and the ROS-free loop both compute the grid in these aligned chunks, so they get
+#: the same floats whatever the look-ahead or the order in which clocks arrive.
+GRID_CHUNK = 16
 
 
 @dataclass(frozen=True)
@@ -70,6 +76,63 @@ def actuator_setpoints(
 
     q, qd, qdd = complete_state(robot, X, Xd, Xdd, zeta, zeta_d, zeta_dd, branches)
     return q[ACTUATOR_IDX], qd[ACTUATOR_IDX], qdd[ACTUATOR_IDX], q, qd, qdd
+
+
+def complete_states(
+    robot: RobotDescription,
+    X: np.ndarray, Xd: np.ndarray, Xdd: np.ndarray,
+    Z: np.ndarray, Zd: np.ndarray, Zdd: np.ndarray,
+    branches: Sequence[int],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Batched :func:`pkm_sim.dynamics.complete_state` over N times: (q, qd, qdd) (N, 12) and ok (N,).
+
+    X, Xd, Xdd: (N, 3) poses (m, m, rad) and rates; Z, Zd, Zdd: (N, 3) slider positions (m) and
+    rates.  Positions by eq. 4-5 (branch signs ``branches``), rates from G qd = 0 and
+    accelerations from G qdd = -Gdot qd (eq. 7-8 and their derivative), per chain a 2x2 system
+    solved by Cramer's rule.  ``ok[n]`` is False where a chain cannot reach the pose (D < 0) or
+    is at a type-I singularity; those rows hold finite placeholders.  Agrees with the scalar
+    function to rounding (not bit for bit: it solves with LAPACK).
+    """
+    from pkm_sim import kinematics as kin
+
+    n = X.shape[0]
+    l2, l3, h = robot.l2, robot.l3, robot.h
+    gam = np.asarray(robot.gamma, dtype=float)  # (3,)
+    r = kin.rho(robot, X, Z)  # (N, 3, 2); checks the stroke as the scalar path does
+    e1, e2, e3 = kin.ik_coefficients(robot, r)
+    disc = e1**2 + e2**2 - e3**2
+    ok = np.all(disc >= 0.0, axis=1)
+    s = np.asarray(branches, dtype=float)
+    theta = kin._theta_eq4(e1, e2, e3, np.maximum(disc, 0.0), s)
+    beta = kin._beta_eq5(robot, r, theta)
+    st, ct, sb, cb = np.sin(theta), np.cos(theta), np.sin(beta), np.cos(beta)
+    sing = np.abs(l2 * l3 * np.sin(beta - theta)) <= 1e-12 * l2 * l3
+    ok &= ~np.any(sing, axis=1)
+    phi = X[:, 2:3] + gam + 0.5 * math.pi  # (N, 3)
+    sp, cp = np.sin(phi), np.cos(phi)
+    # chain rows: x: cg zd - l2 st thd - l3 sb bd - xd + h sp ad = 0;  y: sg zd + l2 ct thd + l3 cb bd - yd - h cp ad = 0
+    a11, a12, a21, a22 = -l2 * st, -l3 * sb, l2 * ct, l3 * cb
+    det = a11 * a22 - a12 * a21
+    det = np.where(sing, 1.0, det)
+    cg, sg = np.cos(gam), np.sin(gam)
+
+    def solve(r1: np.ndarray, r2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return (r1 * a22 - a12 * r2) / det, (a11 * r2 - a21 * r1) / det
+
+    ad = Xd[:, 2:3]
+    thd, bd = solve(-(cg * Zd - Xd[:, 0:1] + h * sp * ad), -(sg * Zd - Xd[:, 1:2] - h * cp * ad))
+    add = Xdd[:, 2:3]
+    ad2 = ad * ad
+    bias_x = -l2 * ct * thd**2 - l3 * cb * bd**2 + h * cp * ad2
+    bias_y = -l2 * st * thd**2 - l3 * sb * bd**2 + h * sp * ad2
+    thdd, bdd = solve(-(cg * Zdd - Xdd[:, 0:1] + h * sp * add) - bias_x,
+                      -(sg * Zdd - Xdd[:, 1:2] - h * cp * add) - bias_y)
+    q = np.empty((n, 12))
+    qd = np.empty((n, 12))
+    qdd = np.empty((n, 12))
+    for arr, parts in ((q, (Z, theta, beta, X)), (qd, (Zd, thd, bd, Xd)), (qdd, (Zdd, thdd, bdd, Xdd))):
+        arr[:, ZETA_IDX], arr[:, THETA_IDX], arr[:, BETA_IDX], arr[:, POSE_IDX] = parts
+    return q, qd, qdd, ok
 
 
 class Planner:
@@ -138,6 +201,64 @@ class Planner:
         self.last_valid = sp
         return sp
 
+    def setpoints(self, ts: Sequence[float] | np.ndarray) -> list[Setpoint]:
+        """The setpoints at the non-decreasing times ``ts`` (s), in one batch.
+
+        Path and strategy are sampled per time (the strategy integrates forward), inverse
+        kinematics and the rate and acceleration completion run vectorised over the batch
+        (:func:`complete_states`).  An unreachable or type-I singular time holds the last valid
+        setpoint as :meth:`setpoint` does (its reason from the scalar path); with no valid one
+        yet the error is raised.  Equal to ``[setpoint(t) for t in ts]`` to rounding.
+        """
+        tv = np.asarray(ts, dtype=float).ravel()
+        if not np.all(np.isfinite(tv)):
+            raise ValueError(f"parameter 'ts' has value {tv.tolist()!r}; valid: finite times (s)")
+        n = tv.size
+        if n == 0:
+            return []
+        X, Xd, Xdd = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+        Z, Zd, Zdd = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+        for j, t in enumerate(tv.tolist()):
+            X[j], Xd[j], Xdd[j] = self.path.evaluate(t)
+            Z[j], Zd[j], Zdd[j] = self.strategy.sample(t)
+        q, qd, qdd, ok = complete_states(self.robot, X, Xd, Xdd, Z, Zd, Zdd, self.branches)
+        pos, vel, acc = q[:, ACTUATOR_IDX], qd[:, ACTUATOR_IDX], qdd[:, ACTUATOR_IDX]
+        out: list[Setpoint] = []
+        for j, t in enumerate(tv.tolist()):
+            if ok[j]:
+                sp = Setpoint(t, pos[j], vel[j], acc[j], X[j], Xd[j], Xdd[j], Z[j], Zd[j], Zdd[j], q[j], qd[j], qdd[j])
+            else:
+                sp = self._scalar_or_hold(t, X[j], Xd[j], Xdd[j], Z[j], Zd[j], Zdd[j])
+                if not sp.valid:
+                    out.append(sp)
+                    continue
+            self.last_valid = sp
+            out.append(sp)
+        return out
+
+    def _scalar_or_hold(self, t: float, X, Xd, Xdd, z, zd, zdd) -> Setpoint:
+        """The scalar path at a time the batch flagged (its error message, or its result on a
+        borderline pose), else the held last valid setpoint."""
+        try:
+            pos, vel, acc, q, qd, qdd = actuator_setpoints(self.robot, X, Xd, Xdd, z, zd, zdd, self.branches)
+        except (UnreachablePoseError, SingularConfigurationError) as exc:
+            self.last_error = f"t = {t:.6f} s: {exc}"
+            if self.last_valid is None:
+                raise
+            return self._hold(t)
+        return Setpoint(float(t), pos, vel, acc, X, Xd, Xdd, z, zd, zdd, q, qd, qdd)
+
+    def _hold(self, t: float) -> Setpoint:
+        lv = self.last_valid
+        assert lv is not None
+        zero6, zero12 = np.zeros(6), np.zeros(12)
+        return Setpoint(
+            t=float(t), position=lv.position.copy(), velocity=zero6, acceleration=zero6.copy(),
+            pose=lv.pose.copy(), pose_d=np.zeros(3), pose_dd=np.zeros(3),
+            zeta=lv.zeta.copy(), zeta_d=np.zeros(3), zeta_dd=np.zeros(3),
+            q=lv.q.copy(), qd=zero12, qdd=zero12.copy(), valid=False, error=self.last_error,
+        )
+
     def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
         """(q, qd) (12,) at the start of the plan: where the simulator should start (at rest if the
         path starts at rest)."""
@@ -183,6 +304,46 @@ class Planner:
         if unknown:
             raise ConfigError(f"planner parameters: unknown key(s) {sorted(unknown)}")
         return cls(rb, path, name, branches, sp)
+
+
+class GridSetpoints:
+    """The plan on the control grid t_k = k ``dt_ns`` 1e-9 s, computed in aligned chunks
+    [j GRID_CHUNK, (j + 1) GRID_CHUNK) by :meth:`Planner.setpoints` and kept until passed.
+
+    The planner node and the ROS-free loop (:mod:`pkm_sim.experiment.runs`) both take their
+    setpoints from here, so both get the same floats bit for bit.  Ask for non-decreasing k
+    (the strategy integrates forward); :meth:`clear` after a reset of the planner.
+    """
+
+    def __init__(self, planner: Planner, dt_ns: int, chunk: int = GRID_CHUNK) -> None:
+        if int(dt_ns) < 1:
+            raise ValueError(f"parameter 'dt_ns' has value {dt_ns!r}; valid: a period >= 1 ns")
+        if int(chunk) < 1:
+            raise ValueError(f"parameter 'chunk' has value {chunk!r}; valid: >= 1 grid points")
+        self.planner = planner
+        self.dt_ns = int(dt_ns)
+        self.chunk = int(chunk)
+        self._sp: dict[int, Setpoint] = {}
+
+    def clear(self) -> None:
+        self._sp.clear()
+
+    def chunk_end(self, k: int) -> int:
+        """The last grid index of the chunk holding k."""
+        return (k // self.chunk + 1) * self.chunk - 1
+
+    def get(self, k: int) -> Setpoint:
+        """The setpoint of grid index k (its chunk computed on first use)."""
+        sp = self._sp.get(k)
+        if sp is None:
+            k0 = (k // self.chunk) * self.chunk
+            ks = range(k0, k0 + self.chunk)
+            sps = self.planner.setpoints([kk * self.dt_ns * 1e-9 for kk in ks])
+            for j in [j for j in self._sp if j < k0]:
+                del self._sp[j]
+            self._sp.update(zip(ks, sps))
+            sp = self._sp[k]
+        return sp
 
 
 def _plain(v: Any) -> Any:

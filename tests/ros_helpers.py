@@ -16,7 +16,7 @@ from pkm_control.controller import Controller, load_controller_config
 from pkm_control.controller_node import ControllerNode
 from pkm_msgs.msg import ActuatorSetpoints, ControllerState, KinematicState
 from pkm_planner.planner_node import PlannerNode
-from pkm_planner.setpoints import Planner, load_planner_params
+from pkm_planner.setpoints import GridSetpoints, Planner, load_planner_params
 from pkm_sim import Simulator
 from pkm_sim.robot import robots_dir
 from pkm_sim.ros_common import TOPICS, control_qos, stamp_ns
@@ -115,8 +115,9 @@ def _core_run(n_steps: int, schedule: tuple, strategy: str, robot: str, zeta0: t
     sim = Simulator(robot, dt=DT)
     s = sim.reset([0.150, 0.0, math.radians(25.0)], zeta0, (1, 1, 1))
     q = {0: s.q.copy()}
+    grid = GridSetpoints(planner, DT_NS)  # the planner node's batches (same floats)
     for k in range(n_steps):
-        sp = planner.setpoint(k * DT_NS * 1e-9)
+        sp = grid.get(k)
         e = ctl.step_setpoint(sp, s.actuator_position, s.actuator_velocity)
         w = next((wr for k0, k1, wr in schedule if k0 <= k < k1), (0.0, 0.0, 0.0))
         s = sim.step(e, w)

@@ -93,3 +93,45 @@ def test_planner_from_config_file():
         Planner.from_params({**params, "strategy": "magic"})
     with pytest.raises(ConfigError, match="unknown"):
         Planner.from_params({**params, "speed": 2.0})
+
+
+@pytest.mark.parametrize("robot, strategy", [("3rrr", "none"), ("3prrr", "fixed"), ("3prrr", "gradient"),
+                                             ("prrr_2rrr", "gradient"), ("2prrr_rrr", "gradient")])
+def test_batched_setpoints_equal_the_scalar_path(robot, strategy):
+    """Planner.setpoints (vectorised completion) against Planner.setpoint (LAPACK per time) over the
+    paper path: positions bit for bit (same IK formulas), rates and accelerations to rounding."""
+    ts = np.linspace(0.0, 0.6, 241)
+    a, b = Planner(robot, paper_path(), strategy), Planner(robot, paper_path(), strategy)
+    sa = [a.setpoint(float(t)) for t in ts]
+    sb = b.setpoints(ts[:100]) + b.setpoints(ts[100:])
+    assert all(s.valid for s in sa) and all(s.valid for s in sb)
+    for f in ("position", "q", "pose", "zeta"):
+        np.testing.assert_array_equal(np.array([getattr(s, f) for s in sb]), np.array([getattr(s, f) for s in sa]))
+    for f, tol in (("velocity", 1e-12), ("qd", 1e-12), ("acceleration", 1e-9), ("qdd", 1e-9)):
+        A, B = np.array([getattr(s, f) for s in sa]), np.array([getattr(s, f) for s in sb])
+        np.testing.assert_allclose(B, A, rtol=0, atol=tol * max(1.0, np.abs(A).max()))
+
+
+def test_batched_setpoints_hold_on_unreachable_poses_and_grid_chunks_are_order_free():
+    from pkm_planner.setpoints import GridSetpoints
+
+    far = PosePath([[0.0, 0.0, 0.0], [0.6, 0.0, 0.0]], [1.0])
+    ts = np.linspace(0.0, 1.0, 101)
+    pa = Planner("3rrr", far, "none")
+    sa = [pa.setpoint(float(t)) for t in ts]
+    pb = Planner("3rrr", far, "none")
+    sb = pb.setpoints(ts)
+    assert [s.valid for s in sb] == [s.valid for s in sa] and not sb[-1].valid
+    first_bad = [s.valid for s in sb].index(False)
+    np.testing.assert_array_equal(sb[first_bad].position, sb[first_bad - 1].position)
+    assert np.all(sb[first_bad].velocity == 0.0) and sb[first_bad].error == sa[first_bad].error
+    assert pb.last_error == pa.last_error
+    with pytest.raises(UnreachablePoseError):
+        Planner("3rrr", PosePath([[0.6, 0.0, 0.0]], []), "none").setpoints([0.0, 0.1])
+    # the grid: the same floats whichever index is asked first within a chunk
+    g1 = GridSetpoints(Planner("3prrr", paper_path(), "gradient"), 200_000)
+    g2 = GridSetpoints(Planner("3prrr", paper_path(), "gradient"), 200_000)
+    s1 = [g1.get(k) for k in range(40)]
+    s2 = [g2.get(k) for k in (5, 3)] and [g2.get(k) for k in range(40)]
+    for x, y in zip(s1, s2):
+        np.testing.assert_array_equal(x.qdd, y.qdd)

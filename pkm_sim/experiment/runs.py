@@ -19,7 +19,7 @@ from typing import Any, Callable
 import numpy as np
 
 from pkm_control.controller import Controller, load_controller_config
-from pkm_planner.setpoints import Planner, load_planner_params
+from pkm_planner.setpoints import GridSetpoints, Planner, load_planner_params
 from pkm_sim.errors import ConvergenceError, SingularConfigurationError, UnreachablePoseError
 from pkm_sim.robot import RobotDescription, load_robot, robots_dir
 from pkm_sim.simulator import Simulator
@@ -154,11 +154,12 @@ def run_core(spec: RunSpec, *, progress: Progress | None = _stderr) -> RunRecord
     completed, error, k = True, "", 0
     n_invalid, first_invalid = 0, None
     report_every = max(n // 4, 1)
+    grid = GridSetpoints(planner, dt_ns)  # the planner node's batches, so both modes get the same floats
     try:
         for k in range(n):
             t_ns = k * dt_ns
             t_k = t_ns * 1e-9
-            sp = planner.setpoint(t_k)
+            sp = grid.get(k)
             effort = controller.step(sp.position, sp.velocity, state.actuator_position, state.actuator_velocity,
                                      sp.q, sp.qd, sp.qdd)
             wrench = spec.disturbance_at(t_k)
