@@ -307,15 +307,21 @@ def launch(
             done.set()
 
     def _drain(rec: Recorder, steps: int) -> None:
-        """Wait until the recorder has the clock of the last step and traffic has stopped."""
-        t0 = time.monotonic()
+        """Wait until the recorder has every per-period message of the last step and traffic has stopped.
+
+        The recorder may lag far behind the loop on a loaded machine: the wait is bounded by
+        a lack of progress (15 s without a new message), not by a total time.
+        """
+        from pkm_sim.ros_common import TOPICS
+
+        per_period = {"/clock": steps + 1, "/" + TOPICS["joint_states"]: steps + 1, "/" + TOPICS["efforts"]: steps}
         last_total, quiet_since = -1, time.monotonic()
-        while time.monotonic() - t0 < 10.0:
+        while time.monotonic() - quiet_since < 15.0:
             total = sum(rec.counts.values())
             if total != last_total:
                 last_total, quiet_since = total, time.monotonic()
-            clock_ok = rec.counts.get("/clock", 0) >= steps + 1 or record is None
-            if clock_ok and time.monotonic() - quiet_since > 0.3:
+            complete = record is None or all(rec.counts.get(t, 0) >= n for t, n in per_period.items())
+            if complete and time.monotonic() - quiet_since > 1.0:
                 return
             time.sleep(0.05)
 
