@@ -173,6 +173,41 @@ class ControllerConfig:
         return cls().with_params(params, ignore)
 
 
+class _CompiledTerms:
+    """Eq. 20 (inverse dynamics, no external wrench) on the dense M, b, G of the compiled
+    kernels, with preallocated buffers: the feed-forward's hot path."""
+
+    def __init__(self, robot: RobotDescription) -> None:
+        from pkm_sim import dynamics as D
+        from pkm_sim import fast
+
+        self._w = fast.pack_params(robot)
+        self._kernel = fast._dense_terms  # noqa: SLF001 - the dense-terms kernel without model_terms' dict
+        self._q, self._qd = np.zeros(12), np.zeros(12)
+        self._M, self._b, self._G = np.zeros((12, 12)), np.zeros(12), np.zeros((6, 12))
+        self._gdq, self._g = np.zeros(6), np.zeros(6)
+        self._passive = D.PASSIVE_IDX
+        self._act = np.asarray(D.ACTUATOR_IDX)
+        self._solve = D._passive_solve  # noqa: SLF001 - same singularity test as inverse_dynamics
+
+    @classmethod
+    def build(cls, robot: RobotDescription) -> "_CompiledTerms | bool":
+        try:
+            return cls(robot)
+        except ImportError:  # no numba: the numpy reference
+            return False
+
+    def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        """Actuator efforts (6,) (N m, N) by eq. 20 at (q, qd, qdd) (12,) each."""
+        self._q[:] = q  # contiguous writable float64 copies: one compiled signature
+        self._qd[:] = qd
+        self._kernel(self._w, self._q, self._qd, self._M, self._b, self._G, self._gdq, self._g)
+        r = self._M @ np.asarray(qdd, dtype=float) + self._b  # = tau - G^T lam
+        lam, _, _ = self._solve(self._G, -r[self._passive], math.inf)
+        tau = r + self._G.T @ lam
+        return tau[self._act]
+
+
 def _flatten(params: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     out: dict[str, Any] = {}
     for k, v in params.items():
@@ -251,6 +286,7 @@ class Controller:
         self._pid = VectorPid(self._gains(self.config), self.config.control_period)
         self._pending_cfg: ControllerConfig | None = None
         self.diagnostics: ControllerDiagnostics | None = None
+        self._id_terms: _CompiledTerms | None | bool = None  # built on the first feed-forward
 
     @property
     def dt(self) -> float:
@@ -289,7 +325,22 @@ class Controller:
         self.diagnostics = None
 
     def feedforward(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
-        """Inverse-dynamics efforts (6,) for the planned state, 0 on locked sliders."""
+        """Inverse-dynamics efforts (6,) (N m, N) for the planned state q, qd, qdd (12,) (eq. 14
+        order, m, rad and rates), 0 on locked sliders.
+
+        Eq. 20 with M, b and G from the compiled kernels of :mod:`pkm_sim.fast` (one call instead
+        of three numpy ones); :meth:`feedforward_reference` is the readable numpy path (equal to
+        rounding).  A singular G_kc (type-II singularity) raises as there.
+        """
+        if self._id_terms is None:
+            self._id_terms = _CompiledTerms.build(self.robot)
+        if self._id_terms is False:
+            return self.feedforward_reference(q, qd, qdd)
+        tau = self._id_terms.inverse_dynamics(q, qd, qdd)
+        return np.where(self.active, tau, 0.0)
+
+    def feedforward_reference(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        """:meth:`feedforward` by :func:`pkm_sim.dynamics.inverse_dynamics` (numpy)."""
         from pkm_sim.dynamics import IllConditionedWarning, inverse_dynamics
 
         with warnings.catch_warnings():

@@ -174,3 +174,14 @@ def test_robot_closed_loop_sampling_stability():
     assert u1 >= 99.9  # Table 3 sampled at 1 kHz: grows until the 100 N m clamp
     ur, er = closed_loop_robot(1e-3, STABLE_1KHZ_GAINS["rotary"])
     assert ur < 5.0 and er < 0.02  # the reduced gains are stable at 1 kHz
+
+
+@pytest.mark.parametrize("robot, strategy", [("3rrr", "none"), ("3prrr", "gradient"), ("prrr_2rrr", "gradient")])
+def test_compiled_feedforward_equals_the_numpy_inverse_dynamics(robot, strategy):
+    """The feed-forward on the compiled M, b, G against pkm_sim.dynamics.inverse_dynamics (numpy) on
+    the paper path (equal to rounding)."""
+    c = Controller(robot, ControllerConfig(feedforward=True))
+    pl = Planner(robot, paper_path(), strategy)
+    for sp in pl.setpoints(np.linspace(0.0, 0.6, 61)):
+        ref = np.where(c.active, D.inverse_dynamics(c.robot, sp.q, sp.qd, sp.qdd), 0.0)
+        np.testing.assert_allclose(c.feedforward(sp.q, sp.qd, sp.qdd), ref, rtol=0, atol=1e-12 * max(1.0, np.abs(ref).max()))
