@@ -189,6 +189,8 @@ class _CompiledTerms:
         self._passive = D.PASSIVE_IDX
         self._act = np.asarray(D.ACTUATOR_IDX)
         self._solve = D._passive_solve  # noqa: SLF001 - same singularity test as inverse_dynamics
+        # first call: numba loads (or compiles) the kernel, ~0.4 s, at start-up rather than in a period
+        self._kernel(self._w, self._q, self._qd, self._M, self._b, self._G, self._gdq, self._g)
 
     @classmethod
     def build(cls, robot: RobotDescription) -> "_CompiledTerms | bool":
@@ -286,7 +288,9 @@ class Controller:
         self._pid = VectorPid(self._gains(self.config), self.config.control_period)
         self._pending_cfg: ControllerConfig | None = None
         self.diagnostics: ControllerDiagnostics | None = None
-        self._id_terms: _CompiledTerms | None | bool = None  # built on the first feed-forward
+        self._id_terms: _CompiledTerms | None | bool = None
+        if self.config.feedforward:  # load the kernels now, not in the first control period
+            self._id_terms = _CompiledTerms.build(self.robot)
 
     @property
     def dt(self) -> float:
@@ -317,6 +321,8 @@ class Controller:
                 f"(valid: {self.config.control_period!r} s; create a new Controller)"
             )
         self._pid.set_gains(self._gains(cfg))
+        if cfg.feedforward and self._id_terms is None:
+            self._id_terms = _CompiledTerms.build(self.robot)
         self._pending_cfg = cfg
 
     def reset(self) -> None:
