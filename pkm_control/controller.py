@@ -29,6 +29,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from pkm_sim.params import flatten_params
 from pkm_sim.robot import ACTUATOR_NAMES, RobotDescription, load_robot
 
 from .pid import ANTIWINDUP_STRATEGIES, PidGains, VectorPid, validate_gain
@@ -146,7 +147,7 @@ class ControllerConfig:
         ``robot``, ``use_sim_time`` and the keys in ``ignore`` are skipped; other unknown keys raise.
         """
         skip = {"robot", "use_sim_time", *ignore}
-        flat = {k: v for k, v in _flatten(params).items() if k not in skip}
+        flat = {k: v for k, v in flatten_params(params).items() if k not in skip}
         valid = set(self.to_params())
         unknown = set(flat) - valid
         if unknown:
@@ -208,17 +209,6 @@ class _CompiledTerms:
         lam, _, _ = self._solve(self._G, -r[self._passive], math.inf)
         tau = r + self._G.T @ lam
         return tau[self._act]
-
-
-def _flatten(params: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for k, v in params.items():
-        key = f"{prefix}{k}"
-        if isinstance(v, Mapping):
-            out.update(_flatten(v, key + "."))
-        else:
-            out[key] = v
-    return out
 
 
 def _ros_parameters(data: Any, source: str) -> dict[str, Any]:

@@ -17,6 +17,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from pkm_sim.errors import ConfigError, SingularConfigurationError, UnreachablePoseError
+from pkm_sim.params import flatten_params
 from pkm_sim.robot import ACTUATOR_IDX, BETA_IDX, POSE_IDX, THETA_IDX, ZETA_IDX, RobotDescription, load_robot
 
 from .redundancy import RedundancyStrategy, make_strategy, strategy_names
@@ -284,7 +285,7 @@ class Planner:
         (and ``use_sim_time``) are skipped, e.g. a node's own publishing parameters; any other
         unknown key is a ConfigError.
         """
-        flat = _flatten(params)
+        flat = flatten_params(params)
         rb = robot if robot is not None else flat.pop("robot", None)
         flat.pop("robot", None)
         if rb is None:
@@ -352,17 +353,6 @@ def _plain(v: Any) -> Any:
     return v
 
 
-def _flatten(params: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for k, v in params.items():
-        key = f"{prefix}{k}"
-        if isinstance(v, Mapping):
-            out.update(_flatten(v, key + "."))
-        else:
-            out[key] = v
-    return out
-
-
 def load_planner_params(path: str | Path) -> dict[str, Any]:
     """The ``ros__parameters`` of a planner parameter file (``config/planner.yaml``), flattened."""
     import yaml
@@ -372,6 +362,6 @@ def load_planner_params(path: str | Path) -> dict[str, Any]:
     if isinstance(data, Mapping):
         for v in data.values():
             if isinstance(v, Mapping) and "ros__parameters" in v:
-                return _flatten(v["ros__parameters"])
-        return _flatten(data)
+                return flatten_params(v["ros__parameters"])
+        return flatten_params(data)
     raise ConfigError(f"{p}: expected a mapping of parameters")

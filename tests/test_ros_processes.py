@@ -164,12 +164,13 @@ def test_controller_killed_and_restarted_in_lockstep(ros_processes, ros_domain, 
 
 
 def test_controller_killed_in_realtime_holds_then_zeroes_efforts(ros_processes, ros_domain, tmp_path):
-    """Realtime: the robot holds its start pose against a small constant force; the controller
+    """Realtime: the robot holds its start pose against a small constant force (2 mN: small enough
+    that the unactuated drift during a slow restart stays far from the workspace edge); the controller
     is killed: the simulator keeps stepping with the last efforts, zeroes them after the timeout
     and says so, and takes the restarted controller's efforts again."""
     start = [0.150, 0.000, 0.4363323129985824]
     L = _Launch("realtime_1khz", ros_domain, tmp_path, until=100.0,
-                overrides={"simulator": {"effort_timeout": 0.1, "disturbance.wrench": [0.02, 0.0, 0.0]},
+                overrides={"simulator": {"effort_timeout": 0.1, "disturbance.wrench": [0.002, 0.0, 0.0]},
                            "planner": {"path.poses": start + start, "path.durations": [0.3],
                                        "path.holds": [0.0, 100.0]}})
     def wait_status(text, timeout=60.0):
