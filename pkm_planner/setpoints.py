@@ -184,22 +184,9 @@ class Planner:
             raise ValueError(f"parameter 't' has value {t!r}; valid: a finite time (s)")
         X, Xd, Xdd = self.path.evaluate(t)
         z, zd, zdd = self.strategy.sample(t)
-        try:
-            pos, vel, acc, q, qd, qdd = actuator_setpoints(self.robot, X, Xd, Xdd, z, zd, zdd, self.branches)
-        except (UnreachablePoseError, SingularConfigurationError) as exc:
-            self.last_error = f"t = {t:.6f} s: {exc}"
-            if self.last_valid is None:
-                raise
-            lv = self.last_valid
-            zero6, zero12 = np.zeros(6), np.zeros(12)
-            return Setpoint(
-                t=float(t), position=lv.position.copy(), velocity=zero6, acceleration=zero6.copy(),
-                pose=lv.pose.copy(), pose_d=np.zeros(3), pose_dd=np.zeros(3),
-                zeta=lv.zeta.copy(), zeta_d=np.zeros(3), zeta_dd=np.zeros(3),
-                q=lv.q.copy(), qd=zero12, qdd=zero12.copy(), valid=False, error=self.last_error,
-            )
-        sp = Setpoint(float(t), pos, vel, acc, X, Xd, Xdd, z, zd, zdd, q, qd, qdd)
-        self.last_valid = sp
+        sp = self._scalar_or_hold(t, X, Xd, Xdd, z, zd, zdd)
+        if sp.valid:
+            self.last_valid = sp
         return sp
 
     def setpoints(self, ts: Sequence[float] | np.ndarray) -> list[Setpoint]:
