@@ -984,6 +984,51 @@ def _finish(w):
     w[S0 + ST_RESV] = vres
 
 
+@njit(**_JIT)
+def _constraints_at(w, oq):
+    """W_G := g(q) (eq. 16) at q = w[oq:oq+12]; the terms and factors in w are left alone."""
+    h = w[P_H]
+    l2 = w[P_L2]
+    l3 = w[P_L3]
+    ca = math.cos(w[oq + 11])
+    sa = math.sin(w[oq + 11])
+    for i in range(3):
+        cg = w[P_CG + i]
+        sg = w[P_SG + i]
+        z = w[oq + 3 * i]
+        th = w[oq + 3 * i + 1]
+        be = w[oq + 3 * i + 2]
+        cag = ca * cg - sa * sg
+        sag = sa * cg + ca * sg
+        w[W_G + 2 * i] = w[P_AX + i] + z * cg + l2 * math.cos(th) + l3 * math.cos(be) + h * sag - w[oq + 9]
+        w[W_G + 2 * i + 1] = w[P_AY + i] + z * sg + l2 * math.sin(th) + l3 * math.sin(be) - h * cag - w[oq + 10]
+
+
+@njit(**_JIT)
+def _presolve_projection(w):
+    """First Newton step of the position projection with the factors already in w (those of
+    the last RK4 stage, O(h^2) away): a simplified Newton step that saves one factorization
+    per step.  :func:`_project` then iterates with exact factors to the tolerance, so the
+    end point is the reference's to round-off (|g| ~ 1e-11 before, the matrices differ by
+    ~1e-5 relative)."""
+    oq = S0 + ST_Q
+    _constraints_at(w, oq)
+    res = 0.0
+    for k in range(6):
+        a = abs(w[W_G + k])
+        if a > res or not a == a:
+            res = a
+    if not res > w[C_PTOL]:  # already projected (or not finite: _project reports it)
+        return
+    for k in range(12):
+        w[W_F + k] = 0.0
+    for k in range(6):
+        w[W_CV + k] = -w[W_G + k]
+    _solve(w, W_F, W_CV, W_X, W_LAM)
+    for k in range(12):
+        w[oq + k] += w[W_X + k]
+
+
 # ================================================================ kkt_rk4
 @njit(**_JIT)
 def _rk4_substep(w, h):
@@ -1023,6 +1068,7 @@ def _rk4_substep(w, h):
     for k in range(12):
         w[oq + k] += h6 * (w[oqd + k] + 2.0 * w[v2 + k] + 2.0 * w[v3 + k] + w[W_QDS + k])
         w[oqd + k] += h6 * (w[a1 + k] + 2.0 * w[a2 + k] + 2.0 * w[a3 + k] + w[a4 + k])
+    _presolve_projection(w)
     st = _project(w)
     if st == 0:  # b and -Gdot qd at the projected state: the factors of its q are in w already
         _qd_terms(w, oqd, True)
@@ -1514,6 +1560,7 @@ def accelerations(
 _F64 = np.dtype(np.float64)
 _POOL_ROWS = 256
 _new = object.__new__
+_ND = np.ndarray
 _S8 = (8,)
 
 
@@ -1539,6 +1586,8 @@ def _arg(x: Any) -> np.ndarray:
     return a
 # never written (kept writable: numba compiles read-only arrays as another type)
 _ZERO3 = np.zeros(3)
+#: The zero wrench (3,) that :meth:`FastStepper.step_state` takes without checking it (never written).
+ZERO_WRENCH = _ZERO3
 _ZERO12 = np.zeros(12)
 
 
@@ -1670,15 +1719,16 @@ class FastStepper:
     def _state(self, block: np.ndarray) -> Any:
         block.setflags(write=False)
         s = _new(self._cls)
-        s.__dict__["_b"] = block
+        _SET_BLOCK(s, block)
         return s
 
     def _new_pool(self) -> None:
         # states are rows of a pool: the kernel writes the next row, a read-only view of it is
         # the state (no copy, no flag change per step); a pool lives while one of its states does
         self._pool = np.empty((_POOL_ROWS, ST_SIZE))
-        self._pool_ro = self._pool.view()
-        self._pool_ro.setflags(write=False)
+        pool_ro = self._pool.view()
+        pool_ro.setflags(write=False)
+        self._rows = list(pool_ro)  # the row views, made in one go
         self._row = 0
 
     def reset_state(self, q: Sequence[float], qd: Sequence[float], t: float = 0.0) -> Any:
@@ -1687,16 +1737,16 @@ class FastStepper:
 
     def step_state(self, effort: np.ndarray, wrench: np.ndarray = _ZERO3) -> Any:
         """:meth:`step` returning a :class:`pkm_sim.SimState` (the hot path of Simulator.step)."""
-        if type(effort) is not np.ndarray or effort.dtype is not _F64 or effort.strides != _S8:
+        if type(effort) is not _ND or effort.dtype is not _F64 or effort.strides != _S8:
             effort = _arg(effort)
-        if type(wrench) is not np.ndarray or wrench.dtype is not _F64 or wrench.strides != _S8:
+        if wrench is not _ZERO3 and (type(wrench) is not _ND or wrench.dtype is not _F64 or wrench.strides != _S8):
             wrench = _ZERO3 if type(wrench) is tuple and wrench == (0.0, 0.0, 0.0) else _arg(wrench)
         row = self._row
         st = (self._ep_out or self._entry_out())(self._w, effort, wrench, self._pool, row)
         if st:
             self._check(st, "step", effort, wrench)
         s = _new(self._cls)
-        s.__dict__["_b"] = self._pool_ro[row]
+        _SET_BLOCK(s, self._rows[row])
         if row + 1 == _POOL_ROWS:
             self._new_pool()
         else:
@@ -1705,7 +1755,7 @@ class FastStepper:
 
     def load_state(self, state: Any) -> Any:
         """Load a :class:`pkm_sim.SimState` (any backend's) so that the next step continues from it."""
-        b = getattr(state, "__dict__", {}).get("_b")
+        b = getattr(state, "_b", None)
         if b is not None and b.shape == (ST_SIZE,) and self._w[S0 + ST_T] == b[ST_T] and np.array_equal(
                 self._w[S0:S0 + ST_SIZE], b):
             return state  # already the current state
@@ -1731,6 +1781,7 @@ class FastStepper:
 
 
 _STATE_CLASS: Any = None
+_SET_BLOCK: Any = None  # the slot setter of BlockSimState._b
 
 
 def _plain_state(fields: dict) -> Any:
@@ -1749,10 +1800,12 @@ def state_class() -> type:
     from .simulator import SimState
 
     def _field(off: int, n: int):
-        return property(lambda self: self.__dict__["_b"][off:off + n])
+        return property(lambda self: self._b[off:off + n])
 
     class BlockSimState(SimState):
         """A :class:`pkm_sim.SimState` backed by a read-only state block of pkm_sim.fast."""
+
+        __slots__ = ("_b",)  # the block; set through the slot (the dataclass is frozen)
 
         _nl = 0  # number of locked chains (per-stepper subclasses set these three)
         _mm = "det"  # margin measure
@@ -1767,20 +1820,20 @@ def state_class() -> type:
 
         @property
         def t(self) -> float:
-            return float(self.__dict__["_b"][ST_T])
+            return float(self._b[ST_T])
 
         @property
         def lam(self) -> np.ndarray:
-            return self.__dict__["_b"][ST_LAM:ST_LAM + 6 + self._nl]
+            return self._b[ST_LAM:ST_LAM + 6 + self._nl]
 
         @property
         def det_A_normalized(self) -> float:
-            return float(self.__dict__["_b"][ST_DETA])
+            return float(self._b[ST_DETA])
 
         @property
         def type2_margin(self) -> float:
             if self._mm == "det":
-                return abs(float(self.__dict__["_b"][ST_DETA]))
+                return abs(float(self._b[ST_DETA]))
             from . import kinematics as kin
 
             q = self.q
@@ -1790,25 +1843,25 @@ def state_class() -> type:
 
         @property
         def constraint_residual(self) -> float:
-            return float(self.__dict__["_b"][ST_RESG])
+            return float(self._b[ST_RESG])
 
         @property
         def velocity_residual(self) -> float:
-            return float(self.__dict__["_b"][ST_RESV])
+            return float(self._b[ST_RESV])
 
         @property
         def newton_iterations(self) -> int:
-            return int(self.__dict__["_b"][ST_ITERS])
+            return int(self._b[ST_ITERS])
 
         @property
         def memory(self) -> tuple:
-            b = self.__dict__["_b"]
+            b = self._b
             return ((b[ST_MEMQ:ST_MEMQ + 12], b[ST_MEMQD:ST_MEMQD + 12]),) if b[ST_NMEM] > 0 else ()
 
         @property
         def block(self) -> np.ndarray:
             """The read-only state block (pkm_sim.fast layout)."""
-            return self.__dict__["_b"]
+            return self._b
 
         def __reduce__(self):
             # pickled / copied as a plain SimState with the same values (the class is per stepper)
@@ -1816,6 +1869,8 @@ def state_class() -> type:
 
             return _plain_state, ({f.name: getattr(self, f.name) for f in dataclasses.fields(SimState)},)
 
+    global _SET_BLOCK
+    _SET_BLOCK = BlockSimState._b.__set__
     _STATE_CLASS = BlockSimState
     return BlockSimState
 

@@ -36,6 +36,7 @@ from .robot import ACTUATOR_IDX, BETA_IDX, POSE_IDX, THETA_IDX, ZETA_IDX, RobotD
 __all__ = ["Simulator", "SimState"]
 
 ArrayOrFunction = Union[Sequence[float], np.ndarray, Callable[[float], Sequence[float]]]
+_NO_WRENCH = (0.0, 0.0, 0.0)  # the default wrench (N, N, N m), recognised by identity on the hot path
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
@@ -157,11 +158,14 @@ class Simulator:
                              f"got {backend!r}")
         self.backend = backend
         self._fast = None
+        self._fast_step = None  # the compiled stepper's step_state (held efforts)
         if backend == "fast":  # the same method compiled (pkm_sim.fast), tested against this reference
             from . import fast
 
             self._fast = fast.make_stepper(self.robot, integrator, self.dt, self.substeps,
                                            margin_measure=margin_measure, **integrator_options)
+            self._fast_step = self._fast.step_state
+            self._fast_zero = fast.ZERO_WRENCH
 
     # ------------------------------------------------------------------ state
     @property
@@ -220,7 +224,7 @@ class Simulator:
         return self._state
 
     # ------------------------------------------------------------------ stepping
-    def step(self, effort: ArrayOrFunction, wrench: ArrayOrFunction = (0.0, 0.0, 0.0)) -> SimState:
+    def step(self, effort: ArrayOrFunction, wrench: ArrayOrFunction = _NO_WRENCH) -> SimState:
         """Advance one control period ``dt`` and return the new state.
 
         ``effort`` (6,) actuator order (N m, N), held over the period, or a
@@ -229,12 +233,11 @@ class Simulator:
         (the state is then unchanged).
         """
         held = not (callable(effort) or callable(wrench))
-        if self._fast is not None and held:
-            if self._state is None:
-                raise RuntimeError("Simulator: call reset(pose, zeta, branches) before using the state")
-            self._state = self._fast.step_state(effort, wrench)
-            return self._state
-        s0 = self.state
+        if held and self._fast_step is not None and self._state is not None:  # the hot path
+            s = self._fast_step(effort, self._fast_zero if wrench is _NO_WRENCH else wrench)
+            self._state = s
+            return s
+        s0 = self.state  # raises before reset
         k = self._k
         if not held:
             eff_fn = effort if callable(effort) else (lambda _t, e=dy._vec("effort", effort, 6): e)
@@ -277,7 +280,7 @@ class Simulator:
             self._fast.load_state(self._state)
         return self._state
 
-    def run(self, n_steps: int, effort: ArrayOrFunction, wrench: ArrayOrFunction = (0.0, 0.0, 0.0)) -> list[SimState]:
+    def run(self, n_steps: int, effort: ArrayOrFunction, wrench: ArrayOrFunction = _NO_WRENCH) -> list[SimState]:
         """``n_steps`` periods under the same effort/wrench (arrays held, or callables of t); the states."""
         return [self.step(effort, wrench) for _ in range(int(n_steps))]
 
