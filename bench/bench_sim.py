@@ -114,27 +114,26 @@ class Pending:
     """A row whose accuracy is known and whose timing is still to be measured by :func:`measure`."""
 
     row: Row
-    run: Callable[[], None]
+    run: Callable[[], float]  # one whole run; returns the seconds spent stepping (set-up excluded)
     n_periods: int
     repeats: int
     period: float  # s, control period of the scenario
 
 
-def _pending(row: Row, run: Callable[[], None], n_periods: int, repeats: int, period: float) -> Pending:
+def _pending(row: Row, run: Callable[[], float], n_periods: int, repeats: int, period: float) -> Pending:
     return Pending(row, run, n_periods, repeats, period)
 
 
 def measure(items: list[Pending]) -> list[Row]:
     """Time every item, interleaved: round r runs each item whose ``repeats`` > r once, so a
     burst of load from other processes hits all rows alike.  Median (and best) wall time per
-    control period; the real-time factor from the median."""
+    control period of the stepping loop (the reset to the start state is not timed); the
+    real-time factor from the median."""
     times: list[list[float]] = [[] for _ in items]
     for r in range(max(p.repeats for p in items)):
         for j, p in enumerate(items):
             if r < p.repeats:
-                t0 = time.perf_counter()
-                p.run()
-                times[j].append((time.perf_counter() - t0) / p.n_periods)
+                times[j].append(p.run() / p.n_periods)
     rows = []
     for p, t in zip(items, times):
         us = statistics.median(t) * 1e6
@@ -149,12 +148,14 @@ def bench_fast(sc: Scenario, integrator: str, substeps: int, repeats: int = 41) 
     st = fast.FastStepper(sc.robot, integrator, sc.T, substeps)
     blocks: list[np.ndarray] = []
 
-    def run() -> None:
+    def run() -> float:
         st.reset(sc.q0, sc.qd0)
         blocks.clear()
         step, append = st.step, blocks.append
+        t0 = time.perf_counter()
         for e in sc.E:
             append(step(e))
+        return time.perf_counter() - t0
 
     run()
     poses = np.array([sc.q0[9:12]] + [b[fast.ST_Q + 9:fast.ST_Q + 12] for b in blocks])
@@ -173,12 +174,14 @@ def bench_simulator(sc: Scenario, integrator: str, substeps: int, repeats: int =
     E = sc.E if max_periods is None else sc.E[:max_periods]
     states: list[Any] = []
 
-    def run() -> None:
+    def run() -> float:
         sim.reset(pose0, ZETA)
         states.clear()
         step, append = sim.step, states.append
+        t0 = time.perf_counter()
         for e in E:
             append(step(e))
+        return time.perf_counter() - t0
 
     run()
     poses = np.array([sc.q0[9:12]] + [np.asarray(s.pose) for s in states])
@@ -201,14 +204,16 @@ def bench_numpy(sc: Scenario, integrator: str, substeps: int, max_periods: int =
     out: list[np.ndarray] = []
     res = [0.0]
 
-    def run() -> None:
+    def run() -> float:
         y = integ.initial_state(sc.q0, sc.qd0, dy.generalized_force(k, np.zeros(6)), h)
         out.clear()
+        t0 = time.perf_counter()
         for e in E:
             f = dy.generalized_force(k, e)
             for j in range(substeps):
                 y = integ.step(j * h, h, y, lambda _t: f, held=(j == 0))
             out.append(y.q)
+        return time.perf_counter() - t0
 
     run()
     res = max(float(np.abs(dy.extended_constraints(k, q)).max()) for q in out)
@@ -227,14 +232,16 @@ def bench_mujoco(sc: Scenario, label: str, substeps: int, repeats: int = 7, **op
     mj = MujocoPkm(sc.robot, timestep=sc.T / substeps, **options)
     poses: list[np.ndarray] = []
 
-    def run() -> None:
+    def run() -> float:
         mj.set_state(sc.q0, sc.qd0)
         poses.clear()
         m, d, step, set_effort = mj.model, mj.data, mujoco.mj_step, mj.set_effort
+        t0 = time.perf_counter()
         for e in sc.E:
             set_effort(e)
             step(m, d, substeps)
             poses.append(d.qpos[mj._pose].copy())
+        return time.perf_counter() - t0
 
     # accuracy pass with the loop residual (not timed)
     mj.set_state(sc.q0, sc.qd0)
