@@ -160,6 +160,14 @@ def _run(args: argparse.Namespace) -> int:
     elif not args.no_mujoco:
         print("\n(MuJoCo rows skipped: `pip install -r requirements-bench.txt` for mujoco)")
 
+    print("\n## Cached start: a fresh process imports pkm_sim, builds a Simulator, resets it and takes one step\n")
+    print("| kernels | imports (s) | Simulator() + reset + first step (s) | start total (s) | process wall (s) |\n"
+          "|---|---|---|---|---|")
+    for s in B.bench_startup(repeats=3 if args.quick else 7):
+        print(f"| {s['kernels']} | {s['imports']:.3f} | {s['first_step']:.3f} | {s['total']:.3f} | {s['wall']:.2f} |")
+    print("\n(medians; start total = imports + first step, timed inside the process; the process wall adds the "
+          "interpreter's own start and exit)")
+
     cl = B.bench_closed_loop(repeats=2 if args.quick else 3)
     c, p = cl["compiled"], cl["python"]
     print(f"\n## Closed loop: the paper scenario (3PRRR, {cl['duration']:g} s, Table 3 PID at {cl['dt'] * 1e3:g} ms, "

@@ -34,8 +34,11 @@ simulations on all cores.
 JIT cache: compiled code is cached on disk outside the source tree, in
 ``$NUMBA_CACHE_DIR`` if set, else ``<venv>/var/numba-cache`` in a writable virtual
 environment, else ``$XDG_CACHE_HOME/pkm_sim/numba`` (default ``~/.cache/pkm_sim/numba``).
-Run :func:`warmup` once after installation (``python -m pkm_sim.fast``) so that a
-user's first run loads the cache instead of compiling.
+Run :func:`warmup` once after installation (``python -m pkm_sim.fast``): it compiles
+every kernel into that cache and builds the stepper's three kernels ahead of time
+(:mod:`pkm_sim.fast_aot`), so that a user's first run neither compiles nor starts numba.
+The workspace layout is in :mod:`pkm_sim.fast_layout`, the stepper in
+:mod:`pkm_sim.fast_stepper` (both re-exported here).
 
 Array conventions (float64): ``q``, ``qd`` (12,) in eq. 14 order
 ``[zeta1 theta1 beta1 | ... | x y alpha]`` (m, rad and rates); ``effort`` (6,) in the
@@ -53,17 +56,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
-
-def _default_cache_dir() -> Path:
-    """Folder for numba's on-disk cache, never inside the source tree."""
-    if sys.prefix != sys.base_prefix and os.access(sys.prefix, os.W_OK):
-        return Path(sys.prefix) / "var" / "numba-cache"
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "pkm_sim" / "numba"
-
+from .fast_layout import *  # noqa: F401,F403  (the workspace offsets: compile-time constants here)
+from .fast_layout import METHOD_CODE, _robot, _vec, default_cache_dir, pack_params
 
 if not os.environ.get("NUMBA_CACHE_DIR"):
-    os.environ["NUMBA_CACHE_DIR"] = str(_default_cache_dir())
+    os.environ["NUMBA_CACHE_DIR"] = str(default_cache_dir())
 
 import numba  # noqa: E402  (after NUMBA_CACHE_DIR is set)
 import numpy as np  # noqa: E402
@@ -73,143 +70,21 @@ if not numba.config.CACHE_DIR:  # numba was imported before us: use the same fol
     numba.config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
 
 from .errors import ConvergenceError  # noqa: E402
+from .fast_stepper import (  # noqa: E402,F401  (the stepper API, re-exported)
+    ZERO_WRENCH, FastStepper, make_stepper, state_class, state_views,
+)
 
 __all__ = [
     "FAST_INTEGRATORS", "FastStepper", "make_stepper", "state_views", "state_class", "warmup", "cache_dir",
     "model_terms", "mass_matrix", "bias_forces", "constraints", "constraint_jacobian", "constraint_bias",
-    "accelerations", "BatchResult", "run_batch", "pack_params", "step_kernel", "load_kernel",
+    "accelerations", "BatchResult", "run_batch", "pack_params", "step_kernel", "load_kernel", "jit_kernels",
 ]
 
-#: Integrators with a compiled step (the names of :data:`pkm_sim.INTEGRATORS`).
-FAST_INTEGRATORS: tuple[str, ...] = ("kkt_rk4", "bdf2", "bdf1")
-
 _JIT = dict(cache=True, fastmath=False, nogil=True, error_model="numpy")
-
-# ============================================================== workspace layout
-# One float64 array per simulation holds the parameters, the configuration, the state
-# and every scratch value.  Offsets are module constants (compile-time in numba).
-# -- robot parameters
-P_H, P_A, P_L2, P_L3 = 0, 1, 2, 3
-P_M1, P_M2, P_M3, P_MN, P_IN = 4, 5, 6, 7, 8
-P_MZZ, P_MTT, P_MBB, P_CZT, P_CZB, P_CTB = 9, 10, 11, 12, 13, 14  # eq. 12 coefficients
-P_CG = 15  # (3,) cos gamma_i
-P_SG = 18  # (3,) sin gamma_i
-P_AX = 21  # (3,) a e(gamma_i + pi/2): middle of linear actuator i, x
-P_AY = 24  # (3,) y
-P_LOCK = 27  # (3,) 1.0 if chain i is locked (zeta_i = 0)
-P_LOCKPOS = 30  # (3,) position of chain i's multiplier among the lock rows (or -1)
-P_NLOCK = 33
-# -- configuration of the stepper
-C_DT = 34  # s, control period
-C_SUB = 35  # internal steps per period
-C_METHOD = 36  # 0 kkt_rk4, 1 bdf1, 2 bdf2
-C_PTOL = 37  # m, position projection tolerance (kkt_rk4)
-C_PMAXIT = 38  # max projection Newton steps
-C_FTOL = 39  # BDF: tolerance on the scaled residual
-C_XTOL = 40  # BDF: tolerance on the scaled Newton increment
-C_MAXIT = 41  # BDF: max Newton iterations per step
-C_MREF = 42  # kg, scale of Lam in the BDF increment test (max diag M)
-C_DENSE_TOL = 43  # relative conditioning threshold of G_i W_i for the dense fallback
-C_HSHIFT = 44  # BDF2: shift the history at a jump of the held force (1.0) or not
-# -- state (what a SimState holds); copied out after each step
-S0 = 48
-ST_T, ST_Q, ST_QD, ST_QDD, ST_LAM = 0, 1, 13, 25, 37  # lam: 6 loop + n_locked lock multipliers (N)
-ST_EFF, ST_WR = 46, 52  # applied effort (6, locked zeta entries 0), wrench (3)
-ST_DETA, ST_RESG, ST_RESV, ST_ITERS, ST_STATUS = 55, 56, 57, 58, 59
-ST_NMEM, ST_MEMQ, ST_MEMQD = 60, 61, 73  # BDF2 history (q, qd) of the previous step
-ST_TYPE1 = 85  # min_i |sin(beta_i - theta_i)|
-ST_FLAST = 86  # (12) generalised force (tau + Q_ext, q order) of the last step
-ST_SIZE = 98
-# -- structured model terms at one configuration
-W_M = S0 + ST_SIZE  # (27) chain blocks of M, row major
-W_HI = W_M + 27  # (27) chain blocks of H^-1 (zero-padded for locked chains)
-W_HN = W_HI + 27  # (3) diagonal of the platform block of H
-W_GC = W_HN + 3  # (18) G_i: [x-row 3 | y-row 3] per chain
-W_P = W_GC + 18  # (6) p_i = dg_i/dalpha
-W_G = W_P + 6  # (6) g(q), eq. 16
-W_C = W_G + 6  # (6) -Gdot qd
-W_B = W_C + 6  # (12) b(q, qd), eq. 19
-W_TRIG = W_B + 12  # (20) cos/sin theta_i, beta_i, alpha + gamma_i per chain; cos/sin alpha
-W_WC = W_TRIG + 20  # (18) W_i = H_i^-1 G_i^T, 3x2 row major
-W_E = W_WC + 18  # (12) E_i = (G_i W_i)^-1, 2x2
-W_NI = W_E + 12  # (9) (H_N + sum P_i^T E_i P_i)^-1
-W_DENSE = W_NI + 9  # (1) 1.0 if the dense fallback is in use
-W_S = W_DENSE + 1  # (36) dense Schur complement / LU factors
-W_PIV = W_S + 36  # (6) LU pivots
-W_SCR = W_PIV + 6  # (12) scratch of the solver
-# -- integrator scratch
-W_TAU = W_SCR + 12  # (12) tau + Q_ext in q order
-W_F = W_TAU + 12  # (12) right-hand side of the solver
-W_CV = W_F + 12  # (6) constraint right-hand side
-W_X = W_CV + 6  # (12) solution
-W_LAM = W_X + 12  # (6) multipliers of the solution
-W_K = W_LAM + 6  # (72) RK4 stages: a1, a2, a3, a4, v2, v3
-W_QS = W_K + 72  # (12) stage q
-W_QDS = W_QS + 12  # (12) stage qd
-W_Q0 = W_QDS + 12  # (12) state at the start of the control step, restored on failure
-W_QD0 = W_Q0 + 12
-W_BK = W_QD0 + 12  # (ST_SIZE) backup of the whole state block
-W_PSQ = W_BK + ST_SIZE  # BDF: psi_q, psi_u, u, d, trial q, trial Lam, Lam, dz (q 12 + Lam 6)
-W_PSU = W_PSQ + 12
-W_U = W_PSU + 12
-W_D = W_U + 12
-W_ZQ = W_D + 12
-W_ZL = W_ZQ + 12
-W_TQ = W_ZL + 6
-W_TL = W_TQ + 12
-W_FR = W_TL + 6  # (18) residual F1 (12), F2 (6)
-W_MU = W_FR + 18  # (3) lock multipliers (scaled) per chain
-W_JB = W_MU + 3  # (27) chain blocks of the BDF Newton matrix
-W_VALID = W_JB + 27  # (1) 1.0 if the terms, b, -Gdot qd and M-factors in w are those of the state
-W_SIZE = W_VALID + 1
-
-STATUS_TEXT = {
-    0: "ok",
-    1: "Newton iteration did not converge",
-    2: "singular matrix (a type-I singularity or a locked-up mechanism)",
-    3: "the state became non-finite",
-    4: "effort or wrench not finite",
-    5: "position projection did not converge",
-    6: "effort must have shape (6,) and wrench (3,)",
-}
-_METHOD_CODE = {"kkt_rk4": 0, "bdf1": 1, "bdf2": 2}
-
 
 def cache_dir() -> Path:
     """The folder of numba's on-disk cache used by this module."""
     return Path(numba.config.CACHE_DIR or os.environ["NUMBA_CACHE_DIR"])
-
-
-def pack_params(robot: Any, w: np.ndarray | None = None) -> np.ndarray:
-    """A workspace (W_SIZE,) holding the parameters of a :class:`pkm_sim.RobotDescription`
-    (SI units), default configuration (1 ms period, one kkt_rk4 step) and a zero state."""
-    if w is None:
-        w = np.zeros(W_SIZE)
-    r = robot
-    w[P_H], w[P_A], w[P_L2], w[P_L3] = r.h, r.a, r.l2, r.l3
-    w[P_M1], w[P_M2], w[P_M3], w[P_MN], w[P_IN] = r.m1, r.m2, r.m3, r.mn, r.In
-    w[P_MZZ] = r.m1 + r.m2 + r.m3
-    w[P_MTT] = r.m2 * r.s2**2 + r.I2 + r.m3 * r.l2**2
-    w[P_MBB] = r.m3 * r.s3**2 + r.I3
-    w[P_CZT] = r.m2 * r.s2 + r.m3 * r.l2
-    w[P_CZB] = r.m3 * r.s3
-    w[P_CTB] = r.m3 * r.l2 * r.s3
-    g = np.asarray(r.gamma, dtype=float)
-    w[P_CG:P_CG + 3] = np.cos(g)
-    w[P_SG:P_SG + 3] = np.sin(g)
-    w[P_AX:P_AX + 3] = r.a * np.cos(g + 0.5 * math.pi)
-    w[P_AY:P_AY + 3] = r.a * np.sin(g + 0.5 * math.pi)
-    locked = np.asarray(r.locked, dtype=bool)
-    w[P_LOCK:P_LOCK + 3] = locked
-    w[P_LOCKPOS:P_LOCKPOS + 3] = np.where(locked, np.cumsum(locked) - 1, -1)
-    w[P_NLOCK] = locked.sum()
-    w[C_DT], w[C_SUB], w[C_METHOD] = 1e-3, 1, 0
-    w[C_PTOL], w[C_PMAXIT] = 1e-14, 10
-    w[C_FTOL], w[C_XTOL], w[C_MAXIT] = 1e-13, 1e-14, 30
-    w[C_MREF] = max(w[P_MZZ], w[P_MTT], w[P_MBB], r.mn, r.In)
-    w[C_DENSE_TOL] = 1e-9
-    w[C_HSHIFT] = 1.0
-    return w
 
 
 # ================================================================ model terms
@@ -1477,31 +1352,6 @@ def _accel_kernel(w, q, qd, effort, wrench, force_dense, qdd, lam):
     return 0
 
 
-def _vec(name: str, value: Any, n: int) -> np.ndarray:
-    """A finite contiguous float64 (n,) copy-or-view of ``value``, else ValueError naming it."""
-    a = np.ascontiguousarray(value, dtype=np.float64)
-    if not a.flags.writeable:  # numba would compile a read-only variant
-        a = a.copy()
-    if a.shape != (n,):
-        raise ValueError(f"{name}: expected shape ({n},), got shape {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name}: all entries must be finite, got {a.tolist()}")
-    return a
-
-
-def _robot(robot: Any):
-    from .robot import RobotDescription, load_robot
-
-    if isinstance(robot, RobotDescription):
-        return robot
-    if isinstance(robot, str):
-        return load_robot(robot)
-    k = getattr(robot, "robot", None)  # pkm_sim.dynamics.ModelConstants
-    if isinstance(k, RobotDescription):
-        return k
-    raise TypeError(f"robot: expected a RobotDescription, a robot name or ModelConstants, got {type(robot).__name__}")
-
-
 def model_terms(robot: Any, q: Sequence[float], qd: Sequence[float]) -> dict[str, np.ndarray]:
     """Dense model terms computed by the kernels at q (12,) (m, rad) and qd (12,) (m/s, rad/s):
     ``M`` (12x12, eq. 15), ``b`` (12, eq. 19, N and N m), ``G`` (6x12, Jacobian of eq. 16),
@@ -1556,17 +1406,7 @@ def accelerations(
     return qdd, lam
 
 
-# ================================================================ stepper
-_F64 = np.dtype(np.float64)
-_POOL_ROWS = 256
-_new = object.__new__
-_ND = np.ndarray
-_S8 = (8,)
-
-
-_ZERO6 = np.zeros(6)
-
-
+# ================================================================ entry points for the stepper
 def _entry_point(dispatcher: Any, *args: Any) -> Any:
     """The compiled (cached) entry point of ``dispatcher`` for the types of ``args``."""
     sig = tuple(numba.typeof(a) for a in args)
@@ -1577,321 +1417,16 @@ def _entry_point(dispatcher: Any, *args: Any) -> Any:
     return ov.entry_point
 
 
-def _arg(x: Any) -> np.ndarray:
-    """A contiguous, writable float64 vector for the kernels (numba types read-only and
-    strided arrays differently: they would be compiled again)."""
-    a = np.array(x, dtype=np.float64)  # a copy
-    if a.ndim != 1:
-        raise ValueError(f"effort and wrench must be vectors (6,) and (3,), got shape {a.shape}")
-    return a
-# never written (kept writable: numba compiles read-only arrays as another type)
-_ZERO3 = np.zeros(3)
-#: The zero wrench (3,) that :meth:`FastStepper.step_state` takes without checking it (never written).
-ZERO_WRENCH = _ZERO3
-_ZERO12 = np.zeros(12)
-
-
-class FastStepper:
-    """Compiled control steps of one robot: the engine behind :class:`pkm_sim.Simulator`.
-
-    ``integrator`` one of :data:`FAST_INTEGRATORS`; ``dt`` the control period (s);
-    ``substeps`` integrator steps per period; options as in :mod:`pkm_sim.integrators`:
-    ``projection_tol`` (m) and ``max_projection_iterations`` (kkt_rk4), ``ftol``,
-    ``xtol``, ``max_iterations`` and ``history_shift`` (bdf1/bdf2; the Newton step is
-    safeguarded by a backtracking line search instead of the reference's dogleg, so
-    ``initial_radius`` is accepted and ignored; same fixed point).  ``margin_measure``
-    ("det" or "sigma") is that of the states' ``type2_margin``.  ``dense_tol``: a chain
-    block G_i W_i with det <= dense_tol trace^2 switches the solve to the dense 6x6 Schur
-    complement (a locked chain near its type-I singularity); a huge value forces the dense
-    path everywhere (tests).
-
-    The state lives in a flat array; :meth:`step` returns a fresh copy of it (the
-    *state block*, ``ST_SIZE`` floats, see the ``ST_*`` offsets), which
-    :func:`state_views` splits into named arrays.
-    """
-
-    def __init__(
-        self, robot: Any, integrator: str = "kkt_rk4", dt: float = 1e-3, substeps: int = 1, *,
-        projection_tol: float = 1e-14, max_projection_iterations: int = 10,
-        ftol: float = 1e-13, xtol: float = 1e-14, max_iterations: int = 30, initial_radius: float | None = None,
-        history_shift: bool = True, margin_measure: str = "det", dense_tol: float = 1e-9,
-    ):
-        if integrator not in _METHOD_CODE:
-            raise ValueError(f"integrator: expected one of {list(FAST_INTEGRATORS)}, got {integrator!r}")
-        if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not (math.isfinite(dt) and dt > 0.0):
-            raise ValueError(f"dt: expected a control period > 0 s, got {dt!r}")
-        if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
-            raise ValueError(f"substeps: expected an integer >= 1, got {substeps!r}")
-        for name, v in (("projection_tol", projection_tol), ("ftol", ftol), ("xtol", xtol)):
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
-                raise ValueError(f"{name}: expected a tolerance > 0, got {v!r}")
-        for name, v, lo in (("max_projection_iterations", max_projection_iterations, 0),
-                            ("max_iterations", max_iterations, 1)):
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
-                raise ValueError(f"{name}: expected an integer >= {lo}, got {v!r}")
-        self.robot = _robot(robot)
-        self.integrator = integrator
-        self.dt = float(dt)
-        self.substeps = int(substeps)
-        w = pack_params(self.robot)
-        w[C_DT], w[C_SUB], w[C_METHOD] = self.dt, self.substeps, _METHOD_CODE[integrator]
-        w[C_PTOL], w[C_PMAXIT] = projection_tol, max_projection_iterations
-        w[C_FTOL], w[C_XTOL], w[C_MAXIT] = ftol, xtol, max_iterations
-        w[C_HSHIFT] = 1.0 if history_shift else 0.0
-        if not (isinstance(dense_tol, (int, float)) and dense_tol >= 0.0):
-            raise ValueError(f"dense_tol: expected a number >= 0, got {dense_tol!r}")
-        w[C_DENSE_TOL] = dense_tol
-        self._w = w
-        self.n_locked = int(w[P_NLOCK])
-        self._loaded = False
-        if margin_measure not in ("det", "sigma"):
-            raise ValueError(f"margin_measure: expected 'det' or 'sigma', got {margin_measure!r}")
-        self.margin_measure = margin_measure
-        # per-stepper subclass: the constants are class attributes, a state holds only its block
-        self._cls = type("BlockSimState", (state_class(),), {"_nl": self.n_locked, "_mm": margin_measure,
-                                                             "_robot": self.robot, "__module__": __name__})
-        self._new_pool()
-        self._ep_step: Any = None
-        self._ep_out: Any = None
-
-    # -- state
-    def reset(self, q: Sequence[float], qd: Sequence[float], t: float = 0.0,
-              effort: Sequence[float] = (0.0,) * 6, wrench: Sequence[float] = (0.0, 0.0, 0.0)) -> np.ndarray:
-        """Start at (q, qd) at time t (s), qdd and lam from the KKT system under effort/wrench
-        (what the integrators' ``initial_state`` does).  Returns the state block."""
-        st = load_kernel(self._w, float(t), _vec("q", q, 12), _vec("qd", qd, 12), _ZERO12, np.zeros(9),
-                         _ZERO12, _ZERO12, 0.0, _ZERO12, False, _vec("effort", effort, 6), _vec("wrench", wrench, 3),
-                         True)
-        self._check(st, "reset")
-        self._loaded = True
-        return self.state_block()
-
-    def load(self, t: float, q: Sequence[float], qd: Sequence[float], qdd: Sequence[float], lam: Sequence[float],
-             memory: Sequence[tuple[Sequence[float], Sequence[float]]] = (), f_last: Sequence[float] | None = None,
-             effort: Sequence[float] = (0.0,) * 6, wrench: Sequence[float] = (0.0, 0.0, 0.0)) -> np.ndarray:
-        """Restore a full state (e.g. a :class:`pkm_sim.SimState`): ``lam`` (6 + n_locked,),
-        ``memory`` the BDF history ((q, qd) of the previous step, newest first), ``f_last``
-        (12,) the generalised force of the last step (default: that of effort/wrench)."""
-        lam = np.array(lam, dtype=float)  # a writable copy
-        if lam.shape != (6 + self.n_locked,):
-            raise ValueError(f"lam: expected shape ({6 + self.n_locked},), got {lam.shape}")
-        mq, mqd, nmem = _ZERO12, _ZERO12, 0.0
-        if len(memory):
-            mq, mqd, nmem = _vec("memory q", memory[0][0], 12), _vec("memory qd", memory[0][1], 12), 1.0
-        fl = _ZERO12 if f_last is None else _vec("f_last", f_last, 12)
-        st = load_kernel(self._w, float(t), _vec("q", q, 12), _vec("qd", qd, 12), _vec("qdd", qdd, 12), lam,
-                         mq, mqd, nmem, fl, f_last is not None, _vec("effort", effort, 6), _vec("wrench", wrench, 3),
-                         False)
-        self._check(st, "load")
-        self._loaded = True
-        return self.state_block()
-
-    def state_block(self) -> np.ndarray:
-        """A copy of the current state block (ST_SIZE,)."""
-        return self._w[S0:S0 + ST_SIZE].copy()
-
-    # -- stepping
-    def step(self, effort: np.ndarray, wrench: np.ndarray = _ZERO3) -> np.ndarray:
-        """One control period under held ``effort`` (6,) and ``wrench`` (3,); returns a copy
-        of the new state block.  Raises ValueError (bad input) or ConvergenceError (the
-        state is then unchanged)."""
-        if type(effort) is not np.ndarray or effort.dtype is not _F64 or effort.strides != _S8:
-            effort = _arg(effort)
-        if type(wrench) is not np.ndarray or wrench.dtype is not _F64 or wrench.strides != _S8:
-            wrench = _arg(wrench)
-        st = (self._ep_step or self._entry_step())(self._w, effort, wrench)
-        if st:
-            self._check(st, "step", effort, wrench)
-        return self._w[S0:S0 + ST_SIZE].copy()
-
-    # The compiled entry points for exactly the argument types step/step_state pass (float64
-    # C-contiguous vectors, checked above; the pool; an int): calling them directly skips
-    # numba's per-call type dispatch, about a microsecond per period here.
-    def _entry_step(self) -> Any:
-        self._ep_step = _entry_point(step_kernel, self._w, _ZERO6, _ZERO3)
-        return self._ep_step
-
-    def _entry_out(self) -> Any:
-        self._ep_out = _entry_point(step_out_kernel, self._w, _ZERO6, _ZERO3, self._pool, 0)
-        return self._ep_out
-
-    # -- the Simulator hook: SimState in, SimState out
-    def _state(self, block: np.ndarray) -> Any:
-        block.setflags(write=False)
-        s = _new(self._cls)
-        _SET_BLOCK(s, block)
-        return s
-
-    def _new_pool(self) -> None:
-        # states are rows of a pool: the kernel writes the next row, a read-only view of it is
-        # the state (no copy, no flag change per step); a pool lives while one of its states does
-        self._pool = np.empty((_POOL_ROWS, ST_SIZE))
-        pool_ro = self._pool.view()
-        pool_ro.setflags(write=False)
-        self._rows = list(pool_ro)  # the row views, made in one go
-        self._row = 0
-
-    def reset_state(self, q: Sequence[float], qd: Sequence[float], t: float = 0.0) -> Any:
-        """:meth:`reset` returning a :class:`pkm_sim.SimState` (zero effort and wrench)."""
-        return self._state(self.reset(q, qd, t))
-
-    def step_state(self, effort: np.ndarray, wrench: np.ndarray = _ZERO3) -> Any:
-        """:meth:`step` returning a :class:`pkm_sim.SimState` (the hot path of Simulator.step)."""
-        if type(effort) is not _ND or effort.dtype is not _F64 or effort.strides != _S8:
-            effort = _arg(effort)
-        if wrench is not _ZERO3 and (type(wrench) is not _ND or wrench.dtype is not _F64 or wrench.strides != _S8):
-            wrench = _ZERO3 if type(wrench) is tuple and wrench == (0.0, 0.0, 0.0) else _arg(wrench)
-        row = self._row
-        st = (self._ep_out or self._entry_out())(self._w, effort, wrench, self._pool, row)
-        if st:
-            self._check(st, "step", effort, wrench)
-        s = _new(self._cls)
-        _SET_BLOCK(s, self._rows[row])
-        if row + 1 == _POOL_ROWS:
-            self._new_pool()
-        else:
-            self._row = row + 1
-        return s
-
-    def load_state(self, state: Any) -> Any:
-        """Load a :class:`pkm_sim.SimState` (any backend's) so that the next step continues from it."""
-        b = getattr(state, "_b", None)
-        if b is not None and b.shape == (ST_SIZE,) and self._w[S0 + ST_T] == b[ST_T] and np.array_equal(
-                self._w[S0:S0 + ST_SIZE], b):
-            return state  # already the current state
-        f_last = getattr(state, "f_last", None)
-        self.load(state.t, state.q, state.qd, state.qdd, state.lam, state.memory, f_last, state.effort, state.wrench)
-        return state
-
-    def _check(self, st: int, what: str, effort: Any = None, wrench: Any = None) -> None:
-        if st == 0:
-            return
-        if st in (4, 6):
-            raise ValueError(f"{what}: {STATUS_TEXT[st]}; effort = {np.asarray(effort).tolist()}, "
-                             f"wrench = {np.asarray(wrench).tolist()}")
-        t = self._w[S0 + ST_T]
-        raise ConvergenceError(
-            f"{self.integrator} (compiled, h = {self.dt / self.substeps:g} s): {what} from t = {t:.9g} s failed: "
-            f"{STATUS_TEXT.get(st, st)}; the state is left at t = {t:.9g} s"
-        )
-
-    def __repr__(self) -> str:
-        return (f"FastStepper(robot={self.robot.name!r}, integrator={self.integrator!r}, dt={self.dt:g}, "
-                f"substeps={self.substeps})")
-
-
-_STATE_CLASS: Any = None
-_SET_BLOCK: Any = None  # the slot setter of BlockSimState._b
-
-
-def _plain_state(fields: dict) -> Any:
-    from .simulator import SimState
-
-    return SimState(**fields)
-
-
-def state_class() -> type:
-    """:class:`pkm_sim.SimState` subclass whose fields are read-only views of one state block
-    (what :meth:`FastStepper.step_state` returns): same attributes, nothing computed until
-    read.  ``type2_margin`` with ``margin_measure="sigma"`` is computed from q on access."""
-    global _STATE_CLASS
-    if _STATE_CLASS is not None:
-        return _STATE_CLASS
-    from .simulator import SimState
-
-    def _field(off: int, n: int):
-        return property(lambda self: self._b[off:off + n])
-
-    class BlockSimState(SimState):
-        """A :class:`pkm_sim.SimState` backed by a read-only state block of pkm_sim.fast."""
-
-        __slots__ = ("_b",)  # the block; set through the slot (the dataclass is frozen)
-
-        _nl = 0  # number of locked chains (per-stepper subclasses set these three)
-        _mm = "det"  # margin measure
-        _robot = None
-
-        q = _field(ST_Q, 12)
-        qd = _field(ST_QD, 12)
-        qdd = _field(ST_QDD, 12)
-        effort = _field(ST_EFF, 6)
-        wrench = _field(ST_WR, 3)
-        f_last = _field(ST_FLAST, 12)
-
-        @property
-        def t(self) -> float:
-            return float(self._b[ST_T])
-
-        @property
-        def lam(self) -> np.ndarray:
-            return self._b[ST_LAM:ST_LAM + 6 + self._nl]
-
-        @property
-        def det_A_normalized(self) -> float:
-            return float(self._b[ST_DETA])
-
-        @property
-        def type2_margin(self) -> float:
-            if self._mm == "det":
-                return abs(float(self._b[ST_DETA]))
-            from . import kinematics as kin
-
-            q = self.q
-            A, _ = kin.jacobian_matrices(self._robot, q[9:12], q[[1, 4, 7]], q[[2, 5, 8]], q[[0, 3, 6]],
-                                         check_stroke=False)
-            return float(kin.type2_margin(A, self._robot, self._mm))
-
-        @property
-        def constraint_residual(self) -> float:
-            return float(self._b[ST_RESG])
-
-        @property
-        def velocity_residual(self) -> float:
-            return float(self._b[ST_RESV])
-
-        @property
-        def newton_iterations(self) -> int:
-            return int(self._b[ST_ITERS])
-
-        @property
-        def memory(self) -> tuple:
-            b = self._b
-            return ((b[ST_MEMQ:ST_MEMQ + 12], b[ST_MEMQD:ST_MEMQD + 12]),) if b[ST_NMEM] > 0 else ()
-
-        @property
-        def block(self) -> np.ndarray:
-            """The read-only state block (pkm_sim.fast layout)."""
-            return self._b
-
-        def __reduce__(self):
-            # pickled / copied as a plain SimState with the same values (the class is per stepper)
-            import dataclasses
-
-            return _plain_state, ({f.name: getattr(self, f.name) for f in dataclasses.fields(SimState)},)
-
-    global _SET_BLOCK
-    _SET_BLOCK = BlockSimState._b.__set__
-    _STATE_CLASS = BlockSimState
-    return BlockSimState
-
-
-def state_views(block: np.ndarray, n_locked: int) -> dict[str, Any]:
-    """Named views of a state block: t, q, qd, qdd, lam (6 + n_locked), effort, wrench,
-    det_A_normalized, constraint_residual, velocity_residual, newton_iterations, memory,
-    type1_indicator."""
-    memory = ((block[ST_MEMQ:ST_MEMQ + 12], block[ST_MEMQD:ST_MEMQD + 12]),) if block[ST_NMEM] > 0 else ()
-    return dict(
-        t=float(block[ST_T]), q=block[ST_Q:ST_Q + 12], qd=block[ST_QD:ST_QD + 12], qdd=block[ST_QDD:ST_QDD + 12],
-        lam=block[ST_LAM:ST_LAM + 6 + n_locked], effort=block[ST_EFF:ST_EFF + 6], wrench=block[ST_WR:ST_WR + 3],
-        det_A_normalized=float(block[ST_DETA]), constraint_residual=float(block[ST_RESG]),
-        velocity_residual=float(block[ST_RESV]), newton_iterations=int(block[ST_ITERS]), memory=memory,
-        type1_indicator=float(block[ST_TYPE1]), f_last=block[ST_FLAST:ST_FLAST + 12],
-    )
-
-
-def make_stepper(robot: Any, integrator: str = "kkt_rk4", dt: float = 1e-3, substeps: int = 1, **options) -> FastStepper:
-    """The :class:`FastStepper` for ``robot`` (the hook :class:`pkm_sim.Simulator` calls)."""
-    return FastStepper(robot, integrator, dt, substeps, **options)
+def jit_kernels() -> tuple[Any, Any, Any]:
+    """numba's entry points of :func:`step_kernel`, :func:`step_out_kernel` and
+    :func:`load_kernel` for exactly the argument types :class:`FastStepper` passes (float64
+    C-contiguous vectors, checked there; the pool; an int; floats and bools): calling them
+    directly skips numba's per-call type dispatch, about a microsecond per period.  These are
+    also the signatures :mod:`pkm_sim.fast_aot` compiles ahead of time."""
+    w, z12, z6, z3 = np.zeros(W_SIZE), np.zeros(12), np.zeros(6), np.zeros(3)
+    return (_entry_point(step_kernel, w, z6, z3),
+            _entry_point(step_out_kernel, w, z6, z3, np.zeros((1, ST_SIZE)), 0),
+            _entry_point(load_kernel, w, 0.0, z12, z12, z12, np.zeros(9), z12, z12, 0.0, z12, False, z6, z3, True))
 
 
 # ================================================================ batch runner
@@ -2108,9 +1643,10 @@ def run_batch(
 
 
 # ================================================================ warm-up
-def warmup(verbose: bool = False) -> float:
+def warmup(verbose: bool = False, aot: bool = True) -> float:
     """Compile (first run after installation) or load from the on-disk cache every kernel
-    of this module, by running each once on the bundled 3PRRR.  Returns the time taken (s).
+    of this module, by running each once on the bundled 3PRRR; then (``aot``) build the
+    stepper's kernels ahead of time (:mod:`pkm_sim.fast_aot`).  Returns the time taken (s).
 
     Run once after installation: ``python -m pkm_sim.fast``."""
     from .robot import load_robot
@@ -2141,7 +1677,15 @@ def warmup(verbose: bool = False) -> float:
     dt = time.perf_counter() - t0
     if verbose:
         print(f"pkm_sim.fast: kernels ready in {dt:.2f} s (numba {numba.__version__}, cache {cache_dir()})")
-    return dt
+    if aot:
+        from . import fast_aot
+
+        try:
+            fast_aot.build(verbose=verbose)
+        except Exception as exc:  # no C compiler, say: the JIT (just loaded) serves, a slower start
+            print(f"pkm_sim.fast: ahead-of-time build failed ({type(exc).__name__}: {exc}); "
+                  "the JIT cache is used instead", file=sys.stderr)
+    return time.perf_counter() - t0
 
 
 if __name__ == "__main__":  # python -m pkm_sim.fast

@@ -119,7 +119,7 @@ class Simulator:
     ``integrator_options`` go to the integrator (e.g. ``ftol``, ``xtol``,
     ``max_iterations`` for BDF, ``projection_tol`` for kkt_rk4).  ``backend``
     ``"fast"`` (default) steps held efforts with the compiled kernels of
-    :mod:`pkm_sim.fast`; ``"numpy"`` with the readable reference of
+    :mod:`pkm_sim.fast` (:mod:`pkm_sim.fast_stepper`); ``"numpy"`` with the readable reference of
     :mod:`pkm_sim.integrators` (callable efforts always run on the reference).
 
     The simulator must be :meth:`reset` before the first :meth:`step`.
@@ -160,12 +160,12 @@ class Simulator:
         self._fast = None
         self._fast_step = None  # the compiled stepper's step_state (held efforts)
         if backend == "fast":  # the same method compiled (pkm_sim.fast), tested against this reference
-            from . import fast
+            from . import fast_stepper
 
-            self._fast = fast.make_stepper(self.robot, integrator, self.dt, self.substeps,
-                                           margin_measure=margin_measure, **integrator_options)
+            self._fast = fast_stepper.make_stepper(self.robot, integrator, self.dt, self.substeps,
+                                                   margin_measure=margin_measure, **integrator_options)
             self._fast_step = self._fast.step_state
-            self._fast_zero = fast.ZERO_WRENCH
+            self._fast_zero = fast_stepper.ZERO_WRENCH
 
     # ------------------------------------------------------------------ state
     @property

@@ -12,6 +12,7 @@ import pytest
 import pkm_sim
 from pkm_sim import dynamics as dy
 from pkm_sim import fast
+from pkm_sim import fast_stepper
 from pkm_sim import integrators as itg
 from pkm_sim.robot import ACTUATOR_IDX, ZETA_IDX
 
@@ -323,8 +324,8 @@ def test_states_survive_the_state_pool_rollover():
     st = fast.FastStepper(robot)
     st.reset(q, qd)
     e = np.array([0.05, -0.05, 0.02, 0.5, -0.5, 0.2])
-    states = [st.step_state(e) for _ in range(fast._POOL_ROWS + 10)]
+    states = [st.step_state(e) for _ in range(fast_stepper._POOL_ROWS + 10)]
     first = states[0].q.copy()
-    more = [st.step_state(e) for _ in range(fast._POOL_ROWS)]
+    more = [st.step_state(e) for _ in range(fast_stepper._POOL_ROWS)]
     np.testing.assert_array_equal(states[0].q, first)
     assert all(b.t > a.t for a, b in zip(states + more, (states + more)[1:]))
