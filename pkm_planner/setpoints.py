@@ -104,8 +104,8 @@ def complete_states(
     disc = e1**2 + e2**2 - e3**2
     ok = np.all(disc >= 0.0, axis=1)
     s = np.asarray(branches, dtype=float)
-    theta = kin._theta_eq4(e1, e2, e3, np.maximum(disc, 0.0), s)
-    beta = kin._beta_eq5(robot, r, theta)
+    theta = kin.theta_eq4(e1, e2, e3, np.maximum(disc, 0.0), s)
+    beta = kin.beta_eq5(robot, r, theta)
     st, ct, sb, cb = np.sin(theta), np.cos(theta), np.sin(beta), np.cos(beta)
     sing = np.abs(l2 * l3 * np.sin(beta - theta)) <= 1e-12 * l2 * l3
     ok &= ~np.any(sing, axis=1)

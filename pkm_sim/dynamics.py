@@ -49,7 +49,7 @@ __all__ = [
     "lock_matrix", "extended_constraints", "extended_constraint_jacobian", "extended_constraint_bias",
     "mass_matrix_derivative_product", "bias_jacobians", "constraint_force_jacobian",
     "generalized_force", "inverse_dynamics", "inverse_dynamics_full", "InverseDynamicsResult",
-    "IllConditionedWarning", "complete_state",
+    "IllConditionedWarning", "complete_state", "as_vector",
 ]
 
 N_Q = 12
@@ -129,8 +129,8 @@ def model_constants(robot: RobotLike) -> ModelConstants:
     )
 
 
-def _vec(name: str, value: object, n: int) -> np.ndarray:
-    """Validate a finite float vector of length n (ValueError naming the parameter)."""
+def as_vector(name: str, value: object, n: int) -> np.ndarray:
+    """``value`` as a finite float vector of length n, else a ValueError naming the parameter ``name``."""
     a = np.asarray(value, dtype=float)
     if a.shape != (n,):
         raise ValueError(f"{name}: expected shape ({n},), got shape {a.shape}")
@@ -437,10 +437,10 @@ def inverse_dynamics_full(
     path reaches 3.8e4 and 398 N m on a 1 ms grid near t = 0.26 s).
     """
     k = model_constants(robot)
-    q = _vec("q", q, N_Q)
-    qd = _vec("qd", qd, N_Q)
-    qdd = _vec("qdd", qdd, N_Q)
-    w = _vec("wrench", wrench, 3)
+    q = as_vector("q", q, N_Q)
+    qd = as_vector("qd", qd, N_Q)
+    qdd = as_vector("qdd", qdd, N_Q)
+    w = as_vector("wrench", wrench, 3)
     if not cond_threshold > 1.0:
         raise ValueError(f"cond_threshold: expected a number > 1, got {cond_threshold!r}")
     M = mass_matrix(k, q)
@@ -509,12 +509,12 @@ def complete_state(
     from . import kinematics  # imported here: kinematics does not depend on dynamics
 
     k = model_constants(robot)
-    pose = _vec("pose", pose, 3)
-    pose_d = _vec("pose_d", pose_d, 3)
-    pose_dd = _vec("pose_dd", pose_dd, 3)
-    zeta = _vec("zeta", zeta, 3)
-    zeta_d = _vec("zeta_d", zeta_d, 3)
-    zeta_dd = _vec("zeta_dd", zeta_dd, 3)
+    pose = as_vector("pose", pose, 3)
+    pose_d = as_vector("pose_d", pose_d, 3)
+    pose_dd = as_vector("pose_dd", pose_dd, 3)
+    zeta = as_vector("zeta", zeta, 3)
+    zeta_d = as_vector("zeta_d", zeta_d, 3)
+    zeta_dd = as_vector("zeta_dd", zeta_dd, 3)
     if branches is None:
         branches = k.robot.default_branches
     theta, beta = kinematics.inverse_kinematics(k.robot, pose, zeta, branches, check_stroke=check_stroke)

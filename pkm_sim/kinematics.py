@@ -47,9 +47,9 @@ from .robot import RobotDescription
 
 __all__ = [
     "STROKE_TOL", "TYPE1_THRESHOLD", "TYPE2_THRESHOLD",
-    "wrap_angle", "base_points", "platform_points", "rho", "ik_coefficients",
+    "wrap_angle", "base_points", "platform_points", "rho", "ik_coefficients", "theta_eq4", "beta_eq5",
     "inverse_kinematics", "passive_angles", "loop_residuals", "forward_kinematics", "assembly_modes",
-    "chain_points", "jacobian_matrices", "jacobian", "jacobian_singular_values",
+    "chain_points", "jacobian_matrices", "jacobian_matrices_batch", "jacobian", "jacobian_singular_values",
     "det_A_normalized", "normalized_A", "type2_margin", "type1_indicator", "classify",
     "SingularityReport", "singularity_report", "GridEvaluation", "evaluate_grid", "type2_locus",
 ]
@@ -173,13 +173,19 @@ def ik_coefficients(robot: RobotDescription, rho_i: np.ndarray) -> tuple[np.ndar
     return e1, e2, e3
 
 
-def _theta_eq4(e1: np.ndarray, e2: np.ndarray, e3: np.ndarray, disc: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """Eq. 4 with atan2 (paper-notes 1): theta = 2 atan2(-e1 + s sqrt(D), e3 - e2), wrapped; needs D >= 0."""
+def theta_eq4(e1: np.ndarray, e2: np.ndarray, e3: np.ndarray, disc: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Eq. 4 with atan2 (paper-notes 1): theta = 2 atan2(-e1 + s sqrt(D), e3 - e2) (rad), wrapped.
+
+    Arrays broadcast together (the coefficients of :func:`ik_coefficients`, m^2; D = e1^2 +
+    e2^2 - e3^2 >= 0, m^4, unchecked; s the branch signs): the vectorised core of
+    :func:`inverse_kinematics` for callers that checked D themselves."""
     return wrap_angle(2.0 * np.arctan2(-e1 + s * np.sqrt(disc), e3 - e2))
 
 
-def _beta_eq5(robot: RobotDescription, rho_i: np.ndarray, theta: np.ndarray) -> np.ndarray:
-    """Eq. 5 with atan2: beta = atan2(rho_y - l2 sin theta, rho_x - l2 cos theta), in (-pi, pi]."""
+def beta_eq5(robot: RobotDescription, rho_i: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """Eq. 5 with atan2: beta = atan2(rho_y - l2 sin theta, rho_x - l2 cos theta) (rad), in (-pi, pi].
+
+    ``rho_i`` (..., 2) the vectors A_i C_i (m, :func:`rho`), ``theta`` (...) rad; unchecked."""
     return wrap_angle(np.arctan2(rho_i[..., 1] - robot.l2 * np.sin(theta), rho_i[..., 0] - robot.l2 * np.cos(theta)))
 
 
@@ -211,8 +217,8 @@ def inverse_kinematics(
                 f"(|A_{i + 1}C_{i + 1}| = {reach!r} m; reachable: "
                 f"[{abs(robot.l2 - robot.l3)!r}, {robot.l2 + robot.l3!r}] m)"
             )
-    theta = _theta_eq4(e1, e2, e3, disc, s)
-    return theta, _beta_eq5(robot, r, theta)
+    theta = theta_eq4(e1, e2, e3, disc, s)
+    return theta, beta_eq5(robot, r, theta)
 
 
 def passive_angles(robot: RobotDescription, pose, theta, zeta, *, check_stroke: bool = True) -> np.ndarray:
@@ -223,7 +229,7 @@ def passive_angles(robot: RobotDescription, pose, theta, zeta, *, check_stroke: 
     X = _vector(pose, "pose")
     th = _vector(theta, "theta")
     z = _zeta(robot, zeta, check_stroke)
-    return _beta_eq5(robot, _rho(robot, X, z), th)
+    return beta_eq5(robot, _rho(robot, X, z), th)
 
 
 # --------------------------------------------------------------------------- forward kinematics (eq. 6)
@@ -430,10 +436,13 @@ def chain_points(
 
 
 # --------------------------------------------------------------------------- velocity (eq. 7-8)
-def _jacobian_matrices(
+def jacobian_matrices_batch(
     robot: RobotDescription, pose: np.ndarray, theta: np.ndarray, beta: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Eq. 7 (corrected) batched over leading axes: A (..., 3, 3), B (..., 3, 6)."""
+    """Eq. 7 (corrected) batched over leading axes, inputs unchecked: A (..., 3, 3), B (..., 3, 6).
+
+    ``pose`` (..., 3) (m, m, rad), ``theta`` and ``beta`` (..., 3) rad, of one shape; see
+    :func:`jacobian_matrices` (the validating version) for the entries and units."""
     g = robot.gamma
     l2, l3, h = robot.l2, robot.l3, robot.h
     alpha = pose[..., 2:3]
@@ -475,7 +484,7 @@ def jacobian_matrices(
         raise ValueError(
             f"pose, theta, beta: shapes {X.shape}, {th.shape}, {be.shape} do not broadcast together"
         ) from None
-    return _jacobian_matrices(robot, X, th, be)
+    return jacobian_matrices_batch(robot, X, th, be)
 
 
 def jacobian(robot: RobotDescription, pose, theta, beta, zeta, *, check_stroke: bool = True) -> np.ndarray:
@@ -599,7 +608,7 @@ def singularity_report(
     theta, beta = inverse_kinematics(robot, pose, zeta, branches, check_stroke=check_stroke)
     X = _vector(pose, "pose")
     z = _vector(zeta, "zeta")
-    A, B = _jacobian_matrices(robot, X, theta, beta)
+    A, B = jacobian_matrices_batch(robot, X, theta, beta)
     try:
         J = np.linalg.solve(A, B)
         sigma = jacobian_singular_values(J, robot)
@@ -664,9 +673,9 @@ def evaluate_grid(
     margin = np.full(n, np.nan)
     t1 = np.full(n, np.nan)
     if np.any(ok):
-        th = _theta_eq4(e1[ok], e2[ok], e3[ok], disc[ok], s)
-        be = _beta_eq5(robot, r[ok], th)
-        A, _ = _jacobian_matrices(robot, P[ok], th, be)
+        th = theta_eq4(e1[ok], e2[ok], e3[ok], disc[ok], s)
+        be = beta_eq5(robot, r[ok], th)
+        A, _ = jacobian_matrices_batch(robot, P[ok], th, be)
         theta[ok], beta[ok] = th, be
         det_n[ok] = np.linalg.det(A) / robot.det_scale
         margin[ok] = np.abs(det_n[ok]) if measure == "det" else np.linalg.svd(

@@ -209,7 +209,7 @@ class Simulator:
         (the rates of locked chains must be 0); ``t`` the start time (s).
         """
         zeta = (0.0, 0.0, 0.0) if zeta is None else zeta
-        zr = dy._vec("zeta_rate", zeta_rate, 3)
+        zr = dy.as_vector("zeta_rate", zeta_rate, 3)
         if np.any(zr[self.robot.locked] != 0.0):
             raise ValueError(f"zeta_rate: locked chains {(np.flatnonzero(self.robot.locked) + 1).tolist()} need 0, got {zr.tolist()}")
         if not math.isfinite(t):
@@ -240,14 +240,14 @@ class Simulator:
         s0 = self.state  # raises before reset
         k = self._k
         if not held:
-            eff_fn = effort if callable(effort) else (lambda _t, e=dy._vec("effort", effort, 6): e)
-            wr_fn = wrench if callable(wrench) else (lambda _t, w=dy._vec("wrench", wrench, 3): w)
+            eff_fn = effort if callable(effort) else (lambda _t, e=dy.as_vector("effort", effort, 6): e)
+            wr_fn = wrench if callable(wrench) else (lambda _t, w=dy.as_vector("wrench", wrench, 3): w)
 
             def force(tt: float) -> np.ndarray:
-                return dy.generalized_force(k, dy._vec("effort", eff_fn(tt), 6), dy._vec("wrench", wr_fn(tt), 3))
+                return dy.generalized_force(k, dy.as_vector("effort", eff_fn(tt), 6), dy.as_vector("wrench", wr_fn(tt), 3))
         else:
-            e = dy._vec("effort", effort, 6)
-            w = dy._vec("wrench", wrench, 3)
+            e = dy.as_vector("effort", effort, 6)
+            w = dy.as_vector("wrench", wrench, 3)
             f_held = dy.generalized_force(k, e, w)
 
             def force(tt: float) -> np.ndarray:

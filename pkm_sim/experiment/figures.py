@@ -97,7 +97,7 @@ def workspace_figure(records: Mapping[str, RunRecord], panels: Sequence[str], pa
     ref = records.get("3rrr_none_noff") or next(iter(records.values()))
     if t_star is None:  # where the 3RRR's plan is closest to det(A) = 0
         ref_robot = load_robot(_split(ref.name)[0])
-        A, _ = kin._jacobian_matrices(ref_robot, ref.plan_q[:, POSE_IDX], ref.plan_q[:, THETA_IDX],
+        A, _ = kin.jacobian_matrices_batch(ref_robot, ref.plan_q[:, POSE_IDX], ref.plan_q[:, THETA_IDX],
                                       ref.plan_q[:, BETA_IDX])
         t_star = float(ref.t[int(np.argmin(np.abs(np.linalg.det(A))))])
     fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 4.4), squeeze=False)

@@ -183,7 +183,7 @@ def _plan_det(robot: RobotDescription, record: RunRecord) -> np.ndarray:
     q = record.plan_q
     if q.shape[0] == 0:
         return np.zeros(0)
-    A, _ = kin._jacobian_matrices(robot, q[:, 9:12], q[:, THETA_IDX], q[:, BETA_IDX])
+    A, _ = kin.jacobian_matrices_batch(robot, q[:, 9:12], q[:, THETA_IDX], q[:, BETA_IDX])
     return np.linalg.det(A) / robot.det_scale
 
 
