@@ -15,7 +15,10 @@ cannot change the result), runs one PID step and publishes
 
 A state seen twice (the simulator re-publishes after an effort timeout) is answered
 with the same efforts again, without another PID step.  A state older than the last
-one answered means the simulation was reset: the PID restarts.
+one answered means the simulation was reset: the PID restarts.  Only the newest state is
+answered: an unanswered one is dropped when a newer one arrives, and on the fast path the
+answer waits until every queued message is taken, so a backlog of states (after a start-up
+or a stall) is skipped rather than answered late.
 
 Gains change at run time through ROS parameters (``rotary.p``, ``linear.d``, ...,
 ``feedforward``, ``antiwindup``, ``derivative_source``); they are validated by the core
@@ -188,11 +191,11 @@ class ControllerNode(HotNode):
                 self.get_logger().warning(f"joint_states at {s * 1e-9:.6f} s has non-finite values: ignored",
                                           throttle_duration_sec=2.0)
                 return
+            # a newer state supersedes the unanswered ones: an answer to an old state (e.g. a backlog
+            # after a restart) would reach the simulator as a loop delay the gains cannot stabilise
+            self._states.clear()
             self._states[s] = (xm, vm)
-            if len(self._states) > 1000:  # no setpoints are coming for old states
-                for k in sorted(self._states)[:500]:
-                    del self._states[k]
-            if s in self._setpoints:
+            if s in self._setpoints and not self.fast_path:
                 self._answer(s)
 
     def _on_setpoint(self, data: bytes) -> None:
@@ -212,7 +215,16 @@ class ControllerNode(HotNode):
             if len(self._setpoints) > 4000:
                 for k in sorted(self._setpoints)[:2000]:
                     del self._setpoints[k]
-            if s in self._states:
+            if s in self._states and not self.fast_path:
+                self._answer(s)
+
+    def on_hot_batch(self) -> None:
+        """Fast path: answer the newest state once the queued messages are taken.  States that
+        queued up while the node was busy (start-up, a stall on a loaded machine) are superseded,
+        never answered late: answers to old states reach a realtime simulator as a loop delay."""
+        with self._lock:
+            s = next(iter(self._states), None)  # at most one (see _on_state)
+            if s is not None and s in self._setpoints:
                 self._answer(s)
 
     def _restart(self, s: int) -> None:

@@ -358,6 +358,10 @@ class HotNode(Node):
     def on_hot_deadline(self) -> None:
         """Called by the fast loop at (or just after) :meth:`hot_deadline_ns`."""
 
+    def on_hot_batch(self) -> None:
+        """Called by the fast loop once every queued message of the ready subscriptions was taken
+        (a node that must answer only the newest of several queued messages answers here)."""
+
 
 def spin_node(node: Node, *, fast: bool | None = None, until: Callable[[], bool] | None = None) -> None:
     """Spin ``node`` until shutdown (or ``until()`` is true): fast path if the node was built for it."""
@@ -434,6 +438,11 @@ def _spin_fast(node: HotNode, until: Callable[[], bool] | None) -> None:
                                 node.get_logger().error(
                                     f"callback on {s.topic_name} failed: {type(exc).__name__}: {exc}",
                                     throttle_duration_sec=1.0)
+                try:
+                    node.on_hot_batch()
+                except Exception as exc:  # noqa: BLE001 - as for a callback
+                    node.get_logger().error(f"on_hot_batch failed: {type(exc).__name__}: {exc}",
+                                            throttle_duration_sec=1.0)
             if dl is not None and time.monotonic_ns() >= dl:
                 node.on_hot_deadline()
             stats["callback_s"] += perf() - t1
