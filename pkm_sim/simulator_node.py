@@ -22,7 +22,9 @@ Modes:
   (``hold``).
 * ``realtime``: steps every control period of wall time (divided by ``realtime_factor``)
   with the latest efforts; when none arrived for ``effort_timeout`` s it applies zero
-  efforts and says so, and says so again when they come back.
+  efforts and says so, and says so again when they come back.  Efforts answering a state
+  more than :data:`MAX_EFFORT_AGE_PERIODS` periods old, or older than the applied ones,
+  are ignored (a late answer is a loop delay the gains cannot stabilise).
 
 The disturbance wrench held over the period [t_k, t_k+1) is the one scheduled at t_k
 (compared in integer nanoseconds), like :meth:`pkm_sim.experiment.spec.RunSpec.disturbance_at`.
@@ -60,6 +62,10 @@ from .simulator import Simulator
 __all__ = ["SimulatorNode", "SIMULATOR_PARAMETERS", "main", "mechanism_markers", "Disturbance"]
 
 _PAPER_START = [0.150, 0.000, math.radians(25.0)]
+
+#: Realtime: control periods by which the state that efforts answer may lag the simulation when
+#: they arrive (later answers are ignored, see ``SimulatorNode._fresh_enough``).
+MAX_EFFORT_AGE_PERIODS = 3
 _DA = ParameterType.PARAMETER_DOUBLE_ARRAY
 
 #: Parameters of the simulator node (defaults = config/simulator.yaml).
@@ -341,6 +347,7 @@ class SimulatorNode(HotNode):
         self._last_effort = np.zeros(6)
         self._last_effort_wall = time.monotonic()
         self._effort_now: np.ndarray | None = None  # lockstep: the efforts answering the current state
+        self._applied_stamp: int | None = None  # realtime: stamp (ns) of the state the applied efforts answer
         self._zeroed = False
         self._published_wrench: np.ndarray | None = None
         self._next_marker_ns = 0
@@ -369,6 +376,7 @@ class SimulatorNode(HotNode):
         self.stamp = 0
         self._effort_now = None
         self._last_effort = np.zeros(6)
+        self._applied_stamp = None
         self._next_marker_ns = 0
         self._published_wrench = None
         self._finished = False
@@ -560,6 +568,8 @@ class SimulatorNode(HotNode):
             return
         with self._lock:
             now = time.monotonic()
+            if self.mode == "realtime" and not self._fresh_enough(stamp):
+                return
             if self._zeroed or self._warned_timeout:
                 self._zeroed = False
                 self._warned_timeout = False
@@ -567,6 +577,7 @@ class SimulatorNode(HotNode):
             self._last_effort_wall = now
             if self.mode == "realtime":
                 self._last_effort = e
+                self._applied_stamp = stamp
                 return
             if stamp != self.stamp:
                 return  # an answer to an older state (e.g. a re-published one): already used
@@ -574,6 +585,27 @@ class SimulatorNode(HotNode):
             self._effort_now = e
             if self._can_step():
                 self._advance(e)
+
+    def _fresh_enough(self, stamp: int) -> bool:
+        """Realtime: may the efforts answering the state stamped ``stamp`` (ns) be applied?
+
+        Not an answer to an older state than the applied efforts answer (out of order), nor one
+        to a state more than :data:`MAX_EFFORT_AGE_PERIODS` periods old: applied as they came,
+        late answers (a restarted controller working through a backlog of states, a stalled one
+        catching up) are a sustained loop delay that the gains cannot stabilise; the robot was
+        thrown through singular poses until the position projection diverged.  A late answer
+        counts as none: the last efforts are held, and zeroed after ``effort_timeout``.
+        """
+        age = self.stamp - stamp
+        if self._applied_stamp is not None and stamp < self._applied_stamp:
+            return False
+        if age > MAX_EFFORT_AGE_PERIODS * self.dt_ns or age < 0:
+            self.get_logger().info(f"ignored efforts answering the state at t = {stamp * 1e-9:.6f} s at t = "
+                                   f"{self.stamp * 1e-9:.6f} s: "
+                                   + (f"more than {MAX_EFFORT_AGE_PERIODS} periods late" if age > 0
+                                      else "a state not simulated yet"), throttle_duration_sec=1.0)
+            return False
+        return True
 
     # ------------------------------------------------------------------ timers
     def _loop_ready(self) -> bool:
