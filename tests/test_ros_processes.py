@@ -163,10 +163,6 @@ def test_controller_killed_and_restarted_in_lockstep(ros_processes, ros_domain, 
     assert any("loop resumed" in m for m in diag), diag
 
 
-# Known intermittent failure (about 1 run in 3 here): after the restart the realtime simulation
-# sometimes diverges ("position projection did not converge") a few seconds in; the cause is not
-# found yet (suspect: late efforts from the freshly started controller).  Retried, not hidden.
-@pytest.mark.flaky(reruns=3)
 def test_controller_killed_in_realtime_holds_then_zeroes_efforts(ros_processes, ros_domain, tmp_path):
     """Realtime: the robot holds its start pose against a small constant force (2 mN: small enough
     that the unactuated drift during a slow restart stays far from the workspace edge); the controller
@@ -233,6 +229,12 @@ def test_controller_killed_in_realtime_holds_then_zeroes_efforts(ros_processes, 
     # after it, the restarted controller's efforts are applied again
     # (a stall of the new process longer than the timeout would zero them again: allowed)
     assert sum(bool(np.any(e != 0.0)) for e in applied[z1:]) >= 100
+    # and bring the robot back from where it drifted, never further (late answers to old states,
+    # applied as they came, were a loop delay that threw it through singular poses)
+    pos = [np.array(m.position)[[1, 4, 7, 0, 3, 6]] for _, m in msgs["/joint_states"]]
+    dev = np.array([np.max(np.abs(p - pos[0])) for p in pos])  # rad / m from the held start
+    assert np.max(dev[z1:]) <= dev[z1] + 0.05, (dev[z1], np.max(dev[z1:]))
+    assert dev[-1] < 0.5 * dev[z1] + 0.01, (dev[z1], dev[-1])
 
 
 def test_pkm_tools_against_running_processes(ros_processes, ros_domain, tmp_path):
