@@ -760,6 +760,30 @@ def _set_tau(w, effort, wrench):
 
 # ================================================================ projection
 @njit(**_JIT)
+def _max_abs_g(w):
+    """max |g| over W_G (m); NaN if any entry is NaN."""
+    res = 0.0
+    for k in range(6):
+        a = abs(w[W_G + k])
+        if a > res or not a == a:
+            res = a
+    return res
+
+
+@njit(**_JIT)
+def _position_newton_step(w, oq):
+    """q += dq with [[M, G^T], [G, 0]] [dq; nu] = [0; -g] (the factors and g in w): the
+    minimum-norm step in the metric of M."""
+    for k in range(12):
+        w[W_F + k] = 0.0
+    for k in range(6):
+        w[W_CV + k] = -w[W_G + k]
+    _solve(w, W_F, W_CV, W_X, W_LAM)
+    for k in range(12):
+        w[oq + k] += w[W_X + k]
+
+
+@njit(**_JIT)
 def _project(w):
     """Project the state q onto g(q) = 0 (Newton, minimum-norm steps in the metric of M) and
     qd onto G qd = 0 (M-orthogonal).  Leaves the terms and factors of the final q in w.
@@ -770,11 +794,7 @@ def _project(w):
     maxit = int(w[C_PMAXIT])
     while True:
         st = _factor_m(w, oq, oqd, False)
-        res = 0.0
-        for k in range(6):
-            a = abs(w[W_G + k])
-            if a > res or not a == a:
-                res = a
+        res = _max_abs_g(w)
         if not math.isfinite(res):
             return 3
         if st != 0:
@@ -784,13 +804,7 @@ def _project(w):
         if it >= maxit:
             w[S0 + ST_RESG] = res
             return 5
-        for k in range(12):
-            w[W_F + k] = 0.0
-        for k in range(6):
-            w[W_CV + k] = -w[W_G + k]
-        _solve(w, W_F, W_CV, W_X, W_LAM)
-        for k in range(12):
-            w[oq + k] += w[W_X + k]
+        _position_newton_step(w, oq)
         it += 1
     # velocity: qd += dqd with [[M, G^T], [G, 0]] [dqd; nu] = [0; -G qd]
     _g_times(w, oqd, W_CV)
@@ -888,20 +902,8 @@ def _presolve_projection(w):
     ~1e-5 relative)."""
     oq = S0 + ST_Q
     _constraints_at(w, oq)
-    res = 0.0
-    for k in range(6):
-        a = abs(w[W_G + k])
-        if a > res or not a == a:
-            res = a
-    if not res > w[C_PTOL]:  # already projected (or not finite: _project reports it)
-        return
-    for k in range(12):
-        w[W_F + k] = 0.0
-    for k in range(6):
-        w[W_CV + k] = -w[W_G + k]
-    _solve(w, W_F, W_CV, W_X, W_LAM)
-    for k in range(12):
-        w[oq + k] += w[W_X + k]
+    if _max_abs_g(w) > w[C_PTOL]:  # else already projected (or not finite: _project reports it)
+        _position_newton_step(w, oq)
 
 
 # ================================================================ kkt_rk4
