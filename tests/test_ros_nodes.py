@@ -390,3 +390,57 @@ def test_disturbance_schedule_in_integer_nanoseconds():
     assert [ramp.factor(t) for t in (0, 50, 100, 1_100, 1_150, 1_200)] == [0.0, 0.5, 1.0, 1.0, 0.5, 0.0]
     forever = Disturbance(3, (0.0, 1.0, 0.0), start_ns=10, duration_ns=None, ramp_ns=0)
     assert forever.factor(10**15) == 1.0 and not forever.expired(10**15) and forever.factor(9) == 0.0
+
+
+# ----------------------------------------------------------------------------- late answers
+def test_realtime_simulator_ignores_late_and_out_of_order_efforts(ros_context):
+    """Realtime: efforts answering a state more than MAX_EFFORT_AGE_PERIODS periods old, older than
+    the applied ones, or not simulated yet are ignored (a late answer is a loop delay)."""
+    from rclpy.parameter import Parameter
+
+    from pkm_sim import cdr
+    from pkm_sim.robot import ACTUATOR_NAMES
+    from pkm_sim.simulator_node import MAX_EFFORT_AGE_PERIODS, SimulatorNode
+
+    node = SimulatorNode(context=ros_context, parameter_overrides=[Parameter("mode", value="realtime")])
+    try:
+        dt = node.dt_ns
+        node.stamp = 20 * dt  # as if 20 periods were simulated
+
+        def send(k, value):
+            node._on_efforts(cdr.encode_joint_state(k * dt, ACTUATOR_NAMES, (), (), [value] * 6))
+            return float(node._last_effort[0])
+
+        assert send(20 - MAX_EFFORT_AGE_PERIODS - 1, 1.0) == 0.0  # late: not applied
+        assert send(21, 1.0) == 0.0  # a state not simulated yet
+        assert send(20 - MAX_EFFORT_AGE_PERIODS, 2.0) == 2.0  # just in time
+        assert send(20 - MAX_EFFORT_AGE_PERIODS, 3.0) == 3.0  # the same state again (its latest answer)
+        assert send(19, 4.0) == 4.0
+        assert send(18, 5.0) == 4.0  # out of order
+        node.stamp = 0
+        node._reset_core(*node._initial)  # a reset: answers to the new run's states apply again
+        assert send(0, 6.0) == 6.0
+    finally:
+        node.destroy_node()
+
+
+def test_fast_path_controller_answers_only_the_newest_queued_state(ros_context):
+    """States queued while the controller was busy are superseded: one PID step, for the newest."""
+    from pkm_control.controller_node import ControllerNode
+    from pkm_sim import cdr
+    from pkm_sim.robot import ACTUATOR_NAMES, JOINT_NAMES
+
+    node = ControllerNode(context=ros_context, fast_path=True)
+    try:
+        for k in range(1, 6):  # a backlog of states, their setpoints already there
+            node._on_setpoint(cdr.encode_actuator_setpoints(k * DT_NS, 0, ACTUATOR_NAMES, [0.0] * 6, [0.0] * 6,
+                                                            [0.0] * 6, (), (), ()))
+        for k in range(1, 6):
+            node._on_state(cdr.encode_joint_state(k * DT_NS, JOINT_NAMES, [0.01] * 9, [0.0] * 9, [0.0] * 9))
+        assert node.steps == 0  # the answer waits until the queue is taken
+        node.on_hot_batch()
+        assert node.steps == 1 and node._last == 5 * DT_NS
+        node.on_hot_batch()
+        assert node.steps == 1  # answered once
+    finally:
+        node.destroy_node()
