@@ -21,10 +21,11 @@ Modes:
   keeps waiting (``lockstep_timeout_action: wait``) or steps once with the last efforts
   (``hold``).
 * ``realtime``: steps every control period of wall time (divided by ``realtime_factor``)
-  with the latest efforts; when none arrived for ``effort_timeout`` s it applies zero
-  efforts and says so, and says so again when they come back.  Efforts answering a state
-  more than :data:`MAX_EFFORT_AGE_PERIODS` periods old, or older than the applied ones,
-  are ignored (a late answer is a loop delay the gains cannot stabilise).
+  with the latest efforts while they answer a state at most :data:`MAX_EFFORT_AGE_PERIODS`
+  periods old, zero efforts once they are older (held or late efforts are a loop delay the
+  gains cannot stabilise); answers older than the applied ones are ignored.  When none
+  arrived for ``effort_timeout`` s it says so (applying zero efforts), and says so again
+  when they come back.
 
 The disturbance wrench held over the period [t_k, t_k+1) is the one scheduled at t_k
 (compared in integer nanoseconds), like :meth:`pkm_sim.experiment.spec.RunSpec.disturbance_at`.
@@ -348,6 +349,7 @@ class SimulatorNode(HotNode):
         self._last_effort_wall = time.monotonic()
         self._effort_now: np.ndarray | None = None  # lockstep: the efforts answering the current state
         self._applied_stamp: int | None = None  # realtime: stamp (ns) of the state the applied efforts answer
+        self._stale_logged = False
         self._zeroed = False
         self._published_wrench: np.ndarray | None = None
         self._next_marker_ns = 0
@@ -578,6 +580,7 @@ class SimulatorNode(HotNode):
             if self.mode == "realtime":
                 self._last_effort = e
                 self._applied_stamp = stamp
+                self._stale_logged = False
                 return
             if stamp != self.stamp:
                 return  # an answer to an older state (e.g. a re-published one): already used
@@ -668,8 +671,26 @@ class SimulatorNode(HotNode):
         with self._lock:
             if not self._can_step():
                 return
-            e = np.zeros(6) if self._zeroed else self._last_effort
+            e = self._last_effort
+            if self._zeroed or not self._effort_current():
+                e = np.zeros(6)
             self._advance(e)
+
+    def _effort_current(self) -> bool:
+        """Realtime: do the held efforts answer a state at most MAX_EFFORT_AGE_PERIODS periods old?
+
+        A held command goes stale like a late one: a stalled controller's last efforts held over
+        tens of periods while the robot moves (a restarted process stalls for some ms on a loaded
+        machine) threw the robot through singular poses; zero efforts let it coast instead."""
+        a = self._applied_stamp
+        if a is not None and self.stamp - a <= MAX_EFFORT_AGE_PERIODS * self.dt_ns:
+            return True
+        if a is not None and not self._stale_logged:
+            self._stale_logged = True
+            self.get_logger().info(f"efforts answering t = {a * 1e-9:.6f} s are stale at t = "
+                                   f"{self.stamp * 1e-9:.6f} s: applying zero efforts until fresh ones come",
+                                   throttle_duration_sec=1.0)
+        return False
 
     def _on_realtime_timer(self) -> None:
         self._realtime_step()

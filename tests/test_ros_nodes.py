@@ -395,7 +395,8 @@ def test_disturbance_schedule_in_integer_nanoseconds():
 # ----------------------------------------------------------------------------- late answers
 def test_realtime_simulator_ignores_late_and_out_of_order_efforts(ros_context):
     """Realtime: efforts answering a state more than MAX_EFFORT_AGE_PERIODS periods old, older than
-    the applied ones, or not simulated yet are ignored (a late answer is a loop delay)."""
+    the applied ones, or not simulated yet are ignored, and held ones go stale after as many periods
+    (a late or held answer is a loop delay)."""
     from rclpy.parameter import Parameter
 
     from pkm_sim import cdr
@@ -417,6 +418,10 @@ def test_realtime_simulator_ignores_late_and_out_of_order_efforts(ros_context):
         assert send(20 - MAX_EFFORT_AGE_PERIODS, 3.0) == 3.0  # the same state again (its latest answer)
         assert send(19, 4.0) == 4.0
         assert send(18, 5.0) == 4.0  # out of order
+        node.stamp = (19 + MAX_EFFORT_AGE_PERIODS) * dt
+        assert node._effort_current()  # held while the state they answer is recent
+        node.stamp += dt
+        assert not node._effort_current()  # then stale: zero efforts are applied
         node.stamp = 0
         node._reset_core(*node._initial)  # a reset: answers to the new run's states apply again
         assert send(0, 6.0) == 6.0

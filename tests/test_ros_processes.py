@@ -166,8 +166,9 @@ def test_controller_killed_and_restarted_in_lockstep(ros_processes, ros_domain, 
 def test_controller_killed_in_realtime_holds_then_zeroes_efforts(ros_processes, ros_domain, tmp_path):
     """Realtime: the robot holds its start pose against a small constant force (2 mN: small enough
     that the unactuated drift during a slow restart stays far from the workspace edge); the controller
-    is killed: the simulator keeps stepping with the last efforts, zeroes them after the timeout
-    and says so, and takes the restarted controller's efforts again."""
+    is killed: the simulator keeps stepping with the last efforts while they are current (a few
+    periods), then with zero efforts, says so after the timeout, and takes the restarted
+    controller's efforts again."""
     start = [0.150, 0.000, 0.4363323129985824]
     L = _Launch("realtime_1khz", ros_domain, tmp_path, until=100.0,
                 overrides={"simulator": {"effort_timeout": 0.1, "disturbance.wrench": [0.002, 0.0, 0.0]},
@@ -217,7 +218,7 @@ def test_controller_killed_in_realtime_holds_then_zeroes_efforts(ros_processes, 
             i += 1
     first = int(np.argmin(zero))  # the controller's first efforts (before them the start-up run)
     length, z0, z1 = max(r for r in runs if r[1] > first)
-    assert length >= 100, runs  # zero efforts after the timeout, until the controller is back
+    assert length >= 100, runs  # zero efforts (stale, then timed out) until the controller is back
     # before it, the last efforts the controller sent were held (the same values over several
     # periods; the bag may lack the very last effort messages of the killed process)
     before = applied[z0 - 1]
