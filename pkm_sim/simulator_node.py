@@ -21,9 +21,9 @@ Modes:
   keeps waiting (``lockstep_timeout_action: wait``) or steps once with the last efforts
   (``hold``).
 * ``realtime``: steps every control period of wall time (divided by ``realtime_factor``)
-  with the latest efforts while they answer a state at most :data:`MAX_EFFORT_AGE_PERIODS`
-  periods old, zero efforts once they are older (held or late efforts are a loop delay the
-  gains cannot stabilise); answers older than the applied ones are ignored.  When none
+  with the latest efforts while they answer a state at most ``effort_max_age`` periods
+  old (default :data:`MAX_EFFORT_AGE_PERIODS`), zero efforts once they are older (held or
+  late efforts are a loop delay the gains cannot stabilise); answers older than the applied ones are ignored.  When none
   arrived for ``effort_timeout`` s it says so (applying zero efforts), and says so again
   when they come back.
 
@@ -64,8 +64,8 @@ __all__ = ["SimulatorNode", "SIMULATOR_PARAMETERS", "main", "mechanism_markers",
 
 _PAPER_START = [0.150, 0.000, math.radians(25.0)]
 
-#: Realtime: control periods by which the state that efforts answer may lag the simulation when
-#: they arrive (later answers are ignored, see ``SimulatorNode._fresh_enough``).
+#: Realtime: default ``effort_max_age``, the control periods by which the state that efforts answer
+#: may lag the simulation (later answers are ignored, older held efforts zeroed; ``_fresh_enough``).
 MAX_EFFORT_AGE_PERIODS = 3
 _DA = ParameterType.PARAMETER_DOUBLE_ARRAY
 
@@ -98,6 +98,9 @@ SIMULATOR_PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("frame_id", "world", "frame of the base (pose, markers)"),
     ParamSpec("effort_timeout", 0.5, "s of wall time without efforts before the node warns (lockstep) or "
               "applies zero efforts (realtime)", lo=1e-3, hi=3600.0, dynamic=True),
+    ParamSpec("effort_max_age", MAX_EFFORT_AGE_PERIODS, "realtime: efforts answering a state more than this many control periods "
+              "old are stale: a late answer is ignored and held efforts give way to zero efforts", lo=1, hi=100000,
+              dynamic=True),
     ParamSpec("lockstep_timeout_action", "wait", "lockstep, after effort_timeout: wait (re-publish the state "
               "and keep waiting) or hold (step once with the last efforts)", choices=("wait", "hold"), dynamic=True),
     ParamSpec("wait_for_subscribers", True, "publish the first state (and start the clock) only once a controller "
@@ -593,7 +596,7 @@ class SimulatorNode(HotNode):
         """Realtime: may the efforts answering the state stamped ``stamp`` (ns) be applied?
 
         Not an answer to an older state than the applied efforts answer (out of order), nor one
-        to a state more than :data:`MAX_EFFORT_AGE_PERIODS` periods old: applied as they came,
+        to a state more than ``effort_max_age`` periods old: applied as they came,
         late answers (a restarted controller working through a backlog of states, a stalled one
         catching up) are a sustained loop delay that the gains cannot stabilise; the robot was
         thrown through singular poses until the position projection diverged.  A late answer
@@ -602,10 +605,11 @@ class SimulatorNode(HotNode):
         age = self.stamp - stamp
         if self._applied_stamp is not None and stamp < self._applied_stamp:
             return False
-        if age > MAX_EFFORT_AGE_PERIODS * self.dt_ns or age < 0:
+        max_age = self.p["effort_max_age"]
+        if age > max_age * self.dt_ns or age < 0:
             self.get_logger().info(f"ignored efforts answering the state at t = {stamp * 1e-9:.6f} s at t = "
                                    f"{self.stamp * 1e-9:.6f} s: "
-                                   + (f"more than {MAX_EFFORT_AGE_PERIODS} periods late" if age > 0
+                                   + (f"more than {max_age} periods late" if age > 0
                                       else "a state not simulated yet"), throttle_duration_sec=1.0)
             return False
         return True
@@ -677,13 +681,13 @@ class SimulatorNode(HotNode):
             self._advance(e)
 
     def _effort_current(self) -> bool:
-        """Realtime: do the held efforts answer a state at most MAX_EFFORT_AGE_PERIODS periods old?
+        """Realtime: do the held efforts answer a state at most ``effort_max_age`` periods old?
 
         A held command goes stale like a late one: a stalled controller's last efforts held over
         tens of periods while the robot moves (a restarted process stalls for some ms on a loaded
         machine) threw the robot through singular poses; zero efforts let it coast instead."""
         a = self._applied_stamp
-        if a is not None and self.stamp - a <= MAX_EFFORT_AGE_PERIODS * self.dt_ns:
+        if a is not None and self.stamp - a <= self.p["effort_max_age"] * self.dt_ns:
             return True
         if a is not None and not self._stale_logged:
             self._stale_logged = True
