@@ -13,8 +13,10 @@ per message of its fast loop and how much of it was the ROS-free core (sim.step,
 planner.setpoints, controller.step); the rest is serialization, DDS and the loop.
 
 ``--realtime`` runs the ``realtime_1khz`` scenario instead (wall-clock mode, 1 kHz period,
-the rotary gains that are stable at 1 kHz) and reports the simulator's lateness of the
-period starts against the wall-clock schedule (median, p99, max) and its overruns.
+the rotary gains that are stable at 1 kHz; ``--priority 50`` puts the simulator's stepping
+thread under SCHED_FIFO) and reports the simulator's lateness of the period starts against the wall-clock schedule
+(median, p99, max) and its overruns, next to the same figures of a bare Python loop on
+the same schedule and priority run just before (what this machine allows any process).
 """
 from __future__ import annotations
 
@@ -31,13 +33,15 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
 
-def run_once(scenario: str, until: float, decimate: int, domain_id: int | None) -> dict:
+def run_once(scenario: str, until: float, decimate: int, domain_id: int | None, priority: int | None = None) -> dict:
     from pkm_sim.tools.launch import launch
 
-    overrides = {}
+    overrides: dict[str, dict] = {"simulator": {}, "controller": {}}
     if decimate > 1:
         overrides = {"simulator": {"state_decimation": decimate, "marker_rate": 0.0},
                      "controller": {"state_decimation": decimate}}
+    if priority is not None:
+        overrides["simulator"]["realtime_priority"] = priority
     with tempfile.TemporaryDirectory() as tmp:
         r = launch(scenario, until=until, overrides=overrides, domain_id=domain_id, log_dir=Path(tmp) / "logs",
                    progress=lambda m: None, timeout=600.0)
@@ -60,6 +64,56 @@ def run_once(scenario: str, until: float, decimate: int, domain_id: int | None) 
     return out
 
 
+# The machine's own floor, measured side by side with each realtime run: a bare Python loop that
+# sleeps to a 1 kHz schedule, does ~0.15 ms of work per period (the simulator's step and publish
+# take ~0.15-0.3 ms) and catches up late periods the way the simulator node does.
+_BARE_LOOP = """
+import os, sys, time
+prio, n, period = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3])
+if prio > 0:
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
+    except OSError:
+        pass
+late, overruns = [], 0
+nxt = time.monotonic_ns() + period
+while len(late) < n:
+    now = time.monotonic_ns()
+    if nxt > now:
+        time.sleep((nxt - now) * 1e-9)
+    now = time.monotonic_ns()
+    late.append(now - nxt)
+    nxt += period
+    if now - nxt > 10 * period:
+        overruns += 1
+        nxt = now + period
+    x = 0
+    for i in range(3000):
+        x += i
+late.sort()
+print(late[len(late) // 2] * 1e-6, late[int(0.99 * len(late))] * 1e-6, late[-1] * 1e-6, overruns)
+"""
+
+
+def bare_loop(periods: int, priority: int, period_ns: int = 1_000_000) -> dict:
+    """Period-start lateness (ms) of :data:`_BARE_LOOP` run in a fresh process at ``priority``."""
+    import subprocess
+
+    out = subprocess.run([sys.executable, "-c", _BARE_LOOP, str(priority), str(periods), str(period_ns)],
+                         capture_output=True, text=True, check=True, timeout=120).stdout.split()
+    return {"p50_ms": float(out[0]), "p99_ms": float(out[1]), "max_ms": float(out[2]), "overruns": int(out[3])}
+
+
+def _scenario_priority(scenario: str) -> int:
+    """The simulator's realtime_priority in a bundled scenario (0 if it sets none)."""
+    import yaml
+
+    from pkm_sim.tools.launch import scenario_path
+
+    doc = yaml.safe_load(scenario_path(scenario).read_text()) or {}
+    return int(((doc.get("simulator") or {}).get("ros__parameters") or {}).get("realtime_priority", 0))
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--scenario", default="paper_3prrr")
@@ -67,22 +121,32 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--decimate", type=int, default=1, help="publish pose, kinematic and controller state every N periods")
     ap.add_argument("--domain-id", type=int, default=None)
+    ap.add_argument("--priority", type=int, default=None,
+                    help="simulator realtime_priority (SCHED_FIFO 1-99, 0 = normal scheduling; default: the scenario's)")
     ap.add_argument("--realtime", action="store_true",
                     help="run realtime_1khz (1 kHz wall-clock period) and report the period-start lateness")
     a = ap.parse_args(argv)
     if a.realtime:
         a.scenario = "realtime_1khz"
-    runs = [run_once(a.scenario, a.until, a.decimate, a.domain_id) for _ in range(a.repeat)]
+    runs, bare = [], []
+    for _ in range(a.repeat):
+        if a.realtime:  # the floor first, then the node set, alternately
+            prio = a.priority if a.priority is not None else _scenario_priority(a.scenario)
+            bare.append(bare_loop(int(round(a.until * 1000)), prio))
+        runs.append(run_once(a.scenario, a.until, a.decimate, a.domain_id, a.priority))
     rates = [r["rate"] for r in runs]
     load = os.getloadavg()[0]
     if a.realtime:
         js = [r["jitter"] for r in runs if "jitter" in r]
-        print(f"ROS loop, {a.scenario}, realtime 1 kHz, 3 processes, {time.strftime('%Y-%m-%d')}, load average "
-              f"{load:.2f}: period-start lateness (ms) per run:")
-        print("| run | periods | p50 ms | p99 ms | max ms | overruns |\n|---|---|---|---|---|---|")
-        for i, jj in enumerate(js):
+        prio = a.priority if a.priority is not None else _scenario_priority(a.scenario)
+        print(f"ROS loop, {a.scenario}, realtime 1 kHz, 3 processes, simulator realtime_priority {prio}, "
+              f"{time.strftime('%Y-%m-%d')}, load average {load:.2f}: period-start lateness (ms) per run, and that "
+              "of a bare Python 1 kHz loop at the same priority run just before it (the machine's floor):")
+        print("| run | periods | p50 ms | p99 ms | max ms | overruns | bare loop p50 ms | bare loop p99 ms | "
+              "bare loop max ms |\n|---|---|---|---|---|---|---|---|---|")
+        for i, (jj, b) in enumerate(zip(js, bare)):
             print(f"| {i + 1} | {jj['periods']} | {jj['p50_ms']:.3f} | {jj['p99_ms']:.3f} | {jj['max_ms']:.3f} | "
-                  f"{jj['overruns']} |")
+                  f"{jj['overruns']} | {b['p50_ms']:.3f} | {b['p99_ms']:.3f} | {b['max_ms']:.3f} |")
         if not js:
             print("no lateness figures in the simulator's log (not the fast path?)")
         return 0 if js and all(r["finished"] for r in runs) else 1

@@ -92,12 +92,18 @@ def _write_readme(path: Path, tables: str) -> None:
 
 
 def _ros_loop(quick: bool) -> None:
-    """The three nodes as processes in lockstep (bench/bench_ros_loop.py), its output verbatim."""
+    """The three nodes as processes, in lockstep and in realtime (bench/bench_ros_loop.py), its output verbatim."""
     print("\n## ROS 2 closed loop: simulator, planner, controller as processes, lockstep\n")
     cmd = [sys.executable, str(Path(__file__).with_name("bench_ros_loop.py")), "--until", "0.3",
            "--repeat", "1" if quick else "3"]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
     print("```\n" + (r.stdout.strip() or r.stderr.strip()[-2000:]) + "\n```")
+    print("\n## ROS 2 closed loop in realtime mode (1 kHz wall clock): lateness of the period starts\n")
+    for prio in (0, 50):
+        cmd = [sys.executable, str(Path(__file__).with_name("bench_ros_loop.py")), "--realtime", "--until", "1.2",
+               "--repeat", "1" if quick else "3", "--priority", str(prio)]
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+        print("```\n" + (r.stdout.strip() or r.stderr.strip()[-2000:]) + "\n```")
 
 
 def _run(args: argparse.Namespace) -> int:

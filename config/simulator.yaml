@@ -10,6 +10,7 @@ simulator:
     control_period: 0.0002       # s, one simulator step = one PID period (Table 3 gains need <= 0.5 ms)
     mode: lockstep               # lockstep (deterministic, waits for the efforts) | realtime (wall clock)
     realtime_factor: 1.0         # realtime: sim seconds per wall second
+    realtime_priority: 0         # SCHED_FIFO priority of the stepping thread (0 = normal scheduling)
     initial_pose: [0.150, 0.000, 0.4363323129985824]   # [x m, y m, alpha rad], at rest (the paper path's start)
     initial_zeta: [0.0, 0.0, 0.0]   # m, slider positions from mid-stroke (locked chains 0)
     branches: [1, 1, 1]          # IK working mode per chain (sign of the root of eq. 4)

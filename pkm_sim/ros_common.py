@@ -49,6 +49,7 @@ import numpy as np
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.callback_groups import CallbackGroup
+from rclpy.guard_condition import GuardCondition
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -355,6 +356,14 @@ class HotNode(Node):
         """Monotonic time (ns) at which :meth:`on_hot_deadline` must run next, or None."""
         return None
 
+    def wake_hot_loop(self) -> None:
+        """Make the fast loop re-read :meth:`hot_deadline_ns` now (call it from another thread
+        after setting a new, earlier deadline: else the loop notices it only when its current
+        wait ends, up to 50 ms later)."""
+        gc = getattr(self, "_hot_wake", None)
+        if gc is not None:
+            gc.trigger()
+
     def on_hot_deadline(self) -> None:
         """Called by the fast loop at (or just after) :meth:`hot_deadline_ns`."""
 
@@ -379,6 +388,14 @@ def spin_node(node: Node, *, fast: bool | None = None, until: Callable[[], bool]
     _spin_fast(node, until)
 
 
+#: ns before a deadline from which the fast loop sleeps (clock_nanosleep, GIL released) in steps of
+#: at most _POLL_NS, polling the wait set after each, instead of waiting in rcl: a wait set's
+#: timeout overshoots by 0.1-1 ms on a busy machine (it re-takes DDS locks on waking), a sleep by
+#: ~0.05 ms.  A message is taken at most _POLL_NS after it came.
+_FINE_WAIT_NS = 1_500_000
+_POLL_NS = 200_000
+
+
 def _spin_fast(node: HotNode, until: Callable[[], bool] | None) -> None:
     from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
     from rclpy.signals import SignalHandlerGuardCondition
@@ -389,6 +406,10 @@ def _spin_fast(node: HotNode, until: Callable[[], bool] | None) -> None:
     stop = threading.Event()
 
     def background() -> None:
+        # one step below the fast loop: never preempted by ordinary processes while it holds
+        # the GIL the fast loop waits for (services, timers: short callbacks)
+        prio = getattr(node, "realtime_priority", 0)
+        _set_realtime_priority(node, prio - 1 if prio > 1 else 0, "executor thread")
         while ctx.ok() and not stop.is_set():
             try:
                 ex.spin_once(timeout_sec=0.05)
@@ -399,7 +420,10 @@ def _spin_fast(node: HotNode, until: Callable[[], bool] | None) -> None:
     th.start()
     subs = list(node.hot_subscriptions)
     sigint = SignalHandlerGuardCondition(context=ctx)
-    ws = _rclpy.WaitSet(len(subs), 1, 0, 0, 0, 0, ctx.handle)
+    wake = GuardCondition(None, None, context=ctx)  # triggered by node.wake_hot_loop()
+    node._hot_wake = wake
+    _set_realtime_priority(node, getattr(node, "realtime_priority", 0), "fast loop")
+    ws = _rclpy.WaitSet(len(subs), 2, 0, 0, 0, 0, ctx.handle)
     pointers = [(s.handle.pointer, s) for s in subs]
     max_wait = 50_000_000
     stats = node.hot_stats
@@ -410,11 +434,18 @@ def _spin_fast(node: HotNode, until: Callable[[], bool] | None) -> None:
             dl = node.hot_deadline_ns()
             timeout = max_wait
             if dl is not None:
-                timeout = min(max_wait, max(0, dl - time.monotonic_ns()))
+                left = dl - time.monotonic_ns()
+                if left <= _FINE_WAIT_NS:  # the last stretch: short precise sleeps, each then takes what came
+                    if left > 0:
+                        time.sleep(min(left, _POLL_NS) * 1e-9)
+                    timeout = 0
+                else:
+                    timeout = min(max_wait, left - _FINE_WAIT_NS)
             ws.clear_entities()
             for s in subs:
                 ws.add_subscription(s.handle)
             ws.add_guard_condition(sigint.handle)
+            ws.add_guard_condition(wake.handle)
             t0 = perf()
             ws.wait(timeout)
             t1 = perf()
@@ -450,12 +481,27 @@ def _spin_fast(node: HotNode, until: Callable[[], bool] | None) -> None:
     finally:
         stop.set()
         th.join(timeout=2.0)
-        try:
-            sigint.destroy()
-        except Exception:  # noqa: BLE001
-            pass
+        node._hot_wake = None
+        for g in (sigint, wake):
+            try:
+                g.destroy()
+            except Exception:  # noqa: BLE001
+                pass
         ex.remove_node(node)
         ex.shutdown()
+
+
+def _set_realtime_priority(node: Node, priority: int, what: str) -> None:
+    """SCHED_FIFO ``priority`` (1-99) for the calling thread; 0 leaves it alone.  Refused (no
+    privilege: root, CAP_SYS_NICE or an rtprio limit, as for ros2_control's realtime loop), it
+    warns once and runs on with normal scheduling."""
+    if priority <= 0:
+        return
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))
+    except (OSError, AttributeError) as exc:
+        node.get_logger().warning(f"realtime_priority {priority}: SCHED_FIFO refused for the {what} ({exc}); "
+                                  "running with normal scheduling (grant an rtprio limit to use it)")
 
 
 def hot_summary(node: Any) -> str:

@@ -81,6 +81,9 @@ SIMULATOR_PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("mode", "lockstep", "lockstep: step when the efforts answering the current state arrive "
               "(deterministic); realtime: step on a wall-clock schedule", choices=("lockstep", "realtime")),
     ParamSpec("realtime_factor", 1.0, "realtime mode: sim seconds per wall second (1 = real time)", lo=1e-3, hi=100.0),
+    ParamSpec("realtime_priority", 0, "SCHED_FIFO priority (1-99) of the stepping thread (the executor thread "
+              "gets one less); 0 = normal scheduling. Needs root, CAP_SYS_NICE or an rtprio limit; refused, the "
+              "node warns and runs on", lo=0, hi=99),
     ParamSpec("initial_pose", list(_PAPER_START), "[x m, y m, alpha rad]: start pose (at rest); "
               "default the paper path's start", length=3),
     ParamSpec("initial_zeta", [0.0, 0.0, 0.0], "m, start slider positions from mid-stroke (locked chains 0)", length=3),
@@ -300,6 +303,7 @@ class SimulatorNode(HotNode):
         super().__init__(node_name, fast_path=fast_path, **kwargs)
         self._lock = threading.RLock()
         p = declare_parameters(self, SIMULATOR_PARAMETERS)
+        self.realtime_priority = int(p["realtime_priority"])  # read by the fast loop (ros_common)
         self._specs = {s.name: s for s in SIMULATOR_PARAMETERS}
         self.p = p
         self.robot = load_robot(p["robot"])
@@ -634,6 +638,7 @@ class SimulatorNode(HotNode):
         self._last_effort_wall = time.monotonic()
         if self.mode == "realtime":
             self._rt_next = time.monotonic_ns() + int(self._wall_period() * 1e9)
+            self.wake_hot_loop()  # _start runs on the executor thread: the fast loop may be in a 50 ms wait
         self._diag(0, f"running: first state published at t = {self.stamp * 1e-9:.6f} s")
 
     def _on_watchdog(self) -> None:
