@@ -180,17 +180,17 @@ class _CompiledTerms:
 
     def __init__(self, robot: RobotDescription) -> None:
         from pkm_sim import dynamics as D
-        from pkm_sim import fast
+        from pkm_sim import fast_layout, fast_stepper
 
-        self._w = fast.pack_params(robot)
-        self._kernel = fast._dense_terms  # noqa: SLF001 - the dense-terms kernel without model_terms' dict
+        self._w = fast_layout.pack_params(robot)
+        self._kernel = fast_stepper.dense_terms_kernel()  # preallocated outputs, no dict per call
         self._q, self._qd = np.zeros(12), np.zeros(12)
         self._M, self._b, self._G = np.zeros((12, 12)), np.zeros(12), np.zeros((6, 12))
         self._gdq, self._g = np.zeros(6), np.zeros(6)
         self._passive = D.PASSIVE_IDX
         self._act = np.asarray(D.ACTUATOR_IDX)
-        self._solve = D._passive_solve  # noqa: SLF001 - same singularity test as inverse_dynamics
-        # first call: numba loads (or compiles) the kernel, ~0.4 s, at start-up rather than in a period
+        self._solve = D.passive_multipliers  # the same singularity test as inverse_dynamics
+        # first call: the kernel is loaded (numba: its cache, ~1 s; or compiled) at start-up, not in a period
         self._kernel(self._w, self._q, self._qd, self._M, self._b, self._G, self._gdq, self._g)
 
     @classmethod

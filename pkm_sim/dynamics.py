@@ -49,7 +49,7 @@ __all__ = [
     "lock_matrix", "extended_constraints", "extended_constraint_jacobian", "extended_constraint_bias",
     "mass_matrix_derivative_product", "bias_jacobians", "constraint_force_jacobian",
     "generalized_force", "inverse_dynamics", "inverse_dynamics_full", "InverseDynamicsResult",
-    "IllConditionedWarning", "complete_state", "as_vector",
+    "IllConditionedWarning", "complete_state", "as_vector", "passive_multipliers",
 ]
 
 N_Q = 12
@@ -397,8 +397,10 @@ class InverseDynamicsResult:
     ill_conditioned: bool  #: cond_Gkc > cond_threshold: near a type-II singularity
 
 
-def _passive_solve(G: np.ndarray, rhs: np.ndarray, cond_threshold: float) -> tuple[np.ndarray, float, bool]:
-    """Solve G_kc^T lam = rhs (eq. 20) with the conditioning of G_kc."""
+def passive_multipliers(G: np.ndarray, rhs: np.ndarray, cond_threshold: float) -> tuple[np.ndarray, float, bool]:
+    """Solve G_kc^T lam = rhs (eq. 20: the multipliers, N, from the passive rows k^c) with the
+    conditioning of G_kc; returns (lam (6,), condition number, ill-conditioned flag beyond
+    ``cond_threshold``).  Raises SingularConfigurationError if G_kc is singular."""
     GkcT = G[:, PASSIVE_IDX].T
     sv = np.linalg.svd(GkcT, compute_uv=False)
     if not np.isfinite(sv).all() or sv[-1] <= 8.0 * np.finfo(float).eps * sv[0]:
@@ -448,7 +450,7 @@ def inverse_dynamics_full(
     Q = np.zeros(N_Q)
     Q[POSE_IDX] = w
     r = M @ qdd + bias_forces(k, q, qd) - Q  # = tau - G^T lam
-    lam, cond, ill = _passive_solve(G, -r[PASSIVE_IDX], cond_threshold)
+    lam, cond, ill = passive_multipliers(G, -r[PASSIVE_IDX], cond_threshold)
     tau = r + G.T @ lam
     tau[PASSIVE_IDX] = 0.0  # zero by construction; remove rounding
     return InverseDynamicsResult(effort=tau[ACTUATOR_IDX].copy(), lam=lam, tau=tau, cond_Gkc=cond, ill_conditioned=ill)

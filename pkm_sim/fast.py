@@ -78,6 +78,7 @@ __all__ = [
     "FAST_INTEGRATORS", "FastStepper", "make_stepper", "state_views", "state_class", "warmup", "cache_dir",
     "model_terms", "mass_matrix", "bias_forces", "constraints", "constraint_jacobian", "constraint_bias",
     "accelerations", "BatchResult", "run_batch", "pack_params", "step_kernel", "load_kernel", "jit_kernels",
+    "dense_terms",
 ]
 
 _JIT = dict(cache=True, fastmath=False, nogil=True, error_model="numpy")
@@ -1298,8 +1299,11 @@ def load_kernel(w, t, q, qd, qdd, lam, memq, memqd, nmem, flast, use_flast, effo
 
 # ================================================================ dense wrappers
 @njit(**_JIT)
-def _dense_terms(w, q, qd, M, b, G, gdq, g):
-    """Dense M (12x12), b (12), G (6x12), Gdot qd (6), g (6) from the structured terms."""
+def dense_terms(w, q, qd, M, b, G, gdq, g):
+    """Dense M (12x12, eq. 15), b (12, eq. 19), G (6x12), Gdot qd (6) and g (6, eq. 16) at
+    q, qd (12,) into the preallocated float64 arrays, from the structured terms; ``w`` a
+    workspace of :func:`pack_params` (its scratch is overwritten).  :func:`model_terms` is
+    the allocating version; this is for hot loops (pkm_control's feed-forward)."""
     for k in range(12):
         w[W_QS + k] = q[k]
         w[W_QDS + k] = qd[k]
@@ -1360,7 +1364,7 @@ def model_terms(robot: Any, q: Sequence[float], qd: Sequence[float]) -> dict[str
     ``gdot_qd`` (6, Gdot qd, m/s^2) and ``g`` (6, eq. 16, m)."""
     w = pack_params(_robot(robot))
     out = dict(M=np.zeros((12, 12)), b=np.zeros(12), G=np.zeros((6, 12)), gdot_qd=np.zeros(6), g=np.zeros(6))
-    _dense_terms(w, _vec("q", q, 12), _vec("qd", qd, 12), out["M"], out["b"], out["G"], out["gdot_qd"], out["g"])
+    dense_terms(w, _vec("q", q, 12), _vec("qd", qd, 12), out["M"], out["b"], out["G"], out["gdot_qd"], out["g"])
     return out
 
 

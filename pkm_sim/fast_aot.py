@@ -4,8 +4,8 @@ numba's on-disk cache makes a second run skip compilation, but loading it still 
 numba and initialises LLVM and numba's compiler, about 0.7 s on the reference machine.
 :func:`build` compiles the three kernels a :class:`pkm_sim.fast_stepper.FastStepper`
 calls (``step_kernel``, ``step_out_kernel``, ``load_kernel`` of :mod:`pkm_sim.fast`, with the
-signatures of :func:`pkm_sim.fast.jit_kernels`) into a plain CPython extension module with
-``numba.pycc``; :func:`load` imports it in a few milliseconds, without numba.
+signatures of :func:`pkm_sim.fast.jit_kernels`) and ``dense_terms`` (the controller's
+feed-forward) into a plain CPython extension module with ``numba.pycc``; :func:`load` imports it in a few milliseconds, without numba.
 
 The module lives beside numba's cache (``<cache>/aot``, see
 :func:`pkm_sim.fast_layout.default_cache_dir`), never in the source tree.  Its name
@@ -40,6 +40,7 @@ SIGNATURES: dict[str, str] = {
     "step_kernel": f"i8({_V}, {_V}, {_V})",
     "step_out_kernel": f"i8({_V}, {_V}, {_V}, {_P}, i8)",
     "load_kernel": f"i8({_V}, f8, {_V}, {_V}, {_V}, {_V}, {_V}, {_V}, f8, {_V}, b1, {_V}, {_V}, b1)",
+    "dense_terms": f"none({_V}, {_V}, {_V}, {_P}, {_V}, {_P}, {_V}, {_V})",
 }
 
 

@@ -22,7 +22,8 @@ from .fast_layout import (
     ST_QD, ST_QDD, ST_RESG, ST_RESV, ST_SIZE, ST_T, ST_TYPE1, ST_WR, STATUS_TEXT, _robot, _vec, pack_params,
 )
 
-__all__ = ["FastStepper", "make_stepper", "state_views", "state_class", "kernels", "Kernels", "ZERO_WRENCH"]
+__all__ = ["FastStepper", "make_stepper", "state_views", "state_class", "kernels", "Kernels", "ZERO_WRENCH",
+           "dense_terms_kernel"]
 
 
 class Kernels(NamedTuple):
@@ -35,6 +36,19 @@ class Kernels(NamedTuple):
 
 
 _KERNELS: Kernels | None = None
+
+
+def dense_terms_kernel() -> Any:
+    """:func:`pkm_sim.fast.dense_terms` (w, q, qd, M, b, G, gdot_qd, g): the ahead-of-time
+    module's if built (all arguments C-contiguous float64 arrays), else numba's."""
+    from . import fast_aot
+
+    mod = fast_aot.load()
+    if mod is not None:
+        return mod.dense_terms
+    from . import fast
+
+    return fast.dense_terms
 
 
 def kernels() -> Kernels:

@@ -95,3 +95,18 @@ def test_a_start_imports_neither_numba_nor_llvm():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["aot", "False", "False", "0.001"]
+
+
+def test_aot_dense_terms_are_the_jit_ones():
+    """The controller's feed-forward kernel: M, b, G, Gdot qd, g identical from both compilers."""
+    robot = pkm_sim.load_robot("2prrr_rrr")
+    q, qd, _ = dy.complete_state(robot, (0.02, -0.01, 0.3), (0.05, -0.02, 0.4), (0, 0, 0), (0.03, -0.02, 0.0),
+                                 (0.1, -0.1, 0.0))
+    outs = []
+    for kernel in (_module().dense_terms, fast.dense_terms):
+        o = [np.zeros((12, 12)), np.zeros(12), np.zeros((6, 12)), np.zeros(6), np.zeros(6)]
+        kernel(fast.pack_params(robot), q, qd, *o)
+        outs.append(o)
+    for a, b in zip(*outs):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_allclose(outs[0][0], dy.mass_matrix(robot, q), rtol=0, atol=1e-12)
