@@ -13,8 +13,8 @@ per message of its fast loop and how much of it was the ROS-free core (sim.step,
 planner.setpoints, controller.step); the rest is serialization, DDS and the loop.
 
 ``--realtime`` runs the ``realtime_1khz`` scenario instead (wall-clock mode, 1 kHz period,
-the rotary gains that are stable at 1 kHz; ``--priority 50`` puts the simulator's stepping
-thread under SCHED_FIFO) and reports the simulator's lateness of the period starts against the wall-clock schedule
+the rotary gains that are stable at 1 kHz; ``--priority 50`` puts the simulator's and the
+controller's fast loops under SCHED_FIFO) and reports the simulator's lateness of the period starts against the wall-clock schedule
 (median, p99, max) and its overruns, next to the same figures of a bare Python loop on
 the same schedule and priority run just before (what this machine allows any process).
 """
@@ -40,8 +40,9 @@ def run_once(scenario: str, until: float, decimate: int, domain_id: int | None, 
     if decimate > 1:
         overrides = {"simulator": {"state_decimation": decimate, "marker_rate": 0.0},
                      "controller": {"state_decimation": decimate}}
-    if priority is not None:
+    if priority is not None:  # the two fast loops of the control cycle
         overrides["simulator"]["realtime_priority"] = priority
+        overrides["controller"]["realtime_priority"] = priority
     with tempfile.TemporaryDirectory() as tmp:
         r = launch(scenario, until=until, overrides=overrides, domain_id=domain_id, log_dir=Path(tmp) / "logs",
                    progress=lambda m: None, timeout=600.0)
@@ -122,7 +123,8 @@ def main(argv=None) -> int:
     ap.add_argument("--decimate", type=int, default=1, help="publish pose, kinematic and controller state every N periods")
     ap.add_argument("--domain-id", type=int, default=None)
     ap.add_argument("--priority", type=int, default=None,
-                    help="simulator realtime_priority (SCHED_FIFO 1-99, 0 = normal scheduling; default: the scenario's)")
+                    help="realtime_priority of the simulator and the controller (SCHED_FIFO 1-99, 0 = normal "
+                         "scheduling; default: the scenario's)")
     ap.add_argument("--realtime", action="store_true",
                     help="run realtime_1khz (1 kHz wall-clock period) and report the period-start lateness")
     a = ap.parse_args(argv)
@@ -139,7 +141,7 @@ def main(argv=None) -> int:
     if a.realtime:
         js = [r["jitter"] for r in runs if "jitter" in r]
         prio = a.priority if a.priority is not None else _scenario_priority(a.scenario)
-        print(f"ROS loop, {a.scenario}, realtime 1 kHz, 3 processes, simulator realtime_priority {prio}, "
+        print(f"ROS loop, {a.scenario}, realtime 1 kHz, 3 processes, simulator and controller realtime_priority {prio}, "
               f"{time.strftime('%Y-%m-%d')}, load average {load:.2f}: period-start lateness (ms) per run, and that "
               "of a bare Python 1 kHz loop at the same priority run just before it (the machine's floor):")
         print("| run | periods | p50 ms | p99 ms | max ms | overruns | bare loop p50 ms | bare loop p99 ms | "

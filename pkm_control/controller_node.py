@@ -39,7 +39,8 @@ from pkm_msgs.msg import ActuatorSetpoints, ControllerState
 
 from pkm_sim import cdr
 from pkm_sim.robot import ACTUATOR_NAMES, JOINT_NAMES, load_robot
-from pkm_sim.ros_common import (TOPICS, HotNode, ParamSpec, control_qos, declare_parameters, diagnostic_array,
+from pkm_sim.ros_common import (REALTIME_PRIORITY, TOPICS, HotNode, ParamSpec, control_qos, declare_parameters,
+                                diagnostic_array,
                                 log_at, parameters_result, period_ns, run_node_main, status_qos)
 
 from .controller import ANTIWINDUP_STRATEGIES, DERIVATIVE_SOURCES, Controller, ControllerConfig
@@ -88,6 +89,7 @@ def _controller_specs() -> tuple[ParamSpec, ...]:
                   "difference: on (e_k - e_k-1) / dt", choices=tuple(DERIVATIVE_SOURCES), dynamic=True),
         ParamSpec("qos_depth", 100, "keep-last depth of the published topics", lo=1, hi=100000),
         ParamSpec("state_decimation", 1, "publish pkm/controller_state every N steps", lo=1, hi=1000000, dynamic=True),
+        REALTIME_PRIORITY,
     ]
     for kind, g in (("rotary", d.rotary), ("linear", d.linear)):
         for key, (ur, ul, what) in _GAIN_DOC.items():
@@ -102,7 +104,7 @@ def _controller_specs() -> tuple[ParamSpec, ...]:
 
 #: Parameters of the controller node (defaults = config/controller.yaml).
 CONTROLLER_PARAMETERS: tuple[ParamSpec, ...] = _controller_specs()
-_NODE_ONLY = ("qos_depth", "state_decimation")
+_NODE_ONLY = ("qos_depth", "state_decimation", "realtime_priority")
 
 #: Index in the 9 joint_states joints (q order) of each actuator (eq. 8 order).
 _JOINT_OF_ACTUATOR = np.array([JOINT_NAMES.index(n) for n in ACTUATOR_NAMES])
@@ -117,6 +119,7 @@ class ControllerNode(HotNode):
         p = declare_parameters(self, CONTROLLER_PARAMETERS)
         self._specs = {s.name: s for s in CONTROLLER_PARAMETERS}
         self.p = p
+        self.realtime_priority = int(p["realtime_priority"])  # read by the fast loop (ros_common)
         period_ns("control_period", p["control_period"])
         self.robot = load_robot(p["robot"])
         cfg = ControllerConfig.from_params({k: v for k, v in p.items() if k not in _NODE_ONLY})

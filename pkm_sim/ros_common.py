@@ -56,7 +56,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 __all__ = [
     "TOPICS", "SERVICES", "NODE_NAMES", "control_qos", "status_qos", "stamp_ns", "set_stamp", "ns_to_sec",
-    "darray", "ParamSpec", "declare_parameters", "check_parameter", "DirectCallbackGroup", "spin_node",
+    "darray", "ParamSpec", "REALTIME_PRIORITY", "declare_parameters", "check_parameter", "DirectCallbackGroup", "spin_node",
     "run_node_main", "topic_types",
 ]
 
@@ -175,6 +175,13 @@ class ParamSpec:
     dynamic: bool = False
     length: int | None = None  #: required array length, if any
     finite: bool = True
+
+
+#: The SCHED_FIFO priority of a fast loop (simulator, controller): shared by the nodes that have one.
+REALTIME_PRIORITY = ParamSpec(
+    "realtime_priority", 0, "SCHED_FIFO priority (1-99) of the fast loop's thread (the executor thread gets one "
+    "less); 0 = normal scheduling. Needs root, CAP_SYS_NICE or an rtprio limit; refused, the node warns and runs on",
+    lo=0, hi=99)
 
 
 def _descriptor(spec: ParamSpec) -> ParameterDescriptor:

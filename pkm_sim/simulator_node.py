@@ -55,7 +55,7 @@ from . import kinematics as kin
 from .errors import ConvergenceError
 from .integrators import INTEGRATORS
 from .robot import ACTUATOR_NAMES, BETA_IDX, JOINT_NAMES, POSE_IDX, THETA_IDX, ZETA_IDX, load_robot
-from .ros_common import (SERVICES, TOPICS, HotNode, ParamSpec, check_parameter, control_qos,
+from .ros_common import (REALTIME_PRIORITY, SERVICES, TOPICS, HotNode, ParamSpec, check_parameter, control_qos,
                          declare_parameters, diagnostic_array, log_at, parameters_result, period_ns, run_node_main,
                          set_stamp, status_qos)
 from .simulator import Simulator
@@ -81,9 +81,7 @@ SIMULATOR_PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("mode", "lockstep", "lockstep: step when the efforts answering the current state arrive "
               "(deterministic); realtime: step on a wall-clock schedule", choices=("lockstep", "realtime")),
     ParamSpec("realtime_factor", 1.0, "realtime mode: sim seconds per wall second (1 = real time)", lo=1e-3, hi=100.0),
-    ParamSpec("realtime_priority", 0, "SCHED_FIFO priority (1-99) of the stepping thread (the executor thread "
-              "gets one less); 0 = normal scheduling. Needs root, CAP_SYS_NICE or an rtprio limit; refused, the "
-              "node warns and runs on", lo=0, hi=99),
+    REALTIME_PRIORITY,
     ParamSpec("initial_pose", list(_PAPER_START), "[x m, y m, alpha rad]: start pose (at rest); "
               "default the paper path's start", length=3),
     ParamSpec("initial_zeta", [0.0, 0.0, 0.0], "m, start slider positions from mid-stroke (locked chains 0)", length=3),

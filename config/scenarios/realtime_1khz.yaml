@@ -3,9 +3,10 @@
 # sliders are held at the paper-notes baseline zeta (strategy fixed): the planner then
 # costs one inverse kinematics per setpoint and keeps up with the wall clock.  The
 # simulator applies zero efforts if the controller is silent for effort_timeout s.
-# realtime_priority: 50 would run the simulator's stepping thread under SCHED_FIFO (period
-# starts ~2x tighter here, see bench/bench_ros_loop.py --priority 50), but on 2 cores it then
-# delays a normal-priority controller's answers: left at 0.
+# realtime_priority (simulator, controller) stays 0: SCHED_FIFO 50 tightens the period starts
+# several times here (bench/bench_ros_loop.py --realtime --priority 50) but on 2 cores it
+# starves the rest (planner, a restarted controller): the recovery after a controller restart
+# (tests/test_ros_processes.py) then fails in most runs.
 /**:
   ros__parameters:
     robot: 3prrr
@@ -13,7 +14,6 @@
 simulator:
   ros__parameters:
     mode: realtime
-    realtime_priority: 0
     initial_pose: [0.150, 0.000, 0.4363323129985824]
     initial_zeta: [0.100, -0.050, 0.020]   # = planner fixed.zeta
     effort_timeout: 0.05
