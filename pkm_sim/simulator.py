@@ -166,6 +166,7 @@ class Simulator:
                                                    margin_measure=margin_measure, **integrator_options)
             self._fast_step = self._fast.step_state
             self._fast_zero = fast_stepper.ZERO_WRENCH
+            self.step = self._held_step()  # type: ignore[method-assign]  # the same method, one call less
 
     # ------------------------------------------------------------------ state
     @property
@@ -279,6 +280,27 @@ class Simulator:
         if self._fast is not None:  # a callable effort/wrench ran on the reference: continue from its state
             self._fast.load_state(self._state)
         return self._state
+
+    def _held_step(self) -> Callable[..., SimState]:
+        """:meth:`step` specialised for the compiled backend: held (array) efforts go straight
+        to the stepper (about 0.3 us less per period than through the method), anything else
+        (callables, a step before reset) to :meth:`step` itself."""
+        general = Simulator.step.__get__(self)
+        step_state, zero, no_wrench = self._fast.step_state, self._fast_zero, _NO_WRENCH
+
+        def step(effort: ArrayOrFunction, wrench: ArrayOrFunction = no_wrench) -> SimState:
+            if wrench is no_wrench:
+                wrench = zero
+            elif callable(wrench):
+                return general(effort, wrench)
+            if callable(effort) or self._state is None:
+                return general(effort, wrench)
+            s = step_state(effort, wrench)
+            self._state = s
+            return s
+
+        step.__doc__ = Simulator.step.__doc__
+        return step
 
     def run(self, n_steps: int, effort: ArrayOrFunction, wrench: ArrayOrFunction = _NO_WRENCH) -> list[SimState]:
         """``n_steps`` periods under the same effort/wrench (arrays held, or callables of t); the states."""
