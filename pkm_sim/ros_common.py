@@ -39,6 +39,7 @@ from __future__ import annotations
 import array
 import math
 import os
+import sys
 import threading
 import time
 from dataclasses import dataclass
@@ -401,6 +402,8 @@ def spin_node(node: Node, *, fast: bool | None = None, until: Callable[[], bool]
 #: ~0.05 ms.  A message is taken at most _POLL_NS after it came.
 _FINE_WAIT_NS = 1_500_000
 _POLL_NS = 200_000
+#: s, the GIL switch interval of a process whose fast loop runs under SCHED_FIFO (default 5 ms).
+_REALTIME_SWITCH_INTERVAL = 1e-4
 
 
 def _spin_fast(node: HotNode, until: Callable[[], bool] | None) -> None:
@@ -429,7 +432,10 @@ def _spin_fast(node: HotNode, until: Callable[[], bool] | None) -> None:
     sigint = SignalHandlerGuardCondition(context=ctx)
     wake = GuardCondition(None, None, context=ctx)  # triggered by node.wake_hot_loop()
     node._hot_wake = wake
-    _set_realtime_priority(node, getattr(node, "realtime_priority", 0), "fast loop")
+    if _set_realtime_priority(node, getattr(node, "realtime_priority", 0), "fast loop"):
+        # the executor thread runs Python between its waits (timers, services): holding the GIL it
+        # kept the FIFO loop waiting until the default 5 ms switch interval (p99 lateness ~1 ms)
+        sys.setswitchinterval(_REALTIME_SWITCH_INTERVAL)
     ws = _rclpy.WaitSet(len(subs), 2, 0, 0, 0, 0, ctx.handle)
     pointers = [(s.handle.pointer, s) for s in subs]
     max_wait = 50_000_000
@@ -498,17 +504,19 @@ def _spin_fast(node: HotNode, until: Callable[[], bool] | None) -> None:
         ex.shutdown()
 
 
-def _set_realtime_priority(node: Node, priority: int, what: str) -> None:
+def _set_realtime_priority(node: Node, priority: int, what: str) -> bool:
     """SCHED_FIFO ``priority`` (1-99) for the calling thread; 0 leaves it alone.  Refused (no
     privilege: root, CAP_SYS_NICE or an rtprio limit, as for ros2_control's realtime loop), it
-    warns once and runs on with normal scheduling."""
+    warns once and runs on with normal scheduling.  True if the thread now runs under FIFO."""
     if priority <= 0:
-        return
+        return False
     try:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))
     except (OSError, AttributeError) as exc:
         node.get_logger().warning(f"realtime_priority {priority}: SCHED_FIFO refused for the {what} ({exc}); "
                                   "running with normal scheduling (grant an rtprio limit to use it)")
+        return False
+    return True
 
 
 def hot_summary(node: Any) -> str:

@@ -3,10 +3,10 @@
 # sliders are held at the paper-notes baseline zeta (strategy fixed): the planner then
 # costs one inverse kinematics per setpoint and keeps up with the wall clock.  The
 # simulator applies zero efforts if the controller is silent for effort_timeout s.
-# realtime_priority (simulator, controller) stays 0: SCHED_FIFO 50 tightens the period starts
-# several times here (bench/bench_ros_loop.py --realtime --priority 50) but on 2 cores it
-# starves the rest (planner, a restarted controller): the recovery after a controller restart
-# (tests/test_ros_processes.py) then fails in most runs.
+# realtime_priority (simulator, controller) stays 0 here.  With 50 on both (SCHED_FIFO, and a
+# 0.1 ms GIL switch interval) the period starts keep p99 ~0.3 ms instead of 1-3 ms
+# (bench/bench_ros_loop.py --realtime --priority 50), but the recovery after a controller
+# restart (tests/test_ros_processes.py) then fails in about 2 of 5 runs, cause not found yet.
 /**:
   ros__parameters:
     robot: 3prrr
