@@ -396,11 +396,11 @@ def spin_node(node: Node, *, fast: bool | None = None, until: Callable[[], bool]
     _spin_fast(node, until)
 
 
-#: ns before a deadline from which the fast loop sleeps (clock_nanosleep, GIL released) in steps of
+#: ns before a deadline (3 periods at 1 kHz) from which the fast loop sleeps (clock_nanosleep) in steps of
 #: at most _POLL_NS, polling the wait set after each, instead of waiting in rcl: a wait set's
-#: timeout overshoots by 0.1-1 ms on a busy machine (it re-takes DDS locks on waking), a sleep by
+#: timeout overshoots by 0.1-2 ms on a busy machine (it re-takes DDS locks on waking), a sleep by
 #: ~0.05 ms.  A message is taken at most _POLL_NS after it came.
-_FINE_WAIT_NS = 1_500_000
+_FINE_WAIT_NS = 3_000_000
 _POLL_NS = 200_000
 #: s, the GIL switch interval of a process whose fast loop runs under SCHED_FIFO (default 5 ms).
 _REALTIME_SWITCH_INTERVAL = 1e-4
