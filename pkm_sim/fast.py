@@ -82,6 +82,10 @@ __all__ = [
 ]
 
 _JIT = dict(cache=True, fastmath=False, nogil=True, error_model="numpy")
+# the small per-chain and solve kernels called several times per step: inlined by numba (LLVM does
+# not inline across numba's per-function modules; a call with the array struct and its reference
+# counting costs ~10-15 % of a step)
+_JIT_INLINE = dict(_JIT, inline="always")
 
 def cache_dir() -> Path:
     """The folder of numba's on-disk cache used by this module."""
@@ -176,7 +180,7 @@ def _terms(w, oq, oqd, want_b):
     w[W_HN + 2] = w[P_IN]
 
 
-@njit(**_JIT)
+@njit(**_JIT_INLINE)
 def _qd_terms(w, oqd, want_b):
     """-Gdot qd and b for a new qd at the configuration of the last :func:`_terms` (trig cache)."""
     h = w[P_H]
@@ -385,7 +389,7 @@ def _prepare_dense(w):
     return 0
 
 
-@njit(**_JIT)
+@njit(**_JIT_INLINE)
 def _solve(w, of, oc, ox, ol):
     """Solve [[H, G^T], [G, 0]] [x; lam] = [f; c] with the factors of :func:`_prepare`
     (f (12,) at w[of:], c (6,) at w[oc:]; x (12,) at w[ox:], lam (6,) at w[ol:]).
@@ -493,7 +497,7 @@ def _solve_dense(w, of, oc, ox, ol):
     w[ox + 11] = fn2 / w[W_HN + 2]
 
 
-@njit(**_JIT)
+@njit(**_JIT_INLINE)
 def _factor_chain(w, i, ca, sa, ad2, oq, oqd, want_b):
     """Chain i of :func:`_factor_m`: terms, M_i^-1, W_i, E_i; returns (ok, platform terms)."""
     h = w[P_H]
@@ -819,7 +823,7 @@ def _project(w):
     return 0
 
 
-@njit(**_JIT)
+@njit(**_JIT_INLINE)
 def _g_times(w, ov, oo):
     """w[oo:oo+6] = G v, v (12,) at w[ov:]."""
     for i in range(3):
