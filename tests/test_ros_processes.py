@@ -241,27 +241,29 @@ def test_controller_killed_in_realtime_holds_then_zeroes_efforts(ros_processes, 
 
 def test_pkm_tools_against_running_processes(ros_processes, ros_domain, tmp_path):
     """topic list/echo/hz, disturb, param and sim through the ``pkm`` tools against the node
-    processes; bad requests are rejected with reasons.  (The tools run side by side: each
-    spends most of its time in DDS discovery.)"""
-    L = _Launch("paper_3prrr", ros_domain, tmp_path, until=None)
+    processes; bad requests are rejected with reasons."""
+    # no end_time: the faster the loop, the sooner 1.2 s of sim time would end before the tools
+    # (eight processes in DDS discovery at once) get to it
+    L = _Launch("paper_3prrr", ros_domain, tmp_path, until=None, overrides={"simulator": {"end_time": 0.0}})
     try:
         L.wait_steps(20)
         unreachable = "[0.15, 0.0, 0.44, 0.9, 0.0, 0.5]"
-        calls = {
-            "list": ["topic", "list", "-t"],
-            "echo": ["topic", "echo", "/pkm/kinematic_state", "-n", "2"],
-            "hz": ["topic", "hz", "/clock", "--duration", "2.0"],
-            "nan": ["disturb", "--mz", "nan"],
-            "fz": ["disturb", "--fz", "1.0"],
-            "ok": ["disturb", "--mz", "0.2", "--duration", "0.01"],
-            "goal": ["param", "set", "planner", "path.poses", unreachable],
-            "gain": ["param", "set", "controller", "rotary.p", "-3.0"],
-        }
-        procs = {k: ros_processes.start(PKM + v) for k, v in calls.items()}
+        # two waves of tools side by side (each spends most of its time in DDS discovery; all
+        # eight at once beside the loop at full speed starved discovery on 2 cores)
+        waves = [{"list": ["topic", "list", "-t", "--wait", "4.0"],
+                  "echo": ["topic", "echo", "/pkm/kinematic_state", "-n", "2"],
+                  "hz": ["topic", "hz", "/clock", "--duration", "5.0"]},
+                 {"nan": ["disturb", "--mz", "nan"],
+                  "fz": ["disturb", "--fz", "1.0"],
+                  "ok": ["disturb", "--mz", "0.2", "--duration", "0.01"],
+                  "goal": ["param", "set", "planner", "path.poses", unreachable],
+                  "gain": ["param", "set", "controller", "rotary.p", "-3.0"]}]
         out = {}
-        for k, p in procs.items():
-            o, _ = p.communicate(timeout=120)
-            out[k] = (p.returncode, o.decode(errors="replace"))
+        for calls in waves:
+            procs = {k: ros_processes.start(PKM + v) for k, v in calls.items()}
+            for k, p in procs.items():
+                o, _ = p.communicate(timeout=120)
+                out[k] = (p.returncode, o.decode(errors="replace"))
         code, text = out["list"]
         assert code == 0
         for t in ("/joint_states [sensor_msgs/msg/JointState]", "/pkm/setpoints [pkm_msgs/msg/ActuatorSetpoints]",
