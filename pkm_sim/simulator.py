@@ -120,7 +120,9 @@ class Simulator:
     ``max_iterations`` for BDF, ``projection_tol`` for kkt_rk4).  ``backend``
     ``"fast"`` (default) steps held efforts with the compiled kernels of
     :mod:`pkm_sim.fast` (:mod:`pkm_sim.fast_stepper`); ``"numpy"`` with the readable reference of
-    :mod:`pkm_sim.integrators` (callable efforts always run on the reference).
+    :mod:`pkm_sim.integrators` (callable efforts always run on the reference; with
+    ``"fast"`` each instance's ``step`` is bound to :meth:`_held_step`, which sends held
+    efforts straight to the compiled stepper).
 
     The simulator must be :meth:`reset` before the first :meth:`step`.
     """
@@ -158,15 +160,12 @@ class Simulator:
                              f"got {backend!r}")
         self.backend = backend
         self._fast = None
-        self._fast_step = None  # the compiled stepper's step_state (held efforts)
         if backend == "fast":  # the same method compiled (pkm_sim.fast), tested against this reference
             from . import fast_stepper
 
             self._fast = fast_stepper.make_stepper(self.robot, integrator, self.dt, self.substeps,
                                                    margin_measure=margin_measure, **integrator_options)
-            self._fast_step = self._fast.step_state
-            self._fast_zero = fast_stepper.ZERO_WRENCH
-            self.step = self._held_step()  # type: ignore[method-assign]  # the same method, one call less
+            self.step = self._held_step()  # type: ignore[method-assign]  # held efforts: one call less
 
     # ------------------------------------------------------------------ state
     @property
@@ -233,11 +232,7 @@ class Simulator:
         Raises ValueError for bad input and ConvergenceError if the step fails
         (the state is then unchanged).
         """
-        held = not (callable(effort) or callable(wrench))
-        if held and self._fast_step is not None and self._state is not None:  # the hot path
-            s = self._fast_step(effort, self._fast_zero if wrench is _NO_WRENCH else wrench)
-            self._state = s
-            return s
+        held = not (callable(effort) or callable(wrench))  # (compiled backend, held: see _held_step)
         s0 = self.state  # raises before reset
         k = self._k
         if not held:
@@ -286,7 +281,9 @@ class Simulator:
         to the stepper (about 0.3 us less per period than through the method), anything else
         (callables, a step before reset) to :meth:`step` itself."""
         general = Simulator.step.__get__(self)
-        step_state, zero, no_wrench = self._fast.step_state, self._fast_zero, _NO_WRENCH
+        from .fast_stepper import ZERO_WRENCH as zero
+
+        step_state, no_wrench = self._fast.step_state, _NO_WRENCH
 
         def step(effort: ArrayOrFunction, wrench: ArrayOrFunction = no_wrench) -> SimState:
             if wrench is no_wrench:

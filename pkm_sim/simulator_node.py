@@ -67,6 +67,7 @@ _PAPER_START = [0.150, 0.000, math.radians(25.0)]
 #: Realtime: default ``effort_max_age``, the control periods by which the state that efforts answer
 #: may lag the simulation (later answers are ignored, older held efforts zeroed; ``_fresh_enough``).
 MAX_EFFORT_AGE_PERIODS = 3
+_ZERO_EFFORT = np.zeros(6)  # N m, N: applied instead of stale efforts (never written)
 _DA = ParameterType.PARAMETER_DOUBLE_ARRAY
 
 #: Parameters of the simulator node (defaults = config/simulator.yaml).
@@ -680,7 +681,7 @@ class SimulatorNode(HotNode):
                 return
             e = self._last_effort
             if self._zeroed or not self._effort_current():
-                e = np.zeros(6)
+                e = _ZERO_EFFORT
             self._advance(e)
 
     def _effort_current(self) -> bool:
