@@ -20,6 +20,8 @@ from typing import Iterator
 
 import pytest
 
+from pkm_sim.tools.launch import stop_process_group
+
 _LOCK_DIR = Path(os.environ.get("TMPDIR", "/tmp")) / "pkm_ros_domains"
 _RANGE = range(120, 230)  # Fast DDS domains are 0..232; stay clear of the common low ids
 _claimed: list[Path] = []
@@ -139,18 +141,7 @@ class ProcessGroup:
         return p
 
     def stop(self, p: subprocess.Popen, timeout: float = 10.0) -> int | None:
-        for sig, wait in ((signal.SIGINT, timeout), (signal.SIGKILL, 5.0)):
-            if p.poll() is not None:
-                break
-            try:
-                os.killpg(p.pid, sig)
-            except ProcessLookupError:
-                break
-            try:
-                p.wait(wait)
-            except subprocess.TimeoutExpired:
-                pass
-        return p.poll()
+        return stop_process_group(p, ((signal.SIGINT, timeout), (signal.SIGKILL, 5.0)))
 
 
 @pytest.fixture

@@ -97,6 +97,23 @@ class LaunchResult:
     sim_status: str = ""  #: the simulator's latest status text (pkm/get_simulation_state)
 
 
+def stop_process_group(p: subprocess.Popen, steps: Sequence[tuple[int, float]]) -> int | None:
+    """Signal the process group of ``p`` with each (signal, s to wait) of ``steps`` in turn
+    until it has exited; its return code (None if it outlived every step)."""
+    for sig, wait in steps:
+        if p.poll() is not None:
+            break
+        try:
+            os.killpg(p.pid, sig)
+        except ProcessLookupError:
+            break
+        try:
+            p.wait(wait)
+        except subprocess.TimeoutExpired:
+            continue
+    return p.poll()
+
+
 class NodeProcesses:
     """The node processes of a launch; each in its own process group (clean shutdown)."""
 
@@ -140,18 +157,7 @@ class NodeProcesses:
                 p.wait(timeout)
             except subprocess.TimeoutExpired:
                 pass
-        for sig, wait in steps:
-            if p.poll() is not None:
-                break
-            try:
-                os.killpg(p.pid, sig)
-            except ProcessLookupError:
-                break
-            try:
-                p.wait(wait)
-            except subprocess.TimeoutExpired:
-                continue
-        return p.poll()
+        return stop_process_group(p, steps)
 
     def stop_all(self, timeout: float = 5.0) -> dict[str, int | None]:
         sent = set()
