@@ -93,84 +93,77 @@ def cache_dir() -> Path:
 
 
 # ================================================================ model terms
-@njit(**_JIT)
-def _terms(w, oq, oqd, want_b):
-    """Structured terms at (q, qd) = (w[oq:oq+12], w[oqd:oqd+12]): M blocks (eq. 12),
-    G_i and p_i (Jacobian of eq. 16), g (eq. 16), -Gdot qd, b (eq. 19) if ``want_b``,
-    and the trig cache.  H := M (its inverse blocks in W_HI, platform in W_HN)."""
+@njit(**_JIT_INLINE)
+def _chain_terms(w, i, ca, sa, ad2, oq, oqd, want_b):
+    """Chain i's structured terms at (q, qd) = (w[oq:], w[oqd:]) into w: the trig cache, M_i
+    (eq. 12), G_i and p_i = dg_i/dalpha (Jacobian of eq. 16), g_i (eq. 16), -Gdot_i qd and, if
+    ``want_b``, b_i (eq. 19).  ``ca``, ``sa`` = cos, sin alpha; ``ad2`` = alphadot^2."""
     h = w[P_H]
     l2 = w[P_L2]
     l3 = w[P_L3]
-    czt = w[P_CZT]
-    czb = w[P_CZB]
-    ctb = w[P_CTB]
-    mzz = w[P_MZZ]
-    mtt = w[P_MTT]
-    mbb = w[P_MBB]
-    al = w[oq + 11]
-    ad = w[oqd + 11]
-    ca = math.cos(al)
-    sa = math.sin(al)
+    cg = w[P_CG + i]
+    sg = w[P_SG + i]
+    z = w[oq + 3 * i]
+    th = w[oq + 3 * i + 1]
+    be = w[oq + 3 * i + 2]
+    thd = w[oqd + 3 * i + 1]
+    bd = w[oqd + 3 * i + 2]
+    ct = math.cos(th)
+    st = math.sin(th)
+    cb = math.cos(be)
+    sb = math.sin(be)
+    cag = ca * cg - sa * sg  # cos(alpha + gamma_i)
+    sag = sa * cg + ca * sg  # sin(alpha + gamma_i)
+    o = W_TRIG + 6 * i
+    w[o] = ct
+    w[o + 1] = st
+    w[o + 2] = cb
+    w[o + 3] = sb
+    w[o + 4] = cag
+    w[o + 5] = sag
+    # eq. 12: M_i = [[mzz, czt sin(g - th), czb sin(g - be)], [., mtt, ctb cos(th - be)], [., ., mbb]]
+    m12 = w[P_CZT] * (sg * ct - cg * st)
+    m13 = w[P_CZB] * (sg * cb - cg * sb)
+    m23 = w[P_CTB] * (ct * cb + st * sb)
+    o = W_M + 9 * i
+    w[o] = w[P_MZZ]
+    w[o + 1] = m12
+    w[o + 2] = m13
+    w[o + 3] = m12
+    w[o + 4] = w[P_MTT]
+    w[o + 5] = m23
+    w[o + 6] = m13
+    w[o + 7] = m23
+    w[o + 8] = w[P_MBB]
+    # G_i (chain columns) and p_i = d g_i / d alpha = h (cos(alpha+g), sin(alpha+g))
+    o = W_GC + 6 * i
+    w[o] = cg
+    w[o + 1] = -l2 * st
+    w[o + 2] = -l3 * sb
+    w[o + 3] = sg
+    w[o + 4] = l2 * ct
+    w[o + 5] = l3 * cb
+    w[W_P + 2 * i] = h * cag
+    w[W_P + 2 * i + 1] = h * sag
+    # eq. 16 with h e(alpha + gamma + pi/2) = h (-sin(alpha+gamma), cos(alpha+gamma)), and -Gdot qd
+    w[W_G + 2 * i] = w[P_AX + i] + z * cg + l2 * ct + l3 * cb + h * sag - w[oq + 9]
+    w[W_G + 2 * i + 1] = w[P_AY + i] + z * sg + l2 * st + l3 * sb - h * cag - w[oq + 10]
+    thd2 = thd * thd
+    bd2 = bd * bd
+    w[W_C + 2 * i] = l2 * thd2 * ct + l3 * bd2 * cb + h * ad2 * sag
+    w[W_C + 2 * i + 1] = l2 * thd2 * st + l3 * bd2 * sb - h * ad2 * cag
+    if want_b:
+        stb = st * cb - ct * sb  # sin(theta - beta)
+        w[W_B + 3 * i] = -w[P_CZT] * (cg * ct + sg * st) * thd2 - w[P_CZB] * (cg * cb + sg * sb) * bd2
+        w[W_B + 3 * i + 1] = w[P_CTB] * stb * bd2
+        w[W_B + 3 * i + 2] = -w[P_CTB] * stb * thd2
+
+
+@njit(**_JIT_INLINE)
+def _platform_terms(w, ca, sa, want_b):
+    """The platform's part of the terms: cos/sin alpha in the trig cache, b_N = 0, H_N = M_N."""
     w[W_TRIG + 18] = ca
     w[W_TRIG + 19] = sa
-    ad2 = ad * ad
-    for i in range(3):
-        cg = w[P_CG + i]
-        sg = w[P_SG + i]
-        z = w[oq + 3 * i]
-        th = w[oq + 3 * i + 1]
-        be = w[oq + 3 * i + 2]
-        thd = w[oqd + 3 * i + 1]
-        bd = w[oqd + 3 * i + 2]
-        ct = math.cos(th)
-        st = math.sin(th)
-        cb = math.cos(be)
-        sb = math.sin(be)
-        cag = ca * cg - sa * sg  # cos(alpha + gamma_i)
-        sag = sa * cg + ca * sg  # sin(alpha + gamma_i)
-        o = W_TRIG + 6 * i
-        w[o] = ct
-        w[o + 1] = st
-        w[o + 2] = cb
-        w[o + 3] = sb
-        w[o + 4] = cag
-        w[o + 5] = sag
-        # eq. 12: M_i = [[mzz, czt sin(g - th), czb sin(g - be)], [., mtt, ctb cos(th - be)], [., ., mbb]]
-        m12 = czt * (sg * ct - cg * st)
-        m13 = czb * (sg * cb - cg * sb)
-        m23 = ctb * (ct * cb + st * sb)
-        o = W_M + 9 * i
-        w[o] = mzz
-        w[o + 1] = m12
-        w[o + 2] = m13
-        w[o + 3] = m12
-        w[o + 4] = mtt
-        w[o + 5] = m23
-        w[o + 6] = m13
-        w[o + 7] = m23
-        w[o + 8] = mbb
-        # G_i (chain columns) and p_i = d g_i / d alpha = h (cos(alpha+g), sin(alpha+g))
-        o = W_GC + 6 * i
-        w[o] = cg
-        w[o + 1] = -l2 * st
-        w[o + 2] = -l3 * sb
-        w[o + 3] = sg
-        w[o + 4] = l2 * ct
-        w[o + 5] = l3 * cb
-        w[W_P + 2 * i] = h * cag
-        w[W_P + 2 * i + 1] = h * sag
-        # eq. 16 with h e(alpha + gamma + pi/2) = h (-sin(alpha+gamma), cos(alpha+gamma))
-        w[W_G + 2 * i] = w[P_AX + i] + z * cg + l2 * ct + l3 * cb + h * sag - w[oq + 9]
-        w[W_G + 2 * i + 1] = w[P_AY + i] + z * sg + l2 * st + l3 * sb - h * cag - w[oq + 10]
-        thd2 = thd * thd
-        bd2 = bd * bd
-        w[W_C + 2 * i] = l2 * thd2 * ct + l3 * bd2 * cb + h * ad2 * sag
-        w[W_C + 2 * i + 1] = l2 * thd2 * st + l3 * bd2 * sb - h * ad2 * cag
-        if want_b:
-            stb = st * cb - ct * sb  # sin(theta - beta)
-            w[W_B + 3 * i] = -czt * (cg * ct + sg * st) * thd2 - czb * (cg * cb + sg * sb) * bd2
-            w[W_B + 3 * i + 1] = ctb * stb * bd2
-            w[W_B + 3 * i + 2] = -ctb * stb * thd2
     if want_b:
         w[W_B + 9] = 0.0
         w[W_B + 10] = 0.0
@@ -179,6 +172,19 @@ def _terms(w, oq, oqd, want_b):
     w[W_HN + 1] = w[P_MN]
     w[W_HN + 2] = w[P_IN]
 
+
+@njit(**_JIT)
+def _terms(w, oq, oqd, want_b):
+    """Structured terms at (q, qd) = (w[oq:oq+12], w[oqd:oqd+12]): M blocks (eq. 12),
+    G_i and p_i (Jacobian of eq. 16), g (eq. 16), -Gdot qd, b (eq. 19) if ``want_b``,
+    and the trig cache.  H := M (its inverse blocks in W_HI, platform in W_HN)."""
+    al = w[oq + 11]
+    ad = w[oqd + 11]
+    ca = math.cos(al)
+    sa = math.sin(al)
+    for i in range(3):
+        _chain_terms(w, i, ca, sa, ad * ad, oq, oqd, want_b)
+    _platform_terms(w, ca, sa, want_b)
 
 @njit(**_JIT_INLINE)
 def _qd_terms(w, oqd, want_b):
@@ -499,30 +505,17 @@ def _solve_dense(w, of, oc, ox, ol):
 
 @njit(**_JIT_INLINE)
 def _factor_chain(w, i, ca, sa, ad2, oq, oqd, want_b):
-    """Chain i of :func:`_factor_m`: terms, M_i^-1, W_i, E_i; returns (ok, platform terms)."""
-    h = w[P_H]
-    l2 = w[P_L2]
-    l3 = w[P_L3]
-    cg = w[P_CG + i]
-    sg = w[P_SG + i]
-    z = w[oq + 3 * i]
-    th = w[oq + 3 * i + 1]
-    be = w[oq + 3 * i + 2]
-    thd = w[oqd + 3 * i + 1]
-    bd = w[oqd + 3 * i + 2]
-    ct = math.cos(th)
-    st = math.sin(th)
-    cb = math.cos(be)
-    sb = math.sin(be)
-    cag = ca * cg - sa * sg  # cos(alpha + gamma_i)
-    sag = sa * cg + ca * sg  # sin(alpha + gamma_i)
-    # eq. 12
-    m11 = w[P_MZZ]
-    m22 = w[P_MTT]
-    m33 = w[P_MBB]
-    m12 = w[P_CZT] * (sg * ct - cg * st)
-    m13 = w[P_CZB] * (sg * cb - cg * sb)
-    m23 = w[P_CTB] * (ct * cb + st * sb)
+    """Chain i of :func:`_factor_m`: its terms (:func:`_chain_terms`), M_i^-1, W_i, E_i and
+    its platform terms of P_i^T E_i P_i (in W_SCR); returns False if G_i W_i is
+    ill-conditioned (the dense fallback's case)."""
+    _chain_terms(w, i, ca, sa, ad2, oq, oqd, want_b)
+    o = W_M + 9 * i
+    m11 = w[o]
+    m12 = w[o + 1]
+    m13 = w[o + 2]
+    m22 = w[o + 4]
+    m23 = w[o + 5]
+    m33 = w[o + 8]
     # M_i^-1 (symmetric); locked: on (theta, beta), zero-padded
     if w[P_LOCK + i] != 0.0:
         det = m22 * m33 - m23 * m23
@@ -545,15 +538,15 @@ def _factor_chain(w, i, ca, sa, ad2, oq, oqd, want_b):
         i11 = (m11 * m33 - m13 * m13) * inv
         i12 = (m12 * m13 - m11 * m23) * inv
         i22 = (m11 * m22 - m12 * m12) * inv
-    # G_i and p_i
-    g00 = cg
-    g01 = -l2 * st
-    g02 = -l3 * sb
-    g10 = sg
-    g11 = l2 * ct
-    g12 = l3 * cb
-    p0 = h * cag
-    p1 = h * sag
+    o = W_GC + 6 * i
+    g00 = w[o]
+    g01 = w[o + 1]
+    g02 = w[o + 2]
+    g10 = w[o + 3]
+    g11 = w[o + 4]
+    g12 = w[o + 5]
+    p0 = w[W_P + 2 * i]
+    p1 = w[W_P + 2 * i + 1]
     # W_i = M_i^-1 G_i^T, D_i = G_i W_i, E_i = D_i^-1
     w00 = i00 * g00 + i01 * g01 + i02 * g02
     w01 = i00 * g10 + i01 * g11 + i02 * g12
@@ -573,26 +566,6 @@ def _factor_chain(w, i, ca, sa, ad2, oq, oqd, want_b):
     e11 = d00 * dinv
     ep0 = e00 * p0 + e01 * p1
     ep1 = e01 * p0 + e11 * p1
-    thd2 = thd * thd
-    bd2 = bd * bd
-    # stores
-    o = W_TRIG + 6 * i
-    w[o] = ct
-    w[o + 1] = st
-    w[o + 2] = cb
-    w[o + 3] = sb
-    w[o + 4] = cag
-    w[o + 5] = sag
-    o = W_M + 9 * i
-    w[o] = m11
-    w[o + 1] = m12
-    w[o + 2] = m13
-    w[o + 3] = m12
-    w[o + 4] = m22
-    w[o + 5] = m23
-    w[o + 6] = m13
-    w[o + 7] = m23
-    w[o + 8] = m33
     o = W_HI + 9 * i
     w[o] = i00
     w[o + 1] = i01
@@ -603,15 +576,6 @@ def _factor_chain(w, i, ca, sa, ad2, oq, oqd, want_b):
     w[o + 6] = i02
     w[o + 7] = i12
     w[o + 8] = i22
-    o = W_GC + 6 * i
-    w[o] = g00
-    w[o + 1] = g01
-    w[o + 2] = g02
-    w[o + 3] = g10
-    w[o + 4] = g11
-    w[o + 5] = g12
-    w[W_P + 2 * i] = p0
-    w[W_P + 2 * i + 1] = p1
     o = W_WC + 6 * i
     w[o] = w00
     w[o + 1] = w01
@@ -624,16 +588,6 @@ def _factor_chain(w, i, ca, sa, ad2, oq, oqd, want_b):
     w[o + 1] = e01
     w[o + 2] = e01
     w[o + 3] = e11
-    # eq. 16 (h e(alpha + gamma + pi/2) = h (-sin(alpha+gamma), cos(alpha+gamma))) and -Gdot qd
-    w[W_G + 2 * i] = w[P_AX + i] + z * cg + l2 * ct + l3 * cb + h * sag - w[oq + 9]
-    w[W_G + 2 * i + 1] = w[P_AY + i] + z * sg + l2 * st + l3 * sb - h * cag - w[oq + 10]
-    w[W_C + 2 * i] = l2 * thd2 * ct + l3 * bd2 * cb + h * ad2 * sag
-    w[W_C + 2 * i + 1] = l2 * thd2 * st + l3 * bd2 * sb - h * ad2 * cag
-    if want_b:  # eq. 19
-        stb = st * cb - ct * sb  # sin(theta - beta)
-        w[W_B + 3 * i] = -w[P_CZT] * (cg * ct + sg * st) * thd2 - w[P_CZB] * (cg * cb + sg * sb) * bd2
-        w[W_B + 3 * i + 1] = w[P_CTB] * stb * bd2
-        w[W_B + 3 * i + 2] = -w[P_CTB] * stb * thd2
     o = W_SCR + 4 * i  # platform terms of P_i^T E_i P_i (12 scratch slots: 3 chains x 4)
     w[o] = ep0
     w[o + 1] = ep1
@@ -655,16 +609,8 @@ def _factor_m(w, oq, oqd, want_b):
     for i in range(3):
         if not _factor_chain(w, i, ca, sa, ad2, oq, oqd, want_b):
             ok = False
-    w[W_TRIG + 18] = ca
-    w[W_TRIG + 19] = sa
-    if want_b:
-        w[W_B + 9] = 0.0
-        w[W_B + 10] = 0.0
-        w[W_B + 11] = 0.0
+    _platform_terms(w, ca, sa, want_b)
     mn = w[P_MN]
-    w[W_HN] = mn
-    w[W_HN + 1] = mn
-    w[W_HN + 2] = w[P_IN]
     if not ok:
         for i in range(3):
             o = W_M + 9 * i
