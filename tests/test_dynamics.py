@@ -1,10 +1,8 @@
-"""The dynamic model (eq. 9-20) against cases.json, finite differences and energy balance."""
+"""The dynamic model (eq. 9-20) against tests/data/reference_cases.json, finite differences and energy balance."""
 from __future__ import annotations
 
-import json
 import math
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,9 +10,9 @@ import pytest
 import pkm_sim
 from pkm_sim import dynamics as dy
 from pkm_sim.robot import ACTUATOR_IDX, BETA_IDX, POSE_IDX, THETA_IDX, ZETA_IDX
+from reference_cases import CASES_PATH, reference_cases
 
-CASES_PATH = Path(__file__).resolve().parents[2] / "shared" / "reference" / "cases.json"
-CASES = json.loads(CASES_PATH.read_text())["cases"] if CASES_PATH.exists() else []
+CASES = reference_cases()
 P3 = pkm_sim.load_robot("3prrr")
 R3 = pkm_sim.load_robot("3rrr")
 
@@ -40,7 +38,7 @@ def random_state(seed: int, robot=P3):
 
 
 def test_cases_file_present():
-    assert len(CASES) >= 4, f"reference cases missing at {CASES_PATH}"
+    assert len(CASES) >= 4, f"fewer than 4 reference cases in {CASES_PATH}"
 
 
 @pytest.mark.parametrize("n", range(len(CASES)))
@@ -267,7 +265,7 @@ def test_power_balance_along_plan(t):
 
 
 def test_paper_path_peak_efforts_3prrr():
-    """paper-notes: zeta held at (0.10, -0.05, 0.02): peaks about 1.43 N m and 8.8 N on the move."""
+    """docs/model.md, reference path: zeta held at (0.10, -0.05, 0.02): peaks about 1.43 N m and 8.8 N on the move."""
     ts = np.linspace(0.0, 0.3, 301)
     eff = np.array([dy.inverse_dynamics(P3, *planned(t)) for t in ts])
     assert np.abs(eff[:, :3]).max() == pytest.approx(1.43, abs=0.01)

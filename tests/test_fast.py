@@ -1,8 +1,7 @@
 """The compiled fast path (pkm_sim.fast) against the readable numpy reference and against
-independent truths (cases.json, the equations of motion, energy).  No timing assertions."""
+independent truths (tests/data/reference_cases.json, the equations of motion, energy).  No timing assertions."""
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -15,9 +14,9 @@ from pkm_sim import fast
 from pkm_sim import fast_stepper
 from pkm_sim import integrators as itg
 from pkm_sim.robot import ACTUATOR_IDX, ZETA_IDX
+from reference_cases import reference_cases
 
 ROBOTS = ["3prrr", "3rrr", "prrr_2rrr", "2prrr_rrr"]
-CASES = Path(__file__).resolve().parents[2] / "shared" / "reference" / "cases.json"
 
 
 def moving_state(robot, seed=0):
@@ -49,13 +48,11 @@ def test_cache_is_outside_the_source_tree():
     assert root not in cache.parents or Path(sys.prefix).resolve() in cache.parents
 
 
-@pytest.mark.skipif(not CASES.exists(), reason="shared/reference/cases.json not available")
 def test_terms_and_accelerations_against_cases_json():
     """M, b, G, g of the independent implementation; forward dynamics under the case's
     inverse-dynamics efforts (with and without the wrench) returns the case's qdd."""
-    data = json.loads(CASES.read_text())
     robot = pkm_sim.load_robot("3prrr")
-    for case in data["cases"]:
+    for case in reference_cases():
         q, qd, qdd = (np.array(case[k]) for k in ("q", "qd", "qdd"))
         t = fast.model_terms(robot, q, qd)
         for k in ("M", "b", "G", "g"):

@@ -1,20 +1,18 @@
-"""Kinematics (paper eq. 1-8) against independent truths: cases.json, finite differences,
-FK(IK(x)) = x, loop closure, random-start Newton, and the path of shared/paper-notes.md."""
+"""Kinematics (paper eq. 1-8) against independent truths: tests/data/reference_cases.json, finite
+differences, FK(IK(x)) = x, loop closure, random-start Newton, and the reference path of docs/model.md."""
 from __future__ import annotations
 
-import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 import pkm_sim
 from pkm_sim import kinematics as kin
+from reference_cases import reference_cases
 
 ROBOTS = pkm_sim.robot_names()
-CASES_PATH = Path(__file__).resolve().parents[2] / "shared" / "reference" / "cases.json"
-CASES = json.loads(CASES_PATH.read_text())["cases"]
+CASES = reference_cases()
 PATH_START = np.array([0.150, 0.000, math.radians(25.0)])
 PATH_END = np.array([-0.190, 0.020, math.radians(37.0)])
 
@@ -236,7 +234,7 @@ def test_det_normalized_and_sigma_margin_are_unit_free():
 
 
 def test_path_reference_values():
-    """shared/paper-notes.md: the pick-and-place path, branches (+1, +1, +1)."""
+    """docs/model.md, the reference pick-and-place path, branches (+1, +1, +1)."""
     t = np.linspace(0.0, 1.0, 601)[:, None]
     poses = PATH_START + (PATH_END - PATH_START) * t
     r3 = pkm_sim.load_robot("3rrr")

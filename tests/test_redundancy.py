@@ -1,8 +1,6 @@
-"""Redundancy strategies: the phi evaluator against the kinematics module and cases.json,
+"""Redundancy strategies: the phi evaluator against the kinematics module and tests/data/reference_cases.json,
 analytic gradients against finite differences, the gradient flow of eq. 22 on the paper path."""
-import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,15 +14,13 @@ from pkm_planner.trajectory import PosePath
 from pkm_sim import kinematics as K
 from pkm_sim import load_robot
 from pkm_sim.errors import ConfigError
+from reference_cases import reference_cases
 
-CASES = Path(__file__).resolve().parents[2] / "shared" / "reference" / "cases.json"
 R3P = load_robot("3prrr")
 
 
-@pytest.mark.skipif(not CASES.exists(), reason="shared reference cases not available")
 def test_evaluate_chains_matches_reference_cases():
-    cases = json.loads(CASES.read_text())["cases"]
-    for c in cases:
+    for c in reference_cases():
         ev = evaluate_chains(R3P, np.array(c["pose"]), np.array([c["zeta"]]), c["branches"])
         np.testing.assert_allclose(ev.theta[0], c["theta"], atol=1e-12)
         np.testing.assert_allclose(ev.beta[0], c["beta"], atol=1e-12)
