@@ -1,6 +1,6 @@
 """Benchmark of the forward-dynamics integrators (issue 3): prints a markdown table.
 
-The run: the paper's pick-and-place path (paper-notes: (0.150, 0.000, 25 deg) ->
+The run: the paper's pick-and-place path (docs/model.md: (0.150, 0.000, 25 deg) ->
 (-0.190, 0.020, 37 deg), straight line, rest-to-rest quintic in 0.3 s, branches
 +1), simulated to 0.45 s.  The efforts are the inverse dynamics of the plan
 sampled at the middle of each control period and held over it (zero-order

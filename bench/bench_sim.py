@@ -1,6 +1,6 @@
 """Speed and accuracy of the simulation paths, side by side in one run (issue 6).
 
-Scenario (paper-notes): the 3PRRR on the paper's pick-and-place path with the sliders held
+Scenario (docs/model.md, reference path): the 3PRRR on the paper's pick-and-place path with the sliders held
 at zeta = (0.10, -0.05, 0.02) m; the inverse-dynamics efforts of the planned motion
 (eq. 20) sampled at t_k = k T and held over each period T (zero-order hold), fed forward
 open loop from the planned start state.  Every method integrates *the same held efforts*;
@@ -40,7 +40,7 @@ from pkm_sim import dynamics as dy  # noqa: E402
 from pkm_sim import fast  # noqa: E402
 from pkm_sim.robot import ACTUATOR_IDX  # noqa: E402
 
-ZETA = (0.10, -0.05, 0.02)  # m, the paper-notes baseline (constant slider positions)
+ZETA = (0.10, -0.05, 0.02)  # m, the fixed-zeta baseline of docs/model.md (constant slider positions)
 #: MuJoCo settings reaching <= 1e-6 m on the scenario (found by a sweep of timestep, integrator
 #: and constraint stiffness; stiffer solref is unstable at this step, softer is less accurate).
 MUJOCO_TIGHT = dict(integrator="RK4", solref=(-3e7, -1.1e4), solimp=(0.9999, 0.9999, 0.001, 0.5, 2.0),

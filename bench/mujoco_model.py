@@ -1,6 +1,6 @@
 """An MJCF model of the planar (P)RRR manipulators for the MuJoCo comparison (benchmark only).
 
-Same mechanism, same inertia as :mod:`pkm_sim.dynamics` (paper Tables 1-2, paper-notes):
+Same mechanism, same inertia as :mod:`pkm_sim.dynamics` (paper Tables 1-2, docs/model.md):
 
 * chain i: a body "slider_i" at the middle of linear actuator i, a = a e(gamma_i + pi/2),
   on a slide joint along e(gamma_i) (zeta_i; locked chains get no slide joint), carrying

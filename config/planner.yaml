@@ -2,7 +2,7 @@
 # "/**" matches any node name.  SI units, radians.  Load in Python with
 # pkm_planner.load_planner_params("config/planner.yaml") -> Planner.from_params(...).
 #
-# Default: the paper's pick-and-place path (shared/paper-notes.md): (0.150 m, 0.000 m, 25 deg)
+# Default: the paper's pick-and-place path (docs/model.md): (0.150 m, 0.000 m, 25 deg)
 # -> (-0.190 m, 0.020 m, 37 deg) in 0.3 s, straight line in (x, y, alpha), rest-to-rest
 # quintic, held until 1.2 s; branches (+1, +1, +1); 3PRRR with the gradient flow (eq. 22).
 /**:
@@ -16,7 +16,7 @@
       start_time: 0.0            # s, sim time at which the path starts
     strategy: gradient           # none | fixed | gradient (registered names; pkm_planner.strategy_names())
     fixed:
-      zeta: [0.100, -0.050, 0.020]   # m, held slider positions (paper-notes baseline); locked chains ignored
+      zeta: [0.100, -0.050, 0.020]   # m, held slider positions (docs/model.md baseline); locked chains ignored
     gradient:                    # paper eq. 22: zeta'' = gain grad phi(zeta, t) + Gamma(zeta, zeta')
       measure: log_det           # det: |det A|/(l3^3 h); log_det: its log (a barrier, same maximisers); sigma: sigma_min of normalised A
       margin_target: 0.0         # unit-free; > 0: margin term only acts while the margin is below it (not with log_det)

@@ -15,7 +15,7 @@ another module can add one (e.g. an offline-optimised profile) without touching 
 * ``fixed``: zeta held at given values, checked against the stroke;
 * ``gradient``: the gradient flow of paper eq. 22, see :class:`GradientFlow`.
 
-The objective phi (paper section 3) is unit-free (paper-notes 9): see :func:`phi_terms`.
+The objective phi (paper section 3) is unit-free (docs/model.md, item 9): see :func:`phi_terms`.
 """
 from __future__ import annotations
 
@@ -529,7 +529,7 @@ class GradientFlow(RedundancyStrategy):
     3PRRR 1.23, 2PRRR+RRR 1.24 (fixed zeta = (0.1, -0.05, 0.02) m: 1.06), PRRR+2RRR 0.31 (the
     best attainable on the det < 0 side at the end pose is about 0.36); zeta = 0 crosses 0 at
     t = 0.261 s.  Without the preview and the bound the maximiser jumps across the stroke during
-    the fast move (paper-notes) and the carriages are driven at several hundred m/s^2.
+    the fast move (docs/model.md, reference path) and the carriages are driven at several hundred m/s^2.
 
     Integration: fixed step ``step`` (s) on the grid t0 + k step, velocity Verlet with the
     (linear) damping treated by the trapezoidal rule, one phi-gradient per pose per step; between

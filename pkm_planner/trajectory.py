@@ -27,7 +27,7 @@ from pkm_sim.errors import ConfigError
 
 __all__ = ["quintic", "PosePath", "PickAndPlace", "paper_path", "PAPER_START", "PAPER_END"]
 
-#: Start pose of the paper's pick-and-place path (paper-notes): m, m, rad.
+#: Start pose of the paper's pick-and-place path (docs/model.md): m, m, rad.
 PAPER_START = (0.150, 0.000, math.radians(25.0))
 #: End pose of the paper's pick-and-place path: m, m, rad.
 PAPER_END = (-0.190, 0.020, math.radians(37.0))
@@ -209,7 +209,7 @@ PickAndPlace = PosePath
 
 
 def paper_path(start_time: float = 0.0) -> PosePath:
-    """The pick-and-place path of paper-notes that reproduces Fig. 3-7.
+    """The pick-and-place path of docs/model.md that reproduces Fig. 3-7.
 
     (0.150 m, 0.000 m, 25 deg) -> (-0.190 m, 0.020 m, 37 deg) in 0.3 s, straight line
     in (x, y, alpha), quintic rest-to-rest, then held until 1.2 s.

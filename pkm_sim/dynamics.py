@@ -9,7 +9,7 @@ eq. 16 and the equations of motion of eq. 17,
 
     M(q) qdd + b(q, qd) + G(q)^T lam = tau + Q_ext,      g(q) = 0.
 
-Conventions (``../shared/paper-notes.md``): e(phi) = [cos phi, sin phi],
+Conventions (``docs/model.md``): e(phi) = [cos phi, sin phi],
 A_i = a e(gamma_i + pi/2) + zeta_i e(gamma_i), B_i = A_i + l2 e(theta_i),
 C_i = B_i + l3 e(beta_i) = [x, y] + h e(alpha + gamma_i + pi/2); theta_i and
 beta_i are absolute angles; chain i owns constraint rows 2i, 2i+1 (0-based).

@@ -2,7 +2,7 @@
 
 ROS-free; SI units (m) and radians everywhere; numpy float arrays.
 
-Conventions (``docs/architecture.md``, ``shared/paper-notes.md``), with
+Conventions (``docs/architecture.md``, ``docs/model.md``), with
 ``e(phi) = [cos phi, sin phi]`` and chains ``i = 1, 2, 3`` (0-based in arrays)::
 
     A_i = a e(gamma_i + pi/2) + zeta_i e(gamma_i)           slider carriage (rotary actuator)
@@ -13,7 +13,7 @@ Conventions (``docs/architecture.md``, ``shared/paper-notes.md``), with
 Pose ``X = [x, y, alpha]`` (m, m, rad); actuators (eq. 8)
 ``Theta = [theta_1 theta_2 theta_3 zeta_1 zeta_2 zeta_3]`` (rad, rad, rad, m, m, m).
 
-Paper misprints fixed here (paper-notes items 1-4):
+Paper misprints fixed here (docs/model.md, items 1-4):
 
 * eq. 4 is evaluated with ``atan2`` (``theta = 2 atan2(-e1 + s sqrt(D), e3 - e2)``);
   a negative discriminant ``D`` raises :class:`~pkm_sim.errors.UnreachablePoseError`;
@@ -28,7 +28,7 @@ needs ``zeta_i`` in ``[-stroke/2, +stroke/2]`` and a locked chain needs
 the chain, the value and the valid range.  Pass ``check_stroke=False`` to
 evaluate the bare geometry (e.g. a 3RRR model with the sliders moved).
 
-Singularity measures (paper-notes item 9): ``det_A_normalized = det(A)/(l3^3 h)``
+Singularity measures (docs/model.md, item 9): ``det_A_normalized = det(A)/(l3^3 h)``
 (signed, unit-free, equal to the determinant of A with its rows divided by l3
 and its alpha column divided by h); the type-II margin is ``|det_A_normalized|``
 (default) or the smallest singular value of that normalised A; the type-I
@@ -174,7 +174,7 @@ def ik_coefficients(robot: RobotDescription, rho_i: np.ndarray) -> tuple[np.ndar
 
 
 def theta_eq4(e1: np.ndarray, e2: np.ndarray, e3: np.ndarray, disc: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """Eq. 4 with atan2 (paper-notes 1): theta = 2 atan2(-e1 + s sqrt(D), e3 - e2) (rad), wrapped.
+    """Eq. 4 with atan2 (docs/model.md, item 1): theta = 2 atan2(-e1 + s sqrt(D), e3 - e2) (rad), wrapped.
 
     Arrays broadcast together (the coefficients of :func:`ik_coefficients`, m^2; D = e1^2 +
     e2^2 - e3^2 >= 0, m^4, unchecked; s the branch signs): the vectorised core of
@@ -463,7 +463,7 @@ def jacobian_matrices(
 
     Row i (chain i):
     ``a_i = [l3 cos b_i, l3 sin b_i, l3 h sin(b_i - gamma_i - alpha - pi/2)]``
-    (the last entry with the corrected minus sign, paper-notes 4);
+    (the last entry with the corrected minus sign, docs/model.md, item 4);
     ``b_ii = l2 l3 sin(b_i - theta_i)``, ``b_i,i+3 = l3 cos(b_i - gamma_i)``.
     Xdot = [xdot, ydot, alphadot] (m/s, m/s, rad/s); Thetadot in actuator order
     [theta1 theta2 theta3 zeta1 zeta2 zeta3] (rad/s, m/s).  Units: A columns
@@ -508,7 +508,7 @@ def jacobian(robot: RobotDescription, pose, theta, beta, zeta, *, check_stroke: 
 def jacobian_singular_values(J: np.ndarray, robot: RobotDescription | None = None) -> np.ndarray:
     """Singular values of J (descending).  With ``robot``, only the columns of moving actuators
     (the three theta and the active zeta) are used, so a locked slider does not count.
-    Mixed units (m/rad, m/m, rad/rad, rad/m): not a unit-free measure (paper-notes 9)."""
+    Mixed units (m/rad, m/m, rad/rad, rad/m): not a unit-free measure (docs/model.md, item 9)."""
     J = np.asarray(J, dtype=float)
     if robot is not None:
         cols = np.r_[np.arange(3), 3 + np.flatnonzero(np.asarray(robot.prismatic_active, dtype=bool))]
@@ -529,7 +529,7 @@ def det_A_normalized(A: np.ndarray, robot: RobotDescription) -> np.ndarray | flo
 
 
 def type2_margin(A: np.ndarray, robot: RobotDescription, measure: str = "det") -> np.ndarray | float:
-    """Unit-free, smooth distance to a type-II singularity (paper-notes 9), >= 0, zero on it.
+    """Unit-free, smooth distance to a type-II singularity (docs/model.md, item 9), >= 0, zero on it.
 
     ``measure="det"`` (default): |det(A)| / (l3^3 h) (smooth everywhere, the
     usual choice for a gradient flow).  ``measure="sigma"``: smallest singular

@@ -25,7 +25,7 @@ POSES: tuple[tuple[str, tuple[float, float, float]], ...] = (
     ("path end", (-0.190, 0.020, math.radians(37.0))),
     ("centre", (0.000, 0.000, 0.0)),
 )
-#: zeta of the active sliders (m): the paper-notes' constant that clears the path.
+#: zeta of the active sliders (m): the constant of docs/model.md that clears the path.
 ZETA_ACTIVE = (0.100, -0.050, 0.020)
 
 

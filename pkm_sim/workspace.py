@@ -310,7 +310,7 @@ def _chain_betas(robot: RobotDescription, P: np.ndarray, Z: np.ndarray, s, ev: K
     ``evaluate_grid`` blanks a whole pose when any chain fails, but a chain that closes still
     has a valid beta there, which matters when another zeta value of the failing chain closes
     it.  For those poses eq. 4-5 are re-solved per chain from the public ``rho`` and
-    ``ik_coefficients`` (same formulas as ``inverse_kinematics``, paper-notes items 1-2).
+    ``ik_coefficients`` (same formulas as ``inverse_kinematics``, docs/model.md, items 1-2).
     """
     beta = ev.beta.copy()
     ok = ev.discriminant >= 0.0

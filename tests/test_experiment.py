@@ -1,5 +1,5 @@
 """The paper experiment (issue 5): summary keys, the 3RRR's singularity crossing and the
-redundant robot's margin, against the reference values of shared/paper-notes.md; the README
+redundant robot's margin, against the reference path of docs/model.md; the README
 section; and the ROS node set reproducing the ROS-free summary (test_ros_run_matches_core)."""
 from __future__ import annotations
 
@@ -76,20 +76,20 @@ def test_summary_has_the_issue_keys(core_runs):
 
 def test_3rrr_crosses_the_type2_singularity_near_026s(core_runs):
     _, rec, s = core_runs["3rrr_none_noff"]
-    # paper-notes: along the plan det(A)/(l3^3 h) goes from -1.39 and crosses 0 once, at 0.2609 s
+    # docs/model.md: along the plan det(A)/(l3^3 h) goes from -1.39 and crosses 0 once, at 0.2609 s
     assert rec.det_A_normalized[0] == pytest.approx(-1.39, abs=0.01)
     assert s["t_type2_crossing_plan_s"] == pytest.approx(0.2609, abs=1e-3)
     # the actual state crosses too (PID lag moves it a little)
     assert 0.24 < s["t_type2_crossing_s"] < 0.28
     assert s["min_type2_margin"] < 0.01 and 0.24 < s["t_min_type2_margin_s"] < 0.28
-    # paper-notes: inverse dynamics 398 N m on a 1 ms grid
+    # docs/model.md: inverse dynamics 398 N m on a 1 ms grid
     assert s["peak_id_torque_Nm"] == pytest.approx(398.0, rel=0.01)
     assert s["peak_force_N"] is None  # no active slider
 
 
 def test_3prrr_keeps_its_margin(core_runs):
     _, _, fixed = core_runs["3prrr_fixed_noff"]
-    # paper-notes: zeta held at (0.10, -0.05, 0.02): |det A|/(l3^3 h) >= 1.06 along the plan,
+    # docs/model.md: zeta held at (0.10, -0.05, 0.02): |det A|/(l3^3 h) >= 1.06 along the plan,
     # inverse dynamics peaks 1.43 N m and 8.8 N
     assert fixed["min_type2_margin_plan"] >= 1.06
     assert fixed["peak_id_torque_Nm"] == pytest.approx(1.43, abs=0.01)

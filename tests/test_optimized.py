@@ -12,7 +12,7 @@ from pkm_sim import kinematics as K
 from pkm_sim.errors import ConfigError, UnreachablePoseError
 from pkm_sim.robot import load_robot
 
-FIXED = (0.10, -0.05, 0.02)  # paper-notes baseline, m
+FIXED = (0.10, -0.05, 0.02)  # docs/model.md baseline, m
 
 
 @pytest.fixture(scope="module")
@@ -75,7 +75,7 @@ def test_min_margin_beats_fixed_and_zero_zeta(opt3, path):
     m_fix, _ = _margins(robot, path, lambda t: np.array(FIXED), ts)
     m_zero, _ = _margins(robot, path, lambda t: np.zeros(3), ts)
     assert m_zero.min() < 0.01  # the 3RRR's singularity crossing
-    assert m_fix.min() == pytest.approx(1.06, abs=0.01)  # paper-notes
+    assert m_fix.min() == pytest.approx(1.06, abs=0.01)  # docs/model.md
     assert m_opt.min() >= m_fix.min() and m_opt.min() >= m_zero.min()
     assert m_opt.min() > 1.3  # measurably better, not a tie
     assert t1_opt.min() >= 0.99 * opt3.options.type1_threshold  # away from type I

@@ -131,7 +131,7 @@ def test_gradient_flow_keeps_margin_and_stroke_on_paper_path_3prrr(flow_3prrr):
     det0, _, _ = margins_along(R3P, np.zeros(3), ts[::5])
     assert np.min(np.abs(det0)) < 0.02 and det0[0] < 0 < det0[-1]  # zeta = 0 crosses the singularity
     assert np.all(det < 0)  # never crosses
-    assert np.min(np.abs(det)) >= 1.06  # at least the paper-notes fixed-zeta baseline
+    assert np.min(np.abs(det)) >= 1.06  # at least the fixed-zeta baseline of docs/model.md
     assert np.min(t1) > 0.2  # and away from the legs' reach limits
     assert np.max(np.abs(A)) <= 80.0 + 1e-9  # the acceleration bound holds
 
@@ -213,7 +213,7 @@ def test_none_and_fixed():
     z, v, a = s.sample(0.7)
     np.testing.assert_array_equal(z, [0.1, 0.0, 0.0])  # locked chains stay 0
     det, _, _ = margins_along(R3P, np.array([0.1, -0.05, 0.02]), np.linspace(0, 1.2, 121))
-    assert np.min(np.abs(det)) >= 1.05  # the paper-notes baseline (|det| >= 1.06)
+    assert np.min(np.abs(det)) >= 1.05  # the docs/model.md baseline (|det| >= 1.06)
     with pytest.raises(ConfigError, match=r"zeta\[0\].*0\.2.*-0\.1246, 0\.1246"):
         FixedZeta(R3P, paper_path(), zeta=[0.2, 0.0, 0.0])
 

@@ -8,7 +8,7 @@ def test_report_lists_every_configuration_and_measure(capsys):
     for name in ("3rrr", "prrr_2rrr", "2prrr_rrr", "3prrr"):
         assert f"== {name}:" in out
     assert out.count("det(A)/(l3^3 h)") == 16 and out.count("singular values of J") == 16
-    # the paper path's 3RRR end points (paper-notes): -1.39 at the start, +0.15 at the end
+    # the paper path's 3RRR end points (docs/model.md): -1.39 at the start, +0.15 at the end
     first = out.split("== prrr_2rrr")[0]
     assert "-1.3933" in first and "+0.1485" in first
 

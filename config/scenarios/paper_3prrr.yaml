@@ -1,4 +1,4 @@
-# The paper's experiment (section 4) on the 3PRRR: pick-and-place path of paper-notes
+# The paper's experiment (section 4) on the 3PRRR: pick-and-place path of docs/model.md
 # (0.150, 0.000, 25 deg) -> (-0.190, 0.020, 37 deg) in 0.3 s, held to 1.2 s; gradient
 # flow (eq. 22) for the sliders; PID with Table 3 gains at 0.2 ms; a 0.2 N m torque on the
 # end effector for the whole run.  The default scenario of `pkm launch`.

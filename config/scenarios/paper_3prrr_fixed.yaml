@@ -1,4 +1,4 @@
-# 3PRRR with the sliders held at zeta = (0.100, -0.050, 0.020) m (the paper-notes baseline:
+# 3PRRR with the sliders held at zeta = (0.100, -0.050, 0.020) m (docs/model.md baseline:
 # |det A|/(l3^3 h) >= 1.06 along the path).  Table 3 PID at 0.2 ms, 0.2 N m torque for
 # the whole run.  SI units, radians.
 /**:

@@ -1,6 +1,6 @@
 # The 3PRRR paper path in realtime mode at 1 kHz (wall clock), with gains that are stable
 # sampled at 1 kHz (rotary D lowered to 3.0 N m s/rad, see config/controller.yaml).  The
-# sliders are held at the paper-notes baseline zeta (strategy fixed): the planner then
+# sliders are held at the docs/model.md baseline zeta (strategy fixed): the planner then
 # costs one inverse kinematics per setpoint and keeps up with the wall clock.  The
 # simulator applies zero efforts if the controller is silent for effort_timeout s.
 # realtime_priority (simulator, controller) stays 0 here.  With 50 on both (SCHED_FIFO, and a

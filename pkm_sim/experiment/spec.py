@@ -2,7 +2,7 @@
 
 A :class:`RunSpec` names one simulation: a robot configuration, a redundancy
 planner, with or without inverse-dynamics feed-forward, on the pick-and-place
-path of ``shared/paper-notes.md`` (0.3 s move, held until 1.2 s), under the PID
+path of ``docs/model.md`` (0.3 s move, held until 1.2 s), under the PID
 of Table 3 sampled every ``control_period`` (default 0.2 ms), with the
 disturbance torque Mz on the end effector.
 
@@ -30,7 +30,7 @@ __all__ = [
 CONFIGURATIONS: tuple[str, ...] = ("3rrr", "prrr_2rrr", "2prrr_rrr", "3prrr")
 #: Planners for the redundant configurations, in the order of the tables ("optimized" when available).
 REDUNDANT_PLANNERS: tuple[str, ...] = ("fixed", "gradient", "optimized")
-#: m, the constant slider positions of paper-notes for the 3PRRR; a locked chain keeps 0.
+#: m, the constant slider positions of docs/model.md for the 3PRRR; a locked chain keeps 0.
 FIXED_ZETA: tuple[float, float, float] = (0.10, -0.05, 0.02)
 
 
@@ -47,7 +47,7 @@ class RunSpec:
     disturbance_start: s; disturbance_duration: s, ``None`` = until the end of the run;
     fixed_zeta: m, slider positions of the ``fixed`` planner (locked chains are set to 0);
     integrator: simulator integrator name (``pkm_sim.INTEGRATORS``; ``None`` = the default);
-    id_time_step: s, grid of the inverse dynamics along the plan (paper-notes item 8).
+    id_time_step: s, grid of the inverse dynamics along the plan (docs/model.md, item 8).
     """
 
     configuration: str

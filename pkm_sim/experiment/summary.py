@@ -16,7 +16,7 @@ active linear actuators (``None`` when the robot has no active slider);
 ``peak_id_torque_Nm`` / ``peak_id_force_N`` with ``id_time_step_s``: max |inverse
 dynamics| (eq. 20, no external wrench) of the planned motion sampled every
 ``id_time_step_s``: near a type-II singularity it diverges like 1/|t - t_c|, so
-the peak depends on that grid (paper-notes item 8);
+the peak depends on that grid (docs/model.md, item 8);
 ``min_type2_margin`` and ``t_min_type2_margin_s``: min of |det(A)|/(l3^3 h) of the
 actual state and when; ``bag``: path of the run's bag (``None`` for ``--no-ros``).
 
