@@ -187,7 +187,8 @@ def test_every_mentioned_document_and_data_file_exists():
         for n, line in enumerate(text.splitlines(), 1):
             for m in _MENTION.findall(line):
                 m = m.rstrip(".")
-                candidates = [resolve(f, m)] if m.startswith("../") else [m, resolve(f, m)]
+                from_root = resolve("README.md", m)  # as seen from the root, normalised
+                candidates = [resolve(f, m)] if m.startswith("../") else [from_root, resolve(f, m)]
                 if not any(exists(c) for c in candidates):
                     bad.append(f"{f}:{n}: {m}")
     assert not bad, "mentioned files that do not exist:\n" + "\n".join(bad)
