@@ -1,8 +1,6 @@
-"""Redundancy strategies: the phi evaluator against the kinematics module and cases.json,
+"""Redundancy strategies: the phi evaluator against the kinematics module and tests/data/reference_cases.json,
 analytic gradients against finite differences, the gradient flow of eq. 22 on the paper path."""
-import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,15 +14,13 @@ from pkm_planner.trajectory import PosePath
 from pkm_sim import kinematics as K
 from pkm_sim import load_robot
 from pkm_sim.errors import ConfigError
+from reference_cases import reference_cases
 
-CASES = Path(__file__).resolve().parents[2] / "shared" / "reference" / "cases.json"
 R3P = load_robot("3prrr")
 
 
-@pytest.mark.skipif(not CASES.exists(), reason="shared reference cases not available")
 def test_evaluate_chains_matches_reference_cases():
-    cases = json.loads(CASES.read_text())["cases"]
-    for c in cases:
+    for c in reference_cases():
         ev = evaluate_chains(R3P, np.array(c["pose"]), np.array([c["zeta"]]), c["branches"])
         np.testing.assert_allclose(ev.theta[0], c["theta"], atol=1e-12)
         np.testing.assert_allclose(ev.beta[0], c["beta"], atol=1e-12)
@@ -135,7 +131,7 @@ def test_gradient_flow_keeps_margin_and_stroke_on_paper_path_3prrr(flow_3prrr):
     det0, _, _ = margins_along(R3P, np.zeros(3), ts[::5])
     assert np.min(np.abs(det0)) < 0.02 and det0[0] < 0 < det0[-1]  # zeta = 0 crosses the singularity
     assert np.all(det < 0)  # never crosses
-    assert np.min(np.abs(det)) >= 1.06  # at least the paper-notes fixed-zeta baseline
+    assert np.min(np.abs(det)) >= 1.06  # at least the fixed-zeta baseline of docs/model.md
     assert np.min(t1) > 0.2  # and away from the legs' reach limits
     assert np.max(np.abs(A)) <= 80.0 + 1e-9  # the acceleration bound holds
 
@@ -217,7 +213,7 @@ def test_none_and_fixed():
     z, v, a = s.sample(0.7)
     np.testing.assert_array_equal(z, [0.1, 0.0, 0.0])  # locked chains stay 0
     det, _, _ = margins_along(R3P, np.array([0.1, -0.05, 0.02]), np.linspace(0, 1.2, 121))
-    assert np.min(np.abs(det)) >= 1.05  # the paper-notes baseline (|det| >= 1.06)
+    assert np.min(np.abs(det)) >= 1.05  # the docs/model.md baseline (|det| >= 1.06)
     with pytest.raises(ConfigError, match=r"zeta\[0\].*0\.2.*-0\.1246, 0\.1246"):
         FixedZeta(R3P, paper_path(), zeta=[0.2, 0.0, 0.0])
 
