@@ -107,12 +107,10 @@ def bare_loop(periods: int, priority: int, period_ns: int = 1_000_000) -> dict:
 
 def _scenario_priority(scenario: str) -> int:
     """The simulator's realtime_priority in a bundled scenario (0 if it sets none)."""
-    import yaml
-
+    from pkm_sim.params import load_node_parameters
     from pkm_sim.tools.launch import scenario_path
 
-    doc = yaml.safe_load(scenario_path(scenario).read_text()) or {}
-    return int(((doc.get("simulator") or {}).get("ros__parameters") or {}).get("realtime_priority", 0))
+    return int(load_node_parameters(scenario_path(scenario), "/simulator").get("realtime_priority", 0))
 
 
 def main(argv=None) -> int:

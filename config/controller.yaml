@@ -1,5 +1,5 @@
 # Controller core parameters (pkm_control.controller.ControllerConfig), ROS 2 parameter-file
-# format; "/**" matches any node name.  SI units, radians.  Load in Python with
+# format; "/**/controller" matches a node named controller in any namespace.  SI units, radians.  Load in Python with
 # pkm_control.load_controller_config("config/controller.yaml").
 #
 # Per-actuator PID with control_toolbox semantics (see pkm_control/pid.py for the
@@ -13,7 +13,7 @@
 #   rotary: p 113.4, i 46.7, d 3.0   (D dt / J = 0.6 on 5e-3 kg m^2)
 #   linear: p 3360.0, i 8774.0, d 218.0   (Table 3; D dt / m = 0.36 on the 0.6 kg carriage)
 # (also pkm_control.STABLE_1KHZ_GAINS).
-/**:
+/**/controller:
   ros__parameters:
     robot: 3prrr                 # robot description name (config/robots/<name>.yaml) or path
     control_period: 0.0002       # s, PID sampling period (5 kHz); see above before raising it

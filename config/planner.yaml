@@ -1,11 +1,11 @@
 # Planner core parameters (pkm_planner.Planner.from_params), ROS 2 parameter-file format;
-# "/**" matches any node name.  SI units, radians.  Load in Python with
+# "/**/planner" matches a node named planner in any namespace.  SI units, radians.  Load in Python with
 # pkm_planner.load_planner_params("config/planner.yaml") -> Planner.from_params(...).
 #
 # Default: the paper's pick-and-place path (shared/paper-notes.md): (0.150 m, 0.000 m, 25 deg)
 # -> (-0.190 m, 0.020 m, 37 deg) in 0.3 s, straight line in (x, y, alpha), rest-to-rest
 # quintic, held until 1.2 s; branches (+1, +1, +1); 3PRRR with the gradient flow (eq. 22).
-/**:
+/**/planner:
   ros__parameters:
     robot: 3prrr                 # robot description name (config/robots/<name>.yaml) or path
     branches: [1, 1, 1]          # IK working mode per chain (sign of the root of eq. 4); [] = the robot's default

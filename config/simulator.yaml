@@ -1,7 +1,8 @@
 # Simulator node parameters (pkm_sim.simulator_node), ROS 2 parameter-file format.
 # SI units, radians.  These are the node's defaults (tests/test_ros_nodes.py checks that
 # they match the code).  A scenario (config/scenarios/*.yaml) overrides some of them.
-simulator:
+# "/**/simulator" matches a node named simulator in any namespace (pkm launch --namespace).
+/**/simulator:
   ros__parameters:
     robot: 3prrr                 # robot description name (config/robots/<name>.yaml) or path
     integrator: kkt_rk4          # kkt_rk4 | bdf2 | bdf1 (pkm_sim.INTEGRATORS)

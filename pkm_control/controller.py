@@ -29,7 +29,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from pkm_sim.params import flatten_params
+from pkm_sim.params import flatten_params, load_node_parameters
 from pkm_sim.robot import ACTUATOR_NAMES, RobotDescription, load_robot
 
 from .pid import ANTIWINDUP_STRATEGIES, PidGains, VectorPid, validate_gain
@@ -211,22 +211,13 @@ class _CompiledTerms:
         return tau[self._act]
 
 
-def _ros_parameters(data: Any, source: str) -> dict[str, Any]:
-    """The ``ros__parameters`` mapping of a ROS 2 parameter file (any node key), or the file itself."""
-    if isinstance(data, Mapping):
-        for v in data.values():
-            if isinstance(v, Mapping) and "ros__parameters" in v:
-                return dict(v["ros__parameters"])
-        return dict(data)
-    raise ValueError(f"{source}: expected a mapping of parameters")
+def load_controller_config(path: str | Path, node: str = "/controller") -> tuple[ControllerConfig, str | None]:
+    """Read ``config/controller.yaml`` (ROS 2 parameter file): (config, robot name or None).
 
-
-def load_controller_config(path: str | Path) -> tuple[ControllerConfig, str | None]:
-    """Read ``config/controller.yaml`` (ROS 2 parameter file): (config, robot name or None)."""
-    import yaml
-
-    p = Path(path)
-    params = _ros_parameters(yaml.safe_load(p.read_text()), str(p))
+    ``node``: the fully qualified node name whose sections apply (wildcards as in rcl,
+    :func:`pkm_sim.params.node_parameters`).
+    """
+    params = load_node_parameters(path, node)
     return ControllerConfig.from_params(params), params.get("robot")
 
 

@@ -17,7 +17,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from pkm_sim.errors import ConfigError, SingularConfigurationError, UnreachablePoseError
-from pkm_sim.params import flatten_params
+from pkm_sim.params import flatten_params, load_node_parameters
 from pkm_sim.robot import ACTUATOR_IDX, BETA_IDX, POSE_IDX, THETA_IDX, ZETA_IDX, RobotDescription, load_robot
 
 from .redundancy import RedundancyStrategy, make_strategy, strategy_names
@@ -340,15 +340,10 @@ def _plain(v: Any) -> Any:
     return v
 
 
-def load_planner_params(path: str | Path) -> dict[str, Any]:
-    """The ``ros__parameters`` of a planner parameter file (``config/planner.yaml``), flattened."""
-    import yaml
+def load_planner_params(path: str | Path, node: str = "/planner") -> dict[str, Any]:
+    """The parameters of a planner parameter file (``config/planner.yaml``), flattened.
 
-    p = Path(path)
-    data = yaml.safe_load(p.read_text())
-    if isinstance(data, Mapping):
-        for v in data.values():
-            if isinstance(v, Mapping) and "ros__parameters" in v:
-                return flatten_params(v["ros__parameters"])
-        return flatten_params(data)
-    raise ConfigError(f"{p}: expected a mapping of parameters")
+    ``node``: the fully qualified node name whose sections apply (wildcards as in rcl,
+    :func:`pkm_sim.params.node_parameters`).
+    """
+    return load_node_parameters(path, node)

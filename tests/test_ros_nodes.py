@@ -10,7 +10,6 @@ import math
 
 import numpy as np
 import pytest
-import yaml
 
 import rclpy
 
@@ -24,21 +23,12 @@ from pkm_msgs.srv import (ClearDisturbance, GetSimulationState, InjectDisturbanc
 from pkm_planner.planner_node import planner_parameters
 from pkm_planner.setpoints import Planner, load_planner_params
 from pkm_sim import kinematics as kin
+from pkm_sim.params import load_node_parameters
 from pkm_sim.robot import BETA_IDX, POSE_IDX, THETA_IDX, ZETA_IDX
 from pkm_sim.ros_common import SERVICES, TOPICS, control_qos
 from pkm_sim.simulator_node import SIMULATOR_PARAMETERS
 
 from ros_helpers import CONFIG, DT, DT_NS, NodeSet, core_run
-
-
-def _flatten(d, prefix=""):
-    out = {}
-    for k, v in d.items():
-        if isinstance(v, dict):
-            out.update(_flatten(v, f"{prefix}{k}."))
-        else:
-            out[f"{prefix}{k}"] = v
-    return out
 
 
 # ----------------------------------------------------------------------------- defaults
@@ -50,19 +40,24 @@ def _same(a, b) -> bool:
     return a == b
 
 
-def test_node_defaults_are_the_config_files():
-    sim_yaml = _flatten(yaml.safe_load((CONFIG / "simulator.yaml").read_text())["simulator"]["ros__parameters"])
+@pytest.mark.parametrize("namespace", ["", "/r1", "/fleet/r1"])
+def test_node_defaults_are_the_config_files(namespace):
+    """The files' sections are node-name wildcards (/**/simulator): a namespaced node finds them too."""
+    sim_yaml = load_node_parameters(CONFIG / "simulator.yaml", f"{namespace}/simulator")
     code = {s.name: s.default for s in SIMULATOR_PARAMETERS}
     assert set(sim_yaml) == set(code)
     for k, v in sim_yaml.items():
         assert _same(v, code[k]), k
     pl = {s.name: s.default for s in planner_parameters()}
-    for k, v in load_planner_params(CONFIG / "planner.yaml").items():
+    pl_yaml = load_planner_params(CONFIG / "planner.yaml", f"{namespace}/planner")
+    assert "path.poses" in pl_yaml
+    for k, v in pl_yaml.items():
         if v is None or v == []:
             continue
         assert k in pl and _same(v, pl[k]), k
-    ctl_yaml = _flatten(yaml.safe_load((CONFIG / "controller.yaml").read_text())["/**"]["ros__parameters"])
+    ctl_yaml = load_node_parameters(CONFIG / "controller.yaml", f"{namespace}/controller")
     ctl = {s.name: s.default for s in CONTROLLER_PARAMETERS}
+    assert "rotary.p" in ctl_yaml
     for k, v in ctl_yaml.items():
         assert _same(v, ctl[k]), k
     # every parameter says what it is and, for numbers, its unit or that it has none

@@ -5,7 +5,7 @@
   ros__parameters:
     robot: 3prrr
     control_period: 0.0002
-simulator:
+/**/simulator:
   ros__parameters:
     initial_pose: [0.150, 0.000, 0.4363323129985824]
     initial_zeta: [0.100, -0.050, 0.020]   # = planner fixed.zeta
@@ -15,12 +15,12 @@ simulator:
       wrench: [0.0, 0.0, 0.2]
       start_time: 0.0
       duration: -1.0
-planner:
+/**/planner:
   ros__parameters:
     strategy: fixed
     fixed:
       zeta: [0.100, -0.050, 0.020]
     branches: [1, 1, 1]
-controller:
+/**/controller:
   ros__parameters:
     feedforward: true

@@ -5,7 +5,7 @@
   ros__parameters:
     robot: 3rrr
     control_period: 0.0002
-simulator:
+/**/simulator:
   ros__parameters:
     initial_pose: [0.150, 0.000, 0.4363323129985824]
     initial_zeta: [0.0, 0.0, 0.0]
@@ -15,10 +15,10 @@ simulator:
       wrench: [0.0, 0.0, 0.2]
       start_time: 0.0
       duration: -1.0
-planner:
+/**/planner:
   ros__parameters:
     strategy: none
     branches: [1, 1, 1]
-controller:
+/**/controller:
   ros__parameters:
     feedforward: false

@@ -11,20 +11,20 @@
   ros__parameters:
     robot: 3prrr
     control_period: 0.001
-simulator:
+/**/simulator:
   ros__parameters:
     mode: realtime
     initial_pose: [0.150, 0.000, 0.4363323129985824]
     initial_zeta: [0.100, -0.050, 0.020]   # = planner fixed.zeta
     effort_timeout: 0.05
     end_time: 1.2
-planner:
+/**/planner:
   ros__parameters:
     strategy: fixed
     fixed:
       zeta: [0.100, -0.050, 0.020]
     lookahead_steps: 50
-controller:
+/**/controller:
   ros__parameters:
     rotary:
       d: 3.0

@@ -60,10 +60,10 @@ def scenario_for(spec: RunSpec) -> dict[str, Any]:
         sim["integrator"] = spec.integrator
     return {
         "/**": {"ros__parameters": {"robot": spec.configuration, "control_period": float(spec.control_period)}},
-        "simulator": {"ros__parameters": sim},
-        "planner": {"ros__parameters": {"strategy": spec.planner, "branches": [int(b) for b in planner.branches],
+        "/**/simulator": {"ros__parameters": sim},
+        "/**/planner": {"ros__parameters": {"strategy": spec.planner, "branches": [int(b) for b in planner.branches],
                                         "fixed": {"zeta": [float(z) for z in spec.fixed_zeta]}}},
-        "controller": {"ros__parameters": {"feedforward": bool(spec.feedforward)}},
+        "/**/controller": {"ros__parameters": {"feedforward": bool(spec.feedforward)}},
     }, planner
 
 
