@@ -289,3 +289,93 @@ def test_pkm_tools_against_running_processes(ros_processes, ros_domain, tmp_path
     finally:
         L.stop.set()
         L.thread.join(60.0)
+
+
+def _plain(v):
+    """A message read from a bag as nested lists and dicts of Python numbers and strings."""
+    import dataclasses
+
+    if dataclasses.is_dataclass(v):
+        return {f.name: _plain(getattr(v, f.name)) for f in dataclasses.fields(v)}
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, (list, tuple)):
+        return [_plain(x) for x in v]
+    return v
+
+
+def _stamp(m):
+    return m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+
+
+def test_two_robots_in_two_namespaces_share_a_domain(ros_processes, tmp_path):
+    """Two node sets in /r1 and /r2 in one domain at once (lockstep, each recording its own bag),
+    addressed by the pkm tools with --namespace; each bag holds only its own robot's topics and
+    messages and equals a run of the same scenario alone in the domain, message for message.
+    r2 pushes with another disturbance, so messages that crossed over would differ."""
+    n = 250  # 0.05 s of sim time
+    until = f"{n * DT_NS * 1e-9:.6f}"
+    runs = {"r1": [], "r2": ["--set", "simulator.disturbance.wrench=[0.5,0.0,0.0]"]}
+    # wall-time effort timeout out of the way: on a loaded machine a re-published state would add messages
+    common = ["--until", until, "--set", "simulator.effort_timeout=60.0"]
+    bags = {ns: tmp_path / f"bag_{ns}" for ns in runs}
+    procs = {ns: ros_processes.start(PKM + ["launch", "paper_3prrr", "--namespace", ns, "--record", str(bags[ns]),
+                                            "--log-dir", str(tmp_path / f"logs_{ns}"), "--keep-running"]
+                                     + common + extra)
+             for ns, extra in runs.items()}
+    try:
+        for ns in runs:  # pkm sim state --namespace: each set reaches its own end
+            t0 = time.monotonic()
+            while True:
+                code, text = _run(ros_processes, ["sim", "state", "--namespace", ns], check=False)
+                st = yaml.safe_load(text) if code == 0 else None
+                if isinstance(st, dict) and st.get("step") == n:  # end_time: it steps no further
+                    break
+                assert all(p.poll() is None for p in procs.values()), {k: p.poll() for k, p in procs.items()}
+                assert time.monotonic() - t0 < 240.0, text
+                time.sleep(0.5)
+        _, text = _run(ros_processes, ["topic", "list", "--namespace", "r1", "--wait", "3.0"])
+        listed = set(text.split())
+        assert {"/r1/clock", "/r1/joint_states", "/r1/pkm/kinematic_state", "/r1/pkm/setpoints"} <= listed, text
+        assert all(t.startswith("/r1/") for t in listed), text
+        for ns, fx in (("r1", 0.0), ("r2", 0.5)):  # the node names resolve under the namespace
+            _, text = _run(ros_processes, ["param", "get", "--namespace", ns, "simulator", "disturbance.wrench"])
+            assert yaml.safe_load(text[text.index("["):text.rindex("]") + 1])[0] == fx, text  # array('d', [...])
+    finally:
+        for p in procs.values():  # Ctrl-C: the launch stops its nodes and closes the bag
+            ros_processes.stop(p, timeout=30.0)
+    for ns, p in procs.items():
+        assert p.returncode in (0, -2, 130), (ns, p.returncode, p.stdout.read().decode(errors="replace")[-3000:])
+    alone = {}
+    for ns, extra in runs.items():  # the same scenarios, one at a time, no namespace
+        alone[ns] = tmp_path / f"alone_{ns}"
+        _, out = _run(ros_processes, ["launch", "paper_3prrr", "--record", str(alone[ns]),
+                                      "--log-dir", str(tmp_path / f"logs_alone_{ns}")] + common + extra)
+        assert f"finished at t = {until} s after {n} steps" in out, out
+    grid = [k * DT_NS for k in range(n + 1)]
+    for ns in runs:
+        msgs, ref = read_bag(bags[ns]), read_bag(alone[ns])
+        assert set(msgs) == set(default_topics(namespace=ns)), set(msgs) ^ set(default_topics(namespace=ns))
+        assert all(t.startswith(f"/{ns}/") for t in msgs), sorted(msgs)  # its clock and diagnostics too
+        assert set(ref) == set(default_topics())
+        # only its own nodes' diagnostics (the status names are the nodes' full names)
+        assert {s.name for _, d in msgs[f"/{ns}/diagnostics"] for s in d.status} <= {
+            f"/{ns}/simulator", f"/{ns}/planner", f"/{ns}/controller"}
+        assert [m.clock.sec * 10**9 + m.clock.nanosec for _, m in msgs[f"/{ns}/clock"]] == grid
+        for topic in ref:
+            if topic == "/diagnostics":  # wall-clock stamps and timing texts
+                continue
+            mine = [m for _, m in msgs[f"/{ns}{topic}"]]
+            theirs = [m for _, m in ref[topic]]
+            if topic in ("/pkm/setpoints", "/pkm/planned_pose"):  # published ahead: compare what the loop used
+                mine = [m for m in mine if _stamp(m) <= grid[-1]]
+                theirs = [m for m in theirs if _stamp(m) <= grid[-1]]
+                assert [_stamp(m) for m in mine] == grid, topic
+            assert len(mine) == len(theirs) and mine, (topic, len(mine), len(theirs))
+            for a, b in zip(mine, theirs):
+                assert _plain(a) == _plain(b), topic  # bit for bit (lockstep is deterministic)
+        assert [_stamp(m) for _, m in msgs[f"/{ns}/joint_states"]] == grid
+    # and the two robots did differ (r2 pushed with 0.5 N): crossed messages would have shown
+    js = {ns: np.array([m.position for _, m in read_bag(bags[ns], [f"/{ns}/joint_states"])[f"/{ns}/joint_states"]])
+          for ns in runs}
+    assert np.max(np.abs(js["r1"][-1] - js["r2"][-1])) > 1e-6

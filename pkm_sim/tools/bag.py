@@ -183,7 +183,9 @@ def topic_counts(path: str | Path) -> dict[str, int]:
 
 
 def default_topics(names: Sequence[str] | None = None, namespace: str = "") -> dict[str, str]:
-    """{resolved topic: type} of the node set's topics (all of them, or the keys ``names``)."""
+    """{resolved topic: type} of the node set's topics (all of them, or the keys ``names``), as
+    the nodes of a set in ``namespace`` name them (:func:`pkm_sim.names.resolve_topic`)."""
+    from pkm_sim.names import resolve_topic
     from pkm_sim.ros_common import TOPICS, topic_types
 
     types = topic_types()
@@ -191,6 +193,5 @@ def default_topics(names: Sequence[str] | None = None, namespace: str = "") -> d
     for key, topic in TOPICS.items():
         if names is not None and key not in names and topic not in names:
             continue
-        full = topic if topic.startswith("/") else f"{namespace.rstrip('/')}/{topic}"
-        out[full] = types[key]
+        out[resolve_topic(topic, namespace)] = types[key]
     return out

@@ -1,7 +1,7 @@
 """``pkm``: the project's command line, standing in for the ros2cli verbs that cannot be
 installed from PyPI (ros2 launch / topic / param / service / bag).
 
-    pkm launch [SCENARIO] [--record BAG_DIR] [--until SIM_SECONDS]
+    pkm launch [SCENARIO] [--record BAG_DIR] [--until SIM_SECONDS] [--namespace NS]
     pkm topic list [-t] | echo TOPIC [-n N] | hz TOPIC [--duration S]
     pkm disturb [--fx N] [--fy N] [--mz N_M] [--start S] [--duration S] [--ramp S] | --clear [--id ID]
     pkm sim state | pause | play | step N | reset
@@ -11,6 +11,10 @@ installed from PyPI (ros2 launch / topic / param / service / bag).
 
 Every command talks to the node set over DDS (ROS_DOMAIN_ID and
 ROS_AUTOMATIC_DISCOVERY_RANGE as usual; ``--domain-id`` overrides the first).
+``--namespace NS`` (on any command) addresses the node set of ``pkm launch --namespace NS``:
+relative topic, service and node names resolve under NS, and ``/clock``, ``/tf``,
+``/tf_static``, ``/diagnostics`` are the set's remapped ones (``/NS/clock`` ...), as its
+nodes see them.
 """
 from __future__ import annotations
 
@@ -21,6 +25,13 @@ import time
 from typing import Any, Sequence
 
 __all__ = ["main", "build_parser", "message_to_yaml"]
+
+
+def _ns(a: argparse.Namespace) -> str:
+    """The validated ``--namespace`` ("" = root); a bad one is a one-line error."""
+    from pkm_sim.names import normalize_namespace
+
+    return normalize_namespace(getattr(a, "namespace", None), "--namespace")
 
 
 def _ctx(domain_id: int | None):
@@ -100,7 +111,7 @@ def cmd_launch(a: argparse.Namespace) -> int:
 
         overrides.setdefault(node, {})[pname] = yaml.safe_load(value)
     r = launch(a.scenario, record=a.record, until=a.until, overrides=overrides, domain_id=a.domain_id,
-               log_dir=a.log_dir, exit_when_finished=not a.keep_running)
+               log_dir=a.log_dir, exit_when_finished=not a.keep_running, namespace=_ns(a))
     print(f"pkm launch: {'finished' if r.finished else 'stopped'} at t = {r.sim_time:.6f} s after {r.steps} steps "
           f"({r.wall_time:.1f} s wall{'; ' + r.message if r.message else ''})", file=sys.stderr)
     if r.bag:
@@ -129,17 +140,16 @@ def _wait_matched(sub: Any, timeout: float) -> None:
         time.sleep(0.02)
 
 
-def _full(topic: str) -> str:
-    return topic if topic.startswith("/") else "/" + topic
-
-
 def cmd_topic(a: argparse.Namespace) -> int:
     import rclpy
 
     from pkm_sim.ros_common import HotNode, control_qos, spin_node
 
+    from pkm_sim.names import resolve_topic
+
     from .bag import import_type
 
+    ns = _ns(a)
     ctx = _ctx(a.domain_id)
     try:
         if a.verb == "list":
@@ -150,11 +160,13 @@ def cmd_topic(a: argparse.Namespace) -> int:
             while time.monotonic() - t0 < a.wait:
                 ex.spin_once(timeout_sec=0.05)
             for name, types in sorted(node.get_topic_names_and_types()):
+                if ns and not name.startswith(ns + "/"):  # the namespace's topics (its clock is one)
+                    continue
                 print(f"{name} [{', '.join(types)}]" if a.show_types else name)
             ex.shutdown()
             node.destroy_node()
             return 0
-        topic = _full(a.topic)
+        topic = resolve_topic(a.topic, ns)
         node = HotNode("pkm_topic", fast_path=True, context=ctx, start_parameter_services=False)
         tname = _discover(node, topic, a.wait)
         cls = import_type(tname)
@@ -218,19 +230,21 @@ def cmd_disturb(a: argparse.Namespace) -> int:
     import rclpy
 
     from pkm_msgs.srv import ClearDisturbance, InjectDisturbance
+    from pkm_sim.names import resolve_name
     from pkm_sim.ros_common import SERVICES
 
+    ns = _ns(a)
     ctx = _ctx(a.domain_id)
     try:
         if a.clear:
-            r = _call(ctx, ClearDisturbance, _full(SERVICES["clear_disturbance"]), ClearDisturbance.Request(id=a.id))
+            r = _call(ctx, ClearDisturbance, resolve_name(SERVICES["clear_disturbance"], ns), ClearDisturbance.Request(id=a.id))
             print(f"accepted: {r.accepted}\nmessage: {r.message}\ncleared: {r.cleared}")
             return 0 if r.accepted else 1
         req = InjectDisturbance.Request()
         req.wrench.force.x, req.wrench.force.y, req.wrench.torque.z = a.fx, a.fy, a.mz
         req.wrench.force.z, req.wrench.torque.x, req.wrench.torque.y = a.fz, a.mx, a.my
         req.start_time, req.duration, req.ramp = a.start, a.duration, a.ramp
-        r = _call(ctx, InjectDisturbance, _full(SERVICES["inject_disturbance"]), req)
+        r = _call(ctx, InjectDisturbance, resolve_name(SERVICES["inject_disturbance"], ns), req)
         print(f"accepted: {r.accepted}\nmessage: {r.message}\nid: {r.id}")
         return 0 if r.accepted else 1
     finally:
@@ -241,12 +255,14 @@ def cmd_sim(a: argparse.Namespace) -> int:
     import rclpy
 
     from pkm_msgs.srv import GetSimulationState, ResetSimulation, SetSimulationState, StepSimulation
+    from pkm_sim.names import resolve_name
     from pkm_sim.ros_common import SERVICES
 
+    ns = _ns(a)
     ctx = _ctx(a.domain_id)
     try:
         if a.verb == "state":
-            r = _call(ctx, GetSimulationState, _full(SERVICES["get_simulation_state"]), GetSimulationState.Request())
+            r = _call(ctx, GetSimulationState, resolve_name(SERVICES["get_simulation_state"], ns), GetSimulationState.Request())
             import yaml
 
             names = {1: "playing", 2: "paused", 3: "finished"}
@@ -257,11 +273,11 @@ def cmd_sim(a: argparse.Namespace) -> int:
             return 0
         if a.verb in ("pause", "play"):
             st = SetSimulationState.Request.STATE_PAUSED if a.verb == "pause" else SetSimulationState.Request.STATE_PLAYING
-            r = _call(ctx, SetSimulationState, _full(SERVICES["set_simulation_state"]), SetSimulationState.Request(state=st))
+            r = _call(ctx, SetSimulationState, resolve_name(SERVICES["set_simulation_state"], ns), SetSimulationState.Request(state=st))
         elif a.verb == "step":
-            r = _call(ctx, StepSimulation, _full(SERVICES["step_simulation"]), StepSimulation.Request(steps=a.steps))
+            r = _call(ctx, StepSimulation, resolve_name(SERVICES["step_simulation"], ns), StepSimulation.Request(steps=a.steps))
         else:
-            r = _call(ctx, ResetSimulation, _full(SERVICES["reset_simulation"]), ResetSimulation.Request())
+            r = _call(ctx, ResetSimulation, resolve_name(SERVICES["reset_simulation"], ns), ResetSimulation.Request())
         print(f"success: {r.success}\nmessage: {r.message}")
         return 0 if r.success else 1
     finally:
@@ -274,8 +290,10 @@ def cmd_param(a: argparse.Namespace) -> int:
     from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters
     from rclpy.parameter import Parameter
 
+    from pkm_sim.names import node_fqn
+
+    node = a.node if a.node.startswith("/") else node_fqn(a.node, _ns(a))
     ctx = _ctx(a.domain_id)
-    node = "/" + a.node.lstrip("/")
     try:
         if a.verb == "list":
             r = _call(ctx, ListParameters, f"{node}/list_parameters", ListParameters.Request())
@@ -312,7 +330,8 @@ def cmd_bag(a: argparse.Namespace) -> int:
 
     from .bag import Recorder, default_topics
 
-    topics = default_topics(a.topics) if a.topics else default_topics()
+    ns = _ns(a)
+    topics = default_topics(a.topics or None, namespace=ns)
     ctx = _ctx(a.domain_id)
     node = HotNode("pkm_bag_record", fast_path=True, context=ctx, start_parameter_services=False)
     rec = Recorder(a.bag, topics)
@@ -416,12 +435,27 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("bag")
 
     sub.add_parser("experiment", help="the paper's experiment (python -m pkm_sim.experiment ...)", add_help=False)
+    _add_namespace_option(p, skip={"experiment", "info"})
     return p
+
+
+def _add_namespace_option(parser: argparse.ArgumentParser, skip: set[str]) -> None:
+    """``--namespace`` on ``parser`` and every sub-command that talks to a node set, at any
+    level (``pkm --namespace r1 topic echo X`` = ``pkm topic echo X --namespace r1``)."""
+    parser.add_argument("--namespace", metavar="NS", default=argparse.SUPPRESS,
+                        help="ROS namespace of the node set (pkm launch --namespace NS); default: the root")
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, child in action.choices.items():
+                if name not in skip:
+                    _add_namespace_option(child, skip)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    i = 2 if argv[:1] == ["--domain-id"] else 0
+    i = 0
+    while argv[i:i + 1] and argv[i] in ("--domain-id", "--namespace"):  # global options before the command
+        i += 2
     if len(argv) > i and argv[i] == "experiment":  # its own options, passed through untouched
         return cmd_experiment(argparse.Namespace(), argv[i + 1:])
     a = build_parser().parse_args(argv)

@@ -7,6 +7,11 @@ config/<name>.yaml --params-file SCENARIO [-p ...]`` in its own process group.  
 every publisher, then starts the simulation, so the bag holds every message from the
 first one.  With ``until`` (s of sim time) the simulator stops there and everything is
 shut down cleanly once the last messages are in; Ctrl-C does the same at any time.
+
+With ``namespace`` (``pkm launch --namespace r1``) each node also gets ``-r __ns:=/r1`` and
+the remaps of :func:`pkm_sim.names.namespace_remaps` (``/clock``, ``/tf``, ``/tf_static``,
+``/diagnostics`` -> ``/r1/...``), so several node sets share one domain without crosstalk;
+the recorder and the simulation-control calls of the launch follow the same names.
 """
 from __future__ import annotations
 
@@ -65,9 +70,16 @@ def _ros_value(v: Any) -> str:
 
 
 def node_command(node: str, scenario: Path | None, overrides: dict[str, Any] | None = None,
-                 extra_params_files: Sequence[Path] = ()) -> list[str]:
-    """The command line of one node process."""
+                 extra_params_files: Sequence[Path] = (), namespace: str | None = None) -> list[str]:
+    """The command line of one node process (in ``namespace``, with its remaps, if given)."""
+    from pkm_sim.names import namespace_remaps, normalize_namespace
+
     cmd = [sys.executable, "-m", NODE_MODULES[node], "--ros-args", "-r", f"__node:={node}"]
+    ns = normalize_namespace(namespace)
+    if ns:
+        cmd += ["-r", f"__ns:={ns}"]
+        for src, dst in namespace_remaps(ns):
+            cmd += ["-r", f"{src}:={dst}"]
     base = config_dir() / f"{node}.yaml"
     if base.exists():
         cmd += ["--params-file", str(base)]
@@ -191,6 +203,7 @@ def launch(
     on_started: Callable[[NodeProcesses], None] | None = None,
     status: LaunchResult | None = None,
     supervise_processes: bool = True,
+    namespace: str | None = None,
 ) -> LaunchResult:
     """Run the node set of ``scenario`` as three processes (see the module docstring).
 
@@ -200,17 +213,20 @@ def launch(
     ``timeout``: wall seconds after which the run is stopped (``interrupted``);
     ``on_started(processes)``: called once the nodes are started (tests use it to kill and
     restart one); ``status``: a LaunchResult updated while running (sim time, steps);
-    ``supervise_processes``: stop everything when a node process exits (default).
+    ``supervise_processes``: stop everything when a node process exits (default);
+    ``namespace``: run the node set in this ROS namespace (module docstring).
     Returns when the simulation finished (``exit_when_finished``), on Ctrl-C/``stop_event``,
     when a node process exits on its own, or at ``timeout``.
     """
     import rclpy
 
     from pkm_msgs.srv import GetSimulationState, SetSimulationState
+    from pkm_sim.names import normalize_namespace, resolve_name, resolve_topic
     from pkm_sim.ros_common import SERVICES, HotNode, spin_node
 
     from .bag import Recorder, default_topics
 
+    ns = normalize_namespace(namespace)  # a bad name fails here, before any process starts
     scen = scenario_path(scenario)
     env = dict(os.environ)
     if domain_id is not None:
@@ -231,12 +247,12 @@ def launch(
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=None if domain_id is None else int(domain_id),
                signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-    node = HotNode("pkm_launch", fast_path=True, context=ctx, start_parameter_services=False)
-    topics = default_topics() if record is not None else default_topics(["clock"])
+    node = HotNode("pkm_launch", fast_path=True, context=ctx, start_parameter_services=False, namespace=ns or None)
+    topics = default_topics(namespace=ns) if record is not None else default_topics(["clock"], namespace=ns)
     recorder = Recorder(record, topics)
     recorder.attach(node)
-    get_cli = node.create_client(GetSimulationState, "/" + SERVICES["get_simulation_state"])
-    set_cli = node.create_client(SetSimulationState, "/" + SERVICES["set_simulation_state"])
+    get_cli = node.create_client(GetSimulationState, resolve_name(SERVICES["get_simulation_state"], ns))
+    set_cli = node.create_client(SetSimulationState, resolve_name(SERVICES["set_simulation_state"], ns))
     stop = stop_event or threading.Event()
     done = threading.Event()
     prev_handler = None
@@ -255,11 +271,11 @@ def launch(
     def supervise() -> None:
         try:
             for name in NODE_MODULES:
-                procs.start(name, node_command(name, scen, ov[name]))
+                procs.start(name, node_command(name, scen, ov[name], namespace=ns))
                 result.processes[name] = procs.procs[name].pid
             if on_started:
                 on_started(procs)
-            say(f"pkm launch: {scen.name}: simulator, planner, controller started"
+            say(f"pkm launch: {scen.name}: simulator, planner, controller started" + (f" in {ns}" if ns else "")
                 + (f", recording to {record}" if record else "") + (f", until t = {until:g} s" if until else ""))
             if record is not None:  # start only once the recorder hears every publisher
                 t0 = time.monotonic()
@@ -320,7 +336,8 @@ def launch(
         """
         from pkm_sim.ros_common import TOPICS
 
-        per_period = {"/clock": steps + 1, "/" + TOPICS["joint_states"]: steps + 1, "/" + TOPICS["efforts"]: steps}
+        per_period = {resolve_topic(TOPICS["clock"], ns): steps + 1, resolve_topic(TOPICS["joint_states"], ns): steps + 1,
+                      resolve_topic(TOPICS["efforts"], ns): steps}
         last_total, quiet_since = -1, time.monotonic()
         while time.monotonic() - quiet_since < 15.0:
             total = sum(rec.counts.values())
