@@ -3,7 +3,8 @@ declaration with descriptors, and the spin loops.
 
 Only the nodes and the tools import this module (it imports rclpy); the cores do not.
 
-Names (relative, so a namespace moves the whole set; ``/clock`` is global):
+Names (relative, so a namespace moves the whole set; the absolute ``/clock`` and
+``/diagnostics`` are remapped under a namespace by the launch, see :mod:`pkm_sim.names`):
 
 ==========================  ==============================  ==========================
 topic                       type                            publisher

@@ -12,6 +12,7 @@ import pytest
 import yaml
 
 import rclpy
+from builtin_interfaces.msg import Time
 from rclpy.exceptions import InvalidNamespaceException
 from rclpy.node import Node
 from rclpy.validate_namespace import validate_namespace
@@ -130,6 +131,43 @@ def test_namespace_validation_equals_rclpy():
                 normalize_namespace(ns, "--namespace")
             assert "--namespace" in str(e.value) and repr(ns) in str(e.value) and "\n" not in str(e.value)
     assert normalize_namespace("") == normalize_namespace("/") == normalize_namespace(None) == ""
+
+
+def test_sim_time_follows_the_namespace_clock_remap(ros_domain):
+    """A node started with a namespace's remaps and use_sim_time takes its time from /<ns>/clock
+    (rclpy's TimeSource subscribes to /clock, and the remap moves it), not from another /clock."""
+    import time
+
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from rosgraph_msgs.msg import Clock
+
+    args = ["--ros-args", "-r", "__ns:=/r1"] + [x for s, d in namespace_remaps("r1") for x in ("-r", f"{s}:={d}")]
+    mine, other = rclpy.Context(), rclpy.Context()
+    rclpy.init(context=mine, args=args, domain_id=ros_domain)
+    rclpy.init(context=other, domain_id=ros_domain)
+    try:
+        node = Node("planner", context=mine, parameter_overrides=[Parameter("use_sim_time", value=True)])
+        pub = Node("clocks", context=other)
+        to_r1, to_root = pub.create_publisher(Clock, "/r1/clock", 10), pub.create_publisher(Clock, "/clock", 10)
+        ex = SingleThreadedExecutor(context=mine)
+        ex.add_node(node)
+        t0 = time.monotonic()
+        while node.get_clock().now().nanoseconds != 7 * 10**9 and time.monotonic() - t0 < 30.0:
+            to_root.publish(Clock(clock=Time(sec=99)))
+            to_r1.publish(Clock(clock=Time(sec=7)))
+            ex.spin_once(timeout_sec=0.05)
+        for _ in range(20):  # and the root /clock never gets in
+            to_root.publish(Clock(clock=Time(sec=99)))
+            ex.spin_once(timeout_sec=0.01)
+        assert node.get_clock().now().nanoseconds == 7 * 10**9
+        assert pub.count_subscribers("/r1/clock") == 1 and pub.count_subscribers("/clock") == 0
+        ex.shutdown()
+        node.destroy_node()
+        pub.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=mine)
+        rclpy.try_shutdown(context=other)
 
 
 def test_names_under_a_namespace():
