@@ -23,7 +23,7 @@ __all__ = ["NAMESPACED_GLOBALS", "normalize_namespace", "node_fqn", "resolve_nam
 NAMESPACED_GLOBALS = ("/clock", "/tf", "/tf_static", "/diagnostics")
 
 _TOKEN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z", re.ASCII)
-_MAX_NAMESPACE = 255  # rmw_validate_namespace: RMW_NAMESPACE_MAX_LENGTH is 255 less the node name; keep it simple
+_MAX_NAMESPACE = 245  # characters, rmw's limit (what rclpy.validate_namespace accepts)
 
 
 def normalize_namespace(namespace: str | None, what: str = "namespace") -> str:
@@ -41,7 +41,8 @@ def normalize_namespace(namespace: str | None, what: str = "namespace") -> str:
     if len(ns) > _MAX_NAMESPACE or not all(_TOKEN.match(t) for t in tokens):
         raise ConfigError(
             f"{what} {namespace!r} is not a valid ROS namespace; valid: tokens of letters, digits and '_' "
-            f"separated by '/', none empty or starting with a digit, e.g. r1 or /fleet/r1")
+            f"separated by '/', none empty or starting with a digit, at most {_MAX_NAMESPACE} characters, "
+            f"e.g. r1 or /fleet/r1")
     return "/" + "/".join(tokens)
 
 

@@ -113,7 +113,7 @@ def test_config_files_and_scenarios_reach_namespaced_nodes(namespace):
 
 
 CASES = ["r1", "/r1", "/fleet/r1", "r_1", "_r", "R2D2", "1r", "r-1", "r1/", "//r1", "/r1//x", "r 1", "/fleet/2r",
-         "r.1", "~r", "r1/x_"]
+         "r.1", "~r", "r1/x_", "/" + "a" * 244, "/" + "a" * 245]
 
 
 def test_namespace_validation_equals_rclpy():
