@@ -1,6 +1,9 @@
 """Forward dynamics of the constrained equations of motion (paper eq. 17-18, 21).
 
-Two formulations, selected by name (:data:`INTEGRATORS`, the default first):
+Every method is a subclass of :class:`Integrator` (the contract is in its
+docstring) registered by name with :func:`register_integrator`; that is the one
+place a method is added.  :data:`INTEGRATORS` lists the names, the default first,
+and :func:`make_integrator` builds one by name.  Two formulations:
 
 ``"kkt_rk4"`` (default)
     The index-1 form: at every stage the accelerations and multipliers solve the
@@ -44,8 +47,9 @@ modified (states are immutable).
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, TypeVar
 
 import numpy as np
 
@@ -53,14 +57,15 @@ from . import dynamics as dy
 from .errors import ConvergenceError
 
 __all__ = [
-    "INTEGRATORS", "IntegratorState", "KKTRungeKutta4", "BDFIndex3", "make_integrator",
+    "INTEGRATORS", "METHODS", "Integrator", "IntegratorState", "KKTRungeKutta4", "BDFIndex3", "BDF1", "BDF2",
+    "register_integrator", "integrator_names", "make_integrator",
     "kkt_accelerations", "project_position", "project_velocity",
 ]
 
-#: Integrator names, the default first.
-INTEGRATORS: tuple[str, ...] = ("kkt_rk4", "bdf2", "bdf1")
-
 ForceFunction = Callable[[float], np.ndarray]
+
+#: name -> integrator class, in registration order (the default first)
+METHODS: dict[str, type["Integrator"]] = {}
 
 
 @dataclass(frozen=True)
@@ -148,19 +153,89 @@ def project_velocity(k: dy.ModelConstants, q: np.ndarray, qd: np.ndarray) -> np.
     return qd + _solve(_kkt_matrix(M, Ge), rhs, "velocity projection")[: dy.N_Q]
 
 
-class KKTRungeKutta4:
+class Integrator(ABC):
+    """Base class of the forward-dynamics integrators (the contract, after scipy's ``OdeSolver``).
+
+    1. The constructor takes the robot (a description, a bundled name or its
+       :class:`~pkm_sim.dynamics.ModelConstants`) and keyword options only (the
+       tolerances, each with a default and a unit in the class doc); a bad
+       option raises ValueError naming it, its value and the valid range.
+    2. :meth:`initial_state` gives the :class:`IntegratorState` at a consistent
+       (q, qd) under the generalized force f0, including any history the first
+       step of the method needs.
+    3. :meth:`step` advances a state by one step ``h`` (s) from ``t`` (s) under
+       ``force(t) -> (12,)`` and returns the new state; the input state is never
+       modified.  There is no status flag: a step either returns a state or
+       raises :class:`~pkm_sim.ConvergenceError` (Newton or projection did not
+       reach the tolerance, or the state left the model's domain).
+    4. ``newton_iterations`` of the returned state counts the iterations of the
+       step (0 for an explicit method); ``lam`` holds the multipliers of
+       [g; L q] at the end of the step.
+    5. A method is data on its class: ``name`` (the registry key, set by
+       :func:`register_integrator`), ``order`` (of the global error under a smooth
+       force) and, where the method is a family, its coefficients (``_BDF``).
+    """
+
+    name: str = "?"
+    order: int = 0
+
+    @abstractmethod
+    def initial_state(self, q: np.ndarray, qd: np.ndarray, f0: np.ndarray, h: float) -> IntegratorState:
+        """State at a consistent (q, qd) under the generalized force f0 (12,), for steps of h (s)."""
+
+    @abstractmethod
+    def step(self, t: float, h: float, s: IntegratorState, force: ForceFunction, *, held: bool = False) -> IntegratorState:
+        """One step of h (s) from t (s); ``held``: the force is constant over the step and may have jumped at t."""
+
+
+_I = TypeVar("_I", bound=type[Integrator])
+
+
+def register_integrator(name: str) -> Callable[[_I], _I]:
+    """Class decorator: make an :class:`Integrator` subclass available as ``name`` (the first registered is the default)."""
+
+    def deco(cls: _I) -> _I:
+        if not (isinstance(cls, type) and issubclass(cls, Integrator)):
+            raise TypeError(f"register_integrator({name!r}): expected an Integrator subclass, got {cls!r}")
+        if name in METHODS and METHODS[name] is not cls:
+            raise ValueError(f"integrator {name!r} is already registered ({METHODS[name].__name__})")
+        cls.name = name
+        METHODS[name] = cls
+        return cls
+
+    return deco
+
+
+def integrator_names() -> tuple[str, ...]:
+    """The registered integrator names, the default first."""
+    return tuple(METHODS)
+
+
+def _positive(name: str, value: float) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)) or not (math.isfinite(value) and value > 0.0):
+        raise ValueError(f"{name}: expected a finite value > 0, got {value!r}")
+    return float(value)
+
+
+def _count(name: str, value: int, lo: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < lo:
+        raise ValueError(f"{name}: expected an integer >= {lo}, got {value!r}")
+    return int(value)
+
+
+@register_integrator("kkt_rk4")
+class KKTRungeKutta4(Integrator):
     """Index-1 KKT form, classical RK4, projection of q and qd after each step (``"kkt_rk4"``).
 
     ``projection_tol`` (m): |g| accepted by the position projection.
     """
 
-    name = "kkt_rk4"
     order = 4
 
     def __init__(self, robot: dy.RobotLike, *, projection_tol: float = 1e-14, max_projection_iterations: int = 10):
         self.k = dy.model_constants(robot)
-        self.projection_tol = float(projection_tol)
-        self.max_projection_iterations = int(max_projection_iterations)
+        self.projection_tol = _positive("projection_tol", projection_tol)
+        self.max_projection_iterations = _count("max_projection_iterations", max_projection_iterations, 0)
 
     def initial_state(self, q: np.ndarray, qd: np.ndarray, f0: np.ndarray, h: float) -> IntegratorState:
         """State at a consistent (q, qd) under the generalized force f0 (h, s, unused here)."""
@@ -195,8 +270,11 @@ class KKTRungeKutta4:
 _BDF = {1: (np.array([1.0]), 1.0), 2: (np.array([4.0 / 3.0, -1.0 / 3.0]), 2.0 / 3.0)}
 
 
-class BDFIndex3:
+class BDFIndex3(Integrator):
     """The paper's method: index-3 DAE (eq. 21) by fixed-step BDF of order 1 or 2, Newton + dogleg.
+
+    The family; :class:`BDF2` (``"bdf2"``) and :class:`BDF1` (``"bdf1"``) are its
+    registered members.  ``order`` (1 or 2) defaults to the class's.
 
     Step equations for the unknowns z = (q, Lam), Lam = (h beta0)^2 lam, with
     u = (q - psi_q) / (h beta0) and u' = (u - psi_u) / (h beta0):
@@ -212,18 +290,21 @@ class BDFIndex3:
     off gives the textbook method, first order under a zero-order hold.
     """
 
+    order = 2
+
     def __init__(
-        self, robot: dy.RobotLike, order: int = 2, *, ftol: float = 1e-13, xtol: float = 1e-14,
+        self, robot: dy.RobotLike, order: int | None = None, *, ftol: float = 1e-13, xtol: float = 1e-14,
         max_iterations: int = 30, initial_radius: float = 0.1, history_shift: bool = True,
     ):
-        if order not in _BDF:
+        order = type(self).order if order is None else order
+        if isinstance(order, bool) or order not in _BDF:
             raise ValueError(f"order: expected 1 or 2, got {order!r}")
         self.k = dy.model_constants(robot)
         self.order = order
         self.name = f"bdf{order}"
-        self.ftol, self.xtol = float(ftol), float(xtol)
-        self.max_iterations = int(max_iterations)
-        self.initial_radius = float(initial_radius)
+        self.ftol, self.xtol = _positive("ftol", ftol), _positive("xtol", xtol)
+        self.max_iterations = _count("max_iterations", max_iterations, 1)
+        self.initial_radius = _positive("initial_radius", initial_radius)
         self.history_shift = bool(history_shift)
         M0 = dy.mass_matrix(self.k, np.zeros(dy.N_Q))
         n_c = 6 + self.k.lock.shape[0]
@@ -368,10 +449,35 @@ class BDFIndex3:
         )
 
 
-def make_integrator(name: str, robot: dy.RobotLike, **options):
-    """The integrator called ``name`` (one of :data:`INTEGRATORS`) with its options."""
-    if name == "kkt_rk4":
-        return KKTRungeKutta4(robot, **options)
-    if name in ("bdf1", "bdf2"):
-        return BDFIndex3(robot, order=int(name[3]), **options)
-    raise ValueError(f"integrator: expected one of {list(INTEGRATORS)}, got {name!r}")
+@register_integrator("bdf2")
+class BDF2(BDFIndex3):
+    """:class:`BDFIndex3` of order 2 (``"bdf2"``, the paper's method)."""
+
+    order = 2
+
+
+@register_integrator("bdf1")
+class BDF1(BDFIndex3):
+    """:class:`BDFIndex3` of order 1 (``"bdf1"``, implicit Euler on the index-3 DAE)."""
+
+    order = 1
+
+
+#: Integrator names, the default first (the registry's keys at import).
+INTEGRATORS: tuple[str, ...] = integrator_names()
+
+
+def make_integrator(name: str, robot: dy.RobotLike, **options) -> Integrator:
+    """The integrator registered as ``name`` (see :func:`integrator_names`) with its keyword options.
+
+    >>> make_integrator("bdf2", "3prrr", ftol=1e-12).order
+    2
+    >>> make_integrator("rk45", "3prrr")
+    Traceback (most recent call last):
+    ...
+    ValueError: integrator: expected one of ['kkt_rk4', 'bdf2', 'bdf1'], got 'rk45'
+    """
+    cls = METHODS.get(name) if isinstance(name, str) else None
+    if cls is None:
+        raise ValueError(f"integrator: expected one of {list(METHODS)}, got {name!r}")
+    return cls(robot, **options)

@@ -30,7 +30,7 @@ import numpy as np
 from . import dynamics as dy
 from . import kinematics as kin
 from .errors import ConvergenceError
-from .integrators import INTEGRATORS, IntegratorState, make_integrator
+from .integrators import INTEGRATORS, IntegratorState, integrator_names, make_integrator
 from .robot import ACTUATOR_IDX, BETA_IDX, POSE_IDX, THETA_IDX, ZETA_IDX, RobotDescription, load_robot
 
 __all__ = ["Simulator", "SimState"]
@@ -143,8 +143,8 @@ class Simulator:
             raise ValueError(f"dt: expected a control period in (0, 1] s, got {dt!r}")
         if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or not 1 <= substeps <= 100000:
             raise ValueError(f"substeps: expected an integer in [1, 100000], got {substeps!r}")
-        if integrator not in INTEGRATORS:
-            raise ValueError(f"integrator: expected one of {list(INTEGRATORS)}, got {integrator!r}")
+        if integrator not in integrator_names():
+            raise ValueError(f"integrator: expected one of {list(integrator_names())}, got {integrator!r}")
         if margin_measure not in ("det", "sigma"):
             raise ValueError(f"margin_measure: expected 'det' or 'sigma', got {margin_measure!r}")
         self.dt = float(dt)
