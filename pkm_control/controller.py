@@ -29,6 +29,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from pkm_sim.kinematics import wrap_angle as _wrap_all
 from pkm_sim.params import flatten_params
 from pkm_sim.robot import ACTUATOR_NAMES, RobotDescription, load_robot
 
@@ -48,10 +49,12 @@ GAIN_KEYS = ("p", "i", "d", "i_clamp_min", "i_clamp_max", "u_clamp_min", "u_clam
 
 
 def wrap_angle(x: np.ndarray | float) -> np.ndarray | float:
-    """Wrap angles (rad) to (-pi, pi]; values already inside are returned unchanged (bit for bit)."""
+    """Wrap angles (rad) to (-pi, pi]; values already inside are returned unchanged (bit for bit).
+
+    The wrapping itself is :func:`pkm_sim.kinematics.wrap_angle`."""
     a = np.asarray(x, dtype=float)
     inside = (a > -math.pi) & (a <= math.pi)
-    return np.where(inside, a, math.pi - np.mod(math.pi - a, 2.0 * math.pi))
+    return np.where(inside, a, _wrap_all(a))
 
 
 @dataclass

@@ -55,10 +55,6 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
-def _wrap(a):
-    return math.pi - np.mod(math.pi - np.asarray(a), 2.0 * math.pi)
-
-
 # --------------------------------------------------------------------------- mechanism drawing
 def draw_mechanism(ax, robot: RobotDescription, q: np.ndarray, *, color: str = "k", alpha: float = 1.0,
                    platform_color: str | None = None, rails: bool = True, lw: float = 1.6) -> list:
@@ -162,7 +158,7 @@ def tracking_figure(records: Mapping[str, RunRecord], runs: Sequence[str], path:
                 ax.legend(fontsize=8, loc="upper right")
         ax = axes[3][j]
         pe = np.hypot(*(rec.pose[:, :2] - rec.pose_desired[:, :2]).T) * 1e3
-        oe = np.abs(_wrap(rec.pose[:, 2] - rec.pose_desired[:, 2])) * 1e3
+        oe = np.abs(kin.wrap_angle(rec.pose[:, 2] - rec.pose_desired[:, 2])) * 1e3
         ax.semilogy(t, np.maximum(pe, 1e-4), label="position [mm]")
         ax.semilogy(t, np.maximum(oe, 1e-4), label="orientation [mrad]")
         ax.set_ylim(1e-2, max(1.0, 2.0 * float(max(pe.max(), oe.max()))))

@@ -44,6 +44,7 @@ import numpy as np
 
 from pkm_sim import dynamics as dy
 from pkm_sim.errors import SingularConfigurationError
+from pkm_sim.kinematics import wrap_angle
 from pkm_sim.robot import BETA_IDX, THETA_IDX, RobotDescription
 
 from .record import RunRecord
@@ -64,10 +65,6 @@ REQUIRED_KEYS: tuple[str, ...] = (
 )
 #: Keys that depend on the machine, the mode or the output folder, not on the physics.
 NON_PHYSICS_KEYS: frozenset[str] = frozenset({"wall_time_s", "bag", "mode", "info", "error"})
-
-
-def _wrap(a: np.ndarray) -> np.ndarray:
-    return math.pi - np.mod(math.pi - a, 2.0 * math.pi)
 
 
 def _f(x: Any) -> float | None:
@@ -112,7 +109,7 @@ def run_summary(spec: RunSpec, robot: RobotDescription, record: RunRecord) -> di
     active = ~np.asarray(robot.locked, dtype=bool)
     n = record.n_steps
     pos_err = np.hypot(*(record.pose[:, :2] - record.pose_desired[:, :2]).T)
-    ori_err = np.abs(_wrap(record.pose[:, 2] - record.pose_desired[:, 2]))
+    ori_err = np.abs(wrap_angle(record.pose[:, 2] - record.pose_desired[:, 2]))
     eff = record.effort
     t_id, id_eff, _ = inverse_dynamics_along_plan(robot, record, spec.id_stride)
     i_min = int(np.argmin(record.type2_margin))
@@ -127,7 +124,7 @@ def run_summary(spec: RunSpec, robot: RobotDescription, record: RunRecord) -> di
         from pkm_sim.robot import ACTUATOR_IDX
 
         act_err = record.setpoint_position[-1] - record.q[-2][ACTUATOR_IDX]
-        act_err[:3] = _wrap(act_err[:3])
+        act_err[:3] = wrap_angle(act_err[:3])
     entry: dict[str, Any] = {
         "run": spec.name,
         "configuration": spec.configuration,
@@ -207,7 +204,7 @@ def _assembly_mode_changed(robot: RobotDescription, record: RunRecord) -> tuple[
         return None, 0
 
     def nearest(pose: np.ndarray) -> int:
-        d = np.hypot(*(modes[:, :2] - pose[:2]).T) / robot.h + np.abs(_wrap(modes[:, 2] - pose[2]))
+        d = np.hypot(*(modes[:, :2] - pose[:2]).T) / robot.h + np.abs(wrap_angle(modes[:, 2] - pose[2]))
         return int(np.argmin(d))
 
     return bool(nearest(record.pose[-1]) != nearest(record.pose_desired[-1])), int(modes.shape[0])
