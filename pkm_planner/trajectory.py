@@ -24,13 +24,10 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from pkm_sim.errors import ConfigError
+from pkm_sim.robot import PAPER_END, PAPER_START  # the paper's path ends (m, m, rad), defined with the robots
 
 __all__ = ["quintic", "PosePath", "PickAndPlace", "paper_path", "PAPER_START", "PAPER_END"]
 
-#: Start pose of the paper's pick-and-place path (paper-notes): m, m, rad.
-PAPER_START = (0.150, 0.000, math.radians(25.0))
-#: End pose of the paper's pick-and-place path: m, m, rad.
-PAPER_END = (-0.190, 0.020, math.radians(37.0))
 #: Duration of the paper's move (s) and the end of the simulation (s).
 PAPER_MOVE_TIME = 0.3
 PAPER_END_TIME = 1.2
@@ -41,6 +38,11 @@ def quintic(tau: float | np.ndarray) -> tuple[Any, Any, Any]:
 
     ``s = 10 tau^3 - 15 tau^4 + 6 tau^5``, ``s' = 30 tau^2 (1 - tau)^2``,
     ``s'' = 60 tau (1 - tau) (1 - 2 tau)``; tau is clipped to [0, 1] (unit-free).
+
+    Example: half way, s = 1/8 (10 - 15/2 + 6/4) = 1/2, s' = 30/16 = 1.875, s'' = 0:
+
+    >>> [float(v) for v in quintic(0.5)]
+    [0.5, 1.875, 0.0]
     """
     t = np.clip(tau, 0.0, 1.0)
     s = t * t * t * (10.0 + t * (-15.0 + 6.0 * t))

@@ -16,13 +16,13 @@ import numpy as np
 
 from . import kinematics as kin
 from .errors import UnreachablePoseError
-from .robot import load_robot, robot_names
+from .robot import PAPER_END, PAPER_START, load_robot, robot_names
 
 #: (label, pose [m, m, rad]) -- the paper path's start and end and a pose between them.
 POSES: tuple[tuple[str, tuple[float, float, float]], ...] = (
-    ("path start", (0.150, 0.000, math.radians(25.0))),
+    ("path start", PAPER_START),
     ("path middle", (-0.020, 0.010, math.radians(31.0))),
-    ("path end", (-0.190, 0.020, math.radians(37.0))),
+    ("path end", PAPER_END),
     ("centre", (0.000, 0.000, 0.0)),
 )
 #: zeta of the active sliders (m): the paper-notes' constant that clears the path.

@@ -23,6 +23,11 @@ import yaml
 
 from .errors import ConfigError
 
+#: Start pose [x, y, alpha] (m, m, rad) of the paper's pick-and-place path: (0.150 m, 0 m, 25 deg).
+PAPER_START: tuple[float, float, float] = (0.150, 0.000, math.radians(25.0))
+#: End pose of that path: (-0.190 m, 0.020 m, 37 deg).
+PAPER_END: tuple[float, float, float] = (-0.190, 0.020, math.radians(37.0))
+
 #: Names of the 12 coordinates of q, in the order of eq. 14.
 Q_NAMES: tuple[str, ...] = (
     "zeta_1", "theta_1", "beta_1",
