@@ -19,6 +19,8 @@ import numpy as np  # noqa: E402
 from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from PIL import Image  # noqa: E402
 
+from pkm_sim import kinematics as kin  # noqa: E402
+from pkm_sim.colours import margin_colour  # noqa: E402
 from pkm_sim.robot import load_robot  # noqa: E402
 
 from .figures import _label, _split, draw_mechanism  # noqa: E402
@@ -40,10 +42,6 @@ def frame_indices(t: np.ndarray, n_frames: int, t_dense_end: float = 0.45, dense
         times = np.concatenate([times, np.linspace(t_dense_end, t_end, n_frames - nd + 1)[1:]])
     idx = np.unique(np.clip(np.searchsorted(t, times - 1e-12), 0, t.size - 1))
     return idx
-
-
-def _margin_color(m: float) -> str:
-    return "tab:red" if m < 0.05 else ("tab:orange" if m < 0.3 else "tab:green")
 
 
 def animate_runs(records: Sequence[RunRecord], path: str | Path, *, n_frames: int = 60, dpi: int = 80,
@@ -89,9 +87,9 @@ def animate_runs(records: Sequence[RunRecord], path: str | Path, *, n_frames: in
         for rec, robot, ax, strip in zip(recs, robots, axes, strips):
             kk = min(int(k), rec.t.size - 1)
             m = float(rec.type2_margin[kk])
-            arts = draw_mechanism(ax, robot, rec.q[kk], color="0.2", platform_color=_margin_color(m), lw=1.4)
+            arts = draw_mechanism(ax, robot, rec.q[kk], color="0.2", platform_color=margin_colour(m), lw=1.4)
             arts += ax.plot(rec.pose[: kk + 1, 0], rec.pose[: kk + 1, 1], color="tab:blue", lw=0.8)
-            err = math.degrees(abs(math.remainder(rec.pose[kk, 2] - rec.pose_desired[kk, 2], 2 * math.pi)))
+            err = math.degrees(abs(float(kin.wrap_angle(rec.pose[kk, 2] - rec.pose_desired[kk, 2]))))
             arts.append(ax.text(0.02, 0.98, f"t = {rec.t[kk]:.3f} s\nmargin = {m:.3f}\n|alpha err| = {err:.2f} deg",
                                 transform=ax.transAxes, va="top", fontsize=8, family="monospace"))
             arts.append(strip.axvline(rec.t[kk], color="tab:blue", lw=1.2))
