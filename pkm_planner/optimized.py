@@ -85,7 +85,6 @@ __all__ = [
     "OptimizedProfile", "profile_metrics", "default_cache_dir", "clear_cache",
 ]
 
-_HALF_PI = 0.5 * math.pi
 _SOURCE_HASH = hashlib.sha256(Path(__file__).read_bytes()).hexdigest()[:16]
 _MEMORY_CACHE: dict[str, "OptimizationResult"] = {}
 
@@ -338,8 +337,8 @@ class _Samples:
             th, be = ev.theta[ok], ev.beta[ok]
             alpha = self.X[ok, 2:3]
             g = r.gamma
-            rows = np.stack([np.cos(be), np.sin(be), np.sin(be - g - alpha - _HALF_PI)], axis=-1)  # (M, 3, 3)
-            drows = np.stack([-np.sin(be), np.cos(be), np.cos(be - g - alpha - _HALF_PI)], axis=-1)
+            rows = K.normalized_A_rows(r, alpha, be)  # (M, 3, 3), eq. 7
+            drows = K.normalized_A_rows_dbeta(r, alpha, be)
             sbt = np.sin(be - th)
             safe = np.abs(sbt) > 1e-9
             dbeta = np.where(safe, np.cos(g - th) / (l3 * np.where(safe, sbt, 1.0)), 0.0)

@@ -26,6 +26,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from pkm_sim import kinematics as K
 from pkm_sim.errors import ConfigError
 from pkm_sim.robot import RobotDescription, load_robot
 
@@ -37,7 +38,6 @@ __all__ = [
     "ChainEvaluation", "evaluate_chains", "phi_terms", "PhiParams",
 ]
 
-_HALF_PI = 0.5 * math.pi
 
 #: name -> strategy class
 STRATEGIES: dict[str, type["RedundancyStrategy"]] = {}
@@ -220,35 +220,28 @@ def evaluate_chains(robot: RobotDescription, pose: np.ndarray, zeta: np.ndarray,
     """
     Z = np.atleast_2d(np.asarray(zeta, dtype=float))
     g = robot.gamma
-    l2, l3, h, a = robot.l2, robot.l3, robot.h, robot.a
+    l2, l3 = robot.l2, robot.l3
     cg, sg = np.cos(g), np.sin(g)
-    x, y, al = float(pose[0]), float(pose[1]), float(pose[2])
-    # rho_i = C_i - A_i (eq. 2, "+pi/2" variant)
-    cx = x + h * np.cos(al + g + _HALF_PI) - a * np.cos(g + _HALF_PI)
-    cy = y + h * np.sin(al + g + _HALF_PI) - a * np.sin(g + _HALF_PI)
-    rx = cx - Z * cg
-    ry = cy - Z * sg
-    d2 = rx * rx + ry * ry
-    cos_q = (d2 - l2 * l2 - l3 * l3) / (2.0 * l2 * l3)
+    al = float(pose[2])
+    r = K.rho(robot, np.asarray(pose, dtype=float), Z, check_stroke=False)  # (N, 3, 2), eq. 2
+    rx, ry = r[..., 0], r[..., 1]
+    cos_q = (rx * rx + ry * ry - l2 * l2 - l3 * l3) / (2.0 * l2 * l3)
     sin2 = 1.0 - cos_q * cos_q
     # d cos_q / d zeta_i = -(rho_i . e(gamma_i)) / (l2 l3)
     dcos = -(rx * cg + ry * sg) / (l2 * l3)
     dsin2 = -2.0 * cos_q * dcos
-    e1 = -2.0 * l2 * ry
-    e2 = -2.0 * l2 * rx
-    e3 = d2 + l2 * l2 - l3 * l3
-    disc = e1 * e1 + e2 * e2 - e3 * e3
+    e1, e2, e3 = K.ik_coefficients(robot, r)  # eq. 3
+    disc = K.ik_discriminant(e1, e2, e3)
     reach_c = disc >= 0.0
-    s = np.asarray(branches, dtype=float)
     with np.errstate(invalid="ignore"):
-        theta = 2.0 * np.arctan2(-e1 + s * np.sqrt(np.where(reach_c, disc, np.nan)), e3 - e2)
-        theta = math.pi - np.mod(math.pi - theta, 2.0 * math.pi)
-        beta = np.arctan2(ry - l2 * np.sin(theta), rx - l2 * np.cos(theta))
+        theta = K.theta_eq4(e1, e2, e3, np.where(reach_c, disc, np.nan), np.asarray(branches, dtype=float))
+        beta = K.beta_eq5(robot, r, theta)
     ok = np.all(reach_c, axis=-1)
-    # normalised rows n_i = [cos b, sin b, sin(b - g - alpha - pi/2)]
-    psi = beta - g - al
-    n0, n1, n2 = np.cos(beta), np.sin(beta), -np.cos(psi)
-    m0, m1, m2 = -np.sin(beta), np.cos(beta), np.sin(psi)  # d n_i / d beta_i
+    # normalised rows of A (eq. 7) and their beta-derivatives, (N, 3, 3) each
+    rows_n = K.normalized_A_rows(robot, al, beta)
+    rows_m = K.normalized_A_rows_dbeta(robot, al, beta)
+    n0, n1, n2 = rows_n[..., 0], rows_n[..., 1], rows_n[..., 2]
+    m0, m1, m2 = rows_m[..., 0], rows_m[..., 1], rows_m[..., 2]
 
     def det3(r0, r1, r2):
         return (r0[0] * (r1[1] * r2[2] - r1[2] * r2[1])
@@ -311,8 +304,7 @@ class PhiParams:
 
 def _sigma_min(ev: ChainEvaluation, robot: RobotDescription, pose: np.ndarray) -> np.ndarray:
     beta = ev.beta
-    psi = beta - robot.gamma - float(pose[2])
-    An = np.stack([np.cos(beta), np.sin(beta), -np.cos(psi)], axis=-1)  # (N, 3, 3)
+    An = K.normalized_A_rows(robot, float(pose[2]), beta)  # (N, 3, 3)
     out = np.full(beta.shape[0], np.nan)
     ok = ev.reachable
     if np.any(ok):
@@ -390,20 +382,14 @@ class _ScalarPhi:
     """
 
     def __init__(self, robot: RobotDescription, branches: Sequence[int], p: PhiParams, active: np.ndarray) -> None:
-        g = [float(v) for v in robot.gamma]
-        self.l2, self.l3, self.h, self.a = robot.l2, robot.l3, robot.h, robot.a
-        self.g = g
-        self.cg = [math.cos(v) for v in g]
-        self.sg = [math.sin(v) for v in g]
-        self.ax = [robot.a * math.cos(v + _HALF_PI) for v in g]
-        self.ay = [robot.a * math.sin(v + _HALF_PI) for v in g]
-        self.s = [float(v) for v in branches]
+        self.chains = K.ScalarChains(robot, branches)  # eq. 2-5 and the rows of A, scalar
+        self.l2, self.l3 = robot.l2, robot.l3
         self.p = p
         self.u0 = p.type1_threshold ** 2
         self.active = [bool(v) for v in active]
 
     def grad(self, pose: Sequence[float], zeta: Sequence[float]) -> list[float]:
-        l2, l3, h = self.l2, self.l3, self.h
+        l2, l3, ch = self.l2, self.l3, self.chains
         x, y, al = float(pose[0]), float(pose[1]), float(pose[2])
         p, u0 = self.p, self.u0
         ok = True
@@ -413,25 +399,19 @@ class _ScalarPhi:
         sin2 = [0.0, 0.0, 0.0]
         dsin2 = [0.0, 0.0, 0.0]
         for i in range(3):
-            gi = self.g[i]
-            rx = x + h * math.cos(al + gi + _HALF_PI) - self.ax[i] - zeta[i] * self.cg[i]
-            ry = y + h * math.sin(al + gi + _HALF_PI) - self.ay[i] - zeta[i] * self.sg[i]
-            d2 = rx * rx + ry * ry
-            c = (d2 - l2 * l2 - l3 * l3) / (2.0 * l2 * l3)
+            rx, ry = ch.rho(i, x, y, al, zeta[i])
+            c = (rx * rx + ry * ry - l2 * l2 - l3 * l3) / (2.0 * l2 * l3)
             sin2[i] = 1.0 - c * c
-            dsin2[i] = 2.0 * c * (rx * self.cg[i] + ry * self.sg[i]) / (l2 * l3)
-            e1, e2, e3 = -2.0 * l2 * ry, -2.0 * l2 * rx, d2 + l2 * l2 - l3 * l3
-            disc = e1 * e1 + e2 * e2 - e3 * e3
+            dsin2[i] = 2.0 * c * (rx * ch.cg[i] + ry * ch.sg[i]) / (l2 * l3)
+            disc, th, be = ch.ik(i, rx, ry)
             if disc < 0.0:
                 ok = False
                 continue
-            th = 2.0 * math.atan2(-e1 + self.s[i] * math.sqrt(disc), e3 - e2)
-            be = math.atan2(ry - l2 * math.sin(th), rx - l2 * math.cos(th))
-            psi = be - gi - al
-            n.append((math.cos(be), math.sin(be), -math.cos(psi)))
-            dn.append((-math.sin(be), math.cos(be), math.sin(psi)))
+            row, drow = ch.a_row(i, al, be)
+            n.append(row)
+            dn.append(drow)
             sbt = math.sin(be - th)
-            dbeta[i] = math.cos(gi - th) / (l3 * sbt) if sbt != 0.0 else 0.0
+            dbeta[i] = math.cos(ch.g[i] - th) / (l3 * sbt) if sbt != 0.0 else 0.0
         grad = [0.0, 0.0, 0.0]
         if ok:
             def det3(r0, r1, r2):

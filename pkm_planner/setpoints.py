@@ -101,7 +101,7 @@ def complete_states(
     gam = np.asarray(robot.gamma, dtype=float)  # (3,)
     r = kin.rho(robot, X, Z)  # (N, 3, 2); checks the stroke as the scalar path does
     e1, e2, e3 = kin.ik_coefficients(robot, r)
-    disc = e1**2 + e2**2 - e3**2
+    disc = kin.ik_discriminant(e1, e2, e3)
     ok = np.all(disc >= 0.0, axis=1)
     s = np.asarray(branches, dtype=float)
     theta = kin.theta_eq4(e1, e2, e3, np.maximum(disc, 0.0), s)
@@ -179,7 +179,24 @@ class Planner:
         self.last_error = None
 
     def setpoint(self, t: float) -> Setpoint:
-        """The setpoint at time t (s)."""
+        """The setpoint at time t (s).
+
+        Example: the paper's path starts at rest at (0.150 m, 0 m, 25 deg); half way through
+        its 0.3 s move the pose is the midpoint of start and end (quintic(0.5) = 1/2), and the
+        actuator positions are those of inverse kinematics there:
+
+        >>> from pkm_sim.kinematics import inverse_kinematics
+        >>> from pkm_sim.robot import PAPER_END, PAPER_START
+        >>> p = Planner("3rrr")
+        >>> sp = p.setpoint(0.0)
+        >>> sp.valid, np.round(sp.pose, 12).tolist() == np.round(PAPER_START, 12).tolist(), float(abs(sp.velocity).max())
+        (True, True, 0.0)
+        >>> sp = p.setpoint(0.15)
+        >>> np.round(sp.pose, 12).tolist() == np.round((np.add(PAPER_START, PAPER_END)) / 2, 12).tolist()
+        True
+        >>> bool(np.allclose(sp.position[:3], inverse_kinematics(p.robot, sp.pose, sp.zeta)[0], rtol=0, atol=1e-12))
+        True
+        """
         if not math.isfinite(t):
             raise ValueError(f"parameter 't' has value {t!r}; valid: a finite time (s)")
         X, Xd, Xdd = self.path.evaluate(t)

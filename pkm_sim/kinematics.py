@@ -48,6 +48,7 @@ from .robot import RobotDescription
 __all__ = [
     "STROKE_TOL", "TYPE1_THRESHOLD", "TYPE2_THRESHOLD",
     "wrap_angle", "base_points", "platform_points", "rho", "ik_coefficients", "theta_eq4", "beta_eq5",
+    "ik_discriminant", "ScalarChains", "normalized_A_rows", "normalized_A_rows_dbeta",
     "inverse_kinematics", "passive_angles", "loop_residuals", "forward_kinematics", "assembly_modes",
     "chain_points", "jacobian_matrices", "jacobian_matrices_batch", "jacobian", "jacobian_singular_values",
     "det_A_normalized", "normalized_A", "type2_margin", "type1_indicator", "classify",
@@ -173,6 +174,11 @@ def ik_coefficients(robot: RobotDescription, rho_i: np.ndarray) -> tuple[np.ndar
     return e1, e2, e3
 
 
+def ik_discriminant(e1: np.ndarray, e2: np.ndarray, e3: np.ndarray) -> np.ndarray:
+    """D = e1^2 + e2^2 - e3^2 (m^4) of eq. 4 for the :func:`ik_coefficients`: the chain closes iff D >= 0."""
+    return e1**2 + e2**2 - e3**2
+
+
 def theta_eq4(e1: np.ndarray, e2: np.ndarray, e3: np.ndarray, disc: np.ndarray, s: np.ndarray) -> np.ndarray:
     """Eq. 4 with atan2 (paper-notes 1): theta = 2 atan2(-e1 + s sqrt(D), e3 - e2) (rad), wrapped.
 
@@ -189,6 +195,49 @@ def beta_eq5(robot: RobotDescription, rho_i: np.ndarray, theta: np.ndarray) -> n
     return wrap_angle(np.arctan2(rho_i[..., 1] - robot.l2 * np.sin(theta), rho_i[..., 0] - robot.l2 * np.cos(theta)))
 
 
+class ScalarChains:
+    """Scalar twin of :func:`rho`, :func:`ik_coefficients`, :func:`theta_eq4`, :func:`beta_eq5` and
+    :func:`normalized_A_rows` for one chain at a time, in plain floats.
+
+    For per-step loops (the gradient flow's analytic gradient) where numpy's per-call
+    overhead would dominate; the same formulas in the same order, pinned to the
+    vectorised functions by ``tests/test_formulas.py::test_scalar_chains_twin``.
+    ``branches`` the signs s_i of eq. 4.
+    """
+
+    def __init__(self, robot: RobotDescription, branches: Sequence[int]) -> None:
+        self.l2, self.l3, self.h = robot.l2, robot.l3, robot.h
+        self.g = [float(v) for v in robot.gamma]
+        self.cg = [math.cos(v) for v in self.g]
+        self.sg = [math.sin(v) for v in self.g]
+        self.ax = [robot.a * math.cos(v + _HALF_PI) for v in self.g]
+        self.ay = [robot.a * math.sin(v + _HALF_PI) for v in self.g]
+        self.s = [float(v) for v in branches]
+
+    def rho(self, i: int, x: float, y: float, alpha: float, zeta_i: float) -> tuple[float, float]:
+        """Eq. 2: (rho_xi, rho_yi) (m) of chain i (0-based) at pose (x, y, alpha) (m, m, rad), slider zeta_i (m)."""
+        gi, h = self.g[i], self.h
+        return (x + h * math.cos(alpha + gi + _HALF_PI) - self.ax[i] - zeta_i * self.cg[i],
+                y + h * math.sin(alpha + gi + _HALF_PI) - self.ay[i] - zeta_i * self.sg[i])
+
+    def ik(self, i: int, rx: float, ry: float) -> tuple[float, float, float]:
+        """Eq. 3-5 for chain i: (D, theta_i, beta_i) (m^4, rad, rad); theta and beta are NaN where D < 0."""
+        l2, l3 = self.l2, self.l3
+        e1, e2, e3 = -2.0 * l2 * ry, -2.0 * l2 * rx, rx * rx + ry * ry + l2 * l2 - l3 * l3
+        disc = e1 * e1 + e2 * e2 - e3 * e3
+        if disc < 0.0:
+            return disc, math.nan, math.nan
+        th = math.pi - (math.pi - 2.0 * math.atan2(-e1 + self.s[i] * math.sqrt(disc), e3 - e2)) % (2.0 * math.pi)
+        be = math.pi - (math.pi - math.atan2(ry - l2 * math.sin(th), rx - l2 * math.cos(th))) % (2.0 * math.pi)
+        return disc, th, be
+
+    def a_row(self, i: int, alpha: float, beta_i: float) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """Row i of :func:`normalized_A_rows` and its beta_i-derivative (:func:`normalized_A_rows_dbeta`)."""
+        psi = beta_i - self.g[i] - alpha - _HALF_PI
+        cb, sb = math.cos(beta_i), math.sin(beta_i)
+        return (cb, sb, math.sin(psi)), (-sb, cb, math.cos(psi))
+
+
 # --------------------------------------------------------------------------- inverse kinematics (eq. 1-5)
 def inverse_kinematics(
     robot: RobotDescription, pose, zeta, branches: Sequence[int] | None = None, *, check_stroke: bool = True
@@ -201,13 +250,26 @@ def inverse_kinematics(
 
     Raises :class:`~pkm_sim.errors.UnreachablePoseError` (naming the chain,
     1-based, the pose and the discriminant) when ``D = e1^2 + e2^2 - e3^2 < 0``.
+
+    Example: the symmetric 3RRR at the base centre.  Every elbow B_i lies at l3 = 0.232 m
+    from its platform point C_i, and by the threefold symmetry consecutive theta differ by
+    2 pi / 3 (mod 2 pi):
+
+    >>> from pkm_sim import load_robot
+    >>> r = load_robot("3rrr")
+    >>> theta, beta = inverse_kinematics(r, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+    >>> A, B, C = chain_points(r, [0.0, 0.0, 0.0], theta, beta, [0.0, 0.0, 0.0])
+    >>> np.round(np.hypot(*(C - B).T), 12).tolist()
+    [0.232, 0.232, 0.232]
+    >>> np.round(wrap_angle(theta[1:] - theta[:-1]) / (2 * np.pi / 3), 12).tolist()
+    [-1.0, -1.0]
     """
     X = _vector(pose, "pose")
     z = _zeta(robot, zeta, check_stroke)
     s = _branches(robot, branches)
     r = _rho(robot, X, z)
     e1, e2, e3 = ik_coefficients(robot, r)
-    disc = e1**2 + e2**2 - e3**2
+    disc = ik_discriminant(e1, e2, e3)
     for i in range(3):
         if disc[i] < 0.0:
             reach = float(np.hypot(*r[i]))
@@ -436,6 +498,26 @@ def chain_points(
 
 
 # --------------------------------------------------------------------------- velocity (eq. 7-8)
+def normalized_A_rows(robot: RobotDescription, alpha, beta: np.ndarray) -> np.ndarray:
+    """The rows of A (eq. 7) divided by l3, the alpha column also by h (unit-free), shape (..., 3, 3):
+    ``n_i = [cos b_i, sin b_i, sin(b_i - gamma_i - alpha - pi/2)]``.
+
+    ``alpha`` (rad) broadcasts against ``beta`` (..., 3) (rad; pass ``pose[..., 2:3]``); unchecked.
+    :func:`jacobian_matrices` scales them by [l3, l3, l3 h]; :func:`normalized_A` is the same matrix.
+
+    >>> from pkm_sim import load_robot
+    >>> r = normalized_A_rows(load_robot("3rrr"), 0.0, np.zeros(3))
+    >>> np.round(r[0], 12).tolist()  # gamma_1 = -pi: [cos 0, sin 0, sin(0 + pi - 0 - pi/2)]
+    [1.0, 0.0, 1.0]
+    """
+    return np.stack([np.cos(beta), np.sin(beta), np.sin(beta - robot.gamma - alpha - _HALF_PI)], axis=-1)
+
+
+def normalized_A_rows_dbeta(robot: RobotDescription, alpha, beta: np.ndarray) -> np.ndarray:
+    """d n_i / d beta_i of :func:`normalized_A_rows`: ``[-sin b_i, cos b_i, cos(b_i - gamma_i - alpha - pi/2)]``, (..., 3, 3)."""
+    return np.stack([-np.sin(beta), np.cos(beta), np.cos(beta - robot.gamma - alpha - _HALF_PI)], axis=-1)
+
+
 def jacobian_matrices_batch(
     robot: RobotDescription, pose: np.ndarray, theta: np.ndarray, beta: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -445,10 +527,7 @@ def jacobian_matrices_batch(
     :func:`jacobian_matrices` (the validating version) for the entries and units."""
     g = robot.gamma
     l2, l3, h = robot.l2, robot.l3, robot.h
-    alpha = pose[..., 2:3]
-    A = np.stack(
-        [l3 * np.cos(beta), l3 * np.sin(beta), l3 * h * np.sin(beta - g - alpha - _HALF_PI)], axis=-1
-    )
+    A = normalized_A_rows(robot, pose[..., 2:3], beta) * np.array([l3, l3, l3 * h])
     B = np.zeros(beta.shape[:-1] + (3, 6))
     i = np.arange(3)
     B[..., i, i] = l2 * l3 * np.sin(beta - theta)
@@ -535,6 +614,16 @@ def type2_margin(A: np.ndarray, robot: RobotDescription, measure: str = "det") -
     usual choice for a gradient flow).  ``measure="sigma"``: smallest singular
     value of :func:`normalized_A` (bounded by 1-ish, but not smooth where
     singular values cross).  ``A`` is (..., 3, 3).
+
+    Example: with the three legs B_i C_i parallel (all beta_i = 0.7 rad) the first two
+    columns of A, l3 [cos beta_i, sin beta_i], are proportional, so det A = 0: a type-II
+    singularity, whatever theta:
+
+    >>> from pkm_sim import load_robot
+    >>> r = load_robot("3rrr")
+    >>> A, _ = jacobian_matrices(r, [0.05, 0.01, 0.3], [0.4, 2.0, -1.8], [0.7, 0.7, 0.7], [0.0, 0.0, 0.0])
+    >>> round(type2_margin(A, r), 12), round(type2_margin(A, r, "sigma"), 12)
+    (0.0, 0.0)
     """
     if measure == "det":
         return abs(det_A_normalized(A, robot)) if np.ndim(A) == 2 else np.abs(det_A_normalized(A, robot))
@@ -664,7 +753,7 @@ def evaluate_grid(
         raise ValueError(f"measure: expected 'det' or 'sigma', got {measure!r}")
     r = _rho(robot, P, z)
     e1, e2, e3 = ik_coefficients(robot, r)
-    disc = e1**2 + e2**2 - e3**2
+    disc = ik_discriminant(e1, e2, e3)
     ok = np.all(disc >= 0.0, axis=-1)
     n = P.shape[0]
     theta = np.full((n, 3), np.nan)

@@ -37,7 +37,7 @@ from typing import Sequence
 import numpy as np
 
 from . import kinematics as K
-from .robot import RobotDescription, load_robot
+from .robot import PAPER_START, RobotDescription, load_robot
 
 __all__ = [
     "DEFAULT_ALPHA", "DEFAULT_EXTENT", "DEFAULT_N_GRID", "DEFAULT_N_ZETA", "REPORT_THRESHOLDS",
@@ -45,7 +45,7 @@ __all__ = [
 ]
 
 #: rad, default orientation of the slice: the start orientation of the paper's path (25 deg).
-DEFAULT_ALPHA = math.radians(25.0)
+DEFAULT_ALPHA = PAPER_START[2]
 #: m, default half-width of the square (x, y) grid centred on the base centre.  It covers the
 #: union of the reachable sets over the stroke (|x|, |y| <= 0.35 m for Table 1 at alpha = 25 deg).
 DEFAULT_EXTENT = 0.36
@@ -309,19 +309,16 @@ def _chain_betas(robot: RobotDescription, P: np.ndarray, Z: np.ndarray, s, ev: K
 
     ``evaluate_grid`` blanks a whole pose when any chain fails, but a chain that closes still
     has a valid beta there, which matters when another zeta value of the failing chain closes
-    it.  For those poses eq. 4-5 are re-solved per chain from the public ``rho`` and
-    ``ik_coefficients`` (same formulas as ``inverse_kinematics``, paper-notes items 1-2).
+    it.  For those poses eq. 2-5 are re-solved per chain with the vectorised cores of
+    ``inverse_kinematics`` (``rho``, ``ik_coefficients``, ``theta_eq4``, ``beta_eq5``).
     """
     beta = ev.beta.copy()
     ok = ev.discriminant >= 0.0
     partial = ~ev.reachable & np.any(ok, axis=1)
     if np.any(partial):
-        # eq. 2-5 for the chains that close, vectorised (kinematics.rho / ik_coefficients are public)
         r = K.rho(robot, P[partial], Z[partial], check_stroke=False)  # (M, 3, 2)
         e1, e2, e3 = K.ik_coefficients(robot, r)
         d = ev.discriminant[partial]
-        sg = np.asarray(s, dtype=float)
-        th = 2.0 * np.arctan2(-e1 + sg * np.sqrt(np.maximum(d, 0.0)), e3 - e2)
-        be = np.arctan2(r[..., 1] - robot.l2 * np.sin(th), r[..., 0] - robot.l2 * np.cos(th))
-        beta[partial] = np.where(ok[partial], K.wrap_angle(be), np.nan)
+        th = K.theta_eq4(e1, e2, e3, np.maximum(d, 0.0), np.asarray(s, dtype=float))
+        beta[partial] = np.where(ok[partial], K.beta_eq5(robot, r, th), np.nan)
     return beta

@@ -1,0 +1,105 @@
+"""Each formula once: the shared definitions agree with independent truths, the scalar twin with
+the vectorised functions, and the callers that used to re-derive them now call them."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import pkm_sim
+from pkm_sim import kinematics as K
+from pkm_sim.colours import margin_colour
+
+ROBOTS = ("3rrr", "prrr_2rrr", "2prrr_rrr", "3prrr")
+
+
+def _poses(n=200, seed=1):
+    rng = np.random.default_rng(seed)
+    return np.column_stack([rng.uniform(-0.12, 0.12, n), rng.uniform(-0.12, 0.12, n), rng.uniform(-0.6, 0.9, n)])
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_scalar_chains_twin(name):
+    """kinematics.ScalarChains (plain floats) equals rho / ik_coefficients / theta_eq4 / beta_eq5 /
+    normalized_A_rows(_dbeta) to rounding, and its unreachable chains are exactly those with D < 0."""
+    robot = pkm_sim.load_robot(name)
+    rng = np.random.default_rng(2)
+    P = _poses()
+    Z = rng.uniform(-0.1, 0.1, (P.shape[0], 3)) * np.asarray(robot.prismatic_active, float)
+    ch = K.ScalarChains(robot, (1, -1, 1))
+    r = K.rho(robot, P, Z, check_stroke=False)
+    e1, e2, e3 = K.ik_coefficients(robot, r)
+    D = K.ik_discriminant(e1, e2, e3)
+    with np.errstate(invalid="ignore"):
+        th = K.theta_eq4(e1, e2, e3, np.where(D >= 0, D, np.nan), np.array([1.0, -1.0, 1.0]))
+    be = K.beta_eq5(robot, r, th)
+    n, dn = K.normalized_A_rows(robot, P[:, 2:3], be), K.normalized_A_rows_dbeta(robot, P[:, 2:3], be)
+    n_closed = 0
+    for k in range(P.shape[0]):
+        for i in range(3):
+            rx, ry = ch.rho(i, *P[k], Z[k, i])
+            assert abs(rx - r[k, i, 0]) <= 1e-15 and abs(ry - r[k, i, 1]) <= 1e-15
+            d, t, b = ch.ik(i, rx, ry)
+            assert abs(d - D[k, i]) <= 1e-15 and (d < 0.0) == (D[k, i] < 0.0)
+            if d < 0.0:
+                assert math.isnan(t) and math.isnan(b)
+                continue
+            n_closed += 1
+            assert abs(K.wrap_angle(t - th[k, i])) <= 1e-12 and abs(K.wrap_angle(b - be[k, i])) <= 1e-12
+            row, drow = ch.a_row(i, P[k, 2], b)
+            assert np.allclose(row, n[k, i], rtol=0, atol=1e-12) and np.allclose(drow, dn[k, i], rtol=0, atol=1e-12)
+    assert n_closed > 300  # most chains close on this grid: the comparison is not vacuous
+
+
+def test_normalized_rows_are_A_and_their_derivative():
+    """A of jacobian_matrices is the rows scaled by [l3, l3, l3 h]; the beta-derivative matches a
+    central difference; normalized_A is the same unit-free matrix."""
+    robot = pkm_sim.load_robot("3prrr")
+    X, z = np.array([0.03, -0.02, 0.4]), np.array([0.05, -0.03, 0.02])
+    th, be = K.inverse_kinematics(robot, X, z)
+    A, _ = K.jacobian_matrices(robot, X, th, be, z)
+    rows = K.normalized_A_rows(robot, X[2], be)
+    assert np.allclose(A, rows * np.array([robot.l3, robot.l3, robot.l3 * robot.h]), rtol=0, atol=1e-15)
+    assert np.allclose(K.normalized_A(A, robot), rows, rtol=0, atol=1e-15)
+    eps = 1e-6
+    fd = (K.normalized_A_rows(robot, X[2], be + eps) - K.normalized_A_rows(robot, X[2], be - eps)) / (2 * eps)
+    assert np.allclose(K.normalized_A_rows_dbeta(robot, X[2], be), fd, rtol=0, atol=1e-9)
+
+
+def test_wrap_angle_one_definition():
+    """(-pi, pi], by hand; the controller's variant returns inside values unchanged and wraps the rest alike."""
+    from pkm_control.controller import wrap_angle as controller_wrap
+
+    a = np.array([-math.pi, math.pi, 3 * math.pi, -3 * math.pi + 1e-3, 0.1, 7.0])
+    want = np.array([math.pi, math.pi, math.pi, -math.pi + 1e-3, 0.1, 7.0 - 2 * math.pi])
+    assert np.allclose(K.wrap_angle(a), want, rtol=0, atol=1e-12)
+    inside = np.array([0.1, -3.0, math.pi])
+    assert np.array_equal(controller_wrap(inside), inside)
+    assert np.array_equal(controller_wrap(a[[0, 2, 3, 5]]), K.wrap_angle(a[[0, 2, 3, 5]]))
+
+
+def test_start_pose_one_definition():
+    """The paper's start (0.150 m, 0 m, 25 deg) and end (-0.190 m, 0.020 m, 37 deg), one object each."""
+    import pkm_planner
+    from pkm_sim import report, robot, workspace
+
+    assert robot.PAPER_START == pytest.approx((0.150, 0.0, math.radians(25.0)), abs=1e-15)
+    assert robot.PAPER_END == pytest.approx((-0.190, 0.020, math.radians(37.0)), abs=1e-15)
+    assert pkm_planner.PAPER_START is robot.PAPER_START and pkm_planner.PAPER_END is robot.PAPER_END
+    assert dict(report.POSES)["path start"] is robot.PAPER_START and dict(report.POSES)["path end"] is robot.PAPER_END
+    assert workspace.DEFAULT_ALPHA == robot.PAPER_START[2]
+    assert tuple(pkm_planner.paper_path().poses[0]) == robot.PAPER_START
+
+
+def test_margin_colour_map():
+    """Red at a singularity, yellow half way, green from 0.5 on; continuous and clamped below 0."""
+    assert margin_colour(-1.0) == margin_colour(0.0) == (1.0, 0.0, 0.1)
+    assert margin_colour(0.25) == (1.0, 1.0, 0.1)
+    assert margin_colour(0.5) == margin_colour(10.0) == (0.0, 1.0, 0.1)
+    m = np.linspace(0.0, 0.6, 601)
+    c = np.array([margin_colour(v) for v in m])
+    assert np.abs(np.diff(c, axis=0)).max() <= 2 * 0.001 / 0.5 + 1e-12
+    from pkm_sim.experiment import animation
+
+    assert animation.margin_colour is margin_colour
