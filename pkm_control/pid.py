@@ -224,6 +224,15 @@ class VectorPid:
         intersected with the u clamps (used to keep PID + feed-forward inside the actuator
         limits, with anti-windup aware of it).  error_delta: optional ``e_k - e_{k-1}`` to use
         in the backward difference instead of the plain difference (e.g. wrapped for angles).
+
+        Example: p = 10, i = 100 /s, dt = 0.01 s.  The first command is p e (the integral
+        term starts at 0); the second adds dt i e = 0.01 * 100 * e:
+
+        >>> pid = VectorPid(PidGains.uniform(2, p=10.0, i=100.0), dt=0.01)
+        >>> pid.compute(np.array([0.1, -0.2])).tolist()
+        [1.0, -2.0]
+        >>> np.round(pid.compute(np.array([0.1, -0.2])), 12).tolist()
+        [1.1, -2.2]
         """
         if self._pending is not None:
             self._apply(self._pending)

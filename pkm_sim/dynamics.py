@@ -151,6 +151,14 @@ def mass_matrix(robot: RobotLike, q: Sequence[float]) -> np.ndarray:
            [.,    m_tt,                        c_tb cos(theta_i - beta_i)],
            [.,    .,                           m_bb]].
     Units: kg on length rows/columns, kg m and kg m^2 on angle ones.
+
+    Example: the platform block is diag(m_n, m_n, I_n) = diag(0.25 kg, 0.25 kg, 0.002 kg m^2)
+    (Table 2) at any q:
+
+    >>> import numpy as np
+    >>> from pkm_sim import load_robot
+    >>> np.diag(mass_matrix(load_robot("3rrr"), np.zeros(12)))[9:].tolist()
+    [0.25, 0.25, 0.002]
     """
     k = model_constants(robot)
     qv = np.asarray(q, dtype=float).tolist()
@@ -201,6 +209,19 @@ def constraints(robot: RobotLike, q: Sequence[float]) -> np.ndarray:
 
     g_i = a e(gamma_i + pi/2) + zeta_i e(gamma_i) + l2 e(theta_i) + l3 e(beta_i)
           - h e(alpha + gamma_i + pi/2) - [x, y].
+
+    Example: zero at a state from inverse kinematics; moving only x by 1 mm opens every
+    loop by -1 mm in x (the -[x, y] term) and by nothing in y:
+
+    >>> import numpy as np
+    >>> from pkm_sim import load_robot
+    >>> r = load_robot("3rrr")
+    >>> q, _, _ = complete_state(r, [0.0, 0.0, 0.0], [0.0] * 3, [0.0] * 3, [0.0] * 3, [0.0] * 3, [0.0] * 3)
+    >>> float(np.abs(constraints(r, q)).max()) < 1e-15
+    True
+    >>> q[9] += 1e-3
+    >>> (np.round(constraints(r, q), 12) + 0.0).tolist()  # + 0.0: no signed zeros
+    [-0.001, 0.0, -0.001, 0.0, -0.001, 0.0]
     """
     k = model_constants(robot)
     qv = np.asarray(q, dtype=float).tolist()
@@ -469,6 +490,20 @@ def inverse_dynamics(
 
     See :func:`inverse_dynamics_full`; warns with :class:`IllConditionedWarning`
     when cond(G_kc) exceeds ``cond_threshold`` (the values are then large).
+
+    Example: at rest nothing needs an effort; a pure torque Mz on the symmetric 3RRR at the
+    base centre is shared equally by the three motors (threefold symmetry), and the locked
+    sliders' entries are their reactions, also equal:
+
+    >>> import numpy as np
+    >>> from pkm_sim import load_robot
+    >>> r = load_robot("3rrr")
+    >>> q, qd, qdd = complete_state(r, [0.0, 0.0, 0.0], [0.0] * 3, [0.0] * 3, [0.0] * 3, [0.0] * 3, [0.0] * 3)
+    >>> inverse_dynamics(r, q, qd, qdd).tolist()
+    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    >>> e = inverse_dynamics(r, q, qd, qdd, wrench=(0.0, 0.0, 0.1))
+    >>> bool(np.allclose(e[:3], e[0], rtol=1e-12) and np.allclose(e[3:], e[3], rtol=1e-12))
+    True
     """
     res = inverse_dynamics_full(robot, q, qd, qdd, wrench, cond_threshold=cond_threshold)
     if res.ill_conditioned:

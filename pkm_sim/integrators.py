@@ -470,9 +470,10 @@ INTEGRATORS: tuple[str, ...] = integrator_names()
 def make_integrator(name: str, robot: dy.RobotLike, **options) -> Integrator:
     """The integrator registered as ``name`` (see :func:`integrator_names`) with its keyword options.
 
-    >>> make_integrator("bdf2", "3prrr", ftol=1e-12).order
+    >>> from pkm_sim import load_robot
+    >>> make_integrator("bdf2", load_robot("3prrr"), ftol=1e-12).order
     2
-    >>> make_integrator("rk45", "3prrr")
+    >>> make_integrator("rk45", load_robot("3prrr"))
     Traceback (most recent call last):
     ...
     ValueError: integrator: expected one of ['kkt_rk4', 'bdf2', 'bdf1'], got 'rk45'

@@ -231,6 +231,17 @@ class Simulator:
         callable ``effort(t)``; ``wrench`` (3,) [Fx, Fy, Mz] (N, N, N m) or a callable.
         Raises ValueError for bad input and ConvergenceError if the step fails
         (the state is then unchanged).
+
+        Example: from rest with no effort the 3RRR stays at rest; one period later
+        t = dt and the loops are still closed:
+
+        >>> sim = Simulator("3rrr", dt=1e-3, backend="numpy")
+        >>> s0 = sim.reset([0.0, 0.0, 0.0])
+        >>> s1 = sim.step([0.0] * 6)
+        >>> s1.t, s1.pose.tolist() == s0.pose.tolist(), float(abs(s1.qd).max())
+        (0.001, True, 0.0)
+        >>> s1.constraint_residual < 1e-14
+        True
         """
         held = not (callable(effort) or callable(wrench))  # (compiled backend, held: see _held_step)
         s0 = self.state  # raises before reset
