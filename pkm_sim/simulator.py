@@ -30,7 +30,7 @@ import numpy as np
 from . import dynamics as dy
 from . import kinematics as kin
 from .errors import ConvergenceError
-from .integrators import INTEGRATORS, IntegratorState, make_integrator
+from .integrators import INTEGRATORS, IntegratorState, integrator_names, make_integrator
 from .robot import ACTUATOR_IDX, BETA_IDX, POSE_IDX, THETA_IDX, ZETA_IDX, RobotDescription, load_robot
 
 __all__ = ["Simulator", "SimState"]
@@ -143,8 +143,8 @@ class Simulator:
             raise ValueError(f"dt: expected a control period in (0, 1] s, got {dt!r}")
         if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or not 1 <= substeps <= 100000:
             raise ValueError(f"substeps: expected an integer in [1, 100000], got {substeps!r}")
-        if integrator not in INTEGRATORS:
-            raise ValueError(f"integrator: expected one of {list(INTEGRATORS)}, got {integrator!r}")
+        if integrator not in integrator_names():
+            raise ValueError(f"integrator: expected one of {list(integrator_names())}, got {integrator!r}")
         if margin_measure not in ("det", "sigma"):
             raise ValueError(f"margin_measure: expected 'det' or 'sigma', got {margin_measure!r}")
         self.dt = float(dt)
@@ -231,6 +231,17 @@ class Simulator:
         callable ``effort(t)``; ``wrench`` (3,) [Fx, Fy, Mz] (N, N, N m) or a callable.
         Raises ValueError for bad input and ConvergenceError if the step fails
         (the state is then unchanged).
+
+        Example: from rest with no effort the 3RRR stays at rest; one period later
+        t = dt and the loops are still closed:
+
+        >>> sim = Simulator("3rrr", dt=1e-3, backend="numpy")
+        >>> s0 = sim.reset([0.0, 0.0, 0.0])
+        >>> s1 = sim.step([0.0] * 6)
+        >>> s1.t, s1.pose.tolist() == s0.pose.tolist(), float(abs(s1.qd).max())
+        (0.001, True, 0.0)
+        >>> s1.constraint_residual < 1e-14
+        True
         """
         held = not (callable(effort) or callable(wrench))  # (compiled backend, held: see _held_step)
         s0 = self.state  # raises before reset
