@@ -7,24 +7,38 @@
   <maintainer email="dev@example.com">redundant_pkm developers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- What the code imports (tests/test_package_xml.py compares this list with the imports
+       of pkm_sim, pkm_planner, pkm_control and launch/, and with those of tests/). -->
+  <!-- ROS 2 packages -->
   <exec_depend>rclpy</exec_depend>
   <exec_depend>pkm_msgs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
-  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
-  <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
-  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>tf2_msgs</exec_depend>  <!-- /tf: tf2_msgs/TFMessage -->
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
+  <!-- Python packages, by their rosdep keys (rosdistro rosdep/python.yaml) -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <!-- the compiled kernels; without numba (and without their ahead-of-time build) the
+       simulator and the feed-forward run the numpy reference, with one warning -->
+  <exec_depend>python3-numba</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-pil</exec_depend>
+  <!-- pip key: rosdep installs rosbags from PyPI with pip -->
+  <exec_depend>python3-rosbags-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-catkin-pkg</test_depend>
+  <!-- pip key: rosdep installs mcap-ros2-support (and mcap with it) from PyPI with pip -->
+  <test_depend>mcap-ros2-support</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
