@@ -197,7 +197,10 @@ class _CompiledTerms:
     def build(cls, robot: RobotDescription) -> "_CompiledTerms | bool":
         try:
             return cls(robot)
-        except ImportError:  # no numba: the numpy reference
+        except ImportError as exc:  # no numba and no ahead-of-time module: the numpy reference, said once
+            from pkm_sim import fast_stepper
+
+            fast_stepper.warn_numpy_fallback("feedforward", exc)
             return False
 
     def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
@@ -326,7 +329,9 @@ class Controller:
 
         Eq. 20 with M, b and G from the compiled kernels of :mod:`pkm_sim.fast` (one call instead
         of three numpy ones); :meth:`feedforward_reference` is the readable numpy path (equal to
-        rounding).  A singular G_kc (type-II singularity) raises as there.
+        rounding), and the one used, with one warning per process, where numba cannot be imported
+        and the ahead-of-time module is not loaded.  A singular G_kc (type-II singularity) raises
+        as there.
         """
         if self._id_terms is None:
             self._id_terms = _CompiledTerms.build(self.robot)

@@ -7,10 +7,16 @@ module when it is built for the current source (:mod:`pkm_sim.fast_aot`: a plain
 extension module, so a start imports neither numba nor LLVM), else from numba's JIT and
 its on-disk cache.  Both are compiled from the same functions; ``PKM_SIM_AOT=0`` in the
 environment forces the JIT.
+
+Where neither can be had (numba cannot be imported and no ahead-of-time module is loaded),
+:func:`kernels` and :func:`dense_terms_kernel` raise ImportError; the simulator and the
+controller's feed-forward then run the numpy reference and say so once per process
+(:func:`warn_numpy_fallback`).
 """
 from __future__ import annotations
 
 import math
+import warnings
 from typing import Any, NamedTuple, Sequence
 
 import numpy as np
@@ -23,7 +29,36 @@ from .fast_layout import (
 )
 
 __all__ = ["FastStepper", "make_stepper", "state_views", "state_class", "kernels", "Kernels", "ZERO_WRENCH",
-           "dense_terms_kernel"]
+           "dense_terms_kernel", "NumpyFallbackWarning", "NUMPY_FALLBACKS", "warn_numpy_fallback"]
+
+
+class NumpyFallbackWarning(RuntimeWarning):
+    """The compiled kernels cannot be had (no numba, no ahead-of-time module): a numpy reference runs."""
+
+
+#: What runs on numpy instead of the compiled kernels, and how much slower it is (per call, measured
+#: on 2 cores: simulator step 3PRRR kkt_rk4 150-210x, feed-forward 2-4x).
+NUMPY_FALLBACKS: dict[str, str] = {
+    "simulator": "the simulator steps with the numpy reference model (pkm_sim.integrators), "
+                 "about 150 times slower per control period",
+    "feedforward": "the controller's inverse-dynamics feed-forward uses the numpy reference "
+                   "(pkm_sim.dynamics.inverse_dynamics), about 3 times slower",
+}
+_WARNED: set[str] = set()
+
+
+def warn_numpy_fallback(what: str, exc: BaseException) -> None:
+    """Warn (:class:`NumpyFallbackWarning`, once per process for each ``what`` of
+    :data:`NUMPY_FALLBACKS`) that the numpy reference replaces the compiled kernels, why
+    (``exc``, the ImportError) and how to get them back."""
+    if what in _WARNED:
+        return
+    _WARNED.add(what)
+    warnings.warn(
+        f"numba cannot be imported ({exc}) and no ahead-of-time build of pkm_sim.fast is loaded: "
+        f"{NUMPY_FALLBACKS[what]}; install numba (pip install numba, apt install python3-numba) "
+        "and run python3 -m pkm_sim.fast once",
+        NumpyFallbackWarning, stacklevel=3)
 
 
 class Kernels(NamedTuple):
@@ -40,7 +75,8 @@ _KERNELS: Kernels | None = None
 
 def dense_terms_kernel() -> Any:
     """:func:`pkm_sim.fast.dense_terms` (w, q, qd, M, b, G, gdot_qd, g): the ahead-of-time
-    module's if built (all arguments C-contiguous float64 arrays), else numba's."""
+    module's if built (all arguments C-contiguous float64 arrays), else numba's (ImportError
+    if numba cannot be imported either)."""
     from . import fast_aot
 
     mod = fast_aot.load()
@@ -53,7 +89,8 @@ def dense_terms_kernel() -> Any:
 
 def kernels() -> Kernels:
     """The kernels in use: the ahead-of-time module's if it is built for this source (and
-    ``PKM_SIM_AOT`` is not ``0``), else numba's JIT entry points (loaded from its cache)."""
+    ``PKM_SIM_AOT`` is not ``0``), else numba's JIT entry points (loaded from its cache);
+    ImportError if numba cannot be imported either."""
     global _KERNELS
     if _KERNELS is None:
         from . import fast_aot

@@ -122,7 +122,10 @@ class Simulator:
     :mod:`pkm_sim.fast` (:mod:`pkm_sim.fast_stepper`); ``"numpy"`` with the readable reference of
     :mod:`pkm_sim.integrators` (callable efforts always run on the reference; with
     ``"fast"`` each instance's ``step`` is bound to :meth:`_held_step`, which sends held
-    efforts straight to the compiled stepper).
+    efforts straight to the compiled stepper).  Where the compiled kernels cannot be had (numba
+    cannot be imported and the ahead-of-time module of :mod:`pkm_sim.fast_aot` is not loaded),
+    ``"fast"`` runs the reference with one :class:`~pkm_sim.fast_stepper.NumpyFallbackWarning`
+    per process, and :attr:`backend` reads ``"numpy"``.
 
     The simulator must be :meth:`reset` before the first :meth:`step`.
     """
@@ -163,9 +166,14 @@ class Simulator:
         if backend == "fast":  # the same method compiled (pkm_sim.fast), tested against this reference
             from . import fast_stepper
 
-            self._fast = fast_stepper.make_stepper(self.robot, integrator, self.dt, self.substeps,
-                                                   margin_measure=margin_measure, **integrator_options)
-            self.step = self._held_step()  # type: ignore[method-assign]  # held efforts: one call less
+            try:
+                self._fast = fast_stepper.make_stepper(self.robot, integrator, self.dt, self.substeps,
+                                                       margin_measure=margin_measure, **integrator_options)
+            except ImportError as exc:  # no numba and no ahead-of-time module: the reference, said once
+                fast_stepper.warn_numpy_fallback("simulator", exc)
+                self.backend = "numpy"
+            else:
+                self.step = self._held_step()  # type: ignore[method-assign]  # held efforts: one call less
 
     # ------------------------------------------------------------------ state
     @property
