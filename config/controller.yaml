@@ -2,8 +2,10 @@
 # format; "/**" matches any node name.  SI units, radians.  Load in Python with
 # pkm_control.load_controller_config("config/controller.yaml").
 #
-# Per-actuator PID with control_toolbox semantics (see pkm_control/pid.py for the
-# discretisation).  Error = setpoint - measured actuator position, wrapped to (-pi, pi]
+# Per-actuator PID with control_toolbox semantics and, per group, control_toolbox's PidROS
+# parameter names (<group>.p, .i, .d, .i_clamp_*, .u_clamp_*, .antiwindup_strategy,
+# .tracking_time_constant, .error_deadband; docs/ros.md maps the rest).  See
+# pkm_control/pid.py for the discretisation.  Error = setpoint - measured actuator position, wrapped to (-pi, pi]
 # for the rotary actuators.  Gains: paper Table 3.
 #
 # Sampling: the Table 3 rotary D = 12.3 N m s/rad is UNSTABLE sampled at 1 kHz (the lightest
@@ -18,7 +20,6 @@
     robot: 3prrr                 # robot description name (config/robots/<name>.yaml) or path
     control_period: 0.0002       # s, PID sampling period (5 kHz); see above before raising it
     feedforward: false           # add inverse dynamics of the planned (q, qd, qdd), no external wrench
-    antiwindup: conditional_integration  # none | back_calculation | conditional_integration (freeze the integral while saturated and pushing on)
     derivative_source: velocity  # velocity: D acts on (setpoint - measured) velocity; difference: on (e_k - e_{k-1}) / dt
     rotary:                      # theta_1..3
       p: 113.4                   # N m / rad
@@ -30,6 +31,8 @@
       u_clamp_max: .inf          # N m
       tracking_time_constant: 0.0           # s, back-calculation; 0 = sqrt(d / i)
       derivative_filter_time_constant: 0.0  # s, first-order filter on the derivative; 0 = none
+      error_deadband: 0.0        # rad, smaller errors do not integrate; 0 = off
+      antiwindup_strategy: conditional_integration  # none | back_calculation | conditional_integration (freeze the integral while saturated and pushing on)
     linear:                      # zeta_1..3 (locked sliders output 0)
       p: 3360.0                  # N / m
       i: 8774.0                  # N / (m s)
@@ -40,3 +43,5 @@
       u_clamp_max: .inf          # N
       tracking_time_constant: 0.0           # s
       derivative_filter_time_constant: 0.0  # s
+      error_deadband: 0.0        # m
+      antiwindup_strategy: conditional_integration

@@ -43,8 +43,9 @@ __all__ = [
 #: s, default control period (5 kHz): the Table 3 gains are unstable sampled at 1 kHz.
 DEFAULT_CONTROL_PERIOD = 2e-4
 DERIVATIVE_SOURCES = ("velocity", "difference")
+#: The numeric PID parameters of a group (control_toolbox's PidROS names, but the filter: ours).
 GAIN_KEYS = ("p", "i", "d", "i_clamp_min", "i_clamp_max", "u_clamp_min", "u_clamp_max",
-             "tracking_time_constant", "derivative_filter_time_constant")
+             "tracking_time_constant", "derivative_filter_time_constant", "error_deadband")
 
 
 def wrap_angle(x: np.ndarray | float) -> np.ndarray | float:
@@ -61,7 +62,9 @@ class ActuatorGains:
     Rotary: p N m/rad, i N m/(rad s), d N m s/rad, clamps N m.
     Linear: p N/m, i N/(m s), d N s/m, clamps N.
     tracking_time_constant (s, back-calculation; 0 = sqrt(d/i)),
-    derivative_filter_time_constant (s, 0 = no filter).
+    derivative_filter_time_constant (s, 0 = no filter),
+    error_deadband (rad | m: smaller errors do not integrate; 0 = off),
+    antiwindup_strategy (none | back_calculation | conditional_integration).
     """
 
     p: float
@@ -73,10 +76,15 @@ class ActuatorGains:
     u_clamp_max: float = math.inf
     tracking_time_constant: float = 0.0
     derivative_filter_time_constant: float = 0.0
+    error_deadband: float = 0.0
+    antiwindup_strategy: str = "conditional_integration"
 
     def validate(self, prefix: str) -> None:
         for k in GAIN_KEYS:
             setattr(self, k, validate_gain(f"{prefix}.{k}", getattr(self, k)))
+        if self.antiwindup_strategy not in ANTIWINDUP_STRATEGIES:
+            raise ValueError(f"parameter '{prefix}.antiwindup_strategy' has value {self.antiwindup_strategy!r}; "
+                             f"valid: one of {list(ANTIWINDUP_STRATEGIES)}")
         for lo, hi in (("i_clamp_min", "i_clamp_max"), ("u_clamp_min", "u_clamp_max")):
             if getattr(self, lo) > getattr(self, hi):
                 raise ValueError(
@@ -84,8 +92,10 @@ class ActuatorGains:
                     f"valid: {lo} <= {hi}"
                 )
 
-    def to_dict(self) -> dict[str, float]:
-        return {k: float(getattr(self, k)) for k in GAIN_KEYS}
+    def to_dict(self) -> dict[str, Any]:
+        d: dict[str, Any] = {k: float(getattr(self, k)) for k in GAIN_KEYS}
+        d["antiwindup_strategy"] = self.antiwindup_strategy
+        return d
 
 
 #: Paper Table 3, rotary actuators: P N m/rad, I N m/(rad s), D N m s/rad.
@@ -107,7 +117,6 @@ class ControllerConfig:
 
     rotary: ActuatorGains = field(default_factory=lambda: ActuatorGains(**TABLE3_ROTARY.to_dict()))
     linear: ActuatorGains = field(default_factory=lambda: ActuatorGains(**TABLE3_LINEAR.to_dict()))
-    antiwindup: str = "conditional_integration"
     derivative_source: str = "velocity"
     feedforward: bool = False
     control_period: float = DEFAULT_CONTROL_PERIOD  # s
@@ -115,10 +124,6 @@ class ControllerConfig:
     def validate(self) -> None:
         self.rotary.validate("rotary")
         self.linear.validate("linear")
-        if self.antiwindup not in ANTIWINDUP_STRATEGIES:
-            raise ValueError(
-                f"parameter 'antiwindup' has value {self.antiwindup!r}; valid: one of {list(ANTIWINDUP_STRATEGIES)}"
-            )
         if self.derivative_source not in DERIVATIVE_SOURCES:
             raise ValueError(
                 f"parameter 'derivative_source' has value {self.derivative_source!r}; valid: one of {list(DERIVATIVE_SOURCES)}"
@@ -132,12 +137,12 @@ class ControllerConfig:
 
     # --- flat parameters ----------------------------------------------------
     def to_params(self) -> dict[str, Any]:
-        """Flat parameters: ``rotary.p``, ..., ``antiwindup``, ``feedforward``, ``control_period``."""
+        """Flat parameters: ``rotary.p``, ..., ``linear.antiwindup_strategy``, ``feedforward``, ``control_period``."""
         out: dict[str, Any] = {}
         for t in ("rotary", "linear"):
             for k, v in getattr(self, t).to_dict().items():
                 out[f"{t}.{k}"] = v
-        out.update(antiwindup=self.antiwindup, derivative_source=self.derivative_source,
+        out.update(derivative_source=self.derivative_source,
                    feedforward=bool(self.feedforward), control_period=self.control_period)
         return out
 
@@ -154,11 +159,13 @@ class ControllerConfig:
             raise ValueError(f"unknown controller parameter(s) {sorted(unknown)}; valid: {sorted(valid)}")
         cfg = ControllerConfig(
             rotary=ActuatorGains(**self.rotary.to_dict()), linear=ActuatorGains(**self.linear.to_dict()),
-            antiwindup=self.antiwindup, derivative_source=self.derivative_source,
+            derivative_source=self.derivative_source,
             feedforward=self.feedforward, control_period=self.control_period,
         )
         for k, v in flat.items():
-            if "." in k:
+            if k.endswith(".antiwindup_strategy"):
+                setattr(getattr(cfg, k.split(".", 1)[0]), "antiwindup_strategy", v)  # checked by validate()
+            elif "." in k:
                 t, g = k.split(".", 1)
                 if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
                     raise ValueError(f"parameter {k!r} has value {v!r}; valid: a number")
@@ -291,7 +298,7 @@ class Controller:
         rows = [cfg.rotary] * 3 + [cfg.linear] * 3
         g = PidGains(
             **{k: np.array([getattr(r, k) for r in rows], dtype=float) for k in PidGains.array_fields()},
-            antiwindup=cfg.antiwindup, names=tuple(f"{'rotary' if j < 3 else 'linear'}[{ACTUATOR_NAMES[j]}]" for j in range(6)),
+            antiwindup_strategy=tuple(r.antiwindup_strategy for r in rows), names=tuple(f"{'rotary' if j < 3 else 'linear'}[{ACTUATOR_NAMES[j]}]" for j in range(6)),
         )
         # a locked slider has no actuator: zero gains keep its (unused) channel at rest
         for k in ("p", "i", "d"):

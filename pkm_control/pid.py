@@ -9,7 +9,10 @@ actuator error in rad and command in N m, for a linear one m and N):
 * ``p`` (command/error), ``i`` (command/(error s)), ``d`` (command s/error);
 * ``i_clamp_min <= i_clamp_max``: bounds of the integral *term* (command units);
 * ``u_clamp_min <= u_clamp_max``: bounds of the command (command units);
-* ``antiwindup``: ``"none"``, ``"back_calculation"`` or ``"conditional_integration"``;
+* ``antiwindup_strategy`` (per channel): ``"none"``, ``"back_calculation"`` or
+  ``"conditional_integration"`` (control_toolbox's names);
+* ``error_deadband`` (error units, >= 0): errors smaller in magnitude do not integrate
+  (the integral term is held), as control_toolbox's ``error_deadband``; 0 = off;
 * ``tracking_time_constant`` T_t (s) of back-calculation; 0 picks control_toolbox's
   default ``sqrt(d / i)`` (or ``p / i`` when d = 0);
 * ``derivative_filter_time_constant`` T_f (s): first-order low-pass on the derivative
@@ -31,6 +34,7 @@ Discretisation (explicit period ``dt``, s), one call of :meth:`VectorPid.compute
    ``back_calculation``: ``i_term += dt (i e_k + (u - u_unsat) / T_t)`` (when i != 0);
    ``conditional_integration``: ``i_term += dt i e_k`` unless the command is saturated and
    ``e_k u_unsat > 0`` (the error would push further into saturation);
+   no update at all where ``|e_k| < error_deadband``;
    then ``i_term = clip(i_term, i_clamp_min, i_clamp_max)`` for every strategy.
 
 The command is held constant over the period (zero-order hold) by the caller.
@@ -47,7 +51,7 @@ __all__ = ["ANTIWINDUP_STRATEGIES", "PidGains", "VectorPid", "validate_gain"]
 
 ANTIWINDUP_STRATEGIES = ("none", "back_calculation", "conditional_integration")
 
-_NONNEG = ("p", "i", "d", "tracking_time_constant", "derivative_filter_time_constant")
+_NONNEG = ("p", "i", "d", "tracking_time_constant", "derivative_filter_time_constant", "error_deadband")
 _CLAMPS = (("i_clamp_min", "i_clamp_max"), ("u_clamp_min", "u_clamp_max"))
 
 
@@ -84,22 +88,24 @@ class PidGains:
     u_clamp_max: np.ndarray
     tracking_time_constant: np.ndarray
     derivative_filter_time_constant: np.ndarray
-    antiwindup: str = "none"
+    error_deadband: np.ndarray
+    #: per channel (a single name: every channel)
+    antiwindup_strategy: tuple[str, ...] | str = "none"
     names: tuple[str, ...] = field(default_factory=tuple)
 
     @classmethod
-    def uniform(cls, n: int, antiwindup: str = "none", **values: float) -> "PidGains":
+    def uniform(cls, n: int, antiwindup_strategy: str = "none", **values: float) -> "PidGains":
         """``n`` channels with the same scalar gains (missing ones: 0, clamps: +/- inf)."""
         defaults = dict(
             p=0.0, i=0.0, d=0.0, i_clamp_min=-math.inf, i_clamp_max=math.inf,
             u_clamp_min=-math.inf, u_clamp_max=math.inf,
-            tracking_time_constant=0.0, derivative_filter_time_constant=0.0,
+            tracking_time_constant=0.0, derivative_filter_time_constant=0.0, error_deadband=0.0,
         )
         unknown = set(values) - set(defaults)
         if unknown:
             raise ValueError(f"unknown PID parameter(s) {sorted(unknown)}; valid: {sorted(defaults)}")
         defaults.update(values)
-        g = cls(**{k: np.full(n, float(v)) for k, v in defaults.items()}, antiwindup=antiwindup)
+        g = cls(**{k: np.full(n, float(v)) for k, v in defaults.items()}, antiwindup_strategy=antiwindup_strategy)
         g.validate()
         return g
 
@@ -110,21 +116,30 @@ class PidGains:
     def copy(self) -> "PidGains":
         return PidGains(
             **{k: np.array(getattr(self, k), dtype=float) for k in self.array_fields()},
-            antiwindup=self.antiwindup, names=tuple(self.names),
+            antiwindup_strategy=self.strategies(), names=tuple(self.names),
         )
 
     @staticmethod
     def array_fields() -> tuple[str, ...]:
         return ("p", "i", "d", "i_clamp_min", "i_clamp_max", "u_clamp_min", "u_clamp_max",
-                "tracking_time_constant", "derivative_filter_time_constant")
+                "tracking_time_constant", "derivative_filter_time_constant", "error_deadband")
+
+    def strategies(self) -> tuple[str, ...]:
+        """The anti-windup strategy of each channel."""
+        a = self.antiwindup_strategy
+        return (a,) * self.n if isinstance(a, str) else tuple(a)
 
     def validate(self) -> None:
         """Raise ValueError naming the first invalid parameter (channel, value, valid range)."""
-        if self.antiwindup not in ANTIWINDUP_STRATEGIES:
-            raise ValueError(
-                f"parameter 'antiwindup' has value {self.antiwindup!r}; valid: one of {list(ANTIWINDUP_STRATEGIES)}"
-            )
         n = self.n
+        strategies = self.strategies()
+        if len(strategies) != n:
+            raise ValueError(f"parameter 'antiwindup_strategy' has {len(strategies)} entries; valid: {n}, one per channel")
+        for j, a in enumerate(strategies):
+            if a not in ANTIWINDUP_STRATEGIES:
+                raise ValueError(f"parameter '{self._label(j)}.antiwindup_strategy' has value {a!r}; "
+                                 f"valid: one of {list(ANTIWINDUP_STRATEGIES)}")
+        self.antiwindup_strategy = strategies
         for k in self.array_fields():
             a = np.asarray(getattr(self, k), dtype=float)
             if a.shape != (n,):
@@ -158,7 +173,7 @@ class PidGains:
     def as_params(self, j: int) -> dict[str, Any]:
         """Scalar parameters of channel j."""
         d = {k: float(getattr(self, k)[j]) for k in self.array_fields()}
-        d["antiwindup"] = self.antiwindup
+        d["antiwindup_strategy"] = self.strategies()[j]
         return d
 
 
@@ -184,7 +199,12 @@ class VectorPid:
         self.gains = g
         self._tt_inv = 1.0 / g.effective_tracking_time_constant()
         self._filter_a = self.dt / (g.derivative_filter_time_constant + self.dt)
-        self._aw = ANTIWINDUP_STRATEGIES.index(g.antiwindup)
+        codes = np.array([ANTIWINDUP_STRATEGIES.index(a) for a in g.strategies()])
+        #: one strategy for every channel: its code (the common case, one branch); else None and masks
+        self._aw = int(codes[0]) if np.all(codes == codes[0]) else None
+        self._aw_bc = codes == 1
+        self._aw_ci = codes == 2
+        self._deadband = g.error_deadband if np.any(g.error_deadband > 0.0) else None
 
     def set_gains(self, gains: PidGains) -> None:
         """Validate ``gains`` now (ValueError if invalid); apply them at the next step."""
@@ -255,14 +275,21 @@ class VectorPid:
         hi = g.u_clamp_max if u_max is None else np.minimum(g.u_clamp_max, u_max)
         u = np.minimum(np.maximum(u_unsat, lo), hi)
         sat = u != u_unsat
-        if self._aw == 0:
-            self.i_term = self.i_term + dt * g.i * e
-        elif self._aw == 1:
-            self.i_term = self.i_term + dt * (g.i * e + np.where(g.i != 0.0, (u - u_unsat) * self._tt_inv, 0.0))
-        else:
-            freeze = sat & (e * u_unsat > 0.0)
-            self.i_term = self.i_term + np.where(freeze, 0.0, dt * g.i * e)
-        self.i_term = np.minimum(np.maximum(self.i_term, g.i_clamp_min), g.i_clamp_max)
+        aw = self._aw
+        if aw == 0:
+            inc = dt * g.i * e
+        elif aw == 1:
+            inc = dt * (g.i * e + np.where(g.i != 0.0, (u - u_unsat) * self._tt_inv, 0.0))
+        elif aw == 2:
+            inc = np.where(sat & (e * u_unsat > 0.0), 0.0, dt * g.i * e)
+        else:  # strategies differ between channels (e.g. rotary and linear groups)
+            plain = dt * g.i * e
+            back = dt * (g.i * e + np.where(g.i != 0.0, (u - u_unsat) * self._tt_inv, 0.0))
+            freeze = self._aw_ci & sat & (e * u_unsat > 0.0)
+            inc = np.where(self._aw_bc, back, np.where(freeze, 0.0, plain))
+        if self._deadband is not None:
+            inc = np.where(np.abs(e) < self._deadband, 0.0, inc)
+        self.i_term = np.minimum(np.maximum(self.i_term + inc, g.i_clamp_min), g.i_clamp_max)
         self.u_unsat = u_unsat
         self.u = u
         self.saturated = sat
@@ -270,9 +297,9 @@ class VectorPid:
 
 
 def gains_from_mapping(n: int, params: Mapping[str, Any], names: tuple[str, ...] = ()) -> PidGains:
-    """Uniform gains for ``n`` channels from a mapping of scalar parameters (+ 'antiwindup')."""
+    """Uniform gains for ``n`` channels from a mapping of scalar parameters (+ 'antiwindup_strategy')."""
     params = dict(params)
-    aw = params.pop("antiwindup", "none")
-    g = PidGains.uniform(n, antiwindup=aw, **params)
+    aw = params.pop("antiwindup_strategy", "none")
+    g = PidGains.uniform(n, antiwindup_strategy=aw, **params)
     g.names = names
     return g

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from pkm_control import Controller, ControllerConfig, load_controller_config, wrap_angle
-from pkm_control.controller import STABLE_1KHZ_GAINS
+from pkm_control.controller import STABLE_1KHZ_GAINS, ActuatorGains
 from pkm_planner import Planner, paper_path
 from pkm_sim import dynamics as D
 from pkm_sim import load_robot
@@ -55,9 +55,9 @@ def test_saturation_at_robot_limits_and_antiwindup():
         c.step(np.array([3.0, 0, 0, 0, 0, 0]), Z6, Z6, Z6)
     # conditional integration (default) freezes the integral while saturated and pushing on
     # (without anti-windup it would reach 46.7 N m/(rad s) * 3 rad * 0.4 s = 56 N m)
-    assert c.config.antiwindup == "conditional_integration"
+    assert c.config.rotary.antiwindup_strategy == c.config.linear.antiwindup_strategy == "conditional_integration"
     assert c._pid.i_term[0] == 0.0
-    cn = Controller(r, ControllerConfig(antiwindup="none"))
+    cn = Controller(r, ControllerConfig(rotary=ActuatorGains(p=113.4, i=46.7, d=12.3, antiwindup_strategy="none")))
     for _ in range(2001):
         cn.step(np.array([3.0, 0, 0, 0, 0, 0]), Z6, Z6, Z6)
     assert cn._pid.i_term[0] == pytest.approx(46.7 * 3.0 * 2001 * 2e-4)
@@ -78,8 +78,12 @@ def test_run_time_gain_changes_apply_at_next_step_and_are_validated():
         c.set_parameters({"linear.p": float("nan")})
     with pytest.raises(ValueError, match="i_clamp_min.*i_clamp_max"):
         c.set_parameters({"linear": {"i_clamp_min": 5.0, "i_clamp_max": 1.0}})
-    with pytest.raises(ValueError, match="antiwindup"):
-        c.set_parameters({"antiwindup": "legacy"})
+    with pytest.raises(ValueError, match=r"rotary\.antiwindup_strategy.*legacy"):
+        c.set_parameters({"rotary.antiwindup_strategy": "legacy"})
+    with pytest.raises(ValueError, match="unknown"):
+        c.set_parameters({"antiwindup": "none"})  # the node-level name of before: now per group
+    with pytest.raises(ValueError, match=r"linear\.error_deadband.*-1"):
+        c.set_parameters({"linear.error_deadband": -1.0})
     with pytest.raises(ValueError, match="control_period"):
         c.set_parameters({"control_period": 1e-3})
     with pytest.raises(ValueError, match="unknown"):

@@ -9,7 +9,7 @@ from pkm_control.pid import PidGains, VectorPid
 
 
 def pid(dt=0.1, antiwindup="none", **g):
-    return VectorPid(PidGains.uniform(1, antiwindup=antiwindup, **g), dt)
+    return VectorPid(PidGains.uniform(1, antiwindup_strategy=antiwindup, **g), dt)
 
 
 def run(c, errors, error_dot=None):
@@ -66,9 +66,9 @@ def test_back_calculation_hand_computed():
         c.compute(np.array([1.0]))
     assert float(c.u_unsat[0]) == pytest.approx(4.5, rel=1e-6)
     # explicit T_t and control_toolbox's default sqrt(d / i) when d > 0
-    g = PidGains.uniform(1, p=2.0, i=8.0, d=0.5, antiwindup="back_calculation")
+    g = PidGains.uniform(1, p=2.0, i=8.0, d=0.5, antiwindup_strategy="back_calculation")
     assert g.effective_tracking_time_constant()[0] == pytest.approx(0.25)
-    g = PidGains.uniform(1, p=2.0, i=8.0, d=0.5, tracking_time_constant=0.7, antiwindup="back_calculation")
+    g = PidGains.uniform(1, p=2.0, i=8.0, d=0.5, tracking_time_constant=0.7, antiwindup_strategy="back_calculation")
     assert g.effective_tracking_time_constant()[0] == 0.7
 
 
@@ -79,6 +79,36 @@ def test_conditional_integration_freezes_only_when_pushing_into_saturation():
     # error reverses: not saturated, integrates again
     assert run(c, [-1.0]) == pytest.approx([-2.0 + 0.6])
     assert float(c.i_term[0]) == pytest.approx(0.3)
+
+
+@pytest.mark.parametrize("strategy", ["none", "back_calculation", "conditional_integration"])
+def test_error_deadband_holds_the_integral_of_small_errors(strategy):
+    """|e| < error_deadband: no integration (control_toolbox), P and D unchanged; |e| >= it: as without."""
+    c = pid(p=2.0, i=3.0, d=0.5, error_deadband=0.05, antiwindup=strategy)
+    ref = pid(p=2.0, i=3.0, d=0.5, antiwindup=strategy)
+    small = [0.04, -0.049, 0.03]
+    out = run(c, small)
+    assert float(c.i_term[0]) == 0.0  # hand-computed: nothing integrated
+    # the output is P + D alone: p e_k + d (e_k - e_{k-1}) / dt (first step: no derivative)
+    assert out == pytest.approx([2.0 * 0.04, 2.0 * -0.049 + 0.5 * (-0.089 / 0.1), 2.0 * 0.03 + 0.5 * (0.079 / 0.1)])
+    # errors at or above the band integrate as without a deadband: i_term = dt i e per step
+    run(c, [0.05, 0.2])
+    assert float(c.i_term[0]) == pytest.approx(0.1 * 3.0 * (0.05 + 0.2))
+    run(ref, small)
+    assert float(ref.i_term[0]) == pytest.approx(0.1 * 3.0 * sum(small))
+
+
+def test_strategies_per_channel_are_each_their_own():
+    """Two channels with different strategies give what each gives alone (rotary vs linear groups)."""
+    kw = dict(p=2.0, i=3.0, u_clamp_min=-2.5, u_clamp_max=2.5)
+    g = PidGains.uniform(2, **kw)
+    g.antiwindup_strategy = ("none", "conditional_integration")
+    both = VectorPid(g, 0.1)
+    a, b = pid(antiwindup="none", **kw), pid(antiwindup="conditional_integration", **kw)
+    for e in [1.0] * 6 + [-1.0] * 3:
+        u = both.compute(np.array([e, e]))
+        assert u[0] == a.compute(np.array([e]))[0] and u[1] == b.compute(np.array([e]))[0]
+    assert both.i_term[0] == a.i_term[0] and both.i_term[1] == b.i_term[0] and a.i_term[0] != b.i_term[0]
 
 
 @pytest.mark.parametrize("strategy, max_steps", [("none", None), ("back_calculation", 3), ("conditional_integration", 3)])
@@ -108,8 +138,10 @@ def test_gains_applied_at_next_step_and_validated():
         c.set_gains(bad)
     with pytest.raises(ValueError, match="i_clamp_min.*i_clamp_max"):
         PidGains.uniform(1, i_clamp_min=1.0, i_clamp_max=0.0)
-    with pytest.raises(ValueError, match="antiwindup"):
-        PidGains.uniform(1, antiwindup="legacy")
+    with pytest.raises(ValueError, match=r"channel\[0\]\.antiwindup_strategy.*legacy.*back_calculation"):
+        PidGains.uniform(1, antiwindup_strategy="legacy")
+    with pytest.raises(ValueError, match=r"error_deadband.*-0\.1.*>= 0"):
+        PidGains.uniform(1, error_deadband=-0.1)
     with pytest.raises(ValueError, match="d.*nan"):
         PidGains.uniform(1, d=float("nan"))
     with pytest.raises(ValueError, match="dt"):
