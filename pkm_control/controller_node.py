@@ -21,7 +21,8 @@ answer waits until every queued message is taken, so a backlog of states (after 
 or a stall) is skipped rather than answered late.
 
 Gains change at run time through ROS parameters (``rotary.p``, ``linear.d``, ...,
-``feedforward``, ``antiwindup``, ``derivative_source``); they are validated by the core
+``rotary.antiwindup_strategy``, ``feedforward``, ``derivative_source``; control_toolbox's
+PidROS names per group, see docs/ros.md); they are validated by the core
 (an invalid value is rejected with the reason) and apply from the next step.
 """
 from __future__ import annotations
@@ -41,7 +42,7 @@ from pkm_sim import cdr
 from pkm_sim.robot import ACTUATOR_NAMES, JOINT_NAMES, load_robot
 from pkm_sim.ros_common import (REALTIME_PRIORITY, TOPICS, HotNode, ParamSpec, control_qos, declare_parameters,
                                 diagnostic_array,
-                                log_at, parameters_result, period_ns, run_node_main, status_qos)
+                                log_at, own_parameters, parameters_result, period_ns, run_node_main, status_qos)
 
 from .controller import ANTIWINDUP_STRATEGIES, DERIVATIVE_SOURCES, Controller, ControllerConfig
 
@@ -57,6 +58,7 @@ _GAIN_DOC = {
     "u_clamp_max": ("N m", "N", "upper bound of the PID command"),
     "tracking_time_constant": ("s", "s", "back-calculation anti-windup time constant (0 = sqrt(d / i))"),
     "derivative_filter_time_constant": ("s", "s", "first-order filter on the derivative term (0 = none)"),
+    "error_deadband": ("rad", "m", "errors smaller in magnitude do not integrate (the integral term is held; 0 = off)"),
 }
 
 
@@ -83,8 +85,6 @@ def _controller_specs() -> tuple[ParamSpec, ...]:
                   "(Table 3 gains need <= 0.5 ms); a whole number of ns", lo=1e-6, hi=0.1),
         ParamSpec("feedforward", bool(d.feedforward), "add the inverse dynamics of the planned (q, qd, qdd) "
                   "(no external wrench)", dynamic=True),
-        ParamSpec("antiwindup", d.antiwindup, "anti-windup strategy", choices=tuple(ANTIWINDUP_STRATEGIES),
-                  dynamic=True),
         ParamSpec("derivative_source", d.derivative_source, "velocity: D on (setpoint - measured) velocity; "
                   "difference: on (e_k - e_k-1) / dt", choices=tuple(DERIVATIVE_SOURCES), dynamic=True),
         ParamSpec("qos_depth", 100, "keep-last depth of the published topics", lo=1, hi=100000),
@@ -99,6 +99,9 @@ def _controller_specs() -> tuple[ParamSpec, ...]:
             specs.append(ParamSpec(f"{kind}.{key}", float(getattr(g, key)), f"{unit}, {what} ({who})",
                                    lo=None if clamp else 0.0, hi=None if clamp else 1e9, dynamic=True,
                                    finite=not clamp))
+        specs.append(ParamSpec(f"{kind}.antiwindup_strategy", g.antiwindup_strategy,
+                               f"anti-windup strategy ({'theta_1..3' if kind == 'rotary' else 'zeta_1..3'})",
+                               choices=tuple(ANTIWINDUP_STRATEGIES), dynamic=True))
     return tuple(specs)
 
 
@@ -142,7 +145,8 @@ class ControllerNode(HotNode):
         self._sp_map: dict[tuple[str, ...], np.ndarray | None] = {}
         self.steps = 0
         self.get_logger().info(
-            f"{self.robot.name}: PID every {cfg.control_period:g} s, antiwindup {cfg.antiwindup}, "
+            f"{self.robot.name}: PID every {cfg.control_period:g} s, anti-windup {cfg.rotary.antiwindup_strategy} / "
+            f"{cfg.linear.antiwindup_strategy}, "
             f"feed-forward {'on' if cfg.feedforward else 'off'}; rotary p/i/d {cfg.rotary.p}/{cfg.rotary.i}/"
             f"{cfg.rotary.d}, linear {cfg.linear.p}/{cfg.linear.i}/{cfg.linear.d}")
 
@@ -292,16 +296,15 @@ class ControllerNode(HotNode):
     # ------------------------------------------------------------------ parameters
     def _on_parameters(self, params: list) -> Any:
         changes: dict[str, Any] = {}
-        for prm in params:
-            spec = self._specs.get(prm.name)
-            if spec is None:
-                return parameters_result(f"unknown parameter {prm.name!r}")
+        for spec, prm in own_parameters(self._specs, params):  # use_sim_time & co. are rclpy's to check
             if not spec.dynamic:
                 return parameters_result(f"parameter {prm.name!r} cannot change at run time")
             v = prm.value
             if prm.type_ == prm.Type.INTEGER and isinstance(spec.default, float):
                 v = float(v)
             changes[prm.name] = v
+        if not changes:
+            return parameters_result(None)
         core = {k: v for k, v in changes.items() if k not in _NODE_ONLY}
         with self._lock:
             if "state_decimation" in changes and not (isinstance(changes["state_decimation"], int)

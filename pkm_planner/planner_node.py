@@ -44,7 +44,8 @@ from pkm_sim import kinematics as kin
 from pkm_sim.errors import ConfigError, SingularConfigurationError, UnreachablePoseError
 from pkm_sim.robot import ACTUATOR_NAMES, load_robot
 from pkm_sim.ros_common import (TOPICS, HotNode, ParamSpec, check_parameter, control_qos, declare_parameters,
-                                diagnostic_array, log_at, parameters_result, period_ns, run_node_main, status_qos)
+                                diagnostic_array, log_at, own_parameters, parameters_result, period_ns, run_node_main,
+                                status_qos)
 
 from .redundancy import GradientFlow, strategy_names
 from .setpoints import GridSetpoints, Planner
@@ -332,10 +333,7 @@ class PlannerNode(HotNode):
     # ------------------------------------------------------------------ parameters
     def _on_parameters(self, params: list) -> Any:
         changes: dict[str, Any] = {}
-        for prm in params:
-            spec = self._specs.get(prm.name)
-            if spec is None:
-                return parameters_result(f"unknown parameter {prm.name!r}")
+        for spec, prm in own_parameters(self._specs, params):  # use_sim_time & co. are rclpy's to check
             if not spec.dynamic:
                 return parameters_result(f"parameter {prm.name!r} cannot change at run time")
             v = prm.value
@@ -347,6 +345,8 @@ class PlannerNode(HotNode):
             if why:
                 return parameters_result(why)
             changes[prm.name] = v
+        if not changes:
+            return parameters_result(None)
         new = dict(self.p)
         new.update(changes)
         try:

@@ -50,6 +50,7 @@ import numpy as np
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.callback_groups import CallbackGroup
+from rclpy.clock import Clock, ClockType
 from rclpy.guard_condition import GuardCondition
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -57,7 +58,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 __all__ = [
     "TOPICS", "SERVICES", "NODE_NAMES", "control_qos", "status_qos", "stamp_ns", "set_stamp", "ns_to_sec",
-    "darray", "ParamSpec", "REALTIME_PRIORITY", "declare_parameters", "check_parameter", "DirectCallbackGroup", "spin_node",
+    "darray", "ParamSpec", "REALTIME_PRIORITY", "declare_parameters", "check_parameter", "own_parameters",
+    "steady_clock", "DeferredReplies", "DirectCallbackGroup", "spin_node",
     "run_node_main", "topic_types",
 ]
 
@@ -254,8 +256,71 @@ def declare_parameters(node: Node, specs: Iterable[ParamSpec]) -> dict[str, Any]
     return out
 
 
+def own_parameters(specs: dict[str, ParamSpec], params: Iterable[Parameter]) -> list[tuple[ParamSpec, Parameter]]:
+    """The parameters of a set request that the node declared from its specs, each with its spec.
+
+    The others are rclpy's own (``use_sim_time``, ``start_type_description_service``,
+    ``qos_overrides.*``): rclpy checks them (type, read-only) and acts on them itself, so a
+    node's callback passes them over instead of refusing them.  Undeclared names never get
+    this far: rclpy refuses them before any callback runs.
+    """
+    return [(specs[p.name], p) for p in params if p.name in specs]
+
+
+def steady_clock() -> Clock:
+    """A clock for the nodes' housekeeping timers: wall time whatever ``use_sim_time`` says
+    (a timer on sim time would not fire before the first /clock, nor while paused)."""
+    return Clock(clock_type=ClockType.STEADY_TIME)
+
+
 def parameters_result(reason: str | None) -> SetParametersResult:
     return SetParametersResult(successful=reason is None, reason=reason or "")
+
+
+# ----------------------------------------------------------------------------- deferred replies
+class DeferredReplies:
+    """Answer some requests of a service later, without holding the executor.
+
+    rclpy's executors send the response that a service callback returns
+    (``Service.send_response(response, header)``).  A callback that must answer only once
+    something has happened (StepSimulation with ``wait_until_done``) calls :meth:`defer`
+    on its response and returns it: the executor's send is held, with the request's
+    header, until :meth:`send` is called for that response.  The executor goes on serving
+    every other callback meanwhile (a blocking wait in the callback would stall it, and on
+    a single-threaded executor deadlock the steps it waits for).
+    """
+
+    def __init__(self, service: Any) -> None:
+        self._send_now = service.send_response
+        self._lock = threading.Lock()
+        self._deferred: set[int] = set()  # ids of responses whose send is to be held
+        self._held: dict[int, tuple[Any, Any]] = {}  # id -> (response, header)
+        service.send_response = self._send_or_hold
+
+    def defer(self, response: Any) -> None:
+        """Hold the executor's send of ``response`` (the object the callback returns)."""
+        with self._lock:
+            self._deferred.add(id(response))
+
+    def _send_or_hold(self, response: Any, header: Any) -> None:
+        with self._lock:
+            key = id(response)
+            if key in self._deferred:
+                self._deferred.discard(key)
+                self._held[key] = (response, header)
+                return
+        self._send_now(response, header)
+
+    def send(self, response: Any) -> None:
+        """Send a deferred ``response`` now (or let the executor send it, if it has not yet)."""
+        with self._lock:
+            key = id(response)
+            if key in self._deferred:  # the callback has not returned it yet: no hold
+                self._deferred.discard(key)
+                return
+            item = self._held.pop(key, None)
+        if item is not None:
+            self._send_now(*item)
 
 
 # ----------------------------------------------------------------------------- diagnostics
@@ -348,7 +413,7 @@ class HotNode(Node):
         pub = self.create_publisher(msg_type, topic, qos)
         if not hasattr(self, "_optional"):
             self._optional: dict[Any, bool] = {}
-            self.create_timer(0.05, self.refresh_listeners)
+            self.create_timer(0.05, self.refresh_listeners, clock=steady_clock())
         self._optional[pub] = False
         return pub
 

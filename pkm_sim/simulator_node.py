@@ -55,9 +55,9 @@ from . import kinematics as kin
 from .errors import ConvergenceError
 from .integrators import INTEGRATORS
 from .robot import ACTUATOR_NAMES, BETA_IDX, JOINT_NAMES, POSE_IDX, THETA_IDX, ZETA_IDX, load_robot
-from .ros_common import (REALTIME_PRIORITY, SERVICES, TOPICS, HotNode, ParamSpec, check_parameter, control_qos,
-                         declare_parameters, diagnostic_array, log_at, parameters_result, period_ns, run_node_main,
-                         set_stamp, status_qos)
+from .ros_common import (REALTIME_PRIORITY, SERVICES, TOPICS, DeferredReplies, HotNode, ParamSpec, check_parameter, control_qos,
+                         declare_parameters, diagnostic_array, log_at, own_parameters, parameters_result, period_ns,
+                         run_node_main, set_stamp, status_qos, steady_clock)
 from .simulator import Simulator
 
 __all__ = ["SimulatorNode", "SIMULATOR_PARAMETERS", "main", "mechanism_markers", "Disturbance"]
@@ -330,7 +330,11 @@ class SimulatorNode(HotNode):
         self.create_service(InjectDisturbance, SERVICES["inject_disturbance"], self._srv_inject)
         self.create_service(ClearDisturbance, SERVICES["clear_disturbance"], self._srv_clear)
         self.create_service(ResetSimulation, SERVICES["reset_simulation"], self._srv_reset)
-        self.create_service(StepSimulation, SERVICES["step_simulation"], self._srv_step)
+        self._step_replies = DeferredReplies(
+            self.create_service(StepSimulation, SERVICES["step_simulation"], self._srv_step))
+        #: StepSimulation requests waiting for their steps: (steps_taken to reach, steps asked, response)
+        self._step_waiters: list[tuple[int, int, StepSimulation.Response]] = []
+        self._step_gc = self.create_guard_condition(self._settle_step_waiters)  # triggered from the loop
         self.create_service(SetSimulationState, SERVICES["set_simulation_state"], self._srv_set_state)
         self.create_service(GetSimulationState, SERVICES["get_simulation_state"], self._srv_get_state)
         self.add_on_set_parameters_callback(self._on_parameters)
@@ -368,10 +372,10 @@ class SimulatorNode(HotNode):
         self._first_step_wall: float | None = None
         self._reset_core(*self._initial)
 
-        self._watchdog = self.create_timer(0.02, self._on_watchdog)
+        self._watchdog = self.create_timer(0.02, self._on_watchdog, clock=steady_clock())  # wall time: it starts the clock
         self._rt_timer = None
         if self.mode == "realtime" and not self.fast_path:
-            self._rt_timer = self.create_timer(self._wall_period(), self._on_realtime_timer)
+            self._rt_timer = self.create_timer(self._wall_period(), self._on_realtime_timer, clock=steady_clock())
         self.get_logger().info(
             f"{self.robot.name}, {self.mode}, control period {self.dt_ns * 1e-9:g} s, integrator "
             f"{p['integrator']}, start pose {self._initial[0]} zeta {self._initial[1]}"
@@ -512,6 +516,8 @@ class SimulatorNode(HotNode):
         except (ConvergenceError, ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
             self._finished = True
             self._diag(2, f"simulation stopped at t = {self.stamp * 1e-9:.6f} s: {exc}")
+            if self._step_waiters:
+                self._step_gc.trigger()
             return False
         if self.k == 0:
             self._first_step_wall = time.monotonic()
@@ -525,6 +531,8 @@ class SimulatorNode(HotNode):
         if end > 0.0 and self.stamp >= int(round(end * 1e9)):
             self._finished = True
         self._publish_state()
+        if self._step_waiters and (self._finished or self.steps_taken >= self._step_waiters[0][0]):
+            self._step_gc.trigger()  # the replies go out from the executor (this may be the fast loop)
         if self._finished:
             wall = time.monotonic() - self._first_step_wall if self._first_step_wall else 0.0
             rate = f"; {self.k / wall:.0f} control periods per wall s" if wall > 0 else ""
@@ -736,7 +744,7 @@ class SimulatorNode(HotNode):
             why = validate_disturbance(req.wrench, req.start_time, req.duration, req.ramp,
                                        self.p["max_force"], self.p["max_torque"])
             if why:
-                res.accepted, res.message, res.id = False, f"rejected: {why}", 0
+                res.success, res.message, res.id = False, f"rejected: {why}", 0
                 self.get_logger().warning(f"inject_disturbance {res.message}")
                 return res
             start = self.stamp if req.start_time < 0 else int(round(req.start_time * 1e9))
@@ -744,7 +752,7 @@ class SimulatorNode(HotNode):
                             None if req.duration < 0 else int(round(req.duration * 1e9)), int(round(req.ramp * 1e9)))
             self._next_id += 1
             self._disturbances.append(d)
-            res.accepted, res.message, res.id = True, "scheduled " + d.describe(), d.id
+            res.success, res.message, res.id = True, "scheduled " + d.describe(), d.id
             self.get_logger().info(res.message)
             return res
 
@@ -756,8 +764,8 @@ class SimulatorNode(HotNode):
             else:
                 self._disturbances = [d for d in self._disturbances if d.id != req.id]
             res.cleared = before - len(self._disturbances)
-            res.accepted = req.id == 0 or res.cleared > 0
-            res.message = (f"cleared {res.cleared} disturbance(s)" if res.accepted
+            res.success = req.id == 0 or res.cleared > 0
+            res.message = (f"cleared {res.cleared} disturbance(s)" if res.success
                            else f"no disturbance with id {req.id} (active ids: {[d.id for d in self._disturbances]})")
             return res
 
@@ -766,26 +774,28 @@ class SimulatorNode(HotNode):
             pose = list(req.pose) if len(req.pose) else self._initial[0]
             zeta = list(req.zeta) if len(req.zeta) else self._initial[1]
             br = [int(b) for b in req.branches] if len(req.branches) else self._initial[2]
-            for name, v, n in (("pose", pose, 3), ("zeta", zeta, 3), ("branches", br, 3)):
-                if len(v) != n or not all(math.isfinite(x) for x in v):
-                    res.success, res.message = False, f"rejected: {name} = {list(v)}; valid: {n} finite numbers or empty"
-                    return res
-            if any(b not in (1, -1) for b in br):
-                res.success, res.message = False, f"rejected: branches = {br}; valid: each +1 or -1"
-                return res
-            saved = self.sim.state
-            try:
-                self._reset_core(pose, zeta, br)
-            except (ValueError, ArithmeticError, ConvergenceError) as exc:
-                self.sim.set_state(saved)
-                self.state = saved
-                res.success, res.message = False, f"rejected: {exc}"
-                return res
-            res.success, res.message = True, f"reset to pose {pose}, zeta {zeta}, branches {br} at t = 0"
-            self._diag(0, res.message)
-            if self._started:
-                self._publish_state()
+            res.success, res.message = self._reset_to(pose, zeta, br)
             return res
+
+    def _reset_to(self, pose: list, zeta: list, br: list) -> tuple[bool, str]:
+        """Reset to a state at rest at t = 0 (ResetSimulation, SetSimulationState STOPPED); (success, message)."""
+        for name, v, n in (("pose", pose, 3), ("zeta", zeta, 3), ("branches", br, 3)):
+            if len(v) != n or not all(math.isfinite(x) for x in v):
+                return False, f"rejected: {name} = {list(v)}; valid: {n} finite numbers or empty"
+        if any(b not in (1, -1) for b in br):
+            return False, f"rejected: branches = {br}; valid: each +1 or -1"
+        saved = self.sim.state
+        try:
+            self._reset_core(pose, zeta, br)
+        except (ValueError, ArithmeticError, ConvergenceError) as exc:
+            self.sim.set_state(saved)
+            self.state = saved
+            return False, f"rejected: {exc}"
+        message = f"reset to pose {pose}, zeta {zeta}, branches {br} at t = 0"
+        self._diag(0, message)
+        if self._started:
+            self._publish_state()
+        return True, message
 
     def _srv_step(self, req: StepSimulation.Request, res: StepSimulation.Response):
         with self._lock:
@@ -796,25 +806,61 @@ class SimulatorNode(HotNode):
             elif self._finished:
                 res.success, res.message = False, f"rejected: the simulation has finished ({self._status})"
             else:
-                self._steps_left += int(req.steps)
+                n = int(req.steps)
+                self._steps_left += n
+                target = self.steps_taken + self._steps_left
                 res.success, res.message = True, f"{self._steps_left} step(s) scheduled"
                 self._kick()
+                if req.wait_until_done and self.steps_taken < target:
+                    # answered by _settle_step_waiters once the steps are taken (or cannot be)
+                    self._step_waiters.append((target, n, res))
+                    self._step_replies.defer(res)
+                elif req.wait_until_done:
+                    res.message = f"{n} step(s) taken: t = {self.stamp * 1e-9:.6f} s"
             return res
 
-    def _srv_set_state(self, req: SetSimulationState.Request, res: SetSimulationState.Response):
+    def _settle_step_waiters(self) -> None:
+        """Answer the waiting StepSimulation requests whose steps were taken or can no longer be."""
         with self._lock:
-            if req.state == SetSimulationState.Request.STATE_PLAYING:
+            done, keep = [], []
+            for target, n, res in self._step_waiters:
+                taken = n - (target - self.steps_taken)
+                if self.steps_taken >= target:
+                    res.success, res.message = True, f"{n} step(s) taken: t = {self.stamp * 1e-9:.6f} s"
+                elif self._finished or self._playing or self._steps_left == 0:
+                    why = ("the simulation finished: " + self._status if self._finished
+                           else "the simulation plays again" if self._playing else "paused or stopped")
+                    res.success, res.message = False, f"interrupted after {max(taken, 0)} of {n} step(s): {why}"
+                else:
+                    keep.append((target, n, res))
+                    continue
+                done.append(res)
+            self._step_waiters = keep
+        for res in done:
+            self._step_replies.send(res)
+
+    def _srv_set_state(self, req: SetSimulationState.Request, res: SetSimulationState.Response):
+        R = SetSimulationState.Request
+        with self._lock:
+            if req.state == R.STATE_PLAYING:
                 self._playing = True
                 res.success, res.message = True, "playing"
                 self._kick()
-            elif req.state == SetSimulationState.Request.STATE_PAUSED:
+            elif req.state == R.STATE_PAUSED:
                 self._playing = False
                 self._steps_left = 0
                 res.success, res.message = True, f"paused at t = {self.stamp * 1e-9:.6f} s"
+            elif req.state == R.STATE_STOPPED:  # simulation_interfaces: paused and reset
+                self._playing = False
+                self._steps_left = 0
+                ok, message = self._reset_to(*(list(v) for v in self._initial))
+                res.success, res.message = ok, ("stopped: " + message) if ok else message
             else:
-                res.success, res.message = False, (f"rejected: state {req.state}; valid: STATE_PLAYING (1) or "
-                                                   "STATE_PAUSED (2)")
-            return res
+                res.success, res.message = False, (
+                    f"rejected: state {req.state}; valid: STATE_STOPPED (0), STATE_PLAYING (1) or STATE_PAUSED (2)"
+                    + (" (STATE_QUITTING is not supported: stop the process)" if req.state == R.STATE_QUITTING else ""))
+        self._settle_step_waiters()
+        return res
 
     def _kick(self) -> None:
         """After resume/step: take the step whose efforts already arrived while paused."""
@@ -831,23 +877,22 @@ class SimulatorNode(HotNode):
             set_stamp(res.sim_time, self.stamp)
             res.step = self.k
             res.mode = self.mode
+            res.success = True
             waiting = self.mode == "lockstep" and self._started and self._effort_now is None and not self._finished
             res.message = self._status + ("; waiting for efforts" if waiting and self._can_step() else "")
             return res
 
     # ------------------------------------------------------------------ parameters
     def _on_parameters(self, params: list) -> Any:
-        for prm in params:
-            spec = self._specs.get(prm.name)
-            if spec is None:
-                return parameters_result(f"unknown parameter {prm.name!r}")
+        ours = own_parameters(self._specs, params)  # use_sim_time & co. are rclpy's to check
+        for spec, prm in ours:
             if not spec.dynamic:
                 return parameters_result(f"parameter {prm.name!r} cannot change at run time")
             why = check_parameter(spec, prm.value)
             if why:
                 return parameters_result(why)
         with self._lock:
-            for prm in params:
+            for _, prm in ours:
                 self.p[prm.name] = prm.value
         return parameters_result(None)
 

@@ -158,11 +158,11 @@ def test_disturbance_service_changes_the_response_and_clearing_restores_it(ros_c
         req = InjectDisturbance.Request(wrench=Wrench(), start_time=0.0, duration=-1.0, ramp=0.0)
         req.wrench.torque.z = 0.5
         r = ns.call(InjectDisturbance, "/" + SERVICES["inject_disturbance"], req)
-        assert r.accepted and r.id > 0, r.message
+        assert r.success and r.id > 0, r.message
         _step(ns, n1)  # returns at once; applied by sim time while stepping
         alpha_dist = ns.sim.state.pose[2]
         c = ns.call(ClearDisturbance, "/" + SERVICES["clear_disturbance"], ClearDisturbance.Request(id=r.id))
-        assert c.accepted and c.cleared == 1
+        assert c.success and c.cleared == 1
         _step(ns, n2)
         alpha_cleared = ns.sim.state.pose[2]
         joints = {k: v[0] for k, v in ns.probe.joints.items()}
@@ -205,9 +205,9 @@ def test_bad_requests_are_rejected_with_reasons_and_nothing_dies(ros_context):
                          (dict(force_x=1e7), "max_force"), (dict(torque_z=-1e4), "max_torque"),
                          (dict(torque_z=0.1, ramp=-1.0), "ramp"), (dict(torque_z=0.1, duration=math.nan), "finite")):
             r = ask(**kw)
-            assert not r.accepted and r.id == 0, kw
+            assert not r.success and r.id == 0, kw
             assert word in r.message, (kw, r.message)
-        assert ns.call(ClearDisturbance, "/" + SERVICES["clear_disturbance"], ClearDisturbance.Request(id=999)).accepted is False
+        assert ns.call(ClearDisturbance, "/" + SERVICES["clear_disturbance"], ClearDisturbance.Request(id=999)).success is False
         r = ns.call(ResetSimulation, "/" + SERVICES["reset_simulation"], ResetSimulation.Request(pose=[5.0, 0.0, 0.0]))
         assert not r.success and "rejected" in r.message
         r = ns.call(ResetSimulation, "/" + SERVICES["reset_simulation"], ResetSimulation.Request(pose=[math.nan, 0, 0]))
@@ -229,8 +229,8 @@ def test_bad_requests_are_rejected_with_reasons_and_nothing_dies(ros_context):
         assert not res.successful and res.reason
         res = ns.set_params(ns.controller, **{"linear.d": math.nan})[0]
         assert not res.successful
-        res = ns.set_params(ns.controller, antiwindup="bogus")[0]
-        assert not res.successful and "antiwindup" in res.reason
+        res = ns.set_params(ns.controller, **{"rotary.antiwindup_strategy": "bogus"})[0]
+        assert not res.successful and "rotary.antiwindup_strategy" in res.reason
         res = ns.set_params(ns.controller, control_period=0.001)[0]
         assert not res.successful
         assert ns.set_params(ns.controller, **{"rotary.p": 150.0})[0].successful

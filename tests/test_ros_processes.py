@@ -276,8 +276,8 @@ def test_pkm_tools_against_running_processes(ros_processes, ros_domain, tmp_path
         assert code == 0 and "msgs per wall s" in text and "per sim s" in text, text
         for k, word in (("nan", "finite"), ("fz", "planar")):
             code, text = out[k]
-            assert code == 1 and "accepted: False" in text and word in text, text
-        assert out["ok"][0] == 0 and "accepted: True" in out["ok"][1]
+            assert code == 1 and "success: False" in text and word in text, text
+        assert out["ok"][0] == 0 and "success: True" in out["ok"][1]
         code, text = out["goal"]
         assert code == 1 and "unreachable" in text, text
         code, text = out["gain"]

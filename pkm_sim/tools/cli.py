@@ -4,7 +4,7 @@ installed from PyPI (ros2 launch / topic / param / service / bag).
     pkm launch [SCENARIO] [--record BAG_DIR] [--until SIM_SECONDS]
     pkm topic list [-t] | echo TOPIC [-n N] | hz TOPIC [--duration S]
     pkm disturb [--fx N] [--fy N] [--mz N_M] [--start S] [--duration S] [--ramp S] | --clear [--id ID]
-    pkm sim state | pause | play | step N | reset
+    pkm sim state | pause | play | stop | step N [--wait] | reset
     pkm param get NODE NAME | set NODE NAME VALUE | list NODE
     pkm bag record BAG_DIR [--topics ...] [--until SIM_SECONDS] | info BAG_DIR
     pkm experiment ...            (python -m pkm_sim.experiment)
@@ -224,15 +224,15 @@ def cmd_disturb(a: argparse.Namespace) -> int:
     try:
         if a.clear:
             r = _call(ctx, ClearDisturbance, _full(SERVICES["clear_disturbance"]), ClearDisturbance.Request(id=a.id))
-            print(f"accepted: {r.accepted}\nmessage: {r.message}\ncleared: {r.cleared}")
-            return 0 if r.accepted else 1
+            print(f"success: {r.success}\nmessage: {r.message}\ncleared: {r.cleared}")
+            return 0 if r.success else 1
         req = InjectDisturbance.Request()
         req.wrench.force.x, req.wrench.force.y, req.wrench.torque.z = a.fx, a.fy, a.mz
         req.wrench.force.z, req.wrench.torque.x, req.wrench.torque.y = a.fz, a.mx, a.my
         req.start_time, req.duration, req.ramp = a.start, a.duration, a.ramp
         r = _call(ctx, InjectDisturbance, _full(SERVICES["inject_disturbance"]), req)
-        print(f"accepted: {r.accepted}\nmessage: {r.message}\nid: {r.id}")
-        return 0 if r.accepted else 1
+        print(f"success: {r.success}\nmessage: {r.message}\nid: {r.id}")
+        return 0 if r.success else 1
     finally:
         rclpy.try_shutdown(context=ctx)
 
@@ -249,17 +249,21 @@ def cmd_sim(a: argparse.Namespace) -> int:
             r = _call(ctx, GetSimulationState, _full(SERVICES["get_simulation_state"]), GetSimulationState.Request())
             import yaml
 
-            names = {1: "playing", 2: "paused", 3: "finished"}
+            R = GetSimulationState.Response
+            names = {R.STATE_STOPPED: "stopped", R.STATE_PLAYING: "playing", R.STATE_PAUSED: "paused",
+                     R.STATE_QUITTING: "quitting", R.STATE_FINISHED: "finished"}
             print(yaml.safe_dump({"state": names.get(r.state, r.state),
                                   "sim_time": round(r.sim_time.sec + r.sim_time.nanosec * 1e-9, 9),
                                   "step": int(r.step), "mode": r.mode, "message": r.message},
                                  sort_keys=False, width=1000).rstrip())
             return 0
-        if a.verb in ("pause", "play"):
-            st = SetSimulationState.Request.STATE_PAUSED if a.verb == "pause" else SetSimulationState.Request.STATE_PLAYING
+        if a.verb in ("pause", "play", "stop"):
+            S = SetSimulationState.Request
+            st = {"pause": S.STATE_PAUSED, "play": S.STATE_PLAYING, "stop": S.STATE_STOPPED}[a.verb]
             r = _call(ctx, SetSimulationState, _full(SERVICES["set_simulation_state"]), SetSimulationState.Request(state=st))
         elif a.verb == "step":
-            r = _call(ctx, StepSimulation, _full(SERVICES["step_simulation"]), StepSimulation.Request(steps=a.steps))
+            r = _call(ctx, StepSimulation, _full(SERVICES["step_simulation"]),
+                      StepSimulation.Request(steps=a.steps, wait_until_done=a.wait), timeout=a.timeout)
         else:
             r = _call(ctx, ResetSimulation, _full(SERVICES["reset_simulation"]), ResetSimulation.Request())
         print(f"success: {r.success}\nmessage: {r.message}")
@@ -386,12 +390,14 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--clear", action="store_true", help="clear disturbances instead")
     s.add_argument("--id", type=int, default=0, help="with --clear: the id to clear (default 0 = all)")
 
-    s = sub.add_parser("sim", help="simulation control: state, pause, play, step N, reset")
+    s = sub.add_parser("sim", help="simulation control: state, pause, play, stop (pause + reset), step N, reset")
     sv = s.add_subparsers(dest="verb", required=True)
-    for v in ("state", "pause", "play", "reset"):
+    for v in ("state", "pause", "play", "stop", "reset"):
         sv.add_parser(v)
     t = sv.add_parser("step")
     t.add_argument("steps", type=int)
+    t.add_argument("--wait", action="store_true", help="return once the steps were taken")
+    t.add_argument("--timeout", type=float, default=60.0, help="with --wait: wall s to wait for the answer")
 
     s = sub.add_parser("param", help="get, set or list a node's parameters")
     pv = s.add_subparsers(dest="verb", required=True)
