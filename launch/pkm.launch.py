@@ -1,40 +1,42 @@
 """Launch the simulator, planner and controller nodes of redundant_pkm (a normal ROS 2 install).
 
     ros2 launch redundant_pkm pkm.launch.py
-    ros2 launch redundant_pkm pkm.launch.py scenario:=paper_3rrr.yaml
+    ros2 launch redundant_pkm pkm.launch.py scenario:=paper_3rrr
     ros2 launch redundant_pkm pkm.launch.py scenario:=/path/to/my_scenario.yaml
 
 Each node gets its own parameter file (config/<node>.yaml) and then the scenario file
 (config/scenarios/<scenario>, a ROS 2 parameter file with "/**", "simulator", "planner" and
-"controller" sections), which overrides it.  In the PyPI venv, where the launch package
-is not available, `pkm launch [SCENARIO]` does the same.
+"controller" sections), which overrides it.  The scenario is resolved by the same function
+as `pkm launch` (pkm_sim.tools.launch.scenario_path): a bundled name with or without .yaml,
+or a path.  Planner and controller run on the simulator's /clock (use_sim_time: true).
+In the PyPI venv, where the launch package is not available, `pkm launch [SCENARIO]` does
+the same.
 """
-import os
-
-from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from pkm_sim.tools.launch import NODE_MODULES, SIM_TIME_NODES, config_dir, scenario_path
+
 PACKAGE = "redundant_pkm"
 
 
 def _nodes(context, *args, **kwargs):
-    share = get_package_share_directory(PACKAGE)
-    scenario = LaunchConfiguration("scenario").perform(context)
-    if not os.path.isabs(scenario):
-        scenario = os.path.join(share, "config", "scenarios", scenario)
+    scenario = str(scenario_path(LaunchConfiguration("scenario").perform(context)))
     nodes = []
-    for name in ("simulator", "planner", "controller"):
-        params = [os.path.join(share, "config", f"{name}.yaml"), scenario]
+    for name in NODE_MODULES:  # simulator, planner, controller (the executables of setup.py)
+        params = [str(config_dir() / f"{name}.yaml"), scenario]
+        if name in SIM_TIME_NODES:
+            params.append({"use_sim_time": True})
         nodes.append(Node(package=PACKAGE, executable=name, name=name, output="screen", parameters=params))
     return nodes
 
 
 def generate_launch_description():
     return LaunchDescription([
-        DeclareLaunchArgument("scenario", default_value="paper_3prrr.yaml",
-                              description="scenario parameter file: a name in config/scenarios or an absolute path"),
+        DeclareLaunchArgument("scenario", default_value="paper_3prrr",
+                              description="scenario parameter file: a name in config/scenarios (with or without "
+                                          ".yaml) or a path"),
         OpaqueFunction(function=_nodes),
     ])

@@ -20,7 +20,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-__all__ = ["NODE_MODULES", "scenario_path", "node_command", "launch", "LaunchResult", "scenarios_dir"]
+__all__ = ["NODE_MODULES", "SIM_TIME_NODES", "scenario_path", "node_command", "launch", "LaunchResult", "scenarios_dir",
+           "config_dir"]
 
 #: Node name -> module with ``main`` (the console scripts pkm-simulator etc. run the same).
 NODE_MODULES = {
@@ -28,6 +29,11 @@ NODE_MODULES = {
     "planner": "pkm_planner.planner_node",
     "controller": "pkm_control.controller_node",
 }
+
+
+#: The nodes that run on the simulator's /clock (use_sim_time: true), here and in launch/pkm.launch.py.
+#: The simulator itself keeps the wall clock: it is the source of /clock.
+SIM_TIME_NODES = ("planner", "controller")
 
 
 def config_dir() -> Path:
@@ -41,7 +47,9 @@ def scenarios_dir() -> Path:
 
 
 def scenario_path(scenario: str | os.PathLike | None) -> Path:
-    """A scenario file: a path, or a name in config/scenarios (default ``paper_3prrr``)."""
+    """A scenario file: a path (absolute, or relative to the working folder), or a name in
+    config/scenarios with or without ``.yaml`` (default ``paper_3prrr``).  The one resolver
+    of ``pkm launch`` and of launch/pkm.launch.py's ``scenario`` argument."""
     from pkm_sim.errors import ConfigError
 
     if scenario is None:
@@ -75,7 +83,9 @@ def node_command(node: str, scenario: Path | None, overrides: dict[str, Any] | N
         cmd += ["--params-file", str(scenario)]
     for f in extra_params_files:
         cmd += ["--params-file", str(f)]
-    for k, v in (overrides or {}).items():
+    params = {"use_sim_time": True} if node in SIM_TIME_NODES else {}
+    params.update(overrides or {})
+    for k, v in params.items():
         cmd += ["-p", f"{k}:={_ros_value(v)}"]
     return cmd
 
