@@ -1,39 +1,39 @@
 """Launch the simulator, planner and controller nodes of redundant_pkm (a normal ROS 2 install).
 
     ros2 launch redundant_pkm pkm.launch.py
-    ros2 launch redundant_pkm pkm.launch.py scenario:=paper_3rrr.yaml
+    ros2 launch redundant_pkm pkm.launch.py scenario:=paper_3rrr
     ros2 launch redundant_pkm pkm.launch.py scenario:=/path/to/my_scenario.yaml
     ros2 launch redundant_pkm pkm.launch.py namespace:=r1     # a second robot: namespace:=r2
 
 Each node gets its own parameter file (config/<node>.yaml) and then the scenario file
 (config/scenarios/<scenario>, a ROS 2 parameter file with "/**", "simulator", "planner" and
-"controller" sections), which overrides it.  With `namespace:=r1` the nodes run in /r1 and
-/clock, /tf, /tf_static and /diagnostics are remapped to /r1/clock etc. (pkm_sim.names), so
-two robots share a domain without crosstalk.  In the PyPI venv, where the launch package
-is not available, `pkm launch [SCENARIO] [--namespace NS]` does the same.
+"controller" sections), which overrides it.  The scenario is resolved by the same function
+as `pkm launch` (pkm_sim.tools.launch.scenario_path): a bundled name with or without .yaml,
+or a path.  Planner and controller run on the simulator's /clock (use_sim_time: true).
+With `namespace:=r1` the nodes run in /r1 and /clock, /tf, /tf_static and /diagnostics are
+remapped to /r1/clock etc. (pkm_sim.names), so two robots share a domain without crosstalk.
+In the PyPI venv, where the launch package is not available,
+`pkm launch [SCENARIO] [--namespace NS]` does the same.
 """
-import os
-
-from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from pkm_sim.names import namespace_remaps, normalize_namespace
+from pkm_sim.tools.launch import NODE_MODULES, SIM_TIME_NODES, config_dir, scenario_path
+
 PACKAGE = "redundant_pkm"
 
 
 def _nodes(context, *args, **kwargs):
-    from pkm_sim.names import namespace_remaps, normalize_namespace  # installed with this package
-
-    share = get_package_share_directory(PACKAGE)
-    scenario = LaunchConfiguration("scenario").perform(context)
-    if not os.path.isabs(scenario):
-        scenario = os.path.join(share, "config", "scenarios", scenario)
+    scenario = str(scenario_path(LaunchConfiguration("scenario").perform(context)))
     namespace = normalize_namespace(LaunchConfiguration("namespace").perform(context), "launch argument namespace")
     nodes = []
-    for name in ("simulator", "planner", "controller"):
-        params = [os.path.join(share, "config", f"{name}.yaml"), scenario]
+    for name in NODE_MODULES:  # simulator, planner, controller (the executables of setup.py)
+        params = [str(config_dir() / f"{name}.yaml"), scenario]
+        if name in SIM_TIME_NODES:
+            params.append({"use_sim_time": True})
         nodes.append(Node(package=PACKAGE, executable=name, name=name, namespace=namespace or None, output="screen",
                           parameters=params, remappings=namespace_remaps(namespace)))
     return nodes
@@ -41,8 +41,9 @@ def _nodes(context, *args, **kwargs):
 
 def generate_launch_description():
     return LaunchDescription([
-        DeclareLaunchArgument("scenario", default_value="paper_3prrr.yaml",
-                              description="scenario parameter file: a name in config/scenarios or an absolute path"),
+        DeclareLaunchArgument("scenario", default_value="paper_3prrr",
+                              description="scenario parameter file: a name in config/scenarios (with or without "
+                                          ".yaml) or a path"),
         DeclareLaunchArgument("namespace", default_value="",
                               description="ROS namespace of the node set (e.g. r1; empty = root); /clock, /tf, "
                                           "/tf_static and /diagnostics are remapped under it"),
