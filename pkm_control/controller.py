@@ -223,10 +223,10 @@ def _ros_parameters(data: Any, source: str) -> dict[str, Any]:
 
 def load_controller_config(path: str | Path) -> tuple[ControllerConfig, str | None]:
     """Read ``config/controller.yaml`` (ROS 2 parameter file): (config, robot name or None)."""
-    import yaml
+    from pkm_sim.config_files import load_config_yaml
 
     p = Path(path)
-    params = _ros_parameters(yaml.safe_load(p.read_text()), str(p))
+    params = _ros_parameters(load_config_yaml(p, "controller parameter file"), str(p))
     return ControllerConfig.from_params(params), params.get("robot")
 
 

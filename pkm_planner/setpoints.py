@@ -342,10 +342,10 @@ def _plain(v: Any) -> Any:
 
 def load_planner_params(path: str | Path) -> dict[str, Any]:
     """The ``ros__parameters`` of a planner parameter file (``config/planner.yaml``), flattened."""
-    import yaml
+    from pkm_sim.config_files import load_config_yaml
 
     p = Path(path)
-    data = yaml.safe_load(p.read_text())
+    data = load_config_yaml(p, "planner parameter file")
     if isinstance(data, Mapping):
         for v in data.values():
             if isinstance(v, Mapping) and "ros__parameters" in v:

@@ -19,8 +19,8 @@ from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
-import yaml
 
+from .config_files import load_config_yaml
 from .errors import ConfigError
 
 #: Names of the 12 coordinates of q, in the order of eq. 14.
@@ -175,18 +175,29 @@ def load_robot(name_or_path: str | os.PathLike) -> RobotDescription:
             raise ConfigError(
                 f"robot {str(name_or_path)!r}: no such description; valid names: {robot_names()} or a path to a .yaml file"
             )
-    if not p.exists():
-        raise ConfigError(f"robot description {str(p)!r} does not exist")
-    try:
-        data = yaml.safe_load(p.read_text())
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{p}: not valid YAML: {exc}") from exc
+    # a regular file of at most 1 MiB; errors quote nothing of it (pkm_sim.config_files)
+    data = load_config_yaml(p, "robot description")
     return robot_from_dict(data, source=str(p))
+
+
+#: rad, the smallest angle between two rail directions gamma_i (modulo 2 pi): 10 deg.  Two rails
+#: closer than this nearly coincide (and three nearly parallel rails have two that do): two legs
+#: grip the platform at nearly one point, and the type-II margin |det A| / (l3^3 h) falls
+#: linearly to 0 as the rails meet (with the Table 1 lengths, at the centred pose: 2.04 for
+#: the paper's 120 deg, 0.27 at 10 deg, 0.027 at 1 deg, exactly 0 for gamma = [0, 0, 0]).
+MIN_RAIL_SEPARATION = math.radians(10.0)
+#: characters of a value's repr shown in an error (a long string is cut: no file is quoted at length)
+_SHOWN = 60
+
+
+def _shown(value: Any) -> str:
+    r = repr(value)
+    return r if len(r) <= _SHOWN else r[: _SHOWN - 5] + "...'"
 
 
 def _check(src: str, key: str, value: Any, kind: str) -> Any:
     def bad(valid: str) -> ConfigError:
-        return ConfigError(f"{src}: key {key!r} has value {value!r}; valid: {valid}")
+        return ConfigError(f"{src}: key {key!r} has value {_shown(value)}; valid: {valid}")
 
     def number(v: Any) -> float:
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
@@ -221,13 +232,41 @@ def _check(src: str, key: str, value: Any, kind: str) -> Any:
     raise AssertionError(kind)
 
 
+def _check_geometry(src: str, vals: dict[str, Any]) -> None:
+    """Refuse a degenerate layout: coinciding (or all parallel) rails, legs too short for any pose."""
+    g = vals["gamma"]
+    for i in range(3):
+        for j in range(i + 1, 3):
+            d = abs(math.remainder(float(g[i] - g[j]), 2 * math.pi))  # angle between the two directions, [0, pi]
+            if d < MIN_RAIL_SEPARATION:
+                raise ConfigError(
+                    f"{src}: key 'geometry.gamma' has value {g.tolist()!r}; valid: three rail directions at least "
+                    f"{math.degrees(MIN_RAIL_SEPARATION):g} deg ({MIN_RAIL_SEPARATION:.4f} rad) apart modulo 2 pi "
+                    f"(rails {i + 1} and {j + 1} are {math.degrees(d):.3g} deg apart: the platform would be "
+                    "type-II singular or nearly so everywhere)")
+    # Rails that surround the base centre (every gap between consecutive directions < pi): the
+    # radial unit vectors u_i = e(gamma_i + pi/2) have positive weights w_i with sum w_i u_i = 0,
+    # and u_i . (A_i - C_i) = a - h cos(alpha) - u_i . [x, y], so the longest leg of any pose is at
+    # least a - h (reached at the centred pose). Legs shorter than that reach no pose at all.
+    s = np.sort(np.mod(g, 2 * math.pi))
+    gaps = np.diff(np.append(s, s[0] + 2 * math.pi))
+    reach = vals["l2"] + vals["l3"]
+    if gaps.max() < math.pi and reach < vals["a"] - vals["h"]:
+        raise ConfigError(
+            f"{src}: keys 'geometry.l2' + 'geometry.l3' have value {reach!r} m; valid: >= a - h = "
+            f"{vals['a'] - vals['h']!r} m (shorter legs cannot reach the platform at any pose)")
+
+
 def robot_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> RobotDescription:
     """Validate a parsed robot description (see ``config/robots/*.yaml`` for the schema)."""
     if not isinstance(data, Mapping):
         raise ConfigError(f"{source}: expected a mapping with keys {sorted(_TOP_KEYS)}, got {type(data).__name__}")
+    if not any(section in data for section in _SCHEMA):  # some other file: its keys are not listed
+        raise ConfigError(f"{source}: not a robot description: none of the sections {list(_SCHEMA)}")
     unknown = set(data) - _TOP_KEYS
     if unknown:
-        raise ConfigError(f"{source}: unknown key(s) {sorted(unknown)}; valid top-level keys: {sorted(_TOP_KEYS)}")
+        raise ConfigError(f"{source}: unknown key(s) {_shown(sorted(map(str, unknown)))}; "
+                          f"valid top-level keys: {sorted(_TOP_KEYS)}")
     vals: dict[str, Any] = {}
     for section, keys in _SCHEMA.items():
         if section not in data:
@@ -237,14 +276,16 @@ def robot_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> RobotDes
             raise ConfigError(f"{source}: section {section!r} must be a mapping with keys {sorted(keys)}")
         unknown = set(sec) - set(keys)
         if unknown:
-            raise ConfigError(f"{source}: unknown key(s) {sorted(unknown)} in {section!r}; valid: {sorted(keys)}")
+            raise ConfigError(f"{source}: unknown key(s) {_shown(sorted(map(str, unknown)))} in {section!r}; "
+                              f"valid: {sorted(keys)}")
         for key, kind in keys.items():
             if key not in sec:
                 raise ConfigError(f"{source}: missing key '{section}.{key}'")
             vals[key] = _check(source, f"{section}.{key}", sec[key], kind)
     name = data.get("name", Path(source).stem)
     if not isinstance(name, str) or not name:
-        raise ConfigError(f"{source}: key 'name' has value {name!r}; valid: a non-empty string")
+        raise ConfigError(f"{source}: key 'name' has value {_shown(name)}; valid: a non-empty string")
+    _check_geometry(source, vals)
     if any(vals["prismatic_active"]) and vals["stroke"] <= 0.0:
         raise ConfigError(
             f"{source}: key 'chains.stroke' has value {vals['stroke']!r}; valid: > 0 when a chain has an active slider"

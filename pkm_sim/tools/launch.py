@@ -42,16 +42,17 @@ def scenarios_dir() -> Path:
 
 def scenario_path(scenario: str | os.PathLike | None) -> Path:
     """A scenario file: a path, or a name in config/scenarios (default ``paper_3prrr``)."""
+    from pkm_sim.config_files import check_config_file
     from pkm_sim.errors import ConfigError
 
     if scenario is None:
         scenario = "paper_3prrr"
     p = Path(scenario)
-    if p.exists():
-        return p.resolve()
+    if p.exists():  # the nodes' rcl reads it: a FIFO, folder or huge file is refused here
+        return check_config_file(p, "scenario").resolve()
     q = scenarios_dir() / (p.name if p.suffix in (".yaml", ".yml") else f"{p.name}.yaml")
     if q.exists():
-        return q
+        return check_config_file(q, "scenario")
     names = sorted(f.stem for f in scenarios_dir().glob("*.yaml"))
     raise ConfigError(f"scenario {str(scenario)!r}: no such file; bundled scenarios: {names}")
 
