@@ -78,7 +78,8 @@ def _default_config() -> ControllerConfig:
 def _controller_specs() -> tuple[ParamSpec, ...]:
     d = _default_config()
     specs = [
-        ParamSpec("robot", "3prrr", "robot description: a bundled name (config/robots/<name>.yaml) or a YAML path"),
+        ParamSpec("robot", "3prrr", "robot description: a bundled name (config/robots/<name>.yaml) or a YAML path",
+                  names_file=True),
         ParamSpec("control_period", d.control_period, "s, PID sampling period = the simulator's control period "
                   "(Table 3 gains need <= 0.5 ms); a whole number of ns", lo=1e-6, hi=0.1),
         ParamSpec("feedforward", bool(d.feedforward), "add the inverse dynamics of the planned (q, qd, qdd) "

@@ -21,8 +21,9 @@ setpoints from t_k on, so a restarted controller finds them; a clock that goes b
 Parameters: the core's (``robot``, ``branches``, ``path.*``, ``strategy``,
 ``<strategy>.*``, see ``config/planner.yaml``) and the node's (``control_period``,
 ``lookahead_steps``, ``frame_id``, ``qos_depth``).  The core's parameters may be changed
-while running: a change is validated at once (a plan that leaves the workspace is
-rejected with the reason) and takes effect at the next reset of the simulation.
+while running (but ``robot`` and ``optimized.cache_dir``: they name files, docs/security.md):
+a change is validated at once (a plan that leaves the workspace is rejected with the
+reason) and takes effect at the next reset of the simulation.
 """
 from __future__ import annotations
 
@@ -113,7 +114,7 @@ def _planner_specs() -> tuple[ParamSpec, ...]:
     pp = paper_path().to_params()
     specs = [
         ParamSpec("robot", "3prrr", "robot description: a bundled name (config/robots/<name>.yaml) or a YAML path",
-                  dynamic=True),
+                  names_file=True),
         ParamSpec("branches", [1, 1, 1], "IK working mode per chain (+1/-1); [] = the robot's default", lo=-1, hi=1,
                   ptype=_IA, dynamic=True),
         ParamSpec("path.poses", pp["poses"], "flat [x0 y0 alpha0 x1 y1 alpha1 ...] (m, m, rad): the poses of the "
@@ -151,7 +152,7 @@ def _planner_specs() -> tuple[ParamSpec, ...]:
         specs.append(ParamSpec("optimized.start_zeta", None, "m, (3,) start of the optimised profile; unset/[]: "
                                "optimised too", ptype=_DA, dynamic=True))
         specs.append(ParamSpec("optimized.cache_dir", "default", "profile cache: 'default', '' (none) or a folder",
-                               dynamic=True))
+                               names_file=True))
     except ImportError:  # the optional strategy module is absent
         pass
     return tuple(specs)

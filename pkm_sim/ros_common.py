@@ -164,6 +164,9 @@ class ParamSpec:
     enforces; ``choices`` is checked by :func:`check_parameter`; ``ptype`` is needed
     only when the default is an empty list or None (e.g. ``ParameterType.PARAMETER_DOUBLE_ARRAY``).
     ``dynamic``: may change while running (otherwise read-only after start).
+    ``names_file``: the value names a file or folder the node reads or writes; such a parameter
+    is never dynamic, so no peer on the domain chooses what a node reads or writes (rclpy
+    refuses the set: "Trying to set a read-only parameter"; docs/security.md).
     """
 
     name: str
@@ -176,6 +179,11 @@ class ParamSpec:
     dynamic: bool = False
     length: int | None = None  #: required array length, if any
     finite: bool = True
+    names_file: bool = False
+
+    def __post_init__(self) -> None:
+        if self.names_file and self.dynamic:
+            raise AssertionError(f"ParamSpec {self.name}: a parameter naming a file or folder must be read-only")
 
 
 #: The SCHED_FIFO priority of a fast loop (simulator, controller): shared by the nodes that have one.

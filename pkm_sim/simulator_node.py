@@ -72,7 +72,8 @@ _DA = ParameterType.PARAMETER_DOUBLE_ARRAY
 
 #: Parameters of the simulator node (defaults = config/simulator.yaml).
 SIMULATOR_PARAMETERS: tuple[ParamSpec, ...] = (
-    ParamSpec("robot", "3prrr", "robot description: a bundled name (config/robots/<name>.yaml) or a YAML path"),
+    ParamSpec("robot", "3prrr", "robot description: a bundled name (config/robots/<name>.yaml) or a YAML path",
+              names_file=True),
     ParamSpec("integrator", INTEGRATORS[0], "integrator of the DAE (pkm_sim.INTEGRATORS)", choices=tuple(INTEGRATORS)),
     ParamSpec("substeps", 1, "integrator steps per control period (1)", lo=1, hi=10000),
     ParamSpec("backend", "fast", "fast: the compiled kernels of pkm_sim.fast; numpy: the readable reference "
