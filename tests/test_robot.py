@@ -116,3 +116,80 @@ def test_zero_stroke_with_an_active_chain_is_rejected(tmp_path):
     data["chains"]["stroke"] = 0.0
     with pytest.raises(pkm_sim.ConfigError, match="chains.stroke"):
         pkm_sim.load_robot(_write(tmp_path, data))
+
+
+# ----------------------------------------------------------------------------- degenerate geometry
+def _start_margin(robot, pose=(0.0, 0.0, 0.0)):
+    from pkm_sim import kinematics as kin
+
+    th, be = kin.inverse_kinematics(robot, pose, [0.0, 0.0, 0.0])
+    A, _ = kin.jacobian_matrices(robot, pose, th, be, [0.0, 0.0, 0.0])
+    return float(kin.type2_margin(A, robot))
+
+
+@pytest.mark.parametrize("gamma,pair,apart", [
+    ([0.0, 0.0, 0.0], (1, 2), 0.0),                                 # the case: three coinciding rails
+    ([-math.pi, math.pi, 1.0], (1, 2), 0.0),                         # equal modulo 2 pi
+    ([0.0, 2.0, 2.0 + math.radians(5.0)], (2, 3), 5.0),              # two rails 5 deg apart
+    ([-3.1, -3.1 + 2 * math.pi - math.radians(3.0), 0.5], (1, 2), 3.0),  # 3 deg apart across 2 pi
+])
+def test_coinciding_rails_are_refused_naming_the_key(tmp_path, gamma, pair, apart):
+    data = _base()
+    data["geometry"]["gamma"] = gamma
+    p = _write(tmp_path, data)
+    with pytest.raises(pkm_sim.ConfigError) as exc:
+        pkm_sim.load_robot(p)
+    msg = str(exc.value)
+    assert msg.startswith(f"{p}: key 'geometry.gamma' has value {gamma!r}; valid: three rail directions at least "
+                          "10 deg (0.1745 rad) apart modulo 2 pi"), msg
+    assert f"rails {pair[0]} and {pair[1]} are {apart:.3g} deg apart" in msg, msg
+
+
+def test_the_refused_layouts_are_singular_and_the_accepted_ones_are_not():
+    # the truth behind the rule, from the Jacobian A of eq. 7: coinciding rails give a margin of
+    # exactly 0 at the centred pose; the margin grows with the separation (linearly, ~0.027 per deg
+    # with the Table 1 lengths), so 10 deg keeps the centre well clear of the 0.05 threshold
+    base = pkm_sim.load_robot("3prrr")
+    import dataclasses
+
+    def margin(g):
+        return _start_margin(dataclasses.replace(base, gamma=np.array(g)))
+
+    assert margin([0.0, 0.0, 0.0]) == 0.0
+    assert margin([-math.pi, -math.pi, 0.0]) < 1e-15
+    at_limit = margin([-math.pi, -math.pi + math.radians(10.0), math.radians(5.0)])
+    assert 0.2 < at_limit < margin(base.gamma)
+    assert margin([-math.pi, -math.pi + math.radians(1.0), math.radians(0.5)]) < 0.05
+
+
+def test_rails_just_far_enough_apart_load(tmp_path):
+    data = _base()
+    data["geometry"]["gamma"] = [0.0, math.radians(10.0) + 1e-9, math.pi]
+    r = pkm_sim.load_robot(_write(tmp_path, data))
+    assert r.gamma[1] == pytest.approx(math.radians(10.0) + 1e-9)
+    data["geometry"]["gamma"] = [0.0, math.pi, -math.pi / 2]  # two antiparallel rails on opposite sides: fine
+    pkm_sim.load_robot(_write(tmp_path, data))
+
+
+def test_legs_too_short_for_any_pose_are_refused(tmp_path):
+    data = _base()
+    g = data["geometry"]
+    # a - h = 0.2001 m; with l2 + l3 below it no pose is reachable (the centred pose needs exactly a - h)
+    g["l2"], g["l3"] = 0.1, 0.1
+    p = _write(tmp_path, data)
+    with pytest.raises(pkm_sim.ConfigError) as exc:
+        pkm_sim.load_robot(p)
+    assert str(exc.value) == (f"{p}: keys 'geometry.l2' + 'geometry.l3' have value 0.2 m; valid: >= a - h = "
+                              f"{0.2598 - 0.0597!r} m (shorter legs cannot reach the platform at any pose)")
+    from pkm_sim import kinematics as kin
+
+    robot_ok = pkm_sim.load_robot("3prrr")
+    import dataclasses
+
+    short = dataclasses.replace(robot_ok, l2=0.1, l3=0.1)
+    with pytest.raises(pkm_sim.UnreachablePoseError):  # the independent truth: inverse kinematics
+        kin.inverse_kinematics(short, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+    # legs of exactly a - h reach the centred pose (stretched): accepted
+    g["l2"], g["l3"] = 0.1, 0.2598 - 0.0597 - 0.1 + 1e-12
+    r = pkm_sim.load_robot(_write(tmp_path, data))
+    assert r.l2 + r.l3 >= r.a - r.h
