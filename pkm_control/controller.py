@@ -230,7 +230,7 @@ def load_controller_config(path: str | Path, node: str = "/controller") -> tuple
     ``node``: the fully qualified node name whose sections apply (wildcards as in rcl,
     :func:`pkm_sim.params.node_parameters`).
     """
-    params = load_node_parameters(path, node)
+    params = load_node_parameters(path, node, "controller parameter file")
     return ControllerConfig.from_params(params), params.get("robot")
 
 

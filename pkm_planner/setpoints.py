@@ -363,4 +363,4 @@ def load_planner_params(path: str | Path, node: str = "/planner") -> dict[str, A
     ``node``: the fully qualified node name whose sections apply (wildcards as in rcl,
     :func:`pkm_sim.params.node_parameters`).
     """
-    return load_node_parameters(path, node)
+    return load_node_parameters(path, node, "planner parameter file")

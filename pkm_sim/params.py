@@ -78,9 +78,10 @@ def node_parameters(doc: Any, fqn: str, source: str = "parameters") -> dict[str,
     return out
 
 
-def load_node_parameters(path: str | Path, fqn: str) -> dict[str, Any]:
-    """:func:`node_parameters` of the YAML file ``path``."""
-    import yaml
+def load_node_parameters(path: str | Path, fqn: str, what: str = "parameter file") -> dict[str, Any]:
+    """:func:`node_parameters` of the YAML file ``path``, read through the one safe reader
+    (:func:`pkm_sim.config_files.load_config_yaml`: regular files of at most 1 MiB)."""
+    from .config_files import load_config_yaml
 
     p = Path(path)
-    return node_parameters(yaml.safe_load(p.read_text()), fqn, str(p))
+    return node_parameters(load_config_yaml(p, what), fqn, str(p))
