@@ -10,7 +10,9 @@ from pkm_control import Controller, ControllerConfig, load_controller_config, wr
 from pkm_control.controller import STABLE_1KHZ_GAINS
 from pkm_planner import Planner, paper_path
 from pkm_sim import dynamics as D
+from pkm_sim import kinematics as K
 from pkm_sim import load_robot
+from pkm_sim.robot import BETA_IDX, POSE_IDX, THETA_IDX, ZETA_IDX
 
 ROOT = Path(__file__).resolve().parents[1]
 Z6 = np.zeros(6)
@@ -103,13 +105,61 @@ def test_feedforward_is_inverse_dynamics_of_the_setpoint():
 
 
 def test_feedforward_through_the_3rrr_singularity_stays_bounded():
+    """The 3RRR's plan crosses det(A) = 0 at t_c = 0.2609 s (paper-notes). The inverse dynamics
+    there is an adjugate over det(A): the feed-forward grows like 1/det(A) and changes sign
+    with it, while ff * det(A) stays smooth. On a perfectly tracked state (P, I, D are zero)
+    the diagnostics must show that feed-forward (ok, equal to the numpy eq. 20), the output
+    must be it clipped to the limits, with the clipped entries flagged; exactly at t_c there
+    is no feed-forward (feedforward_ok False, 0); away from t_c it is small and passes as is."""
     r = load_robot("3rrr")
     pl = Planner(r, paper_path(), "none")
     c = Controller(r, ControllerConfig(feedforward=True))
-    for t in np.arange(0.255, 0.267, 2e-4):
+    lim = r.effort_limits
+
+    def det_a(t):  # det(A)/(l3^3 h) of the plan: the kinematics, not the controller
+        q = pl.setpoint(t).q
+        A, _ = K.jacobian_matrices(r, q[POSE_IDX], q[THETA_IDX], q[BETA_IDX], q[ZETA_IDX])
+        return K.det_A_normalized(A, r)
+
+    def step(t):
         sp = pl.setpoint(t)
         u = c.step_setpoint(sp, sp.position, sp.velocity)
-        assert np.all(np.isfinite(u)) and np.all(np.abs(u) <= r.effort_limits + 1e-9)
+        return sp, u, c.diagnostics
+
+    ts = np.arange(0.255, 0.267, 2e-4)
+    dets = np.array([det_a(t) for t in ts])
+    assert np.count_nonzero(np.diff(np.sign(dets))) == 1  # one crossing on the grid, near 0.2609 s
+    ffdet = []
+    for t, dA in zip(ts, dets):
+        sp, u, d = step(t)
+        assert d.feedforward_ok, t
+        np.testing.assert_allclose(d.ff_term, c.feedforward_reference(sp.q, sp.qd, sp.qdd), rtol=1e-9, atol=1e-12)
+        np.testing.assert_array_equal(d.p_term + d.i_term + d.d_term, 0.0)
+        np.testing.assert_array_equal(u, np.clip(d.ff_term, -lim, lim))
+        np.testing.assert_array_equal(d.saturated, np.abs(d.ff_term) > lim)
+        ffdet.append(d.ff_term[:3] * dA)
+    ffdet = np.array(ffdet)
+    ff_abs = np.abs(ffdet[:, 0] / dets)
+    # 1/det(A): the feed-forward reaches several times the limits beside t_c (398 N m at 0.261 s) ...
+    assert ff_abs.max() > 3.0 * lim[0] and ff_abs[0] < 0.1 * lim[0] and ff_abs[-1] < 0.1 * lim[0]
+    # ... while ff * det(A) goes smoothly through t_c (0.0025 N m per step; the feed-forward jumps by 1000 N m)
+    assert np.abs(ffdet).min() > 0.3 and np.abs(np.diff(ffdet, axis=0)).max() < 0.01
+    # at t_c itself (bisection to the last bit) G_kc is singular: no feed-forward, reported
+    a, b = 0.2608, 0.2610
+    for _ in range(80):
+        m = 0.5 * (a + b)
+        a, b = (m, b) if det_a(m) < 0.0 else (a, m)
+    for t in (a, b):
+        _, u, d = step(t)
+        assert not d.feedforward_ok, t
+        np.testing.assert_array_equal(d.ff_term, 0.0)
+        np.testing.assert_array_equal(u, 0.0)
+    # away from the crossing: feed-forward on, small, passed to the output unchanged
+    for t in (0.05, 0.15, 0.2):
+        sp, u, d = step(t)
+        assert d.feedforward_ok and 0.0 < np.abs(d.ff_term).max() < 0.1 * lim[0], t
+        np.testing.assert_array_equal(u, d.ff_term)
+        assert not d.saturated.any()
 
 
 def test_diagnostics_sum_to_output_and_records():
