@@ -13,8 +13,8 @@ import pkm_sim
 from pkm_sim import dynamics as dy
 from pkm_sim.robot import ACTUATOR_IDX, BETA_IDX, POSE_IDX, THETA_IDX, ZETA_IDX
 
-CASES_PATH = Path(__file__).resolve().parents[2] / "shared" / "reference" / "cases.json"
-CASES = json.loads(CASES_PATH.read_text())["cases"] if CASES_PATH.exists() else []
+CASES_PATH = Path(__file__).resolve().parent / "data" / "reference_cases.json"
+CASES = json.loads(CASES_PATH.read_text())["cases"]
 P3 = pkm_sim.load_robot("3prrr")
 R3 = pkm_sim.load_robot("3rrr")
 
@@ -274,9 +274,23 @@ def test_paper_path_peak_efforts_3prrr():
     assert np.abs(eff[:, 3:]).max() == pytest.approx(8.8, abs=0.1)
 
 
-def test_locked_chain_reaction_is_eq20_zeta_entry():
-    """3RRR: eq. 20 gives the slider reactions in the zeta entries, they do no work (zetadot = 0)."""
-    q, qd, qdd = planned(0.1, robot=R3, zeta0=(0.0, 0.0, 0.0))
-    effort = dy.inverse_dynamics(R3, q, qd, qdd)
-    assert np.abs(effort[3:]).max() > 1e-3
-    assert np.abs(qd[ZETA_IDX]).max() == 0.0
+@pytest.mark.parametrize("name", ["3rrr", "prrr_2rrr", "2prrr_rrr"])
+def test_locked_chain_reaction_is_eq20_zeta_entry(name):
+    """Robots with locked sliders: eq. 20 gives the slider reactions in the zeta entries. Truth:
+    the independent implementation's efforts of the reference cases, whose zeta entries of a
+    locked chain are the reaction force of the locked slider (the cases' note); all six agree.
+    On a plan with the locks (zetadot = 0) the reactions are non-zero and do no work."""
+    robot = pkm_sim.load_robot(name)
+    locked = np.flatnonzero(robot.locked)
+    assert locked.size
+    for c in CASES:
+        q, qd, qdd = (np.array(c[k]) for k in ("q", "qd", "qdd"))
+        for w, ref in (((0.0, 0.0, 0.0), c["effort"]), (c["wrench"], c["effort_with_wrench"])):
+            effort = dy.inverse_dynamics(robot, q, qd, qdd, w)
+            ref = np.asarray(ref)
+            np.testing.assert_allclose(effort[3:][locked], ref[3:][locked], rtol=1e-12, atol=1e-12 * np.abs(ref).max())
+            assert rel_err(effort, ref) <= 1e-12
+    q, qd, qdd = planned(0.1, robot=robot, zeta0=(0.0, 0.0, 0.0))
+    effort = dy.inverse_dynamics(robot, q, qd, qdd)
+    assert np.abs(effort[3:][locked]).min() > 1e-3
+    assert np.abs(qd[ZETA_IDX][locked]).max() == 0.0
