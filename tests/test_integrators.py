@@ -112,7 +112,10 @@ def test_dogleg_converges_from_a_poor_guess():
     good = bdf.step(0.0, h, s, lambda t: f)
     z0 = np.concatenate([q + 0.3 * np.sin(np.arange(12.0)), np.zeros(6)])  # 0.3 rad/m off
     z, iters = bdf._dogleg(z0, q, qd, h, f, 0.0)
-    assert np.abs(z[:12] - good.q).max() <= 1e-10 or np.abs(dy.constraints(P3, z[:12])).max() <= 1e-13
+    # a root of the BDF1 step equations (history q, qd; h beta0 = h), not merely an assembled pose
+    F, _ = bdf.step_residual(z, q, qd, h, f)
+    assert np.abs(bdf._row_scale * F).max() <= bdf.ftol
+    assert np.abs(z[:12] - good.q).max() <= 1e-10  # the same root as the step from its predictor
     assert iters > 3
 
 
