@@ -143,11 +143,16 @@ def test_energy_conserved_kkt_rk4(name):
 
 
 def test_energy_bdf2_dissipates_slightly():
-    """BDF2 is dissipative: the drift over 1 s at 1 ms is small and negative (measured -5e-5)."""
-    s, T0, T1, worst_g, _ = free_run("3prrr", "bdf2", 1e-3, 1.0)
-    drift = (T1 - T0) / T0
-    assert -1e-3 <= drift < 0.0
-    assert worst_g <= 1e-12
+    """BDF2 is dissipative: the drift over 1 s at 1 ms is small and negative (measured -5.4e-5,
+    bounded within 2x). Its numerical damping of a mode of frequency w is O((w h)^4) per step,
+    O(w^4 h^3) per second: doubling h multiplies the drift by about 2^3 = 8 (measured 7.6)."""
+    drifts = []
+    for h in (1e-3, 2e-3):
+        s, T0, T1, worst_g, _ = free_run("3prrr", "bdf2", h, 1.0)
+        drifts.append((T1 - T0) / T0)
+        assert worst_g <= 1e-12
+    assert -1.1e-4 <= drifts[0] <= -2.7e-5
+    assert 6.0 <= drifts[1] / drifts[0] <= 10.0
 
 
 @pytest.mark.parametrize("integrator, order", [("kkt_rk4", 4), ("bdf2", 2), ("bdf1", 1)])
