@@ -29,12 +29,27 @@ def test_pkm_msgs_is_built_by_rosidl():
     import pkm_msgs.msg
     import pkm_msgs.srv
 
-    msgs = [n for n in dir(pkm_msgs.msg) if n[0].isupper()]
-    srvs = [n for n in dir(pkm_msgs.srv) if n[0].isupper()]
-    assert msgs and srvs
-    # generated C type support is loaded (a pure-Python imitation would have none)
-    cls = getattr(pkm_msgs.msg, msgs[0])
-    assert cls._TYPE_SUPPORT is not None or hasattr(cls, "__import_type_support__")
+    from rclpy.serialization import deserialize_message, serialize_message
+    from rclpy.type_support import check_for_type_support
+
+    msgs = [getattr(pkm_msgs.msg, n) for n in dir(pkm_msgs.msg) if n[0].isupper()]
+    srvs = [getattr(pkm_msgs.srv, n) for n in dir(pkm_msgs.srv) if n[0].isupper() and "_" not in n]
+    assert {m.__name__ for m in msgs} == {p.stem for p in (ROOT / "msgs" / "msg").glob("*.msg")}
+    assert {s.__name__ for s in srvs} == {p.stem for p in (ROOT / "msgs" / "srv").glob("*.srv")}
+    # the generated C type support loads (a capsule from the compiled extension) and the
+    # middleware serializes through it: a pure-Python imitation has neither
+    for cls in [*msgs, *(t for s in srvs for t in (s.Request, s.Response, s.Event))]:
+        check_for_type_support(cls)
+        assert type(cls._TYPE_SUPPORT).__name__ == "PyCapsule", cls
+        msg = cls()
+        assert deserialize_message(serialize_message(msg), cls) == msg, cls
+    assert sys.modules["pkm_msgs.pkm_msgs_s__rosidl_typesupport_c"].__file__.endswith(".so")
+    # the bytes are plain CDR (truth: the CDR encoding, not rclpy): encapsulation little endian,
+    # then the uint64 steps
+    req = pkm_msgs.srv.StepSimulation.Request(steps=5)
+    assert serialize_message(req) == b"\x00\x01\x00\x00" + (5).to_bytes(8, "little")
+    sp = pkm_msgs.msg.ActuatorSetpoints(status=1, name=["theta_1"], position=[0.25])
+    assert deserialize_message(serialize_message(sp), pkm_msgs.msg.ActuatorSetpoints) == sp
 
 
 def test_package_manifests_are_valid():
