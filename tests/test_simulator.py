@@ -1,6 +1,7 @@
 """pkm_sim.Simulator: API, input checks, failure handling, feed-forward round trip, the 3RRR singularity."""
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 
@@ -61,7 +62,7 @@ def test_reset_and_step_api(integrator):
     assert np.array_equal(s1.actuator_position, s1.q[ACTUATOR_IDX])
     assert np.array_equal(s1.effort, effort) and s1.wrench.tolist() == [0.0, 0.0, 0.2]
     assert s1.q.flags.writeable is False
-    with pytest.raises(Exception):
+    with pytest.raises(dataclasses.FrozenInstanceError):
         s1.t = 5.0  # frozen
     assert s1.det_A_normalized == pytest.approx(s0.det_A_normalized, abs=1e-3)
     assert s1.type2_margin == pytest.approx(abs(s1.det_A_normalized))
