@@ -17,7 +17,7 @@ from pkm_sim import integrators as itg
 from pkm_sim.robot import ACTUATOR_IDX, ZETA_IDX
 
 ROBOTS = ["3prrr", "3rrr", "prrr_2rrr", "2prrr_rrr"]
-CASES = Path(__file__).resolve().parents[2] / "shared" / "reference" / "cases.json"
+CASES = Path(__file__).resolve().parent / "data" / "reference_cases.json"
 
 
 def moving_state(robot, seed=0):
@@ -49,7 +49,6 @@ def test_cache_is_outside_the_source_tree():
     assert root not in cache.parents or Path(sys.prefix).resolve() in cache.parents
 
 
-@pytest.mark.skipif(not CASES.exists(), reason="shared/reference/cases.json not available")
 def test_terms_and_accelerations_against_cases_json():
     """M, b, G, g of the independent implementation; forward dynamics under the case's
     inverse-dynamics efforts (with and without the wrench) returns the case's qdd."""

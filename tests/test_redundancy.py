@@ -17,11 +17,10 @@ from pkm_sim import kinematics as K
 from pkm_sim import load_robot
 from pkm_sim.errors import ConfigError
 
-CASES = Path(__file__).resolve().parents[2] / "shared" / "reference" / "cases.json"
+CASES = Path(__file__).resolve().parent / "data" / "reference_cases.json"
 R3P = load_robot("3prrr")
 
 
-@pytest.mark.skipif(not CASES.exists(), reason="shared reference cases not available")
 def test_evaluate_chains_matches_reference_cases():
     cases = json.loads(CASES.read_text())["cases"]
     for c in cases:
