@@ -97,7 +97,11 @@ def test_3prrr_keeps_its_margin(core_runs):
     _, rec, grad = core_runs["3prrr_gradient_noff"]
     assert grad["min_type2_margin"] > 0.5  # far from the 3RRR's crossing
     assert grad["t_type2_crossing_s"] is None
-    assert grad["peak_orientation_error_rad"] < 0.1 * core_runs["3rrr_none_noff"][2]["peak_orientation_error_rad"] + 0.05
+    # the redundant robot holds its orientation at least 4x better than the 3RRR over the same
+    # 0.32 s (measured 23.6 vs 128 mrad, a ratio of 0.18; 0.037 over the whole 1.2 s run)
+    rrr = core_runs["3rrr_none_noff"][2]["peak_orientation_error_rad"]
+    assert rrr > 0.1  # the 3RRR's crossing turned the platform
+    assert grad["peak_orientation_error_rad"] < 0.25 * rrr
     assert np.ptp(rec.zeta_planned, axis=0).max() > 0.01  # the planner moved the sliders
 
 
