@@ -72,10 +72,10 @@ def test_node_defaults_are_the_config_files():
 
 # ----------------------------------------------------------------------------- closed loop
 def test_closed_loop_in_process_follows_the_plan_and_matches_the_core(ros_context):
-    n = 250
+    n = 2000  # 0.4 s: the 0.3 s move and 0.1 s of the hold
     ns = NodeSet(ros_context, sim=[("end_time", n * DT)])
     try:
-        ns.spin_until(lambda: ns.sim._finished and ns.probe.counts["efforts"] >= n + 1)
+        ns.spin_until(lambda: ns.sim._finished and ns.probe.counts["efforts"] >= n + 1, timeout=300.0)
         ns.spin_for(0.2)
         p = ns.probe
         grid = [k * DT_NS for k in range(n + 1)]
@@ -90,12 +90,15 @@ def test_closed_loop_in_process_follows_the_plan_and_matches_the_core(ros_contex
         ref = core_run(n)
         for s in grid:
             np.testing.assert_array_equal(p.joints[s][0], ref[s][:9])
-        # the end effector follows the plan (truth: the planned path, not the loop's output)
+        # the end effector made the move and settles on the planned end pose (truth: the planned
+        # path, not the loop's output). 0.1 s after the move the PID's remaining error is 0.97 mm and
+        # 8.0 mrad (measured); the bounds are 1.5x that, the planned move 0.34 m and 209 mrad.
         planner = Planner.from_params(load_planner_params(CONFIG / "planner.yaml"))
-        X_plan = planner.path.evaluate(n * DT)[0]
+        X_start, X_plan = planner.path.evaluate(0.0)[0], planner.path.evaluate(n * DT)[0]
+        assert abs(X_plan[2] - X_start[2]) > 0.2 and np.linalg.norm(X_plan[:2] - X_start[:2]) > 0.3
         pose = ns.sim.state.pose
-        assert np.linalg.norm(pose[:2] - X_plan[:2]) < 2e-3
-        assert abs(pose[2] - X_plan[2]) < 2e-2
+        assert np.linalg.norm(pose[:2] - X_plan[:2]) < 1.5e-3
+        assert abs(pose[2] - X_plan[2]) < 1.2e-2
         # measured = what the simulator published; error = setpoint - measured
         cs = p.ctl[n * DT_NS]
         np.testing.assert_allclose(np.array(cs.error), np.array(cs.setpoint) - np.array(cs.measured), atol=1e-12)
