@@ -219,14 +219,25 @@ def test_bad_requests_are_rejected_with_reasons_and_nothing_dies(ros_context):
         assert not r.success
         r = ns.call(SetSimulationState, "/" + SERVICES["set_simulation_state"], SetSimulationState.Request(state=7))
         assert not r.success
-        # non-finite efforts on the topic are ignored: the simulator neither steps nor publishes NaN
+        # non-finite efforts on the topic are ignored: the simulator neither steps on them nor
+        # publishes NaN. They answer the state it waits on, after the controller's answer: taken,
+        # they would be the efforts of the next step.
+        _step(ns, 1)
+        ns.spin_until(lambda: DT_NS in ns.probe.efforts)
+        answer = ns.probe.efforts[DT_NS].copy()  # the controller's (the probe records the bad ones too)
         pub = ns.client.create_publisher(JointState, TOPICS["efforts"], control_qos(10))
-        bad = JointState(name=["theta_1"], effort=[math.nan])
+        ns.spin_until(lambda: pub.get_subscription_count() >= 1, 10.0)
+        for bad in (JointState(name=["theta_1"], effort=[math.nan]), JointState(name=["nonsense"], effort=[1.0]),
+                    JointState(effort=[0.0, math.inf, 0.0, 0.0, 0.0, 0.0])):
+            bad.header.stamp.nanosec = DT_NS
+            pub.publish(bad)
         ns.spin_for(0.3)
-        pub.publish(bad)
-        pub.publish(JointState(name=["nonsense"], effort=[1.0]))
-        ns.spin_for(0.2)
-        assert ns.sim.k == 0
+        assert ns.sim.k == 1
+        _step(ns, 1)
+        ns.spin_until(lambda: 2 * DT_NS in ns.probe.joints)
+        position, velocity, effort = ns.probe.joints[2 * DT_NS]
+        assert np.all(np.isfinite(position)) and np.all(np.isfinite(velocity))
+        np.testing.assert_array_equal(effort[[1, 4, 7]], answer[:3])
         # controller gains: validated, rejected with the reason, valid ones accepted
         res = ns.set_params(ns.controller, **{"rotary.p": -5.0})[0]
         assert not res.successful and res.reason
@@ -237,7 +248,8 @@ def test_bad_requests_are_rejected_with_reasons_and_nothing_dies(ros_context):
         res = ns.set_params(ns.controller, control_period=0.001)[0]
         assert not res.successful
         assert ns.set_params(ns.controller, **{"rotary.p": 150.0})[0].successful
-        assert ns.controller.controller._pending_cfg is not None or ns.controller.controller.config.rotary.p == 150.0
+        ctl = ns.controller.controller
+        assert (ctl._pending_cfg or ctl.config).rotary.p == 150.0  # pending until the next period
         # the planner: an unreachable goal and a bad path are rejected with reasons
         poses = [0.15, 0.0, 0.436, 0.9, 0.0, 0.5]
         res = ns.set_params(ns.planner, **{"path.poses": poses})[0]
@@ -251,8 +263,16 @@ def test_bad_requests_are_rejected_with_reasons_and_nothing_dies(ros_context):
         # still alive: it answers and still steps
         st = ns.call(GetSimulationState, "/" + SERVICES["get_simulation_state"], GetSimulationState.Request())
         assert st.state == GetSimulationState.Response.STATE_PAUSED
+        k0 = ns.sim.k
         _step(ns, 5)
         assert all(np.all(np.isfinite(v[0])) and np.all(np.isfinite(v[2])) for v in ns.probe.joints.values())
+        # the new gain acts: on the topic, the rotary P terms are 150 times the errors
+        stamps = [(k0 + j) * DT_NS for j in range(5)]
+        ns.spin_until(lambda: all(st in ns.probe.ctl for st in stamps))
+        for st in stamps:
+            cs = ns.probe.ctl[st]
+            np.testing.assert_allclose(np.array(cs.p_term[:3]), 150.0 * np.array(cs.error[:3]), rtol=1e-12, atol=0)
+        assert np.abs(np.array(ns.probe.ctl[stamps[-1]].error[:3])).max() > 0.0
     finally:
         ns.close()
 
