@@ -24,8 +24,9 @@ from pkm_msgs.srv import (ClearDisturbance, GetSimulationState, InjectDisturbanc
 from pkm_planner.planner_node import planner_parameters
 from pkm_planner.setpoints import Planner, load_planner_params
 from pkm_sim import kinematics as kin
+from pkm_sim.errors import UnreachablePoseError
 from pkm_sim.robot import BETA_IDX, POSE_IDX, THETA_IDX, ZETA_IDX
-from pkm_sim.ros_common import SERVICES, TOPICS, control_qos
+from pkm_sim.ros_common import SERVICES, TOPICS, control_qos, stamp_ns
 from pkm_sim.simulator_node import SIMULATOR_PARAMETERS
 
 from ros_helpers import CONFIG, DT, DT_NS, NodeSet, core_run
@@ -278,27 +279,52 @@ def test_bad_requests_are_rejected_with_reasons_and_nothing_dies(ros_context):
 
 
 def test_unreachable_planned_pose_holds_the_last_valid_setpoint(ros_context):
-    """A path whose goal leaves the workspace (configured at start): reported, last valid setpoint held."""
+    """A path whose goal leaves the workspace (configured at start): reported, last valid setpoint held.
+
+    Truths: the kinematics on the planned path (unreachable from the first held stamp on; the
+    last valid setpoint is the IK of the pose planned for it), not the planner's own output."""
     poses = [0.15, 0.0, math.radians(25.0), 0.60, 0.0, math.radians(25.0)]
-    ns = NodeSet(ros_context, sim=[("end_time", 200 * DT)],
-                 planner=[("path.poses", poses), ("path.durations", [0.01]), ("path.holds", [0.0, 0.1]),
-                          ("strategy", "none")])
+    planner_params = [("path.poses", poses), ("path.durations", [0.01]), ("path.holds", [0.0, 0.1]),
+                      ("strategy", "none")]
+    ns = NodeSet(ros_context, sim=[("end_time", 200 * DT)], planner=planner_params)
     try:
         diag = []
         from diagnostic_msgs.msg import DiagnosticArray
 
+        sps: dict[int, ActuatorSetpoints] = {}
         ns.probe.node.create_subscription(DiagnosticArray, TOPICS["diagnostics"], diag.append, control_qos(100))
+        ns.probe.node.create_subscription(ActuatorSetpoints, TOPICS["setpoints"],
+                                          lambda m: sps.__setitem__(stamp_ns(m.header.stamp), m), control_qos(1000))
         ns.spin_until(lambda: ns.sim._finished)
         ns.spin_for(0.2)
-        sp = ns.probe.setpoints
-        last = max(sp)
+        last = max(sps)
         assert last >= 200 * DT_NS
         msgs = [s.message for d in diag for s in d.status]
         assert any("unreachable" in m for m in msgs), msgs
-        # once unreachable, the position stays at the last valid one
-        held = [sp[k] for k in sorted(sp) if k >= 150 * DT_NS]
-        for h in held[1:]:
-            np.testing.assert_array_equal(h, held[0])
+        stamps = sorted(sps)
+        assert stamps[0] == 0 and all(b - a == DT_NS for a, b in zip(stamps, stamps[1:]))
+        status = [sps[k].status for k in stamps]
+        held = status.index(ActuatorSetpoints.STATUS_HOLDING)
+        assert held > 0 and set(status[:held]) == {ActuatorSetpoints.STATUS_OK}
+        assert set(status[held:]) == {ActuatorSetpoints.STATUS_HOLDING}  # once unreachable, for good
+        assert stamps[held] <= 150 * DT_NS
+        pp = load_planner_params(CONFIG / "planner.yaml")
+        pp.update(dict(planner_params))
+        path = Planner.from_params(pp).path
+        robot = ns.sim.robot
+        with pytest.raises(UnreachablePoseError):
+            kin.inverse_kinematics(robot, path.evaluate(stamps[held] * 1e-9)[0], np.zeros(3), (1, 1, 1))
+        valid = sps[stamps[held - 1]]
+        theta, _ = kin.inverse_kinematics(robot, path.evaluate(stamps[held - 1] * 1e-9)[0], np.zeros(3), (1, 1, 1))
+        np.testing.assert_allclose(np.array(valid.position), np.r_[theta, 0.0, 0.0, 0.0], rtol=0, atol=1e-12)
+        # every held setpoint is that last valid position (finite: NaN == NaN would pass
+        # assert_array_equal) at rest
+        for k in stamps[held:]:
+            h = sps[k]
+            assert np.all(np.isfinite(h.position)), k
+            np.testing.assert_array_equal(np.array(h.position), np.array(valid.position))
+            np.testing.assert_array_equal(np.array(h.velocity), 0.0)
+            np.testing.assert_array_equal(np.array(h.acceleration), 0.0)
     finally:
         ns.close()
 
