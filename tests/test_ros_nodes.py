@@ -267,8 +267,9 @@ def test_bad_requests_are_rejected_with_reasons_and_nothing_dies(ros_context):
         k0 = ns.sim.k
         _step(ns, 5)
         assert all(np.all(np.isfinite(v[0])) and np.all(np.isfinite(v[2])) for v in ns.probe.joints.values())
-        # the new gain acts: on the topic, the rotary P terms are 150 times the errors
-        stamps = [(k0 + j) * DT_NS for j in range(5)]
+        # the new gain acts: on the topic, the rotary P terms are 150 times the errors (in the answers
+        # to the states of the five steps; the state at k0 was answered before the change)
+        stamps = [(k0 + j) * DT_NS for j in range(1, 6)]
         ns.spin_until(lambda: all(st in ns.probe.ctl for st in stamps))
         for st in stamps:
             cs = ns.probe.ctl[st]
