@@ -23,9 +23,10 @@ from pkm_msgs.srv import (ClearDisturbance, GetSimulationState, InjectDisturbanc
 from pkm_planner.planner_node import planner_parameters
 from pkm_planner.setpoints import Planner, load_planner_params
 from pkm_sim import kinematics as kin
+from pkm_sim.errors import UnreachablePoseError
 from pkm_sim.params import load_node_parameters
 from pkm_sim.robot import BETA_IDX, POSE_IDX, THETA_IDX, ZETA_IDX
-from pkm_sim.ros_common import SERVICES, TOPICS, control_qos
+from pkm_sim.ros_common import SERVICES, TOPICS, control_qos, stamp_ns
 from pkm_sim.simulator_node import SIMULATOR_PARAMETERS
 
 from ros_helpers import CONFIG, DT, DT_NS, NodeSet, core_run
@@ -67,10 +68,10 @@ def test_node_defaults_are_the_config_files(namespace):
 
 # ----------------------------------------------------------------------------- closed loop
 def test_closed_loop_in_process_follows_the_plan_and_matches_the_core(ros_context):
-    n = 250
+    n = 2000  # 0.4 s: the 0.3 s move and 0.1 s of the hold
     ns = NodeSet(ros_context, sim=[("end_time", n * DT)])
     try:
-        ns.spin_until(lambda: ns.sim._finished and ns.probe.counts["efforts"] >= n + 1)
+        ns.spin_until(lambda: ns.sim._finished and ns.probe.counts["efforts"] >= n + 1, timeout=300.0)
         ns.spin_for(0.2)
         p = ns.probe
         grid = [k * DT_NS for k in range(n + 1)]
@@ -85,12 +86,15 @@ def test_closed_loop_in_process_follows_the_plan_and_matches_the_core(ros_contex
         ref = core_run(n)
         for s in grid:
             np.testing.assert_array_equal(p.joints[s][0], ref[s][:9])
-        # the end effector follows the plan (truth: the planned path, not the loop's output)
+        # the end effector made the move and settles on the planned end pose (truth: the planned
+        # path, not the loop's output). 0.1 s after the move the PID's remaining error is 0.97 mm and
+        # 8.0 mrad (measured); the bounds are 1.5x that, the planned move 0.34 m and 209 mrad.
         planner = Planner.from_params(load_planner_params(CONFIG / "planner.yaml"))
-        X_plan = planner.path.evaluate(n * DT)[0]
+        X_start, X_plan = planner.path.evaluate(0.0)[0], planner.path.evaluate(n * DT)[0]
+        assert abs(X_plan[2] - X_start[2]) > 0.2 and np.linalg.norm(X_plan[:2] - X_start[:2]) > 0.3
         pose = ns.sim.state.pose
-        assert np.linalg.norm(pose[:2] - X_plan[:2]) < 2e-3
-        assert abs(pose[2] - X_plan[2]) < 2e-2
+        assert np.linalg.norm(pose[:2] - X_plan[:2]) < 1.5e-3
+        assert abs(pose[2] - X_plan[2]) < 1.2e-2
         # measured = what the simulator published; error = setpoint - measured
         cs = p.ctl[n * DT_NS]
         np.testing.assert_allclose(np.array(cs.error), np.array(cs.setpoint) - np.array(cs.measured), atol=1e-12)
@@ -211,14 +215,25 @@ def test_bad_requests_are_rejected_with_reasons_and_nothing_dies(ros_context):
         assert not r.success
         r = ns.call(SetSimulationState, "/" + SERVICES["set_simulation_state"], SetSimulationState.Request(state=7))
         assert not r.success
-        # non-finite efforts on the topic are ignored: the simulator neither steps nor publishes NaN
+        # non-finite efforts on the topic are ignored: the simulator neither steps on them nor
+        # publishes NaN. They answer the state it waits on, after the controller's answer: taken,
+        # they would be the efforts of the next step.
+        _step(ns, 1)
+        ns.spin_until(lambda: DT_NS in ns.probe.efforts)
+        answer = ns.probe.efforts[DT_NS].copy()  # the controller's (the probe records the bad ones too)
         pub = ns.client.create_publisher(JointState, TOPICS["efforts"], control_qos(10))
-        bad = JointState(name=["theta_1"], effort=[math.nan])
+        ns.spin_until(lambda: pub.get_subscription_count() >= 1, 10.0)
+        for bad in (JointState(name=["theta_1"], effort=[math.nan]), JointState(name=["nonsense"], effort=[1.0]),
+                    JointState(effort=[0.0, math.inf, 0.0, 0.0, 0.0, 0.0])):
+            bad.header.stamp.nanosec = DT_NS
+            pub.publish(bad)
         ns.spin_for(0.3)
-        pub.publish(bad)
-        pub.publish(JointState(name=["nonsense"], effort=[1.0]))
-        ns.spin_for(0.2)
-        assert ns.sim.k == 0
+        assert ns.sim.k == 1
+        _step(ns, 1)
+        ns.spin_until(lambda: 2 * DT_NS in ns.probe.joints)
+        position, velocity, effort = ns.probe.joints[2 * DT_NS]
+        assert np.all(np.isfinite(position)) and np.all(np.isfinite(velocity))
+        np.testing.assert_array_equal(effort[[1, 4, 7]], answer[:3])
         # controller gains: validated, rejected with the reason, valid ones accepted
         res = ns.set_params(ns.controller, **{"rotary.p": -5.0})[0]
         assert not res.successful and res.reason
@@ -229,7 +244,8 @@ def test_bad_requests_are_rejected_with_reasons_and_nothing_dies(ros_context):
         res = ns.set_params(ns.controller, control_period=0.001)[0]
         assert not res.successful
         assert ns.set_params(ns.controller, **{"rotary.p": 150.0})[0].successful
-        assert ns.controller.controller._pending_cfg is not None or ns.controller.controller.config.rotary.p == 150.0
+        ctl = ns.controller.controller
+        assert (ctl._pending_cfg or ctl.config).rotary.p == 150.0  # pending until the next period
         # the planner: an unreachable goal and a bad path are rejected with reasons
         poses = [0.15, 0.0, 0.436, 0.9, 0.0, 0.5]
         res = ns.set_params(ns.planner, **{"path.poses": poses})[0]
@@ -243,34 +259,68 @@ def test_bad_requests_are_rejected_with_reasons_and_nothing_dies(ros_context):
         # still alive: it answers and still steps
         st = ns.call(GetSimulationState, "/" + SERVICES["get_simulation_state"], GetSimulationState.Request())
         assert st.state == GetSimulationState.Response.STATE_PAUSED
+        k0 = ns.sim.k
         _step(ns, 5)
         assert all(np.all(np.isfinite(v[0])) and np.all(np.isfinite(v[2])) for v in ns.probe.joints.values())
+        # the new gain acts: on the topic, the rotary P terms are 150 times the errors (in the answers
+        # to the states of the five steps; the state at k0 was answered before the change)
+        stamps = [(k0 + j) * DT_NS for j in range(1, 6)]
+        ns.spin_until(lambda: all(st in ns.probe.ctl for st in stamps))
+        for st in stamps:
+            cs = ns.probe.ctl[st]
+            np.testing.assert_allclose(np.array(cs.p_term[:3]), 150.0 * np.array(cs.error[:3]), rtol=1e-12, atol=0)
+        assert np.abs(np.array(ns.probe.ctl[stamps[-1]].error[:3])).max() > 0.0
     finally:
         ns.close()
 
 
 def test_unreachable_planned_pose_holds_the_last_valid_setpoint(ros_context):
-    """A path whose goal leaves the workspace (configured at start): reported, last valid setpoint held."""
+    """A path whose goal leaves the workspace (configured at start): reported, last valid setpoint held.
+
+    Truths: the kinematics on the planned path (unreachable from the first held stamp on; the
+    last valid setpoint is the IK of the pose planned for it), not the planner's own output."""
     poses = [0.15, 0.0, math.radians(25.0), 0.60, 0.0, math.radians(25.0)]
-    ns = NodeSet(ros_context, sim=[("end_time", 200 * DT)],
-                 planner=[("path.poses", poses), ("path.durations", [0.01]), ("path.holds", [0.0, 0.1]),
-                          ("strategy", "none")])
+    planner_params = [("path.poses", poses), ("path.durations", [0.01]), ("path.holds", [0.0, 0.1]),
+                      ("strategy", "none")]
+    ns = NodeSet(ros_context, sim=[("end_time", 200 * DT)], planner=planner_params)
     try:
         diag = []
         from diagnostic_msgs.msg import DiagnosticArray
 
+        sps: dict[int, ActuatorSetpoints] = {}
         ns.probe.node.create_subscription(DiagnosticArray, TOPICS["diagnostics"], diag.append, control_qos(100))
+        ns.probe.node.create_subscription(ActuatorSetpoints, TOPICS["setpoints"],
+                                          lambda m: sps.__setitem__(stamp_ns(m.header.stamp), m), control_qos(1000))
         ns.spin_until(lambda: ns.sim._finished)
         ns.spin_for(0.2)
-        sp = ns.probe.setpoints
-        last = max(sp)
+        last = max(sps)
         assert last >= 200 * DT_NS
         msgs = [s.message for d in diag for s in d.status]
         assert any("unreachable" in m for m in msgs), msgs
-        # once unreachable, the position stays at the last valid one
-        held = [sp[k] for k in sorted(sp) if k >= 150 * DT_NS]
-        for h in held[1:]:
-            np.testing.assert_array_equal(h, held[0])
+        stamps = sorted(sps)
+        assert stamps[0] == 0 and all(b - a == DT_NS for a, b in zip(stamps, stamps[1:]))
+        status = [sps[k].status for k in stamps]
+        held = status.index(ActuatorSetpoints.STATUS_HOLDING)
+        assert held > 0 and set(status[:held]) == {ActuatorSetpoints.STATUS_OK}
+        assert set(status[held:]) == {ActuatorSetpoints.STATUS_HOLDING}  # once unreachable, for good
+        assert stamps[held] <= 150 * DT_NS
+        pp = load_planner_params(CONFIG / "planner.yaml")
+        pp.update(dict(planner_params))
+        path = Planner.from_params(pp).path
+        robot = ns.sim.robot
+        with pytest.raises(UnreachablePoseError):
+            kin.inverse_kinematics(robot, path.evaluate(stamps[held] * 1e-9)[0], np.zeros(3), (1, 1, 1))
+        valid = sps[stamps[held - 1]]
+        theta, _ = kin.inverse_kinematics(robot, path.evaluate(stamps[held - 1] * 1e-9)[0], np.zeros(3), (1, 1, 1))
+        np.testing.assert_allclose(np.array(valid.position), np.r_[theta, 0.0, 0.0, 0.0], rtol=0, atol=1e-12)
+        # every held setpoint is that last valid position (finite: NaN == NaN would pass
+        # assert_array_equal) at rest
+        for k in stamps[held:]:
+            h = sps[k]
+            assert np.all(np.isfinite(h.position)), k
+            np.testing.assert_array_equal(np.array(h.position), np.array(valid.position))
+            np.testing.assert_array_equal(np.array(h.velocity), 0.0)
+            np.testing.assert_array_equal(np.array(h.acceleration), 0.0)
     finally:
         ns.close()
 
