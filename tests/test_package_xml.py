@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parents[1]
 #: The installed Python packages (setup.py) and the launch file: their imports are exec_depends.
 INSTALLED = ("pkm_sim", "pkm_planner", "pkm_control")
 #: Modules of the project itself (the installed packages and the tests' helpers).
-OWN = set(INSTALLED) | {"conftest", "ros_helpers"}
+OWN = set(INSTALLED) | {p.stem for p in (ROOT / "tests").glob("*.py")}  # the project and the suite's own helpers
 
 #: top-level module -> rosdep key. Keys as in rosdistro's rosdep/python.yaml; "-pip" keys (and
 #: mcap-ros2-support) are installed by rosdep with pip. A ROS package's module is its name.
@@ -102,7 +102,8 @@ def test_the_scan_sees_function_level_imports_and_type_names():
     assert "diagnostic_msgs" in imports_of(ROOT / "pkm_control" / "controller_node.py")  # inside a method
     assert "rosbags" in imports_of(ROOT / "pkm_sim" / "tools" / "bag.py")  # inside functions
     assert {"rosgraph_msgs", "diagnostic_msgs", "pkm_msgs"} <= imports_of(ROOT / "pkm_sim" / "ros_common.py")
-    assert {"launch", "launch_ros", "ament_index_python"} <= imports_of(ROOT / "launch" / "pkm.launch.py")
+    assert {"launch", "launch_ros"} <= imports_of(ROOT / "launch" / "pkm.launch.py")
+    assert "ament_index_python" in imports_of(ROOT / "pkm_sim" / "robot.py")  # inside a function
 
 
 def test_every_imported_module_has_a_rosdep_key_in_the_table():
