@@ -1,4 +1,4 @@
-"""ament_python package redundant_pkm: the pkm_sim, pkm_planner and pkm_control modules."""
+"""ament_python package redundant_pkm: the pkm_sim, pkm_planner, pkm_control and pkm_tools modules."""
 from glob import glob
 
 from setuptools import find_packages, setup
@@ -17,13 +17,14 @@ setup(
     description="Simulation and control of planar kinematically redundant parallel manipulators (ROS 2).",
     license="Apache-2.0",
     packages=find_packages(include=["pkm_sim", "pkm_sim.*", "pkm_planner", "pkm_planner.*",
-                                    "pkm_control", "pkm_control.*"]),
+                                    "pkm_control", "pkm_control.*", "pkm_tools", "pkm_tools.*"]),
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
         (f"share/{PACKAGE}/config/robots", glob("config/robots/*.yaml")),
         (f"share/{PACKAGE}/config/scenarios", glob("config/scenarios/*.yaml")),
+        (f"share/{PACKAGE}/config/studies", glob("config/studies/*.yaml")),
         (f"share/{PACKAGE}/launch", glob("launch/*.py")),
     ],
     install_requires=["setuptools"],

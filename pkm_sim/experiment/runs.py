@@ -11,10 +11,12 @@ same order (the nodes must not change the physics):
 """
 from __future__ import annotations
 
+import copy
+import functools
 import sys
 import time
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
@@ -41,20 +43,34 @@ def planner_config_path() -> Path:
     return robots_dir().parent / "planner.yaml"
 
 
-def planner_parameters(spec: RunSpec) -> dict[str, Any]:
+@functools.lru_cache(maxsize=None)
+def _default_planner_params(path: str) -> dict[str, Any]:
+    return load_planner_params(path)
+
+
+@functools.lru_cache(maxsize=None)
+def default_controller_config(path: str | None = None):
+    """``config/controller.yaml`` (the controller node's defaults: Table 3 gains), parsed once per process."""
+    cfg, _ = load_controller_config(path or robots_dir().parent / "controller.yaml")
+    return cfg
+
+
+def planner_parameters(spec: RunSpec, overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """The planner parameters of the run: ``config/planner.yaml`` (the node's defaults) with the
-    run's robot, strategy and fixed zeta (locked chains ignore their entry)."""
-    params = load_planner_params(planner_config_path())
+    run's robot, strategy and fixed zeta (locked chains ignore their entry), then ``overrides``
+    (flat keys such as ``path.poses``, as :meth:`Planner.from_params` takes them)."""
+    params = copy.deepcopy(_default_planner_params(str(planner_config_path())))
     params["robot"] = spec.configuration
     params["strategy"] = spec.planner
     params["fixed.zeta"] = [float(z) for z in spec.fixed_zeta]
+    params.update(overrides or {})
     return params
 
 
-def make_planner(spec: RunSpec, robot: RobotDescription) -> Planner:
+def make_planner(spec: RunSpec, robot: RobotDescription, overrides: Mapping[str, Any] | None = None) -> Planner:
     """The planner core of the run (what the planner node wraps), reset at the path's start."""
     ensure_strategies()
-    return Planner.from_params(planner_parameters(spec), robot=robot)
+    return Planner.from_params(planner_parameters(spec, overrides), robot=robot)
 
 
 def ensure_strategies() -> list[str]:
@@ -69,11 +85,11 @@ def ensure_strategies() -> list[str]:
     return redundancy.strategy_names()
 
 
-def make_controller(spec: RunSpec, robot: RobotDescription) -> Controller:
-    """The controller core with ``config/controller.yaml`` (the node's defaults: Table 3 gains) and
-    the run's period and feed-forward."""
-    cfg, _ = load_controller_config(robots_dir().parent / "controller.yaml")
-    cfg = cfg.with_params({"feedforward": bool(spec.feedforward), "control_period": float(spec.control_period)})
+def make_controller(spec: RunSpec, robot: RobotDescription, overrides: Mapping[str, Any] | None = None) -> Controller:
+    """The controller core with ``config/controller.yaml`` (the node's defaults: Table 3 gains), the
+    run's period and feed-forward, then ``overrides`` (flat keys such as ``rotary.p``)."""
+    cfg = default_controller_config().with_params(
+        {"feedforward": bool(spec.feedforward), "control_period": float(spec.control_period), **(overrides or {})})
     return Controller(robot, cfg)
 
 
@@ -132,19 +148,26 @@ class _Buffers:
         )
 
 
-def run_core(spec: RunSpec, *, progress: Progress | None = _stderr) -> RunRecord:
+def run_core(spec: RunSpec, *, progress: Progress | None = _stderr, robot: RobotDescription | None = None,
+             sim_robot: RobotDescription | None = None, planner_params: Mapping[str, Any] | None = None,
+             controller_params: Mapping[str, Any] | None = None) -> RunRecord:
     """Run ``spec`` on the ROS-free cores (simulator, planner, controller) in lockstep order.
 
     Times as the nodes have them: the step is ``dt_ns`` integer nanoseconds (the simulator
     node's ``control_period``), state k is stamped ``k dt_ns`` and the planner is asked for
     ``t = k dt_ns 1e-9`` s; the wrench is the one scheduled at that stamp.
+
+    For design studies (``pkm sweep``): ``robot`` is the model of planner and controller (default
+    the bundled description of ``spec.configuration``), ``sim_robot`` the simulated robot (default
+    the same: a perturbed copy models a model error); ``planner_params`` / ``controller_params``
+    override the nodes' default parameters (e.g. ``path.poses``, ``rotary.p``).
     """
     t_wall = time.perf_counter()
-    robot = load_robot(spec.configuration)
-    planner = make_planner(spec, robot)
+    robot = load_robot(spec.configuration) if robot is None else robot
+    planner = make_planner(spec, robot, planner_params)
     path = planner.path
-    controller = make_controller(spec, robot)
-    sim = make_simulator(spec, robot)
+    controller = make_controller(spec, robot, controller_params)
+    sim = make_simulator(spec, robot if sim_robot is None else sim_robot)
     dt_ns = period_ns("control_period", spec.control_period)
     n = spec.n_steps
     buf = _Buffers(n)

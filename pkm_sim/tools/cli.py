@@ -8,6 +8,8 @@ installed from PyPI (ros2 launch / topic / param / service / bag).
     pkm param get NODE NAME | set NODE NAME VALUE | list NODE
     pkm bag record BAG_DIR [--topics ...] [--until SIM_SECONDS] | info BAG_DIR
     pkm experiment ...            (python -m pkm_sim.experiment)
+    pkm sweep STUDY.yaml --out DIR [--workers N] [--scheduler ADDRESS] [--resume] [--limit N]
+    pkm sweep report DIR          (design studies on Dask: pkm_tools.sweep)
 
 Every command talks to the node set over DDS (ROS_DOMAIN_ID and
 ROS_AUTOMATIC_DISCOVERY_RANGE as usual; ``--domain-id`` overrides the first).
@@ -435,7 +437,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("bag")
 
     sub.add_parser("experiment", help="the paper's experiment (python -m pkm_sim.experiment ...)", add_help=False)
-    _add_namespace_option(p, skip={"experiment", "info"})
+    sub.add_parser("sweep", help="design studies on Dask (pkm sweep STUDY.yaml --out DIR | report DIR)", add_help=False)
+    _add_namespace_option(p, skip={"experiment", "sweep", "info"})
     return p
 
 
@@ -458,6 +461,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         i += 2
     if len(argv) > i and argv[i] == "experiment":  # its own options, passed through untouched
         return cmd_experiment(argparse.Namespace(), argv[i + 1:])
+    if len(argv) > i and argv[i] == "sweep":  # its own options (pkm_tools.sweep.cli)
+        from pkm_tools.sweep.cli import main as sweep_main
+
+        return sweep_main(argv[i + 1:])
     a = build_parser().parse_args(argv)
     try:
         return {"launch": cmd_launch, "topic": cmd_topic, "disturb": cmd_disturb, "sim": cmd_sim,

@@ -1,0 +1,199 @@
+"""Running a study: tasks (chunks of runs), serially in this process or on dask.distributed.
+
+The runs are cut into tasks of ``chunk`` consecutive run indices; each task is one Dask task
+(:func:`pkm_tools.sweep.runner.run_chunk`), its rows come back to this process, which writes them
+as one Parquet part (atomically) and records the task in the manifest.  A worker that dies
+loses its task in flight, which the scheduler runs again elsewhere; the rows of a task are
+written once, when its result arrives.  ``--resume`` runs the tasks the manifest does not list.
+"""
+from __future__ import annotations
+
+import logging
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Sequence, TextIO
+
+from pkm_sim.errors import ConfigError
+
+from .runner import run_chunk
+from .store import Store
+from .study import Study, load_study
+
+__all__ = ["SweepOptions", "run_sweep", "default_chunk", "Progress"]
+
+
+@dataclass
+class SweepOptions:
+    out: Path
+    workers: int | None = None  # LocalCluster worker processes (default: one per core)
+    scheduler: str | None = None  # address of an existing Dask scheduler
+    serial: bool = False  # in this process, no Dask
+    resume: bool = False
+    limit: int | None = None
+    chunk: int | None = None  # runs per task (default: default_chunk)
+
+
+def default_chunk(n_runs: int, workers: int) -> int:
+    """Runs per task: at least 4 tasks per worker (balance, little lost to a killed worker), at
+    most 8 runs per task.  A run costs about a second or more, the scheduler a few ms per task
+    (docs/scaling.md), so even one run per task keeps the overhead well under a percent."""
+    return max(1, min(8, math.ceil(n_runs / (4 * max(1, workers)))))
+
+
+class Progress:
+    """A progress line on ``stream``: runs done of the total, rate, ETA (a ``\\r`` bar on a terminal)."""
+
+    def __init__(self, total: int, done: int = 0, stream: TextIO | None = None, every: float = 2.0) -> None:
+        self.total, self.done0, self.done = total, done, done
+        self.stream = stream or sys.stderr
+        self.t0 = time.perf_counter()
+        self.every = every
+        self._last = -math.inf
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+
+    def line(self) -> str:
+        el = time.perf_counter() - self.t0
+        n = self.done - self.done0
+        rate = n / el if el > 0 and n else 0.0
+        eta = (self.total - self.done) / rate if rate > 0 else math.inf
+        width = 24
+        fill = int(width * self.done / max(self.total, 1))
+        bar = "#" * fill + "." * (width - fill)
+        eta_s = "?" if not math.isfinite(eta) else _hms(eta)
+        return (f"[{bar}] {self.done}/{self.total} runs ({100.0 * self.done / max(self.total, 1):.0f} %), "
+                f"{rate:.2f} runs/s, elapsed {_hms(el)}, ETA {eta_s}")
+
+    def update(self, n: int, force: bool = False) -> None:
+        self.done += n
+        now = time.perf_counter()
+        if self.tty:
+            self.stream.write("\r" + self.line())
+            self.stream.flush()
+        elif force or now - self._last >= self.every or self.done >= self.total:
+            self.stream.write(self.line() + "\n")
+            self.stream.flush()
+            self._last = now
+
+    def close(self) -> None:
+        if self.tty:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def _hms(s: float) -> str:
+    s = int(round(s))
+    return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}" if s >= 3600 else f"{s // 60}:{s % 60:02d}"
+
+
+def _log(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def _plan(study: Study, store: Store, opt: SweepOptions, study_file: Path, n_workers: int) -> dict[str, Any]:
+    """Create or check the manifest; returns it."""
+    n = study.n_runs if opt.limit is None else min(study.n_runs, opt.limit)
+    if store.exists():
+        if not opt.resume:
+            raise ConfigError(f"--out {store.out}: already holds a study (manifest.json); "
+                              "valid: --resume to finish it, or another folder")
+        m = store.manifest()
+        from .store import sha256
+
+        if m["study_sha256"] != sha256(study_file):
+            raise ConfigError(f"--resume {store.out}: the study file {study_file} differs from the one the folder "
+                              f"was started with ({store.out / 'study.yaml'}); valid: the same study file")
+        if m["n_runs"] != n:
+            raise ConfigError(f"--limit {opt.limit}: the folder's study has {m['n_runs']} runs; valid: the same "
+                              "--limit as the first session")
+        return m
+    if opt.resume:
+        _log(f"--resume: {store.out} holds no study yet; starting it")
+    chunk = opt.chunk or default_chunk(n, n_workers)
+    if chunk < 1:
+        raise ConfigError(f"--chunk {chunk}: valid: an integer >= 1 (runs per task)")
+    return store.create(study_file, {"study": study.name, "study_file": str(study_file), "n_runs": n,
+                                     "n_runs_study": study.n_runs, "chunk": chunk, "n_tasks": math.ceil(n / chunk)})
+
+
+def run_sweep(study_file: str | Path, opt: SweepOptions, *, on_task: Callable[[int], None] | None = None) -> int:
+    """Run (or finish) a study into ``opt.out``; returns the exit status (0 done, 130 interrupted)."""
+    study_file = Path(study_file)
+    study = load_study(study_file)  # every check before any run
+    store = Store(opt.out)
+    n_workers = 1 if opt.serial else (opt.workers or os.cpu_count() or 1)
+    m = _plan(study, store, opt, study_file, n_workers)
+    chunk, n = int(m["chunk"]), int(m["n_runs"])
+    done = store.finished(m)
+    todo = [t for t in range(int(m["n_tasks"])) if t not in done]
+    session = len(m["sessions"]) + 1
+    mode = "serial (this process)" if opt.serial else (f"Dask scheduler {opt.scheduler}" if opt.scheduler else
+                                                       f"Dask LocalCluster, {n_workers} worker processes")
+    m["sessions"].append({"session": session, "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "mode": mode})
+    store.write_manifest(m)
+    _log(f"sweep {study.name}: {n} runs ({study.n_runs} in the study) in {m['n_tasks']} tasks of {chunk}; "
+         f"{len(done)} tasks already done; {mode}; output {store.out}/")
+    runs_of = {t: list(range(t * chunk, min(n, (t + 1) * chunk))) for t in todo}
+    progress = Progress(n, done=n - sum(len(r) for r in runs_of.values()))
+
+    def finish(t: int, rows: list[dict[str, Any]]) -> None:
+        path = store.write_part(t, rows)
+        m["tasks"][str(t)] = {"runs": [runs_of[t][0], runs_of[t][-1] + 1], "file": path.relative_to(store.out).as_posix(),
+                              "session": session, "rows": len(rows),
+                              "wall_time_s": float(sum(r["wall_time_s"] for r in rows))}
+        store.write_manifest(m)
+        progress.update(len(rows))
+        if on_task:
+            on_task(t)
+
+    try:
+        if opt.serial:
+            for t in todo:
+                finish(t, run_chunk(study, runs_of[t]))
+        else:
+            _run_dask(study, runs_of, opt, n_workers, finish)
+    except KeyboardInterrupt:
+        progress.close()
+        _log(f"sweep interrupted: {len(store.finished(m))} of {m['n_tasks']} tasks finished and kept; "
+             f"finish with: pkm sweep {study_file} --out {store.out} --resume")
+        return 130
+    progress.close()
+    m["sessions"][-1]["finished"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+    store.write_manifest(m)
+    _log(f"sweep {study.name}: done, {n} runs in {store.out}/runs/ (pkm sweep report {store.out})")
+    return 0
+
+
+def _run_dask(study: Study, runs_of: dict[int, list[int]], opt: SweepOptions, n_workers: int,
+              finish: Callable[[int, list], None]) -> None:
+    from distributed import Client, LocalCluster, as_completed
+
+    cluster = None
+    if opt.scheduler:
+        client = Client(opt.scheduler)
+    else:
+        cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                               dashboard_address=":0", silence_logs=logging.ERROR)
+        client = Client(cluster)
+    try:
+        services = client.scheduler_info().get("services", {})
+        if "dashboard" in services:
+            _log(f"Dask dashboard: {client.dashboard_link}")
+        else:
+            _log("Dask dashboard: not available (it needs the bokeh package on the scheduler)")
+        st = client.scatter(study, broadcast=True)
+        futures = {client.submit(run_chunk, st, runs, key=f"sweep-{study.name}-task-{t}", pure=False): t
+                   for t, runs in runs_of.items()}
+        try:
+            for fut in as_completed(futures):
+                finish(futures[fut], fut.result())
+        except BaseException:
+            client.cancel(list(futures))
+            raise
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()

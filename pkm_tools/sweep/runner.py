@@ -1,0 +1,106 @@
+"""One run and one task (a chunk of runs) of a study, on the experiment's ROS-free core.
+
+A run is :func:`pkm_sim.experiment.runs.run_core` (the lockstep loop of the paper runs: planner
+core, controller core, and the simulator on the compiled stepper of :mod:`pkm_sim.fast`) with the
+run's path, gains and simulated model, and its row is the experiment's per-run metrics
+(:func:`pkm_sim.experiment.summary.run_summary`) next to the run's parameters.
+
+Why not :func:`pkm_sim.fast.run_batch`: it returns only the final state, the pose error maxima
+and optionally the pose every k periods, while the study's metrics need the full state (type-II
+margin and crossing of the actual motion, type-I indicator), the efforts and the saturation of
+every period; and it does not run the planners (the gradient flow integrates in Python).
+"""
+from __future__ import annotations
+
+import functools
+import math
+import time
+from typing import Any, Sequence
+
+from pkm_sim.errors import ConfigError
+
+from .study import RunParams, Study, perturbed_robot
+
+__all__ = ["METRIC_COLUMNS", "run_one", "run_chunk", "controller_overrides"]
+
+#: Per-run metrics kept from :func:`pkm_sim.experiment.summary.run_summary` (units in the names).
+METRIC_COLUMNS: tuple[str, ...] = (
+    "completed", "peak_position_error_m", "peak_orientation_error_rad", "final_position_error_m",
+    "final_orientation_error_rad", "peak_torque_Nm", "peak_force_N", "peak_id_torque_Nm", "peak_id_force_N",
+    "min_type2_margin", "t_min_type2_margin_s", "final_type2_margin", "t_type2_crossing_s", "min_type2_margin_plan",
+    "t_type2_crossing_plan_s", "final_actuator_error_rad", "final_actuator_error_m", "assembly_mode_changed",
+    "min_type1_indicator", "peak_carriage_speed_m_s", "peak_carriage_acceleration_m_s2", "zeta_min_m", "zeta_max_m",
+    "saturated_steps", "max_constraint_residual_m", "duration_s", "control_period_s", "final_time_s", "n_steps",
+    "error", "wall_time_s",
+)
+#: Derived columns: did the plan / the actual state cross a type-II singularity (det(A) changed sign)?
+DERIVED_COLUMNS: tuple[str, ...] = ("crossed_plan", "crossed_actual")
+
+
+@functools.lru_cache(maxsize=None)
+def _nominal(configuration: str):
+    from pkm_sim.robot import load_robot
+
+    return load_robot(configuration)
+
+
+def controller_overrides(study: Study, pid_scale: float) -> dict[str, Any]:
+    """Controller parameters of a run: the study's ``pid.params`` then every P, I, D times ``pid_scale``."""
+    from pkm_sim.experiment.runs import default_controller_config
+
+    cfg = default_controller_config().with_params(study.pid_params)
+    out = dict(study.pid_params)
+    if pid_scale != 1.0:
+        for kind in ("rotary", "linear"):
+            g = getattr(cfg, kind)
+            for k in ("p", "i", "d"):
+                out[f"{kind}.{k}"] = getattr(g, k) * pid_scale
+    return out
+
+
+def _planner_overrides(study: Study, p: RunParams) -> dict[str, Any]:
+    out = dict(study.planner_params)
+    if p.move_start is not None:
+        out.update({"path.poses": [*p.move_start, *p.move_end], "path.durations": [p.move_time],
+                    "path.holds": [0.0, p.hold], "path.start_time": 0.0})
+    return out
+
+
+def run_one(study: Study, p: RunParams) -> dict[str, Any]:
+    """The table row of one run: its parameters and its metrics (SI, rad; None where undefined)."""
+    from pkm_sim.experiment.runs import run_core
+    from pkm_sim.experiment.summary import run_summary
+
+    t0 = time.perf_counter()
+    spec = study.spec(p)
+    robot = _nominal(p.configuration)
+    row = p.columns()
+    try:
+        rec = run_core(spec, progress=None, robot=robot, sim_robot=perturbed_robot(robot, p),
+                       planner_params=_planner_overrides(study, p), controller_params=controller_overrides(study, p.pid_scale))
+        entry = run_summary(spec, robot, rec)
+        for k in METRIC_COLUMNS:
+            row[k] = entry.get(k)
+    except (ConfigError, ValueError, ArithmeticError, RuntimeError) as exc:  # a planner that cannot start, say
+        row.update({k: None for k in METRIC_COLUMNS})
+        row["completed"] = False
+        row["error"] = f"{type(exc).__name__}: {exc}"
+    row["crossed_plan"] = row.get("t_type2_crossing_plan_s") is not None
+    row["crossed_actual"] = row.get("t_type2_crossing_s") is not None
+    row["error"] = row.get("error") or ""
+    row["wall_time_s"] = time.perf_counter() - t0
+    for k, v in row.items():  # no NaN in the table: None (null) where undefined
+        if isinstance(v, float) and not math.isfinite(v):
+            row[k] = None
+    return row
+
+
+def run_chunk(study: Study, runs: Sequence[int]) -> list[dict[str, Any]]:
+    """The rows of the runs ``runs`` (a task); the draws of a sample are made once per task."""
+    rows, draws = [], {}
+    for r in runs:
+        sample = int(r) // len(study.combinations)
+        if sample not in draws:
+            draws = {sample: study.draws(sample)}
+        rows.append(run_one(study, study.run(int(r), draws[sample])))
+    return rows
