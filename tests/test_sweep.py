@@ -1,0 +1,264 @@
+"""pkm sweep (issue 12): study files, and the sweep on a real Dask cluster of worker processes.
+
+The runs are the experiment's ROS-free core on short random moves (a few hundred control
+periods each), so that a whole study costs seconds; the Dask tests use a LocalCluster of two
+worker processes (Nanny-managed, so a killed worker is replaced, as on a real cluster).
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pkm_sim.errors import ConfigError
+from pkm_tools.sweep.execute import SweepOptions, run_sweep
+from pkm_tools.sweep.store import Store, read_table
+from pkm_tools.sweep.study import load_study, perturbed_robot
+
+ROOT = Path(__file__).resolve().parents[1]
+
+STUDY = textwrap.dedent("""\
+    name: tiny
+    seed: 11
+    samples: 3
+    configurations: [3rrr, 3prrr]
+    planners: [fixed, gradient]
+    disturbance: {mz: 0.2}
+    move: {type: random, x: [-0.15, 0.15], y: [-0.15, 0.15], alpha: [0.3, 0.7], time: [0.06, 0.09], hold: 0.02,
+           min_distance: 0.03}
+    model: {scale: {m1: {uniform: [0.9, 1.1]}, l3: {uniform: [0.95, 1.05]}}}
+    """)
+N_RUNS = 9  # 3 samples x (3rrr/none, 3prrr/fixed, 3prrr/gradient)
+
+
+def _env() -> dict[str, str]:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    return env
+
+
+def _physics(table):
+    """The table without the wall time (the one column that is not a result)."""
+    return table.drop_columns(["wall_time_s"])
+
+
+@pytest.fixture(scope="module")
+def study_file(tmp_path_factory) -> Path:
+    p = tmp_path_factory.mktemp("study") / "tiny.yaml"
+    p.write_text(STUDY)
+    return p
+
+
+@pytest.fixture(scope="module")
+def reference(study_file, tmp_path_factory):
+    """The study run serially in this process, one run per task."""
+    out = tmp_path_factory.mktemp("serial") / "out"
+    assert run_sweep(study_file, SweepOptions(out=out, serial=True, chunk=1)) == 0
+    return read_table(out)
+
+
+def _wait_manifest(out: Path, n_tasks: int, proc: subprocess.Popen, timeout: float = 300.0) -> dict:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        if proc.poll() is not None:
+            raise AssertionError(f"sweep ended early (rc {proc.returncode}): {proc.stderr.read()}")
+        try:
+            m = json.loads((out / "manifest.json").read_text())
+            if len(m["tasks"]) >= n_tasks:
+                return m
+        except (OSError, ValueError):
+            pass
+        time.sleep(0.05)
+    raise AssertionError(f"no {n_tasks} finished tasks in {timeout} s")
+
+
+# ----------------------------------------------------------------------------- the runs
+def test_reference_table_has_every_run_once_with_parameters_and_metrics(reference):
+    runs = reference.column("run").to_pylist()
+    assert runs == list(range(N_RUNS))
+    cols = set(reference.column_names)
+    for c in ("configuration", "planner", "completed", "crossed_plan", "crossed_actual", "min_type2_margin",
+              "peak_orientation_error_rad", "final_position_error_m", "peak_torque_Nm", "peak_force_N",
+              "peak_carriage_acceleration_m_s2", "saturated_steps", "wall_time_s", "x0_m", "model_scale_m1"):
+        assert c in cols
+    rows = reference.to_pylist()
+    # a sample is one draw: the same move and model for all its runs (paired), another for the next
+    for s in range(3):
+        same = [r for r in rows if r["sample"] == s]
+        assert len({(r["x0_m"], r["y1_m"], r["model_scale_m1"]) for r in same}) == 1
+    assert len({r["x0_m"] for r in rows}) == 3
+    assert [(r["configuration"], r["planner"]) for r in rows[:3]] == [("3rrr", "none"), ("3prrr", "fixed"),
+                                                                       ("3prrr", "gradient")]
+    assert all(r["completed"] for r in rows)
+
+
+def test_random_moves_are_reachable_in_the_working_mode(study_file):
+    """Checked with the scalar IK (eq. 4-5), which raises for an unreachable pose."""
+    from pkm_sim import kinematics as kin
+    from pkm_sim.robot import load_robot
+
+    st = load_study(study_file)
+    for s in range(st.samples):
+        p = st.run(s * 3)
+        for cfg, zeta in (("3rrr", np.zeros(3)), ("3prrr", np.zeros(3)), ("3prrr", np.array(st.fixed_zeta))):
+            robot = load_robot(cfg)
+            for lam in np.linspace(0.0, 1.0, 7):
+                pose = np.array(p.move_start) + lam * (np.array(p.move_end) - np.array(p.move_start))
+                th, be = kin.inverse_kinematics(robot, pose, zeta, robot.default_branches)
+                assert np.min(np.abs(np.sin(be - th))) >= 0.2
+        assert 0.06 <= p.move_time <= 0.09 and np.hypot(*(np.subtract(p.move_end, p.move_start)[:2])) >= 0.03
+        assert p.duration == pytest.approx(p.move_time + 0.02)
+
+
+def test_runs_derive_from_seed_and_index_only(study_file, tmp_path):
+    a, b = load_study(study_file), load_study(study_file)
+    assert [a.run(i) for i in (8, 0, 4)] == [b.run(i) for i in (8, 0, 4)]
+    other = tmp_path / "other.yaml"
+    other.write_text(STUDY.replace("seed: 11", "seed: 12"))
+    assert load_study(other).run(0).move_start != a.run(0).move_start
+
+
+def test_model_perturbation_changes_the_simulated_robot_only(study_file):
+    """Planner and controller keep the nominal model: the plan is the nominal one bit for bit,
+    the motion differs."""
+    from pkm_sim.experiment.runs import run_core
+    from pkm_sim.experiment.spec import RunSpec
+    from pkm_sim.robot import load_robot
+
+    st = load_study(study_file)
+    p = st.run(1)
+    nominal = load_robot("3prrr")
+    sim = perturbed_robot(nominal, p)
+    assert sim.m1 == pytest.approx(nominal.m1 * p.model_scale["m1"]) and sim.m1 != nominal.m1
+    assert sim.l3 == pytest.approx(nominal.l3 * p.model_scale["l3"]) and nominal.m1 == load_robot("3prrr").m1
+    spec = RunSpec("3prrr", "fixed", False, duration=0.02)
+    r0 = run_core(spec, progress=None, robot=nominal)
+    r1 = run_core(spec, progress=None, robot=nominal, sim_robot=sim)
+    assert np.array_equal(r0.plan_q, r1.plan_q)
+    assert not np.array_equal(r0.q, r1.q)
+
+
+# ----------------------------------------------------------------------------- Dask
+def test_two_worker_cluster_other_chunking_is_bit_identical_to_serial(study_file, reference, tmp_path):
+    out = tmp_path / "dask"
+    assert run_sweep(study_file, SweepOptions(out=out, workers=2, chunk=4)) == 0
+    m = Store(out).manifest()
+    assert m["chunk"] == 4 and m["n_tasks"] == 3
+    assert _physics(read_table(out)).equals(_physics(reference))
+
+
+def test_limit_runs_the_first_n_runs(study_file, reference, tmp_path):
+    out = tmp_path / "limit"
+    assert run_sweep(study_file, SweepOptions(out=out, serial=True, limit=4, chunk=3)) == 0
+    assert _physics(read_table(out)).equals(_physics(reference.slice(0, 4)))
+
+
+def test_worker_killed_mid_study_every_run_once_and_table_unchanged(study_file, reference, tmp_path):
+    from distributed import Client, LocalCluster
+
+    out = tmp_path / "killed"
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        proc = subprocess.Popen([sys.executable, "-m", "pkm_tools.sweep", str(study_file), "--out", str(out),
+                                 "--scheduler", cluster.scheduler_address, "--chunk", "1"],
+                                env=_env(), stderr=subprocess.PIPE, text=True)
+        try:
+            _wait_manifest(out, 1, proc)
+            processing = client.processing()
+            busy = [w for w, keys in processing.items() if keys]
+            assert busy, "no worker was running a task"
+            pids = client.run(os.getpid, workers=busy[:1])
+            (victim,) = pids.values()
+            os.kill(victim, signal.SIGKILL)
+            killed_at = len(json.loads((out / "manifest.json").read_text())["tasks"])
+            assert proc.wait(timeout=600) == 0, proc.stderr.read()
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+        assert killed_at < N_RUNS  # the kill came while tasks were left
+        assert victim not in client.run(os.getpid).values()  # the worker was replaced
+    table = read_table(out)
+    assert sorted(table.column("run").to_pylist()) == list(range(N_RUNS))
+    assert _physics(table).equals(_physics(reference))
+
+
+def test_sigint_then_resume_recomputes_no_finished_task(study_file, reference, tmp_path):
+    out = tmp_path / "interrupted"
+    proc = subprocess.Popen([sys.executable, "-m", "pkm_tools.sweep", str(study_file), "--out", str(out),
+                             "--serial", "--chunk", "1"], env=_env(), stderr=subprocess.PIPE, text=True)
+    try:
+        _wait_manifest(out, 2, proc)
+        proc.send_signal(signal.SIGINT)
+        rc = proc.wait(timeout=120)
+        err = proc.stderr.read()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert rc == 130, err
+    assert "--resume" in err
+    store = Store(out)
+    m1 = store.manifest()
+    first = {t: (store.out / v["file"]).stat() for t, v in m1["tasks"].items()}
+    assert 2 <= len(first) < N_RUNS
+    assert run_sweep(study_file, SweepOptions(out=out, serial=True, resume=True)) == 0
+    m2 = store.manifest()
+    assert len(m2["tasks"]) == N_RUNS and len(m2["sessions"]) == 2
+    for t, st in first.items():
+        assert m2["tasks"][t]["session"] == 1
+        now = (store.out / m2["tasks"][t]["file"]).stat()
+        assert (now.st_ino, now.st_mtime_ns) == (st.st_ino, st.st_mtime_ns)
+    assert all(v["session"] == 2 for t, v in m2["tasks"].items() if t not in first)
+    assert _physics(read_table(out)).equals(_physics(reference))
+
+
+# ----------------------------------------------------------------------------- bad study files
+BAD = [
+    ("unknown top-level key", ("seed: 11", "seed: 11\nsamplez: 3"), ["'samplez'", "valid:", "samples"]),
+    ("unknown key in a section", ("hold: 0.02", "hold: 0.02, speed: 1"), ["'speed'", "'move'", "valid:"]),
+    ("empty uniform range", ("uniform: [0.9, 1.1]", "uniform: [1.1, 0.9]"),
+     ["'model.scale.m1.uniform'", "lo <= hi"]),
+    ("empty list", ("disturbance: {mz: 0.2}", "disturbance: {mz: []}"), ["'disturbance.mz'", "non-empty list"]),
+    ("empty move range", ("time: [0.06, 0.09]", "time: [0.09, 0.06]"), ["'move.time'", "lo <= hi"]),
+    ("unknown planner", ("[fixed, gradient]", "[fixed, gradiant]"), ["'planners'", "'gradient'", "optimized"]),
+    ("unknown robot", ("[3rrr, 3prrr]", "[3rrr, 4prrr]"), ["'configurations'", "'prrr_2rrr'"]),
+    ("negative duration", ("time: [0.06, 0.09]", "time: [-0.06, 0.09]"), ["'move.time'", "> 0"]),
+    ("negative hold", ("hold: 0.02", "hold: -0.02"), ["'move.hold'", ">= 0"]),
+    ("move outside the workspace", ("x: [-0.15, 0.15]", "x: [0.8, 0.9]"), ["'move'", "[0.8, 0.9]", "valid:"]),
+    ("unknown controller key", ("disturbance:", "pid: {params: {rotary.q: 1.0}}\ndisturbance:"),
+     ["'pid.params'", "rotary.p"]),
+]
+
+
+@pytest.mark.parametrize("what, edit, words", BAD, ids=[b[0] for b in BAD])
+def test_bad_study_file_names_file_key_and_valid(tmp_path, what, edit, words):
+    p = tmp_path / "bad.yaml"
+    assert edit[0] in STUDY
+    p.write_text(STUDY.replace(edit[0], edit[1], 1))
+    with pytest.raises(ConfigError) as exc:
+        load_study(p)
+    msg = str(exc.value)
+    assert msg.startswith(str(p)), msg
+    for w in words:
+        assert w in msg, (w, msg)
+
+
+def test_bad_study_file_on_the_command_line_runs_nothing(tmp_path):
+    p = tmp_path / "bad.yaml"
+    p.write_text(STUDY.replace("hold: 0.02", "hold: -1.0"))
+    out = tmp_path / "out"
+    r = subprocess.run([sys.executable, "-m", "pkm_sim.tools.cli", "sweep", str(p), "--out", str(out)],
+                       env=_env(), capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "move.hold" in lines[0] and str(p) in lines[0], r.stderr
+    assert not out.exists()
