@@ -2,13 +2,14 @@
 #   make test    set up .venv (ROS 2 wheels, pkm_msgs, this package) and run the whole test suite
 #   make demo    set up, then run the project's main job (see README)
 #   make bench   set up (plus benchmark-only packages), then print the speed tables
+#   make study   set up, run config/studies/random_moves.yaml on a local Dask cluster (pkm sweep), regenerate its README section
 #   make colcon  build both packages as a normal ROS 2 workspace would (into .build/colcon)
 SHELL := /bin/bash
 VENV ?= .venv
 PY := $(VENV)/bin/python
 PYTEST_ARGS ?=
 
-.PHONY: all venv msgs test demo bench colcon clean distclean
+.PHONY: all venv msgs test demo bench study colcon clean distclean
 
 all: test
 
@@ -23,6 +24,13 @@ test: venv
 
 demo: venv
 	$(PY) -m pkm_sim.experiment --out results
+
+STUDY ?= config/studies/random_moves.yaml
+STUDY_OUT ?= results/studies/$(basename $(notdir $(STUDY)))
+
+study: venv
+	$(PY) -m pkm_tools.sweep $(STUDY) --out $(STUDY_OUT) --resume
+	$(PY) -m pkm_tools.sweep report $(STUDY_OUT) --readme README.md
 
 bench: venv
 	@scripts/setup_venv.sh bench
