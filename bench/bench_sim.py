@@ -266,35 +266,30 @@ sim = pkm_sim.Simulator("3prrr", dt=1e-3)
 sim.reset((0.0, 0.0, 0.0), (0.10, -0.05, 0.02))
 sim.step(np.zeros(6))
 t2 = time.perf_counter()
-from pkm_sim import fast_stepper
-print(fast_stepper.kernels().source, t1 - t0, t2 - t1)
+from pkm_sim import fast
+print(sum(fast.step_out_kernel.stats.cache_misses.values()), t1 - t0, t2 - t1)
 """
 
 
 def bench_startup(repeats: int = 7) -> list[dict[str, Any]]:
-    """A cached start in a fresh process, with the ahead-of-time kernels and with numba's JIT
-    cache (``PKM_SIM_AOT=0``), alternated: median seconds of the imports (numpy, pkm_sim), of
-    Simulator() + reset + first step, their sum, and the process wall time (interpreter start
-    and exit included)."""
+    """A cached start in a fresh process (the kernels loaded from numba's on-disk cache):
+    median seconds of the imports (numpy, pkm_sim), of Simulator() + reset + first step,
+    their sum, and the process wall time (interpreter start and exit included)."""
     import subprocess
 
-    runs: dict[str, list[tuple[float, float, float]]] = {"1": [], "0": []}
+    runs: list[tuple[float, float, float]] = []
     for _ in range(repeats):
-        for flag in runs:
-            env = dict(os.environ, PKM_SIM_AOT=flag)
-            t0 = time.perf_counter()
-            out = subprocess.run([sys.executable, "-c", _START_CODE], capture_output=True, text=True, env=env,
-                                 check=True, timeout=300)
-            wall = time.perf_counter() - t0
-            src, a, b = out.stdout.split()
-            if flag == "1" and src != "aot":
-                raise RuntimeError("bench_startup: no ahead-of-time module built (run python -m pkm_sim.fast)")
-            runs[flag].append((float(a), float(b), wall))
-    rows = []
-    for flag, label in (("1", "ahead-of-time module (default)"), ("0", "numba JIT, on-disk cache (PKM_SIM_AOT=0)")):
-        imp, first, wall = (statistics.median(x) for x in zip(*runs[flag]))
-        rows.append(dict(kernels=label, imports=imp, first_step=first, total=imp + first, wall=wall, n=repeats))
-    return rows
+        t0 = time.perf_counter()
+        out = subprocess.run([sys.executable, "-c", _START_CODE], capture_output=True, text=True, check=True,
+                             timeout=900)
+        wall = time.perf_counter() - t0
+        misses, a, b = out.stdout.split()
+        if int(misses):
+            raise RuntimeError("bench_startup: the step kernel was compiled, not loaded (run python -m pkm_sim.fast)")
+        runs.append((float(a), float(b), wall))
+    imp, first, wall = (statistics.median(x) for x in zip(*runs))
+    return [dict(kernels="numba JIT, on-disk cache", imports=imp, first_step=first, total=imp + first, wall=wall,
+                 n=repeats)]
 
 
 # ------------------------------------------------------------------ closed loop and batch

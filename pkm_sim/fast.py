@@ -35,8 +35,8 @@ JIT cache: compiled code is cached on disk outside the source tree, in
 ``$NUMBA_CACHE_DIR`` if set, else ``<venv>/var/numba-cache`` in a writable virtual
 environment, else ``$XDG_CACHE_HOME/pkm_sim/numba`` (default ``~/.cache/pkm_sim/numba``).
 Run :func:`warmup` once after installation (``python -m pkm_sim.fast``): it compiles
-every kernel into that cache and builds the stepper's three kernels ahead of time
-(:mod:`pkm_sim.fast_aot`), so that a user's first run neither compiles nor starts numba.
+every kernel into that cache, so that a user's first run loads them (about 0.8 s, most of
+it importing numba) instead of compiling them (about a minute).
 The workspace layout is in :mod:`pkm_sim.fast_layout`, the stepper in
 :mod:`pkm_sim.fast_stepper` (both re-exported here).
 
@@ -50,7 +50,6 @@ from __future__ import annotations
 
 import math
 import os
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -1377,8 +1376,7 @@ def jit_kernels() -> tuple[Any, Any, Any]:
     """numba's entry points of :func:`step_kernel`, :func:`step_out_kernel` and
     :func:`load_kernel` for exactly the argument types :class:`FastStepper` passes (float64
     C-contiguous vectors, checked there; the pool; an int; floats and bools): calling them
-    directly skips numba's per-call type dispatch, about a microsecond per period.  These are
-    also the signatures :mod:`pkm_sim.fast_aot` compiles ahead of time."""
+    directly skips numba's per-call type dispatch, about a microsecond per period."""
     w, z12, z6, z3 = np.zeros(W_SIZE), np.zeros(12), np.zeros(6), np.zeros(3)
     return (_entry_point(step_kernel, w, z6, z3),
             _entry_point(step_out_kernel, w, z6, z3, np.zeros((1, ST_SIZE)), 0),
@@ -1599,10 +1597,9 @@ def run_batch(
 
 
 # ================================================================ warm-up
-def warmup(verbose: bool = False, aot: bool = True) -> float:
+def warmup(verbose: bool = False) -> float:
     """Compile (first run after installation) or load from the on-disk cache every kernel
-    of this module, by running each once on the bundled 3PRRR; then (``aot``) build the
-    stepper's kernels ahead of time (:mod:`pkm_sim.fast_aot`).  Returns the time taken (s).
+    of this module, by running each once on the bundled 3PRRR.  Returns the time taken (s).
 
     Run once after installation: ``python -m pkm_sim.fast``."""
     from .robot import load_robot
@@ -1633,15 +1630,7 @@ def warmup(verbose: bool = False, aot: bool = True) -> float:
     dt = time.perf_counter() - t0
     if verbose:
         print(f"pkm_sim.fast: kernels ready in {dt:.2f} s (numba {numba.__version__}, cache {cache_dir()})")
-    if aot:
-        from . import fast_aot
-
-        try:
-            fast_aot.build(verbose=verbose)
-        except Exception as exc:  # no C compiler, say: the JIT (just loaded) serves, a slower start
-            print(f"pkm_sim.fast: ahead-of-time build failed ({type(exc).__name__}: {exc}); "
-                  "the JIT cache is used instead", file=sys.stderr)
-    return time.perf_counter() - t0
+    return dt
 
 
 if __name__ == "__main__":  # python -m pkm_sim.fast

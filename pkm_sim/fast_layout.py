@@ -4,8 +4,7 @@ One float64 array per simulation (the *workspace* ``w``) holds the robot paramet
 stepper configuration, the state block and every scratch value of :mod:`pkm_sim.fast`.
 This module holds the offsets into it, :func:`pack_params` (a workspace for a robot), the
 input checks shared by the Python wrappers and the folder of the on-disk caches.  It is
-imported by the kernels (:mod:`pkm_sim.fast`), by the stepper
-(:mod:`pkm_sim.fast_stepper`) and by the ahead-of-time build (:mod:`pkm_sim.fast_aot`).
+imported by the kernels (:mod:`pkm_sim.fast`) and by the stepper (:mod:`pkm_sim.fast_stepper`).
 """
 from __future__ import annotations
 
@@ -17,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-# -- the folder of the on-disk caches (numba JIT, ahead-of-time module)
+# -- the folder of numba's on-disk cache
 def default_cache_dir() -> Path:
     """Folder for numba's on-disk cache, never inside the source tree."""
     if sys.prefix != sys.base_prefix and os.access(sys.prefix, os.W_OK):

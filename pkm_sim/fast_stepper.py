@@ -2,11 +2,9 @@
 
 A :class:`FastStepper` holds one workspace (:mod:`pkm_sim.fast_layout`) and calls three
 compiled kernels of :mod:`pkm_sim.fast` (a whole control step, the step writing its state
-into a pool row, and the load of a state).  They come from the ahead-of-time compiled
-module when it is built for the current source (:mod:`pkm_sim.fast_aot`: a plain
-extension module, so a start imports neither numba nor LLVM), else from numba's JIT and
-its on-disk cache.  Both are compiled from the same functions; ``PKM_SIM_AOT=0`` in the
-environment forces the JIT.
+into a pool row, and the load of a state), loaded from numba's on-disk cache (compiled
+once by ``python -m pkm_sim.fast``; a cached start takes about 0.8 s, most of it
+importing numba and initialising LLVM).
 """
 from __future__ import annotations
 
@@ -27,44 +25,31 @@ __all__ = ["FastStepper", "make_stepper", "state_views", "state_class", "kernels
 
 
 class Kernels(NamedTuple):
-    """The compiled kernels a :class:`FastStepper` calls (see :mod:`pkm_sim.fast`)."""
+    """The compiled kernels a :class:`FastStepper` calls (numba entry points, see :mod:`pkm_sim.fast`)."""
 
     step: Any  #: step_kernel(w, effort, wrench) -> status
     step_out: Any  #: step_out_kernel(w, effort, wrench, pool, row) -> status
     load: Any  #: load_kernel(w, t, q, qd, qdd, lam, memq, memqd, nmem, flast, use_flast, effort, wrench, kkt)
-    source: str  #: "aot" (ahead-of-time module) or "jit" (numba)
 
 
 _KERNELS: Kernels | None = None
 
 
 def dense_terms_kernel() -> Any:
-    """:func:`pkm_sim.fast.dense_terms` (w, q, qd, M, b, G, gdot_qd, g): the ahead-of-time
-    module's if built (all arguments C-contiguous float64 arrays), else numba's."""
-    from . import fast_aot
-
-    mod = fast_aot.load()
-    if mod is not None:
-        return mod.dense_terms
+    """:func:`pkm_sim.fast.dense_terms` (w, q, qd, M, b, G, gdot_qd, g), all arguments
+    C-contiguous float64 arrays (the controller's feed-forward)."""
     from . import fast
 
     return fast.dense_terms
 
 
 def kernels() -> Kernels:
-    """The kernels in use: the ahead-of-time module's if it is built for this source (and
-    ``PKM_SIM_AOT`` is not ``0``), else numba's JIT entry points (loaded from its cache)."""
+    """numba's entry points of the stepper's kernels (loaded from its on-disk cache)."""
     global _KERNELS
     if _KERNELS is None:
-        from . import fast_aot
+        from . import fast
 
-        mod = fast_aot.load()
-        if mod is not None:
-            _KERNELS = Kernels(mod.step_kernel, mod.step_out_kernel, mod.load_kernel, "aot")
-        else:
-            from . import fast
-
-            _KERNELS = Kernels(*fast.jit_kernels(), "jit")
+        _KERNELS = Kernels(*fast.jit_kernels())
     return _KERNELS
 
 

@@ -49,6 +49,44 @@ def test_cache_is_outside_the_source_tree():
     assert root not in cache.parents or Path(sys.prefix).resolve() in cache.parents
 
 
+_CACHED_START = """
+import numpy as np
+from numba.core import event
+compiled = []
+class _Listener(event.Listener):
+    def on_start(self, ev):
+        compiled.append(str(ev.data["dispatcher"].py_func.__qualname__))
+    def on_end(self, ev):
+        pass
+event.register("numba:compile", _Listener())
+import pkm_sim
+from pkm_sim import fast
+sim = pkm_sim.Simulator("3prrr", dt=1e-3)
+sim.reset((0.0, 0.0, 0.0), (0.10, -0.05, 0.02))
+s = sim.step(np.array([0.1, 0.0, 0.0, 0.0, 0.0, 0.0]))
+hits = {k: sum(getattr(fast, k).stats.cache_hits.values()) for k in ("step_kernel", "step_out_kernel", "load_kernel")}
+print(repr((compiled, hits, s.t)))
+"""
+
+
+def test_a_second_start_loads_the_kernels_from_the_disk_cache_without_compiling():
+    """A fresh process (the user's start) after one that may have compiled: numba compiles
+    nothing (no ``numba:compile`` event) and the stepper's kernels are cache hits."""
+    import ast
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(Path(__file__).resolve().parents[1])] + sys.path))
+    runs = [subprocess.run([sys.executable, "-c", _CACHED_START], capture_output=True, text=True, env=env,
+                           timeout=900) for _ in range(2)]
+    for r in runs:
+        assert r.returncode == 0, r.stderr[-2000:]
+    compiled, hits, t = ast.literal_eval(runs[1].stdout.strip().splitlines()[-1])
+    assert compiled == [], f"the second start compiled {compiled}"
+    assert hits == {"step_kernel": 1, "step_out_kernel": 1, "load_kernel": 1} and t == pytest.approx(1e-3)
+
+
 @pytest.mark.skipif(not CASES.exists(), reason="shared/reference/cases.json not available")
 def test_terms_and_accelerations_against_cases_json():
     """M, b, G, g of the independent implementation; forward dynamics under the case's
