@@ -77,7 +77,7 @@ __all__ = [
     "FAST_INTEGRATORS", "FastStepper", "make_stepper", "state_views", "state_class", "warmup", "cache_dir",
     "model_terms", "mass_matrix", "bias_forces", "constraints", "constraint_jacobian", "constraint_bias",
     "accelerations", "BatchResult", "run_batch", "pack_params", "step_kernel", "load_kernel", "jit_kernels",
-    "dense_terms",
+    "dense_terms", "pid_update", "wrap_angle",
 ]
 
 _JIT = dict(cache=True, fastmath=False, nogil=True, error_model="numpy")
@@ -93,83 +93,97 @@ def cache_dir() -> Path:
 
 # ================================================================ model terms
 @njit(**_JIT_INLINE)
+def _chain_constraint(w, i, oq, z, ct, st, cb, sb, cag, sag):
+    """Compiled twin of chain i's rows of :func:`pkm_sim.dynamics.constraints` (eq. 16):
+    g_i = a e(gamma_i + pi/2) + zeta_i e(gamma_i) + l2 e(theta_i) + l3 e(beta_i)
+    + h e(alpha + gamma_i + pi/2) - (x, y), with h e(alpha + gamma_i + pi/2) = h (-sin, cos)(alpha + gamma_i);
+    (ct, st, cb, sb, cag, sag) = cos/sin of theta_i, beta_i, alpha + gamma_i (m) into W_G."""
+    h = w[P_H]
+    l2 = w[P_L2]
+    l3 = w[P_L3]
+    w[W_G + 2 * i + ROW_X] = w[P_AX + i] + z * w[P_CG + i] + l2 * ct + l3 * cb + h * sag - w[oq + Q_X]
+    w[W_G + 2 * i + ROW_Y] = w[P_AY + i] + z * w[P_SG + i] + l2 * st + l3 * sb - h * cag - w[oq + Q_Y]
+
+
+@njit(**_JIT_INLINE)
 def _chain_terms(w, i, ca, sa, ad2, oq, oqd, want_b):
-    """Chain i's structured terms at (q, qd) = (w[oq:], w[oqd:]) into w: the trig cache, M_i
-    (eq. 12), G_i and p_i = dg_i/dalpha (Jacobian of eq. 16), g_i (eq. 16), -Gdot_i qd and, if
+    """Compiled twin of chain i's parts of :func:`pkm_sim.dynamics.mass_matrix` (M_i, eq. 12),
+    :func:`~pkm_sim.dynamics.bias_forces` (b_i, eq. 19), :func:`~pkm_sim.dynamics.constraints`
+    and :func:`~pkm_sim.dynamics.constraint_jacobian` (eq. 16), at (q, qd) = (w[oq:], w[oqd:]),
+    into w: the trig cache, M_i (eq. 12), G_i and p_i = dg_i/dalpha (Jacobian of eq. 16), g_i (eq. 16), -Gdot_i qd and, if
     ``want_b``, b_i (eq. 19).  ``ca``, ``sa`` = cos, sin alpha; ``ad2`` = alphadot^2."""
     h = w[P_H]
     l2 = w[P_L2]
     l3 = w[P_L3]
     cg = w[P_CG + i]
     sg = w[P_SG + i]
-    z = w[oq + 3 * i]
-    th = w[oq + 3 * i + 1]
-    be = w[oq + 3 * i + 2]
-    thd = w[oqd + 3 * i + 1]
-    bd = w[oqd + 3 * i + 2]
+    z = w[oq + 3 * i + Q_ZETA]
+    th = w[oq + 3 * i + Q_THETA]
+    be = w[oq + 3 * i + Q_BETA]
+    thd = w[oqd + 3 * i + Q_THETA]
+    bd = w[oqd + 3 * i + Q_BETA]
     ct = math.cos(th)
     st = math.sin(th)
     cb = math.cos(be)
     sb = math.sin(be)
     cag = ca * cg - sa * sg  # cos(alpha + gamma_i)
     sag = sa * cg + ca * sg  # sin(alpha + gamma_i)
-    o = W_TRIG + 6 * i
-    w[o] = ct
-    w[o + 1] = st
-    w[o + 2] = cb
-    w[o + 3] = sb
-    w[o + 4] = cag
-    w[o + 5] = sag
+    o = W_TRIG + TRIG_SIZE * i
+    w[o + TRIG_COS_THETA] = ct
+    w[o + TRIG_SIN_THETA] = st
+    w[o + TRIG_COS_BETA] = cb
+    w[o + TRIG_SIN_BETA] = sb
+    w[o + TRIG_COS_ALPHA_GAMMA] = cag
+    w[o + TRIG_SIN_ALPHA_GAMMA] = sag
     # eq. 12: M_i = [[mzz, czt sin(g - th), czb sin(g - be)], [., mtt, ctb cos(th - be)], [., ., mbb]]
     m12 = w[P_CZT] * (sg * ct - cg * st)
     m13 = w[P_CZB] * (sg * cb - cg * sb)
     m23 = w[P_CTB] * (ct * cb + st * sb)
-    o = W_M + 9 * i
-    w[o] = w[P_MZZ]
-    w[o + 1] = m12
-    w[o + 2] = m13
-    w[o + 3] = m12
-    w[o + 4] = w[P_MTT]
-    w[o + 5] = m23
-    w[o + 6] = m13
-    w[o + 7] = m23
-    w[o + 8] = w[P_MBB]
+    o = W_M + BLK_SIZE * i
+    w[o + BLK_ZZ] = w[P_MZZ]
+    w[o + BLK_ZT] = m12
+    w[o + BLK_ZB] = m13
+    w[o + BLK_TZ] = m12
+    w[o + BLK_TT] = w[P_MTT]
+    w[o + BLK_TB] = m23
+    w[o + BLK_BZ] = m13
+    w[o + BLK_BT] = m23
+    w[o + BLK_BB] = w[P_MBB]
     # G_i (chain columns) and p_i = d g_i / d alpha = h (cos(alpha+g), sin(alpha+g))
-    o = W_GC + 6 * i
-    w[o] = cg
-    w[o + 1] = -l2 * st
-    w[o + 2] = -l3 * sb
-    w[o + 3] = sg
-    w[o + 4] = l2 * ct
-    w[o + 5] = l3 * cb
-    w[W_P + 2 * i] = h * cag
-    w[W_P + 2 * i + 1] = h * sag
-    # eq. 16 with h e(alpha + gamma + pi/2) = h (-sin(alpha+gamma), cos(alpha+gamma)), and -Gdot qd
-    w[W_G + 2 * i] = w[P_AX + i] + z * cg + l2 * ct + l3 * cb + h * sag - w[oq + 9]
-    w[W_G + 2 * i + 1] = w[P_AY + i] + z * sg + l2 * st + l3 * sb - h * cag - w[oq + 10]
+    o = W_GC + GC_SIZE * i
+    w[o + G_XZ] = cg
+    w[o + G_XT] = -l2 * st
+    w[o + G_XB] = -l3 * sb
+    w[o + G_YZ] = sg
+    w[o + G_YT] = l2 * ct
+    w[o + G_YB] = l3 * cb
+    w[W_P + 2 * i + ROW_X] = h * cag
+    w[W_P + 2 * i + ROW_Y] = h * sag
+    _chain_constraint(w, i, oq, z, ct, st, cb, sb, cag, sag)  # g_i (eq. 16)
+    # -Gdot_i qd
     thd2 = thd * thd
     bd2 = bd * bd
-    w[W_C + 2 * i] = l2 * thd2 * ct + l3 * bd2 * cb + h * ad2 * sag
-    w[W_C + 2 * i + 1] = l2 * thd2 * st + l3 * bd2 * sb - h * ad2 * cag
+    w[W_C + 2 * i + ROW_X] = l2 * thd2 * ct + l3 * bd2 * cb + h * ad2 * sag
+    w[W_C + 2 * i + ROW_Y] = l2 * thd2 * st + l3 * bd2 * sb - h * ad2 * cag
     if want_b:
         stb = st * cb - ct * sb  # sin(theta - beta)
-        w[W_B + 3 * i] = -w[P_CZT] * (cg * ct + sg * st) * thd2 - w[P_CZB] * (cg * cb + sg * sb) * bd2
-        w[W_B + 3 * i + 1] = w[P_CTB] * stb * bd2
-        w[W_B + 3 * i + 2] = -w[P_CTB] * stb * thd2
+        w[W_B + 3 * i + Q_ZETA] = -w[P_CZT] * (cg * ct + sg * st) * thd2 - w[P_CZB] * (cg * cb + sg * sb) * bd2
+        w[W_B + 3 * i + Q_THETA] = w[P_CTB] * stb * bd2
+        w[W_B + 3 * i + Q_BETA] = -w[P_CTB] * stb * thd2
 
 
 @njit(**_JIT_INLINE)
 def _platform_terms(w, ca, sa, want_b):
     """The platform's part of the terms: cos/sin alpha in the trig cache, b_N = 0, H_N = M_N."""
-    w[W_TRIG + 18] = ca
-    w[W_TRIG + 19] = sa
+    w[W_COS_ALPHA] = ca
+    w[W_SIN_ALPHA] = sa
     if want_b:
-        w[W_B + 9] = 0.0
-        w[W_B + 10] = 0.0
-        w[W_B + 11] = 0.0
-    w[W_HN] = w[P_MN]
-    w[W_HN + 1] = w[P_MN]
-    w[W_HN + 2] = w[P_IN]
+        w[W_B + Q_X] = 0.0
+        w[W_B + Q_Y] = 0.0
+        w[W_B + Q_ALPHA] = 0.0
+    w[W_HN + HN_X] = w[P_MN]
+    w[W_HN + HN_Y] = w[P_MN]
+    w[W_HN + HN_A] = w[P_IN]
 
 
 @njit(**_JIT)
@@ -177,8 +191,8 @@ def _terms(w, oq, oqd, want_b):
     """Structured terms at (q, qd) = (w[oq:oq+12], w[oqd:oqd+12]): M blocks (eq. 12),
     G_i and p_i (Jacobian of eq. 16), g (eq. 16), -Gdot qd, b (eq. 19) if ``want_b``,
     and the trig cache.  H := M (its inverse blocks in W_HI, platform in W_HN)."""
-    al = w[oq + 11]
-    ad = w[oqd + 11]
+    al = w[oq + Q_ALPHA]
+    ad = w[oqd + Q_ALPHA]
     ca = math.cos(al)
     sa = math.sin(al)
     for i in range(3):
@@ -191,29 +205,29 @@ def _qd_terms(w, oqd, want_b):
     h = w[P_H]
     l2 = w[P_L2]
     l3 = w[P_L3]
-    ad = w[oqd + 11]
+    ad = w[oqd + Q_ALPHA]
     ad2 = ad * ad
     for i in range(3):
-        o = W_TRIG + 6 * i
-        ct = w[o]
-        st = w[o + 1]
-        cb = w[o + 2]
-        sb = w[o + 3]
-        cag = w[o + 4]
-        sag = w[o + 5]
-        thd = w[oqd + 3 * i + 1]
-        bd = w[oqd + 3 * i + 2]
+        o = W_TRIG + TRIG_SIZE * i
+        ct = w[o + TRIG_COS_THETA]
+        st = w[o + TRIG_SIN_THETA]
+        cb = w[o + TRIG_COS_BETA]
+        sb = w[o + TRIG_SIN_BETA]
+        cag = w[o + TRIG_COS_ALPHA_GAMMA]
+        sag = w[o + TRIG_SIN_ALPHA_GAMMA]
+        thd = w[oqd + 3 * i + Q_THETA]
+        bd = w[oqd + 3 * i + Q_BETA]
         thd2 = thd * thd
         bd2 = bd * bd
-        w[W_C + 2 * i] = l2 * thd2 * ct + l3 * bd2 * cb + h * ad2 * sag
-        w[W_C + 2 * i + 1] = l2 * thd2 * st + l3 * bd2 * sb - h * ad2 * cag
+        w[W_C + 2 * i + ROW_X] = l2 * thd2 * ct + l3 * bd2 * cb + h * ad2 * sag
+        w[W_C + 2 * i + ROW_Y] = l2 * thd2 * st + l3 * bd2 * sb - h * ad2 * cag
         if want_b:
             cg = w[P_CG + i]
             sg = w[P_SG + i]
             stb = st * cb - ct * sb
-            w[W_B + 3 * i] = -w[P_CZT] * (cg * ct + sg * st) * thd2 - w[P_CZB] * (cg * cb + sg * sb) * bd2
-            w[W_B + 3 * i + 1] = w[P_CTB] * stb * bd2
-            w[W_B + 3 * i + 2] = -w[P_CTB] * stb * thd2
+            w[W_B + 3 * i + Q_ZETA] = -w[P_CZT] * (cg * ct + sg * st) * thd2 - w[P_CZB] * (cg * cb + sg * sb) * bd2
+            w[W_B + 3 * i + Q_THETA] = w[P_CTB] * stb * bd2
+            w[W_B + 3 * i + Q_BETA] = -w[P_CTB] * stb * thd2
 
 
 @njit(**_JIT)
@@ -221,36 +235,36 @@ def _invert_blocks(w, src):
     """W_HI := inverse of the 3x3 chain blocks at w[src:] (general matrices); locked chains
     are inverted on (theta, beta) and padded with zeros.  Returns 0, or 2 if singular."""
     for i in range(3):
-        o = src + 9 * i
-        d = W_HI + 9 * i
+        o = src + BLK_SIZE * i
+        d = W_HI + BLK_SIZE * i
         if w[P_LOCK + i] != 0.0:
-            a = w[o + 4]
-            b = w[o + 5]
-            c = w[o + 7]
-            e = w[o + 8]
+            a = w[o + BLK_TT]
+            b = w[o + BLK_TB]
+            c = w[o + BLK_BT]
+            e = w[o + BLK_BB]
             det = a * e - b * c
             if det == 0.0 or not math.isfinite(det):
                 return 2
             inv = 1.0 / det
-            w[d] = 0.0
-            w[d + 1] = 0.0
-            w[d + 2] = 0.0
-            w[d + 3] = 0.0
-            w[d + 4] = e * inv
-            w[d + 5] = -b * inv
-            w[d + 6] = 0.0
-            w[d + 7] = -c * inv
-            w[d + 8] = a * inv
+            w[d + BLK_ZZ] = 0.0
+            w[d + BLK_ZT] = 0.0
+            w[d + BLK_ZB] = 0.0
+            w[d + BLK_TZ] = 0.0
+            w[d + BLK_TT] = e * inv
+            w[d + BLK_TB] = -b * inv
+            w[d + BLK_BZ] = 0.0
+            w[d + BLK_BT] = -c * inv
+            w[d + BLK_BB] = a * inv
         else:
-            a00 = w[o]
-            a01 = w[o + 1]
-            a02 = w[o + 2]
-            a10 = w[o + 3]
-            a11 = w[o + 4]
-            a12 = w[o + 5]
-            a20 = w[o + 6]
-            a21 = w[o + 7]
-            a22 = w[o + 8]
+            a00 = w[o + BLK_ZZ]
+            a01 = w[o + BLK_ZT]
+            a02 = w[o + BLK_ZB]
+            a10 = w[o + BLK_TZ]
+            a11 = w[o + BLK_TT]
+            a12 = w[o + BLK_TB]
+            a20 = w[o + BLK_BZ]
+            a21 = w[o + BLK_BT]
+            a22 = w[o + BLK_BB]
             c00 = a11 * a22 - a12 * a21
             c01 = a12 * a20 - a10 * a22
             c02 = a10 * a21 - a11 * a20
@@ -258,15 +272,15 @@ def _invert_blocks(w, src):
             if det == 0.0 or not math.isfinite(det):
                 return 2
             inv = 1.0 / det
-            w[d] = c00 * inv
-            w[d + 1] = (a02 * a21 - a01 * a22) * inv
-            w[d + 2] = (a01 * a12 - a02 * a11) * inv
-            w[d + 3] = c01 * inv
-            w[d + 4] = (a00 * a22 - a02 * a20) * inv
-            w[d + 5] = (a02 * a10 - a00 * a12) * inv
-            w[d + 6] = c02 * inv
-            w[d + 7] = (a01 * a20 - a00 * a21) * inv
-            w[d + 8] = (a00 * a11 - a01 * a10) * inv
+            w[d + BLK_ZZ] = c00 * inv
+            w[d + BLK_ZT] = (a02 * a21 - a01 * a22) * inv
+            w[d + BLK_ZB] = (a01 * a12 - a02 * a11) * inv
+            w[d + BLK_TZ] = c01 * inv
+            w[d + BLK_TT] = (a00 * a22 - a02 * a20) * inv
+            w[d + BLK_TB] = (a02 * a10 - a00 * a12) * inv
+            w[d + BLK_BZ] = c02 * inv
+            w[d + BLK_BT] = (a01 * a20 - a00 * a21) * inv
+            w[d + BLK_BB] = (a00 * a11 - a01 * a10) * inv
     return 0
 
 
@@ -276,35 +290,35 @@ def _prepare(w):
     Returns 0, or 2 if singular."""
     dense = False
     for i in range(3):
-        oh = W_HI + 9 * i
-        og = W_GC + 6 * i
-        ow = W_WC + 6 * i
+        oh = W_HI + BLK_SIZE * i
+        og = W_GC + GC_SIZE * i
+        ow = W_WC + WC_SIZE * i
         for r in range(3):
             for c in range(2):
                 w[ow + 2 * r + c] = (w[oh + 3 * r] * w[og + 3 * c] + w[oh + 3 * r + 1] * w[og + 3 * c + 1]
                                      + w[oh + 3 * r + 2] * w[og + 3 * c + 2])
-        d00 = w[og] * w[ow] + w[og + 1] * w[ow + 2] + w[og + 2] * w[ow + 4]
-        d01 = w[og] * w[ow + 1] + w[og + 1] * w[ow + 3] + w[og + 2] * w[ow + 5]
-        d10 = w[og + 3] * w[ow] + w[og + 4] * w[ow + 2] + w[og + 5] * w[ow + 4]
-        d11 = w[og + 3] * w[ow + 1] + w[og + 4] * w[ow + 3] + w[og + 5] * w[ow + 5]
+        d00 = w[og + G_XZ] * w[ow + WC_ZX] + w[og + G_XT] * w[ow + WC_TX] + w[og + G_XB] * w[ow + WC_BX]
+        d01 = w[og + G_XZ] * w[ow + WC_ZY] + w[og + G_XT] * w[ow + WC_TY] + w[og + G_XB] * w[ow + WC_BY]
+        d10 = w[og + G_YZ] * w[ow + WC_ZX] + w[og + G_YT] * w[ow + WC_TX] + w[og + G_YB] * w[ow + WC_BX]
+        d11 = w[og + G_YZ] * w[ow + WC_ZY] + w[og + G_YT] * w[ow + WC_TY] + w[og + G_YB] * w[ow + WC_BY]
         det = d00 * d11 - d01 * d10
         scale = abs(d00) + abs(d11) + abs(d01) + abs(d10)
         if not abs(det) > w[C_DENSE_TOL] * scale * scale:
             dense = True
             continue
         inv = 1.0 / det
-        oe = W_E + 4 * i
-        w[oe] = d11 * inv
-        w[oe + 1] = -d01 * inv
-        w[oe + 2] = -d10 * inv
-        w[oe + 3] = d00 * inv
+        oe = W_E + E_SIZE * i
+        w[oe + E_XX] = d11 * inv
+        w[oe + E_XY] = -d01 * inv
+        w[oe + E_YX] = -d10 * inv
+        w[oe + E_YY] = d00 * inv
     w[W_DENSE] = 1.0 if dense else 0.0
     if dense:
         return _prepare_dense(w)
     # N = H_N + sum_i P_i^T E_i P_i, P_i = [-I | p_i]
-    n00 = w[W_HN]
-    n11 = w[W_HN + 1]
-    n22 = w[W_HN + 2]
+    n00 = w[W_HN + HN_X]
+    n11 = w[W_HN + HN_Y]
+    n22 = w[W_HN + HN_A]
     n01 = 0.0
     n10 = 0.0
     n02 = 0.0
@@ -312,13 +326,13 @@ def _prepare(w):
     n12 = 0.0
     n21 = 0.0
     for i in range(3):
-        oe = W_E + 4 * i
-        e00 = w[oe]
-        e01 = w[oe + 1]
-        e10 = w[oe + 2]
-        e11 = w[oe + 3]
-        p0 = w[W_P + 2 * i]
-        p1 = w[W_P + 2 * i + 1]
+        oe = W_E + E_SIZE * i
+        e00 = w[oe + E_XX]
+        e01 = w[oe + E_XY]
+        e10 = w[oe + E_YX]
+        e11 = w[oe + E_YY]
+        p0 = w[W_P + 2 * i + ROW_X]
+        p1 = w[W_P + 2 * i + ROW_Y]
         n00 += e00
         n01 += e01
         n10 += e10
@@ -336,15 +350,15 @@ def _prepare(w):
         return 2
     inv = 1.0 / det
     o = W_NI
-    w[o] = c00 * inv
-    w[o + 1] = (n02 * n21 - n01 * n22) * inv
-    w[o + 2] = (n01 * n12 - n02 * n11) * inv
-    w[o + 3] = c01 * inv
-    w[o + 4] = (n00 * n22 - n02 * n20) * inv
-    w[o + 5] = (n02 * n10 - n00 * n12) * inv
-    w[o + 6] = c02 * inv
-    w[o + 7] = (n01 * n20 - n00 * n21) * inv
-    w[o + 8] = (n00 * n11 - n01 * n10) * inv
+    w[o + N_XX] = c00 * inv
+    w[o + N_XY] = (n02 * n21 - n01 * n22) * inv
+    w[o + N_XA] = (n01 * n12 - n02 * n11) * inv
+    w[o + N_YX] = c01 * inv
+    w[o + N_YY] = (n00 * n22 - n02 * n20) * inv
+    w[o + N_YA] = (n02 * n10 - n00 * n12) * inv
+    w[o + N_AX] = c02 * inv
+    w[o + N_AY] = (n01 * n20 - n00 * n21) * inv
+    w[o + N_AA] = (n00 * n11 - n01 * n10) * inv
     return 0
 
 
@@ -363,11 +377,12 @@ def _prepare_dense(w):
                     pc0 = -1.0 if c == 0 else 0.0
                     pc1 = 0.0 if c == 0 else -1.0
                     pc2 = w[W_P + 2 * cj + c]
-                    s = pr0 * pc0 / w[W_HN] + pr1 * pc1 / w[W_HN + 1] + pr2 * pc2 / w[W_HN + 2]
+                    s = pr0 * pc0 / w[W_HN + HN_X] + pr1 * pc1 / w[W_HN + HN_Y] + pr2 * pc2 / w[W_HN + HN_A]
                     if ri == cj:
-                        og = W_GC + 6 * ri + 3 * r
-                        ow = W_WC + 6 * ri
-                        s += w[og] * w[ow + c] + w[og + 1] * w[ow + 2 + c] + w[og + 2] * w[ow + 4 + c]
+                        og = W_GC + GC_SIZE * ri + 3 * r  # row r (x, y) of G_i, columns in q order
+                        ow = W_WC + WC_SIZE * ri
+                        s += (w[og + Q_ZETA] * w[ow + WC_ZX + c] + w[og + Q_THETA] * w[ow + WC_TX + c]
+                              + w[og + Q_BETA] * w[ow + WC_BX + c])
                     w[W_S + 6 * row + col] = s
     for k in range(6):
         p = k
@@ -402,52 +417,52 @@ def _solve(w, of, oc, ox, ol):
     if w[W_DENSE] != 0.0:
         _solve_dense(w, of, oc, ox, ol)
         return
-    b0 = w[of + 9]
-    b1 = w[of + 10]
-    b2 = w[of + 11]
+    b0 = w[of + Q_X]
+    b1 = w[of + Q_Y]
+    b2 = w[of + Q_ALPHA]
     for i in range(3):
         # y_i = H_i^-1 f_i (into x), r_i = G_i y_i - c_i (into lam), platform right-hand side
-        oh = W_HI + 9 * i
-        f0 = w[of + 3 * i]
-        f1 = w[of + 3 * i + 1]
-        f2 = w[of + 3 * i + 2]
-        y0 = w[oh] * f0 + w[oh + 1] * f1 + w[oh + 2] * f2
-        y1 = w[oh + 3] * f0 + w[oh + 4] * f1 + w[oh + 5] * f2
-        y2 = w[oh + 6] * f0 + w[oh + 7] * f1 + w[oh + 8] * f2
-        og = W_GC + 6 * i
-        r0 = w[og] * y0 + w[og + 1] * y1 + w[og + 2] * y2 - w[oc + 2 * i]
-        r1 = w[og + 3] * y0 + w[og + 4] * y1 + w[og + 5] * y2 - w[oc + 2 * i + 1]
-        oe = W_E + 4 * i
-        v0 = w[oe] * r0 + w[oe + 1] * r1
-        v1 = w[oe + 2] * r0 + w[oe + 3] * r1
+        oh = W_HI + BLK_SIZE * i
+        f0 = w[of + 3 * i + Q_ZETA]
+        f1 = w[of + 3 * i + Q_THETA]
+        f2 = w[of + 3 * i + Q_BETA]
+        y0 = w[oh + BLK_ZZ] * f0 + w[oh + BLK_ZT] * f1 + w[oh + BLK_ZB] * f2
+        y1 = w[oh + BLK_TZ] * f0 + w[oh + BLK_TT] * f1 + w[oh + BLK_TB] * f2
+        y2 = w[oh + BLK_BZ] * f0 + w[oh + BLK_BT] * f1 + w[oh + BLK_BB] * f2
+        og = W_GC + GC_SIZE * i
+        r0 = w[og + G_XZ] * y0 + w[og + G_XT] * y1 + w[og + G_XB] * y2 - w[oc + 2 * i + ROW_X]
+        r1 = w[og + G_YZ] * y0 + w[og + G_YT] * y1 + w[og + G_YB] * y2 - w[oc + 2 * i + ROW_Y]
+        oe = W_E + E_SIZE * i
+        v0 = w[oe + E_XX] * r0 + w[oe + E_XY] * r1
+        v1 = w[oe + E_YX] * r0 + w[oe + E_YY] * r1
         b0 += v0
         b1 += v1
-        b2 -= v0 * w[W_P + 2 * i] + v1 * w[W_P + 2 * i + 1]
-        w[ox + 3 * i] = y0
-        w[ox + 3 * i + 1] = y1
-        w[ox + 3 * i + 2] = y2
-        w[ol + 2 * i] = r0
-        w[ol + 2 * i + 1] = r1
+        b2 -= v0 * w[W_P + 2 * i + ROW_X] + v1 * w[W_P + 2 * i + ROW_Y]
+        w[ox + 3 * i + Q_ZETA] = y0
+        w[ox + 3 * i + Q_THETA] = y1
+        w[ox + 3 * i + Q_BETA] = y2
+        w[ol + 2 * i + ROW_X] = r0
+        w[ol + 2 * i + ROW_Y] = r1
     # platform: (H_N + sum P^T E P) x_N = f_N - sum P^T E r, with P^T v = [-v0, -v1, p . v]
-    xn0 = w[W_NI] * b0 + w[W_NI + 1] * b1 + w[W_NI + 2] * b2
-    xn1 = w[W_NI + 3] * b0 + w[W_NI + 4] * b1 + w[W_NI + 5] * b2
-    xn2 = w[W_NI + 6] * b0 + w[W_NI + 7] * b1 + w[W_NI + 8] * b2
+    xn0 = w[W_NI + N_XX] * b0 + w[W_NI + N_XY] * b1 + w[W_NI + N_XA] * b2
+    xn1 = w[W_NI + N_YX] * b0 + w[W_NI + N_YY] * b1 + w[W_NI + N_YA] * b2
+    xn2 = w[W_NI + N_AX] * b0 + w[W_NI + N_AY] * b1 + w[W_NI + N_AA] * b2
     for i in range(3):
         # lam_i = E_i (r_i + P_i x_N), x_i = y_i - W_i lam_i
-        a0 = w[ol + 2 * i] - xn0 + w[W_P + 2 * i] * xn2
-        a1 = w[ol + 2 * i + 1] - xn1 + w[W_P + 2 * i + 1] * xn2
-        oe = W_E + 4 * i
-        l0 = w[oe] * a0 + w[oe + 1] * a1
-        l1 = w[oe + 2] * a0 + w[oe + 3] * a1
-        ow = W_WC + 6 * i
-        w[ox + 3 * i] -= w[ow] * l0 + w[ow + 1] * l1
-        w[ox + 3 * i + 1] -= w[ow + 2] * l0 + w[ow + 3] * l1
-        w[ox + 3 * i + 2] -= w[ow + 4] * l0 + w[ow + 5] * l1
-        w[ol + 2 * i] = l0
-        w[ol + 2 * i + 1] = l1
-    w[ox + 9] = xn0
-    w[ox + 10] = xn1
-    w[ox + 11] = xn2
+        a0 = w[ol + 2 * i + ROW_X] - xn0 + w[W_P + 2 * i + ROW_X] * xn2
+        a1 = w[ol + 2 * i + ROW_Y] - xn1 + w[W_P + 2 * i + ROW_Y] * xn2
+        oe = W_E + E_SIZE * i
+        l0 = w[oe + E_XX] * a0 + w[oe + E_XY] * a1
+        l1 = w[oe + E_YX] * a0 + w[oe + E_YY] * a1
+        ow = W_WC + WC_SIZE * i
+        w[ox + 3 * i + Q_ZETA] -= w[ow + WC_ZX] * l0 + w[ow + WC_ZY] * l1
+        w[ox + 3 * i + Q_THETA] -= w[ow + WC_TX] * l0 + w[ow + WC_TY] * l1
+        w[ox + 3 * i + Q_BETA] -= w[ow + WC_BX] * l0 + w[ow + WC_BY] * l1
+        w[ol + 2 * i + ROW_X] = l0
+        w[ol + 2 * i + ROW_Y] = l1
+    w[ox + Q_X] = xn0
+    w[ox + Q_Y] = xn1
+    w[ox + Q_ALPHA] = xn2
 
 
 @njit(**_JIT)
@@ -455,17 +470,17 @@ def _solve_dense(w, of, oc, ox, ol):
     """Dense fallback of :func:`_solve`: S lam = G H^-1 f - c, x = H^-1 (f - G^T lam)."""
     s = W_SCR
     for i in range(3):
-        oh = W_HI + 9 * i
+        oh = W_HI + BLK_SIZE * i
         for r in range(3):
-            w[s + 3 * i + r] = (w[oh + 3 * r] * w[of + 3 * i] + w[oh + 3 * r + 1] * w[of + 3 * i + 1]
-                                + w[oh + 3 * r + 2] * w[of + 3 * i + 2])
-    yn0 = w[of + 9] / w[W_HN]
-    yn1 = w[of + 10] / w[W_HN + 1]
-    yn2 = w[of + 11] / w[W_HN + 2]
+            w[s + 3 * i + r] = (w[oh + 3 * r] * w[of + 3 * i + Q_ZETA] + w[oh + 3 * r + 1] * w[of + 3 * i + Q_THETA]
+                                + w[oh + 3 * r + 2] * w[of + 3 * i + Q_BETA])
+    yn0 = w[of + Q_X] / w[W_HN + HN_X]
+    yn1 = w[of + Q_Y] / w[W_HN + HN_Y]
+    yn2 = w[of + Q_ALPHA] / w[W_HN + HN_A]
     for i in range(3):
         for r in range(2):
-            og = W_GC + 6 * i + 3 * r
-            v = w[og] * w[s + 3 * i] + w[og + 1] * w[s + 3 * i + 1] + w[og + 2] * w[s + 3 * i + 2]
+            og = W_GC + GC_SIZE * i + 3 * r  # row r (x, y) of G_i, columns in q order
+            v = w[og + Q_ZETA] * w[s + 3 * i + Q_ZETA] + w[og + Q_THETA] * w[s + 3 * i + Q_THETA] + w[og + Q_BETA] * w[s + 3 * i + Q_BETA]
             v += (-yn0 if r == 0 else -yn1) + w[W_P + 2 * i + r] * yn2
             w[ol + 2 * i + r] = v - w[oc + 2 * i + r]
     for k in range(6):  # forward substitution with the row swaps
@@ -481,25 +496,25 @@ def _solve_dense(w, of, oc, ox, ol):
         for cc in range(k + 1, 6):
             v -= w[W_S + 6 * k + cc] * w[ol + cc]
         w[ol + k] = v / w[W_S + 7 * k]
-    fn0 = w[of + 9]
-    fn1 = w[of + 10]
-    fn2 = w[of + 11]
+    fn0 = w[of + Q_X]
+    fn1 = w[of + Q_Y]
+    fn2 = w[of + Q_ALPHA]
     for i in range(3):
-        l0 = w[ol + 2 * i]
-        l1 = w[ol + 2 * i + 1]
-        og = W_GC + 6 * i
-        v0 = w[of + 3 * i] - (w[og] * l0 + w[og + 3] * l1)
-        v1 = w[of + 3 * i + 1] - (w[og + 1] * l0 + w[og + 4] * l1)
-        v2 = w[of + 3 * i + 2] - (w[og + 2] * l0 + w[og + 5] * l1)
-        oh = W_HI + 9 * i
+        l0 = w[ol + 2 * i + ROW_X]
+        l1 = w[ol + 2 * i + ROW_Y]
+        og = W_GC + GC_SIZE * i
+        v0 = w[of + 3 * i + Q_ZETA] - (w[og + G_XZ] * l0 + w[og + G_YZ] * l1)
+        v1 = w[of + 3 * i + Q_THETA] - (w[og + G_XT] * l0 + w[og + G_YT] * l1)
+        v2 = w[of + 3 * i + Q_BETA] - (w[og + G_XB] * l0 + w[og + G_YB] * l1)
+        oh = W_HI + BLK_SIZE * i
         for r in range(3):
             w[ox + 3 * i + r] = w[oh + 3 * r] * v0 + w[oh + 3 * r + 1] * v1 + w[oh + 3 * r + 2] * v2
         fn0 += l0
         fn1 += l1
-        fn2 -= w[W_P + 2 * i] * l0 + w[W_P + 2 * i + 1] * l1
-    w[ox + 9] = fn0 / w[W_HN]
-    w[ox + 10] = fn1 / w[W_HN + 1]
-    w[ox + 11] = fn2 / w[W_HN + 2]
+        fn2 -= w[W_P + 2 * i + ROW_X] * l0 + w[W_P + 2 * i + ROW_Y] * l1
+    w[ox + Q_X] = fn0 / w[W_HN + HN_X]
+    w[ox + Q_Y] = fn1 / w[W_HN + HN_Y]
+    w[ox + Q_ALPHA] = fn2 / w[W_HN + HN_A]
 
 
 @njit(**_JIT_INLINE)
@@ -508,13 +523,13 @@ def _factor_chain(w, i, ca, sa, ad2, oq, oqd, want_b):
     its platform terms of P_i^T E_i P_i (in W_SCR); returns False if G_i W_i is
     ill-conditioned (the dense fallback's case)."""
     _chain_terms(w, i, ca, sa, ad2, oq, oqd, want_b)
-    o = W_M + 9 * i
-    m11 = w[o]
-    m12 = w[o + 1]
-    m13 = w[o + 2]
-    m22 = w[o + 4]
-    m23 = w[o + 5]
-    m33 = w[o + 8]
+    o = W_M + BLK_SIZE * i
+    m11 = w[o + BLK_ZZ]
+    m12 = w[o + BLK_ZT]
+    m13 = w[o + BLK_ZB]
+    m22 = w[o + BLK_TT]
+    m23 = w[o + BLK_TB]
+    m33 = w[o + BLK_BB]
     # M_i^-1 (symmetric); locked: on (theta, beta), zero-padded
     if w[P_LOCK + i] != 0.0:
         det = m22 * m33 - m23 * m23
@@ -537,15 +552,15 @@ def _factor_chain(w, i, ca, sa, ad2, oq, oqd, want_b):
         i11 = (m11 * m33 - m13 * m13) * inv
         i12 = (m12 * m13 - m11 * m23) * inv
         i22 = (m11 * m22 - m12 * m12) * inv
-    o = W_GC + 6 * i
-    g00 = w[o]
-    g01 = w[o + 1]
-    g02 = w[o + 2]
-    g10 = w[o + 3]
-    g11 = w[o + 4]
-    g12 = w[o + 5]
-    p0 = w[W_P + 2 * i]
-    p1 = w[W_P + 2 * i + 1]
+    o = W_GC + GC_SIZE * i
+    g00 = w[o + G_XZ]
+    g01 = w[o + G_XT]
+    g02 = w[o + G_XB]
+    g10 = w[o + G_YZ]
+    g11 = w[o + G_YT]
+    g12 = w[o + G_YB]
+    p0 = w[W_P + 2 * i + ROW_X]
+    p1 = w[W_P + 2 * i + ROW_Y]
     # W_i = M_i^-1 G_i^T, D_i = G_i W_i, E_i = D_i^-1
     w00 = i00 * g00 + i01 * g01 + i02 * g02
     w01 = i00 * g10 + i01 * g11 + i02 * g12
@@ -565,33 +580,33 @@ def _factor_chain(w, i, ca, sa, ad2, oq, oqd, want_b):
     e11 = d00 * dinv
     ep0 = e00 * p0 + e01 * p1
     ep1 = e01 * p0 + e11 * p1
-    o = W_HI + 9 * i
-    w[o] = i00
-    w[o + 1] = i01
-    w[o + 2] = i02
-    w[o + 3] = i01
-    w[o + 4] = i11
-    w[o + 5] = i12
-    w[o + 6] = i02
-    w[o + 7] = i12
-    w[o + 8] = i22
-    o = W_WC + 6 * i
-    w[o] = w00
-    w[o + 1] = w01
-    w[o + 2] = w10
-    w[o + 3] = w11
-    w[o + 4] = w20
-    w[o + 5] = w21
-    o = W_E + 4 * i
-    w[o] = e00
-    w[o + 1] = e01
-    w[o + 2] = e01
-    w[o + 3] = e11
-    o = W_SCR + 4 * i  # platform terms of P_i^T E_i P_i (12 scratch slots: 3 chains x 4)
-    w[o] = ep0
-    w[o + 1] = ep1
-    w[o + 2] = p0 * ep0 + p1 * ep1
-    w[o + 3] = 1.0 if ok else 0.0
+    o = W_HI + BLK_SIZE * i
+    w[o + BLK_ZZ] = i00
+    w[o + BLK_ZT] = i01
+    w[o + BLK_ZB] = i02
+    w[o + BLK_TZ] = i01
+    w[o + BLK_TT] = i11
+    w[o + BLK_TB] = i12
+    w[o + BLK_BZ] = i02
+    w[o + BLK_BT] = i12
+    w[o + BLK_BB] = i22
+    o = W_WC + WC_SIZE * i
+    w[o + WC_ZX] = w00
+    w[o + WC_ZY] = w01
+    w[o + WC_TX] = w10
+    w[o + WC_TY] = w11
+    w[o + WC_BX] = w20
+    w[o + WC_BY] = w21
+    o = W_E + E_SIZE * i
+    w[o + E_XX] = e00
+    w[o + E_XY] = e01
+    w[o + E_YX] = e01
+    w[o + E_YY] = e11
+    o = W_SCR + PT_SIZE * i  # platform terms of P_i^T E_i P_i (12 scratch slots: 3 chains x 4)
+    w[o + PT_XA] = ep0
+    w[o + PT_YA] = ep1
+    w[o + PT_AA] = p0 * ep0 + p1 * ep1
+    w[o + PT_OK] = 1.0 if ok else 0.0
     return ok
 
 
@@ -599,8 +614,8 @@ def _factor_chain(w, i, ca, sa, ad2, oq, oqd, want_b):
 def _factor_m(w, oq, oqd, want_b):
     """_terms + _invert_blocks(M) + _prepare in one pass (H = M, symmetric): the terms
     at (q, qd) and the factors of [[M, G^T], [G, 0]].  Returns 0, or 2 if singular."""
-    al = w[oq + 11]
-    ad = w[oqd + 11]
+    al = w[oq + Q_ALPHA]
+    ad = w[oqd + Q_ALPHA]
     ca = math.cos(al)
     sa = math.sin(al)
     ad2 = ad * ad
@@ -612,22 +627,24 @@ def _factor_m(w, oq, oqd, want_b):
     mn = w[P_MN]
     if not ok:
         for i in range(3):
-            o = W_M + 9 * i
-            det = w[o] * (w[o + 4] * w[o + 8] - w[o + 5] * w[o + 7])
+            o = W_M + BLK_SIZE * i
+            det = w[o + BLK_ZZ] * (w[o + BLK_TT] * w[o + BLK_BB] - w[o + BLK_TB] * w[o + BLK_BT])
             if w[P_LOCK + i] != 0.0:
-                det = w[o + 4] * w[o + 8] - w[o + 5] * w[o + 7]
+                det = w[o + BLK_TT] * w[o + BLK_BB] - w[o + BLK_TB] * w[o + BLK_BT]
             if not det > 0.0:
                 return 2
         w[W_DENSE] = 1.0
         return _prepare_dense(w)
     w[W_DENSE] = 0.0
     # N = M_N + sum_i P_i^T E_i P_i (symmetric)
-    n00 = mn + w[W_E] + w[W_E + 4] + w[W_E + 8]
-    n01 = w[W_E + 1] + w[W_E + 5] + w[W_E + 9]
-    n11 = mn + w[W_E + 3] + w[W_E + 7] + w[W_E + 11]
-    n02 = -(w[W_SCR] + w[W_SCR + 4] + w[W_SCR + 8])
-    n12 = -(w[W_SCR + 1] + w[W_SCR + 5] + w[W_SCR + 9])
-    n22 = w[P_IN] + w[W_SCR + 2] + w[W_SCR + 6] + w[W_SCR + 10]
+    e0, e1, e2 = W_E, W_E + E_SIZE, W_E + 2 * E_SIZE  # E_i of the three chains
+    t0, t1, t2 = W_SCR, W_SCR + PT_SIZE, W_SCR + 2 * PT_SIZE  # their platform terms
+    n00 = mn + w[e0 + E_XX] + w[e1 + E_XX] + w[e2 + E_XX]
+    n01 = w[e0 + E_XY] + w[e1 + E_XY] + w[e2 + E_XY]
+    n11 = mn + w[e0 + E_YY] + w[e1 + E_YY] + w[e2 + E_YY]
+    n02 = -(w[t0 + PT_XA] + w[t1 + PT_XA] + w[t2 + PT_XA])
+    n12 = -(w[t0 + PT_YA] + w[t1 + PT_YA] + w[t2 + PT_YA])
+    n22 = w[P_IN] + w[t0 + PT_AA] + w[t1 + PT_AA] + w[t2 + PT_AA]
     k00 = n11 * n22 - n12 * n12
     k01 = n02 * n12 - n01 * n22
     k02 = n01 * n12 - n02 * n11
@@ -642,15 +659,15 @@ def _factor_m(w, oq, oqd, want_b):
     k01 *= inv
     k02 *= inv
     o = W_NI
-    w[o] = k00
-    w[o + 1] = k01
-    w[o + 2] = k02
-    w[o + 3] = k01
-    w[o + 4] = k11
-    w[o + 5] = k12
-    w[o + 6] = k02
-    w[o + 7] = k12
-    w[o + 8] = k22
+    w[o + N_XX] = k00
+    w[o + N_XY] = k01
+    w[o + N_XA] = k02
+    w[o + N_YX] = k01
+    w[o + N_YY] = k11
+    w[o + N_YA] = k12
+    w[o + N_AX] = k02
+    w[o + N_AY] = k12
+    w[o + N_AA] = k22
     return 0
 
 
@@ -662,12 +679,12 @@ def _lock_residuals(w, src, ox, ol, oo):
         if w[P_LOCK + i] == 0.0:
             w[oo + i] = 0.0
             continue
-        om = W_M + 9 * i
-        og = W_GC + 6 * i
-        v = w[src + 3 * i]
+        om = W_M + BLK_SIZE * i
+        og = W_GC + GC_SIZE * i
+        v = w[src + 3 * i + Q_ZETA]
         for k in range(3):
             v -= w[om + k] * w[ox + 3 * i + k]
-        v -= w[og] * w[ol + 2 * i] + w[og + 3] * w[ol + 2 * i + 1]
+        v -= w[og + G_XZ] * w[ol + 2 * i + ROW_X] + w[og + G_YZ] * w[ol + 2 * i + ROW_Y]
         w[oo + i] = v
 
 
@@ -697,9 +714,9 @@ def _set_tau(w, effort, wrench):
             return 4
     for i in range(3):
         fz = 0.0 if w[P_LOCK + i] != 0.0 else effort[3 + i]
-        w[W_TAU + 3 * i] = fz
-        w[W_TAU + 3 * i + 1] = effort[i]
-        w[W_TAU + 3 * i + 2] = 0.0
+        w[W_TAU + 3 * i + Q_ZETA] = fz
+        w[W_TAU + 3 * i + Q_THETA] = effort[i]
+        w[W_TAU + 3 * i + Q_BETA] = 0.0
         w[S0 + ST_EFF + i] = effort[i]
         w[S0 + ST_EFF + 3 + i] = fz
     for k in range(3):
@@ -772,35 +789,36 @@ def _project(w):
 def _g_times(w, ov, oo):
     """w[oo:oo+6] = G v, v (12,) at w[ov:]."""
     for i in range(3):
-        og = W_GC + 6 * i
-        p0 = w[W_P + 2 * i]
-        p1 = w[W_P + 2 * i + 1]
-        w[oo + 2 * i] = (w[og] * w[ov + 3 * i] + w[og + 1] * w[ov + 3 * i + 1] + w[og + 2] * w[ov + 3 * i + 2]
-                           - w[ov + 9] + p0 * w[ov + 11])
-        w[oo + 2 * i + 1] = (w[og + 3] * w[ov + 3 * i] + w[og + 4] * w[ov + 3 * i + 1]
-                               + w[og + 5] * w[ov + 3 * i + 2] - w[ov + 10] + p1 * w[ov + 11])
+        og = W_GC + GC_SIZE * i
+        p0 = w[W_P + 2 * i + ROW_X]
+        p1 = w[W_P + 2 * i + ROW_Y]
+        w[oo + 2 * i + ROW_X] = (w[og + G_XZ] * w[ov + 3 * i + Q_ZETA] + w[og + G_XT] * w[ov + 3 * i + Q_THETA] + w[og + G_XB] * w[ov + 3 * i + Q_BETA]
+                           - w[ov + Q_X] + p0 * w[ov + Q_ALPHA])
+        w[oo + 2 * i + ROW_Y] = (w[og + G_YZ] * w[ov + 3 * i + Q_ZETA] + w[og + G_YT] * w[ov + 3 * i + Q_THETA]
+                               + w[og + G_YB] * w[ov + 3 * i + Q_BETA] - w[ov + Q_Y] + p1 * w[ov + Q_ALPHA])
 
 
 @njit(**_JIT)
 def _finish(w):
-    """Outputs of the state whose terms (at its q) are in w: det(A)/(l3^3 h), the type-I
+    """Outputs of the state whose terms (at its q) are in w: det(A)/(l3^3 h) (twin of
+    :func:`pkm_sim.kinematics.det_A_normalized`, eq. 7), the type-I
     indicator, max |g| and max |G qd| (the lock rows zeta_i = 0 included)."""
     # normalised A (eq. 7, rows / l3, alpha column / h): [cos b_i, sin b_i, -cos(b_i - alpha - gamma_i)]
-    t = W_TRIG
-    a00 = w[t + 2]
-    a01 = w[t + 3]
-    a02 = -(w[t + 2] * w[t + 4] + w[t + 3] * w[t + 5])
-    a10 = w[t + 8]
-    a11 = w[t + 9]
-    a12 = -(w[t + 8] * w[t + 10] + w[t + 9] * w[t + 11])
-    a20 = w[t + 14]
-    a21 = w[t + 15]
-    a22 = -(w[t + 14] * w[t + 16] + w[t + 15] * w[t + 17])
+    t0, t1, t2 = W_TRIG, W_TRIG + TRIG_SIZE, W_TRIG + 2 * TRIG_SIZE  # the three chains' trig
+    a00 = w[t0 + TRIG_COS_BETA]
+    a01 = w[t0 + TRIG_SIN_BETA]
+    a02 = -(w[t0 + TRIG_COS_BETA] * w[t0 + TRIG_COS_ALPHA_GAMMA] + w[t0 + TRIG_SIN_BETA] * w[t0 + TRIG_SIN_ALPHA_GAMMA])
+    a10 = w[t1 + TRIG_COS_BETA]
+    a11 = w[t1 + TRIG_SIN_BETA]
+    a12 = -(w[t1 + TRIG_COS_BETA] * w[t1 + TRIG_COS_ALPHA_GAMMA] + w[t1 + TRIG_SIN_BETA] * w[t1 + TRIG_SIN_ALPHA_GAMMA])
+    a20 = w[t2 + TRIG_COS_BETA]
+    a21 = w[t2 + TRIG_SIN_BETA]
+    a22 = -(w[t2 + TRIG_COS_BETA] * w[t2 + TRIG_COS_ALPHA_GAMMA] + w[t2 + TRIG_SIN_BETA] * w[t2 + TRIG_SIN_ALPHA_GAMMA])
     w[S0 + ST_DETA] = a00 * (a11 * a22 - a12 * a21) - a01 * (a10 * a22 - a12 * a20) + a02 * (a10 * a21 - a11 * a20)
     r = 1e300
     for i in range(3):
-        o = t + 6 * i
-        s = abs(w[o + 3] * w[o] - w[o + 2] * w[o + 1])  # |sin(beta_i - theta_i)|
+        o = W_TRIG + TRIG_SIZE * i
+        s = abs(w[o + TRIG_SIN_BETA] * w[o + TRIG_COS_THETA] - w[o + TRIG_COS_BETA] * w[o + TRIG_SIN_THETA])  # |sin(beta_i - theta_i)|
         if s < r:
             r = s
     w[S0 + ST_TYPE1] = r
@@ -817,8 +835,8 @@ def _finish(w):
             vres = v
     for i in range(3):
         if w[P_LOCK + i] != 0.0:
-            res = max(res, abs(w[S0 + ST_Q + 3 * i]))
-            vres = max(vres, abs(w[S0 + ST_QD + 3 * i]))
+            res = max(res, abs(w[S0 + ST_Q + 3 * i + Q_ZETA]))
+            vres = max(vres, abs(w[S0 + ST_QD + 3 * i + Q_ZETA]))
     w[S0 + ST_RESG] = res
     w[S0 + ST_RESV] = vres
 
@@ -826,21 +844,15 @@ def _finish(w):
 @njit(**_JIT)
 def _constraints_at(w, oq):
     """W_G := g(q) (eq. 16) at q = w[oq:oq+12]; the terms and factors in w are left alone."""
-    h = w[P_H]
-    l2 = w[P_L2]
-    l3 = w[P_L3]
-    ca = math.cos(w[oq + 11])
-    sa = math.sin(w[oq + 11])
+    ca = math.cos(w[oq + Q_ALPHA])
+    sa = math.sin(w[oq + Q_ALPHA])
     for i in range(3):
         cg = w[P_CG + i]
         sg = w[P_SG + i]
-        z = w[oq + 3 * i]
-        th = w[oq + 3 * i + 1]
-        be = w[oq + 3 * i + 2]
-        cag = ca * cg - sa * sg
-        sag = sa * cg + ca * sg
-        w[W_G + 2 * i] = w[P_AX + i] + z * cg + l2 * math.cos(th) + l3 * math.cos(be) + h * sag - w[oq + 9]
-        w[W_G + 2 * i + 1] = w[P_AY + i] + z * sg + l2 * math.sin(th) + l3 * math.sin(be) - h * cag - w[oq + 10]
+        th = w[oq + 3 * i + Q_THETA]
+        be = w[oq + 3 * i + Q_BETA]
+        _chain_constraint(w, i, oq, w[oq + 3 * i + Q_ZETA], math.cos(th), math.sin(th), math.cos(be), math.sin(be),
+                          ca * cg - sa * sg, sa * cg + ca * sg)
 
 
 @njit(**_JIT)
@@ -862,12 +874,12 @@ def _rk4_substep(w, h):
     """One classical RK4 step of length h (s) on the state (q, qd), then the projection."""
     oq = S0 + ST_Q
     oqd = S0 + ST_QD
-    a1 = W_K
-    a2 = W_K + 12
-    a3 = W_K + 24
-    a4 = W_K + 36
-    v2 = W_K + 48
-    v3 = W_K + 60
+    a1 = W_K + K_A1
+    a2 = W_K + K_A2
+    a3 = W_K + K_A3
+    a4 = W_K + K_A4
+    v2 = W_K + K_V2
+    v3 = W_K + K_V3
     hh = 0.5 * h
     if w[W_VALID] != 0.0:  # stage 1 at the state: only the right-hand side changed
         for k in range(12):
@@ -931,18 +943,18 @@ def _bdf_residual(w, oz, ol, hb):
     hb2 = hb * hb
     fmax = 0.0
     f2 = 0.0
-    fn0 = w[P_MN] * w[W_D + 9] - hb2 * w[W_TAU + 9]
-    fn1 = w[P_MN] * w[W_D + 10] - hb2 * w[W_TAU + 10]
-    fn2 = w[P_IN] * w[W_D + 11] - hb2 * w[W_TAU + 11]
+    fn0 = w[P_MN] * w[W_D + Q_X] - hb2 * w[W_TAU + Q_X]
+    fn1 = w[P_MN] * w[W_D + Q_Y] - hb2 * w[W_TAU + Q_Y]
+    fn2 = w[P_IN] * w[W_D + Q_ALPHA] - hb2 * w[W_TAU + Q_ALPHA]
     for i in range(3):
-        om = W_M + 9 * i
-        og = W_GC + 6 * i
-        l0 = w[ol + 2 * i]
-        l1 = w[ol + 2 * i + 1]
+        om = W_M + BLK_SIZE * i
+        og = W_GC + GC_SIZE * i
+        l0 = w[ol + 2 * i + ROW_X]
+        l1 = w[ol + 2 * i + ROW_Y]
         for r in range(3):
             k = 3 * i + r
-            v = (w[om + 3 * r] * w[W_D + 3 * i] + w[om + 3 * r + 1] * w[W_D + 3 * i + 1]
-                 + w[om + 3 * r + 2] * w[W_D + 3 * i + 2] + hb2 * (w[W_B + k] - w[W_TAU + k])
+            v = (w[om + 3 * r] * w[W_D + 3 * i + Q_ZETA] + w[om + 3 * r + 1] * w[W_D + 3 * i + Q_THETA]
+                 + w[om + 3 * r + 2] * w[W_D + 3 * i + Q_BETA] + hb2 * (w[W_B + k] - w[W_TAU + k])
                  + w[og + r] * l0 + w[og + 3 + r] * l1)
             if r == 0 and w[P_LOCK + i] != 0.0:
                 w[W_MU + i] = -v  # the lock row's multiplier balances the zeta row
@@ -954,10 +966,10 @@ def _bdf_residual(w, oz, ol, hb):
                 fmax = abs(s)
         fn0 -= l0
         fn1 -= l1
-        fn2 += w[W_P + 2 * i] * l0 + w[W_P + 2 * i + 1] * l1
-    w[W_FR + 9] = fn0
-    w[W_FR + 10] = fn1
-    w[W_FR + 11] = fn2
+        fn2 += w[W_P + 2 * i + ROW_X] * l0 + w[W_P + 2 * i + ROW_Y] * l1
+    w[W_FR + Q_X] = fn0
+    w[W_FR + Q_Y] = fn1
+    w[W_FR + Q_ALPHA] = fn2
     for k, d in ((9, P_MN), (10, P_MN), (11, P_IN)):
         s = w[W_FR + k] / w[d]
         f2 += s * s
@@ -965,7 +977,7 @@ def _bdf_residual(w, oz, ol, hb):
             fmax = abs(s)
     for k in range(6):
         s = w[W_G + k]
-        w[W_FR + 12 + k] = s
+        w[W_FR + FR_G + k] = s
         f2 += s * s
         if abs(s) > fmax or not s == s:
             fmax = abs(s)
@@ -985,22 +997,22 @@ def _bdf_jacobian(w, ol, hb):
     ctb = w[P_CTB]
     daa = 0.0
     for i in range(3):
-        o = W_TRIG + 6 * i
-        ct = w[o]
-        st = w[o + 1]
-        cb = w[o + 2]
-        sb = w[o + 3]
-        cag = w[o + 4]
-        sag = w[o + 5]
+        o = W_TRIG + TRIG_SIZE * i
+        ct = w[o + TRIG_COS_THETA]
+        st = w[o + TRIG_SIN_THETA]
+        cb = w[o + TRIG_COS_BETA]
+        sb = w[o + TRIG_SIN_BETA]
+        cag = w[o + TRIG_COS_ALPHA_GAMMA]
+        sag = w[o + TRIG_SIN_ALPHA_GAMMA]
         cg = w[P_CG + i]
         sg = w[P_SG + i]
-        vz = w[W_D + 3 * i]
-        vt = w[W_D + 3 * i + 1]
-        vb = w[W_D + 3 * i + 2]
-        thd = w[W_U + 3 * i + 1]
-        bd = w[W_U + 3 * i + 2]
-        l0 = w[ol + 2 * i]
-        l1 = w[ol + 2 * i + 1]
+        vz = w[W_D + 3 * i + Q_ZETA]
+        vt = w[W_D + 3 * i + Q_THETA]
+        vb = w[W_D + 3 * i + Q_BETA]
+        thd = w[W_U + 3 * i + Q_THETA]
+        bd = w[W_U + 3 * i + Q_BETA]
+        l0 = w[ol + 2 * i + ROW_X]
+        l1 = w[ol + 2 * i + ROW_Y]
         cgt = cg * ct + sg * st  # cos(gamma - theta)
         cgb = cg * cb + sg * sb
         sgt = sg * ct - cg * st  # sin(gamma - theta)
@@ -1010,33 +1022,33 @@ def _bdf_jacobian(w, ol, hb):
         dzt = -czt * cgt
         dzb = -czb * cgb
         dtb = -ctb * stb
-        om = W_M + 9 * i
-        oj = W_JB + 9 * i
+        om = W_M + BLK_SIZE * i
+        oj = W_JB + BLK_SIZE * i
         for k in range(9):
             w[oj + k] = w[om + k]
         # d(M v)/dq, v = q - psi_q - hb psi_u (columns theta, beta)
-        w[oj + 1] += dzt * vt
-        w[oj + 4] += dzt * vz + dtb * vb
-        w[oj + 7] += dtb * vt
-        w[oj + 2] += dzb * vb
-        w[oj + 5] += -dtb * vb
-        w[oj + 8] += dzb * vz - dtb * vt
+        w[oj + BLK_ZT] += dzt * vt
+        w[oj + BLK_TT] += dzt * vz + dtb * vb
+        w[oj + BLK_BT] += dtb * vt
+        w[oj + BLK_ZB] += dzb * vb
+        w[oj + BLK_TB] += -dtb * vb
+        w[oj + BLK_BB] += dzb * vz - dtb * vt
         # hb^2 db/dq + hb db/du (du/dq = I / hb)
-        w[oj + 1] += hb2 * (-czt * sgt * thd * thd) + hb * (-2.0 * czt * cgt * thd)
-        w[oj + 2] += hb2 * (-czb * sgb * bd * bd) + hb * (-2.0 * czb * cgb * bd)
-        w[oj + 4] += hb2 * (ctb * ctb_ * bd * bd)
-        w[oj + 5] += hb2 * (-ctb * ctb_ * bd * bd) + hb * (2.0 * ctb * stb * bd)
-        w[oj + 7] += hb2 * (-ctb * ctb_ * thd * thd) + hb * (-2.0 * ctb * stb * thd)
-        w[oj + 8] += hb2 * (ctb * ctb_ * thd * thd)
+        w[oj + BLK_ZT] += hb2 * (-czt * sgt * thd * thd) + hb * (-2.0 * czt * cgt * thd)
+        w[oj + BLK_ZB] += hb2 * (-czb * sgb * bd * bd) + hb * (-2.0 * czb * cgb * bd)
+        w[oj + BLK_TT] += hb2 * (ctb * ctb_ * bd * bd)
+        w[oj + BLK_TB] += hb2 * (-ctb * ctb_ * bd * bd) + hb * (2.0 * ctb * stb * bd)
+        w[oj + BLK_BT] += hb2 * (-ctb * ctb_ * thd * thd) + hb * (-2.0 * ctb * stb * thd)
+        w[oj + BLK_BB] += hb2 * (ctb * ctb_ * thd * thd)
         # d(G^T Lam)/dq
-        w[oj + 4] += -l2 * (ct * l0 + st * l1)
-        w[oj + 8] += -l3 * (cb * l0 + sb * l1)
+        w[oj + BLK_TT] += -l2 * (ct * l0 + st * l1)
+        w[oj + BLK_BB] += -l3 * (cb * l0 + sb * l1)
         daa += h * (-sag * l0 + cag * l1)
     if _invert_blocks(w, W_JB) != 0:
         return 2
-    w[W_HN] = w[P_MN]
-    w[W_HN + 1] = w[P_MN]
-    w[W_HN + 2] = w[P_IN] + daa
+    w[W_HN + HN_X] = w[P_MN]
+    w[W_HN + HN_Y] = w[P_MN]
+    w[W_HN + HN_A] = w[P_IN] + daa
     return _prepare(w)
 
 
@@ -1081,8 +1093,8 @@ def _bdf_substep(w, h, order_max):
         for k in range(12):
             w[W_FR + k] = -w[W_FR + k]
         for k in range(6):
-            w[W_FR + 12 + k] = -w[W_FR + 12 + k]
-        _solve(w, W_FR, W_FR + 12, W_X, W_LAM)
+            w[W_FR + FR_G + k] = -w[W_FR + FR_G + k]
+        _solve(w, W_FR, W_FR + FR_G, W_X, W_LAM)
         it += 1
         t = 1.0
         accepted = False
@@ -1249,8 +1261,11 @@ def load_kernel(w, t, q, qd, qdd, lam, memq, memqd, nmem, flast, use_flast, effo
 # ================================================================ dense wrappers
 @njit(**_JIT)
 def dense_terms(w, q, qd, M, b, G, gdq, g):
-    """Dense M (12x12, eq. 15), b (12, eq. 19), G (6x12), Gdot qd (6) and g (6, eq. 16) at
-    q, qd (12,) into the preallocated float64 arrays, from the structured terms; ``w`` a
+    """Compiled twin of :func:`pkm_sim.dynamics.mass_matrix` (M, 12x12, eq. 15),
+    :func:`~pkm_sim.dynamics.bias_forces` (b, 12, eq. 19), :func:`~pkm_sim.dynamics.constraint_jacobian`
+    (G, 6x12), :func:`~pkm_sim.dynamics.constraint_bias` (Gdot qd, 6) and
+    :func:`~pkm_sim.dynamics.constraints` (g, 6, eq. 16) at q, qd (12,), written into the
+    preallocated float64 arrays from the structured terms; ``w`` a
     workspace of :func:`pack_params` (its scratch is overwritten).  :func:`model_terms` is
     the allocating version; this is for hot loops (pkm_control's feed-forward)."""
     for k in range(12):
@@ -1275,8 +1290,8 @@ def dense_terms(w, q, qd, M, b, G, gdq, g):
                 G[2 * i + r, 3 * i + c] = w[W_GC + 6 * i + 3 * r + c]
         G[2 * i, 9] = -1.0
         G[2 * i + 1, 10] = -1.0
-        G[2 * i, 11] = w[W_P + 2 * i]
-        G[2 * i + 1, 11] = w[W_P + 2 * i + 1]
+        G[2 * i, 11] = w[W_P + 2 * i + ROW_X]
+        G[2 * i + 1, 11] = w[W_P + 2 * i + ROW_Y]
     M[9, 9] = w[P_MN]
     M[10, 10] = w[P_MN]
     M[11, 11] = w[P_IN]
@@ -1284,7 +1299,10 @@ def dense_terms(w, q, qd, M, b, G, gdq, g):
 
 @njit(**_JIT)
 def _accel_kernel(w, q, qd, effort, wrench, force_dense, qdd, lam):
-    """Accelerations and multipliers (6 + n_locked) at (q, qd); ``force_dense`` uses the
+    """Compiled twin of :func:`pkm_sim.integrators.kkt_accelerations` (eq. 17 with G qdd =
+    -Gdot qd, the lock rows included): accelerations and multipliers (6 + n_locked) at
+    (q, qd) under effort/wrench (through :func:`_set_tau`, the twin of
+    :func:`pkm_sim.dynamics.generalized_force`); ``force_dense`` uses the
     dense fallback path (for tests).  Returns the status."""
     st = _set_tau(w, effort, wrench)
     if st != 0:
@@ -1387,14 +1405,35 @@ def jit_kernels() -> tuple[Any, Any, Any]:
 _AW_CODE = {"none": 0, "conditional_integration": 2}
 
 
+@njit(**_JIT_INLINE)
+def wrap_angle(a):
+    """Compiled twin of :func:`pkm_sim.kinematics.wrap_angle` for one angle: a (rad) wrapped to (-pi, pi]."""
+    return math.pi - ((math.pi - a) % (2.0 * math.pi))
+
+
+@njit(**_JIT_INLINE)
+def pid_update(p, i, d, e, e_dot, u_min, u_max, antiwindup, dt, i_term):
+    """Compiled twin of :meth:`pkm_control.pid.VectorPid.compute` for one channel, with the
+    error rate ``e_dot`` given, no derivative filter and no integral clamp (what
+    :class:`pkm_control.Controller` configures): ``u = clip(p e + i_term + d e_dot, u_min,
+    u_max)``, then the integral update (``antiwindup`` 0 none: ``i_term += dt i e``; 2
+    conditional integration: the same unless saturated and ``e u_unsat > 0``).  Returns
+    ``(u, i_term)`` (command units, as the gains)."""
+    u_unsat = p * e + i_term + d * e_dot
+    u = min(max(u_unsat, u_min), u_max)
+    if not (antiwindup == 2 and u != u_unsat and e * u_unsat > 0.0):
+        i_term += dt * i * e
+    return u, i_term
+
+
 @njit(**_JIT)
 def _batch_kernel(ws, sp_pos, sp_vel, sp_idx, gains, ff, ff_idx, wrench, desired, lim, aw, dt, record_every,
                   poses, err_xy, err_alpha, status, steps_done, n_first, n_stop):
     """Closed-loop simulations n_first .. n_stop - 1 (rows of ws), without the GIL so that
     threads run them in parallel: per control
-    period the PID of :class:`pkm_control.Controller` (velocity derivative, wrapped
-    rotary error, anti-windup ``aw`` 0 none / 2 conditional integration, total clamped to
-    ``lim``) plus the feed-forward row, then one :func:`step_kernel`.  Pose errors (max
+    period the PID of :class:`pkm_control.Controller` (:func:`pid_update` on the wrapped
+    rotary error and the velocity error, anti-windup ``aw`` 0 none / 2 conditional
+    integration, total clamped to ``lim``) plus the feed-forward row, then one :func:`step_kernel`.  Pose errors (max
     over time of |(x, y) - desired| in m and |alpha - desired| in rad) at t_1 .. t_K."""
     n_k = sp_pos.shape[1]
     for n in range(n_first, n_stop):
@@ -1415,17 +1454,14 @@ def _batch_kernel(ws, sp_pos, sp_vel, sp_idx, gains, ff, ff_idx, wrench, desired
                 locked = j >= 3 and w[P_LOCK + j - 3] != 0.0
                 e = sp_pos[s, k, j] - w[S0 + ST_Q + iq]
                 if j < 3 and (e > math.pi or e <= -math.pi):
-                    e = math.pi - ((math.pi - e) % (2.0 * math.pi))
+                    e = wrap_angle(e)
                 ed = sp_vel[s, k, j] - w[S0 + ST_QD + iq]
                 if locked:
                     e = 0.0
                     ed = 0.0
                 f = ff[fi, k, j] if ff.shape[0] > 0 else 0.0
-                u_unsat = gains[n, j, 0] * e + i_term[j] + gains[n, j, 2] * ed
-                u = min(max(u_unsat, -lim[j] - f), lim[j] - f)
-                sat = u != u_unsat
-                if not (aw == 2 and sat and e * u_unsat > 0.0):
-                    i_term[j] += dt * gains[n, j, 1] * e
+                u, i_term[j] = pid_update(gains[n, j, 0], gains[n, j, 1], gains[n, j, 2], e, ed, -lim[j] - f,
+                                          lim[j] - f, aw, dt, i_term[j])
                 total = min(max(u + f, -lim[j]), lim[j])
                 effort[j] = 0.0 if locked else total
             for j in range(3):
@@ -1435,10 +1471,10 @@ def _batch_kernel(ws, sp_pos, sp_vel, sp_idx, gains, ff, ff_idx, wrench, desired
                 break
             k_done = k + 1
             if desired.shape[0] > 0:  # platform pose error at t_{k+1}
-                dx = w[S0 + ST_Q + 9] - desired[s, k + 1, 0]
-                dy = w[S0 + ST_Q + 10] - desired[s, k + 1, 1]
+                dx = w[S0 + ST_Q + Q_X] - desired[s, k + 1, 0]
+                dy = w[S0 + ST_Q + Q_Y] - desired[s, k + 1, 1]
                 exy = max(exy, math.sqrt(dx * dx + dy * dy))
-                eal = max(eal, abs(w[S0 + ST_Q + 11] - desired[s, k + 1, 2]))
+                eal = max(eal, abs(w[S0 + ST_Q + Q_ALPHA] - desired[s, k + 1, 2]))
             if record_every > 0 and (k + 1) % record_every == 0:
                 m = (k + 1) // record_every
                 for j in range(3):

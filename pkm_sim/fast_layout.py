@@ -107,6 +107,53 @@ W_JB = W_MU + 3  # (27) chain blocks of the BDF Newton matrix
 W_VALID = W_JB + 27  # (1) 1.0 if the terms, b, -Gdot qd and M-factors in w are those of the state
 W_SIZE = W_VALID + 1
 
+# ============================================================== named entries of the regions
+# A kernel line reads w[<region> + <stride> * i + <entry>]: region i of chain i (i = 0, 1, 2),
+# entry by name.  Rows / columns are named by coordinate: Z zeta_i (m), T theta_i (rad),
+# B beta_i (rad) of the chain; X x (m), Y y (m), A alpha (rad) of the platform; the two
+# rows of chain i's loop constraint (eq. 16) are its X and Y components.
+# -- coordinates within a (12,) vector in q order (eq. 14): q, qd, qdd, f, b, ...
+Q_ZETA, Q_THETA, Q_BETA = 0, 1, 2  # + 3 i: chain i's zeta_i (m), theta_i, beta_i (rad)
+Q_X, Q_Y, Q_ALPHA = 9, 10, 11  # the platform pose x, y (m), alpha (rad)
+# -- W_TRIG, per chain (+ TRIG_SIZE i): cos/sin of its angles at the q of the last _terms
+TRIG_SIZE = 6
+TRIG_COS_THETA, TRIG_SIN_THETA = 0, 1  # cos, sin theta_i
+TRIG_COS_BETA, TRIG_SIN_BETA = 2, 3  # cos, sin beta_i
+TRIG_COS_ALPHA_GAMMA, TRIG_SIN_ALPHA_GAMMA = 4, 5  # cos, sin (alpha + gamma_i)
+W_COS_ALPHA, W_SIN_ALPHA = W_TRIG + 3 * TRIG_SIZE, W_TRIG + 3 * TRIG_SIZE + 1  # cos, sin alpha
+# -- a 3x3 chain block (+ BLK_SIZE i) of M (eq. 12, kg, kg m, kg m^2), of H^-1 or of the BDF
+#    Newton matrix, row major, rows and columns (zeta_i, theta_i, beta_i)
+BLK_SIZE = 9
+BLK_ZZ, BLK_ZT, BLK_ZB = 0, 1, 2
+BLK_TZ, BLK_TT, BLK_TB = 3, 4, 5
+BLK_BZ, BLK_BT, BLK_BB = 6, 7, 8
+# -- W_GC (+ GC_SIZE i): G_i, chain i's columns of G = dg/dq (eq. 16), 2x3 row major (m / m, m / rad)
+GC_SIZE = 6
+G_XZ, G_XT, G_XB = 0, 1, 2  # x row: cos gamma_i, -l2 sin theta_i, -l3 sin beta_i
+G_YZ, G_YT, G_YB = 3, 4, 5  # y row: sin gamma_i, l2 cos theta_i, l3 cos beta_i
+# -- per-chain 2-vectors in the rows of eq. 16 (+ 2 i): W_P (p_i = dg_i/dalpha, m), W_G (g_i, m),
+#    W_C (-Gdot_i qd, m/s^2), multipliers lam_i (N)
+ROW_X, ROW_Y = 0, 1
+# -- W_WC (+ WC_SIZE i): W_i = H_i^-1 G_i^T, 3x2 row major (rows zeta, theta, beta; columns x, y)
+WC_SIZE = 6
+WC_ZX, WC_ZY, WC_TX, WC_TY, WC_BX, WC_BY = 0, 1, 2, 3, 4, 5
+# -- W_E (+ E_SIZE i): E_i = (G_i W_i)^-1, 2x2 row major (rows and columns x, y)
+E_SIZE = 4
+E_XX, E_XY, E_YX, E_YY = 0, 1, 2, 3
+# -- W_NI: (H_N + sum_i P_i^T E_i P_i)^-1, 3x3 row major (rows and columns x, y, alpha)
+N_XX, N_XY, N_XA = 0, 1, 2
+N_YX, N_YY, N_YA = 3, 4, 5
+N_AX, N_AY, N_AA = 6, 7, 8
+# -- W_HN: diagonal of the platform block of H (x, y, alpha: kg, kg, kg m^2)
+HN_X, HN_Y, HN_A = 0, 1, 2
+# -- W_SCR as _factor_m uses it (+ PT_SIZE i): chain i's part of P_i^T E_i P_i beyond E_i
+PT_SIZE = 4
+PT_XA, PT_YA, PT_AA, PT_OK = 0, 1, 2, 3  # (E_i p_i)_x, (E_i p_i)_y, p_i . E_i p_i, 1.0 if G_i W_i well conditioned
+# -- W_K, the RK4 stages (12,) each: accelerations a1..a4, stage velocities v2, v3
+K_A1, K_A2, K_A3, K_A4, K_V2, K_V3 = 0, 12, 24, 36, 48, 60
+# -- W_FR, the BDF step equations: F1 (12, q order, N / N m scaled by hb^2) then F2 = g (6, m) from FR_G
+FR_G = 12
+
 STATUS_TEXT = {
     0: "ok",
     1: "Newton iteration did not converge",
