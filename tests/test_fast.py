@@ -104,19 +104,85 @@ def test_terms_and_accelerations_against_cases_json():
                 np.testing.assert_allclose(a, qdd, rtol=0, atol=1e-11 * np.abs(qdd).max())
 
 
+# -- every compiled twin (pkm_sim.fast) beside the readable function it mirrors
+def _pid_pair(robot, k, q, qd, rng):
+    """pid_update (run_batch's PID) against pkm_control.pid.VectorPid over 40 periods that
+    saturate now and then, for both anti-windup modes of the batch."""
+    from pkm_control.pid import PidGains, VectorPid
+
+    got, ref = [], []
+    for aw_name, aw in (("none", 0), ("conditional_integration", 2)):
+        p, i, d = rng.uniform(0.5, 50.0, (3, 6))
+        gains = PidGains.uniform(6, antiwindup=aw_name)
+        gains.p, gains.i, gains.d = p.copy(), i.copy(), d.copy()
+        pid, dt, i_term = VectorPid(gains, 2e-4), 2e-4, np.zeros(6)
+        for _ in range(40):
+            e, ed = rng.normal(0, 0.3, 6), rng.normal(0, 3.0, 6)
+            lo, hi = -rng.uniform(1.0, 10.0, 6), rng.uniform(1.0, 10.0, 6)
+            ref.append(np.concatenate([pid.compute(e, ed, u_min=lo, u_max=hi), pid.i_term]))
+            out = [fast.pid_update(p[j], i[j], d[j], e[j], ed[j], lo[j], hi[j], aw, dt, i_term[j]) for j in range(6)]
+            i_term = np.array([o[1] for o in out])
+            got.append(np.concatenate([[o[0] for o in out], i_term]))
+    return np.array(got), np.array(ref)
+
+
+def _kkt_pair(robot, k, q, qd, rng):
+    effort, wrench = rng.normal(0, [1, 1, 1, 5, 5, 5]), rng.normal(0, [1, 1, 0.2])
+    a, lam = fast.accelerations(robot, q, qd, effort, wrench)
+    a_ref, lam_ref = itg.kkt_accelerations(k, q, qd, dy.generalized_force(k, effort, wrench))
+    return np.concatenate([a, lam]), np.concatenate([a_ref, lam_ref])
+
+
+def _state_outputs_pair(robot, k, q, qd, rng):
+    """_finish and _set_tau through a state load: det(A) normalised, max |g|, the force in q order."""
+    effort, wrench = rng.normal(0, [1, 1, 1, 5, 5, 5]) * np.r_[1, 1, 1, ~robot.locked], rng.normal(0, [1, 1, 0.2])
+    v = fast.state_views(fast.FastStepper(robot).reset(q, qd, 0.0, effort, wrench), int(robot.locked.sum()))
+    A, _ = pkm_sim.kinematics.jacobian_matrices(robot, q[9:], q[[1, 4, 7]], q[[2, 5, 8]], q[ZETA_IDX],
+                                                check_stroke=False)
+    got = np.r_[v["det_A_normalized"], v["constraint_residual"], v["f_last"]]
+    ref = np.r_[pkm_sim.kinematics.det_A_normalized(A, robot), np.abs(dy.extended_constraints(k, q)).max(),
+                dy.generalized_force(k, effort, wrench)]
+    return got, ref
+
+
+def _constraints_pair(robot, k, q, qd, rng):
+    dq = rng.normal(0, 1e-3, 12)  # off the constraint manifold: g != 0
+    return fast.constraints(robot, q + dq), dy.constraints(k, q + dq)
+
+
+def _wrap_pair(robot, k, q, qd, rng):
+    x = np.r_[rng.uniform(-20.0, 20.0, 50), math.pi, -math.pi, 3 * math.pi]
+    return np.array([fast.wrap_angle(a) for a in x]), pkm_sim.kinematics.wrap_angle(x)
+
+
+TWINS = {  # compiled twin in pkm_sim.fast -> (its outputs, the readable function's) at a consistent state
+    "dense_terms M = dynamics.mass_matrix": lambda r, k, q, qd, g: (fast.mass_matrix(r, q), dy.mass_matrix(k, q)),
+    "dense_terms b = dynamics.bias_forces": lambda r, k, q, qd, g: (fast.bias_forces(r, q, qd), dy.bias_forces(k, q, qd)),
+    "dense_terms g = dynamics.constraints": _constraints_pair,
+    "dense_terms G = dynamics.constraint_jacobian": lambda r, k, q, qd, g: (fast.constraint_jacobian(r, q),
+                                                                           dy.constraint_jacobian(k, q)),
+    "dense_terms Gdot qd = dynamics.constraint_bias": lambda r, k, q, qd, g: (fast.constraint_bias(r, q, qd),
+                                                                             dy.constraint_bias(k, q, qd)),
+    "_accel_kernel = integrators.kkt_accelerations": _kkt_pair,
+    "_finish, _set_tau = kinematics.det_A_normalized, dynamics.generalized_force": _state_outputs_pair,
+    "wrap_angle = kinematics.wrap_angle": _wrap_pair,
+    "pid_update = pkm_control.pid.VectorPid.compute": _pid_pair,
+}
+
+
 @pytest.mark.parametrize("name", ROBOTS)
-def test_terms_against_numpy_reference(name):
+@pytest.mark.parametrize("twin", list(TWINS))
+def test_compiled_twins_equal_the_readable_functions(twin, name):
+    """Each compiled twin and the readable function it mirrors give the same outputs (to
+    round-off, 1e-12 relative) on random consistent states of every robot."""
     robot = pkm_sim.load_robot(name)
     k = dy.model_constants(robot)
-    for seed in range(5):
+    for seed in range(4):
         q, qd, _ = moving_state(robot, seed)
-        t = fast.model_terms(robot, q, qd)
-        np.testing.assert_allclose(t["M"], dy.mass_matrix(k, q), rtol=0, atol=1e-12)
-        np.testing.assert_allclose(t["b"], dy.bias_forces(k, q, qd), rtol=0, atol=1e-12)
-        np.testing.assert_allclose(t["G"], dy.constraint_jacobian(k, q), rtol=0, atol=1e-12)
-        np.testing.assert_allclose(t["gdot_qd"], dy.constraint_bias(k, q, qd), rtol=0, atol=1e-12)
-        np.testing.assert_allclose(t["g"], dy.constraints(k, q), rtol=0, atol=1e-12)
-        np.testing.assert_allclose(fast.mass_matrix(robot, q), t["M"], rtol=0, atol=0)
+        got, ref = TWINS[twin](robot, k, q, qd, np.random.default_rng(seed))
+        got, ref = np.asarray(got, float), np.asarray(ref, float)
+        assert got.shape == ref.shape
+        np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12 * (1.0 + np.abs(ref).max()))
 
 
 @pytest.mark.parametrize("name", ROBOTS)
