@@ -69,7 +69,7 @@ def _arg(x: Any) -> np.ndarray:
     return a
 # never written (kept writable: numba compiles read-only arrays as another type)
 _ZERO3 = np.zeros(3)
-#: The zero wrench (3,) that :meth:`FastStepper.step_state` takes without checking it (never written).
+#: The zero wrench (3,), the default of :meth:`FastStepper.step` and :meth:`FastStepper.step_state` (never written).
 ZERO_WRENCH = _ZERO3
 _ZERO12 = np.zeros(12)
 
@@ -211,8 +211,8 @@ class FastStepper:
         """:meth:`step` returning a :class:`pkm_sim.SimState` (the hot path of Simulator.step)."""
         if type(effort) is not _ND or effort.dtype is not _F64 or effort.strides != _S8:
             effort = _arg(effort)
-        if wrench is not _ZERO3 and (type(wrench) is not _ND or wrench.dtype is not _F64 or wrench.strides != _S8):
-            wrench = _ZERO3 if type(wrench) is tuple and wrench == (0.0, 0.0, 0.0) else _arg(wrench)
+        if type(wrench) is not _ND or wrench.dtype is not _F64 or wrench.strides != _S8:
+            wrench = _arg(wrench)
         row = self._row
         st = self._ep_out(self._w, effort, wrench, self._pool, row)
         if st:
