@@ -207,7 +207,7 @@ class _CompiledTerms:
     def build(cls, robot: RobotDescription) -> "_CompiledTerms | bool":
         try:
             return cls(robot)
-        except ImportError as exc:  # no numba and no ahead-of-time module: the numpy reference, said once
+        except ImportError as exc:  # no numba: the numpy reference, said once
             from pkm_sim import fast_stepper
 
             fast_stepper.warn_numpy_fallback("feedforward", exc)
@@ -330,8 +330,8 @@ class Controller:
 
         Eq. 20 with M, b and G from the compiled kernels of :mod:`pkm_sim.fast` (one call instead
         of three numpy ones); :meth:`feedforward_reference` is the readable numpy path (equal to
-        rounding), and the one used, with one warning per process, where numba cannot be imported
-        and the ahead-of-time module is not loaded.  A singular G_kc (type-II singularity) raises
+        rounding), and the one used, with one warning per process, where numba cannot be imported.
+        A singular G_kc (type-II singularity) raises
         as there.
         """
         if self._id_terms is None:

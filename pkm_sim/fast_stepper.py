@@ -2,16 +2,13 @@
 
 A :class:`FastStepper` holds one workspace (:mod:`pkm_sim.fast_layout`) and calls three
 compiled kernels of :mod:`pkm_sim.fast` (a whole control step, the step writing its state
-into a pool row, and the load of a state).  They come from the ahead-of-time compiled
-module when it is built for the current source (:mod:`pkm_sim.fast_aot`: a plain
-extension module, so a start imports neither numba nor LLVM), else from numba's JIT and
-its on-disk cache.  Both are compiled from the same functions; ``PKM_SIM_AOT=0`` in the
-environment forces the JIT.
+into a pool row, and the load of a state), loaded from numba's on-disk cache (compiled
+once by ``python -m pkm_sim.fast``; a cached start takes about 0.8 s, most of it
+importing numba and initialising LLVM).
 
-Where neither can be had (numba cannot be imported and no ahead-of-time module is loaded),
-:func:`kernels` and :func:`dense_terms_kernel` raise ImportError; the simulator and the
-controller's feed-forward then run the numpy reference and say so once per process
-(:func:`warn_numpy_fallback`).
+Where numba cannot be imported, :func:`kernels` and :func:`dense_terms_kernel` raise
+ImportError; the simulator and the controller's feed-forward then run the numpy reference
+and say so once per process (:func:`warn_numpy_fallback`).
 """
 from __future__ import annotations
 
@@ -33,7 +30,7 @@ __all__ = ["FastStepper", "make_stepper", "state_views", "state_class", "kernels
 
 
 class NumpyFallbackWarning(RuntimeWarning):
-    """The compiled kernels cannot be had (no numba, no ahead-of-time module): a numpy reference runs."""
+    """The compiled kernels cannot be had (numba cannot be imported): a numpy reference runs."""
 
 
 #: What runs on numpy instead of the compiled kernels, and how much slower it is (per call, measured
@@ -55,53 +52,38 @@ def warn_numpy_fallback(what: str, exc: BaseException) -> None:
         return
     _WARNED.add(what)
     warnings.warn(
-        f"numba cannot be imported ({exc}) and no ahead-of-time build of pkm_sim.fast is loaded: "
+        f"numba cannot be imported ({exc}): "
         f"{NUMPY_FALLBACKS[what]}; install numba (pip install numba, apt install python3-numba) "
         "and run python3 -m pkm_sim.fast once",
         NumpyFallbackWarning, stacklevel=3)
 
 
 class Kernels(NamedTuple):
-    """The compiled kernels a :class:`FastStepper` calls (see :mod:`pkm_sim.fast`)."""
+    """The compiled kernels a :class:`FastStepper` calls (numba entry points, see :mod:`pkm_sim.fast`)."""
 
     step: Any  #: step_kernel(w, effort, wrench) -> status
     step_out: Any  #: step_out_kernel(w, effort, wrench, pool, row) -> status
     load: Any  #: load_kernel(w, t, q, qd, qdd, lam, memq, memqd, nmem, flast, use_flast, effort, wrench, kkt)
-    source: str  #: "aot" (ahead-of-time module) or "jit" (numba)
 
 
 _KERNELS: Kernels | None = None
 
 
 def dense_terms_kernel() -> Any:
-    """:func:`pkm_sim.fast.dense_terms` (w, q, qd, M, b, G, gdot_qd, g): the ahead-of-time
-    module's if built (all arguments C-contiguous float64 arrays), else numba's (ImportError
-    if numba cannot be imported either)."""
-    from . import fast_aot
-
-    mod = fast_aot.load()
-    if mod is not None:
-        return mod.dense_terms
+    """:func:`pkm_sim.fast.dense_terms` (w, q, qd, M, b, G, gdot_qd, g), all arguments
+    C-contiguous float64 arrays (the controller's feed-forward)."""
     from . import fast
 
     return fast.dense_terms
 
 
 def kernels() -> Kernels:
-    """The kernels in use: the ahead-of-time module's if it is built for this source (and
-    ``PKM_SIM_AOT`` is not ``0``), else numba's JIT entry points (loaded from its cache);
-    ImportError if numba cannot be imported either."""
+    """numba's entry points of the stepper's kernels (loaded from its on-disk cache)."""
     global _KERNELS
     if _KERNELS is None:
-        from . import fast_aot
+        from . import fast
 
-        mod = fast_aot.load()
-        if mod is not None:
-            _KERNELS = Kernels(mod.step_kernel, mod.step_out_kernel, mod.load_kernel, "aot")
-        else:
-            from . import fast
-
-            _KERNELS = Kernels(*fast.jit_kernels(), "jit")
+        _KERNELS = Kernels(*fast.jit_kernels())
     return _KERNELS
 
 
@@ -121,7 +103,7 @@ def _arg(x: Any) -> np.ndarray:
     return a
 # never written (kept writable: numba compiles read-only arrays as another type)
 _ZERO3 = np.zeros(3)
-#: The zero wrench (3,) that :meth:`FastStepper.step_state` takes without checking it (never written).
+#: The zero wrench (3,), the default of :meth:`FastStepper.step` and :meth:`FastStepper.step_state` (never written).
 ZERO_WRENCH = _ZERO3
 _ZERO12 = np.zeros(12)
 
@@ -263,8 +245,8 @@ class FastStepper:
         """:meth:`step` returning a :class:`pkm_sim.SimState` (the hot path of Simulator.step)."""
         if type(effort) is not _ND or effort.dtype is not _F64 or effort.strides != _S8:
             effort = _arg(effort)
-        if wrench is not _ZERO3 and (type(wrench) is not _ND or wrench.dtype is not _F64 or wrench.strides != _S8):
-            wrench = _ZERO3 if type(wrench) is tuple and wrench == (0.0, 0.0, 0.0) else _arg(wrench)
+        if type(wrench) is not _ND or wrench.dtype is not _F64 or wrench.strides != _S8:
+            wrench = _arg(wrench)
         row = self._row
         st = self._ep_out(self._w, effort, wrench, self._pool, row)
         if st:

@@ -123,8 +123,7 @@ class Simulator:
     :mod:`pkm_sim.integrators` (callable efforts always run on the reference; with
     ``"fast"`` each instance's ``step`` is bound to :meth:`_held_step`, which sends held
     efforts straight to the compiled stepper).  Where the compiled kernels cannot be had (numba
-    cannot be imported and the ahead-of-time module of :mod:`pkm_sim.fast_aot` is not loaded),
-    ``"fast"`` runs the reference with one :class:`~pkm_sim.fast_stepper.NumpyFallbackWarning`
+    cannot be imported), ``"fast"`` runs the reference with one :class:`~pkm_sim.fast_stepper.NumpyFallbackWarning`
     per process, and :attr:`backend` reads ``"numpy"``.
 
     The simulator must be :meth:`reset` before the first :meth:`step`.
@@ -169,7 +168,7 @@ class Simulator:
             try:
                 self._fast = fast_stepper.make_stepper(self.robot, integrator, self.dt, self.substeps,
                                                        margin_measure=margin_measure, **integrator_options)
-            except ImportError as exc:  # no numba and no ahead-of-time module: the reference, said once
+            except ImportError as exc:  # no numba: the reference, said once
                 fast_stepper.warn_numpy_fallback("simulator", exc)
                 self.backend = "numpy"
             else:
