@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Create or reuse .venv with real ROS 2 (kilted wheels from PyPI), build the
-# interface package pkm_msgs into it with CMake + rosidl, and install this
+# interface packages pkm_msgs (and tf2_msgs where the wheels lack it) into it with
+# CMake + rosidl, and install this
 # project editable.  Idempotent: each stage is redone only when its inputs
 # change (a hash of them is kept in .venv/.pkm-stamps).  See docs/install.md.
 #
@@ -62,7 +63,7 @@ stage_deps() {
     say "installing pinned dependencies (requirements.txt)"
     quiet_pip install --quiet --disable-pip-version-check -r "$ROOT/requirements.txt"
     fix_cmake_paths
-    rm -f "$STAMPS/msgs" "$STAMPS/project"   # everything built on the deps is stale
+    rm -f "$STAMPS/tf2_msgs" "$STAMPS/msgs" "$STAMPS/project"   # everything built on the deps is stale
     mark deps "$h"
 }
 
@@ -90,23 +91,52 @@ print(f"[setup] rewrote build-machine include paths in {n} CMake files", file=sy
 PY
 }
 
-stage_msgs() {
-    stage_deps
-    local h; h="$(cd "$ROOT/msgs" && find . -type f | sort | xargs cat | sha256sum | cut -d' ' -f1)"
-    if up_to_date msgs "$h" && "$VENV/bin/python" -c 'import pkm_msgs' 2>/dev/null; then return; fi
-    say "building pkm_msgs (msgs/) into the venv with CMake + rosidl"
-    local build="$VENV/var/build/pkm_msgs"
-    rm -rf "$build"; mkdir -p "$build"
-    command -v cmake >/dev/null || die "cmake is needed to build pkm_msgs (apt-get install cmake)"
+# Configure, build and install one rosidl interface package (source folder $2) into the venv.
+rosidl_build() {
+    local name="$1" src="$2" build="$3"
+    command -v cmake >/dev/null || die "cmake is needed to build $name (apt-get install cmake)"
     (
         export AMENT_PREFIX_PATH="$VENV" PATH="$VENV/bin:$PATH"
-        cmake -S "$ROOT/msgs" -B "$build" -DCMAKE_BUILD_TYPE=Release \
+        cmake -S "$src" -B "$build" -DCMAKE_BUILD_TYPE=Release \
             -DCMAKE_PREFIX_PATH="$VENV" -DCMAKE_INSTALL_PREFIX="$VENV" \
             -DPython3_EXECUTABLE="$VENV/bin/python" -DBUILD_TESTING=OFF >"$build/configure.log" 2>&1 \
             || { cat "$build/configure.log" >&2; exit 1; }
         cmake --build "$build" -j "$(nproc)" >"$build/build.log" 2>&1 || { tail -50 "$build/build.log" >&2; exit 1; }
         cmake --install "$build" >"$build/install.log" 2>&1 || { cat "$build/install.log" >&2; exit 1; }
-    ) || die "building pkm_msgs failed (logs in $build)"
+    ) || die "building $name failed (logs in $build)"
+}
+
+# tf2_msgs (for /tf and /tf_static): the PyPI wheels do not ship it. Built here from its
+# one-line TFMessage definition (scripts/tf2_msgs/) only where `import tf2_msgs` fails; a
+# tf2_msgs of a ROS 2 install is used as it is. The package.xml and CMakeLists.txt are
+# written into the build folder only, so no colcon or rosdep search finds a second tf2_msgs.
+stage_tf2_msgs() {
+    stage_deps
+    local tpl="$ROOT/scripts/tf2_msgs" ours="$VENV/share/tf2_msgs/built-by-redundant_pkm"
+    local h; h="$(hash_of "$tpl/TFMessage.msg" "$tpl/CMakeLists.txt.in" "$tpl/package.xml.in")"
+    if "$VENV/bin/python" -c 'import tf2_msgs.msg' 2>/dev/null; then
+        if [ ! -f "$ours" ] || up_to_date tf2_msgs "$h"; then return; fi  # the real one, or ours and current
+    fi
+    say "building tf2_msgs (TFMessage, scripts/tf2_msgs/) into the venv with CMake + rosidl"
+    local build="$VENV/var/build/tf2_msgs"
+    rm -rf "$build"; mkdir -p "$build/src/msg" "$build/cmake"
+    cp "$tpl/TFMessage.msg" "$build/src/msg/TFMessage.msg"
+    cp "$tpl/CMakeLists.txt.in" "$build/src/CMakeLists.txt"
+    cp "$tpl/package.xml.in" "$build/src/package.xml"
+    rosidl_build tf2_msgs "$build/src" "$build/cmake"
+    "$VENV/bin/python" -c 'import tf2_msgs.msg' || die "tf2_msgs built but does not import"
+    printf 'tf2_msgs/msg/TFMessage built by scripts/setup_venv.sh (the wheels lack tf2_msgs)\n' > "$ours"
+    mark tf2_msgs "$h"
+}
+
+stage_msgs() {
+    stage_tf2_msgs
+    local h; h="$(cd "$ROOT/msgs" && find . -type f | sort | xargs cat | sha256sum | cut -d' ' -f1)"
+    if up_to_date msgs "$h" && "$VENV/bin/python" -c 'import pkm_msgs' 2>/dev/null; then return; fi
+    say "building pkm_msgs (msgs/) into the venv with CMake + rosidl"
+    local build="$VENV/var/build/pkm_msgs"
+    rm -rf "$build"; mkdir -p "$build"
+    rosidl_build pkm_msgs "$ROOT/msgs" "$build"
     "$VENV/bin/python" -c 'import pkm_msgs.msg, pkm_msgs.srv' || die "pkm_msgs built but does not import"
     mark msgs "$h"
 }
