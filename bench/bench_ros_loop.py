@@ -4,6 +4,7 @@ and where the time goes in each node (issue 6, item 4).
     python bench/bench_ros_loop.py                       # paper 3PRRR scenario, 0.3 s of sim time
     python bench/bench_ros_loop.py --scenario paper_3prrr_fixed --until 0.6 --repeat 3
     python bench/bench_ros_loop.py --decimate 10         # pose/kinematic/controller state every 10 periods
+    python bench/bench_ros_loop.py --tf-decimation 1     # /tf every period (default: the node's, 5)
     python bench/bench_ros_loop.py --realtime --until 1.2  # realtime_1khz: period-start lateness (jitter)
 
 Each run is ``pkm launch SCENARIO --until T`` (simulator, planner, controller as processes
@@ -33,13 +34,16 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
 
-def run_once(scenario: str, until: float, decimate: int, domain_id: int | None, priority: int | None = None) -> dict:
+def run_once(scenario: str, until: float, decimate: int, domain_id: int | None, priority: int | None = None,
+             tf_decimation: int | None = None) -> dict:
     from pkm_sim.tools.launch import launch
 
     overrides: dict[str, dict] = {"simulator": {}, "controller": {}}
     if decimate > 1:
         overrides = {"simulator": {"state_decimation": decimate, "marker_rate": 0.0},
                      "controller": {"state_decimation": decimate}}
+    if tf_decimation is not None:
+        overrides["simulator"]["tf_decimation"] = tf_decimation
     if priority is not None:  # the two fast loops of the control cycle
         overrides["simulator"]["realtime_priority"] = priority
         overrides["controller"]["realtime_priority"] = priority
@@ -121,6 +125,8 @@ def main(argv=None) -> int:
     ap.add_argument("--until", type=float, default=0.3, help="s of sim time per run (default 0.3)")
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--decimate", type=int, default=1, help="publish pose, kinematic and controller state every N periods")
+    ap.add_argument("--tf-decimation", type=int, default=None,
+                    help="the simulator's tf_decimation (/tf every N periods, 0 = none; default: the node's)")
     ap.add_argument("--domain-id", type=int, default=None)
     ap.add_argument("--priority", type=int, default=None,
                     help="realtime_priority of the simulator and the controller (SCHED_FIFO 1-99, 0 = normal "
@@ -135,7 +141,7 @@ def main(argv=None) -> int:
         if a.realtime:  # the floor first, then the node set, alternately
             prio = a.priority if a.priority is not None else _scenario_priority(a.scenario)
             bare.append(bare_loop(int(round(a.until * 1000)), prio))
-        runs.append(run_once(a.scenario, a.until, a.decimate, a.domain_id, a.priority))
+        runs.append(run_once(a.scenario, a.until, a.decimate, a.domain_id, a.priority, a.tf_decimation))
     rates = [r["rate"] for r in runs]
     load = os.getloadavg()[0]
     if a.realtime:
@@ -153,7 +159,9 @@ def main(argv=None) -> int:
             print("no lateness figures in the simulator's log (not the fast path?)")
         return 0 if js and all(r["finished"] for r in runs) else 1
     print(f"ROS loop, {a.scenario}, lockstep, 3 processes, {time.strftime('%Y-%m-%d')}, load average {load:.2f}, "
-          f"decimation {a.decimate}: median {statistics.median(rates):.0f} control periods per wall s "
+          f"decimation {a.decimate}"
+          + (f", tf_decimation {a.tf_decimation}" if a.tf_decimation is not None else "")
+          + ": median {statistics.median(rates):.0f} control periods per wall s "
           f"(runs: {', '.join(f'{x:.0f}' for x in rates)})")
     last = runs[-1]
     print("| node | messages / period | wall us / period | CPU us / period | of which core (CPU us) | "

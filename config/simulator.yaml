@@ -19,6 +19,7 @@ simulator:
     type1_threshold: 0.05        # unit-free: min |sin(beta_i - theta_i)| below this -> near_type_1
     state_decimation: 1          # publish pose and kinematic state every N control periods
     marker_rate: 30.0            # Hz of sim time for pkm/markers (0 = off)
+    tf_decimation: 5             # /tf every N control periods (5: 1 kHz of sim time; 0 = off)
     frame_id: world              # frame of the base
     effort_timeout: 0.5          # s (wall): lockstep warns and re-publishes; realtime applies zero efforts
     effort_max_age: 3            # control periods: realtime ignores older answers, zeroes older held efforts

@@ -14,6 +14,7 @@ relative to the start of the payload (after the header); strings as uint32 lengt
 """
 from __future__ import annotations
 
+import math
 import struct
 from typing import Any, Sequence
 
@@ -23,7 +24,7 @@ __all__ = [
     "CdrWriter", "CdrReader", "CdrError",
     "encode_clock", "decode_clock_ns", "encode_joint_state", "decode_joint_state", "encode_pose_stamped",
     "encode_actuator_setpoints", "decode_actuator_setpoints", "encode_kinematic_state",
-    "encode_controller_state", "stamp_of",
+    "encode_controller_state", "stamp_of", "TfMessageEncoder", "yaw_quaternion",
 ]
 
 _HEADER = b"\x00\x01\x00\x00"
@@ -330,15 +331,18 @@ def decode_joint_state(data: bytes | memoryview) -> tuple[int, list[str], np.nda
     return sec * 1_000_000_000 + nsec, names, p, v, e
 
 
+def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
+    """The unit quaternion (x, y, z, w) of a rotation by ``yaw`` rad about z."""
+    return 0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw)
+
+
 def encode_pose_stamped(ns: int, frame_id: str, x: float, y: float, alpha: float) -> bytes:
     """geometry_msgs/PoseStamped of a planar pose (z = 0, rotation alpha about z)."""
-    import math
-
     w = CdrWriter()
     _header(w, ns, frame_id)
     w._pad(8)
     # Pose: position (x, y, z), orientation quaternion (x, y, z, w)
-    w.parts.append(struct.pack("<7d", x, y, 0.0, 0.0, 0.0, math.sin(0.5 * alpha), math.cos(0.5 * alpha)))
+    w.parts.append(struct.pack("<7d", x, y, 0.0, *yaw_quaternion(alpha)))
     w.o += 56
     return w.getvalue()
 
@@ -412,3 +416,45 @@ def encode_controller_state(ns: int, setpoint_ns: int, setpoint_status: int, nam
     w.boolseq(saturated)
     w.u8(1 if feedforward_ok else 0)
     return w.getvalue()
+
+
+_POSE7 = struct.Struct("<7d")
+
+
+class TfMessageEncoder:
+    """tf2_msgs/TFMessage of planar transforms from one parent frame to fixed child frames.
+
+    The frame names never change, so the bytes are laid out once (a template) and each
+    message only writes the stamp and the 7 numbers of each transform into their places:
+    translation (x, y, 0), rotation (0, 0, sin(yaw/2), cos(yaw/2)).
+    """
+
+    __slots__ = ("children", "_template", "_stamps", "_values")
+
+    def __init__(self, parent: str, children: Sequence[str]) -> None:
+        self.children = tuple(children)
+        w = CdrWriter()
+        w.u32(len(self.children))
+        stamps, values = [], []
+        for child in self.children:  # geometry_msgs/TransformStamped
+            w._pad(4)
+            stamps.append(4 + w.o)  # + the encapsulation header
+            w.time(0)
+            w.string(parent)
+            w.string(child)
+            w._pad(8)
+            values.append(4 + w.o)
+            w.parts.append(bytes(56))
+            w.o += 56
+        self._template = w.getvalue()
+        self._stamps = tuple(stamps)
+        self._values = tuple(values)
+
+    def encode(self, ns: int, xy: Sequence[Sequence[float]], yaw: Sequence[float]) -> bytes:
+        """The message stamped ``ns`` with child i at (xy[i][0], xy[i][1]) m rotated by yaw[i] rad about z."""
+        buf = bytearray(self._template)
+        sec, nsec = divmod(int(ns), 1_000_000_000)
+        for s, v, (x, y), a in zip(self._stamps, self._values, xy, yaw):
+            _TIME.pack_into(buf, s, sec, nsec)
+            _POSE7.pack_into(buf, v, x, y, 0.0, *yaw_quaternion(a))
+        return bytes(buf)

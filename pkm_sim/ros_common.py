@@ -19,7 +19,12 @@ topic                       type                            publisher
 ``pkm/actuator_efforts``    sensor_msgs/JointState          controller (6 actuators, effort)
 ``pkm/controller_state``    pkm_msgs/ControllerState        controller
 ``/diagnostics``            diagnostic_msgs/DiagnosticArray all three (status changes)
+``tf``                      tf2_msgs/TFMessage              simulator (``tf_decimation``)
+``tf_static``               tf2_msgs/TFMessage              simulator (once, transient local)
 ==========================  ==============================  ==========================
+
+``tf`` and ``tf_static`` are relative like the rest: ``/tf`` and ``/tf_static`` in the root
+namespace, ``/NS/tf`` in a namespace (one tf tree per robot; a viewer remaps to it).
 
 Services of the simulator: ``pkm/inject_disturbance``, ``pkm/clear_disturbance``,
 ``pkm/reset_simulation``, ``pkm/step_simulation``, ``pkm/set_simulation_state``,
@@ -56,7 +61,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 __all__ = [
-    "TOPICS", "SERVICES", "NODE_NAMES", "control_qos", "status_qos", "stamp_ns", "set_stamp", "ns_to_sec",
+    "TOPICS", "SERVICES", "NODE_NAMES", "control_qos", "status_qos", "tf_qos", "tf_static_qos", "stamp_ns", "set_stamp", "ns_to_sec",
     "darray", "ParamSpec", "REALTIME_PRIORITY", "declare_parameters", "check_parameter", "DirectCallbackGroup", "spin_node",
     "run_node_main", "topic_types",
 ]
@@ -76,6 +81,8 @@ TOPICS: dict[str, str] = {
     "efforts": "pkm/actuator_efforts",
     "controller_state": "pkm/controller_state",
     "diagnostics": "/diagnostics",
+    "tf": "tf",
+    "tf_static": "tf_static",
 }
 
 SERVICES: dict[str, str] = {
@@ -102,6 +109,8 @@ def topic_types() -> dict[str, str]:
         "efforts": "sensor_msgs/msg/JointState",
         "controller_state": "pkm_msgs/msg/ControllerState",
         "diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+        "tf": "tf2_msgs/msg/TFMessage",
+        "tf_static": "tf2_msgs/msg/TFMessage",
     }
 
 
@@ -113,6 +122,19 @@ def control_qos(depth: int = 100) -> QoSProfile:
     """
     return QoSProfile(depth=int(depth), reliability=ReliabilityPolicy.RELIABLE,
                       history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.VOLATILE)
+
+
+def tf_qos(depth: int = 100) -> QoSProfile:
+    """QoS of ``/tf``: reliable, keep-last ``depth``, volatile (tf2_ros' TransformBroadcaster: 100)."""
+    return QoSProfile(depth=int(depth), reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def tf_static_qos() -> QoSProfile:
+    """QoS of ``/tf_static``: reliable, keep-last 1, transient local (tf2_ros' StaticTransformBroadcaster):
+    a listener that starts later still gets the static frames."""
+    return QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def status_qos() -> QoSProfile:

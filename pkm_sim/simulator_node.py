@@ -8,7 +8,9 @@ chain joints in q order, :data:`pkm_sim.JOINT_NAMES`; effort = applied actuator 
 N m / N, the reaction force of a locked slider, 0 on the passive beta joints) every
 control period; ``pkm/end_effector_pose`` and ``pkm/kinematic_state`` every
 ``state_decimation`` periods; ``pkm/disturbance`` when the applied wrench changes;
-``pkm/markers`` at ``marker_rate`` (Hz of sim time); ``/diagnostics`` on status changes.
+``pkm/markers`` at ``marker_rate`` (Hz of sim time); ``/diagnostics`` on status changes;
+``/tf`` every ``tf_decimation`` periods (the frames of :mod:`pkm_sim.frames` in ``frame_id``,
+stamped with sim time) and ``/tf_static`` once (the rails, transient local).
 Subscribes to ``pkm/actuator_efforts`` (sensor_msgs/JointState, the 6 actuators by
 name, effort in N m / N).  Serves disturbance injection/clearing and simulation control.
 
@@ -44,6 +46,7 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rcl_interfaces.msg import ParameterType
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import Marker, MarkerArray
 
 from pkm_msgs.msg import KinematicState
@@ -51,13 +54,14 @@ from pkm_msgs.srv import (ClearDisturbance, GetSimulationState, InjectDisturbanc
                           SetSimulationState, StepSimulation)
 
 from . import cdr
+from . import frames
 from . import kinematics as kin
 from .errors import ConvergenceError
 from .integrators import INTEGRATORS
 from .robot import ACTUATOR_NAMES, BETA_IDX, JOINT_NAMES, POSE_IDX, THETA_IDX, ZETA_IDX, load_robot
 from .ros_common import (REALTIME_PRIORITY, SERVICES, TOPICS, HotNode, ParamSpec, check_parameter, control_qos,
                          declare_parameters, diagnostic_array, log_at, parameters_result, period_ns, run_node_main,
-                         set_stamp, status_qos)
+                         set_stamp, status_qos, tf_qos, tf_static_qos)
 from .simulator import Simulator
 
 __all__ = ["SimulatorNode", "SIMULATOR_PARAMETERS", "main", "mechanism_markers", "Disturbance"]
@@ -67,6 +71,8 @@ _PAPER_START = [0.150, 0.000, math.radians(25.0)]
 #: Realtime: default ``effort_max_age``, the control periods by which the state that efforts answer
 #: may lag the simulation (later answers are ignored, older held efforts zeroed; ``_fresh_enough``).
 MAX_EFFORT_AGE_PERIODS = 3
+#: Default ``tf_decimation``: /tf every 5 control periods (1 kHz of sim time at the 0.2 ms period).
+TF_DECIMATION = 5
 _ZERO_EFFORT = np.zeros(6)  # N m, N: applied instead of stale efforts (never written)
 _DA = ParameterType.PARAMETER_DOUBLE_ARRAY
 
@@ -97,7 +103,9 @@ SIMULATOR_PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("state_decimation", 1, "publish pose and kinematic state every N control periods (1 = every one)",
               lo=1, hi=1000000, dynamic=True),
     ParamSpec("marker_rate", 30.0, "Hz of sim time, MarkerArray rate (0 = off)", lo=0.0, hi=1000.0, dynamic=True),
-    ParamSpec("frame_id", "world", "frame of the base (pose, markers)"),
+    ParamSpec("tf_decimation", TF_DECIMATION, "publish /tf (carriage_i, link2_i, link3_i, platform in frame_id) "
+              "every N control periods (0 = no /tf)", lo=0, hi=1000000, dynamic=True),
+    ParamSpec("frame_id", "world", "frame of the base (pose, markers, parent of the /tf and /tf_static frames)"),
     ParamSpec("effort_timeout", 0.5, "s of wall time without efforts before the node warns (lockstep) or "
               "applies zero efforts (realtime)", lo=1e-3, hi=3600.0, dynamic=True),
     ParamSpec("effort_max_age", MAX_EFFORT_AGE_PERIODS, "realtime: efforts answering a state more than this many control periods "
@@ -322,6 +330,8 @@ class SimulatorNode(HotNode):
         self.pub_kin = self.optional_publisher(KinematicState, TOPICS["kinematic_state"], qos)
         self.pub_wrench = self.create_publisher(WrenchStamped, TOPICS["disturbance"], qos)
         self.pub_markers = self.optional_publisher(MarkerArray, TOPICS["markers"], control_qos(10))
+        self.pub_tf = self.create_publisher(TFMessage, TOPICS["tf"], tf_qos(depth))
+        self.pub_tf_static = self.create_publisher(TFMessage, TOPICS["tf_static"], tf_static_qos())
         self.pub_diag = self.create_publisher(
             __import__("diagnostic_msgs.msg", fromlist=["DiagnosticArray"]).DiagnosticArray,
             TOPICS["diagnostics"], status_qos())
@@ -336,6 +346,7 @@ class SimulatorNode(HotNode):
         self.add_on_set_parameters_callback(self._on_parameters)
 
         self._frame = p["frame_id"]
+        self._tf = cdr.TfMessageEncoder(self._frame, frames.DYNAMIC_FRAMES)
         self._stamp_msg = TimeMsg()  # for the markers
         self._effort_map: dict[tuple[str, ...], np.ndarray] = {}
         self._limits = self.robot.effort_limits
@@ -367,6 +378,8 @@ class SimulatorNode(HotNode):
         self.steps_taken = 0  # since start (for tools and tests)
         self._first_step_wall: float | None = None
         self._reset_core(*self._initial)
+        rails = frames.static_frames(self.robot)  # the rails never move: sent once, kept for late joiners
+        self.pub_tf_static.publish(cdr.TfMessageEncoder(self._frame, rails.names).encode(0, rails.xy, rails.yaw))
 
         self._watchdog = self.create_timer(0.02, self._on_watchdog)
         self._rt_timer = None
@@ -429,6 +442,10 @@ class SimulatorNode(HotNode):
         self.pub_clock.publish(cdr.encode_clock(ns))
         if self.k % self.p["state_decimation"] == 0:
             self._publish_pose_and_kinematics(ns)  # (each only while someone listens)
+        dec = self.p["tf_decimation"]
+        if dec and self.k % dec == 0:
+            f = frames.dynamic_frames(self.robot, s.q)
+            self.pub_tf.publish(self._tf.encode(ns, f.xy.tolist(), f.yaw.tolist()))
         w = self.wrench_at(ns) if self._disturbances else np.zeros(3)
         if self._published_wrench is None or not np.array_equal(w, self._published_wrench):
             ws = WrenchStamped()

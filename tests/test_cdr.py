@@ -9,6 +9,7 @@ from geometry_msgs.msg import PoseStamped
 from pkm_msgs.msg import ActuatorSetpoints, ControllerState, KinematicState
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from tf2_msgs.msg import TFMessage
 
 from pkm_sim import cdr
 
@@ -46,6 +47,26 @@ def test_clock_and_pose():
     assert (p.pose.position.x, p.pose.position.y, p.pose.position.z) == (0.1, -0.2, 0.0)
     q = p.pose.orientation
     assert (q.x, q.y) == (0.0, 0.0) and q.z == pytest.approx(math.sin(0.35)) and q.w == pytest.approx(math.cos(0.35))
+
+
+@pytest.mark.parametrize("parent,children", [("world", ("carriage_1", "link2_1", "ab", "platform")),
+                                             ("w", ("rail_1", "rail_2", "rail_3")), ("", ("x",)), ("world", ())])
+def test_tf_message_round_trips_through_rosidl(parent, children):
+    enc = cdr.TfMessageEncoder(parent, children)
+    xy, yaw = RNG.normal(size=(len(children), 2)), RNG.uniform(-4.0, 4.0, size=len(children))
+    for ns in (0, 3_000_000_017, 1_234_567_891_234):
+        b = enc.encode(ns, xy.tolist(), yaw.tolist())
+        m = deserialize_message(b, TFMessage)
+        assert len(m.transforms) == len(children)
+        for t, child, (x, y), a in zip(m.transforms, children, xy, yaw):
+            assert (t.header.stamp.sec, t.header.stamp.nanosec) == divmod(ns, 10**9)
+            assert (t.header.frame_id, t.child_frame_id) == (parent, child)
+            v, r = t.transform.translation, t.transform.rotation
+            assert (v.x, v.y, v.z) == (x, y, 0.0)
+            # the quaternion turns the x-axis by yaw about z (v' = q v q*, written out)
+            turned = (1 - 2 * (r.y ** 2 + r.z ** 2), 2 * (r.x * r.y + r.w * r.z), 2 * (r.x * r.z - r.w * r.y))
+            np.testing.assert_allclose(turned, (math.cos(a), math.sin(a), 0.0), atol=1e-15)
+            assert r.x ** 2 + r.y ** 2 + r.z ** 2 + r.w ** 2 == pytest.approx(1.0, abs=1e-15)
 
 
 @pytest.mark.parametrize("status", [0, 1])

@@ -16,6 +16,7 @@ import rclpy
 
 from geometry_msgs.msg import Wrench
 from sensor_msgs.msg import JointState
+from tf2_msgs.msg import TFMessage
 
 from pkm_control.controller_node import CONTROLLER_PARAMETERS
 from pkm_msgs.msg import ActuatorSetpoints, ControllerState, KinematicState
@@ -25,7 +26,7 @@ from pkm_planner.planner_node import planner_parameters
 from pkm_planner.setpoints import Planner, load_planner_params
 from pkm_sim import kinematics as kin
 from pkm_sim.robot import BETA_IDX, POSE_IDX, THETA_IDX, ZETA_IDX
-from pkm_sim.ros_common import SERVICES, TOPICS, control_qos
+from pkm_sim.ros_common import SERVICES, TOPICS, control_qos, stamp_ns
 from pkm_sim.simulator_node import SIMULATOR_PARAMETERS
 
 from ros_helpers import CONFIG, DT, DT_NS, NodeSet, core_run
@@ -303,6 +304,47 @@ def test_reset_restarts_plan_and_controller_and_repeats_the_run(ros_context):
         np.testing.assert_array_equal(a, b)
 
 
+def test_tf_frames_follow_the_state_at_the_decimated_rate(ros_context):
+    """/tf every tf_decimation periods, stamped with sim time, the platform at the simulated pose;
+    /tf_static (transient local) reaches a subscriber that comes after it was sent; tf_decimation
+    changes at run time and bad values are refused naming the parameter."""
+    from pkm_sim import frames
+    from pkm_sim.ros_common import tf_qos, tf_static_qos
+
+    ns = NodeSet(ros_context, sim=[("start_paused", True)])
+    try:
+        ns.spin_for(0.3)  # the static frames went out at start-up
+        tf, static = [], []
+        ns.client.create_subscription(TFMessage, TOPICS["tf"], tf.append, tf_qos())
+        ns.client.create_subscription(TFMessage, TOPICS["tf_static"], static.append, tf_static_qos())
+        ns.spin_until(lambda: static)
+        ns.spin_for(0.3)
+        robot = ns.sim.robot
+        assert len(static) == 1 and [t.child_frame_id for t in static[0].transforms] == list(frames.STATIC_FRAMES)
+        for i, t in enumerate(static[0].transforms):
+            np.testing.assert_allclose((t.transform.translation.x, t.transform.translation.y), robot.base_point(i),
+                                       atol=1e-15)
+        _step(ns, 10)
+        ns.spin_until(lambda: any(stamp_ns(m.transforms[0].header.stamp) == 10 * DT_NS for m in tf))
+        pose = ns.sim.state.pose
+        last = {t.child_frame_id: t for t in tf[-1].transforms}
+        assert all(t.header.frame_id == "world" for t in last.values()) and list(last) == list(frames.DYNAMIC_FRAMES)
+        assert (last["platform"].transform.translation.x, last["platform"].transform.translation.y) == tuple(pose[:2])
+        assert last["platform"].transform.rotation.z == pytest.approx(math.sin(0.5 * pose[2]), abs=1e-15)
+        for bad in (-1, 2_000_000):
+            res = ns.set_params(ns.sim, tf_decimation=bad)[0]
+            assert not res.successful and "tf_decimation" in res.reason and str(bad) in res.reason, res.reason
+        assert ns.set_params(ns.sim, tf_decimation=3)[0].successful
+        _step(ns, 8)
+        assert ns.set_params(ns.sim, tf_decimation=0)[0].successful  # off
+        _step(ns, 4)
+        ns.spin_for(0.3)
+        stamps = [stamp_ns(m.transforms[0].header.stamp) // DT_NS for m in tf]
+        assert stamps == [0, 5, 10, 12, 15, 18], stamps  # every 5 (default), then every 3 from k = 11 on, then none
+    finally:
+        ns.close()
+
+
 def test_run_time_gain_change_applies_from_the_next_step(ros_context):
     n = 60
     ns = NodeSet(ros_context, sim=[("start_paused", True)])
@@ -320,7 +362,8 @@ def test_run_time_gain_change_applies_from_the_next_step(ros_context):
 
 
 def test_bag_types_are_the_types_the_middleware_advertises(ros_context):
-    """The rosbags definitions registered from the .msg text hash to what rosidl generated."""
+    """The rosbags definitions registered from the .msg text (and rosbags' own ROS 2 tf2_msgs)
+    hash to what rosidl generated."""
     from pkm_sim.tools.bag import typestore
 
     node = rclpy.create_node("hashes", context=ros_context)
@@ -329,7 +372,9 @@ def test_bag_types_are_the_types_the_middleware_advertises(ros_context):
         names = {"a": (KinematicState, "pkm_msgs/msg/KinematicState"),
                  "b": (ActuatorSetpoints, "pkm_msgs/msg/ActuatorSetpoints"),
                  "c": (ControllerState, "pkm_msgs/msg/ControllerState"),
-                 "d": (JointState, "sensor_msgs/msg/JointState")}
+                 "d": (JointState, "sensor_msgs/msg/JointState"),
+                 # the venv's tf2_msgs is built from scripts/tf2_msgs: the same type as ROS 2's
+                 "e": (TFMessage, "tf2_msgs/msg/TFMessage")}
         for topic, (cls, _) in names.items():
             node.create_publisher(cls, topic, 10)
         for topic, (_, tname) in names.items():

@@ -8,6 +8,12 @@ definitions of every type it holds (MCAP schemas) and reads back anywhere.
 
 Timestamps: sim time (the latest ``/clock`` the recorder has seen, in ns), like
 ``ros2 bag record --use-sim-time``; before the first clock, 0.
+
+QoS: each topic's entry in ``metadata.yaml`` carries ``offered_qos_profiles``, the QoS of
+its publishers as the ROS graph reports them when the topic's first message arrives (as
+``ros2 bag record`` does), so ``ros2 bag play`` offers the same again (``tf_static``
+transient local).  ``tf_static`` is subscribed transient local: the recorder gets the
+static frames even when it starts after the simulator.
 """
 from __future__ import annotations
 
@@ -64,6 +70,24 @@ def typestore() -> Any:
     return store
 
 
+def bag_qos(profile: Any) -> Any:
+    """An rclpy QoSProfile as a rosbags ``Qos`` (what ``offered_qos_profiles`` holds)."""
+    from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+
+    def t(d: Any) -> QosTime:
+        return QosTime(*divmod(int(d.nanoseconds), 1_000_000_000))
+
+    return Qos(QosHistory[profile.history.name], int(profile.depth), QosReliability[profile.reliability.name],
+               QosDurability[profile.durability.name], t(profile.deadline), t(profile.lifespan),
+               QosLiveliness[profile.liveliness.name], t(profile.liveliness_lease_duration),
+               bool(profile.avoid_ros_namespace_conventions))
+
+
+def _latched(topic: str) -> bool:
+    """Topics published once, transient local (subscribed likewise, to get what came before)."""
+    return topic.rstrip("/").rsplit("/", 1)[-1] == "tf_static"
+
+
 class Recorder:
     """Record topics (raw CDR) into a new rosbag2 MCAP bag at ``path`` while spun.
 
@@ -81,33 +105,51 @@ class Recorder:
         self.last_stamp: dict[str, int] = {}
         self.subscriptions: list[Any] = []
         self._writer = None
-        self._conns: dict[str, Any] = {}
+        self._conns: dict[str, Any] = {}  # added at a topic's first message (then its publishers are known)
+        self._node: Any = None
+        self._store: Any = None
         self._lock = threading.Lock()
         if self.path is not None:
             from rosbags.rosbag2 import StoragePlugin, Writer
 
-            store = typestore()
+            self._store = typestore()
             self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
             self._writer.open()
-            for topic, tname in self.topics.items():
-                self._conns[topic] = self._writer.add_connection(topic, tname, typestore=store)
 
     def attach(self, node: Any) -> None:
+        from rclpy.qos import DurabilityPolicy
+
         from pkm_sim.ros_common import control_qos
 
+        self._node = node
         for topic, tname in self.topics.items():
             cls = import_type(tname)
             cb = self._make_callback(topic)
+            qos = control_qos(self.depth)
+            if _latched(topic):
+                qos.durability = DurabilityPolicy.TRANSIENT_LOCAL
             if hasattr(node, "hot_subscription"):
-                sub = node.hot_subscription(cls, topic, cb, control_qos(self.depth), raw=True)
+                sub = node.hot_subscription(cls, topic, cb, qos, raw=True)
             else:
-                sub = node.create_subscription(cls, topic, cb, control_qos(self.depth), raw=True)
+                sub = node.create_subscription(cls, topic, cb, qos, raw=True)
             self.subscriptions.append(sub)
+
+    def _connection(self, topic: str) -> Any:
+        """The bag connection of ``topic`` (under the lock), added with its publishers' offered QoS."""
+        conn = self._conns.get(topic)
+        if conn is None and self._writer is not None:
+            offered = []
+            if self._node is not None:
+                try:
+                    offered = [bag_qos(i.qos_profile) for i in self._node.get_publishers_info_by_topic(topic)]
+                except Exception:  # noqa: BLE001 - a node being destroyed: record without the profiles
+                    offered = []
+            conn = self._conns[topic] = self._writer.add_connection(
+                topic, self.topics[topic], typestore=self._store, offered_qos_profiles=offered)
+        return conn
 
     def _make_callback(self, topic: str):
         is_clock = topic.rstrip("/").endswith("clock")
-        conn = self._conns.get(topic)
-        writer = self._writer
         counts = self.counts
 
         def cb(data: bytes) -> None:
@@ -118,8 +160,9 @@ class Recorder:
                     self.clock_ns = ns
                 self.last_stamp[topic] = ns
             with self._lock:
-                if writer is not None and conn is not None:
-                    writer.write(conn, self.clock_ns, data)
+                writer = self._writer
+                if writer is not None:
+                    writer.write(self._conns.get(topic) or self._connection(topic), self.clock_ns, data)
                 counts[topic] += 1
         return cb
 
@@ -128,8 +171,11 @@ class Recorder:
         return {s.topic_name: s.get_publisher_count() for s in self.subscriptions}
 
     def close(self) -> None:
+        """Finish the bag; topics that had no message are listed too (count 0)."""
         with self._lock:
             if self._writer is not None:
+                for topic in self.topics:
+                    self._connection(topic)
                 self._writer.close()
                 self._writer = None
 
