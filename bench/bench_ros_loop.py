@@ -161,7 +161,7 @@ def main(argv=None) -> int:
     print(f"ROS loop, {a.scenario}, lockstep, 3 processes, {time.strftime('%Y-%m-%d')}, load average {load:.2f}, "
           f"decimation {a.decimate}"
           + (f", tf_decimation {a.tf_decimation}" if a.tf_decimation is not None else "")
-          + ": median {statistics.median(rates):.0f} control periods per wall s "
+          + f": median {statistics.median(rates):.0f} control periods per wall s "
           f"(runs: {', '.join(f'{x:.0f}' for x in rates)})")
     last = runs[-1]
     print("| node | messages / period | wall us / period | CPU us / period | of which core (CPU us) | "
