@@ -75,6 +75,7 @@ def test_colcon_builds_both_packages(tmp_path):
         assert (inst / "redundant_pkm" / "lib" / "redundant_pkm" / exe).is_file()
     share = inst / "redundant_pkm" / "share" / "redundant_pkm"
     assert (share / "package.xml").is_file() and (share / "config" / "robots" / "3prrr.yaml").is_file()
+    assert (share / "config" / "rviz" / "pkm.rviz").is_file() and (share / "config" / "foxglove" / "pkm.json").is_file()
     assert (inst / "share" / "ament_index" / "resource_index" / "packages" / "pkm_msgs").exists() or (
         inst / "pkm_msgs" / "share" / "ament_index" / "resource_index" / "packages" / "pkm_msgs").exists()
     # the installed copies import and find their data through the ament index
