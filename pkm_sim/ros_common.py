@@ -535,7 +535,11 @@ def run_node_main(make_node: Callable[..., Node], args: Sequence[str] | None = N
     """The body of every node's ``main``: init, build, spin (fast path unless PKM_STANDARD_EXECUTOR=1), shut down.
 
     Errors in the parameters are reported on one line and exit with status 2 (no traceback).
+    Under ``pkm launch`` the node also stops when the launcher dies (:mod:`pkm_sim.parent_death`).
     """
+    from pkm_sim.parent_death import follow_parent
+
+    follow_parent()
     rclpy.init(args=args)
     node = None
     code = 0

@@ -16,6 +16,7 @@ the recorder and the simulation-control calls of the launch follow the same name
 from __future__ import annotations
 
 import os
+import queue
 import signal
 import subprocess
 import sys
@@ -109,6 +110,10 @@ class LaunchResult:
     sim_status: str = ""  #: the simulator's latest status text (pkm/get_simulation_state)
 
 
+#: Signals on which ``launch`` stops its node set cleanly (SIGINT: Ctrl-C; SIGTERM: kill; SIGHUP: terminal closed).
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
 def stop_process_group(p: subprocess.Popen, steps: Sequence[tuple[int, float]]) -> int | None:
     """Signal the process group of ``p`` with each (signal, s to wait) of ``steps`` in turn
     until it has exited; its return code (None if it outlived every step)."""
@@ -126,15 +131,59 @@ def stop_process_group(p: subprocess.Popen, steps: Sequence[tuple[int, float]]) 
     return p.poll()
 
 
+class _Spawner:
+    """Starts processes from one thread that lives until :meth:`close`.
+
+    A node arms its parent-death signal (:mod:`pkm_sim.parent_death`) against the thread that
+    forked it: started from a short-lived thread (the launch's supervisor, a test's thread) it
+    would be stopped when that thread ends, not when the launcher does.
+    """
+
+    def __init__(self) -> None:
+        self._jobs: queue.Queue = queue.Queue()
+        self._thread = threading.Thread(target=self._run, name="pkm-launch-spawner", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while True:
+            job = self._jobs.get()
+            if job is None:
+                return
+            args, kwargs, box, done = job
+            try:
+                box.append(subprocess.Popen(*args, **kwargs))
+            except BaseException as exc:  # noqa: BLE001 - handed to the caller
+                box.append(exc)
+            done.set()
+
+    def popen(self, *args: Any, **kwargs: Any) -> subprocess.Popen:
+        box: list[Any] = []
+        done = threading.Event()
+        self._jobs.put((args, kwargs, box, done))
+        done.wait()
+        if isinstance(box[0], BaseException):
+            raise box[0]
+        return box[0]
+
+    def close(self) -> None:
+        self._jobs.put(None)
+
+
 class NodeProcesses:
-    """The node processes of a launch; each in its own process group (clean shutdown)."""
+    """The node processes of a launch; each in its own process group (clean shutdown), each
+    stopped by the kernel if the launcher dies (:mod:`pkm_sim.parent_death`)."""
 
     def __init__(self, env: dict[str, str], log_dir: Path | None = None, echo: bool = True) -> None:
-        self.env = env
+        from pkm_sim.parent_death import ENV_VAR
+
+        self.env = dict(env)
+        self.env[ENV_VAR] = str(os.getpid())
         self.log_dir = log_dir
         self.echo = echo
         self.procs: dict[str, subprocess.Popen] = {}
+        self.commands: dict[str, list[str]] = {}
         self._logs: list[Any] = []
+        self._spawner = _Spawner()
 
     def start(self, name: str, cmd: list[str]) -> subprocess.Popen:
         if self.log_dir is not None:
@@ -146,8 +195,9 @@ class NodeProcesses:
             stdout, stderr = None, None
         else:
             stdout, stderr = subprocess.DEVNULL, subprocess.DEVNULL
-        p = subprocess.Popen(cmd, env=self.env, stdout=stdout, stderr=stderr, start_new_session=True)
+        p = self._spawner.popen(cmd, env=self.env, stdout=stdout, stderr=stderr, start_new_session=True)
         self.procs[name] = p
+        self.commands[name] = list(cmd)
         return p
 
     def alive(self) -> dict[str, bool]:
@@ -184,6 +234,7 @@ class NodeProcesses:
         for f in self._logs:
             f.close()
         self._logs = []
+        self._spawner.close()
         return codes
 
 
@@ -255,9 +306,10 @@ def launch(
     set_cli = node.create_client(SetSimulationState, resolve_name(SERVICES["set_simulation_state"], ns))
     stop = stop_event or threading.Event()
     done = threading.Event()
-    prev_handler = None
-    if threading.current_thread() is threading.main_thread():
-        prev_handler = signal.signal(signal.SIGINT, lambda *_: (setattr(result, "interrupted", True), stop.set()))
+    prev_handlers = {}
+    if threading.current_thread() is threading.main_thread():  # Ctrl-C, kill, a closed terminal: a clean stop
+        for sig in STOP_SIGNALS:
+            prev_handlers[sig] = signal.signal(sig, lambda *_: (setattr(result, "interrupted", True), stop.set()))
 
     def call(cli: Any, req: Any, wait: float = 2.0) -> Any:
         if not cli.wait_for_service(timeout_sec=wait):
@@ -360,8 +412,8 @@ def launch(
         result.counts = dict(recorder.counts)
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
-        if prev_handler is not None:
-            signal.signal(signal.SIGINT, prev_handler)
+        for sig, handler in prev_handlers.items():
+            signal.signal(sig, handler)
         result.wall_time = time.monotonic() - t_start
     if stop.is_set() and not result.finished:
         result.interrupted = True
