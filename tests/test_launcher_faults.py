@@ -115,3 +115,138 @@ def test_launcher_signalled_stops_its_nodes(ros_processes, tmp_path, sig):
     if sig != signal.SIGKILL:
         assert p.returncode == 0, out.text()[-2000:]
         out.wait_for(lambda line: "pkm launch: stopped at t = " in line, timeout=10.0)
+
+
+# ----------------------------------------------------------------------------- bags
+def _pkm(*args, timeout=120.0):
+    return subprocess.run(PKM + list(args), capture_output=True, text=True, timeout=timeout)
+
+
+def _top_level(data: bytes):
+    """(opcode, start, end) of each complete top-level MCAP record (the spec's framing: magic, then
+    opcode u8, length u64, content)."""
+    import struct
+
+    assert data[:8] == b"\x89MCAP0\r\n"
+    i, out = 8, []
+    while i + 9 <= len(data):
+        op = data[i]
+        (n,) = struct.unpack_from("<Q", data, i + 1)
+        if i + 9 + n > len(data):
+            break
+        out.append((op, i, i + 9 + n))
+        i += 9 + n
+    return out
+
+
+def _indexed_counts(data: bytes):
+    """[(chunk start, chunk end, messages)] from the Message Index records (0x07) that follow each
+    chunk: u16 channel, u32 byte length, then 16 bytes per message (independent of the chunk body)."""
+    import struct
+
+    chunks = []
+    for op, a, b in _top_level(data):
+        if op == 0x06:
+            chunks.append([a, b, 0])
+        elif op == 0x07 and chunks:
+            (n,) = struct.unpack_from("<I", data, a + 9 + 2)
+            chunks[-1][2] += n // 16
+    return [tuple(c) for c in chunks]
+
+
+def _record_and_kill(ros_processes, tmp_path, min_bytes: int) -> Path:
+    bag = tmp_path / "bag"
+    p, out = start_launch(ros_processes, ["paper_3prrr", "--until", "100", "--record", str(bag),
+                                          "--log-dir", str(tmp_path / "logs")])
+    mcap = bag / "bag.mcap"
+    t0 = time.monotonic()
+    while not (mcap.exists() and mcap.stat().st_size >= min_bytes):
+        assert time.monotonic() - t0 < 300 and p.poll() is None, out.text()[-2000:]
+        time.sleep(0.2)
+    kids = node_pids(p)
+    os.kill(p.pid, signal.SIGKILL)
+    p.wait(30.0)
+    assert not wait_gone(kids)
+    assert not (bag / "metadata.yaml").exists()
+    return bag
+
+
+def test_bag_info_on_what_is_not_a_bag_is_one_line(tmp_path):
+    """Missing path, a file, a folder without a bag: exit 2; a damaged bag: exit 1 and the way out."""
+    plain = tmp_path / "plain"
+    plain.mkdir()
+    (tmp_path / "file.txt").write_text("not a bag\n")
+    cases = {tmp_path / "missing": (2, "no such bag folder"), tmp_path / "file.txt": (2, "not a bag folder"),
+             plain: (2, "not a bag")}
+    for path, (code, text) in cases.items():
+        r = _pkm("bag", "info", str(path))
+        assert r.returncode == code and r.stdout == "", (path, r)
+        assert len(r.stderr.strip().splitlines()) == 1 and text in r.stderr, (path, r.stderr)
+
+
+def test_bag_info_on_a_truncated_bag_points_at_reindex(ros_processes, tmp_path):
+    bag = tmp_path / "bag"
+    r = _pkm("launch", "paper_3prrr", "--until", "0.01", "--record", str(bag), "--log-dir", str(tmp_path / "logs"))
+    assert r.returncode == 0, r.stderr[-2000:]
+    mcap = bag / "bag.mcap"
+    data = mcap.read_bytes()
+    mcap.write_bytes(data[: len(data) * 2 // 3])  # metadata.yaml still there, the file cut
+    r = _pkm("bag", "info", str(bag))
+    assert r.returncode == 1 and r.stdout == "", r
+    assert len(r.stderr.strip().splitlines()) == 1 and f"pkm bag reindex {bag}" in r.stderr, r.stderr
+    (bag / "metadata.yaml").unlink()  # what a killed recorder leaves
+    r = _pkm("bag", "info", str(bag))
+    assert r.returncode == 1 and "no metadata.yaml" in r.stderr and f"pkm bag reindex {bag}" in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_reindex_rebuilds_the_metadata_rosbags_wrote(ros_processes, tmp_path):
+    """A complete bag whose metadata.yaml is deleted: reindex writes it again, equal to the writer's own."""
+    import yaml
+
+    from pkm_sim.tools.bag import read_bag
+
+    bag = tmp_path / "bag"
+    r = _pkm("launch", "paper_3prrr", "--until", "0.01", "--record", str(bag), "--log-dir", str(tmp_path / "logs"))
+    assert r.returncode == 0, r.stderr[-2000:]
+    before = yaml.safe_load((bag / "metadata.yaml").read_text())
+    msgs_before = read_bag(bag)
+    (bag / "metadata.yaml").unlink()
+    r = _pkm("bag", "reindex", str(bag))
+    assert r.returncode == 0, r
+    assert yaml.safe_load((bag / "metadata.yaml").read_text()) == before
+    assert sorted(p.name for p in bag.iterdir()) == ["bag.mcap", "metadata.yaml"]  # nothing lost: no copy kept
+    after = read_bag(bag)
+    assert {t: [(ts, str(m)) for ts, m in v] for t, v in after.items()} == \
+        {t: [(ts, str(m)) for ts, m in v] for t, v in msgs_before.items()}
+
+
+def test_reindex_recovers_the_complete_chunks_of_a_killed_and_truncated_recording(ros_processes, tmp_path):
+    from pkm_sim.tools.bag import read_bag
+
+    from ros_helpers import DT_NS
+
+    bag = _record_and_kill(ros_processes, tmp_path, min_bytes=3 * 2**20 + 2**19)  # >= 3 chunks of 1 MiB
+    mcap = bag / "bag.mcap"
+    data = mcap.read_bytes()
+    chunks = _indexed_counts(data)
+    assert len(chunks) >= 3, chunks
+    r = _pkm("bag", "info", str(bag))
+    assert r.returncode == 1 and "pkm bag reindex" in r.stderr, r
+    # cut at an arbitrary byte inside the third chunk: the first two survive
+    cut = chunks[2][0] + 12_345
+    mcap.write_bytes(data[:cut])
+    expected = sum(n for a, b, n in chunks if b <= cut)
+    assert expected == chunks[0][2] + chunks[1][2] > 0
+    r = _pkm("bag", "reindex", str(bag))
+    assert r.returncode == 0, r
+    assert f"{expected} messages" in r.stdout and "2 chunks" in r.stdout, r.stdout
+    assert (bag / "bag.mcap.orig").read_bytes() == data[:cut]  # the damaged original is kept
+    r = _pkm("bag", "info", str(bag))
+    assert r.returncode == 0 and f"Messages:          {expected}" in r.stdout, r
+    msgs = read_bag(bag)  # every message deserializes
+    assert sum(len(v) for v in msgs.values()) == expected
+    clock = [m.clock.sec * 10**9 + m.clock.nanosec for _, m in msgs["/clock"]]
+    assert clock == [k * DT_NS for k in range(len(clock))]  # every step from the first, none missing
+    js = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, m in msgs["/joint_states"]]
+    assert js == [k * DT_NS for k in range(len(js))] and abs(len(js) - len(clock)) <= 1

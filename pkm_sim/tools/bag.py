@@ -148,10 +148,21 @@ def read_bag(path: str | Path, topics: Iterable[str] | None = None) -> dict[str,
 
 
 def bag_info(path: str | Path) -> str:
-    """A summary like ``ros2 bag info``: storage, duration, counts and types per topic."""
+    """A summary like ``ros2 bag info``: storage, duration, counts and types per topic.
+
+    Not a bag, or a damaged one: :class:`~pkm_sim.tools.bag_reindex.BagError` (one line).
+    """
     from rosbags.rosbag2 import Reader
 
-    with Reader(path) as reader:
+    from .bag_reindex import check_bag_folder, damaged
+
+    check_bag_folder(Path(path))
+    try:
+        reader = Reader(path)
+        reader.open()
+    except Exception as exc:  # noqa: BLE001 - rosbags' errors for a truncated or foreign file
+        raise damaged(Path(path), exc) from exc
+    try:
         dur = reader.duration * 1e-9 if reader.message_count else 0.0
         import yaml
 
@@ -171,6 +182,8 @@ def bag_info(path: str | Path) -> str:
         for c in sorted(reader.connections, key=lambda c: c.topic):
             lines.append(f"  Topic: {c.topic} | Type: {c.msgtype} | Count: {c.msgcount} | "
                          f"Serialization Format: {c.ext.serialization_format}")
+    finally:
+        reader.close()
     return "\n".join(lines)
 
 

@@ -6,7 +6,7 @@ installed from PyPI (ros2 launch / topic / param / service / bag).
     pkm disturb [--fx N] [--fy N] [--mz N_M] [--start S] [--duration S] [--ramp S] | --clear [--id ID]
     pkm sim state | pause | play | step N | reset
     pkm param get NODE NAME | set NODE NAME VALUE | list NODE
-    pkm bag record BAG_DIR [--topics ...] [--until SIM_SECONDS] | info BAG_DIR
+    pkm bag record BAG_DIR [--topics ...] [--until SIM_SECONDS] | info BAG_DIR | reindex BAG_DIR
     pkm experiment ...            (python -m pkm_sim.experiment)
 
 Every command talks to the node set over DDS (ROS_DOMAIN_ID and
@@ -320,10 +320,19 @@ def cmd_param(a: argparse.Namespace) -> int:
 # ----------------------------------------------------------------------------- bag
 def cmd_bag(a: argparse.Namespace) -> int:
     from .bag import bag_info
+    from .bag_reindex import BagError, reindex
 
-    if a.verb == "info":
-        print(bag_info(a.bag))
-        return 0
+    try:
+        if a.verb == "info":
+            print(bag_info(a.bag))
+            return 0
+        if a.verb == "reindex":
+            print(f"pkm bag reindex: {reindex(a.bag).summary()}")
+            print(bag_info(a.bag))
+            return 0
+    except BagError as exc:  # not a bag (2) or a damaged one (1): one line
+        print(f"pkm bag {a.verb}: {exc}", file=sys.stderr)
+        return exc.exit_code
     import rclpy
 
     from pkm_sim.ros_common import HotNode, spin_node
@@ -433,9 +442,12 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--duration", type=float, default=None, help="stop after this many wall s")
     t = bv.add_parser("info")
     t.add_argument("bag")
+    t = bv.add_parser("reindex", help="rebuild metadata.yaml and the MCAP index of a bag whose recorder died "
+                                      "(keeps every complete chunk of a truncated file)")
+    t.add_argument("bag")
 
     sub.add_parser("experiment", help="the paper's experiment (python -m pkm_sim.experiment ...)", add_help=False)
-    _add_namespace_option(p, skip={"experiment", "info"})
+    _add_namespace_option(p, skip={"experiment", "info", "reindex"})
     return p
 
 
