@@ -250,3 +250,39 @@ def test_reindex_recovers_the_complete_chunks_of_a_killed_and_truncated_recordin
     assert clock == [k * DT_NS for k in range(len(clock))]  # every step from the first, none missing
     js = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, m in msgs["/joint_states"]]
     assert js == [k * DT_NS for k in range(len(js))] and abs(len(js) - len(clock)) <= 1
+
+
+def test_sigint_during_record_keeps_every_published_message_and_reports_the_bag(ros_processes, tmp_path):
+    """Ctrl-C mid-run: the bag holds every state up to the simulator's last step (each answered
+    effort's state too: the controller answered only what was published), and the step and
+    message counts printed are the bag's."""
+    import re
+
+    from pkm_sim.tools.bag import read_bag
+
+    from ros_helpers import DT_NS
+
+    bag = tmp_path / "bag"
+    p, out = start_launch(ros_processes, ["paper_3prrr", "--until", "100", "--record", str(bag),
+                                          "--log-dir", str(tmp_path / "logs")])
+    out.wait_for(lambda line: re.search(r"t = \S+ s, [1-9]\d* steps", line) is not None)  # stepping
+    time.sleep(1.0)
+    os.kill(p.pid, signal.SIGINT)
+    assert p.wait(120.0) == 0, out.text()[-2000:]
+    stopped = out.wait_for(lambda line: "pkm launch: stopped at t = " in line, timeout=10.0)
+    printed_total = int(re.search(r"bag \S+: (\d+) messages", out.wait_for(lambda line: " messages" in line)).group(1))
+    steps = int(re.search(r"after (\d+) steps", stopped).group(1))
+    msgs = read_bag(bag)
+    assert printed_total == sum(len(v) for v in msgs.values())
+
+    def stamps(topic):
+        return [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, m in msgs[topic]]
+
+    clock = [m.clock.sec * 10**9 + m.clock.nanosec for _, m in msgs["/clock"]]
+    assert clock == [k * DT_NS for k in range(len(clock))]
+    assert steps == len(clock) - 1 > 0, (steps, len(clock))  # the printed step is the bag's last
+    for topic in ("/joint_states", "/pkm/end_effector_pose", "/pkm/kinematic_state"):
+        assert sorted(set(stamps(topic))) == clock, topic
+    answered = set(stamps("/pkm/actuator_efforts"))
+    assert answered <= set(stamps("/joint_states")) and answered <= set(clock)
+    assert set(clock[:-1]) <= answered  # the simulator stepped past each of these on its efforts

@@ -378,7 +378,54 @@ def launch(
         except Exception as exc:  # noqa: BLE001 - report and shut down cleanly
             result.message = f"launch failed: {type(exc).__name__}: {exc}"
         finally:
-            done.set()
+            try:
+                wind_down()
+            finally:
+                done.set()
+
+    def wind_down() -> None:
+        """Stopped before the end (Ctrl-C, kill, timeout, a node gone): pause the simulator so that
+        nothing more is published, let the recorder take every message up to its last step, and
+        report that step (the simulator's own count, asked once the traffic has stopped)."""
+        if result.finished or not procs.alive().get("simulator", False):
+            return
+        paused = call(set_cli, SetSimulationState.Request(state=SetSimulationState.Request.STATE_PAUSED))
+        if paused is None or not paused.success:
+            return
+        for _ in range(2):  # again after the drain: a step that was under way when the pause came
+            st = call(get_cli, GetSimulationState.Request())
+            if st is None:
+                return
+            result.sim_time = st.sim_time.sec + st.sim_time.nanosec * 1e-9
+            result.steps = int(st.step)
+            result.sim_status = st.message
+            if record is None:
+                return
+            t_ns = st.sim_time.sec * 1_000_000_000 + st.sim_time.nanosec
+            _wait_quiet(lambda: recorder.clock_ns >= t_ns)  # its last /clock in, and nothing more coming
+
+    def _wait_quiet(ready: Callable[[], bool], quiet: float = 1.0, stall: float = 15.0) -> None:
+        """Until ``ready()`` and no message for ``quiet`` s (or ``stall`` s without any progress)."""
+        last_total, since = -1, time.monotonic()
+        while time.monotonic() - since < stall:
+            total = sum(recorder.counts.values())
+            if total != last_total:
+                last_total, since = total, time.monotonic()
+            if ready() and time.monotonic() - since > quiet:
+                return
+            time.sleep(0.05)
+
+    def _take_the_rest(quiet: float = 0.5, limit: float = 5.0) -> None:
+        """After the nodes stopped: take what is still queued for the recorder (their last words)."""
+        t0 = time.monotonic()
+        last = [sum(recorder.counts.values()), time.monotonic()]
+
+        def settled() -> bool:
+            now, total = time.monotonic(), sum(recorder.counts.values())
+            if total != last[0]:
+                last[:] = [total, now]
+            return now - last[1] > quiet or now - t0 > limit
+        spin_node(node, until=settled)
 
     def _drain(rec: Recorder, steps: int) -> None:
         """Wait until the recorder has every per-period message of the last step and traffic has stopped.
@@ -403,13 +450,22 @@ def launch(
     sup = threading.Thread(target=supervise, name="pkm-launch", daemon=True)
     sup.start()
     try:
-        spin_node(node, until=lambda: done.is_set() or stop.is_set())
+        spin_node(node, until=done.is_set)  # the supervisor ends it, after winding down on a stop
     finally:
         done.set()
         sup.join(timeout=15.0)
         result.returncodes = procs.stop_all()
+        if record is not None:
+            try:
+                _take_the_rest()
+            except Exception:  # noqa: BLE001 - the bag is closed below whatever happens
+                pass
         recorder.close()
         result.counts = dict(recorder.counts)
+        if record is not None and Path(record, "metadata.yaml").exists():
+            from .bag import topic_counts
+
+            result.counts = topic_counts(record)  # what the bag holds, read back
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
         for sig, handler in prev_handlers.items():
