@@ -9,7 +9,8 @@ Each node gets its own parameter file (config/<node>.yaml) and then the scenario
 (config/scenarios/<scenario>, a ROS 2 parameter file with "/**", "simulator", "planner" and
 "controller" sections), which overrides it.  With `namespace:=r1` the nodes run in /r1 and
 /clock, /tf, /tf_static and /diagnostics are remapped to /r1/clock etc. (pkm_sim.names), so
-two robots share a domain without crosstalk.  In the PyPI venv, where the launch package
+two robots share a domain without crosstalk.  The scenario's `launcher` section (respawn,
+respawn_delay: pkm_sim.launch_options) sets launch_ros's respawn of the planner and controller.  In the PyPI venv, where the launch package
 is not available, `pkm launch [SCENARIO] [--namespace NS]` does the same.
 """
 import os
@@ -24,18 +25,21 @@ PACKAGE = "redundant_pkm"
 
 
 def _nodes(context, *args, **kwargs):
-    from pkm_sim.names import namespace_remaps, normalize_namespace  # installed with this package
+    from pkm_sim.launch_options import read_launcher_options  # installed with this package
+    from pkm_sim.names import namespace_remaps, normalize_namespace
 
     share = get_package_share_directory(PACKAGE)
     scenario = LaunchConfiguration("scenario").perform(context)
     if not os.path.isabs(scenario):
         scenario = os.path.join(share, "config", "scenarios", scenario)
     namespace = normalize_namespace(LaunchConfiguration("namespace").perform(context), "launch argument namespace")
+    opts = read_launcher_options(scenario)  # the scenario's launcher section: respawn (planner, controller)
     nodes = []
     for name in ("simulator", "planner", "controller"):
         params = [os.path.join(share, "config", f"{name}.yaml"), scenario]
         nodes.append(Node(package=PACKAGE, executable=name, name=name, namespace=namespace or None, output="screen",
-                          parameters=params, remappings=namespace_remaps(namespace)))
+                          parameters=params, remappings=namespace_remaps(namespace),
+                          respawn=name in opts.respawn, respawn_delay=opts.respawn_delay))
     return nodes
 
 

@@ -286,3 +286,101 @@ def test_sigint_during_record_keeps_every_published_message_and_reports_the_bag(
     answered = set(stamps("/pkm/actuator_efforts"))
     assert answered <= set(stamps("/joint_states")) and answered <= set(clock)
     assert set(clock[:-1]) <= answered  # the simulator stepped past each of these on its efforts
+
+
+# ----------------------------------------------------------------------------- respawn
+def _steps_probe(ros_context, namespace=""):
+    """A function returning the simulator's step (pkm/get_simulation_state), or -1 if it does not answer."""
+    import rclpy
+
+    from pkm_msgs.srv import GetSimulationState
+
+    node = rclpy.create_node("probe", context=ros_context)
+    ex = rclpy.executors.SingleThreadedExecutor(context=ros_context)
+    ex.add_node(node)
+    cli = node.create_client(GetSimulationState, "/pkm/get_simulation_state")
+
+    def steps() -> int:
+        if not cli.wait_for_service(timeout_sec=1.0):
+            return -1
+        fut = cli.call_async(GetSimulationState.Request())
+        ex.spin_until_future_complete(fut, timeout_sec=2.0)
+        return int(fut.result().step) if fut.done() and fut.result() is not None else -1
+    return steps
+
+
+def _node_pid(launcher_pid: int, module: str) -> int:
+    for pid in children(launcher_pid):
+        try:
+            if module in Path(f"/proc/{pid}/cmdline").read_bytes().decode(errors="replace"):
+                return pid
+        except OSError:
+            pass
+    return -1
+
+
+def test_respawn_resumes_the_run_after_the_controller_and_the_planner_are_killed(ros_processes, ros_context, tmp_path):
+    """``--respawn``: the killed controller, then the killed planner, are started again and the
+    lockstep run completes to ``--until``; the launcher exits 0.  The respawn delay comes from the
+    scenario's ``launcher`` section (which the nodes read as a parameter file and ignore)."""
+    import re
+
+    import yaml
+
+    from pkm_sim.tools.bag import read_bag
+    from pkm_sim.tools.launch import scenario_path
+
+    from ros_helpers import DT_NS
+
+    scen = tmp_path / "respawn.yaml"
+    scen.write_text(scenario_path("paper_3prrr").read_text()
+                    + "launcher:\n  ros__parameters:\n    respawn: []\n    respawn_delay: 0.2\n")
+    n = 600
+    bag = tmp_path / "bag"
+    p, out = start_launch(ros_processes, [str(scen), "--respawn", "--until", str(n * DT_NS * 1e-9), "--record", str(bag),
+                                          "--set", "simulator.effort_timeout=0.3", "--log-dir", str(tmp_path / "logs")])
+    out.wait_for(lambda line: "respawning planner, controller after 0.2 s" in line)
+    steps = _steps_probe(ros_context)
+    for node, module, at in (("controller", "pkm_control.controller_node", 100),
+                             ("planner", "pkm_planner.planner_node", 300)):
+        t0 = time.monotonic()
+        while steps() < at:
+            assert time.monotonic() - t0 < 180 and p.poll() is None, out.text()[-2000:]
+            time.sleep(0.05)
+        old = _node_pid(p.pid, module)
+        assert old > 0
+        os.kill(old, signal.SIGKILL)
+        k_killed = steps()
+        assert 0 < k_killed < n, k_killed  # mid-run
+        line = out.wait_for(lambda line, node=node: f"pkm launch: {node} respawned" in line)
+        new = int(re.search(r"pid (\d+)", line).group(1))
+        assert new != old and _node_pid(p.pid, module) == new
+    assert p.wait(240.0) == 0, out.text()[-3000:]
+    out.wait_for(lambda line: f"finished at t = {n * DT_NS * 1e-9:.6f} s after {n} steps" in line, timeout=10.0)
+    msgs = read_bag(bag, ["/clock", "/joint_states"])  # every step once, plus the states re-published while waiting
+    clock = [m.clock.sec * 10**9 + m.clock.nanosec for _, m in msgs["/clock"]]
+    assert clock == sorted(clock) and sorted(set(clock)) == [k * DT_NS for k in range(n + 1)]
+    assert len(clock) > n + 1  # the held state was re-published for the new controller
+    js = {m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, m in msgs["/joint_states"]}
+    assert js == {k * DT_NS for k in range(n + 1)}
+
+
+def test_launcher_section_and_respawn_options_are_checked(tmp_path):
+    """ROS-free: the scenario's launcher section and --respawn; the simulator is refused with the reason."""
+    from pkm_sim.errors import ConfigError
+    from pkm_sim.launch_options import read_launcher_options, respawn_set
+    from pkm_sim.tools.launch import scenario_path
+
+    assert read_launcher_options(scenario_path("paper_3prrr")).respawn == ()
+    f = tmp_path / "s.yaml"
+    f.write_text("launcher:\n  ros__parameters:\n    respawn: [controller]\n    respawn_delay: 2.5\n")
+    o = read_launcher_options(f)
+    assert o.respawn == ("controller",) and o.respawn_delay == 2.5
+    assert respawn_set(["all"]) == ("planner", "controller")
+    for text, needle in (("respawn: [simulator]", "cannot be respawned"), ("respawn: [ctrl]", "no node 'ctrl'"),
+                         ("respawn_delay: -1", "respawn_delay: -1"), ("respwn: [planner]", "respwn: unknown key")):
+        f.write_text(f"launcher:\n  ros__parameters:\n    {text}\n")
+        with pytest.raises(ConfigError, match=needle):
+            read_launcher_options(f)
+    r = _pkm("launch", "--respawn", "simulator", timeout=60)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "simulator cannot be respawned" in r.stderr

@@ -112,7 +112,7 @@ def _records(buf: bytes | memoryview, start: int = 0) -> Iterator[tuple[int, mem
 
 def _chunk_records(content: memoryview) -> memoryview | None:
     """The decompressed records of a chunk, or None if it is damaged (size, CRC, compression)."""
-    from binascii import crc32
+    from rosbags.rosbag2.storage_mcap import decompress  # rosbags' own: '', lz4, zstd; checks size and CRC
 
     try:
         _, _, usize, crc = struct.unpack_from("<QQQI", content, 0)
@@ -121,25 +121,9 @@ def _chunk_records(content: memoryview) -> memoryview | None:
         data = bytes(content[i + 8:i + 8 + csize])
         if len(data) != csize:
             return None
-        if compression == "":
-            raw = data
-        elif compression == "zstd":
-            try:
-                from compression import zstd  # Python >= 3.14
-            except ImportError:
-                from backports import zstd  # what rosbags uses before 3.14
-            raw = zstd.decompress(data)
-        elif compression == "lz4":
-            from lz4.frame import decompress
-
-            raw = decompress(data)
-        else:
-            return None
-    except (struct.error, BagError, UnicodeDecodeError, ValueError, RuntimeError, OSError):
+        return memoryview(decompress(data, compression, usize, crc))
+    except Exception:  # noqa: BLE001 - whatever the decompressor says: not a complete chunk
         return None
-    if len(raw) != usize or (crc and crc32(raw) != crc):
-        return None
-    return memoryview(raw)
 
 
 def scan_mcap(path: Path, on_record) -> _Scan:

@@ -1,7 +1,7 @@
 """``pkm``: the project's command line, standing in for the ros2cli verbs that cannot be
 installed from PyPI (ros2 launch / topic / param / service / bag).
 
-    pkm launch [SCENARIO] [--record BAG_DIR] [--until SIM_SECONDS] [--namespace NS]
+    pkm launch [SCENARIO] [--record BAG_DIR] [--until SIM_SECONDS] [--namespace NS] [--respawn [NODE ...]]
     pkm topic list [-t] | echo TOPIC [-n N] | hz TOPIC [--duration S]
     pkm disturb [--fx N] [--fy N] [--mz N_M] [--start S] [--duration S] [--ramp S] | --clear [--id ID]
     pkm sim state | pause | play | step N | reset
@@ -111,7 +111,8 @@ def cmd_launch(a: argparse.Namespace) -> int:
 
         overrides.setdefault(node, {})[pname] = yaml.safe_load(value)
     r = launch(a.scenario, record=a.record, until=a.until, overrides=overrides, domain_id=a.domain_id,
-               log_dir=a.log_dir, exit_when_finished=not a.keep_running, namespace=_ns(a))
+               log_dir=a.log_dir, exit_when_finished=not a.keep_running, namespace=_ns(a),
+               respawn=None if a.respawn is None else (a.respawn or ["all"]), respawn_delay=a.respawn_delay)
     print(f"pkm launch: {'finished' if r.finished else 'stopped'} at t = {r.sim_time:.6f} s after {r.steps} steps "
           f"({r.wall_time:.1f} s wall{'; ' + r.message if r.message else ''})", file=sys.stderr)
     if r.bag:
@@ -386,6 +387,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override a parameter, e.g. --set controller.feedforward=true (repeatable)")
     s.add_argument("--log-dir", help="write each node's output to LOG_DIR/<node>.log")
     s.add_argument("--keep-running", action="store_true", help="do not exit when the simulation finishes")
+    s.add_argument("--respawn", nargs="*", metavar="NODE", default=None,
+                   help="restart these nodes (planner, controller; none given: both) when their process exits; "
+                        "default: the scenario's launcher section (the simulator is never respawned)")
+    s.add_argument("--respawn-delay", type=float, metavar="S", default=None,
+                   help="wall s between a node's exit and its restart (default: the scenario's, else 1)")
 
     s = sub.add_parser("topic", help="list, echo or measure topics")
     tv = s.add_subparsers(dest="verb", required=True)

@@ -108,6 +108,7 @@ class LaunchResult:
     message: str = ""
     processes: dict[str, int] = field(default_factory=dict)  #: pids
     sim_status: str = ""  #: the simulator's latest status text (pkm/get_simulation_state)
+    respawns: dict[str, int] = field(default_factory=dict)  #: restarts per node (respawn)
 
 
 #: Signals on which ``launch`` stops its node set cleanly (SIGINT: Ctrl-C; SIGTERM: kill; SIGHUP: terminal closed).
@@ -255,6 +256,8 @@ def launch(
     status: LaunchResult | None = None,
     supervise_processes: bool = True,
     namespace: str | None = None,
+    respawn: Sequence[str] | None = None,
+    respawn_delay: float | None = None,
 ) -> LaunchResult:
     """Run the node set of ``scenario`` as three processes (see the module docstring).
 
@@ -265,7 +268,10 @@ def launch(
     ``on_started(processes)``: called once the nodes are started (tests use it to kill and
     restart one); ``status``: a LaunchResult updated while running (sim time, steps);
     ``supervise_processes``: stop everything when a node process exits (default);
-    ``namespace``: run the node set in this ROS namespace (module docstring).
+    ``namespace``: run the node set in this ROS namespace (module docstring);
+    ``respawn``: nodes restarted (after ``respawn_delay`` s) when their process exits, as
+    launch_ros's ``Node(respawn=True)`` (planner, controller; :mod:`pkm_sim.launch_options`);
+    None: the scenario's ``launcher`` section, which also gives the default delay.
     Returns when the simulation finished (``exit_when_finished``), on Ctrl-C/``stop_event``,
     when a node process exits on its own, or at ``timeout``.
     """
@@ -275,10 +281,15 @@ def launch(
     from pkm_sim.names import normalize_namespace, resolve_name, resolve_topic
     from pkm_sim.ros_common import SERVICES, HotNode, spin_node
 
+    from pkm_sim.launch_options import check_delay, read_launcher_options, respawn_set
+
     from .bag import Recorder, default_topics
 
     ns = normalize_namespace(namespace)  # a bad name fails here, before any process starts
     scen = scenario_path(scenario)
+    opts = read_launcher_options(scen)  # a bad section fails here, before any process starts
+    respawning = opts.respawn if respawn is None else respawn_set(respawn, "--respawn")
+    delay = opts.respawn_delay if respawn_delay is None else check_delay(respawn_delay, "--respawn-delay")
     env = dict(os.environ)
     if domain_id is not None:
         env["ROS_DOMAIN_ID"] = str(int(domain_id))
@@ -328,7 +339,8 @@ def launch(
             if on_started:
                 on_started(procs)
             say(f"pkm launch: {scen.name}: simulator, planner, controller started" + (f" in {ns}" if ns else "")
-                + (f", recording to {record}" if record else "") + (f", until t = {until:g} s" if until else ""))
+                + (f", recording to {record}" if record else "") + (f", until t = {until:g} s" if until else "")
+                + (f", respawning {', '.join(respawning)} after {delay:g} s" if respawning else ""))
             if record is not None:  # start only once the recorder hears every publisher
                 t0 = time.monotonic()
                 while not stop.is_set():
@@ -356,8 +368,10 @@ def launch(
                     return
                 if supervise_processes and not all(procs.alive().values()):
                     dead = [n for n, a in procs.alive().items() if not a]
-                    result.message = f"node process(es) {dead} exited"
-                    return
+                    if any(n not in respawning for n in dead):
+                        result.message = f"node process(es) {dead} exited"
+                        return
+                    respawn_dead(dead)
                 st = call(get_cli, GetSimulationState.Request(), wait=1.0)
                 if st is not None:
                     result.sim_time = st.sim_time.sec + st.sim_time.nanosec * 1e-9
@@ -382,6 +396,23 @@ def launch(
                 wind_down()
             finally:
                 done.set()
+
+    exited_at: dict[str, float] = {}
+
+    def respawn_dead(dead: list[str]) -> None:
+        """Restart each of ``dead`` (all respawnable) ``delay`` s after its exit was seen."""
+        now = time.monotonic()
+        for n in dead:
+            if n not in exited_at:
+                exited_at[n] = now
+                say(f"pkm launch: {n} exited with code {procs.procs[n].returncode}; "
+                    f"respawning in {delay:g} s")
+            elif now - exited_at[n] >= delay:
+                procs.start(n, procs.commands[n])
+                result.processes[n] = procs.procs[n].pid
+                result.respawns[n] = result.respawns.get(n, 0) + 1
+                del exited_at[n]
+                say(f"pkm launch: {n} respawned (pid {procs.procs[n].pid})")
 
     def wind_down() -> None:
         """Stopped before the end (Ctrl-C, kill, timeout, a node gone): pause the simulator so that
