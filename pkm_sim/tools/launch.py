@@ -6,7 +6,10 @@ config/<name>.yaml --params-file SCENARIO [-p ...]`` in its own process group.  
 ``record`` the simulator starts paused, the recorder waits until it is matched with
 every publisher, then starts the simulation, so the bag holds every message from the
 first one.  With ``until`` (s of sim time) the simulator stops there and everything is
-shut down cleanly once the last messages are in; Ctrl-C does the same at any time.
+shut down cleanly once the last messages are in; Ctrl-C, SIGTERM and SIGHUP do the same at
+any time (the simulator is paused first, so the bag holds every message up to its last
+step).  The nodes also stop if the launcher is killed (:mod:`pkm_sim.parent_death`), and
+planner and controller may be respawned (:mod:`pkm_sim.launch_options`).
 
 With ``namespace`` (``pkm launch --namespace r1``) each node also gets ``-r __ns:=/r1`` and
 the remaps of :func:`pkm_sim.names.namespace_remaps` (``/clock``, ``/tf``, ``/tf_static``,
