@@ -438,11 +438,15 @@ def launch(
             t_ns = st.sim_time.sec * 1_000_000_000 + st.sim_time.nanosec
             _wait_quiet(lambda: recorder.clock_ns >= t_ns)  # its last /clock in, and nothing more coming
 
-    def _wait_quiet(ready: Callable[[], bool], quiet: float = 1.0, stall: float = 15.0) -> None:
-        """Until ``ready()`` and no message for ``quiet`` s (or ``stall`` s without any progress)."""
-        last_total, since = -1, time.monotonic()
-        while time.monotonic() - since < stall:
-            total = sum(recorder.counts.values())
+    def _wait_quiet(ready: Callable[[], bool], quiet: float = 1.0, stall: float = 15.0, limit: float = 60.0) -> None:
+        """Until ``ready()`` and no state for ``quiet`` s (or ``stall`` s without any progress, or
+        ``limit`` s in all: a paused realtime simulator may still publish now and then)."""
+        from pkm_sim.ros_common import TOPICS
+
+        per_step = [resolve_topic(TOPICS[k], ns) for k in ("clock", "joint_states")]
+        last_total, since, t0 = -1, time.monotonic(), time.monotonic()
+        while time.monotonic() - since < stall and time.monotonic() - t0 < limit:
+            total = sum(recorder.counts.get(t, 0) for t in per_step)
             if total != last_total:
                 last_total, since = total, time.monotonic()
             if ready() and time.monotonic() - since > quiet:
