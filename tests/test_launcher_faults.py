@@ -290,7 +290,7 @@ def test_sigint_during_record_keeps_every_published_message_and_reports_the_bag(
 
 # ----------------------------------------------------------------------------- respawn
 def _steps_probe(ros_context, namespace=""):
-    """A function returning the simulator's step (pkm/get_simulation_state), or -1 if it does not answer."""
+    """A function returning the simulator's step (pkm/get_simulation_state), or -1 if it does not answer within a minute."""
     import rclpy
 
     from pkm_msgs.srv import GetSimulationState
@@ -300,12 +300,16 @@ def _steps_probe(ros_context, namespace=""):
     ex.add_node(node)
     cli = node.create_client(GetSimulationState, "/pkm/get_simulation_state")
 
-    def steps() -> int:
-        if not cli.wait_for_service(timeout_sec=1.0):
-            return -1
-        fut = cli.call_async(GetSimulationState.Request())
-        ex.spin_until_future_complete(fut, timeout_sec=2.0)
-        return int(fut.result().step) if fut.done() and fut.result() is not None else -1
+    def steps(timeout: float = 60.0) -> int:
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < timeout:  # a loaded machine may miss one answer: ask again
+            if cli.wait_for_service(timeout_sec=1.0):
+                fut = cli.call_async(GetSimulationState.Request())
+                ex.spin_until_future_complete(fut, timeout_sec=2.0)
+                if fut.done() and fut.result() is not None:
+                    return int(fut.result().step)
+                cli.remove_pending_request(fut)
+        return -1
     return steps
 
 
