@@ -13,13 +13,16 @@ or a path.  Planner and controller run on the simulator's /clock (use_sim_time: 
 With `namespace:=r1` the nodes run in /r1 and /clock, /tf, /tf_static and /diagnostics are
 remapped to /r1/clock etc. (pkm_sim.names), so two robots share a domain without crosstalk.
 In the PyPI venv, where the launch package is not available,
-`pkm launch [SCENARIO] [--namespace NS]` does the same.
+`pkm launch [SCENARIO] [--namespace NS]` does the same.  The scenario's `launcher` section
+(respawn, respawn_delay: pkm_sim.launch_options) sets launch_ros's respawn of the planner
+and controller.
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from pkm_sim.launch_options import read_launcher_options
 from pkm_sim.names import namespace_remaps, normalize_namespace
 from pkm_sim.tools.launch import NODE_MODULES, SIM_TIME_NODES, config_dir, scenario_path
 
@@ -29,13 +32,15 @@ PACKAGE = "redundant_pkm"
 def _nodes(context, *args, **kwargs):
     scenario = str(scenario_path(LaunchConfiguration("scenario").perform(context)))
     namespace = normalize_namespace(LaunchConfiguration("namespace").perform(context), "launch argument namespace")
+    opts = read_launcher_options(scenario)  # the scenario's launcher section: respawn (planner, controller)
     nodes = []
     for name in NODE_MODULES:  # simulator, planner, controller (the executables of setup.py)
         params = [str(config_dir() / f"{name}.yaml"), scenario]
         if name in SIM_TIME_NODES:
             params.append({"use_sim_time": True})
         nodes.append(Node(package=PACKAGE, executable=name, name=name, namespace=namespace or None, output="screen",
-                          parameters=params, remappings=namespace_remaps(namespace)))
+                          parameters=params, remappings=namespace_remaps(namespace),
+                          respawn=name in opts.respawn, respawn_delay=opts.respawn_delay))
     return nodes
 
 

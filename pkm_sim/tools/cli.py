@@ -1,12 +1,12 @@
 """``pkm``: the project's command line, standing in for the ros2cli verbs that cannot be
 installed from PyPI (ros2 launch / topic / param / service / bag).
 
-    pkm launch [SCENARIO] [--record BAG_DIR] [--until SIM_SECONDS] [--namespace NS]
+    pkm launch [SCENARIO] [--record BAG_DIR] [--until SIM_SECONDS] [--namespace NS] [--respawn [NODE ...]]
     pkm topic list [-t] | echo TOPIC [-n N] | hz TOPIC [--duration S]
     pkm disturb [--fx N] [--fy N] [--mz N_M] [--start S] [--duration S] [--ramp S] | --clear [--id ID]
     pkm sim state | pause | play | stop | step N [--wait] | reset
     pkm param get NODE NAME | set NODE NAME VALUE | list NODE
-    pkm bag record BAG_DIR [--topics ...] [--until SIM_SECONDS] | info BAG_DIR
+    pkm bag record BAG_DIR [--topics ...] [--until SIM_SECONDS] | info BAG_DIR | reindex BAG_DIR
     pkm experiment ...            (python -m pkm_sim.experiment)
     pkm sweep STUDY.yaml --out DIR [--workers N] [--scheduler ADDRESS] [--resume] [--limit N]
     pkm sweep report DIR          (design studies on Dask: pkm_tools.sweep)
@@ -113,7 +113,8 @@ def cmd_launch(a: argparse.Namespace) -> int:
 
         overrides.setdefault(node, {})[pname] = yaml.safe_load(value)
     r = launch(a.scenario, record=a.record, until=a.until, overrides=overrides, domain_id=a.domain_id,
-               log_dir=a.log_dir, exit_when_finished=not a.keep_running, namespace=_ns(a))
+               log_dir=a.log_dir, exit_when_finished=not a.keep_running, namespace=_ns(a),
+               respawn=None if a.respawn is None else (a.respawn or ["all"]), respawn_delay=a.respawn_delay)
     print(f"pkm launch: {'finished' if r.finished else 'stopped'} at t = {r.sim_time:.6f} s after {r.steps} steps "
           f"({r.wall_time:.1f} s wall{'; ' + r.message if r.message else ''})", file=sys.stderr)
     if r.bag:
@@ -326,10 +327,19 @@ def cmd_param(a: argparse.Namespace) -> int:
 # ----------------------------------------------------------------------------- bag
 def cmd_bag(a: argparse.Namespace) -> int:
     from .bag import bag_info
+    from .bag_reindex import BagError, reindex
 
-    if a.verb == "info":
-        print(bag_info(a.bag))
-        return 0
+    try:
+        if a.verb == "info":
+            print(bag_info(a.bag))
+            return 0
+        if a.verb == "reindex":
+            print(f"pkm bag reindex: {reindex(a.bag).summary()}")
+            print(bag_info(a.bag))
+            return 0
+    except BagError as exc:  # not a bag (2) or a damaged one (1): one line
+        print(f"pkm bag {a.verb}: {exc}", file=sys.stderr)
+        return exc.exit_code
     import rclpy
 
     from pkm_sim.ros_common import HotNode, spin_node
@@ -383,6 +393,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override a parameter, e.g. --set controller.feedforward=true (repeatable)")
     s.add_argument("--log-dir", help="write each node's output to LOG_DIR/<node>.log")
     s.add_argument("--keep-running", action="store_true", help="do not exit when the simulation finishes")
+    s.add_argument("--respawn", nargs="*", metavar="NODE", default=None,
+                   help="restart these nodes (planner, controller; none given: both) when their process exits; "
+                        "default: the scenario's launcher section (the simulator is never respawned)")
+    s.add_argument("--respawn-delay", type=float, metavar="S", default=None,
+                   help="wall s between a node's exit and its restart (default: the scenario's, else 1)")
 
     s = sub.add_parser("topic", help="list, echo or measure topics")
     tv = s.add_subparsers(dest="verb", required=True)
@@ -441,10 +456,13 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--duration", type=float, default=None, help="stop after this many wall s")
     t = bv.add_parser("info")
     t.add_argument("bag")
+    t = bv.add_parser("reindex", help="rebuild metadata.yaml and the MCAP index of a bag whose recorder died "
+                                      "(keeps every complete chunk of a truncated file)")
+    t.add_argument("bag")
 
     sub.add_parser("experiment", help="the paper's experiment (python -m pkm_sim.experiment ...)", add_help=False)
     sub.add_parser("sweep", help="design studies on Dask (pkm sweep STUDY.yaml --out DIR | report DIR)", add_help=False)
-    _add_namespace_option(p, skip={"experiment", "sweep", "info"})
+    _add_namespace_option(p, skip={"experiment", "sweep", "info", "reindex"})
     return p
 
 
