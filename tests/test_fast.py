@@ -110,7 +110,7 @@ def _pid_pair(robot, k, q, qd, rng):
     got, ref = [], []
     for aw_name, aw in (("none", 0), ("conditional_integration", 2)):
         p, i, d = rng.uniform(0.5, 50.0, (3, 6))
-        gains = PidGains.uniform(6, antiwindup=aw_name)
+        gains = PidGains.uniform(6, antiwindup_strategy=aw_name)
         gains.p, gains.i, gains.d = p.copy(), i.copy(), d.copy()
         pid, dt, i_term = VectorPid(gains, 2e-4), 2e-4, np.zeros(6)
         for _ in range(40):
