@@ -18,6 +18,13 @@ Sampling: the default control period is 0.2 ms.  The Table 3 rotary D = 12.3 N m
 is unstable when sampled at 1 kHz on the lightest rotary mode (about 5e-3 kg m^2: the
 velocity loop multiplies by 1 - D dt / J = -1.46 per sample); see
 ``STABLE_1KHZ_GAINS`` for gains that are stable at 1 kHz.
+
+Setpoints are limited to what the robot can do before the PID sees them
+(:meth:`Controller.limit_setpoint`): a slider setpoint beyond the stroke of the robot
+description is clamped to it (its velocity zeroed), a rotary setpoint beyond
+``THETA_SETPOINT_LIMIT`` (a bug upstream: the rotary joints turn within one revolution) is
+wrapped to (-pi, pi], and a non-finite setpoint is replaced by the last valid one (at rest),
+so the controller always answers at once.
 """
 from __future__ import annotations
 
@@ -36,7 +43,7 @@ from pkm_sim.robot import ACTUATOR_NAMES, RobotDescription, load_robot
 from .pid import ANTIWINDUP_STRATEGIES, PidGains, VectorPid, validate_gain
 
 __all__ = [
-    "ActuatorGains", "ControllerConfig", "ControllerDiagnostics", "Controller",
+    "THETA_SETPOINT_LIMIT", "ActuatorGains", "ControllerConfig", "ControllerDiagnostics", "Controller",
     "TABLE3_ROTARY", "TABLE3_LINEAR", "STABLE_1KHZ_GAINS", "DEFAULT_CONTROL_PERIOD",
     "wrap_angle", "load_controller_config",
 ]
@@ -260,6 +267,11 @@ class ControllerDiagnostics:
         ]
 
 
+#: rad, |theta| setpoints beyond this are wrapped to (-pi, pi] and reported (2 pi: within one turn
+#: either way of zero a setpoint is taken as it is; the error is wrapped in any case).
+THETA_SETPOINT_LIMIT = 2.0 * math.pi
+
+
 class Controller:
     """Per-actuator PID + optional inverse-dynamics feed-forward for one robot.
 
@@ -282,6 +294,11 @@ class Controller:
         self._pid = VectorPid(self._gains(self.config), self.config.control_period)
         self._pending_cfg: ControllerConfig | None = None
         self.diagnostics: ControllerDiagnostics | None = None
+        #: (6,) m, rad: [lower, upper] of the slider setpoints (the stroke; active sliders only)
+        zl = np.asarray(self.robot.zeta_limits, dtype=float)
+        self._sp_lo = np.concatenate([np.full(3, -np.inf), np.where(self.active[3:], zl[:, 0], -np.inf)])
+        self._sp_hi = np.concatenate([np.full(3, np.inf), np.where(self.active[3:], zl[:, 1], np.inf)])
+        self._last_valid_sp: np.ndarray | None = None
         self._id_terms: _CompiledTerms | None | bool = None
         if self.config.feedforward:  # load the kernels now, not in the first control period
             self._id_terms = _CompiledTerms.build(self.robot)
@@ -323,6 +340,41 @@ class Controller:
         """Zero the PID states (integral, derivative filter, previous error)."""
         self._pid.reset()
         self.diagnostics = None
+        self._last_valid_sp = None
+
+    def limit_setpoint(self, position: Any, velocity: Any, measured_position: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray, str]:
+        """The setpoint (6,) position and velocity (actuator order) limited to the robot, and why
+        ("" when it was used as given).
+
+        Non-finite values or a wrong length: the last valid setpoint position, at rest (before
+        any, the measured position ``measured_position``).  Sliders beyond the stroke: clamped
+        to [-stroke/2, stroke/2] of the robot description, their velocity set to 0.  Rotary
+        setpoints with |theta| > THETA_SETPOINT_LIMIT: wrapped to (-pi, pi].
+        """
+        xs = np.array(position, dtype=float).reshape(-1)
+        vs = np.array(velocity, dtype=float).reshape(-1)
+        if xs.shape != (6,) or vs.shape != (6,) or not math.isfinite(float(xs.sum() + vs.sum())):
+            held = self._last_valid_sp
+            held = np.asarray(measured_position, dtype=float).copy() if held is None else held.copy()
+            return held, np.zeros(6), (f"setpoint {xs.tolist()} / velocity {vs.tolist()} is not 6 finite numbers "
+                                       f"each: holding {held.tolist()} at rest")
+        why = []
+        out = (xs < self._sp_lo) | (xs > self._sp_hi)
+        if out.any():
+            names = [ACTUATOR_NAMES[j] for j in np.flatnonzero(out)]
+            why.append(f"{', '.join(f'{n} = {xs[ACTUATOR_NAMES.index(n)]:g} m' for n in names)} beyond the stroke "
+                       f"[{self._sp_lo[3:][self.active[3:]].min():g}, {self._sp_hi[3:][self.active[3:]].max():g}] m: "
+                       "clamped")
+            xs = np.minimum(np.maximum(xs, self._sp_lo), self._sp_hi)
+            vs[out] = 0.0
+        big = np.abs(xs[:3]) > THETA_SETPOINT_LIMIT
+        if big.any():
+            why.append(f"{', '.join(f'{ACTUATOR_NAMES[j]} = {xs[j]:g} rad' for j in np.flatnonzero(big))} beyond "
+                       f"+-{THETA_SETPOINT_LIMIT:g} rad: wrapped to (-pi, pi]")
+            xs[:3] = np.where(big, _wrap_all(xs[:3]), xs[:3])
+        self._last_valid_sp = xs.copy()
+        return xs, vs, "; ".join(why)
 
     def feedforward(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
         """Inverse-dynamics efforts (6,) (N m, N) for the planned state q, qd, qdd (12,) (eq. 14

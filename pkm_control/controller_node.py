@@ -20,6 +20,10 @@ answered: an unanswered one is dropped when a newer one arrives, and on the fast
 answer waits until every queued message is taken, so a backlog of states (after a start-up
 or a stall) is skipped rather than answered late.
 
+A setpoint beyond the robot's limits (a slider beyond the stroke, an absurd rotary angle, a
+non-finite value) is limited by :meth:`pkm_control.Controller.limit_setpoint` and answered at
+once; it is reported by a throttled warning and on ``/diagnostics`` when it starts and ends.
+
 Gains change at run time through ROS parameters (``rotary.p``, ``linear.d``, ...,
 ``rotary.antiwindup_strategy``, ``feedforward``, ``derivative_source``; control_toolbox's
 PidROS names per group, see docs/ros.md); they are validated by the core
@@ -105,6 +109,9 @@ def _controller_specs() -> tuple[ParamSpec, ...]:
     return tuple(specs)
 
 
+#: s (wall) between two warnings about limited setpoints (rclpy's throttle_duration_sec)
+SETPOINT_WARNING_PERIOD = 1.0
+
 #: Parameters of the controller node (defaults = config/controller.yaml).
 CONTROLLER_PARAMETERS: tuple[ParamSpec, ...] = _controller_specs()
 _NODE_ONLY = ("qos_depth", "state_decimation", "realtime_priority")
@@ -144,6 +151,8 @@ class ControllerNode(HotNode):
         self._joint_map: dict[tuple[str, ...], np.ndarray | None] = {}
         self._sp_map: dict[tuple[str, ...], np.ndarray | None] = {}
         self.steps = 0
+        self.setpoints_limited = 0  #: setpoints clamped, wrapped or held (Controller.limit_setpoint)
+        self._limited = False  # the last setpoint was limited (diagnostics on each change)
         self.get_logger().info(
             f"{self.robot.name}: PID every {cfg.control_period:g} s, anti-windup {cfg.rotary.antiwindup_strategy} / "
             f"{cfg.linear.antiwindup_strategy}, "
@@ -247,12 +256,13 @@ class ControllerNode(HotNode):
         xm, vm = self._states.pop(s)
         sp_ns, status, names, xs, vs, _, q, qd, qdd = self._setpoints.pop(s)
         idx = self._map(self._sp_map, names, "setpoints", 6)
-        if idx is None:
-            return
-        if xs.shape[0] != len(idx) or vs.shape[0] != len(idx):
-            self.get_logger().warning("setpoint with missing positions/velocities ignored", throttle_duration_sec=2.0)
-            return
-        xs, vs = xs[idx], vs[idx]
+        if idx is not None and xs.shape[0] == len(idx) and vs.shape[0] == len(idx):
+            xs, vs = xs[idx], vs[idx]
+        else:  # unusable: the held setpoint answers at once (lockstep must not wait for effort_timeout)
+            xs, vs = np.full(6, math.nan), np.full(6, math.nan)
+        xs, vs, why = self.controller.limit_setpoint(xs, vs, xm)
+        if why or self._limited:
+            self._report_setpoint(s, why)
         q = q if q.shape[0] == 12 else None
         qd = qd if qd.shape[0] == 12 else None
         qdd = qdd if qdd.shape[0] == 12 else None
@@ -289,9 +299,24 @@ class ControllerNode(HotNode):
             for k in [k for k in self._setpoints if k < s]:
                 del self._setpoints[k]
 
+    def _report_setpoint(self, s: int, why: str) -> None:
+        """A limited setpoint: a throttled warning, and /diagnostics when it starts and when it ends."""
+        if why:
+            self.setpoints_limited += 1
+            self.get_logger().warning(f"setpoint for t = {s * 1e-9:.6f} s: {why}",
+                                      throttle_duration_sec=SETPOINT_WARNING_PERIOD)
+            if not self._limited:
+                self._limited = True
+                self._publish_diag(1, f"setpoint for t = {s * 1e-9:.6f} s limited to the robot: {why}", s)
+        else:
+            self._limited = False
+            self._publish_diag(0, f"setpoints within the robot's limits again at t = {s * 1e-9:.6f} s "
+                                  f"({self.setpoints_limited} limited so far)", s)
+
     def _publish_diag(self, level: int, message: str, s: int | None = None) -> None:
         log_at(self.get_logger(), level, message)
-        self.pub_diag.publish(diagnostic_array(self, level, message, {"steps": self.steps}, s))
+        self.pub_diag.publish(diagnostic_array(self, level, message, {"steps": self.steps,
+                                                                      "setpoints_limited": self.setpoints_limited}, s))
 
     # ------------------------------------------------------------------ parameters
     def _on_parameters(self, params: list) -> Any:

@@ -49,7 +49,7 @@ from typing import Any, Callable, Iterable, Sequence
 import numpy as np
 
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult
 from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.guard_condition import GuardCondition
@@ -61,7 +61,8 @@ __all__ = [
     "TOPICS", "SERVICES", "NODE_NAMES", "control_qos", "status_qos", "stamp_ns", "set_stamp", "ns_to_sec",
     "darray", "ParamSpec", "REALTIME_PRIORITY", "declare_parameters", "check_parameter", "own_parameters",
     "steady_clock", "DeferredReplies", "DirectCallbackGroup", "spin_node",
-    "run_node_main", "topic_types",
+    "run_node_main", "topic_types", "parameter_type", "coerce_parameter_value", "PARAMETER_TYPE_WORDS",
+    "nearest_name", "unknown_parameter_overrides",
 ]
 
 #: Node names (also the keys of their sections in parameter files).
@@ -210,6 +211,98 @@ def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
     return d
 
 
+#: What each rcl_interfaces/ParameterType holds, in words (for errors: "expected '3' got '2'" says nothing).
+PARAMETER_TYPE_WORDS: dict[int, str] = {
+    ParameterType.PARAMETER_BOOL: "a boolean (true or false)",
+    ParameterType.PARAMETER_INTEGER: "an integer",
+    ParameterType.PARAMETER_DOUBLE: "a floating-point number (double)",
+    ParameterType.PARAMETER_STRING: "a string",
+    ParameterType.PARAMETER_BYTE_ARRAY: "a byte array",
+    ParameterType.PARAMETER_BOOL_ARRAY: "a list of booleans",
+    ParameterType.PARAMETER_INTEGER_ARRAY: "a list of integers",
+    ParameterType.PARAMETER_DOUBLE_ARRAY: "a list of floating-point numbers",
+    ParameterType.PARAMETER_STRING_ARRAY: "a list of strings",
+}
+
+
+def parameter_type(spec: ParamSpec) -> int:
+    """The rcl_interfaces/ParameterType a spec is declared with (its ``ptype``, else its default's type)."""
+    if spec.ptype is not None:
+        return spec.ptype
+    return int(Parameter.Type.from_parameter_value(list(spec.default) if isinstance(spec.default, tuple)
+                                                   else spec.default))
+
+
+def _exact_float(v: Any) -> float | None:
+    if isinstance(v, float):
+        return v
+    if isinstance(v, int) and not isinstance(v, bool) and float(v) == v:
+        return float(v)
+    return None
+
+
+def _exact_int(v: Any) -> int | None:
+    if isinstance(v, int) and not isinstance(v, bool):
+        return v
+    if isinstance(v, float) and math.isfinite(v) and v.is_integer():
+        return int(v)
+    return None
+
+
+def coerce_parameter_value(name: str, value: Any, ptype: int) -> Any:
+    """``value`` as the parameter type ``ptype`` where the conversion is exact (100 -> 100.0 for a
+    double, 2.0 -> 2 for an integer, [1, 2] -> [1.0, 2.0]); ValueError saying in words which
+    type is wanted otherwise.  The one conversion of ``pkm param set``, ``pkm launch --set`` and
+    the nodes' start-up overrides (``-p rotary.p:=100``)."""
+    T = ParameterType
+    if ptype == T.PARAMETER_NOT_SET or value is None:
+        return value
+    scalar = {T.PARAMETER_DOUBLE: _exact_float, T.PARAMETER_INTEGER: _exact_int,
+              T.PARAMETER_BOOL: lambda v: v if isinstance(v, bool) else None,
+              T.PARAMETER_STRING: lambda v: v if isinstance(v, str) else None}
+    element = {T.PARAMETER_DOUBLE_ARRAY: scalar[T.PARAMETER_DOUBLE], T.PARAMETER_INTEGER_ARRAY: scalar[T.PARAMETER_INTEGER],
+               T.PARAMETER_BOOL_ARRAY: scalar[T.PARAMETER_BOOL], T.PARAMETER_STRING_ARRAY: scalar[T.PARAMETER_STRING]}
+    out: Any = None
+    if ptype in scalar:
+        out = scalar[ptype](value)
+    elif ptype in element and isinstance(value, (list, tuple, array.array)):
+        conv = [element[ptype](v) for v in value]
+        out = None if any(v is None for v in conv) else conv
+    elif ptype == T.PARAMETER_BYTE_ARRAY and isinstance(value, (bytes, list)):
+        out = value
+    if out is None:
+        hint = {T.PARAMETER_STRING: " (quote it to pass text that looks like a number)",
+                T.PARAMETER_DOUBLE: ", e.g. 100.0", T.PARAMETER_INTEGER: ", e.g. 100"}.get(ptype, "")
+        raise ValueError(f"parameter {name!r} has value {value!r} ({_type_words_of(value)}); "
+                         f"valid: {PARAMETER_TYPE_WORDS.get(ptype, f'type {ptype}')}{hint}")
+    return out
+
+
+def _type_words_of(value: Any) -> str:
+    try:
+        return PARAMETER_TYPE_WORDS[int(Parameter.Type.from_parameter_value(value))]
+    except Exception:  # noqa: BLE001 - a value no parameter can hold
+        return type(value).__name__
+
+
+def nearest_name(name: str, names: Iterable[str]) -> str:
+    """ "; did you mean 'x'?" for the closest of ``names`` to ``name`` (difflib), or ""."""
+    import difflib
+
+    close = difflib.get_close_matches(name, list(names), n=1, cutoff=0.6)
+    return f"; did you mean {close[0]!r}?" if close else ""
+
+
+def unknown_parameter_overrides(node: Node) -> list[str]:
+    """Overrides the node received (parameter files, ``-p``) for names it never declared.
+
+    rclpy keeps them silently (a typo is a default used without a word).  ``qos_overrides.*``
+    are rclpy's own, declared only for publishers that opt in: they are left out.
+    """
+    overrides = getattr(node, "_parameter_overrides", {}) or {}
+    return sorted(n for n in overrides if not node.has_parameter(n) and not n.startswith("qos_overrides."))
+
+
 def check_parameter(spec: ParamSpec, value: Any) -> str | None:
     """Why ``value`` is not valid for ``spec`` (None if it is): type, finiteness, range, choices, length."""
     def bad(valid: str) -> str:
@@ -238,15 +331,31 @@ def declare_parameters(node: Node, specs: Iterable[ParamSpec]) -> dict[str, Any]
 
     Returns name -> value.  Raises ValueError naming the first invalid parameter.
     """
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+
     out: dict[str, Any] = {}
+    overrides = getattr(node, "_parameter_overrides", None)
     for s in specs:
         default = s.default
-        if default is None or (isinstance(default, (list, tuple)) and len(default) == 0):
-            if s.ptype is None:
-                raise AssertionError(f"ParamSpec {s.name}: an empty default needs ptype")
-            p = node.declare_parameter(s.name, Parameter.Type(s.ptype), _descriptor(s))
-        else:
-            p = node.declare_parameter(s.name, list(default) if isinstance(default, tuple) else default, _descriptor(s))
+        given = overrides.get(s.name) if overrides is not None else None
+        if given is not None and given.value is not None:
+            # -p rotary.p:=100 is an integer: as a double it is exact (rclpy alone refuses it)
+            v = coerce_parameter_value(s.name, given.value, parameter_type(s))
+            why = check_parameter(s, v)  # ours names the valid range (rclpy's range check raises)
+            if why:
+                raise ValueError(why)
+            if v is not given.value:
+                overrides[s.name] = Parameter(s.name, value=v)
+        try:
+            if default is None or (isinstance(default, (list, tuple)) and len(default) == 0):
+                if s.ptype is None:
+                    raise AssertionError(f"ParamSpec {s.name}: an empty default needs ptype")
+                p = node.declare_parameter(s.name, Parameter.Type(s.ptype), _descriptor(s))
+            else:
+                p = node.declare_parameter(s.name, list(default) if isinstance(default, tuple) else default,
+                                           _descriptor(s))
+        except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
+            raise ValueError(f"parameter {s.name!r}: {exc}") from None
         v = p.value
         if isinstance(v, array.array):
             v = v.tolist()
@@ -596,26 +705,78 @@ def hot_summary(node: Any) -> str:
             f"of it in the core), {st['wait_s']:.2f} s waiting in {st['loops']} waits")
 
 
+def ros_argument_values(args: Sequence[str], flags: tuple[str, ...]) -> list[str]:
+    """The values following any of ``flags`` in the ``--ros-args`` sections of ``args``."""
+    out, ros, it = [], False, iter(args)
+    for a in it:
+        if a == "--ros-args":
+            ros = True
+        elif a == "--":
+            ros = False
+        elif ros and a in flags:
+            out.append(next(it, ""))
+    return out
+
+
+def command_line_parameters(args: Sequence[str]) -> list[str]:
+    """The names given with ``-p NAME:=VALUE`` / ``--param NAME:=VALUE`` in ``--ros-args`` sections."""
+    return [item.partition(":=")[0] for item in ros_argument_values(args, ("-p", "--param"))]
+
+
+def _check_overrides(node: Node, args: Sequence[str]) -> None:
+    """ValueError for a ``-p`` parameter the node does not declare; a warning for one from a file."""
+    unknown = unknown_parameter_overrides(node)
+    if not unknown:
+        return
+    declared = list(node._parameters) if hasattr(node, "_parameters") else []
+    cli = set(command_line_parameters(args))
+    for name in unknown:
+        if name in cli:
+            raise ValueError(f"parameter {name!r} (-p): node {node.get_name()!r} has no such parameter"
+                             f"{nearest_name(name, declared)}")
+    for name in unknown:
+        node.get_logger().warning(f"parameter {name!r} from a parameter file: node {node.get_name()!r} has no such "
+                                  f"parameter, ignored{nearest_name(name, declared)}")
+
+
 def run_node_main(make_node: Callable[..., Node], args: Sequence[str] | None = None) -> int:
     """The body of every node's ``main``: init, build, spin (fast path unless PKM_STANDARD_EXECUTOR=1), shut down.
 
-    Errors in the parameters are reported on one line and exit with status 2 (no traceback).
+    Errors in the parameters are reported on one line and exit with status 2 (no traceback):
+    a value out of range or of the wrong type, a parameter given with ``-p`` that the node
+    does not declare (the nearest name is suggested; one from a parameter file is a warning,
+    since a ``/**`` section serves every node), a missing ``--params-file``, an unreadable file.
     """
-    rclpy.init(args=args)
+    from rclpy.exceptions import ParameterException
+
+    argv = list(sys.argv[1:] if args is None else args)
+    for f in ros_argument_values(argv, ("--params-file",)):  # rcl would log its own lines first
+        if not os.path.isfile(f):
+            print(f"[ERROR] --params-file {f!r}: {'not a regular file' if os.path.exists(f) else 'no such file'}",
+                  file=sys.stderr, flush=True)
+            return 2
+    try:
+        rclpy.init(args=args)
+    except Exception as exc:  # noqa: BLE001 - rcl's argument errors (a missing --params-file ...)
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        print(f"[ERROR] bad ROS arguments: {first}", file=sys.stderr, flush=True)
+        return 2
     node = None
     code = 0
     try:
         fast = os.environ.get("PKM_STANDARD_EXECUTOR", "") not in ("1", "true", "yes")
         node = make_node(fast_path=fast)
+        _check_overrides(node, argv)
         spin_node(node)
     except KeyboardInterrupt:
         pass
     except rclpy.executors.ExternalShutdownException:
         pass
-    except ValueError as exc:
-        import sys
-
+    except (ValueError, ParameterException) as exc:
         print(f"[ERROR] {exc}", file=sys.stderr, flush=True)
+        code = 2
+    except OSError as exc:  # e.g. robot:= a folder
+        print(f"[ERROR] cannot read {exc.filename!r}: {exc.strerror or exc}", file=sys.stderr, flush=True)
         code = 2
     finally:
         import signal

@@ -58,6 +58,7 @@ from .robot import ACTUATOR_NAMES, BETA_IDX, JOINT_NAMES, POSE_IDX, THETA_IDX, Z
 from .ros_common import (REALTIME_PRIORITY, SERVICES, TOPICS, DeferredReplies, HotNode, ParamSpec, check_parameter, control_qos,
                          declare_parameters, diagnostic_array, log_at, own_parameters, parameters_result, period_ns,
                          run_node_main, set_stamp, status_qos, steady_clock)
+from .service_limits import check_disturbance, check_disturbance_id, check_steps
 from .simulator import Simulator
 
 __all__ = ["SimulatorNode", "SIMULATOR_PARAMETERS", "main", "mechanism_markers", "Disturbance"]
@@ -67,6 +68,8 @@ _PAPER_START = [0.150, 0.000, math.radians(25.0)]
 #: Realtime: default ``effort_max_age``, the control periods by which the state that efforts answer
 #: may lag the simulation (later answers are ignored, older held efforts zeroed; ``_fresh_enough``).
 MAX_EFFORT_AGE_PERIODS = 3
+#: s (wall) between two warnings about clamped efforts (rclpy's throttle_duration_sec)
+CLAMP_WARNING_PERIOD = 1.0
 _ZERO_EFFORT = np.zeros(6)  # N m, N: applied instead of stale efforts (never written)
 _DA = ParameterType.PARAMETER_DOUBLE_ARRAY
 
@@ -166,25 +169,24 @@ class Disturbance:
 
 def validate_disturbance(wrench: Any, start_time: float, duration: float, ramp: float,
                          max_force: float, max_torque: float) -> str | None:
-    """Why an InjectDisturbance request must be rejected (None if it is acceptable)."""
-    comps = {"force.x": wrench.force.x, "force.y": wrench.force.y, "force.z": wrench.force.z,
-             "torque.x": wrench.torque.x, "torque.y": wrench.torque.y, "torque.z": wrench.torque.z}
-    for k, v in list(comps.items()) + [("start_time", start_time), ("duration", duration), ("ramp", ramp)]:
-        if not math.isfinite(v):
-            return f"{k} = {v!r}: every field must be a finite number"
-    for k in ("force.z", "torque.x", "torque.y"):
-        if comps[k] != 0.0:
-            return (f"{k} = {comps[k]!r}: the planar robot takes only force.x, force.y (N) and torque.z (N m); "
-                    f"{k} must be 0")
-    f = math.hypot(comps["force.x"], comps["force.y"])
-    if f > max_force:
-        return f"|(force.x, force.y)| = {f:g} N exceeds max_force = {max_force:g} N"
-    if abs(comps["torque.z"]) > max_torque:
-        return f"|torque.z| = {abs(comps['torque.z']):g} N m exceeds max_torque = {max_torque:g} N m"
-    if ramp < 0.0 or ramp > 100.0:
-        return f"ramp = {ramp!r} s; valid: [0, 100] s"
-    if duration > 1e9 or start_time > 1e9:
-        return f"start_time = {start_time!r} s, duration = {duration!r} s; valid: at most 1e9 s"
+    """Why an InjectDisturbance request must be rejected (None if it is acceptable):
+    :func:`pkm_sim.service_limits.check_disturbance` of a geometry_msgs/Wrench."""
+    return check_disturbance((wrench.force.x, wrench.force.y, wrench.force.z),
+                             (wrench.torque.x, wrench.torque.y, wrench.torque.z), start_time, duration, ramp,
+                             max_force, max_torque)
+
+
+def startup_disturbance_error(p: dict[str, Any]) -> str | None:
+    """Why the ``disturbance.*`` parameters (scheduled at start-up and after every reset) are refused:
+    the limits of an InjectDisturbance request (max_force, max_torque, duration), named as parameters."""
+    w = p["disturbance.wrench"]
+    if not any(v != 0.0 for v in w):
+        return None
+    why = check_disturbance((w[0], w[1], 0.0), (0.0, 0.0, w[2]), p["disturbance.start_time"],
+                            p["disturbance.duration"], p["disturbance.ramp"], p["max_force"], p["max_torque"])
+    if why:
+        return (f"parameters 'disturbance.*' (wrench {list(w)!r}, start_time {p['disturbance.start_time']!r}, "
+                f"duration {p['disturbance.duration']!r}, ramp {p['disturbance.ramp']!r}): {why}")
     return None
 
 
@@ -305,6 +307,9 @@ class SimulatorNode(HotNode):
         self.realtime_priority = int(p["realtime_priority"])  # read by the fast loop (ros_common)
         self._specs = {s.name: s for s in SIMULATOR_PARAMETERS}
         self.p = p
+        why = startup_disturbance_error(p)
+        if why:
+            raise ValueError(why)
         self.robot = load_robot(p["robot"])
         self.dt_ns = period_ns("control_period", p["control_period"])
         self.mode = p["mode"]
@@ -363,7 +368,6 @@ class SimulatorNode(HotNode):
         self._zeroed = False
         self._published_wrench: np.ndarray | None = None
         self._next_marker_ns = 0
-        self._clamp_warned = False
         self._rt_next: int | None = None
         self._rt_overruns = 0
         self._rt_late = np.zeros(1 << 16, dtype=np.int64)  # realtime (fast path): lateness of recent periods, ns
@@ -392,6 +396,7 @@ class SimulatorNode(HotNode):
         self._next_marker_ns = 0
         self._published_wrench = None
         self._finished = False
+        self._failure = ""  # why the simulation stopped on an error ("" while it has not)
         self._disturbances = []
         w = self.p["disturbance.wrench"]
         if any(v != 0.0 for v in w):
@@ -515,7 +520,8 @@ class SimulatorNode(HotNode):
             self.core_time += time.thread_time() - t0
         except (ConvergenceError, ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
             self._finished = True
-            self._diag(2, f"simulation stopped at t = {self.stamp * 1e-9:.6f} s: {exc}")
+            self._failure = f"simulation stopped at t = {self.stamp * 1e-9:.6f} s: {exc}"
+            self._diag(2, self._failure)
             if self._step_waiters:
                 self._step_gc.trigger()
             return False
@@ -562,10 +568,9 @@ class SimulatorNode(HotNode):
         out[idx] = e
         lim = self._limits
         if np.any(np.abs(out) > lim):
-            if not self._clamp_warned:
-                self.get_logger().warning(f"efforts {out.tolist()} exceed the robot's limits {lim.tolist()} "
-                                          "(N m, N): clamped")
-                self._clamp_warned = True
+            # throttled, not once per process: a clamp minutes later is seen too
+            self.get_logger().warning(f"efforts {out.tolist()} exceed the robot's limits {lim.tolist()} "
+                                      "(N m, N): clamped", throttle_duration_sec=CLAMP_WARNING_PERIOD)
             out = np.clip(out, -lim, lim)
         return out
 
@@ -758,6 +763,10 @@ class SimulatorNode(HotNode):
 
     def _srv_clear(self, req: ClearDisturbance.Request, res: ClearDisturbance.Response):
         with self._lock:
+            why = check_disturbance_id(int(req.id))
+            if why:
+                res.success, res.message, res.cleared = False, f"rejected: {why}", 0
+                return res
             before = len(self._disturbances)
             if req.id == 0:
                 self._disturbances = []
@@ -799,8 +808,9 @@ class SimulatorNode(HotNode):
 
     def _srv_step(self, req: StepSimulation.Request, res: StepSimulation.Response):
         with self._lock:
-            if req.steps < 1:
-                res.success, res.message = False, "rejected: steps must be >= 1"
+            why = check_steps(int(req.steps))
+            if why:
+                res.success, res.message = False, f"rejected: {why}"
             elif self._playing:
                 res.success, res.message = False, "rejected: the simulation is playing; pause it first"
             elif self._finished:
@@ -878,6 +888,7 @@ class SimulatorNode(HotNode):
             res.step = self.k
             res.mode = self.mode
             res.success = True
+            res.failure = self._failure
             waiting = self.mode == "lockstep" and self._started and self._effort_now is None and not self._finished
             res.message = self._status + ("; waiting for efforts" if waiting and self._can_step() else "")
             return res

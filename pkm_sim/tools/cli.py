@@ -20,9 +20,11 @@ from __future__ import annotations
 
 import argparse
 import array
+import math
+import re
 import sys
 import time
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 __all__ = ["main", "build_parser", "message_to_yaml"]
 
@@ -112,14 +114,15 @@ def cmd_launch(a: argparse.Namespace) -> int:
         overrides.setdefault(node, {})[pname] = yaml.safe_load(value)
     r = launch(a.scenario, record=a.record, until=a.until, overrides=overrides, domain_id=a.domain_id,
                log_dir=a.log_dir, exit_when_finished=not a.keep_running, namespace=_ns(a))
-    print(f"pkm launch: {'finished' if r.finished else 'stopped'} at t = {r.sim_time:.6f} s after {r.steps} steps "
+    word = "failed" if r.failed else "finished" if r.finished else "stopped"
+    print(f"pkm launch: {word} at t = {r.sim_time:.6f} s after {r.steps} steps "
           f"({r.wall_time:.1f} s wall{'; ' + r.message if r.message else ''})", file=sys.stderr)
     if r.bag:
         print(f"pkm launch: bag {r.bag}: {sum(r.counts.values())} messages", file=sys.stderr)
     bad = {n: c for n, c in r.returncodes.items() if c not in (0, None, -2, 130)}
     if bad:
         print(f"pkm launch: node exit codes {bad}", file=sys.stderr)
-    return 0 if (r.finished or r.interrupted) and not bad else 1
+    return 0 if (r.finished or r.interrupted) and not bad and not r.failed else 1
 
 
 # ----------------------------------------------------------------------------- topic
@@ -233,6 +236,12 @@ def cmd_disturb(a: argparse.Namespace) -> int:
     from pkm_sim.names import resolve_name
     from pkm_sim.ros_common import SERVICES
 
+    from pkm_sim.service_limits import check_disturbance, check_disturbance_id
+
+    why = (check_disturbance_id(a.id) if a.clear else
+           check_disturbance((a.fx, a.fy, a.fz), (a.mx, a.my, a.mz), a.start, a.duration, a.ramp))
+    if why:  # refused before anything is sent (the simulator checks the same, and max_force / max_torque)
+        raise ValueError(f"disturb: {why}")
     ns = _ns(a)
     ctx = _ctx(a.domain_id)
     try:
@@ -311,7 +320,23 @@ def cmd_param(a: argparse.Namespace) -> int:
             print(Parameter.from_parameter_msg(
                 __import__("rcl_interfaces.msg", fromlist=["Parameter"]).Parameter(name=a.name, value=r.values[0])).value)
             return 0
+        from rcl_interfaces.srv import DescribeParameters
+
+        from pkm_sim.ros_common import coerce_parameter_value, nearest_name
+
         value = yaml.safe_load(a.value)
+        d = _call(ctx, DescribeParameters, f"{node}/describe_parameters", DescribeParameters.Request(names=[a.name]))
+        ptype = d.descriptors[0].type if d.descriptors else 0
+        if ptype == 0:  # PARAMETER_NOT_SET: the node has no such parameter
+            names = _call(ctx, ListParameters, f"{node}/list_parameters", ListParameters.Request()).result.names
+            print(f"pkm param set: node {node} has no parameter {a.name!r}{nearest_name(a.name, names)}",
+                  file=sys.stderr)
+            return 2
+        try:  # the declared type where the conversion is exact (100 -> 100.0), else the type in words
+            value = coerce_parameter_value(a.name, value, ptype)
+        except ValueError as exc:
+            print(f"pkm param set: {exc}", file=sys.stderr)
+            return 2
         r = _call(ctx, SetParameters, f"{node}/set_parameters",
                   SetParameters.Request(parameters=[Parameter(a.name, value=value).to_parameter_msg()]))
         res = r.results[0]
@@ -366,17 +391,73 @@ def cmd_experiment(a: argparse.Namespace, rest: Sequence[str]) -> int:
 
 
 # ----------------------------------------------------------------------------- parser
+#: A number, negative ones included, as YAML writes it: -1, -1e-3, -.5, -.inf, -inf (argparse's own
+#: pattern knows only -1 and -.5: every other negative value was taken for an option).
+_NUMBER = re.compile(r"^-(\d+\.?\d*([eE][-+]?\d+)?|\.\d+([eE][-+]?\d+)?|\.?(inf|Inf|INF|nan|NaN|NAN)|infinity)$")
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with a usage error on one line (exit 2) and negative numbers taken as values."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = _NUMBER
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _ranged(kind: Callable[[str], Any], lo: float | None = None, hi: float | None = None, *,
+            open_lo: bool = False, what: str = "") -> Callable[[str], Any]:
+    """An argparse type: ``kind`` of the text, finite, in [lo, hi] (lo excluded with ``open_lo``)."""
+    def conv(text: str) -> Any:
+        try:
+            v = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not {'an integer' if kind is int else 'a number'}") from None
+        bad = not math.isfinite(v) or (lo is not None and (v <= lo if open_lo else v < lo)) \
+            or (hi is not None and v > hi)
+        if bad:
+            rng = f"{'(' if open_lo else '['}{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}]"
+            raise argparse.ArgumentTypeError(f"{text!r}; valid: {'an integer' if kind is int else 'a number'} in "
+                                             f"{rng}{' ' + what if what else ''}")
+        return v
+    return conv
+
+
+def _checked(kind: Callable[[str], Any], check: Callable[[Any], str | None]) -> Callable[[str], Any]:
+    """An argparse type: ``kind`` of the text, then a check of :mod:`pkm_sim.service_limits`."""
+    def conv(text: str) -> Any:
+        try:
+            v = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not {'an integer' if kind is int else 'a number'}") from None
+        why = check(v)
+        if why:
+            raise argparse.ArgumentTypeError(why)
+        return v
+    return conv
+
+
+def _finite(text: str) -> float:
+    return _ranged(float)(text)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="pkm", description=__doc__.split("\n\n")[0],
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: the environment's)")
+    from pkm_sim.service_limits import check_disturbance_id, check_steps
+
+    p = _Parser(prog="pkm", description=__doc__.split("\n\n")[0],
+                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--domain-id", type=_ranged(int, 0, 232), default=None,
+                   help="ROS_DOMAIN_ID, 0-232 (default: the environment's)")
     sub = p.add_subparsers(dest="cmd", required=True)
 
     s = sub.add_parser("launch", help="start simulator, planner and controller as processes")
     s.add_argument("scenario", nargs="?", default=None,
                    help="scenario YAML (ROS 2 parameter file) or a name in config/scenarios (default paper_3prrr)")
     s.add_argument("--record", metavar="BAG_DIR", help="record every topic into a new rosbag2 MCAP bag")
-    s.add_argument("--until", metavar="SIM_SECONDS", type=float, help="stop at this sim time (s)")
+    s.add_argument("--until", metavar="SIM_SECONDS", type=_ranged(float, 0.0, 1e9, open_lo=True, what="s"),
+                   help="stop at this sim time (s, > 0); replaces the scenario's end_time (earlier or later)")
     s.add_argument("--set", action="append", metavar="NODE.PARAM=VALUE",
                    help="override a parameter, e.g. --set controller.feedforward=true (repeatable)")
     s.add_argument("--log-dir", help="write each node's output to LOG_DIR/<node>.log")
@@ -386,37 +467,41 @@ def build_parser() -> argparse.ArgumentParser:
     tv = s.add_subparsers(dest="verb", required=True)
     t = tv.add_parser("list")
     t.add_argument("-t", "--show-types", action="store_true")
-    t.add_argument("--wait", type=float, default=1.5, help="s of discovery (default 1.5)")
+    t.add_argument("--wait", type=_ranged(float, 0.0), default=1.5, help="s of discovery (default 1.5)")
     t = tv.add_parser("echo")
     t.add_argument("topic")
-    t.add_argument("-n", "--count", type=int, default=0, help="stop after N messages")
-    t.add_argument("--wait", type=float, default=5.0, help="s to wait for the topic (default 5)")
+    t.add_argument("-n", "--count", type=_ranged(int, 0), default=0, help="stop after N messages (0: never)")
+    t.add_argument("--wait", type=_ranged(float, 0.0), default=5.0, help="s to wait for the topic (default 5)")
     t = tv.add_parser("hz")
     t.add_argument("topic")
-    t.add_argument("--duration", type=float, default=None, help="stop after this many wall s")
-    t.add_argument("--wait", type=float, default=5.0, help="s to wait for the topic (default 5)")
+    t.add_argument("--duration", type=_ranged(float, 0.0, open_lo=True), default=None,
+                   help="stop after this many wall s")
+    t.add_argument("--wait", type=_ranged(float, 0.0), default=5.0, help="s to wait for the topic (default 5)")
 
     s = sub.add_parser("disturb", help="inject (or clear) a disturbance wrench on the end effector")
-    s.add_argument("--fx", type=float, default=0.0, help="N")
-    s.add_argument("--fy", type=float, default=0.0, help="N")
-    s.add_argument("--mz", type=float, default=0.0, help="N m")
-    s.add_argument("--fz", type=float, default=0.0, help=argparse.SUPPRESS)
-    s.add_argument("--mx", type=float, default=0.0, help=argparse.SUPPRESS)
-    s.add_argument("--my", type=float, default=0.0, help=argparse.SUPPRESS)
-    s.add_argument("--start", type=float, default=-1.0, help="s of sim time (default: now)")
-    s.add_argument("--duration", type=float, default=-1.0, help="s at full value (default: until cleared)")
-    s.add_argument("--ramp", type=float, default=0.0, help="s of linear ramp in and out (default 0)")
+    s.add_argument("--fx", type=_finite, default=0.0, help="N")
+    s.add_argument("--fy", type=_finite, default=0.0, help="N")
+    s.add_argument("--mz", type=_finite, default=0.0, help="N m")
+    s.add_argument("--fz", type=_finite, default=0.0, help=argparse.SUPPRESS)
+    s.add_argument("--mx", type=_finite, default=0.0, help=argparse.SUPPRESS)
+    s.add_argument("--my", type=_finite, default=0.0, help=argparse.SUPPRESS)
+    s.add_argument("--start", type=_finite, default=-1.0, help="s of sim time, <= 1e9 (default, or < 0: now)")
+    s.add_argument("--duration", type=_finite, default=-1.0,
+                   help="s at full value, > 0 (default, or < 0: until cleared; 0 is refused)")
+    s.add_argument("--ramp", type=_finite, default=0.0, help="s of linear ramp in and out, 0-100 (default 0)")
     s.add_argument("--clear", action="store_true", help="clear disturbances instead")
-    s.add_argument("--id", type=int, default=0, help="with --clear: the id to clear (default 0 = all)")
+    s.add_argument("--id", type=_checked(int, check_disturbance_id), default=0,
+                   help="with --clear: the id to clear (default 0 = all)")
 
     s = sub.add_parser("sim", help="simulation control: state, pause, play, stop (pause + reset), step N, reset")
     sv = s.add_subparsers(dest="verb", required=True)
     for v in ("state", "pause", "play", "stop", "reset"):
         sv.add_parser(v)
     t = sv.add_parser("step")
-    t.add_argument("steps", type=int)
+    t.add_argument("steps", type=_checked(int, check_steps), help="control periods, 1-1000000000")
     t.add_argument("--wait", action="store_true", help="return once the steps were taken")
-    t.add_argument("--timeout", type=float, default=60.0, help="with --wait: wall s to wait for the answer")
+    t.add_argument("--timeout", type=_ranged(float, 0.0, open_lo=True), default=60.0,
+                   help="with --wait: wall s to wait for the answer")
 
     s = sub.add_parser("param", help="get, set or list a node's parameters")
     pv = s.add_subparsers(dest="verb", required=True)
@@ -428,15 +513,17 @@ def build_parser() -> argparse.ArgumentParser:
     t = pv.add_parser("set")
     t.add_argument("node")
     t.add_argument("name")
-    t.add_argument("value", help="YAML value, e.g. 100.0, true, [1, 2, 3]")
+    t.add_argument("value", help="YAML value, e.g. 100.0, true, [1, 2, 3], -.inf (converted to the parameter's "
+                   "declared type where that is exact: 100 -> 100.0)")
 
     s = sub.add_parser("bag", help="record or describe rosbag2 bags")
     bv = s.add_subparsers(dest="verb", required=True)
     t = bv.add_parser("record")
     t.add_argument("bag", help="new bag folder")
     t.add_argument("--topics", nargs="*", help="topic names or keys (default: every topic of the node set)")
-    t.add_argument("--until", type=float, default=None, help="stop at this sim time (s)")
-    t.add_argument("--duration", type=float, default=None, help="stop after this many wall s")
+    t.add_argument("--until", type=_ranged(float, 0.0, open_lo=True), default=None, help="stop at this sim time (s)")
+    t.add_argument("--duration", type=_ranged(float, 0.0, open_lo=True), default=None,
+                   help="stop after this many wall s")
     t = bv.add_parser("info")
     t.add_argument("bag")
 

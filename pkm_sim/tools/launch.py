@@ -5,7 +5,8 @@ Each node runs as ``python -m <module> --ros-args -r __node:=<name> --params-fil
 config/<name>.yaml --params-file SCENARIO [-p ...]`` in its own process group.  With
 ``record`` the simulator starts paused, the recorder waits until it is matched with
 every publisher, then starts the simulation, so the bag holds every message from the
-first one.  With ``until`` (s of sim time) the simulator stops there and everything is
+first one.  With ``until`` (s of sim time, > 0; it replaces the scenario's ``end_time``, earlier or
+later) the simulator stops there and everything is
 shut down cleanly once the last messages are in; Ctrl-C does the same at any time.
 
 With ``namespace`` (``pkm launch --namespace r1``) each node also gets ``-r __ns:=/r1`` and
@@ -110,7 +111,8 @@ class LaunchResult:
     sim_time: float = 0.0
     steps: int = 0
     wall_time: float = 0.0
-    finished: bool = False  #: the simulator reached end_time (or --until)
+    finished: bool = False  #: the simulator stopped: reached end_time (or --until), or failed
+    failed: bool = False  #: the run failed: the simulation stopped on an error, or a node exited (see message)
     interrupted: bool = False
     bag: str | None = None
     counts: dict[str, int] = field(default_factory=dict)
@@ -236,8 +238,12 @@ def launch(
 
     from .bag import Recorder, default_topics
 
+    from .overrides import check_until, checked_overrides
+
     ns = normalize_namespace(namespace)  # a bad name fails here, before any process starts
     scen = scenario_path(scenario)
+    until = check_until(until)  # and a bad --until or --set (ConfigError)
+    overrides = checked_overrides(overrides or {}, tuple(NODE_MODULES))
     env = dict(os.environ)
     if domain_id is not None:
         env["ROS_DOMAIN_ID"] = str(int(domain_id))
@@ -314,7 +320,9 @@ def launch(
                     return
                 if supervise_processes and not all(procs.alive().values()):
                     dead = [n for n, a in procs.alive().items() if not a]
-                    result.message = f"node process(es) {dead} exited"
+                    codes = ", ".join(f"{n} (exit code {procs.procs[n].poll()})" for n in dead)
+                    result.failed = True
+                    result.message = f"node process(es) exited: {codes}; its output above says why"
                     return
                 st = call(get_cli, GetSimulationState.Request(), wait=1.0)
                 if st is not None:
@@ -324,6 +332,9 @@ def launch(
                     if st.state == GetSimulationState.Response.STATE_FINISHED:
                         result.finished = True
                         result.message = st.message
+                        if st.failure:  # stopped on an error, not at end_time
+                            result.failed = True
+                            result.message = f"simulator failed: {st.failure}"
                         if exit_when_finished:
                             _drain(recorder, result.steps)
                             return
