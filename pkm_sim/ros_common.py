@@ -40,6 +40,7 @@ from __future__ import annotations
 import array
 import math
 import os
+import re
 import sys
 import threading
 import time
@@ -236,6 +237,12 @@ def parameter_type(spec: ParamSpec) -> int:
 def _exact_float(v: Any) -> float | None:
     if isinstance(v, float):
         return v
+    if isinstance(v, str):
+        # PyYAML (YAML 1.1) reads 1e-3 and -1e3 as text; rcl's parser, as YAML 1.2, as numbers
+        t = v.strip()
+        if re.fullmatch(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+", t):
+            return float(t)
+        return None
     if isinstance(v, int) and not isinstance(v, bool) and float(v) == v:
         return float(v)
     return None

@@ -122,7 +122,8 @@ SIMULATOR_PARAMETERS: tuple[ParamSpec, ...] = (
               "every reset (zero: none)", length=3),
     ParamSpec("disturbance.start_time", 0.0, "s of sim time at which the scheduled disturbance starts", lo=0.0,
               hi=1e9),
-    ParamSpec("disturbance.duration", -1.0, "s at full value (< 0: until cleared)", lo=-1.0, hi=1e9),
+    ParamSpec("disturbance.duration", -1.0, "s at full value (< 0: until cleared; 0 is refused, as in "
+              "pkm/inject_disturbance)", lo=-1.0, hi=1e9),
     ParamSpec("disturbance.ramp", 0.0, "s, linear ramp in and out (0: a step)", lo=0.0, hi=100.0),
 )
 

@@ -9,6 +9,10 @@ installed from PyPI (ros2 launch / topic / param / service / bag).
     pkm bag record BAG_DIR [--topics ...] [--until SIM_SECONDS] | info BAG_DIR
     pkm experiment ...            (python -m pkm_sim.experiment)
 
+Arguments are checked before anything is sent (one line, exit status 2; the service field
+ranges are :mod:`pkm_sim.service_limits`, which the simulator applies too); negative
+numbers are values (``pkm param set controller rotary.u_clamp_min -.inf``).
+
 Every command talks to the node set over DDS (ROS_DOMAIN_ID and
 ROS_AUTOMATIC_DISCOVERY_RANGE as usual; ``--domain-id`` overrides the first).
 ``--namespace NS`` (on any command) addresses the node set of ``pkm launch --namespace NS``:
@@ -407,6 +411,11 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
+def _number(text: str) -> float:
+    """A float from Python's or YAML's spelling (``-.inf``, ``.nan`` as well as ``-inf``, ``nan``)."""
+    return float(text.replace(".inf", "inf").replace(".Inf", "inf").replace(".nan", "nan").replace(".NaN", "nan"))
+
+
 def _ranged(kind: Callable[[str], Any], lo: float | None = None, hi: float | None = None, *,
             open_lo: bool = False, what: str = "") -> Callable[[str], Any]:
     """An argparse type: ``kind`` of the text, finite, in [lo, hi] (lo excluded with ``open_lo``)."""
@@ -440,7 +449,7 @@ def _checked(kind: Callable[[str], Any], check: Callable[[Any], str | None]) -> 
 
 
 def _finite(text: str) -> float:
-    return _ranged(float)(text)
+    return _ranged(_number)(text)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -456,7 +465,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("scenario", nargs="?", default=None,
                    help="scenario YAML (ROS 2 parameter file) or a name in config/scenarios (default paper_3prrr)")
     s.add_argument("--record", metavar="BAG_DIR", help="record every topic into a new rosbag2 MCAP bag")
-    s.add_argument("--until", metavar="SIM_SECONDS", type=_ranged(float, 0.0, 1e9, open_lo=True, what="s"),
+    s.add_argument("--until", metavar="SIM_SECONDS", type=_ranged(_number, 0.0, 1e9, open_lo=True, what="s"),
                    help="stop at this sim time (s, > 0); replaces the scenario's end_time (earlier or later)")
     s.add_argument("--set", action="append", metavar="NODE.PARAM=VALUE",
                    help="override a parameter, e.g. --set controller.feedforward=true (repeatable)")
@@ -467,16 +476,16 @@ def build_parser() -> argparse.ArgumentParser:
     tv = s.add_subparsers(dest="verb", required=True)
     t = tv.add_parser("list")
     t.add_argument("-t", "--show-types", action="store_true")
-    t.add_argument("--wait", type=_ranged(float, 0.0), default=1.5, help="s of discovery (default 1.5)")
+    t.add_argument("--wait", type=_ranged(_number, 0.0), default=1.5, help="s of discovery (default 1.5)")
     t = tv.add_parser("echo")
     t.add_argument("topic")
     t.add_argument("-n", "--count", type=_ranged(int, 0), default=0, help="stop after N messages (0: never)")
-    t.add_argument("--wait", type=_ranged(float, 0.0), default=5.0, help="s to wait for the topic (default 5)")
+    t.add_argument("--wait", type=_ranged(_number, 0.0), default=5.0, help="s to wait for the topic (default 5)")
     t = tv.add_parser("hz")
     t.add_argument("topic")
-    t.add_argument("--duration", type=_ranged(float, 0.0, open_lo=True), default=None,
+    t.add_argument("--duration", type=_ranged(_number, 0.0, open_lo=True), default=None,
                    help="stop after this many wall s")
-    t.add_argument("--wait", type=_ranged(float, 0.0), default=5.0, help="s to wait for the topic (default 5)")
+    t.add_argument("--wait", type=_ranged(_number, 0.0), default=5.0, help="s to wait for the topic (default 5)")
 
     s = sub.add_parser("disturb", help="inject (or clear) a disturbance wrench on the end effector")
     s.add_argument("--fx", type=_finite, default=0.0, help="N")
@@ -500,7 +509,7 @@ def build_parser() -> argparse.ArgumentParser:
     t = sv.add_parser("step")
     t.add_argument("steps", type=_checked(int, check_steps), help="control periods, 1-1000000000")
     t.add_argument("--wait", action="store_true", help="return once the steps were taken")
-    t.add_argument("--timeout", type=_ranged(float, 0.0, open_lo=True), default=60.0,
+    t.add_argument("--timeout", type=_ranged(_number, 0.0, open_lo=True), default=60.0,
                    help="with --wait: wall s to wait for the answer")
 
     s = sub.add_parser("param", help="get, set or list a node's parameters")
@@ -521,8 +530,8 @@ def build_parser() -> argparse.ArgumentParser:
     t = bv.add_parser("record")
     t.add_argument("bag", help="new bag folder")
     t.add_argument("--topics", nargs="*", help="topic names or keys (default: every topic of the node set)")
-    t.add_argument("--until", type=_ranged(float, 0.0, open_lo=True), default=None, help="stop at this sim time (s)")
-    t.add_argument("--duration", type=_ranged(float, 0.0, open_lo=True), default=None,
+    t.add_argument("--until", type=_ranged(_number, 0.0, open_lo=True), default=None, help="stop at this sim time (s)")
+    t.add_argument("--duration", type=_ranged(_number, 0.0, open_lo=True), default=None,
                    help="stop after this many wall s")
     t = bv.add_parser("info")
     t.add_argument("bag")

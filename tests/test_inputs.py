@@ -1,0 +1,339 @@
+"""Inputs that used to get through or crash (issue 13): every ``pkm`` verb checks its
+arguments before sending anything (one line, exit 2), every service checks its fields on
+its own side, start-up parameters are converted where exact and otherwise refused on one
+line, unknown names are errors naming the nearest valid one, a failed run exits non-zero,
+setpoints beyond the robot are limited and answered at once, the clamp warning is throttled.
+"""
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import rclpy
+from rcl_interfaces.msg import Log
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from pkm_msgs.srv import ClearDisturbance, GetSimulationState, InjectDisturbance, StepSimulation
+from pkm_sim import cdr
+from pkm_sim.errors import ConfigError
+from pkm_sim.robot import ACTUATOR_NAMES, load_robot
+from pkm_sim.ros_common import SERVICES, coerce_parameter_value
+from pkm_sim.service_limits import MAX_STEPS, check_disturbance, check_disturbance_id, check_steps
+from pkm_sim.tools.cli import build_parser, main as pkm_main
+from pkm_sim.tools.overrides import check_until, checked_overrides
+
+from ros_helpers import DT_NS, NodeSet
+
+PKM = [sys.executable, "-m", "pkm_sim.tools.cli"]
+DOUBLE, INTEGER, STRING, DOUBLE_ARRAY = 3, 2, 4, 8  # rcl_interfaces/ParameterType
+
+
+def _lines(text: str) -> list[str]:
+    return [ln for ln in text.splitlines() if ln.strip()]
+
+
+# ----------------------------------------------------------------------------- pkm verbs
+@pytest.mark.parametrize("args, word", [
+    (["sim", "step", "-5"], "steps"),
+    (["sim", "step", "0"], "steps"),
+    (["sim", "step", str(2**64 - 1)], "steps"),
+    (["disturb", "--clear", "--id", "-3"], "id"),
+    (["disturb", "--clear", "--id", str(2**32)], "id"),
+    (["disturb", "--mz", "0.1", "--duration", "0"], "duration"),
+    (["disturb", "--mz", "nan"], "nan"),
+    (["disturb", "--fz", "1.0"], "force.z"),
+    (["launch", "--until", "-1"], "until"),
+    (["launch", "--until", "0"], "until"),
+    (["topic", "echo", "joint_states", "-n", "-2"], "count"),
+    (["--domain-id", "300", "sim", "state"], "domain-id"),
+])
+def test_pkm_verbs_refuse_bad_arguments_before_sending(ros_domain, args, word):
+    """One line on stderr, exit 2, at once: nothing was sent (no node set runs in this domain;
+    a request would wait for the service and fail with exit 1, a launch would start processes)."""
+    p = subprocess.run(PKM + args, capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2, (args, p.returncode, p.stderr[-2000:])
+    err = _lines(p.stderr)
+    assert len(err) == 1 and word in err[0], (args, p.stderr)
+    assert "Traceback" not in p.stderr and p.stdout == ""
+
+
+@pytest.mark.parametrize("value, expected", [("-.inf", -math.inf), ("-1", -1), ("-1e-3", -1e-3), ("-2.5", -2.5)])
+def test_negative_values_are_values(value, expected):
+    """``pkm param set controller rotary.u_clamp_min -.inf`` needs no ``--``; nor ``--fx -1e3``."""
+    import yaml
+
+    a = build_parser().parse_args(["param", "set", "controller", "rotary.u_clamp_min", value])
+    assert coerce_parameter_value("rotary.u_clamp_min", yaml.safe_load(a.value), DOUBLE) == expected
+    if math.isfinite(expected):
+        assert build_parser().parse_args(["disturb", "--fx", "-1e3", "--mz", value]).mz == float(expected)
+
+
+def test_service_field_ranges():
+    assert check_steps(1) is None and check_steps(MAX_STEPS) is None
+    for bad in (0, -5, 2**64 - 1, MAX_STEPS + 1, 1.5, True):
+        assert check_steps(bad) and "steps" in check_steps(bad)
+    assert check_disturbance_id(0) is None and check_disturbance_id(7) is None
+    for bad in (-3, 2**32 - 1, 2**31):
+        assert check_disturbance_id(bad)
+    z = (0.0, 0.0, 0.0)
+    assert check_disturbance(z, (0.0, 0.0, 0.1), -1.0, -1.0, 0.0) is None
+    assert check_disturbance(z, (0.0, 0.0, 0.1), -1.0, 0.5, 0.0) is None
+    assert "duration" in check_disturbance(z, (0.0, 0.0, 0.1), -1.0, 0.0, 0.0)
+    assert "max_torque" in check_disturbance(z, (0.0, 0.0, 1e12), 0.0, -1.0, 0.0, 1000.0, 100.0)
+
+
+def test_simulator_services_check_their_fields(ros_context):
+    """The service side refuses what a client other than ``pkm`` may send: steps = 2^64-1 (what
+    the old client sent for -5), an id beyond the range, a disturbance of duration 0."""
+    ns = NodeSet(ros_context, sim=[("start_paused", True)])
+    try:
+        ns.spin_until(lambda: ns.sim._started or ns.sim._status.startswith("paused"), 30.0)
+        r = ns.call(StepSimulation, "/" + SERVICES["step_simulation"], StepSimulation.Request(steps=2**64 - 1))
+        assert not r.success and "steps" in r.message and "1000000000" in r.message, r.message
+        assert ns.sim._steps_left == 0
+        r = ns.call(ClearDisturbance, "/" + SERVICES["clear_disturbance"], ClearDisturbance.Request(id=2**32 - 1))
+        assert not r.success and "id" in r.message and "2147483647" in r.message, r.message
+        req = InjectDisturbance.Request(start_time=-1.0, duration=0.0, ramp=0.0)
+        req.wrench.torque.z = 0.1
+        r = ns.call(InjectDisturbance, "/" + SERVICES["inject_disturbance"], req)
+        assert not r.success and "duration" in r.message and r.id == 0
+        st = ns.call(GetSimulationState, "/" + SERVICES["get_simulation_state"], GetSimulationState.Request())
+        assert st.state == GetSimulationState.Response.STATE_PAUSED and st.step == 0 and st.failure == ""
+    finally:
+        ns.close()
+
+
+# ----------------------------------------------------------------------------- parameter values and names
+def test_values_are_converted_to_the_declared_type_where_exact():
+    assert coerce_parameter_value("rotary.p", 100, DOUBLE) == 100.0
+    assert isinstance(coerce_parameter_value("rotary.p", 100, DOUBLE), float)
+    assert coerce_parameter_value("substeps", 2.0, INTEGER) == 2
+    assert coerce_parameter_value("disturbance.wrench", [0, 0, 1], DOUBLE_ARRAY) == [0.0, 0.0, 1.0]
+    for value, ptype, words in ((2.5, INTEGER, "an integer"), ("fast", DOUBLE, "floating-point"),
+                                (True, DOUBLE, "floating-point"), (3, STRING, "a string")):
+        with pytest.raises(ValueError, match=words):
+            coerce_parameter_value("x", value, ptype)
+
+
+def test_launch_set_names_and_types_are_checked():
+    ov = checked_overrides({"controller": {"rotary.p": 100}}, ("simulator", "planner", "controller"))
+    assert ov["controller"]["rotary.p"] == 100.0 and isinstance(ov["controller"]["rotary.p"], float)
+    with pytest.raises(ConfigError, match="no_such_param"):
+        checked_overrides({"simulator": {"no_such_param": 1.0}}, ("simulator", "planner", "controller"))
+    with pytest.raises(ConfigError, match="did you mean 'simulator'"):
+        checked_overrides({"simlator": {"end_time": 1.0}}, ("simulator", "planner", "controller"))
+    with pytest.raises(ConfigError, match="did you mean 'end_time'"):
+        checked_overrides({"simulator": {"end_tim": 1.0}}, ("simulator", "planner", "controller"))
+    with pytest.raises(ConfigError, match="substeps"):
+        checked_overrides({"simulator": {"substeps": 0}}, ("simulator", "planner", "controller"))
+    for bad in (-1, 0, 0.0, math.nan, math.inf):
+        with pytest.raises(ConfigError, match="until"):
+            check_until(bad)
+    assert check_until(0.05) == 0.05
+
+
+def test_pkm_param_set_converts_to_the_declared_type(ros_context, ros_domain):
+    """``pkm param set controller rotary.p 100`` sets 100.0 (the node declared a double);
+    a wrong type is refused in words; an unknown name is named with the nearest."""
+    from pkm_control.controller_node import ControllerNode
+
+    node = ControllerNode(context=ros_context)
+    ex = rclpy.executors.SingleThreadedExecutor(context=ros_context)
+    ex.add_node(node)
+    stop = threading.Event()
+    th = threading.Thread(target=lambda: [ex.spin_once(timeout_sec=0.05) for _ in iter(stop.is_set, True)])
+    th.start()
+    try:
+        assert pkm_main(["param", "set", "controller", "rotary.p", "100"]) == 0
+        assert node.get_parameter("rotary.p").value == 100.0
+        assert pkm_main(["param", "set", "controller", "rotary.u_clamp_min", "-1"]) == 0
+        assert node.get_parameter("rotary.u_clamp_min").value == -1.0
+        assert pkm_main(["param", "set", "controller", "rotary.u_clamp_min", "-.inf"]) == 0
+        assert node.get_parameter("rotary.u_clamp_min").value == -math.inf
+        assert pkm_main(["param", "set", "controller", "rotary.p", "fast"]) == 2
+        assert pkm_main(["param", "set", "controller", "rotary.pp", "1.0"]) == 2
+        assert node.get_parameter("rotary.p").value == 100.0
+    finally:
+        stop.set()
+        th.join()
+        ex.shutdown()
+        node.destroy_node()
+
+
+# ----------------------------------------------------------------------------- node start-up
+_STARTUP_CASES = [
+    ("pkm_sim.simulator_node", ["-p", "control_period:=-1.0"], "control_period"),
+    ("pkm_sim.simulator_node", ["-p", "control_period:=0.0"], "control_period"),
+    ("pkm_sim.simulator_node", ["-p", "control_period:=nan"], "control_period"),
+    ("pkm_sim.simulator_node", ["-p", "substeps:=0"], "substeps"),
+    ("pkm_sim.simulator_node", ["-p", "substeps:=2.5"], "an integer"),
+    ("pkm_sim.simulator_node", ["-p", "qos_depth:=0"], "qos_depth"),
+    ("pkm_sim.simulator_node", ["--params-file", "/nonexistent/params.yaml"], "params-file"),
+    ("pkm_sim.simulator_node", ["-p", "robot:=/tmp"], "/tmp"),
+    ("pkm_sim.simulator_node", ["-p", "foo_bar:=1.0"], "foo_bar"),
+    ("pkm_sim.simulator_node", ["-p", "disturbance.wrench:=[0.0,0.0,1.0e12]"], "max_torque"),
+    ("pkm_sim.simulator_node", ["-p", "disturbance.wrench:=[0.0,0.0,0.1]", "-p", "disturbance.duration:=0.0"],
+     "duration"),
+    ("pkm_control.controller_node", ["-p", "qos_dept:=3"], "did you mean 'qos_depth'"),
+]
+
+
+def test_bad_start_up_parameters_are_one_line_and_exit_2(ros_domain):
+    procs = [(args, word, subprocess.Popen([sys.executable, "-m", mod, "--ros-args", *args], stdout=subprocess.PIPE,
+                                           stderr=subprocess.PIPE, text=True))
+             for mod, args, word in _STARTUP_CASES]
+    failures = []
+    for args, word, p in procs:
+        try:
+            out, err = p.communicate(timeout=120)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            out, err = p.communicate()
+        errors = [ln for ln in _lines(err + out) if "ERROR" in ln or "Traceback" in ln or "Error" in ln]
+        if p.returncode != 2 or len(errors) != 1 or word not in errors[0] or "Traceback" in err:
+            failures.append((args, p.returncode, (err + out)[-1500:]))
+    assert not failures, failures
+
+
+def test_integer_for_a_double_at_start_up_is_converted(ros_context):
+    from pkm_control.controller_node import ControllerNode
+
+    node = ControllerNode(context=ros_context, parameter_overrides=[Parameter("rotary.p", value=100)])
+    try:
+        assert node.get_parameter("rotary.p").value == 100.0 and node.controller.config.rotary.p == 100.0
+    finally:
+        node.destroy_node()
+
+
+# ----------------------------------------------------------------------------- failed runs
+def test_a_failed_run_exits_non_zero_naming_the_node_and_why(ros_processes):
+    """A torque the limits allow but the integrator cannot follow: the simulation stops with
+    "did not converge"; the launcher says failed and exits 1 (it said finished, exit 0)."""
+    p = ros_processes.start(PKM + ["launch", "--until", "0.05", "--set", "simulator.max_torque=100000.0",
+                                   "--set", "simulator.disturbance.wrench=[0.0,0.0,100000.0]"])
+    out, _ = p.communicate(timeout=180)
+    text = out.decode(errors="replace")
+    assert p.returncode == 1, text[-3000:]
+    assert "pkm launch: failed" in text and "simulator failed" in text and "converge" in text, text[-3000:]
+
+
+def test_start_up_disturbance_beyond_the_limits_fails_the_launch(ros_processes):
+    p = ros_processes.start(PKM + ["launch", "--until", "0.05", "--set",
+                                   "simulator.disturbance.wrench=[0.0,0.0,1.0e12]"])
+    out, _ = p.communicate(timeout=180)
+    text = out.decode(errors="replace")
+    assert p.returncode == 1, text[-3000:]
+    assert "max_torque" in text and "simulator (exit code 2)" in text and "finished" not in text, text[-3000:]
+
+
+# ----------------------------------------------------------------------------- setpoints
+def test_setpoints_are_limited_to_the_robot():
+    from pkm_control.controller import THETA_SETPOINT_LIMIT, Controller
+
+    robot = load_robot("3prrr")
+    half = robot.stroke / 2  # the stroke of the robot description (Table 1)
+    c = Controller(robot)
+    xm = np.array([0.1, 0.2, 0.3, 0.0, 0.0, 0.0])
+    xs, vs, why = c.limit_setpoint([0.1, 0.2, 0.3, 0.5, -0.5, 0.01], [0, 0, 0, 1.0, 1.0, 1.0], xm)
+    np.testing.assert_array_equal(xs, [0.1, 0.2, 0.3, half, -half, 0.01])
+    np.testing.assert_array_equal(vs, [0, 0, 0, 0.0, 0.0, 1.0])
+    assert "zeta_1" in why and "zeta_2" in why and "stroke" in why
+    xs, vs, why = c.limit_setpoint([1e9, 0.2, 0.3, 0.0, 0.0, 0.0], np.zeros(6), xm)
+    assert abs(xs[0]) <= math.pi and math.isclose(math.sin(xs[0]), math.sin(1e9), abs_tol=1e-6)
+    assert "theta_1" in why and abs(1e9) > THETA_SETPOINT_LIMIT
+    good = [0.1, 0.2, 0.3, 0.01, 0.0, 0.0]
+    assert c.limit_setpoint(good, np.zeros(6), xm)[2] == ""
+    xs, vs, why = c.limit_setpoint([math.nan] * 6, np.zeros(6), xm)
+    np.testing.assert_array_equal(xs, good)  # the last valid setpoint, at rest
+    np.testing.assert_array_equal(vs, np.zeros(6))
+    assert "holding" in why
+
+
+def test_controller_answers_a_bad_setpoint_at_once_with_the_limited_one(ros_context):
+    """zeta 0.5 m and NaN setpoints: the efforts for that state go out at once (no stall until
+    the simulator's effort_timeout), computed from the clamped / held setpoint; reported on
+    /diagnostics."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import JointState
+
+    from pkm_control.controller import Controller
+    from pkm_control.controller_node import ControllerNode
+    from pkm_sim.ros_common import TOPICS, control_qos, stamp_ns, status_qos
+
+    node = ControllerNode(context=ros_context, fast_path=True)
+    probe = rclpy.create_node("probe", context=ros_context, start_parameter_services=False)
+    efforts: dict[int, np.ndarray] = {}
+    diags: list[str] = []
+    probe.create_subscription(JointState, TOPICS["efforts"],
+                              lambda m: efforts.__setitem__(stamp_ns(m.header.stamp), np.array(m.effort)), control_qos(100))
+    probe.create_subscription(DiagnosticArray, TOPICS["diagnostics"], lambda m: diags.append(m.status[0].message),
+                              status_qos())
+    ex = rclpy.executors.SingleThreadedExecutor(context=ros_context)
+    ex.add_node(probe)
+
+    def spin_until(cond, timeout=10.0):
+        t0 = time.monotonic()
+        while not cond() and time.monotonic() - t0 < timeout:
+            ex.spin_once(timeout_sec=0.02)
+        return cond()
+
+    robot = load_robot("3prrr")
+    ref = Controller(robot, node.controller.config)
+    try:
+        assert spin_until(lambda: node.pub_efforts.get_subscription_count() >= 1 and
+                          node.pub_diag.get_subscription_count() >= 1)
+        xm = [0.1, 0.2, 0.3, 0.0, 0.0, 0.0]
+        clamped = [0.1, 0.2, 0.3, robot.stroke / 2, 0.0, 0.0]  # the stroke of the robot description
+        for k, sp in ((1, [0.1, 0.2, 0.3, 0.5, 0.0, 0.0]), (2, [math.nan] * 6)):
+            node._on_setpoint(cdr.encode_actuator_setpoints(k * DT_NS, 0, ACTUATOR_NAMES, sp, [0.0] * 6,
+                                                            [0.0] * 6, (), (), ()))
+            node._on_state(cdr.encode_joint_state(k * DT_NS, ACTUATOR_NAMES, xm, [0.0] * 6, ()))
+            node.on_hot_batch()
+            assert node.steps == k, f"no answer for the state at step {k}"
+            assert spin_until(lambda: k * DT_NS in efforts), f"no efforts for step {k} on the topic"
+            expected = ref.step(np.array(clamped), np.zeros(6), np.array(xm), np.zeros(6))
+            np.testing.assert_allclose(efforts[k * DT_NS], expected, rtol=0, atol=1e-12)
+        assert node.setpoints_limited == 2
+        assert spin_until(lambda: any("limited" in d and "stroke" in d for d in diags)), diags
+    finally:
+        ex.shutdown()
+        probe.destroy_node()
+        node.destroy_node()
+
+
+# ----------------------------------------------------------------------------- clamp warning
+def test_effort_clamp_warning_is_throttled_not_once(ros_context):
+    """Two clamps 1.5 s apart: both are logged (the warning came once per process)."""
+    from pkm_sim.simulator_node import CLAMP_WARNING_PERIOD, SimulatorNode
+
+    sim = SimulatorNode(context=ros_context, parameter_overrides=[Parameter("start_paused", value=True)])
+    probe = rclpy.create_node("rosout_probe", context=ros_context, start_parameter_services=False)
+    got: list[str] = []
+    probe.create_subscription(Log, "/rosout", lambda m: got.append(m.msg) if m.name.endswith("simulator") else None,
+                              QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                                         durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    ex = rclpy.executors.SingleThreadedExecutor(context=ros_context)
+    ex.add_node(probe)
+    try:
+        t0 = time.monotonic()
+        while probe.count_publishers("/rosout") < 1 and time.monotonic() - t0 < 10:
+            ex.spin_once(timeout_sec=0.05)
+        too_big = np.array([1e6, 0, 0, 0, 0, 0])
+        sim._parse_efforts(list(ACTUATOR_NAMES), too_big)
+        time.sleep(CLAMP_WARNING_PERIOD + 0.5)
+        sim._parse_efforts(list(ACTUATOR_NAMES), too_big)
+        t0 = time.monotonic()
+        while sum("exceed the robot's limits" in g for g in got) < 2 and time.monotonic() - t0 < 10:
+            ex.spin_once(timeout_sec=0.05)
+        assert sum("exceed the robot's limits" in g for g in got) == 2, got
+    finally:
+        ex.shutdown()
+        probe.destroy_node()
+        sim.destroy_node()
