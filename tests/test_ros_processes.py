@@ -274,9 +274,9 @@ def test_pkm_tools_against_running_processes(ros_processes, ros_domain, tmp_path
         assert code == 0 and len(docs) == 2 and docs[0]["type2_margin"] > 0.5, text
         code, text = out["hz"]
         assert code == 0 and "msgs per wall s" in text and "per sim s" in text, text
-        for k, word in (("nan", "finite"), ("fz", "planar")):
+        for k, word in (("nan", "finite"), ("fz", "planar")):  # refused before sending (issue 13)
             code, text = out[k]
-            assert code == 1 and "success: False" in text and word in text, text
+            assert code == 2 and "success" not in text and word in text, text
         assert out["ok"][0] == 0 and "success: True" in out["ok"][1]
         code, text = out["goal"]
         assert code == 1 and "unreachable" in text, text

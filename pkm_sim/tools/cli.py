@@ -424,9 +424,9 @@ def _ranged(kind: Callable[[str], Any], lo: float | None = None, hi: float | Non
             v = kind(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"{text!r} is not {'an integer' if kind is int else 'a number'}") from None
-        bad = not math.isfinite(v) or (lo is not None and (v <= lo if open_lo else v < lo)) \
-            or (hi is not None and v > hi)
-        if bad:
+        if not math.isfinite(v):
+            raise argparse.ArgumentTypeError(f"{text!r}; valid: a finite number{' ' + what if what else ''}")
+        if (lo is not None and (v <= lo if open_lo else v < lo)) or (hi is not None and v > hi):
             rng = f"{'(' if open_lo else '['}{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}]"
             raise argparse.ArgumentTypeError(f"{text!r}; valid: {'an integer' if kind is int else 'a number'} in "
                                              f"{rng}{' ' + what if what else ''}")
