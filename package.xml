@@ -34,6 +34,9 @@
   <exec_depend>python3-pil</exec_depend>
   <!-- pip key: rosdep installs rosbags from PyPI with pip -->
   <exec_depend>python3-rosbags-pip</exec_depend>
+  <!-- pkm sweep only (design studies on Dask); keys named after the Debian/Ubuntu packages -->
+  <exec_depend>python3-distributed</exec_depend>
+  <exec_depend>python3-pyarrow</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-catkin-pkg</test_depend>

@@ -18,7 +18,7 @@ from catkin_pkg.package import parse_package
 
 ROOT = Path(__file__).resolve().parents[1]
 #: The installed Python packages (setup.py) and the launch file: their imports are exec_depends.
-INSTALLED = ("pkm_sim", "pkm_planner", "pkm_control")
+INSTALLED = ("pkm_sim", "pkm_planner", "pkm_control", "pkm_tools")
 #: Modules of the project itself (the installed packages and the tests' helpers).
 OWN = set(INSTALLED) | {p.stem for p in (ROOT / "tests").glob("*.py")}  # the project and the suite's own helpers
 
@@ -33,6 +33,9 @@ KEYS: dict[str, str] = {
     "matplotlib": "python3-matplotlib",
     "PIL": "python3-pil",
     "rosbags": "python3-rosbags-pip",
+    "dask": "python3-dask",
+    "distributed": "python3-distributed",
+    "pyarrow": "python3-pyarrow",
     "pytest": "python3-pytest",
     "catkin_pkg": "python3-catkin-pkg",
     "mcap": "mcap-ros2-support",  # the pip package mcap-ros2-support requires mcap
