@@ -889,6 +889,10 @@ class OptimizedProfile(RedundancyStrategy):
             raise ValueError(f"parameter 't' has value {t!r}; valid: a finite time (s)")
         return self.profile.evaluate(float(t))
 
+    def sample_many(self, ts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The profile at all of ``ts`` (s) in one evaluation of its design matrix."""
+        return self.profile.sample(ts)
+
 
 # =========================================================================== metrics of any strategy
 def profile_metrics(

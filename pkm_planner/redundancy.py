@@ -118,6 +118,16 @@ class RedundancyStrategy(ABC):
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(zeta, zeta_d, zeta_dd) at time t (s): (3,) each, m, m/s, m/s^2."""
 
+    def sample_many(self, ts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`sample` at the non-decreasing times ``ts`` (s): three (N, 3) arrays.  This default
+        calls :meth:`sample` in order (a strategy that integrates forward needs it); strategies
+        with a closed form override it with one vectorised evaluation."""
+        n = len(ts)
+        Z, Zd, Zdd = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+        for j, t in enumerate(np.asarray(ts, dtype=float).tolist()):
+            Z[j], Zd[j], Zdd[j] = self.sample(t)
+        return Z, Zd, Zdd
+
     def initial_zeta(self) -> np.ndarray:
         """m, zeta at the reset time (the simulator should start there)."""
         return self.sample(self._t0)[0]
@@ -142,6 +152,10 @@ class NoRedundancy(RedundancyStrategy):
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return np.zeros(3), np.zeros(3), np.zeros(3)
+
+    def sample_many(self, ts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        n = len(ts)
+        return np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
 
 
 def _check_zeta(robot: RobotDescription, name: str, zeta: Sequence[float]) -> np.ndarray:
@@ -179,6 +193,10 @@ class FixedZeta(RedundancyStrategy):
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return self.zeta.copy(), np.zeros(3), np.zeros(3)
+
+    def sample_many(self, ts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        n = len(ts)
+        return np.tile(self.zeta, (n, 1)), np.zeros((n, 3)), np.zeros((n, 3))
 
     def params(self) -> dict[str, Any]:
         return {"zeta": self.zeta.tolist()}

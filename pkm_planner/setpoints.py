@@ -209,7 +209,8 @@ class Planner:
     def setpoints(self, ts: Sequence[float] | np.ndarray) -> list[Setpoint]:
         """The setpoints at the non-decreasing times ``ts`` (s), in one batch.
 
-        Path and strategy are sampled per time (the strategy integrates forward), inverse
+        Path and strategy are sampled over the batch (:meth:`PosePath.sample`,
+        :meth:`RedundancyStrategy.sample_many`: per time for a strategy that integrates forward), inverse
         kinematics and the rate and acceleration completion run vectorised over the batch
         (:func:`complete_states`).  An unreachable or type-I singular time holds the last valid
         setpoint as :meth:`setpoint` does (its reason from the scalar path); with no valid one
@@ -221,11 +222,8 @@ class Planner:
         n = tv.size
         if n == 0:
             return []
-        X, Xd, Xdd = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
-        Z, Zd, Zdd = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
-        for j, t in enumerate(tv.tolist()):
-            X[j], Xd[j], Xdd[j] = self.path.evaluate(t)
-            Z[j], Zd[j], Zdd[j] = self.strategy.sample(t)
+        X, Xd, Xdd = self.path.sample(tv)
+        Z, Zd, Zdd = self.strategy.sample_many(tv)
         q, qd, qdd, ok = complete_states(self.robot, X, Xd, Xdd, Z, Zd, Zdd, self.branches)
         pos, vel, acc = q[:, ACTUATOR_IDX], qd[:, ACTUATOR_IDX], qdd[:, ACTUATOR_IDX]
         out: list[Setpoint] = []

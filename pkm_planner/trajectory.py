@@ -165,13 +165,30 @@ class PosePath:
     __call__ = evaluate
 
     def sample(self, ts: Sequence[float] | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Vectorised :meth:`evaluate`: three ``(N, 3)`` arrays for the times ``ts`` (s)."""
-        ts = np.asarray(ts, dtype=float)
-        X = np.empty((ts.size, 3))
-        Xd = np.empty_like(X)
-        Xdd = np.empty_like(X)
-        for j, t in enumerate(ts.ravel()):
-            X[j], Xd[j], Xdd[j] = self.evaluate(float(t))
+        """Vectorised :meth:`evaluate`: three ``(N, 3)`` arrays for the times ``ts`` (s), equal
+        to it to rounding (numpy squares arrays by a product, scalars by ``pow``: 1 ulp apart)."""
+        ts = np.asarray(ts, dtype=float).ravel()
+        if not np.all(np.isfinite(ts)):
+            raise ValueError(f"parameter 'ts' has value {ts.tolist()!r}; valid: finite times (s)")
+        n = ts.size
+        X = np.tile(self.poses[0], (n, 1))
+        Xd = np.zeros((n, 3))
+        Xdd = np.zeros((n, 3))
+        if not self._moves or n == 0:
+            return X, Xd, Xdd
+        k = np.searchsorted(self._t_starts, ts, side="right") - 1
+        for j, m in enumerate(self._moves):
+            sel = np.flatnonzero(k == j)
+            if sel.size == 0:
+                continue
+            tau = (ts[sel] - m.t0) / m.T
+            done = tau >= 1.0
+            X[sel[done]] = self.poses[j + 1]
+            go = sel[~done]
+            s, ds, dds = quintic(tau[~done])
+            X[go] = m.xa + s[:, None] * m.dx
+            Xd[go] = (ds / m.T)[:, None] * m.dx
+            Xdd[go] = (dds / (m.T * m.T))[:, None] * m.dx
         return X, Xd, Xdd
 
     # --- parameters ---------------------------------------------------------

@@ -262,3 +262,49 @@ def test_bad_study_file_on_the_command_line_runs_nothing(tmp_path):
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "move.hold" in lines[0] and str(p) in lines[0], r.stderr
     assert not out.exists()
+
+
+# ----------------------------------------------------------------------------- the cheaper runs
+def _rel(a, b) -> float:
+    """max |a - b| relative to the magnitude of b (the field's scale, so exact zeros count)."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    return float(np.max(np.abs(a - b)) / max(float(np.max(np.abs(b))), 1e-300))
+
+
+def test_path_sample_equals_evaluate_at_every_time():
+    """The vectorised path (used for the planner's batches) against the scalar one, on a path of
+    two moves with holds, before its start and after its end."""
+    from pkm_planner.trajectory import PosePath
+
+    path = PosePath([[0.1, 0.0, 0.3], [-0.1, 0.05, 0.6], [0.0, 0.1, 0.4]], [0.3, 0.25], [0.1, 0.05, 0.2],
+                    start_time=0.01)
+    ts = np.arange(-50, 9500) * 1e-4
+    X, Xd, Xdd = path.sample(ts)
+    ref = [path.evaluate(float(t)) for t in ts]
+    for got, k in ((X, 0), (Xd, 1), (Xdd, 2)):
+        want = np.array([r[k] for r in ref])
+        assert _rel(got, want) <= 1e-13
+    assert np.array_equal(X[ts < 0.11], np.tile(path.poses[0], (int(np.sum(ts < 0.11)), 1)))
+    assert np.array_equal(X[ts >= 0.71], np.tile(path.poses[2], (int(np.sum(ts >= 0.71)), 1)))
+
+
+@pytest.mark.parametrize("configuration, planner", [("3rrr", "none"), ("3prrr", "fixed"), ("2prrr_rrr", "optimized"),
+                                                    ("prrr_2rrr", "gradient")])
+def test_batched_setpoints_equal_the_scalar_planner(configuration, planner):
+    """The runs take their plan in batches (one vectorised path and profile evaluation per
+    batch); the scalar Planner.setpoint (path and strategy per time) is the reference: every
+    field within 1e-9 of its scale."""
+    from pkm_sim.experiment.runs import make_planner
+    from pkm_sim.experiment.spec import RunSpec
+    from pkm_sim.robot import load_robot
+
+    spec = RunSpec(configuration, planner, False, duration=0.5)
+    robot = load_robot(configuration)
+    batch, scalar = make_planner(spec, robot), make_planner(spec, robot)
+    ts = np.arange(2500) * 2e-4
+    got = [sp for k in range(0, ts.size, 16) for sp in batch.setpoints(ts[k:k + 16])]
+    want = [scalar.setpoint(float(t)) for t in ts]
+    for f in ("position", "velocity", "acceleration", "pose", "pose_d", "pose_dd", "zeta", "zeta_d", "zeta_dd", "q", "qd",
+              "qdd"):
+        assert _rel([getattr(s, f) for s in got], [getattr(s, f) for s in want]) <= 1e-9, f
+    assert [s.valid for s in got] == [s.valid for s in want]

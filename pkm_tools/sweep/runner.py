@@ -12,14 +12,13 @@ every period; and it does not run the planners (the gradient flow integrates in 
 """
 from __future__ import annotations
 
-import functools
 import math
 import time
 from typing import Any, Sequence
 
 from pkm_sim.errors import ConfigError
 
-from .study import RunParams, Study, perturbed_robot
+from .study import RunParams, Study, nominal_robot, perturbed_robot
 
 __all__ = ["METRIC_COLUMNS", "run_one", "run_chunk", "controller_overrides"]
 
@@ -35,13 +34,6 @@ METRIC_COLUMNS: tuple[str, ...] = (
 )
 #: Derived columns: did the plan / the actual state cross a type-II singularity (det(A) changed sign)?
 DERIVED_COLUMNS: tuple[str, ...] = ("crossed_plan", "crossed_actual")
-
-
-@functools.lru_cache(maxsize=None)
-def _nominal(configuration: str):
-    from pkm_sim.robot import load_robot
-
-    return load_robot(configuration)
 
 
 def controller_overrides(study: Study, pid_scale: float) -> dict[str, Any]:
@@ -73,7 +65,7 @@ def run_one(study: Study, p: RunParams) -> dict[str, Any]:
 
     t0 = time.perf_counter()
     spec = study.spec(p)
-    robot = _nominal(p.configuration)
+    robot = nominal_robot(p.configuration)
     row = p.columns()
     try:
         rec = run_core(spec, progress=None, robot=robot, sim_robot=perturbed_robot(robot, p),

@@ -237,10 +237,18 @@ def _whole_ms(t: float) -> float:
 
 
 # ------------------------------------------------------------------------ random moves
-def _start_zetas(study_pairs: Sequence[tuple[str, str]], fixed_zeta: Sequence[float]) -> dict[str, list[np.ndarray]]:
-    """Slider positions each configuration's planners start from (zeta = 0; the fixed planner's)."""
+@functools.lru_cache(maxsize=None)
+def nominal_robot(configuration: str):
+    """The bundled description of ``configuration``, read once per process (a worker reads each
+    file once, not once per task: parsing the YAML costs more than drawing a move)."""
     from pkm_sim.robot import load_robot
 
+    return load_robot(configuration)
+
+
+def _start_zetas(study_pairs: Sequence[tuple[str, str]], fixed_zeta: Sequence[float]) -> dict[str, list[np.ndarray]]:
+    """Slider positions each configuration's planners start from (zeta = 0; the fixed planner's)."""
+    load_robot = nominal_robot
     out: dict[str, list[np.ndarray]] = {}
     for cfg, pl in study_pairs:
         r = load_robot(cfg)
@@ -254,8 +262,8 @@ def _start_zetas(study_pairs: Sequence[tuple[str, str]], fixed_zeta: Sequence[fl
 def _accept(study: "Study", starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
     """(N,) which candidate moves meet the workspace conditions of the module docstring."""
     from pkm_sim import kinematics as kin
-    from pkm_sim.robot import load_robot
 
+    load_robot = nominal_robot
     m = study.move
     n = starts.shape[0]
     ok = np.hypot(*(ends[:, :2] - starts[:, :2]).T) >= m["min_distance"]
