@@ -58,11 +58,16 @@ def study_file(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="module")
-def reference(study_file, tmp_path_factory):
-    """The study run serially in this process, one run per task."""
+def reference_dir(study_file, tmp_path_factory) -> Path:
+    """The study run serially in this process, one run per task: its output folder."""
     out = tmp_path_factory.mktemp("serial") / "out"
     assert run_sweep(study_file, SweepOptions(out=out, serial=True, chunk=1)) == 0
-    return read_table(out)
+    return out
+
+
+@pytest.fixture(scope="module")
+def reference(reference_dir):
+    return read_table(reference_dir)
 
 
 def _wait_manifest(out: Path, n_tasks: int, proc: subprocess.Popen, timeout: float = 300.0) -> dict:
@@ -308,3 +313,104 @@ def test_batched_setpoints_equal_the_scalar_planner(configuration, planner):
               "qdd"):
         assert _rel([getattr(s, f) for s in got], [getattr(s, f) for s in want]) <= 1e-9, f
     assert [s.valid for s in got] == [s.valid for s in want]
+
+
+# ----------------------------------------------------------------------------- pkm sweep report
+PAPER_STUDY = textwrap.dedent("""\
+    name: tiny_model_errors
+    seed: 5
+    samples: 2
+    configurations: [3rrr, 3prrr]
+    planners: [fixed]
+    disturbance: {mz: [0.0, 0.3]}
+    move: {type: paper, duration: 0.3}
+    model: {scale: {m1: {uniform: [0.9, 1.1]}, l2: {uniform: [0.9, 1.1]}}}
+    """)
+
+
+def _pct(x: float) -> str:
+    return f"{100.0 * x:.0f} %"
+
+
+def _med(v: np.ndarray) -> str:
+    """A median as the report prints it: 3 significant digits, '–' where the column is all null."""
+    v = v[np.isfinite(v)]
+    return f"{np.median(v):.3g}" if v.size else "–"
+
+
+def _md_rows(section: str, heading: str) -> list[list[str]]:
+    """The body rows of the first markdown table after ``heading`` (cells stripped)."""
+    lines = section[section.index(heading):].splitlines()
+    start = next(i for i, ln in enumerate(lines) if ln.startswith("|---"))
+    out = []
+    for ln in lines[start + 1:]:
+        if not ln.startswith("|"):
+            break
+        out.append([c.strip() for c in ln.strip("|").split("|")])
+    return out
+
+
+def test_report_figures_and_readme_section_from_the_tables(reference_dir, tmp_path):
+    """`pkm sweep report` on two finished studies (random moves, and model errors on the paper's
+    path): the figures are written, the README section is replaced between its markers (the
+    text around it kept, run twice: one section), and its numbers are those computed here from
+    the Parquet tables (numpy on the columns, not the report's code)."""
+    import shutil
+
+    from pkm_tools.sweep.cli import main
+
+    rand = tmp_path / "random"
+    shutil.copytree(reference_dir, rand)
+    pf = tmp_path / "paper.yaml"
+    pf.write_text(PAPER_STUDY)
+    paper = tmp_path / "paper"
+    assert run_sweep(pf, SweepOptions(out=paper, serial=True)) == 0
+    readme = tmp_path / "README.md"
+    readme.write_text("# Title\n\nbefore\n\n<!-- sweep:start -->\nold text 42 %\n<!-- sweep:end -->\n\nafter\n")
+    for _ in range(2):
+        assert main(["report", str(rand), str(paper), "--readme", str(readme)]) == 0
+    text = readme.read_text()
+    assert text.count("<!-- sweep:start -->") == 1 and text.count("<!-- sweep:end -->") == 1
+    assert text.startswith("# Title\n\nbefore\n\n<!-- sweep:start -->\n") and text.endswith("<!-- sweep:end -->\n\nafter\n")
+    assert "old text" not in text
+    section = text[text.index("<!-- sweep:start -->"):text.index("<!-- sweep:end -->")]
+    for d in (rand, paper):
+        for f in ("fig_cdf.png", "fig_crossings.png", "fig_paired.png"):
+            if d == paper and f == "fig_paired.png":
+                continue  # one planner: no pairs of planners
+            assert (d / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", (d, f)
+        assert (d / "summary.json").exists() and (d / "summary.md").exists()
+    assert "](random/fig_cdf.png)" in section and "](paper/fig_cdf.png)" in section
+
+    # random moves: per configuration and planner, from the columns
+    t = read_table(rand).to_pydict()
+    rows = _md_rows(section, "## Beyond the paper: random moves")
+    assert len(rows) == 3
+    for cells in rows:
+        sel = [i for i in range(len(t["run"])) if t["configuration"][i] == cells[0] and t["planner"][i] == cells[1]]
+        col = {k: np.array([np.nan if t[k][i] is None else t[k][i] for i in sel], dtype=float) for k in
+               ("completed", "crossed_plan", "crossed_actual", "min_type2_margin", "peak_orientation_error_rad",
+                "peak_force_N")}
+        assert cells[2:] == [str(len(sel)), _pct(col["completed"].mean()), _pct(col["crossed_plan"].mean()),
+                             _pct(col["crossed_actual"].mean()), _med(col["min_type2_margin"]),
+                             _med(col["peak_orientation_error_rad"] * 1e3), _med(col["peak_force_N"])], cells
+    # the paired comparison: 3prrr gradient vs fixed on the same samples
+    (pair,) = _md_rows(section, "Paired comparison")
+    mf = {t["sample"][i]: t["min_type2_margin"][i] for i in range(len(t["run"])) if t["planner"][i] == "fixed"}
+    mg = {t["sample"][i]: t["min_type2_margin"][i] for i in range(len(t["run"])) if t["planner"][i] == "gradient"}
+    assert pair[:5] == ["3prrr", "fixed", "gradient", "3", _pct(np.mean([mg[k] > mf[k] for k in mf]))]
+    assert pair[5] == f"{np.median([mg[k] / mf[k] for k in mf]):.3g}"
+
+    # model errors: the 3PRRR's peak errors over the 3RRR's on the same draw and Mz
+    t = read_table(paper).to_pydict()
+    key = lambda i: (t["sample"][i], t["mz_Nm"][i])  # noqa: E731
+    base = {key(i): i for i in range(len(t["run"])) if t["configuration"][i] == "3rrr"}
+    red = [i for i in range(len(t["run"])) if t["configuration"][i] == "3prrr"]
+    assert len(base) == len(red) == 4
+    ra = np.array([t["peak_orientation_error_rad"][i] / t["peak_orientation_error_rad"][base[key(i)]] for i in red])
+    rp = np.array([t["peak_position_error_m"][i] / t["peak_position_error_m"][base[key(i)]] for i in red])
+    rows = _md_rows(section, "### How robust is each configuration's advantage?")
+    assert rows[0][:2] == ["3rrr", "none"]
+    assert rows[1][:9] == ["3prrr", "fixed", "4", _pct(np.mean(ra < 1)), f"{np.median(ra):.3g}", f"{ra.max():.3g}",
+                           _pct(np.mean(rp < 1)), f"{np.median(rp):.3g}", f"{rp.max():.3g}"], rows[1]
+    assert "Mz in {0, 0.3} N m" in section

@@ -2,7 +2,7 @@
 
     pkm sweep STUDY.yaml --out DIR [--workers N] [--scheduler ADDRESS] [--serial] [--resume]
                                    [--limit N] [--chunk N]
-    pkm sweep report DIR [--readme README.md]
+    pkm sweep report DIR [DIR ...] [--readme README.md]
 """
 from __future__ import annotations
 
@@ -47,7 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def build_report_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="pkm sweep report", description="Figures and summary of a study's results.")
-    p.add_argument("dir", help="output folder of pkm sweep")
+    p.add_argument("dir", nargs="+", help="output folder(s) of pkm sweep (the README section holds them in this order)")
     p.add_argument("--readme", default="", help="README whose 'Beyond the paper' section is regenerated ('' = none)")
     return p
 
@@ -59,7 +59,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             a = build_report_parser().parse_args(argv[1:])
             from .report import make_report
 
-            make_report(Path(a.dir), readme=a.readme or None)
+            make_report([Path(d) for d in a.dir], readme=a.readme or None)
             return 0
         a = build_parser().parse_args(argv)
         if a.serial and (a.workers or a.scheduler):

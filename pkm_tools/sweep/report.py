@@ -5,7 +5,9 @@ completed, fraction whose plan / actual motion crosses a type-II singularity, me
 paired comparison (same sample, planner A vs planner B), ``fig_cdf.png`` (CDFs of peak
 orientation error, minimum margin and peak carriage force), ``fig_crossings.png`` and
 ``fig_paired.png``.  With ``readme``, the section between ``<!-- sweep:start -->`` and
-``<!-- sweep:end -->`` ("Beyond the paper: random moves") is regenerated from those numbers.
+``<!-- sweep:end -->`` ("Beyond the paper: random moves") is regenerated from those numbers;
+a study on the paper's path (``move: {type: paper}``, e.g. model_errors.yaml) adds its
+robustness table: each redundant configuration's peak errors over the 3RRR's on the same draw.
 """
 from __future__ import annotations
 
@@ -19,7 +21,7 @@ import numpy as np
 
 from .store import Store, read_table
 
-__all__ = ["summarise", "make_report", "readme_section", "START", "END"]
+__all__ = ["summarise", "robustness", "make_report", "readme_section", "START", "END"]
 
 START = "<!-- sweep:start -->"
 END = "<!-- sweep:end -->"
@@ -76,7 +78,48 @@ def summarise(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
                     "b_crosses_where_a_does_not": sum(y["crossed_actual"] and not x["crossed_actual"] for x, y in pairs),
                     "a_crosses_where_b_does_not": sum(x["crossed_actual"] and not y["crossed_actual"] for x, y in pairs),
                 })
-    return {"runs": len(rows), "samples": len({r["sample"] for r in rows}), "groups": groups, "paired": paired}
+    return {"runs": len(rows), "samples": len({r["sample"] for r in rows}), "groups": groups, "paired": paired,
+            "paper_path": bool(rows) and all(r["x0_m"] is None for r in rows),
+            "mz_values": sorted({float(r["mz_Nm"]) for r in rows}), "robustness": robustness(rows)}
+
+
+#: What a redundant run is compared with: the 3RRR's run of the same draw (model, move) and settings.
+def _setting(r: Mapping[str, Any]) -> tuple:
+    return (r["sample"], r["feedforward"], r["pid_scale"], r["fx_N"], r["fy_N"], r["mz_Nm"])
+
+
+def robustness(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """Per redundant (configuration, planner): its advantage over the 3RRR on the same draw (the
+    same simulated model errors, move and disturbance): the ratio of the peak orientation errors
+    (redundant / 3RRR; < 1 is an advantage), how often it holds, its median and worst value, and
+    the same for the peak position error; per disturbance torque Mz as well."""
+    base = {_setting(r): r for r in rows if r["configuration"] == "3rrr" and r["completed"]}
+    out = []
+    for (cfg, pl), rs in _groups(rows).items():
+        if cfg == "3rrr":
+            continue
+        pairs = [(base[_setting(r)], r) for r in rs if _setting(r) in base]
+        ok = [(b, r) for b, r in pairs if r["completed"] and b["peak_orientation_error_rad"]
+              and r["peak_orientation_error_rad"] is not None and b["peak_position_error_m"]
+              and r["peak_position_error_m"] is not None]
+        if not ok:
+            continue
+        ra = [r["peak_orientation_error_rad"] / b["peak_orientation_error_rad"] for b, r in ok]
+        rp = [r["peak_position_error_m"] / b["peak_position_error_m"] for b, r in ok]
+        by_mz = {}
+        for (b, r), x in zip(ok, ra):
+            by_mz.setdefault(float(r["mz_Nm"]), []).append(x)
+        out.append({
+            "configuration": cfg, "planner": pl, "pairs": len(pairs), "compared": len(ok),
+            "not_completed": sum(not r["completed"] for _, r in pairs),
+            "advantage_orientation": sum(x < 1.0 for x in ra) / len(ra),
+            "median_ratio_orientation": _median(ra), "worst_ratio_orientation": float(max(ra)),
+            "advantage_position": sum(x < 1.0 for x in rp) / len(rp),
+            "median_ratio_position": _median(rp), "worst_ratio_position": float(max(rp)),
+            "crossed_actual": sum(bool(r["crossed_actual"]) for _, r in pairs) / len(pairs),
+            "median_ratio_orientation_by_mz": {f"{k:g}": _median(v) for k, v in sorted(by_mz.items())},
+        })
+    return out
 
 
 def _figures(rows: Sequence[Mapping[str, Any]], summary: Mapping[str, Any], out: Path) -> dict[str, str]:
@@ -135,7 +178,8 @@ def _figures(rows: Sequence[Mapping[str, Any]], summary: Mapping[str, Any], out:
             ax.set_title(cfg)
             ax.set_xlabel("min margin, fixed")
             ax.set_ylabel("min margin, other planner (same move)")
-            ax.legend(fontsize=7)
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend(fontsize=7)
         fig.tight_layout()
         fig.savefig(out / "fig_paired.png", dpi=110)
         plt.close(fig)
@@ -152,7 +196,10 @@ def _g(x: float | None, scale: float = 1.0) -> str:
 
 
 def readme_section(summary: Mapping[str, Any], rel: str) -> str:
-    """The README section, every number from ``summary``."""
+    """The README section of one study, every number from ``summary``: random moves, or (a study
+    on the paper's path) the robustness of each configuration's advantage to model errors."""
+    if summary.get("paper_path"):
+        return robustness_section(summary, rel)
     m = summary["manifest"]
     lines = [
         "## Beyond the paper: random moves (generated by `make study`)", "",
@@ -188,6 +235,72 @@ def readme_section(summary: Mapping[str, Any], rel: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _limit_note(m: Mapping[str, Any]) -> str:
+    return f" (the first {m['n_runs']} of its {m['n_runs_study']}: --limit)" if m["n_runs"] < m["n_runs_study"] else ""
+
+
+def robustness_section(summary: Mapping[str, Any], rel: str) -> str:
+    """How robust each configuration's advantage over the 3RRR is (a paper-path study)."""
+    m = summary["manifest"]
+    g = {(e["configuration"], e["planner"]): e for e in summary["groups"]}
+    mz = ", ".join(f"{v:g}" for v in summary["mz_values"])
+    lines = [
+        "### How robust is each configuration's advantage? Model errors on the paper's path", "",
+        f"Study `{m['study']}` ({m['study_file']}): {summary['runs']} closed-loop runs{_limit_note(m)} on the paper's path, "
+        f"{summary['samples']} draws of the simulated robot's masses, inertia and link lengths (planner and controller "
+        f"keep the nominal model) x the disturbance torque Mz in {{{mz}}} N m, every configuration and planner on the "
+        "same draws. The advantage of a redundant configuration is the ratio of its peak orientation (position) error "
+        f"to the 3RRR's on the same draw and Mz (< 1: smaller error); the table is in `{rel}/runs/`.", "",
+        "| configuration | planner | draws | advantage holds (orient.) | median ratio orient. | worst ratio orient. | "
+        "advantage holds (position) | median ratio pos. | worst ratio pos. | motion crosses type II |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    base = g.get(("3rrr", "none"))
+    if base:
+        lines.append(f"| 3rrr | none | {base['runs']} | (reference) | 1 | 1 | (reference) | 1 | 1 | "
+                     f"{_pct(base['crossed_actual'])} |")
+    for e in summary["robustness"]:
+        lines.append(f"| {e['configuration']} | {e['planner']} | {e['compared']} | {_pct(e['advantage_orientation'])} | "
+                     f"{_g(e['median_ratio_orientation'])} | {_g(e['worst_ratio_orientation'])} | "
+                     f"{_pct(e['advantage_position'])} | {_g(e['median_ratio_position'])} | "
+                     f"{_g(e['worst_ratio_position'])} | {_pct(e['crossed_actual'])} |")
+    lines += ["", "What it shows:", ""] + [f"- {s}" for s in _robust_findings(summary)]
+    if "cdf" in summary.get("figures", {}):
+        lines += ["", f"![CDFs of peak orientation error, minimum margin and peak carriage force under model errors.]"
+                      f"({rel}/{summary['figures']['cdf']})"]
+    return "\n".join(lines) + "\n"
+
+
+def _robust_findings(summary: Mapping[str, Any]) -> list[str]:
+    out = []
+    rb = summary["robustness"]
+    if not rb:
+        return ["No redundant run could be compared with a 3RRR run of the same draw."]
+    held = [e for e in rb if e["advantage_orientation"] == 1.0]
+    if held:
+        out.append("The advantage in orientation error holds on every draw for "
+                   + ", ".join(f"{e['configuration']} / {e['planner']} (worst ratio {_g(e['worst_ratio_orientation'])})"
+                               for e in held) + ".")
+    lost = [e for e in rb if e["advantage_orientation"] < 1.0]
+    for e in lost:
+        out.append(f"{e['configuration']} / {e['planner']} loses it on {_pct(1.0 - e['advantage_orientation'])} of the "
+                   f"draws (worst ratio {_g(e['worst_ratio_orientation'])}).")
+    best = min(rb, key=lambda e: e["median_ratio_orientation"])
+    worst = max(rb, key=lambda e: e["median_ratio_orientation"])
+    out.append(f"Median orientation-error ratio: from {_g(best['median_ratio_orientation'])} "
+               f"({best['configuration']} / {best['planner']}) to {_g(worst['median_ratio_orientation'])} "
+               f"({worst['configuration']} / {worst['planner']}).")
+    if len(summary["mz_values"]) > 1:
+        e = best
+        out.append(f"{e['configuration']} / {e['planner']} by Mz: "
+                   + ", ".join(f"{k} N m: {_g(v)}" for k, v in e["median_ratio_orientation_by_mz"].items())
+                   + " (median ratio).")
+    nc = [e for e in rb if e["not_completed"]]
+    for e in nc:
+        out.append(f"{e['configuration']} / {e['planner']}: {e['not_completed']} run(s) did not complete.")
+    return out
+
+
 def _findings(summary: Mapping[str, Any]) -> list[str]:
     g = {(e["configuration"], e["planner"]): e for e in summary["groups"]}
     out = []
@@ -210,9 +323,8 @@ def _findings(summary: Mapping[str, Any]) -> list[str]:
     return out
 
 
-def make_report(out: Path, readme: str | Path | None = None) -> dict[str, Any]:
-    """Summary files and figures of the study in ``out``; the README section when ``readme``."""
-    out = Path(out)
+def _study_summary(out: Path) -> dict[str, Any]:
+    """Summary files and figures of the study in ``out`` (written there); returns the summary."""
     store = Store(out)
     if not store.exists():
         from pkm_sim.errors import ConfigError
@@ -226,14 +338,30 @@ def make_report(out: Path, readme: str | Path | None = None) -> dict[str, Any]:
     summary["figures"] = _figures(rows, summary, out) if rows else {}
     (out / "summary.json").write_text(json.dumps(summary, indent=1, allow_nan=False) + "\n")
     (out / "summary.md").write_text(readme_section(summary, "."))
+    return summary
+
+
+def make_report(out: Path | Sequence[Path], readme: str | Path | None = None) -> dict[str, Any]:
+    """Summary files and figures of the study (or studies) in ``out``; with ``readme``, its section
+    between :data:`START` and :data:`END` is regenerated from them (the studies in the given
+    order).  Returns the summary of the first study (``"studies"``: all of them)."""
+    outs = [Path(out)] if isinstance(out, (str, Path)) else [Path(o) for o in out]
+    summaries = [_study_summary(o) for o in outs]
     if readme:
         rp = Path(readme)
-        rel = os.path.relpath(out.resolve(), rp.parent.resolve()).replace(os.sep, "/")
+        parts = []
+        for o, sm in zip(outs, summaries):
+            rel = os.path.relpath(o.resolve(), rp.parent.resolve()).replace(os.sep, "/")
+            parts.append(readme_section(sm, rel))
+        if not summaries[0].get("paper_path"):
+            body = "\n".join(parts)
+        else:  # no random-moves study: the heading of the section still names it
+            body = "## Beyond the paper (generated by `make study`)\n\n" + "\n".join(parts)
         text = rp.read_text() if rp.exists() else ""
-        block = f"{START}\n{readme_section(summary, rel)}\n{END}"
+        block = f"{START}\n{body}\n{END}"
         if START in text and END in text and text.index(START) < text.index(END):
             text = text[:text.index(START)] + block + text[text.index(END) + len(END):]
         else:
             text = text.rstrip("\n") + "\n\n" + block + "\n"
         rp.write_text(text)
-    return summary
+    return {**summaries[0], "studies": summaries}

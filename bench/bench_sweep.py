@@ -1,0 +1,149 @@
+"""`pkm sweep` throughput: runs per second per planner, Dask scaling 1 -> 2 workers, overhead.
+
+    python bench/bench_sweep.py                 # the first 2 samples of config/studies/random_moves.yaml
+    python bench/bench_sweep.py --samples 1 --no-dask
+
+The same runs (the first ``--samples`` draws of the study: every configuration and planner on
+the same moves) are timed three ways:
+
+1. a plain in-process loop of :func:`pkm_tools.sweep.runner.run_one` (no Dask, no files): the
+   wall time of each run, grouped by planner (runs per second in one process = per worker);
+2. ``pkm sweep`` on a LocalCluster of 1 worker process, then of 2, whole sweep wall time
+   (cluster start, tasks, Parquet parts, manifest): the scaling is wall(1) / wall(2), the
+   overhead per run (wall(1) - loop) / loop.
+
+The optimized planner's disk cache is off (``PKM_CACHE_DIR=""``) and its memory cache cleared
+before each mode, so that every mode optimises every move (as a study of distinct moves does).
+
+A load probe first: the plain-numpy simulator row of ``make bench`` (100 periods of the paper
+feed-forward), whose figure on the idle machine is :data:`IDLE_PROBE_US`; the ratio now / idle is
+the load factor by which the figures here exceed the idle machine's.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+sys.path.insert(1, str(HERE.parent))
+os.environ["PKM_CACHE_DIR"] = ""  # every mode optimises every move (no disk cache, workers inherit it)
+
+#: us per 1 ms period of "plain numpy (Simulator backend=numpy) kkt_rk4" in the README's
+#: `make bench` table, measured on this 2-core machine at load average 0.98 (2026-12-14).
+IDLE_PROBE_US = 476.28
+
+
+def load_probe(repeats: int = 3) -> float:
+    """us per period of the plain-numpy simulator row of ``make bench`` (median of ``repeats``)."""
+    import bench_sim as B
+
+    sc = B.paper_feedforward()
+    (row,) = B.measure([B.bench_simulator(sc, "kkt_rk4", 1, repeats=repeats, max_periods=100, backend="numpy")])
+    return row.us_per_period
+
+
+def _study_file(samples: int, tmp: Path) -> Path:
+    """config/studies/random_moves.yaml with ``samples`` draws (its first draws: the same moves)."""
+    src = (HERE.parent / "config/studies/random_moves.yaml").read_text()
+    lines = [f"samples: {samples}" if ln.startswith("samples:") else ln for ln in src.splitlines()]
+    p = tmp / "bench_random_moves.yaml"
+    p.write_text("\n".join(lines) + "\n")
+    return p
+
+
+def in_process(study_file: Path) -> tuple[float, dict[str, list[tuple[float, float]]], int]:
+    """Wall time of the plain loop, per planner the (wall, CPU) seconds of each run, the number of runs."""
+    from pkm_planner import optimized
+    from pkm_tools.sweep.runner import run_one
+    from pkm_tools.sweep.study import load_study
+
+    optimized.clear_cache()
+    st = load_study(study_file)
+    per: dict[str, list[float]] = {}
+    t0 = time.perf_counter()
+    for s in range(st.samples):
+        d = st.draws(s)
+        for c in range(len(st.combinations)):
+            t, cpu = time.perf_counter(), time.process_time()
+            row = run_one(st, st.run(s * len(st.combinations) + c, d))
+            per.setdefault(row["planner"], []).append((time.perf_counter() - t, time.process_time() - cpu))
+    return time.perf_counter() - t0, per, st.n_runs
+
+
+def on_dask(study_file: Path, workers: int, tmp: Path) -> tuple[float, float]:
+    """Wall time of ``pkm sweep --workers N`` (the whole command: cluster, tasks, files) and the
+    sum of the runs' wall times measured in the workers."""
+    import contextlib
+    import io
+
+    from pkm_tools.sweep.execute import SweepOptions, run_sweep
+
+    out = tmp / f"dask{workers}"
+    shutil.rmtree(out, ignore_errors=True)
+    t0 = time.perf_counter()
+    with contextlib.redirect_stderr(io.StringIO()):
+        rc = run_sweep(study_file, SweepOptions(out=out, workers=workers))
+    wall = time.perf_counter() - t0
+    if rc != 0:
+        raise RuntimeError(f"pkm sweep --workers {workers} returned {rc}")
+    from pkm_tools.sweep.store import read_table
+
+    return wall, float(sum(read_table(out).column("wall_time_s").to_pylist()))
+
+
+def result_bytes_per_run(out: Path, n: int) -> float:
+    return sum(f.stat().st_size for f in (out / "runs").glob("*.parquet")) / n
+
+
+def main(argv: list[str] | None = None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--samples", type=int, default=2, help="draws of random_moves.yaml (10 runs each)")
+    ap.add_argument("--no-dask", action="store_true", help="only the in-process loop")
+    a = ap.parse_args(argv)
+    tmp = Path(tempfile.mkdtemp(prefix="bench_sweep_"))
+    res: dict = {}
+    try:
+        probe = load_probe()
+        res["load_factor"] = probe / IDLE_PROBE_US
+        load = os.getloadavg()
+        print(f"load probe: {probe:.0f} us/period vs {IDLE_PROBE_US:.0f} idle: load factor {res['load_factor']:.2f} "
+              f"(load average {load[0]:.1f}, {os.cpu_count()} cores)")
+        sf = _study_file(a.samples, tmp)
+        loop, per, n = in_process(sf)
+        res.update(loop_s=loop, runs=n, per_planner={k: statistics.mean(c for _, c in v) for k, v in per.items()})
+        print(f"\n{n} runs (random_moves.yaml, {a.samples} moves x every configuration and planner), in one process. "
+              "CPU s / run is this process's CPU time: the wall time of a run on an idle core")
+        print("| planner | runs | mean wall s / run (now) | mean CPU s / run | runs / s per worker (idle, from CPU) |")
+        print("|---|---|---|---|---|")
+        for k, v in per.items():
+            w, c = statistics.mean(x for x, _ in v), statistics.mean(y for _, y in v)
+            print(f"| {k} | {len(v)} | {w:.2f} | {c:.2f} | {1 / c:.2f} |")
+        cpu = sum(y for v in per.values() for _, y in v)
+        print(f"| all | {n} | {loop / n:.2f} | {cpu / n:.2f} | {n / cpu:.2f} |")
+        if not a.no_dask:
+            w1, r1 = on_dask(sf, 1, tmp)
+            w2, _ = on_dask(sf, 2, tmp)
+            res.update(dask1_s=w1, dask2_s=w2, scaling=w1 / w2, overhead_vs_loop=(w1 - loop) / loop,
+                       overhead_vs_runs=(w1 - r1) / r1, bytes_per_run=result_bytes_per_run(tmp / "dask2", n))
+            print(f"\npkm sweep on a LocalCluster: 1 worker {w1:.1f} s, 2 workers {w2:.1f} s: scaling 1 -> 2 workers "
+                  f"{w1 / w2:.2f}x (target >= 1.7x on an idle machine)")
+            print(f"overhead, 1 worker: against the plain loop {100 * (w1 - loop) / loop:+.1f} % "
+                  f"({(w1 - loop) / n:+.2f} s per run, wall times minutes apart on a shared machine); against the "
+                  f"runs' own wall times in the worker (the same minutes) {100 * (w1 - r1) / r1:+.1f} % "
+                  f"({(w1 - r1) / n:+.3f} s per run: cluster start, scheduling, results, Parquet parts, manifest; "
+                  f"target <= 10 %)")
+            print(f"results: {res['bytes_per_run']:.0f} bytes per run (Parquet parts)")
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return res
+
+
+if __name__ == "__main__":
+    main()
