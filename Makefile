@@ -2,7 +2,8 @@
 #   make test    set up .venv (ROS 2 wheels, pkm_msgs, this package) and run the whole test suite
 #   make demo    set up, then run the project's main job (see README)
 #   make bench   set up (plus benchmark-only packages), then print the speed tables
-#   make study   set up, run config/studies/random_moves.yaml on a local Dask cluster (pkm sweep), regenerate its README section
+#   make study   set up, run config/studies/random_moves.yaml and model_errors.yaml on a local Dask cluster
+#                (pkm sweep, about 10 minutes on 2 idle cores), regenerate their README section
 #   make colcon  build both packages as a normal ROS 2 workspace would (into .build/colcon)
 SHELL := /bin/bash
 VENV ?= .venv
@@ -25,12 +26,12 @@ test: venv
 demo: venv
 	$(PY) -m pkm_sim.experiment --out results
 
-STUDY ?= config/studies/random_moves.yaml
-STUDY_OUT ?= results/studies/$(basename $(notdir $(STUDY)))
+STUDIES ?= config/studies/random_moves.yaml config/studies/model_errors.yaml
+STUDY_OUTS := $(foreach s,$(STUDIES),results/studies/$(basename $(notdir $(s))))
 
 study: venv
-	$(PY) -m pkm_tools.sweep $(STUDY) --out $(STUDY_OUT) --resume
-	$(PY) -m pkm_tools.sweep report $(STUDY_OUT) --readme README.md
+	@set -e; for s in $(STUDIES); do $(PY) -m pkm_tools.sweep $$s --out results/studies/$$(basename $$s .yaml) --resume; done
+	$(PY) -m pkm_tools.sweep report $(STUDY_OUTS) --readme README.md
 
 bench: venv
 	@scripts/setup_venv.sh bench

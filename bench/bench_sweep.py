@@ -127,6 +127,11 @@ def main(argv: list[str] | None = None) -> dict:
             print(f"| {k} | {len(v)} | {w:.2f} | {c:.2f} | {1 / c:.2f} |")
         cpu = sum(y for v in per.values() for _, y in v)
         print(f"| all | {n} | {loop / n:.2f} | {cpu / n:.2f} | {n / cpu:.2f} |")
+        import resource
+
+        res["max_rss_MB"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+        print(f"memory: {res['max_rss_MB']:.0f} MB maximum resident set of this process after the runs "
+              "(what one worker process holds: the same imports, kernels and runs)")
         if not a.no_dask:
             w1, r1 = on_dask(sf, 1, tmp)
             w2, _ = on_dask(sf, 2, tmp)

@@ -1,11 +1,12 @@
 # Random rest-to-rest moves x the four configurations x the planners (issue 12), with the paper's
 # PID (config/controller.yaml, Table 3) and disturbance (Mz = 0.2 N m over the whole run).
-# samples is sized so that `make study` takes at most about 10 minutes on a 2-core machine;
+# samples is sized so that `make study` (this study, then model_errors.yaml) takes at most 10
+# minutes on an idle 2-core machine (docs/scaling.md: about 2 CPU s per run, 10 runs per move);
 # config/studies/random_moves_cluster.yaml is the same study with 1000 moves.  SI units, radians.
 name: random_moves
 description: random rest-to-rest moves in the working-mode workspace, every configuration and planner
 seed: 20261217
-samples: 12
+samples: 20
 configurations: [3rrr, prrr_2rrr, 2prrr_rrr, 3prrr]
 planners: [fixed, gradient, optimized]
 feedforward: false

@@ -1,6 +1,6 @@
 # Random rest-to-rest moves x the four configurations x the planners (issue 12), with the paper's
 # PID (config/controller.yaml, Table 3) and disturbance (Mz = 0.2 N m over the whole run).
-# The cluster-sized twin of random_moves.yaml (the same seed: its first 12 moves are those of
+# The cluster-sized twin of random_moves.yaml (the same seed: its first 20 moves are those of
 # random_moves.yaml); 10 000 runs: size the cluster with docs/scaling.md.  SI units, radians.
 name: random_moves_cluster
 description: random rest-to-rest moves in the working-mode workspace, every configuration and planner
