@@ -125,3 +125,28 @@ def test_type1_threshold_excludes_stretched_legs():
 def test_bad_input_names_the_parameter(kwargs, word):
     with pytest.raises(ValueError, match=word):
         workspace_map("3prrr", **kwargs)
+
+
+def test_workspace_map_paragraph_discriminates_from_the_maps():
+    """The README's workspace map (make demo): per configuration and threshold, the fractions
+    printed are those of the map arrays (poses reachable at zeta = 0 with margin >= threshold at
+    zeta = 0 / at the best stroke position), and the words name the threshold where the
+    configurations differ most, not the default 0.05 where they all look the same."""
+    from pkm_sim.experiment.app import WORKSPACE_THRESHOLDS, workspace_map_summary
+    from pkm_sim.experiment.summary import _workspace_md
+
+    wm, maps = workspace_map_summary(("3rrr", "3prrr"))
+    md = _workspace_md(wm, {"3rrr": "3RRR", "3prrr": "3PRRR"})
+    rows = {ln.split("|")[1].strip(): [c.strip() for c in ln.strip("|").split("|")[1:]]
+            for ln in md.splitlines() if ln.startswith("| 3")}
+    spread = {}
+    for label, m in zip(("3RRR", "3PRRR"), maps):
+        r0 = m.reachable0
+        for j, t in enumerate(WORKSPACE_THRESHOLDS):
+            f0, fb = np.mean(m.margin0[r0] >= t), np.mean(m.best_margin[r0] >= t)
+            assert rows[label][j] == f"{100 * f0:.0f} % / {100 * fb:.0f} %", (label, t)
+            spread.setdefault(t, []).append(fb)
+        assert rows[label][-2] == f"{np.median(m.margin0[r0]):.2f} / {np.median(m.best_margin[r0]):.2f}"
+    t_best = max(spread, key=lambda t: max(spread[t]) - min(spread[t]))
+    assert t_best != WORKSPACE_THRESHOLDS[0]
+    assert f"at {t_best:g} (where they differ most) 3RRR keeps {100 * spread[t_best][0]:.0f} %" in md

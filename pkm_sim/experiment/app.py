@@ -150,13 +150,25 @@ def workspace_map_summary(configurations: Sequence[str] = CONFIGURATIONS) -> tup
         "n_zeta": int(maps[0].zeta_grid.size) if maps[0].zeta_grid is not None else None,
         "configurations": {},
     }
+    out["thresholds"] = list(WORKSPACE_THRESHOLDS)
     for cfg, wm in zip(configurations, maps):
+        r0 = wm.reachable0
         out["configurations"][cfg] = _jsonable({
             "fraction_free_zeta0": wm.fraction_free_zeta0, "fraction_free_best": wm.fraction_free_best,
             "fraction_free_best_any": wm.fraction_free_best_any, "n_poses": wm.n_poses,
             "n_reachable0": wm.n_reachable0, "n_reachable_any": wm.n_reachable_any,
+            # the margin a pose can have: at zeta = 0 and at its best stroke position (poses reachable at zeta = 0)
+            "fraction_by_threshold": {f"{t:g}": list(wm.fractions(t)) for t in WORKSPACE_THRESHOLDS},
+            "margin_quantiles": {f"{q:g}": [float(np.quantile(wm.margin0[r0], q)), float(np.quantile(wm.best_margin[r0], q))]
+                                 for q in (0.1, 0.5, 0.9)} if wm.n_reachable0 else {},
         })
     return out, maps
+
+
+#: unit-free type-II margins at which the workspace map is reported: 0.05 (the default threshold,
+#: where the locus is a thin curve and every configuration is ~98 % free) up to margins that only
+#: the stroke can give.
+WORKSPACE_THRESHOLDS = (0.05, 0.5, 1.0, 2.0)
 
 
 def make_outputs(specs: Sequence[RunSpec], records: Sequence[RunRecord], out: Path, *, figures: bool = True,

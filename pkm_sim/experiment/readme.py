@@ -12,7 +12,7 @@ import os
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from .summary import load_summary, summary_table
+from .summary import _workspace_md, load_summary, summary_table
 
 __all__ = ["START", "END", "results_section", "update_readme"]
 
@@ -202,15 +202,8 @@ def results_section(doc: Mapping[str, Any], results_rel: str = "results") -> str
         lines.append("\n".join(comp) + "\n")
     wm = doc.get("workspace_map")
     if wm and wm.get("configurations"):
-        items = []
-        for cfg, v in wm["configurations"].items():
-            items.append(f"{_LABEL.get(cfg, cfg)} {100 * v['fraction_free_zeta0']:.0f}% at zeta = 0 and "
-                         f"{100 * v['fraction_free_best']:.0f}% at the best stroke position")
         lines.append("### Workspace map\n")
-        lines.append(
-            f"Of the poses of a {wm.get('n_grid', '')}x{wm.get('n_grid', '')} grid at alpha = "
-            f"{math.degrees(wm['alpha_rad']):.0f} deg that the robot reaches at zeta = 0, the fraction whose type-II margin "
-            f"is at least {wm['threshold']:g}: " + "; ".join(items) + ".\n")
+        lines.append(_workspace_md(wm, _LABEL))
     lines.append("### Summary table\n")
     lines.append("Errors are actual minus the path; efforts are the applied (saturated) ones; margins are of the "
                  "actual state. mm and mrad for readability; SI in the JSON.\n")

@@ -343,13 +343,57 @@ def summary_markdown(doc: Mapping[str, Any]) -> str:
     return "\n".join(parts)
 
 
-def _workspace_md(wm: Mapping[str, Any]) -> str:
+def _workspace_md(wm: Mapping[str, Any], labels: Mapping[str, str] | None = None) -> str:
+    """The workspace map in markdown: per configuration, the fraction of the slice (the poses reachable
+    at zeta = 0) whose type-II margin reaches each threshold at zeta = 0 / at the pose's best stroke
+    position, the median and 10 % quantile of that margin, and in words what tells them apart."""
     rows = wm.get("configurations") or {}
     if not rows:
         return json.dumps(wm, indent=2) + "\n"
-    out = [f"Poses of a {wm.get('n_grid')}x{wm.get('n_grid')} grid at alpha = {math.degrees(wm['alpha_rad']):.1f} deg "
-           f"reachable at zeta = 0: fraction with a type-II margin >= {wm['threshold']:g}.\n",
-           "| configuration | at zeta = 0 | at the best stroke position |", "|---|---|---|"]
-    for name, v in rows.items():
-        out.append(f"| {name} | {_fmt(v.get('fraction_free_zeta0'))} | {_fmt(v.get('fraction_free_best'))} |")
+    lab = dict(labels or {})
+    name = lambda c: lab.get(c, c)  # noqa: E731
+    thr = [str(t) for t in next(iter(rows.values())).get("fraction_by_threshold", {})]
+    if not thr:  # a summary written before the thresholds were reported
+        out = [f"Poses of a {wm.get('n_grid')}x{wm.get('n_grid')} grid at alpha = {math.degrees(wm['alpha_rad']):.1f} deg "
+               f"reachable at zeta = 0: fraction with a type-II margin >= {wm['threshold']:g}.\n",
+               "| configuration | at zeta = 0 | at the best stroke position |", "|---|---|---|"]
+        for c, v in rows.items():
+            out.append(f"| {name(c)} | {_fmt(v.get('fraction_free_zeta0'))} | {_fmt(v.get('fraction_free_best'))} |")
+        return "\n".join(out) + "\n"
+    pc = lambda x: f"{100 * x:.0f} %"  # noqa: E731
+    out = [f"Poses of a {wm.get('n_grid')}x{wm.get('n_grid')} grid at alpha = {math.degrees(wm['alpha_rad']):.0f} deg that "
+           "the robot reaches at zeta = 0: the fraction whose type-II margin |det A| / (l3^3 h) is at least each threshold, "
+           "at zeta = 0 / at the pose's best stroke position, and the margin itself (median; the worst 10 % of poses "
+           "lie below the 10 % quantile).\n",
+           "| configuration | " + " | ".join(f"margin >= {t}" for t in thr) + " | median margin | 10 % quantile |",
+           "|---|" + "---|" * (len(thr) + 2)]
+    for c, v in rows.items():
+        f, q = v["fraction_by_threshold"], v.get("margin_quantiles", {})
+        cells = [f"{pc(f[t][0])} / {pc(f[t][1])}" for t in thr]
+        cells += [f"{q[k][0]:.2f} / {q[k][1]:.2f}" if k in q else "–" for k in ("0.5", "0.1")]
+        out.append(f"| {name(c)} | " + " | ".join(cells) + " |")
+    out.append("")
+    out.append(_workspace_words(rows, thr, name))
     return "\n".join(out) + "\n"
+
+
+def _workspace_words(rows: Mapping[str, Any], thr: Sequence[str], name) -> str:
+    """What the workspace map shows, from its numbers: at the lowest threshold the configurations
+    hardly differ; the threshold where their best-stroke fractions spread most tells them apart."""
+    lo = thr[0]
+    f_lo = [v["fraction_by_threshold"][lo][1] for v in rows.values()]
+    spread = {t: max(v["fraction_by_threshold"][t][1] for v in rows.values())
+              - min(v["fraction_by_threshold"][t][1] for v in rows.values()) for t in thr}
+    t_best = max(thr, key=lambda t: spread[t])
+    by = sorted(rows, key=lambda c: rows[c]["fraction_by_threshold"][t_best][1])
+    lo_c, hi_c = by[0], by[-1]
+    med = {c: rows[c].get("margin_quantiles", {}).get("0.5", [math.nan, math.nan]) for c in rows}
+    q10 = {c: rows[c].get("margin_quantiles", {}).get("0.1", [math.nan, math.nan]) for c in rows}
+    pc = lambda x: f"{100 * x:.0f} %"  # noqa: E731
+    return (f"At a margin of {lo} the configurations hardly differ ({pc(min(f_lo))} to {pc(max(f_lo))} of the slice at "
+            "the best stroke position: the type-II locus is a thin curve, and almost every pose clears it by a little). "
+            f"What the stroke buys is margin: at {t_best} (where they differ most) {name(lo_c)} keeps "
+            f"{pc(rows[lo_c]['fraction_by_threshold'][t_best][1])} of the slice and {name(hi_c)} "
+            f"{pc(rows[hi_c]['fraction_by_threshold'][t_best][1])} at the best stroke position; the median margin goes "
+            f"from {med[lo_c][1]:.2f} to {med[hi_c][1]:.2f}, and the worst 10 % of the poses from below "
+            f"{q10[lo_c][1]:.2f} to below {q10[hi_c][1]:.2f}.")
