@@ -98,11 +98,27 @@ def on_dask(study_file: Path, workers: int, tmp: Path) -> tuple[float, float]:
     return wall, float(sum(read_table(out).column("wall_time_s").to_pylist()))
 
 
+def cluster_start(workers: int) -> float:
+    """s to start and close a LocalCluster of ``workers`` processes and its client (no tasks): the
+    fixed cost of a `pkm sweep` on the local machine, apart from the per-run overhead."""
+    import logging
+
+    from distributed import Client, LocalCluster
+
+    t0 = time.perf_counter()
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
+                      silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+        client.wait_for_workers(workers)
+    return time.perf_counter() - t0
+
+
 def result_bytes_per_run(out: Path, n: int) -> float:
     return sum(f.stat().st_size for f in (out / "runs").glob("*.parquet")) / n
 
 
 def main(argv: list[str] | None = None) -> dict:
+    from pkm_tools.sweep.execute import default_chunk
+
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=2, help="draws of random_moves.yaml (10 runs each)")
     ap.add_argument("--no-dask", action="store_true", help="only the in-process loop")
@@ -135,15 +151,18 @@ def main(argv: list[str] | None = None) -> dict:
         if not a.no_dask:
             w1, r1 = on_dask(sf, 1, tmp)
             w2, _ = on_dask(sf, 2, tmp)
-            res.update(dask1_s=w1, dask2_s=w2, scaling=w1 / w2, overhead_vs_loop=(w1 - loop) / loop,
-                       overhead_vs_runs=(w1 - r1) / r1, bytes_per_run=result_bytes_per_run(tmp / "dask2", n))
+            c1 = cluster_start(1)
+            res.update(dask1_s=w1, dask2_s=w2, scaling=w1 / w2, cluster_start_s=c1,
+                       overhead_vs_loop=(w1 - c1 - loop) / loop, overhead_vs_runs=(w1 - c1 - r1) / r1,
+                       bytes_per_run=result_bytes_per_run(tmp / "dask2", n))
             print(f"\npkm sweep on a LocalCluster: 1 worker {w1:.1f} s, 2 workers {w2:.1f} s: scaling 1 -> 2 workers "
-                  f"{w1 / w2:.2f}x (target >= 1.7x on an idle machine)")
-            print(f"overhead, 1 worker: against the plain loop {100 * (w1 - loop) / loop:+.1f} % "
-                  f"({(w1 - loop) / n:+.2f} s per run, wall times minutes apart on a shared machine); against the "
-                  f"runs' own wall times in the worker (the same minutes) {100 * (w1 - r1) / r1:+.1f} % "
-                  f"({(w1 - r1) / n:+.3f} s per run: cluster start, scheduling, results, Parquet parts, manifest; "
-                  f"target <= 10 %)")
+                  f"{w1 / w2:.2f}x (target >= 1.7x on an idle machine; {n} runs in tasks of "
+                  f"{default_chunk(n, 2)} are few to balance 2 workers)")
+            print(f"overhead, 1 worker, without the cluster start ({c1:.1f} s, once per sweep): against the plain loop "
+                  f"{100 * res['overhead_vs_loop']:+.1f} % ({(w1 - c1 - loop) / n:+.3f} s per run; wall times minutes "
+                  f"apart on a shared machine); against the runs' own wall times in the worker "
+                  f"{100 * res['overhead_vs_runs']:+.1f} % ({(w1 - c1 - r1) / n:+.3f} s per run: scheduling, results, "
+                  f"Parquet parts, manifest; target <= 10 %)")
             print(f"results: {res['bytes_per_run']:.0f} bytes per run (Parquet parts)")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

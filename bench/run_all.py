@@ -51,6 +51,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="fewer repeats and a smaller batch")
     ap.add_argument("--no-mujoco", action="store_true", help="skip the MuJoCo rows")
     ap.add_argument("--no-ros", action="store_true", help="skip the ROS 2 closed loop (bench/bench_ros_loop.py)")
+    ap.add_argument("--no-sweep", action="store_true", help="skip the pkm sweep throughput (bench/bench_sweep.py)")
     ap.add_argument("--readme", type=Path, default=None,
                     help="also write the tables into this file between <!-- bench:start --> and <!-- bench:end -->")
     args = ap.parse_args(argv)
@@ -104,6 +105,14 @@ def _ros_loop(quick: bool) -> None:
                "--repeat", "1" if quick else "3", "--priority", str(prio)]
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
         print("```\n" + (r.stdout.strip() or r.stderr.strip()[-2000:]) + "\n```")
+
+
+def _sweep(quick: bool) -> None:
+    """pkm sweep throughput (bench/bench_sweep.py: runs/s per planner, 1 -> 2 Dask workers, overhead), verbatim."""
+    print("\n## pkm sweep: runs per second per planner, Dask scaling 1 -> 2 workers, overhead per run\n")
+    cmd = [sys.executable, str(Path(__file__).with_name("bench_sweep.py")), "--samples", "1" if quick else "2"]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=3600)
+    print(r.stdout.strip() if r.returncode == 0 else "```\n" + r.stderr.strip()[-2000:] + "\n```")
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -191,6 +200,8 @@ def _run(args: argparse.Namespace) -> int:
               f"{b['steps_per_second']:,.0f} |")
     if not args.no_ros:
         _ros_loop(args.quick)
+    if not args.no_sweep:
+        _sweep(args.quick)
     m2 = B.machine()
     print(f"\n(load average {m2['load']} at the end: other processes share the 2 cores)")
     return 0
