@@ -1,0 +1,23 @@
+# Random rest-to-rest moves x the four configurations x the planners (issue 12), with the paper's
+# PID (config/controller.yaml, Table 3) and disturbance (Mz = 0.2 N m over the whole run).
+# samples is sized so that `make study` (this study, then model_errors.yaml) takes at most 10
+# minutes on an idle 2-core machine (docs/scaling.md: about 2 CPU s per run, 10 runs per move);
+# config/studies/random_moves_cluster.yaml is the same study with 1000 moves.  SI units, radians.
+name: random_moves
+description: random rest-to-rest moves in the working-mode workspace, every configuration and planner
+seed: 20261217
+samples: 20
+configurations: [3rrr, prrr_2rrr, 2prrr_rrr, 3prrr]
+planners: [fixed, gradient, optimized]
+feedforward: false
+disturbance: {fx: 0.0, fy: 0.0, mz: 0.2}
+move:
+  type: random
+  x: [-0.2, 0.2]        # m
+  y: [-0.2, 0.2]        # m
+  alpha: [0.2, 0.8]     # rad (11 to 46 deg)
+  time: [0.25, 0.4]     # s, move time (quintic rest to rest)
+  hold: 0.2             # s, at rest after the move
+  min_distance: 0.1     # m, between the two positions
+  min_margin: 0.05      # type-II margin at both rest poses, |det A| / (l3^3 h)
+  min_type1: 0.2        # |sin(beta_i - theta_i)| along the whole line
