@@ -166,6 +166,20 @@ def test_limit_runs_the_first_n_runs(study_file, reference, tmp_path):
     assert _physics(read_table(out)).equals(_physics(reference.slice(0, 4)))
 
 
+def test_resume_grows_a_limited_study_to_the_whole_study(study_file, reference, tmp_path):
+    """--limit 3 (one task of 3), then --resume without --limit: the first task is kept, the
+    other runs are added, the table equals the whole study run at once."""
+    out = tmp_path / "grow"
+    assert run_sweep(study_file, SweepOptions(out=out, serial=True, limit=3, chunk=3)) == 0
+    first = (out / "runs" / "part-000000.parquet").stat()
+    assert run_sweep(study_file, SweepOptions(out=out, serial=True, resume=True)) == 0
+    m = Store(out).manifest()
+    assert m["n_runs"] == N_RUNS and m["n_tasks"] == 3 and m["tasks"]["0"]["session"] == 1
+    now = (out / "runs" / "part-000000.parquet").stat()
+    assert (now.st_ino, now.st_mtime_ns) == (first.st_ino, first.st_mtime_ns)
+    assert _physics(read_table(out)).equals(_physics(reference))
+
+
 def test_worker_killed_mid_study_every_run_once_and_table_unchanged(study_file, reference, tmp_path):
     from distributed import Client, LocalCluster
 

@@ -106,9 +106,15 @@ def _plan(study: Study, store: Store, opt: SweepOptions, study_file: Path, n_wor
         if m["study_sha256"] != sha256(study_file):
             raise ConfigError(f"--resume {store.out}: the study file {study_file} differs from the one the folder "
                               f"was started with ({store.out / 'study.yaml'}); valid: the same study file")
-        if m["n_runs"] != n:
-            raise ConfigError(f"--limit {opt.limit}: the folder's study has {m['n_runs']} runs; valid: the same "
-                              "--limit as the first session")
+        if n > m["n_runs"] and m["n_runs"] % int(m["chunk"]) == 0:
+            # a --limit study grown to a larger --limit (or to the whole study): its tasks are the
+            # first tasks of the larger one (the same chunk), so only the new ones run
+            _log(f"--resume: the folder's {m['n_runs']} runs grow to {n}; the finished tasks are kept")
+            m["n_runs"], m["n_tasks"] = n, math.ceil(n / int(m["chunk"]))
+        elif m["n_runs"] != n:
+            raise ConfigError(f"--limit {opt.limit}: the folder's study has {m['n_runs']} runs in tasks of {m['chunk']}; "
+                              "valid: the same --limit as the first session, or a larger one when the first was a "
+                              "multiple of the chunk")
         return m
     if opt.resume:
         _log(f"--resume: {store.out} holds no study yet; starting it")
