@@ -58,11 +58,16 @@ def study_file(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="module")
-def reference(study_file, tmp_path_factory):
-    """The study run serially in this process, one run per task."""
+def reference_dir(study_file, tmp_path_factory) -> Path:
+    """The study run serially in this process, one run per task: its output folder."""
     out = tmp_path_factory.mktemp("serial") / "out"
     assert run_sweep(study_file, SweepOptions(out=out, serial=True, chunk=1)) == 0
-    return read_table(out)
+    return out
+
+
+@pytest.fixture(scope="module")
+def reference(reference_dir):
+    return read_table(reference_dir)
 
 
 def _wait_manifest(out: Path, n_tasks: int, proc: subprocess.Popen, timeout: float = 300.0) -> dict:
@@ -159,6 +164,20 @@ def test_limit_runs_the_first_n_runs(study_file, reference, tmp_path):
     out = tmp_path / "limit"
     assert run_sweep(study_file, SweepOptions(out=out, serial=True, limit=4, chunk=3)) == 0
     assert _physics(read_table(out)).equals(_physics(reference.slice(0, 4)))
+
+
+def test_resume_grows_a_limited_study_to_the_whole_study(study_file, reference, tmp_path):
+    """--limit 3 (one task of 3), then --resume without --limit: the first task is kept, the
+    other runs are added, the table equals the whole study run at once."""
+    out = tmp_path / "grow"
+    assert run_sweep(study_file, SweepOptions(out=out, serial=True, limit=3, chunk=3)) == 0
+    first = (out / "runs" / "part-000000.parquet").stat()
+    assert run_sweep(study_file, SweepOptions(out=out, serial=True, resume=True)) == 0
+    m = Store(out).manifest()
+    assert m["n_runs"] == N_RUNS and m["n_tasks"] == 3 and m["tasks"]["0"]["session"] == 1
+    now = (out / "runs" / "part-000000.parquet").stat()
+    assert (now.st_ino, now.st_mtime_ns) == (first.st_ino, first.st_mtime_ns)
+    assert _physics(read_table(out)).equals(_physics(reference))
 
 
 def test_worker_killed_mid_study_every_run_once_and_table_unchanged(study_file, reference, tmp_path):
@@ -262,3 +281,150 @@ def test_bad_study_file_on_the_command_line_runs_nothing(tmp_path):
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "move.hold" in lines[0] and str(p) in lines[0], r.stderr
     assert not out.exists()
+
+
+# ----------------------------------------------------------------------------- the cheaper runs
+def _rel(a, b) -> float:
+    """max |a - b| relative to the magnitude of b (the field's scale, so exact zeros count)."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    return float(np.max(np.abs(a - b)) / max(float(np.max(np.abs(b))), 1e-300))
+
+
+def test_path_sample_equals_evaluate_at_every_time():
+    """The vectorised path (used for the planner's batches) against the scalar one, on a path of
+    two moves with holds, before its start and after its end."""
+    from pkm_planner.trajectory import PosePath
+
+    path = PosePath([[0.1, 0.0, 0.3], [-0.1, 0.05, 0.6], [0.0, 0.1, 0.4]], [0.3, 0.25], [0.1, 0.05, 0.2],
+                    start_time=0.01)
+    ts = np.arange(-50, 9500) * 1e-4
+    X, Xd, Xdd = path.sample(ts)
+    ref = [path.evaluate(float(t)) for t in ts]
+    for got, k in ((X, 0), (Xd, 1), (Xdd, 2)):
+        want = np.array([r[k] for r in ref])
+        assert _rel(got, want) <= 1e-13
+    assert np.array_equal(X[ts < 0.11], np.tile(path.poses[0], (int(np.sum(ts < 0.11)), 1)))
+    assert np.array_equal(X[ts >= 0.71], np.tile(path.poses[2], (int(np.sum(ts >= 0.71)), 1)))
+
+
+@pytest.mark.parametrize("configuration, planner", [("3rrr", "none"), ("3prrr", "fixed"), ("2prrr_rrr", "optimized"),
+                                                    ("prrr_2rrr", "gradient")])
+def test_batched_setpoints_equal_the_scalar_planner(configuration, planner):
+    """The runs take their plan in batches (one vectorised path and profile evaluation per
+    batch); the scalar Planner.setpoint (path and strategy per time) is the reference: every
+    field within 1e-9 of its scale."""
+    from pkm_sim.experiment.runs import make_planner
+    from pkm_sim.experiment.spec import RunSpec
+    from pkm_sim.robot import load_robot
+
+    spec = RunSpec(configuration, planner, False, duration=0.5)
+    robot = load_robot(configuration)
+    batch, scalar = make_planner(spec, robot), make_planner(spec, robot)
+    ts = np.arange(2500) * 2e-4
+    got = [sp for k in range(0, ts.size, 16) for sp in batch.setpoints(ts[k:k + 16])]
+    want = [scalar.setpoint(float(t)) for t in ts]
+    for f in ("position", "velocity", "acceleration", "pose", "pose_d", "pose_dd", "zeta", "zeta_d", "zeta_dd", "q", "qd",
+              "qdd"):
+        assert _rel([getattr(s, f) for s in got], [getattr(s, f) for s in want]) <= 1e-9, f
+    assert [s.valid for s in got] == [s.valid for s in want]
+
+
+# ----------------------------------------------------------------------------- pkm sweep report
+PAPER_STUDY = textwrap.dedent("""\
+    name: tiny_model_errors
+    seed: 5
+    samples: 2
+    configurations: [3rrr, 3prrr]
+    planners: [fixed]
+    disturbance: {mz: [0.0, 0.3]}
+    move: {type: paper, duration: 0.3}
+    model: {scale: {m1: {uniform: [0.9, 1.1]}, l2: {uniform: [0.9, 1.1]}}}
+    """)
+
+
+def _pct(x: float) -> str:
+    return f"{100.0 * x:.0f} %"
+
+
+def _med(v: np.ndarray) -> str:
+    """A median as the report prints it: 3 significant digits, '–' where the column is all null."""
+    v = v[np.isfinite(v)]
+    return f"{np.median(v):.3g}" if v.size else "–"
+
+
+def _md_rows(section: str, heading: str) -> list[list[str]]:
+    """The body rows of the first markdown table after ``heading`` (cells stripped)."""
+    lines = section[section.index(heading):].splitlines()
+    start = next(i for i, ln in enumerate(lines) if ln.startswith("|---"))
+    out = []
+    for ln in lines[start + 1:]:
+        if not ln.startswith("|"):
+            break
+        out.append([c.strip() for c in ln.strip("|").split("|")])
+    return out
+
+
+def test_report_figures_and_readme_section_from_the_tables(reference_dir, tmp_path):
+    """`pkm sweep report` on two finished studies (random moves, and model errors on the paper's
+    path): the figures are written, the README section is replaced between its markers (the
+    text around it kept, run twice: one section), and its numbers are those computed here from
+    the Parquet tables (numpy on the columns, not the report's code)."""
+    import shutil
+
+    from pkm_tools.sweep.cli import main
+
+    rand = tmp_path / "random"
+    shutil.copytree(reference_dir, rand)
+    pf = tmp_path / "paper.yaml"
+    pf.write_text(PAPER_STUDY)
+    paper = tmp_path / "paper"
+    assert run_sweep(pf, SweepOptions(out=paper, serial=True)) == 0
+    readme = tmp_path / "README.md"
+    readme.write_text("# Title\n\nbefore\n\n<!-- sweep:start -->\nold text 42 %\n<!-- sweep:end -->\n\nafter\n")
+    for _ in range(2):
+        assert main(["report", str(rand), str(paper), "--readme", str(readme)]) == 0
+    text = readme.read_text()
+    assert text.count("<!-- sweep:start -->") == 1 and text.count("<!-- sweep:end -->") == 1
+    assert text.startswith("# Title\n\nbefore\n\n<!-- sweep:start -->\n") and text.endswith("<!-- sweep:end -->\n\nafter\n")
+    assert "old text" not in text
+    section = text[text.index("<!-- sweep:start -->"):text.index("<!-- sweep:end -->")]
+    for d in (rand, paper):
+        for f in ("fig_cdf.png", "fig_crossings.png", "fig_paired.png"):
+            if d == paper and f == "fig_paired.png":
+                continue  # one planner: no pairs of planners
+            assert (d / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", (d, f)
+        assert (d / "summary.json").exists() and (d / "summary.md").exists()
+    assert "](random/fig_cdf.png)" in section and "](paper/fig_cdf.png)" in section
+
+    # random moves: per configuration and planner, from the columns
+    t = read_table(rand).to_pydict()
+    rows = _md_rows(section, "## Beyond the paper: random moves")
+    assert len(rows) == 3
+    for cells in rows:
+        sel = [i for i in range(len(t["run"])) if t["configuration"][i] == cells[0] and t["planner"][i] == cells[1]]
+        col = {k: np.array([np.nan if t[k][i] is None else t[k][i] for i in sel], dtype=float) for k in
+               ("completed", "crossed_plan", "crossed_actual", "min_type2_margin", "peak_orientation_error_rad",
+                "peak_force_N")}
+        assert cells[2:] == [str(len(sel)), _pct(col["completed"].mean()), _pct(col["crossed_plan"].mean()),
+                             _pct(col["crossed_actual"].mean()), _med(col["min_type2_margin"]),
+                             _med(col["peak_orientation_error_rad"] * 1e3), _med(col["peak_force_N"])], cells
+    # the paired comparison: 3prrr gradient vs fixed on the same samples
+    (pair,) = _md_rows(section, "Paired comparison")
+    mf = {t["sample"][i]: t["min_type2_margin"][i] for i in range(len(t["run"])) if t["planner"][i] == "fixed"}
+    mg = {t["sample"][i]: t["min_type2_margin"][i] for i in range(len(t["run"])) if t["planner"][i] == "gradient"}
+    assert pair[:5] == ["3prrr", "fixed", "gradient", "3", _pct(np.mean([mg[k] > mf[k] for k in mf]))]
+    assert pair[5] == f"{np.median([mg[k] / mf[k] for k in mf]):.3g}"
+
+    # model errors: the 3PRRR's peak errors over the 3RRR's on the same draw and Mz
+    t = read_table(paper).to_pydict()
+    key = lambda i: (t["sample"][i], t["mz_Nm"][i])  # noqa: E731
+    base = {key(i): i for i in range(len(t["run"])) if t["configuration"][i] == "3rrr"}
+    red = [i for i in range(len(t["run"])) if t["configuration"][i] == "3prrr"]
+    assert len(base) == len(red) == 4
+    ra = np.array([t["peak_orientation_error_rad"][i] / t["peak_orientation_error_rad"][base[key(i)]] for i in red])
+    rp = np.array([t["peak_position_error_m"][i] / t["peak_position_error_m"][base[key(i)]] for i in red])
+    rows = _md_rows(section, "### How robust is each configuration's advantage?")
+    assert rows[0][:2] == ["3rrr", "none"]
+    assert rows[1][:9] == ["3prrr", "fixed", "4", _pct(np.mean(ra < 1)), f"{np.median(ra):.3g}", f"{ra.max():.3g}",
+                           _pct(np.mean(rp < 1)), f"{np.median(rp):.3g}", f"{rp.max():.3g}"], rows[1]
+    assert "Mz in {0, 0.3} N m" in section
