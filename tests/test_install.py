@@ -45,9 +45,9 @@ def test_pkm_msgs_is_built_by_rosidl():
         assert deserialize_message(serialize_message(msg), cls) == msg, cls
     assert sys.modules["pkm_msgs.pkm_msgs_s__rosidl_typesupport_c"].__file__.endswith(".so")
     # the bytes are plain CDR (truth: the CDR encoding, not rclpy): encapsulation little endian,
-    # then the uint64 steps
-    req = pkm_msgs.srv.StepSimulation.Request(steps=5)
-    assert serialize_message(req) == b"\x00\x01\x00\x00" + (5).to_bytes(8, "little")
+    # then the uint64 steps, the bool wait_until_done, and padding to a multiple of 4 bytes
+    req = pkm_msgs.srv.StepSimulation.Request(steps=5, wait_until_done=True)
+    assert serialize_message(req) == b"\x00\x01\x00\x00" + (5).to_bytes(8, "little") + b"\x01" + bytes(3)
     sp = pkm_msgs.msg.ActuatorSetpoints(status=1, name=["theta_1"], position=[0.25])
     assert deserialize_message(serialize_message(sp), pkm_msgs.msg.ActuatorSetpoints) == sp
 
