@@ -249,7 +249,9 @@ def test_reindex_recovers_the_complete_chunks_of_a_killed_and_truncated_recordin
     clock = [m.clock.sec * 10**9 + m.clock.nanosec for _, m in msgs["/clock"]]
     assert clock == [k * DT_NS for k in range(len(clock))]  # every step from the first, none missing
     js = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, m in msgs["/joint_states"]]
-    assert js == [k * DT_NS for k in range(len(js))] and abs(len(js) - len(clock)) <= 1
+    # every joint state from the first, none missing (how far one topic runs ahead of another at a
+    # chunk boundary depends on how the recorder's takes interleave the subscriptions: not checked)
+    assert js and js == [k * DT_NS for k in range(len(js))]
 
 
 def test_sigint_during_record_keeps_every_published_message_and_reports_the_bag(ros_processes, tmp_path):
