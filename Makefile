@@ -22,7 +22,7 @@ test: venv
 	$(PY) -m pytest $(PYTEST_ARGS)
 
 demo: venv
-	$(PY) -m pkm_sim.experiment --out results
+	$(PY) -m pkm_tools.experiment --out results
 
 bench: venv
 	@scripts/setup_venv.sh bench

@@ -1,4 +1,5 @@
-"""ament_python package redundant_pkm: the pkm_sim, pkm_planner and pkm_control modules."""
+"""ament_python package redundant_pkm: the cores pkm_sim, pkm_planner, pkm_control (each with its
+node module), the shared rclpy layer pkm_ros and the user's tools pkm_tools."""
 from glob import glob
 
 from setuptools import find_packages, setup
@@ -17,7 +18,8 @@ setup(
     description="Simulation and control of planar kinematically redundant parallel manipulators (ROS 2).",
     license="Apache-2.0",
     packages=find_packages(include=["pkm_sim", "pkm_sim.*", "pkm_planner", "pkm_planner.*",
-                                    "pkm_control", "pkm_control.*"]),
+                                    "pkm_control", "pkm_control.*", "pkm_ros", "pkm_ros.*",
+                                    "pkm_tools", "pkm_tools.*"]),
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
@@ -35,7 +37,7 @@ setup(
             *(f"{name} = {target}" for name, target in NODES.items()),
             # the same nodes and the `pkm` tool on the PATH of the venv
             *(f"pkm-{name} = {target}" for name, target in NODES.items()),
-            "pkm = pkm_sim.tools.cli:main",
+            "pkm = pkm_tools.cli:main",
         ],
     },
 )

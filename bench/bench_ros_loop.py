@@ -34,7 +34,7 @@ sys.path.insert(0, str(HERE.parent))
 
 
 def run_once(scenario: str, until: float, decimate: int, domain_id: int | None, priority: int | None = None) -> dict:
-    from pkm_sim.tools.launch import launch
+    from pkm_tools.launch import launch
 
     overrides: dict[str, dict] = {"simulator": {}, "controller": {}}
     if decimate > 1:
@@ -108,7 +108,7 @@ def bare_loop(periods: int, priority: int, period_ns: int = 1_000_000) -> dict:
 def _scenario_priority(scenario: str) -> int:
     """The simulator's realtime_priority in a bundled scenario (0 if it sets none)."""
     from pkm_sim.params import load_node_parameters
-    from pkm_sim.tools.launch import scenario_path
+    from pkm_tools.launch import scenario_path
 
     return int(load_node_parameters(scenario_path(scenario), "/simulator").get("realtime_priority", 0))
 

@@ -8,10 +8,10 @@
 Each node gets its own parameter file (config/<node>.yaml) and then the scenario file
 (config/scenarios/<scenario>, a ROS 2 parameter file with "/**", "simulator", "planner" and
 "controller" sections), which overrides it.  The scenario is resolved by the same function
-as `pkm launch` (pkm_sim.tools.launch.scenario_path): a bundled name with or without .yaml,
+as `pkm launch` (pkm_tools.launch.scenario_path): a bundled name with or without .yaml,
 or a path.  Planner and controller run on the simulator's /clock (use_sim_time: true).
 With `namespace:=r1` the nodes run in /r1 and /clock, /tf, /tf_static and /diagnostics are
-remapped to /r1/clock etc. (pkm_sim.names), so two robots share a domain without crosstalk.
+remapped to /r1/clock etc. (pkm_ros.names), so two robots share a domain without crosstalk.
 In the PyPI venv, where the launch package is not available,
 `pkm launch [SCENARIO] [--namespace NS]` does the same.
 """
@@ -20,8 +20,8 @@ from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from pkm_sim.names import namespace_remaps, normalize_namespace
-from pkm_sim.tools.launch import NODE_MODULES, SIM_TIME_NODES, config_dir, scenario_path
+from pkm_ros.names import namespace_remaps, normalize_namespace
+from pkm_tools.launch import NODE_MODULES, SIM_TIME_NODES, config_dir, scenario_path
 
 PACKAGE = "redundant_pkm"
 

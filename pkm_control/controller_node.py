@@ -38,9 +38,9 @@ from sensor_msgs.msg import JointState
 
 from pkm_msgs.msg import ActuatorSetpoints, ControllerState
 
-from pkm_sim import cdr
+from pkm_ros import cdr
 from pkm_sim.robot import ACTUATOR_NAMES, JOINT_NAMES, load_robot
-from pkm_sim.ros_common import (REALTIME_PRIORITY, TOPICS, HotNode, ParamSpec, control_qos, declare_parameters,
+from pkm_ros.common import (REALTIME_PRIORITY, TOPICS, HotNode, ParamSpec, control_qos, declare_parameters,
                                 diagnostic_array,
                                 log_at, own_parameters, parameters_result, period_ns, run_node_main, status_qos)
 
@@ -123,7 +123,7 @@ class ControllerNode(HotNode):
         p = declare_parameters(self, CONTROLLER_PARAMETERS)
         self._specs = {s.name: s for s in CONTROLLER_PARAMETERS}
         self.p = p
-        self.realtime_priority = int(p["realtime_priority"])  # read by the fast loop (ros_common)
+        self.realtime_priority = int(p["realtime_priority"])  # read by the fast loop (pkm_ros.common)
         period_ns("control_period", p["control_period"])
         self.robot = load_robot(p["robot"])
         cfg = ControllerConfig.from_params({k: v for k, v in p.items() if k not in _NODE_ONLY})
@@ -139,7 +139,7 @@ class ControllerNode(HotNode):
         self.add_on_set_parameters_callback(self._on_parameters)
 
         self._states: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-        self._setpoints: dict[int, tuple] = {}  # stamp -> decoded ActuatorSetpoints (pkm_sim.cdr)
+        self._setpoints: dict[int, tuple] = {}  # stamp -> decoded ActuatorSetpoints (pkm_ros.cdr)
         self._last: int | None = None  # stamp (ns) of the last state answered
         self._last_msgs: tuple[bytes, bytes | None] | None = None  # serialized answer to the last state
         self._joint_map: dict[tuple[str, ...], np.ndarray | None] = {}

@@ -40,11 +40,11 @@ from rosgraph_msgs.msg import Clock
 
 from pkm_msgs.msg import ActuatorSetpoints
 
-from pkm_sim import cdr
+from pkm_ros import cdr
 from pkm_sim import kinematics as kin
 from pkm_sim.errors import ConfigError, SingularConfigurationError, UnreachablePoseError
 from pkm_sim.robot import ACTUATOR_NAMES, load_robot
-from pkm_sim.ros_common import (TOPICS, HotNode, ParamSpec, check_parameter, control_qos, declare_parameters,
+from pkm_ros.common import (TOPICS, HotNode, ParamSpec, check_parameter, control_qos, declare_parameters,
                                 diagnostic_array, log_at, own_parameters, parameters_result, period_ns, run_node_main,
                                 status_qos)
 

@@ -315,7 +315,7 @@ class GridSetpoints:
     """The plan on the control grid t_k = k ``dt_ns`` 1e-9 s, computed in aligned chunks
     [j GRID_CHUNK, (j + 1) GRID_CHUNK) by :meth:`Planner.setpoints` and kept until passed.
 
-    The planner node and the ROS-free loop (:mod:`pkm_sim.experiment.runs`) both take their
+    The planner node and the ROS-free loop (:mod:`pkm_tools.experiment.runs`) both take their
     setpoints from here, so both get the same floats bit for bit.  Ask for non-decreasing k
     (the strategy integrates forward); :meth:`clear` after a reset of the planner.
     """

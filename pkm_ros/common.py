@@ -4,7 +4,7 @@ declaration with descriptors, and the spin loops.
 Only the nodes and the tools import this module (it imports rclpy); the cores do not.
 
 Names (relative, so a namespace moves the whole set; the absolute ``/clock`` and
-``/diagnostics`` are remapped under a namespace by the launch, see :mod:`pkm_sim.names`):
+``/diagnostics`` are remapped under a namespace by the launch, see :mod:`pkm_ros.names`):
 
 ==========================  ==============================  ==========================
 topic                       type                            publisher

@@ -3,7 +3,7 @@
     ros2 run redundant_pkm simulator --ros-args --params-file config/simulator.yaml
     pkm-simulator --ros-args -p mode:=realtime          # in the venv
 
-Publishes (names in :mod:`pkm_sim.ros_common`): ``/clock`` and ``joint_states`` (the 9
+Publishes (names in :mod:`pkm_ros.common`): ``/clock`` and ``joint_states`` (the 9
 chain joints in q order, :data:`pkm_sim.JOINT_NAMES`; effort = applied actuator effort,
 N m / N, the reaction force of a locked slider, 0 on the passive beta joints) every
 control period; ``pkm/end_effector_pose`` and ``pkm/kinematic_state`` every
@@ -28,7 +28,7 @@ Modes:
   when they come back.
 
 The disturbance wrench held over the period [t_k, t_k+1) is the one scheduled at t_k
-(compared in integer nanoseconds), like :meth:`pkm_sim.experiment.spec.RunSpec.disturbance_at`.
+(compared in integer nanoseconds), like :meth:`pkm_tools.experiment.spec.RunSpec.disturbance_at`.
 """
 from __future__ import annotations
 
@@ -50,12 +50,12 @@ from pkm_msgs.msg import KinematicState
 from pkm_msgs.srv import (ClearDisturbance, GetSimulationState, InjectDisturbance, ResetSimulation,
                           SetSimulationState, StepSimulation)
 
-from . import cdr
+from pkm_ros import cdr
 from . import kinematics as kin
 from .errors import ConvergenceError
 from .integrators import INTEGRATORS
 from .robot import ACTUATOR_NAMES, BETA_IDX, JOINT_NAMES, POSE_IDX, THETA_IDX, ZETA_IDX, load_robot
-from .ros_common import (REALTIME_PRIORITY, SERVICES, TOPICS, DeferredReplies, HotNode, ParamSpec, check_parameter, control_qos,
+from pkm_ros.common import (REALTIME_PRIORITY, SERVICES, TOPICS, DeferredReplies, HotNode, ParamSpec, check_parameter, control_qos,
                          declare_parameters, diagnostic_array, log_at, own_parameters, parameters_result, period_ns,
                          run_node_main, set_stamp, status_qos, steady_clock)
 from .simulator import Simulator
@@ -297,13 +297,13 @@ def _a_inv_d_a_inv_t(A: list, d: list) -> tuple[float, ...] | None:
 
 # ----------------------------------------------------------------------------- the node
 class SimulatorNode(HotNode):
-    """The simulator node (see the module docstring). ``fast_path``: see :func:`pkm_sim.ros_common.spin_node`."""
+    """The simulator node (see the module docstring). ``fast_path``: see :func:`pkm_ros.common.spin_node`."""
 
     def __init__(self, *, fast_path: bool = False, node_name: str = "simulator", **kwargs: Any) -> None:
         super().__init__(node_name, fast_path=fast_path, **kwargs)
         self._lock = threading.RLock()
         p = declare_parameters(self, SIMULATOR_PARAMETERS)
-        self.realtime_priority = int(p["realtime_priority"])  # read by the fast loop (ros_common)
+        self.realtime_priority = int(p["realtime_priority"])  # read by the fast loop (pkm_ros.common)
         self._specs = {s.name: s for s in SIMULATOR_PARAMETERS}
         self.p = p
         self.robot = load_robot(p["robot"])

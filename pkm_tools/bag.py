@@ -2,7 +2,7 @@
 
 The :class:`Recorder` node subscribes with ``raw=True`` (the serialized CDR bytes are
 written as received; nothing is deserialized on the way), on the fast path of
-:mod:`pkm_sim.ros_common`.  The bag's typestore is the ROS 2 one of ``rosbags`` plus
+:mod:`pkm_ros.common`.  The bag's typestore is the ROS 2 one of ``rosbags`` plus
 the pkm_msgs definitions registered from their ``.msg`` text, so the bag carries the
 definitions of every type it holds (MCAP schemas) and reads back anywhere.
 
@@ -39,7 +39,7 @@ def _msg_dirs() -> list[Path]:
     except Exception:  # noqa: BLE001 - not in an ament index: fall back below
         pass
     dirs.append(Path(sys.prefix) / "share" / "pkm_msgs" / "msg")
-    dirs.append(Path(__file__).resolve().parents[2] / "msgs" / "msg")
+    dirs.append(Path(__file__).resolve().parents[1] / "msgs" / "msg")
     return [d for d in dirs if d.is_dir()]
 
 
@@ -68,7 +68,7 @@ class Recorder:
     """Record topics (raw CDR) into a new rosbag2 MCAP bag at ``path`` while spun.
 
     ``topics``: {topic name: 'pkg/msg/Type'}.  Call :meth:`attach` with a node (a
-    :class:`~pkm_sim.ros_common.HotNode` for the fast path) before spinning it, and
+    :class:`~pkm_ros.common.HotNode` for the fast path) before spinning it, and
     :meth:`close` at the end.  :attr:`counts` holds the messages written per topic.
     """
 
@@ -93,7 +93,7 @@ class Recorder:
                 self._conns[topic] = self._writer.add_connection(topic, tname, typestore=store)
 
     def attach(self, node: Any) -> None:
-        from pkm_sim.ros_common import control_qos
+        from pkm_ros.common import control_qos
 
         for topic, tname in self.topics.items():
             cls = import_type(tname)
@@ -184,9 +184,9 @@ def topic_counts(path: str | Path) -> dict[str, int]:
 
 def default_topics(names: Sequence[str] | None = None, namespace: str = "") -> dict[str, str]:
     """{resolved topic: type} of the node set's topics (all of them, or the keys ``names``), as
-    the nodes of a set in ``namespace`` name them (:func:`pkm_sim.names.resolve_topic`)."""
-    from pkm_sim.names import resolve_topic
-    from pkm_sim.ros_common import TOPICS, topic_types
+    the nodes of a set in ``namespace`` name them (:func:`pkm_ros.names.resolve_topic`)."""
+    from pkm_ros.names import resolve_topic
+    from pkm_ros.common import TOPICS, topic_types
 
     types = topic_types()
     out = {}

@@ -7,7 +7,7 @@ installed from PyPI (ros2 launch / topic / param / service / bag).
     pkm sim state | pause | play | stop | step N [--wait] | reset
     pkm param get NODE NAME | set NODE NAME VALUE | list NODE
     pkm bag record BAG_DIR [--topics ...] [--until SIM_SECONDS] | info BAG_DIR
-    pkm experiment ...            (python -m pkm_sim.experiment)
+    pkm experiment ...            (python -m pkm_tools.experiment)
 
 Every command talks to the node set over DDS (ROS_DOMAIN_ID and
 ROS_AUTOMATIC_DISCOVERY_RANGE as usual; ``--domain-id`` overrides the first).
@@ -29,7 +29,7 @@ __all__ = ["main", "build_parser", "message_to_yaml"]
 
 def _ns(a: argparse.Namespace) -> str:
     """The validated ``--namespace`` ("" = root); a bad one is a one-line error."""
-    from pkm_sim.names import normalize_namespace
+    from pkm_ros.names import normalize_namespace
 
     return normalize_namespace(getattr(a, "namespace", None), "--namespace")
 
@@ -143,9 +143,9 @@ def _wait_matched(sub: Any, timeout: float) -> None:
 def cmd_topic(a: argparse.Namespace) -> int:
     import rclpy
 
-    from pkm_sim.ros_common import HotNode, control_qos, spin_node
+    from pkm_ros.common import HotNode, control_qos, spin_node
 
-    from pkm_sim.names import resolve_topic
+    from pkm_ros.names import resolve_topic
 
     from .bag import import_type
 
@@ -230,8 +230,8 @@ def cmd_disturb(a: argparse.Namespace) -> int:
     import rclpy
 
     from pkm_msgs.srv import ClearDisturbance, InjectDisturbance
-    from pkm_sim.names import resolve_name
-    from pkm_sim.ros_common import SERVICES
+    from pkm_ros.names import resolve_name
+    from pkm_ros.common import SERVICES
 
     ns = _ns(a)
     ctx = _ctx(a.domain_id)
@@ -255,8 +255,8 @@ def cmd_sim(a: argparse.Namespace) -> int:
     import rclpy
 
     from pkm_msgs.srv import GetSimulationState, ResetSimulation, SetSimulationState, StepSimulation
-    from pkm_sim.names import resolve_name
-    from pkm_sim.ros_common import SERVICES
+    from pkm_ros.names import resolve_name
+    from pkm_ros.common import SERVICES
 
     ns = _ns(a)
     ctx = _ctx(a.domain_id)
@@ -294,7 +294,7 @@ def cmd_param(a: argparse.Namespace) -> int:
     from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters
     from rclpy.parameter import Parameter
 
-    from pkm_sim.names import node_fqn
+    from pkm_ros.names import node_fqn
 
     node = a.node if a.node.startswith("/") else node_fqn(a.node, _ns(a))
     ctx = _ctx(a.domain_id)
@@ -330,7 +330,7 @@ def cmd_bag(a: argparse.Namespace) -> int:
         return 0
     import rclpy
 
-    from pkm_sim.ros_common import HotNode, spin_node
+    from pkm_ros.common import HotNode, spin_node
 
     from .bag import Recorder, default_topics
 
@@ -360,7 +360,7 @@ def cmd_bag(a: argparse.Namespace) -> int:
 
 
 def cmd_experiment(a: argparse.Namespace, rest: Sequence[str]) -> int:
-    from pkm_sim.experiment.app import run_experiment
+    from pkm_tools.experiment.app import run_experiment
 
     return int(run_experiment(list(rest)) or 0)
 
@@ -440,7 +440,7 @@ def build_parser() -> argparse.ArgumentParser:
     t = bv.add_parser("info")
     t.add_argument("bag")
 
-    sub.add_parser("experiment", help="the paper's experiment (python -m pkm_sim.experiment ...)", add_help=False)
+    sub.add_parser("experiment", help="the paper's experiment (python -m pkm_tools.experiment ...)", add_help=False)
     _add_namespace_option(p, skip={"experiment", "info"})
     return p
 

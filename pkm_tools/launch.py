@@ -9,7 +9,7 @@ first one.  With ``until`` (s of sim time) the simulator stops there and everyth
 shut down cleanly once the last messages are in; Ctrl-C does the same at any time.
 
 With ``namespace`` (``pkm launch --namespace r1``) each node also gets ``-r __ns:=/r1`` and
-the remaps of :func:`pkm_sim.names.namespace_remaps` (``/clock``, ``/tf``, ``/tf_static``,
+the remaps of :func:`pkm_ros.names.namespace_remaps` (``/clock``, ``/tf``, ``/tf_static``,
 ``/diagnostics`` -> ``/r1/...``), so several node sets share one domain without crosstalk;
 the recorder and the simulation-control calls of the launch follow the same names.
 """
@@ -81,7 +81,7 @@ def _ros_value(v: Any) -> str:
 def node_command(node: str, scenario: Path | None, overrides: dict[str, Any] | None = None,
                  extra_params_files: Sequence[Path] = (), namespace: str | None = None) -> list[str]:
     """The command line of one node process (in ``namespace``, with its remaps, if given)."""
-    from pkm_sim.names import namespace_remaps, normalize_namespace
+    from pkm_ros.names import namespace_remaps, normalize_namespace
 
     cmd = [sys.executable, "-m", NODE_MODULES[node], "--ros-args", "-r", f"__node:={node}"]
     ns = normalize_namespace(namespace)
@@ -232,8 +232,8 @@ def launch(
     import rclpy
 
     from pkm_msgs.srv import GetSimulationState, SetSimulationState
-    from pkm_sim.names import normalize_namespace, resolve_name, resolve_topic
-    from pkm_sim.ros_common import SERVICES, HotNode, spin_node
+    from pkm_ros.names import normalize_namespace, resolve_name, resolve_topic
+    from pkm_ros.common import SERVICES, HotNode, spin_node
 
     from .bag import Recorder, default_topics
 
@@ -345,7 +345,7 @@ def launch(
         The recorder may lag far behind the loop on a loaded machine: the wait is bounded by
         a lack of progress (15 s without a new message), not by a total time.
         """
-        from pkm_sim.ros_common import TOPICS
+        from pkm_ros.common import TOPICS
 
         per_period = {resolve_topic(TOPICS["clock"], ns): steps + 1, resolve_topic(TOPICS["joint_states"], ns): steps + 1,
                       resolve_topic(TOPICS["efforts"], ns): steps}

@@ -1,7 +1,7 @@
 """The parameter tables of docs/ros.md, generated from the nodes' declarations.
 
-    python -m pkm_sim.tools.ros_doc          # print the tables
-    python -m pkm_sim.tools.ros_doc --write  # replace the generated part of docs/ros.md
+    python -m pkm_tools.ros_doc          # print the tables
+    python -m pkm_tools.ros_doc --write  # replace the generated part of docs/ros.md
 
 tests/test_ros_nodes.py checks that docs/ros.md holds exactly what this prints.
 """
@@ -10,7 +10,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-BEGIN = "<!-- BEGIN GENERATED PARAMETERS (python -m pkm_sim.tools.ros_doc --write) -->"
+BEGIN = "<!-- BEGIN GENERATED PARAMETERS (python -m pkm_tools.ros_doc --write) -->"
 END = "<!-- END GENERATED PARAMETERS -->"
 
 
@@ -44,7 +44,7 @@ def parameter_tables() -> str:
 
 
 def doc_path() -> Path:
-    return Path(__file__).resolve().parents[2] / "docs" / "ros.md"
+    return Path(__file__).resolve().parents[1] / "docs" / "ros.md"
 
 
 def generated_section(text: str) -> str:

@@ -20,7 +20,7 @@ from typing import Iterator
 
 import pytest
 
-from pkm_sim.tools.launch import stop_process_group
+from pkm_tools.launch import stop_process_group
 
 _LOCK_DIR = Path(os.environ.get("TMPDIR", "/tmp")) / "pkm_ros_domains"
 _RANGE = range(120, 230)  # Fast DDS domains are 0..232; stay clear of the common low ids

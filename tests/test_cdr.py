@@ -1,4 +1,4 @@
-"""The hand-written CDR of pkm_sim.cdr against rosidl's own (de)serializer (the truth)."""
+"""The hand-written CDR of pkm_ros.cdr against rosidl's own (de)serializer (the truth)."""
 import math
 
 import numpy as np
@@ -10,7 +10,7 @@ from pkm_msgs.msg import ActuatorSetpoints, ControllerState, KinematicState
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from pkm_sim import cdr
+from pkm_ros import cdr
 
 RNG = np.random.default_rng(4)
 

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from pkm_sim.errors import ConfigError
-from pkm_sim.experiment import RunSpec, run_matrix, select_runs
-from pkm_sim.experiment.readme import END, START, update_readme
-from pkm_sim.experiment.runs import run_core
-from pkm_sim.experiment.summary import NON_PHYSICS_KEYS, REQUIRED_KEYS, run_summary, write_summary
+from pkm_tools.experiment import RunSpec, run_matrix, select_runs
+from pkm_tools.experiment.readme import END, START, update_readme
+from pkm_tools.experiment.runs import run_core
+from pkm_tools.experiment.summary import NON_PHYSICS_KEYS, REQUIRED_KEYS, run_summary, write_summary
 from pkm_sim.robot import load_robot
 
 # Shortened runs: the move is 0.3 s; 0.32 s covers it and the crossing at 0.26 s.
@@ -134,8 +134,8 @@ def _assert_same_physics(a: dict, b: dict, tol: float = 1e-9) -> None:
 def test_ros_run_matches_core(tmp_path, ros_domain):
     """The same run through the real node set (three processes over DDS, lockstep, bagged)
     and on the ROS-free cores: every numeric summary key agrees to 1e-9."""
-    from pkm_sim.experiment.ros_runs import run_ros
-    from pkm_sim.tools.bag import topic_counts
+    from pkm_tools.experiment.ros_runs import run_ros
+    from pkm_tools.bag import topic_counts
 
     from conftest import processes_in_domain
 

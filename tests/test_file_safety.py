@@ -34,9 +34,9 @@ from pkm_planner.planner_node import planner_parameters
 from pkm_planner.setpoints import load_planner_params
 from pkm_sim.config_files import MAX_CONFIG_BYTES, read_config_text
 from pkm_sim.robot import robots_dir
-from pkm_sim.ros_common import ParamSpec
+from pkm_ros.common import ParamSpec
 from pkm_sim.simulator_node import SIMULATOR_PARAMETERS
-from pkm_sim.tools.launch import scenario_path
+from pkm_tools.launch import scenario_path
 
 from ros_helpers import NodeSet
 
@@ -148,7 +148,7 @@ _FIFO_CHILD = textwrap.dedent("""
     import pkm_sim
     from pkm_control.controller import load_controller_config
     from pkm_planner.setpoints import load_planner_params
-    from pkm_sim.tools.launch import scenario_path
+    from pkm_tools.launch import scenario_path
     for name, load in (("robot", pkm_sim.load_robot), ("planner", load_planner_params),
                        ("controller", load_controller_config), ("scenario", scenario_path)):
         try:

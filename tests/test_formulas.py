@@ -100,6 +100,6 @@ def test_margin_colour_map():
     m = np.linspace(0.0, 0.6, 601)
     c = np.array([margin_colour(v) for v in m])
     assert np.abs(np.diff(c, axis=0)).max() <= 2 * 0.001 / 0.5 + 1e-12
-    from pkm_sim.experiment import animation
+    from pkm_tools.experiment import animation
 
     assert animation.margin_colour is margin_colour

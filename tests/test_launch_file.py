@@ -13,9 +13,9 @@ from pathlib import Path
 
 import pytest
 
-import pkm_sim.tools.launch as tools_launch
+import pkm_tools.launch as tools_launch
 from pkm_sim.errors import ConfigError
-from pkm_sim.tools.launch import NODE_MODULES, SIM_TIME_NODES, config_dir, node_command, scenario_path
+from pkm_tools.launch import NODE_MODULES, SIM_TIME_NODES, config_dir, node_command, scenario_path
 
 ROOT = Path(__file__).resolve().parents[1]
 LAUNCH = ROOT / "launch" / "pkm.launch.py"

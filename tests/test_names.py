@@ -20,10 +20,10 @@ from rclpy.validate_namespace import validate_namespace
 from pkm_control.controller import load_controller_config
 from pkm_planner.setpoints import load_planner_params
 from pkm_sim.errors import ConfigError
-from pkm_sim.names import namespace_remaps, node_fqn, normalize_namespace, resolve_name, resolve_topic
+from pkm_ros.names import namespace_remaps, node_fqn, normalize_namespace, resolve_name, resolve_topic
 from pkm_sim.params import load_node_parameters, node_key_matches, node_parameters
-from pkm_sim.tools.bag import default_topics
-from pkm_sim.tools.launch import node_command
+from pkm_tools.bag import default_topics
+from pkm_tools.launch import node_command
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "config"

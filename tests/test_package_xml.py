@@ -3,7 +3,7 @@ declared dependencies (rosdep keys), so the next undeclared import fails the sui
 
 Read from the source with ``ast`` (every ``import`` and ``from ... import``, also those inside
 functions), plus the ROS type names the code imports by string (``"pkg/msg/Type"``, as
-:func:`pkm_sim.tools.bag.import_type` does).  Each top-level module maps to its rosdep key by
+:func:`pkm_tools.bag.import_type` does).  Each top-level module maps to its rosdep key by
 the explicit table :data:`KEYS`; the standard library (``sys.stdlib_module_names``) and the
 project's own packages need none.
 """
@@ -18,7 +18,7 @@ from catkin_pkg.package import parse_package
 
 ROOT = Path(__file__).resolve().parents[1]
 #: The installed Python packages (setup.py) and the launch file: their imports are exec_depends.
-INSTALLED = ("pkm_sim", "pkm_planner", "pkm_control")
+INSTALLED = ("pkm_sim", "pkm_planner", "pkm_control", "pkm_ros", "pkm_tools")
 #: Modules of the project itself (the installed packages and the tests' helpers).
 OWN = set(INSTALLED) | {"conftest", "ros_helpers"}
 
@@ -100,8 +100,8 @@ def _manifest(path: Path):
 def test_the_scan_sees_function_level_imports_and_type_names():
     """The walk is not only over module-level imports (the scan itself checked on known files)."""
     assert "diagnostic_msgs" in imports_of(ROOT / "pkm_control" / "controller_node.py")  # inside a method
-    assert "rosbags" in imports_of(ROOT / "pkm_sim" / "tools" / "bag.py")  # inside functions
-    assert {"rosgraph_msgs", "diagnostic_msgs", "pkm_msgs"} <= imports_of(ROOT / "pkm_sim" / "ros_common.py")
+    assert "rosbags" in imports_of(ROOT / "pkm_tools" / "bag.py")  # inside functions
+    assert {"rosgraph_msgs", "diagnostic_msgs", "pkm_msgs"} <= imports_of(ROOT / "pkm_ros" / "common.py")
     assert {"launch", "launch_ros", "ament_index_python"} <= imports_of(ROOT / "launch" / "pkm.launch.py")
 
 

@@ -25,7 +25,7 @@ from pkm_planner.setpoints import Planner, load_planner_params
 from pkm_sim import kinematics as kin
 from pkm_sim.params import load_node_parameters
 from pkm_sim.robot import BETA_IDX, POSE_IDX, THETA_IDX, ZETA_IDX
-from pkm_sim.ros_common import SERVICES, TOPICS, control_qos
+from pkm_ros.common import SERVICES, TOPICS, control_qos
 from pkm_sim.simulator_node import SIMULATOR_PARAMETERS
 
 from ros_helpers import CONFIG, DT, DT_NS, NodeSet, core_run
@@ -316,7 +316,7 @@ def test_run_time_gain_change_applies_from_the_next_step(ros_context):
 
 def test_bag_types_are_the_types_the_middleware_advertises(ros_context):
     """The rosbags definitions registered from the .msg text hash to what rosidl generated."""
-    from pkm_sim.tools.bag import typestore
+    from pkm_tools.bag import typestore
 
     node = rclpy.create_node("hashes", context=ros_context)
     try:
@@ -365,11 +365,11 @@ def test_markers_draw_the_mechanism_and_its_margin():
 
 
 def test_docs_list_every_parameter_topic_and_service():
-    from pkm_sim.tools import ros_doc
+    from pkm_tools import ros_doc
 
     text = ros_doc.doc_path().read_text()
     assert ros_doc.generated_section(text) == ros_doc.parameter_tables(), \
-        "docs/ros.md is stale: run python -m pkm_sim.tools.ros_doc --write"
+        "docs/ros.md is stale: run python -m pkm_tools.ros_doc --write"
     for name in (*TOPICS.values(), *SERVICES.values()):
         assert f"`{name}`" in text, name
 
@@ -394,7 +394,7 @@ def test_realtime_simulator_ignores_late_and_out_of_order_efforts(ros_context):
     (a late or held answer is a loop delay)."""
     from rclpy.parameter import Parameter
 
-    from pkm_sim import cdr
+    from pkm_ros import cdr
     from pkm_sim.robot import ACTUATOR_NAMES
     from pkm_sim.simulator_node import MAX_EFFORT_AGE_PERIODS, SimulatorNode
 
@@ -427,7 +427,7 @@ def test_realtime_simulator_ignores_late_and_out_of_order_efforts(ros_context):
 def test_fast_path_controller_answers_only_the_newest_queued_state(ros_context):
     """States queued while the controller was busy are superseded: one PID step, for the newest."""
     from pkm_control.controller_node import ControllerNode
-    from pkm_sim import cdr
+    from pkm_ros import cdr
     from pkm_sim.robot import ACTUATOR_NAMES, JOINT_NAMES
 
     node = ControllerNode(context=ros_context, fast_path=True)

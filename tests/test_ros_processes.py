@@ -17,12 +17,12 @@ import numpy as np
 import pytest
 import yaml
 
-from pkm_sim.tools.bag import default_topics, read_bag
-from pkm_sim.tools.launch import LaunchResult, launch, node_command, scenario_path
+from pkm_tools.bag import default_topics, read_bag
+from pkm_tools.launch import LaunchResult, launch, node_command, scenario_path
 
 from ros_helpers import DT_NS, core_run
 
-PKM = [sys.executable, "-m", "pkm_sim.tools.cli"]
+PKM = [sys.executable, "-m", "pkm_tools.cli"]
 
 
 def _run(ros_processes, args, timeout=120.0, check=True):

@@ -13,7 +13,7 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
 
 from pkm_msgs.srv import SetSimulationState, StepSimulation
-from pkm_sim.ros_common import SERVICES
+from pkm_ros.common import SERVICES
 
 from ros_helpers import DT_NS, NodeSet
 

@@ -1,7 +1,7 @@
 """The paper's experiment (issue 5): run matrix, runs on the ROS-free core or through the
 node set, summary, figures, animation and the README results section.
 
-    python -m pkm_sim.experiment [--no-ros] [--out results] [--runs PATTERN]
+    python -m pkm_tools.experiment [--no-ros] [--out results] [--runs PATTERN]
 
 Modules: :mod:`.spec` (run matrix), :mod:`.runs` (ROS-free lockstep loop),
 :mod:`.ros_runs` (the node set in lockstep, bags), :mod:`.record` (time series),
@@ -12,7 +12,7 @@ from .spec import CONFIGURATIONS, FIXED_ZETA, REDUNDANT_PLANNERS, RunSpec, run_m
 
 
 def run_experiment(argv=None) -> int:
-    """Entry point (``python -m pkm_sim.experiment`` / ``pkm experiment``); returns the exit status."""
+    """Entry point (``python -m pkm_tools.experiment`` / ``pkm experiment``); returns the exit status."""
     from .app import run_experiment as _run
 
     return _run(argv)

@@ -1,4 +1,4 @@
-"""``python -m pkm_sim.experiment``: see :mod:`pkm_sim.experiment.app`."""
+"""``python -m pkm_tools.experiment``: see :mod:`pkm_tools.experiment.app`."""
 import sys
 
 from .app import run_experiment

@@ -1,8 +1,8 @@
-"""``python -m pkm_sim.experiment``: the paper's experiment for all configurations (issue 5).
+"""``python -m pkm_tools.experiment``: the paper's experiment for all configurations (issue 5).
 
-    python -m pkm_sim.experiment [--no-ros] [--out results] [--runs PATTERN] [--duration 1.2] ...
+    python -m pkm_tools.experiment [--no-ros] [--out results] [--runs PATTERN] [--duration 1.2] ...
 
-Runs the run matrix (:func:`pkm_sim.experiment.spec.run_matrix`) through the ROS 2
+Runs the run matrix (:func:`pkm_tools.experiment.spec.run_matrix`) through the ROS 2
 node set in lockstep (one rosbag2 MCAP bag per run under ``OUT/bags/<run>/``) or,
 with ``--no-ros``, on the ROS-free cores; then writes ``OUT/summary.json``,
 ``OUT/summary.md``, the figures, the animation, and the results section of README.md.
@@ -43,7 +43,7 @@ def available_planners() -> list[str]:
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        prog="python -m pkm_sim.experiment",
+        prog="python -m pkm_tools.experiment",
         description="Run the paper's experiment (issue 5) for the four configurations and write results/.",
     )
     p.add_argument("--no-ros", action="store_true", help="run on the ROS-free cores (no nodes, no bags)")
@@ -240,7 +240,7 @@ def _figures(specs, records, entries, maps, out: Path, animation: bool) -> dict[
 
 
 def run_experiment(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``python -m pkm_sim.experiment`` / ``pkm experiment``; returns the exit status."""
+    """Entry point of ``python -m pkm_tools.experiment`` / ``pkm experiment``; returns the exit status."""
     args = build_parser().parse_args(argv)
     try:
         specs = _specs(args)
@@ -274,7 +274,7 @@ def run_experiment(argv: Sequence[str] | None = None) -> int:
     if args.save_records:
         for r in records:
             r.save(out / "records" / f"{r.name}.npz")
-    command = "python -m pkm_sim.experiment " + " ".join(argv if argv is not None else sys.argv[1:])
+    command = "python -m pkm_tools.experiment " + " ".join(argv if argv is not None else sys.argv[1:])
     make_outputs(specs, records, out, figures=not args.no_figures, animation=not args.no_animation,
                  readme=args.readme or None, command=command.strip(), wall_time_s=time.perf_counter() - t0)
     _log(f"experiment done in {time.perf_counter() - t0:.0f} s")

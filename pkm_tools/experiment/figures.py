@@ -1,6 +1,6 @@
 """Figures of the experiment (matplotlib, Agg backend), in the spirit of the paper's Fig. 3-7.
 
-Every function takes run records (:class:`~pkm_sim.experiment.record.RunRecord`) keyed
+Every function takes run records (:class:`~pkm_tools.experiment.record.RunRecord`) keyed
 by run name, writes one PNG and returns its path.  Units on the axes: mm, mrad, deg
 where that reads better; the data themselves are SI.
 """

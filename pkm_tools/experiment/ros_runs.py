@@ -1,6 +1,6 @@
 """One experiment run through the ROS 2 node set: simulator, planner and controller as
-processes (``pkm_sim.tools.launch``, the same as ``pkm launch``) in lockstep over DDS, every
-topic recorded into a rosbag2 MCAP bag (``pkm_sim.tools.bag.Recorder``), and the run's
+processes (``pkm_tools.launch``, the same as ``pkm launch``) in lockstep over DDS, every
+topic recorded into a rosbag2 MCAP bag (``pkm_tools.bag.Recorder``), and the run's
 time series read back from that bag.
 
 The nodes get their defaults from ``config/{simulator,planner,controller}.yaml`` and a
@@ -70,7 +70,7 @@ def scenario_for(spec: RunSpec) -> dict[str, Any]:
 def run_ros(spec: RunSpec, *, bag_root: str | os.PathLike | None = "results/bags", domain_id: int | None = None,
             progress=_stderr, timeout: float | None = None) -> RunRecord:
     """Run ``spec`` through the node set (processes, lockstep), record the bag, read it back."""
-    from pkm_sim.tools.launch import launch
+    from pkm_tools.launch import launch
 
     t_wall = time.perf_counter()
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -81,7 +81,7 @@ def run_ros(spec: RunSpec, *, bag_root: str | os.PathLike | None = "results/bags
         shutil.rmtree(bag)  # rosbag2 writers need a new folder; this is the experiment's own output
     scen, planner = scenario_for(spec)
     scen_path = root / f"{spec.name}.scenario.yaml"
-    scen_path.write_text(f"# scenario of experiment run {spec.name} (written by pkm_sim.experiment)\n"
+    scen_path.write_text(f"# scenario of experiment run {spec.name} (written by pkm_tools.experiment)\n"
                          + yaml.safe_dump(scen, sort_keys=False, default_flow_style=None))
     if timeout is None:
         timeout = 120.0 + 200.0 * spec.duration  # wall s: a stuck run is stopped, not waited for
@@ -113,9 +113,9 @@ def _by_stamp(msgs: list[tuple[int, Any]]) -> dict[int, Any]:
 
 def record_from_bag(bag: str | os.PathLike, spec: RunSpec, planner=None) -> RunRecord:
     """The run's time series from its bag (states k = 0..N, setpoints/efforts k = 0..N-1)."""
-    from pkm_sim.ros_common import TOPICS
-    from pkm_sim.ros_common import period_ns
-    from pkm_sim.tools.bag import read_bag
+    from pkm_ros.common import TOPICS
+    from pkm_ros.common import period_ns
+    from pkm_tools.bag import read_bag
 
     robot = load_robot(spec.configuration)
     if planner is None:

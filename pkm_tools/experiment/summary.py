@@ -1,6 +1,6 @@
 """Per-run figures of merit and the files ``summary.json`` / ``summary.md``.
 
-Every number is computed from a :class:`~pkm_sim.experiment.record.RunRecord`
+Every number is computed from a :class:`~pkm_tools.experiment.record.RunRecord`
 (the ROS-free core run or the time series read back from the ROS run's bag),
 so the two modes give the same summary when the nodes do not change the physics.
 
