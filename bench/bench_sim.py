@@ -37,7 +37,7 @@ if str(ROOT) not in sys.path:
 
 import pkm_sim  # noqa: E402
 from pkm_sim import dynamics as dy  # noqa: E402
-from pkm_sim import fast  # noqa: E402
+from pkm_sim import fast, fast_batch, fast_stepper  # noqa: E402
 from pkm_sim.robot import ACTUATOR_IDX  # noqa: E402
 
 ZETA = (0.10, -0.05, 0.02)  # m, the fixed-zeta baseline of docs/model.md (constant slider positions)
@@ -95,7 +95,7 @@ def paper_feedforward(robot_name: str = "3prrr", T: float = 1e-3, duration: floa
 
 
 def reference_poses(robot: Any, T: float, q0: np.ndarray, qd0: np.ndarray, E: np.ndarray, substeps: int) -> np.ndarray:
-    st = fast.FastStepper(robot, "kkt_rk4", T, substeps)
+    st = fast_stepper.FastStepper(robot, "kkt_rk4", T, substeps)
     st.reset(q0, qd0)
     out = [q0[9:12].copy()]
     for e in E:
@@ -145,7 +145,7 @@ def measure(items: list[Pending]) -> list[Row]:
 # ------------------------------------------------------------------ our methods
 def bench_fast(sc: Scenario, integrator: str, substeps: int, repeats: int = 41) -> Pending:
     """The compiled stepper (FastStepper.step per period)."""
-    st = fast.FastStepper(sc.robot, integrator, sc.T, substeps)
+    st = fast_stepper.FastStepper(sc.robot, integrator, sc.T, substeps)
     blocks: list[np.ndarray] = []
 
     def run() -> float:
@@ -288,7 +288,7 @@ def bench_startup(repeats: int = 7) -> list[dict[str, Any]]:
             wall = time.perf_counter() - t0
             src, a, b = out.stdout.split()
             if flag == "1" and src != "aot":
-                raise RuntimeError("bench_startup: no ahead-of-time module built (run python -m pkm_sim.fast)")
+                raise RuntimeError("bench_startup: no ahead-of-time module built (run python -m pkm_sim.fast_warmup)")
             runs[flag].append((float(a), float(b), wall))
     rows = []
     for flag, label in (("1", "ahead-of-time module (default)"), ("0", "numba JIT, on-disk cache (PKM_SIM_AOT=0)")):
@@ -331,7 +331,7 @@ def bench_closed_loop(repeats: int = 3) -> dict[str, Any]:
     dt, K = 2e-4, sp.shape[0]
     walls, res = [], None
     for _ in range(repeats):
-        res = fast.run_batch(robot, q0, qd0, sp, sv, TABLE3, wrench=wrench, desired_pose=des, dt=dt, threads=1)
+        res = fast_batch.run_batch(robot, q0, qd0, sp, sv, TABLE3, wrench=wrench, desired_pose=des, dt=dt, threads=1)
         walls.append(res.wall_time)
     compiled = dict(wall=statistics.median(walls), err=float(res.max_position_error[0]),
                     err_alpha=float(res.max_alpha_error[0]), status=int(res.status[0]))
@@ -358,7 +358,7 @@ def bench_batch(n: int = 64, threads: tuple[int, ...] = (1, 2)) -> list[dict[str
     gains = np.stack([TABLE3 * s for s in np.linspace(0.5, 1.5, n)])
     out = []
     for th in threads:
-        r = fast.run_batch(robot, q0, qd0, sp, sv, gains, wrench=wrench, desired_pose=des, dt=2e-4, threads=th)
+        r = fast_batch.run_batch(robot, q0, qd0, sp, sv, gains, wrench=wrench, desired_pose=des, dt=2e-4, threads=th)
         out.append(dict(n=n, threads=th, wall=r.wall_time, sims_per_second=r.simulations_per_second,
                         steps_per_second=r.steps_per_second, ok=int((r.status == 0).sum()),
                         duration=sp.shape[0] * 2e-4))

@@ -26,7 +26,7 @@ sys.path.insert(1, str(HERE.parent))
 
 import bench_sim as B  # noqa: E402
 import pkm_sim  # noqa: E402
-from pkm_sim import fast  # noqa: E402
+from pkm_sim import fast_warmup  # noqa: E402
 
 HEADER = ("| method | step h | us / period (median) | best run | real-time factor (median) | max deviation (m) | max residual (m) | note |\n"
           "|---|---|---|---|---|---|---|---|")
@@ -108,7 +108,7 @@ def _ros_loop(quick: bool) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     rep = 9 if args.quick else 41
-    fast.warmup()
+    fast_warmup.warmup()
     m = B.machine()
     print(f"# pkm_sim simulation benchmark\n\n{m['date']}; {m['cpu']}, {m['cores']} cores "
           f"(load average {m['load']} at start); {m['versions']}\n")
@@ -184,7 +184,7 @@ def _run(args: argparse.Namespace) -> int:
     print(f"| pkm_control.Controller + pkm_sim.Simulator (Python loop, {p['backend']}) | {p['wall']:.2f} | "
           f"{cl['duration'] / p['wall']:.1f}x | {p['err']:.2e} |")
 
-    print("\n## Batch: gain sweep of the closed-loop scenario (gains x 0.5 .. 1.5), fast.run_batch\n")
+    print("\n## Batch: gain sweep of the closed-loop scenario (gains x 0.5 .. 1.5), fast_batch.run_batch\n")
     print("| simulations | threads | wall (s) | simulations / s | control periods / s |\n|---|---|---|---|---|")
     for b in B.bench_batch(n=16 if args.quick else 64):
         print(f"| {b['n']} x {b['duration']:g} s | {b['threads']} | {b['wall']:.2f} | {b['sims_per_second']:.1f} | "

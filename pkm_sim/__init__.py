@@ -15,7 +15,8 @@ from .robot import (
 from . import kinematics  # eq. 1-8
 from . import dynamics  # eq. 9-20
 from .integrators import INTEGRATORS  # eq. 21 and the index-1 KKT form
-from .simulator import SimState, Simulator
+from .sim_state import SimState
+from .simulator import Simulator
 
 __all__ = [
     "ACTUATOR_NAMES", "JOINT_NAMES", "Q_NAMES", "RobotDescription", "load_robot", "robot_names",

@@ -28,17 +28,18 @@ A whole control step (``substeps`` RK4 steps of the index-1 KKT form, each follo
 the projection onto ``g = 0`` and ``G qd = 0``; or ``substeps`` BDF1/BDF2 steps of the
 index-3 DAE with Newton) is one compiled call that reads and writes a preallocated
 workspace: no allocation and no Python in the hot loop.  :class:`FastStepper` wraps it
-for :class:`pkm_sim.Simulator`; :func:`run_batch` runs many independent closed-loop
-simulations on all cores.
+for :class:`pkm_sim.Simulator`; :func:`pkm_sim.fast_batch.run_batch` runs many independent
+closed-loop simulations on all cores.
 
 JIT cache: compiled code is cached on disk outside the source tree, in
 ``$NUMBA_CACHE_DIR`` if set, else ``<venv>/var/numba-cache`` in a writable virtual
 environment, else ``$XDG_CACHE_HOME/pkm_sim/numba`` (default ``~/.cache/pkm_sim/numba``).
-Run :func:`warmup` once after installation (``python -m pkm_sim.fast``): it compiles
+Run :func:`pkm_sim.fast_warmup.warmup` once after installation (``python -m pkm_sim.fast_warmup``): it compiles
 every kernel into that cache and builds the stepper's three kernels ahead of time
 (:mod:`pkm_sim.fast_aot`), so that a user's first run neither compiles nor starts numba.
 The workspace layout is in :mod:`pkm_sim.fast_layout`, the stepper in
-:mod:`pkm_sim.fast_stepper` (both re-exported here).
+:mod:`pkm_sim.fast_stepper` (which imports this module; this module imports neither it nor
+the batch runner and the warm-up built on it, so that the imports run one way).
 
 Array conventions (float64): ``q``, ``qd`` (12,) in eq. 14 order
 ``[zeta1 theta1 beta1 | ... | x y alpha]`` (m, rad and rates); ``effort`` (6,) in the
@@ -50,9 +51,6 @@ from __future__ import annotations
 
 import math
 import os
-import sys
-import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -70,14 +68,11 @@ if not numba.config.CACHE_DIR:  # numba was imported before us: use the same fol
     numba.config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
 
 from .errors import ConvergenceError  # noqa: E402
-from .fast_stepper import (  # noqa: E402,F401  (the stepper API, re-exported)
-    ZERO_WRENCH, FastStepper, make_stepper, state_class, state_views,
-)
 
 __all__ = [
-    "FAST_INTEGRATORS", "FastStepper", "make_stepper", "state_views", "state_class", "warmup", "cache_dir",
+    "FAST_INTEGRATORS", "cache_dir",
     "model_terms", "mass_matrix", "bias_forces", "constraints", "constraint_jacobian", "constraint_bias",
-    "accelerations", "BatchResult", "run_batch", "pack_params", "step_kernel", "load_kernel", "jit_kernels",
+    "accelerations", "pack_params", "step_kernel", "load_kernel", "jit_kernels",
     "dense_terms",
 ]
 
@@ -1449,200 +1444,3 @@ def _batch_kernel(ws, sp_pos, sp_vel, sp_idx, gains, ff, ff_idx, wrench, desired
         steps_done[n] = k_done
         err_xy[n] = exy
         err_alpha[n] = eal
-
-
-@dataclass
-class BatchResult:
-    """Result of :func:`run_batch` for N simulations.
-
-    ``status`` (N,) 0 ok, else the :data:`STATUS_TEXT` code of the failed step;
-    ``steps`` (N,) periods completed; ``final_q``, ``final_qd`` (N, 12);
-    ``max_position_error`` (N,) m and ``max_alpha_error`` (N,) rad: max over t_1..t_K of
-    the platform pose error against ``desired_pose`` (NaN without it); ``poses``
-    (N, K // record_every + 1, 3) or None; ``wall_time`` s; ``simulations_per_second``;
-    ``steps_per_second`` (control periods of all simulations per wall second).
-    """
-
-    status: np.ndarray
-    steps: np.ndarray
-    final_q: np.ndarray
-    final_qd: np.ndarray
-    max_position_error: np.ndarray
-    max_alpha_error: np.ndarray
-    poses: np.ndarray | None
-    wall_time: float
-    simulations_per_second: float
-    steps_per_second: float
-
-
-def run_batch(
-    robot: Any, q0: Any, qd0: Any, setpoint_position: Any, setpoint_velocity: Any, gains: Any, *,
-    setpoint_index: Any = None, feedforward: Any = None, feedforward_index: Any = None,
-    wrench: Any = None, desired_pose: Any = None, integrator: str = "kkt_rk4", dt: float = 2e-4,
-    substeps: int = 1, antiwindup: str = "conditional_integration", effort_limits: Any = None,
-    record_every: int = 0, threads: int | None = None, **options,
-) -> BatchResult:
-    """Run N independent closed-loop simulations (a gain sweep, a path sweep) on all cores.
-
-    Each simulation starts at its consistent state ``q0``, ``qd0`` ((12,) shared or (N, 12))
-    and runs K control periods of ``dt`` (s): the controller of :class:`pkm_control.Controller`
-    (PID per actuator on the wrapped position error and the velocity error, anti-windup
-    ``"conditional_integration"`` or ``"none"``, no PID clamps, total clamped to
-    ``effort_limits`` (default the robot's), locked sliders 0) plus an optional
-    feed-forward, then one :class:`FastStepper` period (``integrator``, ``substeps``).
-
-    ``setpoint_position`` / ``setpoint_velocity``: (K, 6) or (S, K, 6) actuator order
-    (rad, m; rad/s, m/s) at t_0 .. t_{K-1}; ``setpoint_index`` (N,) picks the set of each
-    simulation (default all 0).  ``gains`` (N, 6, 3): [P, I, D] per actuator (N m/rad,
-    N m/(rad s), N m s/rad rotary; N/m, N/(m s), N s/m linear), or (6, 3) shared.
-    ``feedforward`` (K, 6) or (F, K, 6) efforts (N m, N) with ``feedforward_index``;
-    ``wrench`` (K, 3) [Fx, Fy, Mz] (N, N, N m) per period; ``desired_pose`` (K + 1, 3) or
-    (S, K + 1, 3) for the error statistics; ``record_every`` > 0 stores the pose every
-    that many periods.  ``threads``: worker threads (default all cores).
-
-    The N simulations are split into ``threads`` contiguous slices (default: the number of
-    CPUs) run by Python threads; the compiled kernel releases the GIL, so they run on all
-    cores.  The result carries the throughput.
-    """
-    r = _robot(robot)
-    if antiwindup not in _AW_CODE:
-        raise ValueError(f"antiwindup: expected one of {list(_AW_CODE)}, got {antiwindup!r}")
-    sp = np.ascontiguousarray(setpoint_position, dtype=float)
-    sv = np.ascontiguousarray(setpoint_velocity, dtype=float)
-    if sp.ndim == 2:
-        sp = sp[None]
-    if sv.ndim == 2:
-        sv = sv[None]
-    if sp.ndim != 3 or sp.shape[2] != 6 or sv.shape != sp.shape:
-        raise ValueError(f"setpoint_position/velocity: expected (K, 6) or (S, K, 6) of equal shapes, got "
-                         f"{np.shape(setpoint_position)} and {np.shape(setpoint_velocity)}")
-    n_set, n_k = sp.shape[0], sp.shape[1]
-    g = np.ascontiguousarray(gains, dtype=float)
-    if g.ndim == 2:
-        g = g[None]
-    if g.ndim != 3 or g.shape[1:] != (6, 3):
-        raise ValueError(f"gains: expected (6, 3) or (N, 6, 3) [P, I, D] per actuator, got {np.shape(gains)}")
-    q0 = np.asarray(q0, dtype=float)
-    qd0 = np.asarray(qd0, dtype=float)
-    n = max(g.shape[0], q0.shape[0] if q0.ndim == 2 else 1,
-            np.size(setpoint_index) if setpoint_index is not None else 1)
-    g = np.ascontiguousarray(np.broadcast_to(g, (n, 6, 3)))
-    q0 = np.broadcast_to(q0, (n, 12))
-    qd0 = np.broadcast_to(qd0, (n, 12))
-    sidx = np.zeros(n, dtype=np.int64) if setpoint_index is None else np.asarray(setpoint_index, dtype=np.int64)
-    if sidx.shape != (n,) or np.any(sidx < 0) or np.any(sidx >= n_set):
-        raise ValueError(f"setpoint_index: expected (N,) = ({n},) integers in [0, {n_set}), got {sidx}")
-    if feedforward is None:
-        ff = np.zeros((0, n_k, 6))
-        fidx = np.zeros(n, dtype=np.int64)
-    else:
-        ff = np.ascontiguousarray(feedforward, dtype=float)
-        if ff.ndim == 2:
-            ff = ff[None]
-        if ff.ndim != 3 or ff.shape[1:] != (n_k, 6):
-            raise ValueError(f"feedforward: expected (K, 6) or (F, K, 6) with K = {n_k}, got {np.shape(feedforward)}")
-        fidx = np.zeros(n, dtype=np.int64) if feedforward_index is None else np.asarray(feedforward_index, dtype=np.int64)
-        if fidx.shape != (n,) or np.any(fidx < 0) or np.any(fidx >= ff.shape[0]):
-            raise ValueError(f"feedforward_index: expected (N,) integers in [0, {ff.shape[0]}), got {fidx}")
-    wr = np.zeros((0, 3)) if wrench is None else np.ascontiguousarray(wrench, dtype=float)
-    if wr.shape[0] and wr.shape != (n_k, 3):
-        raise ValueError(f"wrench: expected (K, 3) = ({n_k}, 3), got {wr.shape}")
-    if desired_pose is None:
-        des = np.zeros((0, n_k + 1, 3))
-    else:
-        des = np.ascontiguousarray(desired_pose, dtype=float)
-        if des.ndim == 2:
-            des = des[None]
-        if des.shape != (n_set, n_k + 1, 3):
-            raise ValueError(f"desired_pose: expected (K + 1, 3) or (S, K + 1, 3) with K = {n_k}, got {np.shape(desired_pose)}")
-    lim = np.asarray(r.effort_limits if effort_limits is None else effort_limits, dtype=float)
-    if lim.shape != (6,) or np.any(~(lim > 0)):
-        raise ValueError(f"effort_limits: expected 6 values > 0 (N m, N), got {lim}")
-    if not all(np.isfinite(a).all() for a in (sp, sv, g, q0, qd0, ff, wr, des)):
-        raise ValueError("run_batch: all inputs must be finite")
-    proto = FastStepper(r, integrator, dt, substeps, **options)
-    ws = np.empty((n, W_SIZE))
-    for j in range(n):  # consistent initial states: qdd, lam and the BDF2 history as reset() makes them
-        proto.reset(q0[j], qd0[j])
-        ws[j] = proto._w
-    rec = int(record_every)
-    poses = np.zeros((n, n_k // rec + 1, 3) if rec > 0 else (n, 0, 3))
-    if rec > 0:
-        poses[:, 0] = q0[:, 9:12]
-    err_xy = np.zeros(n)
-    err_al = np.zeros(n)
-    status = np.zeros(n, dtype=np.int64)
-    steps = np.zeros(n, dtype=np.int64)
-    n_thr = max(1, min(n, int(threads) if threads is not None else (os.cpu_count() or 1)))
-    bounds = np.linspace(0, n, n_thr + 1).astype(int)
-    args = (ws, sp, sv, sidx, g, ff, fidx, wr, des, lim, _AW_CODE[antiwindup], float(dt), rec,
-            poses, err_xy, err_al, status, steps)
-    t0 = time.perf_counter()
-    if n_thr == 1:
-        _batch_kernel(*args, 0, n)
-    else:
-        from concurrent.futures import ThreadPoolExecutor
-
-        with ThreadPoolExecutor(max_workers=n_thr) as pool:
-            for f in [pool.submit(_batch_kernel, *args, int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]:
-                f.result()
-    wall = time.perf_counter() - t0
-    if desired_pose is None:
-        err_xy[:] = np.nan
-        err_al[:] = np.nan
-    return BatchResult(
-        status=status, steps=steps, final_q=ws[:, S0 + ST_Q:S0 + ST_Q + 12].copy(),
-        final_qd=ws[:, S0 + ST_QD:S0 + ST_QD + 12].copy(), max_position_error=err_xy, max_alpha_error=err_al,
-        poses=poses if rec > 0 else None, wall_time=wall, simulations_per_second=n / wall if wall > 0 else math.inf,
-        steps_per_second=float(steps.sum()) / wall if wall > 0 else math.inf,
-    )
-
-
-# ================================================================ warm-up
-def warmup(verbose: bool = False, aot: bool = True) -> float:
-    """Compile (first run after installation) or load from the on-disk cache every kernel
-    of this module, by running each once on the bundled 3PRRR; then (``aot``) build the
-    stepper's kernels ahead of time (:mod:`pkm_sim.fast_aot`).  Returns the time taken (s).
-
-    Run once after installation: ``python -m pkm_sim.fast``."""
-    from .robot import load_robot
-
-    t0 = time.perf_counter()
-    robot = load_robot("3prrr")
-    q = np.array([0.1, 2.0, 0.5, -0.05, -1.0, 0.8, 0.02, 1.5, -2.6, 0.03, 0.09, 0.56])
-    model_terms(robot, q, np.zeros(12))
-    for name in FAST_INTEGRATORS:
-        s = FastStepper(robot, name, 1e-3, 1)
-        s.load(0.0, q, np.zeros(12), np.zeros(12), np.zeros(6))
-        s.reset(s.state_block()[ST_Q:ST_Q + 12], np.zeros(12))
-    try:
-        from .kinematics import inverse_kinematics  # noqa: F401  (a consistent state for one step)
-        from . import dynamics as dy
-
-        qq, qqd, _ = dy.complete_state(robot, (0.05, 0.0, 0.4), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
-        for name in FAST_INTEGRATORS:
-            s = FastStepper(robot, name, 1e-3, 1)
-            s.reset(qq, qqd)
-            s.step(np.zeros(6), np.zeros(3))
-            s.step_state(np.zeros(6), np.zeros(3))
-        accelerations(robot, qq, qqd, np.zeros(6))
-        accelerations(robot, qq, qqd, np.zeros(6), dense=True)
-        run_batch(robot, qq, qqd, np.zeros((2, 6)), np.zeros((2, 6)), np.zeros((2, 6, 3)), threads=1)
-    except ImportError:  # pragma: no cover
-        pass
-    dt = time.perf_counter() - t0
-    if verbose:
-        print(f"pkm_sim.fast: kernels ready in {dt:.2f} s (numba {numba.__version__}, cache {cache_dir()})")
-    if aot:
-        from . import fast_aot
-
-        try:
-            fast_aot.build(verbose=verbose)
-        except Exception as exc:  # no C compiler, say: the JIT (just loaded) serves, a slower start
-            print(f"pkm_sim.fast: ahead-of-time build failed ({type(exc).__name__}: {exc}); "
-                  "the JIT cache is used instead", file=sys.stderr)
-    return time.perf_counter() - t0
-
-
-if __name__ == "__main__":  # python -m pkm_sim.fast
-    warmup(verbose=True)

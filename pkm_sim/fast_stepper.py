@@ -57,7 +57,7 @@ def warn_numpy_fallback(what: str, exc: BaseException) -> None:
     warnings.warn(
         f"numba cannot be imported ({exc}) and no ahead-of-time build of pkm_sim.fast is loaded: "
         f"{NUMPY_FALLBACKS[what]}; install numba (pip install numba, apt install python3-numba) "
-        "and run python3 -m pkm_sim.fast once",
+        "and run python3 -m pkm_sim.fast_warmup once",
         NumpyFallbackWarning, stacklevel=3)
 
 
@@ -309,7 +309,7 @@ _SET_BLOCK: Any = None  # the slot setter of BlockSimState._b
 
 
 def _plain_state(fields: dict) -> Any:
-    from .simulator import SimState
+    from .sim_state import SimState
 
     return SimState(**fields)
 
@@ -321,7 +321,7 @@ def state_class() -> type:
     global _STATE_CLASS
     if _STATE_CLASS is not None:
         return _STATE_CLASS
-    from .simulator import SimState
+    from .sim_state import SimState
 
     def _field(off: int, n: int):
         return property(lambda self: self._b[off:off + n])

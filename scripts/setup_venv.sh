@@ -129,7 +129,7 @@ stage_warmup() {
     if up_to_date warmup "$h"; then return; fi
     if "$VENV/bin/python" -c 'import pkm_sim.fast' 2>/dev/null; then
         say "compiling the fast kernels (once; cached on disk)"
-        "$VENV/bin/python" -c 'import pkm_sim.fast as f; f.warmup()'
+        "$VENV/bin/python" -c 'from pkm_sim.fast_warmup import warmup; warmup()'
     fi
     mark warmup "$h"
 }

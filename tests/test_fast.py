@@ -11,7 +11,7 @@ import pytest
 import pkm_sim
 from pkm_sim import dynamics as dy
 from pkm_sim import fast
-from pkm_sim import fast_stepper
+from pkm_sim import fast_batch, fast_stepper
 from pkm_sim import integrators as itg
 from pkm_sim.robot import ACTUATOR_IDX, ZETA_IDX
 from reference_cases import reference_cases
@@ -122,7 +122,7 @@ def _run_both(name, integrator, substeps, n=25, dense_tol=None, **options):
     h = dt / substeps
     ref = itg.make_integrator(integrator, k, **options)
     y = ref.initial_state(q, qd, dy.generalized_force(k, np.zeros(6)), h)
-    st = fast.FastStepper(robot, integrator, dt, substeps, **options,
+    st = fast_stepper.FastStepper(robot, integrator, dt, substeps, **options,
                           **({} if dense_tol is None else {"dense_tol": dense_tol}))
     block = st.reset(q, qd)
     np.testing.assert_allclose(block[fast.ST_QDD:fast.ST_QDD + 12], y.qdd, rtol=0, atol=1e-12 * (1 + np.abs(y.qdd).max()))
@@ -134,7 +134,7 @@ def _run_both(name, integrator, substeps, n=25, dense_tol=None, **options):
             y = ref.step(j * h, h, y, lambda _t: f, held=(j == 0))
             iters += y.newton_iterations
         block = st.step(e)
-        v = fast.state_views(block, st.n_locked)
+        v = fast_stepper.state_views(block, st.n_locked)
         worst["q"] = max(worst["q"], np.abs(v["q"] - y.q).max())
         worst["qd"] = max(worst["qd"], np.abs(v["qd"] - y.qd).max() / (1 + np.abs(y.qd).max()))
         worst["lam"] = max(worst["lam"], np.abs(v["lam"] - y.lam).max() / (1 + np.abs(y.lam).max()))
@@ -174,9 +174,9 @@ def test_state_metrics_are_the_reference_ones(integrator):
     robot = pkm_sim.load_robot("2prrr_rrr")
     k = dy.model_constants(robot)
     q, qd, _ = moving_state(robot, 5)
-    st = fast.FastStepper(robot, integrator, 1e-3, 2)
+    st = fast_stepper.FastStepper(robot, integrator, 1e-3, 2)
     st.reset(q, qd)
-    v = fast.state_views(st.step(np.array([0.1, -0.2, 0.3, 2.0, -1.0, 5.0]), np.array([0.1, 0.2, 0.05])), st.n_locked)
+    v = fast_stepper.state_views(st.step(np.array([0.1, -0.2, 0.3, 2.0, -1.0, 5.0]), np.array([0.1, 0.2, 0.05])), st.n_locked)
     A, _ = pkm_sim.kinematics.jacobian_matrices(robot, v["q"][9:], v["q"][[1, 4, 7]], v["q"][[2, 5, 8]],
                                                 v["q"][ZETA_IDX], check_stroke=False)
     assert v["det_A_normalized"] == pytest.approx(pkm_sim.kinematics.det_A_normalized(A, robot), abs=1e-13)
@@ -191,12 +191,12 @@ def test_state_metrics_are_the_reference_ones(integrator):
 def test_load_restores_a_state_exactly():
     robot = pkm_sim.load_robot("3prrr")
     q, qd, _ = moving_state(robot, 2)
-    a = fast.FastStepper(robot, "bdf2", 1e-3, 2)
+    a = fast_stepper.FastStepper(robot, "bdf2", 1e-3, 2)
     a.reset(q, qd)
     for e in effort_sequence(3):
         a.step(e)
-    v = fast.state_views(a.state_block(), 0)
-    b = fast.FastStepper(robot, "bdf2", 1e-3, 2)
+    v = fast_stepper.state_views(a.state_block(), 0)
+    b = fast_stepper.FastStepper(robot, "bdf2", 1e-3, 2)
     b.load(v["t"], v["q"], v["qd"], v["qdd"], v["lam"], v["memory"], v["f_last"])
     e = effort_sequence(4)[3]
     np.testing.assert_array_equal(a.step(e), b.step(e))
@@ -207,12 +207,12 @@ def test_kinetic_energy_is_conserved_in_free_motion():
     robot = pkm_sim.load_robot("3prrr")
     k = dy.model_constants(robot)
     q, qd, _ = moving_state(robot, 4)
-    st = fast.FastStepper(robot, "kkt_rk4", 1e-3, 2)
+    st = fast_stepper.FastStepper(robot, "kkt_rk4", 1e-3, 2)
     st.reset(q, qd)
     T0 = dy.kinetic_energy(k, q, qd)
     zero = np.zeros(6)
     for _ in range(300):
-        v = fast.state_views(st.step(zero), 0)
+        v = fast_stepper.state_views(st.step(zero), 0)
     assert abs(dy.kinetic_energy(k, v["q"], v["qd"]) / T0 - 1.0) <= 1e-6
     assert v["constraint_residual"] <= 1e-13 and v["velocity_residual"] <= 1e-12
 
@@ -220,7 +220,7 @@ def test_kinetic_energy_is_conserved_in_free_motion():
 def test_bad_input_and_failures_keep_the_state():
     robot = pkm_sim.load_robot("3prrr")
     q, qd, _ = moving_state(robot, 1)
-    st = fast.FastStepper(robot, "bdf2", 1e-3, 1, max_iterations=2)
+    st = fast_stepper.FastStepper(robot, "bdf2", 1e-3, 1, max_iterations=2)
     before = st.reset(q, qd)
     with pytest.raises(ValueError, match="effort"):
         st.step(np.array([0.0, math.nan, 0, 0, 0, 0]))
@@ -230,9 +230,9 @@ def test_bad_input_and_failures_keep_the_state():
         st.step(np.full(6, 1e7))  # far beyond what 2 Newton iterations can absorb
     np.testing.assert_array_equal(st.state_block(), before)
     with pytest.raises(ValueError, match="integrator"):
-        fast.FastStepper(robot, "rk45")
+        fast_stepper.FastStepper(robot, "rk45")
     with pytest.raises(ValueError, match="substeps"):
-        fast.FastStepper(robot, "kkt_rk4", 1e-3, 0)
+        fast_stepper.FastStepper(robot, "kkt_rk4", 1e-3, 0)
 
 
 def test_batch_matches_the_python_controller_loop():
@@ -250,14 +250,14 @@ def test_batch_matches_the_python_controller_loop():
     base = np.array([[113.4, 46.7, 12.3]] * 3 + [[3360.0, 8774.0, 218.0]] * 3)
     scales = [1.0, 0.5, 2.0]
     gains = np.stack([base * s for s in scales])
-    res = fast.run_batch(robot, q0, qd0, sp, sv, gains, wrench=wrench, dt=dt, threads=2, record_every=20)
+    res = fast_batch.run_batch(robot, q0, qd0, sp, sv, gains, wrench=wrench, dt=dt, threads=2, record_every=20)
     assert res.status.tolist() == [0, 0, 0] and res.steps.tolist() == [n_k] * 3
     assert res.poses.shape == (3, n_k // 20 + 1, 3) and res.simulations_per_second > 0
     for j, s in enumerate(scales):
         c = Controller(robot)
         c.set_parameters({f"{a}.{g}": base[0 if a == "rotary" else 3][m] * s
                           for a in ("rotary", "linear") for m, g in enumerate("pid")})
-        st = fast.FastStepper(robot, "kkt_rk4", dt, 1)
+        st = fast_stepper.FastStepper(robot, "kkt_rk4", dt, 1)
         b = st.reset(q0, qd0)
         for kk in range(n_k):
             qq, vv = b[fast.ST_Q:fast.ST_Q + 12], b[fast.ST_QD:fast.ST_QD + 12]
@@ -279,7 +279,7 @@ def test_simstate_hook_matches_the_numpy_simulator(integrator, measure):
     pose, zeta = (0.05, 0.02, 0.3), (0.05, 0.0, 0.0)
     ref = [sim.reset(pose, zeta)]
     q0, qd0 = ref[0].q, ref[0].qd
-    st = fast.FastStepper(robot, integrator, 1e-3, 2, margin_measure=measure)
+    st = fast_stepper.FastStepper(robot, integrator, 1e-3, 2, margin_measure=measure)
     got = [st.reset_state(q0, qd0)]
     efforts = effort_sequence(6)
     for e in efforts:
@@ -318,7 +318,7 @@ def test_states_survive_the_state_pool_rollover():
     """step_state hands out read-only rows of a pool; a full pool is replaced, never reused."""
     robot = pkm_sim.load_robot("3prrr")
     q, qd, _ = moving_state(robot, 3)
-    st = fast.FastStepper(robot)
+    st = fast_stepper.FastStepper(robot)
     st.reset(q, qd)
     e = np.array([0.05, -0.05, 0.02, 0.5, -0.5, 0.2])
     states = [st.step_state(e) for _ in range(fast_stepper._POOL_ROWS + 10)]

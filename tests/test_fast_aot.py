@@ -22,7 +22,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def _module():
     mod = fast_aot.load()
     assert mod is not None, (f"no ahead-of-time module for the current sources at {fast_aot.module_path()}: "
-                             "the set-up builds it (python -m pkm_sim.fast)")
+                             "the set-up builds it (python -m pkm_sim.fast_warmup)")
     return mod
 
 
@@ -49,7 +49,7 @@ def test_aot_and_jit_kernels_agree_bit_for_bit(name, integrator):
     wrench = np.array([0.1, -0.2, 0.05])
     blocks = []
     for step_out, load in ((aot.step_out_kernel, aot.load_kernel), (jit_out, jit_load)):
-        st = fast.FastStepper(robot, integrator, 1e-3, 2)
+        st = fast_stepper.FastStepper(robot, integrator, 1e-3, 2)
         w = st._w
         z12 = np.zeros(12)
         assert load(w, 0.0, q, qd, z12, np.zeros(9), z12, z12, 0.0, z12, False, np.zeros(6), np.zeros(3), True) == 0
