@@ -100,11 +100,15 @@ def module_edges(graph: dict[str, dict[str, list[int]]]) -> dict[str, set[str]]:
 
 
 def package_edges(graph: dict[str, dict[str, list[int]]]) -> dict[str, set[str]]:
-    """Imports between the top-level packages (pkm_sim -> pkm_planner if any module of one
-    imports any module of the other)."""
-    out: dict[str, set[str]] = {p: set() for p in PACKAGES}
+    """Imports between the layers of packages: the top-level packages, with the three node
+    modules as a layer of their own (``nodes``: they sit in their core's package but above
+    pkm_ros, which itself uses pkm_sim)."""
+    def layer(m: str) -> str:
+        return "nodes" if m in NODE_MODULES else m.split(".")[0]
+
+    out: dict[str, set[str]] = {p: set() for p in (*PACKAGES, "nodes")}
     for m, targets in module_edges(graph).items():
-        out[m.split(".")[0]] |= {t.split(".")[0] for t in targets} - {m.split(".")[0]}
+        out[layer(m)] |= {layer(t) for t in targets} - {layer(m)}
     return out
 
 
@@ -147,7 +151,7 @@ def _copy_tree(tmp: Path) -> Path:
 
 def test_the_checks_fail_on_an_offending_import(tmp_path):
     """A function-level ``import rclpy`` in the model breaks the ROS-free contract; a
-    function-level import of the planner in the model breaks two contracts and makes a cycle
+    function-level import of the planner in the model breaks two more (pkm_sim at the bottom, the layers) and makes a cycle
     (pkm_planner.trajectory imports nothing of pkm_sim, so the cycle goes through setpoints)."""
     tree = _copy_tree(tmp_path)
     kin = tree / "pkm_sim" / "kinematics.py"
@@ -155,7 +159,7 @@ def test_the_checks_fail_on_an_offending_import(tmp_path):
                    "    from pkm_planner import setpoints  # noqa: F401\n")
     res = lint_imports(tree)
     assert res.returncode != 0
-    assert "3 kept, 2 broken" in res.stdout, res.stdout
+    assert "2 kept, 3 broken" in res.stdout, res.stdout  # ROS-free cores, model at the bottom, layers
     assert "pkm_sim.kinematics -> rclpy" in res.stdout, res.stdout
     graph = import_graph(tree)
     found = cycles(module_edges(graph))
