@@ -6,10 +6,9 @@ from __future__ import annotations
 import sys
 import time
 
-import numba
 import numpy as np
 
-from .fast import accelerations, cache_dir, model_terms
+from .fast import accelerations, cache_dir, model_terms, numba  # numba after fast has set its cache folder
 from .fast_batch import run_batch
 from .fast_layout import FAST_INTEGRATORS, ST_Q
 from .fast_stepper import FastStepper
