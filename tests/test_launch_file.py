@@ -43,8 +43,8 @@ def test_launch_file_parses_and_defines_generate_launch_description():
     for n in ast.walk(tree):
         if isinstance(n, ast.ImportFrom):
             root = n.module.split(".")[0]
-            assert root in ("launch", "launch_ros", "pkm_sim"), n.module
-            if root == "pkm_sim":
+            assert root in ("launch", "launch_ros", "pkm_sim", "pkm_ros", "pkm_tools"), n.module
+            if root.startswith("pkm_"):
                 mod = __import__(n.module, fromlist=["_"])
                 for a in n.names:
                     assert hasattr(mod, a.name), (n.module, a.name)
