@@ -1,9 +1,9 @@
 """Compile (first run after installation) or load from numba's on-disk cache every kernel of
-:mod:`pkm_sim.fast`: ``python -m pkm_sim.fast_warmup`` (:func:`warmup`), about a minute once.
+:mod:`pkm_sim.fast`: ``python -m pkm_sim.fast_warmup`` (:func:`warmup`), about a minute once;
+a cached start then takes about 0.8 s, most of it importing numba.
 """
 from __future__ import annotations
 
-import sys
 import time
 
 import numpy as np
@@ -16,10 +16,9 @@ from .fast_stepper import FastStepper
 __all__ = ["warmup"]
 
 
-def warmup(verbose: bool = False, aot: bool = True) -> float:
+def warmup(verbose: bool = False) -> float:
     """Compile (first run after installation) or load from the on-disk cache every kernel
-    of this module, by running each once on the bundled 3PRRR; then (``aot``) build the
-    stepper's kernels ahead of time (:mod:`pkm_sim.fast_aot`).  Returns the time taken (s).
+    of :mod:`pkm_sim.fast`, by running each once on the bundled 3PRRR.  Returns the time taken (s).
 
     Run once after installation: ``python -m pkm_sim.fast_warmup``."""
     from .robot import load_robot
@@ -50,15 +49,7 @@ def warmup(verbose: bool = False, aot: bool = True) -> float:
     dt = time.perf_counter() - t0
     if verbose:
         print(f"pkm_sim.fast: kernels ready in {dt:.2f} s (numba {numba.__version__}, cache {cache_dir()})")
-    if aot:
-        from . import fast_aot
-
-        try:
-            fast_aot.build(verbose=verbose)
-        except Exception as exc:  # no C compiler, say: the JIT (just loaded) serves, a slower start
-            print(f"pkm_sim.fast: ahead-of-time build failed ({type(exc).__name__}: {exc}); "
-                  "the JIT cache is used instead", file=sys.stderr)
-    return time.perf_counter() - t0
+    return dt
 
 
 if __name__ == "__main__":  # python -m pkm_sim.fast_warmup

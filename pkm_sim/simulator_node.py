@@ -8,7 +8,9 @@ chain joints in q order, :data:`pkm_sim.JOINT_NAMES`; effort = applied actuator 
 N m / N, the reaction force of a locked slider, 0 on the passive beta joints) every
 control period; ``pkm/end_effector_pose`` and ``pkm/kinematic_state`` every
 ``state_decimation`` periods; ``pkm/disturbance`` when the applied wrench changes;
-``pkm/markers`` at ``marker_rate`` (Hz of sim time); ``/diagnostics`` on status changes.
+``pkm/markers`` at ``marker_rate`` (Hz of sim time); ``/diagnostics`` on status changes;
+``/tf`` every ``tf_decimation`` periods (the frames of :mod:`pkm_sim.frames` in ``frame_id``,
+stamped with sim time) and ``/tf_static`` once (the rails, transient local).
 Subscribes to ``pkm/actuator_efforts`` (sensor_msgs/JointState, the 6 actuators by
 name, effort in N m / N).  Serves disturbance injection/clearing and simulation control.
 
@@ -44,6 +46,7 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rcl_interfaces.msg import ParameterType
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import Marker, MarkerArray
 
 from pkm_msgs.msg import KinematicState
@@ -51,13 +54,16 @@ from pkm_msgs.srv import (ClearDisturbance, GetSimulationState, InjectDisturbanc
                           SetSimulationState, StepSimulation)
 
 from pkm_ros import cdr
+from pkm_ros.common import (REALTIME_PRIORITY, SERVICES, TOPICS, DeferredReplies, HotNode, ParamSpec, check_parameter,
+                            control_qos, declare_parameters, diagnostic_array, log_at, own_parameters, parameters_result,
+                            period_ns, run_node_main, set_stamp, status_qos, steady_clock, tf_qos, tf_static_qos)
+
+from . import frames
 from . import kinematics as kin
 from .errors import ConvergenceError
 from .integrators import INTEGRATORS
 from .robot import ACTUATOR_NAMES, BETA_IDX, JOINT_NAMES, POSE_IDX, THETA_IDX, ZETA_IDX, load_robot
-from pkm_ros.common import (REALTIME_PRIORITY, SERVICES, TOPICS, DeferredReplies, HotNode, ParamSpec, check_parameter, control_qos,
-                         declare_parameters, diagnostic_array, log_at, own_parameters, parameters_result, period_ns,
-                         run_node_main, set_stamp, status_qos, steady_clock)
+from .service_limits import check_disturbance, check_disturbance_id, check_steps
 from .simulator import Simulator
 
 __all__ = ["SimulatorNode", "SIMULATOR_PARAMETERS", "main", "mechanism_markers", "Disturbance"]
@@ -67,6 +73,10 @@ _PAPER_START = [0.150, 0.000, math.radians(25.0)]
 #: Realtime: default ``effort_max_age``, the control periods by which the state that efforts answer
 #: may lag the simulation (later answers are ignored, older held efforts zeroed; ``_fresh_enough``).
 MAX_EFFORT_AGE_PERIODS = 3
+#: Default ``tf_decimation``: /tf every 5 control periods (1 kHz of sim time at the 0.2 ms period).
+TF_DECIMATION = 5
+#: s (wall) between two warnings about clamped efforts (rclpy's throttle_duration_sec)
+CLAMP_WARNING_PERIOD = 1.0
 _ZERO_EFFORT = np.zeros(6)  # N m, N: applied instead of stale efforts (never written)
 _DA = ParameterType.PARAMETER_DOUBLE_ARRAY
 
@@ -98,7 +108,9 @@ SIMULATOR_PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("state_decimation", 1, "publish pose and kinematic state every N control periods (1 = every one)",
               lo=1, hi=1000000, dynamic=True),
     ParamSpec("marker_rate", 30.0, "Hz of sim time, MarkerArray rate (0 = off)", lo=0.0, hi=1000.0, dynamic=True),
-    ParamSpec("frame_id", "world", "frame of the base (pose, markers)"),
+    ParamSpec("tf_decimation", TF_DECIMATION, "publish /tf (carriage_i, link2_i, link3_i, platform in frame_id) "
+              "every N control periods (0 = no /tf)", lo=0, hi=1000000, dynamic=True),
+    ParamSpec("frame_id", "world", "frame of the base (pose, markers, parent of the /tf and /tf_static frames)"),
     ParamSpec("effort_timeout", 0.5, "s of wall time without efforts before the node warns (lockstep) or "
               "applies zero efforts (realtime)", lo=1e-3, hi=3600.0, dynamic=True),
     ParamSpec("effort_max_age", MAX_EFFORT_AGE_PERIODS, "realtime: efforts answering a state more than this many control periods "
@@ -120,7 +132,8 @@ SIMULATOR_PARAMETERS: tuple[ParamSpec, ...] = (
               "every reset (zero: none)", length=3),
     ParamSpec("disturbance.start_time", 0.0, "s of sim time at which the scheduled disturbance starts", lo=0.0,
               hi=1e9),
-    ParamSpec("disturbance.duration", -1.0, "s at full value (< 0: until cleared)", lo=-1.0, hi=1e9),
+    ParamSpec("disturbance.duration", -1.0, "s at full value (< 0: until cleared; 0 is refused, as in "
+              "pkm/inject_disturbance)", lo=-1.0, hi=1e9),
     ParamSpec("disturbance.ramp", 0.0, "s, linear ramp in and out (0: a step)", lo=0.0, hi=100.0),
 )
 
@@ -167,25 +180,24 @@ class Disturbance:
 
 def validate_disturbance(wrench: Any, start_time: float, duration: float, ramp: float,
                          max_force: float, max_torque: float) -> str | None:
-    """Why an InjectDisturbance request must be rejected (None if it is acceptable)."""
-    comps = {"force.x": wrench.force.x, "force.y": wrench.force.y, "force.z": wrench.force.z,
-             "torque.x": wrench.torque.x, "torque.y": wrench.torque.y, "torque.z": wrench.torque.z}
-    for k, v in list(comps.items()) + [("start_time", start_time), ("duration", duration), ("ramp", ramp)]:
-        if not math.isfinite(v):
-            return f"{k} = {v!r}: every field must be a finite number"
-    for k in ("force.z", "torque.x", "torque.y"):
-        if comps[k] != 0.0:
-            return (f"{k} = {comps[k]!r}: the planar robot takes only force.x, force.y (N) and torque.z (N m); "
-                    f"{k} must be 0")
-    f = math.hypot(comps["force.x"], comps["force.y"])
-    if f > max_force:
-        return f"|(force.x, force.y)| = {f:g} N exceeds max_force = {max_force:g} N"
-    if abs(comps["torque.z"]) > max_torque:
-        return f"|torque.z| = {abs(comps['torque.z']):g} N m exceeds max_torque = {max_torque:g} N m"
-    if ramp < 0.0 or ramp > 100.0:
-        return f"ramp = {ramp!r} s; valid: [0, 100] s"
-    if duration > 1e9 or start_time > 1e9:
-        return f"start_time = {start_time!r} s, duration = {duration!r} s; valid: at most 1e9 s"
+    """Why an InjectDisturbance request must be rejected (None if it is acceptable):
+    :func:`pkm_sim.service_limits.check_disturbance` of a geometry_msgs/Wrench."""
+    return check_disturbance((wrench.force.x, wrench.force.y, wrench.force.z),
+                             (wrench.torque.x, wrench.torque.y, wrench.torque.z), start_time, duration, ramp,
+                             max_force, max_torque)
+
+
+def startup_disturbance_error(p: dict[str, Any]) -> str | None:
+    """Why the ``disturbance.*`` parameters (scheduled at start-up and after every reset) are refused:
+    the limits of an InjectDisturbance request (max_force, max_torque, duration), named as parameters."""
+    w = p["disturbance.wrench"]
+    if not any(v != 0.0 for v in w):
+        return None
+    why = check_disturbance((w[0], w[1], 0.0), (0.0, 0.0, w[2]), p["disturbance.start_time"],
+                            p["disturbance.duration"], p["disturbance.ramp"], p["max_force"], p["max_torque"])
+    if why:
+        return (f"parameters 'disturbance.*' (wrench {list(w)!r}, start_time {p['disturbance.start_time']!r}, "
+                f"duration {p['disturbance.duration']!r}, ramp {p['disturbance.ramp']!r}): {why}")
     return None
 
 
@@ -306,6 +318,9 @@ class SimulatorNode(HotNode):
         self.realtime_priority = int(p["realtime_priority"])  # read by the fast loop (pkm_ros.common)
         self._specs = {s.name: s for s in SIMULATOR_PARAMETERS}
         self.p = p
+        why = startup_disturbance_error(p)
+        if why:
+            raise ValueError(why)
         self.robot = load_robot(p["robot"])
         self.dt_ns = period_ns("control_period", p["control_period"])
         self.mode = p["mode"]
@@ -323,6 +338,8 @@ class SimulatorNode(HotNode):
         self.pub_kin = self.optional_publisher(KinematicState, TOPICS["kinematic_state"], qos)
         self.pub_wrench = self.create_publisher(WrenchStamped, TOPICS["disturbance"], qos)
         self.pub_markers = self.optional_publisher(MarkerArray, TOPICS["markers"], control_qos(10))
+        self.pub_tf = self.create_publisher(TFMessage, TOPICS["tf"], tf_qos(depth))
+        self.pub_tf_static = self.create_publisher(TFMessage, TOPICS["tf_static"], tf_static_qos())
         self.pub_diag = self.create_publisher(
             __import__("diagnostic_msgs.msg", fromlist=["DiagnosticArray"]).DiagnosticArray,
             TOPICS["diagnostics"], status_qos())
@@ -341,6 +358,7 @@ class SimulatorNode(HotNode):
         self.add_on_set_parameters_callback(self._on_parameters)
 
         self._frame = p["frame_id"]
+        self._tf = cdr.TfMessageEncoder(self._frame, frames.DYNAMIC_FRAMES)
         self._stamp_msg = TimeMsg()  # for the markers
         self._effort_map: dict[tuple[str, ...], np.ndarray] = {}
         self._limits = self.robot.effort_limits
@@ -364,7 +382,6 @@ class SimulatorNode(HotNode):
         self._zeroed = False
         self._published_wrench: np.ndarray | None = None
         self._next_marker_ns = 0
-        self._clamp_warned = False
         self._rt_next: int | None = None
         self._rt_overruns = 0
         self._rt_late = np.zeros(1 << 16, dtype=np.int64)  # realtime (fast path): lateness of recent periods, ns
@@ -372,6 +389,8 @@ class SimulatorNode(HotNode):
         self.steps_taken = 0  # since start (for tools and tests)
         self._first_step_wall: float | None = None
         self._reset_core(*self._initial)
+        rails = frames.static_frames(self.robot)  # the rails never move: sent once, kept for late joiners
+        self.pub_tf_static.publish(cdr.TfMessageEncoder(self._frame, rails.names).encode(0, rails.xy, rails.yaw))
 
         self._watchdog = self.create_timer(0.02, self._on_watchdog, clock=steady_clock())  # wall time: it starts the clock
         self._rt_timer = None
@@ -393,6 +412,7 @@ class SimulatorNode(HotNode):
         self._next_marker_ns = 0
         self._published_wrench = None
         self._finished = False
+        self._failure = ""  # why the simulation stopped on an error ("" while it has not)
         self._disturbances = []
         w = self.p["disturbance.wrench"]
         if any(v != 0.0 for v in w):
@@ -434,6 +454,10 @@ class SimulatorNode(HotNode):
         self.pub_clock.publish(cdr.encode_clock(ns))
         if self.k % self.p["state_decimation"] == 0:
             self._publish_pose_and_kinematics(ns)  # (each only while someone listens)
+        dec = self.p["tf_decimation"]
+        if dec and self.k % dec == 0:
+            f = frames.dynamic_frames(self.robot, s.q)
+            self.pub_tf.publish(self._tf.encode(ns, f.xy.tolist(), f.yaw.tolist()))
         w = self.wrench_at(ns) if self._disturbances else np.zeros(3)
         if self._published_wrench is None or not np.array_equal(w, self._published_wrench):
             ws = WrenchStamped()
@@ -516,7 +540,8 @@ class SimulatorNode(HotNode):
             self.core_time += time.thread_time() - t0
         except (ConvergenceError, ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
             self._finished = True
-            self._diag(2, f"simulation stopped at t = {self.stamp * 1e-9:.6f} s: {exc}")
+            self._failure = f"simulation stopped at t = {self.stamp * 1e-9:.6f} s: {exc}"
+            self._diag(2, self._failure)
             if self._step_waiters:
                 self._step_gc.trigger()
             return False
@@ -563,10 +588,9 @@ class SimulatorNode(HotNode):
         out[idx] = e
         lim = self._limits
         if np.any(np.abs(out) > lim):
-            if not self._clamp_warned:
-                self.get_logger().warning(f"efforts {out.tolist()} exceed the robot's limits {lim.tolist()} "
-                                          "(N m, N): clamped")
-                self._clamp_warned = True
+            # throttled, not once per process: a clamp minutes later is seen too
+            self.get_logger().warning(f"efforts {out.tolist()} exceed the robot's limits {lim.tolist()} "
+                                      "(N m, N): clamped", throttle_duration_sec=CLAMP_WARNING_PERIOD)
             out = np.clip(out, -lim, lim)
         return out
 
@@ -759,6 +783,10 @@ class SimulatorNode(HotNode):
 
     def _srv_clear(self, req: ClearDisturbance.Request, res: ClearDisturbance.Response):
         with self._lock:
+            why = check_disturbance_id(int(req.id))
+            if why:
+                res.success, res.message, res.cleared = False, f"rejected: {why}", 0
+                return res
             before = len(self._disturbances)
             if req.id == 0:
                 self._disturbances = []
@@ -800,8 +828,9 @@ class SimulatorNode(HotNode):
 
     def _srv_step(self, req: StepSimulation.Request, res: StepSimulation.Response):
         with self._lock:
-            if req.steps < 1:
-                res.success, res.message = False, "rejected: steps must be >= 1"
+            why = check_steps(int(req.steps))
+            if why:
+                res.success, res.message = False, f"rejected: {why}"
             elif self._playing:
                 res.success, res.message = False, "rejected: the simulation is playing; pause it first"
             elif self._finished:
@@ -879,6 +908,7 @@ class SimulatorNode(HotNode):
             res.step = self.k
             res.mode = self.mode
             res.success = True
+            res.failure = self._failure
             waiting = self.mode == "lockstep" and self._started and self._effort_now is None and not self._finished
             res.message = self._status + ("; waiting for efforts" if waiting and self._can_step() else "")
             return res

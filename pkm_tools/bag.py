@@ -8,15 +8,22 @@ definitions of every type it holds (MCAP schemas) and reads back anywhere.
 
 Timestamps: sim time (the latest ``/clock`` the recorder has seen, in ns), like
 ``ros2 bag record --use-sim-time``; before the first clock, 0.
+
+QoS: each topic's entry in ``metadata.yaml`` carries ``offered_qos_profiles``, the QoS of
+its publishers as the ROS graph reports them when the topic's first message arrives (as
+``ros2 bag record`` does), so ``ros2 bag play`` offers the same again (``tf_static``
+transient local).  ``tf_static`` is subscribed transient local: the recorder gets the
+static frames even when it starts after the simulator.
 """
 from __future__ import annotations
 
 import importlib
 import struct
-import sys
 import threading
 from pathlib import Path
 from typing import Any, Iterable, Sequence
+
+from .bag_types import pkm_msgs_definitions, typestore  # noqa: F401  (part of this module's API)
 
 __all__ = ["pkm_msgs_definitions", "typestore", "Recorder", "bag_info", "read_bag", "import_type"]
 
@@ -30,38 +37,22 @@ def import_type(type_name: str) -> Any:
     return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
 
 
-def _msg_dirs() -> list[Path]:
-    dirs = []
-    try:
-        from ament_index_python.packages import get_package_share_directory
+def bag_qos(profile: Any) -> Any:
+    """An rclpy QoSProfile as a rosbags ``Qos`` (what ``offered_qos_profiles`` holds)."""
+    from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 
-        dirs.append(Path(get_package_share_directory("pkm_msgs")) / "msg")
-    except Exception:  # noqa: BLE001 - not in an ament index: fall back below
-        pass
-    dirs.append(Path(sys.prefix) / "share" / "pkm_msgs" / "msg")
-    dirs.append(Path(__file__).resolve().parents[1] / "msgs" / "msg")
-    return [d for d in dirs if d.is_dir()]
+    def t(d: Any) -> QosTime:
+        return QosTime(*divmod(int(d.nanoseconds), 1_000_000_000))
 
-
-def pkm_msgs_definitions() -> dict[str, str]:
-    """'pkm_msgs/msg/Name' -> .msg text, from the installed package (or the source tree)."""
-    for d in _msg_dirs():
-        files = sorted(d.glob("*.msg"))
-        if files:
-            return {f"pkm_msgs/msg/{f.stem}": f.read_text() for f in files}
-    raise FileNotFoundError("pkm_msgs .msg files not found (looked in the ament index, <prefix>/share and msgs/msg)")
+    return Qos(QosHistory[profile.history.name], int(profile.depth), QosReliability[profile.reliability.name],
+               QosDurability[profile.durability.name], t(profile.deadline), t(profile.lifespan),
+               QosLiveliness[profile.liveliness.name], t(profile.liveliness_lease_duration),
+               bool(profile.avoid_ros_namespace_conventions))
 
 
-def typestore() -> Any:
-    """The rosbags typestore: ROS 2 (Kilted if known, else Jazzy) plus pkm_msgs."""
-    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
-
-    store = get_typestore(getattr(Stores, "ROS2_KILTED", Stores.ROS2_JAZZY))
-    types: dict[str, Any] = {}
-    for name, text in pkm_msgs_definitions().items():
-        types.update(get_types_from_msg(text, name))
-    store.register(types)
-    return store
+def _latched(topic: str) -> bool:
+    """Topics published once, transient local (subscribed likewise, to get what came before)."""
+    return topic.rstrip("/").rsplit("/", 1)[-1] == "tf_static"
 
 
 class Recorder:
@@ -81,33 +72,51 @@ class Recorder:
         self.last_stamp: dict[str, int] = {}
         self.subscriptions: list[Any] = []
         self._writer = None
-        self._conns: dict[str, Any] = {}
+        self._conns: dict[str, Any] = {}  # added at a topic's first message (then its publishers are known)
+        self._node: Any = None
+        self._store: Any = None
         self._lock = threading.Lock()
         if self.path is not None:
             from rosbags.rosbag2 import StoragePlugin, Writer
 
-            store = typestore()
+            self._store = typestore()
             self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
             self._writer.open()
-            for topic, tname in self.topics.items():
-                self._conns[topic] = self._writer.add_connection(topic, tname, typestore=store)
 
     def attach(self, node: Any) -> None:
+        from rclpy.qos import DurabilityPolicy
+
         from pkm_ros.common import control_qos
 
+        self._node = node
         for topic, tname in self.topics.items():
             cls = import_type(tname)
             cb = self._make_callback(topic)
+            qos = control_qos(self.depth)
+            if _latched(topic):
+                qos.durability = DurabilityPolicy.TRANSIENT_LOCAL
             if hasattr(node, "hot_subscription"):
-                sub = node.hot_subscription(cls, topic, cb, control_qos(self.depth), raw=True)
+                sub = node.hot_subscription(cls, topic, cb, qos, raw=True)
             else:
-                sub = node.create_subscription(cls, topic, cb, control_qos(self.depth), raw=True)
+                sub = node.create_subscription(cls, topic, cb, qos, raw=True)
             self.subscriptions.append(sub)
+
+    def _connection(self, topic: str) -> Any:
+        """The bag connection of ``topic`` (under the lock), added with its publishers' offered QoS."""
+        conn = self._conns.get(topic)
+        if conn is None and self._writer is not None:
+            offered = []
+            if self._node is not None:
+                try:
+                    offered = [bag_qos(i.qos_profile) for i in self._node.get_publishers_info_by_topic(topic)]
+                except Exception:  # noqa: BLE001 - a node being destroyed: record without the profiles
+                    offered = []
+            conn = self._conns[topic] = self._writer.add_connection(
+                topic, self.topics[topic], typestore=self._store, offered_qos_profiles=offered)
+        return conn
 
     def _make_callback(self, topic: str):
         is_clock = topic.rstrip("/").endswith("clock")
-        conn = self._conns.get(topic)
-        writer = self._writer
         counts = self.counts
 
         def cb(data: bytes) -> None:
@@ -118,8 +127,9 @@ class Recorder:
                     self.clock_ns = ns
                 self.last_stamp[topic] = ns
             with self._lock:
-                if writer is not None and conn is not None:
-                    writer.write(conn, self.clock_ns, data)
+                writer = self._writer
+                if writer is not None:
+                    writer.write(self._conns.get(topic) or self._connection(topic), self.clock_ns, data)
                 counts[topic] += 1
         return cb
 
@@ -128,8 +138,11 @@ class Recorder:
         return {s.topic_name: s.get_publisher_count() for s in self.subscriptions}
 
     def close(self) -> None:
+        """Finish the bag; topics that had no message are listed too (count 0)."""
         with self._lock:
             if self._writer is not None:
+                for topic in self.topics:
+                    self._connection(topic)
                 self._writer.close()
                 self._writer = None
 
@@ -148,10 +161,21 @@ def read_bag(path: str | Path, topics: Iterable[str] | None = None) -> dict[str,
 
 
 def bag_info(path: str | Path) -> str:
-    """A summary like ``ros2 bag info``: storage, duration, counts and types per topic."""
+    """A summary like ``ros2 bag info``: storage, duration, counts and types per topic.
+
+    Not a bag, or a damaged one: :class:`~pkm_tools.bag_reindex.BagError` (one line).
+    """
     from rosbags.rosbag2 import Reader
 
-    with Reader(path) as reader:
+    from .bag_reindex import check_bag_folder, damaged
+
+    check_bag_folder(Path(path))
+    try:
+        reader = Reader(path)
+        reader.open()
+    except Exception as exc:  # noqa: BLE001 - rosbags' errors for a truncated or foreign file
+        raise damaged(Path(path), exc) from exc
+    try:
         dur = reader.duration * 1e-9 if reader.message_count else 0.0
         import yaml
 
@@ -171,6 +195,8 @@ def bag_info(path: str | Path) -> str:
         for c in sorted(reader.connections, key=lambda c: c.topic):
             lines.append(f"  Topic: {c.topic} | Type: {c.msgtype} | Count: {c.msgcount} | "
                          f"Serialization Format: {c.ext.serialization_format}")
+    finally:
+        reader.close()
     return "\n".join(lines)
 
 

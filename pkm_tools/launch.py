@@ -5,8 +5,12 @@ Each node runs as ``python -m <module> --ros-args -r __node:=<name> --params-fil
 config/<name>.yaml --params-file SCENARIO [-p ...]`` in its own process group.  With
 ``record`` the simulator starts paused, the recorder waits until it is matched with
 every publisher, then starts the simulation, so the bag holds every message from the
-first one.  With ``until`` (s of sim time) the simulator stops there and everything is
-shut down cleanly once the last messages are in; Ctrl-C does the same at any time.
+first one.  With ``until`` (s of sim time, > 0; it replaces the scenario's ``end_time``, earlier
+or later) the simulator stops there and everything is shut down cleanly once the last
+messages are in; Ctrl-C, SIGTERM and SIGHUP do the same at any time (the simulator is
+paused first, so the bag holds every message up to its last step).  The nodes also stop if
+the launcher is killed (:mod:`pkm_sim.parent_death`), and planner and controller may be
+respawned (:mod:`pkm_sim.launch_options`).
 
 With ``namespace`` (``pkm launch --namespace r1``) each node also gets ``-r __ns:=/r1`` and
 the remaps of :func:`pkm_ros.names.namespace_remaps` (``/clock``, ``/tf``, ``/tf_static``,
@@ -16,6 +20,7 @@ the recorder and the simulation-control calls of the launch follow the same name
 from __future__ import annotations
 
 import os
+import queue
 import signal
 import subprocess
 import sys
@@ -111,13 +116,19 @@ class LaunchResult:
     sim_time: float = 0.0
     steps: int = 0
     wall_time: float = 0.0
-    finished: bool = False  #: the simulator reached end_time (or --until)
+    finished: bool = False  #: the simulator stopped: reached end_time (or --until), or failed
+    failed: bool = False  #: the run failed: the simulation stopped on an error, or a node exited (see message)
     interrupted: bool = False
     bag: str | None = None
     counts: dict[str, int] = field(default_factory=dict)
     message: str = ""
     processes: dict[str, int] = field(default_factory=dict)  #: pids
     sim_status: str = ""  #: the simulator's latest status text (pkm/get_simulation_state)
+    respawns: dict[str, int] = field(default_factory=dict)  #: restarts per node (respawn)
+
+
+#: Signals on which ``launch`` stops its node set cleanly (SIGINT: Ctrl-C; SIGTERM: kill; SIGHUP: terminal closed).
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 
 def stop_process_group(p: subprocess.Popen, steps: Sequence[tuple[int, float]]) -> int | None:
@@ -137,15 +148,59 @@ def stop_process_group(p: subprocess.Popen, steps: Sequence[tuple[int, float]]) 
     return p.poll()
 
 
+class _Spawner:
+    """Starts processes from one thread that lives until :meth:`close`.
+
+    A node arms its parent-death signal (:mod:`pkm_sim.parent_death`) against the thread that
+    forked it: started from a short-lived thread (the launch's supervisor, a test's thread) it
+    would be stopped when that thread ends, not when the launcher does.
+    """
+
+    def __init__(self) -> None:
+        self._jobs: queue.Queue = queue.Queue()
+        self._thread = threading.Thread(target=self._run, name="pkm-launch-spawner", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while True:
+            job = self._jobs.get()
+            if job is None:
+                return
+            args, kwargs, box, done = job
+            try:
+                box.append(subprocess.Popen(*args, **kwargs))
+            except BaseException as exc:  # noqa: BLE001 - handed to the caller
+                box.append(exc)
+            done.set()
+
+    def popen(self, *args: Any, **kwargs: Any) -> subprocess.Popen:
+        box: list[Any] = []
+        done = threading.Event()
+        self._jobs.put((args, kwargs, box, done))
+        done.wait()
+        if isinstance(box[0], BaseException):
+            raise box[0]
+        return box[0]
+
+    def close(self) -> None:
+        self._jobs.put(None)
+
+
 class NodeProcesses:
-    """The node processes of a launch; each in its own process group (clean shutdown)."""
+    """The node processes of a launch; each in its own process group (clean shutdown), each
+    stopped by the kernel if the launcher dies (:mod:`pkm_sim.parent_death`)."""
 
     def __init__(self, env: dict[str, str], log_dir: Path | None = None, echo: bool = True) -> None:
-        self.env = env
+        from pkm_sim.parent_death import ENV_VAR
+
+        self.env = dict(env)
+        self.env[ENV_VAR] = str(os.getpid())
         self.log_dir = log_dir
         self.echo = echo
         self.procs: dict[str, subprocess.Popen] = {}
+        self.commands: dict[str, list[str]] = {}
         self._logs: list[Any] = []
+        self._spawner = _Spawner()
 
     def start(self, name: str, cmd: list[str]) -> subprocess.Popen:
         if self.log_dir is not None:
@@ -157,8 +212,9 @@ class NodeProcesses:
             stdout, stderr = None, None
         else:
             stdout, stderr = subprocess.DEVNULL, subprocess.DEVNULL
-        p = subprocess.Popen(cmd, env=self.env, stdout=stdout, stderr=stderr, start_new_session=True)
+        p = self._spawner.popen(cmd, env=self.env, stdout=stdout, stderr=stderr, start_new_session=True)
         self.procs[name] = p
+        self.commands[name] = list(cmd)
         return p
 
     def alive(self) -> dict[str, bool]:
@@ -195,6 +251,7 @@ class NodeProcesses:
         for f in self._logs:
             f.close()
         self._logs = []
+        self._spawner.close()
         return codes
 
 
@@ -215,6 +272,8 @@ def launch(
     status: LaunchResult | None = None,
     supervise_processes: bool = True,
     namespace: str | None = None,
+    respawn: Sequence[str] | None = None,
+    respawn_delay: float | None = None,
 ) -> LaunchResult:
     """Run the node set of ``scenario`` as three processes (see the module docstring).
 
@@ -225,7 +284,10 @@ def launch(
     ``on_started(processes)``: called once the nodes are started (tests use it to kill and
     restart one); ``status``: a LaunchResult updated while running (sim time, steps);
     ``supervise_processes``: stop everything when a node process exits (default);
-    ``namespace``: run the node set in this ROS namespace (module docstring).
+    ``namespace``: run the node set in this ROS namespace (module docstring);
+    ``respawn``: nodes restarted (after ``respawn_delay`` s) when their process exits, as
+    launch_ros's ``Node(respawn=True)`` (planner, controller; :mod:`pkm_sim.launch_options`);
+    None: the scenario's ``launcher`` section, which also gives the default delay.
     Returns when the simulation finished (``exit_when_finished``), on Ctrl-C/``stop_event``,
     when a node process exits on its own, or at ``timeout``.
     """
@@ -235,10 +297,18 @@ def launch(
     from pkm_ros.names import normalize_namespace, resolve_name, resolve_topic
     from pkm_ros.common import SERVICES, HotNode, spin_node
 
+    from pkm_sim.launch_options import check_delay, read_launcher_options, respawn_set
+
     from .bag import Recorder, default_topics
+    from .overrides import check_until, checked_overrides
 
     ns = normalize_namespace(namespace)  # a bad name fails here, before any process starts
     scen = scenario_path(scenario)
+    until = check_until(until)  # and a bad --until or --set (ConfigError)
+    overrides = checked_overrides(overrides or {}, tuple(NODE_MODULES))
+    opts = read_launcher_options(scen)  # a bad section fails here, before any process starts
+    respawning = opts.respawn if respawn is None else respawn_set(respawn, "--respawn")
+    delay = opts.respawn_delay if respawn_delay is None else check_delay(respawn_delay, "--respawn-delay")
     env = dict(os.environ)
     if domain_id is not None:
         env["ROS_DOMAIN_ID"] = str(int(domain_id))
@@ -266,9 +336,10 @@ def launch(
     set_cli = node.create_client(SetSimulationState, resolve_name(SERVICES["set_simulation_state"], ns))
     stop = stop_event or threading.Event()
     done = threading.Event()
-    prev_handler = None
-    if threading.current_thread() is threading.main_thread():
-        prev_handler = signal.signal(signal.SIGINT, lambda *_: (setattr(result, "interrupted", True), stop.set()))
+    prev_handlers = {}
+    if threading.current_thread() is threading.main_thread():  # Ctrl-C, kill, a closed terminal: a clean stop
+        for sig in STOP_SIGNALS:
+            prev_handlers[sig] = signal.signal(sig, lambda *_: (setattr(result, "interrupted", True), stop.set()))
 
     def call(cli: Any, req: Any, wait: float = 2.0) -> Any:
         if not cli.wait_for_service(timeout_sec=wait):
@@ -287,7 +358,8 @@ def launch(
             if on_started:
                 on_started(procs)
             say(f"pkm launch: {scen.name}: simulator, planner, controller started" + (f" in {ns}" if ns else "")
-                + (f", recording to {record}" if record else "") + (f", until t = {until:g} s" if until else ""))
+                + (f", recording to {record}" if record else "") + (f", until t = {until:g} s" if until else "")
+                + (f", respawning {', '.join(respawning)} after {delay:g} s" if respawning else ""))
             if record is not None:  # start only once the recorder hears every publisher
                 t0 = time.monotonic()
                 while not stop.is_set():
@@ -315,8 +387,12 @@ def launch(
                     return
                 if supervise_processes and not all(procs.alive().values()):
                     dead = [n for n, a in procs.alive().items() if not a]
-                    result.message = f"node process(es) {dead} exited"
-                    return
+                    if any(n not in respawning for n in dead):
+                        codes = ", ".join(f"{n} (exit code {procs.procs[n].poll()})" for n in dead if n not in respawning)
+                        result.failed = True
+                        result.message = f"node process(es) exited: {codes}; its output above says why"
+                        return
+                    respawn_dead(dead)
                 st = call(get_cli, GetSimulationState.Request(), wait=1.0)
                 if st is not None:
                     result.sim_time = st.sim_time.sec + st.sim_time.nanosec * 1e-9
@@ -325,6 +401,9 @@ def launch(
                     if st.state == GetSimulationState.Response.STATE_FINISHED:
                         result.finished = True
                         result.message = st.message
+                        if st.failure:  # stopped on an error, not at end_time
+                            result.failed = True
+                            result.message = f"simulator failed: {st.failure}"
                         if exit_when_finished:
                             _drain(recorder, result.steps)
                             return
@@ -337,7 +416,75 @@ def launch(
         except Exception as exc:  # noqa: BLE001 - report and shut down cleanly
             result.message = f"launch failed: {type(exc).__name__}: {exc}"
         finally:
-            done.set()
+            try:
+                wind_down()
+            finally:
+                done.set()
+
+    exited_at: dict[str, float] = {}
+
+    def respawn_dead(dead: list[str]) -> None:
+        """Restart each of ``dead`` (all respawnable) ``delay`` s after its exit was seen."""
+        now = time.monotonic()
+        for n in dead:
+            if n not in exited_at:
+                exited_at[n] = now
+                say(f"pkm launch: {n} exited with code {procs.procs[n].returncode}; "
+                    f"respawning in {delay:g} s")
+            elif now - exited_at[n] >= delay:
+                procs.start(n, procs.commands[n])
+                result.processes[n] = procs.procs[n].pid
+                result.respawns[n] = result.respawns.get(n, 0) + 1
+                del exited_at[n]
+                say(f"pkm launch: {n} respawned (pid {procs.procs[n].pid})")
+
+    def wind_down() -> None:
+        """Stopped before the end (Ctrl-C, kill, timeout, a node gone): pause the simulator so that
+        nothing more is published, let the recorder take every message up to its last step, and
+        report that step (the simulator's own count, asked once the traffic has stopped)."""
+        if result.finished or not procs.alive().get("simulator", False):
+            return
+        paused = call(set_cli, SetSimulationState.Request(state=SetSimulationState.Request.STATE_PAUSED))
+        if paused is None or not paused.success:
+            return
+        for _ in range(2):  # again after the drain: a step that was under way when the pause came
+            st = call(get_cli, GetSimulationState.Request())
+            if st is None:
+                return
+            result.sim_time = st.sim_time.sec + st.sim_time.nanosec * 1e-9
+            result.steps = int(st.step)
+            result.sim_status = st.message
+            if record is None:
+                return
+            t_ns = st.sim_time.sec * 1_000_000_000 + st.sim_time.nanosec
+            _wait_quiet(lambda: recorder.clock_ns >= t_ns)  # its last /clock in, and nothing more coming
+
+    def _wait_quiet(ready: Callable[[], bool], quiet: float = 1.0, stall: float = 15.0, limit: float = 60.0) -> None:
+        """Until ``ready()`` and no state for ``quiet`` s (or ``stall`` s without any progress, or
+        ``limit`` s in all: a paused realtime simulator may still publish now and then)."""
+        from pkm_ros.common import TOPICS
+
+        per_step = [resolve_topic(TOPICS[k], ns) for k in ("clock", "joint_states")]
+        last_total, since, t0 = -1, time.monotonic(), time.monotonic()
+        while time.monotonic() - since < stall and time.monotonic() - t0 < limit:
+            total = sum(recorder.counts.get(t, 0) for t in per_step)
+            if total != last_total:
+                last_total, since = total, time.monotonic()
+            if ready() and time.monotonic() - since > quiet:
+                return
+            time.sleep(0.05)
+
+    def _take_the_rest(quiet: float = 0.5, limit: float = 5.0) -> None:
+        """After the nodes stopped: take what is still queued for the recorder (their last words)."""
+        t0 = time.monotonic()
+        last = [sum(recorder.counts.values()), time.monotonic()]
+
+        def settled() -> bool:
+            now, total = time.monotonic(), sum(recorder.counts.values())
+            if total != last[0]:
+                last[:] = [total, now]
+            return now - last[1] > quiet or now - t0 > limit
+        spin_node(node, until=settled)
 
     def _drain(rec: Recorder, steps: int) -> None:
         """Wait until the recorder has every per-period message of the last step and traffic has stopped.
@@ -362,17 +509,26 @@ def launch(
     sup = threading.Thread(target=supervise, name="pkm-launch", daemon=True)
     sup.start()
     try:
-        spin_node(node, until=lambda: done.is_set() or stop.is_set())
+        spin_node(node, until=done.is_set)  # the supervisor ends it, after winding down on a stop
     finally:
         done.set()
         sup.join(timeout=15.0)
         result.returncodes = procs.stop_all()
+        if record is not None:
+            try:
+                _take_the_rest()
+            except Exception:  # noqa: BLE001 - the bag is closed below whatever happens
+                pass
         recorder.close()
         result.counts = dict(recorder.counts)
+        if record is not None and Path(record, "metadata.yaml").exists():
+            from .bag import topic_counts
+
+            result.counts = topic_counts(record)  # what the bag holds, read back
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
-        if prev_handler is not None:
-            signal.signal(signal.SIGINT, prev_handler)
+        for sig, handler in prev_handlers.items():
+            signal.signal(sig, handler)
         result.wall_time = time.monotonic() - t_start
     if stop.is_set() and not result.finished:
         result.interrupted = True

@@ -1,6 +1,5 @@
-"""Without numba (and without the ahead-of-time module) the simulator and the controller's
-feed-forward run the numpy reference, each with one warning naming what is slower; with the
-ahead-of-time module alone, the compiled kernels still run and nothing is said.
+"""Without numba the simulator and the controller's feed-forward run the numpy reference,
+each with one warning naming what is slower.
 
 Each case runs in a fresh interpreter in which ``import numba`` fails
 (``sys.modules["numba"] = None``, what Python does for a module it cannot find).
@@ -32,7 +31,6 @@ import numpy as np
 import pkm_sim
 from pkm_control.controller import Controller, ControllerConfig
 from pkm_sim import dynamics as dy
-from pkm_sim import fast_stepper
 
 X0, ZETA, EFFORTS = json.loads(sys.argv[1])
 with warnings.catch_warnings(record=True) as caught:
@@ -50,7 +48,6 @@ with warnings.catch_warnings(record=True) as caught:
 print(json.dumps({
     "warnings": [[w.category.__name__, str(w.message)] for w in caught],
     "backends": [s.backend for s in sims],
-    "kernels": fast_stepper.kernels().source if all(s.backend == "fast" for s in sims) else None,
     "numba_blocked": sys.modules.get("numba", "absent") is None,
     "q": [[st.q.tolist() for st in run] for run in runs],  # per simulator: its states' q
     "qd": [[st.qd.tolist() for st in run] for run in runs],
@@ -78,15 +75,15 @@ def _compiled_reference() -> tuple[np.ndarray, np.ndarray]:
     return qs, c.feedforward(q, qd, qdd)
 
 
-def test_without_numba_and_aot_the_numpy_reference_runs_with_one_warning_each():
-    out = _run_without_numba(PKM_SIM_AOT="0")
+def test_without_numba_the_numpy_reference_runs_with_one_warning_each():
+    out = _run_without_numba()
     assert out["numba_blocked"]
     assert out["backends"] == ["numpy", "numpy"]  # backend "fast" requested (the default), numpy ran
     kinds = [w for w in out["warnings"] if w[0] == "NumpyFallbackWarning"]
     assert len(kinds) == 2, out["warnings"]  # one for the simulator, one for the feed-forward: not per instance
     sim_msg, ff_msg = (m for _, m in kinds)
     for msg in (sim_msg, ff_msg):
-        assert msg.startswith("numba cannot be imported (") and "no ahead-of-time build of pkm_sim.fast" in msg
+        assert msg.startswith("numba cannot be imported (")
         assert "pip install numba" in msg and "apt install python3-numba" in msg
     assert "the simulator steps with the numpy reference model" in sim_msg and "about 150 times slower" in sim_msg
     assert "feed-forward uses the numpy reference" in ff_msg and "about 3 times slower" in ff_msg
@@ -97,13 +94,3 @@ def test_without_numba_and_aot_the_numpy_reference_runs_with_one_warning_each():
     np.testing.assert_allclose(np.array(out["q"][0]), qs, rtol=0, atol=1e-10)
     np.testing.assert_allclose(np.array(out["ff"]), np.tile(ff, (4, 1)), rtol=0, atol=1e-9 * max(1.0, np.abs(ff).max()))
 
-
-def test_without_numba_the_ahead_of_time_module_still_runs_the_compiled_kernels_silently():
-    out = _run_without_numba(PKM_SIM_AOT="1")
-    assert out["numba_blocked"]
-    assert out["backends"] == ["fast", "fast"] and out["kernels"] == "aot"
-    assert not [w for w in out["warnings"] if w[0] == "NumpyFallbackWarning"], out["warnings"]
-    qs, ff = _compiled_reference()
-    np.testing.assert_allclose(np.array(out["q"][:2]), np.stack([qs, qs]), rtol=0, atol=1e-12)
-    np.testing.assert_allclose(np.array(out["q"][2]), qs, rtol=0, atol=1e-10)  # backend="numpy" beside them
-    np.testing.assert_allclose(np.array(out["ff"]), np.tile(ff, (4, 1)), rtol=0, atol=1e-12 * max(1.0, np.abs(ff).max()))

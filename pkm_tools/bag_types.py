@@ -1,0 +1,46 @@
+"""The rosbags typestore of the bags: the ROS 2 types of ``rosbags`` plus the pkm_msgs
+definitions registered from their ``.msg`` text.  Its own module so that the recorder
+(:mod:`.bag`) and the reindexer (:mod:`.bag_reindex`) both use it and neither imports the
+other's caller.
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+__all__ = ["pkm_msgs_definitions", "typestore"]
+
+
+def _msg_dirs() -> list[Path]:
+    dirs = []
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        dirs.append(Path(get_package_share_directory("pkm_msgs")) / "msg")
+    except Exception:  # noqa: BLE001 - not in an ament index: fall back below
+        pass
+    dirs.append(Path(sys.prefix) / "share" / "pkm_msgs" / "msg")
+    dirs.append(Path(__file__).resolve().parents[1] / "msgs" / "msg")
+    return [d for d in dirs if d.is_dir()]
+
+
+def pkm_msgs_definitions() -> dict[str, str]:
+    """'pkm_msgs/msg/Name' -> .msg text, from the installed package (or the source tree)."""
+    for d in _msg_dirs():
+        files = sorted(d.glob("*.msg"))
+        if files:
+            return {f"pkm_msgs/msg/{f.stem}": f.read_text() for f in files}
+    raise FileNotFoundError("pkm_msgs .msg files not found (looked in the ament index, <prefix>/share and msgs/msg)")
+
+
+def typestore() -> Any:
+    """The rosbags typestore: ROS 2 (Kilted if known, else Jazzy) plus pkm_msgs."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    store = get_typestore(getattr(Stores, "ROS2_KILTED", Stores.ROS2_JAZZY))
+    types: dict[str, Any] = {}
+    for name, text in pkm_msgs_definitions().items():
+        types.update(get_types_from_msg(text, name))
+    store.register(types)
+    return store
