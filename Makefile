@@ -24,7 +24,7 @@ test: venv
 	$(PY) -m pytest $(PYTEST_ARGS)
 
 demo: venv
-	$(PY) -m pkm_sim.experiment --out results
+	$(PY) -m pkm_tools.experiment --out results
 
 STUDIES ?= config/studies/random_moves.yaml config/studies/model_errors.yaml
 STUDY_OUTS := $(foreach s,$(STUDIES),results/studies/$(basename $(notdir $(s))))

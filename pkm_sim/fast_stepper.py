@@ -3,7 +3,7 @@
 A :class:`FastStepper` holds one workspace (:mod:`pkm_sim.fast_layout`) and calls three
 compiled kernels of :mod:`pkm_sim.fast` (a whole control step, the step writing its state
 into a pool row, and the load of a state), loaded from numba's on-disk cache (compiled
-once by ``python -m pkm_sim.fast``; a cached start takes about 0.8 s, most of it
+once by ``python -m pkm_sim.fast_warmup``; a cached start takes about 0.8 s, most of it
 importing numba and initialising LLVM).
 
 Where numba cannot be imported, :func:`kernels` and :func:`dense_terms_kernel` raise
@@ -54,7 +54,7 @@ def warn_numpy_fallback(what: str, exc: BaseException) -> None:
     warnings.warn(
         f"numba cannot be imported ({exc}): "
         f"{NUMPY_FALLBACKS[what]}; install numba (pip install numba, apt install python3-numba) "
-        "and run python3 -m pkm_sim.fast once",
+        "and run python3 -m pkm_sim.fast_warmup once",
         NumpyFallbackWarning, stacklevel=3)
 
 
@@ -291,7 +291,7 @@ _SET_BLOCK: Any = None  # the slot setter of BlockSimState._b
 
 
 def _plain_state(fields: dict) -> Any:
-    from .simulator import SimState
+    from .sim_state import SimState
 
     return SimState(**fields)
 
@@ -303,7 +303,7 @@ def state_class() -> type:
     global _STATE_CLASS
     if _STATE_CLASS is not None:
         return _STATE_CLASS
-    from .simulator import SimState
+    from .sim_state import SimState
 
     def _field(off: int, n: int):
         return property(lambda self: self._b[off:off + n])

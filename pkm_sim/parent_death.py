@@ -8,7 +8,7 @@ variable (``ros2 run``, ``ros2 launch``, a node started by hand) nothing changes
 Two facts it relies on: the death signal is kept across ``execve`` (the wheels'
 bootstrapper re-executes Python once at start: same process, same parent), and it fires
 when the parent *thread* that forked the node ends, so the launcher starts its nodes
-from a thread that lives as long as the launcher (:class:`pkm_sim.tools.launch.NodeProcesses`).
+from a thread that lives as long as the launcher (:class:`pkm_tools.launch.NodeProcesses`).
 ROS-free; no effect off Linux.
 """
 from __future__ import annotations

@@ -18,7 +18,7 @@ from mcap_ros2.decoder import DecoderFactory
 
 from ros_helpers import DT_NS
 
-PKM = [sys.executable, "-m", "pkm_sim.tools.cli"]
+PKM = [sys.executable, "-m", "pkm_tools.cli"]
 N_STEPS = 250  # --until 0.05 s at the 0.2 ms period
 TF_DECIMATION = 5  # config/simulator.yaml
 DYNAMIC = [*(f"carriage_{i}" for i in (1, 2, 3)), *(f"link2_{i}" for i in (1, 2, 3)),

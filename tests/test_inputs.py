@@ -21,17 +21,17 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from pkm_msgs.srv import ClearDisturbance, GetSimulationState, InjectDisturbance, StepSimulation
-from pkm_sim import cdr
+from pkm_ros import cdr
 from pkm_sim.errors import ConfigError
 from pkm_sim.robot import ACTUATOR_NAMES, load_robot
-from pkm_sim.ros_common import SERVICES, coerce_parameter_value
+from pkm_ros.common import SERVICES, coerce_parameter_value
 from pkm_sim.service_limits import MAX_STEPS, check_disturbance, check_disturbance_id, check_steps
-from pkm_sim.tools.cli import build_parser, main as pkm_main
-from pkm_sim.tools.overrides import check_until, checked_overrides
+from pkm_tools.cli import build_parser, main as pkm_main
+from pkm_tools.overrides import check_until, checked_overrides
 
 from ros_helpers import DT_NS, NodeSet
 
-PKM = [sys.executable, "-m", "pkm_sim.tools.cli"]
+PKM = [sys.executable, "-m", "pkm_tools.cli"]
 DOUBLE, INTEGER, STRING, DOUBLE_ARRAY = 3, 2, 4, 8  # rcl_interfaces/ParameterType
 
 
@@ -265,7 +265,7 @@ def test_controller_answers_a_bad_setpoint_at_once_with_the_limited_one(ros_cont
 
     from pkm_control.controller import Controller
     from pkm_control.controller_node import ControllerNode
-    from pkm_sim.ros_common import TOPICS, control_qos, stamp_ns, status_qos
+    from pkm_ros.common import TOPICS, control_qos, stamp_ns, status_qos
 
     node = ControllerNode(context=ros_context, fast_path=True)
     probe = rclpy.create_node("probe", context=ros_context, start_parameter_services=False)

@@ -13,9 +13,9 @@ from pathlib import Path
 
 import pytest
 
-import pkm_sim.tools.launch as tools_launch
+import pkm_tools.launch as tools_launch
 from pkm_sim.errors import ConfigError
-from pkm_sim.tools.launch import NODE_MODULES, SIM_TIME_NODES, config_dir, node_command, scenario_path
+from pkm_tools.launch import NODE_MODULES, SIM_TIME_NODES, config_dir, node_command, scenario_path
 
 ROOT = Path(__file__).resolve().parents[1]
 LAUNCH = ROOT / "launch" / "pkm.launch.py"
@@ -43,8 +43,8 @@ def test_launch_file_parses_and_defines_generate_launch_description():
     for n in ast.walk(tree):
         if isinstance(n, ast.ImportFrom):
             root = n.module.split(".")[0]
-            assert root in ("launch", "launch_ros", "pkm_sim"), n.module
-            if root == "pkm_sim":
+            assert root in ("launch", "launch_ros", "pkm_sim", "pkm_ros", "pkm_tools"), n.module
+            if root.startswith("pkm_"):
                 mod = __import__(n.module, fromlist=["_"])
                 for a in n.names:
                     assert hasattr(mod, a.name), (n.module, a.name)

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-PKM = [sys.executable, "-m", "pkm_sim.tools.cli"]
+PKM = [sys.executable, "-m", "pkm_tools.cli"]
 
 
 class Output:
@@ -204,7 +204,7 @@ def test_reindex_rebuilds_the_metadata_rosbags_wrote(ros_processes, tmp_path):
     """A complete bag whose metadata.yaml is deleted: reindex writes it again, equal to the writer's own."""
     import yaml
 
-    from pkm_sim.tools.bag import read_bag
+    from pkm_tools.bag import read_bag
 
     bag = tmp_path / "bag"
     r = _pkm("launch", "paper_3prrr", "--until", "0.01", "--record", str(bag), "--log-dir", str(tmp_path / "logs"))
@@ -222,7 +222,7 @@ def test_reindex_rebuilds_the_metadata_rosbags_wrote(ros_processes, tmp_path):
 
 
 def test_reindex_recovers_the_complete_chunks_of_a_killed_and_truncated_recording(ros_processes, tmp_path):
-    from pkm_sim.tools.bag import read_bag
+    from pkm_tools.bag import read_bag
 
     from ros_helpers import DT_NS
 
@@ -260,7 +260,7 @@ def test_sigint_during_record_keeps_every_published_message_and_reports_the_bag(
     message counts printed are the bag's."""
     import re
 
-    from pkm_sim.tools.bag import read_bag
+    from pkm_tools.bag import read_bag
 
     from ros_helpers import DT_NS
 
@@ -333,8 +333,8 @@ def test_respawn_resumes_the_run_after_the_controller_and_the_planner_are_killed
 
     import yaml
 
-    from pkm_sim.tools.bag import read_bag
-    from pkm_sim.tools.launch import scenario_path
+    from pkm_tools.bag import read_bag
+    from pkm_tools.launch import scenario_path
 
     from ros_helpers import DT_NS
 
@@ -375,7 +375,7 @@ def test_launcher_section_and_respawn_options_are_checked(tmp_path):
     """ROS-free: the scenario's launcher section and --respawn; the simulator is refused with the reason."""
     from pkm_sim.errors import ConfigError
     from pkm_sim.launch_options import read_launcher_options, respawn_set
-    from pkm_sim.tools.launch import scenario_path
+    from pkm_tools.launch import scenario_path
 
     assert read_launcher_options(scenario_path("paper_3prrr")).respawn == ()
     f = tmp_path / "s.yaml"

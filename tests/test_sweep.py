@@ -134,8 +134,8 @@ def test_runs_derive_from_seed_and_index_only(study_file, tmp_path):
 def test_model_perturbation_changes_the_simulated_robot_only(study_file):
     """Planner and controller keep the nominal model: the plan is the nominal one bit for bit,
     the motion differs."""
-    from pkm_sim.experiment.runs import run_core
-    from pkm_sim.experiment.spec import RunSpec
+    from pkm_tools.experiment.runs import run_core
+    from pkm_tools.experiment.spec import RunSpec
     from pkm_sim.robot import load_robot
 
     st = load_study(study_file)
@@ -275,7 +275,7 @@ def test_bad_study_file_on_the_command_line_runs_nothing(tmp_path):
     p = tmp_path / "bad.yaml"
     p.write_text(STUDY.replace("hold: 0.02", "hold: -1.0"))
     out = tmp_path / "out"
-    r = subprocess.run([sys.executable, "-m", "pkm_sim.tools.cli", "sweep", str(p), "--out", str(out)],
+    r = subprocess.run([sys.executable, "-m", "pkm_tools.cli", "sweep", str(p), "--out", str(out)],
                        env=_env(), capture_output=True, text=True, timeout=300)
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
@@ -313,8 +313,8 @@ def test_batched_setpoints_equal_the_scalar_planner(configuration, planner):
     """The runs take their plan in batches (one vectorised path and profile evaluation per
     batch); the scalar Planner.setpoint (path and strategy per time) is the reference: every
     field within 1e-9 of its scale."""
-    from pkm_sim.experiment.runs import make_planner
-    from pkm_sim.experiment.spec import RunSpec
+    from pkm_tools.experiment.runs import make_planner
+    from pkm_tools.experiment.spec import RunSpec
     from pkm_sim.robot import load_robot
 
     spec = RunSpec(configuration, planner, False, duration=0.5)

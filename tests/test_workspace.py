@@ -132,8 +132,8 @@ def test_workspace_map_paragraph_discriminates_from_the_maps():
     printed are those of the map arrays (poses reachable at zeta = 0 with margin >= threshold at
     zeta = 0 / at the best stroke position), and the words name the threshold where the
     configurations differ most, not the default 0.05 where they all look the same."""
-    from pkm_sim.experiment.app import WORKSPACE_THRESHOLDS, workspace_map_summary
-    from pkm_sim.experiment.summary import _workspace_md
+    from pkm_tools.experiment.app import WORKSPACE_THRESHOLDS, workspace_map_summary
+    from pkm_tools.experiment.summary import _workspace_md
 
     wm, maps = workspace_map_summary(("3rrr", "3prrr"))
     md = _workspace_md(wm, {"3rrr": "3RRR", "3prrr": "3PRRR"})

@@ -1,11 +1,11 @@
 """One run and one task (a chunk of runs) of a study, on the experiment's ROS-free core.
 
-A run is :func:`pkm_sim.experiment.runs.run_core` (the lockstep loop of the paper runs: planner
+A run is :func:`pkm_tools.experiment.runs.run_core` (the lockstep loop of the paper runs: planner
 core, controller core, and the simulator on the compiled stepper of :mod:`pkm_sim.fast`) with the
 run's path, gains and simulated model, and its row is the experiment's per-run metrics
-(:func:`pkm_sim.experiment.summary.run_summary`) next to the run's parameters.
+(:func:`pkm_tools.experiment.summary.run_summary`) next to the run's parameters.
 
-Why not :func:`pkm_sim.fast.run_batch`: it returns only the final state, the pose error maxima
+Why not :func:`pkm_sim.fast_batch.run_batch`: it returns only the final state, the pose error maxima
 and optionally the pose every k periods, while the study's metrics need the full state (type-II
 margin and crossing of the actual motion, type-I indicator), the efforts and the saturation of
 every period; and it does not run the planners (the gradient flow integrates in Python).
@@ -22,7 +22,7 @@ from .study import RunParams, Study, nominal_robot, perturbed_robot
 
 __all__ = ["METRIC_COLUMNS", "run_one", "run_chunk", "controller_overrides"]
 
-#: Per-run metrics kept from :func:`pkm_sim.experiment.summary.run_summary` (units in the names).
+#: Per-run metrics kept from :func:`pkm_tools.experiment.summary.run_summary` (units in the names).
 METRIC_COLUMNS: tuple[str, ...] = (
     "completed", "peak_position_error_m", "peak_orientation_error_rad", "final_position_error_m",
     "final_orientation_error_rad", "peak_torque_Nm", "peak_force_N", "peak_id_torque_Nm", "peak_id_force_N",
@@ -38,7 +38,7 @@ DERIVED_COLUMNS: tuple[str, ...] = ("crossed_plan", "crossed_actual")
 
 def controller_overrides(study: Study, pid_scale: float) -> dict[str, Any]:
     """Controller parameters of a run: the study's ``pid.params`` then every P, I, D times ``pid_scale``."""
-    from pkm_sim.experiment.runs import default_controller_config
+    from pkm_tools.experiment.runs import default_controller_config
 
     cfg = default_controller_config().with_params(study.pid_params)
     out = dict(study.pid_params)
@@ -60,8 +60,8 @@ def _planner_overrides(study: Study, p: RunParams) -> dict[str, Any]:
 
 def run_one(study: Study, p: RunParams) -> dict[str, Any]:
     """The table row of one run: its parameters and its metrics (SI, rad; None where undefined)."""
-    from pkm_sim.experiment.runs import run_core
-    from pkm_sim.experiment.summary import run_summary
+    from pkm_tools.experiment.runs import run_core
+    from pkm_tools.experiment.summary import run_summary
 
     t0 = time.perf_counter()
     spec = study.spec(p)

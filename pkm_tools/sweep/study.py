@@ -44,7 +44,7 @@ import numpy as np
 import yaml
 
 from pkm_sim.errors import ConfigError
-from pkm_sim.experiment.spec import CONFIGURATIONS, FIXED_ZETA, REDUNDANT_PLANNERS, RunSpec
+from pkm_tools.experiment.spec import CONFIGURATIONS, FIXED_ZETA, REDUNDANT_PLANNERS, RunSpec
 
 __all__ = ["Study", "RunParams", "load_study", "study_from_dict", "MODEL_KEYS"]
 
@@ -317,7 +317,7 @@ def load_study(path: str | Path) -> Study:
 
 def study_from_dict(data: Any, source: str = "<study>") -> Study:
     """Validate a parsed study (see the module docstring); runs nothing."""
-    from pkm_sim.experiment.runs import default_controller_config, ensure_strategies, planner_parameters
+    from pkm_tools.experiment.runs import default_controller_config, ensure_strategies, planner_parameters
 
     S = _Src(source)
     d = S.keys("", data, _TOP)

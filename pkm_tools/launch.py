@@ -13,7 +13,7 @@ the launcher is killed (:mod:`pkm_sim.parent_death`), and planner and controller
 respawned (:mod:`pkm_sim.launch_options`).
 
 With ``namespace`` (``pkm launch --namespace r1``) each node also gets ``-r __ns:=/r1`` and
-the remaps of :func:`pkm_sim.names.namespace_remaps` (``/clock``, ``/tf``, ``/tf_static``,
+the remaps of :func:`pkm_ros.names.namespace_remaps` (``/clock``, ``/tf``, ``/tf_static``,
 ``/diagnostics`` -> ``/r1/...``), so several node sets share one domain without crosstalk;
 the recorder and the simulation-control calls of the launch follow the same names.
 """
@@ -86,7 +86,7 @@ def _ros_value(v: Any) -> str:
 def node_command(node: str, scenario: Path | None, overrides: dict[str, Any] | None = None,
                  extra_params_files: Sequence[Path] = (), namespace: str | None = None) -> list[str]:
     """The command line of one node process (in ``namespace``, with its remaps, if given)."""
-    from pkm_sim.names import namespace_remaps, normalize_namespace
+    from pkm_ros.names import namespace_remaps, normalize_namespace
 
     cmd = [sys.executable, "-m", NODE_MODULES[node], "--ros-args", "-r", f"__node:={node}"]
     ns = normalize_namespace(namespace)
@@ -294,8 +294,8 @@ def launch(
     import rclpy
 
     from pkm_msgs.srv import GetSimulationState, SetSimulationState
-    from pkm_sim.names import normalize_namespace, resolve_name, resolve_topic
-    from pkm_sim.ros_common import SERVICES, HotNode, spin_node
+    from pkm_ros.names import normalize_namespace, resolve_name, resolve_topic
+    from pkm_ros.common import SERVICES, HotNode, spin_node
 
     from pkm_sim.launch_options import check_delay, read_launcher_options, respawn_set
 
@@ -462,7 +462,7 @@ def launch(
     def _wait_quiet(ready: Callable[[], bool], quiet: float = 1.0, stall: float = 15.0, limit: float = 60.0) -> None:
         """Until ``ready()`` and no state for ``quiet`` s (or ``stall`` s without any progress, or
         ``limit`` s in all: a paused realtime simulator may still publish now and then)."""
-        from pkm_sim.ros_common import TOPICS
+        from pkm_ros.common import TOPICS
 
         per_step = [resolve_topic(TOPICS[k], ns) for k in ("clock", "joint_states")]
         last_total, since, t0 = -1, time.monotonic(), time.monotonic()
@@ -492,7 +492,7 @@ def launch(
         The recorder may lag far behind the loop on a loaded machine: the wait is bounded by
         a lack of progress (15 s without a new message), not by a total time.
         """
-        from pkm_sim.ros_common import TOPICS
+        from pkm_ros.common import TOPICS
 
         per_period = {resolve_topic(TOPICS["clock"], ns): steps + 1, resolve_topic(TOPICS["joint_states"], ns): steps + 1,
                       resolve_topic(TOPICS["efforts"], ns): steps}

@@ -219,7 +219,7 @@ def _rihs01(msgtype: str, msgdef: str) -> str:
         store.register(get_types_from_msg(msgdef, msgtype))
         return store.hash_rihs01(msgtype)
     except Exception:  # noqa: BLE001 - an IDL definition or a type unknown here: the bundled typestore
-        from .bag import typestore
+        from .bag_types import typestore
 
         return typestore().hash_rihs01(msgtype)
 

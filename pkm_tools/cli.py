@@ -7,7 +7,7 @@ installed from PyPI (ros2 launch / topic / param / service / bag).
     pkm sim state | pause | play | stop | step N [--wait] | reset
     pkm param get NODE NAME | set NODE NAME VALUE | list NODE
     pkm bag record BAG_DIR [--topics ...] [--until SIM_SECONDS] | info BAG_DIR | reindex BAG_DIR
-    pkm experiment ...            (python -m pkm_sim.experiment)
+    pkm experiment ...            (python -m pkm_tools.experiment)
     pkm sweep STUDY.yaml --out DIR [--workers N] [--scheduler ADDRESS] [--resume] [--limit N]
     pkm sweep report DIR          (design studies on Dask: pkm_tools.sweep)
 
@@ -37,7 +37,7 @@ __all__ = ["main", "build_parser", "message_to_yaml"]
 
 def _ns(a: argparse.Namespace) -> str:
     """The validated ``--namespace`` ("" = root); a bad one is a one-line error."""
-    from pkm_sim.names import normalize_namespace
+    from pkm_ros.names import normalize_namespace
 
     return normalize_namespace(getattr(a, "namespace", None), "--namespace")
 
@@ -153,9 +153,9 @@ def _wait_matched(sub: Any, timeout: float) -> None:
 def cmd_topic(a: argparse.Namespace) -> int:
     import rclpy
 
-    from pkm_sim.ros_common import HotNode, control_qos, spin_node
+    from pkm_ros.common import HotNode, control_qos, spin_node
 
-    from pkm_sim.names import resolve_topic
+    from pkm_ros.names import resolve_topic
 
     from .bag import import_type
 
@@ -240,8 +240,8 @@ def cmd_disturb(a: argparse.Namespace) -> int:
     import rclpy
 
     from pkm_msgs.srv import ClearDisturbance, InjectDisturbance
-    from pkm_sim.names import resolve_name
-    from pkm_sim.ros_common import SERVICES
+    from pkm_ros.names import resolve_name
+    from pkm_ros.common import SERVICES
 
     from pkm_sim.service_limits import check_disturbance, check_disturbance_id
 
@@ -271,8 +271,8 @@ def cmd_sim(a: argparse.Namespace) -> int:
     import rclpy
 
     from pkm_msgs.srv import GetSimulationState, ResetSimulation, SetSimulationState, StepSimulation
-    from pkm_sim.names import resolve_name
-    from pkm_sim.ros_common import SERVICES
+    from pkm_ros.names import resolve_name
+    from pkm_ros.common import SERVICES
 
     ns = _ns(a)
     ctx = _ctx(a.domain_id)
@@ -310,7 +310,7 @@ def cmd_param(a: argparse.Namespace) -> int:
     from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters
     from rclpy.parameter import Parameter
 
-    from pkm_sim.names import node_fqn
+    from pkm_ros.names import node_fqn
 
     node = a.node if a.node.startswith("/") else node_fqn(a.node, _ns(a))
     ctx = _ctx(a.domain_id)
@@ -329,7 +329,7 @@ def cmd_param(a: argparse.Namespace) -> int:
             return 0
         from rcl_interfaces.srv import DescribeParameters
 
-        from pkm_sim.ros_common import coerce_parameter_value, nearest_name
+        from pkm_ros.common import coerce_parameter_value, nearest_name
 
         value = yaml.safe_load(a.value)
         d = _call(ctx, DescribeParameters, f"{node}/describe_parameters", DescribeParameters.Request(names=[a.name]))
@@ -371,7 +371,7 @@ def cmd_bag(a: argparse.Namespace) -> int:
         return exc.exit_code
     import rclpy
 
-    from pkm_sim.ros_common import HotNode, spin_node
+    from pkm_ros.common import HotNode, spin_node
 
     from .bag import Recorder, default_topics
 
@@ -401,7 +401,7 @@ def cmd_bag(a: argparse.Namespace) -> int:
 
 
 def cmd_experiment(a: argparse.Namespace, rest: Sequence[str]) -> int:
-    from pkm_sim.experiment.app import run_experiment
+    from pkm_tools.experiment.app import run_experiment
 
     return int(run_experiment(list(rest)) or 0)
 
@@ -556,7 +556,7 @@ def build_parser() -> argparse.ArgumentParser:
                                       "(keeps every complete chunk of a truncated file)")
     t.add_argument("bag")
 
-    sub.add_parser("experiment", help="the paper's experiment (python -m pkm_sim.experiment ...)", add_help=False)
+    sub.add_parser("experiment", help="the paper's experiment (python -m pkm_tools.experiment ...)", add_help=False)
     sub.add_parser("sweep", help="design studies on Dask (pkm sweep STUDY.yaml --out DIR | report DIR)", add_help=False)
     _add_namespace_option(p, skip={"experiment", "sweep", "info", "reindex"})
     return p

@@ -2,7 +2,7 @@
 
 The :class:`Recorder` node subscribes with ``raw=True`` (the serialized CDR bytes are
 written as received; nothing is deserialized on the way), on the fast path of
-:mod:`pkm_sim.ros_common`.  The bag's typestore is the ROS 2 one of ``rosbags`` plus
+:mod:`pkm_ros.common`.  The bag's typestore is the ROS 2 one of ``rosbags`` plus
 the pkm_msgs definitions registered from their ``.msg`` text, so the bag carries the
 definitions of every type it holds (MCAP schemas) and reads back anywhere.
 
@@ -19,10 +19,11 @@ from __future__ import annotations
 
 import importlib
 import struct
-import sys
 import threading
 from pathlib import Path
 from typing import Any, Iterable, Sequence
+
+from .bag_types import pkm_msgs_definitions, typestore  # noqa: F401  (part of this module's API)
 
 __all__ = ["pkm_msgs_definitions", "typestore", "Recorder", "bag_info", "read_bag", "import_type"]
 
@@ -34,40 +35,6 @@ def import_type(type_name: str) -> Any:
         parts = [parts[0], "msg", parts[1]]
     pkg, kind, name = parts
     return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
-
-
-def _msg_dirs() -> list[Path]:
-    dirs = []
-    try:
-        from ament_index_python.packages import get_package_share_directory
-
-        dirs.append(Path(get_package_share_directory("pkm_msgs")) / "msg")
-    except Exception:  # noqa: BLE001 - not in an ament index: fall back below
-        pass
-    dirs.append(Path(sys.prefix) / "share" / "pkm_msgs" / "msg")
-    dirs.append(Path(__file__).resolve().parents[2] / "msgs" / "msg")
-    return [d for d in dirs if d.is_dir()]
-
-
-def pkm_msgs_definitions() -> dict[str, str]:
-    """'pkm_msgs/msg/Name' -> .msg text, from the installed package (or the source tree)."""
-    for d in _msg_dirs():
-        files = sorted(d.glob("*.msg"))
-        if files:
-            return {f"pkm_msgs/msg/{f.stem}": f.read_text() for f in files}
-    raise FileNotFoundError("pkm_msgs .msg files not found (looked in the ament index, <prefix>/share and msgs/msg)")
-
-
-def typestore() -> Any:
-    """The rosbags typestore: ROS 2 (Kilted if known, else Jazzy) plus pkm_msgs."""
-    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
-
-    store = get_typestore(getattr(Stores, "ROS2_KILTED", Stores.ROS2_JAZZY))
-    types: dict[str, Any] = {}
-    for name, text in pkm_msgs_definitions().items():
-        types.update(get_types_from_msg(text, name))
-    store.register(types)
-    return store
 
 
 def bag_qos(profile: Any) -> Any:
@@ -92,7 +59,7 @@ class Recorder:
     """Record topics (raw CDR) into a new rosbag2 MCAP bag at ``path`` while spun.
 
     ``topics``: {topic name: 'pkg/msg/Type'}.  Call :meth:`attach` with a node (a
-    :class:`~pkm_sim.ros_common.HotNode` for the fast path) before spinning it, and
+    :class:`~pkm_ros.common.HotNode` for the fast path) before spinning it, and
     :meth:`close` at the end.  :attr:`counts` holds the messages written per topic.
     """
 
@@ -119,7 +86,7 @@ class Recorder:
     def attach(self, node: Any) -> None:
         from rclpy.qos import DurabilityPolicy
 
-        from pkm_sim.ros_common import control_qos
+        from pkm_ros.common import control_qos
 
         self._node = node
         for topic, tname in self.topics.items():
@@ -196,7 +163,7 @@ def read_bag(path: str | Path, topics: Iterable[str] | None = None) -> dict[str,
 def bag_info(path: str | Path) -> str:
     """A summary like ``ros2 bag info``: storage, duration, counts and types per topic.
 
-    Not a bag, or a damaged one: :class:`~pkm_sim.tools.bag_reindex.BagError` (one line).
+    Not a bag, or a damaged one: :class:`~pkm_tools.bag_reindex.BagError` (one line).
     """
     from rosbags.rosbag2 import Reader
 
@@ -243,9 +210,9 @@ def topic_counts(path: str | Path) -> dict[str, int]:
 
 def default_topics(names: Sequence[str] | None = None, namespace: str = "") -> dict[str, str]:
     """{resolved topic: type} of the node set's topics (all of them, or the keys ``names``), as
-    the nodes of a set in ``namespace`` name them (:func:`pkm_sim.names.resolve_topic`)."""
-    from pkm_sim.names import resolve_topic
-    from pkm_sim.ros_common import TOPICS, topic_types
+    the nodes of a set in ``namespace`` name them (:func:`pkm_ros.names.resolve_topic`)."""
+    from pkm_ros.names import resolve_topic
+    from pkm_ros.common import TOPICS, topic_types
 
     types = topic_types()
     out = {}
