@@ -418,6 +418,10 @@ class HotNode(Node):
         #: hot-path accounting of the fast loop: messages taken, wall and CPU s in their callbacks
         #: (CPU time does not count the time the OS gives other processes), wall s waiting
         self.hot_stats = {"messages": 0, "callback_s": 0.0, "callback_cpu_s": 0.0, "wait_s": 0.0, "loops": 0}
+        #: s the fast loop sleeps after a batch before it waits again (no deadline set), so that the
+        #: next wake takes several messages: a recorder sets it (one wake per message costs a context
+        #: switch each on the cores the recorded loop needs); 0 = wait again at once
+        self.hot_batch_gap_s = 0.0
 
     def hot_subscription(self, msg_type: Any, topic: str, callback: Callable[[Any], None], qos: QoSProfile,
                          raw: bool = False) -> Any:
@@ -587,6 +591,8 @@ def _spin_fast(node: HotNode, until: Callable[[], bool] | None) -> None:
                 node.on_hot_deadline()
             stats["callback_s"] += perf() - t1
             stats["callback_cpu_s"] += cpu() - c1
+            if ready and dl is None and node.hot_batch_gap_s > 0.0:
+                time.sleep(node.hot_batch_gap_s)
     finally:
         stop.set()
         th.join(timeout=2.0)

@@ -2,7 +2,11 @@
 
 The :class:`Recorder` node subscribes with ``raw=True`` (the serialized CDR bytes are
 written as received; nothing is deserialized on the way), on the fast path of
-:mod:`pkm_sim.ros_common`.  The bag's typestore is the ROS 2 one of ``rosbags`` plus
+:mod:`pkm_sim.ros_common`.  Recording must not slow the loop it records (it shares the
+cores), so the per-message Python is kept to a list append: the fast loop takes every
+queued message, one wake every ``batch_s`` (not one per message), and the batch is appended
+to the MCAP chunk in one pass (:class:`_McapAppender`, the same bytes as rosbags'
+``Writer.write``).  The bag's typestore is the ROS 2 one of ``rosbags`` plus
 the pkm_msgs definitions registered from their ``.msg`` text, so the bag carries the
 definitions of every type it holds (MCAP schemas) and reads back anywhere.
 
@@ -18,13 +22,15 @@ static frames even when it starts after the simulator.
 from __future__ import annotations
 
 import importlib
+import os
 import struct
 import sys
 import threading
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
-__all__ = ["pkm_msgs_definitions", "typestore", "Recorder", "bag_info", "read_bag", "import_type"]
+__all__ = ["pkm_msgs_definitions", "typestore", "Recorder", "bag_info", "read_bag", "import_type",
+           "lower_thread_priorities", "restore_thread_priorities", "REALTIME_RECORDER_NICE"]
 
 
 def import_type(type_name: str) -> Any:
@@ -88,33 +94,112 @@ def _latched(topic: str) -> bool:
     return topic.rstrip("/").rsplit("/", 1)[-1] == "tf_static"
 
 
+#: An MCAP Message record's head: opcode 0x05, record length, channel id, sequence, log time, publish time.
+_MCAP_MESSAGE = struct.Struct("<BQHIQQ")
+_MCAP_CHUNK_BYTES = 2**20  #: rosbags closes a chunk once it holds more than this (McapWriter.write)
+
+
+class _McapAppender:
+    """Appends a batch of messages to the open chunk of rosbags' MCAP storage in one pass.
+
+    ``Writer.write`` costs ~12 us of Python per message (a record built field by field in a
+    BytesIO, a linear connection check); this does the same bookkeeping (chunk index, times,
+    counts, the chunk closed past 1 MiB) with one ``struct.pack`` per message, so the file
+    holds the same bytes (tests/test_bag_mcap.py compares the two).  It relies on rosbags'
+    MCAP writer layout (the pinned rosbags); where that is not found, :meth:`usable` is False
+    and the recorder calls ``Writer.write``.
+    """
+
+    def __init__(self, writer: Any) -> None:
+        self.writer = writer
+        self.storage = writer.storage
+
+    @staticmethod
+    def usable(writer: Any) -> bool:
+        from rosbags.rosbag2.enums import CompressionMode
+
+        st = getattr(writer, "storage", None)
+        chunk = getattr(st, "chunk", None)
+        return (type(st).__name__ == "McapWriter" and writer.compression_mode == CompressionMode.NONE
+                and all(hasattr(chunk, a) for a in ("bio", "msgs", "message_start_time", "message_end_time"))
+                and all(hasattr(st, a) for a in ("channel_stats", "message_start_time", "message_end_time",
+                                                 "close_chunk"))
+                and all(hasattr(writer, a) for a in ("counts", "min_timestamp", "max_timestamp")))
+
+    def write(self, items: Sequence[tuple[int, int, bytes]]) -> None:
+        """``items``: (connection id, timestamp ns, CDR bytes), in bag order."""
+        if not items:
+            return
+        st, w, pack = self.storage, self.writer, _MCAP_MESSAGE.pack
+        lo, hi = min(t for _, t, _ in items), max(t for _, t, _ in items)
+        st.message_start_time = min(lo, st.message_start_time)
+        st.message_end_time = max(hi, st.message_end_time)
+        w.min_timestamp = min(lo, w.min_timestamp)
+        w.max_timestamp = max(hi, w.max_timestamp)
+        chunk = st.chunk
+        bio, index = chunk.bio, chunk.msgs
+        c_lo, c_hi = chunk.message_start_time, chunk.message_end_time
+        stats, counts = st.channel_stats, w.counts
+        for cid, ts, data in items:
+            if ts < c_lo:
+                c_lo = ts
+            if ts > c_hi:
+                c_hi = ts
+            index[cid].append((ts, bio.tell()))
+            bio.write(pack(5, 22 + len(data), cid, 0, ts, ts))
+            bio.write(data)
+            stats[cid] += 1
+            counts[cid] += 1
+            if bio.tell() > _MCAP_CHUNK_BYTES:
+                chunk.message_start_time, chunk.message_end_time = c_lo, c_hi
+                st.close_chunk()
+                chunk = st.chunk
+                bio, index = chunk.bio, chunk.msgs
+                c_lo, c_hi = chunk.message_start_time, chunk.message_end_time
+        chunk.message_start_time, chunk.message_end_time = c_lo, c_hi
+
+
 class Recorder:
     """Record topics (raw CDR) into a new rosbag2 MCAP bag at ``path`` while spun.
 
     ``topics``: {topic name: 'pkg/msg/Type'}.  Call :meth:`attach` with a node (a
     :class:`~pkm_sim.ros_common.HotNode` for the fast path) before spinning it, and
-    :meth:`close` at the end.  :attr:`counts` holds the messages written per topic.
+    :meth:`close` at the end; :meth:`prepare` once the publishers are matched adds the bag's
+    connections before the traffic starts.  :attr:`counts` holds the messages recorded per
+    topic (in the bag once the batch they came in is written, at the latest by :meth:`close`).
+
+    ``batch_s``: on the fast path, s the loop waits after taking what was queued, so that the
+    next wake finds a batch (one wake per ``batch_s`` instead of one per message: a wake costs
+    a context switch on a core the recorded loop needs).  The subscriptions' ``depth`` must
+    hold what arrives meanwhile.
     """
 
-    def __init__(self, path: str | Path | None, topics: dict[str, str], depth: int = 10000) -> None:
+    def __init__(self, path: str | Path | None, topics: dict[str, str], depth: int = 10000,
+                 batch_s: float = 0.002) -> None:
         self.path = None if path is None else Path(path)
         self.topics = dict(topics)
         self.depth = depth
+        self.batch_s = float(batch_s)
         self.counts: dict[str, int] = {t: 0 for t in topics}
         self.clock_ns = 0
         self.last_stamp: dict[str, int] = {}
         self.subscriptions: list[Any] = []
         self._writer = None
-        self._conns: dict[str, Any] = {}  # added at a topic's first message (then its publishers are known)
+        self._conns: dict[str, Any] = {}  # added by prepare(), or at a topic's first message
         self._node: Any = None
         self._store: Any = None
         self._lock = threading.Lock()
+        self._pending: list[tuple[str, int, bytes]] = []  # taken, not yet written (written in batches)
+        self._batched = False  # True on the fast path: the loop calls flush() after each batch
+        self._append: _McapAppender | None = None
         if self.path is not None:
             from rosbags.rosbag2 import StoragePlugin, Writer
 
             self._store = typestore()
             self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
             self._writer.open()
+            if _McapAppender.usable(self._writer):
+                self._append = _McapAppender(self._writer)
 
     def attach(self, node: Any) -> None:
         from rclpy.qos import DurabilityPolicy
@@ -133,6 +218,23 @@ class Recorder:
             else:
                 sub = node.create_subscription(cls, topic, cb, qos, raw=True)
             self.subscriptions.append(sub)
+        if getattr(node, "fast_path", False) and hasattr(node, "on_hot_batch"):
+            # the fast loop calls on_hot_batch once it has taken every queued message: write them then
+            before = node.on_hot_batch
+
+            def on_hot_batch() -> None:
+                before()
+                self.flush()
+            node.on_hot_batch = on_hot_batch
+            node.hot_batch_gap_s = max(getattr(node, "hot_batch_gap_s", 0.0), self.batch_s)
+            self._batched = True
+
+    def prepare(self) -> None:
+        """Add every topic's bag connection now, with its publishers' QoS (call it once they are
+        matched, before the traffic starts: not at a first message, in the middle of the run)."""
+        with self._lock:
+            for topic in self.topics:
+                self._connection(topic)
 
     def _connection(self, topic: str) -> Any:
         """The bag connection of ``topic`` (under the lock), added with its publishers' offered QoS."""
@@ -159,12 +261,29 @@ class Recorder:
                 if ns > self.clock_ns:
                     self.clock_ns = ns
                 self.last_stamp[topic] = ns
-            with self._lock:
-                writer = self._writer
-                if writer is not None:
-                    writer.write(self._conns.get(topic) or self._connection(topic), self.clock_ns, data)
-                counts[topic] += 1
+            pending = self._pending
+            pending.append((topic, self.clock_ns, data))
+            counts[topic] += 1
+            if not self._batched or len(pending) >= 4096:
+                self.flush()
         return cb
+
+    def flush(self) -> None:
+        """Write the messages taken so far into the bag (in the order they were taken)."""
+        if not self._pending:
+            return
+        with self._lock:
+            items, self._pending = self._pending, []
+            writer = self._writer
+            if writer is None:
+                return
+            conns = self._conns
+            rows = [((conns.get(t) or self._connection(t)), ts, d) for t, ts, d in items]
+            if self._append is not None:
+                self._append.write([(c.id, ts, d) for c, ts, d in rows])
+            else:
+                for c, ts, d in rows:
+                    writer.write(c, ts, d)
 
     def matched(self) -> dict[str, int]:
         """Publishers matched per topic (recording starts losslessly once they are all > 0)."""
@@ -172,12 +291,53 @@ class Recorder:
 
     def close(self) -> None:
         """Finish the bag; topics that had no message are listed too (count 0)."""
+        self.flush()
         with self._lock:
             if self._writer is not None:
                 for topic in self.topics:
                     self._connection(topic)
                 self._writer.close()
                 self._writer = None
+
+
+#: The nice increment of a recorder beside a realtime loop (``pkm launch --record`` of a scenario
+#: in ``mode: realtime``): on a machine with few cores the fast loops then win the cores at
+#: each period start, and the recorder catches up in the idle rest of the period.
+REALTIME_RECORDER_NICE = 10
+
+
+def lower_thread_priorities(increment: int, keep: Iterable[int] = ()) -> dict[int, int]:
+    """Raise the nice value of every thread of this process by ``increment`` (Linux: nice is per
+    thread), except the native thread ids ``keep`` (a thread that forks the nodes: they inherit
+    its nice value).  Threads started later by a lowered thread inherit its value.  Returns
+    {thread id: previous nice} for :func:`restore_thread_priorities`; {} where not supported."""
+    out: dict[int, int] = {}
+    if increment <= 0 or not hasattr(os, "setpriority"):
+        return out
+    try:
+        tids = [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:
+        return out
+    for tid in tids:
+        if tid in set(keep):
+            continue
+        try:
+            before = os.getpriority(os.PRIO_PROCESS, tid)
+            os.setpriority(os.PRIO_PROCESS, tid, min(19, before + int(increment)))
+            out[tid] = before
+        except OSError:  # a thread that just ended
+            pass
+    return out
+
+
+def restore_thread_priorities(before: dict[int, int]) -> None:
+    """Undo :func:`lower_thread_priorities` where allowed (lowering a nice value again needs
+    CAP_SYS_NICE or an RLIMIT_NICE; refused, the threads keep running at the lower priority)."""
+    for tid, nice in before.items():
+        try:
+            os.setpriority(os.PRIO_PROCESS, tid, nice)
+        except OSError:
+            pass
 
 
 def read_bag(path: str | Path, topics: Iterable[str] | None = None) -> dict[str, list[tuple[int, Any]]]:

@@ -215,6 +215,11 @@ class NodeProcesses:
         self.commands[name] = list(cmd)
         return p
 
+    @property
+    def spawner_thread_id(self) -> int | None:
+        """Native id of the thread that forks the nodes (they inherit its nice value)."""
+        return self._spawner._thread.native_id
+
     def alive(self) -> dict[str, bool]:
         return {n: p.poll() is None for n, p in self.procs.items()}
 
@@ -251,6 +256,19 @@ class NodeProcesses:
         self._logs = []
         self._spawner.close()
         return codes
+
+
+def _realtime(scenario: Path, simulator_overrides: dict[str, Any]) -> bool:
+    """Whether the simulator of ``scenario`` (with its command-line overrides) runs in realtime mode."""
+    from pkm_sim.params import load_node_parameters
+
+    mode = simulator_overrides.get("mode")
+    if mode is None:
+        try:
+            mode = load_node_parameters(scenario, "/simulator").get("mode")
+        except Exception:  # noqa: BLE001 - the simulator itself reports a bad file
+            mode = None
+    return mode == "realtime"
 
 
 def launch(
@@ -297,7 +315,7 @@ def launch(
 
     from pkm_sim.launch_options import check_delay, read_launcher_options, respawn_set
 
-    from .bag import Recorder, default_topics
+    from .bag import REALTIME_RECORDER_NICE, Recorder, default_topics, lower_thread_priorities, restore_thread_priorities
 
     ns = normalize_namespace(namespace)  # a bad name fails here, before any process starts
     scen = scenario_path(scenario)
@@ -327,6 +345,9 @@ def launch(
     topics = default_topics(namespace=ns) if record is not None else default_topics(["clock"], namespace=ns)
     recorder = Recorder(record, topics)
     recorder.attach(node)
+    niced: dict[int, int] = {}
+    if record is not None and _realtime(scen, ov["simulator"]):  # the loops win the cores; the recorder takes the rest
+        niced = lower_thread_priorities(REALTIME_RECORDER_NICE, keep=[procs.spawner_thread_id])
     get_cli = node.create_client(GetSimulationState, resolve_name(SERVICES["get_simulation_state"], ns))
     set_cli = node.create_client(SetSimulationState, resolve_name(SERVICES["set_simulation_state"], ns))
     stop = stop_event or threading.Event()
@@ -366,6 +387,7 @@ def launch(
                     if not all(procs.alive().values()):
                         return
                     time.sleep(0.05)
+                recorder.prepare()  # the bag's connections, before the traffic (not at first messages, mid-run)
                 time.sleep(0.3)  # let the node pairs match among themselves
                 req = SetSimulationState.Request(state=SetSimulationState.Request.STATE_PLAYING)
                 r = None
@@ -510,6 +532,7 @@ def launch(
             except Exception:  # noqa: BLE001 - the bag is closed below whatever happens
                 pass
         recorder.close()
+        restore_thread_priorities(niced)
         result.counts = dict(recorder.counts)
         if record is not None and Path(record, "metadata.yaml").exists():
             from .bag import topic_counts
