@@ -6,6 +6,7 @@ and where the time goes in each node (issue 6, item 4).
     python bench/bench_ros_loop.py --decimate 10         # pose/kinematic/controller state every 10 periods
     python bench/bench_ros_loop.py --tf-decimation 1     # /tf every period (default: the node's, 5)
     python bench/bench_ros_loop.py --realtime --until 1.2  # realtime_1khz: period-start lateness (jitter)
+    python bench/bench_ros_loop.py --record --repeat 3   # pkm launch --record: runs with and without, interleaved
 
 Each run is ``pkm launch SCENARIO --until T`` (simulator, planner, controller as processes
 over Fast DDS); the rate is the simulator's own count of control periods per wall second
@@ -18,6 +19,12 @@ the rotary gains that are stable at 1 kHz; ``--priority 50`` puts the simulator'
 controller's fast loops under SCHED_FIFO) and reports the simulator's lateness of the period starts against the wall-clock schedule
 (median, p99, max) and its overruns, next to the same figures of a bare Python loop on
 the same schedule and priority run just before (what this machine allows any process).
+
+``--record`` runs each repetition twice, without and with ``--record`` (interleaved, so the
+load of other processes hits both alike), and reports for each the rate, the CPU time per
+control period of every process (simulator, planner, controller, and the launcher, which
+holds the recorder; from /proc, playing periods only: a loaded machine changes the wall rate
+far more than the CPU per period), and in realtime the periods stepped with zero efforts.
 """
 from __future__ import annotations
 
@@ -34,9 +41,54 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
 
+def _proc_cpu_s(pid: int) -> float | None:
+    """utime + stime of a process, s (None once it is gone)."""
+    try:
+        f = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+    return (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")
+
+
+class _CpuSampler:
+    """CPU s of each node process and of this one (the launcher, with the recorder) between the
+    first sample that sees the simulation stepping and the last one before it ends."""
+
+    def __init__(self, status) -> None:
+        import threading
+
+        self.status, self.pids, self.first, self.last = status, {}, None, None
+        self._stop = threading.Event()
+        self._th = threading.Thread(target=self._run, daemon=True)
+        self._th.start()
+
+    def on_started(self, procs) -> None:
+        self.pids = {n: p.pid for n, p in procs.procs.items()}
+
+    def _run(self) -> None:
+        while not self._stop.wait(0.05):
+            k = self.status.steps
+            cur = {n: _proc_cpu_s(p) for n, p in self.pids.items()}
+            cur["launcher (recorder)"] = _proc_cpu_s(os.getpid())
+            if k <= 0 or not self.pids or any(v is None for v in cur.values()):
+                continue
+            if self.first is None:
+                self.first = (k, cur)
+            elif k > self.first[0]:
+                self.last = (k, cur)
+
+    def per_period_us(self) -> dict[str, float]:
+        self._stop.set()
+        self._th.join()
+        if self.first is None or self.last is None:
+            return {}
+        (k0, c0), (k1, c1) = self.first, self.last
+        return {n: 1e6 * (c1[n] - c0[n]) / (k1 - k0) for n in c1}
+
+
 def run_once(scenario: str, until: float, decimate: int, domain_id: int | None, priority: int | None = None,
-             tf_decimation: int | None = None) -> dict:
-    from pkm_sim.tools.launch import launch
+             tf_decimation: int | None = None, record: bool = False) -> dict:
+    from pkm_sim.tools.launch import LaunchResult, launch
 
     overrides: dict[str, dict] = {"simulator": {}, "controller": {}}
     if decimate > 1:
@@ -47,17 +99,24 @@ def run_once(scenario: str, until: float, decimate: int, domain_id: int | None, 
     if priority is not None:  # the two fast loops of the control cycle
         overrides["simulator"]["realtime_priority"] = priority
         overrides["controller"]["realtime_priority"] = priority
+    status = LaunchResult()
+    sampler = _CpuSampler(status)
     with tempfile.TemporaryDirectory() as tmp:
         r = launch(scenario, until=until, overrides=overrides, domain_id=domain_id, log_dir=Path(tmp) / "logs",
-                   progress=lambda m: None, timeout=600.0)
+                   progress=lambda m: None, timeout=600.0, record=Path(tmp) / "bag" if record else None,
+                   status=status, on_started=sampler.on_started)
         logs = {n: (Path(tmp) / "logs" / f"{n}.log").read_text(errors="replace") for n in ("simulator", "planner", "controller")}
     m = re.search(r"([0-9.]+) control periods per wall s", r.message)
-    out = {"rate": float(m.group(1)) if m else float("nan"), "steps": r.steps, "finished": r.finished}
+    out = {"rate": float(m.group(1)) if m else float("nan"), "steps": r.steps, "finished": r.finished,
+           "record": record, "cpu_us": sampler.per_period_us()}
+    if record:
+        out["counts"] = dict(r.counts)
     j = re.search(r"lateness over the last (\d+) periods: median ([0-9.]+) ms, p99 ([0-9.]+) ms, max ([0-9.]+) ms; "
-                  r"(\d+) overruns", r.message + logs["simulator"])
+                  r"(\d+) overruns(?:; (\d+) periods with zero efforts)?", r.message + logs["simulator"])
     if j:
         out["jitter"] = {"periods": int(j.group(1)), "p50_ms": float(j.group(2)), "p99_ms": float(j.group(3)),
-                         "max_ms": float(j.group(4)), "overruns": int(j.group(5))}
+                         "max_ms": float(j.group(4)), "overruns": int(j.group(5)),
+                         "zero_periods": int(j.group(6)) if j.group(6) else -1}
     for n, text in logs.items():
         f = re.search(r"fast loop: (\d+) messages, ([0-9.]+) us of work per message \(([0-9.]+) us CPU, "
                       r"([0-9.]+) us CPU of it in the core\)", text)
@@ -131,7 +190,12 @@ def main(argv=None) -> int:
                          "scheduling; default: the scenario's)")
     ap.add_argument("--realtime", action="store_true",
                     help="run realtime_1khz (1 kHz wall-clock period) and report the period-start lateness")
+    ap.add_argument("--record", action="store_true",
+                    help="each repetition without and with pkm launch --record (interleaved): rate, CPU per period "
+                         "of every process, zero-effort periods")
     a = ap.parse_args(argv)
+    if a.record:
+        return _record_main(a)
     if a.realtime:
         a.scenario = "realtime_1khz"
     runs, bare = [], []
@@ -170,6 +234,50 @@ def main(argv=None) -> int:
             print(f"| {n} | {d['messages_per_period']:.2f} | {d['work_us_per_period']:.0f} | {d['cpu_us_per_period']:.0f} | "
                   f"{d['core_us_per_period']:.0f} | {d['cpu_us_per_period'] - d['core_us_per_period']:.0f} |")
     return 0 if all(r["finished"] for r in runs) else 1
+
+
+def _record_main(a: argparse.Namespace) -> int:
+    """--record: the cost of recording, runs with and without it side by side."""
+    if a.realtime:
+        a.scenario = "realtime_1khz"
+    runs: dict[bool, list[dict]] = {False: [], True: []}
+    for _ in range(a.repeat):
+        for rec in (False, True):
+            runs[rec].append(run_once(a.scenario, a.until, a.decimate, a.domain_id, a.priority, a.tf_decimation,
+                                      record=rec))
+    load = os.getloadavg()[0]
+    procs = ("simulator", "planner", "controller", "launcher (recorder)")
+    med = statistics.median
+    print(f"ROS loop, {a.scenario}, {'realtime 1 kHz' if a.realtime else 'lockstep'}, 3 processes, "
+          f"{a.until:g} s of sim time, {a.repeat} runs each without and with --record (interleaved), "
+          f"{time.strftime('%Y-%m-%d')}, load average {load:.2f}; medians:")
+    head = "| recording | periods per wall s | " + " | ".join(f"{p} CPU us / period" for p in procs) + \
+        " | total CPU us / period |"
+    if a.realtime:
+        head += " p99 lateness ms | overruns | periods with zero efforts |"
+    print(head)
+    print("|" + "---|" * (head.count("|") - 1))
+    for rec in (False, True):
+        rs = runs[rec]
+        cpu = {p: med([r["cpu_us"].get(p, float("nan")) for r in rs]) for p in procs}
+        tot = med([sum(r["cpu_us"].values()) if r["cpu_us"] else float("nan") for r in rs])
+        row = f"| {'--record' if rec else 'none'} | {med([r['rate'] for r in rs]):.0f} | " + \
+            " | ".join(f"{cpu[p]:.0f}" for p in procs) + f" | {tot:.0f} |"
+        if a.realtime:
+            js = [r["jitter"] for r in rs if "jitter" in r]
+            row += (f" {med([j['p99_ms'] for j in js]):.3f} | {med([j['overruns'] for j in js]):.0f} | "
+                    f"{max(j['zero_periods'] for j in js)} (max) |" if js else " - | - | - |")
+        print(row)
+    base = [sum(r["cpu_us"].values()) for r in runs[False] if r["cpu_us"]]
+    withr = [sum(r["cpu_us"].values()) for r in runs[True] if r["cpu_us"]]
+    if base and withr and not a.realtime:
+        print(f"\nRecording's cost: {100 * (med(withr) / med(base) - 1):.0f} % more CPU per period; lockstep rate "
+              f"{med([r['rate'] for r in runs[True]]) / med([r['rate'] for r in runs[False]]):.2f}x of the run without.")
+    bad = [r for r in runs[True] if r.get("counts") and min(r["counts"].get(t, 0) for t in ("/clock", "/joint_states"))
+           < r["steps"] + 1]
+    if bad:
+        print(f"INCOMPLETE BAG in {len(bad)} run(s): {bad[0]['counts']}")
+    return 0 if all(r["finished"] for rs in runs.values() for r in rs) and not bad else 1
 
 
 if __name__ == "__main__":

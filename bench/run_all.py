@@ -104,6 +104,12 @@ def _ros_loop(quick: bool) -> None:
                "--repeat", "1" if quick else "3", "--priority", str(prio)]
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
         print("```\n" + (r.stdout.strip() or r.stderr.strip()[-2000:]) + "\n```")
+    print("\n## The cost of recording (`pkm launch --record`): runs without and with, interleaved\n")
+    for extra in ([], ["--realtime"]):
+        cmd = [sys.executable, str(Path(__file__).with_name("bench_ros_loop.py")), "--record", "--until",
+               "1.2" if extra else "0.3", "--repeat", "1" if quick else "3", *extra]
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=1800)
+        print("```\n" + (r.stdout.strip() or r.stderr.strip()[-2000:]) + "\n```")
 
 
 def _run(args: argparse.Namespace) -> int:

@@ -378,6 +378,7 @@ class SimulatorNode(HotNode):
         self._clamp_warned = False
         self._rt_next: int | None = None
         self._rt_overruns = 0
+        self._rt_zero_periods = 0  # realtime: periods stepped with zero efforts (none, or stale)
         self._rt_late = np.zeros(1 << 16, dtype=np.int64)  # realtime (fast path): lateness of recent periods, ns
         self._rt_count = 0
         self.steps_taken = 0  # since start (for tools and tests)
@@ -708,6 +709,7 @@ class SimulatorNode(HotNode):
             e = self._last_effort
             if self._zeroed or not self._effort_current():
                 e = _ZERO_EFFORT
+                self._rt_zero_periods += 1
             self._advance(e)
 
     def _effort_current(self) -> bool:
@@ -755,7 +757,8 @@ class SimulatorNode(HotNode):
             return ""
         late = np.sort(self._rt_late[:n]) * 1e-6
         return (f"; period start lateness over the last {n} periods: median {late[n // 2]:.3f} ms, "
-                f"p99 {late[min(n - 1, int(0.99 * n))]:.3f} ms, max {late[-1]:.3f} ms; {self._rt_overruns} overruns")
+                f"p99 {late[min(n - 1, int(0.99 * n))]:.3f} ms, max {late[-1]:.3f} ms; {self._rt_overruns} overruns; "
+                f"{self._rt_zero_periods} periods with zero efforts")
 
     def _srv_inject(self, req: InjectDisturbance.Request, res: InjectDisturbance.Response):
         with self._lock:
