@@ -87,7 +87,7 @@ class _CpuSampler:
 
 
 def run_once(scenario: str, until: float, decimate: int, domain_id: int | None, priority: int | None = None,
-             tf_decimation: int | None = None, record: bool = False) -> dict:
+             tf_decimation: int | None = None, record: bool = False, realtime_factor: float | None = None) -> dict:
     from pkm_tools.launch import LaunchResult, launch
 
     overrides: dict[str, dict] = {"simulator": {}, "controller": {}}
@@ -96,6 +96,8 @@ def run_once(scenario: str, until: float, decimate: int, domain_id: int | None, 
                      "controller": {"state_decimation": decimate}}
     if tf_decimation is not None:
         overrides["simulator"]["tf_decimation"] = tf_decimation
+    if realtime_factor is not None:  # realtime: sim s per wall s (0.5: a 2 ms wall period for 1 ms of sim)
+        overrides["simulator"]["realtime_factor"] = realtime_factor
     if priority is not None:  # the two fast loops of the control cycle
         overrides["simulator"]["realtime_priority"] = priority
         overrides["controller"]["realtime_priority"] = priority
@@ -190,6 +192,9 @@ def main(argv=None) -> int:
                          "scheduling; default: the scenario's)")
     ap.add_argument("--realtime", action="store_true",
                     help="run realtime_1khz (1 kHz wall-clock period) and report the period-start lateness")
+    ap.add_argument("--realtime-factor", type=float, default=None,
+                    help="with --realtime: the simulator's realtime_factor (sim s per wall s; default the "
+                         "scenario's 1.0): below 1 gives a slower machine the headroom a faster one has at 1 kHz")
     ap.add_argument("--record", action="store_true",
                     help="each repetition without and with pkm launch --record (interleaved): rate, CPU per period "
                          "of every process, zero-effort periods")
@@ -202,8 +207,10 @@ def main(argv=None) -> int:
     for _ in range(a.repeat):
         if a.realtime:  # the floor first, then the node set, alternately
             prio = a.priority if a.priority is not None else _scenario_priority(a.scenario)
-            bare.append(bare_loop(int(round(a.until * 1000)), prio))
-        runs.append(run_once(a.scenario, a.until, a.decimate, a.domain_id, a.priority, a.tf_decimation))
+            f = 1.0 if a.realtime_factor is None else a.realtime_factor
+            bare.append(bare_loop(int(round(a.until * 1000)), prio, int(round(1_000_000 / f))))
+        runs.append(run_once(a.scenario, a.until, a.decimate, a.domain_id, a.priority, a.tf_decimation,
+                             realtime_factor=a.realtime_factor))
     rates = [r["rate"] for r in runs]
     load = os.getloadavg()[0]
     if a.realtime:
@@ -244,11 +251,15 @@ def _record_main(a: argparse.Namespace) -> int:
     for _ in range(a.repeat):
         for rec in (False, True):
             runs[rec].append(run_once(a.scenario, a.until, a.decimate, a.domain_id, a.priority, a.tf_decimation,
-                                      record=rec))
+                                      record=rec, realtime_factor=a.realtime_factor))
     load = os.getloadavg()[0]
     procs = ("simulator", "planner", "controller", "launcher (recorder)")
     med = statistics.median
-    print(f"ROS loop, {a.scenario}, {'realtime 1 kHz' if a.realtime else 'lockstep'}, 3 processes, "
+    mode = "lockstep"
+    if a.realtime:
+        f = 1.0 if a.realtime_factor is None else a.realtime_factor
+        mode = f"realtime {1.0 / f:g} ms wall period (realtime_factor {f:g})"
+    print(f"ROS loop, {a.scenario}, {mode}, 3 processes, "
           f"{a.until:g} s of sim time, {a.repeat} runs each without and with --record (interleaved), "
           f"{time.strftime('%Y-%m-%d')}, load average {load:.2f}; medians:")
     head = "| recording | periods per wall s | " + " | ".join(f"{p} CPU us / period" for p in procs) + \
