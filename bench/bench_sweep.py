@@ -10,7 +10,8 @@ the same moves) are timed three ways:
    wall time of each run, grouped by planner (runs per second in one process = per worker);
 2. ``pkm sweep`` on a LocalCluster of 1 worker process, then of 2, whole sweep wall time
    (cluster start, tasks, Parquet parts, manifest): the scaling is wall(1) / wall(2), the
-   overhead per run (wall(1) - loop) / loop.
+   overhead per run (wall(1) - cluster start - loop) / loop, with loop the mean of the plain
+   loop run before and again after the cluster runs (the machine's speed drifts over minutes).
 
 The optimized planner's disk cache is off (``PKM_CACHE_DIR=""``) and its memory cache cleared
 before each mode, so that every mode optimises every move (as a study of distinct moves does).
@@ -152,6 +153,12 @@ def main(argv: list[str] | None = None) -> dict:
             w1, r1 = on_dask(sf, 1, tmp)
             w2, _ = on_dask(sf, 2, tmp)
             c1 = cluster_start(1)
+            # the plain loop again, after the cluster runs: the machine's speed drifts over minutes, so
+            # the overhead is taken against the mean of the loops run before and after
+            loop_after, _, _ = in_process(sf)
+            res["loop_after_s"] = loop_after
+            print(f"\nplain loop before the cluster runs {loop:.1f} s, after them {loop_after:.1f} s")
+            loop = 0.5 * (loop + loop_after)
             res.update(dask1_s=w1, dask2_s=w2, scaling=w1 / w2, cluster_start_s=c1,
                        overhead_vs_loop=(w1 - c1 - loop) / loop, overhead_vs_runs=(w1 - c1 - r1) / r1,
                        bytes_per_run=result_bytes_per_run(tmp / "dask2", n))
@@ -159,6 +166,7 @@ def main(argv: list[str] | None = None) -> dict:
                   f"{w1 / w2:.2f}x (target >= 1.7x on an idle machine; {n} runs in tasks of "
                   f"{default_chunk(n, 2)} are few to balance 2 workers)")
             print(f"overhead, 1 worker, without the cluster start ({c1:.1f} s, once per sweep): against the plain loop "
+                  "(mean of before and after) "
                   f"{100 * res['overhead_vs_loop']:+.1f} % ({(w1 - c1 - loop) / n:+.3f} s per run; wall times minutes "
                   f"apart on a shared machine); against the runs' own wall times in the worker "
                   f"{100 * res['overhead_vs_runs']:+.1f} % ({(w1 - c1 - r1) / n:+.3f} s per run: scheduling, results, "
