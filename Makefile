@@ -4,13 +4,14 @@
 #   make bench   set up (plus benchmark-only packages), then print the speed tables
 #   make study   set up, run config/studies/random_moves.yaml and model_errors.yaml on a local Dask cluster
 #                (pkm sweep, about 10 minutes on 2 idle cores), regenerate their README section
+#   make bench-compare BASE=<commit>  the headline bench figures of this tree and BASE, side by side
 #   make colcon  build both packages as a normal ROS 2 workspace would (into .build/colcon)
 SHELL := /bin/bash
 VENV ?= .venv
 PY := $(VENV)/bin/python
 PYTEST_ARGS ?=
 
-.PHONY: all venv msgs test demo bench study colcon clean distclean
+.PHONY: all venv msgs test demo bench bench-compare study colcon clean distclean
 
 all: test
 
@@ -36,6 +37,11 @@ study: venv
 bench: venv
 	@scripts/setup_venv.sh bench
 	$(PY) bench/run_all.py --readme README.md
+
+bench-compare: venv
+	@test -n "$(BASE)" || { echo "make bench-compare: set BASE=<commit>, e.g. BASE=main~5" >&2; exit 2; }
+	@scripts/setup_venv.sh bench
+	$(PY) bench/side_by_side.py $(BASE)
 
 colcon: venv
 	@scripts/colcon_build.sh .build/colcon

@@ -1,0 +1,122 @@
+"""`make bench`'s headline figures for this tree and a baseline commit, measured side by side.
+
+    python bench/side_by_side.py aad3e24              # 3 rounds, the baseline checked out in a temp folder
+    python bench/side_by_side.py aad3e24 --rounds 5 --no-ros
+
+A speed claim ("within 10 % of main") means little from two runs an hour apart on a shared
+machine, whose speed drifts by more than that.  This script checks the baseline out
+(``git archive`` into a temporary folder), then runs the same benchmarks in both trees, in
+alternating order round by round, with the same interpreter and venv (``PYTHONPATH`` selects
+the tree, so ``import pkm_sim`` and the node processes take that tree's code):
+
+- ``bench/run_all.py --quick --no-ros``: us per 1 ms period of the core step (the default
+  Simulator, fast kkt_rk4, fast bdf2 at 0.25 ms), the MuJoCo ratio at matched accuracy, the
+  compiled closed loop's wall time;
+- ``bench/bench_ros_loop.py``: the lockstep ROS loop's control periods per wall s.
+
+It prints, per figure, the median over the rounds in each tree and the ratio head / baseline
+(for times, above 1 is slower; for rates, below 1 is slower).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import statistics
+import subprocess
+import sys
+import tarfile
+import tempfile
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+
+#: (label, regular expression on run_all's output, "time" or "rate")
+FIGURES: tuple[tuple[str, str, str], ...] = (
+    ("Simulator kkt_rk4 (default), us / 1 ms period", r"\| pkm_sim\.Simulator kkt_rk4 \(default\) \| 1 ms \| ([0-9.]+) \|",
+     "time"),
+    ("fast kkt_rk4 1 ms, us / period", r"\| fast kkt_rk4 \| 1 ms \| ([0-9.]+) \|", "time"),
+    ("fast bdf2 0.25 ms, us / period", r"\| fast bdf2 \| 0\.25 ms \| ([0-9.]+) \|", "time"),
+    ("MuJoCo tight / ours at matched accuracy (x)", r"per 1 ms period \(medians\): ([0-9.]+)x faster", "rate"),
+    ("compiled closed loop (run_batch, N = 1), s", r"\| compiled PID \+ fast kkt_rk4 step \(run_batch, N = 1\) \| ([0-9.]+) \|",
+     "time"),
+)
+ROS_FIGURE = ("ROS lockstep loop, control periods / wall s", r"median ([0-9.]+) control periods per wall s", "rate")
+
+
+def checkout(rev: str, dest: Path) -> Path:
+    """The tree of ``rev`` (a commit of this repository) extracted into ``dest``."""
+    tar = dest / "tree.tar"
+    subprocess.run(["git", "-C", str(ROOT), "archive", "--format=tar", "-o", str(tar), rev], check=True)
+    tree = dest / "tree"
+    tree.mkdir()
+    with tarfile.open(tar) as t:
+        t.extractall(tree, filter="data")
+    tar.unlink()
+    return tree
+
+
+def _run(tree: Path, args: list[str], timeout: float) -> str:
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    r = subprocess.run([sys.executable, *args], cwd=tree, env=env, capture_output=True, text=True, timeout=timeout)
+    if r.returncode != 0:
+        raise RuntimeError(f"{' '.join(args)} in {tree} failed ({r.returncode}):\n{r.stderr[-3000:]}")
+    return r.stdout
+
+
+def measure(tree: Path, ros: bool, ros_until: float) -> dict[str, float]:
+    """One round of the figures in ``tree`` (nan where its output lacks one)."""
+    out: dict[str, float] = {}
+    text = _run(tree, ["bench/run_all.py", "--quick", "--no-ros", *(["--no-sweep"] if _has_flag(tree, "--no-sweep")
+                                                                    else [])], 1800)
+    for label, pat, _ in FIGURES:
+        m = re.search(pat, text)
+        out[label] = float(m.group(1)) if m else float("nan")
+    if ros:
+        text = _run(tree, ["bench/bench_ros_loop.py", "--until", str(ros_until), "--repeat", "1"], 900)
+        m = re.search(ROS_FIGURE[1], text)
+        out[ROS_FIGURE[0]] = float(m.group(1)) if m else float("nan")
+    return out
+
+
+def _has_flag(tree: Path, flag: str) -> bool:
+    return f'"{flag}"' in (tree / "bench/run_all.py").read_text()
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("baseline", help="commit to compare against (e.g. main's commit before a change)")
+    ap.add_argument("--rounds", type=int, default=3, help="rounds, each measuring both trees (default 3)")
+    ap.add_argument("--no-ros", action="store_true", help="skip the ROS lockstep loop")
+    ap.add_argument("--ros-until", type=float, default=0.6, help="s of sim time per ROS loop run (default 0.6)")
+    a = ap.parse_args(argv)
+    if a.rounds < 1:
+        ap.error(f"--rounds must be >= 1, got {a.rounds}")
+    figures = FIGURES + (() if a.no_ros else (ROS_FIGURE,))
+    with tempfile.TemporaryDirectory(prefix="pkm_side_by_side_") as tmp:
+        base = checkout(a.baseline, Path(tmp))
+        trees = {"baseline": base, "head": ROOT}
+        got: dict[str, list[dict[str, float]]] = {"baseline": [], "head": []}
+        for r in range(a.rounds):
+            order = ("baseline", "head") if r % 2 == 0 else ("head", "baseline")
+            for name in order:
+                got[name].append(measure(trees[name], not a.no_ros, a.ros_until))
+                print(f"round {r + 1}/{a.rounds}: {name} done", file=sys.stderr, flush=True)
+    head_rev = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True,
+                              text=True).stdout.strip()
+    print(f"Side by side: head {head_rev} (working tree) against baseline {a.baseline}, {a.rounds} rounds "
+          f"in alternating order, load average {os.getloadavg()[0]:.2f}; medians over the rounds")
+    print("| figure | baseline | head | head / baseline | head is |\n|---|---|---|---|---|")
+    for label, _, kind in figures:
+        b = statistics.median(g[label] for g in got["baseline"])
+        h = statistics.median(g[label] for g in got["head"])
+        ratio = h / b if b else float("nan")
+        change = (ratio - 1.0) if kind == "time" else (1.0 / ratio - 1.0 if ratio else float("nan"))
+        word = "slower" if change > 0 else "faster"
+        print(f"| {label} | {b:.4g} | {h:.4g} | {ratio:.3f} | {100 * abs(change):.1f} % {word} |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
