@@ -4,7 +4,7 @@
 * :mod:`.redundancy`: strategies for the redundant sliders zeta(t) (``none``, ``fixed``,
   ``gradient`` = the gradient flow of eq. 22), registered by name (:func:`register_strategy`).
 * :mod:`.setpoints`: actuator setpoints from the pose and zeta (IK + Jacobians), the
-  :class:`Planner` that the ROS planner node wraps.
+  :class:`Planner` that the ROS planner node wraps, :func:`unreachable_reason` (does a plan leave the workspace).
 """
 from .redundancy import (
     STRATEGIES,
@@ -18,12 +18,12 @@ from .redundancy import (
     register_strategy,
     strategy_names,
 )
-from .setpoints import Planner, Setpoint, actuator_setpoints, load_planner_params
+from .setpoints import Planner, Setpoint, actuator_setpoints, load_planner_params, unreachable_reason
 from .trajectory import PAPER_END, PAPER_START, PickAndPlace, PosePath, paper_path, quintic
 
 __all__ = [
     "PAPER_END", "PAPER_START", "PickAndPlace", "PosePath", "paper_path", "quintic",
     "STRATEGIES", "FixedZeta", "GradientFlow", "NoRedundancy", "PhiParams", "RedundancyStrategy",
     "make_strategy", "phi_terms", "register_strategy", "strategy_names",
-    "Planner", "Setpoint", "actuator_setpoints", "load_planner_params",
+    "Planner", "Setpoint", "actuator_setpoints", "load_planner_params", "unreachable_reason",
 ]

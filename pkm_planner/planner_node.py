@@ -32,8 +32,6 @@ import threading
 import time
 from typing import Any, Sequence
 
-import numpy as np
-
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import ParameterType
 from rosgraph_msgs.msg import Clock
@@ -41,7 +39,6 @@ from rosgraph_msgs.msg import Clock
 from pkm_msgs.msg import ActuatorSetpoints
 
 from pkm_ros import cdr
-from pkm_sim import kinematics as kin
 from pkm_sim.errors import ConfigError, SingularConfigurationError, UnreachablePoseError
 from pkm_sim.robot import ACTUATOR_NAMES, load_robot
 from pkm_ros.common import (TOPICS, HotNode, ParamSpec, check_parameter, control_qos, declare_parameters,
@@ -49,10 +46,10 @@ from pkm_ros.common import (TOPICS, HotNode, ParamSpec, check_parameter, control
                                 status_qos)
 
 from .redundancy import GradientFlow, strategy_names
-from .setpoints import GridSetpoints, Planner
+from .setpoints import GridSetpoints, Planner, unreachable_reason
 from .trajectory import paper_path
 
-__all__ = ["PlannerNode", "planner_parameters", "main", "unreachable_reason"]
+__all__ = ["PlannerNode", "planner_parameters", "main"]
 
 _DA = ParameterType.PARAMETER_DOUBLE_ARRAY
 _IA = ParameterType.PARAMETER_INTEGER_ARRAY
@@ -167,42 +164,6 @@ def _core_params(p: dict[str, Any]) -> dict[str, Any]:
     if out.get("branches") is not None and len(out["branches"]) == 0:
         out["branches"] = None
     return out
-
-
-def unreachable_reason(planner: Planner, samples_per_move: int = 25, zeta_samples: int = 33) -> str | None:
-    """Why the planned path leaves the workspace (None if every sampled pose is reachable).
-
-    Poses are sampled along every move (straight lines in (x, y, alpha)).  With strategy
-    ``none`` or ``fixed`` the chains use that zeta; otherwise a chain passes if some slider
-    position within its stroke reaches the pose (the chains are independent given the pose).
-    """
-    robot = planner.robot
-    path = planner.path
-    P = path.poses
-    poses = [P[0]]
-    for k in range(P.shape[0] - 1):
-        s = np.linspace(0.0, 1.0, samples_per_move)[1:]
-        poses.extend(P[k] + si * (P[k + 1] - P[k]) for si in s)
-    X = np.array(poses)  # (N, 3)
-    strat = planner.strategy
-    if planner.strategy_name in ("none", "fixed"):
-        zs = np.asarray(getattr(strat, "zeta", np.zeros(3)), dtype=float)[None, :]  # (1, 3)
-    else:
-        lim = robot.zeta_limits
-        zs = np.stack([np.linspace(lim[i, 0], lim[i, 1], zeta_samples) for i in range(3)], axis=1)  # (Z, 3)
-    ok_any = np.zeros((X.shape[0], 3), dtype=bool)
-    for z in zs:
-        rho = kin.rho(robot, X, np.broadcast_to(z, X.shape), check_stroke=False)  # (N, 3, 2)
-        e1, e2, e3 = kin.ik_coefficients(robot, rho)
-        ok_any |= (e1 * e1 + e2 * e2 - e3 * e3) >= 0.0
-    bad = ~ok_any
-    if not bad.any():
-        return None
-    n, i = np.argwhere(bad)[0]
-    x = X[n]
-    how = "with zeta = " + str(zs[0].tolist()) + " m" if zs.shape[0] == 1 else "at any slider position in its stroke"
-    return (f"the planned pose (x = {x[0]:.4f} m, y = {x[1]:.4f} m, alpha = {x[2]:.4f} rad) is unreachable for chain "
-            f"{i + 1} {how} ({int(bad.any(axis=1).sum())} of {X.shape[0]} sampled poses of the path are)")
 
 
 class PlannerNode(HotNode):

@@ -24,7 +24,7 @@ from .redundancy import RedundancyStrategy, make_strategy, strategy_names
 from .trajectory import PosePath, paper_path
 
 __all__ = ["Setpoint", "actuator_setpoints", "complete_states", "Planner", "GridSetpoints", "GRID_CHUNK",
-           "load_planner_params", "UnreachablePoseError"]
+           "load_planner_params", "unreachable_reason", "UnreachablePoseError"]
 
 #: grid points per batch of :meth:`Planner.setpoints` on the control grid (:class:`GridSetpoints`): the
 #: planner node and the ROS-free loop both compute the grid in these aligned chunks, so they get
@@ -347,6 +347,46 @@ class GridSetpoints:
             self._sp.update(zip(ks, sps))
             sp = self._sp[k]
         return sp
+
+
+def unreachable_reason(planner: Planner, samples_per_move: int = 25, zeta_samples: int = 33) -> str | None:
+    """Why the planned path leaves the workspace (None if every sampled pose is reachable).
+
+    Poses are sampled along every move (straight lines in (x, y, alpha)), ``samples_per_move`` per
+    move.  With strategy ``none`` or ``fixed`` the chains use that zeta; otherwise a chain passes if
+    some slider position within its stroke (``zeta_samples`` of them) reaches the pose (the chains
+    are independent given the pose): the discriminant of eq. 4 (:func:`pkm_sim.kinematics.ik_discriminant`)
+    is >= 0 there.
+    The planner node checks a configured or changed plan with it.
+    """
+    from pkm_sim import kinematics as kin
+
+    robot = planner.robot
+    path = planner.path
+    P = path.poses
+    poses = [P[0]]
+    for k in range(P.shape[0] - 1):
+        s = np.linspace(0.0, 1.0, samples_per_move)[1:]
+        poses.extend(P[k] + si * (P[k + 1] - P[k]) for si in s)
+    X = np.array(poses)  # (N, 3)
+    strat = planner.strategy
+    if planner.strategy_name in ("none", "fixed"):
+        zs = np.asarray(getattr(strat, "zeta", np.zeros(3)), dtype=float)[None, :]  # (1, 3)
+    else:
+        lim = robot.zeta_limits
+        zs = np.stack([np.linspace(lim[i, 0], lim[i, 1], zeta_samples) for i in range(3)], axis=1)  # (Z, 3)
+    ok_any = np.zeros((X.shape[0], 3), dtype=bool)
+    for z in zs:
+        rho = kin.rho(robot, X, np.broadcast_to(z, X.shape), check_stroke=False)  # (N, 3, 2)
+        ok_any |= kin.ik_discriminant(*kin.ik_coefficients(robot, rho)) >= 0.0  # eq. 4 has a root
+    bad = ~ok_any
+    if not bad.any():
+        return None
+    n, i = np.argwhere(bad)[0]
+    x = X[n]
+    how = "with zeta = " + str(zs[0].tolist()) + " m" if zs.shape[0] == 1 else "at any slider position in its stroke"
+    return (f"the planned pose (x = {x[0]:.4f} m, y = {x[1]:.4f} m, alpha = {x[2]:.4f} rad) is unreachable for chain "
+            f"{i + 1} {how} ({int(bad.any(axis=1).sum())} of {X.shape[0]} sampled poses of the path are)")
 
 
 def _plain(v: Any) -> Any:

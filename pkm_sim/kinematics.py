@@ -213,6 +213,7 @@ class ScalarChains:
         self.ax = [robot.a * math.cos(v + _HALF_PI) for v in self.g]
         self.ay = [robot.a * math.sin(v + _HALF_PI) for v in self.g]
         self.s = [float(v) for v in branches]
+        self.active = [1.0 if a else 0.0 for a in robot.prismatic_active]  # zeta columns of J that move
 
     def rho(self, i: int, x: float, y: float, alpha: float, zeta_i: float) -> tuple[float, float]:
         """Eq. 2: (rho_xi, rho_yi) (m) of chain i (0-based) at pose (x, y, alpha) (m, m, rad), slider zeta_i (m)."""
@@ -236,6 +237,54 @@ class ScalarChains:
         psi = beta_i - self.g[i] - alpha - _HALF_PI
         cb, sb = math.cos(beta_i), math.sin(beta_i)
         return (cb, sb, math.sin(psi)), (-sb, cb, math.cos(psi))
+
+    def singular_values_and_type1(self, alpha: float, theta: Sequence[float],
+                                  beta: Sequence[float]) -> tuple[np.ndarray, float]:
+        """Scalar twin of ``jacobian_singular_values(jacobian(...), robot)`` (J = A^-1 B of eq. 7-8 over
+        the moving actuators, descending) and :func:`type1_indicator`, at the platform angle ``alpha``
+        and the chain angles ``theta``, ``beta`` (rad); the singular values are empty if A is singular.
+
+        B is diagonal per chain (b_ii on theta_i, b_i,i+3 on zeta_i), so J J^T = A^-1 D A^-T with
+        D = diag(b_ii^2 + [active_i] b_i,i+3^2): a 3x3 symmetric eigenproblem instead of an SVD
+        of the 3x6 J, a few microseconds (the simulator node, per published kinematic state).
+        Pinned to the readable pair by ``tests/test_formulas.py::test_scalar_singular_values_twin``.
+        """
+        l2, l3 = self.l2, self.l3
+        l3h = l3 * self.h
+        rows, d, t1 = [], [], 1.0
+        for i, (th, b) in enumerate(zip(theta, beta)):
+            (cb, sb_, sp), _ = self.a_row(i, alpha, b)
+            rows.append((l3 * cb, l3 * sb_, l3h * sp))  # row i of A (eq. 7)
+            sb = math.sin(b - th)
+            t1 = min(t1, abs(sb))
+            d.append((l2 * l3 * sb) ** 2 + (self.active[i] * l3 * math.cos(b - self.g[i])) ** 2)
+        m = _a_inv_d_a_inv_t(rows, d)
+        if m is None:
+            return np.zeros(0), t1
+        m00, m01, m02, m11, m12, m22 = m
+        ev = np.linalg.eigvalsh(np.array(((m00, m01, m02), (m01, m11, m12), (m02, m12, m22))))
+        if not np.all(np.isfinite(ev)):
+            return np.zeros(0), t1
+        return np.sqrt(np.maximum(ev[::-1], 0.0)), t1
+
+
+def _a_inv_d_a_inv_t(A: Sequence[Sequence[float]], d: Sequence[float]) -> tuple[float, ...] | None:
+    """M = A^-1 diag(d) A^-T for a 3x3 A (rows), as (m00, m01, m02, m11, m12, m22); None if singular."""
+    (a, b, c), (e, f, g), (h, i, j) = A
+    c00, c01, c02 = f * j - g * i, c * i - b * j, b * g - c * f  # adjugate rows
+    c10, c11, c12 = g * h - e * j, a * j - c * h, c * e - a * g
+    c20, c21, c22 = e * i - f * h, b * h - a * i, a * f - b * e
+    det = a * c00 + b * c10 + c * c20
+    if det == 0.0 or not math.isfinite(det):
+        return None
+    r = 1.0 / det
+    inv = ((c00 * r, c01 * r, c02 * r), (c10 * r, c11 * r, c12 * r), (c20 * r, c21 * r, c22 * r))
+    d0, d1, d2 = d
+
+    def m(p: int, q: int) -> float:
+        x, y = inv[p], inv[q]
+        return x[0] * d0 * y[0] + x[1] * d1 * y[1] + x[2] * d2 * y[2]
+    return m(0, 0), m(0, 1), m(0, 2), m(1, 1), m(1, 2), m(2, 2)
 
 
 # --------------------------------------------------------------------------- inverse kinematics (eq. 1-5)

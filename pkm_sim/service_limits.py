@@ -9,7 +9,7 @@ import math
 from typing import Any
 
 __all__ = ["MAX_STEPS", "MAX_DISTURBANCE_ID", "MAX_TIME", "MAX_RAMP", "check_steps", "check_disturbance_id",
-           "check_disturbance"]
+           "check_disturbance", "check_reset"]
 
 #: StepSimulation.steps: at most this many control periods per request (1e9 periods = 55 h of sim time at 0.2 ms).
 MAX_STEPS = 1_000_000_000
@@ -70,4 +70,15 @@ def check_disturbance(force: tuple[float, float, float], torque: tuple[float, fl
         return "duration = 0 s would act for no time; valid: > 0 s, or < 0 for until cleared"
     if duration > MAX_TIME or start_time > MAX_TIME:
         return f"start_time = {start_time!r} s, duration = {duration!r} s; valid: at most {MAX_TIME:g} s"
+    return None
+
+
+def check_reset(pose: Any, zeta: Any, branches: Any) -> str | None:
+    """Why a ResetSimulation request's ``pose`` (m, m, rad), ``zeta`` (m) and ``branches`` (the
+    node's start values where the request left them empty) are refused (None if valid)."""
+    for name, v, n in (("pose", pose, 3), ("zeta", zeta, 3), ("branches", branches, 3)):
+        if len(v) != n or not all(math.isfinite(x) for x in v):
+            return f"{name} = {list(v)}; valid: {n} finite numbers or empty"
+    if any(b not in (1, -1) for b in branches):
+        return f"branches = {list(branches)}; valid: each +1 or -1"
     return None

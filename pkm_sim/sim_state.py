@@ -73,3 +73,15 @@ class SimState:
     @property
     def zeta(self) -> np.ndarray:
         return self.q[ZETA_IDX]
+
+    def joint_effort(self, locked: np.ndarray) -> np.ndarray:
+        """Efforts (9,) of the chain joints in q order (``JOINT_NAMES``): the applied actuator effort
+        (N m on theta_i, N on zeta_i), the lock's reaction -lam on a locked slider (N), 0 on beta_i.
+        ``locked``: the indices of the locked chains (``np.flatnonzero(robot.locked)``), in lam's order."""
+        eff = np.zeros(9)
+        e = self.effort
+        eff[THETA_IDX] = e[:3]
+        eff[ZETA_IDX] = e[3:]
+        if locked.size:
+            eff[ZETA_IDX[locked]] = -self.lam[6:6 + locked.size]
+        return eff

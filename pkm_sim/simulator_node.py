@@ -30,11 +30,13 @@ Modes:
   when they come back.
 
 The disturbance wrench held over the period [t_k, t_k+1) is the one scheduled at t_k
-(compared in integer nanoseconds), like :meth:`pkm_tools.experiment.spec.RunSpec.disturbance_at`.
+(compared in integer nanoseconds): the schedule of :mod:`pkm_sim.disturbance`, which the
+ROS-free runs of the experiment use too.  The model logic lives in the cores: the schedule,
+:class:`pkm_sim.kinematics.ScalarChains` (singular values, type-I indicator), :mod:`pkm_sim.frames`;
+the markers in :mod:`pkm_ros.markers`, the realtime period clock in :mod:`pkm_ros.timing`.
 """
 from __future__ import annotations
 
-import math
 import threading
 import time
 from typing import Any, Sequence
@@ -43,32 +45,32 @@ import numpy as np
 
 from builtin_interfaces.msg import Time as TimeMsg
 from geometry_msgs.msg import PoseStamped, WrenchStamped
-from rcl_interfaces.msg import ParameterType
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from tf2_msgs.msg import TFMessage
-from visualization_msgs.msg import Marker, MarkerArray
+from visualization_msgs.msg import MarkerArray
 
 from pkm_msgs.msg import KinematicState
 from pkm_msgs.srv import (ClearDisturbance, GetSimulationState, InjectDisturbance, ResetSimulation,
                           SetSimulationState, StepSimulation)
 
 from pkm_ros import cdr
+from pkm_ros.markers import mechanism_markers
+from pkm_ros.timing import PeriodClock
 from pkm_ros.common import (REALTIME_PRIORITY, SERVICES, TOPICS, DeferredReplies, HotNode, ParamSpec, check_parameter,
                             control_qos, declare_parameters, diagnostic_array, log_at, own_parameters, parameters_result,
                             period_ns, run_node_main, set_stamp, status_qos, steady_clock, tf_qos, tf_static_qos)
 
 from . import frames
 from . import kinematics as kin
+from .disturbance import DisturbanceSchedule, seconds_to_ns, startup_disturbance, startup_disturbance_error
 from .errors import ConvergenceError
 from .integrators import INTEGRATORS
-from .robot import ACTUATOR_NAMES, BETA_IDX, JOINT_NAMES, POSE_IDX, THETA_IDX, ZETA_IDX, load_robot
-from .service_limits import check_disturbance, check_disturbance_id, check_steps
+from .robot import ACTUATOR_NAMES, BETA_IDX, JOINT_NAMES, PAPER_START, POSE_IDX, THETA_IDX, ZETA_IDX, load_robot
+from .service_limits import check_disturbance, check_disturbance_id, check_reset, check_steps
 from .simulator import Simulator
 
-__all__ = ["SimulatorNode", "SIMULATOR_PARAMETERS", "main", "mechanism_markers", "Disturbance"]
-
-_PAPER_START = [0.150, 0.000, math.radians(25.0)]
+__all__ = ["SimulatorNode", "SIMULATOR_PARAMETERS", "main"]
 
 #: Realtime: default ``effort_max_age``, the control periods by which the state that efforts answer
 #: may lag the simulation (later answers are ignored, older held efforts zeroed; ``_fresh_enough``).
@@ -78,7 +80,6 @@ TF_DECIMATION = 5
 #: s (wall) between two warnings about clamped efforts (rclpy's throttle_duration_sec)
 CLAMP_WARNING_PERIOD = 1.0
 _ZERO_EFFORT = np.zeros(6)  # N m, N: applied instead of stale efforts (never written)
-_DA = ParameterType.PARAMETER_DOUBLE_ARRAY
 
 #: Parameters of the simulator node (defaults = config/simulator.yaml).
 SIMULATOR_PARAMETERS: tuple[ParamSpec, ...] = (
@@ -94,7 +95,7 @@ SIMULATOR_PARAMETERS: tuple[ParamSpec, ...] = (
               "(deterministic); realtime: step on a wall-clock schedule", choices=("lockstep", "realtime")),
     ParamSpec("realtime_factor", 1.0, "realtime mode: sim seconds per wall second (1 = real time)", lo=1e-3, hi=100.0),
     REALTIME_PRIORITY,
-    ParamSpec("initial_pose", list(_PAPER_START), "[x m, y m, alpha rad]: start pose (at rest); "
+    ParamSpec("initial_pose", list(PAPER_START), "[x m, y m, alpha rad]: start pose (at rest); "
               "default the paper path's start", length=3),
     ParamSpec("initial_zeta", [0.0, 0.0, 0.0], "m, start slider positions from mid-stroke (locked chains 0)", length=3),
     ParamSpec("branches", [1, 1, 1], "IK working mode per chain (+1/-1, sign of the root of eq. 4)", lo=-1, hi=1,
@@ -138,175 +139,6 @@ SIMULATOR_PARAMETERS: tuple[ParamSpec, ...] = (
 )
 
 
-# ----------------------------------------------------------------------------- disturbances
-class Disturbance:
-    """One scheduled wrench (N, N, N m) with integer-ns times: ramp in, hold, ramp out."""
-
-    __slots__ = ("id", "wrench", "start_ns", "duration_ns", "ramp_ns")
-
-    def __init__(self, id_: int, wrench: Sequence[float], start_ns: int, duration_ns: int | None, ramp_ns: int):
-        self.id = id_
-        self.wrench = np.asarray(wrench, dtype=float)
-        self.start_ns = start_ns
-        self.duration_ns = duration_ns  # None: until cleared
-        self.ramp_ns = ramp_ns
-
-    def factor(self, t_ns: int) -> float:
-        """0..1 at sim time t_ns; active on [start, start + ramp + duration + ramp)."""
-        dt = t_ns - self.start_ns
-        if dt < 0:
-            return 0.0
-        r = self.ramp_ns
-        if r > 0 and dt < r:
-            return dt / r
-        if self.duration_ns is None:
-            return 1.0
-        full_end = r + self.duration_ns
-        if dt < full_end:
-            return 1.0
-        if r > 0 and dt < full_end + r:
-            return 1.0 - (dt - full_end) / r
-        return 0.0
-
-    def expired(self, t_ns: int) -> bool:
-        return self.duration_ns is not None and t_ns - self.start_ns >= 2 * self.ramp_ns + self.duration_ns
-
-    def describe(self) -> str:
-        d = "until cleared" if self.duration_ns is None else f"for {self.duration_ns * 1e-9:g} s"
-        w = self.wrench
-        return (f"disturbance {self.id}: Fx = {w[0]:g} N, Fy = {w[1]:g} N, Mz = {w[2]:g} N m from t = "
-                f"{self.start_ns * 1e-9:.9g} s {d}" + (f", ramp {self.ramp_ns * 1e-9:g} s" if self.ramp_ns else ""))
-
-
-def validate_disturbance(wrench: Any, start_time: float, duration: float, ramp: float,
-                         max_force: float, max_torque: float) -> str | None:
-    """Why an InjectDisturbance request must be rejected (None if it is acceptable):
-    :func:`pkm_sim.service_limits.check_disturbance` of a geometry_msgs/Wrench."""
-    return check_disturbance((wrench.force.x, wrench.force.y, wrench.force.z),
-                             (wrench.torque.x, wrench.torque.y, wrench.torque.z), start_time, duration, ramp,
-                             max_force, max_torque)
-
-
-def startup_disturbance_error(p: dict[str, Any]) -> str | None:
-    """Why the ``disturbance.*`` parameters (scheduled at start-up and after every reset) are refused:
-    the limits of an InjectDisturbance request (max_force, max_torque, duration), named as parameters."""
-    w = p["disturbance.wrench"]
-    if not any(v != 0.0 for v in w):
-        return None
-    why = check_disturbance((w[0], w[1], 0.0), (0.0, 0.0, w[2]), p["disturbance.start_time"],
-                            p["disturbance.duration"], p["disturbance.ramp"], p["max_force"], p["max_torque"])
-    if why:
-        return (f"parameters 'disturbance.*' (wrench {list(w)!r}, start_time {p['disturbance.start_time']!r}, "
-                f"duration {p['disturbance.duration']!r}, ramp {p['disturbance.ramp']!r}): {why}")
-    return None
-
-
-# ----------------------------------------------------------------------------- markers
-def _margin_colour(margin: float) -> tuple[float, float, float]:
-    """Red at a type-II singularity, through yellow, to green at a margin >= 0.5 (unit-free)."""
-    u = min(max(margin / 0.5, 0.0), 1.0)
-    return (min(1.0, 2.0 * (1.0 - u)), min(1.0, 2.0 * u), 0.1)
-
-
-def mechanism_markers(robot: Any, q: np.ndarray, margin: float, wrench: np.ndarray, stamp: TimeMsg,
-                      frame_id: str) -> MarkerArray:
-    """The mechanism as a MarkerArray (a closed chain has no URDF): rails, sliders, links, joints,
-    platform (coloured by the type-II margin), the disturbance (force arrow, torque arc) and a label."""
-    from geometry_msgs.msg import Point
-
-    def pt(xy: Sequence[float], z: float = 0.0) -> Point:
-        return Point(x=float(xy[0]), y=float(xy[1]), z=z)
-
-    def marker(mid: int, ns: str, mtype: int, scale: tuple[float, float, float], rgba: tuple) -> Marker:
-        m = Marker()
-        m.header.frame_id = frame_id
-        m.header.stamp = stamp
-        m.ns, m.id, m.type, m.action = ns, mid, mtype, Marker.ADD
-        m.pose.orientation.w = 1.0
-        m.scale.x, m.scale.y, m.scale.z = scale
-        m.color.r, m.color.g, m.color.b, m.color.a = (float(c) for c in rgba)
-        return m
-
-    pose = q[POSE_IDX]
-    A, B, C = kin.chain_points(robot, pose, q[THETA_IDX], q[BETA_IDX], q[ZETA_IDX], check_stroke=False)
-    col = _margin_colour(margin)
-    out = MarkerArray()
-    rails = marker(0, "base", Marker.LINE_LIST, (0.004, 0.0, 0.0), (0.5, 0.5, 0.5, 1.0))
-    half = 0.5 * robot.stroke
-    for i in range(3):
-        g = robot.gamma[i]
-        e = np.array([math.cos(g), math.sin(g)])
-        c0 = robot.base_point(i)
-        if robot.prismatic_active[i]:
-            rails.points += [pt(c0 - half * e), pt(c0 + half * e)]
-        else:
-            rails.points += [pt(c0 - 0.01 * e), pt(c0 + 0.01 * e)]
-    out.markers.append(rails)
-    sliders = marker(1, "sliders", Marker.CUBE_LIST, (0.025, 0.025, 0.01), (0.2, 0.3, 0.8, 1.0))
-    sliders.points = [pt(a) for a in A]
-    out.markers.append(sliders)
-    links = marker(2, "links", Marker.LINE_LIST, (0.008, 0.0, 0.0), (*col, 1.0))
-    for i in range(3):
-        links.points += [pt(A[i]), pt(B[i]), pt(B[i]), pt(C[i])]
-    out.markers.append(links)
-    joints = marker(3, "joints", Marker.SPHERE_LIST, (0.012, 0.012, 0.012), (0.1, 0.1, 0.1, 1.0))
-    joints.points = [pt(p) for p in (*A, *B, *C)]
-    out.markers.append(joints)
-    plat = marker(4, "platform", Marker.TRIANGLE_LIST, (1.0, 1.0, 1.0), (*col, 0.8))
-    plat.points = [pt(C[0]), pt(C[1]), pt(C[2])]
-    out.markers.append(plat)
-    w = np.asarray(wrench, dtype=float)
-    centre = pose[:2]
-    force = marker(5, "disturbance_force", Marker.ARROW, (0.006, 0.012, 0.012), (1.0, 0.0, 1.0, 1.0))
-    fn = math.hypot(w[0], w[1])
-    if fn > 0.0:
-        length = 0.02 + 0.08 * min(fn / 10.0, 1.0)  # 10 N and above: 0.1 m
-        force.points = [pt(centre, 0.01), pt(centre + length * w[:2] / fn, 0.01)]
-    else:
-        force.action = Marker.DELETE
-    out.markers.append(force)
-    torque = marker(6, "disturbance_torque", Marker.LINE_STRIP, (0.005, 0.0, 0.0), (1.0, 0.0, 1.0, 1.0))
-    if w[2] != 0.0:
-        span = math.copysign(min(abs(w[2]) / 0.2, 1.0) * 1.5 * math.pi, w[2])  # 0.2 N m: 270 deg
-        r = 0.7 * robot.h
-        a0 = pose[2]
-        angs = a0 + np.linspace(0.0, span, 24)
-        torque.points = [pt(centre + r * np.array([math.cos(a), math.sin(a)]), 0.01) for a in angs]
-        tip = angs[-1]
-        back = tip - math.copysign(0.35, span)
-        for s in (0.8, 1.2):  # arrow head
-            torque.points.append(pt(centre + s * r * np.array([math.cos(back), math.sin(back)]), 0.01))
-            torque.points.append(pt(centre + r * np.array([math.cos(tip), math.sin(tip)]), 0.01))
-    else:
-        torque.action = Marker.DELETE
-    out.markers.append(torque)
-    label = marker(7, "label", Marker.TEXT_VIEW_FACING, (0.0, 0.0, 0.02), (1.0, 1.0, 1.0, 1.0))
-    label.pose.position.x, label.pose.position.y, label.pose.position.z = float(centre[0]), float(centre[1]), 0.05
-    label.text = f"type-II margin {margin:.3f}"
-    out.markers.append(label)
-    return out
-
-
-# ----------------------------------------------------------------------------- 3x3 helpers
-def _a_inv_d_a_inv_t(A: list, d: list) -> tuple[float, ...] | None:
-    """M = A^-1 diag(d) A^-T for a 3x3 A (rows), as (m00, m01, m02, m11, m12, m22); None if singular."""
-    (a, b, c), (e, f, g), (h, i, j) = A
-    c00, c01, c02 = f * j - g * i, c * i - b * j, b * g - c * f  # adjugate rows
-    c10, c11, c12 = g * h - e * j, a * j - c * h, c * e - a * g
-    c20, c21, c22 = e * i - f * h, b * h - a * i, a * f - b * e
-    det = a * c00 + b * c10 + c * c20
-    if det == 0.0 or not math.isfinite(det):
-        return None
-    r = 1.0 / det
-    inv = ((c00 * r, c01 * r, c02 * r), (c10 * r, c11 * r, c12 * r), (c20 * r, c21 * r, c22 * r))
-    d0, d1, d2 = d
-
-    def m(p: int, q: int) -> float:
-        x, y = inv[p], inv[q]
-        return x[0] * d0 * y[0] + x[1] * d1 * y[1] + x[2] * d2 * y[2]
-    return m(0, 0), m(0, 1), m(0, 2), m(1, 1), m(1, 2), m(2, 2)
-
-
 # ----------------------------------------------------------------------------- the node
 class SimulatorNode(HotNode):
     """The simulator node (see the module docstring). ``fast_path``: see :func:`pkm_ros.common.spin_node`."""
@@ -328,8 +160,7 @@ class SimulatorNode(HotNode):
                              margin_measure=p["margin_measure"], backend=p["backend"])
         self._initial = (list(p["initial_pose"]), list(p["initial_zeta"]), [int(b) for b in p["branches"]])
         self._locked_idx = np.flatnonzero(self.robot.locked)
-        self._gamma = [float(g) for g in self.robot.gamma]
-        self._active = [1.0 if a else 0.0 for a in self.robot.prismatic_active]  # zeta columns of J that move
+        self._chains = kin.ScalarChains(self.robot, self._initial[2])  # singular values per published state
         depth = p["qos_depth"]
         qos = control_qos(depth)
         self.pub_clock = self.create_publisher(Clock, TOPICS["clock"], qos)
@@ -364,8 +195,7 @@ class SimulatorNode(HotNode):
         self._limits = self.robot.effort_limits
 
         # loop state
-        self._disturbances: list[Disturbance] = []
-        self._next_id = 1
+        self._disturbances = DisturbanceSchedule()
         self._playing = not p["start_paused"]
         self._steps_left = 0  # StepSimulation while paused
         self._finished = False
@@ -382,11 +212,7 @@ class SimulatorNode(HotNode):
         self._zeroed = False
         self._published_wrench: np.ndarray | None = None
         self._next_marker_ns = 0
-        self._rt_next: int | None = None
-        self._rt_overruns = 0
-        self._rt_zero_periods = 0  # realtime: periods stepped with zero efforts (none, or stale)
-        self._rt_late = np.zeros(1 << 16, dtype=np.int64)  # realtime (fast path): lateness of recent periods, ns
-        self._rt_count = 0
+        self._rt = PeriodClock()  # realtime: the wall-clock periods (on the fast path, their lateness)
         self.steps_taken = 0  # since start (for tools and tests)
         self._first_step_wall: float | None = None
         self._reset_core(*self._initial)
@@ -414,28 +240,7 @@ class SimulatorNode(HotNode):
         self._published_wrench = None
         self._finished = False
         self._failure = ""  # why the simulation stopped on an error ("" while it has not)
-        self._disturbances = []
-        w = self.p["disturbance.wrench"]
-        if any(v != 0.0 for v in w):
-            d = self.p["disturbance.duration"]
-            self._disturbances.append(Disturbance(
-                0, w, int(round(self.p["disturbance.start_time"] * 1e9)),
-                None if d < 0 else int(round(d * 1e9)), int(round(self.p["disturbance.ramp"] * 1e9))))
-
-    def wrench_at(self, t_ns: int) -> np.ndarray:
-        """[Fx, Fy, Mz] (N, N, N m) scheduled at sim time t_ns: the sum of the active disturbances."""
-        if not self._disturbances:
-            return np.zeros(3)
-        w = np.zeros(3)
-        keep = []
-        for d in self._disturbances:
-            f = d.factor(t_ns)
-            if f:
-                w = w + f * d.wrench
-            if not d.expired(t_ns):
-                keep.append(d)
-        self._disturbances = keep
-        return w
+        self._disturbances.reset(startup_disturbance(self.p))
 
     def _wall_period(self) -> float:
         return self.dt_ns * 1e-9 / self.p["realtime_factor"]
@@ -445,13 +250,8 @@ class SimulatorNode(HotNode):
         """Clock and joint states every period (serialized here: the hot path), the rest as configured."""
         s = self.state
         ns = self.stamp
-        eff = np.zeros(9)
-        e = s.effort
-        eff[THETA_IDX] = e[:3]
-        eff[ZETA_IDX] = e[3:]
-        if self._locked_idx.size:
-            eff[ZETA_IDX[self._locked_idx]] = -s.lam[6:6 + self._locked_idx.size]
-        self.pub_joints.publish(cdr.encode_joint_state(ns, JOINT_NAMES, s.q[:9], s.qd[:9], eff))  # critical path first
+        self.pub_joints.publish(cdr.encode_joint_state(ns, JOINT_NAMES, s.q[:9], s.qd[:9],
+                                                       s.joint_effort(self._locked_idx)))  # critical path first
         self.pub_clock.publish(cdr.encode_clock(ns))
         if self.k % self.p["state_decimation"] == 0:
             self._publish_pose_and_kinematics(ns)  # (each only while someone listens)
@@ -459,7 +259,7 @@ class SimulatorNode(HotNode):
         if dec and self.k % dec == 0:
             f = frames.dynamic_frames(self.robot, s.q)
             self.pub_tf.publish(self._tf.encode(ns, f.xy.tolist(), f.yaw.tolist()))
-        w = self.wrench_at(ns) if self._disturbances else np.zeros(3)
+        w = self._disturbances.wrench_at(ns)
         if self._published_wrench is None or not np.array_equal(w, self._published_wrench):
             ws = WrenchStamped()
             set_stamp(ws.header.stamp, ns)
@@ -484,7 +284,7 @@ class SimulatorNode(HotNode):
         if not self.listened(self.pub_kin):
             return
         zeta = q[ZETA_IDX]
-        sv, t1 = self._singular_values_and_type1(q)
+        sv, t1 = self._chains.singular_values_and_type1(float(q[11]), q[THETA_IDX].tolist(), q[BETA_IDX].tolist())
         m2 = float(s.type2_margin)
         th2, th1 = self.p["type2_threshold"], self.p["type1_threshold"]
         cls = kin.classify(m2, t1, type2_threshold=th2, type1_threshold=th1)
@@ -493,32 +293,6 @@ class SimulatorNode(HotNode):
         self.pub_kin.publish(cdr.encode_kinematic_state(
             ns, self._frame, float(s.det_A_normalized), m2, self.p["margin_measure"], t1, sv, code, float(th2),
             float(th1), float(s.constraint_residual), float(s.velocity_residual), zeta))
-
-    def _singular_values_and_type1(self, q: np.ndarray) -> tuple[np.ndarray, float]:
-        """Singular values of J = A^-1 B over the moving actuators (eq. 7-8), and the type-I indicator.
-
-        B is diagonal per chain (b_ii on theta_i, b_i,i+3 on zeta_i), so J J^T = A^-1 D A^-T with
-        D = diag(b_ii^2 + [active_i] b_i,i+3^2): a 3x3 symmetric eigenproblem instead of an SVD
-        of the 3x6 J, a few microseconds per published state.  Empty if A is singular.
-        """
-        r = self.robot
-        l2, l3, h = r.l2, r.l3, r.h
-        a = float(q[11])
-        rows, d, t1 = [], [], 1.0
-        for i, (th, b) in enumerate(zip(q[THETA_IDX].tolist(), q[BETA_IDX].tolist())):
-            g = self._gamma[i]
-            rows.append((l3 * math.cos(b), l3 * math.sin(b), l3 * h * math.sin(b - g - a - 0.5 * math.pi)))
-            sb = math.sin(b - th)
-            t1 = min(t1, abs(sb))
-            d.append((l2 * l3 * sb) ** 2 + (self._active[i] * l3 * math.cos(b - g)) ** 2)
-        m = _a_inv_d_a_inv_t(rows, d)
-        if m is None:
-            return np.zeros(0), t1
-        m00, m01, m02, m11, m12, m22 = m
-        ev = np.linalg.eigvalsh(np.array(((m00, m01, m02), (m01, m11, m12), (m02, m12, m22))))
-        if not np.all(np.isfinite(ev)):
-            return np.zeros(0), t1
-        return np.sqrt(np.maximum(ev[::-1], 0.0)), t1
 
     def _diag(self, level: int, message: str, **values: Any) -> None:
         self._status = message
@@ -534,7 +308,7 @@ class SimulatorNode(HotNode):
 
     def _advance(self, effort: np.ndarray) -> bool:
         """One control period under ``effort`` (held) and the wrench scheduled at the current stamp."""
-        w = self.wrench_at(self.stamp)
+        w = self._disturbances.wrench_at(self.stamp)
         t0 = time.thread_time()
         try:
             self.state = self.sim.step(effort, w)
@@ -564,7 +338,7 @@ class SimulatorNode(HotNode):
             wall = time.monotonic() - self._first_step_wall if self._first_step_wall else 0.0
             rate = f"; {self.k / wall:.0f} control periods per wall s" if wall > 0 else ""
             self._diag(0, f"end_time reached: stopped at t = {self.stamp * 1e-9:.6f} s after {self.k} steps{rate}"
-                          + self.jitter_summary())
+                          + (self._rt.summary() if self.mode == "realtime" else ""))
         return True
 
     def _parse_efforts(self, names: list[str], e: np.ndarray) -> np.ndarray | None:
@@ -670,7 +444,7 @@ class SimulatorNode(HotNode):
         self._publish_state()
         self._last_effort_wall = time.monotonic()
         if self.mode == "realtime":
-            self._rt_next = time.monotonic_ns() + int(self._wall_period() * 1e9)
+            self._rt.start(int(self._wall_period() * 1e9))
             self.wake_hot_loop()  # _start runs on the executor thread: the fast loop may be in a 50 ms wait
         self._diag(0, f"running: first state published at t = {self.stamp * 1e-9:.6f} s")
 
@@ -716,7 +490,7 @@ class SimulatorNode(HotNode):
             e = self._last_effort
             if self._zeroed or not self._effort_current():
                 e = _ZERO_EFFORT
-                self._rt_zero_periods += 1
+                self._rt.zero_periods += 1
             self._advance(e)
 
     def _effort_current(self) -> bool:
@@ -739,47 +513,25 @@ class SimulatorNode(HotNode):
         self._realtime_step()
 
     def hot_deadline_ns(self) -> int | None:
-        if self.mode != "realtime" or self._rt_next is None:
-            return None
-        return self._rt_next
+        return self._rt.next_ns if self.mode == "realtime" else None
 
     def on_hot_deadline(self) -> None:
-        period = int(self._wall_period() * 1e9)
-        now = time.monotonic_ns()
-        late = now - self._rt_next  # ns after the scheduled start of this period (the jitter)
-        n = self._rt_count % self._rt_late.size
-        self._rt_late[n] = late
-        self._rt_count += 1
-        self._rt_next += period
-        if now - self._rt_next > 10 * period:  # far behind (e.g. paused by the OS): do not burst
-            self._rt_overruns += 1
-            self._rt_next = now + period
+        self._rt.tick(int(self._wall_period() * 1e9))
         self._realtime_step()
 
     # ------------------------------------------------------------------ services
-    def jitter_summary(self) -> str:
-        """Realtime mode on the fast path: how late the periods started (median, p99, max) and overruns."""
-        n = min(self._rt_count, self._rt_late.size)
-        if self.mode != "realtime" or n == 0:
-            return ""
-        late = np.sort(self._rt_late[:n]) * 1e-6
-        return (f"; period start lateness over the last {n} periods: median {late[n // 2]:.3f} ms, "
-                f"p99 {late[min(n - 1, int(0.99 * n))]:.3f} ms, max {late[-1]:.3f} ms; {self._rt_overruns} overruns; "
-                f"{self._rt_zero_periods} periods with zero efforts")
-
     def _srv_inject(self, req: InjectDisturbance.Request, res: InjectDisturbance.Response):
         with self._lock:
-            why = validate_disturbance(req.wrench, req.start_time, req.duration, req.ramp,
-                                       self.p["max_force"], self.p["max_torque"])
+            f, m = req.wrench.force, req.wrench.torque
+            why = check_disturbance((f.x, f.y, f.z), (m.x, m.y, m.z), req.start_time, req.duration, req.ramp,
+                                    self.p["max_force"], self.p["max_torque"])
             if why:
                 res.success, res.message, res.id = False, f"rejected: {why}", 0
                 self.get_logger().warning(f"inject_disturbance {res.message}")
                 return res
-            start = self.stamp if req.start_time < 0 else int(round(req.start_time * 1e9))
-            d = Disturbance(self._next_id, (req.wrench.force.x, req.wrench.force.y, req.wrench.torque.z), start,
-                            None if req.duration < 0 else int(round(req.duration * 1e9)), int(round(req.ramp * 1e9)))
-            self._next_id += 1
-            self._disturbances.append(d)
+            d = self._disturbances.inject(
+                (f.x, f.y, m.z), self.stamp if req.start_time < 0 else seconds_to_ns(req.start_time),
+                None if req.duration < 0 else seconds_to_ns(req.duration), seconds_to_ns(req.ramp))
             res.success, res.message, res.id = True, "scheduled " + d.describe(), d.id
             self.get_logger().info(res.message)
             return res
@@ -790,15 +542,10 @@ class SimulatorNode(HotNode):
             if why:
                 res.success, res.message, res.cleared = False, f"rejected: {why}", 0
                 return res
-            before = len(self._disturbances)
-            if req.id == 0:
-                self._disturbances = []
-            else:
-                self._disturbances = [d for d in self._disturbances if d.id != req.id]
-            res.cleared = before - len(self._disturbances)
+            res.cleared = self._disturbances.clear(int(req.id))
             res.success = req.id == 0 or res.cleared > 0
             res.message = (f"cleared {res.cleared} disturbance(s)" if res.success
-                           else f"no disturbance with id {req.id} (active ids: {[d.id for d in self._disturbances]})")
+                           else f"no disturbance with id {req.id} (active ids: {self._disturbances.ids()})")
             return res
 
     def _srv_reset(self, req: ResetSimulation.Request, res: ResetSimulation.Response):
@@ -811,11 +558,9 @@ class SimulatorNode(HotNode):
 
     def _reset_to(self, pose: list, zeta: list, br: list) -> tuple[bool, str]:
         """Reset to a state at rest at t = 0 (ResetSimulation, SetSimulationState STOPPED); (success, message)."""
-        for name, v, n in (("pose", pose, 3), ("zeta", zeta, 3), ("branches", br, 3)):
-            if len(v) != n or not all(math.isfinite(x) for x in v):
-                return False, f"rejected: {name} = {list(v)}; valid: {n} finite numbers or empty"
-        if any(b not in (1, -1) for b in br):
-            return False, f"rejected: branches = {br}; valid: each +1 or -1"
+        why = check_reset(pose, zeta, br)
+        if why:
+            return False, f"rejected: {why}"
         saved = self.sim.state
         try:
             self._reset_core(pose, zeta, br)
@@ -900,7 +645,7 @@ class SimulatorNode(HotNode):
         if self.mode == "lockstep" and self._started and self._effort_now is not None and self._can_step():
             self._advance(self._effort_now)
         if self.mode == "realtime" and self._started:
-            self._rt_next = time.monotonic_ns() + int(self._wall_period() * 1e9)
+            self._rt.start(int(self._wall_period() * 1e9))
             self._last_effort_wall = time.monotonic()
 
     def _srv_get_state(self, req: GetSimulationState.Request, res: GetSimulationState.Response):

@@ -13,6 +13,8 @@ EXAMPLES = {
     "pkm_sim.integrators": ("make_integrator",),
     "pkm_sim.simulator": ("Simulator.step",),
     "pkm_sim.colours": ("margin_colour",),
+    "pkm_sim.disturbance": ("Disturbance.factor",),
+    "pkm_ros.timing": ("PeriodClock.summary",),
     "pkm_control.pid": ("VectorPid.compute",),
     "pkm_planner.trajectory": ("quintic",),
     "pkm_planner.setpoints": ("Planner.setpoint",),

@@ -103,3 +103,83 @@ def test_margin_colour_map():
     from pkm_tools.experiment import animation
 
     assert animation.margin_colour is margin_colour
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_scalar_singular_values_twin(name):
+    """ScalarChains.singular_values_and_type1 (the simulator node's 3x3 eigenproblem of A^-1 D A^-T)
+    equals the SVD of J = A^-1 B over the moving actuators (jacobian_singular_values) and
+    type1_indicator, over IK solutions at random poses and slider positions."""
+    from pkm_sim.errors import UnreachablePoseError
+
+    robot = pkm_sim.load_robot(name)
+    rng = np.random.default_rng(3)
+    ch = K.ScalarChains(robot, (1, 1, 1))
+    n = 0
+    for pose in _poses(80, seed=4):
+        zeta = rng.uniform(-0.1, 0.1, 3) * np.asarray(robot.prismatic_active, float)
+        try:
+            theta, beta = K.inverse_kinematics(robot, pose, zeta, (1, 1, 1), check_stroke=False)
+        except UnreachablePoseError:
+            continue
+        ref = K.jacobian_singular_values(K.jacobian(robot, pose, theta, beta, zeta, check_stroke=False), robot)
+        sv, t1 = ch.singular_values_and_type1(float(pose[2]), theta.tolist(), beta.tolist())
+        assert sv.shape == ref.shape == (3,)
+        np.testing.assert_allclose(sv, ref, rtol=1e-9, atol=1e-7 * ref[0])
+        assert abs(t1 - K.type1_indicator(theta, beta)) <= 1e-15
+        n += 1
+    assert n > 30  # most poses are reachable: the comparison is not vacuous
+
+
+def test_disturbance_schedule_one_definition():
+    """The schedule of pkm_sim.disturbance, by hand: ramps, sums, drops expired ones, clears; the
+    experiment's ROS-free runs (RunSpec.disturbance_at) and the start-up parameters use it."""
+    from pkm_sim.disturbance import DisturbanceSchedule, startup_disturbance
+    from pkm_tools.experiment.spec import RunSpec
+
+    sch = DisturbanceSchedule()
+    a = sch.inject((2.0, 0.0, 0.0), start_ns=1_000, duration_ns=1_000, ramp_ns=100)  # 2 N, ramp 100 ns
+    b = sch.inject((0.0, 0.0, 0.2), start_ns=1_050, duration_ns=None, ramp_ns=0)  # 0.2 N m until cleared
+    assert (a.id, b.id) == (1, 2)
+    by_hand = {999: [0.0, 0.0, 0.0], 1_025: [0.5, 0.0, 0.0], 1_050: [1.0, 0.0, 0.2], 1_100: [2.0, 0.0, 0.2],
+               2_100: [2.0, 0.0, 0.2], 2_150: [1.0, 0.0, 0.2], 2_200: [0.0, 0.0, 0.2]}
+    for t, w in by_hand.items():
+        assert sch.wrench_at(t).tolist() == w, t
+    assert sch.ids() == [2]  # the ramped one expired at start + 2 ramp + duration = 2200 ns
+    assert sch.clear(7) == 0 and sch.clear(2) == 1 and not sch and sch.wrench_at(3_000).tolist() == [0.0] * 3
+    assert sch.inject((1.0, 0.0, 0.0), 0, None, 0).id == 3  # ids keep counting
+
+    spec = RunSpec("3prrr", "fixed", False, disturbance_start=0.1, disturbance_duration=0.2)
+    ref = DisturbanceSchedule()
+    ref.reset(startup_disturbance({"disturbance.wrench": [0.0, 0.0, 0.2], "disturbance.start_time": 0.1,
+                                   "disturbance.duration": 0.2, "disturbance.ramp": 0.0}))
+    for k in range(spec.n_steps):
+        assert spec.disturbance_at(k * 2e-4) == tuple(ref.wrench_at(k * 200_000)), k
+    assert spec.disturbance_at(0.2999) == (0.0, 0.0, 0.2) and spec.disturbance_at(0.3) == (0.0, 0.0, 0.0)
+    d = startup_disturbance({"disturbance.wrench": [1.0, 0.0, 0.0], "disturbance.start_time": 0.5,
+                             "disturbance.duration": -1.0, "disturbance.ramp": 0.01})
+    assert (d.id, d.start_ns, d.duration_ns, d.ramp_ns) == (0, 500_000_000, None, 10_000_000)
+    assert startup_disturbance({"disturbance.wrench": [0.0, 0.0, 0.0], "disturbance.start_time": 0.0,
+                                "disturbance.duration": -1.0, "disturbance.ramp": 0.0}) is None
+
+
+def test_planner_reach_check_is_the_ik_discriminant():
+    """pkm_planner.unreachable_reason flags the first sampled pose of a path at which inverse
+    kinematics fails (checked here by IK itself), and passes the paper path."""
+    from pkm_planner import Planner, PosePath, paper_path, unreachable_reason
+    from pkm_sim.errors import UnreachablePoseError
+
+    robot = pkm_sim.load_robot("3rrr")
+    assert unreachable_reason(Planner(robot, paper_path(), "none")) is None
+    P = np.array([(0.15, 0.0, 0.4), (0.6, 0.0, 0.4)])
+    why = unreachable_reason(Planner(robot, PosePath(P, [0.3]), "none"))
+    first = None
+    for s in np.linspace(0.0, 1.0, 25):
+        x = P[0] + s * (P[1] - P[0])
+        try:
+            K.inverse_kinematics(robot, x, np.zeros(3), (1, 1, 1))
+        except UnreachablePoseError:
+            first = x
+            break
+    assert first is not None and why is not None
+    assert f"x = {first[0]:.4f} m" in why and "unreachable for chain" in why, why

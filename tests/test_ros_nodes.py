@@ -435,7 +435,7 @@ def test_markers_draw_the_mechanism_and_its_margin():
     from visualization_msgs.msg import Marker
 
     from pkm_sim.robot import load_robot
-    from pkm_sim.simulator_node import mechanism_markers
+    from pkm_ros.markers import mechanism_markers
 
     robot = load_robot("3prrr")
     pose = np.array([0.05, 0.02, 0.4])
@@ -470,7 +470,7 @@ def test_docs_list_every_parameter_topic_and_service():
 
 
 def test_disturbance_schedule_in_integer_nanoseconds():
-    from pkm_sim.simulator_node import Disturbance
+    from pkm_sim.disturbance import Disturbance
 
     step = Disturbance(1, (0.0, 0.0, 0.2), start_ns=100_000_000, duration_ns=200_000_000, ramp_ns=0)
     # like RunSpec.disturbance_at: active on [start, start + duration)

@@ -20,6 +20,7 @@ import math
 from dataclasses import asdict, dataclass
 from typing import Any, Iterable, Sequence
 
+from pkm_sim.disturbance import Disturbance, seconds_to_ns
 from pkm_sim.errors import ConfigError
 
 __all__ = [
@@ -117,13 +118,13 @@ class RunSpec:
         return int(round(self.id_time_step / self.control_period))
 
     def disturbance_at(self, t: float) -> tuple[float, float, float]:
-        """Wrench [Fx, Fy, Mz] (N, N, N m) held over the control period that starts at ``t`` (s)."""
-        # compared in integer nanoseconds (ROS time), so 0.1 s + 0.2 s ends at 0.3 s exactly
-        t_ns, start_ns = _ns(t), _ns(self.disturbance_start)
-        end_ns = None if self.disturbance_duration is None else start_ns + _ns(self.disturbance_duration)
-        if start_ns <= t_ns and (end_ns is None or t_ns < end_ns):
-            return tuple(float(w) for w in self.disturbance_wrench)
-        return (0.0, 0.0, 0.0)
+        """Wrench [Fx, Fy, Mz] (N, N, N m) held over the control period that starts at ``t`` (s).
+
+        The schedule of :mod:`pkm_sim.disturbance` (a step: no ramp), compared in integer
+        nanoseconds (ROS time), so 0.1 s + 0.2 s ends at 0.3 s exactly, as in the simulator node."""
+        d = Disturbance.from_seconds(0, self.disturbance_wrench, self.disturbance_start, self.disturbance_duration)
+        f = d.factor(seconds_to_ns(t))
+        return tuple(float(f * w) for w in d.wrench) if f else (0.0, 0.0, 0.0)
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -131,10 +132,6 @@ class RunSpec:
         d["fixed_zeta"] = list(self.fixed_zeta)
         d["name"] = self.name
         return d
-
-
-def _ns(t: float) -> int:
-    return int(round(t * 1e9))
 
 
 def _is_multiple(x: float, base: float) -> bool:
