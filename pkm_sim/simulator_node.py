@@ -55,18 +55,19 @@ from pkm_msgs.srv import (ClearDisturbance, GetSimulationState, InjectDisturbanc
                           SetSimulationState, StepSimulation)
 
 from pkm_ros import cdr
-from pkm_ros.markers import mechanism_markers
-from pkm_ros.timing import PeriodClock
 from pkm_ros.common import (REALTIME_PRIORITY, SERVICES, TOPICS, DeferredReplies, HotNode, ParamSpec, check_parameter,
                             control_qos, declare_parameters, diagnostic_array, log_at, own_parameters, parameters_result,
                             period_ns, run_node_main, set_stamp, status_qos, steady_clock, tf_qos, tf_static_qos)
+from pkm_ros.markers import mechanism_markers
+from pkm_ros.timing import PeriodClock
 
 from . import frames
 from . import kinematics as kin
 from .disturbance import DisturbanceSchedule, seconds_to_ns, startup_disturbance, startup_disturbance_error
+from .efforts import EffortInput
 from .errors import ConvergenceError
 from .integrators import INTEGRATORS
-from .robot import ACTUATOR_NAMES, BETA_IDX, JOINT_NAMES, PAPER_START, POSE_IDX, THETA_IDX, ZETA_IDX, load_robot
+from .robot import BETA_IDX, JOINT_NAMES, PAPER_START, POSE_IDX, THETA_IDX, ZETA_IDX, load_robot
 from .service_limits import check_disturbance, check_disturbance_id, check_reset, check_steps
 from .simulator import Simulator
 
@@ -191,8 +192,7 @@ class SimulatorNode(HotNode):
         self._frame = p["frame_id"]
         self._tf = cdr.TfMessageEncoder(self._frame, frames.DYNAMIC_FRAMES)
         self._stamp_msg = TimeMsg()  # for the markers
-        self._effort_map: dict[tuple[str, ...], np.ndarray] = {}
-        self._limits = self.robot.effort_limits
+        self._effort_in = EffortInput(self.robot.effort_limits)  # by name, checked, clamped
 
         # loop state
         self._disturbances = DisturbanceSchedule()
@@ -342,31 +342,15 @@ class SimulatorNode(HotNode):
         return True
 
     def _parse_efforts(self, names: list[str], e: np.ndarray) -> np.ndarray | None:
-        key = tuple(names)
-        idx = self._effort_map.get(key)
-        if idx is None:
-            if not names:
-                idx = np.arange(6)
-            else:
-                if any(n not in ACTUATOR_NAMES for n in names) or len(set(names)) != len(names):
-                    self._reject_effort(f"names {list(names)}: valid names are {list(ACTUATOR_NAMES)}")
-                    return None
-                idx = np.array([ACTUATOR_NAMES.index(n) for n in names])
-            self._effort_map[key] = idx
-        if e.shape[0] != idx.shape[0] or (not names and e.shape[0] != 6):
-            self._reject_effort(f"{e.shape[0]} efforts for {len(names) or 6} actuators")
+        try:
+            out, asked = self._effort_in.parse(names, e)
+        except ValueError as exc:
+            self._reject_effort(str(exc))
             return None
-        if not np.all(np.isfinite(e)):
-            self._reject_effort(f"non-finite efforts {e.tolist()}")
-            return None
-        out = np.zeros(6)
-        out[idx] = e
-        lim = self._limits
-        if np.any(np.abs(out) > lim):
-            # throttled, not once per process: a clamp minutes later is seen too
-            self.get_logger().warning(f"efforts {out.tolist()} exceed the robot's limits {lim.tolist()} "
-                                      "(N m, N): clamped", throttle_duration_sec=CLAMP_WARNING_PERIOD)
-            out = np.clip(out, -lim, lim)
+        if asked is not None:  # throttled, not once per process: a clamp minutes later is seen too
+            self.get_logger().warning(f"efforts {asked.tolist()} exceed the robot's limits "
+                                      f"{self._effort_in.limits.tolist()} (N m, N): clamped",
+                                      throttle_duration_sec=CLAMP_WARNING_PERIOD)
         return out
 
     def _reject_effort(self, why: str) -> None:

@@ -14,6 +14,7 @@ EXAMPLES = {
     "pkm_sim.simulator": ("Simulator.step",),
     "pkm_sim.colours": ("margin_colour",),
     "pkm_sim.disturbance": ("Disturbance.factor",),
+    "pkm_sim.efforts": ("EffortInput.parse",),
     "pkm_ros.timing": ("PeriodClock.summary",),
     "pkm_control.pid": ("VectorPid.compute",),
     "pkm_planner.trajectory": ("quintic",),

@@ -309,6 +309,36 @@ def test_controller_answers_a_bad_setpoint_at_once_with_the_limited_one(ros_cont
 
 
 # ----------------------------------------------------------------------------- clamp warning
+def test_effort_input_maps_names_refuses_and_clamps():
+    """pkm_sim.efforts (the simulator node's effort parsing): by name into actuator order, the
+    rest 0; unknown or repeated names, a wrong count and non-finite values refused with the reason;
+    values beyond the limits clamped, the asked ones returned for the warning."""
+    from pkm_sim.efforts import EffortInput
+
+    inp = EffortInput(np.array([1.0, 2.0, 3.0, 10.0, 20.0, 30.0]))
+    out, asked = inp.parse(["zeta_3", "theta_2"], np.array([5.0, -1.5]))
+    assert out.tolist() == [0.0, -1.5, 0.0, 0.0, 0.0, 5.0] and asked is None
+    out, asked = inp.parse([], np.array([2.0, -3.0, 0.0, 0.0, 25.0, 0.0]))  # no names: actuator order
+    assert out.tolist() == [1.0, -2.0, 0.0, 0.0, 20.0, 0.0] and asked.tolist() == [2.0, -3.0, 0.0, 0.0, 25.0, 0.0]
+    for names, e, why in ((["theta_1", "beta_1"], [0.0, 0.0], "valid names are"),
+                          (["theta_1", "theta_1"], [0.0, 0.0], "valid names are"),
+                          (["theta_1"], [0.0, 0.0], "2 efforts for 1 actuators"),
+                          ([], [0.0] * 5, "5 efforts for 6 actuators"),
+                          (["theta_1"], [math.nan], "non-finite efforts")):
+        with pytest.raises(ValueError, match=why):
+            inp.parse(names, np.array(e))
+
+
+def test_reset_request_fields_are_checked_with_the_reason():
+    from pkm_sim.service_limits import check_reset
+
+    assert check_reset([0.1, 0.0, 0.4], [0.0, 0.0, 0.0], [1, -1, 1]) is None
+    assert check_reset([0.1, math.inf, 0.4], [0.0] * 3, [1, 1, 1]) == \
+        "pose = [0.1, inf, 0.4]; valid: 3 finite numbers or empty"
+    assert check_reset([0.1, 0.0, 0.4], [0.0] * 2, [1, 1, 1]) == "zeta = [0.0, 0.0]; valid: 3 finite numbers or empty"
+    assert check_reset([0.1, 0.0, 0.4], [0.0] * 3, [1, 0, 1]) == "branches = [1, 0, 1]; valid: each +1 or -1"
+
+
 def test_effort_clamp_warning_is_throttled_not_once(ros_context):
     """Two clamps 1.5 s apart: both are logged (the warning came once per process)."""
     from pkm_sim.simulator_node import CLAMP_WARNING_PERIOD, SimulatorNode
