@@ -48,8 +48,11 @@ class PeriodClock:
         >>> c.start(1_000_000, now_ns=0)
         >>> for now in (1_000_000, 2_500_000, 3_000_000):  # on time, 0.5 ms late, on time
         ...     c.tick(1_000_000, now_ns=now)
-        >>> c.summary()
-        '; period start lateness over the last 3 periods: median 0.000 ms, p99 0.500 ms, max 0.500 ms; 0 overruns; 0 periods with zero efforts'
+        >>> print(c.summary().replace("; ", ";\\n"))
+        ;
+        period start lateness over the last 3 periods: median 0.000 ms, p99 0.500 ms, max 0.500 ms;
+        0 overruns;
+        0 periods with zero efforts
         """
         n = min(self.count, self.late.size)
         if n == 0:

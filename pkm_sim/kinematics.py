@@ -197,7 +197,8 @@ def beta_eq5(robot: RobotDescription, rho_i: np.ndarray, theta: np.ndarray) -> n
 
 class ScalarChains:
     """Scalar twin of :func:`rho`, :func:`ik_coefficients`, :func:`theta_eq4`, :func:`beta_eq5` and
-    :func:`normalized_A_rows` for one chain at a time, in plain floats.
+    :func:`normalized_A_rows` for one chain at a time, in plain floats, and (all chains at once) of
+    :func:`jacobian_singular_values` with :func:`type1_indicator`.
 
     For per-step loops (the gradient flow's analytic gradient) where numpy's per-call
     overhead would dominate; the same formulas in the same order, pinned to the
@@ -253,8 +254,8 @@ class ScalarChains:
         l3h = l3 * self.h
         rows, d, t1 = [], [], 1.0
         for i, (th, b) in enumerate(zip(theta, beta)):
-            (cb, sb_, sp), _ = self.a_row(i, alpha, b)
-            rows.append((l3 * cb, l3 * sb_, l3h * sp))  # row i of A (eq. 7)
+            (cos_b, sin_b, sin_psi), _ = self.a_row(i, alpha, b)
+            rows.append((l3 * cos_b, l3 * sin_b, l3h * sin_psi))  # row i of A (eq. 7)
             sb = math.sin(b - th)
             t1 = min(t1, abs(sb))
             d.append((l2 * l3 * sb) ** 2 + (self.active[i] * l3 * math.cos(b - self.g[i])) ** 2)

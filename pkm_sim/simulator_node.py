@@ -44,6 +44,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from builtin_interfaces.msg import Time as TimeMsg
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -172,9 +173,7 @@ class SimulatorNode(HotNode):
         self.pub_markers = self.optional_publisher(MarkerArray, TOPICS["markers"], control_qos(10))
         self.pub_tf = self.create_publisher(TFMessage, TOPICS["tf"], tf_qos(depth))
         self.pub_tf_static = self.create_publisher(TFMessage, TOPICS["tf_static"], tf_static_qos())
-        self.pub_diag = self.create_publisher(
-            __import__("diagnostic_msgs.msg", fromlist=["DiagnosticArray"]).DiagnosticArray,
-            TOPICS["diagnostics"], status_qos())
+        self.pub_diag = self.create_publisher(DiagnosticArray, TOPICS["diagnostics"], status_qos())
         self.sub_efforts = self.hot_subscription(JointState, TOPICS["efforts"], self._on_efforts, control_qos(10),
                                                 raw=True)
         self.create_service(InjectDisturbance, SERVICES["inject_disturbance"], self._srv_inject)
@@ -329,7 +328,7 @@ class SimulatorNode(HotNode):
         if self._steps_left > 0 and not self._playing:
             self._steps_left -= 1
         end = self.p["end_time"]
-        if end > 0.0 and self.stamp >= int(round(end * 1e9)):
+        if end > 0.0 and self.stamp >= seconds_to_ns(end):
             self._finished = True
         self._publish_state()
         if self._step_waiters and (self._finished or self.steps_taken >= self._step_waiters[0][0]):
