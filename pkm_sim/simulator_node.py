@@ -283,7 +283,8 @@ class SimulatorNode(HotNode):
         if not self.listened(self.pub_kin):
             return
         zeta = q[ZETA_IDX]
-        sv, t1 = self._chains.singular_values_and_type1(float(q[11]), q[THETA_IDX].tolist(), q[BETA_IDX].tolist())
+        sv, t1 = self._chains.singular_values_and_type1(float(q[POSE_IDX[2]]), q[THETA_IDX].tolist(),
+                                                        q[BETA_IDX].tolist())
         m2 = float(s.type2_margin)
         th2, th1 = self.p["type2_threshold"], self.p["type1_threshold"]
         cls = kin.classify(m2, t1, type2_threshold=th2, type1_threshold=th1)
