@@ -16,8 +16,8 @@ planner.setpoints, controller.step); the rest is serialization, DDS and the loop
 
 ``--realtime`` runs the ``realtime_1khz`` scenario instead (wall-clock mode, 1 kHz period,
 the rotary gains that are stable at 1 kHz; ``--priority 50`` puts the simulator's and the
-controller's fast loops under SCHED_FIFO) and reports the simulator's lateness of the period starts against the wall-clock schedule
-(median, p99, max) and its overruns, next to the same figures of a bare Python loop on
+controller's fast loops under SCHED_FIFO) and reports the simulator's lateness of the period starts
+against the wall-clock schedule (median, p99, max) and its overruns, next to the same figures of a bare Python loop on
 the same schedule and priority run just before (what this machine allows any process).
 
 ``--record`` runs each repetition twice, without and with ``--record`` (interleaved, so the

@@ -211,7 +211,7 @@ def bench_numpy(sc: Scenario, integrator: str, substeps: int, max_periods: int =
         for e in E:
             f = dy.generalized_force(k, e)
             for j in range(substeps):
-                y = integ.step(j * h, h, y, lambda _t: f, held=(j == 0))
+                y = integ.step(j * h, h, y, lambda _t, f=f: f, held=(j == 0))
             out.append(y.q)
         return time.perf_counter() - t0
 
@@ -410,7 +410,7 @@ def reference_vs_dop853(sc: Scenario, periods: int = 60, rtol: float = 1e-12, at
     for j in range(periods):
         f = dy.generalized_force(k, sc.E[j])
 
-        def rhs(_t, yy):
+        def rhs(_t, yy, f=f):
             return np.concatenate([yy[12:], itg.kkt_accelerations(k, yy[:12], yy[12:], f)[0]])
 
         sol = solve_ivp(rhs, (0.0, sc.T), y, method="DOP853", rtol=rtol, atol=atol)

@@ -28,7 +28,8 @@ import bench_sim as B  # noqa: E402
 import pkm_sim  # noqa: E402
 from pkm_sim import fast_warmup  # noqa: E402
 
-HEADER = ("| method | step h | us / period (median) | best run | real-time factor (median) | max deviation (m) | max residual (m) | note |\n"
+HEADER = ("| method | step h | us / period (median) | best run | real-time factor (median) "
+          "| max deviation (m) | max residual (m) | note |\n"
           "|---|---|---|---|---|---|---|---|")
 
 

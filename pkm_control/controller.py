@@ -174,7 +174,7 @@ class ControllerConfig:
         )
         for k, v in flat.items():
             if k.endswith(".antiwindup_strategy"):
-                setattr(getattr(cfg, k.split(".", 1)[0]), "antiwindup_strategy", v)  # checked by validate()
+                getattr(cfg, k.split(".", 1)[0]).antiwindup_strategy = v  # checked by validate()
             elif "." in k:
                 t, g = k.split(".", 1)
                 if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
@@ -312,7 +312,8 @@ class Controller:
         rows = [cfg.rotary] * 3 + [cfg.linear] * 3
         g = PidGains(
             **{k: np.array([getattr(r, k) for r in rows], dtype=float) for k in PidGains.array_fields()},
-            antiwindup_strategy=tuple(r.antiwindup_strategy for r in rows), names=tuple(f"{'rotary' if j < 3 else 'linear'}[{ACTUATOR_NAMES[j]}]" for j in range(6)),
+            antiwindup_strategy=tuple(r.antiwindup_strategy for r in rows),
+            names=tuple(f"{'rotary' if j < 3 else 'linear'}[{ACTUATOR_NAMES[j]}]" for j in range(6)),
         )
         # a locked slider has no actuator: zero gains keep its (unused) channel at rest
         for k in ("p", "i", "d"):

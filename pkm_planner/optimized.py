@@ -296,7 +296,7 @@ class _Samples:
         self.robot = robot
         self.branches = branches
         ks, taus = [], []
-        for k, (t0, T) in enumerate(moves):
+        for k, (_t0, T) in enumerate(moves):
             n = max(2, int(math.ceil(T / dt - 1e-9)) + 1)
             ks.append(np.full(n, k))
             taus.append(np.linspace(0.0, 1.0, n))
@@ -773,7 +773,8 @@ def _store(cdir: Path, key: str, res: OptimizationResult) -> None:
         np.savez(tmp, knots=res.profile.knots, bumps=res.profile.bumps, meta=json.dumps(meta))
         os.replace(tmp, cdir / f"optimized_{key[:32]}.npz")
     except OSError as exc:  # a read-only or full disk must not break planning
-        warnings.warn(f"strategy 'optimized': could not write the cache in {str(cdir)!r}: {exc}", RuntimeWarning)
+        warnings.warn(f"strategy 'optimized': could not write the cache in {str(cdir)!r}: {exc}", RuntimeWarning,
+                      stacklevel=1)
 
 
 def _load(cdir: Path, key: str, robot, path, s, opts, start) -> OptimizationResult | None:
@@ -791,7 +792,8 @@ def _load(cdir: Path, key: str, robot, path, s, opts, start) -> OptimizationResu
         meta.update(from_cache="disk", wall_time_s=0.0)
         return OptimizationResult(profile=ZetaProfile(moves, knots, bumps), options=opts, **meta)
     except (OSError, ValueError, KeyError, TypeError) as exc:
-        warnings.warn(f"strategy 'optimized': ignoring an unreadable cache file {str(f)!r}: {exc}", RuntimeWarning)
+        warnings.warn(f"strategy 'optimized': ignoring an unreadable cache file {str(f)!r}: {exc}", RuntimeWarning,
+                      stacklevel=1)
         return None
 
 
@@ -803,8 +805,8 @@ class OptimizedProfile(RedundancyStrategy):
     Parameters: the fields of :class:`OptimizerOptions` (``sample_dt``, ``dense_dt``, ``n_bumps``,
     ``max_acceleration``, ``max_velocity``, ``type1_threshold``, ``stroke_clearance``, ``smoothing``,
     ``n_start``, ``maxiter``, ``ftol``, ``relax``), ``start_zeta`` (m, (3,), or None / [] to optimise
-    it) and ``cache_dir`` (a folder, "" for no disk cache, "default" for :func:`default_cache_dir`).  The profile is computed when the
-    strategy is built (a few seconds at most, then cached).
+    it) and ``cache_dir`` (a folder, "" for no disk cache, "default" for :func:`default_cache_dir`).
+    The profile is computed when the strategy is built (a few seconds at most, then cached).
 
     ``reset(t0, zeta0)``: the profile is open loop on the path's time base; a ``zeta0`` that differs
     from the profile at t0 re-plans with ``start_zeta = zeta0`` (allowed before the first move

@@ -21,5 +21,5 @@ from .simulator import Simulator
 __all__ = [
     "ACTUATOR_NAMES", "JOINT_NAMES", "Q_NAMES", "RobotDescription", "load_robot", "robot_names",
     "ConfigError", "ConvergenceError", "SingularConfigurationError", "UnreachablePoseError",
-    "dynamics", "INTEGRATORS", "SimState", "Simulator",
+    "kinematics", "dynamics", "INTEGRATORS", "SimState", "Simulator",
 ]

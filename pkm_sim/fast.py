@@ -54,20 +54,34 @@ import os
 from pathlib import Path
 from typing import Any, Sequence
 
-from .fast_layout import *  # noqa: F401,F403  (the workspace offsets: compile-time constants here)
-from .fast_layout import METHOD_CODE, _robot, _vec, default_cache_dir, pack_params
+# the workspace offsets, by name: module globals, so compile-time constants in the kernels
+from .fast_layout import (
+    BLK_BB, BLK_BT, BLK_BZ, BLK_SIZE, BLK_TB, BLK_TT, BLK_TZ, BLK_ZB, BLK_ZT, BLK_ZZ, C_DENSE_TOL, C_DT,
+    C_FTOL, C_HSHIFT, C_MAXIT, C_METHOD, C_MREF, C_PMAXIT, C_PTOL, C_SUB, C_XTOL, E_SIZE, E_XX, E_XY, E_YX,
+    E_YY, FAST_INTEGRATORS, FR_G, GC_SIZE, G_XB, G_XT, G_XZ, G_YB, G_YT, G_YZ, HN_A, HN_X, HN_Y, K_A1,
+    K_A2, K_A3, K_A4, K_V2, K_V3, N_AA, N_AX, N_AY, N_XA, N_XX, N_XY, N_YA, N_YX, N_YY, PT_AA, PT_OK,
+    PT_SIZE, PT_XA, PT_YA, P_AX, P_AY, P_CG, P_CTB, P_CZB, P_CZT, P_H, P_IN, P_L2, P_L3, P_LOCK, P_LOCKPOS,
+    P_MBB, P_MN, P_MTT, P_MZZ, P_NLOCK, P_SG, Q_ALPHA, Q_BETA, Q_THETA, Q_X, Q_Y, Q_ZETA, ROW_X, ROW_Y, S0,
+    STATUS_TEXT, ST_DETA, ST_EFF, ST_FLAST, ST_ITERS, ST_LAM, ST_MEMQ, ST_MEMQD, ST_NMEM, ST_Q, ST_QD,
+    ST_QDD, ST_RESG, ST_RESV, ST_SIZE, ST_STATUS, ST_T, ST_TYPE1, ST_WR, TRIG_COS_ALPHA_GAMMA,
+    TRIG_COS_BETA, TRIG_COS_THETA, TRIG_SIN_ALPHA_GAMMA, TRIG_SIN_BETA, TRIG_SIN_THETA, TRIG_SIZE, WC_BX,
+    WC_BY, WC_SIZE, WC_TX, WC_TY, WC_ZX, WC_ZY, W_B, W_BK, W_C, W_COS_ALPHA, W_CV, W_D, W_DENSE, W_E, W_F,
+    W_FR, W_G, W_GC, W_HI, W_HN, W_JB, W_K, W_LAM, W_M, W_MU, W_NI, W_P, W_PIV, W_PSQ, W_PSU, W_QDS, W_QS,
+    W_S, W_SCR, W_SIN_ALPHA, W_SIZE, W_TAU, W_TL, W_TQ, W_TRIG, W_U, W_VALID, W_WC, W_X, W_ZL, W_ZQ,
+)
+from .fast_layout import _robot, _vec, default_cache_dir, pack_params
 
 if not os.environ.get("NUMBA_CACHE_DIR"):
     os.environ["NUMBA_CACHE_DIR"] = str(default_cache_dir())
 
-import numba  # noqa: E402  (after NUMBA_CACHE_DIR is set)
-import numpy as np  # noqa: E402
-from numba import njit  # noqa: E402
+import numba  # after NUMBA_CACHE_DIR is set
+import numpy as np
+from numba import njit
 
 if not numba.config.CACHE_DIR:  # numba was imported before us: use the same folder
     numba.config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
 
-from .errors import ConvergenceError  # noqa: E402
+from .errors import ConvergenceError
 
 __all__ = [
     "FAST_INTEGRATORS", "cache_dir",
@@ -476,7 +490,8 @@ def _solve_dense(w, of, oc, ox, ol):
     for i in range(3):
         for r in range(2):
             og = W_GC + GC_SIZE * i + 3 * r  # row r (x, y) of G_i, columns in q order
-            v = w[og + Q_ZETA] * w[s + 3 * i + Q_ZETA] + w[og + Q_THETA] * w[s + 3 * i + Q_THETA] + w[og + Q_BETA] * w[s + 3 * i + Q_BETA]
+            v = (w[og + Q_ZETA] * w[s + 3 * i + Q_ZETA] + w[og + Q_THETA] * w[s + 3 * i + Q_THETA]
+                 + w[og + Q_BETA] * w[s + 3 * i + Q_BETA])
             v += (-yn0 if r == 0 else -yn1) + w[W_P + 2 * i + r] * yn2
             w[ol + 2 * i + r] = v - w[oc + 2 * i + r]
     for k in range(6):  # forward substitution with the row swaps
@@ -788,8 +803,8 @@ def _g_times(w, ov, oo):
         og = W_GC + GC_SIZE * i
         p0 = w[W_P + 2 * i + ROW_X]
         p1 = w[W_P + 2 * i + ROW_Y]
-        w[oo + 2 * i + ROW_X] = (w[og + G_XZ] * w[ov + 3 * i + Q_ZETA] + w[og + G_XT] * w[ov + 3 * i + Q_THETA] + w[og + G_XB] * w[ov + 3 * i + Q_BETA]
-                           - w[ov + Q_X] + p0 * w[ov + Q_ALPHA])
+        w[oo + 2 * i + ROW_X] = (w[og + G_XZ] * w[ov + 3 * i + Q_ZETA] + w[og + G_XT] * w[ov + 3 * i + Q_THETA]
+                                 + w[og + G_XB] * w[ov + 3 * i + Q_BETA] - w[ov + Q_X] + p0 * w[ov + Q_ALPHA])
         w[oo + 2 * i + ROW_Y] = (w[og + G_YZ] * w[ov + 3 * i + Q_ZETA] + w[og + G_YT] * w[ov + 3 * i + Q_THETA]
                                + w[og + G_YB] * w[ov + 3 * i + Q_BETA] - w[ov + Q_Y] + p1 * w[ov + Q_ALPHA])
 
@@ -814,7 +829,8 @@ def _finish(w):
     r = 1e300
     for i in range(3):
         o = W_TRIG + TRIG_SIZE * i
-        s = abs(w[o + TRIG_SIN_BETA] * w[o + TRIG_COS_THETA] - w[o + TRIG_COS_BETA] * w[o + TRIG_SIN_THETA])  # |sin(beta_i - theta_i)|
+        # |sin(beta_i - theta_i)|
+        s = abs(w[o + TRIG_SIN_BETA] * w[o + TRIG_COS_THETA] - w[o + TRIG_COS_BETA] * w[o + TRIG_SIN_THETA])
         if s < r:
             r = s
     w[S0 + ST_TYPE1] = r

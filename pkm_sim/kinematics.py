@@ -452,7 +452,9 @@ def assembly_modes(
                 brackets.append((sign, min(inside, edge), max(inside, edge)))
     modes: list[np.ndarray] = []
     for sign, a0, a1 in brackets:
-        fa = lambda al: float(_chain3_residual(robot, al, elbows, sign)[0])  # noqa: E731
+        def fa(al: float, sign: float = sign) -> float:
+            return float(_chain3_residual(robot, al, elbows, sign)[0])
+
         try:
             al = a0 if fa(a0) == 0.0 else brentq(fa, a0, a1, xtol=1e-15, rtol=4 * np.finfo(float).eps)
         except ValueError:  # edge of the circles' domain rounded the wrong way

@@ -156,7 +156,8 @@ class Simulator:
         zeta = (0.0, 0.0, 0.0) if zeta is None else zeta
         zr = dy.as_vector("zeta_rate", zeta_rate, 3)
         if np.any(zr[self.robot.locked] != 0.0):
-            raise ValueError(f"zeta_rate: locked chains {(np.flatnonzero(self.robot.locked) + 1).tolist()} need 0, got {zr.tolist()}")
+            locked = (np.flatnonzero(self.robot.locked) + 1).tolist()
+            raise ValueError(f"zeta_rate: locked chains {locked} need 0, got {zr.tolist()}")
         if not math.isfinite(t):
             raise ValueError(f"t: expected a finite start time (s), got {t!r}")
         q, qd, _ = dy.complete_state(self._k, pose, pose_rate, (0.0, 0.0, 0.0), zeta, zr, (0.0, 0.0, 0.0), branches)
@@ -192,11 +193,13 @@ class Simulator:
         s0 = self.state  # raises before reset
         k = self._k
         if not held:
-            eff_fn = effort if callable(effort) else (lambda _t, e=dy.as_vector("effort", effort, 6): e)
-            wr_fn = wrench if callable(wrench) else (lambda _t, w=dy.as_vector("wrench", wrench, 3): w)
+            e_held = None if callable(effort) else dy.as_vector("effort", effort, 6)
+            w_held = None if callable(wrench) else dy.as_vector("wrench", wrench, 3)
 
             def force(tt: float) -> np.ndarray:
-                return dy.generalized_force(k, dy.as_vector("effort", eff_fn(tt), 6), dy.as_vector("wrench", wr_fn(tt), 3))
+                e = e_held if e_held is not None else dy.as_vector("effort", effort(tt), 6)
+                w = w_held if w_held is not None else dy.as_vector("wrench", wrench(tt), 3)
+                return dy.generalized_force(k, e, w)
         else:
             e = dy.as_vector("effort", effort, 6)
             w = dy.as_vector("wrench", wrench, 3)

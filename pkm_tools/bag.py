@@ -28,7 +28,7 @@ import threading
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
-from .bag_types import pkm_msgs_definitions, typestore  # noqa: F401  (part of this module's API)
+from .bag_types import pkm_msgs_definitions, typestore  # part of this module's API
 
 __all__ = ["pkm_msgs_definitions", "typestore", "Recorder", "bag_info", "read_bag", "import_type",
            "lower_thread_priorities", "restore_thread_priorities", "REALTIME_RECORDER_NICE"]
@@ -333,7 +333,7 @@ def bag_info(path: str | Path) -> str:
     try:
         reader = Reader(path)
         reader.open()
-    except Exception as exc:  # noqa: BLE001 - rosbags' errors for a truncated or foreign file
+    except Exception as exc:  # rosbags' errors for a truncated or foreign file
         raise damaged(Path(path), exc) from exc
     try:
         dur = reader.duration * 1e-9 if reader.message_count else 0.0

@@ -292,7 +292,8 @@ def cmd_sim(a: argparse.Namespace) -> int:
         if a.verb in ("pause", "play", "stop"):
             S = SetSimulationState.Request
             st = {"pause": S.STATE_PAUSED, "play": S.STATE_PLAYING, "stop": S.STATE_STOPPED}[a.verb]
-            r = _call(ctx, SetSimulationState, resolve_name(SERVICES["set_simulation_state"], ns), SetSimulationState.Request(state=st))
+            r = _call(ctx, SetSimulationState, resolve_name(SERVICES["set_simulation_state"], ns),
+                      SetSimulationState.Request(state=st))
         elif a.verb == "step":
             r = _call(ctx, StepSimulation, resolve_name(SERVICES["step_simulation"], ns),
                       StepSimulation.Request(steps=a.steps, wait_until_done=a.wait), timeout=a.timeout)

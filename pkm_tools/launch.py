@@ -401,7 +401,7 @@ def launch(
                     if not all(procs.alive().values()):
                         return
             last_report = time.monotonic()
-            last_t, last_k = 0.0, 0
+            last_k = 0
             while not stop.is_set():
                 if timeout is not None and time.monotonic() - t_start > timeout:
                     result.interrupted = True
@@ -479,7 +479,7 @@ def launch(
             if record is None:
                 return
             t_ns = st.sim_time.sec * 1_000_000_000 + st.sim_time.nanosec
-            _wait_quiet(lambda: recorder.clock_ns >= t_ns)  # its last /clock in, and nothing more coming
+            _wait_quiet(lambda t_ns=t_ns: recorder.clock_ns >= t_ns)  # its last /clock in, and nothing more coming
 
     def _wait_quiet(ready: Callable[[], bool], quiet: float = 1.0, stall: float = 15.0, limit: float = 60.0) -> None:
         """Until ``ready()`` and no state for ``quiet`` s (or ``stall`` s without any progress, or

@@ -235,7 +235,7 @@ def _run_both(name, integrator, substeps, n=25, dense_tol=None, **options):
         f = dy.generalized_force(k, e)
         iters = 0
         for j in range(substeps):
-            y = ref.step(j * h, h, y, lambda _t: f, held=(j == 0))
+            y = ref.step(j * h, h, y, lambda _t, f=f: f, held=(j == 0))
             iters += y.newton_iterations
         block = st.step(e)
         v = fast_stepper.state_views(block, st.n_locked)

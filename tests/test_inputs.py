@@ -297,7 +297,7 @@ def test_controller_answers_a_bad_setpoint_at_once_with_the_limited_one(ros_cont
             node._on_state(cdr.encode_joint_state(k * DT_NS, ACTUATOR_NAMES, xm, [0.0] * 6, ()))
             node.on_hot_batch()
             assert node.steps == k, f"no answer for the state at step {k}"
-            assert spin_until(lambda: k * DT_NS in efforts), f"no efforts for step {k} on the topic"
+            assert spin_until(lambda k=k: k * DT_NS in efforts), f"no efforts for step {k} on the topic"
             expected = ref.step(np.array(clamped), np.zeros(6), np.array(xm), np.zeros(6))
             np.testing.assert_allclose(efforts[k * DT_NS], expected, rtol=0, atol=1e-12)
         assert node.setpoints_limited == 2

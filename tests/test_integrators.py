@@ -7,7 +7,6 @@ import pytest
 import pkm_sim
 from pkm_sim import dynamics as dy
 from pkm_sim import integrators as itg
-from pkm_sim.robot import ZETA_IDX
 
 P3 = pkm_sim.load_robot("3prrr")
 R3 = pkm_sim.load_robot("3rrr")
@@ -98,7 +97,8 @@ def test_bdf_step_jacobian_against_finite_differences(name):
     for j in range(z.size):
         dz = np.zeros_like(z)
         dz[j] = eps
-        Jfd[:, j] = (bdf.step_residual(z + dz, psi_q, psi_u, hb, f)[0] - bdf.step_residual(z - dz, psi_q, psi_u, hb, f)[0]) / (2 * eps)
+        r_plus = bdf.step_residual(z + dz, psi_q, psi_u, hb, f)[0]
+        Jfd[:, j] = (r_plus - bdf.step_residual(z - dz, psi_q, psi_u, hb, f)[0]) / (2 * eps)
     assert np.abs(J - Jfd).max() <= 1e-8 * np.abs(J).max()
 
 

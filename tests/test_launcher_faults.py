@@ -331,8 +331,6 @@ def test_respawn_resumes_the_run_after_the_controller_and_the_planner_are_killed
     scenario's ``launcher`` section (which the nodes read as a parameter file and ignore)."""
     import re
 
-    import yaml
-
     from pkm_tools.bag import read_bag
     from pkm_tools.launch import scenario_path
 

@@ -117,9 +117,10 @@ def test_locked_chains_stay_zero_and_configurations(path):
     assert np.all(Z1[:, 1:] == 0.0) and np.all(Z2[:, 2] == 0.0)
     for s in (s1, s2):
         robot = s.robot
-        m, _ = _margins(robot, path, lambda t: s.sample(t)[0], np.arange(0.0, 0.301, 5e-3))
+        m, _ = _margins(robot, path, lambda t, s=s: s.sample(t)[0], np.arange(0.0, 0.301, 5e-3))
         m0, _ = _margins(robot, path, lambda t: np.zeros(3), np.arange(0.0, 0.301, 5e-3))
-        mf, _ = _margins(robot, path, lambda t: np.where(robot.prismatic_active, FIXED, 0.0), np.arange(0.0, 0.301, 5e-3))
+        mf, _ = _margins(robot, path, lambda t, robot=robot: np.where(robot.prismatic_active, FIXED, 0.0),
+                         np.arange(0.0, 0.301, 5e-3))
         assert m.min() >= mf.min() and m.min() > m0.min()
 
 

@@ -130,7 +130,7 @@ def test_lockstep_is_deterministic_whatever_the_interleaving(ros_domain):
         rclpy.init(context=ctx, domain_id=ros_domain)
         ns = NodeSet(ctx, sim=[("end_time", n * DT)], planner=[("lookahead_steps", lookahead)])
         try:
-            ns.spin_until(lambda: ns.sim._finished)
+            ns.spin_until(lambda ns=ns: ns.sim._finished)
             ns.spin_for(0.1)
             runs.append({k: v[0] for k, v in ns.probe.joints.items()})
         finally:

@@ -5,16 +5,13 @@ through the ``pkm`` tools.  Each test has its own ROS domain and leaves no proce
 """
 from __future__ import annotations
 
-import math
 import signal
 import subprocess
 import sys
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
-import pytest
 import yaml
 
 from pkm_tools.bag import default_topics, read_bag
@@ -32,7 +29,7 @@ def _run(ros_processes, args, timeout=120.0, check=True):
     except subprocess.TimeoutExpired:
         ros_processes.stop(p)
         out, _ = p.communicate()
-        raise AssertionError(f"pkm {' '.join(args)} timed out:\n{out.decode(errors='replace')[-3000:]}")
+        raise AssertionError(f"pkm {' '.join(args)} timed out:\n{out.decode(errors='replace')[-3000:]}") from None
     text = out.decode(errors="replace")
     if check:
         assert p.returncode == 0, f"pkm {' '.join(args)} exited {p.returncode}:\n{text[-3000:]}"

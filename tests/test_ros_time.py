@@ -59,7 +59,7 @@ def test_node_clock_follows_the_simulator_clock_once_use_sim_time_is_set(ros_con
                         StepSimulation.Request(steps=steps, wait_until_done=True))
             assert r.success, r.message
             target = ns.sim.k * DT_NS  # the stamp of the last /clock published
-            ns.spin_until(lambda: ctl.get_clock().now().nanoseconds == target, 10.0)
+            ns.spin_until(lambda target=target: ctl.get_clock().now().nanoseconds == target, 10.0)
             assert ctl.get_clock().now().nanoseconds == target == ns.sim.stamp
         assert ns.sim.k == 65
         # off again: back on wall time

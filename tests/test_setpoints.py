@@ -30,8 +30,10 @@ def test_setpoint_rates_match_finite_differences(robot, strategy):
         c = pl.setpoint(t)
         p = pl.setpoint(t + h)
         assert c.valid
-        np.testing.assert_allclose(unwrap_diff(p.position, m.position) / (2 * h), c.velocity, atol=1e-6 + 1e-6 * np.abs(c.velocity).max())
-        np.testing.assert_allclose((p.velocity - m.velocity) / (2 * h), c.acceleration, atol=1e-3 + 1e-5 * np.abs(c.acceleration).max())
+        np.testing.assert_allclose(unwrap_diff(p.position, m.position) / (2 * h), c.velocity,
+                                   atol=1e-6 + 1e-6 * np.abs(c.velocity).max())
+        np.testing.assert_allclose((p.velocity - m.velocity) / (2 * h), c.acceleration,
+                                   atol=1e-3 + 1e-5 * np.abs(c.acceleration).max())
 
 
 def test_setpoint_state_closes_the_loops_and_satisfies_eq8():

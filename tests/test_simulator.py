@@ -134,7 +134,8 @@ def test_input_validation_names_the_parameter():
 
 @pytest.mark.parametrize("integrator", ["bdf2", "kkt_rk4"])
 def test_failed_step_keeps_last_good_state(integrator):
-    opts = {"max_iterations": 1, "ftol": 1e-16} if integrator == "bdf2" else {"max_projection_iterations": 0, "projection_tol": 1e-30}
+    opts = ({"max_iterations": 1, "ftol": 1e-16} if integrator == "bdf2"
+            else {"max_projection_iterations": 0, "projection_tol": 1e-30})
     sim = pkm_sim.Simulator(P3, integrator=integrator, **opts)
     s0 = sim.reset(X0, ZETA_P)
     with pytest.raises(pkm_sim.ConvergenceError, match="state is left at t = 0"):

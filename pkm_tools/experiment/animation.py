@@ -14,17 +14,17 @@ from typing import Sequence
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
-from PIL import Image  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from PIL import Image
 
-from pkm_sim import kinematics as kin  # noqa: E402
-from pkm_sim.colours import margin_colour  # noqa: E402
-from pkm_sim.robot import load_robot  # noqa: E402
+from pkm_sim import kinematics as kin
+from pkm_sim.colours import margin_colour
+from pkm_sim.robot import load_robot
 
-from .figures import _label, _split, draw_mechanism  # noqa: E402
-from .record import RunRecord  # noqa: E402
+from .figures import _label, _split, draw_mechanism
+from .record import RunRecord
 
 __all__ = ["frame_indices", "animate_runs"]
 

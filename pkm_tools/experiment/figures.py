@@ -13,13 +13,13 @@ from typing import Any, Mapping, Sequence
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from pkm_sim import kinematics as kin  # noqa: E402
-from pkm_sim.robot import BETA_IDX, POSE_IDX, THETA_IDX, ZETA_IDX, RobotDescription, load_robot  # noqa: E402
+from pkm_sim import kinematics as kin
+from pkm_sim.robot import BETA_IDX, POSE_IDX, THETA_IDX, ZETA_IDX, RobotDescription, load_robot
 
-from .record import RunRecord  # noqa: E402
+from .record import RunRecord
 
 __all__ = [
     "DPI", "CONFIG_COLORS", "PLANNER_STYLES", "draw_mechanism",
