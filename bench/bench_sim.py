@@ -240,7 +240,7 @@ def bench_mujoco(sc: Scenario, label: str, substeps: int, repeats: int = 7, **op
         for e in sc.E:
             set_effort(e)
             step(m, d, substeps)
-            poses.append(d.qpos[mj._pose].copy())
+            poses.append(d.qpos[mj.pose_adr].copy())
         return time.perf_counter() - t0
 
     # accuracy pass with the loop residual (not timed)

@@ -133,7 +133,8 @@ class MujocoPkm:
         self._zeta = [int(m.jnt_qposadr[jid(f"zeta_{i + 1}")]) if robot.prismatic_active[i] else -1 for i in range(3)]
         self._theta = [int(m.jnt_qposadr[jid(f"theta_{i + 1}")]) for i in range(3)]
         self._beta = [int(m.jnt_qposadr[jid(f"beta_{i + 1}")]) for i in range(3)]
-        self._pose = [int(m.jnt_qposadr[jid(n)]) for n in ("x", "y", "alpha")]
+        #: qpos addresses of the platform's x, y, alpha (a timed loop reads ``data.qpos[pose_adr]``)
+        self.pose_adr = [int(m.jnt_qposadr[jid(n)]) for n in ("x", "y", "alpha")]
         self._platform = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "platform")
         # actuator order of eq. 8 -> ctrl index (-1 for a locked slider)
         act = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"tau_theta_{i + 1}") for i in range(3)]
@@ -157,8 +158,8 @@ class MujocoPkm:
             d.qpos[self._beta[i]] = q[3 * i + 2] - q[3 * i + 1]
             d.qvel[self._beta[i]] = qd[3 * i + 2] - qd[3 * i + 1]
         for j in range(3):
-            d.qpos[self._pose[j]] = q[9 + j]
-            d.qvel[self._pose[j]] = qd[9 + j]
+            d.qpos[self.pose_adr[j]] = q[9 + j]
+            d.qvel[self.pose_adr[j]] = qd[9 + j]
         d.time = 0.0
         self.mujoco.mj_forward(self.model, d)
 
@@ -169,12 +170,12 @@ class MujocoPkm:
             q[3 * i] = d.qpos[self._zeta[i]] if self._zeta[i] >= 0 else 0.0
             q[3 * i + 1] = d.qpos[self._theta[i]]
             q[3 * i + 2] = d.qpos[self._beta[i]] + d.qpos[self._theta[i]]
-        q[9:] = d.qpos[self._pose]
+        q[9:] = d.qpos[self.pose_adr]
         return q
 
     def pose(self) -> np.ndarray:
         """[x, y, alpha] (m, m, rad)."""
-        return self.data.qpos[self._pose].copy()
+        return self.data.qpos[self.pose_adr].copy()
 
     def set_effort(self, effort: np.ndarray, wrench: np.ndarray | None = None) -> None:
         """Actuator efforts (6,) in eq. 8 order (N m, N) and the platform wrench (N, N, N m)."""

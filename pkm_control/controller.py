@@ -459,7 +459,7 @@ class Controller:
         if self.config.derivative_source == "velocity":
             u_pid = self._pid.compute(e, ed, u_min=-lim - ff, u_max=lim - ff)
         else:
-            delta = e - self._pid._e_prev
+            delta = e - self._pid.previous_error
             delta[:3] = wrap_angle(delta[:3])
             u_pid = self._pid.compute(e, None, u_min=-lim - ff, u_max=lim - ff, error_delta=delta)
         total = u_pid + ff

@@ -229,6 +229,12 @@ class VectorPid:
         self.u = np.zeros(self.n)
         self.saturated = np.zeros(self.n, dtype=bool)
 
+    @property
+    def previous_error(self) -> np.ndarray:
+        """The error of the last :meth:`compute` (zeros after :meth:`reset`), from which a caller
+        forms its own ``error_delta`` (e.g. with wrapped angles). Read-only: do not modify."""
+        return self._e_prev
+
     def compute(
         self,
         error: np.ndarray,

@@ -77,7 +77,7 @@ from pkm_sim import kinematics as K
 from pkm_sim.errors import ConfigError, UnreachablePoseError
 from pkm_sim.robot import RobotDescription, load_robot
 
-from .redundancy import RedundancyStrategy, _check_zeta, register_strategy
+from .redundancy import RedundancyStrategy, check_zeta, register_strategy
 from .trajectory import PosePath, quintic
 
 __all__ = [
@@ -416,7 +416,7 @@ def optimize_zeta_profile(
             f"strategy 'optimized' is not applicable to robot {robot.name!r}: it has no active slider "
             "(every zeta is locked at 0); use strategy 'none'"
         )
-    start = None if start_zeta is None else _check_zeta(robot, "start_zeta", start_zeta)
+    start = None if start_zeta is None else check_zeta(robot, "start_zeta", start_zeta)
     half = 0.5 * robot.stroke
     if start is not None and np.any(np.abs(start[active]) > half - opts.stroke_clearance + 1e-15):
         raise ConfigError(
@@ -831,7 +831,7 @@ class OptimizedProfile(RedundancyStrategy):
         self.options = OptimizerOptions(**opt_kw).validate()
         sz = params.get("start_zeta")
         self._start = None if sz is None or (hasattr(sz, "__len__") and len(sz) == 0) else \
-            _check_zeta(self.robot, "start_zeta", sz)
+            check_zeta(self.robot, "start_zeta", sz)
         cd = params.get("cache_dir", "default")
         if cd is True or cd is None or cd == "default":
             self._cache_dir: Any = True
@@ -872,7 +872,7 @@ class OptimizedProfile(RedundancyStrategy):
                     f"{v_here.tolist()!r} m/s at t0 = {t0!r} s (the optimised profile is planned offline from rest)"
                 )
         if zeta0 is not None:
-            z = _check_zeta(self.robot, "zeta0", zeta0)
+            z = check_zeta(self.robot, "zeta0", zeta0)
             if np.max(np.abs(z - z_here)) > 1e-9:
                 moves = self.profile.moves
                 if moves and t0 > moves[0][0]:

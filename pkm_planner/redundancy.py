@@ -35,7 +35,7 @@ from .trajectory import PosePath
 __all__ = [
     "STRATEGIES", "register_strategy", "make_strategy", "strategy_names",
     "RedundancyStrategy", "NoRedundancy", "FixedZeta", "GradientFlow",
-    "ChainEvaluation", "evaluate_chains", "phi_terms", "PhiParams",
+    "ChainEvaluation", "evaluate_chains", "phi_terms", "PhiParams", "check_zeta",
 ]
 
 
@@ -158,8 +158,10 @@ class NoRedundancy(RedundancyStrategy):
         return np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
 
 
-def _check_zeta(robot: RobotDescription, name: str, zeta: Sequence[float]) -> np.ndarray:
-    """(3,) zeta within the stroke for active chains; entries of locked chains are ignored (set to 0)."""
+def check_zeta(robot: RobotDescription, name: str, zeta: Sequence[float]) -> np.ndarray:
+    """``zeta`` (m) as a (3,) array within the stroke of the active chains, the entries of locked
+    chains set to 0; else a one-line ConfigError naming the parameter ``name``, the value and
+    the valid range (the check of every strategy's slider-position parameters)."""
     try:
         z = np.array(zeta, dtype=float).reshape(3)
     except (TypeError, ValueError):
@@ -185,7 +187,7 @@ class FixedZeta(RedundancyStrategy):
         if params:
             raise ConfigError(f"strategy 'fixed': unknown parameter(s) {sorted(params)}; valid: ['zeta']")
         super().__init__(robot, path, branches)
-        self.zeta = _check_zeta(self.robot, "zeta", zeta)
+        self.zeta = check_zeta(self.robot, "zeta", zeta)
         self._t0 = 0.0
 
     def reset(self, t0: float = 0.0, zeta0=None, zeta_d0=None) -> None:
@@ -570,7 +572,7 @@ class GradientFlow(RedundancyStrategy):
             raise ConfigError("parameter 'gradient' must be 'central_difference' with measure 'sigma' (no analytic gradient)")
         self.gradient_mode = p["gradient"]
         self.fd_step = _num("fd_step", p["fd_step"], 0.0, 1e-2, "m", lo_open=True)
-        self.initial = _check_zeta(self.robot, "initial_zeta", p["initial_zeta"])
+        self.initial = check_zeta(self.robot, "initial_zeta", p["initial_zeta"])
         self.settle_time = _num("settle_time", p["settle_time"], 0.0, 100.0, "s")
         self.preview_time = _num("preview_time", p["preview_time"], 0.0, 10.0, "s")
         self._p = p
@@ -665,7 +667,7 @@ class GradientFlow(RedundancyStrategy):
               zeta_d0: Sequence[float] | None = None) -> None:
         """Start at t0 (s) from zeta0 (m; default ``initial_zeta``) and zeta_d0 (m/s; default 0)."""
         self._t0 = _num("t0", t0, -1e9, 1e9, "s")
-        z = self.initial.copy() if zeta0 is None else _check_zeta(self.robot, "zeta0", zeta0)
+        z = self.initial.copy() if zeta0 is None else check_zeta(self.robot, "zeta0", zeta0)
         v = np.zeros(3) if zeta_d0 is None else np.array(zeta_d0, dtype=float).reshape(3)
         if not np.all(np.isfinite(v)):
             raise ConfigError(f"parameter 'zeta_d0' has value {v.tolist()}; valid: finite slider rates (m/s)")

@@ -69,7 +69,7 @@ from .fast_layout import (
     W_FR, W_G, W_GC, W_HI, W_HN, W_JB, W_K, W_LAM, W_M, W_MU, W_NI, W_P, W_PIV, W_PSQ, W_PSU, W_QDS, W_QS,
     W_S, W_SCR, W_SIN_ALPHA, W_SIZE, W_TAU, W_TL, W_TQ, W_TRIG, W_U, W_VALID, W_WC, W_X, W_ZL, W_ZQ,
 )
-from .fast_layout import _robot, _vec, default_cache_dir, pack_params
+from .fast_layout import as_robot, default_cache_dir, kernel_vector, pack_params
 
 if not os.environ.get("NUMBA_CACHE_DIR"):
     os.environ["NUMBA_CACHE_DIR"] = str(default_cache_dir())
@@ -87,7 +87,7 @@ __all__ = [
     "FAST_INTEGRATORS", "cache_dir",
     "model_terms", "mass_matrix", "bias_forces", "constraints", "constraint_jacobian", "constraint_bias",
     "accelerations", "pack_params", "step_kernel", "load_kernel", "jit_kernels",
-    "dense_terms", "pid_update", "wrap_angle",
+    "dense_terms", "pid_update", "wrap_angle", "batch_kernel", "ANTIWINDUP_CODE",
 ]
 
 _JIT = dict(cache=True, fastmath=False, nogil=True, error_model="numpy")
@@ -1341,9 +1341,9 @@ def model_terms(robot: Any, q: Sequence[float], qd: Sequence[float]) -> dict[str
     """Dense model terms computed by the kernels at q (12,) (m, rad) and qd (12,) (m/s, rad/s):
     ``M`` (12x12, eq. 15), ``b`` (12, eq. 19, N and N m), ``G`` (6x12, Jacobian of eq. 16),
     ``gdot_qd`` (6, Gdot qd, m/s^2) and ``g`` (6, eq. 16, m)."""
-    w = pack_params(_robot(robot))
+    w = pack_params(as_robot(robot))
     out = dict(M=np.zeros((12, 12)), b=np.zeros(12), G=np.zeros((6, 12)), gdot_qd=np.zeros(6), g=np.zeros(6))
-    dense_terms(w, _vec("q", q, 12), _vec("qd", qd, 12), out["M"], out["b"], out["G"], out["gdot_qd"], out["g"])
+    dense_terms(w, kernel_vector("q", q, 12), kernel_vector("qd", qd, 12), out["M"], out["b"], out["G"], out["gdot_qd"], out["g"])
     return out
 
 
@@ -1380,12 +1380,12 @@ def accelerations(
     and ``wrench`` (3,) (N, N, N m): ``(qdd (12,), lam (6 + n_locked,))``, the multipliers of
     [g; L q] as in :func:`pkm_sim.integrators.kkt_accelerations`.  ``dense`` forces the
     dense 6x6 fallback solver (for tests)."""
-    r = _robot(robot)
+    r = as_robot(robot)
     w = pack_params(r)
     qdd = np.zeros(12)
     lam = np.zeros(6 + int(w[P_NLOCK]))
-    st = _accel_kernel(w, _vec("q", q, 12), _vec("qd", qd, 12), _vec("effort", effort, 6),
-                       _vec("wrench", wrench, 3), bool(dense), qdd, lam)
+    st = _accel_kernel(w, kernel_vector("q", q, 12), kernel_vector("qd", qd, 12), kernel_vector("effort", effort, 6),
+                       kernel_vector("wrench", wrench, 3), bool(dense), qdd, lam)
     if st != 0:
         raise ConvergenceError(f"accelerations: {STATUS_TEXT.get(st, st)} at q = {np.asarray(q).tolist()}")
     return qdd, lam
@@ -1414,7 +1414,9 @@ def jit_kernels() -> tuple[Any, Any, Any]:
 
 
 # ================================================================ batch runner
-_AW_CODE = {"none": 0, "conditional_integration": 2}
+#: The ``aw`` argument of :func:`batch_kernel` for each anti-windup strategy of
+#: :data:`pkm_control.pid.ANTIWINDUP_STRATEGIES` it implements.
+ANTIWINDUP_CODE = {"none": 0, "conditional_integration": 2}
 
 
 @njit(**_JIT_INLINE)
@@ -1439,7 +1441,7 @@ def pid_update(p, i, d, e, e_dot, u_min, u_max, antiwindup, dt, i_term):
 
 
 @njit(**_JIT)
-def _batch_kernel(ws, sp_pos, sp_vel, sp_idx, gains, ff, ff_idx, wrench, desired, lim, aw, dt, record_every,
+def batch_kernel(ws, sp_pos, sp_vel, sp_idx, gains, ff, ff_idx, wrench, desired, lim, aw, dt, record_every,
                   poses, err_xy, err_alpha, status, steps_done, n_first, n_stop):
     """Closed-loop simulations n_first .. n_stop - 1 (rows of ws), without the GIL so that
     threads run them in parallel: per control

@@ -1,5 +1,5 @@
 """N independent closed-loop simulations in compiled code: :func:`run_batch` (a gain sweep,
-a path sweep), the PID and the step of :mod:`pkm_sim.fast` (its ``_batch_kernel``) on all
+a path sweep), the PID and the step of :mod:`pkm_sim.fast` (its ``batch_kernel``) on all
 cores, each simulation started from the consistent state a :class:`~pkm_sim.fast_stepper.FastStepper` makes.
 """
 from __future__ import annotations
@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from .fast import _AW_CODE, _batch_kernel
-from .fast_layout import S0, ST_Q, ST_QD, W_SIZE, _robot
+from .fast import ANTIWINDUP_CODE, batch_kernel
+from .fast_layout import S0, ST_Q, ST_QD, W_SIZE, as_robot
 from .fast_stepper import FastStepper
 
 __all__ = ["BatchResult", "run_batch"]
@@ -72,9 +72,9 @@ def run_batch(
     CPUs) run by Python threads; the compiled kernel releases the GIL, so they run on all
     cores.  The result carries the throughput.
     """
-    r = _robot(robot)
-    if antiwindup not in _AW_CODE:
-        raise ValueError(f"antiwindup: expected one of {list(_AW_CODE)}, got {antiwindup!r}")
+    r = as_robot(robot)
+    if antiwindup not in ANTIWINDUP_CODE:
+        raise ValueError(f"antiwindup: expected one of {list(ANTIWINDUP_CODE)}, got {antiwindup!r}")
     sp = np.ascontiguousarray(setpoint_position, dtype=float)
     sv = np.ascontiguousarray(setpoint_velocity, dtype=float)
     if sp.ndim == 2:
@@ -132,7 +132,7 @@ def run_batch(
     ws = np.empty((n, W_SIZE))
     for j in range(n):  # consistent initial states: qdd, lam and the BDF2 history as reset() makes them
         proto.reset(q0[j], qd0[j])
-        ws[j] = proto._w
+        ws[j] = proto.workspace()
     rec = int(record_every)
     poses = np.zeros((n, n_k // rec + 1, 3) if rec > 0 else (n, 0, 3))
     if rec > 0:
@@ -143,16 +143,16 @@ def run_batch(
     steps = np.zeros(n, dtype=np.int64)
     n_thr = max(1, min(n, int(threads) if threads is not None else (os.cpu_count() or 1)))
     bounds = np.linspace(0, n, n_thr + 1).astype(int)
-    args = (ws, sp, sv, sidx, g, ff, fidx, wr, des, lim, _AW_CODE[antiwindup], float(dt), rec,
+    args = (ws, sp, sv, sidx, g, ff, fidx, wr, des, lim, ANTIWINDUP_CODE[antiwindup], float(dt), rec,
             poses, err_xy, err_al, status, steps)
     t0 = time.perf_counter()
     if n_thr == 1:
-        _batch_kernel(*args, 0, n)
+        batch_kernel(*args, 0, n)
     else:
         from concurrent.futures import ThreadPoolExecutor
 
         with ThreadPoolExecutor(max_workers=n_thr) as pool:
-            for f in [pool.submit(_batch_kernel, *args, int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]:
+            for f in [pool.submit(batch_kernel, *args, int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]:
                 f.result()
     wall = time.perf_counter() - t0
     if desired_pose is None:

@@ -199,8 +199,10 @@ def pack_params(robot: Any, w: np.ndarray | None = None) -> np.ndarray:
     return w
 
 
-def _vec(name: str, value: Any, n: int) -> np.ndarray:
-    """A finite contiguous float64 (n,) copy-or-view of ``value``, else ValueError naming it."""
+def kernel_vector(name: str, value: Any, n: int) -> np.ndarray:
+    """A finite contiguous writable float64 (n,) copy-or-view of ``value``, as the kernels take
+    their vector inputs, else a ValueError naming it ``name`` (used by every Python wrapper
+    of :mod:`pkm_sim.fast`, :mod:`pkm_sim.fast_stepper` and :mod:`pkm_sim.fast_batch`)."""
     a = np.ascontiguousarray(value, dtype=np.float64)
     if not a.flags.writeable:  # numba would compile a read-only variant
         a = a.copy()
@@ -211,7 +213,10 @@ def _vec(name: str, value: Any, n: int) -> np.ndarray:
     return a
 
 
-def _robot(robot: Any):
+def as_robot(robot: Any):
+    """The :class:`~pkm_sim.robot.RobotDescription` that the fast wrappers accept as ``robot``:
+    a description itself, a robot name (:func:`~pkm_sim.robot.load_robot`) or the
+    :class:`~pkm_sim.dynamics.ModelConstants` of one; else a TypeError."""
     from .robot import RobotDescription, load_robot
 
     if isinstance(robot, RobotDescription):

@@ -22,7 +22,8 @@ from .errors import ConvergenceError
 from .fast_layout import (
     C_DENSE_TOL, C_DT, C_FTOL, C_HSHIFT, C_MAXIT, C_METHOD, C_PMAXIT, C_PTOL, C_SUB, C_XTOL, FAST_INTEGRATORS,
     METHOD_CODE, P_NLOCK, S0, ST_DETA, ST_EFF, ST_FLAST, ST_ITERS, ST_LAM, ST_MEMQ, ST_MEMQD, ST_NMEM, ST_Q,
-    ST_QD, ST_QDD, ST_RESG, ST_RESV, ST_SIZE, ST_T, ST_TYPE1, ST_WR, STATUS_TEXT, _robot, _vec, pack_params,
+    ST_QD, ST_QDD, ST_RESG, ST_RESV, ST_SIZE, ST_T, ST_TYPE1, ST_WR, STATUS_TEXT, as_robot, kernel_vector,
+    pack_params,
 )
 
 __all__ = ["FastStepper", "make_stepper", "state_views", "state_class", "kernels", "Kernels", "ZERO_WRENCH",
@@ -146,7 +147,7 @@ class FastStepper:
                             ("max_iterations", max_iterations, 1)):
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
                 raise ValueError(f"{name}: expected an integer >= {lo}, got {v!r}")
-        self.robot = _robot(robot)
+        self.robot = as_robot(robot)
         self.integrator = integrator
         self.dt = float(dt)
         self.substeps = int(substeps)
@@ -176,9 +177,9 @@ class FastStepper:
               effort: Sequence[float] = (0.0,) * 6, wrench: Sequence[float] = (0.0, 0.0, 0.0)) -> np.ndarray:
         """Start at (q, qd) at time t (s), qdd and lam from the KKT system under effort/wrench
         (what the integrators' ``initial_state`` does).  Returns the state block."""
-        st = self._ep_load(self._w, float(t), _vec("q", q, 12), _vec("qd", qd, 12), _ZERO12, np.zeros(9),
-                         _ZERO12, _ZERO12, 0.0, _ZERO12, False, _vec("effort", effort, 6), _vec("wrench", wrench, 3),
-                         True)
+        st = self._ep_load(self._w, float(t), kernel_vector("q", q, 12), kernel_vector("qd", qd, 12), _ZERO12, np.zeros(9),
+                           _ZERO12, _ZERO12, 0.0, _ZERO12, False,
+                           kernel_vector("effort", effort, 6), kernel_vector("wrench", wrench, 3), True)
         self._check(st, "reset")
         self._loaded = True
         return self.state_block()
@@ -194,11 +195,11 @@ class FastStepper:
             raise ValueError(f"lam: expected shape ({6 + self.n_locked},), got {lam.shape}")
         mq, mqd, nmem = _ZERO12, _ZERO12, 0.0
         if len(memory):
-            mq, mqd, nmem = _vec("memory q", memory[0][0], 12), _vec("memory qd", memory[0][1], 12), 1.0
-        fl = _ZERO12 if f_last is None else _vec("f_last", f_last, 12)
-        st = self._ep_load(self._w, float(t), _vec("q", q, 12), _vec("qd", qd, 12), _vec("qdd", qdd, 12), lam,
-                         mq, mqd, nmem, fl, f_last is not None, _vec("effort", effort, 6), _vec("wrench", wrench, 3),
-                         False)
+            mq, mqd, nmem = kernel_vector("memory q", memory[0][0], 12), kernel_vector("memory qd", memory[0][1], 12), 1.0
+        fl = _ZERO12 if f_last is None else kernel_vector("f_last", f_last, 12)
+        st = self._ep_load(self._w, float(t), kernel_vector("q", q, 12), kernel_vector("qd", qd, 12),
+                           kernel_vector("qdd", qdd, 12), lam, mq, mqd, nmem, fl, f_last is not None,
+                           kernel_vector("effort", effort, 6), kernel_vector("wrench", wrench, 3), False)
         self._check(st, "load")
         self._loaded = True
         return self.state_block()
@@ -206,6 +207,12 @@ class FastStepper:
     def state_block(self) -> np.ndarray:
         """A copy of the current state block (ST_SIZE,)."""
         return self._w[S0:S0 + ST_SIZE].copy()
+
+    def workspace(self) -> np.ndarray:
+        """A copy of the whole workspace (W_SIZE,): parameters, configuration, state and scratch
+        (:mod:`pkm_sim.fast_layout`); :func:`pkm_sim.fast_batch.run_batch` starts each of its
+        simulations from one."""
+        return self._w.copy()
 
     # -- stepping
     def step(self, effort: np.ndarray, wrench: np.ndarray = _ZERO3) -> np.ndarray:

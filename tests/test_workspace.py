@@ -133,10 +133,10 @@ def test_workspace_map_paragraph_discriminates_from_the_maps():
     zeta = 0 / at the best stroke position), and the words name the threshold where the
     configurations differ most, not the default 0.05 where they all look the same."""
     from pkm_tools.experiment.app import WORKSPACE_THRESHOLDS, workspace_map_summary
-    from pkm_tools.experiment.summary import _workspace_md
+    from pkm_tools.experiment.summary import workspace_markdown
 
     wm, maps = workspace_map_summary(("3rrr", "3prrr"))
-    md = _workspace_md(wm, {"3rrr": "3RRR", "3prrr": "3PRRR"})
+    md = workspace_markdown(wm, {"3rrr": "3RRR", "3prrr": "3PRRR"})
     rows = {ln.split("|")[1].strip(): [c.strip() for c in ln.strip("|").split("|")[1:]]
             for ln in md.splitlines() if ln.startswith("| 3")}
     spread = {}

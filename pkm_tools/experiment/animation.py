@@ -23,8 +23,9 @@ from pkm_sim import kinematics as kin
 from pkm_sim.colours import margin_colour
 from pkm_sim.robot import load_robot
 
-from .figures import _label, _split, draw_mechanism
+from .figures import draw_mechanism, run_label
 from .record import RunRecord
+from .spec import split_run_name
 
 __all__ = ["frame_indices", "animate_runs"]
 
@@ -55,7 +56,7 @@ def animate_runs(records: Sequence[RunRecord], path: str | Path, *, n_frames: in
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     recs = list(records)
-    robots = [load_robot(_split(r.name)[0]) for r in recs]
+    robots = [load_robot(split_run_name(r.name)[0]) for r in recs]
     t = recs[0].t
     idx = frame_indices(t, n_frames)
     fig = plt.figure(figsize=(4.0 * len(recs), 5.2), dpi=dpi)
@@ -70,7 +71,7 @@ def animate_runs(records: Sequence[RunRecord], path: str | Path, *, n_frames: in
         ax.set_ylim(-0.36, 0.36)
         ax.set_xticks([])
         ax.set_yticks([])
-        ax.set_title(_label(rec.name), fontsize=10)
+        ax.set_title(run_label(rec.name), fontsize=10)
         strip.semilogy(rec.t, np.maximum(rec.type2_margin, 1e-5), "k", lw=1.0)
         strip.axhline(0.05, color="tab:red", lw=0.6, ls="--")
         strip.set_xlim(0, float(t[-1]))

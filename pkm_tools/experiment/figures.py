@@ -20,9 +20,10 @@ from pkm_sim import kinematics as kin
 from pkm_sim.robot import BETA_IDX, POSE_IDX, THETA_IDX, ZETA_IDX, RobotDescription, load_robot
 
 from .record import RunRecord
+from .spec import split_run_name
 
 __all__ = [
-    "DPI", "CONFIG_COLORS", "PLANNER_STYLES", "draw_mechanism",
+    "DPI", "CONFIG_COLORS", "PLANNER_STYLES", "draw_mechanism", "run_label",
     "workspace_figure", "tracking_figure", "efforts_figure", "margin_figure", "zeta_figure",
     "planner_comparison_figure", "workspace_map_figure", "run_dashboard",
 ]
@@ -34,18 +35,10 @@ PLANNER_STYLES = {"none": "-", "fixed": ":", "gradient": "-", "optimized": "--"}
 CHAIN_COLORS = ("tab:purple", "tab:olive", "tab:cyan")
 
 
-def _label(run: str) -> str:
-    cfg, rest = _split(run)
-    planner, ff = rest
+def run_label(run: str) -> str:
+    """The title of a run in the figures, e.g. ``"3PRRR gradient +FF"`` for ``3prrr_gradient_ff``."""
+    cfg, (planner, ff) = split_run_name(run)
     return f"{CONFIG_LABELS.get(cfg, cfg)} {planner}{' +FF' if ff == 'ff' else ''}"
-
-
-def _split(run: str) -> tuple[str, tuple[str, str]]:
-    parts = run.split("_")
-    ff = parts[-1]
-    planner = parts[-2]
-    cfg = "_".join(parts[:-2])
-    return cfg, (planner, ff)
 
 
 def _save(fig, path: Path) -> Path:
@@ -92,7 +85,7 @@ def workspace_figure(records: Mapping[str, RunRecord], panels: Sequence[str], pa
     panels = [p for p in panels if p in records]
     ref = records.get("3rrr_none_noff") or next(iter(records.values()))
     if t_star is None:  # where the 3RRR's plan is closest to det(A) = 0
-        ref_robot = load_robot(_split(ref.name)[0])
+        ref_robot = load_robot(split_run_name(ref.name)[0])
         A, _ = kin.jacobian_matrices_batch(ref_robot, ref.plan_q[:, POSE_IDX], ref.plan_q[:, THETA_IDX],
                                       ref.plan_q[:, BETA_IDX])
         t_star = float(ref.t[int(np.argmin(np.abs(np.linalg.det(A))))])
@@ -101,7 +94,7 @@ def workspace_figure(records: Mapping[str, RunRecord], panels: Sequence[str], pa
     xs = np.linspace(-lim, lim, n_grid)
     for ax, run in zip(axes[0], panels):
         rec = records[run]
-        cfg, _ = _split(run)
+        cfg, _ = split_run_name(run)
         robot = load_robot(cfg)
         k = min(int(np.searchsorted(rec.t, t_star)), rec.n_steps - 1)
         alpha = float(rec.pose_desired[k, 2])
@@ -129,7 +122,7 @@ def workspace_figure(records: Mapping[str, RunRecord], panels: Sequence[str], pa
         if ax is axes[0][0]:
             ax.set_ylabel("y [m]")
         zs = ", ".join(f"{1e3 * z:.0f}" for z in zeta_k)
-        ax.set_title(f"{_label(run)}\nalpha(t*) = {math.degrees(alpha):.1f} deg, zeta = ({zs}) mm", fontsize=9)
+        ax.set_title(f"{run_label(run)}\nalpha(t*) = {math.degrees(alpha):.1f} deg, zeta = ({zs}) mm", fontsize=9)
     h0 = plt.Line2D([], [], color="tab:red", ls="--", label="det A = 0, zeta = 0")
     h1 = plt.Line2D([], [], color="tab:blue", label="det A = 0, planner's zeta(t*)")
     h2 = plt.Rectangle((0, 0), 1, 1, color="mistyrose", label="|det A|/(l3^3 h) < 0.05")
@@ -151,10 +144,10 @@ def tracking_figure(records: Mapping[str, RunRecord], runs: Sequence[str], path:
         for i, (name, scale, unit) in enumerate((("x", 1e3, "mm"), ("y", 1e3, "mm"), ("alpha", 180 / math.pi, "deg"))):
             ax = axes[i][j]
             ax.plot(t, rec.pose_desired[:, i] * scale, "k--", lw=1.2, label="desired")
-            ax.plot(t, rec.pose[:, i] * scale, color=CONFIG_COLORS.get(_split(run)[0], "C0"), lw=1.2, label="actual")
+            ax.plot(t, rec.pose[:, i] * scale, color=CONFIG_COLORS.get(split_run_name(run)[0], "C0"), lw=1.2, label="actual")
             ax.set_ylabel(f"{name} [{unit}]")
             if i == 0:
-                ax.set_title(_label(run), fontsize=10)
+                ax.set_title(run_label(run), fontsize=10)
                 ax.legend(fontsize=8, loc="upper right")
         ax = axes[3][j]
         pe = np.hypot(*(rec.pose[:, :2] - rec.pose_desired[:, :2]).T) * 1e3
@@ -179,13 +172,13 @@ def efforts_figure(records: Mapping[str, RunRecord], runs: Sequence[str], path: 
     fig.suptitle("Applied efforts (rows 1-2) and inverse dynamics along the plan (row 3)", fontsize=10)
     for j, run in enumerate(runs):
         rec = records[run]
-        robot = load_robot(_split(run)[0])
+        robot = load_robot(split_run_name(run)[0])
         tt = rec.t[:-1]
         ax = axes[0][j]
         for i in range(3):
             ax.plot(tt, rec.effort[:, i], color=CHAIN_COLORS[i], lw=1.0, label=f"theta_{i + 1}")
         ax.set_ylabel("torque [N m]")
-        ax.set_title(_label(run), fontsize=10)
+        ax.set_title(run_label(run), fontsize=10)
         ax.legend(fontsize=7, ncol=3, loc="upper right")
         ax = axes[1][j]
         if any(robot.prismatic_active):
@@ -219,9 +212,9 @@ def margin_figure(records: Mapping[str, RunRecord], runs: Sequence[str], path: P
         if run not in records:
             continue
         rec = records[run]
-        cfg, (planner, ff) = _split(run)
+        cfg, (planner, ff) = split_run_name(run)
         kw = dict(color=CONFIG_COLORS.get(cfg, "k"), ls=PLANNER_STYLES.get(planner, "-"), lw=1.3,
-                  alpha=0.55 if ff == "ff" else 1.0, label=_label(run))
+                  alpha=0.55 if ff == "ff" else 1.0, label=run_label(run))
         for ax in axes:
             ax.semilogy(rec.t, np.maximum(rec.type2_margin, 1e-6), **kw)
     axes[0].axhline(0.05, color="0.5", lw=0.8, ls="-.")
@@ -240,13 +233,13 @@ def margin_figure(records: Mapping[str, RunRecord], runs: Sequence[str], path: P
 # --------------------------------------------------------------------------- zeta(t)
 def zeta_figure(records: Mapping[str, RunRecord], runs: Sequence[str], path: Path) -> Path:
     """Planned (lines) and actual (thin) slider positions over time, one panel per configuration."""
-    runs = [r for r in runs if r in records and _split(r)[0] != "3rrr"]
-    cfgs = [c for c in CONFIG_LABELS if any(_split(r)[0] == c for r in runs)]
+    runs = [r for r in runs if r in records and split_run_name(r)[0] != "3rrr"]
+    cfgs = [c for c in CONFIG_LABELS if any(split_run_name(r)[0] == c for r in runs)]
     fig, axes = plt.subplots(1, max(len(cfgs), 1), figsize=(4.4 * max(len(cfgs), 1), 3.8), sharey=True, squeeze=False)
     for ax, cfg in zip(axes[0], cfgs):
         robot = load_robot(cfg)
         for run in runs:
-            c, (planner, _) = _split(run)
+            c, (planner, _) = split_run_name(run)
             if c != cfg:
                 continue
             rec = records[run]
@@ -321,7 +314,7 @@ def workspace_map_figure(maps: Sequence[Any], path: Path) -> Path:
 # --------------------------------------------------------------------------- one run
 def run_dashboard(rec: RunRecord, path: Path) -> Path:
     """One run on one page: pose tracking, errors, efforts, margin, zeta."""
-    cfg, _ = _split(rec.name)
+    cfg, _ = split_run_name(rec.name)
     robot = load_robot(cfg)
     fig, axes = plt.subplots(3, 2, figsize=(10, 8), sharex=True)
     t = rec.t
@@ -349,6 +342,6 @@ def run_dashboard(rec: RunRecord, path: Path) -> Path:
     axes[2][1].set_ylabel("planned zeta [mm]")
     for ax in axes[2]:
         ax.set_xlabel("t [s]")
-    fig.suptitle(f"{_label(rec.name)} ({rec.mode}){'' if rec.completed else ' - STOPPED: ' + rec.error[:80]}",
+    fig.suptitle(f"{run_label(rec.name)} ({rec.mode}){'' if rec.completed else ' - STOPPED: ' + rec.error[:80]}",
                  fontsize=10)
     return _save(fig, path)

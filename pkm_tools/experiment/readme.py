@@ -12,7 +12,7 @@ import os
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from .summary import _workspace_md, load_summary, summary_table
+from .summary import load_summary, summary_table, workspace_markdown
 
 __all__ = ["START", "END", "results_section", "update_readme"]
 
@@ -205,7 +205,7 @@ def results_section(doc: Mapping[str, Any], results_rel: str = "results") -> str
     wm = doc.get("workspace_map")
     if wm and wm.get("configurations"):
         lines.append("### Workspace map\n")
-        lines.append(_workspace_md(wm, _LABEL))
+        lines.append(workspace_markdown(wm, _LABEL))
     lines.append("### Summary table\n")
     lines.append("Errors are actual minus the path; efforts are the applied (saturated) ones; margins are of the "
                  "actual state. mm and mrad for readability; SI in the JSON.\n")

@@ -24,6 +24,7 @@ from pkm_sim.errors import ConfigError
 
 __all__ = [
     "CONFIGURATIONS", "REDUNDANT_PLANNERS", "FIXED_ZETA", "RunSpec", "run_matrix", "select_runs",
+    "split_run_name",
 ]
 
 #: Robot configurations of the experiment, in the order of the tables.
@@ -173,3 +174,10 @@ def select_runs(runs: Sequence[RunSpec], patterns: str | Sequence[str] | None) -
             f"--runs {','.join(patterns)!r} matches no run; valid names: {[r.name for r in runs]}"
         )
     return out
+
+
+def split_run_name(run: str) -> tuple[str, tuple[str, str]]:
+    """``(configuration, (planner, "ff" or "noff"))`` of a :attr:`RunSpec.name`, e.g.
+    ``("prrr_2rrr", ("gradient", "ff"))`` for ``prrr_2rrr_gradient_ff``."""
+    parts = run.split("_")
+    return "_".join(parts[:-2]), (parts[-2], parts[-1])

@@ -52,7 +52,7 @@ from .spec import RunSpec
 
 __all__ = [
     "REQUIRED_KEYS", "NON_PHYSICS_KEYS", "run_summary", "inverse_dynamics_along_plan",
-    "write_summary", "summary_markdown", "load_summary",
+    "write_summary", "summary_markdown", "load_summary", "workspace_markdown",
 ]
 
 #: Keys every run entry has (issue 5).
@@ -334,7 +334,7 @@ def summary_markdown(doc: Mapping[str, Any]) -> str:
     wm = doc.get("workspace_map")
     if wm:
         parts.append("\n## Workspace map\n")
-        parts.append(_workspace_md(wm))
+        parts.append(workspace_markdown(wm))
     notes = [(r["run"], n) for r in doc["runs"] for n in r.get("notes", [])]
     errors = [(r["run"], r["error"]) for r in doc["runs"] if r.get("error")]
     if notes or errors:
@@ -343,7 +343,7 @@ def summary_markdown(doc: Mapping[str, Any]) -> str:
     return "\n".join(parts)
 
 
-def _workspace_md(wm: Mapping[str, Any], labels: Mapping[str, str] | None = None) -> str:
+def workspace_markdown(wm: Mapping[str, Any], labels: Mapping[str, str] | None = None) -> str:
     """The workspace map in markdown: per configuration, the fraction of the slice (the poses reachable
     at zeta = 0) whose type-II margin reaches each threshold at zeta = 0 / at the pose's best stroke
     position, the median and 10 % quantile of that margin, and in words what tells them apart."""
