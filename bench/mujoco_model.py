@@ -25,11 +25,6 @@ from typing import Any
 
 import numpy as np
 
-#: MuJoCo's defaults for the settings the comparison varies.
-MUJOCO_DEFAULTS = dict(timestep=0.002, integrator="Euler", solref=(0.02, 1.0), solimp=(0.9, 0.95, 0.001, 0.5, 2.0),
-                       tolerance=1e-8, iterations=100)
-
-
 def _f(x: float) -> str:
     return repr(float(x))
 

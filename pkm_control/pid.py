@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -169,12 +169,6 @@ class PidGains:
         tt[zero] = default[zero]
         tt[~np.isfinite(tt) | (tt <= 0.0)] = math.inf
         return tt
-
-    def as_params(self, j: int) -> dict[str, Any]:
-        """Scalar parameters of channel j."""
-        d = {k: float(getattr(self, k)[j]) for k in self.array_fields()}
-        d["antiwindup_strategy"] = self.strategies()[j]
-        return d
 
 
 class VectorPid:
@@ -309,12 +303,3 @@ class VectorPid:
         self.u = u
         self.saturated = sat
         return u
-
-
-def gains_from_mapping(n: int, params: Mapping[str, Any], names: tuple[str, ...] = ()) -> PidGains:
-    """Uniform gains for ``n`` channels from a mapping of scalar parameters (+ 'antiwindup_strategy')."""
-    params = dict(params)
-    aw = params.pop("antiwindup_strategy", "none")
-    g = PidGains.uniform(n, antiwindup_strategy=aw, **params)
-    g.names = names
-    return g

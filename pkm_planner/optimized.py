@@ -82,7 +82,7 @@ from .trajectory import PosePath, quintic
 
 __all__ = [
     "OptimizerOptions", "ZetaProfile", "OptimizationResult", "optimize_zeta_profile",
-    "OptimizedProfile", "profile_metrics", "default_cache_dir", "clear_cache",
+    "OptimizedProfile", "default_cache_dir", "clear_cache",
 ]
 
 _SOURCE_HASH = hashlib.sha256(Path(__file__).read_bytes()).hexdigest()[:16]
@@ -588,7 +588,7 @@ def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions
     big = _Samples.__new__(_Samples)
     big.robot, big.branches, big.eg = robot, s, smp.eg
     big.X = np.repeat(smp.X, C, axis=0)
-    mg, _, s2, _, okc = big.evaluate(np.tile(Zc, (Ns, 1)), gradient=False)
+    mg, _, s2, _, _ = big.evaluate(np.tile(Zc, (Ns, 1)), gradient=False)
     mg = mg.reshape(Ns, C)
     s2c = s2[:, act].reshape(Ns, C, na)
     reach_s2 = np.max(np.min(s2c, axis=-1), axis=1)  # (Ns,) best min-over-chains sin^2 on the grid
@@ -894,61 +894,3 @@ class OptimizedProfile(RedundancyStrategy):
     def sample_many(self, ts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The profile at all of ``ts`` (s) in one evaluation of its design matrix."""
         return self.profile.sample(ts)
-
-
-# =========================================================================== metrics of any strategy
-def profile_metrics(
-    robot: RobotDescription | str,
-    path: PosePath,
-    strategy: RedundancyStrategy,
-    *,
-    dt: float = 1e-3,
-    t_end: float | None = None,
-    efforts: bool = False,
-) -> dict[str, Any]:
-    """Min type-II margin (|det A|/(l3^3 h)), its time, peak |zeta_d|, |zeta_dd| of the active sliders and
-    (``efforts=True``) peak inverse-dynamics efforts along ``path`` for any redundancy strategy, sampled
-    every ``dt`` (s) from the path's start to ``t_end`` (default the end of the last move).
-
-    Keys: ``min_margin``, ``t_min_margin_s``, ``min_type1``, ``peak_zeta_velocity_m_s``,
-    ``peak_zeta_acceleration_m_s2``, ``zeta_range_m`` (per chain [min, max]), and with efforts
-    ``peak_id_torque_Nm``, ``peak_id_force_N`` (active sliders), ``id_time_step_s``.
-    """
-    from pkm_sim import dynamics as D
-
-    robot = load_robot(robot)
-    if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
-        raise ValueError(f"dt: expected a time step > 0 (s), got {dt!r}")
-    t1 = path.motion_end_time if t_end is None else float(t_end)
-    ts = path.start_time + dt * np.arange(int(math.floor((t1 - path.start_time) / dt + 1e-9)) + 1)
-    strategy.reset(path.start_time)
-    Z = np.empty((ts.size, 3))
-    Zd = np.empty_like(Z)
-    Zdd = np.empty_like(Z)
-    for j, t in enumerate(ts):  # strategies are sampled in time order (the gradient flow integrates)
-        Z[j], Zd[j], Zdd[j] = strategy.sample(float(t))
-    X, Xd, Xdd = path.sample(ts)
-    br = getattr(strategy, "branches", None)
-    ev = K.evaluate_grid(robot, X, Z, br, check_stroke=False)
-    act = np.asarray(robot.prismatic_active, dtype=bool)
-    m = np.where(ev.reachable, ev.type2_margin, -1.0)
-    j = int(np.argmin(m))
-    out: dict[str, Any] = {
-        "min_margin": float(m[j]), "t_min_margin_s": float(ts[j]), "all_reachable": bool(np.all(ev.reachable)),
-        "min_type1": float(np.nanmin(ev.type1_indicator)) if np.any(ev.reachable) else float("nan"),
-        "peak_zeta_velocity_m_s": float(np.abs(Zd[:, act]).max()) if act.any() else 0.0,
-        "peak_zeta_acceleration_m_s2": float(np.abs(Zdd[:, act]).max()) if act.any() else 0.0,
-        "zeta_range_m": [[float(Z[:, i].min()), float(Z[:, i].max())] for i in range(3)],
-        "time_step_s": dt,
-    }
-    if efforts:
-        tau = np.zeros((ts.size, 6))
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            for k in range(ts.size):
-                q, qd, qdd = D.complete_state(robot, X[k], Xd[k], Xdd[k], Z[k], Zd[k], Zdd[k], br, check_stroke=False)
-                tau[k] = D.inverse_dynamics(robot, q, qd, qdd)
-        out["peak_id_torque_Nm"] = float(np.abs(tau[:, :3]).max())
-        out["peak_id_force_N"] = float(np.abs(tau[:, 3:][:, act]).max()) if act.any() else 0.0
-        out["id_time_step_s"] = dt
-    return out

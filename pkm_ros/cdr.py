@@ -175,11 +175,6 @@ class CdrReader:
         self.o += n
         return v
 
-    def skip_strings(self) -> None:
-        for _ in range(self.u32()):
-            n = self.u32()
-            self.o += n
-
 
 def stamp_of(data: bytes | memoryview) -> int:
     """The header stamp (ns) of a stamped message (its first field), or of a Clock."""

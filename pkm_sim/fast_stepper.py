@@ -161,7 +161,6 @@ class FastStepper:
         w[C_DENSE_TOL] = dense_tol
         self._w = w
         self.n_locked = int(w[P_NLOCK])
-        self._loaded = False
         if margin_measure not in ("det", "sigma"):
             raise ValueError(f"margin_measure: expected 'det' or 'sigma', got {margin_measure!r}")
         self.margin_measure = margin_measure
@@ -181,7 +180,6 @@ class FastStepper:
                            _ZERO12, _ZERO12, 0.0, _ZERO12, False,
                            kernel_vector("effort", effort, 6), kernel_vector("wrench", wrench, 3), True)
         self._check(st, "reset")
-        self._loaded = True
         return self.state_block()
 
     def load(self, t: float, q: Sequence[float], qd: Sequence[float], qdd: Sequence[float], lam: Sequence[float],
@@ -201,7 +199,6 @@ class FastStepper:
                            kernel_vector("qdd", qdd, 12), lam, mq, mqd, nmem, fl, f_last is not None,
                            kernel_vector("effort", effort, 6), kernel_vector("wrench", wrench, 3), False)
         self._check(st, "load")
-        self._loaded = True
         return self.state_block()
 
     def state_block(self) -> np.ndarray:

@@ -49,7 +49,7 @@ __all__ = [
     "STROKE_TOL", "TYPE1_THRESHOLD", "TYPE2_THRESHOLD",
     "wrap_angle", "base_points", "platform_points", "rho", "ik_coefficients", "theta_eq4", "beta_eq5",
     "ik_discriminant", "ScalarChains", "normalized_A_rows", "normalized_A_rows_dbeta",
-    "inverse_kinematics", "passive_angles", "loop_residuals", "forward_kinematics", "assembly_modes",
+    "inverse_kinematics", "loop_residuals", "forward_kinematics", "assembly_modes",
     "chain_points", "jacobian_matrices", "jacobian_matrices_batch", "jacobian", "jacobian_singular_values",
     "det_A_normalized", "normalized_A", "type2_margin", "type1_indicator", "classify",
     "SingularityReport", "singularity_report", "GridEvaluation", "evaluate_grid", "type2_locus",
@@ -281,17 +281,6 @@ def inverse_kinematics(
             )
     theta = theta_eq4(e1, e2, e3, disc, s)
     return theta, beta_eq5(robot, r, theta)
-
-
-def passive_angles(robot: RobotDescription, pose, theta, zeta, *, check_stroke: bool = True) -> np.ndarray:
-    """Eq. 5: beta_i (3,), rad in (-pi, pi], the direction of B_i C_i for a pose (m, m, rad), theta (rad), zeta (m).
-
-    Meaningful when the loop closes (e.g. at a forward-kinematics solution).
-    """
-    X = _vector(pose, "pose")
-    th = _vector(theta, "theta")
-    z = _zeta(robot, zeta, check_stroke)
-    return beta_eq5(robot, _rho(robot, X, z), th)
 
 
 # --------------------------------------------------------------------------- forward kinematics (eq. 6)

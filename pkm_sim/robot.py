@@ -121,10 +121,6 @@ class RobotDescription:
         return ~np.asarray(self.prismatic_active, dtype=bool)
 
     @property
-    def n_active_prismatic(self) -> int:
-        return int(sum(self.prismatic_active))
-
-    @property
     def effort_limits(self) -> np.ndarray:
         """(6,) |effort| bounds in actuator order (N m for theta, N for zeta)."""
         return np.array([self.rotary_effort_limit] * 3 + [self.linear_effort_limit] * 3)

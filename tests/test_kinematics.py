@@ -57,10 +57,6 @@ def _samples(robot, n=4, seed=7):
     return out
 
 
-def _wrapped_close(a, b, atol):
-    return np.max(np.abs(kin.wrap_angle(np.asarray(a) - np.asarray(b)))) <= atol
-
-
 # ----------------------------------------------------------------------------- reference values
 @pytest.mark.parametrize("name,k", CASE_PARAMS)
 def test_cases_json(name, k):

@@ -126,7 +126,7 @@ def workspace_figure(records: Mapping[str, RunRecord], panels: Sequence[str], pa
     h0 = plt.Line2D([], [], color="tab:red", ls="--", label="det A = 0, zeta = 0")
     h1 = plt.Line2D([], [], color="tab:blue", label="det A = 0, planner's zeta(t*)")
     h2 = plt.Rectangle((0, 0), 1, 1, color="mistyrose", label="|det A|/(l3^3 h) < 0.05")
-    hs, ls = axes[0][0].get_legend_handles_labels()
+    hs, _ = axes[0][0].get_legend_handles_labels()
     fig.legend(handles=[h0, h1, h2] + hs, loc="lower center", ncol=6, fontsize=8, frameon=False,
                bbox_to_anchor=(0.5, -0.04))
     fig.suptitle("Workspace slice at the orientation of the path at t*; grey: reachable", fontsize=10)

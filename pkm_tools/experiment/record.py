@@ -8,7 +8,7 @@ q in eq. 14 order, actuators (efforts, setpoints) in eq. 8 order.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -93,7 +93,3 @@ class RunRecord:
             meta: dict[str, Any] = json.loads(str(z["meta"]))
             arrays = {k: z[k] for k in _ARRAYS}
         return cls(**meta, **arrays)
-
-    @classmethod
-    def field_names(cls) -> tuple[str, ...]:
-        return tuple(f.name for f in fields(cls))
