@@ -13,6 +13,7 @@ from pkm_sim.errors import ConfigError
 from pkm_tools.experiment import RunSpec, run_matrix, select_runs
 from pkm_tools.experiment.readme import END, START, update_readme
 from pkm_tools.experiment.runs import run_core
+from pkm_tools.experiment.spec import split_run_name
 from pkm_tools.experiment.summary import NON_PHYSICS_KEYS, REQUIRED_KEYS, run_summary, write_summary
 from pkm_sim.robot import load_robot
 
@@ -40,6 +41,12 @@ def test_run_matrix_is_the_issue_matrix():
     assert [r.name for r in select_runs(run_matrix(), "3prrr_grad*")] == ["3prrr_gradient_noff", "3prrr_gradient_ff"]
     with pytest.raises(ConfigError, match="matches no run"):
         select_runs(run_matrix(), "5rrr_*")
+
+
+def test_split_run_name_inverts_the_run_name():
+    """Configuration names hold underscores (prrr_2rrr), planner names do not."""
+    for r in run_matrix(planners=("fixed", "gradient", "optimized")):
+        assert split_run_name(r.name) == (r.configuration, (r.planner, "ff" if r.feedforward else "noff"))
 
 
 @pytest.mark.parametrize("kw, match", [
