@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -170,12 +170,6 @@ class PidGains:
         tt[~np.isfinite(tt) | (tt <= 0.0)] = math.inf
         return tt
 
-    def as_params(self, j: int) -> dict[str, Any]:
-        """Scalar parameters of channel j."""
-        d = {k: float(getattr(self, k)[j]) for k in self.array_fields()}
-        d["antiwindup_strategy"] = self.strategies()[j]
-        return d
-
 
 class VectorPid:
     """``n`` discrete PIDs with period ``dt`` (s); see the module docstring for the equations.
@@ -228,6 +222,12 @@ class VectorPid:
         self.u_unsat = np.zeros(self.n)
         self.u = np.zeros(self.n)
         self.saturated = np.zeros(self.n, dtype=bool)
+
+    @property
+    def previous_error(self) -> np.ndarray:
+        """The error of the last :meth:`compute` (zeros after :meth:`reset`), from which a caller
+        forms its own ``error_delta`` (e.g. with wrapped angles). Read-only: do not modify."""
+        return self._e_prev
 
     def compute(
         self,
@@ -303,12 +303,3 @@ class VectorPid:
         self.u = u
         self.saturated = sat
         return u
-
-
-def gains_from_mapping(n: int, params: Mapping[str, Any], names: tuple[str, ...] = ()) -> PidGains:
-    """Uniform gains for ``n`` channels from a mapping of scalar parameters (+ 'antiwindup_strategy')."""
-    params = dict(params)
-    aw = params.pop("antiwindup_strategy", "none")
-    g = PidGains.uniform(n, antiwindup_strategy=aw, **params)
-    g.names = names
-    return g

@@ -77,12 +77,12 @@ from pkm_sim import kinematics as K
 from pkm_sim.errors import ConfigError, UnreachablePoseError
 from pkm_sim.robot import RobotDescription, load_robot
 
-from .redundancy import RedundancyStrategy, _check_zeta, register_strategy
+from .redundancy import RedundancyStrategy, check_zeta, register_strategy
 from .trajectory import PosePath, quintic
 
 __all__ = [
     "OptimizerOptions", "ZetaProfile", "OptimizationResult", "optimize_zeta_profile",
-    "OptimizedProfile", "profile_metrics", "default_cache_dir", "clear_cache",
+    "OptimizedProfile", "default_cache_dir", "clear_cache",
 ]
 
 _SOURCE_HASH = hashlib.sha256(Path(__file__).read_bytes()).hexdigest()[:16]
@@ -296,7 +296,7 @@ class _Samples:
         self.robot = robot
         self.branches = branches
         ks, taus = [], []
-        for k, (t0, T) in enumerate(moves):
+        for k, (_t0, T) in enumerate(moves):
             n = max(2, int(math.ceil(T / dt - 1e-9)) + 1)
             ks.append(np.full(n, k))
             taus.append(np.linspace(0.0, 1.0, n))
@@ -416,7 +416,7 @@ def optimize_zeta_profile(
             f"strategy 'optimized' is not applicable to robot {robot.name!r}: it has no active slider "
             "(every zeta is locked at 0); use strategy 'none'"
         )
-    start = None if start_zeta is None else _check_zeta(robot, "start_zeta", start_zeta)
+    start = None if start_zeta is None else check_zeta(robot, "start_zeta", start_zeta)
     half = 0.5 * robot.stroke
     if start is not None and np.any(np.abs(start[active]) > half - opts.stroke_clearance + 1e-15):
         raise ConfigError(
@@ -588,7 +588,7 @@ def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions
     big = _Samples.__new__(_Samples)
     big.robot, big.branches, big.eg = robot, s, smp.eg
     big.X = np.repeat(smp.X, C, axis=0)
-    mg, _, s2, _, okc = big.evaluate(np.tile(Zc, (Ns, 1)), gradient=False)
+    mg, _, s2, _, _ = big.evaluate(np.tile(Zc, (Ns, 1)), gradient=False)
     mg = mg.reshape(Ns, C)
     s2c = s2[:, act].reshape(Ns, C, na)
     reach_s2 = np.max(np.min(s2c, axis=-1), axis=1)  # (Ns,) best min-over-chains sin^2 on the grid
@@ -773,7 +773,8 @@ def _store(cdir: Path, key: str, res: OptimizationResult) -> None:
         np.savez(tmp, knots=res.profile.knots, bumps=res.profile.bumps, meta=json.dumps(meta))
         os.replace(tmp, cdir / f"optimized_{key[:32]}.npz")
     except OSError as exc:  # a read-only or full disk must not break planning
-        warnings.warn(f"strategy 'optimized': could not write the cache in {str(cdir)!r}: {exc}", RuntimeWarning)
+        warnings.warn(f"strategy 'optimized': could not write the cache in {str(cdir)!r}: {exc}", RuntimeWarning,
+                      stacklevel=1)
 
 
 def _load(cdir: Path, key: str, robot, path, s, opts, start) -> OptimizationResult | None:
@@ -791,7 +792,8 @@ def _load(cdir: Path, key: str, robot, path, s, opts, start) -> OptimizationResu
         meta.update(from_cache="disk", wall_time_s=0.0)
         return OptimizationResult(profile=ZetaProfile(moves, knots, bumps), options=opts, **meta)
     except (OSError, ValueError, KeyError, TypeError) as exc:
-        warnings.warn(f"strategy 'optimized': ignoring an unreadable cache file {str(f)!r}: {exc}", RuntimeWarning)
+        warnings.warn(f"strategy 'optimized': ignoring an unreadable cache file {str(f)!r}: {exc}", RuntimeWarning,
+                      stacklevel=1)
         return None
 
 
@@ -803,8 +805,8 @@ class OptimizedProfile(RedundancyStrategy):
     Parameters: the fields of :class:`OptimizerOptions` (``sample_dt``, ``dense_dt``, ``n_bumps``,
     ``max_acceleration``, ``max_velocity``, ``type1_threshold``, ``stroke_clearance``, ``smoothing``,
     ``n_start``, ``maxiter``, ``ftol``, ``relax``), ``start_zeta`` (m, (3,), or None / [] to optimise
-    it) and ``cache_dir`` (a folder, "" for no disk cache, "default" for :func:`default_cache_dir`).  The profile is computed when the
-    strategy is built (a few seconds at most, then cached).
+    it) and ``cache_dir`` (a folder, "" for no disk cache, "default" for :func:`default_cache_dir`).
+    The profile is computed when the strategy is built (a few seconds at most, then cached).
 
     ``reset(t0, zeta0)``: the profile is open loop on the path's time base; a ``zeta0`` that differs
     from the profile at t0 re-plans with ``start_zeta = zeta0`` (allowed before the first move
@@ -829,7 +831,7 @@ class OptimizedProfile(RedundancyStrategy):
         self.options = OptimizerOptions(**opt_kw).validate()
         sz = params.get("start_zeta")
         self._start = None if sz is None or (hasattr(sz, "__len__") and len(sz) == 0) else \
-            _check_zeta(self.robot, "start_zeta", sz)
+            check_zeta(self.robot, "start_zeta", sz)
         cd = params.get("cache_dir", "default")
         if cd is True or cd is None or cd == "default":
             self._cache_dir: Any = True
@@ -870,7 +872,7 @@ class OptimizedProfile(RedundancyStrategy):
                     f"{v_here.tolist()!r} m/s at t0 = {t0!r} s (the optimised profile is planned offline from rest)"
                 )
         if zeta0 is not None:
-            z = _check_zeta(self.robot, "zeta0", zeta0)
+            z = check_zeta(self.robot, "zeta0", zeta0)
             if np.max(np.abs(z - z_here)) > 1e-9:
                 moves = self.profile.moves
                 if moves and t0 > moves[0][0]:
@@ -892,61 +894,3 @@ class OptimizedProfile(RedundancyStrategy):
     def sample_many(self, ts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The profile at all of ``ts`` (s) in one evaluation of its design matrix."""
         return self.profile.sample(ts)
-
-
-# =========================================================================== metrics of any strategy
-def profile_metrics(
-    robot: RobotDescription | str,
-    path: PosePath,
-    strategy: RedundancyStrategy,
-    *,
-    dt: float = 1e-3,
-    t_end: float | None = None,
-    efforts: bool = False,
-) -> dict[str, Any]:
-    """Min type-II margin (|det A|/(l3^3 h)), its time, peak |zeta_d|, |zeta_dd| of the active sliders and
-    (``efforts=True``) peak inverse-dynamics efforts along ``path`` for any redundancy strategy, sampled
-    every ``dt`` (s) from the path's start to ``t_end`` (default the end of the last move).
-
-    Keys: ``min_margin``, ``t_min_margin_s``, ``min_type1``, ``peak_zeta_velocity_m_s``,
-    ``peak_zeta_acceleration_m_s2``, ``zeta_range_m`` (per chain [min, max]), and with efforts
-    ``peak_id_torque_Nm``, ``peak_id_force_N`` (active sliders), ``id_time_step_s``.
-    """
-    from pkm_sim import dynamics as D
-
-    robot = load_robot(robot)
-    if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
-        raise ValueError(f"dt: expected a time step > 0 (s), got {dt!r}")
-    t1 = path.motion_end_time if t_end is None else float(t_end)
-    ts = path.start_time + dt * np.arange(int(math.floor((t1 - path.start_time) / dt + 1e-9)) + 1)
-    strategy.reset(path.start_time)
-    Z = np.empty((ts.size, 3))
-    Zd = np.empty_like(Z)
-    Zdd = np.empty_like(Z)
-    for j, t in enumerate(ts):  # strategies are sampled in time order (the gradient flow integrates)
-        Z[j], Zd[j], Zdd[j] = strategy.sample(float(t))
-    X, Xd, Xdd = path.sample(ts)
-    br = getattr(strategy, "branches", None)
-    ev = K.evaluate_grid(robot, X, Z, br, check_stroke=False)
-    act = np.asarray(robot.prismatic_active, dtype=bool)
-    m = np.where(ev.reachable, ev.type2_margin, -1.0)
-    j = int(np.argmin(m))
-    out: dict[str, Any] = {
-        "min_margin": float(m[j]), "t_min_margin_s": float(ts[j]), "all_reachable": bool(np.all(ev.reachable)),
-        "min_type1": float(np.nanmin(ev.type1_indicator)) if np.any(ev.reachable) else float("nan"),
-        "peak_zeta_velocity_m_s": float(np.abs(Zd[:, act]).max()) if act.any() else 0.0,
-        "peak_zeta_acceleration_m_s2": float(np.abs(Zdd[:, act]).max()) if act.any() else 0.0,
-        "zeta_range_m": [[float(Z[:, i].min()), float(Z[:, i].max())] for i in range(3)],
-        "time_step_s": dt,
-    }
-    if efforts:
-        tau = np.zeros((ts.size, 6))
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            for k in range(ts.size):
-                q, qd, qdd = D.complete_state(robot, X[k], Xd[k], Xdd[k], Z[k], Zd[k], Zdd[k], br, check_stroke=False)
-                tau[k] = D.inverse_dynamics(robot, q, qd, qdd)
-        out["peak_id_torque_Nm"] = float(np.abs(tau[:, :3]).max())
-        out["peak_id_force_N"] = float(np.abs(tau[:, 3:][:, act]).max()) if act.any() else 0.0
-        out["id_time_step_s"] = dt
-    return out

@@ -49,7 +49,7 @@ __all__ = [
     "STROKE_TOL", "TYPE1_THRESHOLD", "TYPE2_THRESHOLD",
     "wrap_angle", "base_points", "platform_points", "rho", "ik_coefficients", "theta_eq4", "beta_eq5",
     "ik_discriminant", "ScalarChains", "normalized_A_rows", "normalized_A_rows_dbeta",
-    "inverse_kinematics", "passive_angles", "loop_residuals", "forward_kinematics", "assembly_modes",
+    "inverse_kinematics", "loop_residuals", "forward_kinematics", "assembly_modes",
     "chain_points", "jacobian_matrices", "jacobian_matrices_batch", "jacobian", "jacobian_singular_values",
     "det_A_normalized", "normalized_A", "type2_margin", "type1_indicator", "classify",
     "SingularityReport", "singularity_report", "GridEvaluation", "evaluate_grid", "type2_locus",
@@ -333,17 +333,6 @@ def inverse_kinematics(
     return theta, beta_eq5(robot, r, theta)
 
 
-def passive_angles(robot: RobotDescription, pose, theta, zeta, *, check_stroke: bool = True) -> np.ndarray:
-    """Eq. 5: beta_i (3,), rad in (-pi, pi], the direction of B_i C_i for a pose (m, m, rad), theta (rad), zeta (m).
-
-    Meaningful when the loop closes (e.g. at a forward-kinematics solution).
-    """
-    X = _vector(pose, "pose")
-    th = _vector(theta, "theta")
-    z = _zeta(robot, zeta, check_stroke)
-    return beta_eq5(robot, _rho(robot, X, z), th)
-
-
 # --------------------------------------------------------------------------- forward kinematics (eq. 6)
 def _elbows(robot: RobotDescription, theta: np.ndarray, zeta: np.ndarray) -> np.ndarray:
     return _base_points(robot, zeta) + robot.l2 * _e(theta)
@@ -502,7 +491,9 @@ def assembly_modes(
                 brackets.append((sign, min(inside, edge), max(inside, edge)))
     modes: list[np.ndarray] = []
     for sign, a0, a1 in brackets:
-        fa = lambda al: float(_chain3_residual(robot, al, elbows, sign)[0])  # noqa: E731
+        def fa(al: float, sign: float = sign) -> float:
+            return float(_chain3_residual(robot, al, elbows, sign)[0])
+
         try:
             al = a0 if fa(a0) == 0.0 else brentq(fa, a0, a1, xtol=1e-15, rtol=4 * np.finfo(float).eps)
         except ValueError:  # edge of the circles' domain rounded the wrong way
