@@ -13,12 +13,12 @@ cannot change the result), runs one PID step and publishes
 * ``pkm/controller_state``: pkm_msgs/ControllerState (setpoint, measured, error, p/i/d
   and feed-forward terms, output, saturated), stamped t.
 
-A state seen twice (the simulator re-publishes after an effort timeout) is answered
-with the same efforts again, without another PID step.  A state older than the last
-one answered means the simulation was reset: the PID restarts.  Only the newest state is
-answered: an unanswered one is dropped when a newer one arrives, and on the fast path the
-answer waits until every queued message is taken, so a backlog of states (after a start-up
-or a stall) is skipped rather than answered late.
+The stamp rules are :class:`pkm_ros.lockstep.StampPairer`'s: a state seen twice (the
+simulator re-publishes after an effort timeout) is answered with the same efforts again,
+without another PID step; a state older than the last one answered means the simulation
+was reset: the PID restarts; only the newest state is answered.  On the fast path the
+answer waits until every queued message is taken, so a backlog of states (after a
+start-up or a stall) is skipped rather than answered late.
 
 A setpoint beyond the robot's limits (a slider beyond the stroke, an absurd rotary angle, a
 non-finite value) is limited by :meth:`pkm_control.Controller.limit_setpoint` and answered at
@@ -43,10 +43,10 @@ from sensor_msgs.msg import JointState
 from pkm_msgs.msg import ActuatorSetpoints, ControllerState
 
 from pkm_ros import cdr
-from pkm_sim.robot import ACTUATOR_NAMES, JOINT_NAMES, load_robot
 from pkm_ros.common import (REALTIME_PRIORITY, TOPICS, HotNode, ParamSpec, control_qos, declare_parameters,
-                                diagnostic_array,
-                                log_at, own_parameters, parameters_result, period_ns, run_node_main, status_qos)
+                            diagnostic_array, log_at, period_ns, run_node_main, status_qos)
+from pkm_ros.lockstep import Arrival, StampPairer
+from pkm_sim.robot import ACTUATOR_NAMES, JOINT_NAMES, load_robot
 
 from .controller import ANTIWINDUP_STRATEGIES, DERIVATIVE_SOURCES, Controller, ControllerConfig
 
@@ -128,7 +128,6 @@ class ControllerNode(HotNode):
         super().__init__(node_name, fast_path=fast_path, **kwargs)
         self._lock = threading.RLock()
         p = declare_parameters(self, CONTROLLER_PARAMETERS)
-        self._specs = {s.name: s for s in CONTROLLER_PARAMETERS}
         self.p = p
         self.realtime_priority = int(p["realtime_priority"])  # read by the fast loop (pkm_ros.common)
         period_ns("control_period", p["control_period"])
@@ -143,12 +142,10 @@ class ControllerNode(HotNode):
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPICS["diagnostics"], status_qos())
         self.hot_subscription(JointState, TOPICS["joint_states"], self._on_state, control_qos(50), raw=True)
         self.hot_subscription(ActuatorSetpoints, TOPICS["setpoints"], self._on_setpoint, control_qos(200), raw=True)
-        self.add_on_set_parameters_callback(self._on_parameters)
+        self.watch_parameters(CONTROLLER_PARAMETERS)
 
-        self._states: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-        self._setpoints: dict[int, tuple] = {}  # stamp -> decoded ActuatorSetpoints (pkm_ros.cdr)
-        self._last: int | None = None  # stamp (ns) of the last state answered
-        self._last_msgs: tuple[bytes, bytes | None] | None = None  # serialized answer to the last state
+        #: states (measured x, v) and setpoints (decoded ActuatorSetpoints) by stamp; the serialized efforts
+        self._pairs: StampPairer[tuple[np.ndarray, np.ndarray], tuple, bytes] = StampPairer()
         self._joint_map: dict[tuple[str, ...], np.ndarray | None] = {}
         self._sp_map: dict[tuple[str, ...], np.ndarray | None] = {}
         self.steps = 0
@@ -189,13 +186,13 @@ class ControllerNode(HotNode):
             self.get_logger().warning(f"ignored a joint_states message: {exc}", throttle_duration_sec=2.0)
             return
         with self._lock:
-            if self._last is not None:
-                if s == self._last:
-                    if self._last_msgs is not None:  # re-published state: same answer, no second PID step
-                        self.pub_efforts.publish(self._last_msgs[0])
-                    return
-                if s < self._last:
-                    self._restart(s)
+            arrival = self._pairs.arrive(s)
+            if arrival is Arrival.REPEAT:  # re-published state: same answer, no second PID step
+                for m in self._pairs.resend(s):
+                    self.pub_efforts.publish(m)
+                return
+            if arrival is Arrival.BACK:
+                self._restart(s)
             idx = self._map(self._joint_map, names, "joint_states", 9)
             if idx is None:
                 return
@@ -208,11 +205,7 @@ class ControllerNode(HotNode):
                 self.get_logger().warning(f"joint_states at {s * 1e-9:.6f} s has non-finite values: ignored",
                                           throttle_duration_sec=2.0)
                 return
-            # a newer state supersedes the unanswered ones: an answer to an old state (e.g. a backlog
-            # after a restart) would reach the simulator as a loop delay the gains cannot stabilise
-            self._states.clear()
-            self._states[s] = (xm, vm)
-            if s in self._setpoints and not self.fast_path:
+            if self._pairs.put_state(s, (xm, vm)) and not self.fast_path:  # supersedes an unanswered one
                 self._answer(s)
 
     def _on_setpoint(self, data: bytes) -> None:
@@ -223,16 +216,7 @@ class ControllerNode(HotNode):
             return
         s = msg[0]
         with self._lock:
-            if self._last is not None and s <= self._last and s not in self._states:
-                # an old setpoint (re-sent after a restart, or from before a reset); keep only
-                # what can still be used: after a reset the states start again from 0
-                if len(self._setpoints) > 2000:
-                    return
-            self._setpoints[s] = msg
-            if len(self._setpoints) > 4000:
-                for k in sorted(self._setpoints)[:2000]:
-                    del self._setpoints[k]
-            if s in self._states and not self.fast_path:
+            if self._pairs.put_setpoint(s, msg) and not self.fast_path:
                 self._answer(s)
 
     def on_hot_batch(self) -> None:
@@ -240,22 +224,18 @@ class ControllerNode(HotNode):
         queued up while the node was busy (start-up, a stall on a loaded machine) are superseded,
         never answered late: answers to old states reach a realtime simulator as a loop delay."""
         with self._lock:
-            s = next(iter(self._states), None)  # at most one (see _on_state)
-            if s is not None and s in self._setpoints:
+            s = self._pairs.ready()
+            if s is not None:
                 self._answer(s)
 
     def _restart(self, s: int) -> None:
+        """Time went back (the pairer has dropped what it held from before): restart the PID."""
         self.controller.reset()
-        self._states.clear()
-        self._setpoints = {k: v for k, v in self._setpoints.items() if k >= s}
-        self._last = None
-        self._last_msgs = None
         self._publish_diag(0, f"time jumped back to {s * 1e-9:.6f} s (simulation reset): PID restarted", s)
 
     # ------------------------------------------------------------------ one step
     def _answer(self, s: int) -> None:
-        xm, vm = self._states.pop(s)
-        sp_ns, status, names, xs, vs, _, q, qd, qdd = self._setpoints.pop(s)
+        (xm, vm), (sp_ns, status, names, xs, vs, _, q, qd, qdd) = self._pairs.take(s)
         idx = self._map(self._sp_map, names, "setpoints", 6)
         if idx is not None and xs.shape[0] == len(idx) and vs.shape[0] == len(idx):
             xs, vs = xs[idx], vs[idx]
@@ -283,7 +263,6 @@ class ControllerNode(HotNode):
             out = np.zeros(6)
         m = cdr.encode_joint_state(s, ACTUATOR_NAMES, (), (), out)
         self.pub_efforts.publish(m)
-        cs = None
         self.steps += 1
         dec = self.p["state_decimation"]
         if (dec == 1 or self.steps % dec == 0) and self.listened(self.pub_state):
@@ -293,12 +272,7 @@ class ControllerNode(HotNode):
                 (dg.setpoint, dg.measured, dg.error, dg.p_term, dg.i_term, dg.d_term, dg.ff_term, out),
                 [bool(v) for v in dg.saturated], bool(dg.feedforward_ok))
             self.pub_state.publish(cs)
-        self._last = s
-        self._last_msgs = (m, cs)
-        # setpoints older than this state can never be used (states arrive in order)
-        if len(self._setpoints) > 64:
-            for k in [k for k in self._setpoints if k < s]:
-                del self._setpoints[k]
+        self._pairs.answered(s, m)
 
     def _report_setpoint(self, s: int, why: str) -> None:
         """A limited setpoint: a throttled warning, and /diagnostics when it starts and when it ends."""
@@ -320,31 +294,18 @@ class ControllerNode(HotNode):
                                                                       "setpoints_limited": self.setpoints_limited}, s))
 
     # ------------------------------------------------------------------ parameters
-    def _on_parameters(self, params: list) -> Any:
-        changes: dict[str, Any] = {}
-        for spec, prm in own_parameters(self._specs, params):  # use_sim_time & co. are rclpy's to check
-            if not spec.dynamic:
-                return parameters_result(f"parameter {prm.name!r} cannot change at run time")
-            v = prm.value
-            if prm.type_ == prm.Type.INTEGER and isinstance(spec.default, float):
-                v = float(v)
-            changes[prm.name] = v
-        if not changes:
-            return parameters_result(None)
+    def apply_parameters(self, changes: dict[str, Any]) -> str | None:
+        """Checked changes (HotNode.watch_parameters): the core validates its own, applied at the next step."""
         core = {k: v for k, v in changes.items() if k not in _NODE_ONLY}
         with self._lock:
-            if "state_decimation" in changes and not (isinstance(changes["state_decimation"], int)
-                                                      and changes["state_decimation"] >= 1):
-                return parameters_result(f"parameter 'state_decimation' has value {changes['state_decimation']!r}; "
-                                         "valid: an integer >= 1")
             if core:
                 try:
                     self.controller.set_parameters(core)  # validated now, applied at the next step
                 except ValueError as exc:
-                    return parameters_result(str(exc))
+                    return str(exc)
             self.p.update(changes)
         self.get_logger().info(f"parameters changed (from the next step): {changes}")
-        return parameters_result(None)
+        return None
 
 
 def main(args: Sequence[str] | None = None) -> int:

@@ -13,10 +13,11 @@ the setpoint of t_k waiting when the state of t_k arrives):
   it is for;
 * ``pkm/planned_pose``: geometry_msgs/PoseStamped of the planned end-effector pose.
 
-A repeated clock (the simulator re-publishes after an effort timeout) re-sends the
-setpoints from t_k on, so a restarted controller finds them; a clock that goes back
-(a reset) restarts the plan.  An unreachable planned pose is reported on the log and
-``/diagnostics`` and the last valid setpoint is held (status ``STATUS_HOLDING``).
+The stamp rules are :class:`pkm_ros.lockstep.StampSequence`'s: a repeated clock (the
+simulator re-publishes after an effort timeout) re-sends the setpoints from t_k on, so a
+restarted controller finds them; a clock that goes back (a reset) restarts the plan.  An
+unreachable planned pose is reported on the log and ``/diagnostics`` and the last valid
+setpoint is held (status ``STATUS_HOLDING``).
 
 Parameters: the core's (``robot``, ``branches``, ``path.*``, ``strategy``,
 ``<strategy>.*``, see ``config/planner.yaml``) and the node's (``control_period``,
@@ -41,12 +42,12 @@ from rosgraph_msgs.msg import Clock
 from pkm_msgs.msg import ActuatorSetpoints
 
 from pkm_ros import cdr
+from pkm_ros.common import (TOPICS, HotNode, ParamSpec, control_qos, declare_parameters, diagnostic_array, log_at,
+                            period_ns, run_node_main, status_qos)
+from pkm_ros.lockstep import Arrival, StampSequence
 from pkm_sim import kinematics as kin
 from pkm_sim.errors import ConfigError, SingularConfigurationError, UnreachablePoseError
 from pkm_sim.robot import ACTUATOR_NAMES, load_robot
-from pkm_ros.common import (TOPICS, HotNode, ParamSpec, check_parameter, control_qos, declare_parameters,
-                                diagnostic_array, log_at, own_parameters, parameters_result, period_ns, run_node_main,
-                                status_qos)
 
 from .redundancy import GradientFlow, strategy_names
 from .setpoints import GridSetpoints, Planner
@@ -212,7 +213,6 @@ class PlannerNode(HotNode):
         super().__init__(node_name, fast_path=fast_path, **kwargs)
         self._lock = threading.RLock()
         specs = planner_parameters()
-        self._specs = {s.name: s for s in specs}
         p = declare_parameters(self, specs)
         self.p = p
         self.dt_ns = period_ns("control_period", p["control_period"])
@@ -225,11 +225,11 @@ class PlannerNode(HotNode):
 
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPICS["diagnostics"], status_qos())
         self.hot_subscription(Clock, TOPICS["clock"], self._on_clock, control_qos(50), raw=True)
-        self.add_on_set_parameters_callback(self._on_parameters)
+        self.watch_parameters(specs)
         self._pending: Planner | None = None
-        self._last_clock: int | None = None
+        #: the last clock (ns) and the serialized setpoint and planned pose sent for each stamp
+        self._clock: StampSequence[tuple[bytes, bytes]] = StampSequence()
         self._next_k: int | None = None
-        self._cache: dict[int, tuple[bytes, bytes]] = {}  # serialized setpoint and planned pose per grid index
         self._holding = False
         self._no_plan_reported = False
         self.published = 0
@@ -249,12 +249,16 @@ class PlannerNode(HotNode):
             self.get_logger().warning(f"ignored a /clock message: {exc}", throttle_duration_sec=2.0)
             return
         with self._lock:
-            if self._last_clock is not None and c < self._last_clock:
-                self._restart(c)
-            elif self._last_clock is not None and c == self._last_clock:
-                self._resend(c)
+            arrival = self._clock.arrive(c)
+            if arrival is Arrival.REPEAT:  # the state re-published: re-send from c on, for a restarted controller
+                for sp, pose in self._clock.resend(c):
+                    self.pub_sp.publish(sp)
+                    if pose:
+                        self.pub_pose.publish(pose)
                 return
-            self._last_clock = c
+            if arrival is Arrival.BACK:
+                self._restart(c)
+            self._clock.mark(c)
             k_now = -(-c // self.dt_ns)  # first grid point at or after the clock
             if self._next_k is None or self._next_k < k_now:
                 self._next_k = k_now
@@ -269,11 +273,11 @@ class PlannerNode(HotNode):
                 if not self._publish(self._next_k):
                     break
                 self._next_k += 1
-            if len(self._cache) > 4 * (self.p["lookahead_steps"] + 1) + 16:
-                for k in [k for k in self._cache if k < k_now]:
-                    del self._cache[k]
+            if self._clock.sent_count() > 4 * (self.p["lookahead_steps"] + 1) + 16:
+                self._clock.forget_before(c)  # the grid points before the clock (k < k_now)
 
     def _restart(self, c: int) -> None:
+        """Time went back (what was sent is forgotten already): the new plan, if any, from the start."""
         if self._pending is not None:
             self.planner = self._pending
             self.grid = GridSetpoints(self.planner, self.dt_ns)
@@ -282,19 +286,9 @@ class PlannerNode(HotNode):
                                    f"{self.planner.path.poses.tolist()}")
         self.planner.reset()
         self.grid.clear()
-        self._cache.clear()
         self._next_k = None
         self._holding = False
         self._diag(0, f"time jumped back to {c * 1e-9:.6f} s (simulation reset): plan restarted", c)
-
-    def _resend(self, c: int) -> None:
-        k0 = -(-c // self.dt_ns)
-        for k in sorted(self._cache):
-            if k >= k0:
-                sp, pose = self._cache[k]
-                self.pub_sp.publish(sp)
-                if pose:
-                    self.pub_pose.publish(pose)
 
     def _publish(self, k: int) -> bool:
         ns = k * self.dt_ns
@@ -323,7 +317,7 @@ class PlannerNode(HotNode):
             x, y, a = sp.pose
             pm = cdr.encode_pose_stamped(ns, self.p["frame_id"], float(x), float(y), float(a))
             self.pub_pose.publish(pm)
-        self._cache[k] = (m, pm)
+        self._clock.sent(ns, (m, pm))
         self.published += 1
         return True
 
@@ -332,41 +326,27 @@ class PlannerNode(HotNode):
         self.pub_diag.publish(diagnostic_array(self, level, message, {"strategy": self.planner.strategy_name}, s))
 
     # ------------------------------------------------------------------ parameters
-    def _on_parameters(self, params: list) -> Any:
-        changes: dict[str, Any] = {}
-        for spec, prm in own_parameters(self._specs, params):  # use_sim_time & co. are rclpy's to check
-            if not spec.dynamic:
-                return parameters_result(f"parameter {prm.name!r} cannot change at run time")
-            v = prm.value
-            if hasattr(v, "tolist"):
-                v = v.tolist()
-            elif isinstance(v, tuple):
-                v = list(v)
-            why = check_parameter(spec, v)
-            if why:
-                return parameters_result(why)
-            changes[prm.name] = v
-        if not changes:
-            return parameters_result(None)
+    def apply_parameters(self, changes: dict[str, Any]) -> str | None:
+        """Checked changes (HotNode.watch_parameters): a new plan, validated now, in effect at the next reset."""
         new = dict(self.p)
         new.update(changes)
         try:
             load_robot(new["robot"])
             cand = Planner.from_params(_core_params(new))
         except (ConfigError, ValueError, UnreachablePoseError, SingularConfigurationError) as exc:
-            return parameters_result(f"rejected: {exc}")
+            return f"rejected: {exc}"
         why = unreachable_reason(cand)
         if why:
-            return parameters_result(f"rejected: {why}")
+            return f"rejected: {why}"
         try:
             cand.setpoint(cand.path.start_time)
         except (UnreachablePoseError, SingularConfigurationError, ValueError) as exc:
-            return parameters_result(f"rejected: the plan has no valid start: {exc}")
+            return f"rejected: the plan has no valid start: {exc}"
         with self._lock:
             self.p.update(changes)
             self._pending = cand
         self.get_logger().info(f"plan parameters changed {sorted(changes)}: in effect at the next reset")
-        return parameters_result(None)
+        return None
 
 
 def main(args: Sequence[str] | None = None) -> int:

@@ -1,5 +1,6 @@
 """What the three rclpy nodes and the ``pkm`` tools share: names, QoS, stamps, parameter
-declaration with descriptors, and the spin loops.
+declaration with descriptors, the one set-parameters callback (:meth:`HotNode.watch_parameters`),
+and the spin loops.  The stamp rules of the loop are :mod:`pkm_ros.lockstep`'s.
 
 Only the nodes and the tools import this module (it imports rclpy); the cores do not.
 
@@ -66,8 +67,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 __all__ = [
     "TOPICS", "SERVICES", "NODE_NAMES", "control_qos", "status_qos", "tf_qos", "tf_static_qos", "stamp_ns",
     "set_stamp", "ns_to_sec", "darray", "ParamSpec", "REALTIME_PRIORITY", "declare_parameters", "check_parameter",
-    "own_parameters", "steady_clock", "DeferredReplies", "DirectCallbackGroup", "spin_node",
-    "run_node_main", "topic_types",
+    "own_parameters", "parameter_changes", "parameters_result", "steady_clock", "DeferredReplies",
+    "DirectCallbackGroup", "spin_node", "run_node_main", "topic_types",
     "parameter_type", "coerce_parameter_value", "PARAMETER_TYPE_WORDS", "nearest_name", "unknown_parameter_overrides",
 ]
 
@@ -421,7 +422,34 @@ def steady_clock() -> Clock:
 
 
 def parameters_result(reason: str | None) -> SetParametersResult:
+    """The answer to a set request: successful unless there is a ``reason`` (which rclpy reports)."""
     return SetParametersResult(successful=reason is None, reason=reason or "")
+
+
+def parameter_changes(specs: dict[str, ParamSpec], params: Iterable[Parameter]) -> tuple[dict[str, Any], str | None]:
+    """The node's own parameters of a set request as name -> value, checked against their specs.
+
+    Returns (changes, None), or ({}, the reason) for the first parameter that cannot change
+    at run time or whose value :func:`check_parameter` refuses.  Values are plain Python (an
+    array parameter as a list, an integer for a double as a float); rclpy's own parameters
+    are passed over (:func:`own_parameters`).
+    """
+    changes: dict[str, Any] = {}
+    for spec, prm in own_parameters(specs, params):
+        if not spec.dynamic:
+            return {}, f"parameter {prm.name!r} cannot change at run time"
+        v = prm.value
+        if hasattr(v, "tolist"):  # array.array, numpy
+            v = v.tolist()
+        elif isinstance(v, tuple):
+            v = list(v)
+        elif prm.type_ == Parameter.Type.INTEGER and isinstance(spec.default, float):
+            v = float(v)
+        why = check_parameter(spec, v)
+        if why:
+            return {}, why
+        changes[prm.name] = v
+    return changes, None
 
 
 # ----------------------------------------------------------------------------- deferred replies
@@ -538,6 +566,27 @@ class HotNode(Node):
         #: next wake takes several messages: a recorder sets it (one wake per message costs a context
         #: switch each on the cores the recorded loop needs); 0 = wait again at once
         self.hot_batch_gap_s = 0.0
+
+    def watch_parameters(self, specs: Iterable[ParamSpec]) -> None:
+        """Take run-time changes of the parameters of ``specs`` (declared with :func:`declare_parameters`).
+
+        One set-parameters callback for every node: the request's own parameters are checked
+        (:func:`parameter_changes`: dynamic, type, range, choices, length) and, if all pass and
+        any is there, handed to :meth:`apply_parameters`; a refusal names the parameter and why.
+        """
+        self._specs = {s.name: s for s in specs}
+        self.add_on_set_parameters_callback(self._on_parameters)
+
+    def _on_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        changes, why = parameter_changes(self._specs, params)
+        if why is None and changes:
+            why = self.apply_parameters(changes)
+        return parameters_result(why)
+
+    def apply_parameters(self, changes: dict[str, Any]) -> str | None:
+        """The node's hook for checked run-time changes (name -> value): apply them, or return why
+        they are refused (the reason the set request reports; nothing is changed then)."""
+        return "this node takes no parameter changes at run time"
 
     def hot_subscription(self, msg_type: Any, topic: str, callback: Callable[[Any], None], qos: QoSProfile,
                          raw: bool = False) -> Any:

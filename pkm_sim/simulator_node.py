@@ -54,9 +54,10 @@ from pkm_msgs.srv import (ClearDisturbance, GetSimulationState, InjectDisturbanc
                           SetSimulationState, StepSimulation)
 
 from pkm_ros import cdr
-from pkm_ros.common import (REALTIME_PRIORITY, SERVICES, TOPICS, DeferredReplies, HotNode, ParamSpec, check_parameter,
-                            control_qos, declare_parameters, diagnostic_array, log_at, own_parameters, parameters_result,
-                            period_ns, run_node_main, set_stamp, status_qos, steady_clock, tf_qos, tf_static_qos)
+from pkm_ros import lockstep
+from pkm_ros.common import (REALTIME_PRIORITY, SERVICES, TOPICS, DeferredReplies, HotNode, ParamSpec, control_qos,
+                            declare_parameters, diagnostic_array, log_at, period_ns, run_node_main, set_stamp,
+                            status_qos, steady_clock, tf_qos, tf_static_qos)
 
 from . import frames
 from . import kinematics as kin
@@ -316,7 +317,6 @@ class SimulatorNode(HotNode):
         self._lock = threading.RLock()
         p = declare_parameters(self, SIMULATOR_PARAMETERS)
         self.realtime_priority = int(p["realtime_priority"])  # read by the fast loop (pkm_ros.common)
-        self._specs = {s.name: s for s in SIMULATOR_PARAMETERS}
         self.p = p
         why = startup_disturbance_error(p)
         if why:
@@ -355,7 +355,7 @@ class SimulatorNode(HotNode):
         self._step_gc = self.create_guard_condition(self._settle_step_waiters)  # triggered from the loop
         self.create_service(SetSimulationState, SERVICES["set_simulation_state"], self._srv_set_state)
         self.create_service(GetSimulationState, SERVICES["get_simulation_state"], self._srv_get_state)
-        self.add_on_set_parameters_callback(self._on_parameters)
+        self.watch_parameters(SIMULATOR_PARAMETERS)
 
         self._frame = p["frame_id"]
         self._tf = cdr.TfMessageEncoder(self._frame, frames.DYNAMIC_FRAMES)
@@ -622,7 +622,7 @@ class SimulatorNode(HotNode):
                 self._applied_stamp = stamp
                 self._stale_logged = False
                 return
-            if stamp != self.stamp:
+            if not lockstep.answers(stamp, self.stamp):
                 return  # an answer to an older state (e.g. a re-published one): already used
             self._last_effort = e
             self._effort_now = e
@@ -633,23 +633,19 @@ class SimulatorNode(HotNode):
         """Realtime: may the efforts answering the state stamped ``stamp`` (ns) be applied?
 
         Not an answer to an older state than the applied efforts answer (out of order), nor one
-        to a state more than ``effort_max_age`` periods old: applied as they came,
-        late answers (a restarted controller working through a backlog of states, a stalled one
-        catching up) are a sustained loop delay that the gains cannot stabilise; the robot was
-        thrown through singular poses until the position projection diverged.  A late answer
-        counts as none: the last efforts are held, and zeroed after ``effort_timeout``.
+        to a state more than ``effort_max_age`` periods old (:func:`pkm_ros.lockstep.realtime_answer`):
+        applied as they came, late answers threw the robot through singular poses until the
+        position projection diverged.  A late answer counts as none: the last efforts are held,
+        and zeroed after ``effort_timeout``.
         """
-        age = self.stamp - stamp
-        if self._applied_stamp is not None and stamp < self._applied_stamp:
-            return False
         max_age = self.p["effort_max_age"]
-        if age > max_age * self.dt_ns or age < 0:
+        verdict = lockstep.realtime_answer(stamp, self.stamp, self._applied_stamp, max_age * self.dt_ns)
+        if verdict in (lockstep.Freshness.LATE, lockstep.Freshness.AHEAD):
             self.get_logger().info(f"ignored efforts answering the state at t = {stamp * 1e-9:.6f} s at t = "
                                    f"{self.stamp * 1e-9:.6f} s: "
-                                   + (f"more than {max_age} periods late" if age > 0
+                                   + (f"more than {max_age} periods late" if verdict is lockstep.Freshness.LATE
                                       else "a state not simulated yet"), throttle_duration_sec=1.0)
-            return False
-        return True
+        return verdict is lockstep.Freshness.FRESH
 
     # ------------------------------------------------------------------ timers
     def _loop_ready(self) -> bool:
@@ -726,7 +722,7 @@ class SimulatorNode(HotNode):
         tens of periods while the robot moves (a restarted process stalls for some ms on a loaded
         machine) threw the robot through singular poses; zero efforts let it coast instead."""
         a = self._applied_stamp
-        if a is not None and self.stamp - a <= self.p["effort_max_age"] * self.dt_ns:
+        if lockstep.held_answer_current(a, self.stamp, self.p["effort_max_age"] * self.dt_ns):
             return True
         if a is not None and not self._stale_logged:
             self._stale_logged = True
@@ -917,18 +913,11 @@ class SimulatorNode(HotNode):
             return res
 
     # ------------------------------------------------------------------ parameters
-    def _on_parameters(self, params: list) -> Any:
-        ours = own_parameters(self._specs, params)  # use_sim_time & co. are rclpy's to check
-        for spec, prm in ours:
-            if not spec.dynamic:
-                return parameters_result(f"parameter {prm.name!r} cannot change at run time")
-            why = check_parameter(spec, prm.value)
-            if why:
-                return parameters_result(why)
+    def apply_parameters(self, changes: dict[str, Any]) -> str | None:
+        """Checked changes (HotNode.watch_parameters): read from the next period on."""
         with self._lock:
-            for _, prm in ours:
-                self.p[prm.name] = prm.value
-        return parameters_result(None)
+            self.p.update(changes)
+        return None
 
 
 def main(args: Sequence[str] | None = None) -> int:

@@ -534,7 +534,7 @@ def test_fast_path_controller_answers_only_the_newest_queued_state(ros_context):
             node._on_state(cdr.encode_joint_state(k * DT_NS, JOINT_NAMES, [0.01] * 9, [0.0] * 9, [0.0] * 9))
         assert node.steps == 0  # the answer waits until the queue is taken
         node.on_hot_batch()
-        assert node.steps == 1 and node._last == 5 * DT_NS
+        assert node.steps == 1 and node._pairs.last == 5 * DT_NS
         node.on_hot_batch()
         assert node.steps == 1  # answered once
     finally:
