@@ -228,7 +228,7 @@ class PlannerNode(HotNode):
         self.watch_parameters(specs)
         self._pending: Planner | None = None
         #: the last clock (ns) and the serialized setpoint and planned pose sent for each stamp
-        self._clock: StampSequence[tuple[bytes, bytes]] = StampSequence()
+        self._stamps: StampSequence[tuple[bytes, bytes]] = StampSequence()
         self._next_k: int | None = None
         self._holding = False
         self._no_plan_reported = False
@@ -249,16 +249,16 @@ class PlannerNode(HotNode):
             self.get_logger().warning(f"ignored a /clock message: {exc}", throttle_duration_sec=2.0)
             return
         with self._lock:
-            arrival = self._clock.arrive(c)
+            arrival = self._stamps.arrive(c)
             if arrival is Arrival.REPEAT:  # the state re-published: re-send from c on, for a restarted controller
-                for sp, pose in self._clock.resend(c):
+                for sp, pose in self._stamps.resend(c):
                     self.pub_sp.publish(sp)
                     if pose:
                         self.pub_pose.publish(pose)
                 return
             if arrival is Arrival.BACK:
                 self._restart(c)
-            self._clock.mark(c)
+            self._stamps.mark(c)
             k_now = -(-c // self.dt_ns)  # first grid point at or after the clock
             if self._next_k is None or self._next_k < k_now:
                 self._next_k = k_now
@@ -273,8 +273,8 @@ class PlannerNode(HotNode):
                 if not self._publish(self._next_k):
                     break
                 self._next_k += 1
-            if self._clock.sent_count() > 4 * (self.p["lookahead_steps"] + 1) + 16:
-                self._clock.forget_before(c)  # the grid points before the clock (k < k_now)
+            if self._stamps.sent_count() > 4 * (self.p["lookahead_steps"] + 1) + 16:
+                self._stamps.forget_before(c)  # the grid points before the clock (k < k_now)
 
     def _restart(self, c: int) -> None:
         """Time went back (what was sent is forgotten already): the new plan, if any, from the start."""
@@ -317,7 +317,7 @@ class PlannerNode(HotNode):
             x, y, a = sp.pose
             pm = cdr.encode_pose_stamped(ns, self.p["frame_id"], float(x), float(y), float(a))
             self.pub_pose.publish(pm)
-        self._clock.sent(ns, (m, pm))
+        self._stamps.sent(ns, (m, pm))
         self.published += 1
         return True
 
