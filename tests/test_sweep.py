@@ -240,6 +240,63 @@ def test_sigint_then_resume_recomputes_no_finished_task(study_file, reference, t
     assert _physics(read_table(out)).equals(_physics(reference))
 
 
+def _alive(p) -> bool:
+    import psutil
+
+    try:
+        return p.is_running() and p.status() != psutil.STATUS_ZOMBIE
+    except psutil.NoSuchProcess:
+        return False
+
+
+@pytest.mark.parametrize("signame", ["SIGTERM", "SIGHUP"])
+def test_sigterm_or_sighup_on_a_local_cluster_stops_like_sigint_then_resume_finishes(study_file, reference, tmp_path,
+                                                                                     signame):
+    """`pkm sweep` on its own 2-worker LocalCluster, stopped by a real SIGTERM (SIGHUP) to the
+    real process: it exits with 128 + the signal number and one line saying how to resume, the
+    finished tasks are on disk with their manifest, and none of the cluster's processes
+    (the worker processes it started) outlives it; --resume then finishes the study, recomputing
+    none of the kept tasks, and the table equals the serial one."""
+    import psutil
+
+    sig = getattr(signal, signame)
+    out = tmp_path / signame
+    proc = subprocess.Popen([sys.executable, "-m", "pkm_tools.sweep", str(study_file), "--out", str(out),
+                             "--workers", "2", "--chunk", "1"], env=_env(), stderr=subprocess.PIPE, text=True)
+    try:
+        _wait_manifest(out, 2, proc)
+        me = psutil.Process(proc.pid)
+        workers = [c for c in me.children(recursive=True) if "spawn_main" in " ".join(c.cmdline())]
+        assert len(workers) >= 2, [c.cmdline() for c in me.children(recursive=True)]
+        proc.send_signal(sig)
+        rc = proc.wait(timeout=300)
+        err = proc.stderr.read()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert rc == 128 + sig, err
+    survivors = [p.pid for p in workers if _alive(p)]
+    assert not survivors, f"worker processes {survivors} outlived the sweep"
+    resume_lines = [ln for ln in err.splitlines() if "--resume" in ln]
+    assert len(resume_lines) == 1 and f"({signame})" in resume_lines[0], err
+    assert f"pkm sweep {study_file} --out {out} --resume" in resume_lines[0]
+    store = Store(out)
+    m1 = store.manifest()
+    first = {t: (store.out / v["file"]).stat() for t, v in m1["tasks"].items()}
+    assert 2 <= len(first) < N_RUNS, "the signal came after the last task"
+    assert not list((out / "runs").glob(".*tmp*")), "a part was left half written"
+    kept = read_table(out)  # the kept rows are those of the serial run (reference row i is run i)
+    assert _physics(kept).equals(_physics(reference.take(kept.column("run"))))
+    assert run_sweep(study_file, SweepOptions(out=out, serial=True, resume=True)) == 0
+    m2 = store.manifest()
+    assert len(m2["tasks"]) == N_RUNS and len(m2["sessions"]) == 2
+    for t, st in first.items():
+        now = (store.out / m2["tasks"][t]["file"]).stat()
+        assert m2["tasks"][t]["session"] == 1 and (now.st_ino, now.st_mtime_ns) == (st.st_ino, st.st_mtime_ns)
+    assert _physics(read_table(out)).equals(_physics(reference))
+
+
 # ----------------------------------------------------------------------------- bad study files
 BAD = [
     ("unknown top-level key", ("seed: 11", "seed: 11\nsamplez: 3"), ["'samplez'", "valid:", "samples"]),

@@ -19,6 +19,7 @@ from typing import Any, Callable, Sequence, TextIO
 
 from pkm_sim.errors import ConfigError
 
+from .interrupt import Interrupted, Interrupts
 from .runner import run_chunk
 from .store import Store
 from .study import Study, load_study
@@ -126,12 +127,29 @@ def _plan(study: Study, store: Store, opt: SweepOptions, study_file: Path, n_wor
 
 
 def run_sweep(study_file: str | Path, opt: SweepOptions, *, on_task: Callable[[int], None] | None = None) -> int:
-    """Run (or finish) a study into ``opt.out``; returns the exit status (0 done, 130 interrupted)."""
+    """Run (or finish) a study into ``opt.out``; returns the exit status (0 done; 128 + the signal
+    number when SIGINT, SIGTERM or SIGHUP stopped it: 130, 143, 129)."""
     study_file = Path(study_file)
     study = load_study(study_file)  # every check before any run
     store = Store(opt.out)
     n_workers = 1 if opt.serial else (opt.workers or os.cpu_count() or 1)
-    m = _plan(study, store, opt, study_file, n_workers)
+    with Interrupts() as stop:
+        try:
+            with stop.critical():  # the manifest written whole before a signal counts
+                m = _plan(study, store, opt, study_file, n_workers)
+            return _sweep(study, study_file, store, m, opt, n_workers, stop, on_task)
+        except KeyboardInterrupt as exc:  # SIGINT, SIGTERM, SIGHUP (Interrupted) or a bare Ctrl-C
+            status = exc.exit_status if isinstance(exc, Interrupted) else 130
+            name = exc.name if isinstance(exc, Interrupted) else "SIGINT"
+            done = len(store.finished(store.manifest())) if store.exists() else 0
+            n_tasks = store.manifest()["n_tasks"] if store.exists() else "?"
+            _log(f"sweep interrupted ({name}): {done} of {n_tasks} tasks finished and kept; "
+                 f"finish with: pkm sweep {study_file} --out {store.out} --resume")
+            return status
+
+
+def _sweep(study: Study, study_file: Path, store: Store, m: dict[str, Any], opt: SweepOptions, n_workers: int,
+           stop: Interrupts, on_task: Callable[[int], None] | None) -> int:
     chunk, n = int(m["chunk"]), int(m["n_runs"])
     done = store.finished(m)
     todo = [t for t in range(int(m["n_tasks"])) if t not in done]
@@ -139,18 +157,20 @@ def run_sweep(study_file: str | Path, opt: SweepOptions, *, on_task: Callable[[i
     mode = "serial (this process)" if opt.serial else (f"Dask scheduler {opt.scheduler}" if opt.scheduler else
                                                        f"Dask LocalCluster, {n_workers} worker processes")
     m["sessions"].append({"session": session, "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "mode": mode})
-    store.write_manifest(m)
+    with stop.critical():
+        store.write_manifest(m)
     _log(f"sweep {study.name}: {n} runs ({study.n_runs} in the study) in {m['n_tasks']} tasks of {chunk}; "
          f"{len(done)} tasks already done; {mode}; output {store.out}/")
     runs_of = {t: list(range(t * chunk, min(n, (t + 1) * chunk))) for t in todo}
     progress = Progress(n, done=n - sum(len(r) for r in runs_of.values()))
 
     def finish(t: int, rows: list[dict[str, Any]]) -> None:
-        path = store.write_part(t, rows)
-        m["tasks"][str(t)] = {"runs": [runs_of[t][0], runs_of[t][-1] + 1], "file": path.relative_to(store.out).as_posix(),
-                              "session": session, "rows": len(rows),
-                              "wall_time_s": float(sum(r["wall_time_s"] for r in rows))}
-        store.write_manifest(m)
+        with stop.critical():  # a stop signal waits for the part and its manifest entry
+            path = store.write_part(t, rows)
+            m["tasks"][str(t)] = {"runs": [runs_of[t][0], runs_of[t][-1] + 1],
+                                  "file": path.relative_to(store.out).as_posix(), "session": session,
+                                  "rows": len(rows), "wall_time_s": float(sum(r["wall_time_s"] for r in rows))}
+            store.write_manifest(m)
         progress.update(len(rows))
         if on_task:
             on_task(t)
@@ -160,31 +180,29 @@ def run_sweep(study_file: str | Path, opt: SweepOptions, *, on_task: Callable[[i
             for t in todo:
                 finish(t, run_chunk(study, runs_of[t]))
         else:
-            _run_dask(study, runs_of, opt, n_workers, finish)
-    except KeyboardInterrupt:
+            _run_dask(study, runs_of, opt, n_workers, finish, stop)
+    finally:
         progress.close()
-        _log(f"sweep interrupted: {len(store.finished(m))} of {m['n_tasks']} tasks finished and kept; "
-             f"finish with: pkm sweep {study_file} --out {store.out} --resume")
-        return 130
-    progress.close()
     m["sessions"][-1]["finished"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
-    store.write_manifest(m)
+    with stop.critical():
+        store.write_manifest(m)
     _log(f"sweep {study.name}: done, {n} runs in {store.out}/runs/ (pkm sweep report {store.out})")
     return 0
 
 
 def _run_dask(study: Study, runs_of: dict[int, list[int]], opt: SweepOptions, n_workers: int,
-              finish: Callable[[int, list], None]) -> None:
+              finish: Callable[[int, list], None], stop: Interrupts) -> None:
     from distributed import Client, LocalCluster, as_completed
 
-    cluster = None
-    if opt.scheduler:
-        client = Client(opt.scheduler)
-    else:
-        cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                               dashboard_address=":0", silence_logs=logging.ERROR)
-        client = Client(cluster)
+    cluster = client = None
     try:
+        with stop.critical():  # a signal during the start waits until there is a cluster to close
+            if opt.scheduler:
+                client = Client(opt.scheduler)
+            else:
+                cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                                       dashboard_address=":0", silence_logs=logging.ERROR)
+                client = Client(cluster)
         services = client.scheduler_info().get("services", {})
         if "dashboard" in services:
             _log(f"Dask dashboard: {client.dashboard_link}")
@@ -200,6 +218,8 @@ def _run_dask(study: Study, runs_of: dict[int, list[int]], opt: SweepOptions, n_
             client.cancel(list(futures))
             raise
     finally:
-        client.close()
+        # the local cluster's worker processes end with it (the Nanny terminates a busy one)
+        if client is not None:
+            client.close()
         if cluster is not None:
             cluster.close()
