@@ -105,22 +105,90 @@ def test_reference_table_has_every_run_once_with_parameters_and_metrics(referenc
     assert all(r["completed"] for r in rows)
 
 
+def _line_det(robot, start, end, zeta, points: int = 101) -> np.ndarray:
+    """The type-II measure along the straight line from ``start`` to ``end``, from the geometry of
+    the chains (scalar IK, eq. 4-5, which raises for an unreachable pose): the platform is
+    type-II singular where the three distal links B_i C_i lie on three concurrent (or parallel)
+    lines, i.e. where their line coordinates [u_i, (C_i - P) x u_i / h] (u_i the unit vector
+    B_i -> C_i, P the platform centre) are linearly dependent; the determinant of those rows is
+    det(A) / (l3^3 h), so its sign changes where the motion crosses type II."""
+    from pkm_sim import kinematics as kin
+
+    out = []
+    for lam in np.linspace(0.0, 1.0, points):
+        pose = np.asarray(start) + lam * (np.asarray(end) - np.asarray(start))
+        th, be = kin.inverse_kinematics(robot, pose, zeta, robot.default_branches)
+        _, B, C = kin.chain_points(robot, pose, th, be, zeta)
+        u = (C - B) / np.hypot(*(C - B).T)[:, None]
+        r = C - pose[:2]
+        out.append(np.linalg.det(np.column_stack([u, (r[:, 0] * u[:, 1] - r[:, 1] * u[:, 0]) / robot.h])))
+    return np.array(out)
+
+
 def test_random_moves_are_reachable_in_the_working_mode(study_file):
-    """Checked with the scalar IK (eq. 4-5), which raises for an unreachable pose."""
+    """Both rest poses away from type I and type II, the whole line reachable at mid-stroke
+    (checked with the scalar IK and the chain geometry, not the sampler's batch evaluation)."""
     from pkm_sim import kinematics as kin
     from pkm_sim.robot import load_robot
 
     st = load_study(study_file)
     for s in range(st.samples):
         p = st.run(s * 3)
-        for cfg, zeta in (("3rrr", np.zeros(3)), ("3prrr", np.zeros(3)), ("3prrr", np.array(st.fixed_zeta))):
+        for cfg in ("3rrr", "3prrr"):
             robot = load_robot(cfg)
-            for lam in np.linspace(0.0, 1.0, 7):
-                pose = np.array(p.move_start) + lam * (np.array(p.move_end) - np.array(p.move_start))
-                th, be = kin.inverse_kinematics(robot, pose, zeta, robot.default_branches)
+            d = _line_det(robot, p.move_start, p.move_end, np.zeros(3), points=13)  # raises if unreachable
+            assert min(abs(d[0]), abs(d[-1])) >= 0.05
+            for pose in (p.move_start, p.move_end):
+                th, be = kin.inverse_kinematics(robot, pose, np.zeros(3), robot.default_branches)
                 assert np.min(np.abs(np.sin(be - th))) >= 0.2
         assert 0.06 <= p.move_time <= 0.09 and np.hypot(*(np.subtract(p.move_end, p.move_start)[:2])) >= 0.03
         assert p.duration == pytest.approx(p.move_time + 0.02)
+
+
+def test_the_shipped_random_moves_include_3rrr_plans_that_cross_type_ii():
+    """The 3RRR's plan is the IK of the straight line, so its crossing is a sign change of the
+    chains' type-II determinant along the line.  About 13 % of the moves in the working-mode
+    workspace of x, y in [-0.2, 0.2] m, alpha in [0.2, 0.8] rad cross (docs/scaling.md: 28 of the
+    first 200 moves of random_moves_cluster.yaml); the sampler must not filter them out, so the
+    20 moves of the shipped study contain some (samples 5 and 15), and at least one of its first
+    60 moves is out of the fixed sliders' reach (the sampler does not select moves for them)."""
+    from pkm_sim.errors import UnreachablePoseError
+    from pkm_sim.robot import load_robot
+
+    st = load_study(ROOT / "config" / "studies" / "random_moves.yaml")
+    r3, r = load_robot("3rrr"), load_robot("3prrr")
+    crossing = []
+    for s in range(st.samples):
+        a, b, _ = st.draws(s)["move"]
+        d = _line_det(r3, a, b, np.zeros(3))
+        if np.any(np.sign(d[:-1]) * np.sign(d[1:]) < 0):
+            crossing.append(s)
+    assert len(crossing) >= 1, crossing
+    big = load_study(ROOT / "config" / "studies" / "random_moves_cluster.yaml")
+    unreachable = 0
+    for s in range(60):
+        a, b, _ = big.draws(s)["move"]
+        try:
+            _line_det(r, a, b, np.array(big.fixed_zeta), points=41)
+        except UnreachablePoseError:
+            unreachable += 1
+    assert unreachable >= 1
+
+
+def test_the_run_metrics_report_the_3rrr_crossing_of_the_paper_path():
+    """docs/model.md: on the paper's path the 3RRR's det(A)/(l3^3 h) goes from -1.39 to +0.15 and
+    crosses 0 once, at t = 0.2609 s.  A study's row for that run must say so, for the plan and for
+    the actual motion (the PID follows the plan through the crossing)."""
+    from pkm_tools.sweep.runner import run_one
+    from pkm_tools.sweep.study import study_from_dict
+
+    st = study_from_dict({"name": "paper_3rrr", "seed": 0, "configurations": ["3rrr"], "planners": ["fixed"],
+                          "move": {"type": "paper", "duration": 0.4}}, source="<test>")
+    row = run_one(st, st.run(0))
+    assert row["completed"], row["error"]
+    assert row["crossed_plan"] and row["t_type2_crossing_plan_s"] == pytest.approx(0.2609, abs=5e-4)
+    assert row["crossed_actual"] and 0.2 < row["t_type2_crossing_s"] < 0.4
+    assert row["min_type2_margin_plan"] < 1e-2
 
 
 def test_runs_derive_from_seed_and_index_only(study_file, tmp_path):

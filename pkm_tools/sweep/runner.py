@@ -77,8 +77,9 @@ def run_one(study: Study, p: RunParams) -> dict[str, Any]:
         row.update({k: None for k in METRIC_COLUMNS})
         row["completed"] = False
         row["error"] = f"{type(exc).__name__}: {exc}"
-    row["crossed_plan"] = row.get("t_type2_crossing_plan_s") is not None
-    row["crossed_actual"] = row.get("t_type2_crossing_s") is not None
+    ran = row.get("n_steps") is not None  # None: the run could not start (no plan, no motion to judge)
+    row["crossed_plan"] = row.get("t_type2_crossing_plan_s") is not None if ran else None
+    row["crossed_actual"] = row.get("t_type2_crossing_s") is not None if ran else None
     row["error"] = row.get("error") or ""
     row["wall_time_s"] = time.perf_counter() - t0
     for k, v in row.items():  # no NaN in the table: None (null) where undefined

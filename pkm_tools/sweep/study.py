@@ -17,18 +17,26 @@ A study is a YAML mapping (SI units, radians; see ``config/studies/*.yaml``)::
     disturbance: {fx: 0.0, fy: 0.0, mz: 0.2, start: 0.0, duration: null}   # N, N, N m; s
     move: {type: paper}           # the paper's path (1.2 s), or
     move: {type: random, x: [lo, hi], y: [lo, hi], alpha: [lo, hi], time: [lo, hi], hold: 0.3,
-           min_distance: 0.05, min_margin: 0.05, min_type1: 0.2}
+           min_distance: 0.05, min_margin: 0.05, min_type1: 0.2}   # the last two: at the rest poses only
     model: {scale: {m1: ..., l2: ...}, offset: {...}}   # the simulated robot only
 
 A number entry may be a list (a product axis: every value is run) or ``{uniform: [lo, hi]}``
 (drawn per sample).  Run index ``r`` is ``sample * n_combinations + combination``: the first N
 runs are whole draws, and a run depends on (seed, r) only, never on workers or chunking.
 
-Random moves: two poses drawn in the ranges, accepted when, for every configuration and planner
-start (zeta = 0, and the fixed planner's zeta), every point of the straight line between them is
-reachable in the robot's working mode (its default IK branches) with the type-I indicator
-|sin(beta_i - theta_i)| >= ``min_type1``, and both rest poses have a type-II margin >= ``min_margin``
-(the motion between may cross type II: that is what the study measures).
+Random moves: two poses drawn uniformly in the ranges, accepted when they are at least
+``min_distance`` apart, both are reachable in the working mode (the default IK branches) at
+mid-stroke, zeta = 0 (the 3RRR, and where every redundant planner but the fixed one starts;
+the four robots share that geometry), where they have a type-I indicator |sin(beta_i - theta_i)|
+>= ``min_type1`` and a type-II margin >= ``min_margin`` (the robot rests there), and every point
+of the straight line between them is reachable there too (else the move does not exist for the
+3RRR).  Nothing else is asked of the line: it may come near or cross a type-I or type-II
+singularity, since that is what the study measures.  Nor is anything asked of the fixed
+planner's slider positions: where its sliders cannot reach a pose of the move, its run says so
+(``completed`` false and the reason in ``error``, or the large errors of a held setpoint).
+Asking that every robot and start could rest at both ends (as this sampler once did) selected
+moves away from the 3RRR's type-II locus: 5 % of the accepted moves crossed it instead of 13 %
+(docs/scaling.md).
 """
 from __future__ import annotations
 
@@ -38,7 +46,7 @@ import itertools
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping
 
 import numpy as np
 import yaml
@@ -246,38 +254,22 @@ def nominal_robot(configuration: str):
     return load_robot(configuration)
 
 
-def _start_zetas(study_pairs: Sequence[tuple[str, str]], fixed_zeta: Sequence[float]) -> dict[str, list[np.ndarray]]:
-    """Slider positions each configuration's planners start from (zeta = 0; the fixed planner's)."""
-    load_robot = nominal_robot
-    out: dict[str, list[np.ndarray]] = {}
-    for cfg, pl in study_pairs:
-        r = load_robot(cfg)
-        z = np.zeros(3) if pl != "fixed" else np.where(r.locked, 0.0, np.asarray(fixed_zeta, dtype=float))
-        lst = out.setdefault(cfg, [])
-        if not any(np.array_equal(z, y) for y in lst):
-            lst.append(z)
-    return out
-
-
 def _accept(study: "Study", starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
     """(N,) which candidate moves meet the workspace conditions of the module docstring."""
     from pkm_sim import kinematics as kin
 
-    load_robot = nominal_robot
     m = study.move
     n = starts.shape[0]
     ok = np.hypot(*(ends[:, :2] - starts[:, :2]).T) >= m["min_distance"]
     s = np.linspace(0.0, 1.0, _LINE_POINTS)
     line = starts[:, None, :] + s[None, :, None] * (ends - starts)[:, None, :]  # (N, L, 3)
-    for cfg, zetas in _start_zetas(study.pairs, study.fixed_zeta).items():
-        robot = load_robot(cfg)
-        for z in zetas:
-            ev = kin.evaluate_grid(robot, line.reshape(-1, 3), z, robot.default_branches)
-            reach = ev.reachable.reshape(n, -1)
-            t1 = np.nan_to_num(ev.type1_indicator.reshape(n, -1), nan=0.0)
-            mg = np.nan_to_num(ev.type2_margin.reshape(n, -1), nan=0.0)
-            ok &= reach.all(axis=1) & (t1 >= m["min_type1"]).all(axis=1)
-            ok &= (mg[:, 0] >= m["min_margin"]) & (mg[:, -1] >= m["min_margin"])
+    for cfg in sorted({c for c, _ in study.pairs}):
+        robot = nominal_robot(cfg)
+        ev = kin.evaluate_grid(robot, line.reshape(-1, 3), np.zeros(3), robot.default_branches)
+        reach = ev.reachable.reshape(n, -1)
+        t1 = np.nan_to_num(ev.type1_indicator.reshape(n, -1), nan=0.0)[:, [0, -1]]
+        mg = np.nan_to_num(ev.type2_margin.reshape(n, -1), nan=0.0)[:, [0, -1]]
+        ok &= reach.all(axis=1) & (t1 >= m["min_type1"]).all(axis=1) & (mg >= m["min_margin"]).all(axis=1)
     return ok
 
 
@@ -432,8 +424,9 @@ def _check_runs(study: Study, S: _Src) -> None:
             raise ConfigError(
                 f"{study.source}: key 'move': no move with x in {list(m['x'])} m, y in {list(m['y'])} m, alpha in "
                 f"{list(m['alpha'])} rad meets the workspace (reachable along the line for "
-                f"{sorted({c for c, _ in study.pairs})} in their working modes, type-I indicator >= {m['min_type1']}, "
-                f"rest margins >= {m['min_margin']}, length >= {m['min_distance']} m) in {_PROBE} candidates; "
+                f"{sorted({c for c, _ in study.pairs})} in their working modes at zeta = 0, type-I indicator >= "
+                f"{m['min_type1']} and type-II margin >= {m['min_margin']} at both ends, length >= "
+                f"{m['min_distance']} m) in {_PROBE} candidates; "
                 "valid: ranges inside the reachable workspace, e.g. x, y in [-0.2, 0.2] m, alpha in [0.2, 0.8] rad")
         durations = [_whole_ms(t + study.move["hold"]) for t in study.move["time"]]
     else:
