@@ -41,6 +41,12 @@ def _median(vals: Sequence[Any]) -> float | None:
     return float(np.median(v)) if v else None
 
 
+def _fraction(flags: Sequence[Any]) -> float | None:
+    """Fraction of true flags among the known ones (a run that could not start has none)."""
+    v = [bool(x) for x in flags if x is not None]
+    return sum(v) / len(v) if v else None
+
+
 def summarise(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     """Per (configuration, planner) statistics and the paired planner comparisons."""
     groups = []
@@ -49,8 +55,10 @@ def summarise(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         groups.append({
             "configuration": cfg, "planner": pl, "runs": n,
             "completed": sum(bool(r["completed"]) for r in rs) / n,
-            "crossed_plan": sum(bool(r["crossed_plan"]) for r in rs) / n,
-            "crossed_actual": sum(bool(r["crossed_actual"]) for r in rs) / n,
+            # of the runs that started: one whose plan cannot start (a fixed planner's sliders out of
+            # reach of a move) has no crossing to count, and counts under "completed"
+            "crossed_plan": _fraction([r["crossed_plan"] for r in rs]),
+            "crossed_actual": _fraction([r["crossed_actual"] for r in rs]),
             "median_min_margin": _median([r["min_type2_margin"] for r in rs]),
             "median_peak_orientation_error_rad": _median([r["peak_orientation_error_rad"] for r in rs]),
             "median_peak_force_N": _median([r["peak_force_N"] for r in rs]),
@@ -149,8 +157,8 @@ def _figures(rows: Sequence[Mapping[str, Any]], summary: Mapping[str, Any], out:
     g = summary["groups"]
     fig, ax = plt.subplots(figsize=(10, 4))
     x = np.arange(len(g))
-    ax.bar(x - 0.2, [e["crossed_plan"] for e in g], 0.4, label="plan crosses type II")
-    ax.bar(x + 0.2, [e["crossed_actual"] for e in g], 0.4, label="actual motion crosses type II")
+    ax.bar(x - 0.2, [e["crossed_plan"] or 0.0 for e in g], 0.4, label="plan crosses type II")
+    ax.bar(x + 0.2, [e["crossed_actual"] or 0.0 for e in g], 0.4, label="actual motion crosses type II")
     ax.set_xticks(x, [f"{e['configuration']}\n{e['planner']}" for e in g], fontsize=8)
     ax.set_ylabel("fraction of moves")
     ax.set_ylim(0, 1)
@@ -208,7 +216,8 @@ def readme_section(summary: Mapping[str, Any], rel: str) -> str:
         "workspace, each run by every "
         "configuration and planner (the paper's PID and disturbance). Rebuilt by `make study` "
         f"(`pkm sweep` on Dask, then `pkm sweep report`); the table is in `{rel}/runs/`.", "",
-        "| configuration | planner | runs | completed | plan crosses type II | motion crosses type II | "
+        "| configuration | planner | runs | completed | plan crosses type II (of the runs that started) | "
+        "motion crosses type II (of the runs that started) | "
         "median min margin | median peak orient. err. [mrad] | median peak carriage force [N] |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
@@ -315,8 +324,9 @@ def _findings(summary: Mapping[str, Any]) -> list[str]:
                    f"motion on {_pct(base['crossed_actual'])}.")
     red = [e for e in summary["groups"] if e["planner"] != "none"]
     if red:
-        best = min(red, key=lambda e: (e["crossed_actual"], -(e["median_min_margin"] or 0.0)))
-        worst = max(red, key=lambda e: (e["crossed_actual"], -(e["median_min_margin"] or 0.0)))
+        def rank(e: Mapping[str, Any]) -> tuple[float, float]:
+            return (1.0 if e["crossed_actual"] is None else e["crossed_actual"], -(e["median_min_margin"] or 0.0))
+        best, worst = min(red, key=rank), max(red, key=rank)
         out.append(f"Among the redundant robots, {best['configuration']} with the {best['planner']} planner crosses least "
                    f"({_pct(best['crossed_actual'])} of the motions, median minimum margin {_g(best['median_min_margin'])}); "
                    f"{worst['configuration']} with {worst['planner']} most ({_pct(worst['crossed_actual'])}, "
