@@ -44,9 +44,10 @@ from pkm_msgs.msg import ActuatorSetpoints, ControllerState
 
 from pkm_ros import cdr
 from pkm_ros.common import (REALTIME_PRIORITY, TOPICS, HotNode, ParamSpec, control_qos, declare_parameters,
-                            diagnostic_array, log_at, period_ns, run_node_main, status_qos)
+                            diagnostic_array, log_at, run_node_main, status_qos)
 from pkm_ros.lockstep import Arrival, StampPairer
 from pkm_sim.robot import ACTUATOR_NAMES, JOINT_NAMES, load_robot
+from pkm_sim.sim_time import period_ns
 
 from .controller import ANTIWINDUP_STRATEGIES, DERIVATIVE_SOURCES, Controller, ControllerConfig
 

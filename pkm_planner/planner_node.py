@@ -41,8 +41,9 @@ from pkm_msgs.msg import ActuatorSetpoints
 
 from pkm_ros import cdr
 from pkm_ros.common import (TOPICS, HotNode, ParamSpec, control_qos, declare_parameters, diagnostic_array, log_at,
-                            period_ns, run_node_main, status_qos)
+                            run_node_main, status_qos)
 from pkm_ros.lockstep import Arrival, StampSequence
+from pkm_sim.sim_time import period_ns
 from pkm_sim.errors import ConfigError, SingularConfigurationError, UnreachablePoseError
 from pkm_sim.robot import ACTUATOR_NAMES, load_robot
 

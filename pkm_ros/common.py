@@ -166,16 +166,6 @@ def ns_to_sec(ns: int) -> float:
     return ns * 1e-9
 
 
-def period_ns(name: str, period: float) -> int:
-    """A period in s as integer nanoseconds; ValueError unless it is a whole number of ns in (0, 0.1] s."""
-    if not (isinstance(period, (int, float)) and math.isfinite(period) and 0.0 < period <= 0.1):
-        raise ValueError(f"parameter {name!r} has value {period!r}; valid: a period in (0, 0.1] s")
-    ns = int(round(period * 1e9))
-    if ns < 1 or abs(ns - period * 1e9) > 1e-3:
-        raise ValueError(f"parameter {name!r} has value {period!r}; valid: a whole number of nanoseconds (s)")
-    return ns
-
-
 def darray(values: Any) -> array.array:
     """float64 values as array.array('d') (the fast path of the generated message setters)."""
     a = array.array("d")

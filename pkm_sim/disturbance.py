@@ -15,13 +15,10 @@ from typing import Any, Sequence
 import numpy as np
 
 from .service_limits import check_disturbance
+from .sim_time import seconds_to_ns
 
-__all__ = ["Disturbance", "DisturbanceSchedule", "seconds_to_ns", "startup_disturbance", "startup_disturbance_error"]
+__all__ = ["Disturbance", "DisturbanceSchedule", "startup_disturbance", "startup_disturbance_error"]
 
-
-def seconds_to_ns(t: float) -> int:
-    """s to integer ns (ROS time), rounded to the nearest ns."""
-    return int(round(t * 1e9))
 
 
 class Disturbance:

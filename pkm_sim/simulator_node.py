@@ -58,7 +58,7 @@ from pkm_msgs.srv import (ClearDisturbance, GetSimulationState, InjectDisturbanc
 from pkm_ros import cdr
 from pkm_ros import lockstep
 from pkm_ros.common import (REALTIME_PRIORITY, SERVICES, TOPICS, DeferredReplies, HotNode, ParamSpec, control_qos,
-                            declare_parameters, diagnostic_array, log_at, period_ns, run_node_main, set_stamp,
+                            declare_parameters, diagnostic_array, log_at, run_node_main, set_stamp,
                             status_qos, steady_clock, tf_qos, tf_static_qos)
 from pkm_ros.markers import mechanism_markers
 from pkm_ros.timing import PeriodClock
@@ -71,6 +71,7 @@ from .errors import ConvergenceError
 from .integrators import INTEGRATORS
 from .robot import BETA_IDX, JOINT_NAMES, PAPER_START, POSE_IDX, THETA_IDX, ZETA_IDX, load_robot
 from .service_limits import check_disturbance, check_disturbance_id, check_reset, check_steps
+from .sim_time import period_ns
 from .simulator import Simulator
 
 __all__ = ["SimulatorNode", "SIMULATOR_PARAMETERS", "main"]

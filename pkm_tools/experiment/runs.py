@@ -24,6 +24,7 @@ from pkm_control.controller import Controller, load_controller_config
 from pkm_planner.setpoints import GridSetpoints, Planner, load_planner_params
 from pkm_sim.errors import ConvergenceError, SingularConfigurationError, UnreachablePoseError
 from pkm_sim.robot import RobotDescription, load_robot, robots_dir
+from pkm_sim.sim_time import period_ns
 from pkm_sim.simulator import Simulator
 
 from .record import RunRecord
@@ -91,14 +92,6 @@ def make_controller(spec: RunSpec, robot: RobotDescription, overrides: Mapping[s
     cfg = default_controller_config().with_params(
         {"feedforward": bool(spec.feedforward), "control_period": float(spec.control_period), **(overrides or {})})
     return Controller(robot, cfg)
-
-
-def period_ns(name: str, period: float) -> int:
-    """A period (s) as integer nanoseconds, as the nodes take ``control_period``."""
-    ns = int(round(period * 1e9))
-    if ns < 1 or abs(ns - period * 1e9) > 1e-3:
-        raise ValueError(f"parameter {name!r} has value {period!r}; valid: a whole number of nanoseconds (s)")
-    return ns
 
 
 def make_simulator(spec: RunSpec, robot: RobotDescription) -> Simulator:

@@ -20,7 +20,8 @@ import math
 from dataclasses import asdict, dataclass
 from typing import Any, Iterable, Sequence
 
-from pkm_sim.disturbance import Disturbance, seconds_to_ns
+from pkm_sim.disturbance import Disturbance
+from pkm_sim.sim_time import seconds_to_ns
 from pkm_sim.errors import ConfigError
 
 __all__ = [
