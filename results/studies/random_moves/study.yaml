@@ -11,6 +11,10 @@ configurations: [3rrr, prrr_2rrr, 2prrr_rrr, 3prrr]
 planners: [fixed, gradient, optimized]
 feedforward: false
 disturbance: {fx: 0.0, fy: 0.0, mz: 0.2}
+# Moves: both rest poses reachable in the working mode at mid-stroke (zeta = 0) and away from type I
+# and type II, the straight line between them reachable; the line is not filtered for singularities
+# (that is what the study measures), nor for the fixed planner's sliders, which cannot reach about
+# 11 % of the moves (docs/scaling.md).
 move:
   type: random
   x: [-0.2, 0.2]        # m
@@ -20,4 +24,4 @@ move:
   hold: 0.2             # s, at rest after the move
   min_distance: 0.1     # m, between the two positions
   min_margin: 0.05      # type-II margin at both rest poses, |det A| / (l3^3 h)
-  min_type1: 0.2        # |sin(beta_i - theta_i)| along the whole line
+  min_type1: 0.2        # |sin(beta_i - theta_i)| at both rest poses
