@@ -4,7 +4,8 @@
     python scripts/compare_summary.py A B --rtol 1e-6 --rtol-optimized 1e-3
 
 Prints the largest relative difference per run and exits 1 if any number differs by more than
-its tolerance: ``--rtol`` (default 1e-6) for every run, ``--rtol-optimized`` (default 1e-3) for
+its tolerance (differences below 1e-12 in SI units, rounding, are ignored): ``--rtol``
+(default 1e-6) for every run, ``--rtol-optimized`` (default 1e-3) for
 the optimized planner's runs (its optimizer's last digits vary from one machine state to the next).
 Fields whose name says they are a time measurement (wall, seconds of CPU, dates, commands) are skipped.
 """
@@ -36,8 +37,14 @@ def numbers(x: Any, path: str = "") -> Iterator[tuple[str, float]]:
         yield path, float(x)
 
 
-def rel(a: float, b: float) -> float:
-    if a == b or (math.isnan(a) and math.isnan(b)):
+#: Absolute floor (SI units): differences below it are rounding, whatever their relative size (the
+#: constraint residuals are ~1e-14 m, rounding themselves).
+ATOL = 1e-12
+
+
+def rel(a: float, b: float, atol: float = ATOL) -> float:
+    """Relative difference of a and b; 0 for equal values (NaN included) and below ``atol``."""
+    if a == b or (math.isnan(a) and math.isnan(b)) or abs(a - b) <= atol:
         return 0.0
     return abs(a - b) / max(abs(a), abs(b), 1e-300)
 

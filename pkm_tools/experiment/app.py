@@ -65,8 +65,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="ROS_DOMAIN_ID of the node sets (default 57; parallel runs use the next ones)")
     p.add_argument("--no-figures", action="store_true", help="skip figures and animation")
     p.add_argument("--no-animation", action="store_true", help="skip the GIF")
-    p.add_argument("--readme", default="README.md",
-                   help="README whose results section is regenerated (default README.md; '' to skip)")
+    p.add_argument("--readme", default=None,
+                   help="README whose results section is regenerated (default: README.md when the whole "
+                        "experiment is written to the default --out results, else none; '' to skip)")
     p.add_argument("--save-records", action="store_true",
                    help="also save each run's time series as OUT/records/<run>.npz")
     p.add_argument("--from-records", default=None, metavar="DIR",
@@ -251,6 +252,15 @@ def _figures(specs, records, entries, maps, out: Path, animation: bool) -> dict[
     return figs
 
 
+def _readme_target(args: argparse.Namespace) -> str | None:
+    """The README to regenerate: the one asked for, or README.md for the whole experiment in the
+    default folder only (a run written elsewhere, or a subset, must not rewrite the README's
+    results, whose links point into results/)."""
+    if args.readme is not None:
+        return args.readme or None
+    return "README.md" if not args.runs and Path(args.out) == Path("results") else None
+
+
 def run_experiment(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``python -m pkm_tools.experiment`` / ``pkm experiment``; returns the exit status."""
     args = build_parser().parse_args(argv)
@@ -288,6 +298,6 @@ def run_experiment(argv: Sequence[str] | None = None) -> int:
             r.save(out / "records" / f"{r.name}.npz")
     command = "python -m pkm_tools.experiment " + " ".join(argv if argv is not None else sys.argv[1:])
     make_outputs(specs, records, out, figures=not args.no_figures, animation=not args.no_animation,
-                 readme=args.readme or None, command=command.strip(), wall_time_s=time.perf_counter() - t0)
+                 readme=_readme_target(args), command=command.strip(), wall_time_s=time.perf_counter() - t0)
     _log(f"experiment done in {time.perf_counter() - t0:.0f} s")
     return 0  # a run that stopped early is a result (reported in the summary), not a failure
