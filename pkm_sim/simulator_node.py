@@ -32,7 +32,8 @@ Modes:
 The disturbance wrench held over the period [t_k, t_k+1) is the one scheduled at t_k
 (compared in integer nanoseconds): the schedule of :mod:`pkm_sim.disturbance`, which the
 ROS-free runs of the experiment use too.  The model logic lives in the cores: the schedule,
-:class:`pkm_sim.kinematics.ScalarChains` (singular values, type-I indicator), :mod:`pkm_sim.frames`;
+:class:`pkm_sim.kinematics.ScalarChains` (singular values, type-I indicator), :mod:`pkm_sim.frames`,
+the run control (play, pause, step N, ``end_time``, ``effort_timeout``) in :mod:`pkm_sim.run_control`;
 the markers in :mod:`pkm_ros.markers`, the realtime period clock in :mod:`pkm_ros.timing`.
 """
 from __future__ import annotations
@@ -70,7 +71,9 @@ from .efforts import EffortInput
 from .errors import ConvergenceError
 from .integrators import INTEGRATORS
 from .robot import BETA_IDX, JOINT_NAMES, PAPER_START, POSE_IDX, THETA_IDX, ZETA_IDX, load_robot
-from .service_limits import check_disturbance, check_disturbance_id, check_reset, check_steps
+from .run_control import EffortWatch, RunControl, reset_checked
+from .service_limits import check_disturbance, check_disturbance_id
+from .sim_state import SimState
 from .simulator import Simulator
 
 __all__ = ["SimulatorNode", "SIMULATOR_PARAMETERS", "main"]
@@ -181,8 +184,6 @@ class SimulatorNode(HotNode):
         self.create_service(ResetSimulation, SERVICES["reset_simulation"], self._srv_reset)
         self._step_replies = DeferredReplies(
             self.create_service(StepSimulation, SERVICES["step_simulation"], self._srv_step))
-        #: StepSimulation requests waiting for their steps: (steps_taken to reach, steps asked, response)
-        self._step_waiters: list[tuple[int, int, StepSimulation.Response]] = []
         self._step_gc = self.create_guard_condition(self._settle_step_waiters)  # triggered from the loop
         self.create_service(SetSimulationState, SERVICES["set_simulation_state"], self._srv_set_state)
         self.create_service(GetSimulationState, SERVICES["get_simulation_state"], self._srv_get_state)
@@ -195,26 +196,19 @@ class SimulatorNode(HotNode):
 
         # loop state
         self._disturbances = DisturbanceSchedule()
-        self._playing = not p["start_paused"]
-        self._steps_left = 0  # StepSimulation while paused
-        self._finished = False
-        self._status = "starting"
+        self.run = RunControl(playing=not p["start_paused"])  # play/pause/step/finished, steps_taken
         self._started = False  # initial state published
         self._ready_since: float | None = None
-        self._wait_since = time.monotonic()
-        self._warned_timeout = False
         self._last_effort = np.zeros(6)
-        self._last_effort_wall = time.monotonic()
+        self._watch = EffortWatch(time.monotonic())  # effort_timeout: warn, hold, zero
         self._effort_now: np.ndarray | None = None  # lockstep: the efforts answering the current state
         self._applied_stamp: int | None = None  # realtime: stamp (ns) of the state the applied efforts answer
         self._stale_logged = False
-        self._zeroed = False
         self._published_wrench: np.ndarray | None = None
         self._next_marker_ns = 0
         self._rt = PeriodClock()  # realtime: the wall-clock periods (on the fast path, their lateness)
-        self.steps_taken = 0  # since start (for tools and tests)
         self._first_step_wall: float | None = None
-        self._reset_core(*self._initial)
+        self._reset_core(self.sim.reset(*self._initial))
         rails = frames.static_frames(self.robot)  # the rails never move: sent once, kept for late joiners
         self.pub_tf_static.publish(cdr.TfMessageEncoder(self._frame, rails.names).encode(0, rails.xy, rails.yaw))
 
@@ -225,11 +219,16 @@ class SimulatorNode(HotNode):
         self.get_logger().info(
             f"{self.robot.name}, {self.mode}, control period {self.dt_ns * 1e-9:g} s, integrator "
             f"{p['integrator']}, start pose {self._initial[0]} zeta {self._initial[1]}"
-            + (", paused" if not self._playing else ""))
+            + (", paused" if not self.run.playing else ""))
+
+    @property
+    def steps_taken(self) -> int:
+        """Steps since start (for tools and tests)."""
+        return self.run.steps_taken
 
     # ------------------------------------------------------------------ core state
-    def _reset_core(self, pose: Sequence[float], zeta: Sequence[float], branches: Sequence[int]) -> None:
-        self.state = self.sim.reset(pose, zeta, branches)
+    def _reset_core(self, state: SimState) -> None:
+        self.state = state
         self.k = 0
         self.stamp = 0
         self._effort_now = None
@@ -237,8 +236,7 @@ class SimulatorNode(HotNode):
         self._applied_stamp = None
         self._next_marker_ns = 0
         self._published_wrench = None
-        self._finished = False
-        self._failure = ""  # why the simulation stopped on an error ("" while it has not)
+        self.run.reset()
         self._disturbances.reset(startup_disturbance(self.p))
 
     def _wall_period(self) -> float:
@@ -272,7 +270,7 @@ class SimulatorNode(HotNode):
             set_stamp(self._stamp_msg, ns)
             self.pub_markers.publish(mechanism_markers(self.robot, s.q, s.type2_margin, w, self._stamp_msg,
                                                        self._frame))
-        self._wait_since = time.monotonic()
+        self._watch.published = time.monotonic()
 
     def _publish_pose_and_kinematics(self, ns: int) -> None:
         s = self.state
@@ -295,7 +293,7 @@ class SimulatorNode(HotNode):
             float(th1), float(s.constraint_residual), float(s.velocity_residual), zeta))
 
     def _diag(self, level: int, message: str, **values: Any) -> None:
-        self._status = message
+        self.run.status = message
         log_at(self.get_logger(), level, message)
         values.setdefault("sim_time", f"{self.stamp * 1e-9:.9f}")
         values.setdefault("step", self.k)
@@ -304,7 +302,7 @@ class SimulatorNode(HotNode):
 
     # ------------------------------------------------------------------ stepping
     def _can_step(self) -> bool:
-        return self._started and not self._finished and (self._playing or self._steps_left > 0)
+        return self._started and self.run.can_step()
 
     def _advance(self, effort: np.ndarray) -> bool:
         """One control period under ``effort`` (held) and the wrench scheduled at the current stamp."""
@@ -314,27 +312,20 @@ class SimulatorNode(HotNode):
             self.state = self.sim.step(effort, w)
             self.core_time += time.thread_time() - t0
         except (ConvergenceError, ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
-            self._finished = True
-            self._failure = f"simulation stopped at t = {self.stamp * 1e-9:.6f} s: {exc}"
-            self._diag(2, self._failure)
-            if self._step_waiters:
+            self._diag(2, self.run.fail(self.stamp, exc))
+            if self.run.must_settle():
                 self._step_gc.trigger()
             return False
         if self.k == 0:
             self._first_step_wall = time.monotonic()
         self.k += 1
         self.stamp = self.k * self.dt_ns
-        self.steps_taken += 1
         self._effort_now = None
-        if self._steps_left > 0 and not self._playing:
-            self._steps_left -= 1
-        end = self.p["end_time"]
-        if end > 0.0 and self.stamp >= seconds_to_ns(end):
-            self._finished = True
+        finished = self.run.stepped(self.stamp, self.p["end_time"])
         self._publish_state()
-        if self._step_waiters and (self._finished or self.steps_taken >= self._step_waiters[0][0]):
+        if self.run.must_settle():
             self._step_gc.trigger()  # the replies go out from the executor (this may be the fast loop)
-        if self._finished:
+        if finished:
             wall = time.monotonic() - self._first_step_wall if self._first_step_wall else 0.0
             rate = f"; {self.k / wall:.0f} control periods per wall s" if wall > 0 else ""
             self._diag(0, f"end_time reached: stopped at t = {self.stamp * 1e-9:.6f} s after {self.k} steps{rate}"
@@ -370,11 +361,8 @@ class SimulatorNode(HotNode):
             now = time.monotonic()
             if self.mode == "realtime" and not self._fresh_enough(stamp):
                 return
-            if self._zeroed or self._warned_timeout:
-                self._zeroed = False
-                self._warned_timeout = False
+            if self._watch.arrived(now):
                 self._diag(0, f"efforts received again at t = {self.stamp * 1e-9:.6f} s: loop resumed")
-            self._last_effort_wall = now
             if self.mode == "realtime":
                 self._last_effort = e
                 self._applied_stamp = stamp
@@ -422,7 +410,7 @@ class SimulatorNode(HotNode):
         self.refresh_listeners()
         self._started = True
         self._publish_state()
-        self._last_effort_wall = time.monotonic()
+        self._watch.last_effort = time.monotonic()
         if self.mode == "realtime":
             self._rt.start(int(self._wall_period() * 1e9))
             self.wake_hot_loop()  # _start runs on the executor thread: the fast loop may be in a 50 ms wait
@@ -432,13 +420,13 @@ class SimulatorNode(HotNode):
         with self._lock:
             now = time.monotonic()
             if not self._started:
-                if not (self._playing or self._steps_left > 0):
-                    self._status = "paused before the first state"
+                if not self.run.can_step():
+                    self.run.status = "paused before the first state"
                     return
                 if self.p["wait_for_subscribers"]:
                     if not self._loop_ready():
                         self._ready_since = None
-                        self._status = "waiting for a controller and a planner to connect"
+                        self.run.status = "waiting for a controller and a planner to connect"
                         return
                     if self._ready_since is None:
                         self._ready_since = now
@@ -448,14 +436,15 @@ class SimulatorNode(HotNode):
                 return
             timeout = self.p["effort_timeout"]
             if self.mode == "realtime":
-                if (not self._zeroed and self._can_step() and now - self._last_effort_wall > timeout):
-                    self._zeroed = True
+                if self._can_step() and self._watch.realtime_silent(now, timeout):
                     self._diag(1, f"no efforts for {timeout:g} s (wall): applying zero efforts from t = "
                                   f"{self.stamp * 1e-9:.6f} s")
                 return
-            if self._can_step() and self._effort_now is None and now - self._wait_since > timeout:
-                if not self._warned_timeout:
-                    self._warned_timeout = True
+            if not (self._can_step() and self._effort_now is None):
+                return
+            late, first = self._watch.lockstep_late(now, timeout)
+            if late:
+                if first:
                     then = ("re-publishing the state and waiting" if self.p["lockstep_timeout_action"] == "wait"
                             else "holding the last efforts")
                     self._diag(1, f"lockstep: no efforts for t = {self.stamp * 1e-9:.6f} s within {timeout:g} s "
@@ -470,7 +459,7 @@ class SimulatorNode(HotNode):
             if not self._can_step():
                 return
             e = self._last_effort
-            if self._zeroed or not self._effort_current():
+            if self._watch.zeroed or not self._effort_current():
                 e = _ZERO_EFFORT
                 self._rt.zero_periods += 1
             self._advance(e)
@@ -540,17 +529,10 @@ class SimulatorNode(HotNode):
 
     def _reset_to(self, pose: list, zeta: list, br: list) -> tuple[bool, str]:
         """Reset to a state at rest at t = 0 (ResetSimulation, SetSimulationState STOPPED); (success, message)."""
-        why = check_reset(pose, zeta, br)
-        if why:
-            return False, f"rejected: {why}"
-        saved = self.sim.state
-        try:
-            self._reset_core(pose, zeta, br)
-        except (ValueError, ArithmeticError, ConvergenceError) as exc:
-            self.sim.set_state(saved)
-            self.state = saved
-            return False, f"rejected: {exc}"
-        message = f"reset to pose {pose}, zeta {zeta}, branches {br} at t = 0"
+        state, message = reset_checked(self.sim, pose, zeta, br)
+        if state is None:
+            return False, message
+        self._reset_core(state)
         self._diag(0, message)
         if self._started:
             self._publish_state()
@@ -558,61 +540,35 @@ class SimulatorNode(HotNode):
 
     def _srv_step(self, req: StepSimulation.Request, res: StepSimulation.Response):
         with self._lock:
-            why = check_steps(int(req.steps))
-            if why:
-                res.success, res.message = False, f"rejected: {why}"
-            elif self._playing:
-                res.success, res.message = False, "rejected: the simulation is playing; pause it first"
-            elif self._finished:
-                res.success, res.message = False, f"rejected: the simulation has finished ({self._status})"
-            else:
-                n = int(req.steps)
-                self._steps_left += n
-                target = self.steps_taken + self._steps_left
-                res.success, res.message = True, f"{self._steps_left} step(s) scheduled"
+            n = int(req.steps)
+            res.success, res.message, target = self.run.request_steps(n)
+            if res.success:
                 self._kick()
-                if req.wait_until_done and self.steps_taken < target:
-                    # answered by _settle_step_waiters once the steps are taken (or cannot be)
-                    self._step_waiters.append((target, n, res))
+                if req.wait_until_done and self.run.steps_taken < target:
+                    self.run.wait_for(target, n, res)  # answered by _settle_step_waiters
                     self._step_replies.defer(res)
                 elif req.wait_until_done:
-                    res.message = f"{n} step(s) taken: t = {self.stamp * 1e-9:.6f} s"
+                    res.message = self.run.taken_message(n, self.stamp)
             return res
 
     def _settle_step_waiters(self) -> None:
         """Answer the waiting StepSimulation requests whose steps were taken or can no longer be."""
         with self._lock:
-            done, keep = [], []
-            for target, n, res in self._step_waiters:
-                taken = n - (target - self.steps_taken)
-                if self.steps_taken >= target:
-                    res.success, res.message = True, f"{n} step(s) taken: t = {self.stamp * 1e-9:.6f} s"
-                elif self._finished or self._playing or self._steps_left == 0:
-                    why = ("the simulation finished: " + self._status if self._finished
-                           else "the simulation plays again" if self._playing else "paused or stopped")
-                    res.success, res.message = False, f"interrupted after {max(taken, 0)} of {n} step(s): {why}"
-                else:
-                    keep.append((target, n, res))
-                    continue
-                done.append(res)
-            self._step_waiters = keep
-        for res in done:
+            done = self.run.settle(self.stamp)
+        for res, ok, message in done:
+            res.success, res.message = ok, message
             self._step_replies.send(res)
 
     def _srv_set_state(self, req: SetSimulationState.Request, res: SetSimulationState.Response):
         R = SetSimulationState.Request
         with self._lock:
             if req.state == R.STATE_PLAYING:
-                self._playing = True
-                res.success, res.message = True, "playing"
+                res.success, res.message = True, self.run.play()
                 self._kick()
             elif req.state == R.STATE_PAUSED:
-                self._playing = False
-                self._steps_left = 0
-                res.success, res.message = True, f"paused at t = {self.stamp * 1e-9:.6f} s"
+                res.success, res.message = True, self.run.pause(self.stamp)
             elif req.state == R.STATE_STOPPED:  # simulation_interfaces: paused and reset
-                self._playing = False
-                self._steps_left = 0
+                self.run.pause(self.stamp)
                 ok, message = self._reset_to(*(list(v) for v in self._initial))
                 res.success, res.message = ok, ("stopped: " + message) if ok else message
             else:
@@ -628,19 +584,20 @@ class SimulatorNode(HotNode):
             self._advance(self._effort_now)
         if self.mode == "realtime" and self._started:
             self._rt.start(int(self._wall_period() * 1e9))
-            self._last_effort_wall = time.monotonic()
+            self._watch.last_effort = time.monotonic()
 
     def _srv_get_state(self, req: GetSimulationState.Request, res: GetSimulationState.Response):
         with self._lock:
             R = GetSimulationState.Response
-            res.state = R.STATE_FINISHED if self._finished else (R.STATE_PLAYING if self._playing else R.STATE_PAUSED)
+            res.state = {"finished": R.STATE_FINISHED, "playing": R.STATE_PLAYING,
+                         "paused": R.STATE_PAUSED}[self.run.state()]
             set_stamp(res.sim_time, self.stamp)
             res.step = self.k
             res.mode = self.mode
             res.success = True
-            res.failure = self._failure
-            waiting = self.mode == "lockstep" and self._started and self._effort_now is None and not self._finished
-            res.message = self._status + ("; waiting for efforts" if waiting and self._can_step() else "")
+            res.failure = self.run.failure
+            waiting = self.mode == "lockstep" and self._started and self._effort_now is None and not self.run.finished
+            res.message = self.run.status + ("; waiting for efforts" if waiting and self._can_step() else "")
             return res
 
     # ------------------------------------------------------------------ parameters

@@ -94,10 +94,10 @@ def test_simulator_services_check_their_fields(ros_context):
     the old client sent for -5), an id beyond the range, a disturbance of duration 0."""
     ns = NodeSet(ros_context, sim=[("start_paused", True)])
     try:
-        ns.spin_until(lambda: ns.sim._started or ns.sim._status.startswith("paused"), 30.0)
+        ns.spin_until(lambda: ns.sim._started or ns.sim.run.status.startswith("paused"), 30.0)
         r = ns.call(StepSimulation, "/" + SERVICES["step_simulation"], StepSimulation.Request(steps=2**64 - 1))
         assert not r.success and "steps" in r.message and "1000000000" in r.message, r.message
-        assert ns.sim._steps_left == 0
+        assert ns.sim.run.steps_left == 0
         r = ns.call(ClearDisturbance, "/" + SERVICES["clear_disturbance"], ClearDisturbance.Request(id=2**32 - 1))
         assert not r.success and "id" in r.message and "2147483647" in r.message, r.message
         req = InjectDisturbance.Request(start_time=-1.0, duration=0.0, ramp=0.0)

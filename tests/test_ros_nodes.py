@@ -72,7 +72,7 @@ def test_closed_loop_in_process_follows_the_plan_and_matches_the_core(ros_contex
     n = 2000  # 0.4 s: the 0.3 s move and 0.1 s of the hold
     ns = NodeSet(ros_context, sim=[("end_time", n * DT)])
     try:
-        ns.spin_until(lambda: ns.sim._finished and ns.probe.counts["efforts"] >= n + 1, timeout=300.0)
+        ns.spin_until(lambda: ns.sim.run.finished and ns.probe.counts["efforts"] >= n + 1, timeout=300.0)
         ns.spin_for(0.2)
         p = ns.probe
         grid = [k * DT_NS for k in range(n + 1)]
@@ -130,7 +130,7 @@ def test_lockstep_is_deterministic_whatever_the_interleaving(ros_domain):
         rclpy.init(context=ctx, domain_id=ros_domain)
         ns = NodeSet(ctx, sim=[("end_time", n * DT)], planner=[("lookahead_steps", lookahead)])
         try:
-            ns.spin_until(lambda ns=ns: ns.sim._finished)
+            ns.spin_until(lambda ns=ns: ns.sim.run.finished)
             ns.spin_for(0.1)
             runs.append({k: v[0] for k, v in ns.probe.joints.items()})
         finally:
@@ -292,7 +292,7 @@ def test_unreachable_planned_pose_holds_the_last_valid_setpoint(ros_context):
         ns.probe.node.create_subscription(DiagnosticArray, TOPICS["diagnostics"], diag.append, control_qos(100))
         ns.probe.node.create_subscription(ActuatorSetpoints, TOPICS["setpoints"],
                                           lambda m: sps.__setitem__(stamp_ns(m.header.stamp), m), control_qos(1000))
-        ns.spin_until(lambda: ns.sim._finished)
+        ns.spin_until(lambda: ns.sim.run.finished)
         ns.spin_for(0.2)
         last = max(sps)
         assert last >= 200 * DT_NS
@@ -513,7 +513,7 @@ def test_realtime_simulator_ignores_late_and_out_of_order_efforts(ros_context):
         node.stamp += dt
         assert not node._effort_current()  # then stale: zero efforts are applied
         node.stamp = 0
-        node._reset_core(*node._initial)  # a reset: answers to the new run's states apply again
+        assert node._reset_to(*node._initial)[0]  # a reset: answers to the new run's states apply again
         assert send(0, 6.0) == 6.0
     finally:
         node.destroy_node()

@@ -98,11 +98,11 @@ def test_step_with_wait_until_done_replies_after_the_steps_and_reports_interrupt
         # without wait_until_done the reply does not wait for the steps
         r = ns.call(StepSimulation, step, StepSimulation.Request(steps=5))
         assert r.success and "scheduled" in r.message
-        ns.spin_until(lambda: ns.sim._steps_left == 0)
+        ns.spin_until(lambda: ns.sim.run.steps_left == 0)
         # STATE_STOPPED (simulation_interfaces: paused and reset): t = 0, paused
         s = ns.call(SetSimulationState, "/" + SERVICES["set_simulation_state"],
                     SetSimulationState.Request(state=SetSimulationState.Request.STATE_STOPPED))
-        assert s.success and ns.sim.stamp == 0 and not ns.sim._playing, s.message
+        assert s.success and ns.sim.stamp == 0 and not ns.sim.run.playing, s.message
         q = ns.call(SetSimulationState, "/" + SERVICES["set_simulation_state"],
                     SetSimulationState.Request(state=SetSimulationState.Request.STATE_QUITTING))
         assert not q.success and "QUITTING" in q.message
