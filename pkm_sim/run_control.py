@@ -4,7 +4,7 @@ The bookkeeping behind the simulator node's StepSimulation, SetSimulationState a
 GetSimulationState services (:class:`RunControl`: whether a step may be taken, how many paused
 steps are left, whether the run finished, which waiting StepSimulation requests can be
 answered), the wall-time watch on the efforts (:class:`EffortWatch`: when the node warns,
-holds or applies zero efforts) and the checked reset (:func:`reset_checked`).  The node
+holds or applies zero efforts), the start-up gate (:class:`StartGate`) and the checked reset (:func:`reset_checked`).  The node
 converts messages and publishes; the decisions live here, so they are tested without ROS.
 """
 from __future__ import annotations
@@ -17,7 +17,7 @@ from .service_limits import check_reset, check_steps
 from .sim_state import SimState
 from .simulator import Simulator
 
-__all__ = ["RunControl", "EffortWatch", "reset_checked"]
+__all__ = ["RunControl", "EffortWatch", "StartGate", "reset_checked"]
 
 
 def _t(stamp_ns: int) -> str:
@@ -169,6 +169,30 @@ class EffortWatch:
             return False, False
         first, self.warned = not self.warned, True
         return True, first
+
+
+class StartGate:
+    """Start-up: the first state goes out once the loop's peers have been connected for ``settle`` s (wall).
+
+    The wait lets the remaining endpoint pairs match, so that no message is lost at start-up.
+
+    >>> g = StartGate(settle=0.25)
+    >>> g.open(0.0, connected=True), g.open(0.2, True), g.open(0.3, False), g.open(0.4, True), g.open(0.65, True)
+    (False, False, False, False, True)
+    """
+
+    def __init__(self, settle: float = 0.25) -> None:
+        self.settle = settle  # s
+        self._since: float | None = None  # s, since when the peers are connected
+
+    def open(self, now: float, connected: bool) -> bool:
+        """May the first state be published at ``now`` (s), the peers being ``connected`` or not?"""
+        if not connected:
+            self._since = None
+            return False
+        if self._since is None:
+            self._since = now
+        return now - self._since >= self.settle
 
 
 def reset_checked(sim: Simulator, pose: Sequence[float], zeta: Sequence[float],

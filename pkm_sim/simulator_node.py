@@ -71,7 +71,7 @@ from .efforts import EffortInput
 from .errors import ConvergenceError
 from .integrators import INTEGRATORS
 from .robot import BETA_IDX, JOINT_NAMES, PAPER_START, POSE_IDX, THETA_IDX, ZETA_IDX, load_robot
-from .run_control import EffortWatch, RunControl, reset_checked
+from .run_control import EffortWatch, RunControl, StartGate, reset_checked
 from .service_limits import check_disturbance, check_disturbance_id
 from .sim_state import SimState
 from .simulator import Simulator
@@ -198,7 +198,7 @@ class SimulatorNode(HotNode):
         self._disturbances = DisturbanceSchedule()
         self.run = RunControl(playing=not p["start_paused"])  # play/pause/step/finished, steps_taken
         self._started = False  # initial state published
-        self._ready_since: float | None = None
+        self._gate = StartGate()  # wait_for_subscribers
         self._last_effort = np.zeros(6)
         self._watch = EffortWatch(time.monotonic())  # effort_timeout: warn, hold, zero
         self._effort_now: np.ndarray | None = None  # lockstep: the efforts answering the current state
@@ -424,13 +424,10 @@ class SimulatorNode(HotNode):
                     self.run.status = "paused before the first state"
                     return
                 if self.p["wait_for_subscribers"]:
-                    if not self._loop_ready():
-                        self._ready_since = None
+                    connected = self._loop_ready()
+                    if not connected:
                         self.run.status = "waiting for a controller and a planner to connect"
-                        return
-                    if self._ready_since is None:
-                        self._ready_since = now
-                    if now - self._ready_since < 0.25:  # let the remaining endpoint pairs match
+                    if not self._gate.open(now, connected):
                         return
                 self._start()
                 return

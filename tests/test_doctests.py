@@ -15,7 +15,7 @@ EXAMPLES = {
     "pkm_sim.colours": ("margin_colour",),
     "pkm_sim.disturbance": ("Disturbance.factor",),
     "pkm_sim.efforts": ("EffortInput.parse",),
-    "pkm_sim.run_control": ("RunControl", "EffortWatch"),
+    "pkm_sim.run_control": ("RunControl", "EffortWatch", "StartGate"),
     "pkm_ros.timing": ("PeriodClock.summary",),
     "pkm_control.pid": ("VectorPid.compute",),
     "pkm_planner.trajectory": ("quintic",),

@@ -6,7 +6,7 @@ import pytest
 
 from pkm_sim import Simulator, load_robot
 from pkm_sim.robot import PAPER_START
-from pkm_sim.run_control import EffortWatch, RunControl, reset_checked
+from pkm_sim.run_control import EffortWatch, RunControl, StartGate, reset_checked
 
 DT_NS = 200_000  # 0.2 ms
 
@@ -121,6 +121,15 @@ def test_effort_watch_realtime_zeroing():
     assert not w.realtime_silent(0.4, 0.25) and w.zeroed  # said once
     assert w.arrived(0.5) and not w.zeroed
     assert not w.realtime_silent(0.7, 0.25) and w.realtime_silent(0.8, 0.25)
+
+
+def test_start_gate_opens_after_the_peers_stayed_connected():
+    g = StartGate(settle=0.25)
+    assert not g.open(1.0, connected=False)
+    assert not g.open(1.1, True) and not g.open(1.3, True)  # connected since 1.1: 0.2 s
+    assert g.open(1.35, True)  # 0.25 s
+    assert not g.open(1.4, False) and not g.open(1.5, True)  # a peer left: the wait starts again
+    assert not g.open(1.7, True) and g.open(1.76, True)
 
 
 @pytest.fixture(scope="module")
