@@ -27,19 +27,22 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- the compiled kernels; without numba (and without their ahead-of-time build) the
-       simulator and the feed-forward run the numpy reference, with one warning -->
+  <!-- the compiled kernels; without numba the simulator and the feed-forward run the
+       numpy reference, with one warning -->
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-pil</exec_depend>
   <!-- pip key: rosdep installs rosbags from PyPI with pip -->
   <exec_depend>python3-rosbags-pip</exec_depend>
   <!-- pkm sweep only (design studies on Dask); keys named after the Debian/Ubuntu packages -->
+  <exec_depend>python3-dask</exec_depend>
   <exec_depend>python3-distributed</exec_depend>
   <exec_depend>python3-pyarrow</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-catkin-pkg</test_depend>
+  <!-- the sweep tests look for the Dask worker processes of a stopped sweep -->
+  <test_depend>python3-psutil</test_depend>
   <!-- pip key: rosdep installs mcap-ros2-support (and mcap with it) from PyPI with pip -->
   <test_depend>mcap-ros2-support</test_depend>
 

@@ -36,6 +36,7 @@ KEYS: dict[str, str] = {
     "dask": "python3-dask",
     "distributed": "python3-distributed",
     "pyarrow": "python3-pyarrow",
+    "psutil": "python3-psutil",
     "pytest": "python3-pytest",
     "catkin_pkg": "python3-catkin-pkg",
     "mcap": "mcap-ros2-support",  # the pip package mcap-ros2-support requires mcap
