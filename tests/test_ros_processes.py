@@ -39,8 +39,11 @@ def _run(ros_processes, args, timeout=120.0, check=True):
 def test_launch_records_a_complete_bag(ros_processes, tmp_path):
     n = 150
     bag = tmp_path / "bag"
+    # effort_timeout 30 s: on a loaded machine the first answer can take longer than the default
+    # 0.5 s, and the simulator then re-publishes the state it waits on (a second t = 0 in the bag,
+    # as the protocol wants); here every topic must hold exactly one message per step
     _, out = _run(ros_processes, ["launch", "paper_3prrr", "--record", str(bag), "--until", str(n * DT_NS * 1e-9),
-                                  "--log-dir", str(tmp_path / "logs")])
+                                  "--log-dir", str(tmp_path / "logs"), "--set", "simulator.effort_timeout=30.0"])
     assert "finished at t = 0.030000 s after 150 steps" in out, out
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["version"] == 9 and meta["storage_identifier"] == "mcap"
