@@ -203,8 +203,8 @@ def _run_dask(study: Study, runs_of: dict[int, list[int]], opt: SweepOptions, n_
                 import dask
 
                 # Dask's nannies export MALLOC_TRIM_THRESHOLD_=65536 to their workers by default; with
-                # it a run, which allocates many small numpy temporaries, took about 25 % longer than in
-                # a plain process (bench/bench_sweep.py).  None unsets it: glibc's own (dynamic) threshold.
+                # it 20 runs, which allocate many small numpy temporaries, took 26 % longer in a plain
+                # process (docs/scaling.md).  None unsets it: glibc's own (dynamic) threshold.
                 with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
                     cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
                                            dashboard_address=":0", silence_logs=logging.ERROR)
