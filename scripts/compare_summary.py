@@ -18,15 +18,20 @@ import sys
 from pathlib import Path
 from typing import Any, Iterator
 
-#: Keys (or key fragments) of measurements of the machine, not of the robot.
-TIMING = ("wall", "cpu_s", "date", "command", "elapsed", "generated", "machine", "python", "per_wall", "rate")
+#: Words of the keys that are measurements of the machine, not of the robot (whole words of a
+#: snake_case key: "saturated_steps" is the robot's).
+TIMING = frozenset(("wall", "cpu", "date", "command", "elapsed", "generated", "machine", "python"))
+
+
+def _is_timing(key: str) -> bool:
+    return not TIMING.isdisjoint(key.lower().split("_"))
 
 
 def numbers(x: Any, path: str = "") -> Iterator[tuple[str, float]]:
     """(path, value) of every number in a JSON value, timing fields skipped."""
     if isinstance(x, dict):
         for k, v in x.items():
-            if not any(t in k.lower() for t in TIMING):
+            if not _is_timing(k):
                 yield from numbers(v, f"{path}.{k}" if path else k)
     elif isinstance(x, list):
         for i, v in enumerate(x):
