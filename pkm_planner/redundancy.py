@@ -322,16 +322,6 @@ class PhiParams:
             raise ConfigError("parameter 'margin_target' must be 0 with measure 'log_det' (the log is a barrier already)")
 
 
-def _sigma_min(ev: ChainEvaluation, robot: RobotDescription, pose: np.ndarray) -> np.ndarray:
-    beta = ev.beta
-    An = K.normalized_A_rows(robot, float(pose[2]), beta)  # (N, 3, 3)
-    out = np.full(beta.shape[0], np.nan)
-    ok = ev.reachable
-    if np.any(ok):
-        out[ok] = np.linalg.svd(An[ok], compute_uv=False)[:, -1]
-    return out
-
-
 def type1_factor(sin2: np.ndarray, threshold: float) -> tuple[np.ndarray, np.ndarray]:
     """w(u) = u/u0 (2 - u/u0) for u = sin^2(beta - theta) < u0 = threshold^2, else 1; and dw/du.
 
@@ -361,7 +351,9 @@ def phi_terms(robot: RobotDescription, pose: np.ndarray, zeta: np.ndarray, branc
     ev = evaluate_chains(robot, pose, zeta, branches)
     ok = ev.reachable
     if p.measure == "sigma":
-        m = np.where(ok, _sigma_min(ev, robot, pose), 0.0)
+        m = np.zeros(ok.shape)
+        if np.any(ok):
+            m[ok] = K.sigma_min_normalized(K.normalized_A_rows(robot, float(pose[2]), ev.beta[ok]))
         dm = np.zeros_like(ev.ddet_dzeta)
     else:
         det = np.where(ok, ev.det_n, 0.0)

@@ -51,7 +51,7 @@ __all__ = [
     "ik_discriminant", "ScalarChains", "normalized_A_rows", "normalized_A_rows_dbeta",
     "inverse_kinematics", "loop_residuals", "forward_kinematics", "assembly_modes",
     "chain_points", "jacobian_matrices", "jacobian_matrices_batch", "jacobian", "jacobian_singular_values",
-    "det_A_normalized", "normalized_A", "type2_margin", "type1_indicator", "classify",
+    "det_A_normalized", "normalized_A", "sigma_min_normalized", "type2_margin", "type1_indicator", "classify",
     "SingularityReport", "singularity_report", "GridEvaluation", "evaluate_grid", "type2_locus",
 ]
 
@@ -642,6 +642,12 @@ def normalized_A(A: np.ndarray, robot: RobotDescription) -> np.ndarray:
     return np.asarray(A, dtype=float) / robot.l3 * np.array([1.0, 1.0, 1.0 / robot.h])
 
 
+def sigma_min_normalized(An: np.ndarray) -> np.ndarray:
+    """Smallest singular value of a unit-free A (..., 3, 3) (:func:`normalized_A`, or the rows of
+    :func:`normalized_A_rows`): the ``"sigma"`` type-II margin, 0 at a type-II singularity."""
+    return np.linalg.svd(An, compute_uv=False)[..., -1]
+
+
 def det_A_normalized(A: np.ndarray, robot: RobotDescription) -> np.ndarray | float:
     """det(A) / (l3^3 h): signed, unit-free; zero at a type-II singularity.  ``A`` (..., 3, 3) from eq. 7."""
     d = np.linalg.det(np.asarray(A, dtype=float)) / robot.det_scale
@@ -669,7 +675,7 @@ def type2_margin(A: np.ndarray, robot: RobotDescription, measure: str = "det") -
     if measure == "det":
         return abs(det_A_normalized(A, robot)) if np.ndim(A) == 2 else np.abs(det_A_normalized(A, robot))
     if measure == "sigma":
-        s = np.linalg.svd(normalized_A(A, robot), compute_uv=False)[..., -1]
+        s = sigma_min_normalized(normalized_A(A, robot))
         return float(s) if np.ndim(s) == 0 else s
     raise ValueError(f"measure: expected 'det' or 'sigma', got {measure!r}")
 
@@ -808,8 +814,7 @@ def evaluate_grid(
         A, _ = jacobian_matrices_batch(robot, P[ok], th, be)
         theta[ok], beta[ok] = th, be
         det_n[ok] = np.linalg.det(A) / robot.det_scale
-        margin[ok] = np.abs(det_n[ok]) if measure == "det" else np.linalg.svd(
-            normalized_A(A, robot), compute_uv=False)[:, -1]
+        margin[ok] = np.abs(det_n[ok]) if measure == "det" else sigma_min_normalized(normalized_A(A, robot))
         t1[ok] = np.min(np.abs(np.sin(be - th)), axis=-1)
     return GridEvaluation(ok, det_n, margin, t1, theta, beta, disc)
 

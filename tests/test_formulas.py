@@ -183,3 +183,30 @@ def test_planner_reach_check_is_the_ik_discriminant():
             break
     assert first is not None and why is not None
     assert f"x = {first[0]:.4f} m" in why and "unreachable for chain" in why, why
+
+
+@pytest.mark.parametrize("name", ("3rrr", "3prrr"))
+def test_sigma_margin_one_definition(name):
+    """The 'sigma' type-II margin (smallest singular value of the unit-free A) has one home,
+    kinematics.sigma_min_normalized: it is the square root of the smallest eigenvalue of An^T An
+    (an independent route), and type2_margin, evaluate_grid and the planner's phi_terms give it."""
+    from pkm_planner.redundancy import PhiParams, phi_terms
+
+    robot = pkm_sim.load_robot(name)
+    rng = np.random.default_rng(5)
+    P = _poses(60, seed=6)
+    zeta = rng.uniform(-0.05, 0.05, 3) * np.asarray(robot.prismatic_active, float)
+    grid = K.evaluate_grid(robot, P, zeta, (1, 1, 1), measure="sigma", check_stroke=False)
+    ok = grid.reachable
+    assert ok.sum() > 20  # the comparison is not vacuous
+    An = K.normalized_A_rows(robot, P[ok, 2:3], grid.beta[ok])
+    truth = np.sqrt(np.maximum(np.linalg.eigvalsh(np.swapaxes(An, -1, -2) @ An)[:, 0], 0.0))
+    np.testing.assert_allclose(K.sigma_min_normalized(An), truth, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(grid.type2_margin[ok], truth, rtol=1e-9, atol=1e-12)
+    active = np.asarray(robot.prismatic_active, dtype=bool)
+    for k in np.flatnonzero(ok)[:10]:
+        A, _ = K.jacobian_matrices(robot, P[k], grid.theta[k], grid.beta[k], zeta, check_stroke=False)
+        m_grid = grid.type2_margin[k]
+        assert abs(K.type2_margin(A, robot, "sigma") - m_grid) <= 1e-12
+        m_phi = phi_terms(robot, P[k], zeta[None], (1, 1, 1), PhiParams(measure="sigma"), active, gradient=False)[3]
+        assert abs(m_phi[0] - m_grid) <= 1e-12
