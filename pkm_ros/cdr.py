@@ -29,7 +29,6 @@ __all__ = [
 
 _HEADER = b"\x00\x01\x00\x00"
 _U32 = struct.Struct("<I")
-_I32 = struct.Struct("<i")
 _F64 = struct.Struct("<d")
 _TIME = struct.Struct("<iI")
 _ZEROS = bytes(8)

@@ -57,6 +57,7 @@ import numpy as np
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult
+from rcl_interfaces.srv import ListParameters
 from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.guard_condition import GuardCondition
@@ -65,15 +66,12 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 __all__ = [
-    "TOPICS", "SERVICES", "NODE_NAMES", "control_qos", "status_qos", "tf_qos", "tf_static_qos", "stamp_ns",
-    "set_stamp", "ns_to_sec", "darray", "ParamSpec", "REALTIME_PRIORITY", "declare_parameters", "check_parameter",
+    "TOPICS", "SERVICES", "control_qos", "status_qos", "tf_qos", "tf_static_qos", "stamp_ns",
+    "set_stamp", "ParamSpec", "REALTIME_PRIORITY", "declare_parameters", "check_parameter",
     "own_parameters", "parameter_changes", "parameters_result", "steady_clock", "DeferredReplies",
     "DirectCallbackGroup", "spin_node", "run_node_main", "topic_types",
     "parameter_type", "coerce_parameter_value", "PARAMETER_TYPE_WORDS", "nearest_name", "unknown_parameter_overrides",
 ]
-
-#: Node names (also the keys of their sections in parameter files).
-NODE_NAMES = ("simulator", "planner", "controller")
 
 TOPICS: dict[str, str] = {
     "clock": "/clock",
@@ -159,18 +157,6 @@ def set_stamp(stamp: Any, ns: int) -> None:
     sec, nsec = divmod(int(ns), 1_000_000_000)
     stamp.sec = sec
     stamp.nanosec = nsec
-
-
-def ns_to_sec(ns: int) -> float:
-    """Integer nanoseconds -> seconds (float)."""
-    return ns * 1e-9
-
-
-def darray(values: Any) -> array.array:
-    """float64 values as array.array('d') (the fast path of the generated message setters)."""
-    a = array.array("d")
-    a.frombytes(np.ascontiguousarray(values, dtype=np.float64).tobytes())
-    return a
 
 
 # ----------------------------------------------------------------------------- parameters
@@ -810,7 +796,7 @@ def _check_overrides(node: Node, args: Sequence[str]) -> None:
     unknown = unknown_parameter_overrides(node)
     if not unknown:
         return
-    declared = list(node._parameters) if hasattr(node, "_parameters") else []
+    declared = node.list_parameters([], ListParameters.Request.DEPTH_RECURSIVE).names
     cli = set(command_line_parameters(args))
     for name in unknown:
         if name in cli:
