@@ -120,6 +120,7 @@ _NODE_ONLY = ("qos_depth", "state_decimation", "realtime_priority")
 
 #: Index in the 9 joint_states joints (q order) of each actuator (eq. 8 order).
 _JOINT_OF_ACTUATOR = np.array([JOINT_NAMES.index(n) for n in ACTUATOR_NAMES])
+_ACTUATORS = np.arange(6)  # setpoints without names: actuator order
 
 
 class ControllerNode(HotNode):
@@ -159,21 +160,16 @@ class ControllerNode(HotNode):
             f"{cfg.rotary.d}, linear {cfg.linear.p}/{cfg.linear.i}/{cfg.linear.d}")
 
     # ------------------------------------------------------------------ messages in
-    def _map(self, cache: dict, names: Sequence[str], where: str, n_default: int) -> np.ndarray | None:
+    def _map(self, cache: dict, names: Sequence[str], where: str, unnamed: np.ndarray) -> np.ndarray | None:
+        """Indices of the actuators in a message's ``names`` (``unnamed`` for a message without names)."""
         key = tuple(names)
         if key in cache:
             return cache[key]
         idx = None
-        if where == "joint_states":
-            if all(n in names for n in ACTUATOR_NAMES):
-                idx = np.array([list(names).index(n) for n in ACTUATOR_NAMES])
-            elif not names:
-                idx = _JOINT_OF_ACTUATOR
-        else:
-            if all(n in names for n in ACTUATOR_NAMES):
-                idx = np.array([list(names).index(n) for n in ACTUATOR_NAMES])
-            elif not names:
-                idx = np.arange(6)
+        if all(n in names for n in ACTUATOR_NAMES):
+            idx = np.array([list(names).index(n) for n in ACTUATOR_NAMES])
+        elif not names:
+            idx = unnamed
         if idx is None:
             self.get_logger().error(f"{where}: names {list(names)} lack actuator(s) of {list(ACTUATOR_NAMES)}; "
                                     "messages with these names are ignored")
@@ -194,7 +190,7 @@ class ControllerNode(HotNode):
                 return
             if arrival is Arrival.BACK:
                 self._restart(s)
-            idx = self._map(self._joint_map, names, "joint_states", 9)
+            idx = self._map(self._joint_map, names, "joint_states", _JOINT_OF_ACTUATOR)
             if idx is None:
                 return
             if pos.shape[0] <= idx.max() or vel.shape[0] <= idx.max():
@@ -237,7 +233,7 @@ class ControllerNode(HotNode):
     # ------------------------------------------------------------------ one step
     def _answer(self, s: int) -> None:
         (xm, vm), (sp_ns, status, names, xs, vs, _, q, qd, qdd) = self._pairs.take(s)
-        idx = self._map(self._sp_map, names, "setpoints", 6)
+        idx = self._map(self._sp_map, names, "setpoints", _ACTUATORS)
         if idx is not None and xs.shape[0] == len(idx) and vs.shape[0] == len(idx):
             xs, vs = xs[idx], vs[idx]
         else:  # unusable: the held setpoint answers at once (lockstep must not wait for effort_timeout)
