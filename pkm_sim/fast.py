@@ -69,7 +69,7 @@ from .fast_layout import (
     W_FR, W_G, W_GC, W_HI, W_HN, W_JB, W_K, W_LAM, W_M, W_MU, W_NI, W_P, W_PIV, W_PSQ, W_PSU, W_QDS, W_QS,
     W_S, W_SCR, W_SIN_ALPHA, W_SIZE, W_TAU, W_TL, W_TQ, W_TRIG, W_U, W_VALID, W_WC, W_X, W_ZL, W_ZQ,
 )
-from .fast_layout import as_robot, default_cache_dir, kernel_vector, pack_params
+from .fast_layout import LAYOUT_FINGERPRINT, as_robot, default_cache_dir, kernel_vector, pack_params
 
 if not os.environ.get("NUMBA_CACHE_DIR"):
     os.environ["NUMBA_CACHE_DIR"] = str(default_cache_dir())
@@ -1497,3 +1497,24 @@ def batch_kernel(ws, sp_pos, sp_vel, sp_idx, gains, ff, ff_idx, wrench, desired,
         steps_done[n] = k_done
         err_xy[n] = exy
         err_alpha[n] = eal
+
+
+# ================================================================ a cache compiled for another layout
+@njit(cache=True)
+def _compiled_layout():
+    """LAYOUT_FINGERPRINT as the cached kernels of this module were compiled with."""
+    return LAYOUT_FINGERPRINT
+
+
+def _drop_stale_cache() -> None:
+    """Recompile every kernel if the offsets of :mod:`pkm_sim.fast_layout` changed since the
+    cache was written: numba would otherwise load kernels with the old offsets (it checks the
+    time stamp of this file only), which read and write a workspace of the new size out of place."""
+    if _compiled_layout() == LAYOUT_FINGERPRINT:
+        return
+    for obj in list(globals().values()):
+        if isinstance(obj, numba.core.dispatcher.Dispatcher):
+            obj.recompile()  # drops its cache entries; compiled again on first use, with the new offsets
+
+
+_drop_stale_cache()

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import os
 import sys
+import zlib
 from pathlib import Path
 from typing import Any
 
@@ -90,9 +91,7 @@ W_LAM = W_X + 12  # (6) multipliers of the solution
 W_K = W_LAM + 6  # (72) RK4 stages: a1, a2, a3, a4, v2, v3
 W_QS = W_K + 72  # (12) stage q
 W_QDS = W_QS + 12  # (12) stage qd
-W_Q0 = W_QDS + 12  # (12) state at the start of the control step, restored on failure
-W_QD0 = W_Q0 + 12
-W_BK = W_QD0 + 12  # (ST_SIZE) backup of the whole state block
+W_BK = W_QDS + 12  # (ST_SIZE) backup of the whole state block, restored on failure
 W_PSQ = W_BK + ST_SIZE  # BDF: psi_q, psi_u, u, d, trial q, trial Lam, Lam, dz (q 12 + Lam 6)
 W_PSU = W_PSQ + 12
 W_U = W_PSU + 12
@@ -164,6 +163,12 @@ STATUS_TEXT = {
     6: "effort must have shape (6,) and wrench (3,)",
 }
 METHOD_CODE = {"kkt_rk4": 0, "bdf1": 1, "bdf2": 2}
+
+#: A checksum of every integer constant above (the offsets, compile-time constants of the kernels).
+#: numba checks a cached kernel against the time stamp of its own file (fast.py) only, so
+#: :mod:`pkm_sim.fast` compares this with the value its cached kernels were compiled with.
+LAYOUT_FINGERPRINT = zlib.crc32(repr(sorted(
+    (k, v) for k, v in dict(globals()).items() if k.isupper() and type(v) is int)).encode())
 
 
 
