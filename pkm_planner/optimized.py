@@ -446,6 +446,15 @@ def _replace(res: OptimizationResult, **kw) -> OptimizationResult:
     return OptimizationResult(**d)
 
 
+def _slsqp(fun, jac, x0: np.ndarray, bounds: list, constraints: list, opts: OptimizerOptions):
+    """scipy's SLSQP from ``x0`` (its RuntimeWarnings silenced): (the solution clipped to ``bounds``, the result)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        r = minimize(fun, x0, jac=jac, method="SLSQP", bounds=bounds, constraints=constraints,
+                     options={"maxiter": opts.maxiter, "ftol": opts.ftol})
+    return np.clip(r.x, [b[0] for b in bounds], [b[1] for b in bounds]), r
+
+
 def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions, start) -> OptimizationResult:
     wall0 = time.perf_counter()
     active = np.asarray(robot.prismatic_active, dtype=bool)
@@ -669,11 +678,7 @@ def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions
         m0, f0, v0 = metrics(x0)
         x0[-1] = min(m0, bounds[-1][1]) if m0 > bounds[-1][0] else bounds[-1][0]
         cand = [(score(f0, m0, v0), f0, m0, name, x0, "start point", 0)]
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            r = minimize(objective, x0, jac=objective_grad, method="SLSQP", bounds=bounds, constraints=constraints,
-                         options={"maxiter": opts.maxiter, "ftol": opts.ftol})
-        x1 = np.clip(r.x, [b[0] for b in bounds], [b[1] for b in bounds])
+        x1, r = _slsqp(objective, objective_grad, x0, bounds, constraints, opts)
         m1, f1, v1 = metrics(x1)
         cand.append((score(f1, m1, v1), f1, m1, name + "+slsqp", x1, str(r.message), int(r.nit)))
         history[name] = {"start_margin": m0, "start_feasible": f0, "margin": m1, "feasible": f1,
@@ -701,11 +706,7 @@ def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions
             g[:-1] = (2.0 * half / a_ref / acc.size * (PhiDdd.T @ acc)).ravel()
             return g
 
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            r = minimize(energy, x0, jac=energy_grad, method="SLSQP", bounds=bounds2, constraints=constraints,
-                         options={"maxiter": opts.maxiter, "ftol": opts.ftol})
-        x2 = np.clip(r.x, [b[0] for b in bounds2], [b[1] for b in bounds2])
+        x2, r = _slsqp(energy, energy_grad, x0, bounds2, constraints, opts)
         m2, f2, v2 = metrics(x2)
         history["relax"] = {"target": target, "margin": m2, "feasible": f2, "violation": v2,
                             "energy_before": energy(xb), "energy_after": energy(x2), "status": int(r.status),

@@ -137,27 +137,6 @@ class RedundancyStrategy(ABC):
         return {}
 
 
-@register_strategy("none")
-class NoRedundancy(RedundancyStrategy):
-    """zeta = 0 for every chain (the 3RRR; redundant sliders parked mid-stroke)."""
-
-    def __init__(self, robot, path, branches=None, **params: Any) -> None:
-        if params:
-            raise ConfigError(f"strategy 'none': unknown parameter(s) {sorted(params)}; it takes none")
-        super().__init__(robot, path, branches)
-        self._t0 = 0.0
-
-    def reset(self, t0: float = 0.0, zeta0=None, zeta_d0=None) -> None:
-        self._t0 = float(t0)
-
-    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return np.zeros(3), np.zeros(3), np.zeros(3)
-
-    def sample_many(self, ts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        n = len(ts)
-        return np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
-
-
 def check_zeta(robot: RobotDescription, name: str, zeta: Sequence[float]) -> np.ndarray:
     """``zeta`` (m) as a (3,) array within the stroke of the active chains, the entries of locked
     chains set to 0; else a one-line ConfigError naming the parameter ``name``, the value and
@@ -202,6 +181,19 @@ class FixedZeta(RedundancyStrategy):
 
     def params(self) -> dict[str, Any]:
         return {"zeta": self.zeta.tolist()}
+
+
+@register_strategy("none")
+class NoRedundancy(FixedZeta):
+    """zeta = 0 for every chain (the 3RRR; redundant sliders parked mid-stroke)."""
+
+    def __init__(self, robot, path, branches=None, **params: Any) -> None:
+        if params:
+            raise ConfigError(f"strategy 'none': unknown parameter(s) {sorted(params)}; it takes none")
+        super().__init__(robot, path, branches)
+
+    def params(self) -> dict[str, Any]:
+        return {}
 
 
 # =========================================================================== phi

@@ -17,6 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from .dynamics import as_vector
+
 # -- the folder of numba's on-disk cache
 def default_cache_dir() -> Path:
     """Folder for numba's on-disk cache, never inside the source tree."""
@@ -208,13 +210,9 @@ def kernel_vector(name: str, value: Any, n: int) -> np.ndarray:
     """A finite contiguous writable float64 (n,) copy-or-view of ``value``, as the kernels take
     their vector inputs, else a ValueError naming it ``name`` (used by every Python wrapper
     of :mod:`pkm_sim.fast`, :mod:`pkm_sim.fast_stepper` and :mod:`pkm_sim.fast_batch`)."""
-    a = np.ascontiguousarray(value, dtype=np.float64)
+    a = np.ascontiguousarray(as_vector(name, value, n))
     if not a.flags.writeable:  # numba would compile a read-only variant
         a = a.copy()
-    if a.shape != (n,):
-        raise ValueError(f"{name}: expected shape ({n},), got shape {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name}: all entries must be finite, got {a.tolist()}")
     return a
 
 
