@@ -85,7 +85,6 @@ class ModelConstants:
     c_zt: float
     c_zb: float
     c_tb: float
-    platform_mass: np.ndarray  #: (3,) diag(m_n, m_n, I_n) of eq. 13
     lock: np.ndarray  #: (n_locked, 12) rows of lock_matrix
     locked_zeta_idx: np.ndarray  #: indices in q of the locked zeta_i
     # plain floats for the per-chain scalar code below (faster than numpy on 3-vectors)
@@ -112,8 +111,6 @@ def model_constants(robot: RobotLike) -> ModelConstants:
     cg = tuple(math.cos(float(g)) for g in r.gamma)
     sg = tuple(math.sin(float(g)) for g in r.gamma)
     base = tuple(tuple(float(v) for v in r.base_point(i)) for i in range(3))
-    pm = np.array([r.mn, r.mn, r.In])
-    pm.setflags(write=False)
     lz = ZETA_IDX[locked].copy()
     lz.setflags(write=False)
     return ModelConstants(
@@ -124,7 +121,7 @@ def model_constants(robot: RobotLike) -> ModelConstants:
         c_zt=r.m2 * r.s2 + r.m3 * r.l2,
         c_zb=r.m3 * r.s3,
         c_tb=r.m3 * r.l2 * r.s3,
-        platform_mass=pm, lock=lock, locked_zeta_idx=lz,
+        lock=lock, locked_zeta_idx=lz,
         gamma=tuple(float(g) for g in r.gamma), l2=float(r.l2), l3=float(r.l3), h=float(r.h),
     )
 

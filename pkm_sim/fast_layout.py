@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from .dynamics import as_vector
+from .dynamics import as_vector, model_constants
 
 # -- the folder of numba's on-disk cache
 def default_cache_dir() -> Path:
@@ -182,12 +182,8 @@ def pack_params(robot: Any, w: np.ndarray | None = None) -> np.ndarray:
     r = robot
     w[P_H], w[P_A], w[P_L2], w[P_L3] = r.h, r.a, r.l2, r.l3
     w[P_M1], w[P_M2], w[P_M3], w[P_MN], w[P_IN] = r.m1, r.m2, r.m3, r.mn, r.In
-    w[P_MZZ] = r.m1 + r.m2 + r.m3
-    w[P_MTT] = r.m2 * r.s2**2 + r.I2 + r.m3 * r.l2**2
-    w[P_MBB] = r.m3 * r.s3**2 + r.I3
-    w[P_CZT] = r.m2 * r.s2 + r.m3 * r.l2
-    w[P_CZB] = r.m3 * r.s3
-    w[P_CTB] = r.m3 * r.l2 * r.s3
+    k = model_constants(r)  # the eq. 12 coefficients, as the readable model has them
+    w[P_MZZ], w[P_MTT], w[P_MBB], w[P_CZT], w[P_CZB], w[P_CTB] = k.m_zz, k.m_tt, k.m_bb, k.c_zt, k.c_zb, k.c_tb
     g = np.asarray(r.gamma, dtype=float)
     w[P_CG:P_CG + 3] = np.cos(g)
     w[P_SG:P_SG + 3] = np.sin(g)
