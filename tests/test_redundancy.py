@@ -156,6 +156,7 @@ def test_gradient_flow_is_deterministic_and_sampling_independent(flow_3prrr):
     for t in (0.01234, 0.1, 0.2777):
         s2.sample(t)
     ts2, Z2, V2, A2 = s2.grid(1.2)
+    np.testing.assert_array_equal(ts2, ts)
     np.testing.assert_array_equal(Z2, Z)
     np.testing.assert_array_equal(V2, V)
     np.testing.assert_array_equal(A2, A)
