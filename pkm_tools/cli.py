@@ -419,6 +419,12 @@ class _Parser(argparse.ArgumentParser):
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         self._negative_number_matcher = _NUMBER
+        self.subcommands: dict[str, _Parser] = {}  # name -> parser of each sub-command
+
+    def add_subparsers(self, **kwargs: Any) -> Any:
+        action = super().add_subparsers(**kwargs)
+        self.subcommands = action.choices  # filled by action.add_parser (parsers of this class)
+        return action
 
     def error(self, message: str) -> None:  # type: ignore[override]
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
@@ -563,16 +569,14 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _add_namespace_option(parser: argparse.ArgumentParser, skip: set[str]) -> None:
+def _add_namespace_option(parser: _Parser, skip: set[str]) -> None:
     """``--namespace`` on ``parser`` and every sub-command that talks to a node set, at any
     level (``pkm --namespace r1 topic echo X`` = ``pkm topic echo X --namespace r1``)."""
     parser.add_argument("--namespace", metavar="NS", default=argparse.SUPPRESS,
                         help="ROS namespace of the node set (pkm launch --namespace NS); default: the root")
-    for action in parser._actions:
-        if isinstance(action, argparse._SubParsersAction):
-            for name, child in action.choices.items():
-                if name not in skip:
-                    _add_namespace_option(child, skip)
+    for name, child in parser.subcommands.items():
+        if name not in skip:
+            _add_namespace_option(child, skip)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
