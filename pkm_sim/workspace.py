@@ -126,16 +126,6 @@ class WorkspaceMap:
         return self.n_free_best / self.n_reachable_any if self.n_reachable_any else 0.0
 
 
-def _rows(robot: RobotDescription, poses: np.ndarray, beta: np.ndarray) -> np.ndarray:
-    """Rows of A (eq. 7, corrected a_i3) divided by l3 and with the alpha column divided by h:
-    [cos b_i, sin b_i, sin(b_i - gamma_i - alpha - pi/2)], shape beta.shape + (3,).  Their
-    determinant is det(A) / (l3^3 h) (see ``kinematics.det_A_normalized``)."""
-    alpha = poses[..., 2:3]
-    return np.stack(
-        [np.cos(beta), np.sin(beta), np.sin(beta - robot.gamma - alpha - 0.5 * math.pi)], axis=-1
-    )
-
-
 def _check_positive(name: str, value, valid: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) \
             or not math.isfinite(float(value)) or float(value) < 0.0:
@@ -230,7 +220,7 @@ def workspace_map(
     adm = ok & (sin1 >= thr1)
     # beta per chain from a NaN-free evaluation: the IK of each chain alone (reachable chains only)
     beta = _chain_betas(robot, P, Z, s, ev).reshape(n, nz, 3)
-    rows = _rows(robot, poses[:, None, :], beta)  # (n, nz, 3 chains, 3)
+    rows = K.normalized_A_rows(robot, poses[:, None, 2:3], beta)  # (n, nz, 3 chains, 3), det = det(A) / (l3^3 h)
 
     # zeta = 0 column index in zv
     i0 = int(np.flatnonzero(zv == 0.0)[0])
