@@ -316,7 +316,6 @@ class _Samples:
             end = self.tau == 1.0
             X[end] = path.poses[self.k[end] + 1]
         self.X = X
-        self.eg = np.stack([np.cos(robot.gamma), np.sin(robot.gamma)], axis=-1)  # (3, 2)
 
     def evaluate(self, Z: np.ndarray, gradient: bool = True):
         """margin (N,), d margin / d zeta (N, 3), sin^2(beta - theta) (N, 3), its zeta-derivative (N, 3), reachable."""
@@ -324,14 +323,10 @@ class _Samples:
         ev = K.evaluate_grid(r, self.X, Z, self.branches, check_stroke=False)
         ok = ev.reachable
         margin = np.where(ok, np.abs(np.nan_to_num(ev.det_A_normalized)), -1.0)
-        rho = K.rho(r, self.X, Z, check_stroke=False)  # (N, 3, 2), A_i C_i
-        l2, l3 = r.l2, r.l3
-        cosq = (np.sum(rho**2, axis=-1) - l2 * l2 - l3 * l3) / (2.0 * l2 * l3)
-        sin2 = 1.0 - cosq**2
+        _, sin2, dsin2 = K.elbow_cosine(r, K.rho(r, self.X, Z, check_stroke=False))
         if not gradient:
             return margin, None, sin2, None, ok
-        dcos = -np.sum(rho * self.eg, axis=-1) / (l2 * l3)
-        dsin2 = -2.0 * cosq * dcos
+        l3 = r.l3
         dm = np.zeros_like(Z)
         if np.any(ok):
             th, be = ev.theta[ok], ev.beta[ok]

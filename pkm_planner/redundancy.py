@@ -232,16 +232,10 @@ def evaluate_chains(robot: RobotDescription, pose: np.ndarray, zeta: np.ndarray,
     """
     Z = np.atleast_2d(np.asarray(zeta, dtype=float))
     g = robot.gamma
-    l2, l3 = robot.l2, robot.l3
-    cg, sg = np.cos(g), np.sin(g)
+    l3 = robot.l3
     al = float(pose[2])
     r = K.rho(robot, np.asarray(pose, dtype=float), Z, check_stroke=False)  # (N, 3, 2), eq. 2
-    rx, ry = r[..., 0], r[..., 1]
-    cos_q = (rx * rx + ry * ry - l2 * l2 - l3 * l3) / (2.0 * l2 * l3)
-    sin2 = 1.0 - cos_q * cos_q
-    # d cos_q / d zeta_i = -(rho_i . e(gamma_i)) / (l2 l3)
-    dcos = -(rx * cg + ry * sg) / (l2 * l3)
-    dsin2 = -2.0 * cos_q * dcos
+    cos_q, sin2, dsin2 = K.elbow_cosine(robot, r)
     e1, e2, e3 = K.ik_coefficients(robot, r)  # eq. 3
     disc = K.ik_discriminant(e1, e2, e3)
     reach_c = disc >= 0.0

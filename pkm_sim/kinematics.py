@@ -48,7 +48,7 @@ from .robot import RobotDescription
 __all__ = [
     "STROKE_TOL", "TYPE1_THRESHOLD", "TYPE2_THRESHOLD",
     "wrap_angle", "base_points", "platform_points", "rho", "ik_coefficients", "theta_eq4", "beta_eq5",
-    "ik_discriminant", "ScalarChains", "normalized_A_rows", "normalized_A_rows_dbeta",
+    "ik_discriminant", "elbow_cosine", "ScalarChains", "normalized_A_rows", "normalized_A_rows_dbeta",
     "inverse_kinematics", "loop_residuals", "forward_kinematics", "assembly_modes",
     "chain_points", "jacobian_matrices", "jacobian_matrices_batch", "jacobian", "jacobian_singular_values",
     "det_A_normalized", "normalized_A", "sigma_min_normalized", "type2_margin", "type1_indicator", "classify",
@@ -193,6 +193,25 @@ def beta_eq5(robot: RobotDescription, rho_i: np.ndarray, theta: np.ndarray) -> n
 
     ``rho_i`` (..., 2) the vectors A_i C_i (m, :func:`rho`), ``theta`` (...) rad; unchecked."""
     return wrap_angle(np.arctan2(rho_i[..., 1] - robot.l2 * np.sin(theta), rho_i[..., 0] - robot.l2 * np.cos(theta)))
+
+
+def elbow_cosine(robot: RobotDescription, rho_i: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The elbow angle of each chain by the law of cosines, for ``rho_i`` (..., 3, 2) the vectors
+    A_i C_i (m, :func:`rho`): c = cos(beta_i - theta_i) = (|rho_i|^2 - l2^2 - l3^2) / (2 l2 l3),
+    u = 1 - c^2 = sin^2(beta_i - theta_i) (negative beyond the reach limit, smooth through it) and
+    du / dzeta_i at a fixed pose (1/m), from dc / dzeta_i = -(rho_i . e(gamma_i)) / (l2 l3).
+
+    >>> from pkm_sim import load_robot
+    >>> r = load_robot("3rrr")  # a leg stretched straight: |rho| = l2 + l3, c = 1, u = 0
+    >>> c, u, _ = elbow_cosine(r, np.array([[r.l2 + r.l3, 0.0]] * 3))
+    >>> np.round(c, 12).tolist(), np.round(u, 12).tolist()
+    ([1.0, 1.0, 1.0], [0.0, 0.0, 0.0])
+    """
+    l2, l3 = robot.l2, robot.l3
+    rx, ry = rho_i[..., 0], rho_i[..., 1]
+    c = (rx * rx + ry * ry - l2 * l2 - l3 * l3) / (2.0 * l2 * l3)
+    dc = -(rx * np.cos(robot.gamma) + ry * np.sin(robot.gamma)) / (l2 * l3)
+    return c, 1.0 - c * c, -2.0 * c * dc
 
 
 class ScalarChains:

@@ -210,3 +210,33 @@ def test_sigma_margin_one_definition(name):
         assert abs(K.type2_margin(A, robot, "sigma") - m_grid) <= 1e-12
         m_phi = phi_terms(robot, P[k], zeta[None], (1, 1, 1), PhiParams(measure="sigma"), active, gradient=False)[3]
         assert abs(m_phi[0] - m_grid) <= 1e-12
+
+
+@pytest.mark.parametrize("name", ("3rrr", "3prrr"))
+def test_elbow_cosine_one_definition(name):
+    """kinematics.elbow_cosine (the law of cosines the planners use for the reach penalty) is
+    cos and sin^2 of beta_i - theta_i at IK solutions, its zeta-derivative a central difference,
+    and redundancy.evaluate_chains returns exactly its values."""
+    from pkm_planner.redundancy import evaluate_chains
+
+    robot = pkm_sim.load_robot(name)
+    rng = np.random.default_rng(7)
+    P = _poses(40, seed=8)
+    Z = rng.uniform(-0.05, 0.05, (P.shape[0], 3)) * np.asarray(robot.prismatic_active, float)
+    grid = K.evaluate_grid(robot, P, Z, (1, 1, 1), check_stroke=False)
+    assert grid.reachable.sum() > 15  # the comparison is not vacuous
+    c, u, du = K.elbow_cosine(robot, K.rho(robot, P, Z, check_stroke=False))
+    d = grid.beta - grid.theta
+    ok = grid.reachable
+    np.testing.assert_allclose(c[ok], np.cos(d[ok]), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(u[ok], np.sin(d[ok]) ** 2, rtol=0, atol=1e-12)
+    eps = 1e-7
+    for i in range(3):
+        dz = np.zeros(3)
+        dz[i] = eps
+        up = K.elbow_cosine(robot, K.rho(robot, P, Z + dz, check_stroke=False))[1][:, i]
+        dn = K.elbow_cosine(robot, K.rho(robot, P, Z - dz, check_stroke=False))[1][:, i]
+        np.testing.assert_allclose(du[:, i], (up - dn) / (2 * eps), rtol=0, atol=1e-6)
+    ev = evaluate_chains(robot, P[0], Z[:5], (1, 1, 1))
+    c0, u0, du0 = K.elbow_cosine(robot, K.rho(robot, P[0], Z[:5], check_stroke=False))
+    assert np.array_equal(ev.cos_q, c0) and np.array_equal(ev.sin2, u0) and np.array_equal(ev.dsin2_dzeta, du0)
