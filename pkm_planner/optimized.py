@@ -326,17 +326,13 @@ class _Samples:
         _, sin2, dsin2 = K.elbow_cosine(r, K.rho(r, self.X, Z, check_stroke=False))
         if not gradient:
             return margin, None, sin2, None, ok
-        l3 = r.l3
         dm = np.zeros_like(Z)
         if np.any(ok):
             th, be = ev.theta[ok], ev.beta[ok]
             alpha = self.X[ok, 2:3]
-            g = r.gamma
             rows = K.normalized_A_rows(r, alpha, be)  # (M, 3, 3), eq. 7
             drows = K.normalized_A_rows_dbeta(r, alpha, be)
-            sbt = np.sin(be - th)
-            safe = np.abs(sbt) > 1e-9
-            dbeta = np.where(safe, np.cos(g - th) / (l3 * np.where(safe, sbt, 1.0)), 0.0)
+            dbeta = np.where(np.abs(np.sin(be - th)) > 1e-9, K.beta_rate_by_zeta(r, th, be), 0.0)
             sign = np.sign(ev.det_A_normalized[ok])
             out = np.empty((th.shape[0], 3))
             for i in range(3):

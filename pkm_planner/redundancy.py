@@ -226,13 +226,12 @@ def evaluate_chains(robot: RobotDescription, pose: np.ndarray, zeta: np.ndarray,
 
     With the pose fixed, chain i is a two-link loop from A_i(zeta_i) to the fixed C_i;
     differentiating B_i + l3 e(beta_i) = C_i along e(theta_i) gives
-    d beta_i / d zeta_i = cos(gamma_i - theta_i) / (l3 sin(beta_i - theta_i)), and
+    d beta_i / d zeta_i = cos(gamma_i - theta_i) / (l3 sin(beta_i - theta_i)) (:func:`~pkm_sim.kinematics.beta_rate_by_zeta`),
+    and
     d det_n / d beta_i is det_n with row i replaced by its beta-derivative
     [-sin beta_i, cos beta_i, sin(beta_i - gamma_i - alpha)].
     """
     Z = np.atleast_2d(np.asarray(zeta, dtype=float))
-    g = robot.gamma
-    l3 = robot.l3
     al = float(pose[2])
     r = K.rho(robot, np.asarray(pose, dtype=float), Z, check_stroke=False)  # (N, 3, 2), eq. 2
     cos_q, sin2, dsin2 = K.elbow_cosine(robot, r)
@@ -257,8 +256,7 @@ def evaluate_chains(robot: RobotDescription, pose: np.ndarray, zeta: np.ndarray,
     rows = [(n0[:, i], n1[:, i], n2[:, i]) for i in range(3)]
     drows = [(m0[:, i], m1[:, i], m2[:, i]) for i in range(3)]
     det_n = det3(*rows)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        dbeta = np.cos(g - theta) / (l3 * np.sin(beta - theta))
+    dbeta = K.beta_rate_by_zeta(robot, theta, beta)
     ddet = np.empty_like(Z)
     for i in range(3):
         rr = list(rows)

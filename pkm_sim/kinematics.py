@@ -48,7 +48,7 @@ from .robot import RobotDescription
 __all__ = [
     "STROKE_TOL", "TYPE1_THRESHOLD", "TYPE2_THRESHOLD",
     "wrap_angle", "base_points", "platform_points", "rho", "ik_coefficients", "theta_eq4", "beta_eq5",
-    "ik_discriminant", "elbow_cosine", "ScalarChains", "normalized_A_rows", "normalized_A_rows_dbeta",
+    "ik_discriminant", "elbow_cosine", "beta_rate_by_zeta", "ScalarChains", "normalized_A_rows", "normalized_A_rows_dbeta",
     "inverse_kinematics", "loop_residuals", "forward_kinematics", "assembly_modes",
     "chain_points", "jacobian_matrices", "jacobian_matrices_batch", "jacobian", "jacobian_singular_values",
     "det_A_normalized", "normalized_A", "sigma_min_normalized", "type2_margin", "type1_indicator", "classify",
@@ -212,6 +212,14 @@ def elbow_cosine(robot: RobotDescription, rho_i: np.ndarray) -> tuple[np.ndarray
     c = (rx * rx + ry * ry - l2 * l2 - l3 * l3) / (2.0 * l2 * l3)
     dc = -(rx * np.cos(robot.gamma) + ry * np.sin(robot.gamma)) / (l2 * l3)
     return c, 1.0 - c * c, -2.0 * c * dc
+
+
+def beta_rate_by_zeta(robot: RobotDescription, theta: np.ndarray, beta: np.ndarray) -> np.ndarray:
+    """d beta_i / d zeta_i with the pose held (1/m): cos(gamma_i - theta_i) / (l3 sin(beta_i - theta_i)),
+    from differentiating B_i + l3 e(beta_i) = C_i along e(theta_i); ``theta``, ``beta`` (..., 3) rad.
+    Infinite (or NaN) at the reach limit sin(beta_i - theta_i) = 0, without a warning."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.cos(robot.gamma - theta) / (robot.l3 * np.sin(beta - theta))
 
 
 class ScalarChains:

@@ -240,3 +240,23 @@ def test_elbow_cosine_one_definition(name):
     ev = evaluate_chains(robot, P[0], Z[:5], (1, 1, 1))
     c0, u0, du0 = K.elbow_cosine(robot, K.rho(robot, P[0], Z[:5], check_stroke=False))
     assert np.array_equal(ev.cos_q, c0) and np.array_equal(ev.sin2, u0) and np.array_equal(ev.dsin2_dzeta, du0)
+
+
+def test_beta_rate_by_zeta_is_the_ik_derivative():
+    """kinematics.beta_rate_by_zeta (d beta_i / d zeta_i at a fixed pose, used by both planners'
+    margin gradients) is a central difference of inverse kinematics in zeta_i."""
+    robot = pkm_sim.load_robot("3prrr")
+    P = _poses(30, seed=9)
+    z0 = np.array([0.02, -0.01, 0.03])
+    grid = K.evaluate_grid(robot, P, z0, (1, 1, 1), check_stroke=False)
+    ok = grid.reachable
+    assert ok.sum() > 10
+    rate = K.beta_rate_by_zeta(robot, grid.theta, grid.beta)
+    eps = 1e-7
+    for i in range(3):
+        dz = np.zeros(3)
+        dz[i] = eps
+        up = K.evaluate_grid(robot, P, z0 + dz, (1, 1, 1), check_stroke=False).beta[:, i]
+        dn = K.evaluate_grid(robot, P, z0 - dz, (1, 1, 1), check_stroke=False).beta[:, i]
+        fd = K.wrap_angle(up - dn) / (2 * eps)
+        np.testing.assert_allclose(rate[ok, i], fd[ok], rtol=1e-5, atol=1e-5)
