@@ -33,6 +33,11 @@ def _log(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
+def _log_done(i: int, n: int, name: str, rec: RunRecord, t0: float) -> None:
+    _log(f"[{i + 1}/{n}] {name}: {'completed' if rec.completed else 'STOPPED'} in "
+         f"{rec.wall_time_s:.1f} s (total {time.perf_counter() - t0:.0f} s)")
+
+
 def available_planners() -> list[str]:
     """Planners of the matrix that the planner package provides (``optimized`` only when it exists)."""
     from .runs import ensure_strategies
@@ -107,8 +112,7 @@ def _run_all(specs: Sequence[RunSpec], ros: bool, out: Path, jobs: int, domain_i
             _log(f"[{i + 1}/{len(specs)}] {spec.name} ({'ROS node set' if ros else 'core'}) ...")
             rec = _one(spec, ros, bag_root, base)
             records.append(rec)
-            _log(f"[{i + 1}/{len(specs)}] {spec.name}: {'completed' if rec.completed else 'STOPPED'} in "
-                 f"{rec.wall_time_s:.1f} s (total {time.perf_counter() - t0:.0f} s)")
+            _log_done(i, len(specs), spec.name, rec, t0)
         return records
     import multiprocessing as mp
 
@@ -119,8 +123,7 @@ def _run_all(specs: Sequence[RunSpec], ros: bool, out: Path, jobs: int, domain_i
         for i, (spec, fut) in enumerate(zip(specs, futures)):
             rec = fut.get()
             records.append(rec)
-            _log(f"[{i + 1}/{len(specs)}] {spec.name}: {'completed' if rec.completed else 'STOPPED'} in "
-                 f"{rec.wall_time_s:.1f} s (total {time.perf_counter() - t0:.0f} s)")
+            _log_done(i, len(specs), spec.name, rec, t0)
     return records
 
 
