@@ -21,7 +21,7 @@ from pkm_sim.params import flatten_params, load_node_parameters
 from pkm_sim.robot import ACTUATOR_IDX, BETA_IDX, POSE_IDX, THETA_IDX, ZETA_IDX, RobotDescription, load_robot
 
 from .redundancy import RedundancyStrategy, make_strategy, strategy_names
-from .trajectory import PosePath, paper_path
+from .trajectory import PosePath, finite_times, paper_path
 
 __all__ = ["Setpoint", "actuator_setpoints", "complete_states", "Planner", "GridSetpoints", "GRID_CHUNK",
            "load_planner_params", "unreachable_reason", "UnreachablePoseError"]
@@ -216,9 +216,7 @@ class Planner:
         setpoint as :meth:`setpoint` does (its reason from the scalar path); with no valid one
         yet the error is raised.  Equal to ``[setpoint(t) for t in ts]`` to rounding.
         """
-        tv = np.asarray(ts, dtype=float).ravel()
-        if not np.all(np.isfinite(tv)):
-            raise ValueError(f"parameter 'ts' has value {tv.tolist()!r}; valid: finite times (s)")
+        tv = finite_times(ts)
         n = tv.size
         if n == 0:
             return []

@@ -26,11 +26,19 @@ import numpy as np
 from pkm_sim.errors import ConfigError
 from pkm_sim.robot import PAPER_END, PAPER_START  # the paper's path ends (m, m, rad), defined with the robots
 
-__all__ = ["quintic", "PosePath", "PickAndPlace", "paper_path", "PAPER_START", "PAPER_END"]
+__all__ = ["quintic", "finite_times", "PosePath", "PickAndPlace", "paper_path", "PAPER_START", "PAPER_END"]
 
 #: Duration of the paper's move (s) and the end of the simulation (s).
 PAPER_MOVE_TIME = 0.3
 PAPER_END_TIME = 1.2
+
+
+def finite_times(ts: Sequence[float] | np.ndarray) -> np.ndarray:
+    """``ts`` (s) as a flat float array, else a one-line ValueError naming the parameter ``ts``."""
+    tv = np.asarray(ts, dtype=float).ravel()
+    if not np.all(np.isfinite(tv)):
+        raise ValueError(f"parameter 'ts' has value {tv.tolist()!r}; valid: finite times (s)")
+    return tv
 
 
 def quintic(tau: float | np.ndarray) -> tuple[Any, Any, Any]:
@@ -167,9 +175,7 @@ class PosePath:
     def sample(self, ts: Sequence[float] | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Vectorised :meth:`evaluate`: three ``(N, 3)`` arrays for the times ``ts`` (s), equal
         to it to rounding (numpy squares arrays by a product, scalars by ``pow``: 1 ulp apart)."""
-        ts = np.asarray(ts, dtype=float).ravel()
-        if not np.all(np.isfinite(ts)):
-            raise ValueError(f"parameter 'ts' has value {ts.tolist()!r}; valid: finite times (s)")
+        ts = finite_times(ts)
         n = ts.size
         X = np.tile(self.poses[0], (n, 1))
         Xd = np.zeros((n, 3))
