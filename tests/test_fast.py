@@ -430,3 +430,21 @@ def test_states_survive_the_state_pool_rollover():
     more = [st.step_state(e) for _ in range(fast_stepper._POOL_ROWS)]
     np.testing.assert_array_equal(states[0].q, first)
     assert all(b.t > a.t for a, b in zip(states + more, (states + more)[1:]))
+
+
+def test_a_cache_compiled_for_other_offsets_is_dropped(monkeypatch):
+    """numba checks a cached kernel only against the time stamp of fast.py, but the offsets are
+    constants of fast_layout.py frozen into the compiled code: fast compares the layout fingerprint
+    its cached kernels were compiled with, and recompiles every kernel when it differs."""
+    import numba
+
+    from pkm_sim import fast_layout
+
+    assert fast._compiled_layout() == fast_layout.LAYOUT_FINGERPRINT  # this process: one layout
+    dropped: list[str] = []
+    monkeypatch.setattr(numba.core.dispatcher.Dispatcher, "recompile", lambda d: dropped.append(d.py_func.__name__))
+    fast._drop_stale_cache()
+    assert dropped == []
+    monkeypatch.setattr(fast, "LAYOUT_FINGERPRINT", fast_layout.LAYOUT_FINGERPRINT + 1)  # as after an edit of the offsets
+    fast._drop_stale_cache()
+    assert {"step_kernel", "step_out_kernel", "load_kernel", "batch_kernel", "_factor_m", "_compiled_layout"} <= set(dropped)
