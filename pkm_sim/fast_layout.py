@@ -166,12 +166,6 @@ STATUS_TEXT = {
 }
 METHOD_CODE = {"kkt_rk4": 0, "bdf1": 1, "bdf2": 2}
 
-#: A checksum of every integer constant above (the offsets, compile-time constants of the kernels).
-#: numba checks a cached kernel against the time stamp of its own file (fast.py) only, so
-#: :mod:`pkm_sim.fast` compares this with the value its cached kernels were compiled with.
-LAYOUT_FINGERPRINT = zlib.crc32(repr(sorted(
-    (k, v) for k, v in dict(globals()).items() if k.isupper() and type(v) is int)).encode())
-
 
 
 def pack_params(robot: Any, w: np.ndarray | None = None) -> np.ndarray:
@@ -226,3 +220,10 @@ def as_robot(robot: Any):
     if isinstance(k, RobotDescription):
         return k
     raise TypeError(f"robot: expected a RobotDescription, a robot name or ModelConstants, got {type(robot).__name__}")
+
+
+#: A checksum of every integer constant of this module (the offsets: compile-time constants of the
+#: kernels).  numba checks a cached kernel against the time stamp of its own file (fast.py) only,
+#: so :mod:`pkm_sim.fast` compares this with the value its cached kernels were compiled with.
+LAYOUT_FINGERPRINT = zlib.crc32(repr(sorted(
+    (k, v) for k, v in dict(globals()).items() if k.isupper() and type(v) is int)).encode())
