@@ -72,7 +72,8 @@ def _top_level_names(tree: ast.Module) -> set[str]:
     out: set[str] = set()
     for node in tree.body:
         if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
-            out.add(node.name)
+            if not node.decorator_list:  # a decorated one may be registered by it (register_strategy)
+                out.add(node.name)
         elif isinstance(node, (ast.Assign, ast.AnnAssign)):
             for t in node.targets if isinstance(node, ast.Assign) else [node.target]:
                 out |= {n.id for n in ast.walk(t) if isinstance(n, ast.Name)}
@@ -100,7 +101,7 @@ def unused_exports(root: Path) -> list[str]:
         defined = _top_level_names(tree)
         for name in _exports(tree):
             if name not in defined:
-                continue  # re-exported from another module: checked there
+                continue  # re-exported from another module (checked there), or registered by a decorator
             word = re.compile(rf"\b{re.escape(name)}\b")
             if len(word.findall(text)) > 2 or any(word.search(t) for q, t in texts.items() if q != p):
                 continue
