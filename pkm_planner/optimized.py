@@ -586,7 +586,7 @@ def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions
     Zc[:, act] = combos
     Ns = smp.X.shape[0]
     big = _Samples.__new__(_Samples)
-    big.robot, big.branches, big.eg = robot, s, smp.eg
+    big.robot, big.branches = robot, s
     big.X = np.repeat(smp.X, C, axis=0)
     mg, _, s2, _, _ = big.evaluate(np.tile(Zc, (Ns, 1)), gradient=False)
     mg = mg.reshape(Ns, C)
