@@ -316,7 +316,6 @@ class _Samples:
             end = self.tau == 1.0
             X[end] = path.poses[self.k[end] + 1]
         self.X = X
-        self.eg = np.stack([np.cos(robot.gamma), np.sin(robot.gamma)], axis=-1)  # (3, 2)
 
     def evaluate(self, Z: np.ndarray, gradient: bool = True):
         """margin (N,), d margin / d zeta (N, 3), sin^2(beta - theta) (N, 3), its zeta-derivative (N, 3), reachable."""
@@ -324,24 +323,16 @@ class _Samples:
         ev = K.evaluate_grid(r, self.X, Z, self.branches, check_stroke=False)
         ok = ev.reachable
         margin = np.where(ok, np.abs(np.nan_to_num(ev.det_A_normalized)), -1.0)
-        rho = K.rho(r, self.X, Z, check_stroke=False)  # (N, 3, 2), A_i C_i
-        l2, l3 = r.l2, r.l3
-        cosq = (np.sum(rho**2, axis=-1) - l2 * l2 - l3 * l3) / (2.0 * l2 * l3)
-        sin2 = 1.0 - cosq**2
+        _, sin2, dsin2 = K.elbow_cosine(r, K.rho(r, self.X, Z, check_stroke=False))
         if not gradient:
             return margin, None, sin2, None, ok
-        dcos = -np.sum(rho * self.eg, axis=-1) / (l2 * l3)
-        dsin2 = -2.0 * cosq * dcos
         dm = np.zeros_like(Z)
         if np.any(ok):
             th, be = ev.theta[ok], ev.beta[ok]
             alpha = self.X[ok, 2:3]
-            g = r.gamma
             rows = K.normalized_A_rows(r, alpha, be)  # (M, 3, 3), eq. 7
             drows = K.normalized_A_rows_dbeta(r, alpha, be)
-            sbt = np.sin(be - th)
-            safe = np.abs(sbt) > 1e-9
-            dbeta = np.where(safe, np.cos(g - th) / (l3 * np.where(safe, sbt, 1.0)), 0.0)
+            dbeta = np.where(np.abs(np.sin(be - th)) > 1e-9, K.beta_rate_by_zeta(r, th, be), 0.0)
             sign = np.sign(ev.det_A_normalized[ok])
             out = np.empty((th.shape[0], 3))
             for i in range(3):
@@ -444,6 +435,15 @@ def _replace(res: OptimizationResult, **kw) -> OptimizationResult:
     d = {f.name: getattr(res, f.name) for f in fields(res)}
     d.update(kw)
     return OptimizationResult(**d)
+
+
+def _slsqp(fun, jac, x0: np.ndarray, bounds: list, constraints: list, opts: OptimizerOptions):
+    """scipy's SLSQP from ``x0`` (its RuntimeWarnings silenced): (the solution clipped to ``bounds``, the result)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        r = minimize(fun, x0, jac=jac, method="SLSQP", bounds=bounds, constraints=constraints,
+                     options={"maxiter": opts.maxiter, "ftol": opts.ftol})
+    return np.clip(r.x, [b[0] for b in bounds], [b[1] for b in bounds]), r
 
 
 def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions, start) -> OptimizationResult:
@@ -586,7 +586,7 @@ def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions
     Zc[:, act] = combos
     Ns = smp.X.shape[0]
     big = _Samples.__new__(_Samples)
-    big.robot, big.branches, big.eg = robot, s, smp.eg
+    big.robot, big.branches = robot, s
     big.X = np.repeat(smp.X, C, axis=0)
     mg, _, s2, _, _ = big.evaluate(np.tile(Zc, (Ns, 1)), gradient=False)
     mg = mg.reshape(Ns, C)
@@ -669,11 +669,7 @@ def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions
         m0, f0, v0 = metrics(x0)
         x0[-1] = min(m0, bounds[-1][1]) if m0 > bounds[-1][0] else bounds[-1][0]
         cand = [(score(f0, m0, v0), f0, m0, name, x0, "start point", 0)]
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            r = minimize(objective, x0, jac=objective_grad, method="SLSQP", bounds=bounds, constraints=constraints,
-                         options={"maxiter": opts.maxiter, "ftol": opts.ftol})
-        x1 = np.clip(r.x, [b[0] for b in bounds], [b[1] for b in bounds])
+        x1, r = _slsqp(objective, objective_grad, x0, bounds, constraints, opts)
         m1, f1, v1 = metrics(x1)
         cand.append((score(f1, m1, v1), f1, m1, name + "+slsqp", x1, str(r.message), int(r.nit)))
         history[name] = {"start_margin": m0, "start_feasible": f0, "margin": m1, "feasible": f1,
@@ -701,11 +697,7 @@ def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions
             g[:-1] = (2.0 * half / a_ref / acc.size * (PhiDdd.T @ acc)).ravel()
             return g
 
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            r = minimize(energy, x0, jac=energy_grad, method="SLSQP", bounds=bounds2, constraints=constraints,
-                         options={"maxiter": opts.maxiter, "ftol": opts.ftol})
-        x2 = np.clip(r.x, [b[0] for b in bounds2], [b[1] for b in bounds2])
+        x2, r = _slsqp(energy, energy_grad, x0, bounds2, constraints, opts)
         m2, f2, v2 = metrics(x2)
         history["relax"] = {"target": target, "margin": m2, "feasible": f2, "violation": v2,
                             "energy_before": energy(xb), "energy_after": energy(x2), "status": int(r.status),

@@ -137,27 +137,6 @@ class RedundancyStrategy(ABC):
         return {}
 
 
-@register_strategy("none")
-class NoRedundancy(RedundancyStrategy):
-    """zeta = 0 for every chain (the 3RRR; redundant sliders parked mid-stroke)."""
-
-    def __init__(self, robot, path, branches=None, **params: Any) -> None:
-        if params:
-            raise ConfigError(f"strategy 'none': unknown parameter(s) {sorted(params)}; it takes none")
-        super().__init__(robot, path, branches)
-        self._t0 = 0.0
-
-    def reset(self, t0: float = 0.0, zeta0=None, zeta_d0=None) -> None:
-        self._t0 = float(t0)
-
-    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return np.zeros(3), np.zeros(3), np.zeros(3)
-
-    def sample_many(self, ts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        n = len(ts)
-        return np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
-
-
 def check_zeta(robot: RobotDescription, name: str, zeta: Sequence[float]) -> np.ndarray:
     """``zeta`` (m) as a (3,) array within the stroke of the active chains, the entries of locked
     chains set to 0; else a one-line ConfigError naming the parameter ``name``, the value and
@@ -204,6 +183,19 @@ class FixedZeta(RedundancyStrategy):
         return {"zeta": self.zeta.tolist()}
 
 
+@register_strategy("none")
+class NoRedundancy(FixedZeta):
+    """zeta = 0 for every chain (the 3RRR; redundant sliders parked mid-stroke)."""
+
+    def __init__(self, robot, path, branches=None, **params: Any) -> None:
+        if params:
+            raise ConfigError(f"strategy 'none': unknown parameter(s) {sorted(params)}; it takes none")
+        super().__init__(robot, path, branches)
+
+    def params(self) -> dict[str, Any]:
+        return {}
+
+
 # =========================================================================== phi
 @dataclass(frozen=True)
 class ChainEvaluation:
@@ -234,22 +226,15 @@ def evaluate_chains(robot: RobotDescription, pose: np.ndarray, zeta: np.ndarray,
 
     With the pose fixed, chain i is a two-link loop from A_i(zeta_i) to the fixed C_i;
     differentiating B_i + l3 e(beta_i) = C_i along e(theta_i) gives
-    d beta_i / d zeta_i = cos(gamma_i - theta_i) / (l3 sin(beta_i - theta_i)), and
+    d beta_i / d zeta_i = cos(gamma_i - theta_i) / (l3 sin(beta_i - theta_i)) (:func:`~pkm_sim.kinematics.beta_rate_by_zeta`),
+    and
     d det_n / d beta_i is det_n with row i replaced by its beta-derivative
     [-sin beta_i, cos beta_i, sin(beta_i - gamma_i - alpha)].
     """
     Z = np.atleast_2d(np.asarray(zeta, dtype=float))
-    g = robot.gamma
-    l2, l3 = robot.l2, robot.l3
-    cg, sg = np.cos(g), np.sin(g)
     al = float(pose[2])
     r = K.rho(robot, np.asarray(pose, dtype=float), Z, check_stroke=False)  # (N, 3, 2), eq. 2
-    rx, ry = r[..., 0], r[..., 1]
-    cos_q = (rx * rx + ry * ry - l2 * l2 - l3 * l3) / (2.0 * l2 * l3)
-    sin2 = 1.0 - cos_q * cos_q
-    # d cos_q / d zeta_i = -(rho_i . e(gamma_i)) / (l2 l3)
-    dcos = -(rx * cg + ry * sg) / (l2 * l3)
-    dsin2 = -2.0 * cos_q * dcos
+    cos_q, sin2, dsin2 = K.elbow_cosine(robot, r)
     e1, e2, e3 = K.ik_coefficients(robot, r)  # eq. 3
     disc = K.ik_discriminant(e1, e2, e3)
     reach_c = disc >= 0.0
@@ -271,8 +256,7 @@ def evaluate_chains(robot: RobotDescription, pose: np.ndarray, zeta: np.ndarray,
     rows = [(n0[:, i], n1[:, i], n2[:, i]) for i in range(3)]
     drows = [(m0[:, i], m1[:, i], m2[:, i]) for i in range(3)]
     det_n = det3(*rows)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        dbeta = np.cos(g - theta) / (l3 * np.sin(beta - theta))
+    dbeta = K.beta_rate_by_zeta(robot, theta, beta)
     ddet = np.empty_like(Z)
     for i in range(3):
         rr = list(rows)
@@ -322,16 +306,6 @@ class PhiParams:
             raise ConfigError("parameter 'margin_target' must be 0 with measure 'log_det' (the log is a barrier already)")
 
 
-def _sigma_min(ev: ChainEvaluation, robot: RobotDescription, pose: np.ndarray) -> np.ndarray:
-    beta = ev.beta
-    An = K.normalized_A_rows(robot, float(pose[2]), beta)  # (N, 3, 3)
-    out = np.full(beta.shape[0], np.nan)
-    ok = ev.reachable
-    if np.any(ok):
-        out[ok] = np.linalg.svd(An[ok], compute_uv=False)[:, -1]
-    return out
-
-
 def type1_factor(sin2: np.ndarray, threshold: float) -> tuple[np.ndarray, np.ndarray]:
     """w(u) = u/u0 (2 - u/u0) for u = sin^2(beta - theta) < u0 = threshold^2, else 1; and dw/du.
 
@@ -361,7 +335,9 @@ def phi_terms(robot: RobotDescription, pose: np.ndarray, zeta: np.ndarray, branc
     ev = evaluate_chains(robot, pose, zeta, branches)
     ok = ev.reachable
     if p.measure == "sigma":
-        m = np.where(ok, _sigma_min(ev, robot, pose), 0.0)
+        m = np.zeros(ok.shape)
+        if np.any(ok):
+            m[ok] = K.sigma_min_normalized(K.normalized_A_rows(robot, float(pose[2]), ev.beta[ok]))
         dm = np.zeros_like(ev.ddet_dzeta)
     else:
         det = np.where(ok, ev.det_n, 0.0)

@@ -11,10 +11,13 @@ from __future__ import annotations
 import math
 import os
 import sys
+import zlib
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from .dynamics import as_vector, model_constants
 
 # -- the folder of numba's on-disk cache
 def default_cache_dir() -> Path:
@@ -90,9 +93,7 @@ W_LAM = W_X + 12  # (6) multipliers of the solution
 W_K = W_LAM + 6  # (72) RK4 stages: a1, a2, a3, a4, v2, v3
 W_QS = W_K + 72  # (12) stage q
 W_QDS = W_QS + 12  # (12) stage qd
-W_Q0 = W_QDS + 12  # (12) state at the start of the control step, restored on failure
-W_QD0 = W_Q0 + 12
-W_BK = W_QD0 + 12  # (ST_SIZE) backup of the whole state block
+W_BK = W_QDS + 12  # (ST_SIZE) backup of the whole state block, restored on failure
 W_PSQ = W_BK + ST_SIZE  # BDF: psi_q, psi_u, u, d, trial q, trial Lam, Lam, dz (q 12 + Lam 6)
 W_PSU = W_PSQ + 12
 W_U = W_PSU + 12
@@ -175,12 +176,8 @@ def pack_params(robot: Any, w: np.ndarray | None = None) -> np.ndarray:
     r = robot
     w[P_H], w[P_A], w[P_L2], w[P_L3] = r.h, r.a, r.l2, r.l3
     w[P_M1], w[P_M2], w[P_M3], w[P_MN], w[P_IN] = r.m1, r.m2, r.m3, r.mn, r.In
-    w[P_MZZ] = r.m1 + r.m2 + r.m3
-    w[P_MTT] = r.m2 * r.s2**2 + r.I2 + r.m3 * r.l2**2
-    w[P_MBB] = r.m3 * r.s3**2 + r.I3
-    w[P_CZT] = r.m2 * r.s2 + r.m3 * r.l2
-    w[P_CZB] = r.m3 * r.s3
-    w[P_CTB] = r.m3 * r.l2 * r.s3
+    k = model_constants(r)  # the eq. 12 coefficients, as the readable model has them
+    w[P_MZZ], w[P_MTT], w[P_MBB], w[P_CZT], w[P_CZB], w[P_CTB] = k.m_zz, k.m_tt, k.m_bb, k.c_zt, k.c_zb, k.c_tb
     g = np.asarray(r.gamma, dtype=float)
     w[P_CG:P_CG + 3] = np.cos(g)
     w[P_SG:P_SG + 3] = np.sin(g)
@@ -203,13 +200,9 @@ def kernel_vector(name: str, value: Any, n: int) -> np.ndarray:
     """A finite contiguous writable float64 (n,) copy-or-view of ``value``, as the kernels take
     their vector inputs, else a ValueError naming it ``name`` (used by every Python wrapper
     of :mod:`pkm_sim.fast`, :mod:`pkm_sim.fast_stepper` and :mod:`pkm_sim.fast_batch`)."""
-    a = np.ascontiguousarray(value, dtype=np.float64)
+    a = np.ascontiguousarray(as_vector(name, value, n))
     if not a.flags.writeable:  # numba would compile a read-only variant
         a = a.copy()
-    if a.shape != (n,):
-        raise ValueError(f"{name}: expected shape ({n},), got shape {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name}: all entries must be finite, got {a.tolist()}")
     return a
 
 
@@ -227,3 +220,10 @@ def as_robot(robot: Any):
     if isinstance(k, RobotDescription):
         return k
     raise TypeError(f"robot: expected a RobotDescription, a robot name or ModelConstants, got {type(robot).__name__}")
+
+
+#: A checksum of every integer constant of this module (the offsets: compile-time constants of the
+#: kernels).  numba checks a cached kernel against the time stamp of its own file (fast.py) only,
+#: so :mod:`pkm_sim.fast` compares this with the value its cached kernels were compiled with.
+LAYOUT_FINGERPRINT = zlib.crc32(repr(sorted(
+    (k, v) for k, v in dict(globals()).items() if k.isupper() and type(v) is int)).encode())

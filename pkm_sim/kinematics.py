@@ -48,10 +48,10 @@ from .robot import RobotDescription
 __all__ = [
     "STROKE_TOL", "TYPE1_THRESHOLD", "TYPE2_THRESHOLD",
     "wrap_angle", "base_points", "platform_points", "rho", "ik_coefficients", "theta_eq4", "beta_eq5",
-    "ik_discriminant", "ScalarChains", "normalized_A_rows", "normalized_A_rows_dbeta",
+    "ik_discriminant", "elbow_cosine", "beta_rate_by_zeta", "ScalarChains", "normalized_A_rows", "normalized_A_rows_dbeta",
     "inverse_kinematics", "loop_residuals", "forward_kinematics", "assembly_modes",
     "chain_points", "jacobian_matrices", "jacobian_matrices_batch", "jacobian", "jacobian_singular_values",
-    "det_A_normalized", "normalized_A", "type2_margin", "type1_indicator", "classify",
+    "det_A_normalized", "normalized_A", "sigma_min_normalized", "type2_margin", "type1_indicator", "classify",
     "SingularityReport", "singularity_report", "GridEvaluation", "evaluate_grid", "type2_locus",
 ]
 
@@ -193,6 +193,33 @@ def beta_eq5(robot: RobotDescription, rho_i: np.ndarray, theta: np.ndarray) -> n
 
     ``rho_i`` (..., 2) the vectors A_i C_i (m, :func:`rho`), ``theta`` (...) rad; unchecked."""
     return wrap_angle(np.arctan2(rho_i[..., 1] - robot.l2 * np.sin(theta), rho_i[..., 0] - robot.l2 * np.cos(theta)))
+
+
+def elbow_cosine(robot: RobotDescription, rho_i: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The elbow angle of each chain by the law of cosines, for ``rho_i`` (..., 3, 2) the vectors
+    A_i C_i (m, :func:`rho`): c = cos(beta_i - theta_i) = (|rho_i|^2 - l2^2 - l3^2) / (2 l2 l3),
+    u = 1 - c^2 = sin^2(beta_i - theta_i) (negative beyond the reach limit, smooth through it) and
+    du / dzeta_i at a fixed pose (1/m), from dc / dzeta_i = -(rho_i . e(gamma_i)) / (l2 l3).
+
+    >>> from pkm_sim import load_robot
+    >>> r = load_robot("3rrr")  # a leg stretched straight: |rho| = l2 + l3, c = 1, u = 0
+    >>> c, u, _ = elbow_cosine(r, np.array([[r.l2 + r.l3, 0.0]] * 3))
+    >>> np.round(c, 12).tolist(), np.round(u, 12).tolist()
+    ([1.0, 1.0, 1.0], [0.0, 0.0, 0.0])
+    """
+    l2, l3 = robot.l2, robot.l3
+    rx, ry = rho_i[..., 0], rho_i[..., 1]
+    c = (rx * rx + ry * ry - l2 * l2 - l3 * l3) / (2.0 * l2 * l3)
+    dc = -(rx * np.cos(robot.gamma) + ry * np.sin(robot.gamma)) / (l2 * l3)
+    return c, 1.0 - c * c, -2.0 * c * dc
+
+
+def beta_rate_by_zeta(robot: RobotDescription, theta: np.ndarray, beta: np.ndarray) -> np.ndarray:
+    """d beta_i / d zeta_i with the pose held (1/m): cos(gamma_i - theta_i) / (l3 sin(beta_i - theta_i)),
+    from differentiating B_i + l3 e(beta_i) = C_i along e(theta_i); ``theta``, ``beta`` (..., 3) rad.
+    Infinite (or NaN) at the reach limit sin(beta_i - theta_i) = 0, without a warning."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.cos(robot.gamma - theta) / (robot.l3 * np.sin(beta - theta))
 
 
 class ScalarChains:
@@ -642,6 +669,12 @@ def normalized_A(A: np.ndarray, robot: RobotDescription) -> np.ndarray:
     return np.asarray(A, dtype=float) / robot.l3 * np.array([1.0, 1.0, 1.0 / robot.h])
 
 
+def sigma_min_normalized(An: np.ndarray) -> np.ndarray:
+    """Smallest singular value of a unit-free A (..., 3, 3) (:func:`normalized_A`, or the rows of
+    :func:`normalized_A_rows`): the ``"sigma"`` type-II margin, 0 at a type-II singularity."""
+    return np.linalg.svd(An, compute_uv=False)[..., -1]
+
+
 def det_A_normalized(A: np.ndarray, robot: RobotDescription) -> np.ndarray | float:
     """det(A) / (l3^3 h): signed, unit-free; zero at a type-II singularity.  ``A`` (..., 3, 3) from eq. 7."""
     d = np.linalg.det(np.asarray(A, dtype=float)) / robot.det_scale
@@ -669,7 +702,7 @@ def type2_margin(A: np.ndarray, robot: RobotDescription, measure: str = "det") -
     if measure == "det":
         return abs(det_A_normalized(A, robot)) if np.ndim(A) == 2 else np.abs(det_A_normalized(A, robot))
     if measure == "sigma":
-        s = np.linalg.svd(normalized_A(A, robot), compute_uv=False)[..., -1]
+        s = sigma_min_normalized(normalized_A(A, robot))
         return float(s) if np.ndim(s) == 0 else s
     raise ValueError(f"measure: expected 'det' or 'sigma', got {measure!r}")
 
@@ -808,8 +841,7 @@ def evaluate_grid(
         A, _ = jacobian_matrices_batch(robot, P[ok], th, be)
         theta[ok], beta[ok] = th, be
         det_n[ok] = np.linalg.det(A) / robot.det_scale
-        margin[ok] = np.abs(det_n[ok]) if measure == "det" else np.linalg.svd(
-            normalized_A(A, robot), compute_uv=False)[:, -1]
+        margin[ok] = np.abs(det_n[ok]) if measure == "det" else sigma_min_normalized(normalized_A(A, robot))
         t1[ok] = np.min(np.abs(np.sin(be - th)), axis=-1)
     return GridEvaluation(ok, det_n, margin, t1, theta, beta, disc)
 

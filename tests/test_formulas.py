@@ -183,3 +183,80 @@ def test_planner_reach_check_is_the_ik_discriminant():
             break
     assert first is not None and why is not None
     assert f"x = {first[0]:.4f} m" in why and "unreachable for chain" in why, why
+
+
+@pytest.mark.parametrize("name", ("3rrr", "3prrr"))
+def test_sigma_margin_one_definition(name):
+    """The 'sigma' type-II margin (smallest singular value of the unit-free A) has one home,
+    kinematics.sigma_min_normalized: it is the square root of the smallest eigenvalue of An^T An
+    (an independent route), and type2_margin, evaluate_grid and the planner's phi_terms give it."""
+    from pkm_planner.redundancy import PhiParams, phi_terms
+
+    robot = pkm_sim.load_robot(name)
+    rng = np.random.default_rng(5)
+    P = _poses(60, seed=6)
+    zeta = rng.uniform(-0.05, 0.05, 3) * np.asarray(robot.prismatic_active, float)
+    grid = K.evaluate_grid(robot, P, zeta, (1, 1, 1), measure="sigma", check_stroke=False)
+    ok = grid.reachable
+    assert ok.sum() > 20  # the comparison is not vacuous
+    An = K.normalized_A_rows(robot, P[ok, 2:3], grid.beta[ok])
+    truth = np.sqrt(np.maximum(np.linalg.eigvalsh(np.swapaxes(An, -1, -2) @ An)[:, 0], 0.0))
+    np.testing.assert_allclose(K.sigma_min_normalized(An), truth, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(grid.type2_margin[ok], truth, rtol=1e-9, atol=1e-12)
+    active = np.asarray(robot.prismatic_active, dtype=bool)
+    for k in np.flatnonzero(ok)[:10]:
+        A, _ = K.jacobian_matrices(robot, P[k], grid.theta[k], grid.beta[k], zeta, check_stroke=False)
+        m_grid = grid.type2_margin[k]
+        assert abs(K.type2_margin(A, robot, "sigma") - m_grid) <= 1e-12
+        m_phi = phi_terms(robot, P[k], zeta[None], (1, 1, 1), PhiParams(measure="sigma"), active, gradient=False)[3]
+        assert abs(m_phi[0] - m_grid) <= 1e-12
+
+
+@pytest.mark.parametrize("name", ("3rrr", "3prrr"))
+def test_elbow_cosine_one_definition(name):
+    """kinematics.elbow_cosine (the law of cosines the planners use for the reach penalty) is
+    cos and sin^2 of beta_i - theta_i at IK solutions, its zeta-derivative a central difference,
+    and redundancy.evaluate_chains returns exactly its values."""
+    from pkm_planner.redundancy import evaluate_chains
+
+    robot = pkm_sim.load_robot(name)
+    rng = np.random.default_rng(7)
+    P = _poses(40, seed=8)
+    Z = rng.uniform(-0.05, 0.05, (P.shape[0], 3)) * np.asarray(robot.prismatic_active, float)
+    grid = K.evaluate_grid(robot, P, Z, (1, 1, 1), check_stroke=False)
+    assert grid.reachable.sum() > 15  # the comparison is not vacuous
+    c, u, du = K.elbow_cosine(robot, K.rho(robot, P, Z, check_stroke=False))
+    d = grid.beta - grid.theta
+    ok = grid.reachable
+    np.testing.assert_allclose(c[ok], np.cos(d[ok]), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(u[ok], np.sin(d[ok]) ** 2, rtol=0, atol=1e-12)
+    eps = 1e-7
+    for i in range(3):
+        dz = np.zeros(3)
+        dz[i] = eps
+        up = K.elbow_cosine(robot, K.rho(robot, P, Z + dz, check_stroke=False))[1][:, i]
+        dn = K.elbow_cosine(robot, K.rho(robot, P, Z - dz, check_stroke=False))[1][:, i]
+        np.testing.assert_allclose(du[:, i], (up - dn) / (2 * eps), rtol=0, atol=1e-6)
+    ev = evaluate_chains(robot, P[0], Z[:5], (1, 1, 1))
+    c0, u0, du0 = K.elbow_cosine(robot, K.rho(robot, P[0], Z[:5], check_stroke=False))
+    assert np.array_equal(ev.cos_q, c0) and np.array_equal(ev.sin2, u0) and np.array_equal(ev.dsin2_dzeta, du0)
+
+
+def test_beta_rate_by_zeta_is_the_ik_derivative():
+    """kinematics.beta_rate_by_zeta (d beta_i / d zeta_i at a fixed pose, used by both planners'
+    margin gradients) is a central difference of inverse kinematics in zeta_i."""
+    robot = pkm_sim.load_robot("3prrr")
+    P = _poses(30, seed=9)
+    z0 = np.array([0.02, -0.01, 0.03])
+    grid = K.evaluate_grid(robot, P, z0, (1, 1, 1), check_stroke=False)
+    ok = grid.reachable
+    assert ok.sum() > 10
+    rate = K.beta_rate_by_zeta(robot, grid.theta, grid.beta)
+    eps = 1e-7
+    for i in range(3):
+        dz = np.zeros(3)
+        dz[i] = eps
+        up = K.evaluate_grid(robot, P, z0 + dz, (1, 1, 1), check_stroke=False).beta[:, i]
+        dn = K.evaluate_grid(robot, P, z0 - dz, (1, 1, 1), check_stroke=False).beta[:, i]
+        fd = K.wrap_angle(up - dn) / (2 * eps)
+        np.testing.assert_allclose(rate[ok, i], fd[ok], rtol=1e-5, atol=1e-5)
