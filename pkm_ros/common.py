@@ -50,7 +50,6 @@ import re
 import sys
 import threading
 import time
-from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
@@ -63,6 +62,8 @@ from rclpy.guard_condition import GuardCondition
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from pkm_sim.param_spec import REALTIME_PRIORITY, ParamSpec  # the parameter tables are data (ROS-free)
 
 __all__ = [
     "TOPICS", "SERVICES", "NODE_NAMES", "control_qos", "status_qos", "tf_qos", "tf_static_qos", "stamp_ns",
@@ -174,43 +175,6 @@ def darray(values: Any) -> array.array:
 
 
 # ----------------------------------------------------------------------------- parameters
-@dataclass(frozen=True)
-class ParamSpec:
-    """One ROS parameter: name, default, description (with its unit), optional range/choices.
-
-    ``lo``/``hi`` give a FloatingPointRange (float) or IntegerRange (int) that ROS itself
-    enforces; ``choices`` is checked by :func:`check_parameter`; ``ptype`` is needed
-    only when the default is an empty list or None (e.g. ``ParameterType.PARAMETER_DOUBLE_ARRAY``).
-    ``dynamic``: may change while running (otherwise read-only after start).
-    ``names_file``: the value names a file or folder the node reads or writes; such a parameter
-    is never dynamic, so no peer on the domain chooses what a node reads or writes (rclpy
-    refuses the set: "Trying to set a read-only parameter"; docs/security.md).
-    """
-
-    name: str
-    default: Any
-    description: str
-    lo: float | None = None
-    hi: float | None = None
-    choices: tuple[str, ...] | None = None
-    ptype: int | None = None
-    dynamic: bool = False
-    length: int | None = None  #: required array length, if any
-    finite: bool = True
-    names_file: bool = False
-
-    def __post_init__(self) -> None:
-        if self.names_file and self.dynamic:
-            raise AssertionError(f"ParamSpec {self.name}: a parameter naming a file or folder must be read-only")
-
-
-#: The SCHED_FIFO priority of a fast loop (simulator, controller): shared by the nodes that have one.
-REALTIME_PRIORITY = ParamSpec(
-    "realtime_priority", 0, "SCHED_FIFO priority (1-99) of the fast loop's thread (the executor thread gets one "
-    "less); 0 = normal scheduling. Needs root, CAP_SYS_NICE or an rtprio limit; refused, the node warns and runs on",
-    lo=0, hi=99)
-
-
 def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
     extra = []
     if spec.choices:
