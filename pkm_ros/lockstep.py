@@ -39,8 +39,8 @@ from __future__ import annotations
 import enum
 from typing import Generic, TypeVar
 
-__all__ = ["Arrival", "Freshness", "StampPairer", "StampSequence", "answers", "classify", "held_answer_current",
-           "realtime_answer"]
+__all__ = ["Arrival", "Freshness", "RealtimeAnswers", "StampPairer", "StampSequence", "answers", "classify",
+           "held_answer_current", "realtime_answer"]
 
 S = TypeVar("S")  #: what the pairer holds of a state
 P = TypeVar("P")  #: what it holds of a setpoint
@@ -244,3 +244,56 @@ def held_answer_current(applied_stamp: int | None, state_stamp: int, max_age_ns:
     """
     return applied_stamp is not None and state_stamp - applied_stamp <= max_age_ns
 
+
+class RealtimeAnswers:
+    """Realtime, the simulator's side: the stamp of the state the applied efforts answer, the
+    verdicts of :func:`realtime_answer` and :func:`held_answer_current` on new and held efforts,
+    and the line the node logs about them (None: nothing to say).  ``max_age`` in control
+    periods of ``period_ns`` (``effort_max_age``); every stamp in ns.
+
+    >>> ra = RealtimeAnswers()
+    >>> ra.accept(17, 20, 3, 1), ra.accept(16, 20, 3, 1)[0], ra.applied
+    ((True, None), False, 17)
+    >>> ra.current(20, 3), ra.current(21, 3)[0], ra.current(22, 3)   # stale after 3 periods, said once
+    ((True, None), False, (False, None))
+    """
+
+    def __init__(self) -> None:
+        self.applied: int | None = None  #: ns, the state the applied efforts answer (None: none since start or reset)
+        self._stale_said = False
+
+    def accept(self, answer: int, state: int, max_age: int, period_ns: int) -> tuple[bool, str | None]:
+        """May efforts answering the state stamped ``answer`` be applied at ``state``? If so they
+        are the applied ones from now on; else why they are ignored (None for out-of-order ones).
+
+        Applied as they came, late answers threw the robot through singular poses until the
+        position projection diverged.  A late answer counts as none: the last efforts are held,
+        and zeroed after ``effort_timeout``.
+        """
+        verdict = realtime_answer(answer, state, self.applied, max_age * period_ns)
+        if verdict is Freshness.FRESH:
+            self.applied = answer
+            self._stale_said = False
+            return True, None
+        if verdict is Freshness.OUT_OF_ORDER:
+            return False, None
+        return False, (f"ignored efforts answering the state at t = {answer * 1e-9:.6f} s at t = {state * 1e-9:.6f} s: "
+                       + (f"more than {max_age} periods late" if verdict is Freshness.LATE
+                          else "a state not simulated yet"))
+
+    def current(self, state: int, max_age_ns: int) -> tuple[bool, str | None]:
+        """Do the held efforts still apply at ``state`` (:func:`held_answer_current`)? If not, the
+        first time since they were applied, the line saying zero efforts apply instead.
+
+        A held command goes stale like a late one: a stalled controller's last efforts held over
+        tens of periods while the robot moves (a restarted process stalls for some ms on a loaded
+        machine) threw the robot through singular poses; zero efforts let it coast instead.
+        """
+        a = self.applied
+        if held_answer_current(a, state, max_age_ns):
+            return True, None
+        if a is None or self._stale_said:
+            return False, None
+        self._stale_said = True
+        return False, (f"efforts answering t = {a * 1e-9:.6f} s are stale at t = {state * 1e-9:.6f} s: "
+                       "applying zero efforts until fresh ones come")

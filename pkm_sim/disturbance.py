@@ -14,11 +14,10 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .service_limits import check_disturbance
+from .service_limits import check_disturbance, check_disturbance_id
 from .sim_time import seconds_to_ns
 
 __all__ = ["Disturbance", "DisturbanceSchedule", "startup_disturbance", "startup_disturbance_error"]
-
 
 
 class Disturbance:
@@ -94,6 +93,28 @@ class DisturbanceSchedule:
         self.next_id += 1
         self.active.append(d)
         return d
+
+    def request(self, force: tuple[float, float, float], torque: tuple[float, float, float], start_time: float,
+                duration: float, ramp: float, now_ns: int, max_force: float, max_torque: float) -> tuple[bool, str, int]:
+        """An InjectDisturbance request in plain numbers (N, N m, s): checked (:func:`check_disturbance`),
+        then scheduled from ``start_time`` (< 0: ``now_ns``) for ``duration`` (< 0: until cleared).
+        Returns (success, message, id); the id is 0 for a refused request."""
+        why = check_disturbance(force, torque, start_time, duration, ramp, max_force, max_torque)
+        if why:
+            return False, f"rejected: {why}", 0
+        d = self.inject((force[0], force[1], torque[2]), now_ns if start_time < 0 else seconds_to_ns(start_time),
+                        None if duration < 0 else seconds_to_ns(duration), seconds_to_ns(ramp))
+        return True, "scheduled " + d.describe(), d.id
+
+    def clear_request(self, id_: int) -> tuple[bool, str, int]:
+        """A ClearDisturbance request: (success, message, how many were cleared); ``id_`` 0 clears all."""
+        why = check_disturbance_id(id_)
+        if why:
+            return False, f"rejected: {why}", 0
+        cleared = self.clear(id_)
+        if id_ == 0 or cleared > 0:
+            return True, f"cleared {cleared} disturbance(s)", cleared
+        return False, f"no disturbance with id {id_} (active ids: {self.ids()})", cleared
 
     def clear(self, id_: int) -> int:
         """Remove the disturbance ``id_`` (0: all); the number removed."""

@@ -9,7 +9,7 @@ converts messages and publishes; the decisions live here, so they are tested wit
 """
 from __future__ import annotations
 
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 from .sim_time import seconds_to_ns
 from .errors import ConvergenceError
@@ -102,6 +102,12 @@ class RunControl:
             self.finished = True
         return self.finished
 
+    @staticmethod
+    def end_message(stamp_ns: int, steps: int, wall_s: float) -> str:
+        """The status when ``end_time`` was reached at ``stamp_ns`` after ``steps`` steps in ``wall_s`` s (wall)."""
+        rate = f"; {steps / wall_s:.0f} control periods per wall s" if wall_s > 0 else ""
+        return f"end_time reached: stopped at {_t(stamp_ns)} after {steps} steps{rate}"
+
     def fail(self, stamp_ns: int, why: object) -> str:
         """The step from ``stamp_ns`` failed: the run is finished; returns the failure text."""
         self.finished = True
@@ -170,6 +176,32 @@ class EffortWatch:
         first, self.warned = not self.warned, True
         return True, first
 
+    def check(self, now: float, timeout: float, realtime: bool, hold: bool, stamp_ns: int) -> tuple[str | None, str | None]:
+        """The watchdog, while a step may be taken (lockstep: and the answer to the state published at
+        ``stamp_ns`` is missing): (what to do, the warning to give), each None for nothing.
+
+        Realtime: no action (zero efforts apply, :attr:`zeroed`), the warning once when no efforts
+        came for ``timeout``.  Lockstep, the answer more than ``timeout`` late: ``"hold"`` (step
+        with the last efforts, ``hold``) or ``"resend"`` (re-publish the state and wait), the warning
+        the first time.
+
+        >>> w = EffortWatch(now=0.0)
+        >>> w.check(0.6, 0.5, realtime=False, hold=False, stamp_ns=0)
+        ('resend', 'lockstep: no efforts for t = 0.000000 s within 0.5 s (wall); re-publishing the state and waiting')
+        >>> w.check(0.7, 0.5, realtime=False, hold=True, stamp_ns=0)
+        ('hold', None)
+        """
+        if realtime:
+            if not self.realtime_silent(now, timeout):
+                return None, None
+            return None, f"no efforts for {timeout:g} s (wall): applying zero efforts from {_t(stamp_ns)}"
+        late, first = self.lockstep_late(now, timeout)
+        if not late:
+            return None, None
+        then = "holding the last efforts" if hold else "re-publishing the state and waiting"
+        return ("hold" if hold else "resend"), (
+            f"lockstep: no efforts for {_t(stamp_ns)} within {timeout:g} s (wall); {then}" if first else None)
+
 
 class StartGate:
     """Start-up: the first state goes out once the loop's peers have been connected for ``settle`` s (wall).
@@ -193,6 +225,20 @@ class StartGate:
         if self._since is None:
             self._since = now
         return now - self._since >= self.settle
+
+    def ready(self, now: float, run: RunControl, wait: bool, connected: Callable[[], bool]) -> bool:
+        """Start-up, at every check of the node's watchdog: may the first state go out at ``now`` (s)?
+        Not while ``run`` is paused; with ``wait`` (``wait_for_subscribers``) only once the loop's peers
+        stayed ``connected()`` for ``settle`` s.  ``run.status`` says what it waits for."""
+        if not run.can_step():
+            run.status = "paused before the first state"
+            return False
+        if not wait:
+            return True
+        ok = connected()
+        if not ok:
+            run.status = "waiting for a controller and a planner to connect"
+        return self.open(now, ok)
 
 
 def reset_checked(sim: Simulator, pose: Sequence[float], zeta: Sequence[float],

@@ -232,3 +232,26 @@ def test_realtime_ages():
     assert lockstep.held_answer_current(19 * DT, 22 * DT, age)
     assert not lockstep.held_answer_current(19 * DT, 22 * DT + 1, age)
     assert not lockstep.held_answer_current(None, 0, age)  # none applied since the start or a reset
+
+
+def test_realtime_answers_keep_the_applied_stamp_and_say_why_once():
+    """The simulator's realtime side (pkm_ros.lockstep.RealtimeAnswers): what is applied, what is
+    ignored with which line, and the stale line said once per applied answer."""
+    ra = lockstep.RealtimeAnswers()
+    now = 20 * DT
+    ok, why = ra.accept(16 * DT, now, 3, DT)
+    assert not ok and why == ("ignored efforts answering the state at t = 0.003200 s at t = 0.004000 s: "
+                              "more than 3 periods late") and ra.applied is None
+    ok, why = ra.accept(21 * DT, now, 3, DT)
+    assert not ok and why.endswith(": a state not simulated yet")
+    assert ra.accept(19 * DT, now, 3, DT) == (True, None) and ra.applied == 19 * DT
+    assert ra.accept(18 * DT, now, 3, DT) == (False, None) and ra.applied == 19 * DT  # out of order: silent
+    assert ra.current(22 * DT, 3 * DT) == (True, None)
+    ok, why = ra.current(23 * DT, 3 * DT)
+    assert not ok and why == ("efforts answering t = 0.003800 s are stale at t = 0.004600 s: "
+                              "applying zero efforts until fresh ones come")
+    assert ra.current(24 * DT, 3 * DT) == (False, None)  # said once
+    assert ra.accept(24 * DT, 24 * DT, 3, DT) == (True, None)
+    assert ra.current(28 * DT, 3 * DT)[1] is not None  # a new applied answer goes stale: said again
+    ra.applied = None  # a reset
+    assert ra.current(0, 3 * DT) == (False, None)  # nothing applied yet: zero efforts, nothing to say

@@ -6,6 +6,7 @@ import pytest
 
 from pkm_sim import Simulator, load_robot
 from pkm_sim.robot import PAPER_START
+from pkm_sim.disturbance import DisturbanceSchedule
 from pkm_sim.run_control import EffortWatch, RunControl, StartGate, reset_checked
 
 DT_NS = 200_000  # 0.2 ms
@@ -130,6 +131,55 @@ def test_start_gate_opens_after_the_peers_stayed_connected():
     assert g.open(1.35, True)  # 0.25 s
     assert not g.open(1.4, False) and not g.open(1.5, True)  # a peer left: the wait starts again
     assert not g.open(1.7, True) and g.open(1.76, True)
+
+
+def test_effort_watch_check_is_the_watchdog_verdict():
+    """Lockstep: after effort_timeout, resend (wait) or hold, warned the first time; realtime: warned once."""
+    w = EffortWatch(now=0.0)
+    assert w.check(0.5, 0.5, realtime=False, hold=False, stamp_ns=4 * DT_NS) == (None, None)
+    assert w.check(0.6, 0.5, False, False, 4 * DT_NS) == (
+        "resend", "lockstep: no efforts for t = 0.000800 s within 0.5 s (wall); re-publishing the state and waiting")
+    assert w.check(0.7, 0.5, False, False, 4 * DT_NS) == ("resend", None)
+    w = EffortWatch(now=0.0)
+    assert w.check(0.6, 0.5, False, True, 0) == (
+        "hold", "lockstep: no efforts for t = 0.000000 s within 0.5 s (wall); holding the last efforts")
+    w = EffortWatch(now=0.0)
+    assert w.check(0.6, 0.25, True, False, 10 * DT_NS) == (
+        None, "no efforts for 0.25 s (wall): applying zero efforts from t = 0.002000 s")
+    assert w.check(0.7, 0.25, True, False, 10 * DT_NS) == (None, None) and w.zeroed
+
+
+def test_start_gate_ready_says_what_it_waits_for():
+    run, g = RunControl(playing=False), StartGate(settle=0.25)
+    assert not g.ready(0.0, run, True, lambda: True) and run.status == "paused before the first state"
+    run.play()
+    assert not g.ready(0.1, run, True, lambda: False)
+    assert run.status == "waiting for a controller and a planner to connect"
+    assert not g.ready(0.2, run, True, lambda: True) and g.ready(0.5, run, True, lambda: True)
+    assert StartGate().ready(0.0, run, False, lambda: False)  # wait_for_subscribers false: at once
+
+
+def test_end_message():
+    assert RunControl.end_message(5_000 * DT_NS, 5_000, 2.0) == (
+        "end_time reached: stopped at t = 1.000000 s after 5000 steps; 2500 control periods per wall s")
+    assert RunControl.end_message(0, 0, 0.0) == "end_time reached: stopped at t = 0.000000 s after 0 steps"
+
+
+def test_disturbance_requests_checked_then_scheduled():
+    """InjectDisturbance / ClearDisturbance in plain numbers (the simulator's service handlers)."""
+    sch = DisturbanceSchedule()
+    ok, message, id_ = sch.request((3.0, 4.0, 0.0), (0.0, 0.0, 0.5), -1.0, 0.1, 0.0, 7 * DT_NS, 10.0, 1.0)
+    assert ok and id_ == 1
+    assert message == "scheduled disturbance 1: Fx = 3 N, Fy = 4 N, Mz = 0.5 N m from t = 0.0014 s for 0.1 s"
+    assert sch.wrench_at(7 * DT_NS).tolist() == [3.0, 4.0, 0.5]  # start_time < 0: now
+    ok, message, id_ = sch.request((30.0, 40.0, 0.0), (0.0, 0.0, 0.0), 0.0, -1.0, 0.0, 0, 10.0, 1.0)
+    assert (ok, id_) == (False, 0) and message == "rejected: |(force.x, force.y)| = 50 N exceeds max_force = 10 N"
+    ok, message, id_ = sch.request((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), 2.0, -1.0, 0.5, 0, 10.0, 1.0)
+    assert ok and id_ == 2 and message.endswith("from t = 2 s until cleared, ramp 0.5 s")
+    assert sch.clear_request(5) == (False, "no disturbance with id 5 (active ids: [1, 2])", 0)
+    assert sch.clear_request(-1)[:1] == (False,) and sch.clear_request(-1)[1].startswith("rejected: id = -1")
+    assert sch.clear_request(1) == (True, "cleared 1 disturbance(s)", 1)
+    assert sch.clear_request(0) == (True, "cleared 1 disturbance(s)", 1) and not sch
 
 
 @pytest.fixture(scope="module")
