@@ -26,7 +26,7 @@ _RCLPY_PARAMETERS = {"use_sim_time": 1, "start_type_description_service": 1}
 def node_parameter_specs(node: str) -> dict[str, Any]:
     """name -> ParamSpec of the parameters node ``node`` (simulator, planner, controller) declares."""
     if node == "simulator":
-        from pkm_sim.simulator_node import SIMULATOR_PARAMETERS as specs
+        from pkm_sim.simulator_parameters import SIMULATOR_PARAMETERS as specs
     elif node == "planner":
         from pkm_planner.planner_node import planner_parameters
 

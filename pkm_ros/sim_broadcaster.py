@@ -1,0 +1,122 @@
+"""The simulator's state broadcaster: what one simulated state puts on the topics (ros2_control's
+broadcaster idea: the node steps the model, the broadcaster publishes what it reached).
+
+Every control period ``/clock`` and ``joint_states`` (serialized by hand, :mod:`pkm_ros.cdr`:
+the hot path); every ``state_decimation`` periods the pose and the kinematic state; every
+``tf_decimation`` periods ``/tf``; ``pkm/disturbance`` when the wrench changes; the markers at
+``marker_rate`` (Hz of sim time).  Pose, kinematic state and markers are built only while
+someone listens.  ``/tf_static`` (the rails) goes out once (:meth:`StateBroadcaster.publish_static`).
+"""
+from __future__ import annotations
+
+from typing import Any, Callable
+
+import numpy as np
+
+from builtin_interfaces.msg import Time as TimeMsg
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from tf2_msgs.msg import TFMessage
+from visualization_msgs.msg import MarkerArray
+
+from pkm_msgs.msg import KinematicState
+
+from pkm_sim import frames
+from pkm_sim import kinematics as kin
+from pkm_sim.robot import BETA_IDX, JOINT_NAMES, POSE_IDX, THETA_IDX, ZETA_IDX, RobotDescription
+from pkm_sim.sim_state import SimState
+
+from . import cdr
+from .common import TOPICS, HotNode, control_qos, set_stamp, tf_qos, tf_static_qos
+from .markers import mechanism_markers
+
+__all__ = ["StateBroadcaster"]
+
+_CLASS_CODE = {"regular": KinematicState.CLASS_REGULAR, "near_type_1": KinematicState.CLASS_NEAR_TYPE_1,
+               "near_type_2": KinematicState.CLASS_NEAR_TYPE_2}
+
+
+class StateBroadcaster:
+    """The simulator's publishers and the publishing of one state.
+
+    ``params``: the node's parameter dict, read at every :meth:`publish` (so run-time changes of
+    ``state_decimation``, ``tf_decimation``, ``marker_rate`` and the thresholds apply from the
+    next period); ``branches``: the IK working modes the singular values are computed with;
+    ``wrench_at``: the applied wrench [Fx N, Fy N, Mz N m] at a stamp (ns), the disturbance schedule's.
+    """
+
+    def __init__(self, node: HotNode, robot: RobotDescription, params: dict[str, Any], branches: list[int],
+                 wrench_at: Callable[[int], np.ndarray]) -> None:
+        depth = params["qos_depth"]
+        qos = control_qos(depth)
+        self.clock = node.create_publisher(Clock, TOPICS["clock"], qos)
+        self.joints = node.create_publisher(JointState, TOPICS["joint_states"], qos)
+        self.pose = node.optional_publisher(PoseStamped, TOPICS["pose"], qos)
+        self.kin = node.optional_publisher(KinematicState, TOPICS["kinematic_state"], qos)
+        self.wrench = node.create_publisher(WrenchStamped, TOPICS["disturbance"], qos)
+        self.markers = node.optional_publisher(MarkerArray, TOPICS["markers"], control_qos(10))
+        self.tf = node.create_publisher(TFMessage, TOPICS["tf"], tf_qos(depth))
+        self.tf_static = node.create_publisher(TFMessage, TOPICS["tf_static"], tf_static_qos())
+        self.robot = robot
+        self.p = params
+        self._listened = node.listened
+        self._wrench_at = wrench_at
+        self._frame = params["frame_id"]
+        self._tf = cdr.TfMessageEncoder(self._frame, frames.DYNAMIC_FRAMES)
+        self._stamp_msg = TimeMsg()  # for the markers
+        self._locked_idx = np.flatnonzero(robot.locked)
+        self._chains = kin.ScalarChains(robot, branches)  # singular values per published state
+        self._published_wrench: np.ndarray | None = None
+        self._next_marker_ns = 0
+
+    def publish_static(self) -> None:
+        """``/tf_static``: the rails never move, so they are sent once (transient local: kept for late joiners)."""
+        rails = frames.static_frames(self.robot)
+        self.tf_static.publish(cdr.TfMessageEncoder(self._frame, rails.names).encode(0, rails.xy, rails.yaw))
+
+    def reset(self) -> None:
+        """After a reset to t = 0: the wrench and the markers go out again at the next state."""
+        self._published_wrench = None
+        self._next_marker_ns = 0
+
+    def publish(self, k: int, ns: int, s: SimState) -> None:
+        """The state ``s`` of step ``k``, stamped ``ns``: clock and joint states, the rest as configured."""
+        self.joints.publish(cdr.encode_joint_state(ns, JOINT_NAMES, s.q[:9], s.qd[:9],
+                                                   s.joint_effort(self._locked_idx)))  # critical path first
+        self.clock.publish(cdr.encode_clock(ns))
+        if k % self.p["state_decimation"] == 0:
+            self._publish_pose_and_kinematics(ns, s)  # (each only while someone listens)
+        dec = self.p["tf_decimation"]
+        if dec and k % dec == 0:
+            f = frames.dynamic_frames(self.robot, s.q)
+            self.tf.publish(self._tf.encode(ns, f.xy.tolist(), f.yaw.tolist()))
+        w = self._wrench_at(ns)
+        if self._published_wrench is None or not np.array_equal(w, self._published_wrench):
+            ws = WrenchStamped()
+            set_stamp(ws.header.stamp, ns)
+            ws.header.frame_id = self.p["frame_id"]
+            ws.wrench.force.x, ws.wrench.force.y, ws.wrench.torque.z = float(w[0]), float(w[1]), float(w[2])
+            self.wrench.publish(ws)
+            self._published_wrench = w
+        rate = self.p["marker_rate"]
+        if rate > 0.0 and ns >= self._next_marker_ns and self._listened(self.markers):
+            self._next_marker_ns = ns + int(round(1e9 / rate))
+            set_stamp(self._stamp_msg, ns)
+            self.markers.publish(mechanism_markers(self.robot, s.q, s.type2_margin, w, self._stamp_msg, self._frame))
+
+    def _publish_pose_and_kinematics(self, ns: int, s: SimState) -> None:
+        q = s.q
+        if self._listened(self.pose):
+            x, y, a = q[POSE_IDX]
+            self.pose.publish(cdr.encode_pose_stamped(ns, self._frame, float(x), float(y), float(a)))
+        if not self._listened(self.kin):
+            return
+        sv, t1 = self._chains.singular_values_and_type1(float(q[POSE_IDX[2]]), q[THETA_IDX].tolist(),
+                                                        q[BETA_IDX].tolist())
+        m2 = float(s.type2_margin)
+        th2, th1 = self.p["type2_threshold"], self.p["type1_threshold"]
+        code = _CLASS_CODE[kin.classify(m2, t1, type2_threshold=th2, type1_threshold=th1)]
+        self.kin.publish(cdr.encode_kinematic_state(
+            ns, self._frame, float(s.det_A_normalized), m2, self.p["margin_measure"], t1, sv, code, float(th2),
+            float(th1), float(s.constraint_residual), float(s.velocity_residual), q[ZETA_IDX]))
