@@ -63,6 +63,10 @@ from rclpy.guard_condition import GuardCondition
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.time import Time
+from rosgraph_msgs.msg import Clock as ClockMsg
+
+from . import cdr
 
 __all__ = [
     "TOPICS", "SERVICES", "NODE_NAMES", "control_qos", "status_qos", "tf_qos", "tf_static_qos", "stamp_ns",
@@ -146,6 +150,11 @@ def tf_static_qos() -> QoSProfile:
 def status_qos() -> QoSProfile:
     """QoS of /diagnostics: reliable, keep-last 20, volatile (the ROS default for diagnostics)."""
     return QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+
+
+def clock_qos() -> QoSProfile:
+    """QoS of a ``/clock`` subscription: best effort, keep-last 1 (rclpy's TimeSource uses the same)."""
+    return QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST)
 
 
 # ----------------------------------------------------------------------------- stamps
@@ -556,6 +565,47 @@ class HotNode(Node):
         #: next wake takes several messages: a recorder sets it (one wake per message costs a context
         #: switch each on the cores the recorded loop needs); 0 = wait again at once
         self.hot_batch_gap_s = 0.0
+        #: bumped when hot_subscriptions change at run time: the fast loop rebuilds its wait set
+        self.hot_version = 0
+        self._sim_clock_sub: Any = None
+        if self.fast_path:
+            self._take_clock_on_fast_path()
+            after_set = getattr(self, "add_post_set_parameters_callback", None)  # rclpy >= Iron
+            if after_set is not None:
+                after_set(self._after_parameters)
+
+    # ------------------------------------------------------------------ sim time on the fast path
+    def _take_clock_on_fast_path(self) -> None:
+        """With ``use_sim_time``, take ``/clock`` in the fast loop instead of rclpy's executor.
+
+        rclpy's TimeSource subscribes to /clock with a callback its executor runs: one executor
+        spin (the wait set of every service, timer and guard condition, rebuilt in Python) per
+        /clock message, that is per control period, on the thread that shares the GIL with the
+        fast loop; it halved the lockstep loop's rate.  Here the fast loop takes /clock (raw, a
+        stamp decode) and sets the node clock (``ROSClock.set_ros_time_override``, what the
+        TimeSource's callback does); the TimeSource's own subscription moves to the group no
+        executor waits on, so it never wakes the executor.  rclpy keeps the rest: the parameter,
+        ``ros_time_is_active`` and switching it at run time (then this runs again, where rclpy
+        has post-set callbacks; elsewhere its executor serves the new subscription, as before).
+        """
+        if not self.get_parameter("use_sim_time").value:
+            return
+        if self._sim_clock_sub is None:
+            self._sim_clock_sub = self.hot_subscription(ClockMsg, TOPICS["clock"], self._on_sim_clock, clock_qos(),
+                                                        raw=True)
+        for sub in self.subscriptions:
+            if sub is not self._sim_clock_sub and sub.msg_type is ClockMsg and sub.callback_group is not self._direct_group:
+                sub.callback_group = self._direct_group
+        self.hot_version += 1
+        self.wake_hot_loop()
+
+    def _on_sim_clock(self, data: bytes) -> None:
+        self.get_clock().set_ros_time_override(Time(nanoseconds=cdr.decode_clock_ns(data),
+                                                    clock_type=ClockType.ROS_TIME))
+
+    def _after_parameters(self, params: list[Parameter]) -> None:
+        if any(p.name == "use_sim_time" and p.value is True for p in params):
+            self._take_clock_on_fast_path()
 
     def watch_parameters(self, specs: Iterable[ParamSpec]) -> None:
         """Take run-time changes of the parameters of ``specs`` (declared with :func:`declare_parameters`).
@@ -651,12 +701,13 @@ def spin_node(node: Node, *, fast: bool | None = None, until: Callable[[], bool]
     _spin_fast(node, until)
 
 
-#: ns before a deadline (3 periods at 1 kHz) from which the fast loop sleeps (clock_nanosleep) in steps of
-#: at most _POLL_NS, polling the wait set after each, instead of waiting in rcl: a wait set's
-#: timeout overshoots by 0.1-2 ms on a busy machine (it re-takes DDS locks on waking), a sleep by
-#: ~0.05 ms.  A message is taken at most _POLL_NS after it came.
-_FINE_WAIT_NS = 3_000_000
-_POLL_NS = 200_000
+#: ns before a deadline from which the fast loop stops waiting in rcl and sleeps (clock_nanosleep)
+#: straight to the deadline, then takes what came and steps: a wait set's timeout overshoots by
+#: 0.1-2 ms on a busy machine (it re-takes DDS locks on waking), a sleep by ~0.05 ms.  Messages
+#: that come in the last stretch are taken at the deadline, before the step they feed: nothing
+#: in the loop needs them sooner.  (Polling every 0.2 ms over the last 3 ms cost 15 wait-set
+#: rounds per 5 ms period, CPU that grew with the period and starved a recorder.)
+_SLEEP_MARGIN_NS = 1_000_000
 #: s, the GIL switch interval of a process whose fast loop runs under SCHED_FIFO (default 5 ms).
 _REALTIME_SWITCH_INTERVAL = 1e-4
 
@@ -691,6 +742,7 @@ def _spin_fast(node: HotNode, until: Callable[[], bool] | None) -> None:
         # the executor thread runs Python between its waits (timers, services): holding the GIL it
         # kept the FIFO loop waiting until the default 5 ms switch interval (p99 lateness ~1 ms)
         sys.setswitchinterval(_REALTIME_SWITCH_INTERVAL)
+    version = node.hot_version
     ws = _rclpy.WaitSet(len(subs), 2, 0, 0, 0, 0, ctx.handle)
     pointers = [(s.handle.pointer, s) for s in subs]
     max_wait = 50_000_000
@@ -699,16 +751,21 @@ def _spin_fast(node: HotNode, until: Callable[[], bool] | None) -> None:
     cpu = time.thread_time
     try:
         while ctx.ok() and not (until and until()):
+            if node.hot_version != version:  # a hot subscription came at run time (sim time switched on)
+                version = node.hot_version
+                subs = list(node.hot_subscriptions)
+                ws = _rclpy.WaitSet(len(subs), 2, 0, 0, 0, 0, ctx.handle)
+                pointers = [(s.handle.pointer, s) for s in subs]
             dl = node.hot_deadline_ns()
             timeout = max_wait
             if dl is not None:
                 left = dl - time.monotonic_ns()
-                if left <= _FINE_WAIT_NS:  # the last stretch: short precise sleeps, each then takes what came
+                if left <= _SLEEP_MARGIN_NS:  # the last stretch: one precise sleep, then take what came
                     if left > 0:
-                        time.sleep(min(left, _POLL_NS) * 1e-9)
+                        time.sleep(left * 1e-9)
                     timeout = 0
                 else:
-                    timeout = min(max_wait, left - _FINE_WAIT_NS)
+                    timeout = min(max_wait, left - _SLEEP_MARGIN_NS)
             ws.clear_entities()
             for s in subs:
                 ws.add_subscription(s.handle)

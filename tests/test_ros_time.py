@@ -109,3 +109,66 @@ def test_step_with_wait_until_done_replies_after_the_steps_and_reports_interrupt
         ns.client.destroy_client(cli)
     finally:
         ns.close()
+
+
+def _spin_fast_in_thread(node):
+    """The node's fast loop (pkm_ros.common.spin_node, as its process runs it) on a thread; stop() ends it."""
+    import threading
+
+    from pkm_ros.common import spin_node
+
+    done = threading.Event()
+    th = threading.Thread(target=spin_node, args=(node,), kwargs={"until": done.is_set}, daemon=True)
+    th.start()
+
+    def stop():
+        done.set()
+        node.wake_hot_loop()
+        th.join(5.0)
+        assert not th.is_alive()
+    return stop
+
+
+def test_fast_path_node_clock_follows_clock_and_the_executor_never_takes_it(ros_context):
+    """On the fast path (the nodes' processes) /clock is taken by the fast loop: the node clock
+    follows it, from start-up and after use_sim_time is switched on at run time, and rclpy's own
+    /clock subscription is in no group an executor runs (it cost one executor spin per period)."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rosgraph_msgs.msg import Clock
+
+    from pkm_control.controller_node import ControllerNode
+    from pkm_ros.common import TOPICS, control_qos
+
+    src = rclpy.create_node("clock_source", context=ros_context, start_parameter_services=False)
+    pub = src.create_publisher(Clock, TOPICS["clock"], control_qos(10))
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(src)
+    on = ControllerNode(context=ros_context, fast_path=True,
+                        parameter_overrides=[Parameter("use_sim_time", value=True)])
+    later = ControllerNode(context=ros_context, fast_path=True, node_name="controller_later")
+    stops = [_spin_fast_in_thread(n) for n in (on, later)]
+    try:
+        def publish_until(node, ns):
+            msg = Clock()
+            msg.clock.sec, msg.clock.nanosec = divmod(ns, 10**9)
+            t0 = time.monotonic()
+            while node.get_clock().now().nanoseconds != ns:
+                assert time.monotonic() - t0 < 10.0, (node.get_name(), node.get_clock().now().nanoseconds, ns)
+                pub.publish(msg)
+                ex.spin_once(timeout_sec=0.02)
+        publish_until(on, 1_234_000_000)
+        publish_until(on, 1_234_200_000)
+        assert abs(later.get_clock().now().nanoseconds * 1e-9 - time.time()) < 1.0  # still on wall time
+        assert later.set_parameters([Parameter("use_sim_time", value=True)])[0].successful
+        publish_until(later, 2_000_000_000)
+        for node in (on, later):
+            clock_subs = [s for s in node.subscriptions if s.msg_type is Clock]
+            assert len(clock_subs) == 2  # rclpy's and the fast loop's
+            assert not any(ex.can_execute(s) for s in clock_subs)  # no executor ever takes one
+    finally:
+        for stop in stops:
+            stop()
+        for n in (on, later, src):
+            n.destroy_node()
+        ex.shutdown()
