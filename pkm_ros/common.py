@@ -64,6 +64,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
+from rclpy.time_source import TimeSource
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from . import cdr
@@ -567,45 +568,48 @@ class HotNode(Node):
         self.hot_batch_gap_s = 0.0
         #: bumped when hot_subscriptions change at run time: the fast loop rebuilds its wait set
         self.hot_version = 0
-        self._sim_clock_sub: Any = None
-        if self.fast_path:
-            self._take_clock_on_fast_path()
-            after_set = getattr(self, "add_post_set_parameters_callback", None)  # rclpy >= Iron
-            if after_set is not None:
-                after_set(self._after_parameters)
+        self._clock_sub: Any = None  # the hot /clock subscription (the node's own, or one for sim time)
+        #: use_sim_time on the fast path: the hot /clock subscription sets the node clock
+        self._sim_time = self.fast_path and self.get_parameter("use_sim_time").value is True
+        after_set = getattr(self, "add_post_set_parameters_callback", None)  # rclpy >= Iron
+        if self.fast_path and after_set is not None:
+            after_set(self._after_parameters)
 
     # ------------------------------------------------------------------ sim time on the fast path
-    def _take_clock_on_fast_path(self) -> None:
-        """With ``use_sim_time``, take ``/clock`` in the fast loop instead of rclpy's executor.
+    def take_clock_on_fast_path(self) -> None:
+        """With ``use_sim_time``, take ``/clock`` in the fast loop instead of rclpy's executor
+        (called by the fast loop as it starts, and when ``use_sim_time`` is switched on).
 
         rclpy's TimeSource subscribes to /clock with a callback its executor runs: one executor
         spin (the wait set of every service, timer and guard condition, rebuilt in Python) per
         /clock message, that is per control period, on the thread that shares the GIL with the
-        fast loop; it halved the lockstep loop's rate.  Here the fast loop takes /clock (raw, a
-        stamp decode) and sets the node clock (``ROSClock.set_ros_time_override``, what the
-        TimeSource's callback does); the TimeSource's own subscription moves to the group no
-        executor waits on, so it never wakes the executor.  rclpy keeps the rest: the parameter,
-        ``ros_time_is_active`` and switching it at run time (then this runs again, where rclpy
-        has post-set callbacks; elsewhere its executor serves the new subscription, as before).
+        fast loop; it halved the lockstep loop's rate.  Here the node's hot /clock subscription
+        (its own, as the planner's, or one made for this) sets the node clock
+        (``ROSClock.set_ros_time_override``, what the TimeSource's callback does) and the
+        TimeSource's subscription is destroyed (left in place and untaken, its message would
+        keep the executor's wait set ready: a busy executor).  rclpy keeps the rest: the
+        parameter and ``ros_time_is_active``, on and off at run time (where rclpy lacks post-set
+        callbacks, its executor serves the subscription it makes when switched on, as before).
         """
-        if not self.get_parameter("use_sim_time").value:
+        if not self._sim_time:
             return
-        if self._sim_clock_sub is None:
-            self._sim_clock_sub = self.hot_subscription(ClockMsg, TOPICS["clock"], self._on_sim_clock, clock_qos(),
-                                                        raw=True)
-        for sub in self.subscriptions:
-            if sub is not self._sim_clock_sub and sub.msg_type is ClockMsg and sub.callback_group is not self._direct_group:
-                sub.callback_group = self._direct_group
+        if self._clock_sub is None:
+            self.hot_subscription(ClockMsg, TOPICS["clock"], lambda data: None, clock_qos(), raw=True)
+        for sub in list(self.subscriptions):
+            if isinstance(getattr(sub.callback, "__self__", None), TimeSource):
+                self.destroy_subscription(sub)
         self.hot_version += 1
         self.wake_hot_loop()
 
-    def _on_sim_clock(self, data: bytes) -> None:
-        self.get_clock().set_ros_time_override(Time(nanoseconds=cdr.decode_clock_ns(data),
-                                                    clock_type=ClockType.ROS_TIME))
+    def _set_sim_clock(self, data: Any) -> None:
+        ns = cdr.decode_clock_ns(data) if isinstance(data, (bytes, memoryview)) else stamp_ns(data.clock)
+        self.get_clock().set_ros_time_override(Time(nanoseconds=ns, clock_type=ClockType.ROS_TIME))
 
     def _after_parameters(self, params: list[Parameter]) -> None:
-        if any(p.name == "use_sim_time" and p.value is True for p in params):
-            self._take_clock_on_fast_path()
+        for p in params:
+            if p.name == "use_sim_time":
+                self._sim_time = p.value is True
+                self.take_clock_on_fast_path()
 
     def watch_parameters(self, specs: Iterable[ParamSpec]) -> None:
         """Take run-time changes of the parameters of ``specs`` (declared with :func:`declare_parameters`).
@@ -633,14 +637,20 @@ class HotNode(Node):
         """A per-period subscription; an exception in ``callback`` is logged, never fatal (any executor)."""
         logger = self.get_logger()
 
+        clock = msg_type is ClockMsg and topic == TOPICS["clock"]
+
         def guarded(msg: Any) -> None:
             try:
+                if clock and self._sim_time:
+                    self._set_sim_clock(msg)
                 callback(msg)
             except Exception as exc:  # noqa: BLE001 - one bad message must not stop the node
                 logger.error(f"callback on {topic} failed: {type(exc).__name__}: {exc}", throttle_duration_sec=1.0)
 
         sub = self.create_subscription(msg_type, topic, guarded, qos, raw=raw, callback_group=self._direct_group)
         self.hot_subscriptions.append(sub)
+        if clock:
+            self._clock_sub = sub
         return sub
 
     def optional_publisher(self, msg_type: Any, topic: str, qos: QoSProfile) -> Any:
@@ -717,6 +727,7 @@ def _spin_fast(node: HotNode, until: Callable[[], bool] | None) -> None:
     from rclpy.signals import SignalHandlerGuardCondition
 
     ctx = node.context
+    node.take_clock_on_fast_path()  # use_sim_time: /clock taken here, not by the executor
     ex = rclpy.executors.SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
     stop = threading.Event()

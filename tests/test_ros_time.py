@@ -132,7 +132,7 @@ def _spin_fast_in_thread(node):
 def test_fast_path_node_clock_follows_clock_and_the_executor_never_takes_it(ros_context):
     """On the fast path (the nodes' processes) /clock is taken by the fast loop: the node clock
     follows it, from start-up and after use_sim_time is switched on at run time, and rclpy's own
-    /clock subscription is in no group an executor runs (it cost one executor spin per period)."""
+    /clock subscription is gone (it cost one executor spin per period)."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rosgraph_msgs.msg import Clock
@@ -162,10 +162,12 @@ def test_fast_path_node_clock_follows_clock_and_the_executor_never_takes_it(ros_
         assert abs(later.get_clock().now().nanoseconds * 1e-9 - time.time()) < 1.0  # still on wall time
         assert later.set_parameters([Parameter("use_sim_time", value=True)])[0].successful
         publish_until(later, 2_000_000_000)
-        for node in (on, later):
+        for node in (on, later):  # one /clock subscription: the fast loop's, which no executor takes
             clock_subs = [s for s in node.subscriptions if s.msg_type is Clock]
-            assert len(clock_subs) == 2  # rclpy's and the fast loop's
-            assert not any(ex.can_execute(s) for s in clock_subs)  # no executor ever takes one
+            assert len(clock_subs) == 1 and clock_subs[0] in node.hot_subscriptions
+            assert not ex.can_execute(clock_subs[0])
+        assert later.set_parameters([Parameter("use_sim_time", value=False)])[0].successful  # off: wall time
+        assert abs(later.get_clock().now().nanoseconds * 1e-9 - time.time()) < 1.0
     finally:
         for stop in stops:
             stop()
