@@ -63,6 +63,11 @@ from rclpy.guard_condition import GuardCondition
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.time import Time
+from rclpy.time_source import TimeSource
+from rosgraph_msgs.msg import Clock as ClockMsg
+
+from . import cdr
 
 from pkm_sim.param_spec import REALTIME_PRIORITY, ParamSpec  # the parameter tables are data (ROS-free)
 
@@ -145,6 +150,11 @@ def tf_static_qos() -> QoSProfile:
 def status_qos() -> QoSProfile:
     """QoS of /diagnostics: reliable, keep-last 20, volatile (the ROS default for diagnostics)."""
     return QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+
+
+def clock_qos() -> QoSProfile:
+    """QoS of a ``/clock`` subscription: best effort, keep-last 1 (rclpy's TimeSource uses the same)."""
+    return QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST)
 
 
 # ----------------------------------------------------------------------------- stamps
@@ -506,6 +516,50 @@ class HotNode(Node):
         #: next wake takes several messages: a recorder sets it (one wake per message costs a context
         #: switch each on the cores the recorded loop needs); 0 = wait again at once
         self.hot_batch_gap_s = 0.0
+        #: bumped when hot_subscriptions change at run time: the fast loop rebuilds its wait set
+        self.hot_version = 0
+        self._clock_sub: Any = None  # the hot /clock subscription (the node's own, or one for sim time)
+        #: use_sim_time on the fast path: the hot /clock subscription sets the node clock
+        self._sim_time = self.fast_path and self.get_parameter("use_sim_time").value is True
+        after_set = getattr(self, "add_post_set_parameters_callback", None)  # rclpy >= Iron
+        if self.fast_path and after_set is not None:
+            after_set(self._after_parameters)
+
+    # ------------------------------------------------------------------ sim time on the fast path
+    def take_clock_on_fast_path(self) -> None:
+        """With ``use_sim_time``, take ``/clock`` in the fast loop instead of rclpy's executor
+        (called by the fast loop as it starts, and when ``use_sim_time`` is switched on).
+
+        rclpy's TimeSource subscribes to /clock with a callback its executor runs: one executor
+        spin (the wait set of every service, timer and guard condition, rebuilt in Python) per
+        /clock message, that is per control period, on the thread that shares the GIL with the
+        fast loop; it halved the lockstep loop's rate.  Here the node's hot /clock subscription
+        (its own, as the planner's, or one made for this) sets the node clock
+        (``ROSClock.set_ros_time_override``, what the TimeSource's callback does) and the
+        TimeSource's subscription is destroyed (left in place and untaken, its message would
+        keep the executor's wait set ready: a busy executor).  rclpy keeps the rest: the
+        parameter and ``ros_time_is_active``, on and off at run time (where rclpy lacks post-set
+        callbacks, its executor serves the subscription it makes when switched on, as before).
+        """
+        if not self._sim_time:
+            return
+        if self._clock_sub is None:
+            self.hot_subscription(ClockMsg, TOPICS["clock"], lambda data: None, clock_qos(), raw=True)
+        for sub in list(self.subscriptions):
+            if isinstance(getattr(sub.callback, "__self__", None), TimeSource):
+                self.destroy_subscription(sub)
+        self.hot_version += 1
+        self.wake_hot_loop()
+
+    def _set_sim_clock(self, data: Any) -> None:
+        ns = cdr.decode_clock_ns(data) if isinstance(data, (bytes, memoryview)) else stamp_ns(data.clock)
+        self.get_clock().set_ros_time_override(Time(nanoseconds=ns, clock_type=ClockType.ROS_TIME))
+
+    def _after_parameters(self, params: list[Parameter]) -> None:
+        for p in params:
+            if p.name == "use_sim_time":
+                self._sim_time = p.value is True
+                self.take_clock_on_fast_path()
 
     def watch_parameters(self, specs: Iterable[ParamSpec]) -> None:
         """Take run-time changes of the parameters of ``specs`` (declared with :func:`declare_parameters`).
@@ -533,14 +587,20 @@ class HotNode(Node):
         """A per-period subscription; an exception in ``callback`` is logged, never fatal (any executor)."""
         logger = self.get_logger()
 
+        clock = msg_type is ClockMsg and topic == TOPICS["clock"]
+
         def guarded(msg: Any) -> None:
             try:
+                if clock and self._sim_time:
+                    self._set_sim_clock(msg)
                 callback(msg)
             except Exception as exc:  # noqa: BLE001 - one bad message must not stop the node
                 logger.error(f"callback on {topic} failed: {type(exc).__name__}: {exc}", throttle_duration_sec=1.0)
 
         sub = self.create_subscription(msg_type, topic, guarded, qos, raw=raw, callback_group=self._direct_group)
         self.hot_subscriptions.append(sub)
+        if clock:
+            self._clock_sub = sub
         return sub
 
     def optional_publisher(self, msg_type: Any, topic: str, qos: QoSProfile) -> Any:
@@ -601,12 +661,13 @@ def spin_node(node: Node, *, fast: bool | None = None, until: Callable[[], bool]
     _spin_fast(node, until)
 
 
-#: ns before a deadline (3 periods at 1 kHz) from which the fast loop sleeps (clock_nanosleep) in steps of
-#: at most _POLL_NS, polling the wait set after each, instead of waiting in rcl: a wait set's
-#: timeout overshoots by 0.1-2 ms on a busy machine (it re-takes DDS locks on waking), a sleep by
-#: ~0.05 ms.  A message is taken at most _POLL_NS after it came.
-_FINE_WAIT_NS = 3_000_000
-_POLL_NS = 200_000
+#: ns before a deadline from which the fast loop stops waiting in rcl and sleeps (clock_nanosleep)
+#: straight to the deadline, then takes what came and steps: a wait set's timeout overshoots by
+#: 0.1-2 ms on a busy machine (it re-takes DDS locks on waking), a sleep by ~0.05 ms.  Messages
+#: that come in the last stretch are taken at the deadline, before the step they feed: nothing
+#: in the loop needs them sooner.  (Polling every 0.2 ms over the last 3 ms cost 15 wait-set
+#: rounds per 5 ms period, CPU that grew with the period and starved a recorder.)
+_SLEEP_MARGIN_NS = 1_000_000
 #: s, the GIL switch interval of a process whose fast loop runs under SCHED_FIFO (default 5 ms).
 _REALTIME_SWITCH_INTERVAL = 1e-4
 
@@ -616,6 +677,7 @@ def _spin_fast(node: HotNode, until: Callable[[], bool] | None) -> None:
     from rclpy.signals import SignalHandlerGuardCondition
 
     ctx = node.context
+    node.take_clock_on_fast_path()  # use_sim_time: /clock taken here, not by the executor
     ex = rclpy.executors.SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
     stop = threading.Event()
@@ -641,6 +703,7 @@ def _spin_fast(node: HotNode, until: Callable[[], bool] | None) -> None:
         # the executor thread runs Python between its waits (timers, services): holding the GIL it
         # kept the FIFO loop waiting until the default 5 ms switch interval (p99 lateness ~1 ms)
         sys.setswitchinterval(_REALTIME_SWITCH_INTERVAL)
+    version = node.hot_version
     ws = _rclpy.WaitSet(len(subs), 2, 0, 0, 0, 0, ctx.handle)
     pointers = [(s.handle.pointer, s) for s in subs]
     max_wait = 50_000_000
@@ -649,16 +712,21 @@ def _spin_fast(node: HotNode, until: Callable[[], bool] | None) -> None:
     cpu = time.thread_time
     try:
         while ctx.ok() and not (until and until()):
+            if node.hot_version != version:  # a hot subscription came at run time (sim time switched on)
+                version = node.hot_version
+                subs = list(node.hot_subscriptions)
+                ws = _rclpy.WaitSet(len(subs), 2, 0, 0, 0, 0, ctx.handle)
+                pointers = [(s.handle.pointer, s) for s in subs]
             dl = node.hot_deadline_ns()
             timeout = max_wait
             if dl is not None:
                 left = dl - time.monotonic_ns()
-                if left <= _FINE_WAIT_NS:  # the last stretch: short precise sleeps, each then takes what came
+                if left <= _SLEEP_MARGIN_NS:  # the last stretch: one precise sleep, then take what came
                     if left > 0:
-                        time.sleep(min(left, _POLL_NS) * 1e-9)
+                        time.sleep(left * 1e-9)
                     timeout = 0
                 else:
-                    timeout = min(max_wait, left - _FINE_WAIT_NS)
+                    timeout = min(max_wait, left - _SLEEP_MARGIN_NS)
             ws.clear_entities()
             for s in subs:
                 ws.add_subscription(s.handle)
