@@ -113,6 +113,56 @@ def cluster_start(workers: int) -> float:
     return time.perf_counter() - t0
 
 
+def _timed_loop(study_file: str) -> tuple[float, float]:
+    """(wall s, CPU s of the calling thread) of the plain loop over ``study_file``: a task for a
+    worker as well as a call here (imports inside: a worker process has only the installed code)."""
+    t, c = time.perf_counter(), time.thread_time()
+    in_process(Path(study_file))
+    return time.perf_counter() - t, time.thread_time() - c
+
+
+def worker_vs_process(study_file: Path, rounds: int) -> list[tuple[float, float]]:
+    """The same plain loop in this process and as one task on a 1-worker LocalCluster, in
+    alternating order round by round: per round (worker wall / process wall, worker CPU /
+    process CPU).  One process runs at a time; the ratios hold only what the worker adds."""
+    import logging
+
+    from distributed import Client, LocalCluster
+
+    out = []
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=":0",
+                      silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+        client.submit(_timed_loop, str(study_file), pure=False).result()  # both warm: imports, kernels
+        _timed_loop(str(study_file))
+        for r in range(rounds):
+            if r % 2 == 0:
+                here = _timed_loop(str(study_file))
+                there = client.submit(_timed_loop, str(study_file), pure=False).result()
+            else:
+                there = client.submit(_timed_loop, str(study_file), pure=False).result()
+                here = _timed_loop(str(study_file))
+            out.append((there[0] / here[0], there[1] / here[1]))
+    return out
+
+
+def machine_scaling(study_file: Path, rounds: int) -> list[float]:
+    """What this machine gives two processes without Dask: per round, the plain loop in one
+    process alone, then in two processes at once; the ratio 2 x alone / pair (2.0 = perfect)."""
+    import subprocess
+
+    code = ("import sys; sys.path[:0] = [{h!r}, {r!r}]; import bench_sweep as B; from pathlib import Path; "
+            "B.in_process(Path({f!r})); print(B._timed_loop({f!r})[0])").format(h=str(HERE), r=str(HERE.parent),
+                                                                            f=str(study_file))
+    out = []
+    for _ in range(rounds):
+        alone = float(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                                     check=True).stdout.split()[-1])
+        ps = [subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True) for _ in range(2)]
+        pair = [float(p.communicate()[0].split()[-1]) for p in ps]
+        out.append(2.0 * alone / max(pair))
+    return out
+
+
 def result_bytes_per_run(out: Path, n: int) -> float:
     return sum(f.stat().st_size for f in (out / "runs").glob("*.parquet")) / n
 
@@ -123,9 +173,31 @@ def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=2, help="draws of random_moves.yaml (10 runs each)")
     ap.add_argument("--no-dask", action="store_true", help="only the in-process loop")
+    ap.add_argument("--worker-vs-process", type=int, metavar="ROUNDS", default=0,
+                    help="only: the same loop here and in a 1-worker LocalCluster, alternating, ROUNDS rounds")
+    ap.add_argument("--machine-scaling", type=int, metavar="ROUNDS", default=0,
+                    help="only: the loop in 1 process alone, then 2 at once (no Dask), ROUNDS rounds")
     a = ap.parse_args(argv)
     tmp = Path(tempfile.mkdtemp(prefix="bench_sweep_"))
     res: dict = {}
+    if a.worker_vs_process or a.machine_scaling:
+        try:
+            sf = _study_file(a.samples, tmp)
+            if a.worker_vs_process:
+                r = res["worker_vs_process"] = worker_vs_process(sf, a.worker_vs_process)
+                print(f"the same {a.samples}-move loop as a task in a 1-worker LocalCluster / in this process, "
+                      f"{len(r)} rounds alternating (load average {os.getloadavg()[0]:.1f}): wall "
+                      + ", ".join(f"{w:.2f}" for w, _ in r) + "; CPU of the running thread "
+                      + ", ".join(f"{c:.2f}" for _, c in r)
+                      + f"; median wall ratio {statistics.median(w for w, _ in r):.2f}")
+            if a.machine_scaling:
+                r = res["machine_scaling"] = machine_scaling(sf, a.machine_scaling)
+                print(f"this machine without Dask: 2 x (loop alone) / (two loops at once), {len(r)} rounds: "
+                      + ", ".join(f"{x:.2f}x" for x in r) + f"; median {statistics.median(r):.2f}x (the ceiling of "
+                      "any 1 -> 2 worker scaling here)")
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+        return res
     try:
         probe = load_probe()
         res["load_factor"] = probe / IDLE_PROBE_US
