@@ -695,7 +695,6 @@ def _spin_fast(node: HotNode, until: Callable[[], bool] | None) -> None:
                     node.get_logger().error(f"callback failed: {type(exc).__name__}: {exc}")
     th = threading.Thread(target=background, name=f"{node.get_name()}-executor", daemon=True)
     th.start()
-    subs = list(node.hot_subscriptions)
     sigint = SignalHandlerGuardCondition(context=ctx)
     wake = GuardCondition(None, None, context=ctx)  # triggered by node.wake_hot_loop()
     node._hot_wake = wake
@@ -703,17 +702,15 @@ def _spin_fast(node: HotNode, until: Callable[[], bool] | None) -> None:
         # the executor thread runs Python between its waits (timers, services): holding the GIL it
         # kept the FIFO loop waiting until the default 5 ms switch interval (p99 lateness ~1 ms)
         sys.setswitchinterval(_REALTIME_SWITCH_INTERVAL)
-    version = node.hot_version
-    ws = _rclpy.WaitSet(len(subs), 2, 0, 0, 0, 0, ctx.handle)
-    pointers = [(s.handle.pointer, s) for s in subs]
+    version: int | None = None  # the hot_version the wait set was built for (None: not yet)
     max_wait = 50_000_000
     stats = node.hot_stats
     perf = time.perf_counter
     cpu = time.thread_time
     try:
         while ctx.ok() and not (until and until()):
-            if node.hot_version != version:  # a hot subscription came at run time (sim time switched on)
-                version = node.hot_version
+            if node.hot_version != version:  # first, or a hot subscription came at run time (sim time on)
+                version = node.hot_version  # read before the list: a change after it is seen next time
                 subs = list(node.hot_subscriptions)
                 ws = _rclpy.WaitSet(len(subs), 2, 0, 0, 0, 0, ctx.handle)
                 pointers = [(s.handle.pointer, s) for s in subs]
