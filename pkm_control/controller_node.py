@@ -142,7 +142,8 @@ class ControllerNode(HotNode):
         from diagnostic_msgs.msg import DiagnosticArray
 
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPICS["diagnostics"], status_qos())
-        self.hot_subscription(JointState, TOPICS["joint_states"], self._on_state, control_qos(50), raw=True)
+        self.hot_subscription(JointState, TOPICS["joint_states"], self._on_state, control_qos(50), raw=True,
+                              stamps_clock=True)  # sim time: the state's stamp is the simulator's clock
         self.hot_subscription(ActuatorSetpoints, TOPICS["setpoints"], self._on_setpoint, control_qos(200), raw=True)
         self.watch_parameters(CONTROLLER_PARAMETERS)
 

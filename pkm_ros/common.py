@@ -519,6 +519,7 @@ class HotNode(Node):
         #: bumped when hot_subscriptions change at run time: the fast loop rebuilds its wait set
         self.hot_version = 0
         self._clock_sub: Any = None  # the hot /clock subscription (the node's own, or one for sim time)
+        self._stamp_clock = False  # a hot subscription's header stamps set the sim clock (no /clock needed)
         #: use_sim_time on the fast path: the hot /clock subscription sets the node clock
         self._sim_time = self.fast_path and self.get_parameter("use_sim_time").value is True
         after_set = getattr(self, "add_post_set_parameters_callback", None)  # rclpy >= Iron
@@ -534,7 +535,9 @@ class HotNode(Node):
         spin (the wait set of every service, timer and guard condition, rebuilt in Python) per
         /clock message, that is per control period, on the thread that shares the GIL with the
         fast loop; it halved the lockstep loop's rate.  Here the node's hot /clock subscription
-        (its own, as the planner's, or one made for this) sets the node clock
+        (its own, as the planner's, or one made for this) or the header stamps of a hot
+        subscription made with ``stamps_clock`` (the controller's ``joint_states``: no /clock
+        delivery at all, each costs the publisher ~0.1 ms per reader here) set the node clock
         (``ROSClock.set_ros_time_override``, what the TimeSource's callback does) and the
         TimeSource's subscription is destroyed (left in place and untaken, its message would
         keep the executor's wait set ready: a busy executor).  rclpy keeps the rest: the
@@ -543,7 +546,7 @@ class HotNode(Node):
         """
         if not self._sim_time:
             return
-        if self._clock_sub is None:
+        if self._clock_sub is None and not self._stamp_clock:
             self.hot_subscription(ClockMsg, TOPICS["clock"], lambda data: None, clock_qos(), raw=True)
         for sub in list(self.subscriptions):
             if isinstance(getattr(sub.callback, "__self__", None), TimeSource):
@@ -583,23 +586,35 @@ class HotNode(Node):
         return "this node takes no parameter changes at run time"
 
     def hot_subscription(self, msg_type: Any, topic: str, callback: Callable[[Any], None], qos: QoSProfile,
-                         raw: bool = False) -> Any:
-        """A per-period subscription; an exception in ``callback`` is logged, never fatal (any executor)."""
+                         raw: bool = False, stamps_clock: bool = False) -> Any:
+        """A per-period subscription; an exception in ``callback`` is logged, never fatal (any executor).
+
+        ``stamps_clock``: the messages (raw, a ``std_msgs/Header`` first) are stamped with the
+        simulator's clock of the period they belong to, published with that ``/clock``: with
+        ``use_sim_time`` on the fast path, their stamps set the node clock and the node needs no
+        ``/clock`` subscription of its own (the controller and ``joint_states``: one delivery
+        less per period, see :meth:`take_clock_on_fast_path`).
+        """
         logger = self.get_logger()
 
-        clock = msg_type is ClockMsg and topic == TOPICS["clock"]
+        clock = (msg_type is ClockMsg and topic == TOPICS["clock"]) or (stamps_clock and raw)
+        self._stamp_clock = self._stamp_clock or (stamps_clock and raw)
 
         def guarded(msg: Any) -> None:
             try:
                 if clock and self._sim_time:
-                    self._set_sim_clock(msg)
+                    try:
+                        self._set_sim_clock(msg)
+                    except cdr.CdrError:
+                        if not stamps_clock:
+                            raise  # (a malformed state is the callback's to report)
                 callback(msg)
             except Exception as exc:  # noqa: BLE001 - one bad message must not stop the node
                 logger.error(f"callback on {topic} failed: {type(exc).__name__}: {exc}", throttle_duration_sec=1.0)
 
         sub = self.create_subscription(msg_type, topic, guarded, qos, raw=raw, callback_group=self._direct_group)
         self.hot_subscriptions.append(sub)
-        if clock:
+        if clock and not stamps_clock:
             self._clock_sub = sub
         return sub
 

@@ -347,7 +347,7 @@ def launch(
     rclpy.init(context=ctx, domain_id=None if domain_id is None else int(domain_id),
                signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     node = HotNode("pkm_launch", fast_path=True, context=ctx, start_parameter_services=False, namespace=ns or None)
-    topics = default_topics(namespace=ns) if record is not None else default_topics(["clock"], namespace=ns)
+    topics = default_topics(namespace=ns) if record is not None else {}  # not recording: no per-period reader
     recorder = Recorder(record, topics)
     recorder.attach(node)
     niced: dict[int, int] = {}
@@ -516,6 +516,8 @@ def launch(
         """
         from pkm_ros.common import TOPICS
 
+        if record is None:  # nothing subscribed, nothing to wait for
+            return
         per_period = {resolve_topic(TOPICS["clock"], ns): steps + 1, resolve_topic(TOPICS["joint_states"], ns): steps + 1,
                       resolve_topic(TOPICS["efforts"], ns): steps}
         last_total, quiet_since = -1, time.monotonic()
@@ -523,7 +525,7 @@ def launch(
             total = sum(rec.counts.values())
             if total != last_total:
                 last_total, quiet_since = total, time.monotonic()
-            complete = record is None or all(rec.counts.get(t, 0) >= n for t, n in per_period.items())
+            complete = all(rec.counts.get(t, 0) >= n for t, n in per_period.items())
             if complete and time.monotonic() - quiet_since > 1.0:
                 return
             time.sleep(0.05)

@@ -132,45 +132,68 @@ def _spin_fast_in_thread(node):
 def test_fast_path_node_clock_follows_clock_and_the_executor_never_takes_it(ros_context):
     """On the fast path (the nodes' processes) /clock is taken by the fast loop: the node clock
     follows it, from start-up and after use_sim_time is switched on at run time, and rclpy's own
-    /clock subscription is gone (it cost one executor spin per period)."""
+    /clock subscription is gone (it cost one executor spin per period).  The planner's own /clock
+    subscription does it; a node without one gets one made; the controller needs none: the stamps
+    of the joint states it controls set its clock (one /clock delivery less per period)."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
 
     from pkm_control.controller_node import ControllerNode
-    from pkm_ros.common import TOPICS, control_qos
+    from pkm_planner.planner_node import PlannerNode
+    from pkm_ros import cdr
+    from pkm_ros.common import TOPICS, HotNode, control_qos
+    from pkm_sim.robot import JOINT_NAMES
 
     src = rclpy.create_node("clock_source", context=ros_context, start_parameter_services=False)
     pub = src.create_publisher(Clock, TOPICS["clock"], control_qos(10))
+    js = src.create_publisher(JointState, TOPICS["joint_states"], control_qos(10))
     ex = SingleThreadedExecutor(context=ros_context)
     ex.add_node(src)
-    on = ControllerNode(context=ros_context, fast_path=True,
-                        parameter_overrides=[Parameter("use_sim_time", value=True)])
-    later = ControllerNode(context=ros_context, fast_path=True, node_name="controller_later")
-    stops = [_spin_fast_in_thread(n) for n in (on, later)]
+    sim_time = [Parameter("use_sim_time", value=True)]
+    planner = PlannerNode(context=ros_context, fast_path=True, parameter_overrides=sim_time)
+    bare = HotNode("bare_hot_node", context=ros_context, fast_path=True, parameter_overrides=sim_time)
+    later = HotNode("bare_hot_node_later", context=ros_context, fast_path=True)
+    ctl = ControllerNode(context=ros_context, fast_path=True, parameter_overrides=sim_time)
+    nodes = (planner, bare, later, ctl)
+    stops = [_spin_fast_in_thread(n) for n in nodes]
     try:
-        def publish_until(node, ns):
+        def publish_until(node, ns, state=False):
             msg = Clock()
             msg.clock.sec, msg.clock.nanosec = divmod(ns, 10**9)
             t0 = time.monotonic()
             while node.get_clock().now().nanoseconds != ns:
                 assert time.monotonic() - t0 < 10.0, (node.get_name(), node.get_clock().now().nanoseconds, ns)
-                pub.publish(msg)
+                if state:
+                    js.publish(cdr.encode_joint_state(ns, JOINT_NAMES, [0.0] * 9, [0.0] * 9, [0.0] * 9))
+                else:
+                    pub.publish(msg)
                 ex.spin_once(timeout_sec=0.02)
-        publish_until(on, 1_234_000_000)
-        publish_until(on, 1_234_200_000)
+        for node in (planner, bare):  # (early times: the planner integrates its plan up to each)
+            publish_until(node, 1_000_000)
+            publish_until(node, 1_200_000)
         assert abs(later.get_clock().now().nanoseconds * 1e-9 - time.time()) < 1.0  # still on wall time
         assert later.set_parameters([Parameter("use_sim_time", value=True)])[0].successful
-        publish_until(later, 2_000_000_000)
-        for node in (on, later):  # one /clock subscription: the fast loop's, which no executor takes
+        publish_until(later, 2_000_000)
+        for node in (planner, bare, later):  # one /clock subscription: the fast loop's, which no executor takes
             clock_subs = [s for s in node.subscriptions if s.msg_type is Clock]
-            assert len(clock_subs) == 1 and clock_subs[0] in node.hot_subscriptions
+            assert len(clock_subs) == 1 and clock_subs[0] in node.hot_subscriptions, node.get_name()
             assert not ex.can_execute(clock_subs[0])
+        # the controller: /clock is not read at all, the states' stamps set the clock (and time may go back: a reset)
+        before = ctl.get_clock().now().nanoseconds
+        for _ in range(20):
+            pub.publish(Clock())
+            ex.spin_once(timeout_sec=0.01)
+        assert ctl.get_clock().now().nanoseconds == before
+        assert not [s for s in ctl.subscriptions if s.msg_type is Clock]
+        publish_until(ctl, 3_000_000_000, state=True)
+        publish_until(ctl, 200_000, state=True)
         assert later.set_parameters([Parameter("use_sim_time", value=False)])[0].successful  # off: wall time
         assert abs(later.get_clock().now().nanoseconds * 1e-9 - time.time()) < 1.0
     finally:
         for stop in stops:
             stop()
-        for n in (on, later, src):
+        for n in (*nodes, src):
             n.destroy_node()
         ex.shutdown()
