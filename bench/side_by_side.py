@@ -2,6 +2,7 @@
 
     python bench/side_by_side.py aad3e24              # 3 rounds, the baseline checked out in a temp folder
     python bench/side_by_side.py aad3e24 --rounds 5 --no-ros
+    python bench/side_by_side.py aad3e24 --rounds 8 --ros-only   # the ROS loop alone, per-round ratios
 
 A speed claim ("within 10 % of main") means little from two runs an hour apart on a shared
 machine, whose speed drifts by more than that.  This script checks the baseline out
@@ -15,7 +16,10 @@ the tree, so ``import pkm_sim`` and the node processes take that tree's code):
 - ``bench/bench_ros_loop.py``: the lockstep ROS loop's control periods per wall s.
 
 It prints, per figure, the median over the rounds in each tree and the ratio head / baseline
-(for times, above 1 is slower; for rates, below 1 is slower).
+(for times, above 1 is slower; for rates, below 1 is slower), and for the ROS loop the ratio
+within each round (the two runs of a round are a minute apart; the machine drifts more
+between rounds) and their median.  A first ROS run in each tree is not counted (numba fills
+the extracted tree's cache).
 """
 from __future__ import annotations
 
@@ -65,14 +69,16 @@ def _run(tree: Path, args: list[str], timeout: float) -> str:
     return r.stdout
 
 
-def measure(tree: Path, ros: bool, ros_until: float) -> dict[str, float]:
-    """One round of the figures in ``tree`` (nan where its output lacks one)."""
+def measure(tree: Path, ros: bool, ros_until: float, core: bool = True) -> dict[str, float]:
+    """One round of the figures in ``tree`` (nan where its output lacks one; ``core`` False:
+    only the ROS loop)."""
     out: dict[str, float] = {}
-    text = _run(tree, ["bench/run_all.py", "--quick", "--no-ros", *(["--no-sweep"] if _has_flag(tree, "--no-sweep")
-                                                                    else [])], 1800)
-    for label, pat, _ in FIGURES:
-        m = re.search(pat, text)
-        out[label] = float(m.group(1)) if m else float("nan")
+    if core:
+        text = _run(tree, ["bench/run_all.py", "--quick", "--no-ros",
+                           *(["--no-sweep"] if _has_flag(tree, "--no-sweep") else [])], 1800)
+        for label, pat, _ in FIGURES:
+            m = re.search(pat, text)
+            out[label] = float(m.group(1)) if m else float("nan")
     if ros:
         text = _run(tree, ["bench/bench_ros_loop.py", "--until", str(ros_until), "--repeat", "1"], 900)
         m = re.search(ROS_FIGURE[1], text)
@@ -90,18 +96,25 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rounds", type=int, default=3, help="rounds, each measuring both trees (default 3)")
     ap.add_argument("--no-ros", action="store_true", help="skip the ROS lockstep loop")
     ap.add_argument("--ros-until", type=float, default=0.6, help="s of sim time per ROS loop run (default 0.6)")
+    ap.add_argument("--ros-only", action="store_true",
+                    help="only the ROS lockstep loop (cheap rounds: use many, e.g. --rounds 8)")
     a = ap.parse_args(argv)
     if a.rounds < 1:
         ap.error(f"--rounds must be >= 1, got {a.rounds}")
-    figures = FIGURES + (() if a.no_ros else (ROS_FIGURE,))
+    if a.ros_only and a.no_ros:
+        ap.error("--ros-only and --no-ros exclude each other")
+    figures = (() if a.ros_only else FIGURES) + (() if a.no_ros else (ROS_FIGURE,))
     with tempfile.TemporaryDirectory(prefix="pkm_side_by_side_") as tmp:
         base = checkout(a.baseline, Path(tmp))
         trees = {"baseline": base, "head": ROOT}
         got: dict[str, list[dict[str, float]]] = {"baseline": [], "head": []}
+        if not a.no_ros:  # a first run in each tree, not counted: numba fills the fresh tree's cache
+            for name in trees:
+                measure(trees[name], True, a.ros_until, core=False)
         for r in range(a.rounds):
             order = ("baseline", "head") if r % 2 == 0 else ("head", "baseline")
             for name in order:
-                got[name].append(measure(trees[name], not a.no_ros, a.ros_until))
+                got[name].append(measure(trees[name], not a.no_ros, a.ros_until, core=not a.ros_only))
                 print(f"round {r + 1}/{a.rounds}: {name} done", file=sys.stderr, flush=True)
     head_rev = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True,
                               text=True).stdout.strip()
@@ -115,6 +128,12 @@ def main(argv: list[str] | None = None) -> int:
         change = (ratio - 1.0) if kind == "time" else (1.0 / ratio - 1.0 if ratio else float("nan"))
         word = "slower" if change > 0 else "faster"
         print(f"| {label} | {b:.4g} | {h:.4g} | {ratio:.3f} | {100 * abs(change):.1f} % {word} |")
+    if not a.no_ros:  # the machine drifts between rounds: the ratio within each round pairs best
+        label = ROS_FIGURE[0]
+        pairs = [h[label] / b[label] for h, b in zip(got["head"], got["baseline"]) if b[label]]
+        if pairs:
+            print(f"{label}: head / baseline per round {', '.join(f'{x:.2f}' for x in pairs)}; "
+                  f"median {statistics.median(pairs):.3f}")
     return 0
 
 
