@@ -74,7 +74,7 @@ class _CpuSampler:
                 continue
             if self.first is None:
                 self.first = (k, cur)
-            elif k > self.first[0]:
+            elif k > (self.last or self.first)[0]:  # a new step: CPU after the last one (the drain) is not per period
                 self.last = (k, cur)
 
     def per_period_us(self) -> dict[str, float]:
