@@ -24,7 +24,7 @@
     frame_id: world              # frame of the base
     effort_timeout: 0.5          # s (wall): lockstep warns and re-publishes; realtime applies zero efforts
     effort_max_age: 3            # control periods: realtime ignores older answers, zeroes older held efforts
-    lockstep_timeout_action: wait   # wait | hold (step once with the last efforts)
+    lockstep_timeout_action: wait   # wait | hold (step with the last efforts at each watchdog check)
     wait_for_subscribers: true   # first state (and the clock) only once controller and planner are connected
     start_paused: false          # start paused (pkm/set_simulation_state to play)
     end_time: 0.0                # s of sim time at which to stop (0 = never)

@@ -59,6 +59,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rcl_interfaces.srv import ListParameters
 from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.guard_condition import GuardCondition
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -622,22 +623,31 @@ class HotNode(Node):
         """A publisher whose messages are built only while someone subscribes (see :meth:`listened`).
 
         Diagnostic streams (pose, kinematic state, controller state, markers) cost more to build
-        than to send; nobody listening, they are skipped.  A new subscriber is seen within
-        ``0.05`` s (a timer refreshes the matched-subscription counts).
+        than to send; nobody listening, they are skipped.  A subscriber is seen when it matches
+        or leaves (the publisher's matched event, run by the executor thread): no polling timer,
+        whose every tick would cost an executor spin (about 1 ms of CPU here, docs/ros.md).
         """
-        pub = self.create_publisher(msg_type, topic, qos)
         if not hasattr(self, "_optional"):
             self._optional: dict[Any, bool] = {}
-            self.create_timer(0.05, self.refresh_listeners, clock=steady_clock())
-        self._optional[pub] = False
+        box: list[Any] = []
+
+        def matched(info: Any) -> None:
+            if box:
+                self._optional[box[0]] = info.current_count > 0
+
+        pub = self.create_publisher(msg_type, topic, qos, event_callbacks=PublisherEventCallbacks(matched=matched))
+        box.append(pub)
+        self._optional[pub] = pub.get_subscription_count() > 0
         return pub
 
     def refresh_listeners(self) -> None:
+        """Re-read every optional publisher's subscriber count now (the matched events keep it
+        current; this is for a start-up that must not wait for the executor thread)."""
         for pub in self._optional:
             self._optional[pub] = pub.get_subscription_count() > 0
 
     def listened(self, pub: Any) -> bool:
-        """True if ``pub`` (an optional publisher) had a subscriber at the last refresh."""
+        """True if ``pub`` (an optional publisher) has a subscriber (as of its last matched event)."""
         return self._optional[pub]
 
     def hot_deadline_ns(self) -> int | None:

@@ -155,6 +155,27 @@ class EffortWatch:
         self.zeroed = False  # realtime: applying zero efforts after a timeout
         self.warned = False  # lockstep: the timeout of the current wait was reported
 
+    #: s between checks before the first state is out: the start gate's resolution
+    START_CHECK_PERIOD = 0.02
+    #: s, the longest period between checks once running
+    MAX_CHECK_PERIOD = 0.1
+
+    @classmethod
+    def check_period(cls, started: bool, timeout: float) -> float:
+        """s between two calls of :meth:`check` (the simulator's watchdog timer): 0.02 until the
+        first state is out, then ``timeout`` / 5 within [0.02, 0.1].  A check costs an executor
+        spin (about 1 ms of CPU on a slow machine); once running it only has to see a timeout of
+        ``timeout`` s in time, and a hold steps once per check.
+
+        >>> EffortWatch.check_period(False, 0.5), EffortWatch.check_period(True, 0.5)
+        (0.02, 0.1)
+        >>> EffortWatch.check_period(True, 0.3), EffortWatch.check_period(True, 0.05)
+        (0.06, 0.02)
+        """
+        if not started:
+            return cls.START_CHECK_PERIOD
+        return min(cls.MAX_CHECK_PERIOD, max(cls.START_CHECK_PERIOD, timeout / 5.0))
+
     def arrived(self, now: float) -> bool:
         """Efforts came at ``now``: True if they end a timeout (the loop resumes)."""
         resumed = self.zeroed or self.warned

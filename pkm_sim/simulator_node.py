@@ -78,7 +78,8 @@ class SimulatorNode(HotNode):
         self._reset_core(self.sim.reset(*self._initial))
         self.out.publish_static()
 
-        self._watchdog = self.create_timer(0.02, self._on_watchdog, clock=steady_clock())  # wall time: it starts the clock
+        self._watchdog = self.create_timer(EffortWatch.check_period(False, p["effort_timeout"]), self._on_watchdog,
+                                           clock=steady_clock())  # wall time: it starts the clock
         self._rt_timer = (self.create_timer(self._wall_period(), self._realtime_step, clock=steady_clock())
                           if self.mode == "realtime" and not self.fast_path else None)
         self.get_logger().info(
@@ -202,12 +203,16 @@ class SimulatorNode(HotNode):
     def _start(self) -> None:
         self.refresh_listeners()
         self._started = True
+        self._set_check_period()
         self._publish_state()
         self._watch.last_effort = time.monotonic()
         if self.mode == "realtime":
             self._rt.start(int(self._wall_period() * 1e9))
             self.wake_hot_loop()  # _start runs on the executor thread: the fast loop may be in a 50 ms wait
         self._diag(0, f"running: first state published at t = {self.stamp * 1e-9:.6f} s")
+
+    def _set_check_period(self) -> None:
+        self._watchdog.timer_period_ns = round(EffortWatch.check_period(self._started, self.p["effort_timeout"]) * 1e9)
 
     def _on_watchdog(self) -> None:
         with self._lock:
@@ -281,6 +286,8 @@ class SimulatorNode(HotNode):
         """Checked changes (HotNode.watch_parameters): read from the next period on."""
         with self._lock:
             self.p.update(changes)
+            if "effort_timeout" in changes:
+                self._set_check_period()
         return None
 
 

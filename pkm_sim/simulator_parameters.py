@@ -59,7 +59,8 @@ SIMULATOR_PARAMETERS: tuple[ParamSpec, ...] = (
               "old are stale: a late answer is ignored and held efforts give way to zero efforts", lo=1, hi=100000,
               dynamic=True),
     ParamSpec("lockstep_timeout_action", "wait", "lockstep, after effort_timeout: wait (re-publish the state "
-              "and keep waiting) or hold (step once with the last efforts)", choices=("wait", "hold"), dynamic=True),
+              "and keep waiting) or hold (step with the last efforts once per watchdog check: every "
+              "effort_timeout / 5 s, 0.02 to 0.1 s)", choices=("wait", "hold"), dynamic=True),
     ParamSpec("wait_for_subscribers", True, "publish the first state (and start the clock) only once a controller "
               "and a planner are connected: no message lost at start-up"),
     ParamSpec("start_paused", False, "start paused (resume with pkm/set_simulation_state)"),
