@@ -202,36 +202,116 @@ def _header(w: CdrWriter, ns: int, frame_id: str) -> None:
     w.string(frame_id)
 
 
-class _NamesChunk:
-    """The serialized ``string[] name`` of fixed names after a fixed frame_id (cached)."""
+class _Layout:
+    """A message's bytes as one ``struct`` format, for given strings and sequence lengths.
 
-    cache: dict[tuple[str, tuple[str, ...]], tuple[bytes, int]] = {}
+    The per-period messages repeat their strings (frame ids, joint names) and their sequence
+    lengths, so each combination is laid out once (fields in declaration order, CDR alignment
+    relative to the payload start as ``x`` pad bytes) and every message is then one
+    ``Struct.pack`` of the encapsulation header, the stamp, the fixed parts (:attr:`fixed`,
+    lengths and string bytes, in field order) and the numbers.  The same bytes as
+    :class:`CdrWriter` (``tests/test_cdr.py`` compares both with rosidl's serializer), in a few
+    microseconds instead of one Python call per field.
+    """
 
-    @classmethod
-    def get(cls, frame_id: str, names: Sequence[str]) -> tuple[bytes, int]:
-        key = (frame_id, tuple(names))
-        hit = cls.cache.get(key)
+    __slots__ = ("fmt", "o", "fixed")
+
+    def __init__(self) -> None:
+        self.fmt = ["<4s"]  # the encapsulation header
+        self.o = 0  # payload offset
+        self.fixed: list[Any] = []
+
+    def _pad(self, n: int) -> None:
+        p = -self.o % n
+        if p:
+            self.fmt.append(f"{p}x")
+            self.o += p
+
+    def add(self, code: str, size: int, align: int) -> "_Layout":
+        """A field of ``size`` bytes aligned to ``align``, packed with ``code`` (a value per message)."""
+        self._pad(align)
+        self.fmt.append(code)
+        self.o += size
+        return self
+
+    def time(self) -> "_Layout":
+        return self.add("iI", 8, 4)
+
+    def f64(self, n: int = 1) -> "_Layout":
+        return self.add(f"{n}d", 8 * n, 8) if n else self
+
+    def u32(self, value: int) -> "_Layout":
+        """A fixed uint32 (a length)."""
+        self.fixed.append(value)
+        return self.add("I", 4, 4)
+
+    def string(self, text: str) -> "_Layout":
+        b = text.encode() + b"\x00"
+        self.u32(len(b))
+        self.fixed.append(b)
+        return self.add(f"{len(b)}s", len(b), 1)
+
+    def strings(self, items: Sequence[str]) -> "_Layout":
+        self.u32(len(items))
+        for t in items:
+            self.string(t)
+        return self
+
+    def f64seq(self, n: int) -> "_Layout":
+        """A float64[] of a fixed length ``n`` (its count fixed, its ``n`` numbers per message)."""
+        self.u32(n)
+        return self.f64(n)
+
+    def struct(self) -> struct.Struct:
+        return struct.Struct("".join(self.fmt))
+
+
+class _Layouts:
+    """The :class:`_Layout` structs of one message type, by the key of their fixed parts (a few)."""
+
+    def __init__(self, build, limit: int = 32) -> None:
+        self.build = build  # key -> _Layout
+        self.limit = limit
+        self.cache: dict[Any, tuple[struct.Struct, tuple[Any, ...]]] = {}
+
+    def get(self, key: Any) -> tuple[struct.Struct, tuple[Any, ...]]:
+        hit = self.cache.get(key)
         if hit is None:
-            w = CdrWriter()
-            _header(w, 0, frame_id)
-            n_parts = len(w.parts)
-            w.strings(list(names))
-            hit = (b"".join(w.parts[n_parts:]), w.o)  # depends only on the offset after frame_id
-            cls.cache[key] = hit
+            if len(self.cache) >= self.limit:  # e.g. a frame_id changed many times at run time
+                self.cache.clear()
+            lay = self.build(*key)
+            hit = self.cache[key] = (lay.struct(), tuple(lay.fixed))
         return hit
+
+
+def _floats(a: np.ndarray | Sequence[float]) -> list[float]:
+    """The numbers of a float64 sequence field as Python floats (what ``struct`` packs)."""
+    if type(a) is np.ndarray and a.dtype == np.float64:
+        return a.tolist()
+    return np.asarray(a, dtype=np.float64).ravel().tolist()
+
+
+def _sec_nsec(ns: int) -> tuple[int, int]:
+    return divmod(int(ns), 1_000_000_000)
+
+
+def _stamped(frame_id: str) -> _Layout:
+    """The std_msgs/Header every stamped message starts with (its stamp packed per message)."""
+    return _Layout().time().string(frame_id)
+
+
+_JOINT_STATE = _Layouts(lambda frame_id, names, n_p, n_v, n_e:
+                        _stamped(frame_id).strings(names).f64seq(n_p).f64seq(n_v).f64seq(n_e))
 
 
 def encode_joint_state(ns: int, names: Sequence[str], position: Sequence[float] = (), velocity: Sequence[float] = (),
                        effort: Sequence[float] = (), frame_id: str = "") -> bytes:
     """sensor_msgs/JointState."""
-    w = CdrWriter()
-    _header(w, ns, frame_id)
-    chunk, after = _NamesChunk.get(frame_id, names)
-    w.raw(chunk, after)
-    w.f64seq(position)
-    w.f64seq(velocity)
-    w.f64seq(effort)
-    return w.getvalue()
+    p, v, e = _floats(position), _floats(velocity), _floats(effort)
+    st, fixed = _JOINT_STATE.get((frame_id, tuple(names), len(p), len(v), len(e)))
+    sec, nsec = _sec_nsec(ns)
+    # fixed = (frame_id len, bytes, names..., n_p), then n_v and n_e between the arrays
+    return st.pack(_HEADER, sec, nsec, *fixed[:-2], *p, fixed[-2], *v, fixed[-1], *e)
 
 
 def _guarded(fn):
@@ -330,27 +410,30 @@ def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
     return 0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw)
 
 
+_POSE_STAMPED = _Layouts(lambda frame_id: _stamped(frame_id).f64(7))
+
+
 def encode_pose_stamped(ns: int, frame_id: str, x: float, y: float, alpha: float) -> bytes:
     """geometry_msgs/PoseStamped of a planar pose (z = 0, rotation alpha about z)."""
-    w = CdrWriter()
-    _header(w, ns, frame_id)
-    w._pad(8)
+    st, fixed = _POSE_STAMPED.get((frame_id,))
+    sec, nsec = _sec_nsec(ns)
     # Pose: position (x, y, z), orientation quaternion (x, y, z, w)
-    w.parts.append(struct.pack("<7d", x, y, 0.0, *yaw_quaternion(alpha)))
-    w.o += 56
-    return w.getvalue()
+    return st.pack(_HEADER, sec, nsec, *fixed, x, y, 0.0, *yaw_quaternion(alpha))
+
+
+_SETPOINTS = _Layouts(lambda frame_id, names, *n: _stamped(frame_id).add("B", 1, 1).strings(names).f64seq(n[0])
+                      .f64seq(n[1]).f64seq(n[2]).f64seq(n[3]).f64seq(n[4]).f64seq(n[5]))
 
 
 def encode_actuator_setpoints(ns: int, status: int, names: Sequence[str], position, velocity, acceleration,
                               q, qd, qdd, frame_id: str = "") -> bytes:
     """pkm_msgs/ActuatorSetpoints."""
-    w = CdrWriter()
-    _header(w, ns, frame_id)
-    w.u8(status)
-    w.strings(list(names))
-    for a in (position, velocity, acceleration, q, qd, qdd):
-        w.f64seq(a)
-    return w.getvalue()
+    a = [_floats(v) for v in (position, velocity, acceleration, q, qd, qdd)]
+    st, fixed = _SETPOINTS.get((frame_id, tuple(names), *map(len, a)))
+    sec, nsec = _sec_nsec(ns)
+    f, c = fixed[:2], fixed[-6:]  # frame_id; the six counts (the names between them)
+    return st.pack(_HEADER, sec, nsec, *f, status, *fixed[2:-6], c[0], *a[0], c[1], *a[1], c[2], *a[2],
+                   c[3], *a[3], c[4], *a[4], c[5], *a[5])
 
 
 @_guarded
@@ -376,40 +459,42 @@ def decode_actuator_setpoints(data: bytes | memoryview):
     return (sec * 1_000_000_000 + nsec, status, names, *arrays)
 
 
+_KINEMATIC_STATE = _Layouts(lambda frame_id, measure, n_sv, n_zeta: _stamped(frame_id).f64(2).string(measure)
+                            .f64().f64seq(n_sv).add("B", 1, 1).f64(4).f64seq(n_zeta))
+
+
 def encode_kinematic_state(ns: int, frame_id: str, det_a: float, margin: float, measure: str, type1: float,
                            sv: Sequence[float], classification: int, th2: float, th1: float, residual: float,
                            vresidual: float, zeta: Sequence[float]) -> bytes:
     """pkm_msgs/KinematicState."""
-    w = CdrWriter()
-    _header(w, ns, frame_id)
-    w.f64(det_a)
-    w.f64(margin)
-    w.string(measure)
-    w.f64(type1)
-    w.f64seq(sv)
-    w.u8(classification)
-    w.f64(th2)
-    w.f64(th1)
-    w.f64(residual)
-    w.f64(vresidual)
-    w.f64seq(zeta)
-    return w.getvalue()
+    s, z = _floats(sv), _floats(zeta)
+    st, (fl, fb, ml, mb, n_s, n_z) = _KINEMATIC_STATE.get((frame_id, measure, len(s), len(z)))
+    sec, nsec = _sec_nsec(ns)
+    return st.pack(_HEADER, sec, nsec, fl, fb, det_a, margin, ml, mb, type1, n_s, *s, classification, th2, th1,
+                   residual, vresidual, n_z, *z)
+
+
+_CONTROLLER_STATE = _Layouts(lambda frame_id, names, n_sat, *n: _stamped(frame_id).time().add("B", 1, 1)
+                             .strings(names).f64seq(n[0]).f64seq(n[1]).f64seq(n[2]).f64seq(n[3]).f64seq(n[4])
+                             .f64seq(n[5]).f64seq(n[6]).f64seq(n[7]).u32(n_sat).add(f"{n_sat}B", n_sat, 1)
+                             .add("B", 1, 1))
 
 
 def encode_controller_state(ns: int, setpoint_ns: int, setpoint_status: int, names: Sequence[str],
                             arrays: Sequence[Sequence[float]], saturated: Sequence[bool], feedforward_ok: bool,
                             frame_id: str = "") -> bytes:
     """pkm_msgs/ControllerState; ``arrays`` = (setpoint, measured, error, p, i, d, feedforward, output)."""
-    w = CdrWriter()
-    _header(w, ns, frame_id)
-    w.time(setpoint_ns)
-    w.u8(setpoint_status)
-    w.strings(list(names))
-    for a in arrays:
-        w.f64seq(a)
-    w.boolseq(saturated)
-    w.u8(1 if feedforward_ok else 0)
-    return w.getvalue()
+    a = [_floats(v) for v in arrays]
+    if len(a) != 8:
+        raise ValueError(f"encode_controller_state: arrays must hold 8 sequences, got {len(a)}")
+    sat = [1 if v else 0 for v in saturated]
+    st, fixed = _CONTROLLER_STATE.get((frame_id, tuple(names), len(sat), *map(len, a)))
+    sec, nsec = _sec_nsec(ns)
+    ssec, snsec = _sec_nsec(setpoint_ns)
+    c = fixed[-9:]  # the eight counts, then the count of saturated
+    return st.pack(_HEADER, sec, nsec, *fixed[:2], ssec, snsec, setpoint_status, *fixed[2:-9],
+                   c[0], *a[0], c[1], *a[1], c[2], *a[2], c[3], *a[3], c[4], *a[4], c[5], *a[5], c[6], *a[6],
+                   c[7], *a[7], c[8], *sat, 1 if feedforward_ok else 0)
 
 
 _POSE7 = struct.Struct("<7d")

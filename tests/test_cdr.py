@@ -137,3 +137,57 @@ def test_cached_layouts_still_read_every_message_right():
         assert out[0] == k and out[1] == ref.status == k % 2
         for got, want in zip(out[3:], (ref.position, ref.velocity, ref.acceleration, ref.q, ref.qd, ref.qdd)):
             np.testing.assert_array_equal(got, np.array(want))
+
+
+def _stamp(m, ns):
+    m.header.stamp.sec, m.header.stamp.nanosec = divmod(ns, 10**9)
+    return m
+
+
+def _same_wire(ours: bytes, ref) -> bool:
+    """``ours`` holds the message ``ref``: rosidl's reader finds every field equal.  (Not the bytes:
+    rosidl leaves its padding uninitialised and pads before empty sequences too.)"""
+    return deserialize_message(ours, type(ref)) == ref
+
+
+@pytest.mark.parametrize("frame", ["", "world", "base_link_x"])
+def test_encoders_agree_with_rosidl_for_every_layout(frame):
+    """Each encoder (one cached struct per layout) against rclpy's (de)serializer, with lengths and
+    strings that change from one message to the next (each is a new layout)."""
+    names6 = ["theta_1", "theta_2", "theta_3", "zeta_1", "zeta_2", "zeta_3"]
+    for k, n in enumerate((6, 0, 3, 6, 1)):
+        ns = 1_234_567_891 * (k + 1)
+        a = [RNG.normal(size=n) for _ in range(9)]
+        names = names6[:n]
+        js = _stamp(JointState(name=names, position=a[0].tolist(), velocity=a[1][: n // 2].tolist(),
+                               effort=a[2].tolist()), ns)
+        js.header.frame_id = frame
+        assert _same_wire(cdr.encode_joint_state(ns, names, a[0], a[1][: n // 2], a[2], frame), js)
+        pose = _stamp(PoseStamped(), ns)
+        pose.header.frame_id = frame
+        pose.pose.position.x, pose.pose.position.y = float(a[0].sum()), -1.5
+        qx, qy, qz, qw = cdr.yaw_quaternion(0.1 * k)
+        pose.pose.orientation.z, pose.pose.orientation.w = qz, qw
+        assert _same_wire(cdr.encode_pose_stamped(ns, frame, float(a[0].sum()), -1.5, 0.1 * k), pose)
+        sp = _stamp(ActuatorSetpoints(status=k % 3, name=names, position=a[0].tolist(), velocity=a[1].tolist(),
+                                      acceleration=a[2].tolist(), q=a[3][: n // 2].tolist(), qd=a[4].tolist(),
+                                      qdd=[]), ns)
+        sp.header.frame_id = frame
+        assert _same_wire(cdr.encode_actuator_setpoints(ns, k % 3, names, a[0], a[1], a[2], a[3][: n // 2], a[4], [],
+                                             frame), sp)
+        ks = _stamp(KinematicState(det_a_normalized=-0.5 * k, type2_margin=0.25, type2_measure="det" * (k % 2),
+                                   type1_indicator=0.75, singular_values_j=a[5][:3].tolist(), classification=k,
+                                   type2_threshold=0.05, type1_threshold=0.04, constraint_residual=1e-15,
+                                   velocity_residual=2e-16, zeta=a[6].tolist()), ns)
+        ks.header.frame_id = frame
+        assert _same_wire(cdr.encode_kinematic_state(ns, frame, -0.5 * k, 0.25, "det" * (k % 2), 0.75, a[5][:3], k, 0.05, 0.04,
+                                          1e-15, 2e-16, a[6]), ks)
+        sat = [bool(i % 2) for i in range(n)]
+        arrays = [RNG.normal(size=n) for _ in range(8)]
+        cs = _stamp(ControllerState(setpoint_status=k % 2, name=names, saturated=sat, feedforward_ok=bool(k % 2)), ns)
+        cs.header.frame_id = frame
+        cs.setpoint_stamp.sec, cs.setpoint_stamp.nanosec = divmod(ns - 5, 10**9)
+        (cs.setpoint, cs.measured, cs.error, cs.p_term, cs.i_term, cs.d_term, cs.feedforward,
+         cs.output) = [v.tolist() for v in arrays]
+        assert _same_wire(cdr.encode_controller_state(ns, ns - 5, k % 2, names, arrays, sat, bool(k % 2),
+                                           frame), cs)
