@@ -94,12 +94,6 @@ class CdrWriter:
             self.parts.append(b)
             self.o += len(b)
 
-    def boolseq(self, a: Sequence[bool]) -> None:
-        self.u32(len(a))
-        b = bytes(1 if v else 0 for v in a)
-        self.parts.append(b)
-        self.o += len(b)
-
     def raw(self, chunk: bytes, offset_after: int) -> None:
         """Append pre-serialized bytes that bring the payload offset to ``offset_after``."""
         self.parts.append(chunk)
@@ -168,11 +162,6 @@ class CdrReader:
         self.o += 8 * n
         return a
 
-    def boolseq(self) -> list[bool]:
-        n = self.u32()
-        v = [bool(x) for x in self.b[self.o:self.o + n]]
-        self.o += n
-        return v
 
 
 def stamp_of(data: bytes | memoryview) -> int:
@@ -195,11 +184,6 @@ def decode_clock_ns(data: bytes | memoryview) -> int:
         return stamp_of(data)
     except struct.error as exc:
         raise CdrError(f"decode_clock_ns: malformed message ({exc})") from None
-
-
-def _header(w: CdrWriter, ns: int, frame_id: str) -> None:
-    w.time(ns)
-    w.string(frame_id)
 
 
 class _Layout:

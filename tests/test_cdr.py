@@ -166,7 +166,7 @@ def test_encoders_agree_with_rosidl_for_every_layout(frame):
         pose = _stamp(PoseStamped(), ns)
         pose.header.frame_id = frame
         pose.pose.position.x, pose.pose.position.y = float(a[0].sum()), -1.5
-        qx, qy, qz, qw = cdr.yaw_quaternion(0.1 * k)
+        _, _, qz, qw = cdr.yaw_quaternion(0.1 * k)
         pose.pose.orientation.z, pose.pose.orientation.w = qz, qw
         assert _same_wire(cdr.encode_pose_stamped(ns, frame, float(a[0].sum()), -1.5, 0.1 * k), pose)
         sp = _stamp(ActuatorSetpoints(status=k % 3, name=names, position=a[0].tolist(), velocity=a[1].tolist(),
