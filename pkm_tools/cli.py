@@ -120,7 +120,8 @@ def cmd_launch(a: argparse.Namespace) -> int:
         overrides.setdefault(node, {})[pname] = yaml.safe_load(value)
     r = launch(a.scenario, record=a.record, until=a.until, overrides=overrides, domain_id=a.domain_id,
                log_dir=a.log_dir, exit_when_finished=not a.keep_running, namespace=_ns(a),
-               respawn=None if a.respawn is None else (a.respawn or ["all"]), respawn_delay=a.respawn_delay)
+               respawn=None if a.respawn is None else (a.respawn or ["all"]), respawn_delay=a.respawn_delay,
+               cpu_layout=a.cpu_layout)
     word = "failed" if r.failed else "finished" if r.finished else "stopped"
     print(f"pkm launch: {word} at t = {r.sim_time:.6f} s after {r.steps} steps "
           f"({r.wall_time:.1f} s wall{'; ' + r.message if r.message else ''})", file=sys.stderr)
@@ -495,6 +496,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "default: the scenario's launcher section (the simulator is never respawned)")
     s.add_argument("--respawn-delay", type=float, metavar="S", default=None,
                    help="wall s between a node's exit and its restart (default: the scenario's, else 1)")
+    s.add_argument("--cpu-layout", choices=("auto", "off"), default=None,
+                   help="auto: recording a realtime run on 2-3 CPUs, simulator and controller share one CPU, planner "
+                        "and recorder the others (docs/ros.md); off: the OS places them (default: the scenario's, "
+                        "else auto)")
 
     s = sub.add_parser("topic", help="list, echo or measure topics")
     tv = s.add_subparsers(dest="verb", required=True)

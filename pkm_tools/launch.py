@@ -201,6 +201,8 @@ class NodeProcesses:
         self.commands: dict[str, list[str]] = {}
         self._logs: list[Any] = []
         self._spawner = _Spawner()
+        #: {node name: CPUs} each started process is pinned to (pkm_tools.cpu_layout); {} = the OS places them
+        self.cpus: dict[str, frozenset[int]] = {}
 
     def start(self, name: str, cmd: list[str]) -> subprocess.Popen:
         if self.log_dir is not None:
@@ -213,6 +215,10 @@ class NodeProcesses:
         else:
             stdout, stderr = subprocess.DEVNULL, subprocess.DEVNULL
         p = self._spawner.popen(cmd, env=self.env, stdout=stdout, stderr=stderr, start_new_session=True)
+        if name in self.cpus:  # at once: the interpreter has not started a thread yet, later ones inherit it
+            from .cpu_layout import pin
+
+            pin(p.pid, self.cpus[name])
         self.procs[name] = p
         self.commands[name] = list(cmd)
         return p
@@ -292,6 +298,7 @@ def launch(
     namespace: str | None = None,
     respawn: Sequence[str] | None = None,
     respawn_delay: float | None = None,
+    cpu_layout: str | None = None,
 ) -> LaunchResult:
     """Run the node set of ``scenario`` as three processes (see the module docstring).
 
@@ -305,7 +312,8 @@ def launch(
     ``namespace``: run the node set in this ROS namespace (module docstring);
     ``respawn``: nodes restarted (after ``respawn_delay`` s) when their process exits, as
     launch_ros's ``Node(respawn=True)`` (planner, controller; :mod:`pkm_sim.launch_options`);
-    None: the scenario's ``launcher`` section, which also gives the default delay.
+    None: the scenario's ``launcher`` section, which also gives the default delay;
+    ``cpu_layout``: ``auto`` or ``off`` (:mod:`pkm_tools.cpu_layout`; None: the scenario's, else auto).
     Returns when the simulation finished (``exit_when_finished``), on Ctrl-C/``stop_event``,
     when a node process exits on its own, or at ``timeout``.
     """
@@ -315,7 +323,9 @@ def launch(
     from pkm_ros.names import normalize_namespace, resolve_name, resolve_topic
     from pkm_ros.common import SERVICES, HotNode, spin_node
 
-    from pkm_sim.launch_options import check_delay, read_launcher_options, respawn_set
+    from pkm_sim.launch_options import check_cpu_layout, check_delay, read_launcher_options, respawn_set
+
+    from . import cpu_layout as cpu
 
     from .bag import REALTIME_RECORDER_NICE, Recorder, default_topics, lower_thread_priorities, restore_thread_priorities
     from .overrides import check_until, checked_overrides
@@ -341,6 +351,11 @@ def launch(
     result = status if status is not None else LaunchResult()
     result.bag = None if record is None else str(record)
     procs = NodeProcesses(env, None if log_dir is None else Path(log_dir), echo=echo)
+    realtime = _realtime(scen, ov["simulator"])
+    placement = cpu.layout(opts.cpu_layout if cpu_layout is None else check_cpu_layout(cpu_layout, "--cpu-layout"),
+                           recording=record is not None, realtime=realtime)
+    if placement is not None:
+        procs.cpus = {n: placement[n] for n in NODE_MODULES}
     t_start = time.monotonic()
 
     ctx = rclpy.Context()
@@ -351,7 +366,7 @@ def launch(
     recorder = Recorder(record, topics)
     recorder.attach(node)
     niced: dict[int, int] = {}
-    if record is not None and _realtime(scen, ov["simulator"]):  # the loops win the cores; the recorder takes the rest
+    if record is not None and realtime:  # the loops win the cores; the recorder takes the rest
         niced = lower_thread_priorities(REALTIME_RECORDER_NICE, keep=[procs.spawner_thread_id])
     get_cli = node.create_client(GetSimulationState, resolve_name(SERVICES["get_simulation_state"], ns))
     set_cli = node.create_client(SetSimulationState, resolve_name(SERVICES["set_simulation_state"], ns))
@@ -380,6 +395,7 @@ def launch(
                 on_started(procs)
             say(f"pkm launch: {scen.name}: simulator, planner, controller started" + (f" in {ns}" if ns else "")
                 + (f", recording to {record}" if record else "") + (f", until t = {until:g} s" if until else "")
+                + (f"; {cpu.describe(placement)}" if placement else "")
                 + (f", respawning {', '.join(respawning)} after {delay:g} s" if respawning else ""))
             if record is not None:  # start only once the recorder hears every publisher
                 t0 = time.monotonic()
@@ -530,6 +546,9 @@ def launch(
                 return
             time.sleep(0.05)
 
+    # the recorder, the DDS threads, the spawner (a node starts on its CPUs: NodeProcesses.start);
+    # undone below (an in-process caller, a test, keeps its CPUs)
+    pinned = cpu.pin_self(placement["launcher"]) if placement is not None else {}
     sup = threading.Thread(target=supervise, name="pkm-launch", daemon=True)
     sup.start()
     try:
@@ -545,6 +564,7 @@ def launch(
                 pass
         recorder.close()
         restore_thread_priorities(niced)
+        cpu.unpin(pinned)
         result.counts = dict(recorder.counts)
         if record is not None and Path(record, "metadata.yaml").exists():
             from .bag import topic_counts
