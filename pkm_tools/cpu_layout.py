@@ -8,8 +8,10 @@ pair.  In realtime a late answer is a period stepped with zero efforts.
 
 :func:`layout` puts the pair on the first allowed CPU and the planner and the launcher (the
 recorder) on the others.  Measured on a 2-vCPU guest, realtime 1 kHz with ``--record``, 3 s
-runs: 0, 0, 0, 2 and 37 zero-effort periods with the layout; 52, 249, 109 and 76 without.
-The p99 lateness was unchanged (13.3-15.6 ms against 14.2-14.8 ms).
+runs (the machine cannot hold 1 kHz even unrecorded): zero-effort periods 0, 0, 0, 0, 0, 2,
+37, 72 and, in one run, 329 with the layout (median 0); 46, 52, 75, 76, 109, 172 and 249
+without it (median 76).  The p99 lateness did not change: 13.3-15.6 ms with the layout,
+14.0-15.0 ms without.
 
 It is not applied to:
 
