@@ -3,6 +3,7 @@
     python bench/side_by_side.py aad3e24              # 3 rounds, the baseline checked out in a temp folder
     python bench/side_by_side.py aad3e24 --rounds 5 --no-ros
     python bench/side_by_side.py aad3e24 --rounds 8 --ros-only   # the ROS loop alone, per-round ratios
+    python bench/side_by_side.py 8a7d5c5 --rounds 4 --ros-only --record   # and the cost of recording
 
 A speed claim ("within 10 % of main") means little from two runs an hour apart on a shared
 machine, whose speed drifts by more than that.  This script checks the baseline out
@@ -47,6 +48,11 @@ FIGURES: tuple[tuple[str, str, str], ...] = (
      "time"),
 )
 ROS_FIGURE = ("ROS lockstep loop, control periods / wall s", r"median ([0-9.]+) control periods per wall s", "rate")
+#: --record: bench_ros_loop.py --record's two rows (the runs without and with pkm launch --record)
+ROS_RECORD_FIGURES: tuple[tuple[str, str, str], ...] = (
+    ("ROS lockstep loop, control periods / wall s", r"\| none \| ([0-9.]+) \|", "rate"),
+    ("ROS lockstep loop with --record, control periods / wall s", r"\| --record \| ([0-9.]+) \|", "rate"),
+)
 
 
 def checkout(rev: str, dest: Path) -> Path:
@@ -69,9 +75,9 @@ def _run(tree: Path, args: list[str], timeout: float) -> str:
     return r.stdout
 
 
-def measure(tree: Path, ros: bool, ros_until: float, core: bool = True) -> dict[str, float]:
+def measure(tree: Path, ros: bool, ros_until: float, core: bool = True, record: bool = False) -> dict[str, float]:
     """One round of the figures in ``tree`` (nan where its output lacks one; ``core`` False:
-    only the ROS loop)."""
+    only the ROS loop; ``record``: the ROS loop without and with ``--record``)."""
     out: dict[str, float] = {}
     if core:
         text = _run(tree, ["bench/run_all.py", "--quick", "--no-ros",
@@ -80,9 +86,11 @@ def measure(tree: Path, ros: bool, ros_until: float, core: bool = True) -> dict[
             m = re.search(pat, text)
             out[label] = float(m.group(1)) if m else float("nan")
     if ros:
-        text = _run(tree, ["bench/bench_ros_loop.py", "--until", str(ros_until), "--repeat", "1"], 900)
-        m = re.search(ROS_FIGURE[1], text)
-        out[ROS_FIGURE[0]] = float(m.group(1)) if m else float("nan")
+        text = _run(tree, ["bench/bench_ros_loop.py", "--until", str(ros_until), "--repeat", "1",
+                           *(["--record"] if record else [])], 900)
+        for label, pat, _ in (ROS_RECORD_FIGURES if record else (ROS_FIGURE,)):
+            m = re.search(pat, text)
+            out[label] = float(m.group(1)) if m else float("nan")
     return out
 
 
@@ -98,23 +106,29 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--ros-until", type=float, default=0.6, help="s of sim time per ROS loop run (default 0.6)")
     ap.add_argument("--ros-only", action="store_true",
                     help="only the ROS lockstep loop (cheap rounds: use many, e.g. --rounds 8)")
+    ap.add_argument("--record", action="store_true",
+                    help="the ROS loop without and with pkm launch --record in each tree (bench_ros_loop.py --record): "
+                         "the recorded rate, and the cost of recording in each tree")
     a = ap.parse_args(argv)
     if a.rounds < 1:
         ap.error(f"--rounds must be >= 1, got {a.rounds}")
     if a.ros_only and a.no_ros:
         ap.error("--ros-only and --no-ros exclude each other")
-    figures = (() if a.ros_only else FIGURES) + (() if a.no_ros else (ROS_FIGURE,))
+    if a.record and a.no_ros:
+        ap.error("--record and --no-ros exclude each other")
+    ros_figures = ROS_RECORD_FIGURES if a.record else (ROS_FIGURE,)
+    figures = (() if a.ros_only else FIGURES) + (() if a.no_ros else ros_figures)
     with tempfile.TemporaryDirectory(prefix="pkm_side_by_side_") as tmp:
         base = checkout(a.baseline, Path(tmp))
         trees = {"baseline": base, "head": ROOT}
         got: dict[str, list[dict[str, float]]] = {"baseline": [], "head": []}
         if not a.no_ros:  # a first run in each tree, not counted: numba fills the fresh tree's cache
             for name in trees:
-                measure(trees[name], True, a.ros_until, core=False)
+                measure(trees[name], True, a.ros_until, core=False, record=a.record)
         for r in range(a.rounds):
             order = ("baseline", "head") if r % 2 == 0 else ("head", "baseline")
             for name in order:
-                got[name].append(measure(trees[name], not a.no_ros, a.ros_until, core=not a.ros_only))
+                got[name].append(measure(trees[name], not a.no_ros, a.ros_until, core=not a.ros_only, record=a.record))
                 print(f"round {r + 1}/{a.rounds}: {name} done", file=sys.stderr, flush=True)
     head_rev = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True,
                               text=True).stdout.strip()
@@ -129,11 +143,18 @@ def main(argv: list[str] | None = None) -> int:
         word = "slower" if change > 0 else "faster"
         print(f"| {label} | {b:.4g} | {h:.4g} | {ratio:.3f} | {100 * abs(change):.1f} % {word} |")
     if not a.no_ros:  # the machine drifts between rounds: the ratio within each round pairs best
-        label = ROS_FIGURE[0]
-        pairs = [h[label] / b[label] for h, b in zip(got["head"], got["baseline"]) if b[label]]
-        if pairs:
-            print(f"{label}: head / baseline per round {', '.join(f'{x:.2f}' for x in pairs)}; "
-                  f"median {statistics.median(pairs):.3f}")
+        for label, _, _ in ros_figures:
+            pairs = [h[label] / b[label] for h, b in zip(got["head"], got["baseline"]) if b[label]]
+            if pairs:
+                print(f"{label}: head / baseline per round {', '.join(f'{x:.2f}' for x in pairs)}; "
+                      f"median {statistics.median(pairs):.3f}")
+    if a.record:  # within a tree, the two runs of a round are seconds apart: the cost of recording
+        rec, none = ROS_RECORD_FIGURES[1][0], ROS_RECORD_FIGURES[0][0]
+        for name in ("baseline", "head"):
+            r = [g[rec] / g[none] for g in got[name] if g[none]]
+            if r:
+                print(f"{name}: recorded / unrecorded rate per round {', '.join(f'{x:.2f}' for x in r)}; "
+                      f"median {statistics.median(r):.3f}")
     return 0
 
 
