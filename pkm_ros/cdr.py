@@ -34,6 +34,11 @@ _TIME = struct.Struct("<iI")
 _ZEROS = bytes(8)
 
 
+def _sec_nsec(ns: int) -> tuple[int, int]:
+    """builtin_interfaces/Time (sec, nanosec) of integer nanoseconds."""
+    return divmod(int(ns), 1_000_000_000)
+
+
 class CdrError(ValueError):
     """Bytes that are not little-endian plain CDR of the expected type."""
 
@@ -64,7 +69,7 @@ class CdrWriter:
 
     def time(self, ns: int) -> None:
         """builtin_interfaces/Time from integer nanoseconds."""
-        sec, nsec = divmod(int(ns), 1_000_000_000)
+        sec, nsec = _sec_nsec(ns)
         self._pad(4)
         self.parts.append(_TIME.pack(sec, nsec))
         self.o += 8
@@ -175,7 +180,7 @@ def stamp_of(data: bytes | memoryview) -> int:
 # ----------------------------------------------------------------------------- messages
 def encode_clock(ns: int) -> bytes:
     """rosgraph_msgs/Clock."""
-    sec, nsec = divmod(int(ns), 1_000_000_000)
+    sec, nsec = _sec_nsec(ns)
     return _HEADER + _TIME.pack(sec, nsec)
 
 
@@ -193,9 +198,8 @@ class _Layout:
     lengths, so each combination is laid out once (fields in declaration order, CDR alignment
     relative to the payload start as ``x`` pad bytes) and every message is then one
     ``Struct.pack`` of the encapsulation header, the stamp, the fixed parts (:attr:`fixed`,
-    lengths and string bytes, in field order) and the numbers.  The same bytes as
-    :class:`CdrWriter` (``tests/test_cdr.py`` compares both with rosidl's serializer), in a few
-    microseconds instead of one Python call per field.
+    lengths and string bytes, in field order) and the numbers: a few microseconds instead of
+    one Python call per field (``tests/test_cdr.py`` reads every layout back with rosidl).
     """
 
     __slots__ = ("fmt", "o", "fixed")
@@ -270,13 +274,9 @@ class _Layouts:
 
 def _floats(a: np.ndarray | Sequence[float]) -> list[float]:
     """The numbers of a float64 sequence field as Python floats (what ``struct`` packs)."""
-    if type(a) is np.ndarray and a.dtype == np.float64:
+    if type(a) is np.ndarray and a.dtype == np.float64 and a.ndim == 1:
         return a.tolist()
     return np.asarray(a, dtype=np.float64).ravel().tolist()
-
-
-def _sec_nsec(ns: int) -> tuple[int, int]:
-    return divmod(int(ns), 1_000_000_000)
 
 
 def _stamped(frame_id: str) -> _Layout:
@@ -516,7 +516,7 @@ class TfMessageEncoder:
     def encode(self, ns: int, xy: Sequence[Sequence[float]], yaw: Sequence[float]) -> bytes:
         """The message stamped ``ns`` with child i at (xy[i][0], xy[i][1]) m rotated by yaw[i] rad about z."""
         buf = bytearray(self._template)
-        sec, nsec = divmod(int(ns), 1_000_000_000)
+        sec, nsec = _sec_nsec(ns)
         for s, v, (x, y), a in zip(self._stamps, self._values, xy, yaw):
             _TIME.pack_into(buf, s, sec, nsec)
             _POSE7.pack_into(buf, v, x, y, 0.0, *yaw_quaternion(a))

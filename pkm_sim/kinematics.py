@@ -289,14 +289,12 @@ class ScalarChains:
         m = _a_inv_d_a_inv_t(rows, d)
         if m is None:
             return np.zeros(0), t1
+        if not all(map(math.isfinite, m)):  # (a finite symmetric matrix has finite eigenvalues)
+            return np.zeros(0), t1
         m00, m01, m02, m11, m12, m22 = m
-        if not math.isfinite(m00 + m01 + m02 + m11 + m12 + m22):  # (LAPACK would fail on it)
-            return np.zeros(0), t1
         ev = np.linalg.eigvalsh(np.array(((m00, m01, m02), (m01, m11, m12), (m02, m12, m22)))).tolist()
-        if not all(map(math.isfinite, ev)):
-            return np.zeros(0), t1
-        return np.array([math.sqrt(e) if e > 0.0 else 0.0 for e in reversed(ev)]), t1  # (plain floats: no
-        # numpy call per element; a 3-vector costs more in ufunc dispatch than in arithmetic)
+        # plain floats: for a 3-vector, numpy's per-call dispatch costs more than the arithmetic
+        return np.array([math.sqrt(e) if e > 0.0 else 0.0 for e in reversed(ev)]), t1
 
 
 def _a_inv_d_a_inv_t(A: Sequence[Sequence[float]], d: Sequence[float]) -> tuple[float, ...] | None:
