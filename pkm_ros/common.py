@@ -861,6 +861,36 @@ def _check_overrides(node: Node, args: Sequence[str]) -> None:
                                   f"parameter, ignored{nearest_name(name, declared)}")
 
 
+def _stop_on_signals() -> None:
+    """SIGINT and SIGTERM raise KeyboardInterrupt in the main thread: a node stops the same way
+    (its clean shutdown) on Ctrl-C, ``kill``, the launcher's stop and the parent-death signal,
+    at whatever point it has reached, and its context stays valid until that shutdown."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
+
+
+def _protect_clean_up() -> None:
+    """From here on a second SIGINT is ignored (it must not break the clean-up) and SIGTERM
+    ends the process (the launcher's next step for a node that does not exit), first writing
+    every thread's stack to stderr: where a clean-up got stuck."""
+    import faulthandler
+    import signal
+
+    for sig, action in ((signal.SIGINT, signal.SIG_IGN), (signal.SIGTERM, signal.SIG_DFL)):
+        while True:
+            try:
+                signal.signal(sig, action)
+                break
+            except KeyboardInterrupt:  # signal.signal first delivers one still pending: it is this stop
+                continue
+    try:
+        faulthandler.register(signal.SIGTERM, all_threads=True, chain=True)  # chain: then SIG_DFL ends it
+    except (ValueError, OSError, RuntimeError):  # no usable stderr (closed, not a file)
+        pass
+
+
 def run_node_main(make_node: Callable[..., Node], args: Sequence[str] | None = None) -> int:
     """The body of every node's ``main``: init, build, spin (fast path unless PKM_STANDARD_EXECUTOR=1), shut down.
 
@@ -869,11 +899,16 @@ def run_node_main(make_node: Callable[..., Node], args: Sequence[str] | None = N
     does not declare (the nearest name is suggested; one from a parameter file is a warning,
     since a ``/**`` section serves every node), a missing ``--params-file``, an unreadable file.
     Under ``pkm launch`` the node also stops when the launcher dies (:mod:`pkm_sim.parent_death`).
+    SIGINT and SIGTERM stop it cleanly (status 0) at any point, while it is built too.
     """
     from rclpy.exceptions import ParameterException
+    from rclpy.signals import SignalHandlerOptions
 
     from pkm_sim.parent_death import follow_parent
 
+    main_thread = threading.current_thread() is threading.main_thread()
+    if main_thread:
+        _stop_on_signals()
     follow_parent()
 
     argv = list(sys.argv[1:] if args is None else args)
@@ -883,7 +918,9 @@ def run_node_main(make_node: Callable[..., Node], args: Sequence[str] | None = N
                   file=sys.stderr, flush=True)
             return 2
     try:
-        rclpy.init(args=args)
+        # rclpy's own handlers off: they shut the context down from a signal thread at any moment,
+        # so a Ctrl-C while the node was being built failed its next create_publisher (exit 1)
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # noqa: BLE001 - rcl's argument errors (a missing --params-file ...)
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         print(f"[ERROR] bad ROS arguments: {first}", file=sys.stderr, flush=True)
@@ -906,10 +943,8 @@ def run_node_main(make_node: Callable[..., Node], args: Sequence[str] | None = N
         print(f"[ERROR] cannot read {exc.filename!r}: {exc.strerror or exc}", file=sys.stderr, flush=True)
         code = 2
     finally:
-        import signal
-
-        if threading.current_thread() is threading.main_thread():
-            signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not break the clean-up
+        if main_thread:
+            _protect_clean_up()
         if node is not None:
             line = hot_summary(node)
             if line:
