@@ -88,6 +88,14 @@ def wait_gone(pids, timeout: float = 30.0) -> set[int]:
     return left
 
 
+def with_logs(out: Output, log_dir: Path, n: int = 2000) -> str:
+    """The launcher's last output and each node log's last lines: why a node did not stop."""
+    parts = [out.text()[-n:]]
+    for f in sorted(log_dir.glob("*.log")):
+        parts.append(f"---- {f.name}\n" + f.read_text(errors="replace")[-n:])
+    return "\n".join(parts)
+
+
 def start_launch(ros_processes, args) -> tuple[subprocess.Popen, Output]:
     p = ros_processes.start(PKM + ["launch"] + list(args))
     return p, Output(p)
@@ -113,7 +121,7 @@ def test_launcher_signalled_stops_its_nodes(ros_processes, tmp_path, sig):
     left = wait_gone(kids)
     assert not left, f"nodes {left} outlived the launcher ({sig.name}):\n{out.text()[-2000:]}"
     if sig != signal.SIGKILL:
-        assert p.returncode == 0, out.text()[-2000:]
+        assert p.returncode == 0, with_logs(out, tmp_path / "logs")
         out.wait_for(lambda line: "pkm launch: stopped at t = " in line, timeout=10.0)
 
 
@@ -270,7 +278,7 @@ def test_sigint_during_record_keeps_every_published_message_and_reports_the_bag(
     out.wait_for(lambda line: re.search(r"t = \S+ s, [1-9]\d* steps", line) is not None)  # stepping
     time.sleep(1.0)
     os.kill(p.pid, signal.SIGINT)
-    assert p.wait(120.0) == 0, out.text()[-2000:]
+    assert p.wait(120.0) == 0, with_logs(out, tmp_path / "logs")
     stopped = out.wait_for(lambda line: "pkm launch: stopped at t = " in line, timeout=10.0)
     printed_total = int(re.search(r"bag \S+: (\d+) messages", out.wait_for(lambda line: " messages" in line)).group(1))
     steps = int(re.search(r"after (\d+) steps", stopped).group(1))
@@ -359,7 +367,7 @@ def test_respawn_resumes_the_run_after_the_controller_and_the_planner_are_killed
         line = out.wait_for(lambda line, node=node: f"pkm launch: {node} respawned" in line)
         new = int(re.search(r"pid (\d+)", line).group(1))
         assert new != old and _node_pid(p.pid, module) == new
-    assert p.wait(240.0) == 0, out.text()[-3000:]
+    assert p.wait(240.0) == 0, with_logs(out, tmp_path / "logs", 3000)
     out.wait_for(lambda line: f"finished at t = {n * DT_NS * 1e-9:.6f} s after {n} steps" in line, timeout=10.0)
     msgs = read_bag(bag, ["/clock", "/joint_states"])  # every step once, plus the states re-published while waiting
     clock = [m.clock.sec * 10**9 + m.clock.nanosec for _, m in msgs["/clock"]]
