@@ -720,6 +720,8 @@ def _spin_fast(node: HotNode, until: Callable[[], bool] | None) -> None:
                     node.get_logger().error(f"callback failed: {type(exc).__name__}: {exc}")
     th = threading.Thread(target=background, name=f"{node.get_name()}-executor", daemon=True)
     th.start()
+    # woken by rclpy's SIGINT handler where it is installed (an rclpy.init() of the caller's); a node
+    # process has it off (run_node_main): there the stop is raised once the wait returns (<= 50 ms)
     sigint = SignalHandlerGuardCondition(context=ctx)
     wake = GuardCondition(None, None, context=ctx)  # triggered by node.wake_hot_loop()
     node._hot_wake = wake
@@ -901,14 +903,21 @@ def run_node_main(make_node: Callable[..., Node], args: Sequence[str] | None = N
     Under ``pkm launch`` the node also stops when the launcher dies (:mod:`pkm_sim.parent_death`).
     SIGINT and SIGTERM stop it cleanly (status 0) at any point, while it is built too.
     """
+    main_thread = threading.current_thread() is threading.main_thread()
+    if main_thread:
+        _stop_on_signals()
+    try:
+        return _run_node(make_node, args, main_thread)
+    except KeyboardInterrupt:  # stopped before there was a node: at follow_parent, in rclpy.init
+        return 0
+
+
+def _run_node(make_node: Callable[..., Node], args: Sequence[str] | None, main_thread: bool) -> int:
     from rclpy.exceptions import ParameterException
     from rclpy.signals import SignalHandlerOptions
 
     from pkm_sim.parent_death import follow_parent
 
-    main_thread = threading.current_thread() is threading.main_thread()
-    if main_thread:
-        _stop_on_signals()
     follow_parent()
 
     argv = list(sys.argv[1:] if args is None else args)

@@ -6,6 +6,7 @@ its clean-up.
 """
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -57,9 +58,23 @@ STUCK = textwrap.dedent("""
 """)
 
 
-def _run(script: str, *args: str) -> subprocess.Popen:
+# a node that says when it is built
+PLAIN = textwrap.dedent("""
+    from rclpy.node import Node
+    from pkm_ros.common import run_node_main
+
+    def make_node(fast_path):
+        print("BUILT", flush=True)
+        return Node("plain_probe")
+
+    raise SystemExit(run_node_main(make_node, []))
+""")
+
+
+def _run(script: str, *args: str, env: dict[str, str] | None = None) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-c", script, *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, start_new_session=True, text=True)
+                            stderr=subprocess.STDOUT, start_new_session=True, text=True,
+                            env=None if env is None else {**os.environ, **env})
 
 
 @pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
@@ -88,3 +103,15 @@ def test_sigterm_ends_a_stuck_clean_up_and_says_where_it_was(ros_domain):
     out, _ = p.communicate(timeout=10.0)
     assert p.returncode == -signal.SIGTERM, out
     assert "in destroy_node" in out and "Current thread" in out, out
+
+
+def test_a_node_whose_launcher_is_gone_stops_before_it_is_built(ros_domain):
+    """PKM_LAUNCHER_PID names a process that is not the node's parent (the launcher died before
+    the node armed its parent-death signal): the node sends itself that signal and stops at
+    once, status 0, no traceback."""
+    from pkm_sim.parent_death import ENV_VAR
+
+    p = _run(PLAIN, env={ENV_VAR: "1"})
+    out, _ = p.communicate(timeout=60.0)
+    assert p.returncode == 0, out
+    assert "BUILT" not in out and "Traceback" not in out, out
