@@ -56,14 +56,21 @@ def _node(ctx: Any, name: str):
     return Node(name, context=ctx, start_parameter_services=False)
 
 
-def _wait_future(ex: Any, fut: Any, timeout: float) -> Any:
-    t0 = time.monotonic()
-    while not fut.done() and time.monotonic() - t0 < timeout:
-        ex.spin_once(timeout_sec=0.05)
-    return fut.result() if fut.done() else None
+#: s a fresh client waits, once the service is ready, before a request that must not be sent
+#: twice: the server may not have matched the client's response reader yet, and rmw_fastrtps
+#: drops a response it cannot deliver after a short wait ("failed to send response (timeout)")
+_SETTLE_S = 0.25
+#: s between the sends of a request that means the same sent twice (a query, a value to set)
+_RESEND_S = 1.0
 
 
-def _call(ctx: Any, srv_type: Any, name: str, req: Any, timeout: float = 5.0) -> Any:
+def _call(ctx: Any, srv_type: Any, name: str, req: Any, timeout: float = 5.0, repeatable: bool = False) -> Any:
+    """Call service ``name`` and return its answer within ``timeout`` s (SystemExit otherwise).
+
+    ``repeatable``: the request may reach the server twice (a query, a value to set): it is sent
+    again every :data:`_RESEND_S` s without an answer, the first answer wins.  Otherwise it is
+    sent once, :data:`_SETTLE_S` s after the service is ready.
+    """
     import rclpy
 
     node = _node(ctx, "pkm_cli")
@@ -76,10 +83,20 @@ def _call(ctx: Any, srv_type: Any, name: str, req: Any, timeout: float = 5.0) ->
             if time.monotonic() - t0 > timeout:
                 raise SystemExit(f"pkm: service {name} not available (is the node set running in this domain?)")
             ex.spin_once(timeout_sec=0.05)
-        res = _wait_future(ex, cli.call_async(req), timeout)
-        if res is None:
-            raise SystemExit(f"pkm: no answer from {name} within {timeout:g} s")
-        return res
+        if not repeatable:
+            t1 = time.monotonic()
+            while time.monotonic() - t1 < _SETTLE_S:
+                ex.spin_once(timeout_sec=0.05)
+        t0 = time.monotonic()
+        futures = []
+        while time.monotonic() - t0 < timeout:
+            if not futures or repeatable and time.monotonic() - t0 >= _RESEND_S * len(futures):
+                futures.append(cli.call_async(req))
+            done = [f for f in futures if f.done()]
+            if done:
+                return done[0].result()
+            ex.spin_once(timeout_sec=0.05)
+        raise SystemExit(f"pkm: no answer from {name} within {timeout:g} s")
     finally:
         ex.shutdown()
         node.destroy_node()
@@ -279,7 +296,8 @@ def cmd_sim(a: argparse.Namespace) -> int:
     ctx = _ctx(a.domain_id)
     try:
         if a.verb == "state":
-            r = _call(ctx, GetSimulationState, resolve_name(SERVICES["get_simulation_state"], ns), GetSimulationState.Request())
+            r = _call(ctx, GetSimulationState, resolve_name(SERVICES["get_simulation_state"], ns), GetSimulationState.Request(),
+                      repeatable=True)
             import yaml
 
             R = GetSimulationState.Response
@@ -294,7 +312,7 @@ def cmd_sim(a: argparse.Namespace) -> int:
             S = SetSimulationState.Request
             st = {"pause": S.STATE_PAUSED, "play": S.STATE_PLAYING, "stop": S.STATE_STOPPED}[a.verb]
             r = _call(ctx, SetSimulationState, resolve_name(SERVICES["set_simulation_state"], ns),
-                      SetSimulationState.Request(state=st))
+                      SetSimulationState.Request(state=st), repeatable=True)
         elif a.verb == "step":
             r = _call(ctx, StepSimulation, resolve_name(SERVICES["step_simulation"], ns),
                       StepSimulation.Request(steps=a.steps, wait_until_done=a.wait), timeout=a.timeout)
@@ -318,11 +336,12 @@ def cmd_param(a: argparse.Namespace) -> int:
     ctx = _ctx(a.domain_id)
     try:
         if a.verb == "list":
-            r = _call(ctx, ListParameters, f"{node}/list_parameters", ListParameters.Request())
+            r = _call(ctx, ListParameters, f"{node}/list_parameters", ListParameters.Request(), repeatable=True)
             print("\n".join(sorted(r.result.names)))
             return 0
         if a.verb == "get":
-            r = _call(ctx, GetParameters, f"{node}/get_parameters", GetParameters.Request(names=[a.name]))
+            r = _call(ctx, GetParameters, f"{node}/get_parameters", GetParameters.Request(names=[a.name]),
+                      repeatable=True)
             if not r.values:
                 print(f"parameter {a.name!r} not found on {node}", file=sys.stderr)
                 return 1
@@ -334,10 +353,12 @@ def cmd_param(a: argparse.Namespace) -> int:
         from pkm_ros.common import coerce_parameter_value, nearest_name
 
         value = yaml.safe_load(a.value)
-        d = _call(ctx, DescribeParameters, f"{node}/describe_parameters", DescribeParameters.Request(names=[a.name]))
+        d = _call(ctx, DescribeParameters, f"{node}/describe_parameters", DescribeParameters.Request(names=[a.name]),
+                  repeatable=True)
         ptype = d.descriptors[0].type if d.descriptors else 0
         if ptype == 0:  # PARAMETER_NOT_SET: the node has no such parameter
-            names = _call(ctx, ListParameters, f"{node}/list_parameters", ListParameters.Request()).result.names
+            names = _call(ctx, ListParameters, f"{node}/list_parameters", ListParameters.Request(),
+                          repeatable=True).result.names
             print(f"pkm param set: node {node} has no parameter {a.name!r}{nearest_name(a.name, names)}",
                   file=sys.stderr)
             return 2
@@ -347,7 +368,7 @@ def cmd_param(a: argparse.Namespace) -> int:
             print(f"pkm param set: {exc}", file=sys.stderr)
             return 2
         r = _call(ctx, SetParameters, f"{node}/set_parameters",
-                  SetParameters.Request(parameters=[Parameter(a.name, value=value).to_parameter_msg()]))
+                  SetParameters.Request(parameters=[Parameter(a.name, value=value).to_parameter_msg()]), repeatable=True)
         res = r.results[0]
         print("Set parameter successful" if res.successful else f"Setting parameter failed: {res.reason}")
         return 0 if res.successful else 1

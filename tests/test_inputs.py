@@ -367,3 +367,42 @@ def test_effort_clamp_warning_is_throttled_not_once(ros_context):
         ex.shutdown()
         probe.destroy_node()
         sim.destroy_node()
+
+
+@pytest.mark.parametrize("repeatable", [True, False])
+def test_cli_call_resends_only_a_repeatable_request(ros_context, ros_domain, repeatable):
+    """``pkm``'s service call (pkm_tools.cli._call) against a real server whose first answer comes
+    after 1.5 s: a repeatable request (a query, a value to set) is sent again after 1 s and the
+    first answer wins; any other (a step, a disturbance) is sent once and its answer awaited."""
+    from pkm_msgs.srv import GetSimulationState
+
+    from pkm_tools import cli
+
+    seen = []
+
+    def answer(req, res):
+        seen.append(time.monotonic())
+        if len(seen) == 1:
+            time.sleep(1.5)
+        res.step = len(seen)
+        return res
+
+    node = rclpy.create_node("slow_server", context=ros_context)
+    node.create_service(GetSimulationState, "slow_state", answer)
+    ex = rclpy.executors.SingleThreadedExecutor(context=ros_context)
+    ex.add_node(node)
+    th = threading.Thread(target=ex.spin, daemon=True)
+    th.start()
+    ctx = cli._ctx(ros_domain)
+    try:
+        res = cli._call(ctx, GetSimulationState, "/slow_state", GetSimulationState.Request(), repeatable=repeatable)
+        time.sleep(2.0)  # a resend would have come by now
+    finally:
+        rclpy.try_shutdown(context=ctx)
+        ex.shutdown()
+        node.destroy_node()
+    if repeatable:
+        assert len(seen) == 2 and seen[1] - seen[0] >= 0.9, seen
+        assert res.step in (1, 2)
+    else:
+        assert len(seen) == 1 and res.step == 1
