@@ -377,14 +377,19 @@ def launch(
         for sig in STOP_SIGNALS:
             prev_handlers[sig] = signal.signal(sig, lambda *_: (setattr(result, "interrupted", True), stop.set()))
 
-    def call(cli: Any, req: Any, wait: float = 2.0) -> Any:
-        if not cli.wait_for_service(timeout_sec=wait):
-            return None
-        fut = cli.call_async(req)
-        t0 = time.monotonic()
-        while not fut.done() and time.monotonic() - t0 < wait and not done.is_set():
-            time.sleep(0.005)
-        return fut.result() if fut.done() else None
+    def call(cli: Any, req: Any, wait: float = 2.0, tries: int = 1) -> Any:
+        """The answer to ``req`` (None without one within ``wait`` s); ``tries`` > 1 for a request that
+        may arrive twice: an answer the server could not deliver yet is lost, not late (pkm_tools.cli)."""
+        for _ in range(tries):
+            if not cli.wait_for_service(timeout_sec=wait):
+                return None
+            fut = cli.call_async(req)
+            t0 = time.monotonic()
+            while not fut.done() and time.monotonic() - t0 < wait and not done.is_set():
+                time.sleep(0.005)
+            if fut.done():
+                return fut.result()
+        return None
 
     def supervise() -> None:
         try:
@@ -482,11 +487,11 @@ def launch(
         report that step (the simulator's own count, asked once the traffic has stopped)."""
         if result.finished or not procs.alive().get("simulator", False):
             return
-        paused = call(set_cli, SetSimulationState.Request(state=SetSimulationState.Request.STATE_PAUSED))
+        paused = call(set_cli, SetSimulationState.Request(state=SetSimulationState.Request.STATE_PAUSED), tries=3)
         if paused is None or not paused.success:
             return
         for _ in range(2):  # again after the drain: a step that was under way when the pause came
-            st = call(get_cli, GetSimulationState.Request())
+            st = call(get_cli, GetSimulationState.Request(), tries=3)
             if st is None:
                 return
             result.sim_time = st.sim_time.sec + st.sim_time.nanosec * 1e-9
