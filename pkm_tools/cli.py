@@ -57,8 +57,7 @@ def _node(ctx: Any, name: str):
 
 
 #: s a fresh client waits, once the service is ready, before a request that must not be sent
-#: twice: the server may not have matched the client's response reader yet, and rmw_fastrtps
-#: drops a response it cannot deliver after a short wait ("failed to send response (timeout)")
+#: twice (the server may not have matched its response reader yet: pkm_ros.service_call)
 _SETTLE_S = 0.25
 #: s between the sends of a request that means the same sent twice (a query, a value to set)
 _RESEND_S = 1.0
@@ -72,6 +71,8 @@ def _call(ctx: Any, srv_type: Any, name: str, req: Any, timeout: float = 5.0, re
     sent once, :data:`_SETTLE_S` s after the service is ready.
     """
     import rclpy
+
+    from pkm_ros.service_call import first_answer
 
     node = _node(ctx, "pkm_cli")
     ex = rclpy.executors.SingleThreadedExecutor(context=ctx)
@@ -87,16 +88,10 @@ def _call(ctx: Any, srv_type: Any, name: str, req: Any, timeout: float = 5.0, re
             t1 = time.monotonic()
             while time.monotonic() - t1 < _SETTLE_S:
                 ex.spin_once(timeout_sec=0.05)
-        t0 = time.monotonic()
-        futures = []
-        while time.monotonic() - t0 < timeout:
-            if not futures or repeatable and time.monotonic() - t0 >= _RESEND_S * len(futures):
-                futures.append(cli.call_async(req))
-            done = [f for f in futures if f.done()]
-            if done:
-                return done[0].result()
-            ex.spin_once(timeout_sec=0.05)
-        raise SystemExit(f"pkm: no answer from {name} within {timeout:g} s")
+        res = first_answer(cli, req, timeout, _RESEND_S if repeatable else None, lambda: ex.spin_once(timeout_sec=0.05))
+        if res is None:
+            raise SystemExit(f"pkm: no answer from {name} within {timeout:g} s")
+        return res
     finally:
         ex.shutdown()
         node.destroy_node()

@@ -322,6 +322,7 @@ def launch(
     from pkm_msgs.srv import GetSimulationState, SetSimulationState
     from pkm_ros.names import normalize_namespace, resolve_name, resolve_topic
     from pkm_ros.common import SERVICES, HotNode, spin_node
+    from pkm_ros.service_call import first_answer
 
     from pkm_sim.launch_options import check_cpu_layout, check_delay, read_launcher_options, respawn_set
 
@@ -378,18 +379,12 @@ def launch(
             prev_handlers[sig] = signal.signal(sig, lambda *_: (setattr(result, "interrupted", True), stop.set()))
 
     def call(cli: Any, req: Any, wait: float = 2.0, tries: int = 1) -> Any:
-        """The answer to ``req`` (None without one within ``wait`` s); ``tries`` > 1 for a request that
-        may arrive twice: an answer the server could not deliver yet is lost, not late (pkm_tools.cli)."""
-        for _ in range(tries):
-            if not cli.wait_for_service(timeout_sec=wait):
-                return None
-            fut = cli.call_async(req)
-            t0 = time.monotonic()
-            while not fut.done() and time.monotonic() - t0 < wait and not done.is_set():
-                time.sleep(0.005)
-            if fut.done():
-                return fut.result()
-        return None
+        """The answer to ``req`` (None without one); ``tries`` > 1 for a request that may arrive twice:
+        sent again every ``wait`` s, ``tries`` times at most (pkm_ros.service_call)."""
+        if not cli.wait_for_service(timeout_sec=wait):
+            return None
+        return first_answer(cli, req, wait * tries, wait if tries > 1 else None, lambda: time.sleep(0.005),
+                            stop=done.is_set)  # the node is spun by the main thread
 
     def supervise() -> None:
         try:

@@ -15,9 +15,9 @@ import time
 
 import pytest
 
-# make_node: signals its own process, spins without a bytecode-free stretch until the stop is
-# seen (rclpy's handlers shut the context down from a thread, which ends this loop), then
-# builds on: with the context gone, create_publisher raised RCLError and the node exited 1
+# make_node: signals its own process, runs Python until the stop is seen (with rclpy's own
+# handlers on, they shut the context down from a thread and end this loop), then builds on:
+# with the context gone, create_publisher raised RCLError and the node exited 1
 BUILDING = textwrap.dedent("""
     import os, signal, sys, time
     import rclpy
