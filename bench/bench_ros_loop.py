@@ -24,7 +24,9 @@ the same schedule and priority run just before (what this machine allows any pro
 load of other processes hits both alike), and reports for each the rate, the CPU time per
 control period of every process (simulator, planner, controller, and the launcher, which
 holds the recorder; from /proc, playing periods only: a loaded machine changes the wall rate
-far more than the CPU per period), and in realtime the periods stepped with zero efforts.
+far more than the CPU per period), the part of it in each process's Fast DDS threads (a message
+delivered to another process wakes that process's receive thread), the messages recorded per
+period, and in realtime the periods stepped with zero efforts.
 """
 from __future__ import annotations
 
@@ -41,37 +43,88 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
 
-def _proc_cpu_s(pid: int) -> float | None:
-    """utime + stime of a process, s (None once it is gone)."""
+class _StatFile:
+    """A /proc ``stat`` file kept open: each sample is one pread (opening the file costs ~80 us of
+    CPU on this VM, and the sampler runs in the launcher process, beside the recorder)."""
+
+    def __init__(self, path: str) -> None:
+        try:
+            self.fd: int | None = os.open(path, os.O_RDONLY)
+        except OSError:
+            self.fd = None
+
+    def cpu_s(self) -> float | None:
+        """utime + stime, s (None once the process or thread is gone)."""
+        try:
+            text = os.pread(self.fd, 4096, 0).decode() if self.fd is not None else ""
+        except OSError:
+            return None
+        if not text:
+            return None
+        f = text.rsplit(")", 1)[1].split()
+        return (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")
+
+    def close(self) -> None:
+        if self.fd is not None:
+            os.close(self.fd)
+            self.fd = None
+
+
+def _dds_threads(pid: int) -> list[int]:
+    """Thread ids of the Fast DDS threads of a process (named ``dds.*``: shared-memory and UDP
+    receive, events; made when its participant starts)."""
+    out = []
     try:
-        f = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        tids = os.listdir(f"/proc/{pid}/task")
     except OSError:
-        return None
-    return (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")
+        return out
+    for tid in tids:
+        try:
+            if Path(f"/proc/{pid}/task/{tid}/comm").read_text().startswith("dds."):
+                out.append(int(tid))
+        except OSError:  # a thread that just ended
+            pass
+    return out
+
+
+#: appended to a process name: the key of :class:`_CpuSampler`'s figure for its Fast DDS threads
+_DDS = " (DDS threads)"
+_LAUNCHER = "launcher (recorder)"
 
 
 class _CpuSampler:
     """CPU s of each node process and of this one (the launcher, with the recorder) between the
-    first sample that sees the simulation stepping and the last one before it ends."""
+    first sample that sees the simulation stepping and the last one before it ends; and, under
+    :data:`_DDS`, the part of each that Fast DDS's own threads used (a message delivered to
+    another process wakes its receive thread: on a virtual machine each wake costs tens of us)."""
 
     def __init__(self, status) -> None:
         import threading
 
-        self.status, self.pids, self.first, self.last = status, {}, None, None
+        self.status, self.first, self.last = status, None, None
+        self.files: dict[str, list[_StatFile]] = {}  # {figure: the stat files it sums}
         self._stop = threading.Event()
         self._th = threading.Thread(target=self._run, daemon=True)
         self._th.start()
 
     def on_started(self, procs) -> None:
-        self.pids = {n: p.pid for n, p in procs.procs.items()}
+        pids = {n: p.pid for n, p in procs.procs.items()}
+        pids[_LAUNCHER] = os.getpid()
+        self.files = {n: [_StatFile(f"/proc/{p}/stat")] for n, p in pids.items()}
+        self._pids = pids
 
     def _run(self) -> None:
         while not self._stop.wait(0.05):
             k = self.status.steps
-            cur = {n: _proc_cpu_s(p) for n, p in self.pids.items()}
-            cur["launcher (recorder)"] = _proc_cpu_s(os.getpid())
-            if k <= 0 or not self.pids or any(v is None for v in cur.values()):
+            if k <= 0 or not self.files:
                 continue
+            if not any(n.endswith(_DDS) for n in self.files):  # the nodes are up: their DDS threads exist
+                self.files.update({n + _DDS: [_StatFile(f"/proc/{p}/task/{t}/stat") for t in _dds_threads(p)]
+                                   for n, p in self._pids.items()})
+            cur = {n: [f.cpu_s() for f in fs] for n, fs in self.files.items()}
+            if any(v is None for vs in cur.values() for v in vs):
+                continue
+            cur = {n: sum(vs) for n, vs in cur.items()}
             if self.first is None:
                 self.first = (k, cur)
             elif k > (self.last or self.first)[0]:  # a new step: CPU after the last one (the drain) is not per period
@@ -80,10 +133,20 @@ class _CpuSampler:
     def per_period_us(self) -> dict[str, float]:
         self._stop.set()
         self._th.join()
+        for fs in self.files.values():
+            for f in fs:
+                f.close()
         if self.first is None or self.last is None:
             return {}
         (k0, c0), (k1, c1) = self.first, self.last
-        return {n: 1e6 * (c1[n] - c0[n]) / (k1 - k0) for n in c1}
+        return {n: 1e6 * (c1[n] - c0[n]) / (k1 - k0) for n in c1 if not n.endswith(_DDS)}
+
+    def dds_per_period_us(self) -> dict[str, float]:
+        """{process: CPU us per period of its Fast DDS threads} (part of :meth:`per_period_us`)."""
+        if self.first is None or self.last is None:
+            return {}
+        (k0, c0), (k1, c1) = self.first, self.last
+        return {n[:-len(_DDS)]: 1e6 * (c1[n] - c0[n]) / (k1 - k0) for n in c1 if n.endswith(_DDS)}
 
 
 def run_once(scenario: str, until: float, decimate: int, domain_id: int | None, priority: int | None = None,
@@ -110,9 +173,10 @@ def run_once(scenario: str, until: float, decimate: int, domain_id: int | None, 
         logs = {n: (Path(tmp) / "logs" / f"{n}.log").read_text(errors="replace") for n in ("simulator", "planner", "controller")}
     m = re.search(r"([0-9.]+) control periods per wall s", r.message)
     out = {"rate": float(m.group(1)) if m else float("nan"), "steps": r.steps, "finished": r.finished,
-           "record": record, "cpu_us": sampler.per_period_us()}
+           "record": record, "cpu_us": sampler.per_period_us(), "dds_us": sampler.dds_per_period_us()}
     if record:
         out["counts"] = dict(r.counts)
+        out["recorded_per_period"] = sum(r.counts.values()) / max(r.steps, 1)
     j = re.search(r"lateness over the last (\d+) periods: median ([0-9.]+) ms, p99 ([0-9.]+) ms, max ([0-9.]+) ms; "
                   r"(\d+) overruns(?:; (\d+) periods with zero efforts)?", r.message + logs["simulator"])
     if j:
@@ -253,7 +317,7 @@ def _record_main(a: argparse.Namespace) -> int:
             runs[rec].append(run_once(a.scenario, a.until, a.decimate, a.domain_id, a.priority, a.tf_decimation,
                                       record=rec, realtime_factor=a.realtime_factor))
     load = os.getloadavg()[0]
-    procs = ("simulator", "planner", "controller", "launcher (recorder)")
+    procs = ("simulator", "planner", "controller", _LAUNCHER)
     med = statistics.median
     mode = "lockstep"
     if a.realtime:
@@ -279,6 +343,10 @@ def _record_main(a: argparse.Namespace) -> int:
             row += (f" {med([j['p99_ms'] for j in js]):.3f} | {med([j['overruns'] for j in js]):.0f} | "
                     f"{max(j['zero_periods'] for j in js)} (max) |" if js else " - | - | - |")
         print(row)
+    dds = {rec: {p: med([r["dds_us"].get(p, float("nan")) for r in runs[rec]]) for p in procs} for rec in (False, True)}
+    print("\nOf the CPU per period above, Fast DDS's own threads (receive, events), none -> --record: "
+          + ", ".join(f"{p} {dds[False][p]:.0f} -> {dds[True][p]:.0f} us" for p in procs)
+          + f"; messages recorded per control period: {med([r.get('recorded_per_period', 0.0) for r in runs[True]]):.2f}.")
     base = [sum(r["cpu_us"].values()) for r in runs[False] if r["cpu_us"]]
     withr = [sum(r["cpu_us"].values()) for r in runs[True] if r["cpu_us"]]
     if base and withr and not a.realtime:
