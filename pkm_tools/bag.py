@@ -138,11 +138,14 @@ class Recorder:
     ``batch_s``: on the fast path, s the loop waits after taking what was queued, so that the
     next wake finds a batch (one wake per ``batch_s`` instead of one per message: a wake costs
     a context switch on a core the recorded loop needs).  The subscriptions' ``depth`` must
-    hold what arrives meanwhile.
+    hold what arrives meanwhile.  Default 10 ms (one wake per ~6 periods of a lockstep run at 600
+    periods/s): against 2 ms, the launcher's main thread used ~30 % less CPU in a 5,000-period
+    recorded run, and the recorded rate was 3 % higher (medians of 4 interleaved pairs); a stop's
+    drain takes at most 10 ms longer.
     """
 
     def __init__(self, path: str | Path | None, topics: dict[str, str], depth: int = 10000,
-                 batch_s: float = 0.002) -> None:
+                 batch_s: float = 0.01) -> None:
         self.path = None if path is None else Path(path)
         self.topics = dict(topics)
         self.depth = depth
