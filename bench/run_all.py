@@ -109,7 +109,7 @@ def _ros_loop(quick: bool) -> None:
     print("\n## The cost of recording (`pkm launch --record`): runs without and with, interleaved\n")
     for extra in ([], ["--realtime"]):
         cmd = [sys.executable, str(Path(__file__).with_name("bench_ros_loop.py")), "--record", "--until",
-               "1.2" if extra else "0.3", "--repeat", "1" if quick else "3", *extra]
+               "1.2" if extra else "1", "--repeat", "1" if quick else "3", *extra]  # lockstep: 5,000 periods
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=1800)
         print("```\n" + (r.stdout.strip() or r.stderr.strip()[-2000:]) + "\n```")
 
