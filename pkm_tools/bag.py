@@ -372,15 +372,22 @@ def topic_counts(path: str | Path) -> dict[str, int]:
 
 
 def default_topics(names: Sequence[str] | None = None, namespace: str = "") -> dict[str, str]:
-    """{resolved topic: type} of the node set's topics (all of them, or the keys ``names``), as
-    the nodes of a set in ``namespace`` name them (:func:`pkm_ros.names.resolve_topic`)."""
+    """{resolved topic: type} of the node set's topics (all of them, or those of ``names``), as
+    the nodes of a set in ``namespace`` name them (:func:`pkm_ros.names.resolve_topic`).
+
+    A name is a key of :data:`~pkm_ros.common.TOPICS` (``joint_states``), its topic as the nodes
+    give it (``pkm/setpoints``) or resolved (``/pkm/setpoints``).  Any other: ValueError naming it.
+    """
     from pkm_ros.names import resolve_topic
-    from pkm_ros.common import TOPICS, topic_types
+    from pkm_ros.common import TOPICS, nearest_name, topic_types
 
     types = topic_types()
-    out = {}
-    for key, topic in TOPICS.items():
-        if names is not None and key not in names and topic not in names:
-            continue
-        out[resolve_topic(topic, namespace)] = types[key]
-    return out
+    forms = {key: {key, topic, resolve_topic(topic, namespace)} for key, topic in TOPICS.items()}
+    unknown = [n for n in (names or ()) if not any(n in f for f in forms.values())]
+    if unknown:
+        valid = sorted(resolve_topic(t, namespace) for t in TOPICS.values())
+        raise ValueError(f"topics: {unknown[0]!r} is not a topic of the node set"
+                         f"{nearest_name(unknown[0], [f for fs in forms.values() for f in fs])}; "
+                         f"valid: {', '.join(valid)} (or their keys: {', '.join(TOPICS)})")
+    return {resolve_topic(TOPICS[key], namespace): types[key] for key, f in forms.items()
+            if names is None or f & set(names)}

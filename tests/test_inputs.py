@@ -64,6 +64,29 @@ def test_pkm_verbs_refuse_bad_arguments_before_sending(ros_domain, args, word):
     assert "Traceback" not in p.stderr and p.stdout == ""
 
 
+def test_bag_record_refuses_an_unknown_topic_before_it_records(ros_domain, tmp_path):
+    """A topic name that is not the node set's (a typo) is one line naming it and the nearest
+    valid name, exit 2, and no bag: it was silently left out of the recording."""
+    bag = tmp_path / "bag"
+    p = subprocess.run(PKM + ["bag", "record", str(bag), "--topics", "joint_states", "joint_state"],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2, (p.returncode, p.stderr[-2000:])
+    err = _lines(p.stderr)
+    assert len(err) == 1 and "'joint_state'" in err[0] and "did you mean 'joint_states'" in err[0], p.stderr
+    assert not bag.exists()
+
+
+def test_bag_topics_are_named_by_key_or_topic():
+    from pkm_tools.bag import default_topics
+
+    want = {"/joint_states": "sensor_msgs/msg/JointState", "/pkm/setpoints": "pkm_msgs/msg/ActuatorSetpoints",
+            "/pkm/actuator_efforts": "sensor_msgs/msg/JointState"}
+    assert default_topics(["joint_states", "/pkm/setpoints", "pkm/actuator_efforts"]) == want
+    assert len(default_topics()) == 13
+    with pytest.raises(ValueError, match="'/pkm/setpoint'.*did you mean '/pkm/setpoints'"):
+        default_topics(["/pkm/setpoint"])
+
+
 @pytest.mark.parametrize("value, expected", [("-.inf", -math.inf), ("-1", -1), ("-1e-3", -1e-3), ("-2.5", -2.5)])
 def test_negative_values_are_values(value, expected):
     """``pkm param set controller rotary.u_clamp_min -.inf`` needs no ``--``; nor ``--fx -1e3``."""
