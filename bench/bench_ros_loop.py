@@ -323,6 +323,8 @@ def _record_main(a: argparse.Namespace) -> int:
     if a.realtime:
         f = 1.0 if a.realtime_factor is None else a.realtime_factor
         mode = f"realtime {1.0 / f:g} ms wall period (realtime_factor {f:g})"
+    if a.decimate > 1:
+        mode += f", pose, kinematic and controller state every {a.decimate} periods (state_decimation), no markers"
     print(f"ROS loop, {a.scenario}, {mode}, 3 processes, "
           f"{a.until:g} s of sim time, {a.repeat} runs each without and with --record (interleaved), "
           f"{time.strftime('%Y-%m-%d')}, load average {load:.2f}; medians:")

@@ -107,9 +107,11 @@ def _ros_loop(quick: bool) -> None:
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
         print("```\n" + (r.stdout.strip() or r.stderr.strip()[-2000:]) + "\n```")
     print("\n## The cost of recording (`pkm launch --record`): runs without and with, interleaved\n")
-    for extra in ([], ["--realtime"]):
+    # lockstep over 5,000 periods: every topic, then the observability topics every 5 periods (a
+    # recording at 1 kHz of sim time, like /tf: --set simulator.state_decimation=5 ...); realtime
+    for extra in ([], ["--decimate", "5"], ["--realtime"]):
         cmd = [sys.executable, str(Path(__file__).with_name("bench_ros_loop.py")), "--record", "--until",
-               "1.2" if extra else "1", "--repeat", "1" if quick else "3", *extra]  # lockstep: 5,000 periods
+               "1.2" if "--realtime" in extra else "1", "--repeat", "1" if quick else "3", *extra]
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=1800)
         print("```\n" + (r.stdout.strip() or r.stderr.strip()[-2000:]) + "\n```")
 
