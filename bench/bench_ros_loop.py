@@ -45,24 +45,27 @@ sys.path.insert(0, str(HERE.parent))
 
 class _StatFile:
     """A /proc ``stat`` file kept open: each sample is one pread (opening the file costs ~80 us of
-    CPU on this VM, and the sampler runs in the launcher process, beside the recorder)."""
+    CPU on this VM, and the sampler runs in the launcher process, beside the recorder).
+    ``thread``: a thread's file; once the thread has ended, its last figure stands."""
 
-    def __init__(self, path: str) -> None:
+    def __init__(self, path: str, thread: bool = False) -> None:
+        self.thread, self.seen = thread, None
         try:
             self.fd: int | None = os.open(path, os.O_RDONLY)
         except OSError:
             self.fd = None
 
     def cpu_s(self) -> float | None:
-        """utime + stime, s (None once the process or thread is gone)."""
+        """utime + stime, s (None once the process is gone)."""
         try:
             text = os.pread(self.fd, 4096, 0).decode() if self.fd is not None else ""
         except OSError:
-            return None
+            text = ""
         if not text:
-            return None
+            return self.seen if self.thread else None
         f = text.rsplit(")", 1)[1].split()
-        return (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")
+        self.seen = (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")
+        return self.seen
 
     def close(self) -> None:
         if self.fd is not None:
@@ -119,8 +122,11 @@ class _CpuSampler:
             if k <= 0 or not self.files:
                 continue
             if not any(n.endswith(_DDS) for n in self.files):  # the nodes are up: their DDS threads exist
-                self.files.update({n + _DDS: [_StatFile(f"/proc/{p}/task/{t}/stat") for t in _dds_threads(p)]
-                                   for n, p in self._pids.items()})
+                tids = {n: _dds_threads(p) for n, p in self._pids.items()}
+                if not all(tids.values()):  # not found in every process (yet): a 0 would be wrong, look again
+                    continue
+                self.files.update({n + _DDS: [_StatFile(f"/proc/{self._pids[n]}/task/{t}/stat", thread=True)
+                                              for t in ts] for n, ts in tids.items()})
             cur = {n: [f.cpu_s() for f in fs] for n, fs in self.files.items()}
             if any(v is None for vs in cur.values() for v in vs):
                 continue
