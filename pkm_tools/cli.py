@@ -220,11 +220,15 @@ def cmd_topic(a: argparse.Namespace) -> int:
             stamps.append((time.monotonic(), s))
 
         _wait_matched(node.hot_subscription(cls, topic, on_raw, control_qos(1000), raw=True), a.wait)
-        t_end = time.monotonic() + a.duration if a.duration else None
-        state = {"last": time.monotonic(), "i": 0}
+        # --duration counts from the first message, which may come some s after the match (a writer
+        # discovers a new reader later than the reader discovers it); that wait is bounded by --wait
+        first_by = time.monotonic() + a.wait
+        state: dict[str, Any] = {"last": time.monotonic(), "i": 0, "end": None, "none": False}
 
         def report() -> bool:
             now = time.monotonic()
+            if a.duration and state["end"] is None and stamps:
+                state["end"] = stamps[0][0] + a.duration
             if now - state["last"] >= 1.0:
                 new = stamps[state["i"]:]
                 state["i"] = len(stamps)
@@ -237,10 +241,16 @@ def cmd_topic(a: argparse.Namespace) -> int:
                 else:
                     print(f"{topic}: {len(new)} msgs in the last second", flush=True)
                 state["last"] = now
-            return t_end is not None and now >= t_end
+            if a.duration and not stamps and now >= first_by:
+                state["none"] = True
+                return True
+            return state["end"] is not None and now >= state["end"]
 
         spin_node(node, until=report)
         node.destroy_node()
+        if state["none"]:
+            print(f"pkm topic hz: no message on {topic} within {a.wait:g} s", file=sys.stderr)
+            return 1
         return 0
     except KeyboardInterrupt:
         return 0
@@ -529,8 +539,9 @@ def build_parser() -> argparse.ArgumentParser:
     t = tv.add_parser("hz")
     t.add_argument("topic")
     t.add_argument("--duration", type=_ranged(_number, 0.0, open_lo=True), default=None,
-                   help="stop after this many wall s")
-    t.add_argument("--wait", type=_ranged(_number, 0.0), default=5.0, help="s to wait for the topic (default 5)")
+                   help="stop this many wall s after the first message")
+    t.add_argument("--wait", type=_ranged(_number, 0.0), default=5.0,
+                   help="s to wait for the topic and, with --duration, for its first message (default 5)")
 
     s = sub.add_parser("disturb", help="inject (or clear) a disturbance wrench on the end effector")
     s.add_argument("--fx", type=_finite, default=0.0, help="N")

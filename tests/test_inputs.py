@@ -7,6 +7,7 @@ setpoints beyond the robot are limited and answered at once, the clamp warning i
 from __future__ import annotations
 
 import math
+import os
 import subprocess
 import sys
 import threading
@@ -429,3 +430,34 @@ def test_cli_call_resends_only_a_repeatable_request(ros_context, ros_domain, rep
         assert res.step in (1, 2)
     else:
         assert len(seen) == 1 and res.step == 1
+
+
+def test_topic_hz_duration_counts_from_the_first_message(ros_context, ros_domain):
+    """``pkm topic hz --duration D``: D wall s from the first message, which may come well after
+    the match; none within ``--wait`` s is one line and exit 1 (it printed "0 msgs" lines and
+    exited 0: a run that measured nothing looked like a measurement)."""
+    from sensor_msgs.msg import JointState
+
+    node = rclpy.create_node("late_publisher", context=ros_context)
+    pub = node.create_publisher(JointState, "late_states", 10)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(ros_domain))
+    silent = subprocess.run(PKM + ["topic", "hz", "/late_states", "--duration", "1.0", "--wait", "8.0"],
+                            capture_output=True, text=True, timeout=60, env=env)
+    assert silent.returncode == 1 and "no message on /late_states within 8 s" in silent.stderr, silent
+    p = subprocess.Popen(PKM + ["topic", "hz", "/late_states", "--duration", "1.5", "--wait", "20.0"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        while pub.get_subscription_count() < 1 and p.poll() is None:
+            time.sleep(0.05)
+        time.sleep(3.0)  # matched; the first message comes 3 s later, beyond the 1.5 s of --duration
+        t0 = time.monotonic()
+        while p.poll() is None and time.monotonic() - t0 < 10.0:
+            pub.publish(JointState())
+            time.sleep(0.01)
+        out, err = p.communicate(timeout=30)
+    finally:
+        if p.poll() is None:
+            p.kill()
+        node.destroy_node()
+    assert p.returncode == 0, err
+    assert "msgs per wall s" in out, out

@@ -252,7 +252,7 @@ def test_pkm_tools_against_running_processes(ros_processes, ros_domain, tmp_path
         # eight at once beside the loop at full speed starved discovery on 2 cores)
         waves = [{"list": ["topic", "list", "-t", "--wait", "4.0"],
                   "echo": ["topic", "echo", "/pkm/kinematic_state", "-n", "2"],
-                  "hz": ["topic", "hz", "/clock", "--duration", "5.0"]},
+                  "hz": ["topic", "hz", "/clock", "--duration", "5.0", "--wait", "30.0"]},
                  {"nan": ["disturb", "--mz", "nan"],
                   "fz": ["disturb", "--fz", "1.0"],
                   "ok": ["disturb", "--mz", "0.2", "--duration", "0.01"],
