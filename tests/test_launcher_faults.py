@@ -92,7 +92,10 @@ def with_logs(out: Output, log_dir: Path, n: int = 2000) -> str:
     """The launcher's last output and each node log's last lines: why a node did not stop."""
     parts = [out.text()[-n:]]
     for f in sorted(log_dir.glob("*.log")):
-        parts.append(f"---- {f.name}\n" + f.read_text(errors="replace")[-n:])
+        text = f.read_text(errors="replace")
+        dump = min((i for i in (text.find("Thread 0x"), text.find("Current thread 0x")) if i >= 0), default=-1)
+        # a node stopped by SIGTERM in its clean-up wrote every thread's stack (faulthandler): all of it
+        parts.append(f"---- {f.name}\n" + (text[max(0, dump - n):dump + 12000] if dump >= 0 else text[-n:]))
     return "\n".join(parts)
 
 
