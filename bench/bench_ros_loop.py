@@ -142,17 +142,18 @@ class _CpuSampler:
         for fs in self.files.values():
             for f in fs:
                 f.close()
-        if self.first is None or self.last is None:
-            return {}
-        (k0, c0), (k1, c1) = self.first, self.last
-        return {n: 1e6 * (c1[n] - c0[n]) / (k1 - k0) for n in c1 if not n.endswith(_DDS)}
+        return {n: v for n, v in self._us().items() if not n.endswith(_DDS)}
 
     def dds_per_period_us(self) -> dict[str, float]:
         """{process: CPU us per period of its Fast DDS threads} (part of :meth:`per_period_us`)."""
+        return {n[:-len(_DDS)]: v for n, v in self._us().items() if n.endswith(_DDS)}
+
+    def _us(self) -> dict[str, float]:
+        """Every figure in CPU us per control period ({} without two samples)."""
         if self.first is None or self.last is None:
             return {}
         (k0, c0), (k1, c1) = self.first, self.last
-        return {n[:-len(_DDS)]: 1e6 * (c1[n] - c0[n]) / (k1 - k0) for n in c1 if n.endswith(_DDS)}
+        return {n: 1e6 * (c1[n] - c0[n]) / (k1 - k0) for n in c1}
 
 
 def run_once(scenario: str, until: float, decimate: int, domain_id: int | None, priority: int | None = None,

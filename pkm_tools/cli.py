@@ -223,7 +223,7 @@ def cmd_topic(a: argparse.Namespace) -> int:
         # --duration counts from the first message, which may come some s after the match (a writer
         # discovers a new reader later than the reader discovers it); that wait is bounded by --wait
         first_by = time.monotonic() + a.wait
-        state: dict[str, Any] = {"last": time.monotonic(), "i": 0, "end": None, "none": False}
+        state: dict[str, Any] = {"last": time.monotonic(), "i": 0, "end": None}
 
         def report() -> bool:
             now = time.monotonic()
@@ -242,13 +242,12 @@ def cmd_topic(a: argparse.Namespace) -> int:
                     print(f"{topic}: {len(new)} msgs in the last second", flush=True)
                 state["last"] = now
             if a.duration and not stamps and now >= first_by:
-                state["none"] = True
                 return True
             return state["end"] is not None and now >= state["end"]
 
         spin_node(node, until=report)
         node.destroy_node()
-        if state["none"]:
+        if a.duration and not stamps:
             print(f"pkm topic hz: no message on {topic} within {a.wait:g} s", file=sys.stderr)
             return 1
         return 0

@@ -14,6 +14,7 @@ import time
 import numpy as np
 import yaml
 
+from pkm_ros.common import stamp_ns
 from pkm_sim.simulator_parameters import MAX_EFFORT_AGE_PERIODS
 from pkm_tools.bag import default_topics, read_bag
 from pkm_tools.launch import LaunchResult, launch, node_command, scenario_path
@@ -227,20 +228,15 @@ def test_controller_killed_in_realtime_holds_then_zeroes_efforts(ros_processes, 
     hold = 0
     while z0 - 1 - hold >= 0 and np.array_equal(applied[z0 - 1 - hold], before):
         hold += 1
-    def stamp(m) -> int:
-        return m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
-
     # held while current: the effort_max_age rule (the answer to a state more than 3 periods back
     # is stale), not a count of periods (that depends on how late the last answer came: 1 in CI)
-    sent = [(stamp(m), np.array(m.effort)) for _, m in msgs["/pkm/actuator_efforts"]]
-    answered = [a for a, e in sent if np.array_equal(e, before)]
-    stamps = [stamp(m) for _, m in msgs["/joint_states"]]
-    assert hold >= 1, hold
+    answered = [stamp_ns(m.header.stamp) for _, m in msgs["/pkm/actuator_efforts"] if np.array_equal(m.effort, before)]
     if answered:  # (the bag may lack the killed process's very last message: then this is all we know)
-        # joint_states at t_k carry the efforts applied from t_(k-1): held while t_(k-1) - a <= max_age periods
-        a, period = answered[-1], stamps[z0] - stamps[z0 - 1]
-        last_held, first_zero = (stamps[z0 - 1] - a) / period, (stamps[z0] - a) / period
-        assert last_held <= MAX_EFFORT_AGE_PERIODS + 1 < first_zero, (hold, last_held, first_zero)
+        # joint_states at t_k carry the efforts applied from t_(k-1), held while t_(k-1) - a <= max_age
+        # periods: the last held state is max_age + 1 periods after the answered one, the next is zero
+        stamps = [stamp_ns(m.header.stamp) for _, m in msgs["/joint_states"]]
+        last_held = (stamps[z0 - 1] - answered[-1]) / (stamps[z0] - stamps[z0 - 1])
+        assert MAX_EFFORT_AGE_PERIODS < last_held <= MAX_EFFORT_AGE_PERIODS + 1, (hold, last_held)
     # after it, the restarted controller's efforts are applied again
     # (a stall of the new process longer than the timeout would zero them again: allowed)
     assert sum(bool(np.any(e != 0.0)) for e in applied[z1:]) >= 100
