@@ -366,9 +366,10 @@ def launch(
     topics = default_topics(namespace=ns) if record is not None else {}  # not recording: no per-period reader
     recorder = Recorder(record, topics)
     recorder.attach(node)
-    niced: dict[int, int] = {}
-    if record is not None and realtime:  # the loops win the cores; the recorder takes the rest
-        niced = lower_thread_priorities(REALTIME_RECORDER_NICE, keep=[procs.spawner_thread_id])
+    niced: dict[int, tuple[int, int, int]] = {}
+    if record is not None:  # SCHED_BATCH: a waking recorder does not preempt a loop; beside a realtime one, nice +10 too
+        niced = lower_thread_priorities(REALTIME_RECORDER_NICE if realtime else 0, keep=[procs.spawner_thread_id],
+                                        batch=True)
     get_cli = node.create_client(GetSimulationState, resolve_name(SERVICES["get_simulation_state"], ns))
     set_cli = node.create_client(SetSimulationState, resolve_name(SERVICES["set_simulation_state"], ns))
     stop = stop_event or threading.Event()

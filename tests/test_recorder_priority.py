@@ -1,0 +1,76 @@
+"""The recorder's scheduling (pkm_tools.bag.lower_thread_priorities): its threads run under
+SCHED_BATCH while ``pkm launch --record`` records, so that a recorder woken by a message does
+not preempt the loop it records; the thread that forks the nodes, and so the nodes, keep the
+normal policy, and an in-process caller gets its policy back at the end."""
+from __future__ import annotations
+
+import os
+import threading
+
+from pkm_tools.bag import lower_thread_priorities, restore_thread_priorities
+
+
+def _policies(pid: int | str) -> dict[int, int]:
+    return {int(t): os.sched_getscheduler(int(t)) for t in os.listdir(f"/proc/{pid}/task")}
+
+
+def test_batch_lowers_every_thread_but_the_kept_ones_and_is_undone():
+    go, done = threading.Event(), threading.Event()
+    kept: list[int] = []
+
+    def helper() -> None:
+        kept.append(threading.get_native_id())
+        go.wait(10.0)
+        done.wait(10.0)
+
+    th = threading.Thread(target=helper, daemon=True)
+    th.start()
+    while not kept:
+        pass
+    before = lower_thread_priorities(0, keep=kept, batch=True)
+    try:
+        after = _policies("self")
+        later: list[int] = []
+        t2 = threading.Thread(target=lambda: later.append(os.sched_getscheduler(0)))
+        t2.start()
+        t2.join()
+    finally:
+        restore_thread_priorities(before)
+        go.set()
+        done.set()
+    th.join()
+    me = threading.get_native_id()
+    assert after[me] == os.SCHED_BATCH
+    assert after[kept[0]] == os.SCHED_OTHER
+    assert later == [os.SCHED_BATCH]  # a thread started by a lowered one inherits the policy
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER  # undone
+    assert all(os.getpriority(os.PRIO_PROCESS, t) == nice for t, (nice, _, _) in before.items()
+               if os.path.exists(f"/proc/self/task/{t}"))
+
+
+def test_nothing_to_lower_changes_nothing():
+    assert lower_thread_priorities(0) == {}
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER
+
+
+def test_a_recorded_lockstep_launch_batches_the_recorder_not_the_nodes(ros_processes, tmp_path):
+    from pkm_tools.launch import launch
+
+    seen: dict[str, dict[int, int]] = {}
+
+    def on_started(procs):
+        for name, p in procs.procs.items():
+            seen[name] = _policies(p.pid)
+        seen["launcher"] = _policies("self")
+        seen["spawner"] = {procs.spawner_thread_id: os.sched_getscheduler(procs.spawner_thread_id)}
+
+    r = launch("paper_3prrr", record=tmp_path / "bag", until=0.05, domain_id=ros_processes.domain,
+               log_dir=tmp_path / "logs", on_started=on_started, progress=lambda m: None, timeout=120.0)
+    assert r.finished and not r.failed, r.message
+    spawner = next(iter(seen["spawner"]))
+    assert seen["spawner"][spawner] == os.SCHED_OTHER
+    recorder = {t: p for t, p in seen["launcher"].items() if t != spawner}
+    assert recorder and set(recorder.values()) == {os.SCHED_BATCH}, recorder
+    for name in ("simulator", "planner", "controller"):
+        assert set(seen[name].values()) == {os.SCHED_OTHER}, (name, seen[name])
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER  # the caller (here pytest) has its policy back
