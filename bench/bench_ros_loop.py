@@ -314,15 +314,26 @@ def main(argv=None) -> int:
     return 0 if all(r["finished"] for r in runs) else 1
 
 
+#: runs of a --record comparison made at most, until one has its CPU figures (a short realtime run
+#: can end before the launcher's first status answer: its sampler then sees no stepping window)
+_CPU_ATTEMPTS = 3
+
+
 def _record_main(a: argparse.Namespace) -> int:
     """--record: the cost of recording, runs with and without it side by side."""
     if a.realtime:
         a.scenario = "realtime_1khz"
     runs: dict[bool, list[dict]] = {False: [], True: []}
+    repeated = 0
     for _ in range(a.repeat):
         for rec in (False, True):
-            runs[rec].append(run_once(a.scenario, a.until, a.decimate, a.domain_id, a.priority, a.tf_decimation,
-                                      record=rec, realtime_factor=a.realtime_factor))
+            for attempt in range(_CPU_ATTEMPTS):
+                r = run_once(a.scenario, a.until, a.decimate, a.domain_id, a.priority, a.tf_decimation,
+                             record=rec, realtime_factor=a.realtime_factor)
+                if r["cpu_us"] or attempt == _CPU_ATTEMPTS - 1:
+                    break
+                repeated += 1  # the CPU window was not seen: run it again (a missing figure is not a 0)
+            runs[rec].append(r)
     load = os.getloadavg()[0]
     procs = ("simulator", "planner", "controller", _LAUNCHER)
     med = statistics.median
@@ -361,6 +372,9 @@ def _record_main(a: argparse.Namespace) -> int:
     if base and withr and not a.realtime:
         print(f"\nRecording's cost: {100 * (med(withr) / med(base) - 1):.0f} % more CPU per period; lockstep rate "
               f"{med([r['rate'] for r in runs[True]]) / med([r['rate'] for r in runs[False]]):.2f}x of the run without.")
+    if repeated:
+        print(f"\n{repeated} run(s) repeated: the launcher had no step count from the simulator while they ran "
+              "(its status service answered only after the end), so their CPU per period was not measured.")
     bad = [r for r in runs[True] if r.get("counts") and min(r["counts"].get(t, 0) for t in ("/clock", "/joint_states"))
            < r["steps"] + 1]
     if bad:
