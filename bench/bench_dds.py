@@ -11,13 +11,16 @@ and the pinger waits for the answer.  ``N`` further processes subscribe to the p
 only take what comes (as the launcher's and the controller's ``/clock`` readers did).  The
 figures: the wall time of ``publish`` (the sender's cost: Fast DDS delivers to each matched
 reader in the calling thread) and of the round trip (two hops: what a lockstep period pays
-per exchange), median and p90 over ``--count`` round trips after 200 of warm-up.
+per exchange), median and p90 over ``--count`` round trips after 200 of warm-up; and the CPU of
+the pinger's process per round trip (every thread: the publish, Fast DDS's own threads, the take
+of the answer), which grows with each reader a publish reaches.
 """
 from __future__ import annotations
 
 import argparse
 import os
 import random
+import resource
 import statistics
 import subprocess
 import sys
@@ -88,6 +91,8 @@ def measure(readers: int, count: int, best_effort: bool, domain: int) -> dict[st
         time.sleep(0.5)  # the readers' own discovery settles
         pubs, rtts = [], []
         for i in range(count + 200):
+            if i == 200:
+                r0 = resource.getrusage(resource.RUSAGE_SELF)
             a = time.perf_counter()
             pub.publish(CLOCK_CDR)
             b = time.perf_counter()
@@ -101,6 +106,7 @@ def measure(readers: int, count: int, best_effort: bool, domain: int) -> dict[st
             if i >= 200:
                 pubs.append((b - a) * 1e6)
                 rtts.append((c - a) * 1e6)
+        r1 = resource.getrusage(resource.RUSAGE_SELF)
         node.destroy_node()
     finally:
         rclpy.try_shutdown(context=ctx)
@@ -109,7 +115,8 @@ def measure(readers: int, count: int, best_effort: bool, domain: int) -> dict[st
         for k in kids:
             k.wait(timeout=10)
     return {"publish_p50": statistics.median(pubs), "publish_p90": _quantile(pubs, 0.9),
-            "rtt_p50": statistics.median(rtts), "rtt_p90": _quantile(rtts, 0.9)}
+            "rtt_p50": statistics.median(rtts), "rtt_p90": _quantile(rtts, 0.9),
+            "cpu": 1e6 * ((r1.ru_utime + r1.ru_stime) - (r0.ru_utime + r0.ru_stime)) / count}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -128,12 +135,12 @@ def main(argv: list[str] | None = None) -> int:
     qos = "best effort" if a.best_effort else "reliable"
     print(f"rclpy + Fast DDS, {qos}, raw 12-byte messages, {a.count} round trips each, "
           f"{time.strftime('%Y-%m-%d')}, load average {os.getloadavg()[0]:.2f}:")
-    print("| extra readers | publish us p50 | publish us p90 | round trip us p50 | round trip us p90 |\n"
-          "|---|---|---|---|---|")
+    print("| extra readers | publish us p50 | publish us p90 | round trip us p50 | round trip us p90 | "
+          "pinger CPU us / round trip |\n|---|---|---|---|---|---|")
     for n in a.readers:
         r = measure(n, a.count, a.best_effort, domain)
-        print(f"| {n} | {r['publish_p50']:.0f} | {r['publish_p90']:.0f} | {r['rtt_p50']:.0f} | {r['rtt_p90']:.0f} |",
-              flush=True)
+        print(f"| {n} | {r['publish_p50']:.0f} | {r['publish_p90']:.0f} | {r['rtt_p50']:.0f} | {r['rtt_p90']:.0f} | "
+              f"{r['cpu']:.0f} |", flush=True)
     return 0
 
 
