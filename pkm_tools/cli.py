@@ -400,7 +400,7 @@ def cmd_bag(a: argparse.Namespace) -> int:
 
     from pkm_ros.common import HotNode, spin_node
 
-    from .bag import Recorder, default_topics
+    from .bag import Recorder, default_topics, lower_thread_priorities, restore_thread_priorities
 
     ns = _ns(a)
     topics = default_topics(a.topics or None, namespace=ns)
@@ -408,6 +408,7 @@ def cmd_bag(a: argparse.Namespace) -> int:
     node = HotNode("pkm_bag_record", fast_path=True, context=ctx, start_parameter_services=False)
     rec = Recorder(a.bag, topics)
     rec.attach(node)
+    batched = lower_thread_priorities(0, batch=True)  # as pkm launch --record: it must not preempt the loop
     until_ns = None if a.until is None else int(round(a.until * 1e9))
     t_end = None if a.duration is None else time.monotonic() + a.duration
     print(f"pkm bag record: {a.bag}: {len(topics)} topics; Ctrl-C to stop", file=sys.stderr)
@@ -423,6 +424,7 @@ def cmd_bag(a: argparse.Namespace) -> int:
         rec.close()
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
+        restore_thread_priorities(batched)
     print(f"pkm bag record: {sum(rec.counts.values())} messages", file=sys.stderr)
     return 0
 

@@ -1,5 +1,5 @@
 """The recorder's scheduling (pkm_tools.bag.lower_thread_priorities): its threads run under
-SCHED_BATCH while ``pkm launch --record`` records, so that a recorder woken by a message does
+SCHED_BATCH while ``pkm launch --record`` (or ``pkm bag record``) records, so that a recorder woken by a message does
 not preempt the loop it records; the thread that forks the nodes, and so the nodes, keep the
 normal policy, and an in-process caller gets its policy back at the end."""
 from __future__ import annotations
@@ -74,3 +74,28 @@ def test_a_recorded_lockstep_launch_batches_the_recorder_not_the_nodes(ros_proce
     for name in ("simulator", "planner", "controller"):
         assert set(seen[name].values()) == {os.SCHED_OTHER}, (name, seen[name])
     assert os.sched_getscheduler(0) == os.SCHED_OTHER  # the caller (here pytest) has its policy back
+
+
+def test_pkm_bag_record_runs_under_sched_batch(ros_domain, tmp_path):
+    """A standalone ``pkm bag record`` (beside a launch) records like ``pkm launch --record``:
+    every thread of its process under SCHED_BATCH once it is recording."""
+    import subprocess
+    import sys
+    import time
+
+    p = subprocess.Popen([sys.executable, "-m", "pkm_tools.cli", "bag", "record", str(tmp_path / "bag"),
+                          "--duration", "20"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        line = p.stderr.readline()  # "pkm bag record: BAG: N topics; Ctrl-C to stop", then the policy is set
+        seen: dict[int, int] = {}
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 20.0 and p.poll() is None:
+            seen = _policies(p.pid)
+            if set(seen.values()) == {os.SCHED_BATCH}:
+                break
+            time.sleep(0.1)
+    finally:
+        p.terminate()
+        p.wait(timeout=30)
+    assert "topics" in line, line
+    assert len(seen) >= 3 and set(seen.values()) == {os.SCHED_BATCH}, seen
