@@ -283,7 +283,7 @@ def lower_thread_priorities(increment: int, keep: Iterable[int] = (), batch: boo
     (a thread that forks the nodes: they inherit its nice value and policy).  Threads started
     later by a lowered thread inherit its values.
 
-    SCHED_BATCH (sched(7)) keeps a thread's fair share of the CPU but its wake-ups never
+    SCHED_BATCH (sched(7)) keeps a thread's fair share of the CPU but its wake-ups do not
     preempt a running thread: a recorder woken by a message waits for the next tick or a free
     core instead of interrupting the loop it records (a lockstep loop's turns are short and
     latency-bound).  Unlike SCHED_IDLE it cannot starve under load, and an unprivileged

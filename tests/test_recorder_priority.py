@@ -5,7 +5,10 @@ normal policy, and an in-process caller gets its policy back at the end."""
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 import threading
+import time
 
 from pkm_tools.bag import lower_thread_priorities, restore_thread_priorities
 
@@ -15,18 +18,17 @@ def _policies(pid: int | str) -> dict[int, int]:
 
 
 def test_batch_lowers_every_thread_but_the_kept_ones_and_is_undone():
-    go, done = threading.Event(), threading.Event()
+    started, done = threading.Event(), threading.Event()
     kept: list[int] = []
 
     def helper() -> None:
         kept.append(threading.get_native_id())
-        go.wait(10.0)
+        started.set()
         done.wait(10.0)
 
     th = threading.Thread(target=helper, daemon=True)
     th.start()
-    while not kept:
-        pass
+    started.wait(10.0)
     before = lower_thread_priorities(0, keep=kept, batch=True)
     try:
         after = _policies("self")
@@ -36,7 +38,6 @@ def test_batch_lowers_every_thread_but_the_kept_ones_and_is_undone():
         t2.join()
     finally:
         restore_thread_priorities(before)
-        go.set()
         done.set()
     th.join()
     me = threading.get_native_id()
@@ -79,10 +80,6 @@ def test_a_recorded_lockstep_launch_batches_the_recorder_not_the_nodes(ros_proce
 def test_pkm_bag_record_runs_under_sched_batch(ros_domain, tmp_path):
     """A standalone ``pkm bag record`` (beside a launch) records like ``pkm launch --record``:
     every thread of its process under SCHED_BATCH once it is recording."""
-    import subprocess
-    import sys
-    import time
-
     p = subprocess.Popen([sys.executable, "-m", "pkm_tools.cli", "bag", "record", str(tmp_path / "bag"),
                           "--duration", "20"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
