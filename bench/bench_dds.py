@@ -11,9 +11,13 @@ and the pinger waits for the answer.  ``N`` further processes subscribe to the p
 only take what comes (as the launcher's and the controller's ``/clock`` readers did).  The
 figures: the wall time of ``publish`` (the sender's cost: Fast DDS delivers to each matched
 reader in the calling thread) and of the round trip (two hops: what a lockstep period pays
-per exchange), median and p90 over ``--count`` round trips after 200 of warm-up; and the CPU of
-the pinger's process per round trip (every thread: the publish, Fast DDS's own threads, the take
-of the answer), which grows with each reader a publish reaches.
+per exchange), median and p90 over ``--count`` round trips after 200 of warm-up; the CPU time
+of the publishing thread in the ``publish`` call (what a node's fast loop pays per message, as
+the nodes' own accounting counts it); and the CPU of the pinger's process per round trip (every
+thread: the publish, Fast DDS's own threads, the take of the answer), which grows with each
+reader a publish reaches.  Two rows first publish with no reader matched at all, once per
+millisecond (a control period's pace: the caches go cold in between) and back to back: the floor
+of any publish here.
 """
 from __future__ import annotations
 
@@ -89,13 +93,13 @@ def measure(readers: int, count: int, best_effort: bool, domain: int) -> dict[st
                 raise RuntimeError(f"bench_dds: {pub.get_subscription_count()} of {readers + 1} readers matched in 60 s")
             time.sleep(0.05)
         time.sleep(0.5)  # the readers' own discovery settles
-        pubs, rtts = [], []
+        pubs, rtts, pub_cpu = [], [], []
         for i in range(count + 200):
             if i == 200:
                 r0 = resource.getrusage(resource.RUSAGE_SELF)
-            a = time.perf_counter()
+            a, ta = time.perf_counter(), time.thread_time_ns()
             pub.publish(CLOCK_CDR)
-            b = time.perf_counter()
+            b, tb = time.perf_counter(), time.thread_time_ns()
             while True:
                 ws.clear_entities()
                 ws.add_subscription(sub.handle)
@@ -106,6 +110,7 @@ def measure(readers: int, count: int, best_effort: bool, domain: int) -> dict[st
             if i >= 200:
                 pubs.append((b - a) * 1e6)
                 rtts.append((c - a) * 1e6)
+                pub_cpu.append((tb - ta) * 1e-3)
         r1 = resource.getrusage(resource.RUSAGE_SELF)
         node.destroy_node()
     finally:
@@ -116,7 +121,35 @@ def measure(readers: int, count: int, best_effort: bool, domain: int) -> dict[st
             k.wait(timeout=10)
     return {"publish_p50": statistics.median(pubs), "publish_p90": _quantile(pubs, 0.9),
             "rtt_p50": statistics.median(rtts), "rtt_p90": _quantile(rtts, 0.9),
+            "publish_cpu_p50": statistics.median(pub_cpu),
             "cpu": 1e6 * ((r1.ru_utime + r1.ru_stime) - (r0.ru_utime + r0.ru_stime)) / count}
+
+
+def publish_alone(count: int, best_effort: bool, domain: int, pace: float) -> dict[str, float]:
+    """``publish`` with no reader matched: wall and thread CPU per call, one call every ``pace`` s (0: back to back)."""
+    import rclpy
+    from rosgraph_msgs.msg import Clock
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    try:
+        node = rclpy.create_node("bench_dds_alone", context=ctx)
+        pub = node.create_publisher(Clock, "bench_dds_alone", _qos(best_effort))
+        walls, cpus = [], []
+        for i in range(count + 200):
+            a, ta = time.perf_counter(), time.thread_time_ns()
+            pub.publish(CLOCK_CDR)
+            b, tb = time.perf_counter(), time.thread_time_ns()
+            if i >= 200:
+                walls.append((b - a) * 1e6)
+                cpus.append((tb - ta) * 1e-3)
+            if pace > 0.0:
+                time.sleep(pace)
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+    return {"publish_p50": statistics.median(walls), "publish_p90": _quantile(walls, 0.9),
+            "publish_cpu_p50": statistics.median(cpus)}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -135,12 +168,16 @@ def main(argv: list[str] | None = None) -> int:
     qos = "best effort" if a.best_effort else "reliable"
     print(f"rclpy + Fast DDS, {qos}, raw 12-byte messages, {a.count} round trips each, "
           f"{time.strftime('%Y-%m-%d')}, load average {os.getloadavg()[0]:.2f}:")
-    print("| extra readers | publish us p50 | publish us p90 | round trip us p50 | round trip us p90 | "
-          "pinger CPU us / round trip |\n|---|---|---|---|---|---|")
+    print("| extra readers | publish us p50 | publish us p90 | publish thread CPU us p50 | round trip us p50 | "
+          "round trip us p90 | pinger CPU us / round trip |\n|---|---|---|---|---|---|---|")
+    for pace, what in ((1e-3, "no reader at all, one publish per ms"), (0.0, "no reader at all, back to back")):
+        r = publish_alone(a.count, a.best_effort, domain, pace)
+        print(f"| {what} | {r['publish_p50']:.0f} | {r['publish_p90']:.0f} | {r['publish_cpu_p50']:.0f} | - | - | - |",
+              flush=True)
     for n in a.readers:
         r = measure(n, a.count, a.best_effort, domain)
-        print(f"| {n} | {r['publish_p50']:.0f} | {r['publish_p90']:.0f} | {r['rtt_p50']:.0f} | {r['rtt_p90']:.0f} | "
-              f"{r['cpu']:.0f} |", flush=True)
+        print(f"| {n} | {r['publish_p50']:.0f} | {r['publish_p90']:.0f} | {r['publish_cpu_p50']:.0f} | "
+              f"{r['rtt_p50']:.0f} | {r['rtt_p90']:.0f} | {r['cpu']:.0f} |", flush=True)
     return 0
 
 
