@@ -319,6 +319,38 @@ def main(argv=None) -> int:
 _CPU_ATTEMPTS = 3
 
 
+def _median_of(xs: list[float | None]) -> float:
+    """The median of the figures measured (None: a run without it); nan if none was."""
+    got = [x for x in xs if x is not None and x == x]
+    return statistics.median(got) if got else float("nan")
+
+
+def _capacity(a: argparse.Namespace, procs: tuple[str, ...], runs: dict[bool, list[dict]]) -> None:
+    """Realtime: the CPU the loop needs per wall period against what the machine's CPUs give in one.
+
+    A run that needs more than its CPUs give in a period cannot keep the schedule, whatever the
+    placement; under the CPU layout the simulator and the controller also share one CPU."""
+    from pkm_tools import cpu_layout
+
+    f = 1.0 if a.realtime_factor is None else a.realtime_factor
+    period_us = 1000.0 / f  # realtime_1khz: 1 ms of sim time per period
+    n = len(cpu_layout.allowed_cpus()) or (os.cpu_count() or 1)
+    need = {rec: _median_of([sum(r["cpu_us"].values()) if r["cpu_us"] else None for r in runs[rec]])
+            for rec in (False, True)}
+    pair = {rec: _median_of([r["cpu_us"]["simulator"] + r["cpu_us"]["controller"]
+                             if {"simulator", "controller"} <= set(r["cpu_us"]) else None for r in runs[rec]])
+            for rec in (False, True)}
+    line = (f"\nCPU needed per {period_us:g} us wall period, against the {n} CPUs' {n * period_us:.0f} us: "
+            f"none {need[False]:.0f} us ({100 * need[False] / (n * period_us):.0f} %), --record {need[True]:.0f} us "
+            f"({100 * need[True] / (n * period_us):.0f} %).  Simulator + controller: none {pair[False]:.0f} us, "
+            f"--record {pair[True]:.0f} us")
+    lay = cpu_layout.layout("auto", recording=True, realtime=True)
+    if lay is not None:
+        line += (f" ({100 * pair[True] / period_us:.0f} % of the one CPU they share under the CPU layout "
+                 f"when recording: {cpu_layout.describe(lay)})")
+    print(line + ".")
+
+
 def _record_main(a: argparse.Namespace) -> int:
     """--record: the cost of recording, runs with and without it side by side."""
     if a.realtime:
@@ -354,8 +386,8 @@ def _record_main(a: argparse.Namespace) -> int:
     print("|" + "---|" * (head.count("|") - 1))
     for rec in (False, True):
         rs = runs[rec]
-        cpu = {p: med([r["cpu_us"].get(p, float("nan")) for r in rs]) for p in procs}
-        tot = med([sum(r["cpu_us"].values()) if r["cpu_us"] else float("nan") for r in rs])
+        cpu = {p: _median_of([r["cpu_us"].get(p) for r in rs]) for p in procs}
+        tot = _median_of([sum(r["cpu_us"].values()) if r["cpu_us"] else None for r in rs])
         row = f"| {'--record' if rec else 'none'} | {med([r['rate'] for r in rs]):.0f} | " + \
             " | ".join(f"{cpu[p]:.0f}" for p in procs) + f" | {tot:.0f} |"
         if a.realtime:
@@ -363,7 +395,7 @@ def _record_main(a: argparse.Namespace) -> int:
             row += (f" {med([j['p99_ms'] for j in js]):.3f} | {med([j['overruns'] for j in js]):.0f} | "
                     f"{max(j['zero_periods'] for j in js)} (max) |" if js else " - | - | - |")
         print(row)
-    dds = {rec: {p: med([r["dds_us"].get(p, float("nan")) for r in runs[rec]]) for p in procs} for rec in (False, True)}
+    dds = {rec: {p: _median_of([r["dds_us"].get(p) for r in runs[rec]]) for p in procs} for rec in (False, True)}
     print("\nOf the CPU per period above, Fast DDS's own threads (receive, events), none -> --record: "
           + ", ".join(f"{p} {dds[False][p]:.0f} -> {dds[True][p]:.0f} us" for p in procs)
           + f"; messages recorded per control period: {med([r.get('recorded_per_period', 0.0) for r in runs[True]]):.2f}.")
@@ -372,6 +404,12 @@ def _record_main(a: argparse.Namespace) -> int:
     if base and withr and not a.realtime:
         print(f"\nRecording's cost: {100 * (med(withr) / med(base) - 1):.0f} % more CPU per period; lockstep rate "
               f"{med([r['rate'] for r in runs[True]]) / med([r['rate'] for r in runs[False]]):.2f}x of the run without.")
+    if a.realtime and base and withr:
+        _capacity(a, procs, runs)
+    unmeasured = sum(not r["cpu_us"] for rs in runs.values() for r in rs)
+    if unmeasured:
+        print(f"\nCPU figures are the medians of the runs that have them: {unmeasured} run(s) had none after "
+              f"{_CPU_ATTEMPTS} attempts.")
     if repeated:
         print(f"\n{repeated} run(s) repeated: the launcher had no step count from the simulator while they ran "
               "(its status service answered only after the end), so their CPU per period was not measured.")
