@@ -119,3 +119,15 @@ def test_unused_exports_are_found(tmp_path: Path):
     (pkg / "m.py").write_text('__all__ = ["used", "orphan"]\n\n\ndef used():\n    pass\n\n\ndef orphan():\n    pass\n')
     (tmp_path / "user.py").write_text("from pkm_sim.m import used\n\nused()\n")
     assert unused_exports(tmp_path) == [f"{Path('pkm_sim', 'm.py')}: orphan"]
+
+
+def test_requirements_in_names_no_unused_pytest_plugin():
+    """requirements.in lists what the project uses: no pytest plugin (the suite retries and repeats
+    nothing; the pytest-* pins of requirements.txt are colcon-core's own dependencies, said there)."""
+    names = [re.split(r"[\s=<>\[#]", ln.strip(), maxsplit=1)[0].lower()
+             for ln in (ROOT / "requirements.in").read_text().splitlines() if ln.strip() and not ln.startswith("#")]
+    assert "pytest" in names
+    assert [n for n in names if n.startswith("pytest-")] == [], names
+    uses = subprocess.run(["git", "grep", "-n", "-E", r"reruns|flaky|mark\.repeat|--count=", "--", "tests", "setup.cfg",
+                           "Makefile", "scripts", ":!tests/test_dead_code.py"], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert uses.stdout == "", uses.stdout
