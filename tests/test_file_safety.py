@@ -104,6 +104,20 @@ def test_file_parameters_are_declared_read_only():
         ParamSpec("log_dir", "", "a folder", names_file=True, dynamic=True)
 
 
+def test_security_doc_lists_the_file_parameters_and_how_to_limit_peers():
+    """docs/security.md's table of read-only file parameters is the code's (every ``names_file``
+    ParamSpec of the three nodes, no more), and the doc says how to limit who is a peer."""
+    import re
+
+    text = (ROOT / "docs" / "security.md").read_text()
+    listed = set(re.findall(r"^\s*\| (simulator|planner|controller) \| `([^`]+)` \|", text, flags=re.MULTILINE))
+    specs = {"simulator": SIMULATOR_PARAMETERS, "planner": planner_parameters(), "controller": CONTROLLER_PARAMETERS}
+    in_code = {(node, s.name) for node, ss in specs.items() for s in ss if s.names_file}
+    assert listed == in_code, (listed ^ in_code)
+    for means in ("ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST", "ROS_DOMAIN_ID", "--enclave", "create_enclave"):
+        assert means in text, means
+
+
 def test_peers_cannot_set_file_parameters_and_nothing_is_read_or_written(ros_context, tmp_path, fifo):
     secret = tmp_path / "secret.yaml"
     secret.write_text(f"password: {SECRET}\n  bad: [\n")
