@@ -128,6 +128,7 @@ def test_requirements_in_names_no_unused_pytest_plugin():
              for ln in (ROOT / "requirements.in").read_text().splitlines() if ln.strip() and not ln.startswith("#")]
     assert "pytest" in names
     assert [n for n in names if n.startswith("pytest-")] == [], names
-    uses = subprocess.run(["git", "grep", "-n", "-E", r"reruns|flaky|mark\.repeat|--count=", "--", "tests", "setup.cfg",
-                           "Makefile", "scripts", ":!tests/test_dead_code.py"], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    where = ["tests", "setup.cfg", "Makefile", "scripts", ":!tests/test_dead_code.py"]
+    uses = subprocess.run(["git", "grep", "-n", "-E", r"reruns|flaky|mark\.repeat|--count=", "--", *where],
+                          cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert uses.stdout == "", uses.stdout
