@@ -108,10 +108,13 @@ def _ros_loop(quick: bool) -> None:
         print("```\n" + (r.stdout.strip() or r.stderr.strip()[-2000:]) + "\n```")
     print("\n## The cost of recording (`pkm launch --record`): runs without and with, interleaved\n")
     # lockstep over 5,000 periods: every topic, then the observability topics every 5 periods (a
-    # recording at 1 kHz of sim time, like /tf: --set simulator.state_decimation=5 ...); realtime
+    # recording at 1 kHz of sim time, like /tf: --set simulator.state_decimation=5 ...); realtime.
+    # Lockstep pairs are short, and the machine's speed moves by more than the 30 % bound's
+    # margin between pairs: 6 of them
     for extra in ([], ["--decimate", "5"], ["--realtime"]):
+        rt = "--realtime" in extra
         cmd = [sys.executable, str(Path(__file__).with_name("bench_ros_loop.py")), "--record", "--until",
-               "1.2" if "--realtime" in extra else "1", "--repeat", "1" if quick else "3", *extra]
+               "1.2" if rt else "1", "--repeat", "1" if quick else ("3" if rt else "6"), *extra]
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=1800)
         print("```\n" + (r.stdout.strip() or r.stderr.strip()[-2000:]) + "\n```")
 
