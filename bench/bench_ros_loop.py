@@ -325,7 +325,7 @@ def _median_of(xs: list[float | None]) -> float:
     return statistics.median(got) if got else float("nan")
 
 
-def _capacity(a: argparse.Namespace, procs: tuple[str, ...], runs: dict[bool, list[dict]]) -> None:
+def _capacity(a: argparse.Namespace, runs: dict[bool, list[dict]]) -> None:
     """Realtime: the CPU the loop needs per wall period against what the machine's CPUs give in one.
 
     A run that needs more than its CPUs give in a period cannot keep the schedule, whatever the
@@ -405,7 +405,7 @@ def _record_main(a: argparse.Namespace) -> int:
         print(f"\nRecording's cost: {100 * (med(withr) / med(base) - 1):.0f} % more CPU per period; lockstep rate "
               f"{med([r['rate'] for r in runs[True]]) / med([r['rate'] for r in runs[False]]):.2f}x of the run without.")
     if a.realtime and base and withr:
-        _capacity(a, procs, runs)
+        _capacity(a, runs)
     unmeasured = sum(not r["cpu_us"] for rs in runs.values() for r in rs)
     if unmeasured:
         print(f"\nCPU figures are the medians of the runs that have them: {unmeasured} run(s) had none after "
