@@ -69,6 +69,13 @@ def _quantile(xs: list[float], q: float) -> float:
     return sorted(xs)[int(q * (len(xs) - 1))]
 
 
+def _timed_publish(pub) -> tuple[float, float]:
+    """One ``publish`` of the Clock bytes: (wall us, this thread's CPU us)."""
+    a, ta = time.perf_counter(), time.thread_time_ns()
+    pub.publish(CLOCK_CDR)
+    return (time.perf_counter() - a) * 1e6, (time.thread_time_ns() - ta) * 1e-3
+
+
 def measure(readers: int, count: int, best_effort: bool, domain: int) -> dict[str, float]:
     """One pinger (this process) against a ponger and ``readers`` passive readers."""
     import rclpy
@@ -97,9 +104,8 @@ def measure(readers: int, count: int, best_effort: bool, domain: int) -> dict[st
         for i in range(count + 200):
             if i == 200:
                 r0 = resource.getrusage(resource.RUSAGE_SELF)
-            a, ta = time.perf_counter(), time.thread_time_ns()
-            pub.publish(CLOCK_CDR)
-            b, tb = time.perf_counter(), time.thread_time_ns()
+            a = time.perf_counter()
+            wall, cpu = _timed_publish(pub)
             while True:
                 ws.clear_entities()
                 ws.add_subscription(sub.handle)
@@ -108,9 +114,9 @@ def measure(readers: int, count: int, best_effort: bool, domain: int) -> dict[st
                     break
             c = time.perf_counter()
             if i >= 200:
-                pubs.append((b - a) * 1e6)
+                pubs.append(wall)
                 rtts.append((c - a) * 1e6)
-                pub_cpu.append((tb - ta) * 1e-3)
+                pub_cpu.append(cpu)
         r1 = resource.getrusage(resource.RUSAGE_SELF)
         node.destroy_node()
     finally:
@@ -137,12 +143,10 @@ def publish_alone(count: int, best_effort: bool, domain: int, pace: float) -> di
         pub = node.create_publisher(Clock, "bench_dds_alone", _qos(best_effort))
         walls, cpus = [], []
         for i in range(count + 200):
-            a, ta = time.perf_counter(), time.thread_time_ns()
-            pub.publish(CLOCK_CDR)
-            b, tb = time.perf_counter(), time.thread_time_ns()
+            wall, cpu = _timed_publish(pub)
             if i >= 200:
-                walls.append((b - a) * 1e6)
-                cpus.append((tb - ta) * 1e-3)
+                walls.append(wall)
+                cpus.append(cpu)
             if pace > 0.0:
                 time.sleep(pace)
         node.destroy_node()

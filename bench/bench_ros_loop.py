@@ -325,18 +325,17 @@ def _median_of(xs: list[float | None]) -> float:
     return statistics.median(got) if got else float("nan")
 
 
-def _capacity(a: argparse.Namespace, runs: dict[bool, list[dict]]) -> None:
+def _capacity(a: argparse.Namespace, runs: dict[bool, list[dict]], need: dict[bool, float]) -> None:
     """Realtime: the CPU the loop needs per wall period against what the machine's CPUs give in one.
 
-    A run that needs more than its CPUs give in a period cannot keep the schedule, whatever the
+    ``need``: the median total CPU us per period, unrecorded (False) and recorded (True).  A run
+    that needs more than its CPUs give in a period cannot keep the schedule, whatever the
     placement; under the CPU layout the simulator and the controller also share one CPU."""
     from pkm_tools import cpu_layout
 
     f = 1.0 if a.realtime_factor is None else a.realtime_factor
     period_us = 1000.0 / f  # realtime_1khz: 1 ms of sim time per period
     n = len(cpu_layout.allowed_cpus()) or (os.cpu_count() or 1)
-    need = {rec: _median_of([sum(r["cpu_us"].values()) if r["cpu_us"] else None for r in runs[rec]])
-            for rec in (False, True)}
     pair = {rec: _median_of([r["cpu_us"]["simulator"] + r["cpu_us"]["controller"]
                              if {"simulator", "controller"} <= set(r["cpu_us"]) else None for r in runs[rec]])
             for rec in (False, True)}
@@ -384,12 +383,13 @@ def _record_main(a: argparse.Namespace) -> int:
         head += " p99 lateness ms | overruns | periods with zero efforts |"
     print(head)
     print("|" + "---|" * (head.count("|") - 1))
+    total = {rec: _median_of([sum(r["cpu_us"].values()) if r["cpu_us"] else None for r in runs[rec]])
+             for rec in (False, True)}
     for rec in (False, True):
         rs = runs[rec]
         cpu = {p: _median_of([r["cpu_us"].get(p) for r in rs]) for p in procs}
-        tot = _median_of([sum(r["cpu_us"].values()) if r["cpu_us"] else None for r in rs])
         row = f"| {'--record' if rec else 'none'} | {med([r['rate'] for r in rs]):.0f} | " + \
-            " | ".join(f"{cpu[p]:.0f}" for p in procs) + f" | {tot:.0f} |"
+            " | ".join(f"{cpu[p]:.0f}" for p in procs) + f" | {total[rec]:.0f} |"
         if a.realtime:
             js = [r["jitter"] for r in rs if "jitter" in r]
             row += (f" {med([j['p99_ms'] for j in js]):.3f} | {med([j['overruns'] for j in js]):.0f} | "
@@ -405,7 +405,7 @@ def _record_main(a: argparse.Namespace) -> int:
         print(f"\nRecording's cost: {100 * (med(withr) / med(base) - 1):.0f} % more CPU per period; lockstep rate "
               f"{med([r['rate'] for r in runs[True]]) / med([r['rate'] for r in runs[False]]):.2f}x of the run without.")
     if a.realtime and base and withr:
-        _capacity(a, runs)
+        _capacity(a, runs, total)
     unmeasured = sum(not r["cpu_us"] for rs in runs.values() for r in rs)
     if unmeasured:
         print(f"\nCPU figures are the medians of the runs that have them: {unmeasured} run(s) had none after "

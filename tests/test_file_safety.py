@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import errno
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -94,8 +95,13 @@ def _robot_text() -> str:
 
 
 # ----------------------------------------------------------------------------- read-only parameters
+def _node_specs() -> dict:
+    """{node: its ParamSpecs} for the three nodes."""
+    return {"simulator": SIMULATOR_PARAMETERS, "planner": planner_parameters(), "controller": CONTROLLER_PARAMETERS}
+
+
 def test_file_parameters_are_declared_read_only():
-    specs = {"simulator": SIMULATOR_PARAMETERS, "planner": planner_parameters(), "controller": CONTROLLER_PARAMETERS}
+    specs = _node_specs()
     for node, names in FILE_PARAMETERS.items():
         flagged = {s.name for s in specs[node] if s.names_file}
         assert flagged == names, node
@@ -107,12 +113,9 @@ def test_file_parameters_are_declared_read_only():
 def test_security_doc_lists_the_file_parameters_and_how_to_limit_peers():
     """docs/security.md's table of read-only file parameters is the code's (every ``names_file``
     ParamSpec of the three nodes, no more), and the doc says how to limit who is a peer."""
-    import re
-
     text = (ROOT / "docs" / "security.md").read_text()
     listed = set(re.findall(r"^\s*\| (simulator|planner|controller) \| `([^`]+)` \|", text, flags=re.MULTILINE))
-    specs = {"simulator": SIMULATOR_PARAMETERS, "planner": planner_parameters(), "controller": CONTROLLER_PARAMETERS}
-    in_code = {(node, s.name) for node, ss in specs.items() for s in ss if s.names_file}
+    in_code = {(node, s.name) for node, ss in _node_specs().items() for s in ss if s.names_file}
     assert listed == in_code, (listed ^ in_code)
     for means in ("ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST", "ROS_DOMAIN_ID", "--enclave", "create_enclave"):
         assert means in text, means
