@@ -308,6 +308,11 @@ class Controller:
         """s, control period."""
         return self.config.control_period
 
+    @property
+    def pid(self) -> VectorPid:
+        """The six PIDs (actuator order) with the gains in effect (locked sliders: zero gains)."""
+        return self._pid
+
     def _gains(self, cfg: ControllerConfig) -> PidGains:
         rows = [cfg.rotary] * 3 + [cfg.linear] * 3
         g = PidGains(

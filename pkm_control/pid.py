@@ -200,6 +200,16 @@ class VectorPid:
         self._aw_ci = codes == 2
         self._deadband = g.error_deadband if np.any(g.error_deadband > 0.0) else None
 
+    @property
+    def tracking_inverse(self) -> np.ndarray:
+        """1/T_t (1/s) per channel as back-calculation uses it (0 where there is no integral)."""
+        return self._tt_inv.copy()
+
+    @property
+    def filter_factor(self) -> np.ndarray:
+        """dt / (T_f + dt) per channel: the step of the derivative filter (1: no filter)."""
+        return np.broadcast_to(self._filter_a, (self.n,)).copy()
+
     def set_gains(self, gains: PidGains) -> None:
         """Validate ``gains`` now (ValueError if invalid); apply them at the next step."""
         g = gains.copy()

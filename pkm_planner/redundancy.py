@@ -516,6 +516,11 @@ class GradientFlow(RedundancyStrategy):
 
     ``initial_zeta`` (m) is the start position (locked chains 0); with ``settle_time`` > 0 (s) the
     flow first runs that long at the frozen start pose X(t0), and starts at rest where it settled.
+
+    The integration runs in the compiled backend (:mod:`pkm_sim.fast_flow`, the same step the study
+    loop uses) unless ``integration="python"`` (the readable :meth:`_drive` and :meth:`_advance`
+    below, the reference the compiled step is tested against), ``gradient="central_difference"``
+    (Python only) or numba cannot be imported (then Python, with one warning per process).
     """
 
     DEFAULTS: dict[str, Any] = dict(
@@ -525,8 +530,10 @@ class GradientFlow(RedundancyStrategy):
         initial_zeta=(0.0, 0.0, 0.0), settle_time=0.0, preview_time=0.15,
     )
 
-    def __init__(self, robot, path, branches=None, **params: Any) -> None:
+    def __init__(self, robot, path, branches=None, *, integration: str = "compiled", **params: Any) -> None:
         super().__init__(robot, path, branches)
+        if integration not in ("compiled", "python"):
+            raise ConfigError(f"parameter 'integration' has value {integration!r}; valid: 'compiled' or 'python'")
         unknown = set(params) - set(self.DEFAULTS)
         if unknown:
             raise ConfigError(f"strategy 'gradient': unknown parameter(s) {sorted(unknown)}; valid: {sorted(self.DEFAULTS)}")
@@ -558,9 +565,54 @@ class GradientFlow(RedundancyStrategy):
         self._soft_hi = lim[:, 1] - self.stroke_margin
         self._stop_lo = lim[:, 0] + 0.5 * self.stroke_margin
         self._stop_hi = lim[:, 1] - 0.5 * self.stroke_margin
-        self.stroke_hits = 0
-        self.governor_steps = 0
+        self._counters = np.zeros(2, dtype=np.int64)  # steps that hit the stroke's end, braking steps
+        self._fast = self._compiled_kernels() if integration == "compiled" and self.gradient_mode == "analytic" else None
         self.reset(path.start_time)
+
+    @property
+    def integration(self) -> str:
+        """"compiled" (:mod:`pkm_sim.fast_flow`) or "python" (the readable :meth:`_advance`)."""
+        return "python" if self._fast is None else "compiled"
+
+    @property
+    def stroke_hits(self) -> int:
+        """Integration steps since the last reset in which a slider reached the end of its stroke."""
+        return int(self._counters[0])
+
+    @property
+    def governor_steps(self) -> int:
+        """Integration steps since the last reset in which the braking governor acted."""
+        return int(self._counters[1])
+
+    def _compiled_kernels(self) -> Any:
+        """The compiled flow (:mod:`pkm_sim.fast_flow`) and its packed parameters; None (the Python
+        integration, said once) where numba cannot be imported."""
+        try:
+            from pkm_sim import fast_flow, fast_layout
+        except ImportError as exc:
+            from pkm_sim import fast_stepper
+
+            fast_stepper.warn_numpy_fallback("gradient_flow", exc)
+            return None
+        pp = self.phi_params
+        lim = self.limits
+        f = fast_flow.pack_flow(
+            gain=self.gain, damping=self.damping, stroke_stiffness=self.stroke_stiffness,
+            stroke_damping=self.stroke_damping, max_acceleration=self.max_acceleration, step=self.step,
+            measure=pp.measure, margin_target=pp.margin_target, weight_type2=pp.weight_type2,
+            weight_leg_reach=pp.weight_type1, leg_reach_threshold=pp.type1_threshold, preview_time=self.preview_time,
+            soft=np.column_stack([self._soft_lo, self._soft_hi]), stop=np.column_stack([self._stop_lo, self._stop_hi]),
+            limits=lim, active=self.active, branches=self.branches)
+        return fast_flow, fast_layout.pack_params(self.robot), f
+
+    def _packed_path(self) -> np.ndarray:
+        """The path as the compiled kernels take it (:func:`pkm_sim.fast_chains.pack_path`)."""
+        from pkm_sim.fast_chains import pack_path
+
+        starts = [self.path.start_time + float(self.path.holds[0])]
+        for k in range(1, len(self.path.durations)):
+            starts.append(starts[-1] + float(self.path.durations[k - 1]) + float(self.path.holds[k]))
+        return pack_path(self.path.poses, starts, self.path.durations)
 
     def params(self) -> dict[str, Any]:
         out = dict(self._p)
@@ -612,7 +664,7 @@ class GradientFlow(RedundancyStrategy):
         lim = self.limits
         hit = (zn < lim[:, 0]) | (zn > lim[:, 1])
         if np.any(hit & self.active):
-            self.stroke_hits += 1
+            self._counters[0] += 1
         zn = np.clip(zn, lim[:, 0], lim[:, 1])
         g, C = self._drive(zn, poses_next)
         vn = (v + 0.5 * h * (a + g)) / (1.0 + 0.5 * h * C)
@@ -631,7 +683,7 @@ class GradientFlow(RedundancyStrategy):
             if np.any(brake):
                 an = np.where(brake, -np.sign(vn) * need, an)
                 vn = v + 0.5 * h * (a + an)
-                self.governor_steps += 1
+                self._counters[1] += 1
         vn[hit] = 0.0
         zn[~self.active] = 0.0
         vn[~self.active] = 0.0
@@ -648,20 +700,15 @@ class GradientFlow(RedundancyStrategy):
         if not np.all(np.isfinite(v)):
             raise ConfigError(f"parameter 'zeta_d0' has value {v.tolist()}; valid: finite slider rates (m/s)")
         v[~self.active] = 0.0
-        self.stroke_hits = 0
-        self.governor_steps = 0
-        pose0 = [self.path.evaluate(self._t0)[0]] * (2 if self.preview_time > 0.0 else 1)
-        if self.settle_time > 0.0 and zeta0 is None:
-            g, C = self._drive(z, pose0)
-            a = g - C * v
-            for _ in range(int(round(self.settle_time / self.step))):
-                z, v, a = self._advance(z, v, a, pose0)
-            v = np.zeros(3)
-        g, C = self._drive(z, self.poses_at(self._t0))
-        a = g - C * v
-        if self.max_acceleration > 0.0:
-            a = np.clip(a, -self.max_acceleration, self.max_acceleration)
-        a[~self.active] = 0.0
+        self._counters[:] = 0
+        settle = int(round(self.settle_time / self.step)) if self.settle_time > 0.0 and zeta0 is None else 0
+        if self._fast is not None:
+            fast_flow, w, f = self._fast
+            self._path_rows = self._packed_path()
+            a = np.zeros(3)
+            fast_flow.flow_start(w, f, self._path_rows, self._t0, z, v, settle, a, self._counters)
+        else:
+            a = self._start_python(z, v, settle)
         cap = 4096
         self._Z = np.empty((cap, 3))
         self._V = np.empty((cap, 3))
@@ -669,6 +716,25 @@ class GradientFlow(RedundancyStrategy):
         self._Z[0], self._V[0], self._A[0] = z, v, a
         self._k0 = 0  # grid index of row 0 of the buffers
         self._n = 1  # rows filled
+
+    def _start_python(self, z: np.ndarray, v: np.ndarray, settle: int) -> np.ndarray:
+        """The readable start of :meth:`reset`: ``settle`` steps at the frozen start pose from (z, v),
+        then at rest; z and v are updated in place; returns the acceleration at t0."""
+        pose0 = [self.path.evaluate(self._t0)[0]] * (2 if self.preview_time > 0.0 else 1)
+        if settle > 0:
+            g, C = self._drive(z, pose0)
+            a = g - C * v
+            zz, vv = z, v
+            for _ in range(settle):
+                zz, vv, a = self._advance(zz, vv, a, pose0)
+            z[:] = zz
+            v[:] = 0.0
+        g, C = self._drive(z, self.poses_at(self._t0))
+        a = g - C * v
+        if self.max_acceleration > 0.0:
+            a = np.clip(a, -self.max_acceleration, self.max_acceleration)
+        a[~self.active] = 0.0
+        return a
 
     def _extend_to(self, k: int) -> None:
         """Integrate until grid node k is available."""
@@ -687,6 +753,13 @@ class GradientFlow(RedundancyStrategy):
                         new[: self._n] = old[: self._n]
                         setattr(self, name, new)
             j = self._n - 1
+            if self._fast is not None:  # as many nodes as fit in the buffers, in one compiled call
+                fast_flow, w, f = self._fast
+                j1 = min(k - self._k0, self._Z.shape[0] - 1)
+                fast_flow.flow_extend(w, f, self._path_rows, self._Z, self._V, self._A, j, j1, self._t0, self._k0,
+                                      self._counters)
+                self._n = j1 + 1
+                continue
             kn = self._k0 + j + 1
             poses = self.poses_at(self._t0 + kn * self.step)
             self._Z[j + 1], self._V[j + 1], self._A[j + 1] = self._advance(self._Z[j], self._V[j], self._A[j], poses)
@@ -712,6 +785,28 @@ class GradientFlow(RedundancyStrategy):
             raise ValueError(f"parameter 't' = {t!r} s is older than the kept history (from {self._t0 + self._k0 * self.step} s)")
         return hermite_quintic(t, self._t0 + k * self.step, self.step, self._Z[j], self._V[j], self._A[j],
                                self._Z[j + 1], self._V[j + 1], self._A[j + 1])
+
+    def sample_many(self, ts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`sample` at the non-decreasing times ``ts`` (s): the grid integrated up to the last of
+        them, then one compiled evaluation (the Python integration: :meth:`sample` per time)."""
+        if self._fast is None:
+            return super().sample_many(ts)
+        tv = np.ascontiguousarray(ts, dtype=float).reshape(-1)
+        n = tv.size
+        Z, Zd, Zdd = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+        if n == 0:
+            return Z, Zd, Zdd
+        if not np.all(np.isfinite(tv)):
+            raise ValueError(f"parameter 't' has value {tv.tolist()!r}; valid: finite times (s)")
+        if tv[-1] > self._t0:
+            u = (float(tv[-1]) - self._t0) / self.step
+            k = int(math.floor(u))
+            self._extend_to(k if u - k < 1e-9 else k + 1)
+        bad = self._fast[0].flow_sample_many(self._fast[2], self._Z, self._V, self._A, self._k0, self._t0, tv, Z, Zd, Zdd)
+        if bad >= 0:
+            raise ValueError(f"parameter 't' = {float(tv[bad])!r} s is older than the kept history (from "
+                             f"{self._t0 + self._k0 * self.step} s)")
+        return Z, Zd, Zdd
 
     def _row(self, k: int):
         j = k - self._k0

@@ -87,14 +87,18 @@ __all__ = [
     "FAST_INTEGRATORS", "cache_dir",
     "model_terms", "mass_matrix", "bias_forces", "constraints", "constraint_jacobian", "constraint_bias",
     "accelerations", "pack_params", "step_kernel", "load_kernel", "jit_kernels",
-    "dense_terms", "pid_update", "wrap_angle", "batch_kernel", "ANTIWINDUP_CODE",
+    "dense_terms", "pid_update", "wrap_angle", "batch_kernel", "ANTIWINDUP_CODE", "JIT", "JIT_INLINE", "njit",
+    "normalized_det", "det3", "solve3", "type1_of_chain", "inverse_dynamics_kernel",
 ]
 
-_JIT = dict(cache=True, fastmath=False, nogil=True, error_model="numpy")
-# the small per-chain and solve kernels called several times per step: inlined by numba (LLVM does
-# not inline across numba's per-function modules; a call with the array struct and its reference
-# counting costs ~10-15 % of a step)
-_JIT_INLINE = dict(_JIT, inline="always")
+#: numba options of every kernel of the compiled backend (this module and the fast_* modules built on it).
+JIT = dict(cache=True, fastmath=False, nogil=True, error_model="numpy")
+#: The same for the small per-chain and solve kernels called several times per step: inlined by numba
+#: (LLVM does not inline across numba's per-function modules; a call with the array struct and its
+#: reference counting costs ~10-15 % of a step).
+JIT_INLINE = dict(JIT, inline="always")
+_JIT = JIT
+_JIT_INLINE = JIT_INLINE
 
 def cache_dir() -> Path:
     """The folder of numba's on-disk cache used by this module."""
@@ -809,28 +813,52 @@ def _g_times(w, ov, oo):
                                + w[og + G_YB] * w[ov + 3 * i + Q_BETA] - w[ov + Q_Y] + p1 * w[ov + Q_ALPHA])
 
 
+@njit(**_JIT_INLINE)
+def det3(a00, a01, a02, a10, a11, a12, a20, a21, a22):
+    """The determinant of the 3x3 matrix of rows (a00, a01, a02), (a10, ...), (a20, ...), by the first row."""
+    return a00 * (a11 * a22 - a12 * a21) - a01 * (a10 * a22 - a12 * a20) + a02 * (a10 * a21 - a11 * a20)
+
+
+@njit(**_JIT_INLINE)
+def normalized_det(c0, s0, k0, c1, s1, k1, c2, s2, k2):
+    """det(A) / (l3^3 h) (eq. 7; twin of :func:`pkm_sim.kinematics.det_A_normalized`) from the normalised
+    rows [cos b_i, sin b_i, -cos(b_i - alpha - gamma_i)] (rows / l3, alpha column / h), given
+    c_i = cos b_i, s_i = sin b_i and k_i = cos(b_i - alpha - gamma_i)."""
+    return det3(c0, s0, -k0, c1, s1, -k1, c2, s2, -k2)
+
+
+@njit(**_JIT_INLINE)
+def type1_of_chain(w, i, sbt, cbg):
+    """Chain i's type-I indicator (twin of :func:`pkm_sim.kinematics.type1_indicator`): the norm of its
+    row of B (eq. 7) normalised (theta column / (l2 l3), zeta column / l3), zero only where that row
+    vanishes (B loses rank): |sin(beta_i - theta_i)| for a locked chain, hypot(sin(beta_i - theta_i),
+    cos(beta_i - gamma_i)) with an active slider (``sbt``, ``cbg``)."""
+    if w[P_LOCK + i] != 0.0:
+        return abs(sbt)
+    return math.sqrt(sbt * sbt + cbg * cbg)
+
+
 @njit(**_JIT)
 def _finish(w):
-    """Outputs of the state whose terms (at its q) are in w: det(A)/(l3^3 h) (twin of
-    :func:`pkm_sim.kinematics.det_A_normalized`, eq. 7), the type-I
-    indicator, max |g| and max |G qd| (the lock rows zeta_i = 0 included)."""
-    # normalised A (eq. 7, rows / l3, alpha column / h): [cos b_i, sin b_i, -cos(b_i - alpha - gamma_i)]
+    """Outputs of the state whose terms (at its q) are in w: det(A)/(l3^3 h) (:func:`normalized_det`),
+    the type-I indicator (:func:`type1_of_chain`), max |g| and max |G qd| (the lock rows zeta_i = 0
+    included)."""
     t0, t1, t2 = W_TRIG, W_TRIG + TRIG_SIZE, W_TRIG + 2 * TRIG_SIZE  # the three chains' trig
-    a00 = w[t0 + TRIG_COS_BETA]
-    a01 = w[t0 + TRIG_SIN_BETA]
-    a02 = -(w[t0 + TRIG_COS_BETA] * w[t0 + TRIG_COS_ALPHA_GAMMA] + w[t0 + TRIG_SIN_BETA] * w[t0 + TRIG_SIN_ALPHA_GAMMA])
-    a10 = w[t1 + TRIG_COS_BETA]
-    a11 = w[t1 + TRIG_SIN_BETA]
-    a12 = -(w[t1 + TRIG_COS_BETA] * w[t1 + TRIG_COS_ALPHA_GAMMA] + w[t1 + TRIG_SIN_BETA] * w[t1 + TRIG_SIN_ALPHA_GAMMA])
-    a20 = w[t2 + TRIG_COS_BETA]
-    a21 = w[t2 + TRIG_SIN_BETA]
-    a22 = -(w[t2 + TRIG_COS_BETA] * w[t2 + TRIG_COS_ALPHA_GAMMA] + w[t2 + TRIG_SIN_BETA] * w[t2 + TRIG_SIN_ALPHA_GAMMA])
-    w[S0 + ST_DETA] = a00 * (a11 * a22 - a12 * a21) - a01 * (a10 * a22 - a12 * a20) + a02 * (a10 * a21 - a11 * a20)
+    w[S0 + ST_DETA] = normalized_det(
+        w[t0 + TRIG_COS_BETA], w[t0 + TRIG_SIN_BETA],
+        w[t0 + TRIG_COS_BETA] * w[t0 + TRIG_COS_ALPHA_GAMMA] + w[t0 + TRIG_SIN_BETA] * w[t0 + TRIG_SIN_ALPHA_GAMMA],
+        w[t1 + TRIG_COS_BETA], w[t1 + TRIG_SIN_BETA],
+        w[t1 + TRIG_COS_BETA] * w[t1 + TRIG_COS_ALPHA_GAMMA] + w[t1 + TRIG_SIN_BETA] * w[t1 + TRIG_SIN_ALPHA_GAMMA],
+        w[t2 + TRIG_COS_BETA], w[t2 + TRIG_SIN_BETA],
+        w[t2 + TRIG_COS_BETA] * w[t2 + TRIG_COS_ALPHA_GAMMA] + w[t2 + TRIG_SIN_BETA] * w[t2 + TRIG_SIN_ALPHA_GAMMA])
     r = 1e300
     for i in range(3):
         o = W_TRIG + TRIG_SIZE * i
-        # |sin(beta_i - theta_i)|
-        s = abs(w[o + TRIG_SIN_BETA] * w[o + TRIG_COS_THETA] - w[o + TRIG_COS_BETA] * w[o + TRIG_SIN_THETA])
+        cb = w[o + TRIG_COS_BETA]
+        sb = w[o + TRIG_SIN_BETA]
+        sbt = sb * w[o + TRIG_COS_THETA] - cb * w[o + TRIG_SIN_THETA]  # sin(beta_i - theta_i)
+        cbg = cb * w[P_CG + i] + sb * w[P_SG + i]  # cos(beta_i - gamma_i)
+        s = type1_of_chain(w, i, sbt, cbg)
         if s < r:
             r = s
     w[S0 + ST_TYPE1] = r
@@ -1414,9 +1442,9 @@ def jit_kernels() -> tuple[Any, Any, Any]:
 
 
 # ================================================================ batch runner
-#: The ``aw`` argument of :func:`batch_kernel` for each anti-windup strategy of
-#: :data:`pkm_control.pid.ANTIWINDUP_STRATEGIES` it implements.
-ANTIWINDUP_CODE = {"none": 0, "conditional_integration": 2}
+#: The ``antiwindup`` argument of :func:`pid_update` for each anti-windup strategy of
+#: :data:`pkm_control.pid.ANTIWINDUP_STRATEGIES` (:func:`batch_kernel` takes "none" and "conditional_integration").
+ANTIWINDUP_CODE = {"none": 0, "back_calculation": 1, "conditional_integration": 2}
 
 
 @njit(**_JIT_INLINE)
@@ -1426,18 +1454,106 @@ def wrap_angle(a):
 
 
 @njit(**_JIT_INLINE)
-def pid_update(p, i, d, e, e_dot, u_min, u_max, antiwindup, dt, i_term):
-    """Compiled twin of :meth:`pkm_control.pid.VectorPid.compute` for one channel, with the
-    error rate ``e_dot`` given, no derivative filter and no integral clamp (what
-    :class:`pkm_control.Controller` configures): ``u = clip(p e + i_term + d e_dot, u_min,
-    u_max)``, then the integral update (``antiwindup`` 0 none: ``i_term += dt i e``; 2
-    conditional integration: the same unless saturated and ``e u_unsat > 0``).  Returns
-    ``(u, i_term)`` (command units, as the gains)."""
-    u_unsat = p * e + i_term + d * e_dot
+def pid_update(p, i, d, e, r, u_min, u_max, antiwindup, dt, i_term, i_min=-math.inf, i_max=math.inf, tt_inv=0.0,
+               deadband=0.0):
+    """Compiled twin of :meth:`pkm_control.pid.VectorPid.compute` for one channel, given the derivative
+    signal ``r`` (the error rate, filtered by the caller where the channel has a filter):
+    ``u = clip(p e + i_term + d r, u_min, u_max)``, then the integral update (``antiwindup`` 0 none:
+    ``i_term += dt i e``; 1 back-calculation: ``+= dt (i e + (u - u_unsat) tt_inv)`` where i != 0; 2
+    conditional integration: ``+= dt i e`` unless saturated and ``e u_unsat > 0``), none where
+    |e| < ``deadband``, then clamped to [i_min, i_max].  Returns ``(u, i_term, saturated)`` (command
+    units, as the gains)."""
+    u_unsat = p * e + i_term + d * r
     u = min(max(u_unsat, u_min), u_max)
-    if not (antiwindup == 2 and u != u_unsat and e * u_unsat > 0.0):
-        i_term += dt * i * e
-    return u, i_term
+    sat = u != u_unsat
+    if antiwindup == 1:
+        inc = dt * (i * e + ((u - u_unsat) * tt_inv if i != 0.0 else 0.0))
+    elif antiwindup == 2 and sat and e * u_unsat > 0.0:
+        inc = 0.0
+    else:
+        inc = dt * i * e
+    if abs(e) < deadband:
+        inc = 0.0
+    return u, min(max(i_term + inc, i_min), i_max), sat
+
+
+@njit(**_JIT_INLINE)
+def solve3(a00, a01, a02, a10, a11, a12, a20, a21, a22, b0, b1, b2):
+    """x of the 3x3 system A x = b (A by rows) by Cramer's rule, and det A; x is NaN where det A = 0."""
+    det = det3(a00, a01, a02, a10, a11, a12, a20, a21, a22)
+    if det == 0.0:
+        return math.nan, math.nan, math.nan, det
+    x0 = det3(b0, a01, a02, b1, a11, a12, b2, a21, a22) / det
+    x1 = det3(a00, b0, a02, a10, b1, a12, a20, b2, a22) / det
+    x2 = det3(a00, a01, b0, a10, a11, b1, a20, a21, b2) / det
+    return x0, x1, x2, det
+
+
+@njit(**_JIT)
+def inverse_dynamics_kernel(w, q, qd, qdd, effort):
+    """Compiled twin of :func:`pkm_sim.dynamics.inverse_dynamics_full` without a wrench (eq. 20): the
+    actuator efforts (6,) (actuator order, N m and N; a locked chain's zeta entry is its slider's
+    reaction) into ``effort`` for the state q, qd, qdd (12,) (m, rad and rates).  With r = M qdd + b,
+    the passive rows give the multipliers: chain i's beta row fixes lam_i's component across its leg,
+    -r_beta_i / l3, and the platform rows the leg forces f_i along e(beta_i), a 3x3 system whose matrix
+    has the leg directions e(beta_i) and moments h cos(beta_i - alpha - gamma_i) as columns (singular
+    exactly where det A = 0); then tau = r + G^T lam.  Returns 0, or 1 where that system is singular
+    (a type-II singularity: no finite inverse dynamics; the efforts are then NaN)."""
+    for k in range(12):
+        w[W_QS + k] = q[k]
+        w[W_QDS + k] = qd[k]
+    _terms(w, W_QS, W_QDS, True)
+    l2 = w[P_L2]
+    l3 = w[P_L3]
+    r = np.empty(12)
+    for i in range(3):
+        o = W_M + BLK_SIZE * i
+        for a in range(3):
+            v = w[W_B + 3 * i + a]
+            for b in range(3):
+                v += w[o + 3 * a + b] * qdd[3 * i + b]
+            r[3 * i + a] = v
+    r[9] = w[P_MN] * qdd[9] + w[W_B + 9]
+    r[10] = w[P_MN] * qdd[10] + w[W_B + 10]
+    r[11] = w[P_IN] * qdd[11] + w[W_B + 11]
+    # lam_i = c_i n_i + f_i u_i, u_i = e(beta_i), n_i = (-sin beta_i, cos beta_i): the beta row gives c_i
+    rx = r[9]
+    ry = r[10]
+    s = -r[11]
+    ux = np.empty(3)
+    uy = np.empty(3)
+    qu = np.empty(3)
+    c = np.empty(3)
+    for i in range(3):
+        o = W_TRIG + TRIG_SIZE * i
+        cb = w[o + TRIG_COS_BETA]
+        sb = w[o + TRIG_SIN_BETA]
+        px = w[W_P + 2 * i + ROW_X]
+        py = w[W_P + 2 * i + ROW_Y]
+        c[i] = -r[3 * i + Q_BETA] / l3
+        ux[i] = cb
+        uy[i] = sb
+        qu[i] = px * cb + py * sb
+        rx -= c[i] * (-sb)
+        ry -= c[i] * cb
+        s -= c[i] * (px * (-sb) + py * cb)
+    f0, f1, f2, det = solve3(ux[0], ux[1], ux[2], uy[0], uy[1], uy[2], qu[0], qu[1], qu[2], rx, ry, s)
+    scale = (math.sqrt(ux[0] ** 2 + uy[0] ** 2 + qu[0] ** 2) * math.sqrt(ux[1] ** 2 + uy[1] ** 2 + qu[1] ** 2)
+             * math.sqrt(ux[2] ** 2 + uy[2] ** 2 + qu[2] ** 2))
+    if not abs(det) > 8.0 * 2.220446049250313e-16 * scale:
+        for k in range(6):
+            effort[k] = math.nan
+        return 1
+    fs = (f0, f1, f2)
+    for i in range(3):
+        o = W_TRIG + TRIG_SIZE * i
+        cb = w[o + TRIG_COS_BETA]
+        sb = w[o + TRIG_SIN_BETA]
+        lx = c[i] * (-sb) + fs[i] * cb
+        ly = c[i] * cb + fs[i] * sb
+        effort[3 + i] = r[3 * i + Q_ZETA] + w[P_CG + i] * lx + w[P_SG + i] * ly
+        effort[i] = r[3 * i + Q_THETA] + l2 * (-w[o + TRIG_SIN_THETA] * lx + w[o + TRIG_COS_THETA] * ly)
+    return 0
 
 
 @njit(**_JIT)
@@ -1474,8 +1590,8 @@ def batch_kernel(ws, sp_pos, sp_vel, sp_idx, gains, ff, ff_idx, wrench, desired,
                     e = 0.0
                     ed = 0.0
                 f = ff[fi, k, j] if ff.shape[0] > 0 else 0.0
-                u, i_term[j] = pid_update(gains[n, j, 0], gains[n, j, 1], gains[n, j, 2], e, ed, -lim[j] - f,
-                                          lim[j] - f, aw, dt, i_term[j])
+                u, i_term[j], _ = pid_update(gains[n, j, 0], gains[n, j, 1], gains[n, j, 2], e, ed, -lim[j] - f,
+                                             lim[j] - f, aw, dt, i_term[j])
                 total = min(max(u + f, -lim[j]), lim[j])
                 effort[j] = 0.0 if locked else total
             for j in range(3):

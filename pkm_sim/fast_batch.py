@@ -73,8 +73,8 @@ def run_batch(
     cores.  The result carries the throughput.
     """
     r = as_robot(robot)
-    if antiwindup not in ANTIWINDUP_CODE:
-        raise ValueError(f"antiwindup: expected one of {list(ANTIWINDUP_CODE)}, got {antiwindup!r}")
+    if antiwindup not in ("none", "conditional_integration"):
+        raise ValueError(f"antiwindup: expected 'none' or 'conditional_integration', got {antiwindup!r}")
     sp = np.ascontiguousarray(setpoint_position, dtype=float)
     sv = np.ascontiguousarray(setpoint_velocity, dtype=float)
     if sp.ndim == 2:

@@ -26,8 +26,8 @@ from .fast_layout import (
     pack_params,
 )
 
-__all__ = ["FastStepper", "make_stepper", "state_views", "state_class", "kernels", "Kernels", "ZERO_WRENCH",
-           "dense_terms_kernel", "NumpyFallbackWarning", "NUMPY_FALLBACKS", "warn_numpy_fallback"]
+__all__ = ["FastStepper", "make_stepper", "step_failure_message", "state_views", "state_class", "kernels", "Kernels",
+           "ZERO_WRENCH", "dense_terms_kernel", "NumpyFallbackWarning", "NUMPY_FALLBACKS", "warn_numpy_fallback"]
 
 
 class NumpyFallbackWarning(RuntimeWarning):
@@ -41,6 +41,10 @@ NUMPY_FALLBACKS: dict[str, str] = {
                  "about 150 times slower per control period",
     "feedforward": "the controller's inverse-dynamics feed-forward uses the numpy reference "
                    "(pkm_sim.dynamics.inverse_dynamics), about 3 times slower",
+    "gradient_flow": "the planner's gradient flow (eq. 22) integrates in Python (pkm_planner.redundancy), "
+                     "about 50 times slower per step",
+    "study_loop": "the study's runs use the Python loop (pkm_tools.experiment.runs.run_core), "
+                  "about 20 times slower",
 }
 _WARNED: set[str] = set()
 
@@ -279,15 +283,18 @@ class FastStepper:
         if st in (4, 6):
             raise ValueError(f"{what}: {STATUS_TEXT[st]}; effort = {np.asarray(effort).tolist()}, "
                              f"wrench = {np.asarray(wrench).tolist()}")
-        t = self._w[S0 + ST_T]
-        raise ConvergenceError(
-            f"{self.integrator} (compiled, h = {self.dt / self.substeps:g} s): {what} from t = {t:.9g} s failed: "
-            f"{STATUS_TEXT.get(st, st)}; the state is left at t = {t:.9g} s"
-        )
+        raise ConvergenceError(step_failure_message(self, what, float(self._w[S0 + ST_T]), STATUS_TEXT.get(st, str(st))))
 
     def __repr__(self) -> str:
         return (f"FastStepper(robot={self.robot.name!r}, integrator={self.integrator!r}, dt={self.dt:g}, "
                 f"substeps={self.substeps})")
+
+
+def step_failure_message(stepper: FastStepper, what: str, t: float, reason: str) -> str:
+    """The words of a failed step of ``stepper`` (its integrator and step) from t (s) for ``reason``,
+    as :class:`~pkm_sim.errors.ConvergenceError` carries them (the state is left at t)."""
+    return (f"{stepper.integrator} (compiled, h = {stepper.dt / stepper.substeps:g} s): {what} from t = {t:.9g} s failed: "
+            f"{reason}; the state is left at t = {t:.9g} s")
 
 
 _STATE_CLASS: Any = None

@@ -31,8 +31,14 @@ evaluate the bare geometry (e.g. a 3RRR model with the sliders moved).
 Singularity measures (docs/model.md, item 9): ``det_A_normalized = det(A)/(l3^3 h)``
 (signed, unit-free, equal to the determinant of A with its rows divided by l3
 and its alpha column divided by h); the type-II margin is ``|det_A_normalized|``
-(default) or the smallest singular value of that normalised A; the type-I
-indicator is ``min_i |sin(beta_i - theta_i)| = min_i |b_ii| / (l2 l3)``.
+(default) or the smallest singular value of that normalised A.  The type-I indicator is
+the rank measure of B (eq. 7): chain i's row of B normalised (theta column / (l2 l3), zeta column
+/ l3) is ``[sin(beta_i - theta_i), cos(beta_i - gamma_i)]`` with an active slider and
+``[sin(beta_i - theta_i)]`` for a locked chain, and the indicator is the smallest row norm: zero
+exactly where a row of B vanishes (B loses rank).  The leg reach measure
+``min_i |sin(beta_i - theta_i)|`` (:func:`leg_reach_indicator`) is zero where a leg is stretched
+or folded, the reach limit of IK for the given sliders; for a chain without an active slider the
+two coincide.
 """
 from __future__ import annotations
 
@@ -51,7 +57,8 @@ __all__ = [
     "ik_discriminant", "elbow_cosine", "beta_rate_by_zeta", "ScalarChains", "normalized_A_rows", "normalized_A_rows_dbeta",
     "inverse_kinematics", "loop_residuals", "forward_kinematics", "assembly_modes",
     "chain_points", "jacobian_matrices", "jacobian_matrices_batch", "jacobian", "jacobian_singular_values",
-    "det_A_normalized", "normalized_A", "sigma_min_normalized", "type2_margin", "type1_indicator", "classify",
+    "det_A_normalized", "normalized_A", "sigma_min_normalized", "type2_margin", "type1_indicator", "leg_reach_indicator",
+    "classify",
     "SingularityReport", "singularity_report", "GridEvaluation", "evaluate_grid", "type2_locus",
 ]
 
@@ -279,13 +286,14 @@ class ScalarChains:
         """
         l2, l3 = self.l2, self.l3
         l3h = l3 * self.h
-        rows, d, t1 = [], [], 1.0
+        rows, d, t1 = [], [], math.inf
         for i, (th, b) in enumerate(zip(theta, beta)):
             (cos_b, sin_b, sin_psi), _ = self.a_row(i, alpha, b)
             rows.append((l3 * cos_b, l3 * sin_b, l3h * sin_psi))  # row i of A (eq. 7)
             sb = math.sin(b - th)
-            t1 = min(t1, abs(sb))
-            d.append((l2 * l3 * sb) ** 2 + (self.active[i] * l3 * math.cos(b - self.g[i])) ** 2)
+            cbg = self.active[i] * math.cos(b - self.g[i])
+            t1 = min(t1, math.sqrt(sb * sb + cbg * cbg))  # chain i's normalised row of B (type1_indicator)
+            d.append((l2 * l3 * sb) ** 2 + (l3 * cbg) ** 2)
         m = _a_inv_d_a_inv_t(rows, d)
         if m is None:
             return np.zeros(0), t1
@@ -479,6 +487,7 @@ def assembly_modes(
     n_alpha: int = 3600,
     tol: float = 1e-12,
     check_stroke: bool = True,
+    alpha_range: tuple[float, float] | None = None,
 ) -> np.ndarray:
     """All assembly modes: every pose (n, 3) (m, m, rad, alpha wrapped) with |C_i - B_i| = l3 for i = 1, 2, 3.
 
@@ -491,7 +500,9 @@ def assembly_modes(
     method, then polished by :func:`forward_kinematics` and deduplicated.
     A planar 3-RRR-type mechanism has at most 6 real modes.  Double roots
     (modes exactly on a type-II singularity) may be missed.  Returns shape
-    (0, 3) if the actuators admit no assembly; rows sorted by alpha.
+    (0, 3) if the actuators admit no assembly; rows sorted by alpha.  ``alpha_range`` (lo, hi) (rad,
+    within [-pi, pi]) scans only the cells of that grid which meet [lo, hi]: the same modes there,
+    for a fraction of the cost.
     """
     from scipy.optimize import brentq  # imported here: scipy.optimize costs ~0.5 s at start-up
 
@@ -501,6 +512,11 @@ def assembly_modes(
         raise ValueError(f"n_alpha: expected an integer >= 16, got {n_alpha!r}")
     elbows = _elbows(robot, th, z)
     grid = np.linspace(-math.pi, math.pi, int(n_alpha) + 1)
+    if alpha_range is not None:
+        lo, hi = (float(v) for v in alpha_range)
+        j0 = max(int(np.searchsorted(grid, lo, side="right")) - 1, 0)
+        j1 = min(int(np.searchsorted(grid, hi, side="left")), grid.size - 1)
+        grid = grid[j0:j1 + 1]
     k2 = _two_circle_positions(robot, grid, elbows)[2]
     ok = k2 >= 0.0  # orientations where the circles of chains 1 and 2 meet
     brackets: list[tuple[float, float, float]] = []
@@ -708,10 +724,36 @@ def type2_margin(A: np.ndarray, robot: RobotDescription, measure: str = "det") -
     raise ValueError(f"measure: expected 'det' or 'sigma', got {measure!r}")
 
 
-def type1_indicator(theta, beta) -> np.ndarray | float:
-    """min_i |sin(beta_i - theta_i)| = min_i |b_ii| / (l2 l3): zero when a leg is stretched or folded
-    (type-I singularity, det(B_theta) = 0, the reach limit of IK).  theta, beta (..., 3) in rad."""
+def leg_reach_indicator(theta, beta) -> np.ndarray | float:
+    """The leg reach measure min_i |sin(beta_i - theta_i)| = min_i |b_ii| / (l2 l3): zero when a leg is
+    stretched or folded (the reach limit of IK at the given sliders, where the chain's joint rates
+    for a planned motion are undefined).  theta, beta (..., 3) in rad.  For a chain with an active
+    slider this is not a type-I singularity (see :func:`type1_indicator`)."""
     v = np.min(np.abs(np.sin(np.asarray(beta, dtype=float) - np.asarray(theta, dtype=float))), axis=-1)
+    return float(v) if np.ndim(v) == 0 else v
+
+
+def type1_indicator(robot: RobotDescription, theta, beta) -> np.ndarray | float:
+    """The type-I indicator from the rank of B (eq. 7), unit-free: min over the chains of the norm of
+    chain i's row of B normalised (theta column / (l2 l3), zeta column / l3):
+    ``hypot(sin(beta_i - theta_i), cos(beta_i - gamma_i))`` with an active slider (its row
+    [b_ii, b_i,i+3] loses rank only if both vanish), ``|sin(beta_i - theta_i)|`` for a locked chain
+    (the leg reach measure, :func:`leg_reach_indicator`).  Zero exactly where B loses rank, the
+    type-I singularity.  theta, beta (..., 3) in rad.
+
+    >>> from pkm_sim import load_robot
+    >>> th, be = np.zeros(3), np.zeros(3)  # every leg stretched: sin(beta - theta) = 0
+    >>> type1_indicator(load_robot("3rrr"), th, be)
+    0.0
+    >>> round(type1_indicator(load_robot("3prrr"), th, be), 12)  # the sliders still move C_i: |cos gamma_i|
+    0.5
+    """
+    th = np.asarray(theta, dtype=float)
+    be = np.asarray(beta, dtype=float)
+    sbt = np.sin(be - th)
+    active = np.asarray(robot.prismatic_active, dtype=bool)
+    row = np.where(active, np.hypot(sbt, np.cos(be - robot.gamma)), np.abs(sbt))
+    v = np.min(row, axis=-1)
     return float(v) if np.ndim(v) == 0 else v
 
 
@@ -752,7 +794,7 @@ class SingularityReport:
     det_A_normalized: float  #: det(A) / (l3^3 h), signed, unit-free
     type2_margin: float  #: unit-free, see type2_measure
     type2_measure: str  #: "det" or "sigma"
-    type1_indicator: float  #: min |sin(beta_i - theta_i)|
+    type1_indicator: float  #: the rank measure of B (:func:`type1_indicator`)
     sigma_J: np.ndarray  #: singular values of J over the moving actuators (inf if A singular)
     classification: str  #: "regular", "near_type_1" or "near_type_2"
 
@@ -779,7 +821,7 @@ def singularity_report(
     except np.linalg.LinAlgError:
         J, sigma = None, np.full(3, np.inf)
     m2 = type2_margin(A, robot, measure)
-    m1 = type1_indicator(theta, beta)
+    m1 = type1_indicator(robot, theta, beta)
     return SingularityReport(
         pose=X, zeta=z, branches=tuple(int(s) for s in _branches(robot, branches)), theta=theta, beta=beta,
         A=A, B=B, J=J, det_A=float(np.linalg.det(A)), det_A_normalized=det_A_normalized(A, robot),
@@ -795,7 +837,8 @@ class GridEvaluation(NamedTuple):
     reachable: np.ndarray  #: (N,) bool, every chain's discriminant >= 0
     det_A_normalized: np.ndarray  #: (N,) det(A) / (l3^3 h)
     type2_margin: np.ndarray  #: (N,)
-    type1_indicator: np.ndarray  #: (N,)
+    type1_indicator: np.ndarray  #: (N,) the rank measure of B (:func:`type1_indicator`)
+    leg_reach: np.ndarray  #: (N,) min |sin(beta_i - theta_i)| (:func:`leg_reach_indicator`)
     theta: np.ndarray  #: (N, 3) rad
     beta: np.ndarray  #: (N, 3) rad
     discriminant: np.ndarray  #: (N, 3) m^4, e1^2 + e2^2 - e3^2 of eq. 4 (never NaN)
@@ -836,6 +879,7 @@ def evaluate_grid(
     det_n = np.full(n, np.nan)
     margin = np.full(n, np.nan)
     t1 = np.full(n, np.nan)
+    reach = np.full(n, np.nan)
     if np.any(ok):
         th = theta_eq4(e1[ok], e2[ok], e3[ok], disc[ok], s)
         be = beta_eq5(robot, r[ok], th)
@@ -843,8 +887,9 @@ def evaluate_grid(
         theta[ok], beta[ok] = th, be
         det_n[ok] = np.linalg.det(A) / robot.det_scale
         margin[ok] = np.abs(det_n[ok]) if measure == "det" else sigma_min_normalized(normalized_A(A, robot))
-        t1[ok] = np.min(np.abs(np.sin(be - th)), axis=-1)
-    return GridEvaluation(ok, det_n, margin, t1, theta, beta, disc)
+        t1[ok] = type1_indicator(robot, th, be)
+        reach[ok] = leg_reach_indicator(th, be)
+    return GridEvaluation(ok, det_n, margin, t1, reach, theta, beta, disc)
 
 
 def type2_locus(

@@ -126,7 +126,7 @@ def test_scalar_singular_values_twin(name):
         sv, t1 = ch.singular_values_and_type1(float(pose[2]), theta.tolist(), beta.tolist())
         assert sv.shape == ref.shape == (3,)
         np.testing.assert_allclose(sv, ref, rtol=1e-9, atol=1e-7 * ref[0])
-        assert abs(t1 - K.type1_indicator(theta, beta)) <= 1e-15
+        assert abs(t1 - K.type1_indicator(robot, theta, beta)) <= 1e-15
         n += 1
     assert n > 30  # most poses are reachable: the comparison is not vacuous
 

@@ -26,7 +26,7 @@ def opt3(path):
 
 
 def _margins(robot, path, zeta_of_t, ts):
-    """Type-II margin and type-I indicator by per-pose IK + eq. 7 (None where IK fails)."""
+    """Type-II margin and leg reach measure by per-pose IK + eq. 7 (None where IK fails)."""
     out, t1 = [], []
     for t in ts:
         X = path.evaluate(float(t))[0]
@@ -34,7 +34,7 @@ def _margins(robot, path, zeta_of_t, ts):
         th, be = K.inverse_kinematics(robot, X, z)
         A, _ = K.jacobian_matrices(robot, X, th, be, z)
         out.append(K.type2_margin(A, robot))
-        t1.append(K.type1_indicator(th, be))
+        t1.append(K.leg_reach_indicator(th, be))
     return np.array(out), np.array(t1)
 
 
@@ -105,7 +105,7 @@ def test_margin_gradients_match_finite_differences(path):
         np.testing.assert_allclose(ds2[:, i], (s2p[:, i] - s2m[:, i]) / (2 * h), rtol=1e-5, atol=1e-6)
     # sin^2 is |sin(beta - theta)|^2 of the IK
     ev = K.evaluate_grid(robot, smp.X, Z)
-    np.testing.assert_allclose(np.sqrt(s2[ok].min(axis=1)), ev.type1_indicator[ok], atol=1e-12)
+    np.testing.assert_allclose(np.sqrt(s2[ok].min(axis=1)), ev.leg_reach[ok], atol=1e-12)
 
 
 def test_locked_chains_stay_zero_and_configurations(path):

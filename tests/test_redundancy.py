@@ -112,7 +112,7 @@ def margins_along(robot, strategy_or_zeta, ts):
         Z = np.broadcast_to(np.asarray(strategy_or_zeta, float), X.shape)
     res = K.evaluate_grid(robot, X, Z, (1, 1, 1))  # checks the stroke too
     assert np.all(res.reachable)
-    return res.det_A_normalized, Z, res.type1_indicator
+    return res.det_A_normalized, Z, res.leg_reach
 
 
 @pytest.fixture(scope="module")

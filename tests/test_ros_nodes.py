@@ -109,7 +109,7 @@ def test_closed_loop_in_process_follows_the_plan_and_matches_the_core(ros_contex
         sv = kin.jacobian_singular_values(kin.jacobian(ns.sim.robot, q[POSE_IDX], q[THETA_IDX], q[BETA_IDX],
                                                        q[ZETA_IDX]), ns.sim.robot)
         np.testing.assert_allclose(np.array(p.kin[-1].singular_values_j), sv, rtol=1e-10)
-        assert p.kin[-1].type1_indicator == pytest.approx(kin.type1_indicator(q[THETA_IDX], q[BETA_IDX]), rel=1e-14)
+        assert p.kin[-1].type1_indicator == pytest.approx(kin.type1_indicator(ns.sim.robot, q[THETA_IDX], q[BETA_IDX]), rel=1e-14)
         assert p.kin[-1].det_a_normalized == pytest.approx(kin.det_A_normalized(A, ns.sim.robot), rel=1e-12)
         assert list(p.kin[-1].zeta) == q[ZETA_IDX].tolist()
         # joint_states names and efforts: 9 joints, efforts of the actuated ones = applied efforts

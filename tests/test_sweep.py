@@ -6,7 +6,6 @@ worker processes (Nanny-managed, so a killed worker is replaced, as on a real cl
 """
 from __future__ import annotations
 
-import json
 import os
 import signal
 import subprocess
@@ -76,9 +75,8 @@ def _wait_manifest(out: Path, n_tasks: int, proc: subprocess.Popen, timeout: flo
         if proc.poll() is not None:
             raise AssertionError(f"sweep ended early (rc {proc.returncode}): {proc.stderr.read()}")
         try:
-            m = json.loads((out / "manifest.json").read_text())
-            if len(m["tasks"]) >= n_tasks:
-                return m
+            if (out / "manifest.json").exists() and len(Store(out).tasks()) >= n_tasks:
+                return Store(out).manifest()
         except (OSError, ValueError):
             pass
         time.sleep(0.05)
@@ -242,7 +240,7 @@ def test_resume_grows_a_limited_study_to_the_whole_study(study_file, reference, 
     first = (out / "runs" / "part-000000.parquet").stat()
     assert run_sweep(study_file, SweepOptions(out=out, serial=True, resume=True)) == 0
     m = Store(out).manifest()
-    assert m["n_runs"] == N_RUNS and m["n_tasks"] == 3 and m["tasks"]["0"]["session"] == 1
+    assert m["n_runs"] == N_RUNS and m["n_tasks"] == 3 and Store(out).tasks()[0]["session"] == 1
     now = (out / "runs" / "part-000000.parquet").stat()
     assert (now.st_ino, now.st_mtime_ns) == (first.st_ino, first.st_mtime_ns)
     assert _physics(read_table(out)).equals(_physics(reference))
@@ -265,7 +263,7 @@ def test_worker_killed_mid_study_every_run_once_and_table_unchanged(study_file, 
             pids = client.run(os.getpid, workers=busy[:1])
             (victim,) = pids.values()
             os.kill(victim, signal.SIGKILL)
-            killed_at = len(json.loads((out / "manifest.json").read_text())["tasks"])
+            killed_at = len(Store(out).tasks())
             assert proc.wait(timeout=600) == 0, proc.stderr.read()
         finally:
             if proc.poll() is None:
@@ -294,17 +292,16 @@ def test_sigint_then_resume_recomputes_no_finished_task(study_file, reference, t
     assert rc == 130, err
     assert "--resume" in err
     store = Store(out)
-    m1 = store.manifest()
-    first = {t: (store.out / v["file"]).stat() for t, v in m1["tasks"].items()}
+    first = {t: (store.out / v["file"]).stat() for t, v in store.tasks().items()}
     assert 2 <= len(first) < N_RUNS
     assert run_sweep(study_file, SweepOptions(out=out, serial=True, resume=True)) == 0
-    m2 = store.manifest()
-    assert len(m2["tasks"]) == N_RUNS and len(m2["sessions"]) == 2
+    tasks = store.tasks()
+    assert len(tasks) == N_RUNS and len(store.manifest()["sessions"]) == 2
     for t, st in first.items():
-        assert m2["tasks"][t]["session"] == 1
-        now = (store.out / m2["tasks"][t]["file"]).stat()
+        assert tasks[t]["session"] == 1
+        now = (store.out / tasks[t]["file"]).stat()
         assert (now.st_ino, now.st_mtime_ns) == (st.st_ino, st.st_mtime_ns)
-    assert all(v["session"] == 2 for t, v in m2["tasks"].items() if t not in first)
+    assert all(v["session"] == 2 for t, v in tasks.items() if t not in first)
     assert _physics(read_table(out)).equals(_physics(reference))
 
 
@@ -350,18 +347,17 @@ def test_sigterm_or_sighup_on_a_local_cluster_stops_like_sigint_then_resume_fini
     assert len(resume_lines) == 1 and f"({signame})" in resume_lines[0], err
     assert f"pkm sweep {study_file} --out {out} --resume" in resume_lines[0]
     store = Store(out)
-    m1 = store.manifest()
-    first = {t: (store.out / v["file"]).stat() for t, v in m1["tasks"].items()}
+    first = {t: (store.out / v["file"]).stat() for t, v in store.tasks().items()}
     assert 2 <= len(first) < N_RUNS, "the signal came after the last task"
     assert not list((out / "runs").glob(".*tmp*")), "a part was left half written"
     kept = read_table(out)  # the kept rows are those of the serial run (reference row i is run i)
     assert _physics(kept).equals(_physics(reference.take(kept.column("run"))))
     assert run_sweep(study_file, SweepOptions(out=out, serial=True, resume=True)) == 0
-    m2 = store.manifest()
-    assert len(m2["tasks"]) == N_RUNS and len(m2["sessions"]) == 2
+    tasks = store.tasks()
+    assert len(tasks) == N_RUNS and len(store.manifest()["sessions"]) == 2
     for t, st in first.items():
-        now = (store.out / m2["tasks"][t]["file"]).stat()
-        assert m2["tasks"][t]["session"] == 1 and (now.st_ino, now.st_mtime_ns) == (st.st_ino, st.st_mtime_ns)
+        now = (store.out / tasks[t]["file"]).stat()
+        assert tasks[t]["session"] == 1 and (now.st_ino, now.st_mtime_ns) == (st.st_ino, st.st_mtime_ns)
     assert _physics(read_table(out)).equals(_physics(reference))
 
 

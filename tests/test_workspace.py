@@ -107,7 +107,7 @@ def test_type1_threshold_excludes_stretched_legs():
     j, i = np.argwhere(strict.reachable_any)[0]
     pose = np.array([strict.x[i], strict.y[j], strict.alpha])
     th, be = K.inverse_kinematics(robot, pose, strict.best_zeta[j, i])
-    assert K.type1_indicator(th, be) >= 0.3 - 1e-12
+    assert K.leg_reach_indicator(th, be) >= 0.3 - 1e-12
 
 
 @pytest.mark.parametrize(

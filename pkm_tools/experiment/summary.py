@@ -22,7 +22,10 @@ actual state and when; ``bag``: path of the run's bag (``None`` for ``--no-ros``
 
 Additional keys: ``run``, ``mode``, ``t_type2_crossing_s`` (first sign change of
 det(A) of the actual state, ``None`` if none), ``min_type2_margin_plan`` (along
-the plan, on the control grid), ``min_type1_indicator`` (actual state),
+the plan, on the control grid), ``min_type1_indicator`` (actual state; the type-I indicator of
+:func:`pkm_sim.kinematics.type1_indicator`, from the rank of B: zero where a row of B vanishes),
+``min_leg_reach`` (actual state; min |sin(beta_i - theta_i)|, zero where a leg is stretched or
+folded: the reach limit, a type-I singularity only for a chain without an active slider),
 ``peak_carriage_acceleration_m_s2`` and ``peak_carriage_speed_m_s`` (planned
 sliders), ``zeta_min_m`` / ``zeta_max_m`` (planned), ``saturated_steps`` (control
 periods with a clamped output), ``max_constraint_residual_m``, ``duration_s``,
@@ -43,6 +46,7 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 
 from pkm_sim import dynamics as dy
+from pkm_sim import kinematics as kin
 from pkm_sim.errors import SingularConfigurationError
 from pkm_sim.kinematics import wrap_angle
 from pkm_sim.robot import BETA_IDX, THETA_IDX, RobotDescription
@@ -51,7 +55,7 @@ from .record import RunRecord
 from .spec import RunSpec
 
 __all__ = [
-    "REQUIRED_KEYS", "NON_PHYSICS_KEYS", "run_summary", "inverse_dynamics_along_plan",
+    "REQUIRED_KEYS", "NON_PHYSICS_KEYS", "run_summary", "inverse_dynamics_along_plan", "assembly_mode_changed",
     "write_summary", "summary_markdown", "load_summary", "workspace_markdown",
 ]
 
@@ -113,12 +117,13 @@ def run_summary(spec: RunSpec, robot: RobotDescription, record: RunRecord) -> di
     eff = record.effort
     t_id, id_eff, _ = inverse_dynamics_along_plan(robot, record, spec.id_stride)
     i_min = int(np.argmin(record.type2_margin))
-    type1 = np.min(np.abs(np.sin(record.q[:, BETA_IDX] - record.q[:, THETA_IDX])), axis=1)
+    type1 = kin.type1_indicator(robot, record.q[:, THETA_IDX], record.q[:, BETA_IDX])  # the rank of B
+    leg_reach = kin.leg_reach_indicator(record.q[:, THETA_IDX], record.q[:, BETA_IDX])  # legs stretched / folded
     zp = record.zeta_planned[:, active]
     zdd = record.setpoint_acceleration[:, 3:][:, active]
     zd = record.setpoint_velocity[:, 3:][:, active]
     plan_margin = _plan_margin(robot, record)
-    changed, n_modes = _assembly_mode_changed(robot, record)
+    changed, n_modes = assembly_mode_changed(robot, record.q[-1], record.pose[-1], record.pose_desired[-1])
     act_err = np.full(6, np.nan)
     if n:
         from pkm_sim.robot import ACTUATOR_IDX
@@ -153,6 +158,7 @@ def run_summary(spec: RunSpec, robot: RobotDescription, record: RunRecord) -> di
         "assembly_mode_changed": changed,
         "n_assembly_modes_final": n_modes,
         "min_type1_indicator": _f(type1.min()),
+        "min_leg_reach": _f(leg_reach.min()),
         "peak_carriage_speed_m_s": _f(np.abs(zd).max()) if zd.size else None,
         "peak_carriage_acceleration_m_s2": _f(np.abs(zdd).max()) if zdd.size else None,
         "zeta_min_m": _f(zp.min()) if zp.size else None,
@@ -175,8 +181,6 @@ def run_summary(spec: RunSpec, robot: RobotDescription, record: RunRecord) -> di
 
 def _plan_det(robot: RobotDescription, record: RunRecord) -> np.ndarray:
     """det(A)/(l3^3 h) along the plan (N,)."""
-    from pkm_sim import kinematics as kin
-
     q = record.plan_q
     if q.shape[0] == 0:
         return np.zeros(0)
@@ -188,26 +192,44 @@ def _plan_margin(robot: RobotDescription, record: RunRecord) -> np.ndarray:
     return np.abs(_plan_det(robot, record))
 
 
-def _assembly_mode_changed(robot: RobotDescription, record: RunRecord) -> tuple[bool | None, int | None]:
-    """Is the final platform pose in another assembly mode than the desired end pose, for the
-    final actuator positions?  (All modes of the actual actuators; the one nearest the actual pose
-    vs the one nearest the desired pose.)  Also returns the number of modes."""
-    from pkm_sim import kinematics as kin
+def assembly_mode_changed(robot: RobotDescription, q: np.ndarray, pose: np.ndarray, pose_desired: np.ndarray,
+                          count: bool = True) -> tuple[bool | None, int | None]:
+    """Is the final platform pose ``pose`` (of the final state q (12,)) in another assembly mode than the
+    desired end pose ``pose_desired``, for the final actuator positions?  (All modes of the actual
+    actuators; the one nearest the actual pose vs the one nearest the desired pose, by the distance
+    |d(x, y)| / h + |d alpha|.)  Also returns the number of modes.
+
+    With ``count`` False the number is not needed (None): only the orientations within that distance
+    of the desired pose are scanned (:func:`pkm_sim.kinematics.assembly_modes` with ``alpha_range``),
+    since a mode farther than the actual pose cannot be the nearest one; the full scan runs where
+    the window misses the actual pose's own mode."""
     from pkm_sim.robot import ZETA_IDX
 
-    q = record.q[-1]
-    try:
-        modes = kin.assembly_modes(robot, q[THETA_IDX], q[ZETA_IDX], check_stroke=False)
-    except Exception:  # noqa: BLE001 - a diagnostic only: no answer rather than a crash
+    def distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return np.hypot(*(np.atleast_2d(a)[:, :2] - b[:2]).T) / robot.h + np.abs(wrap_angle(np.atleast_2d(a)[:, 2] - b[2]))
+
+    def modes_in(alpha_range=None) -> np.ndarray | None:
+        try:
+            return kin.assembly_modes(robot, q[THETA_IDX], q[ZETA_IDX], check_stroke=False, alpha_range=alpha_range)
+        except Exception:  # noqa: BLE001 - a diagnostic only: no answer rather than a crash
+            return None
+
+    modes = None
+    if not count:
+        reach = float(distance(pose, pose_desired)[0]) + 4.0 * math.pi / 3600
+        a = float(wrap_angle(pose_desired[2]))
+        if -math.pi < a - reach and a + reach < math.pi:
+            modes = modes_in((a - reach, a + reach))
+            if modes is not None and (modes.shape[0] == 0 or distance(modes, pose).min() > 1e-6):
+                modes = None  # the window missed the actual pose's mode: scan them all
+    if modes is None:
+        modes = modes_in()
+    if modes is None:
         return None, None
     if modes.shape[0] == 0:
         return None, 0
-
-    def nearest(pose: np.ndarray) -> int:
-        d = np.hypot(*(modes[:, :2] - pose[:2]).T) / robot.h + np.abs(wrap_angle(modes[:, 2] - pose[2]))
-        return int(np.argmin(d))
-
-    return bool(nearest(record.pose[-1]) != nearest(record.pose_desired[-1])), int(modes.shape[0])
+    changed = bool(int(np.argmin(distance(modes, pose))) != int(np.argmin(distance(modes, pose_desired))))
+    return changed, int(modes.shape[0]) if count else None
 
 
 # --------------------------------------------------------------------------- files

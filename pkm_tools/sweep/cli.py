@@ -1,7 +1,7 @@
 """``pkm sweep``: run a design study on Dask, or report on its results.
 
     pkm sweep STUDY.yaml --out DIR [--workers N] [--scheduler ADDRESS] [--serial] [--resume]
-                                   [--limit N] [--chunk N]
+                                   [--limit N] [--chunk N] [--loop compiled|python]
     pkm sweep report DIR [DIR ...] [--readme README.md]
 """
 from __future__ import annotations
@@ -41,7 +41,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="finish the interrupted study in --out")
     p.add_argument("--limit", type=_positive("--limit"), default=None, help="run only the first N runs of the study")
     p.add_argument("--chunk", type=_positive("--chunk"), default=None,
-                   help="runs per task (default: at least 4 tasks per worker, at most 8 runs per task)")
+                   help="runs per task (default: at least 4 tasks per worker of the cluster, at most 64 runs per task)")
+    p.add_argument("--loop", choices=("compiled", "python"), default="compiled",
+                   help="the closed loop of the runs: compiled (one compiled call per run, the default) or python "
+                        "(the readable loop of the experiment, the reference; about 30 times slower)")
     return p
 
 
@@ -69,7 +72,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         from .execute import SweepOptions, run_sweep
 
         return run_sweep(a.study, SweepOptions(out=Path(a.out), workers=a.workers, scheduler=a.scheduler,
-                                               serial=a.serial, resume=a.resume, limit=a.limit, chunk=a.chunk))
+                                               serial=a.serial, resume=a.resume, limit=a.limit, chunk=a.chunk,
+                                               loop=a.loop))
     except KeyboardInterrupt:
         return 130
     except (ConfigError, ValueError, OSError) as exc:

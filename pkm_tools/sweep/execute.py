@@ -2,9 +2,14 @@
 
 The runs are cut into tasks of ``chunk`` consecutive run indices; each task is one Dask task
 (:func:`pkm_tools.sweep.runner.run_chunk`), its rows come back to this process, which writes them
-as one Parquet part (atomically) and records the task in the manifest.  A worker that dies
+as one Parquet part (atomically) and appends its line to ``tasks.jsonl``.  A worker that dies
 loses its task in flight, which the scheduler runs again elsewhere; the rows of a task are
-written once, when its result arrives.  ``--resume`` runs the tasks the manifest does not list.
+written once, when its result arrives.  ``--resume`` runs the tasks that have no part yet.
+
+At scale the driver's cost stays flat: at most ``in_flight`` tasks are submitted at a time (a new
+one as each finishes), each result is released as soon as its part is written (so neither the
+workers nor the scheduler keep finished rows), and finishing a task writes its part and one line
+whatever the number of tasks before it.
 """
 from __future__ import annotations
 
@@ -20,11 +25,11 @@ from typing import Any, Callable, TextIO
 from pkm_sim.errors import ConfigError
 
 from .interrupt import Interrupted, Interrupts
-from .runner import run_chunk
+from .runner import LOOPS, run_chunk
 from .store import Store
 from .study import Study, load_study
 
-__all__ = ["SweepOptions", "run_sweep", "default_chunk", "Progress"]
+__all__ = ["SweepOptions", "run_sweep", "default_chunk", "default_in_flight", "Progress", "MAX_DEFAULT_CHUNK"]
 
 
 @dataclass
@@ -36,13 +41,24 @@ class SweepOptions:
     resume: bool = False
     limit: int | None = None
     chunk: int | None = None  # runs per task (default: default_chunk)
+    loop: str = LOOPS[0]  # the loop of the runs (pkm_tools.sweep.runner.LOOPS)
+    in_flight: int | None = None  # tasks submitted at a time (default: 4 per worker, at least 8)
+
+
+#: Runs per task at most by default: a compiled run costs some tens of ms, so 64 of them are a task of
+#: a few seconds, long against the scheduler's and the driver's few ms per task (docs/scaling.md).
+MAX_DEFAULT_CHUNK = 64
 
 
 def default_chunk(n_runs: int, workers: int) -> int:
     """Runs per task: at least 4 tasks per worker (balance, little lost to a killed worker), at
-    most 8 runs per task.  A run costs about a second or more, the scheduler a few ms per task
-    (docs/scaling.md), so even one run per task keeps the overhead well under a percent."""
-    return max(1, min(8, math.ceil(n_runs / (4 * max(1, workers)))))
+    most :data:`MAX_DEFAULT_CHUNK` runs per task."""
+    return max(1, min(MAX_DEFAULT_CHUNK, math.ceil(n_runs / (4 * max(1, workers)))))
+
+
+def default_in_flight(workers: int) -> int:
+    """Tasks submitted at a time: 4 per worker (each worker has its next task queued), at least 8."""
+    return max(8, 4 * max(1, workers))
 
 
 class Progress:
@@ -131,13 +147,21 @@ def run_sweep(study_file: str | Path, opt: SweepOptions, *, on_task: Callable[[i
     number when SIGINT, SIGTERM or SIGHUP stopped it: 130, 143, 129)."""
     study_file = Path(study_file)
     study = load_study(study_file)  # every check before any run
+    if opt.loop not in LOOPS:
+        raise ConfigError(f"--loop {opt.loop}: valid: one of {list(LOOPS)}")
     store = Store(opt.out)
-    n_workers = 1 if opt.serial else (opt.workers or os.cpu_count() or 1)
     with Interrupts() as stop:
+        cluster = client = None
         try:
+            if opt.serial:
+                n_workers = 1
+            else:
+                with stop.critical():  # a signal during the start waits until there is a cluster to close
+                    cluster, client = _start_dask(opt)
+                n_workers = _worker_count(client, opt)
             with stop.critical():  # the manifest written whole before a signal counts
                 m = _plan(study, store, opt, study_file, n_workers)
-            return _sweep(study, study_file, store, m, opt, n_workers, stop, on_task)
+            return _sweep(study, study_file, store, m, opt, n_workers, client, stop, on_task)
         except KeyboardInterrupt as exc:  # SIGINT, SIGTERM, SIGHUP (Interrupted) or a bare Ctrl-C
             status = exc.exit_status if isinstance(exc, Interrupted) else 130
             name = exc.name if isinstance(exc, Interrupted) else "SIGINT"
@@ -146,31 +170,66 @@ def run_sweep(study_file: str | Path, opt: SweepOptions, *, on_task: Callable[[i
             _log(f"sweep interrupted ({name}): {done} of {n_tasks} tasks finished and kept; "
                  f"finish with: pkm sweep {study_file} --out {store.out} --resume")
             return status
+        finally:
+            # the local cluster's worker processes end with it (the Nanny terminates a busy one)
+            if client is not None:
+                client.close()
+            if cluster is not None:
+                cluster.close()
+
+
+def _start_dask(opt: SweepOptions) -> tuple[Any, Any]:
+    """(LocalCluster or None, Client): the cluster of ``--scheduler``, else a local one."""
+    from distributed import Client, LocalCluster
+
+    if opt.scheduler:
+        return None, Client(opt.scheduler)
+    import dask
+
+    # Dask's nannies export MALLOC_TRIM_THRESHOLD_=65536 to their workers by default; with it 20 runs, which
+    # allocate many small numpy temporaries, took 26 % longer in a plain process (docs/scaling.md).  None
+    # unsets it: glibc's own (dynamic) threshold.
+    with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+        cluster = LocalCluster(n_workers=opt.workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                               dashboard_address=":0", silence_logs=logging.ERROR)
+    return cluster, Client(cluster)
+
+
+def _worker_count(client: Any, opt: SweepOptions) -> int:
+    """The cluster's worker count (with ``--scheduler``, once at least one worker is there)."""
+    if opt.scheduler:
+        client.wait_for_workers(1)
+    n = len(client.scheduler_info().get("workers", {}))
+    return max(1, n or opt.workers or 1)
 
 
 def _sweep(study: Study, study_file: Path, store: Store, m: dict[str, Any], opt: SweepOptions, n_workers: int,
-           stop: Interrupts, on_task: Callable[[int], None] | None) -> int:
+           client: Any, stop: Interrupts, on_task: Callable[[int], None] | None) -> int:
     chunk, n = int(m["chunk"]), int(m["n_runs"])
     done = store.finished(m)
     todo = [t for t in range(int(m["n_tasks"])) if t not in done]
     session = len(m["sessions"]) + 1
-    mode = "serial (this process)" if opt.serial else (f"Dask scheduler {opt.scheduler}" if opt.scheduler else
-                                                       f"Dask LocalCluster, {n_workers} worker processes")
-    m["sessions"].append({"session": session, "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "mode": mode})
+    mode = "serial (this process)" if opt.serial else (f"Dask scheduler {opt.scheduler}, {n_workers} workers"
+                                                       if opt.scheduler else f"Dask LocalCluster, {n_workers} worker processes")
+    m["sessions"].append({"session": session, "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "mode": mode,
+                          "loop": opt.loop})
     with stop.critical():
         store.write_manifest(m)
     _log(f"sweep {study.name}: {n} runs ({study.n_runs} in the study) in {m['n_tasks']} tasks of {chunk}; "
-         f"{len(done)} tasks already done; {mode}; output {store.out}/")
-    runs_of = {t: list(range(t * chunk, min(n, (t + 1) * chunk))) for t in todo}
-    progress = Progress(n, done=n - sum(len(r) for r in runs_of.values()))
+         f"{len(done)} tasks already done; {mode}; {opt.loop} loop; output {store.out}/")
+
+    def runs_of(t: int) -> list[int]:
+        return list(range(t * chunk, min(n, (t + 1) * chunk)))
+
+    progress = Progress(n, done=n - sum(len(runs_of(t)) for t in todo))
 
     def finish(t: int, rows: list[dict[str, Any]]) -> None:
-        with stop.critical():  # a stop signal waits for the part and its manifest entry
+        with stop.critical():  # a stop signal waits for the part and its line
             path = store.write_part(t, rows)
-            m["tasks"][str(t)] = {"runs": [runs_of[t][0], runs_of[t][-1] + 1],
-                                  "file": path.relative_to(store.out).as_posix(), "session": session,
-                                  "rows": len(rows), "wall_time_s": float(sum(r["wall_time_s"] for r in rows))}
-            store.write_manifest(m)
+            r = runs_of(t)
+            store.log_task({"task": t, "runs": [r[0], r[-1] + 1], "file": path.relative_to(store.out).as_posix(),
+                            "session": session, "rows": len(rows),
+                            "wall_time_s": float(sum(x["wall_time_s"] for x in rows))})
         progress.update(len(rows))
         if on_task:
             on_task(t)
@@ -178,9 +237,9 @@ def _sweep(study: Study, study_file: Path, store: Store, m: dict[str, Any], opt:
     try:
         if opt.serial:
             for t in todo:
-                finish(t, run_chunk(study, runs_of[t]))
+                finish(t, run_chunk(study, runs_of(t), opt.loop))
         else:
-            _run_dask(study, runs_of, opt, n_workers, finish, stop)
+            _run_dask(client, study, todo, runs_of, opt, n_workers, finish)
     finally:
         progress.close()
     m["sessions"][-1]["finished"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
@@ -190,42 +249,41 @@ def _sweep(study: Study, study_file: Path, store: Store, m: dict[str, Any], opt:
     return 0
 
 
-def _run_dask(study: Study, runs_of: dict[int, list[int]], opt: SweepOptions, n_workers: int,
-              finish: Callable[[int, list], None], stop: Interrupts) -> None:
-    from distributed import Client, LocalCluster, as_completed
+def _run_dask(client: Any, study: Study, todo: list[int], runs_of: Callable[[int], list[int]], opt: SweepOptions,
+              n_workers: int, finish: Callable[[int, list], None]) -> None:
+    """The tasks ``todo`` on the cluster: at most ``in_flight`` submitted at a time, each result released
+    as soon as its part is written."""
+    from distributed import as_completed
 
-    cluster = client = None
+    services = client.scheduler_info().get("services", {})
+    if "dashboard" in services:
+        _log(f"Dask dashboard: {client.dashboard_link}")
+    else:
+        _log("Dask dashboard: not available (it needs the bokeh package on the scheduler)")
+    st = client.scatter(study, broadcast=True)
+    limit = opt.in_flight or default_in_flight(n_workers)
+    queue = iter(todo)
+    pending: dict[str, int] = {}
+    flow = as_completed()
+
+    def submit_next() -> None:
+        t = next(queue, None)
+        if t is not None:
+            fut = client.submit(run_chunk, st, runs_of(t), opt.loop, key=f"sweep-{study.name}-task-{t}", pure=False)
+            pending[fut.key] = t
+            flow.add(fut)
+
+    for _ in range(limit):
+        submit_next()
     try:
-        with stop.critical():  # a signal during the start waits until there is a cluster to close
-            if opt.scheduler:
-                client = Client(opt.scheduler)
-            else:
-                import dask
-
-                # Dask's nannies export MALLOC_TRIM_THRESHOLD_=65536 to their workers by default; with
-                # it 20 runs, which allocate many small numpy temporaries, took 26 % longer in a plain
-                # process (docs/scaling.md).  None unsets it: glibc's own (dynamic) threshold.
-                with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
-                    cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                                           dashboard_address=":0", silence_logs=logging.ERROR)
-                client = Client(cluster)
-        services = client.scheduler_info().get("services", {})
-        if "dashboard" in services:
-            _log(f"Dask dashboard: {client.dashboard_link}")
-        else:
-            _log("Dask dashboard: not available (it needs the bokeh package on the scheduler)")
-        st = client.scatter(study, broadcast=True)
-        futures = {client.submit(run_chunk, st, runs, key=f"sweep-{study.name}-task-{t}", pure=False): t
-                   for t, runs in runs_of.items()}
-        try:
-            for fut in as_completed(futures):
-                finish(futures[fut], fut.result())
-        except BaseException:
-            client.cancel(list(futures))
-            raise
-    finally:
-        # the local cluster's worker processes end with it (the Nanny terminates a busy one)
-        if client is not None:
-            client.close()
-        if cluster is not None:
-            cluster.close()
+        for fut in flow:
+            t = pending.pop(fut.key)
+            rows = fut.result()
+            fut.release()  # the scheduler and the worker forget the rows now
+            del fut
+            finish(t, rows)
+            del rows
+            submit_next()
+    except BaseException:
+        client.cancel(list(flow.futures))
+        raise

@@ -350,7 +350,7 @@ def _study_summary(out: Path) -> dict[str, Any]:
     summary = summarise(rows)
     m = store.manifest()
     summary["manifest"] = {k: m[k] for k in ("study", "study_file", "n_runs", "n_runs_study", "chunk", "n_tasks")}
-    summary["manifest"]["tasks_finished"] = len(m["tasks"])
+    summary["manifest"]["tasks_finished"] = len(store.finished(m))
     summary["figures"] = _figures(rows, summary, out) if rows else {}
     (out / "summary.json").write_text(json.dumps(summary, indent=1, allow_nan=False) + "\n")
     (out / "summary.md").write_text(readme_section(summary, "."))

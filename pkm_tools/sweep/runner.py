@@ -1,14 +1,16 @@
-"""One run and one task (a chunk of runs) of a study, on the experiment's ROS-free core.
+"""One run and one task (a chunk of runs) of a study.
 
-A run is :func:`pkm_tools.experiment.runs.run_core` (the lockstep loop of the paper runs: planner
-core, controller core, and the simulator on the compiled stepper of :mod:`pkm_sim.fast`) with the
-run's path, gains and simulated model, and its row is the experiment's per-run metrics
-(:func:`pkm_tools.experiment.summary.run_summary`) next to the run's parameters.
+A run is the lockstep closed loop of the paper runs (planner, controller, simulator) with the run's
+path, gains and simulated model, and its row is the experiment's per-run metrics
+(:func:`pkm_tools.experiment.summary.run_summary`) next to the run's parameters.  Two loops give it
+(:data:`LOOPS`):
 
-Why not :func:`pkm_sim.fast_batch.run_batch`: it returns only the final state, the pose error maxima
-and optionally the pose every k periods, while the study's metrics need the full state (type-II
-margin and crossing of the actual motion, type-I indicator), the efforts and the saturation of
-every period; and it does not run the planners (the gradient flow integrates in Python).
+* ``compiled`` (the default): :func:`pkm_tools.sweep.compiled.run_compiled`, the whole run and its
+  metrics in one compiled call (:func:`pkm_sim.fast_loop.study_loop`);
+* ``python``: :func:`pkm_tools.experiment.runs.run_core`, the readable loop of the experiment
+  (planner core, controller core, the compiled stepper one period at a time), then
+  :func:`~pkm_tools.experiment.summary.run_summary` on its record: the reference the compiled loop
+  is tested against (``tests/test_sweep.py``).
 """
 from __future__ import annotations
 
@@ -20,7 +22,10 @@ from pkm_sim.errors import ConfigError
 
 from .study import RunParams, Study, nominal_robot, perturbed_robot
 
-__all__ = ["METRIC_COLUMNS", "run_one", "run_chunk", "controller_overrides"]
+__all__ = ["METRIC_COLUMNS", "LOOPS", "run_one", "run_chunk", "controller_overrides"]
+
+#: The loops that run a study's runs (``pkm sweep --loop``), the default first.
+LOOPS: tuple[str, ...] = ("compiled", "python")
 
 #: Per-run metrics kept from :func:`pkm_tools.experiment.summary.run_summary` (units in the names).
 METRIC_COLUMNS: tuple[str, ...] = (
@@ -28,8 +33,8 @@ METRIC_COLUMNS: tuple[str, ...] = (
     "final_orientation_error_rad", "peak_torque_Nm", "peak_force_N", "peak_id_torque_Nm", "peak_id_force_N",
     "min_type2_margin", "t_min_type2_margin_s", "final_type2_margin", "t_type2_crossing_s", "min_type2_margin_plan",
     "t_type2_crossing_plan_s", "final_actuator_error_rad", "final_actuator_error_m", "assembly_mode_changed",
-    "min_type1_indicator", "peak_carriage_speed_m_s", "peak_carriage_acceleration_m_s2", "zeta_min_m", "zeta_max_m",
-    "saturated_steps", "max_constraint_residual_m", "duration_s", "control_period_s", "final_time_s", "n_steps",
+    "min_type1_indicator", "min_leg_reach", "peak_carriage_speed_m_s", "peak_carriage_acceleration_m_s2", "zeta_min_m",
+    "zeta_max_m", "saturated_steps", "max_constraint_residual_m", "duration_s", "control_period_s", "final_time_s", "n_steps",
     "error", "wall_time_s",
 )
 #: Derived columns: did the plan / the actual state cross a type-II singularity (det(A) changed sign)?
@@ -58,19 +63,30 @@ def _planner_overrides(study: Study, p: RunParams) -> dict[str, Any]:
     return out
 
 
-def run_one(study: Study, p: RunParams) -> dict[str, Any]:
-    """The table row of one run: its parameters and its metrics (SI, rad; None where undefined)."""
+def _python_loop(spec: Any, robot: Any, **kw: Any) -> dict[str, Any]:
     from pkm_tools.experiment.runs import run_core
     from pkm_tools.experiment.summary import run_summary
 
+    return run_summary(spec, robot, run_core(spec, progress=None, robot=robot, **kw))
+
+
+def run_one(study: Study, p: RunParams, loop: str = "compiled") -> dict[str, Any]:
+    """The table row of one run: its parameters and its metrics (SI, rad; None where undefined), by
+    the loop ``loop`` (:data:`LOOPS`)."""
+    from .compiled import compiled_loop_available, run_compiled
+
+    if loop not in LOOPS:
+        raise ConfigError(f"parameter 'loop' has value {loop!r}; valid: one of {list(LOOPS)}")
     t0 = time.perf_counter()
     spec = study.spec(p)
     robot = nominal_robot(p.configuration)
     row = p.columns()
+    if loop == "compiled" and not compiled_loop_available(spec):
+        loop = "python"
+    run = run_compiled if loop == "compiled" else _python_loop
     try:
-        rec = run_core(spec, progress=None, robot=robot, sim_robot=perturbed_robot(robot, p),
-                       planner_params=_planner_overrides(study, p), controller_params=controller_overrides(study, p.pid_scale))
-        entry = run_summary(spec, robot, rec)
+        entry = run(spec, robot, sim_robot=perturbed_robot(robot, p), planner_params=_planner_overrides(study, p),
+                    controller_params=controller_overrides(study, p.pid_scale))
         for k in METRIC_COLUMNS:
             row[k] = entry.get(k)
     except (ConfigError, ValueError, ArithmeticError, RuntimeError) as exc:  # a planner that cannot start, say
@@ -88,12 +104,13 @@ def run_one(study: Study, p: RunParams) -> dict[str, Any]:
     return row
 
 
-def run_chunk(study: Study, runs: Sequence[int]) -> list[dict[str, Any]]:
-    """The rows of the runs ``runs`` (a task); the draws of a sample are made once per task."""
+def run_chunk(study: Study, runs: Sequence[int], loop: str = "compiled") -> list[dict[str, Any]]:
+    """The rows of the runs ``runs`` (a task) by the loop ``loop``; the draws of a sample are made once
+    per task."""
     rows, draws = [], {}
     for r in runs:
         sample = int(r) // len(study.combinations)
         if sample not in draws:
             draws = {sample: study.draws(sample)}
-        rows.append(run_one(study, study.run(int(r), draws[sample])))
+        rows.append(run_one(study, study.run(int(r), draws[sample]), loop))
     return rows

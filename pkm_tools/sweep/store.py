@@ -1,11 +1,14 @@
 """The results of a study on disk: a Parquet dataset of one file per task, and a manifest.
 
     DIR/study.yaml          the study file as run (copied; its SHA-256 is in the manifest)
-    DIR/manifest.json       study, chunking, and every finished task: its runs, file, session
+    DIR/manifest.json       study, chunking, sessions (written when a session starts and ends)
     DIR/runs/part-NNNNNN.parquet   the rows of task NNNNNN (one row per run, column ``run``)
+    DIR/tasks.jsonl         one line per finished task, appended: its runs, file, session, wall time
 
-Both the parts and the manifest are written atomically (a temporary file in the same folder,
-then :func:`os.replace`), so a sweep or a worker that dies loses at most the tasks in flight.
+The part files are the record of what is finished: each is written atomically (a temporary file in
+the same folder, fsynced, then :func:`os.replace`), so a sweep or a worker that dies loses at most
+the tasks in flight, and finishing a task costs the same whatever the number of tasks before it
+(one part and one appended line; nothing is rewritten).  The manifest is written atomically too.
 """
 from __future__ import annotations
 
@@ -66,6 +69,7 @@ class Store:
         self.out = Path(out)
         self.parts = self.out / "runs"
         self.manifest_path = self.out / "manifest.json"
+        self.tasks_path = self.out / "tasks.jsonl"
 
     def exists(self) -> bool:
         return self.manifest_path.exists()
@@ -73,7 +77,7 @@ class Store:
     def create(self, study_file: Path, info: Mapping[str, Any]) -> dict[str, Any]:
         self.parts.mkdir(parents=True, exist_ok=True)
         _atomic_write_bytes(self.out / "study.yaml", Path(study_file).read_bytes())
-        m = {**info, "study_sha256": sha256(study_file), "tasks": {}, "sessions": [], "created": _now()}
+        m = {**info, "study_sha256": sha256(study_file), "sessions": [], "created": _now()}
         self.write_manifest(m)
         return m
 
@@ -87,8 +91,29 @@ class Store:
         return self.parts / f"part-{task:06d}.parquet"
 
     def finished(self, m: Mapping[str, Any]) -> set[int]:
-        """Tasks of the manifest whose part file exists."""
-        return {int(t) for t, v in m["tasks"].items() if (self.out / v["file"]).exists()}
+        """The tasks (< the manifest's ``n_tasks``) whose part file exists: the record of what is done."""
+        out = set()
+        if self.parts.is_dir():
+            for f in os.scandir(self.parts):
+                name = f.name
+                if name.startswith("part-") and name.endswith(".parquet") and name[5:-8].isdigit():
+                    out.add(int(name[5:-8]))
+        return {t for t in out if t < int(m["n_tasks"])}
+
+    def log_task(self, entry: Mapping[str, Any]) -> None:
+        """Append one finished task's line to tasks.jsonl (after its part is on disk)."""
+        with open(self.tasks_path, "a") as f:
+            f.write(json.dumps(dict(entry)) + "\n")
+
+    def tasks(self) -> dict[int, dict[str, Any]]:
+        """The lines of tasks.jsonl by task (the last line of a task rerun in a later session wins)."""
+        out: dict[int, dict[str, Any]] = {}
+        if self.tasks_path.exists():
+            for line in self.tasks_path.read_text().splitlines():
+                if line.strip():
+                    e = json.loads(line)
+                    out[int(e["task"])] = e
+        return out
 
     def write_part(self, task: int, rows: Sequence[Mapping[str, Any]]) -> Path:
         table = pa.Table.from_pylist([{k: r.get(k) for k in SCHEMA.names} for r in rows], schema=SCHEMA)
@@ -104,8 +129,7 @@ class Store:
 def read_table(out: str | Path) -> pa.Table:
     """All finished rows of the study in ``out``, sorted by ``run``."""
     store = Store(out)
-    m = store.manifest()
-    files = [store.out / m["tasks"][t]["file"] for t in sorted(m["tasks"], key=int)]
+    files = [store.part_path(t) for t in sorted(store.finished(store.manifest()))]
     if not files:
         return SCHEMA.empty_table()
     t = pa.concat_tables([pq.read_table(f, schema=SCHEMA) for f in files])
