@@ -609,10 +609,7 @@ class GradientFlow(RedundancyStrategy):
         """The path as the compiled kernels take it (:func:`pkm_sim.fast_chains.pack_path`)."""
         from pkm_sim.fast_chains import pack_path
 
-        starts = [self.path.start_time + float(self.path.holds[0])]
-        for k in range(1, len(self.path.durations)):
-            starts.append(starts[-1] + float(self.path.durations[k - 1]) + float(self.path.holds[k]))
-        return pack_path(self.path.poses, starts, self.path.durations)
+        return pack_path(self.path.poses, self.path.move_start_times, self.path.durations)
 
     def params(self) -> dict[str, Any]:
         out = dict(self._p)

@@ -166,6 +166,8 @@ class Planner:
         self.strategy = strategy
         self.last_valid: Setpoint | None = None
         self.last_error: str | None = None
+        self._kernel = _compiled_setpoints(self.robot)
+        self._rows: tuple | None = None  # (path, its rows for the compiled kernel, the branch signs)
         self.reset(self.path.start_time)
 
     @property
@@ -209,25 +211,36 @@ class Planner:
     def setpoints(self, ts: Sequence[float] | np.ndarray) -> list[Setpoint]:
         """The setpoints at the non-decreasing times ``ts`` (s), in one batch.
 
-        Path and strategy are sampled over the batch (:meth:`PosePath.sample`,
-        :meth:`RedundancyStrategy.sample_many`: per time for a strategy that integrates forward), inverse
-        kinematics and the rate and acceleration completion run vectorised over the batch
-        (:func:`complete_states`).  An unreachable or type-I singular time holds the last valid
-        setpoint as :meth:`setpoint` does (its reason from the scalar path); with no valid one
-        yet the error is raised.  Equal to ``[setpoint(t) for t in ts]`` to rounding.
+        The strategy is sampled over the batch (:meth:`RedundancyStrategy.sample_many`), then the path,
+        inverse kinematics and the rate and acceleration completion run in one compiled call
+        (:func:`pkm_sim.fast_loop.plan_setpoints`, the study loop's), or, where numba cannot be
+        imported, vectorised over the batch (:meth:`PosePath.sample`, :func:`complete_states`, the
+        readable reference it is tested against).  An unreachable or type-I singular time holds the
+        last valid setpoint as :meth:`setpoint` does (its reason from the scalar path); with no valid
+        one yet the error is raised.  Equal to ``[setpoint(t) for t in ts]`` to rounding.
         """
         tv = finite_times(ts)
         n = tv.size
         if n == 0:
             return []
-        X, Xd, Xdd = self.path.sample(tv)
         Z, Zd, Zdd = self.strategy.sample_many(tv)
-        q, qd, qdd, ok = complete_states(self.robot, X, Xd, Xdd, Z, Zd, Zdd, self.branches)
+        X = None
+        if self._kernel is not None:
+            X, Xd, Xdd, q, qd, qdd, ok = self._compiled_batch(tv, Z, Zd, Zdd)
+        if X is None:
+            X, Xd, Xdd = self.path.sample(tv)
+            q, qd, qdd, ok = complete_states(self.robot, X, Xd, Xdd, Z, Zd, Zdd, self.branches)
         pos, vel, acc = q[:, ACTUATOR_IDX], qd[:, ACTUATOR_IDX], qdd[:, ACTUATOR_IDX]
         out: list[Setpoint] = []
+        new = object.__new__
         for j, t in enumerate(tv.tolist()):
             if ok[j]:
-                sp = Setpoint(t, pos[j], vel[j], acc[j], X[j], Xd[j], Xdd[j], Z[j], Zd[j], Zdd[j], q[j], qd[j], qdd[j])
+                # the fields set as Setpoint's own __init__ sets them, without its frozen setattr per field
+                # (a third of the planner node's CPU per period)
+                sp = new(Setpoint)
+                sp.__dict__.update(t=t, position=pos[j], velocity=vel[j], acceleration=acc[j], pose=X[j], pose_d=Xd[j],
+                                   pose_dd=Xdd[j], zeta=Z[j], zeta_d=Zd[j], zeta_dd=Zdd[j], q=q[j], qd=qd[j],
+                                   qdd=qdd[j], valid=True, error=None)
             else:
                 sp = self._scalar_or_hold(t, X[j], Xd[j], Xdd[j], Z[j], Zd[j], Zdd[j])
                 if not sp.valid:
@@ -236,6 +249,23 @@ class Planner:
             self.last_valid = sp
             out.append(sp)
         return out
+
+    def _compiled_batch(self, tv: np.ndarray, Z: np.ndarray, Zd: np.ndarray, Zdd: np.ndarray):
+        """(X, Xd, Xdd, q, qd, qdd, ok) of the batch by the compiled kernel; X is None where a slider
+        position leaves the stroke (the readable path then says so)."""
+        plan_setpoints, pack_path, w, lo, hi = self._kernel
+        if self._rows is None or self._rows[0] is not self.path:
+            p = self.path
+            self._rows = (p, pack_path(p.poses, p.move_start_times, p.durations), np.asarray(self.branches, dtype=float))
+        n = tv.size
+        P = np.empty((n, 9))
+        q, qd, qdd = np.empty((n, 12)), np.empty((n, 12)), np.empty((n, 12))
+        ok = np.empty(n, dtype=bool)
+        c = np.ascontiguousarray
+        if plan_setpoints(w, self._rows[1], self._rows[2], lo, hi, c(tv), c(Z, dtype=float), c(Zd, dtype=float),
+                          c(Zdd, dtype=float), P, q, qd, qdd, ok) >= 0:
+            return (None,) * 7
+        return P[:, 0:3], P[:, 3:6], P[:, 6:9], q, qd, qdd, ok
 
     def _scalar_or_hold(self, t: float, X, Xd, Xdd, z, zd, zdd) -> Setpoint:
         """The scalar path at a time the batch flagged (its error message, or its result on a
@@ -305,6 +335,19 @@ class Planner:
         if unknown:
             raise ConfigError(f"planner parameters: unknown key(s) {sorted(unknown)}")
         return cls(rb, path, name, branches, sp)
+
+
+def _compiled_setpoints(robot: RobotDescription) -> tuple | None:
+    """(pkm_sim.fast_loop.plan_setpoints, pkm_sim.fast_chains.pack_path, a workspace of ``robot``, the
+    stroke's lower and upper ends) for :meth:`Planner.setpoints`; None where numba cannot be imported."""
+    try:
+        from pkm_sim import fast_chains, fast_loop
+        from pkm_sim.fast_layout import pack_params
+    except ImportError:
+        return None
+    lim = np.asarray(robot.zeta_limits, dtype=float)
+    return (fast_loop.plan_setpoints, fast_chains.pack_path, pack_params(robot), np.ascontiguousarray(lim[:, 0]),
+            np.ascontiguousarray(lim[:, 1]))
 
 
 class GridSetpoints:

@@ -146,6 +146,11 @@ class PosePath:
         self.end_time = t
 
     @property
+    def move_start_times(self) -> np.ndarray:
+        """s, the time at which each move starts (after the hold at its first pose)."""
+        return self._t_starts.copy()
+
+    @property
     def motion_end_time(self) -> float:
         """s, time at which the last move ends (before the final hold)."""
         if not self._moves:

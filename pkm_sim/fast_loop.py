@@ -32,7 +32,7 @@ from .fast import JIT, inverse_dynamics_kernel, njit, normalized_det, pid_update
 from .fast_chains import chain_ik, chain_rates, chain_rho, path_point
 from .fast_layout import P_CG, P_SG, S0, ST_DETA, ST_Q, ST_QD, ST_RESG
 
-__all__ = ["study_loop", "METRICS", "M_SIZE", "GAIN_FIELDS", "DERIVATIVE_SOURCE_CODE"]
+__all__ = ["study_loop", "plan_setpoints", "METRICS", "M_SIZE", "GAIN_FIELDS", "DERIVATIVE_SOURCE_CODE"]
 
 #: The metrics vector of :func:`study_loop`, by offset (NaN where a metric is undefined).
 METRICS = (
@@ -81,6 +81,22 @@ def _plan_setpoint(w, path, branches, t, z, zd, zdd, X, q, qd, qdd):
         qd[9 + c] = X[3 + c]
         qdd[9 + c] = X[6 + c]
     return True
+
+
+@njit(**JIT)
+def plan_setpoints(w, path, branches, lo, hi, ts, Z, Zd, Zdd, X, q, qd, qdd, ok):
+    """The setpoints of :class:`pkm_planner.setpoints.Planner` at the times ts (N,) (s) for the
+    sliders' plan Z, Zd, Zdd (N, 3): X (N, 9) the path's pose, rates and accelerations, q, qd, qdd
+    (N, 12) the planned states, ok (N,) False where a chain cannot reach the pose or is at a type-I
+    singularity.  Returns -1, or the index of the first time whose sliders leave [lo, hi] (3,) (m) by
+    more than the stroke tolerance (nothing is computed then)."""
+    for k in range(ts.shape[0]):
+        for i in range(3):
+            if Z[k, i] < lo[i] - 1e-9 or Z[k, i] > hi[i] + 1e-9:
+                return k
+    for k in range(ts.shape[0]):
+        ok[k] = _plan_setpoint(w, path, branches, ts[k], Z[k], Zd[k], Zdd[k], X[k], q[k], qd[k], qdd[k])
+    return -1
 
 
 @njit(**JIT)

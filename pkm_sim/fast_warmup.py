@@ -1,6 +1,7 @@
-"""Compile (first run after installation) or load from numba's on-disk cache every kernel of
-:mod:`pkm_sim.fast`: ``python -m pkm_sim.fast_warmup`` (:func:`warmup`), about a minute once;
-a cached start then takes about 0.8 s, most of it importing numba.
+"""Compile (first run after installation) or load from numba's on-disk cache every kernel of the
+compiled backend (:mod:`pkm_sim.fast`, the gradient flow of :mod:`pkm_sim.fast_flow`, the study loop
+of :mod:`pkm_sim.fast_loop`): ``python -m pkm_sim.fast_warmup`` (:func:`warmup`), a minute or two
+once; a cached start then takes about 0.8 s, most of it importing numba.
 """
 from __future__ import annotations
 
@@ -8,9 +9,12 @@ import time
 
 import numpy as np
 
-from .fast import accelerations, cache_dir, model_terms, numba  # numba after fast has set its cache folder
+from .fast import accelerations, cache_dir, inverse_dynamics_kernel, model_terms, numba  # numba after fast's cache folder
 from .fast_batch import run_batch
-from .fast_layout import FAST_INTEGRATORS, ST_Q
+from .fast_chains import pack_path
+from .fast_flow import flow_extend, flow_sample_many, flow_start, pack_flow
+from .fast_layout import FAST_INTEGRATORS, ST_Q, pack_params
+from .fast_loop import M_SIZE, study_loop
 from .fast_stepper import FastStepper
 
 __all__ = ["warmup"]
@@ -44,12 +48,42 @@ def warmup(verbose: bool = False) -> float:
         accelerations(robot, qq, qqd, np.zeros(6))
         accelerations(robot, qq, qqd, np.zeros(6), dense=True)
         run_batch(robot, qq, qqd, np.zeros((2, 6)), np.zeros((2, 6)), np.zeros((2, 6, 3)), threads=1)
+        _study_kernels(robot, qq, qqd)
     except ImportError:  # pragma: no cover
         pass
     dt = time.perf_counter() - t0
     if verbose:
         print(f"pkm_sim.fast: kernels ready in {dt:.2f} s (numba {numba.__version__}, cache {cache_dir()})")
     return dt
+
+
+def _study_kernels(robot, q: np.ndarray, qd: np.ndarray) -> None:
+    """The gradient flow and the study loop, once each with the argument types their callers pass
+    (pkm_planner.redundancy.GradientFlow, pkm_tools.sweep.compiled)."""
+    w = pack_params(robot)
+    rows = pack_path([q[9:12], q[9:12] + 0.01], [0.0], [0.01])
+    lim = np.array([[-0.1, 0.1]] * 3)
+    f = pack_flow(gain=5.0, damping=30.0, stroke_stiffness=4e4, stroke_damping=400.0, max_acceleration=80.0, step=2e-4,
+                  measure="log_det", margin_target=0.0, weight_type2=1.0, weight_leg_reach=1.0, leg_reach_threshold=0.3,
+                  preview_time=0.15, soft=lim * 0.9, stop=lim * 0.95, limits=lim, active=(True, True, True),
+                  branches=(1, 1, 1))
+    z, v, a, counters = q[[0, 3, 6]].copy(), np.zeros(3), np.zeros(3), np.zeros(2, dtype=np.int64)
+    flow_start(w, f, rows, 0.0, z, v, 2, a, counters)
+    Z, V, A = np.zeros((8, 3)), np.zeros((8, 3)), np.zeros((8, 3))
+    Z[0], V[0], A[0] = z, v, a
+    flow_extend(w, f, rows, Z, V, A, 0, 4, 0.0, 0, counters)
+    ts = np.arange(4) * 2e-4
+    out = [np.zeros((4, 3)) for _ in range(3)]
+    flow_sample_many(f, Z, V, A, 0, 0.0, ts, *out)
+    inverse_dynamics_kernel(w, q, qd, np.zeros(12), np.zeros(6))
+    s = FastStepper(robot, "kkt_rk4", 2e-4, 1)
+    s.reset(q, qd)
+    n = 4
+    zt = np.tile(q[[0, 3, 6]], (n, 1))
+    gains = np.tile(np.array([[10.0, 1.0, 1.0, -np.inf, np.inf, -np.inf, np.inf, 0.0, 1.0, 0.0]]), (6, 1))
+    study_loop(w, s.workspace(), rows, np.ones(3), zt, np.zeros((n, 3)), np.zeros((n, 3)), n, 200000, gains,
+               np.zeros(6, dtype=np.int64), 0, True, np.full(6, 100.0), np.ones(6), np.zeros(3), np.ones(n), 5,
+               np.zeros(M_SIZE), np.zeros(12))
 
 
 if __name__ == "__main__":  # python -m pkm_sim.fast_warmup

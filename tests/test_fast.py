@@ -123,6 +123,55 @@ def _pid_pair(robot, k, q, qd, rng):
     return np.array(got), np.array(ref)
 
 
+def _pid_clamps_pair(robot, k, q, qd, rng):
+    """pid_update with integral and command clamps, back-calculation and a deadband (the study loop's
+    PID) against VectorPid, channel strategies mixed, over 60 periods that saturate now and then."""
+    from pkm_control.pid import ANTIWINDUP_STRATEGIES, PidGains, VectorPid
+
+    p, i, d = rng.uniform(0.5, 50.0, (3, 6))
+    gains = PidGains.uniform(6)
+    gains.p, gains.i, gains.d = p.copy(), i.copy(), d.copy()
+    gains.i_clamp_min, gains.i_clamp_max = -rng.uniform(0.01, 0.2, 6), rng.uniform(0.01, 0.2, 6)
+    gains.u_clamp_min, gains.u_clamp_max = -rng.uniform(2.0, 8.0, 6), rng.uniform(2.0, 8.0, 6)
+    gains.error_deadband = np.array([0.0, 0.05, 0.0, 0.1, 0.0, 0.02])
+    gains.tracking_time_constant = np.array([0.0, 0.5, 0.0, 0.2, 0.0, 0.0])
+    gains.antiwindup_strategy = ("back_calculation", "back_calculation", "conditional_integration", "none",
+                                 "conditional_integration", "back_calculation")
+    dt = 2e-4
+    pid = VectorPid(gains, dt)
+    codes = [ANTIWINDUP_STRATEGIES.index(a) for a in gains.antiwindup_strategy]
+    tt = pid.tracking_inverse
+    i_term = np.zeros(6)
+    got, ref = [], []
+    for _ in range(60):
+        e, ed = rng.normal(0, 0.3, 6), rng.normal(0, 3.0, 6)
+        lo, hi = -rng.uniform(1.0, 10.0, 6), rng.uniform(1.0, 10.0, 6)
+        u_ref = pid.compute(e, ed, u_min=lo, u_max=hi)
+        ref.append(np.concatenate([u_ref, pid.i_term, pid.saturated]))
+        out = [fast.pid_update(p[j], i[j], d[j], e[j], ed[j], max(gains.u_clamp_min[j], lo[j]),
+                               min(gains.u_clamp_max[j], hi[j]), codes[j], dt, i_term[j], gains.i_clamp_min[j],
+                               gains.i_clamp_max[j], tt[j], gains.error_deadband[j]) for j in range(6)]
+        i_term = np.array([o[1] for o in out])
+        got.append(np.concatenate([[o[0] for o in out], i_term, [o[2] for o in out]]))
+    return np.array(got), np.array(ref, dtype=float)
+
+
+def _inverse_dynamics_pair(robot, k, q, qd, rng):
+    """inverse_dynamics_kernel (the study loop's feed-forward and its inverse dynamics along the plan)
+    against the readable eq. 20 at a consistent moving state, the locked sliders' reactions included."""
+    _, _, qdd = moving_state(robot, int(rng.integers(100)))
+    qq, qqd, qqdd = dy.complete_state(robot, q[9:12], qd[9:12], qdd[9:12], q[ZETA_IDX], qd[ZETA_IDX], qdd[ZETA_IDX])
+    effort = np.zeros(6)
+    assert fast.inverse_dynamics_kernel(pkm_sim.fast_layout.pack_params(robot), qq, qqd, qqdd, effort) == 0
+    return effort, dy.inverse_dynamics_full(k, qq, qqd, qqdd).effort
+
+
+def _type1_pair(robot, k, q, qd, rng):
+    """_finish's type-I indicator of a loaded state = kinematics.type1_indicator (the rank of B)."""
+    v = fast_stepper.state_views(fast_stepper.FastStepper(robot).reset(q, qd), int(robot.locked.sum()))
+    return [v["type1_indicator"]], [pkm_sim.kinematics.type1_indicator(robot, q[[1, 4, 7]], q[[2, 5, 8]])]
+
+
 def _kkt_pair(robot, k, q, qd, rng):
     effort, wrench = rng.normal(0, [1, 1, 1, 5, 5, 5]), rng.normal(0, [1, 1, 0.2])
     a, lam = fast.accelerations(robot, q, qd, effort, wrench)
@@ -164,6 +213,9 @@ TWINS = {  # compiled twin in pkm_sim.fast -> (its outputs, the readable functio
     "_finish, _set_tau = kinematics.det_A_normalized, dynamics.generalized_force": _state_outputs_pair,
     "wrap_angle = kinematics.wrap_angle": _wrap_pair,
     "pid_update = pkm_control.pid.VectorPid.compute": _pid_pair,
+    "pid_update with clamps = VectorPid.compute": _pid_clamps_pair,
+    "inverse_dynamics_kernel = dynamics.inverse_dynamics_full": _inverse_dynamics_pair,
+    "_finish type-I = kinematics.type1_indicator": _type1_pair,
 }
 
 

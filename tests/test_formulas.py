@@ -260,3 +260,89 @@ def test_beta_rate_by_zeta_is_the_ik_derivative():
         dn = K.evaluate_grid(robot, P, z0 - dz, (1, 1, 1), check_stroke=False).beta[:, i]
         fd = K.wrap_angle(up - dn) / (2 * eps)
         np.testing.assert_allclose(rate[ok, i], fd[ok], rtol=1e-5, atol=1e-5)
+
+
+# -------------------------------------------------------------------- the compiled loops' twins
+@pytest.mark.parametrize("name", ROBOTS)
+def test_compiled_chain_kinematics_twin(name):
+    """pkm_sim.fast_chains (the compiled study loop's IK and rates) equals rho / the IK of eq. 2-5 and
+    the batched rate completion of pkm_planner.setpoints.complete_states, chain by chain, to rounding;
+    a chain flagged unreachable there is one with D < 0."""
+    from pkm_planner.setpoints import complete_states
+    from pkm_sim import fast_chains as fc
+    from pkm_sim.fast_layout import pack_params
+
+    robot = pkm_sim.load_robot(name)
+    w = pack_params(robot)
+    rng = np.random.default_rng(5)
+    P = _poses(150, seed=6)
+    act = np.asarray(robot.prismatic_active, float)
+    Z, Zd, Zdd = (rng.uniform(-0.1, 0.1, (P.shape[0], 3)) * act for _ in range(3))
+    Pd, Pdd = rng.normal(0, 0.3, P.shape), rng.normal(0, 3.0, P.shape)
+    branches = np.array([1.0, -1.0, 1.0])
+    q, qd, qdd, ok = complete_states(robot, P, Pd, Pdd, Z, Zd, Zdd, branches)
+    r = K.rho(robot, P, Z)
+    n_ok = 0
+    for k in range(P.shape[0]):
+        ca, sa = math.cos(P[k, 2]), math.sin(P[k, 2])
+        closed = True
+        for i in range(3):
+            rx, ry = fc.chain_rho(w, i, P[k, 0], P[k, 1], ca, sa, Z[k, i])
+            assert abs(rx - r[k, i, 0]) <= 1e-15 and abs(ry - r[k, i, 1]) <= 1e-15
+            d, th, be = fc.chain_ik(w, rx, ry, branches[i])
+            if d < 0.0:
+                closed = False
+                continue
+            good, thd, bd, thdd, bdd = fc.chain_rates(w, i, th, be, ca, sa, *Pd[k], *Pdd[k], Zd[k, i], Zdd[k, i])
+            assert good
+            if ok[k]:
+                assert abs(K.wrap_angle(th - q[k, 3 * i + 1])) <= 1e-12 and abs(K.wrap_angle(be - q[k, 3 * i + 2])) <= 1e-12
+                scale = 1.0 + np.abs(qdd[k]).max()
+                np.testing.assert_allclose([thd, bd, thdd, bdd], [qd[k, 3 * i + 1], qd[k, 3 * i + 2], qdd[k, 3 * i + 1],
+                                                                  qdd[k, 3 * i + 2]], rtol=0, atol=1e-11 * scale)
+        assert closed == bool(ok[k])
+        n_ok += closed
+    assert n_ok > 50
+
+
+def test_compiled_path_twin():
+    """fast_chains.path_point on the rows of pack_path equals PosePath.evaluate at every time: holds,
+    moves, before the start and after the end."""
+    from pkm_planner.trajectory import PosePath
+    from pkm_sim.fast_chains import pack_path, path_point
+
+    path = PosePath([[0.1, 0.0, 0.4], [-0.05, 0.08, 0.6], [0.02, -0.03, 0.3]], [0.3, 0.2], [0.1, 0.05, 0.2],
+                    start_time=0.02)
+    starts = [path.start_time + path.holds[0], path.start_time + path.holds[0] + path.durations[0] + path.holds[1]]
+    rows = pack_path(path.poses, starts, path.durations)
+    out = np.zeros(9)
+    for t in np.linspace(-0.1, 1.2, 1301):
+        path_point(rows, float(t), out)
+        np.testing.assert_allclose(out, np.concatenate(path.evaluate(float(t))), rtol=0, atol=1e-14)
+
+
+@pytest.mark.parametrize("params", [dict(measure="det"), dict(measure="log_det"), dict(measure="det", margin_target=0.8)])
+def test_compiled_phi_gradient_twin(params):
+    """fast_flow.phi_gradient (the compiled flow's) equals the analytic gradient of phi_terms, the
+    leg reach penalty included (reachable and unreachable slider positions)."""
+    from pkm_planner.redundancy import PhiParams, phi_terms
+    from pkm_sim import fast_flow
+    from pkm_sim.fast_layout import pack_params
+
+    for name in ("3prrr", "2prrr_rrr", "prrr_2rrr"):
+        robot = pkm_sim.load_robot(name)
+        p = PhiParams(**params)
+        lim = robot.zeta_limits
+        f = fast_flow.pack_flow(gain=1.0, damping=0.0, stroke_stiffness=0.0, stroke_damping=0.0, max_acceleration=0.0,
+                                step=1e-3, measure=p.measure, margin_target=p.margin_target, weight_type2=p.weight_type2,
+                                weight_leg_reach=p.weight_type1, leg_reach_threshold=p.type1_threshold, preview_time=0.0,
+                                soft=lim, stop=lim, limits=lim, active=robot.prismatic_active, branches=(1, 1, 1))
+        w = pack_params(robot)
+        rng = np.random.default_rng(8)
+        active = np.asarray(robot.prismatic_active, bool)
+        out, work = np.zeros(3), np.zeros(33)
+        for pose in _poses(40, seed=9):
+            Z = rng.uniform(-0.12, 0.12, (1, 3)) * active
+            _, g, _, _, _ = phi_terms(robot, pose, Z, (1, 1, 1), p, active)
+            fast_flow.phi_gradient(w, f, *pose, Z[0], out, work)
+            np.testing.assert_allclose(out, g[0], rtol=1e-11, atol=1e-11 * (1.0 + np.abs(g[0]).max()))

@@ -384,3 +384,34 @@ def test_type2_locus_shape_and_sign_change():
     assert X.shape == Y.shape == D.shape == (21, 41)
     finite = D[np.isfinite(D)]
     assert finite.size > 0 and finite.min() < 0 < finite.max()  # a zero contour exists
+
+
+@pytest.mark.parametrize("name", ["3rrr", "prrr_2rrr", "2prrr_rrr", "3prrr"])
+def test_type1_indicator_is_the_rank_of_B(name):
+    """The type-I indicator is the smallest norm of a chain's row of B (eq. 7, from jacobian_matrices)
+    normalised (theta columns / (l2 l3), zeta columns / l3) over the actuators that move: B loses rank
+    exactly where it is zero.  With an active slider a stretched leg (beta_i = theta_i) keeps B's rank
+    (its row is [0, l3 cos(beta_i - gamma_i)]), so the indicator stays |cos(beta_i - gamma_i)| while
+    the leg reach measure min |sin(beta_i - theta_i)| is 0; a chain without one loses a rank there."""
+    robot = pkm_sim.load_robot(name)
+    moving = np.r_[np.arange(3), 3 + np.flatnonzero(np.asarray(robot.prismatic_active, bool))]
+    scale = np.r_[np.full(3, robot.l2 * robot.l3), np.full(3, robot.l3)][moving]
+    rng = np.random.default_rng(3)
+    pose, zeta = np.array([0.02, -0.01, 0.3]), np.zeros(3)
+    for _ in range(50):
+        th, be = rng.uniform(-math.pi, math.pi, 3), rng.uniform(-math.pi, math.pi, 3)
+        _, B = kin.jacobian_matrices(robot, pose, th, be, zeta)
+        Bn = B[:, moving] / scale
+        assert kin.type1_indicator(robot, th, be) == pytest.approx(np.linalg.norm(Bn, axis=1).min(), rel=1e-12)
+    th = rng.uniform(-math.pi, math.pi, 3)
+    be = th.copy()
+    be[1:] += 0.7  # chain 1's leg stretched, the others not
+    _, B = kin.jacobian_matrices(robot, pose, th, be, zeta)
+    rank = np.linalg.matrix_rank(B[:, moving] / scale, tol=1e-9)
+    assert kin.leg_reach_indicator(th, be) == pytest.approx(0.0, abs=1e-15)
+    if robot.prismatic_active[0]:
+        assert rank == 3
+        assert kin.type1_indicator(robot, th, be) == pytest.approx(
+            min(abs(math.cos(be[0] - robot.gamma[0])), np.linalg.norm(B[1:, moving] / scale, axis=1).min()), rel=1e-12)
+    else:
+        assert rank == 2 and kin.type1_indicator(robot, th, be) == pytest.approx(0.0, abs=1e-15)

@@ -94,3 +94,39 @@ def test_without_numba_the_numpy_reference_runs_with_one_warning_each():
     np.testing.assert_allclose(np.array(out["q"][0]), qs, rtol=0, atol=1e-10)
     np.testing.assert_allclose(np.array(out["ff"]), np.tile(ff, (4, 1)), rtol=0, atol=1e-9 * max(1.0, np.abs(ff).max()))
 
+
+
+_PLANNER_CHILD = r"""
+import json, sys, warnings
+sys.modules["numba"] = None
+import numpy as np
+from pkm_planner.setpoints import GridSetpoints, Planner
+with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    out = []
+    for _ in range(2):
+        p = Planner("3prrr", strategy="gradient")
+        g = GridSetpoints(p, 200_000)
+        out.append([g.get(k).position.tolist() for k in range(0, 400, 40)])
+    integration = p.strategy.integration
+print(json.dumps({"warnings": [[w.category.__name__, str(w.message)] for w in caught], "positions": out,
+                  "integration": integration}))
+"""
+
+
+def test_without_numba_the_planner_integrates_the_flow_in_python_with_one_warning():
+    """The planner's gradient flow and setpoints without numba: the readable Python integration and the
+    numpy completion, one warning saying so; the setpoints are those of the compiled path to rounding."""
+    r = subprocess.run([sys.executable, "-c", _PLANNER_CHILD], cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)},
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    assert out["integration"] == "python"
+    kinds = [m for c, m in out["warnings"] if c == "NumpyFallbackWarning"]
+    assert len(kinds) == 1 and "gradient flow (eq. 22) integrates in Python" in kinds[0], out["warnings"]
+    from pkm_planner.setpoints import GridSetpoints, Planner
+
+    g = GridSetpoints(Planner("3prrr", strategy="gradient"), 200_000)
+    ref = [g.get(k).position.tolist() for k in range(0, 400, 40)]
+    np.testing.assert_allclose(np.array(out["positions"][0]), np.array(ref), rtol=0, atol=1e-12)
+    assert out["positions"][0] == out["positions"][1]

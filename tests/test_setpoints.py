@@ -100,16 +100,17 @@ def test_planner_from_config_file():
 @pytest.mark.parametrize("robot, strategy", [("3rrr", "none"), ("3prrr", "fixed"), ("3prrr", "gradient"),
                                              ("prrr_2rrr", "gradient"), ("2prrr_rrr", "gradient")])
 def test_batched_setpoints_equal_the_scalar_path(robot, strategy):
-    """Planner.setpoints (vectorised completion) against Planner.setpoint (LAPACK per time) over the
-    paper path: positions bit for bit (same IK formulas), rates and accelerations to rounding."""
+    """Planner.setpoints (the compiled batch, pkm_sim.fast_loop.plan_setpoints) against Planner.setpoint
+    (LAPACK per time) over the paper path: positions to rounding (the same IK formulas in other
+    operation orders: 1e-13 rad), rates and accelerations to rounding."""
     ts = np.linspace(0.0, 0.6, 241)
     a, b = Planner(robot, paper_path(), strategy), Planner(robot, paper_path(), strategy)
     sa = [a.setpoint(float(t)) for t in ts]
     sb = b.setpoints(ts[:100]) + b.setpoints(ts[100:])
     assert all(s.valid for s in sa) and all(s.valid for s in sb)
-    for f in ("position", "q", "pose", "zeta"):
+    for f in ("pose", "zeta"):
         np.testing.assert_array_equal(np.array([getattr(s, f) for s in sb]), np.array([getattr(s, f) for s in sa]))
-    for f, tol in (("velocity", 1e-12), ("qd", 1e-12), ("acceleration", 1e-9), ("qdd", 1e-9)):
+    for f, tol in (("position", 1e-13), ("q", 1e-13), ("velocity", 1e-12), ("qd", 1e-12), ("acceleration", 1e-9), ("qdd", 1e-9)):
         A, B = np.array([getattr(s, f) for s in sa]), np.array([getattr(s, f) for s in sb])
         np.testing.assert_allclose(B, A, rtol=0, atol=tol * max(1.0, np.abs(A).max()))
 

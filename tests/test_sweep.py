@@ -549,3 +549,75 @@ def test_report_figures_and_readme_section_from_the_tables(reference_dir, tmp_pa
     assert rows[1][:9] == ["3prrr", "fixed", "4", _pct(np.mean(ra < 1)), f"{np.median(ra):.3g}", f"{ra.max():.3g}",
                            _pct(np.mean(rp < 1)), f"{np.median(rp):.3g}", f"{rp.max():.3g}"], rows[1]
     assert "Mz in {0, 0.3} N m" in section
+
+
+# ----------------------------------------------------------------------------- the two loops
+BOTH_LOOPS = textwrap.dedent("""\
+    name: both_loops
+    seed: 37
+    samples: 3
+    configurations: [3rrr, prrr_2rrr, 3prrr]
+    planners: [fixed, gradient, optimized]
+    feedforward: [false, true]
+    planner_params: {gradient.settle_time: 0.05}
+    pid: {params: PID}
+    disturbance: {mz: 0.2}
+    move: {type: random, x: [-0.15, 0.15], y: [-0.15, 0.15], alpha: [0.3, 0.7], time: [0.06, 0.09], hold: 0.02,
+           min_distance: 0.03}
+    model: {scale: {m1: {uniform: [0.9, 1.1]}, l3: {uniform: [0.95, 1.05]}}}
+    """)
+#: The controller options the comparison runs with: Table 3 (the studies'), and every PID feature the
+#: compiled loop mirrors (clamps, back-calculation, deadband, derivative filter, backward difference).
+PID_VARIANTS = {
+    "table3": "{}",
+    "clamps_filter_difference": "{rotary.i_clamp_min: -0.02, rotary.i_clamp_max: 0.02, linear.u_clamp_min: -15.0, "
+                                "linear.u_clamp_max: 15.0, linear.antiwindup_strategy: back_calculation, "
+                                "rotary.error_deadband: 1.0e-4, rotary.derivative_filter_time_constant: 5.0e-4, "
+                                "derivative_source: difference}",
+}
+#: Relative tolerance of every float metric, and the absolute floor of each kind (see the test).
+REL_TOL = 1e-8
+ABS_TOL = {"max_constraint_residual_m": 1e-13}
+ABS_FLOOR = 1e-12
+
+
+@pytest.mark.parametrize("pid", list(PID_VARIANTS))
+def test_compiled_loop_equals_the_python_loop(tmp_path, pid):
+    """pkm sweep --loop compiled (the default) and --loop python give the same table: the same runs
+    (3RRR, PRRR+2RRR and 3PRRR x fixed, gradient, optimized x feed-forward off and on, model errors,
+    the 0.2 N m disturbance), every metric equal within REL_TOL = 1e-8 relative (and 1e-12 absolute,
+    1e-13 m for the constraint residual, which both keep at rounding level, 1e-14 m), the counts, the
+    crossing flags and the completed flags identical, an error in both or in neither.
+
+    Why these tolerances: the two loops evaluate the same formulas in other orders (numpy's
+    vectorised functions and LAPACK against scalar compiled code), so each evaluation differs by a few
+    ulp (1e-16 relative); the closed loop passes such differences on, and over the 200 runs of the
+    first 20 moves of config/studies/random_moves.yaml (crossings of type II included) the largest
+    relative difference of a metric was 2e-11 (docs/scaling.md).  1e-8 keeps a margin of 500 over that,
+    and is 1e5 finer than the 3 significant figures the report shows."""
+    sf = tmp_path / "both.yaml"
+    sf.write_text(BOTH_LOOPS.replace("PID", PID_VARIANTS[pid]))
+    tables = {}
+    for loop in ("python", "compiled"):
+        out = tmp_path / loop
+        assert run_sweep(sf, SweepOptions(out=out, serial=True, loop=loop)) == 0
+        tables[loop] = read_table(out).to_pylist()
+    py, co = tables["python"], tables["compiled"]
+    assert len(py) == len(co) == 3 * (1 + 2 * 3) * 2
+    floats = 0
+    for a, b in zip(py, co):
+        assert a["run"] == b["run"]
+        for k, x in a.items():
+            y = b[k]
+            if k == "wall_time_s":
+                continue
+            if k == "error":
+                assert bool(x) == bool(y) and x.split(":")[0] == y.split(":")[0], (a["run"], x, y)
+            elif x is None or y is None or isinstance(x, (bool, int, str)):
+                assert x == y, (a["run"], a["configuration"], a["planner"], k, x, y)
+            else:
+                floats += 1
+                tol = max(REL_TOL * max(abs(x), abs(y)), ABS_TOL.get(k, ABS_FLOOR))
+                assert abs(x - y) <= tol, (a["run"], a["configuration"], a["planner"], k, x, y, abs(x - y))
+    assert floats > 1000  # the comparison is not vacuous
+    assert any(r["crossed_plan"] for r in py)  # a 3RRR move of this seed crosses type II: the sensitive case

@@ -94,10 +94,7 @@ def run_compiled(spec: Any, robot: RobotDescription, sim_robot: RobotDescription
                                    (0.0, 0.0, 0.0), planner.branches)
     stepper.reset(q0, qd0)
     ws = stepper.workspace()
-    starts = [path.start_time + float(path.holds[0])]
-    for k in range(1, len(path.durations)):
-        starts.append(starts[-1] + float(path.durations[k - 1]) + float(path.holds[k]))
-    rows = pack_path(path.poses, starts, path.durations)
+    rows = pack_path(path.poses, path.move_start_times, path.durations)
     gains, aw = _gains(controller)
     cfg = controller.config
     active6 = controller.active.astype(float)
