@@ -21,8 +21,8 @@
       measure: log_det           # det: |det A|/(l3^3 h); log_det: its log (a barrier, same maximisers); sigma: sigma_min of normalised A
       margin_target: 0.0         # unit-free; > 0: margin term only acts while the margin is below it (not with log_det)
       weight_type2: 1.0          # unit-free weight of the margin term
-      weight_type1: 1.0          # unit-free weight of the reach penalty (legs near stretched/folded)
-      type1_threshold: 0.3       # |sin(beta_i - theta_i)| below which the type-I factor and penalty act
+      weight_leg_reach: 1.0      # unit-free weight of the reach penalty (legs near stretched/folded)
+      leg_reach_threshold: 0.3   # leg reach measure |sin(beta_i - theta_i)| below which the reach factor and penalty act
       preview_time: 0.15         # s, phi also looks at the planned pose this far ahead (phi depends on t)
       gain: 5.0                  # m^2/s^2, k_phi: zeta'' = k_phi grad phi (grad phi in 1/m)
       damping: 30.0              # 1/s, -c zeta'
@@ -36,12 +36,12 @@
       initial_zeta: [0.0, 0.0, 0.0]  # m, start positions (the simulator should start here)
       settle_time: 0.0           # s, > 0: first run the flow at the frozen start pose, start at rest where it settles
     optimized:                   # offline optimisation of the whole zeta(t) profile (pkm_planner.optimized)
-      sample_dt: 0.005           # s, spacing of the margin / type-I samples along each move
+      sample_dt: 0.005           # s, spacing of the margin / leg reach samples along each move
       dense_dt: 0.001            # s, spacing of the final checks and reported metrics
       n_bumps: 4                 # bump functions per move and active chain (0: a quintic between optimised knots)
       max_acceleration: 20.0     # m/s^2, bound on |zeta''| of every active slider
       max_velocity: 0.0          # m/s, bound on |zeta'| (0 = none)
-      type1_threshold: 0.2       # unit-free, lower bound on |sin(beta_i - theta_i)| of the active chains
+      leg_reach_threshold: 0.2   # unit-free, lower bound on |sin(beta_i - theta_i)| of the active chains
       stroke_clearance: 0.0001   # m, kept from each end of the stroke
       smoothing: 0.001           # unit-free weight of the mean squared normalised zeta''
       relax: 0.02                # unit-free: phase 2 keeps (1 - relax) of the best margin, minimising zeta''

@@ -4,7 +4,7 @@ The gradient flow of eq. 22 (:class:`pkm_planner.redundancy.GradientFlow`) is lo
 on the paper's path its maximiser can jump across the stroke during the fast move and drive
 the 0.6 kg carriages hard.  This planner knows the whole path in advance and chooses one
 smooth profile per active slider that maximises the *minimum* type-II margin along the path,
-under bounds on the carriage accelerations and the stroke, away from type-I configurations.
+under bounds on the carriage accelerations and the stroke, away from the legs' reach limits.
 
 Profile (per active chain i, per move k of the path, tau = (t - t_k) / T_k in [0, 1])::
 
@@ -20,7 +20,7 @@ Optimisation (scipy SLSQP, epigraph form of the max-min)::
 
     maximise   t - w mean_dense (zeta_dd / a_ref)^2                      (w = ``smoothing``)
     subject to m(X(t_j), zeta(t_j)) >= t                   on the sample grid (``sample_dt``)
-               sin^2(beta_i - theta_i) >= s1^2, active i  on the sample grid (type I, IK reach)
+               sin^2(beta_i - theta_i) >= s1^2, active i  on the sample grid (leg reach, IK)
                |zeta_i| <= stroke/2 - clearance            on the sample grid
                |zeta_dd_i| <= max_acceleration             on the sample grid (carriage forces)
                |zeta_d_i| <= max_velocity                  (if > 0)
@@ -50,7 +50,7 @@ that gives up at most that fraction of the margin (2 % by default).
 Defaults and why: ``sample_dt`` 5 ms (61 samples on the paper's 0.3 s move; the margin varies
 on a 10-50 ms scale), ``dense_dt`` 1 ms, 4 bumps per move and chain, ``max_acceleration``
 20 m/s^2 (12 N of inertial force on a 0.6 kg carriage; the quintic of a full-stroke move in
-0.3 s needs 16 m/s^2), ``type1_threshold`` 0.2 (legs at least 11.5 deg from stretched or
+0.3 s needs 16 m/s^2), ``leg_reach_threshold`` 0.2 (legs at least 11.5 deg from stretched or
 folded: theta rates stay within 5x of the well-conditioned case; 0.3 costs the 3PRRR a third of
 its margin on the paper path, 0.1 lets it reach 2.45 with nearly stretched legs), clearance
 0.1 mm.
@@ -94,12 +94,12 @@ _MEMORY_CACHE: dict[str, "OptimizationResult"] = {}
 class OptimizerOptions:
     """Parameters of :func:`optimize_zeta_profile` (SI units; see the module docstring)."""
 
-    sample_dt: float = 0.005  #: s, spacing of the margin / type-I samples along each move
+    sample_dt: float = 0.005  #: s, spacing of the margin / leg reach samples along each move
     dense_dt: float = 0.001  #: s, spacing of the final checks and of the reported metrics
     n_bumps: int = 4  #: bump functions per move and active chain (0: a quintic between optimised knots)
     max_acceleration: float = 20.0  #: m/s^2, bound on |zeta_dd| of every active slider
     max_velocity: float = 0.0  #: m/s, bound on |zeta_d| (0 = none)
-    type1_threshold: float = 0.2  #: unit-free, lower bound on |sin(beta_i - theta_i)| of the active chains
+    leg_reach_threshold: float = 0.2  #: unit-free, lower bound on |sin(beta_i - theta_i)| of the active chains
     stroke_clearance: float = 1e-4  #: m, kept from each end of the stroke
     smoothing: float = 1e-3  #: unit-free weight of mean (zeta_dd / max_acceleration)^2 in the objective
     relax: float = 0.02  #: unit-free; phase 2 minimises the accelerations keeping (1 - relax) of the best margin (0: skip)
@@ -125,7 +125,7 @@ class OptimizerOptions:
         integer("n_bumps", 0, 12)
         num("max_acceleration", 0.0, 1e4, "m/s^2", lo_open=True)
         num("max_velocity", 0.0, 1e3, "m/s (0 = no bound)")
-        num("type1_threshold", 0.0, 0.99, "(unit-free)")
+        num("leg_reach_threshold", 0.0, 0.99, "(unit-free)")
         num("stroke_clearance", 0.0, 0.01, "m")
         num("smoothing", 0.0, 1e3, "(unit-free)")
         num("relax", 0.0, 0.5, "(unit-free fraction of the best minimum margin)")
@@ -262,7 +262,7 @@ class OptimizationResult:
     min_margin: float  #: min over the dense grid of |det(A)|/(l3^3 h)
     t_min_margin: float  #: s
     min_margin_samples: float  #: the same on the optimisation's sample grid
-    min_type1: float  #: min over the dense grid and the active chains of |sin(beta_i - theta_i)|
+    min_leg_reach: float  #: min over the dense grid and the active chains of |sin(beta_i - theta_i)|
     peak_acceleration: float  #: m/s^2, max |zeta_dd| over the active chains (dense grid)
     peak_velocity: float  #: m/s, max |zeta_d|
     feasible: bool  #: every constraint holds (to 1e-6 in its own units) on the dense grid
@@ -279,7 +279,7 @@ class OptimizationResult:
         """JSON-ready metrics."""
         return {
             "robot": self.robot, "min_margin": self.min_margin, "t_min_margin_s": self.t_min_margin,
-            "min_margin_samples": self.min_margin_samples, "min_type1": self.min_type1,
+            "min_margin_samples": self.min_margin_samples, "min_leg_reach": self.min_leg_reach,
             "peak_zeta_acceleration_m_s2": self.peak_acceleration, "peak_zeta_velocity_m_s": self.peak_velocity,
             "feasible": self.feasible, "start": self.start, "best_constant_zeta_m": list(self.best_constant_zeta),
             "best_constant_margin": self.best_constant_margin, "message": self.message,
@@ -391,7 +391,7 @@ def optimize_zeta_profile(
 
     Raises :class:`~pkm_sim.errors.UnreachablePoseError` if no profile found keeps every sample
     of the path reachable.  A profile that is reachable but violates another constraint (e.g. the
-    type-I bound on a path that cannot satisfy it) is returned with ``feasible = False`` and a
+    leg reach bound on a path that cannot satisfy it) is returned with ``feasible = False`` and a
     RuntimeWarning.
     """
     robot = load_robot(robot)
@@ -457,7 +457,7 @@ def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions
     n_poses = path.poses.shape[0]
     nb = opts.n_bumps if moves else 0
     n_par = n_poses + len(moves) * nb
-    s1sq = opts.type1_threshold**2
+    s1sq = opts.leg_reach_threshold**2
     amax = opts.max_acceleration
     vmax = opts.max_velocity
 
@@ -593,7 +593,7 @@ def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions
     s2c = s2[:, act].reshape(Ns, C, na)
     reach_s2 = np.max(np.min(s2c, axis=-1), axis=1)  # (Ns,) best min-over-chains sin^2 on the grid
     lowered = reach_s2 < s1sq
-    if np.any(lowered):  # the type-I bound cannot be met there (at least on the grid): ask for 98 % of the best
+    if np.any(lowered):  # the leg reach bound cannot be met there (at least on the grid): ask for 98 % of the best
         s1_eff[lowered, 0] = np.maximum(0.98 * reach_s2[lowered], 1e-6)
     viol = np.maximum(s1_eff[:, :, None] - s2c, 0.0).sum(axis=-1)
     score_pose = np.where(viol > 0.0, -1.0 - viol, mg)  # (Ns, C): per sample
@@ -732,23 +732,23 @@ def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions
         np.all(np.abs(Zd[:, act]) <= half + 1e-12)
         and float(np.max(np.abs(Zdd_a[:, act]))) <= amax * (1 + 1e-3)
         and (vmax <= 0.0 or float(np.max(np.abs(Zdd_v[:, act]))) <= vmax * (1 + 1e-3))
-        and float(type1.min()) >= 0.99 * opts.type1_threshold  # imposed on the samples: 1 % dip between them
+        and float(type1.min()) >= 0.99 * opts.leg_reach_threshold  # imposed on the samples: 1 % dip between them
     )
     if np.any(np.abs(Zd[:, act]) > half):
         raise RuntimeError(f"optimized profile leaves the stroke (|zeta| max {np.abs(Zd).max()!r} m > {half!r} m)")
     if not feas:
         warnings.warn(
             f"strategy 'optimized' on robot {robot.name!r}: the best profile found violates a constraint "
-            f"(min |sin(beta - theta)| = {float(type1.min()):.3g} vs {opts.type1_threshold}, peak |zeta_dd| = "
+            f"(min |sin(beta - theta)| = {float(type1.min()):.3g} vs {opts.leg_reach_threshold}, peak |zeta_dd| = "
             f"{float(np.abs(Zdd_a[:, act]).max()):.3g} vs {amax} m/s^2)"
-            + (f"; the type-I bound cannot be met at {history['type1_bound_lowered']['n_samples']} sample(s) and was "
+            + (f"; the leg reach bound cannot be met at {history['type1_bound_lowered']['n_samples']} sample(s) and was "
                f"lowered there to {history['type1_bound_lowered']['min_bound']:.3g}" if "type1_bound_lowered" in history
                else ""), RuntimeWarning, stacklevel=3)
     return OptimizationResult(
         profile=profile, robot=robot.name, branches=tuple(s), options=opts,
         start_zeta=None if start is None else tuple(float(v) for v in start),
         min_margin=float(md[jmin]), t_min_margin=float(dn.t[jmin]), min_margin_samples=float(margin_s),
-        min_type1=float(type1.min()), peak_acceleration=float(np.abs(Zdd_a[:, act]).max()),
+        min_leg_reach=float(type1.min()), peak_acceleration=float(np.abs(Zdd_a[:, act]).max()),
         peak_velocity=float(np.abs(Zdd_v[:, act]).max()), feasible=feas, start=chosen,
         best_constant_zeta=tuple(float(v) for v in best_const), best_constant_margin=float(score_const[jbest]),
         message=msg, n_iterations=nit, wall_time_s=time.perf_counter() - wall0, history=history,
@@ -795,7 +795,7 @@ class OptimizedProfile(RedundancyStrategy):
     """Offline-optimised, rest-to-rest slider profile for the whole path (see :mod:`pkm_planner.optimized`).
 
     Parameters: the fields of :class:`OptimizerOptions` (``sample_dt``, ``dense_dt``, ``n_bumps``,
-    ``max_acceleration``, ``max_velocity``, ``type1_threshold``, ``stroke_clearance``, ``smoothing``,
+    ``max_acceleration``, ``max_velocity``, ``leg_reach_threshold``, ``stroke_clearance``, ``smoothing``,
     ``n_start``, ``maxiter``, ``ftol``, ``relax``), ``start_zeta`` (m, (3,), or None / [] to optimise
     it) and ``cache_dir`` (a folder, "" for no disk cache, "default" for :func:`default_cache_dir`).
     The profile is computed when the strategy is built (a few seconds at most, then cached).

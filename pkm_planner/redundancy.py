@@ -278,27 +278,27 @@ class PhiParams:
       ``log_det``: log of the combined margin (a barrier; its gradient grows as it shrinks),
       ``sigma``: smallest singular value of the normalised A (rows / l3, alpha column / h; not
       smooth where singular values cross; gradient by finite differences only).
-    type1_threshold s1: below |sin(beta_i - theta_i)| = s1 the type-I factor w_i < 1 (legs near
+    leg_reach_threshold s1: below the leg reach measure |sin(beta_i - theta_i)| = s1 the reach factor w_i < 1 (legs near
       stretched/folded, det B = 0, the reach limit of IK).
     margin_target M*: > 0 makes the margin term a one-sided barrier -((M* - M)_+ / M*)^2 that acts
       only while the combined margin M < M* (the sliders do not chase a far maximiser while the
       margin is ample); 0 (default) uses M itself (not with ``log_det``).
     weight_type2 w2: weight of the margin term.
-    weight_type1 w1: weight of the additive reach penalty, which pulls a chain that is near or
+    weight_leg_reach w1: weight of the additive reach penalty, which pulls a chain that is near or
       beyond its reach limit back (also where IK has no solution).
     """
 
     measure: str = "det"
     margin_target: float = 0.0
     weight_type2: float = 1.0
-    weight_type1: float = 1.0
-    type1_threshold: float = 0.3
+    weight_leg_reach: float = 1.0
+    leg_reach_threshold: float = 0.3
 
     def validate(self) -> None:
         if self.measure not in MEASURES:
             raise ConfigError(f"parameter 'measure' has value {self.measure!r}; valid: one of {list(MEASURES)}")
-        for k, lo, hi in (("margin_target", 0.0, 10.0), ("weight_type2", 0.0, 1e6), ("weight_type1", 0.0, 1e6),
-                          ("type1_threshold", 1e-3, 1.0)):
+        for k, lo, hi in (("margin_target", 0.0, 10.0), ("weight_type2", 0.0, 1e6), ("weight_leg_reach", 0.0, 1e6),
+                          ("leg_reach_threshold", 1e-3, 1.0)):
             v = getattr(self, k)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and lo <= v <= hi):
                 raise ConfigError(f"parameter {k!r} has value {v!r}; valid: a number in [{lo}, {hi}] (unit-free)")
@@ -306,7 +306,7 @@ class PhiParams:
             raise ConfigError("parameter 'margin_target' must be 0 with measure 'log_det' (the log is a barrier already)")
 
 
-def type1_factor(sin2: np.ndarray, threshold: float) -> tuple[np.ndarray, np.ndarray]:
+def leg_reach_factor(sin2: np.ndarray, threshold: float) -> tuple[np.ndarray, np.ndarray]:
     """w(u) = u/u0 (2 - u/u0) for u = sin^2(beta - theta) < u0 = threshold^2, else 1; and dw/du.
 
     w(0) = 0 at the reach limit, w(u0) = 1 with zero slope (C1); continued linearly-negative below 0.
@@ -323,7 +323,7 @@ def phi_terms(robot: RobotDescription, pose: np.ndarray, zeta: np.ndarray, branc
     """phi(zeta) at a fixed pose, its analytic gradient (1/m) and the combined margin, for N slider vectors.
 
     Combined margin M = m * prod_{active i} w(sin^2(beta_i - theta_i)) (m the type-II margin,
-    w of :func:`type1_factor`): equal to m away from type-I configurations and going to 0 at a
+    w of :func:`leg_reach_factor`): equal to m away from the legs' reach limits and going to 0 at a
     leg's reach limit, which also cancels the 1/sin growth of d beta / d zeta there.
 
     phi = w2 T2(M) - w1 sum_active ((u0 - sin^2_i)_+ / u0)^2 with T2(M) = M (``det``, ``sigma``),
@@ -343,7 +343,7 @@ def phi_terms(robot: RobotDescription, pose: np.ndarray, zeta: np.ndarray, branc
         det = np.where(ok, ev.det_n, 0.0)
         m = np.abs(det)
         dm = np.where(ok[:, None], np.sign(det)[:, None] * np.nan_to_num(ev.ddet_dzeta), 0.0)
-    w, dw = type1_factor(ev.sin2, p.type1_threshold)
+    w, dw = leg_reach_factor(ev.sin2, p.leg_reach_threshold)
     w = np.where(active, w, 1.0)
     dw = np.where(active, dw, 0.0)
     W = np.prod(w, axis=-1)
@@ -361,10 +361,10 @@ def phi_terms(robot: RobotDescription, pose: np.ndarray, zeta: np.ndarray, branc
         dT2 = (2.0 * short / p.margin_target)[:, None] * dM
     else:
         T2, dT2 = M, dM
-    u0 = p.type1_threshold ** 2
+    u0 = p.leg_reach_threshold ** 2
     lack = np.where(active, np.maximum(u0 - ev.sin2, 0.0) / u0, 0.0)
-    T1 = -p.weight_type1 * np.sum(lack * lack, axis=-1)
-    dT1 = p.weight_type1 * 2.0 * lack / u0 * ev.dsin2_dzeta
+    T1 = -p.weight_leg_reach * np.sum(lack * lack, axis=-1)
+    dT1 = p.weight_leg_reach * 2.0 * lack / u0 * ev.dsin2_dzeta
     phi = p.weight_type2 * T2 + T1
     grad = np.where(active, p.weight_type2 * dT2 + dT1, 0.0) if gradient else np.zeros_like(dT1)
     return phi, grad, M, m, ev
@@ -381,7 +381,7 @@ class _ScalarPhi:
         self.chains = K.ScalarChains(robot, branches)  # eq. 2-5 and the rows of A, scalar
         self.l2, self.l3 = robot.l2, robot.l3
         self.p = p
-        self.u0 = p.type1_threshold ** 2
+        self.u0 = p.leg_reach_threshold ** 2
         self.active = [bool(v) for v in active]
 
     def grad(self, pose: Sequence[float], zeta: Sequence[float]) -> list[float]:
@@ -445,7 +445,7 @@ class _ScalarPhi:
                 grad[i] = 0.0
                 continue
             lack = max(u0 - sin2[i], 0.0) / u0
-            grad[i] += p.weight_type1 * 2.0 * lack / u0 * dsin2[i]
+            grad[i] += p.weight_leg_reach * 2.0 * lack / u0 * dsin2[i]
         return grad
 
 
@@ -524,7 +524,7 @@ class GradientFlow(RedundancyStrategy):
     """
 
     DEFAULTS: dict[str, Any] = dict(
-        measure="log_det", margin_target=0.0, weight_type2=1.0, weight_type1=1.0, type1_threshold=0.3,
+        measure="log_det", margin_target=0.0, weight_type2=1.0, weight_leg_reach=1.0, leg_reach_threshold=0.3,
         gain=5.0, damping=30.0, stroke_margin=0.015, stroke_stiffness=4.0e4, stroke_damping=400.0,
         max_acceleration=80.0, step=2e-4, gradient="analytic", fd_step=1e-6,
         initial_zeta=(0.0, 0.0, 0.0), settle_time=0.0, preview_time=0.15,
@@ -538,8 +538,8 @@ class GradientFlow(RedundancyStrategy):
         if unknown:
             raise ConfigError(f"strategy 'gradient': unknown parameter(s) {sorted(unknown)}; valid: {sorted(self.DEFAULTS)}")
         p = {**self.DEFAULTS, **params}
-        self.phi_params = PhiParams(p["measure"], p["margin_target"], p["weight_type2"], p["weight_type1"],
-                                    p["type1_threshold"])
+        self.phi_params = PhiParams(p["measure"], p["margin_target"], p["weight_type2"], p["weight_leg_reach"],
+                                    p["leg_reach_threshold"])
         self.phi_params.validate()
         self.gain = _num("gain", p["gain"], 0.0, 1e6, "m^2/s^2")
         self.damping = _num("damping", p["damping"], 0.0, 1e5, "1/s")
@@ -600,7 +600,7 @@ class GradientFlow(RedundancyStrategy):
             gain=self.gain, damping=self.damping, stroke_stiffness=self.stroke_stiffness,
             stroke_damping=self.stroke_damping, max_acceleration=self.max_acceleration, step=self.step,
             measure=pp.measure, margin_target=pp.margin_target, weight_type2=pp.weight_type2,
-            weight_leg_reach=pp.weight_type1, leg_reach_threshold=pp.type1_threshold, preview_time=self.preview_time,
+            weight_leg_reach=pp.weight_leg_reach, leg_reach_threshold=pp.leg_reach_threshold, preview_time=self.preview_time,
             soft=np.column_stack([self._soft_lo, self._soft_hi]), stop=np.column_stack([self._stop_lo, self._stop_hi]),
             limits=lim, active=self.active, branches=self.branches)
         return fast_flow, fast_layout.pack_params(self.robot), f

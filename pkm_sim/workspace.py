@@ -78,7 +78,7 @@ class WorkspaceMap:
     robot: str  #: robot name
     alpha: float  #: rad, orientation of the slice
     threshold: float  #: unit-free type-II margin threshold of "type-II free"
-    type1_threshold: float  #: unit-free; a zeta choice counts only if min |sin(beta - theta)| >= this
+    leg_reach_threshold: float  #: unit-free; a zeta choice counts only if min |sin(beta - theta)| >= this
     branches: tuple[int, int, int]
     x: np.ndarray  #: (nx,) m
     y: np.ndarray  #: (ny,) m
@@ -143,7 +143,7 @@ def workspace_map(
     n_grid: int = DEFAULT_N_GRID,
     n_zeta: int = DEFAULT_N_ZETA,
     threshold: float = K.TYPE2_THRESHOLD,
-    type1_threshold: float = 0.0,
+    leg_reach_threshold: float = 0.0,
     branches: Sequence[int] | None = None,
 ) -> WorkspaceMap:
     """Type-II-free workspace slice at orientation ``alpha`` (rad), at zeta = 0 and at the best zeta.
@@ -165,7 +165,7 @@ def workspace_map(
     threshold:
         unit-free type-II margin |det(A)|/(l3^3 h) at or above which a pose is "type-II free"
         (default 0.05).
-    type1_threshold:
+    leg_reach_threshold:
         unit-free; a zeta choice is admissible only if min_i |sin(beta_i - theta_i)| >= this
         (default 0: every reachable choice counts; e.g. 0.05 keeps the legs off their reach limit).
     branches:
@@ -180,9 +180,9 @@ def workspace_map(
     if not math.isfinite(alpha):
         raise ValueError(f"alpha: expected a finite orientation (rad), got {alpha!r}")
     thr = _check_positive("threshold", threshold, "a finite type-II margin >= 0 (unit-free)")
-    thr1 = _check_positive("type1_threshold", type1_threshold, "a finite number in [0, 1] (unit-free)")
+    thr1 = _check_positive("leg_reach_threshold", leg_reach_threshold, "a finite number in [0, 1] (unit-free)")
     if thr1 > 1.0:
-        raise ValueError(f"type1_threshold: expected a finite number in [0, 1] (unit-free), got {type1_threshold!r}")
+        raise ValueError(f"leg_reach_threshold: expected a finite number in [0, 1] (unit-free), got {leg_reach_threshold!r}")
     if x is None or y is None:
         ext = _check_positive("extent", extent, "a finite half-width > 0 (m)")
         if ext == 0.0:
@@ -268,7 +268,7 @@ def workspace_map(
     n_fb = int(free_best.sum())
     n_fb0 = int((free_best & adm0).sum())
     stats = {
-        "robot": robot.name, "alpha_rad": alpha, "threshold": thr, "type1_threshold": thr1,
+        "robot": robot.name, "alpha_rad": alpha, "threshold": thr, "leg_reach_threshold": thr1,
         "n_poses": n, "n_zeta_per_chain": int(nz), "n_zeta_combinations": int(len(idx[0]) * n2 * n3),
         "n_reachable_zeta0": n_r0, "n_reachable_any_zeta": n_ra,
         "n_free_zeta0": n_f0, "n_free_best_zeta": n_fb,
@@ -280,7 +280,7 @@ def workspace_map(
         "grid_step_m": [float(xs[1] - xs[0]) if xs.size > 1 else 0.0, float(ys[1] - ys[0]) if ys.size > 1 else 0.0],
     }
     out = WorkspaceMap(
-        robot=robot.name, alpha=alpha, threshold=thr, type1_threshold=thr1, branches=s, x=xs, y=ys, zeta_grid=zv,
+        robot=robot.name, alpha=alpha, threshold=thr, leg_reach_threshold=thr1, branches=s, x=xs, y=ys, zeta_grid=zv,
         det0=det0.reshape(shape), margin0=margin0.reshape(shape), reachable0=adm0.reshape(shape),
         best_margin=best_margin.reshape(shape), best_det=best_det.reshape(shape),
         best_zeta=best_zeta.reshape(shape + (3,)), reachable_any=reach_any.reshape(shape),

@@ -335,7 +335,7 @@ def test_compiled_phi_gradient_twin(params):
         lim = robot.zeta_limits
         f = fast_flow.pack_flow(gain=1.0, damping=0.0, stroke_stiffness=0.0, stroke_damping=0.0, max_acceleration=0.0,
                                 step=1e-3, measure=p.measure, margin_target=p.margin_target, weight_type2=p.weight_type2,
-                                weight_leg_reach=p.weight_type1, leg_reach_threshold=p.type1_threshold, preview_time=0.0,
+                                weight_leg_reach=p.weight_leg_reach, leg_reach_threshold=p.leg_reach_threshold, preview_time=0.0,
                                 soft=lim, stop=lim, limits=lim, active=robot.prismatic_active, branches=(1, 1, 1))
         w = pack_params(robot)
         rng = np.random.default_rng(8)

@@ -78,7 +78,7 @@ def test_min_margin_beats_fixed_and_zero_zeta(opt3, path):
     assert m_fix.min() == pytest.approx(1.06, abs=0.01)  # docs/model.md
     assert m_opt.min() >= m_fix.min() and m_opt.min() >= m_zero.min()
     assert m_opt.min() > 1.3  # measurably better, not a tie
-    assert t1_opt.min() >= 0.99 * opt3.options.type1_threshold  # away from type I
+    assert t1_opt.min() >= 0.99 * opt3.options.leg_reach_threshold  # away from type I
     assert opt3.result.feasible and opt3.result.min_margin == pytest.approx(m_opt.min(), abs=0.01)
     assert opt3.result.min_margin >= opt3.result.best_constant_margin
 

@@ -65,8 +65,8 @@ def fd_grad(params, X, z, active, h=1e-6):
     PhiParams(),
     PhiParams(measure="log_det"),
     PhiParams(margin_target=3.0),
-    PhiParams(type1_threshold=0.9, weight_type1=2.0),  # makes the type-I factor and penalty active
-    PhiParams(measure="log_det", type1_threshold=0.9),
+    PhiParams(leg_reach_threshold=0.9, weight_leg_reach=2.0),  # makes the type-I factor and penalty active
+    PhiParams(measure="log_det", leg_reach_threshold=0.9),
 ])
 def test_phi_gradient_matches_finite_differences(params):
     rng = np.random.default_rng(7)
@@ -223,7 +223,7 @@ def test_none_and_fixed():
     (dict(gain=-1.0), "gain"), (dict(damping=float("nan")), "damping"), (dict(step=0.0), "step"),
     (dict(measure="svd"), "measure"), (dict(measure="sigma"), "central_difference"),
     (dict(initial_zeta=[0.0, 0.5, 0.0]), r"initial_zeta\[1\]"), (dict(speed=1.0), "unknown"),
-    (dict(type1_threshold=0.0), "type1_threshold"),
+    (dict(leg_reach_threshold=0.0), "leg_reach_threshold"),
 ])
 def test_gradient_parameter_validation(kw, fragment):
     with pytest.raises(ConfigError, match=fragment):

@@ -101,7 +101,7 @@ def test_best_zeta_is_the_exhaustive_maximum_and_counts_match():
 def test_type1_threshold_excludes_stretched_legs():
     robot = load_robot("3prrr")
     loose = workspace_map(robot, n_grid=21, n_zeta=5)
-    strict = workspace_map(robot, n_grid=21, n_zeta=5, type1_threshold=0.3)
+    strict = workspace_map(robot, n_grid=21, n_zeta=5, leg_reach_threshold=0.3)
     assert strict.n_reachable_any < loose.n_reachable_any
     assert np.all(strict.best_margin[strict.reachable_any] <= loose.best_margin[strict.reachable_any] + 1e-12)
     j, i = np.argwhere(strict.reachable_any)[0]
@@ -116,7 +116,7 @@ def test_type1_threshold_excludes_stretched_legs():
         (dict(n_zeta=0), "n_zeta"),
         (dict(n_grid=1), "n_grid"),
         (dict(threshold=-0.1), "threshold"),
-        (dict(type1_threshold=2.0), "type1_threshold"),
+        (dict(leg_reach_threshold=2.0), "leg_reach_threshold"),
         (dict(alpha=float("nan")), "alpha"),
         (dict(x=[0.0, float("inf")], y=[0.0]), "x"),
         (dict(branches=(1, 0, 1)), "branches"),

@@ -23,4 +23,4 @@ move:
   hold: 0.2             # s, at rest after the move
   min_distance: 0.1     # m, between the two positions
   min_margin: 0.05      # type-II margin at both rest poses, |det A| / (l3^3 h)
-  min_type1: 0.2        # |sin(beta_i - theta_i)| at both rest poses
+  min_leg_reach: 0.2    # leg reach measure |sin(beta_i - theta_i)| at both rest poses

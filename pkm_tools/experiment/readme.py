@@ -172,7 +172,7 @@ def results_section(doc: Mapping[str, Any], results_rel: str = "results") -> str
             "type-II margin, with a term that keeps each leg away from its reach limit, and Gamma adds damping and "
             "springs/dampers at the ends of the stroke.")
     if gp:
-        keys = [k for k in ("gain", "damping", "max_acceleration", "measure", "margin_target", "type1_threshold") if k in gp]
+        keys = [k for k in ("gain", "damping", "max_acceleration", "measure", "margin_target", "leg_reach_threshold") if k in gp]
         ptxt += " Its parameters here: " + ", ".join(f"{k} = {gp[k]}" for k in keys) + "."
     if any(r["planner"] == "optimized" for r in runs):
         ptxt += (" *optimized* chooses the whole zeta(t) profile offline, before the move, to maximise the minimum "

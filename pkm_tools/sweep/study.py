@@ -17,7 +17,7 @@ A study is a YAML mapping (SI units, radians; see ``config/studies/*.yaml``)::
     disturbance: {fx: 0.0, fy: 0.0, mz: 0.2, start: 0.0, duration: null}   # N, N, N m; s
     move: {type: paper}           # the paper's path (1.2 s), or
     move: {type: random, x: [lo, hi], y: [lo, hi], alpha: [lo, hi], time: [lo, hi], hold: 0.3,
-           min_distance: 0.05, min_margin: 0.05, min_type1: 0.2}   # the last two: at the rest poses only
+           min_distance: 0.05, min_margin: 0.05, min_leg_reach: 0.2}   # the last two: at the rest poses only
     model: {scale: {m1: ..., l2: ...}, offset: {...}}   # the simulated robot only
 
 A number entry may be a list (a product axis: every value is run) or ``{uniform: [lo, hi]}``
@@ -27,8 +27,8 @@ runs are whole draws, and a run depends on (seed, r) only, never on workers or c
 Random moves: two poses drawn uniformly in the ranges, accepted when they are at least
 ``min_distance`` apart, both are reachable in the working mode (the default IK branches) at
 mid-stroke, zeta = 0 (the 3RRR, and where every redundant planner but the fixed one starts;
-the four robots share that geometry), where they have a type-I indicator |sin(beta_i - theta_i)|
->= ``min_type1`` and a type-II margin >= ``min_margin`` (the robot rests there), and every point
+the four robots share that geometry), where they have a leg reach measure |sin(beta_i - theta_i)|
+>= ``min_leg_reach`` and a type-II margin >= ``min_margin`` (the robot rests there), and every point
 of the straight line between them is reachable there too (else the move does not exist for the
 3RRR).  Nothing else is asked of the line: it may come near or cross a type-I or type-II
 singularity, since that is what the study measures.  Nor is anything asked of the fixed
@@ -63,8 +63,8 @@ _TOP = {"name", "description", "seed", "samples", "configurations", "planners", 
 _PID = {"scale", "params"}
 _DIST = {"fx", "fy", "mz", "start", "duration"}
 _MOVE = {"paper": {"type", "duration"},
-         "random": {"type", "x", "y", "alpha", "time", "hold", "min_distance", "min_margin", "min_type1"}}
-_LINE_POINTS = 12  # points per straight line checked for reach and type I
+         "random": {"type", "x", "y", "alpha", "time", "hold", "min_distance", "min_margin", "min_leg_reach"}}
+_LINE_POINTS = 12  # points per straight line checked for reach
 _PROBE = 512  # candidate pose pairs of the validation probe
 _ID_GRID = 1e-3  # s, move times and holds are whole ms (a multiple of every control period used)
 
@@ -267,9 +267,9 @@ def _accept(study: "Study", starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
         robot = nominal_robot(cfg)
         ev = kin.evaluate_grid(robot, line.reshape(-1, 3), np.zeros(3), robot.default_branches)
         reach = ev.reachable.reshape(n, -1)
-        t1 = np.nan_to_num(ev.type1_indicator.reshape(n, -1), nan=0.0)[:, [0, -1]]
+        t1 = np.nan_to_num(ev.leg_reach.reshape(n, -1), nan=0.0)[:, [0, -1]]
         mg = np.nan_to_num(ev.type2_margin.reshape(n, -1), nan=0.0)[:, [0, -1]]
-        ok &= reach.all(axis=1) & (t1 >= m["min_type1"]).all(axis=1) & (mg >= m["min_margin"]).all(axis=1)
+        ok &= reach.all(axis=1) & (t1 >= m["min_leg_reach"]).all(axis=1) & (mg >= m["min_margin"]).all(axis=1)
     return ok
 
 
@@ -394,7 +394,7 @@ def study_from_dict(data: Any, source: str = "<study>") -> Study:
         move["hold"] = S.number("move.hold", mv.get("hold", 0.3), lo=0.0, unit="s")
         move["min_distance"] = S.number("move.min_distance", mv.get("min_distance", 0.0), lo=0.0, unit="m")
         move["min_margin"] = S.number("move.min_margin", mv.get("min_margin", 0.05), lo=0.0, unit="unit-free")
-        move["min_type1"] = S.number("move.min_type1", mv.get("min_type1", 0.2), lo=0.0, unit="unit-free")
+        move["min_leg_reach"] = S.number("move.min_leg_reach", mv.get("min_leg_reach", 0.2), lo=0.0, unit="unit-free")
 
     pp = d.get("planner_params") or {}
     if not isinstance(pp, Mapping):
@@ -424,8 +424,8 @@ def _check_runs(study: Study, S: _Src) -> None:
             raise ConfigError(
                 f"{study.source}: key 'move': no move with x in {list(m['x'])} m, y in {list(m['y'])} m, alpha in "
                 f"{list(m['alpha'])} rad meets the workspace (reachable along the line for "
-                f"{sorted({c for c, _ in study.pairs})} in their working modes at zeta = 0, type-I indicator >= "
-                f"{m['min_type1']} and type-II margin >= {m['min_margin']} at both ends, length >= "
+                f"{sorted({c for c, _ in study.pairs})} in their working modes at zeta = 0, leg reach measure >= "
+                f"{m['min_leg_reach']} and type-II margin >= {m['min_margin']} at both ends, length >= "
                 f"{m['min_distance']} m) in {_PROBE} candidates; "
                 "valid: ranges inside the reachable workspace, e.g. x, y in [-0.2, 0.2] m, alpha in [0.2, 0.8] rad")
         durations = [_whole_ms(t + study.move["hold"]) for t in study.move["time"]]
