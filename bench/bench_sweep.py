@@ -1,4 +1,5 @@
-"""`pkm sweep` throughput: runs per second per planner, Dask scaling 1 -> 2 workers, overhead.
+"""`pkm sweep` throughput: runs per second per planner, compiled and Python loop side by side, Dask
+scaling 1 -> 2 workers, overhead.
 
     python bench/bench_sweep.py                 # the first 2 samples of config/studies/random_moves.yaml
     python bench/bench_sweep.py --samples 1 --no-dask
@@ -6,8 +7,10 @@
 The same runs (the first ``--samples`` draws of the study: every configuration and planner on
 the same moves) are timed three ways:
 
-1. a plain in-process loop of :func:`pkm_tools.sweep.runner.run_one` (no Dask, no files): the
-   wall time of each run, grouped by planner (runs per second in one process = per worker);
+1. a plain in-process loop of :func:`pkm_tools.sweep.runner.run_one` (no Dask, no files), each run
+   by the Python loop (``--loop python``) and by the compiled loop (``--loop compiled``, the
+   default), in alternating order run by run: the CPU time of each run, grouped by planner (runs
+   per second in one process = per worker), and the ratio of the two;
 2. ``pkm sweep`` on a LocalCluster of 1 worker process, then of 2, whole sweep wall time
    (cluster start, tasks, Parquet parts, manifest): the scaling is wall(1) / wall(2), the
    overhead per run (wall(1) - cluster start - loop) / loop, with loop the mean of the plain
@@ -59,22 +62,29 @@ def _study_file(samples: int, tmp: Path) -> Path:
     return p
 
 
-def in_process(study_file: Path) -> tuple[float, dict[str, list[tuple[float, float]]], int]:
-    """Wall time of the plain loop, per planner the (wall, CPU) seconds of each run, the number of runs."""
+def in_process(study_file: Path, loops: tuple[str, ...] = ("compiled",)
+               ) -> tuple[float, dict[tuple[str, str], list[tuple[float, float]]], int]:
+    """Wall time of the plain loop, per (loop, planner) the (wall, CPU) seconds of each run, the number
+    of runs.  With two loops each run is run by both, their order alternating from run to run, the
+    optimised planner's memory cache cleared before each (every run optimises its move)."""
     from pkm_planner import optimized
     from pkm_tools.sweep.runner import run_one
     from pkm_tools.sweep.study import load_study
 
-    optimized.clear_cache()
     st = load_study(study_file)
-    per: dict[str, list[float]] = {}
+    per: dict[tuple[str, str], list[tuple[float, float]]] = {}
     t0 = time.perf_counter()
+    n = 0
     for s in range(st.samples):
         d = st.draws(s)
         for c in range(len(st.combinations)):
-            t, cpu = time.perf_counter(), time.process_time()
-            row = run_one(st, st.run(s * len(st.combinations) + c, d))
-            per.setdefault(row["planner"], []).append((time.perf_counter() - t, time.process_time() - cpu))
+            p = st.run(s * len(st.combinations) + c, d)
+            for loop in (loops if n % 2 == 0 else tuple(reversed(loops))):
+                optimized.clear_cache()
+                t, cpu = time.perf_counter(), time.process_time()
+                row = run_one(st, p, loop)
+                per.setdefault((loop, row["planner"]), []).append((time.perf_counter() - t, time.process_time() - cpu))
+            n += 1
     return time.perf_counter() - t0, per, st.n_runs
 
 
@@ -205,17 +215,27 @@ def main(argv: list[str] | None = None) -> dict:
         print(f"load probe: {probe:.0f} us/period vs {IDLE_PROBE_US:.0f} idle: load factor {res['load_factor']:.2f} "
               f"(load average {load[0]:.1f}, {os.cpu_count()} cores)")
         sf = _study_file(a.samples, tmp)
-        loop, per, n = in_process(sf)
-        res.update(loop_s=loop, runs=n, per_planner={k: statistics.mean(c for _, c in v) for k, v in per.items()})
-        print(f"\n{n} runs (random_moves.yaml, {a.samples} moves x every configuration and planner), in one process. "
-              "CPU s / run is this process's CPU time: the wall time of a run on an idle core")
-        print("| planner | runs | mean wall s / run (now) | mean CPU s / run | runs / s per worker (idle, from CPU) |")
-        print("|---|---|---|---|---|")
-        for k, v in per.items():
-            w, c = statistics.mean(x for x, _ in v), statistics.mean(y for _, y in v)
-            print(f"| {k} | {len(v)} | {w:.2f} | {c:.2f} | {1 / c:.2f} |")
-        cpu = sum(y for v in per.values() for _, y in v)
-        print(f"| all | {n} | {loop / n:.2f} | {cpu / n:.2f} | {n / cpu:.2f} |")
+        _, per, n = in_process(sf, ("python", "compiled"))
+        res["per_planner"] = {f"{lp}/{pl}": statistics.mean(c for _, c in v) for (lp, pl), v in per.items()}
+        print(f"\n{n} runs (random_moves.yaml, {a.samples} moves x every configuration and planner), in one process, "
+              "each by the Python loop and by the compiled loop (alternating). CPU s / run is this process's CPU time: "
+              "the wall time of a run on an idle core; the optimised planner optimises its move in every run")
+        print("| planner | runs | Python loop CPU s / run | compiled loop CPU s / run | Python runs / s per worker | "
+              "compiled runs / s per worker | compiled / Python |")
+        print("|---|---|---|---|---|---|---|")
+        planners = [pl for (lp, pl) in per if lp == "python"]
+        tot = {"python": 0.0, "compiled": 0.0}
+        for pl in planners:
+            cp = [c for _, c in per[("python", pl)]]
+            cc = [c for _, c in per[("compiled", pl)]]
+            tot["python"] += sum(cp)
+            tot["compiled"] += sum(cc)
+            print(f"| {pl} | {len(cp)} | {statistics.mean(cp):.3f} | {statistics.mean(cc):.4f} | {1 / statistics.mean(cp):.2f} | "
+                  f"{1 / statistics.mean(cc):.1f} | {statistics.mean(cp) / statistics.mean(cc):.1f}x |")
+        res["mix_ratio"] = tot["python"] / tot["compiled"]
+        print(f"| the random_moves mix | {n} | {tot['python'] / n:.3f} | {tot['compiled'] / n:.4f} | {n / tot['python']:.2f} | "
+              f"{n / tot['compiled']:.1f} | {res['mix_ratio']:.1f}x |")
+        loop, _, _ = in_process(sf)  # the compiled loop alone: the reference of the Dask overhead below
         import resource
 
         res["max_rss_MB"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0

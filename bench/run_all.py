@@ -53,6 +53,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-mujoco", action="store_true", help="skip the MuJoCo rows")
     ap.add_argument("--no-ros", action="store_true", help="skip the ROS 2 closed loop (bench/bench_ros_loop.py)")
     ap.add_argument("--no-sweep", action="store_true", help="skip the pkm sweep throughput (bench/bench_sweep.py)")
+    ap.add_argument("--planner-baseline", default="main",
+                    help="the commit or branch whose planner core bench/bench_planner_core.py measures beside this tree "
+                         "('' = this tree alone)")
     ap.add_argument("--readme", type=Path, default=None,
                     help="also write the tables into this file between <!-- bench:start --> and <!-- bench:end -->")
     args = ap.parse_args(argv)
@@ -119,9 +122,21 @@ def _ros_loop(quick: bool) -> None:
         print("```\n" + (r.stdout.strip() or r.stderr.strip()[-2000:]) + "\n```")
 
 
+def _planner_core(quick: bool, baseline: str) -> None:
+    """The planner node's core per control period beside a baseline tree (bench/bench_planner_core.py), verbatim."""
+    print("\n## The planner node's core: CPU per control period, this tree beside " + (baseline or "nothing") + "\n")
+    cmd = [sys.executable, str(Path(__file__).with_name("bench_planner_core.py")), "--rounds", "2" if quick else "5"]
+    if baseline:
+        cmd += ["--baseline", baseline]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=3600)
+    print(r.stdout.strip() if r.returncode == 0 else "```\n" + r.stderr.strip()[-2000:] + "\n```")
+
+
 def _sweep(quick: bool) -> None:
-    """pkm sweep throughput (bench/bench_sweep.py: runs/s per planner, 1 -> 2 Dask workers, overhead), verbatim."""
-    print("\n## pkm sweep: runs per second per planner, Dask scaling 1 -> 2 workers, overhead per run\n")
+    """pkm sweep throughput (bench/bench_sweep.py: runs/s per planner, compiled and Python loop side by side,
+    1 -> 2 Dask workers, overhead), verbatim."""
+    print("\n## pkm sweep: runs per second per planner (compiled and Python loop), Dask scaling 1 -> 2 workers, "
+          "overhead per run\n")
     cmd = [sys.executable, str(Path(__file__).with_name("bench_sweep.py")), "--samples", "1" if quick else "2"]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=3600)
     print(r.stdout.strip() if r.returncode == 0 else "```\n" + r.stderr.strip()[-2000:] + "\n```")
@@ -212,6 +227,7 @@ def _run(args: argparse.Namespace) -> int:
               f"{b['steps_per_second']:,.0f} |")
     if not args.no_ros:
         _ros_loop(args.quick)
+    _planner_core(args.quick, args.planner_baseline)
     if not args.no_sweep:
         _sweep(args.quick)
     m2 = B.machine()

@@ -48,4 +48,7 @@
       n_start: 7                 # starting values per active chain (odd: includes 0)
       maxiter: 100               # SLSQP iterations per start
       ftol: 1.0e-8               # SLSQP tolerance
+      design_wrench: [0.0, 0.0, 0.2]     # N, N, N m: the wrench the closed loop holds (the paper's disturbance Mz)
+      design_stiffness: [113.4, 3360.0]  # N m/rad, N/m: the actuators as springs (the P gains of Table 3)
+      deflected_margin: 0.1      # unit-free floor of |det A|/(l3^3 h) where that wrench deflects the platform
       cache_dir: default         # "default" = <venv>/cache/redundant_pkm; "" = no disk cache; or a folder

@@ -106,6 +106,10 @@ class OptimizerOptions:
     n_start: int = 7  #: grid values per active chain for the starting points (odd: includes 0)
     maxiter: int = 100  #: SLSQP iterations per start (and for the relax phase)
     ftol: float = 1e-8  #: SLSQP tolerance
+    design_wrench: tuple[float, float, float] = (0.0, 0.0, 0.2)  #: N, N, N m the closed loop is to hold (paper: Mz)
+    design_stiffness: tuple[float, float] = (113.4, 3360.0)  #: N m/rad, N/m: the P gains (paper Table 3)
+    deflected_margin: float = 0.1  #: unit-free floor of the margin of the statically deflected states
+    refine_starts: int = 0  #: SLSQP refines this many of the best-scoring starting points (0: all of them)
 
     def validate(self) -> "OptimizerOptions":
         def num(name: str, lo: float, hi: float, unit: str, lo_open: bool = False) -> None:
@@ -132,6 +136,18 @@ class OptimizerOptions:
         integer("n_start", 1, 21)
         integer("maxiter", 1, 10000)
         num("ftol", 0.0, 1e-2, "", lo_open=True)
+        num("deflected_margin", 0.0, 10.0, "(unit-free)")
+        integer("refine_starts", 0, 10)
+        for name, n, unit in (("design_wrench", 3, "N, N, N m"), ("design_stiffness", 2, "N m/rad, N/m")):
+            v = getattr(self, name)
+            try:
+                a = np.asarray(v, dtype=float).reshape(n)
+            except (TypeError, ValueError):
+                a = np.full(1, np.nan)
+            if a.shape != (n,) or not np.all(np.isfinite(a)) or (name == "design_stiffness" and not np.all(a > 0.0)):
+                valid = "two stiffnesses > 0" if n == 2 else "three finite numbers [Fx, Fy, Mz]"
+                raise ConfigError(f"parameter {name!r} has value {v!r}; valid: {valid} ({unit})")
+            object.__setattr__(self, name, tuple(float(x) for x in a))
         return self
 
 
@@ -274,6 +290,7 @@ class OptimizationResult:
     wall_time_s: float  #: s, time of the optimisation (0 when loaded from the disk cache)
     from_cache: str = ""  #: "", "memory" or "disk"
     history: dict = field(default_factory=dict)  #: per start: margin before / after, SLSQP status
+    min_deflected_margin: float = math.nan  #: min over the dense grid of the deflected states' margin (the design wrench)
 
     def summary(self) -> dict[str, Any]:
         """JSON-ready metrics."""
@@ -290,11 +307,16 @@ class OptimizationResult:
 
 # =========================================================================== kinematics along the samples
 class _Samples:
-    """Poses along the path at (move k, tau) samples and the kinematic constraint values."""
+    """Poses along the path at (move k, tau) samples and the kinematic constraint values: by the compiled
+    kernels of :mod:`pkm_sim.fast_profile` where numba imports (:meth:`evaluate_numpy` is the readable
+    reference they are tested against), the deflected margins of ``opts.design_wrench`` too."""
 
-    def __init__(self, robot: RobotDescription, path: PosePath, branches, moves, dt: float) -> None:
+    def __init__(self, robot: RobotDescription, path: PosePath, branches, moves, dt: float,
+                 opts: OptimizerOptions | None = None) -> None:
         self.robot = robot
         self.branches = branches
+        self.opts = opts or OptimizerOptions()
+        self._kernels = _profile_kernels(robot, branches, self.opts)
         ks, taus = [], []
         for k, (_t0, T) in enumerate(moves):
             n = max(2, int(math.ceil(T / dt - 1e-9)) + 1)
@@ -317,8 +339,40 @@ class _Samples:
             X[end] = path.poses[self.k[end] + 1]
         self.X = X
 
+    def with_poses(self, X: np.ndarray) -> "_Samples":
+        """The same evaluation at other poses X (N, 3)."""
+        out = _Samples.__new__(_Samples)
+        out.robot, out.branches, out.opts, out._kernels = self.robot, self.branches, self.opts, self._kernels
+        out.X = np.ascontiguousarray(X, dtype=float)
+        return out
+
     def evaluate(self, Z: np.ndarray, gradient: bool = True):
         """margin (N,), d margin / d zeta (N, 3), sin^2(beta - theta) (N, 3), its zeta-derivative (N, 3), reachable."""
+        if self._kernels is None:
+            return self.evaluate_numpy(Z, gradient)
+        kinematics, _, w, b, _, _ = self._kernels
+        n = self.X.shape[0]
+        margin, dm, sin2, ds2, ok = np.empty(n), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty(n, bool)
+        kinematics(w, self.X, np.ascontiguousarray(Z, dtype=float), b, bool(gradient), margin, dm, sin2, ds2, ok)
+        return margin, (dm if gradient else None), sin2, (ds2 if gradient else None), ok
+
+    def deflected(self, Z: np.ndarray, gradient: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """The margins (N, 2) of the statically deflected states under the design wrench and its opposite
+        (:func:`pkm_sim.kinematics.deflected_margin`), and their zeta-gradients (N, 2, 3)."""
+        n = self.X.shape[0]
+        m, dm = np.empty((n, 2)), np.zeros((n, 2, 3))
+        if self._kernels is None:
+            o = self.opts
+            for j in range(n):
+                m[j] = K.deflected_margin(self.robot, self.X[j], Z[j], self.branches, o.design_stiffness, o.design_wrench)
+            return m, dm  # no gradient without the compiled kernels: SLSQP then meets the floor by the starts alone
+        _, deflected, w, b, kinv, wrench = self._kernels
+        deflected(w, self.X, np.ascontiguousarray(Z, dtype=float), b, kinv, wrench,
+                  np.asarray(self.robot.prismatic_active, dtype=bool), 1e-6, bool(gradient), m, dm)
+        return m, dm
+
+    def evaluate_numpy(self, Z: np.ndarray, gradient: bool = True):
+        """:meth:`evaluate` by the readable vectorised functions of :mod:`pkm_sim.kinematics`."""
         r = self.robot
         ev = K.evaluate_grid(r, self.X, Z, self.branches, check_stroke=False)
         ok = ev.reachable
@@ -341,6 +395,20 @@ class _Samples:
                 out[:, i] = np.linalg.det(Ri) * dbeta[:, i]
             dm[ok] = sign[:, None] * out
         return margin, dm, sin2, dsin2, ok
+
+
+def _profile_kernels(robot: RobotDescription, branches, opts: OptimizerOptions) -> tuple | None:
+    """(profile_kinematics, profile_deflected, a workspace, the branch signs, the actuators' compliance
+    (6,), the design wrench (3,)) of :mod:`pkm_sim.fast_profile`; None where numba cannot be imported."""
+    try:
+        from pkm_sim import fast_profile
+        from pkm_sim.fast_layout import pack_params
+    except ImportError:
+        return None
+    k_rot, k_lin = opts.design_stiffness
+    kinv = np.r_[np.full(3, 1.0 / k_rot), np.where(robot.prismatic_active, 1.0 / k_lin, 0.0)]
+    return (fast_profile.profile_kinematics, fast_profile.profile_deflected, pack_params(robot),
+            np.asarray(branches, dtype=float), kinv, np.asarray(opts.design_wrench, dtype=float))
 
 
 # =========================================================================== the optimiser
@@ -460,11 +528,14 @@ def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions
     s1sq = opts.leg_reach_threshold**2
     amax = opts.max_acceleration
     vmax = opts.max_velocity
+    robust_possible = any(v != 0.0 for v in opts.design_wrench)
+    stage = {"robust": False}  # the deflected-margin constraints are added only where the nominal optimum misses them
 
-    smp = _Samples(robot, path, s, moves, opts.sample_dt)
+    smp = _Samples(robot, path, s, moves, opts.sample_dt, opts)
+    N = smp.X.shape[0]
     # per-sample lower bound on sin^2(beta - theta): s1^2, lowered below where the start grid shows
     # it cannot be met (set with the starting points; keeps the SLSQP subproblems consistent)
-    s1_eff = np.full((smp.X.shape[0], 1), s1sq)
+    s1_eff = np.full((N, 1), s1sq)
     Phi, _, _ = _design(moves, n_poses, nb, smp.k, smp.tau)
     # The linear constraints use the sample grid too: between samples 5 ms apart a polynomial
     # profile overshoots a sampled bound by at most dt^2/8 max|f''| (about 6e-5 m for the stroke at
@@ -489,10 +560,14 @@ def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions
     cache: dict[str, Any] = {}
 
     def kin(x: np.ndarray):
+        """margin, its gradient, sin^2, its gradient, reachable (and the deflected margins) at every sample."""
         if cache.get("x") is None or not np.array_equal(cache["x"], x):
-            Z = zeta_of(unpack(x), Phi)
             cache["x"] = x.copy()
-            cache["val"] = smp.evaluate(Z)
+            cache["Z"] = zeta_of(unpack(x), Phi)
+            cache["val"] = smp.evaluate(cache["Z"])
+            cache["defl"] = None
+        if stage["robust"] and cache["defl"] is None:
+            cache["defl"] = smp.deflected(cache["Z"])
         return cache["val"]
 
     a_ref = amax
@@ -511,31 +586,8 @@ def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions
         g[-1] = -1.0
         return g
 
-    def c_margin(x):
-        return kin(x)[0] - x[-1]
-
-    def c_margin_jac(x):
-        _, dm, _, _, _ = kin(x)
-        J = np.zeros((Phi.shape[0], nx))
-        J[:, :-1] = (half * Phi[:, :, None] * dm[:, None, act]).reshape(Phi.shape[0], -1)
-        J[:, -1] = -1.0
-        return J
-
-    def c_type1(x):
-        return (kin(x)[2][:, act] - s1_eff).ravel()
-
-    def c_type1_jac(x):
-        _, _, _, ds2, _ = kin(x)
-        N = Phi.shape[0]
-        J = np.zeros((N, na, n_par, na))
-        for c in range(na):
-            J[:, c, :, c] = half * Phi * ds2[:, act[c], None]
-        out = np.zeros((N * na, nx))
-        out[:, :-1] = J.reshape(N * na, -1)
-        return out
-
     def linear(M: np.ndarray, bound: float):
-        """bound - |half M u| >= 0 as two stacked linear constraints (A x + b >= 0)."""
+        """bound - |half M u| >= 0 as two stacked linear constraints (A x + b >= 0), and each row's sample."""
         nM = M.shape[0]
         A = np.zeros((2 * nM * na, nx))
         for c in range(na):
@@ -543,25 +595,109 @@ def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions
             blk[:, :, c] = half * M
             A[c * nM:(c + 1) * nM, :-1] = -blk.reshape(nM, -1)
             A[(na + c) * nM:(na + c + 1) * nM, :-1] = blk.reshape(nM, -1)
-        b = np.full(2 * nM * na, bound)
-        return A, b
+        return A, np.full(2 * nM * na, bound), np.tile(lin_rows, 2 * na)
 
-    lin_A, lin_b = [], []
+    lin_A, lin_b, lin_j = [], [], []
     if moves:  # knots are bounded by the variable bounds; the bumps need the dense stroke check
-        A, b = linear(PhiD, zlim)
-        lin_A.append(A), lin_b.append(b)
-        A, b = linear(PhiDdd, 0.995 * amax)  # 0.5 % for the peaks between the samples
-        lin_A.append(A), lin_b.append(b)
-        if vmax > 0.0:
-            A, b = linear(PhiDd, 0.995 * vmax)
-            lin_A.append(A), lin_b.append(b)
-    constraints = [
-        {"type": "ineq", "fun": c_margin, "jac": c_margin_jac},
-        {"type": "ineq", "fun": c_type1, "jac": c_type1_jac},
-    ]
-    if lin_A:
-        LA, Lb = np.vstack(lin_A), np.concatenate(lin_b)
-        constraints.append({"type": "ineq", "fun": lambda x: LA @ x + Lb, "jac": lambda x: LA})
+        for M, bound in ((PhiD, zlim), (PhiDdd, 0.995 * amax)) + (((PhiDd, 0.995 * vmax),) if vmax > 0.0 else ()):
+            A, b, j = linear(M, bound)  # 0.5 % for the peaks between the samples
+            lin_A.append(A), lin_b.append(b), lin_j.append(j)
+    LA = np.vstack(lin_A) if lin_A else np.zeros((0, nx))
+    Lb = np.concatenate(lin_b) if lin_b else np.zeros(0)
+    Lj = np.concatenate(lin_j) if lin_j else np.zeros(0, dtype=int)
+    floor = opts.deflected_margin
+
+    def _all_kinds(rows: np.ndarray) -> dict[str, np.ndarray]:
+        return {k: rows for k in ("margin", "reach", "deflected", "linear")}
+
+    def constraints_at(sets: dict[str, np.ndarray], epigraph_deflected: bool = False) -> list[dict]:
+        """The constraints of the samples in ``sets`` (per kind: the active set, see ``solve``)."""
+        out = []
+        Rm, Rr, Rd = sets["margin"], sets["reach"], sets["deflected"]
+        if Rm.size:
+            Pm = Phi[Rm]
+
+            def c_margin(x):
+                return kin(x)[0][Rm] - x[-1]
+
+            def c_margin_jac(x):
+                dm = kin(x)[1][Rm]
+                J = np.zeros((Rm.size, nx))
+                J[:, :-1] = (half * Pm[:, :, None] * dm[:, None, act]).reshape(Rm.size, -1)
+                J[:, -1] = -1.0
+                return J
+
+            out.append({"type": "ineq", "fun": c_margin, "jac": c_margin_jac})
+        if Rr.size:
+            Pr = Phi[Rr]
+
+            def c_reach(x):
+                return (kin(x)[2][Rr][:, act] - s1_eff[Rr]).ravel()
+
+            def c_reach_jac(x):
+                ds2 = kin(x)[3][Rr]
+                J = np.zeros((Rr.size, na, n_par, na))
+                for c in range(na):
+                    J[:, c, :, c] = half * Pr * ds2[:, act[c], None]
+                jac = np.zeros((Rr.size * na, nx))
+                jac[:, :-1] = J.reshape(Rr.size * na, -1)
+                return jac
+
+            out.append({"type": "ineq", "fun": c_reach, "jac": c_reach_jac})
+        if stage["robust"] and Rd.size:
+            Pd = Phi[Rd]
+
+            def c_defl(x):
+                kin(x)
+                return cache["defl"][0][Rd].ravel() - (x[-1] if epigraph_deflected else floor)
+
+            def c_defl_jac(x):
+                kin(x)
+                dmd = cache["defl"][1][Rd]  # (R, 2, 3)
+                J = np.zeros((Rd.size, 2, nx))
+                for k in range(2):
+                    J[:, k, :-1] = (half * Pd[:, :, None] * dmd[:, k][:, None, act]).reshape(Rd.size, -1)
+                    J[:, k, -1] = -1.0 if epigraph_deflected else 0.0
+                return J.reshape(2 * Rd.size, nx)
+
+            out.append({"type": "ineq", "fun": c_defl, "jac": c_defl_jac})
+        sel = np.isin(Lj, sets["linear"])
+        if sel.any():
+            A, b = LA[sel], Lb[sel]
+            out.append({"type": "ineq", "fun": lambda x: A @ x + b, "jac": lambda x: A})
+        return out
+
+    def violated(x: np.ndarray, epigraph_deflected: bool = False) -> np.ndarray:
+        """The samples at which x violates a constraint (to 1e-9, 1e-12 for the linear ones)."""
+        m, _, s2, _, ok = kin(x)
+        bad = (m < x[-1] - 1e-9) | np.any(s2[:, act] < s1_eff - 1e-9, axis=1) | ~ok
+        if stage["robust"]:
+            bad |= np.any(cache["defl"][0] < (x[-1] if epigraph_deflected else floor) - 1e-9, axis=1)
+        if Lj.size:
+            bad[Lj[(LA @ x + Lb) < -1e-12]] = True
+        return np.flatnonzero(bad)
+
+    # the active set: every coarse sample (about 12 per move) and the ends of the moves, grown by the
+    # samples a solution violates, so that SLSQP's subproblems hold a fraction of the constraints (its
+    # cost per iteration grows with their number, ~7 us each)
+    coarse = np.unique(np.r_[np.arange(0, N, max(1, N // (12 * max(1, len(moves))))),
+                             np.flatnonzero((smp.tau == 0.0) | (smp.tau == 1.0)), N - 1])
+
+    def solve(fun, jac, x0, bounds, epigraph_deflected: bool = False):
+        """SLSQP on the active set, grown until no sample is violated; the whole set where it never settles.
+        Where SLSQP finds the constraints incompatible (status 4) more rows cannot help: it stops there."""
+        rows = np.union1d(coarse, violated(x0, epigraph_deflected))
+        x, r, nit = x0, None, 0
+        for _ in range(6):
+            x, r = _slsqp(fun, jac, x, bounds, constraints_at(_all_kinds(rows), epigraph_deflected), opts)
+            nit += int(r.nit)
+            bad = violated(x, epigraph_deflected)
+            if bad.size == 0 or np.isin(bad, rows).all() or r.status == 4:
+                return x, r, nit
+            rows = np.union1d(rows, np.clip(np.r_[bad - 1, bad, bad + 1], 0, N - 1))
+        x, r = _slsqp(fun, jac, x, bounds, constraints_at(_all_kinds(np.arange(N)), epigraph_deflected), opts)
+        return x, r, nit + int(r.nit)
+
     u_knot = zlim / half
     bounds = []
     for p in range(n_par):
@@ -585,9 +721,7 @@ def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions
     Zc = np.zeros((C, 3))
     Zc[:, act] = combos
     Ns = smp.X.shape[0]
-    big = _Samples.__new__(_Samples)
-    big.robot, big.branches = robot, s
-    big.X = np.repeat(smp.X, C, axis=0)
+    big = smp.with_poses(np.repeat(smp.X, C, axis=0))
     mg, _, s2, _, _ = big.evaluate(np.tile(Zc, (Ns, 1)), gradient=False)
     mg = mg.reshape(Ns, C)
     s2c = s2[:, act].reshape(Ns, C, na)
@@ -634,8 +768,7 @@ def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions
             sq = quintic(smp.tau[rows])[0]
             Zk = np.zeros((rows.size * C, 3))
             Zk[:, act] = (kg[k][None, None, :] + (combos[None, :, :] - kg[k][None, None, :]) * sq[:, None, None]).reshape(-1, na)
-            big.X = np.repeat(smp.X[rows], C, axis=0)
-            mk, _, s2k, _, _ = big.evaluate(Zk, gradient=False)
+            mk, _, s2k, _, _ = smp.with_poses(np.repeat(smp.X[rows], C, axis=0)).evaluate(Zk, gradient=False)
             vk = np.maximum(s1_eff[rows][:, :, None] - s2k[:, act].reshape(rows.size, C, na), 0.0).sum(axis=-1)
             sc = np.where(vk > 0.0, -1.0 - vk, mk.reshape(rows.size, C)).min(axis=0)
             quintic_peak = 10.0 / math.sqrt(3.0) * np.max(np.abs(combos - kg[k][None, :]), axis=1) / T**2
@@ -644,15 +777,23 @@ def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions
         if not any(np.allclose(unpack(x0)[:n_poses] * half, kg) for _, x0 in starts):
             starts.append(("greedy_quintic", x_from(kg, 0.0)))
 
-    def metrics(x: np.ndarray) -> tuple[float, bool, float]:
-        """(min margin on the samples, feasible, worst violation) of x."""
-        m, _, s2, _, ok = smp.evaluate(zeta_of(unpack(x), Phi), gradient=False)
+    def metrics(x: np.ndarray, epigraph_deflected: bool = False) -> tuple[float, bool, float]:
+        """(min margin on the samples (and of the deflected states, ``epigraph_deflected``), feasible, worst
+        violation) of x."""
+        m, _, s2, _, ok = kin(x)
         v = max(0.0, float(np.max(s1_eff - s2[:, act])))
-        if lin_A:
+        if Lj.size:
             v = max(v, float(np.max(-(LA @ x + Lb))))
+        t_val = float(np.min(m))
+        if stage["robust"]:
+            md = cache["defl"][0]
+            if epigraph_deflected:
+                t_val = min(t_val, float(np.min(md)))
+            else:
+                v = max(v, float(np.max(floor - md)))
         if not np.all(ok):
             v = max(v, 1.0 + float(np.mean(~ok)))
-        return float(np.min(m)), v <= 1e-6, v
+        return t_val, v <= 1e-6, v
 
     def score(feasible: bool, margin: float, violation: float) -> tuple[int, float]:
         """Feasible beats infeasible; then the larger margin, or the smaller violation."""
@@ -660,28 +801,56 @@ def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions
 
     history: dict[str, Any] = {}
     if np.any(lowered):
-        history["type1_bound_lowered"] = {"n_samples": int(lowered.sum()),
-                                          "min_bound": float(np.sqrt(s1_eff.min())),
-                                          "t_s": [float(smp.t[j]) for j in np.flatnonzero(lowered)[:5]]}
-    best: tuple | None = None  # (score, feasible, margin, name, x, msg, nit)
-    for name, x0 in starts:
-        x0 = x0.copy()
-        m0, f0, v0 = metrics(x0)
-        x0[-1] = min(m0, bounds[-1][1]) if m0 > bounds[-1][0] else bounds[-1][0]
-        cand = [(score(f0, m0, v0), f0, m0, name, x0, "start point", 0)]
-        x1, r = _slsqp(objective, objective_grad, x0, bounds, constraints, opts)
-        m1, f1, v1 = metrics(x1)
-        cand.append((score(f1, m1, v1), f1, m1, name + "+slsqp", x1, str(r.message), int(r.nit)))
-        history[name] = {"start_margin": m0, "start_feasible": f0, "margin": m1, "feasible": f1,
-                         "violation": v1, "status": int(r.status), "message": str(r.message), "nit": int(r.nit)}
-        for c in cand:
-            if best is None or c[0] > best[0]:
-                best = c
-    assert best is not None
+        history["leg_reach_bound_lowered"] = {"n_samples": int(lowered.sum()),
+                                              "min_bound": float(np.sqrt(s1_eff.min())),
+                                              "t_s": [float(smp.t[j]) for j in np.flatnonzero(lowered)[:5]]}
+
+    def refine(epigraph_deflected: bool, points: list[tuple[str, np.ndarray]]) -> tuple:
+        best: tuple | None = None  # (score, feasible, margin, name, x, msg, nit)
+        for name, x0 in points:
+            x0 = x0.copy()
+            m0, f0, v0 = metrics(x0, epigraph_deflected)
+            x0[-1] = min(m0, bounds[-1][1]) if m0 > bounds[-1][0] else bounds[-1][0]
+            cand = [(score(f0, m0, v0), f0, m0, name, x0, "start point", 0)]
+            x1, r, nit1 = solve(objective, objective_grad, x0, bounds, epigraph_deflected)
+            m1, f1, v1 = metrics(x1, epigraph_deflected)
+            cand.append((score(f1, m1, v1), f1, m1, name + "+slsqp", x1, str(r.message), nit1))
+            history[name + ("+robust" if epigraph_deflected else "")] = {
+                "start_margin": m0, "start_feasible": f0, "margin": m1, "feasible": f1, "violation": v1,
+                "status": int(r.status), "message": str(r.message), "nit": nit1}
+            for c in cand:
+                if best is None or c[0] > best[0]:
+                    best = c
+        assert best is not None
+        return best
+
+    refined = starts
+    if opts.refine_starts:  # the best-scoring starting points only (ties in their order)
+        scores = [score(*metrics(x0)) for _, x0 in starts]
+        refined = [starts[i] for i in sorted(range(len(starts)), key=lambda i: scores[i], reverse=True)[:opts.refine_starts]]
+    best = refine(False, refined)
+    maximin_deflected = False
+    if robust_possible and best[1]:
+        stage["robust"] = True  # the deflected states of the nominal optimum: at the floor already, or not
+        m_def = float(np.min(smp.deflected(zeta_of(unpack(best[4]), Phi), gradient=False)[0]))
+        history["deflected_margin_nominal"] = m_def
+        if m_def < floor:  # robustness costs margin here: again, from the best start, with the floor imposed
+            nominal = best
+            best = refine(False, [(best[3].split("+")[0], best[4])])
+            if not best[1]:
+                # no profile keeps the deflected margin at its floor: from the best one, the profile that keeps the
+                # largest margin of the plan and of its statically deflected states (their maximin), if larger
+                history["deflected_floor_unmet"] = {"floor": floor, "best_violation": -best[0][1]}
+                rb = refine(True, [(nominal[3].split("+")[0], nominal[4])])
+                best, maximin_deflected = (rb, True) if rb[1] and rb[2] > metrics(nominal[4], True)[0] else (nominal, False)
+                if not maximin_deflected:
+                    stage["robust"] = False
     _, feasible_s, margin_s, chosen, xb, msg, nit = best
+    if maximin_deflected:
+        chosen += " (maximin of the deflected margin)"
 
     # ---- phase 2: the gentlest profile that keeps (1 - relax) of the best minimum margin ---------
-    if opts.relax > 0.0 and feasible_s and moves and margin_s > 0.0:
+    if opts.relax > 0.0 and feasible_s and moves and margin_s > 0.0 and not maximin_deflected:
         target = (1.0 - opts.relax) * margin_s
         bounds2 = bounds[:-1] + [(target, target)]
         x0 = xb.copy()
@@ -697,13 +866,13 @@ def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions
             g[:-1] = (2.0 * half / a_ref / acc.size * (PhiDdd.T @ acc)).ravel()
             return g
 
-        x2, r = _slsqp(energy, energy_grad, x0, bounds2, constraints, opts)
+        x2, r, nit2 = solve(energy, energy_grad, x0, bounds2)
         m2, f2, v2 = metrics(x2)
         history["relax"] = {"target": target, "margin": m2, "feasible": f2, "violation": v2,
                             "energy_before": energy(xb), "energy_after": energy(x2), "status": int(r.status),
-                            "message": str(r.message), "nit": int(r.nit)}
+                            "message": str(r.message), "nit": nit2}
         if f2 and m2 >= target - 1e-6 and energy(x2) < energy(xb):
-            margin_s, chosen, xb, msg, nit = m2, chosen + "+relax", x2, str(r.message), nit + int(r.nit)
+            margin_s, chosen, xb, msg, nit = m2, chosen + "+relax", x2, str(r.message), nit + nit2
 
     u = unpack(xb)
     knots = np.zeros((n_poses, 3))
@@ -716,7 +885,7 @@ def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions
     profile = ZetaProfile(tuple(moves), knots, bumps)
 
     # ---- report on the dense grid ------------------------------------------------------------
-    dn = _Samples(robot, path, s, moves, opts.dense_dt)
+    dn = _Samples(robot, path, s, moves, opts.dense_dt, opts)
     Zd, Zdd_v, Zdd_a = profile.sample(dn.t)
     md, _, s2d, _, okd = dn.evaluate(Zd, gradient=False)
     if not np.all(okd):
@@ -727,31 +896,35 @@ def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions
             f"{Zd[j].tolist()!r} m (best of {len(starts)} start(s): {chosen}; SLSQP: {msg})"
         )
     jmin = int(np.argmin(md))
-    type1 = np.sqrt(np.maximum(s2d[:, act], 0.0))
+    reach = np.sqrt(np.maximum(s2d[:, act], 0.0))
+    defl = dn.deflected(Zd, gradient=False)[0].min(axis=1) if robust_possible else md
     feas = bool(
         np.all(np.abs(Zd[:, act]) <= half + 1e-12)
         and float(np.max(np.abs(Zdd_a[:, act]))) <= amax * (1 + 1e-3)
         and (vmax <= 0.0 or float(np.max(np.abs(Zdd_v[:, act]))) <= vmax * (1 + 1e-3))
-        and float(type1.min()) >= 0.99 * opts.leg_reach_threshold  # imposed on the samples: 1 % dip between them
+        and float(reach.min()) >= 0.99 * opts.leg_reach_threshold  # imposed on the samples: 1 % dip between them
+        and (not robust_possible or float(defl.min()) >= 0.99 * floor)
     )
     if np.any(np.abs(Zd[:, act]) > half):
         raise RuntimeError(f"optimized profile leaves the stroke (|zeta| max {np.abs(Zd).max()!r} m > {half!r} m)")
     if not feas:
         warnings.warn(
             f"strategy 'optimized' on robot {robot.name!r}: the best profile found violates a constraint "
-            f"(min |sin(beta - theta)| = {float(type1.min()):.3g} vs {opts.leg_reach_threshold}, peak |zeta_dd| = "
-            f"{float(np.abs(Zdd_a[:, act]).max()):.3g} vs {amax} m/s^2)"
-            + (f"; the leg reach bound cannot be met at {history['type1_bound_lowered']['n_samples']} sample(s) and was "
-               f"lowered there to {history['type1_bound_lowered']['min_bound']:.3g}" if "type1_bound_lowered" in history
-               else ""), RuntimeWarning, stacklevel=3)
+            f"(min |sin(beta - theta)| = {float(reach.min()):.3g} vs {opts.leg_reach_threshold}, peak |zeta_dd| = "
+            f"{float(np.abs(Zdd_a[:, act]).max()):.3g} vs {amax} m/s^2"
+            + (f", deflected margin {float(defl.min()):.3g} vs {floor}" if robust_possible else "") + ")"
+            + (f"; the leg reach bound cannot be met at {history['leg_reach_bound_lowered']['n_samples']} sample(s) and "
+               f"was lowered there to {history['leg_reach_bound_lowered']['min_bound']:.3g}"
+               if "leg_reach_bound_lowered" in history else ""), RuntimeWarning, stacklevel=3)
     return OptimizationResult(
         profile=profile, robot=robot.name, branches=tuple(s), options=opts,
         start_zeta=None if start is None else tuple(float(v) for v in start),
         min_margin=float(md[jmin]), t_min_margin=float(dn.t[jmin]), min_margin_samples=float(margin_s),
-        min_leg_reach=float(type1.min()), peak_acceleration=float(np.abs(Zdd_a[:, act]).max()),
+        min_leg_reach=float(reach.min()), peak_acceleration=float(np.abs(Zdd_a[:, act]).max()),
         peak_velocity=float(np.abs(Zdd_v[:, act]).max()), feasible=feas, start=chosen,
         best_constant_zeta=tuple(float(v) for v in best_const), best_constant_margin=float(score_const[jbest]),
         message=msg, n_iterations=nit, wall_time_s=time.perf_counter() - wall0, history=history,
+        min_deflected_margin=float(defl.min()),
     )
 
 

@@ -148,7 +148,8 @@ def _planner_specs() -> tuple[ParamSpec, ...]:
 
         for f in dataclasses.fields(OptimizerOptions):
             doc = "see pkm_planner.optimized.OptimizerOptions (SI units)"
-            specs.append(ParamSpec(f"optimized.{f.name}", f.default, doc, dynamic=True))
+            default = [float(x) for x in f.default] if isinstance(f.default, tuple) else f.default
+            specs.append(ParamSpec(f"optimized.{f.name}", default, doc, dynamic=True))
         specs.append(ParamSpec("optimized.start_zeta", None, "m, (3,) start of the optimised profile; unset/[]: "
                                "optimised too", ptype=_DA, dynamic=True))
         specs.append(ParamSpec("optimized.cache_dir", "default", "profile cache: 'default', '' (none) or a folder",

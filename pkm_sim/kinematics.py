@@ -60,6 +60,7 @@ __all__ = [
     "det_A_normalized", "normalized_A", "sigma_min_normalized", "type2_margin", "type1_indicator", "leg_reach_indicator",
     "classify",
     "SingularityReport", "singularity_report", "GridEvaluation", "evaluate_grid", "type2_locus",
+    "static_deflection", "deflected_margin", "only_assembly_mode_near",
 ]
 
 #: m, tolerance on the stroke check (slack for numerical drift of a simulated zeta).
@@ -479,6 +480,54 @@ def _chain3_residual(robot: RobotDescription, alpha, elbows: np.ndarray, sign: f
     return 0.5 * (np.sum(d**2, axis=-1) - robot.l3**2), k2
 
 
+def _assembly_brackets(robot: RobotDescription, elbows: np.ndarray, n_alpha: int, alpha_range):
+    """The grid cells of :func:`assembly_modes` where chain 3's residual changes sign on a branch of chains
+    1-2 ((sign, a0, a1) brackets), the grid, the cells where the circles of chains 1 and 2 stop meeting
+    ((sign, j)), the residual on the grid per branch and where the circles meet."""
+    if int(n_alpha) < 16:
+        raise ValueError(f"n_alpha: expected an integer >= 16, got {n_alpha!r}")
+    grid = np.linspace(-math.pi, math.pi, int(n_alpha) + 1)
+    if alpha_range is not None:
+        lo, hi = (float(v) for v in alpha_range)
+        j0 = max(int(np.searchsorted(grid, lo, side="right")) - 1, 0)
+        j1 = min(int(np.searchsorted(grid, hi, side="left")), grid.size - 1)
+        grid = grid[j0:j1 + 1]
+    k2 = _two_circle_positions(robot, grid, elbows)[2]
+    ok = k2 >= 0.0  # orientations where the circles of chains 1 and 2 meet
+    brackets: list[tuple[float, float, float]] = []
+    edges: list[tuple[float, int]] = []
+    f_of = {}
+    for sign in (1.0, -1.0):
+        f = f_of[sign] = _chain3_residual(robot, grid, elbows, sign)[0]
+        both = ok[:-1] & ok[1:]
+        for j in np.flatnonzero(both & ((f[:-1] == 0.0) | (f[:-1] * f[1:] < 0.0))):
+            brackets.append((sign, grid[j], grid[j + 1]))
+        edges += [(sign, int(j)) for j in np.flatnonzero(ok[:-1] != ok[1:])]
+    return brackets, grid, edges, f_of, ok
+
+
+def only_assembly_mode_near(robot: RobotDescription, theta, zeta, pose, alpha_range: tuple[float, float], *,
+                            n_alpha: int = 3600) -> bool:
+    """True if, for the actuators theta (3,) rad and zeta (3,) m, the scan of :func:`assembly_modes`
+    over ``alpha_range`` (rad) meets no mode but the one of ``pose`` (m, m, rad; an assembly of those
+    actuators): a single sign change, in the cell of the pose's orientation on its branch, and no edge
+    of the circles' domain.  False where another mode may lie there (then :func:`assembly_modes` says)."""
+    th = _vector(theta, "theta")
+    z = _vector(zeta, "zeta")
+    X = _vector(pose, "pose")
+    elbows = _elbows(robot, th, z)
+    brackets, _, edges, _, _ = _assembly_brackets(robot, elbows, n_alpha, alpha_range)
+    if edges or len(brackets) != 1:
+        return False
+    sign, a0, a1 = brackets[0]
+    al = float(wrap_angle(X[2]))
+    if not a0 <= al <= a1:
+        return False
+    xp, xm, _, _ = _two_circle_positions(robot, np.array(al), elbows)
+    mine = 1.0 if np.hypot(*(xp - X[:2])) <= np.hypot(*(xm - X[:2])) else -1.0
+    return mine == sign
+
+
 def assembly_modes(
     robot: RobotDescription,
     theta,
@@ -508,31 +557,16 @@ def assembly_modes(
 
     th = _vector(theta, "theta")
     z = _zeta(robot, zeta, check_stroke)
-    if int(n_alpha) < 16:
-        raise ValueError(f"n_alpha: expected an integer >= 16, got {n_alpha!r}")
     elbows = _elbows(robot, th, z)
-    grid = np.linspace(-math.pi, math.pi, int(n_alpha) + 1)
-    if alpha_range is not None:
-        lo, hi = (float(v) for v in alpha_range)
-        j0 = max(int(np.searchsorted(grid, lo, side="right")) - 1, 0)
-        j1 = min(int(np.searchsorted(grid, hi, side="left")), grid.size - 1)
-        grid = grid[j0:j1 + 1]
-    k2 = _two_circle_positions(robot, grid, elbows)[2]
-    ok = k2 >= 0.0  # orientations where the circles of chains 1 and 2 meet
-    brackets: list[tuple[float, float, float]] = []
-    for sign in (1.0, -1.0):
-        f = _chain3_residual(robot, grid, elbows, sign)[0]
-        both = ok[:-1] & ok[1:]
-        for j in np.flatnonzero(both & ((f[:-1] == 0.0) | (f[:-1] * f[1:] < 0.0))):
-            brackets.append((sign, grid[j], grid[j + 1]))
-        for j in np.flatnonzero(ok[:-1] != ok[1:]):
-            # the circles stop meeting inside this cell: bracket up to the exact edge
-            a0, a1 = grid[j], grid[j + 1]
-            edge = brentq(lambda al: _two_circle_positions(robot, np.array(al), elbows)[2], a0, a1, xtol=1e-15)
-            inside, f_in = (a0, f[j]) if ok[j] else (a1, f[j + 1])
-            f_edge = float(_chain3_residual(robot, edge, elbows, sign)[0])
-            if f_in * f_edge <= 0.0:
-                brackets.append((sign, min(inside, edge), max(inside, edge)))
+    brackets, grid, edges, f_of, ok = _assembly_brackets(robot, elbows, n_alpha, alpha_range)
+    for sign, j in edges:
+        # the circles stop meeting inside this cell: bracket up to the exact edge
+        a0, a1 = grid[j], grid[j + 1]
+        edge = brentq(lambda al: _two_circle_positions(robot, np.array(al), elbows)[2], a0, a1, xtol=1e-15)
+        inside, f_in = (a0, f_of[sign][j]) if ok[j] else (a1, f_of[sign][j + 1])
+        f_edge = float(_chain3_residual(robot, edge, elbows, sign)[0])
+        if f_in * f_edge <= 0.0:
+            brackets.append((sign, min(inside, edge), max(inside, edge)))
     modes: list[np.ndarray] = []
     for sign, a0, a1 in brackets:
         def fa(al: float, sign: float = sign) -> float:
@@ -915,3 +949,46 @@ def type2_locus(
     poses = np.column_stack([X.ravel(), Y.ravel(), np.full(X.size, float(alpha))])
     res = evaluate_grid(robot, poses, zeta, branches, check_stroke=check_stroke)
     return X, Y, res.det_A_normalized.reshape(X.shape)
+
+
+# --------------------------------------------------------------------------- compliance
+def static_deflection(robot: RobotDescription, pose, theta, beta, stiffness: Sequence[float],
+                      wrench: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+    """The first-order static deflection under ``wrench`` [Fx, Fy, Mz] (N, N, N m) on the platform when
+    each moving actuator holds its position like a spring: (dX (3,) of the pose, m, m, rad; dTheta (6,)
+    of the actuators, actuator order, rad and m).
+
+    ``stiffness`` = (k_rotary N m/rad, k_linear N/m), the controller's P gains; a locked slider is rigid.
+    With J = A^-1 B (eq. 8) and K = diag(k): the actuator loads are tau = J^T w, so
+    dTheta = K^-1 J^T w and dX = J dTheta = J K^-1 J^T w (the compliance of the closed loop before its
+    integral action).  ``pose``, ``theta``, ``beta`` (3,) (m, m, rad; rad)."""
+    X = _vector(pose, "pose")
+    A, B = jacobian_matrices_batch(robot, X, _vector(theta, "theta"), _vector(beta, "beta"))
+    k_rot, k_lin = (float(v) for v in stiffness)
+    kinv = np.r_[np.full(3, 1.0 / k_rot), np.where(robot.prismatic_active, 1.0 / k_lin, 0.0)]
+    v = np.linalg.solve(A.T, np.asarray(wrench, dtype=float))  # J^T w = B^T A^-T w
+    d_theta = kinv * (B.T @ v)
+    return np.linalg.solve(A, B @ d_theta), d_theta
+
+
+def deflected_margin(robot: RobotDescription, pose, zeta, branches: Sequence[int] | None, stiffness: Sequence[float],
+                     wrench: Sequence[float]) -> float:
+    """How much of the type-II margin is left where the wrench pushes the platform: the smallest
+    sign(det A(X)) det(A) / (l3^3 h) of the two statically deflected states (pose + s dX, zeta + s dzeta),
+    s = +1 and -1 (the wrench either way), of :func:`static_deflection`; negative where the deflection
+    crosses det A = 0, -1 where a deflected state is out of reach.  ``pose`` (m, m, rad), ``zeta`` (m)."""
+    X = _vector(pose, "pose")
+    z = _vector(zeta, "zeta")
+    theta, beta = inverse_kinematics(robot, X, z, branches, check_stroke=False)
+    A, _ = jacobian_matrices_batch(robot, X, theta, beta)
+    sign = 1.0 if np.linalg.det(A) >= 0.0 else -1.0
+    dX, d_theta = static_deflection(robot, X, theta, beta, stiffness, wrench)
+    out = math.inf
+    for s in (1.0, -1.0):
+        try:
+            th, be = inverse_kinematics(robot, X + s * dX, z + s * d_theta[3:], branches, check_stroke=False)
+        except UnreachablePoseError:
+            return -1.0
+        A2, _ = jacobian_matrices_batch(robot, X + s * dX, th, be)
+        out = min(out, sign * float(np.linalg.det(A2)) / robot.det_scale)
+    return out

@@ -52,7 +52,7 @@ def test_split_run_name_inverts_the_run_name():
 @pytest.mark.parametrize("kw, match", [
     (dict(configuration="4rrr", planner="none"), "configuration"),
     (dict(configuration="3rrr", planner="gradient"), "planner"),
-    (dict(configuration="3prrr", planner="none"), "planner"),
+    (dict(configuration="3prrr", planner="flow"), "planner"),
     (dict(configuration="3prrr", planner="fixed", duration=-1.0), "duration"),
     (dict(configuration="3prrr", planner="fixed", id_time_step=3e-4), "id_time_step"),
     (dict(configuration="3prrr", planner="fixed", disturbance_duration=0.0), "disturbance_duration"),

@@ -473,6 +473,17 @@ def _med(v: np.ndarray) -> str:
     return f"{np.median(v):.3g}" if v.size else "–"
 
 
+def _estimate(cell: str) -> str:
+    """The estimate of a report cell "estimate [lower, upper]" (its interval checked to hold it)."""
+    if "[" not in cell:
+        return cell
+    est, ci = cell.split(" [")
+    lo, hi = (float(v) for v in ci.rstrip("]").split(","))
+    value = float(est.rstrip(" %"))
+    assert lo <= value <= hi or abs(value - lo) < 1e-9 or abs(value - hi) < 1e-9, cell
+    return est
+
+
 def _md_rows(section: str, heading: str) -> list[list[str]]:
     """The body rows of the first markdown table after ``heading`` (cells stripped)."""
     lines = section[section.index(heading):].splitlines()
@@ -517,24 +528,26 @@ def test_report_figures_and_readme_section_from_the_tables(reference_dir, tmp_pa
         assert (d / "summary.json").exists() and (d / "summary.md").exists()
     assert "](random/fig_cdf.png)" in section and "](paper/fig_cdf.png)" in section
 
-    # random moves: per configuration and planner, from the columns
+    # random moves: per configuration and planner, from the columns (each cell: the estimate, then its interval)
     t = read_table(rand).to_pydict()
     rows = _md_rows(section, "## Beyond the paper: random moves")
     assert len(rows) == 3
     for cells in rows:
         sel = [i for i in range(len(t["run"])) if t["configuration"][i] == cells[0] and t["planner"][i] == cells[1]]
         col = {k: np.array([np.nan if t[k][i] is None else t[k][i] for i in sel], dtype=float) for k in
-               ("completed", "crossed_plan", "crossed_actual", "min_type2_margin", "peak_orientation_error_rad",
-                "peak_force_N")}
-        assert cells[2:] == [str(len(sel)), _pct(col["completed"].mean()), _pct(col["crossed_plan"].mean()),
-                             _pct(col["crossed_actual"].mean()), _med(col["min_type2_margin"]),
-                             _med(col["peak_orientation_error_rad"] * 1e3), _med(col["peak_force_N"])], cells
+               ("completed", "crossed_plan", "crossed_actual", "min_type2_margin_plan", "min_type2_margin",
+                "peak_orientation_error_rad", "peak_force_N")}
+        est = [_estimate(c) for c in cells[3:]]
+        assert [cells[2]] + est == [str(len(sel)), _pct(col["completed"].mean()), _pct(col["crossed_plan"].mean()),
+                                    _pct(col["crossed_actual"].mean()), _med(col["min_type2_margin_plan"]),
+                                    _med(col["min_type2_margin"]), _med(col["peak_orientation_error_rad"] * 1e3),
+                                    _med(col["peak_force_N"])], cells
     # the paired comparison: 3prrr gradient vs fixed on the same samples
-    (pair,) = _md_rows(section, "Paired comparison")
+    pair = [p for p in _md_rows(section, "Paired comparison") if p[1:3] == ["fixed", "gradient"]][0]
     mf = {t["sample"][i]: t["min_type2_margin"][i] for i in range(len(t["run"])) if t["planner"][i] == "fixed"}
     mg = {t["sample"][i]: t["min_type2_margin"][i] for i in range(len(t["run"])) if t["planner"][i] == "gradient"}
-    assert pair[:5] == ["3prrr", "fixed", "gradient", "3", _pct(np.mean([mg[k] > mf[k] for k in mf]))]
-    assert pair[5] == f"{np.median([mg[k] / mf[k] for k in mf]):.3g}"
+    assert pair[:4] == ["3prrr", "fixed", "gradient", "3"] and _estimate(pair[4]) == _pct(np.mean([mg[k] > mf[k] for k in mf]))
+    assert _estimate(pair[5]) == f"{np.median([mg[k] / mf[k] for k in mf]):.3g}"
 
     # model errors: the 3PRRR's peak errors over the 3RRR's on the same draw and Mz
     t = read_table(paper).to_pydict()
@@ -546,8 +559,9 @@ def test_report_figures_and_readme_section_from_the_tables(reference_dir, tmp_pa
     rp = np.array([t["peak_position_error_m"][i] / t["peak_position_error_m"][base[key(i)]] for i in red])
     rows = _md_rows(section, "### How robust is each configuration's advantage?")
     assert rows[0][:2] == ["3rrr", "none"]
-    assert rows[1][:9] == ["3prrr", "fixed", "4", _pct(np.mean(ra < 1)), f"{np.median(ra):.3g}", f"{ra.max():.3g}",
-                           _pct(np.mean(rp < 1)), f"{np.median(rp):.3g}", f"{rp.max():.3g}"], rows[1]
+    assert [_estimate(c) for c in rows[1][:9]] == ["3prrr", "fixed", "4", _pct(np.mean(ra < 1)), f"{np.median(ra):.3g}",
+                                                   f"{ra.max():.3g}", _pct(np.mean(rp < 1)), f"{np.median(rp):.3g}",
+                                                   f"{rp.max():.3g}"], rows[1]
     assert "Mz in {0, 0.3} N m" in section
 
 
@@ -621,3 +635,50 @@ def test_compiled_loop_equals_the_python_loop(tmp_path, pid):
                 assert abs(x - y) <= tol, (a["run"], a["configuration"], a["planner"], k, x, y, abs(x - y))
     assert floats > 1000  # the comparison is not vacuous
     assert any(r["crossed_plan"] for r in py)  # a 3RRR move of this seed crosses type II: the sensitive case
+
+
+def test_report_intervals_cover_known_truths_and_the_findings_follow_them():
+    """The report's 95 % bootstrap intervals over moves, on synthetic tables whose truth is known: a
+    crossing rate of 0.3 over 2000 moves (the interval holds 0.3 and is as wide as the binomial's,
+    2 x 1.96 sqrt(p (1 - p) / n) within 20 %), a median of normal margins (width 2 x 1.96 x 1.2533
+    sigma / sqrt(n) within 20 %), and paired margin ratios of 1.1 (the interval excludes 1: "larger")
+    and of 1 (it holds 1: "cannot be told apart")."""
+    from pkm_tools.sweep.report import summarise
+
+    rng = np.random.default_rng(4)
+    n = 2000
+    rows = []
+    for s in range(n):
+        m_fixed = float(rng.normal(1.0, 0.2))
+        common = dict(sample=s, feedforward=False, pid_scale=1.0, mz_Nm=0.2, fx_N=0.0, fy_N=0.0, x0_m=0.0, completed=True,
+                      peak_orientation_error_rad=0.01, peak_position_error_m=0.001, peak_force_N=5.0,
+                      peak_carriage_acceleration_m_s2=1.0,
+                      min_type2_margin_plan=1.0)
+        rows.append({**common, "configuration": "3rrr", "planner": "none", "crossed_plan": bool(rng.random() < 0.3),
+                     "crossed_actual": bool(rng.random() < 0.3), "min_type2_margin": m_fixed})
+        rows.append({**common, "configuration": "3prrr", "planner": "fixed", "crossed_plan": False,
+                     "crossed_actual": False, "min_type2_margin": m_fixed})
+        rows.append({**common, "configuration": "3prrr", "planner": "gradient", "crossed_plan": False,
+                     "crossed_actual": False, "min_type2_margin": m_fixed * 1.1 * float(rng.lognormal(0.0, 0.05))})
+        rows.append({**common, "configuration": "3prrr", "planner": "optimized", "crossed_plan": False,
+                     "crossed_actual": False, "min_type2_margin": m_fixed * float(rng.lognormal(0.0, 0.05))})
+    summary = summarise(rows, seed=1)
+    g = {(e["configuration"], e["planner"]): e for e in summary["groups"]}
+    c = g[("3rrr", "none")]["crossed_actual"]
+    assert c["lo"] < 0.3 < c["hi"]
+    assert (c["hi"] - c["lo"]) == pytest.approx(2 * 1.96 * np.sqrt(0.3 * 0.7 / n), rel=0.2)
+    med = g[("3rrr", "none")]["median_min_margin"]
+    assert med["lo"] < 1.0 < med["hi"] and (med["hi"] - med["lo"]) == pytest.approx(2 * 1.96 * 1.2533 * 0.2 / np.sqrt(n),
+                                                                                     rel=0.2)
+    p = {(e["a"], e["b"]): e for e in summary["paired"]}
+    assert p[("fixed", "gradient")]["median_margin_ratio_b_over_a"]["lo"] > 1.05
+    r0 = p[("fixed", "optimized")]["median_margin_ratio_b_over_a"]
+    assert r0["lo"] < 1.0 < r0["hi"]
+    summary["manifest"] = {"study": "synthetic", "study_file": "-", "n_runs": 4 * n, "n_runs_study": 4 * n, "chunk": 64,
+                           "n_tasks": 1, "tasks_finished": 1}
+    from pkm_tools.sweep.report import _findings
+
+    words = " ".join(_findings(summary))
+    assert "*gradient* keeps a larger minimum margin in motion than *fixed*" in words
+    assert "*optimized* cannot be told apart, in the median minimum margin of the motion, from *fixed*" in words
+    assert "3prrr crosses in motion, against the 3RRR on the same moves: with *fixed* less often" in words

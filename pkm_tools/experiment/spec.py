@@ -42,7 +42,8 @@ class RunSpec:
     """One run of the experiment (SI units).
 
     configuration: robot description name (``3rrr``, ``prrr_2rrr``, ``2prrr_rrr``, ``3prrr``);
-    planner: ``none`` (3RRR), ``fixed``, ``gradient`` or ``optimized``;
+    planner: ``none`` (the 3RRR; on a redundant robot its sliders held at zero), ``fixed``, ``gradient`` or
+    ``optimized``;
     feedforward: inverse-dynamics feed-forward of the planned motion in the controller;
     duration: s, simulated time (the paper: 1.2 s);
     control_period: s, PID period = simulator step (default 0.2 ms, see config/controller.yaml);
@@ -70,7 +71,8 @@ class RunSpec:
             raise ConfigError(
                 f"run: configuration {self.configuration!r} is not valid; valid: {list(CONFIGURATIONS)}"
             )
-        valid = ("none",) if self.configuration == "3rrr" else REDUNDANT_PLANNERS
+        # "none" on a redundant robot: its sliders held at zero (the 3RRR's geometry with the carriages' mass)
+        valid = ("none",) if self.configuration == "3rrr" else ("none",) + REDUNDANT_PLANNERS
         if self.planner not in valid:
             raise ConfigError(
                 f"run {self.configuration}: planner {self.planner!r} is not valid; valid: {list(valid)}"

@@ -201,8 +201,9 @@ def assembly_mode_changed(robot: RobotDescription, q: np.ndarray, pose: np.ndarr
 
     With ``count`` False the number is not needed (None): only the orientations within that distance
     of the desired pose are scanned (:func:`pkm_sim.kinematics.assembly_modes` with ``alpha_range``),
-    since a mode farther than the actual pose cannot be the nearest one; the full scan runs where
-    the window misses the actual pose's own mode."""
+    since a mode farther than the actual pose cannot be the nearest one, and where that scan meets only
+    the actual pose's own mode (:func:`~pkm_sim.kinematics.only_assembly_mode_near`) the answer is no
+    change without refining it; the full scan runs where the window misses the actual pose's mode."""
     from pkm_sim.robot import ZETA_IDX
 
     def distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -219,6 +220,11 @@ def assembly_mode_changed(robot: RobotDescription, q: np.ndarray, pose: np.ndarr
         reach = float(distance(pose, pose_desired)[0]) + 4.0 * math.pi / 3600
         a = float(wrap_angle(pose_desired[2]))
         if -math.pi < a - reach and a + reach < math.pi:
+            try:
+                if kin.only_assembly_mode_near(robot, q[THETA_IDX], q[ZETA_IDX], pose, (a - reach, a + reach)):
+                    return False, None  # no other mode within the reach of the actual pose: the same one
+            except Exception:  # noqa: BLE001 - a diagnostic only: the scan below answers
+                pass
             modes = modes_in((a - reach, a + reach))
             if modes is not None and (modes.shape[0] == 0 or distance(modes, pose).min() > 1e-6):
                 modes = None  # the window missed the actual pose's mode: scan them all

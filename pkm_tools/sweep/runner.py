@@ -56,7 +56,17 @@ def controller_overrides(study: Study, pid_scale: float) -> dict[str, Any]:
 
 
 def _planner_overrides(study: Study, p: RunParams) -> dict[str, Any]:
+    """The planner parameters of a run: the study's, the run's move, and (for the optimised profile,
+    unless the study sets them) the closed loop the profile is made robust to: the run's disturbance
+    wrench and its P gains (:class:`pkm_planner.optimized.OptimizerOptions`, design_wrench and
+    design_stiffness)."""
     out = dict(study.planner_params)
+    if p.planner == "optimized":
+        from pkm_tools.experiment.runs import default_controller_config
+
+        cfg = default_controller_config().with_params(controller_overrides(study, p.pid_scale))
+        out.setdefault("optimized.design_wrench", [float(v) for v in p.wrench])
+        out.setdefault("optimized.design_stiffness", [float(cfg.rotary.p), float(cfg.linear.p)])
     if p.move_start is not None:
         out.update({"path.poses": [*p.move_start, *p.move_end], "path.durations": [p.move_time],
                     "path.holds": [0.0, p.hold], "path.start_time": 0.0})

@@ -8,7 +8,7 @@ A study is a YAML mapping (SI units, radians; see ``config/studies/*.yaml``)::
     samples: 20                   # random draws (default 1): each draw is one move + one value of every
                                   #   {uniform: [lo, hi]} entry, shared by all the runs of the draw (paired)
     configurations: [3rrr, prrr_2rrr, 2prrr_rrr, 3prrr]
-    planners: [fixed, gradient, optimized]   # of the redundant configurations; the 3RRR runs 'none'
+    planners: [none, fixed, gradient, optimized]   # of the redundant configurations (none: sliders at 0); the 3RRR runs 'none'
     feedforward: false            # or [false, true] (a product axis)
     control_period: 2.0e-4        # s
     fixed_zeta: [0.10, -0.05, 0.02]          # m, the fixed planner's sliders (default docs/model.md)
@@ -328,11 +328,11 @@ def study_from_dict(data: Any, source: str = "<study>") -> Study:
     cfgs = d["configurations"]
     if not isinstance(cfgs, list) or not cfgs or any(c not in CONFIGURATIONS for c in cfgs) or len(set(cfgs)) < len(cfgs):
         raise S.err("configurations", cfgs, f"a non-empty list of distinct names from {list(CONFIGURATIONS)}")
-    available = [p for p in REDUNDANT_PLANNERS if p in ensure_strategies()]
+    available = ["none"] + [p for p in REDUNDANT_PLANNERS if p in ensure_strategies()]
     pls = d["planners"]
     if not isinstance(pls, list) or not pls or any(p not in available for p in pls) or len(set(pls)) < len(pls):
         raise S.err("planners", pls, f"a non-empty list of distinct planners from {available} "
-                                     "(the 3RRR always runs 'none')")
+                                     "(the 3RRR always runs 'none'; 'none' on a redundant robot: its sliders at zero)")
     pairs = [(c, "none") if c == "3rrr" else (c, p) for c in cfgs for p in (["none"] if c == "3rrr" else pls)]
     ff = d.get("feedforward", False)
     ffs = ff if isinstance(ff, list) else [ff]
