@@ -47,6 +47,7 @@
       relax: 0.02                # unit-free: phase 2 keeps (1 - relax) of the best margin, minimising zeta''
       n_start: 7                 # starting values per active chain (odd: includes 0)
       maxiter: 100               # SLSQP iterations per start
+      refine_starts: 0           # SLSQP refines this many of the best-scoring starts (0: all)
       ftol: 1.0e-8               # SLSQP tolerance
       design_wrench: [0.0, 0.0, 0.2]     # N, N, N m: the wrench the closed loop holds (the paper's disturbance Mz)
       design_stiffness: [113.4, 3360.0]  # N m/rad, N/m: the actuators as springs (the P gains of Table 3)

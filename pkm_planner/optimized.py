@@ -65,6 +65,7 @@ import os
 import sys
 import time
 import warnings
+from collections import OrderedDict
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any, Sequence
@@ -86,7 +87,10 @@ __all__ = [
 ]
 
 _SOURCE_HASH = hashlib.sha256(Path(__file__).read_bytes()).hexdigest()[:16]
-_MEMORY_CACHE: dict[str, "OptimizationResult"] = {}
+#: The results kept in memory (most recently used last): a study worker plans one move after another, so
+#: the cache is bounded (a worker of a million-run study would otherwise keep every profile it planned).
+_MEMORY_CACHE: "OrderedDict[str, OptimizationResult]" = OrderedDict()
+_MEMORY_CACHE_SIZE = 256
 
 
 # =========================================================================== options
@@ -301,6 +305,7 @@ class OptimizationResult:
             "feasible": self.feasible, "start": self.start, "best_constant_zeta_m": list(self.best_constant_zeta),
             "best_constant_margin": self.best_constant_margin, "message": self.message,
             "n_iterations": self.n_iterations, "wall_time_s": self.wall_time_s,
+            "min_deflected_margin": self.min_deflected_margin,
             "knots_m": self.profile.knots.tolist(), "bumps_m": self.profile.bumps.tolist(),
         }
 
@@ -333,7 +338,7 @@ class _Samples:
             self.k = np.zeros(1, int)
             self.tau = np.zeros(1)
             self.t = np.array([path.start_time])
-        X = np.array([path.evaluate(float(t))[0] for t in self.t])
+        X = path.sample(self.t)[0]
         if moves:  # the end of each move: the next pose exactly (path.evaluate holds it there too)
             end = self.tau == 1.0
             X[end] = path.poses[self.k[end] + 1]
@@ -484,6 +489,7 @@ def optimize_zeta_profile(
         )
     key = _cache_key(robot, path, s, opts, start)
     if key in _MEMORY_CACHE:
+        _MEMORY_CACHE.move_to_end(key)
         res = _MEMORY_CACHE[key]
         return res if res.from_cache == "memory" else _replace(res, from_cache="memory")
     cdir = default_cache_dir() if cache_dir is True else (Path(cache_dir) if cache_dir else None)
@@ -494,6 +500,8 @@ def optimize_zeta_profile(
             return res
     res = _optimize(robot, path, s, opts, start)
     _MEMORY_CACHE[key] = res
+    while len(_MEMORY_CACHE) > _MEMORY_CACHE_SIZE:
+        _MEMORY_CACHE.popitem(last=False)
     if cdir is not None:
         _store(cdir, key, res)
     return res
@@ -537,10 +545,10 @@ def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions
     # it cannot be met (set with the starting points; keeps the SLSQP subproblems consistent)
     s1_eff = np.full((N, 1), s1sq)
     Phi, _, _ = _design(moves, n_poses, nb, smp.k, smp.tau)
-    # The linear constraints use the sample grid too: between samples 5 ms apart a polynomial
+    # The linear constraints use the sample grid too: between samples dt apart a polynomial
     # profile overshoots a sampled bound by at most dt^2/8 max|f''| (about 6e-5 m for the stroke at
-    # 20 m/s^2, inside the clearance; a few hundredths of m/s^2 for the acceleration); the result
-    # is checked on the dense grid.
+    # 20 m/s^2 and 5 ms, taken off the stroke bound; a few hundredths of m/s^2 for the acceleration);
+    # the result is checked on the dense grid.
     lin_rows = np.flatnonzero((smp.tau > 0.0) & (smp.tau < 1.0))  # the knots have variable bounds
     if lin_rows.size == 0:
         lin_rows = np.arange(smp.tau.size)
@@ -599,7 +607,11 @@ def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions
 
     lin_A, lin_b, lin_j = [], [], []
     if moves:  # knots are bounded by the variable bounds; the bumps need the dense stroke check
-        for M, bound in ((PhiD, zlim), (PhiDdd, 0.995 * amax)) + (((PhiDd, 0.995 * vmax),) if vmax > 0.0 else ()):
+        # on the samples the stroke less the clearance, or less the most a profile with |zeta''| <= amax overshoots
+        # between samples dt apart, dt^2 amax / 8, where that is more (6e-5 m at 5 ms: inside the 1e-4 m
+        # clearance; 2.5e-4 m at 10 ms: not)
+        z_samples = half - max(opts.stroke_clearance, opts.sample_dt ** 2 * amax / 8.0)
+        for M, bound in ((PhiD, z_samples), (PhiDdd, 0.995 * amax)) + (((PhiDd, 0.995 * vmax),) if vmax > 0.0 else ()):
             A, b, j = linear(M, bound)  # 0.5 % for the peaks between the samples
             lin_A.append(A), lin_b.append(b), lin_j.append(j)
     LA = np.vstack(lin_A) if lin_A else np.zeros((0, nx))
@@ -610,7 +622,7 @@ def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions
     def _all_kinds(rows: np.ndarray) -> dict[str, np.ndarray]:
         return {k: rows for k in ("margin", "reach", "deflected", "linear")}
 
-    def constraints_at(sets: dict[str, np.ndarray], epigraph_deflected: bool = False) -> list[dict]:
+    def constraints_at(sets: dict[str, np.ndarray]) -> list[dict]:
         """The constraints of the samples in ``sets`` (per kind: the active set, see ``solve``)."""
         out = []
         Rm, Rr, Rd = sets["margin"], sets["reach"], sets["deflected"]
@@ -649,7 +661,7 @@ def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions
 
             def c_defl(x):
                 kin(x)
-                return cache["defl"][0][Rd].ravel() - (x[-1] if epigraph_deflected else floor)
+                return cache["defl"][0][Rd].ravel() - floor
 
             def c_defl_jac(x):
                 kin(x)
@@ -657,7 +669,6 @@ def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions
                 J = np.zeros((Rd.size, 2, nx))
                 for k in range(2):
                     J[:, k, :-1] = (half * Pd[:, :, None] * dmd[:, k][:, None, act]).reshape(Rd.size, -1)
-                    J[:, k, -1] = -1.0 if epigraph_deflected else 0.0
                 return J.reshape(2 * Rd.size, nx)
 
             out.append({"type": "ineq", "fun": c_defl, "jac": c_defl_jac})
@@ -667,12 +678,12 @@ def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions
             out.append({"type": "ineq", "fun": lambda x: A @ x + b, "jac": lambda x: A})
         return out
 
-    def violated(x: np.ndarray, epigraph_deflected: bool = False) -> np.ndarray:
+    def violated(x: np.ndarray) -> np.ndarray:
         """The samples at which x violates a constraint (to 1e-9, 1e-12 for the linear ones)."""
         m, _, s2, _, ok = kin(x)
         bad = (m < x[-1] - 1e-9) | np.any(s2[:, act] < s1_eff - 1e-9, axis=1) | ~ok
         if stage["robust"]:
-            bad |= np.any(cache["defl"][0] < (x[-1] if epigraph_deflected else floor) - 1e-9, axis=1)
+            bad |= np.any(cache["defl"][0] < floor - 1e-9, axis=1)
         if Lj.size:
             bad[Lj[(LA @ x + Lb) < -1e-12]] = True
         return np.flatnonzero(bad)
@@ -683,19 +694,22 @@ def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions
     coarse = np.unique(np.r_[np.arange(0, N, max(1, N // (12 * max(1, len(moves))))),
                              np.flatnonzero((smp.tau == 0.0) | (smp.tau == 1.0)), N - 1])
 
-    def solve(fun, jac, x0, bounds, epigraph_deflected: bool = False):
-        """SLSQP on the active set, grown until no sample is violated; the whole set where it never settles.
-        Where SLSQP finds the constraints incompatible (status 4) more rows cannot help: it stops there."""
-        rows = np.union1d(coarse, violated(x0, epigraph_deflected))
+    def solve(fun, jac, x0, bounds, rounds: int = 6):
+        """SLSQP on the active set, grown until no sample is violated; the whole set where it never settles
+        (after ``rounds`` rounds; none with fewer than 6: a capped attempt).  Where SLSQP finds the
+        constraints incompatible (status 4) more rows cannot help: it stops there."""
+        rows = np.union1d(coarse, violated(x0))
         x, r, nit = x0, None, 0
-        for _ in range(6):
-            x, r = _slsqp(fun, jac, x, bounds, constraints_at(_all_kinds(rows), epigraph_deflected), opts)
+        for _ in range(rounds):
+            x, r = _slsqp(fun, jac, x, bounds, constraints_at(_all_kinds(rows)), opts)
             nit += int(r.nit)
-            bad = violated(x, epigraph_deflected)
+            bad = violated(x)
             if bad.size == 0 or np.isin(bad, rows).all() or r.status == 4:
                 return x, r, nit
             rows = np.union1d(rows, np.clip(np.r_[bad - 1, bad, bad + 1], 0, N - 1))
-        x, r = _slsqp(fun, jac, x, bounds, constraints_at(_all_kinds(np.arange(N)), epigraph_deflected), opts)
+        if rounds < 6:
+            return x, r, nit
+        x, r = _slsqp(fun, jac, x, bounds, constraints_at(_all_kinds(np.arange(N))), opts)
         return x, r, nit + int(r.nit)
 
     u_knot = zlim / half
@@ -777,23 +791,18 @@ def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions
         if not any(np.allclose(unpack(x0)[:n_poses] * half, kg) for _, x0 in starts):
             starts.append(("greedy_quintic", x_from(kg, 0.0)))
 
-    def metrics(x: np.ndarray, epigraph_deflected: bool = False) -> tuple[float, bool, float]:
-        """(min margin on the samples (and of the deflected states, ``epigraph_deflected``), feasible, worst
-        violation) of x."""
+    def metrics(x: np.ndarray) -> tuple[float, bool, float]:
+        """(min margin on the samples, feasible, worst violation) of x (the deflected margins' floor included
+        once the nominal optimum missed it)."""
         m, _, s2, _, ok = kin(x)
         v = max(0.0, float(np.max(s1_eff - s2[:, act])))
         if Lj.size:
             v = max(v, float(np.max(-(LA @ x + Lb))))
-        t_val = float(np.min(m))
         if stage["robust"]:
-            md = cache["defl"][0]
-            if epigraph_deflected:
-                t_val = min(t_val, float(np.min(md)))
-            else:
-                v = max(v, float(np.max(floor - md)))
+            v = max(v, float(np.max(floor - cache["defl"][0])))
         if not np.all(ok):
             v = max(v, 1.0 + float(np.mean(~ok)))
-        return t_val, v <= 1e-6, v
+        return float(np.min(m)), v <= 1e-6, v
 
     def score(feasible: bool, margin: float, violation: float) -> tuple[int, float]:
         """Feasible beats infeasible; then the larger margin, or the smaller violation."""
@@ -805,21 +814,22 @@ def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions
                                               "min_bound": float(np.sqrt(s1_eff.min())),
                                               "t_s": [float(smp.t[j]) for j in np.flatnonzero(lowered)[:5]]}
 
-    def refine(epigraph_deflected: bool, points: list[tuple[str, np.ndarray]]) -> tuple:
+    def refine(points: list[tuple[str, np.ndarray]], rounds: int = 6) -> tuple:
         best: tuple | None = None  # (score, feasible, margin, name, x, msg, nit)
         for name, x0 in points:
             x0 = x0.copy()
-            m0, f0, v0 = metrics(x0, epigraph_deflected)
+            m0, f0, v0 = metrics(x0)
             x0[-1] = min(m0, bounds[-1][1]) if m0 > bounds[-1][0] else bounds[-1][0]
             cand = [(score(f0, m0, v0), f0, m0, name, x0, "start point", 0)]
-            x1, r, nit1 = solve(objective, objective_grad, x0, bounds, epigraph_deflected)
-            m1, f1, v1 = metrics(x1, epigraph_deflected)
+            x1, r, nit1 = solve(objective, objective_grad, x0, bounds, rounds)
+            m1, f1, v1 = metrics(x1)
             cand.append((score(f1, m1, v1), f1, m1, name + "+slsqp", x1, str(r.message), nit1))
-            history[name + ("+robust" if epigraph_deflected else "")] = {
+            history[name + ("+deflected" if stage["robust"] else "")] = {
                 "start_margin": m0, "start_feasible": f0, "margin": m1, "feasible": f1, "violation": v1,
                 "status": int(r.status), "message": str(r.message), "nit": nit1}
-            for c in cand:
-                if best is None or c[0] > best[0]:
+            for c in cand:  # a better score by more than rounding (1e-7 relative) replaces the best
+                if best is None or c[0][0] > best[0][0] or (
+                        c[0][0] == best[0][0] and c[0][1] > best[0][1] + 1e-7 * max(1.0, abs(best[0][1]))):
                     best = c
         assert best is not None
         return best
@@ -828,29 +838,22 @@ def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions
     if opts.refine_starts:  # the best-scoring starting points only (ties in their order)
         scores = [score(*metrics(x0)) for _, x0 in starts]
         refined = [starts[i] for i in sorted(range(len(starts)), key=lambda i: scores[i], reverse=True)[:opts.refine_starts]]
-    best = refine(False, refined)
-    maximin_deflected = False
+    best = refine(refined)
     if robust_possible and best[1]:
         stage["robust"] = True  # the deflected states of the nominal optimum: at the floor already, or not
         m_def = float(np.min(smp.deflected(zeta_of(unpack(best[4]), Phi), gradient=False)[0]))
         history["deflected_margin_nominal"] = m_def
-        if m_def < floor:  # robustness costs margin here: again, from the best start, with the floor imposed
+        if m_def < floor:  # robustness costs margin here: from the nominal optimum, the floor imposed (capped)
             nominal = best
-            best = refine(False, [(best[3].split("+")[0], best[4])])
-            if not best[1]:
-                # no profile keeps the deflected margin at its floor: from the best one, the profile that keeps the
-                # largest margin of the plan and of its statically deflected states (their maximin), if larger
-                history["deflected_floor_unmet"] = {"floor": floor, "best_violation": -best[0][1]}
-                rb = refine(True, [(nominal[3].split("+")[0], nominal[4])])
-                best, maximin_deflected = (rb, True) if rb[1] and rb[2] > metrics(nominal[4], True)[0] else (nominal, False)
-                if not maximin_deflected:
-                    stage["robust"] = False
+            best = refine([(nominal[3].split("+")[0], nominal[4])], rounds=2)
+            if not best[1]:  # no profile found keeps the floor: the nominal one, said so (feasible False)
+                history["deflected_floor_unmet"] = {"floor": floor, "deflected_margin": m_def}
+                best = nominal
+                stage["robust"] = False
     _, feasible_s, margin_s, chosen, xb, msg, nit = best
-    if maximin_deflected:
-        chosen += " (maximin of the deflected margin)"
 
     # ---- phase 2: the gentlest profile that keeps (1 - relax) of the best minimum margin ---------
-    if opts.relax > 0.0 and feasible_s and moves and margin_s > 0.0 and not maximin_deflected:
+    if opts.relax > 0.0 and feasible_s and moves and margin_s > 0.0:
         target = (1.0 - opts.relax) * margin_s
         bounds2 = bounds[:-1] + [(target, target)]
         x0 = xb.copy()

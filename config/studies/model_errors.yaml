@@ -9,6 +9,8 @@ seed: 20261218
 samples: 4
 configurations: [3rrr, prrr_2rrr, 2prrr_rrr, 3prrr]
 planners: [fixed, gradient]
+# every move starts at rest where its planner would be (random_moves.yaml): the flow settles 1 s at the start pose
+planner_params: {gradient.settle_time: 1.0}
 disturbance: {mz: [0.0, 0.2, 0.4]}
 move: {type: paper, duration: 1.2}
 model:

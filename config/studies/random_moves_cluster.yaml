@@ -1,19 +1,37 @@
-# Random rest-to-rest moves x the four configurations x the planners (issue 12), with the paper's
-# PID (config/controller.yaml, Table 3) and disturbance (Mz = 0.2 N m over the whole run).
-# The cluster-sized twin of random_moves.yaml (the same seed: its first 20 moves are those of
-# random_moves.yaml); 10 000 runs: size the cluster with docs/scaling.md.  SI units, radians.
+# Random rest-to-rest moves x the four configurations x the planners, with the paper's PID
+# (config/controller.yaml, Table 3) and disturbance (Mz = 0.2 N m over the whole run): over the moves a
+# robot really makes, how often and how much does redundancy help, with which planner?  The cluster-sized
+# twin of random_moves.yaml (the same seed: its first 2000 moves are those of random_moves.yaml): 80 000
+# moves x 13 runs = 1 040 000 runs; size the cluster with docs/scaling.md.  SI units, radians.
 name: random_moves_cluster
 description: random rest-to-rest moves in the working-mode workspace, every configuration and planner
 seed: 20261217
-samples: 1000
+samples: 80000
 configurations: [3rrr, prrr_2rrr, 2prrr_rrr, 3prrr]
-planners: [fixed, gradient, optimized]
+# none on a redundant robot: its sliders held at zero (the 3RRR's geometry with the carriages' mass), so
+# that the value of moving the sliders (gradient, optimized) is told from the value of placing them (fixed)
+planners: [none, fixed, gradient, optimized]
 feedforward: false
+# fixed: the fixed-zeta baseline of docs/model.md, (0.10, -0.05, 0.02) m, chosen on the paper's path (not per move)
+fixed_zeta: [0.10, -0.05, 0.02]
+planner_params:
+  # Every move starts at rest, where the planner would be at rest before it: the gradient flow first runs
+  # 1 s at the frozen start pose (5000 steps of eq. 22) and starts where it settled (none and fixed start
+  # at their sliders; the optimised profile at its first knot, which it optimises with the rest).
+  gradient.settle_time: 1.0
+  # The optimised profile at a twelfth of the cost of its defaults (bench/bench_optimizer.py): SLSQP from the
+  # best-scoring starting point only, on 10 ms samples (its checks stay on the 1 ms grid), to ftol 1e-6,
+  # without the phase that trades 2 % of the margin for gentler accelerations.  It is made robust to the
+  # run's closed loop (the run's disturbance and P gains: pkm_tools.sweep.runner.planner_overrides).
+  optimized.refine_starts: 1
+  optimized.sample_dt: 0.01
+  optimized.relax: 0.0
+  optimized.ftol: 1.0e-6
 disturbance: {fx: 0.0, fy: 0.0, mz: 0.2}
-# Moves: both rest poses reachable in the working mode at mid-stroke (zeta = 0) and away from type I
-# and type II, the straight line between them reachable; the line is not filtered for singularities
-# (that is what the study measures), nor for the fixed planner's sliders, which cannot reach about
-# 11 % of the moves (docs/scaling.md).
+# Moves: both rest poses reachable in the working mode at mid-stroke (zeta = 0) with the legs away from
+# their reach limit and a type-II margin, the straight line between them reachable; the line is not
+# filtered for singularities (that is what the study measures), nor for the fixed planner's sliders,
+# which cannot reach some of the moves (the report says how many).
 move:
   type: random
   x: [-0.2, 0.2]        # m

@@ -22,7 +22,7 @@ from pkm_sim.errors import ConfigError
 
 from .study import RunParams, Study, nominal_robot, perturbed_robot
 
-__all__ = ["METRIC_COLUMNS", "LOOPS", "run_one", "run_chunk", "controller_overrides"]
+__all__ = ["METRIC_COLUMNS", "LOOPS", "run_one", "run_chunk", "controller_overrides", "planner_overrides"]
 
 #: The loops that run a study's runs (``pkm sweep --loop``), the default first.
 LOOPS: tuple[str, ...] = ("compiled", "python")
@@ -55,7 +55,7 @@ def controller_overrides(study: Study, pid_scale: float) -> dict[str, Any]:
     return out
 
 
-def _planner_overrides(study: Study, p: RunParams) -> dict[str, Any]:
+def planner_overrides(study: Study, p: RunParams) -> dict[str, Any]:
     """The planner parameters of a run: the study's, the run's move, and (for the optimised profile,
     unless the study sets them) the closed loop the profile is made robust to: the run's disturbance
     wrench and its P gains (:class:`pkm_planner.optimized.OptimizerOptions`, design_wrench and
@@ -95,7 +95,7 @@ def run_one(study: Study, p: RunParams, loop: str = "compiled") -> dict[str, Any
         loop = "python"
     run = run_compiled if loop == "compiled" else _python_loop
     try:
-        entry = run(spec, robot, sim_robot=perturbed_robot(robot, p), planner_params=_planner_overrides(study, p),
+        entry = run(spec, robot, sim_robot=perturbed_robot(robot, p), planner_params=planner_overrides(study, p),
                     controller_params=controller_overrides(study, p.pid_scale))
         for k in METRIC_COLUMNS:
             row[k] = entry.get(k)
