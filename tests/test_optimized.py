@@ -208,3 +208,37 @@ def test_planner_core_accepts_the_strategy(path):
     sp = p.setpoint(0.15)
     assert sp.valid and np.all(np.abs(sp.zeta) <= 0.2492 / 2)
     assert math.isfinite(float(np.sum(sp.acceleration)))
+
+
+def test_deflected_margin_is_the_margin_where_the_wrench_pushes_the_platform():
+    """kinematics.deflected_margin against its definition computed here: the static deflection of a
+    spring-held mechanism solves K dTheta = J^T w with J = A^-1 B, so it is checked against the finite
+    difference of the actuators' forward kinematics (a small wrench: dX = J dTheta to first order); the
+    optimiser's compiled twin (pkm_sim.fast_profile) equals the readable function; and the paper path's
+    optimised profiles keep the default floor (0.1) with the default design wrench (Mz = 0.2 N m)."""
+    from pkm_sim import fast_profile
+    from pkm_sim.fast_layout import pack_params
+
+    robot = load_robot("3prrr")
+    X, z = np.array([0.03, -0.02, 0.4]), np.array([0.05, -0.03, 0.02])
+    th, be = K.inverse_kinematics(robot, X, z)
+    w, stiff = np.array([0.3, -0.2, 0.01]), (113.4, 3360.0)
+    dX, dT = K.static_deflection(robot, X, th, be, stiff, w * 1e-4)
+    # the actuators moved by dT: forward kinematics of the deflected actuators (from X) moves the pose by dX
+    X2 = K.forward_kinematics(robot, th + dT[:3], z + dT[3:], X)
+    np.testing.assert_allclose(X2 - X, dX, rtol=1e-3, atol=1e-12)
+    # and dT = K^-1 J^T w: the virtual work of the wrench equals that of the actuator loads
+    tau = np.r_[np.full(3, stiff[0]), np.full(3, stiff[1])] * dT
+    J = K.jacobian(robot, X, th, be, z)
+    np.testing.assert_allclose(tau, J.T @ (w * 1e-4), rtol=1e-10, atol=1e-15)
+    # the compiled twin
+    P = paper_path().sample(np.linspace(0.0, 0.3, 31))[0]
+    Z = np.tile(z, (31, 1))
+    m, dm = np.zeros((31, 2)), np.zeros((31, 2, 3))
+    kinv = np.r_[np.full(3, 1 / stiff[0]), np.full(3, 1 / stiff[1])]
+    fast_profile.profile_deflected(pack_params(robot), P, Z, np.ones(3), kinv, w, np.ones(3, bool), 1e-6, False, m, dm)
+    ref = np.array([K.deflected_margin(robot, P[k], z, None, stiff, w) for k in range(31)])
+    np.testing.assert_allclose(m.min(axis=1), ref, rtol=0, atol=1e-12)
+    for name in ("3prrr", "2prrr_rrr", "prrr_2rrr"):
+        res = R.make_strategy("optimized", name, paper_path(), cache_dir="").result
+        assert res.feasible and res.min_deflected_margin >= 0.1, (name, res.min_deflected_margin)

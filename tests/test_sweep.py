@@ -682,3 +682,45 @@ def test_report_intervals_cover_known_truths_and_the_findings_follow_them():
     assert "*gradient* keeps a larger minimum margin in motion than *fixed*" in words
     assert "*optimized* cannot be told apart, in the median minimum margin of the motion, from *fixed*" in words
     assert "3prrr crosses in motion, against the 3RRR on the same moves: with *fixed* less often" in words
+
+
+# ----------------------------------------------------------------------------- the cluster path at scale
+def test_scheduler_sizes_the_chunk_from_the_clusters_workers(study_file, reference, tmp_path):
+    """With --scheduler and no --chunk the default chunk comes from the workers of that cluster (3 here),
+    not from the driver's cores."""
+    from distributed import Client, LocalCluster
+
+    from pkm_tools.sweep.execute import default_chunk
+
+    out = tmp_path / "sized"
+    with LocalCluster(n_workers=3, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster):
+        assert run_sweep(study_file, SweepOptions(out=out, scheduler=cluster.scheduler_address)) == 0
+    m = Store(out).manifest()
+    assert m["chunk"] == default_chunk(N_RUNS, 3) != default_chunk(N_RUNS, 2)
+    assert "3 workers" in m["sessions"][-1]["mode"]
+    assert _physics(read_table(out)).equals(_physics(reference))
+
+
+def test_the_driver_holds_a_bounded_number_of_tasks_and_appends_one_line_per_task(study_file, reference, tmp_path):
+    """At most ``in_flight`` tasks are submitted at a time and each result is released once its part is
+    written (the client holds no more futures than that: their rows leave the workers), and finishing a
+    task appends one line to tasks.jsonl while manifest.json is not rewritten: the driver's cost per task
+    does not grow with the study."""
+    from distributed import Client, LocalCluster
+
+    out = tmp_path / "bounded"
+    held, manifests, lines = [], [], []
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        def on_task(t: int) -> None:
+            held.append(sum(1 for k in client.futures if str(k).startswith("sweep-")))
+            manifests.append((out / "manifest.json").stat().st_mtime_ns)
+            lines.append(len((out / "tasks.jsonl").read_text().splitlines()))
+
+        assert run_sweep(study_file, SweepOptions(out=out, scheduler=cluster.scheduler_address, chunk=1, in_flight=2),
+                         on_task=on_task) == 0
+    assert len(held) == N_RUNS and max(held) <= 2, held
+    assert len(set(manifests)) == 1  # the manifest of the session's start, untouched until its end
+    assert lines == list(range(1, N_RUNS + 1))
+    assert _physics(read_table(out)).equals(_physics(reference))
