@@ -73,6 +73,8 @@ def in_process(study_file: Path, loops: tuple[str, ...] = ("compiled",)
 
     st = load_study(study_file)
     per: dict[tuple[str, str], list[tuple[float, float]]] = {}
+    for loop in loops:  # a worker's steady state: its kernels loaded (the first run of a process loads them)
+        run_one(st, st.run(0), loop)
     t0 = time.perf_counter()
     n = 0
     for s in range(st.samples):

@@ -699,13 +699,19 @@ class GradientFlow(RedundancyStrategy):
         v[~self.active] = 0.0
         self._counters[:] = 0
         settle = int(round(self.settle_time / self.step)) if self.settle_time > 0.0 and zeta0 is None else 0
-        if self._fast is not None:
+        key = (self._t0, self.path, self.integration, z.tobytes(), v.tobytes(), settle)
+        start = getattr(self, "_start", None)
+        if start is not None and start[0] == key:  # the same start again (a planner resets what it built): kept
+            z, v, a, counters = (x.copy() for x in start[1:])
+            self._counters[:] = counters
+        elif self._fast is not None:
             fast_flow, w, f = self._fast
             self._path_rows = self._packed_path()
             a = np.zeros(3)
             fast_flow.flow_start(w, f, self._path_rows, self._t0, z, v, settle, a, self._counters)
         else:
             a = self._start_python(z, v, settle)
+        self._start = (key, z.copy(), v.copy(), a.copy(), self._counters.copy())
         cap = 4096
         self._Z = np.empty((cap, 3))
         self._V = np.empty((cap, 3))

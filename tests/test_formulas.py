@@ -346,3 +346,19 @@ def test_compiled_phi_gradient_twin(params):
             _, g, _, _, _ = phi_terms(robot, pose, Z, (1, 1, 1), p, active)
             fast_flow.phi_gradient(w, f, *pose, Z[0], out, work)
             np.testing.assert_allclose(out, g[0], rtol=1e-11, atol=1e-11 * (1.0 + np.abs(g[0]).max()))
+
+
+def test_compiled_hermite_quintic_twin():
+    """fast_flow.hermite_quintic (the compiled flow's sampling between its grid nodes) equals
+    pkm_planner.redundancy.hermite_quintic, coordinate by coordinate."""
+    from pkm_planner.redundancy import hermite_quintic
+    from pkm_sim import fast_flow
+
+    rng = np.random.default_rng(11)
+    for _ in range(50):
+        t0, h = rng.uniform(-1.0, 1.0), rng.uniform(1e-4, 1e-2)
+        ends = rng.normal(0.0, [0.1, 1.0, 10.0, 0.1, 1.0, 10.0], (3, 6))
+        t = t0 + rng.uniform(0.0, 1.0) * h
+        ref = hermite_quintic(t, t0, h, *(ends[:, c] for c in range(6)))
+        got = np.array([fast_flow.hermite_quintic(t, t0, h, *ends[i]) for i in range(3)]).T
+        np.testing.assert_allclose(got, np.array(ref), rtol=1e-13, atol=1e-13)
