@@ -116,11 +116,15 @@ def cluster_start(workers: int) -> float:
     fixed cost of a `pkm sweep` on the local machine, apart from the per-run overhead."""
     import logging
 
+    import dask
     from distributed import Client, LocalCluster
 
+    from pkm_tools.sweep.execute import WORKER_CONFIG
+
     t0 = time.perf_counter()
-    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
-                      silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+    with dask.config.set(WORKER_CONFIG), LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                                      dashboard_address=":0", silence_logs=logging.ERROR) as cluster, \
+            Client(cluster) as client:
         client.wait_for_workers(workers)
     return time.perf_counter() - t0
 

@@ -75,7 +75,9 @@ def one(n_runs: int, workers: int) -> dict:
     tmp = Path(tempfile.mkdtemp(prefix="sweep_scale_"))
     sf = cheap_study(n_runs, tmp)
     out = tmp / "out"
-    with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}), \
+    from pkm_tools.sweep.execute import WORKER_CONFIG
+
+    with dask.config.set(WORKER_CONFIG), \
             LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
             Client(cluster) as client:
         client.wait_for_workers(workers)

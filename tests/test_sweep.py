@@ -464,7 +464,9 @@ PAPER_STUDY = textwrap.dedent("""\
 
 
 def _pct(x: float) -> str:
-    return f"{100.0 * x:.0f} %"
+    """A rate as the report prints its estimate: a whole percent, one decimal below 10 % (the report
+    also takes its interval's ends into that choice; the tables here have none above 10 % then)."""
+    return f"{100.0 * x:.1f} %" if 100.0 * x < 10.0 else f"{100.0 * x:.0f} %"
 
 
 def _med(v: np.ndarray) -> str:

@@ -29,7 +29,8 @@ from .runner import LOOPS, run_chunk
 from .store import Store
 from .study import Study, load_study
 
-__all__ = ["SweepOptions", "run_sweep", "default_chunk", "default_in_flight", "Progress", "MAX_DEFAULT_CHUNK"]
+__all__ = ["SweepOptions", "run_sweep", "default_chunk", "default_in_flight", "Progress", "MAX_DEFAULT_CHUNK",
+           "WORKER_CONFIG"]
 
 
 @dataclass
@@ -178,6 +179,15 @@ def run_sweep(study_file: str | Path, opt: SweepOptions, *, on_task: Callable[[i
                 cluster.close()
 
 
+#: The Dask configuration of the workers of a sweep's LocalCluster (docs/scaling.md says the same for a
+#: cluster's workers).  Dask's nannies export MALLOC_TRIM_THRESHOLD_=65536 to their workers by default;
+#: with it 20 runs, which allocate many small numpy temporaries, took 26 % longer in a plain process:
+#: None unsets it (glibc's own, dynamic threshold).  The workers' sampling profiler keeps an hour of
+#: call trees: 60 kB more per task on a worker of a long study (bench/bench_sweep_scale.py), so it is off.
+WORKER_CONFIG: dict[str, Any] = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+                                 "distributed.worker.profile.enabled": False}
+
+
 def _start_dask(opt: SweepOptions) -> tuple[Any, Any]:
     """(LocalCluster or None, Client): the cluster of ``--scheduler``, else a local one."""
     from distributed import Client, LocalCluster
@@ -186,10 +196,7 @@ def _start_dask(opt: SweepOptions) -> tuple[Any, Any]:
         return None, Client(opt.scheduler)
     import dask
 
-    # Dask's nannies export MALLOC_TRIM_THRESHOLD_=65536 to their workers by default; with it 20 runs, which
-    # allocate many small numpy temporaries, took 26 % longer in a plain process (docs/scaling.md).  None
-    # unsets it: glibc's own (dynamic) threshold.
-    with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+    with dask.config.set(WORKER_CONFIG):
         cluster = LocalCluster(n_workers=opt.workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
                                dashboard_address=":0", silence_logs=logging.ERROR)
     return cluster, Client(cluster)

@@ -257,10 +257,14 @@ def _g(x: float | None, scale: float = 1.0) -> str:
 
 
 def _pct_ci(c: Mapping[str, Any] | None) -> str:
-    """A rate and its interval as the report prints them: 12 % [10, 14]."""
+    """A rate and its interval as the report prints them: 12 % [10, 14], with a decimal below 10 points
+    (0.4 % [0.1, 0.7]: a small rate or difference is not rounded to nothing)."""
     if not c or c.get("value") is None:
         return "–"
-    return f"{100.0 * c['value']:.0f} % [{100.0 * c['lo']:.0f}, {100.0 * c['hi']:.0f}]"
+    v = [100.0 * c[k] + 0.0 for k in ("value", "lo", "hi")]  # + 0.0: no "-0"
+    d = 1 if max(abs(x) for x in v) < 10.0 else 0
+    v = [0.0 if abs(x) < 0.5 * 10.0 ** -d else x for x in v]
+    return f"{v[0]:.{d}f} % [{v[1]:.{d}f}, {v[2]:.{d}f}]"
 
 
 def _g_ci(c: Mapping[str, Any] | None, scale: float = 1.0) -> str:
@@ -337,6 +341,10 @@ def _baselines(summary: Mapping[str, Any]) -> list[str]:
     if any(p == "none" and c != "3rrr" for c, p in g):
         out.append("*none* on a redundant robot holds its sliders at zero: the 3RRR's geometry with the carriages' "
                    "mass, so that the value of moving the sliders is told from the value of placing them.")
+    out.append("The runs' table has both measures of the legs for the motion: `min_type1_indicator`, the type-I "
+               "indicator from the rank of B (zero only where a row of B vanishes: with an active slider, its leg "
+               "stretched or folded and perpendicular to the slider), and `min_leg_reach`, min |sin(beta_i - theta_i)| "
+               "(zero where a leg is stretched or folded, the reach limit of IK); docs/model.md.")
     out.append("Every move starts at rest, where each planner would be at rest before it: *none* and *fixed* at their "
                "sliders; *gradient* where its flow settles at the start pose"
                + (f" ({settle:g} s of eq. 22 at the frozen start pose)" if settle else " (no settling: at zeta = 0)")

@@ -27,7 +27,11 @@ __all__ = ["METRIC_COLUMNS", "LOOPS", "run_one", "run_chunk", "controller_overri
 #: The loops that run a study's runs (``pkm sweep --loop``), the default first.
 LOOPS: tuple[str, ...] = ("compiled", "python")
 
-#: Per-run metrics kept from :func:`pkm_tools.experiment.summary.run_summary` (units in the names).
+#: Per-run metrics kept from :func:`pkm_tools.experiment.summary.run_summary` (units in the names).  Of the
+#: motion's singularity measures, ``min_type1_indicator`` is the type-I indicator from the rank of B
+#: (:func:`pkm_sim.kinematics.type1_indicator`: zero where a row of B vanishes) and ``min_leg_reach`` the leg
+#: reach measure min |sin(beta_i - theta_i)| (:func:`pkm_sim.kinematics.leg_reach_indicator`: zero where a
+#: leg is stretched or folded; the same as the type-I indicator for a chain without an active slider).
 METRIC_COLUMNS: tuple[str, ...] = (
     "completed", "peak_position_error_m", "peak_orientation_error_rad", "final_position_error_m",
     "final_orientation_error_rad", "peak_torque_Nm", "peak_force_N", "peak_id_torque_Nm", "peak_id_force_N",
