@@ -27,8 +27,8 @@ VARIANTS = {
     "defaults": {},
     "one start, 10 ms samples": dict(refine_starts=1, sample_dt=0.01),
     "... and no relax phase": dict(refine_starts=1, sample_dt=0.01, relax=0.0),
-    "... and ftol 1e-6": dict(refine_starts=1, sample_dt=0.01, relax=0.0, ftol=1e-6),
-    "study (... and a 5-value start grid)": dict(refine_starts=1, sample_dt=0.01, relax=0.0, ftol=1e-6, n_start=5),
+    "study (... and ftol 1e-6)": dict(refine_starts=1, sample_dt=0.01, relax=0.0, ftol=1e-6),
+    "... and a 5-value start grid": dict(refine_starts=1, sample_dt=0.01, relax=0.0, ftol=1e-6, n_start=5),
 }
 
 

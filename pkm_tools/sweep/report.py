@@ -42,7 +42,7 @@ def _median(vals: Sequence[Any]) -> float | None:
 
 
 #: Bootstrap resamples of the confidence intervals, and their level.
-BOOTSTRAP_RESAMPLES = 2000
+BOOTSTRAP_RESAMPLES = 1000
 CI_LEVEL = 0.95
 #: The planners a move's runs are compared between (A, B), in this order, on each redundant configuration.
 PAIRS = (("none", "fixed"), ("none", "gradient"), ("none", "optimized"), ("fixed", "gradient"), ("fixed", "optimized"),
