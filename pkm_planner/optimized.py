@@ -66,7 +66,7 @@ import sys
 import time
 import warnings
 from collections import OrderedDict
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -694,14 +694,14 @@ def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions
     coarse = np.unique(np.r_[np.arange(0, N, max(1, N // (12 * max(1, len(moves))))),
                              np.flatnonzero((smp.tau == 0.0) | (smp.tau == 1.0)), N - 1])
 
-    def solve(fun, jac, x0, bounds, rounds: int = 6):
+    def solve(fun, jac, x0, bounds, rounds: int = 6, run_opts: OptimizerOptions = opts):
         """SLSQP on the active set, grown until no sample is violated; the whole set where it never settles
         (after ``rounds`` rounds; none with fewer than 6: a capped attempt).  Where SLSQP finds the
         constraints incompatible (status 4) more rows cannot help: it stops there."""
         rows = np.union1d(coarse, violated(x0))
         x, r, nit = x0, None, 0
         for _ in range(rounds):
-            x, r = _slsqp(fun, jac, x, bounds, constraints_at(_all_kinds(rows)), opts)
+            x, r = _slsqp(fun, jac, x, bounds, constraints_at(_all_kinds(rows)), run_opts)
             nit += int(r.nit)
             bad = violated(x)
             if bad.size == 0 or np.isin(bad, rows).all() or r.status == 4:
@@ -709,7 +709,7 @@ def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions
             rows = np.union1d(rows, np.clip(np.r_[bad - 1, bad, bad + 1], 0, N - 1))
         if rounds < 6:
             return x, r, nit
-        x, r = _slsqp(fun, jac, x, bounds, constraints_at(_all_kinds(np.arange(N))), opts)
+        x, r = _slsqp(fun, jac, x, bounds, constraints_at(_all_kinds(np.arange(N))), run_opts)
         return x, r, nit + int(r.nit)
 
     u_knot = zlim / half
@@ -814,14 +814,14 @@ def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions
                                               "min_bound": float(np.sqrt(s1_eff.min())),
                                               "t_s": [float(smp.t[j]) for j in np.flatnonzero(lowered)[:5]]}
 
-    def refine(points: list[tuple[str, np.ndarray]], rounds: int = 6) -> tuple:
+    def refine(points: list[tuple[str, np.ndarray]], rounds: int = 6, run_opts: OptimizerOptions = opts) -> tuple:
         best: tuple | None = None  # (score, feasible, margin, name, x, msg, nit)
         for name, x0 in points:
             x0 = x0.copy()
             m0, f0, v0 = metrics(x0)
             x0[-1] = min(m0, bounds[-1][1]) if m0 > bounds[-1][0] else bounds[-1][0]
             cand = [(score(f0, m0, v0), f0, m0, name, x0, "start point", 0)]
-            x1, r, nit1 = solve(objective, objective_grad, x0, bounds, rounds)
+            x1, r, nit1 = solve(objective, objective_grad, x0, bounds, rounds, run_opts)
             m1, f1, v1 = metrics(x1)
             cand.append((score(f1, m1, v1), f1, m1, name + "+slsqp", x1, str(r.message), nit1))
             history[name + ("+deflected" if stage["robust"] else "")] = {
@@ -845,7 +845,8 @@ def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions
         history["deflected_margin_nominal"] = m_def
         if m_def < floor:  # robustness costs margin here: from the nominal optimum, the floor imposed (capped)
             nominal = best
-            best = refine([(nominal[3].split("+")[0], nominal[4])], rounds=2)
+            best = refine([(nominal[3].split("+")[0], nominal[4])], rounds=2,
+                          run_opts=replace(opts, maxiter=min(opts.maxiter, 30)))
             if not best[1]:  # no profile found keeps the floor: the nominal one, said so (feasible False)
                 history["deflected_floor_unmet"] = {"floor": floor, "deflected_margin": m_def}
                 best = nominal

@@ -568,6 +568,11 @@ class GradientFlow(RedundancyStrategy):
         self._counters = np.zeros(2, dtype=np.int64)  # steps that hit the stroke's end, braking steps
         self._fast = self._compiled_kernels() if integration == "compiled" and self.gradient_mode == "analytic" else None
         self.reset(path.start_time)
+        if self._fast is not None:  # the kernels loaded now (numba: from its cache, some ms), not in a period
+            self._fast[0].flow_extend(self._fast[1], self._fast[2], self._path_rows, self._Z, self._V, self._A, 0, 0,
+                                      self._t0, 0, np.zeros(2, dtype=np.int64))
+            e = np.zeros((0, 3))
+            self._fast[0].flow_sample_many(self._fast[2], self._Z, self._V, self._A, 0, self._t0, np.zeros(0), e, e, e)
 
     @property
     def integration(self) -> str:

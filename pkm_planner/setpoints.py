@@ -169,6 +169,8 @@ class Planner:
         self._kernel = _compiled_setpoints(self.robot)
         self._rows: tuple | None = None  # (path, its rows for the compiled kernel, the branch signs)
         self.reset(self.path.start_time)
+        if self._kernel is not None:  # the kernel loaded now (numba: from its cache, some ms), not in a period
+            self._compiled_batch(np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)))
 
     @property
     def strategy_name(self) -> str:
