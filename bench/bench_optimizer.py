@@ -27,8 +27,9 @@ VARIANTS = {
     "defaults": {},
     "one start, 10 ms samples": dict(refine_starts=1, sample_dt=0.01),
     "... and no relax phase": dict(refine_starts=1, sample_dt=0.01, relax=0.0),
-    "study (... and ftol 1e-6)": dict(refine_starts=1, sample_dt=0.01, relax=0.0, ftol=1e-6),
-    "... and a 5-value start grid": dict(refine_starts=1, sample_dt=0.01, relax=0.0, ftol=1e-6, n_start=5),
+    "... and ftol 1e-6": dict(refine_starts=1, sample_dt=0.01, relax=0.0, ftol=1e-6),
+    "study (... a 5-value start grid, 50 iterations)": dict(refine_starts=1, sample_dt=0.01, relax=0.0, ftol=1e-6,
+                                                           n_start=5, maxiter=50),
 }
 
 
