@@ -20,6 +20,7 @@ import argparse
 import json
 import os
 import resource
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -93,6 +94,7 @@ def one(n_runs: int, workers: int) -> dict:
     m = Store(out).manifest()
     n_tasks = int(m["n_tasks"])
     done = len(Store(out).finished(m))
+    shutil.rmtree(tmp, ignore_errors=True)
     return {"runs": n_runs, "workers": workers, "chunk": int(m["chunk"]), "tasks": n_tasks, "tasks_done": done,
             "wall_s": float(wall), "driver_cpu_s": float(cpu), "driver_peak_mb": float(drss),
             "driver_cpu_per_task_ms": 1e3 * float(cpu) / n_tasks, "tasks_per_s": n_tasks / float(wall),

@@ -11,7 +11,9 @@ Each is run in the compiled closed loop of the study (Table 3 PID, Mz = 0.2 N m)
 profile: the plan's minimum margin, the minimum over the plan of the deflected margin
 (:func:`pkm_sim.kinematics.deflected_margin`), the largest static deflection of the orientation
 (:func:`~pkm_sim.kinematics.static_deflection`), and the motion's minimum margin, type-II crossing and
-peak orientation error.
+peak orientation error; and where the nominal profile misses the floor, the deflected margin of the
+most robust constant slider position of a 9-value grid per slider (the robust attempt's start; none is
+made where it is not positive), with the legs' reach bound and without it.
 """
 from __future__ import annotations
 
@@ -29,6 +31,7 @@ os.environ.setdefault("PKM_CACHE_DIR", "")
 
 
 def main(argv: list[str] | None = None) -> list[dict]:
+    from pkm_planner import optimized as O
     from pkm_sim import kinematics as kin
     from pkm_tools.sweep import runner
     from pkm_tools.sweep.study import load_study, nominal_robot
@@ -42,8 +45,9 @@ def main(argv: list[str] | None = None) -> list[dict]:
     print(f"The optimised profile of {a.configuration} on moves of config/studies/random_moves.yaml, in the study's "
           "compiled closed loop (Table 3 PID, Mz = 0.2 N m):")
     print("| sample | profile | plan: min margin | plan: min deflected margin | plan: max static deflection of "
-          "alpha [rad] | motion: min margin | motion crosses type II at [s] | motion: peak orient. err. [rad] |")
-    print("|---|---|---|---|---|---|---|---|")
+          "alpha [rad] | robust start: deflected margin | ... without the legs' reach bound | motion: min margin | motion crosses type II at [s] | "
+          "motion: peak orient. err. [rad] |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     combo = next(i for i, c in enumerate(st.combinations) if c["configuration"] == a.configuration
                  and c["planner"] == "optimized")
     for s in a.samples:
@@ -76,7 +80,15 @@ def main(argv: list[str] | None = None) -> list[dict]:
                 dmax = max(dmax, abs(float(dX[2])))
                 defl = min(defl, kin.deflected_margin(robot, x, z, None, stiff, p.wrench))
             cross = row["t_type2_crossing_s"]
-            print(f"| {s} | {label} | {res.min_margin:.3f} | {defl:.3f} | {dmax:.3f} | {row['min_type2_margin']:.3g} | "
+            rc = res.history.get("robust_constant", {}).get("deflected_margin")
+            rc_free = None
+            if rc is not None:  # the same grid of constant positions, the legs' reach bound dropped
+                smp = O._Samples(robot, planner.path, planner.branches, O._path_moves(planner.path), opts.sample_dt, opts)
+                rc_free = O._robust_constant(smp, np.zeros((smp.X.shape[0], 1)), np.flatnonzero(robot.prismatic_active),
+                                             0.5 * robot.stroke - opts.stroke_clearance, None)[1]
+            print(f"| {s} | {label} | {res.min_margin:.3f} | {defl:.3f} | {dmax:.3f} | {'-' if rc is None else f'{rc:.3f}'} | "
+                  f"{'-' if rc_free is None else f'{rc_free:.3f}'} | "
+                  f"{row['min_type2_margin']:.3g} | "
                   f"{'-' if cross is None else f'{cross:.3f}'} | {row['peak_orientation_error_rad']:.3g} |")
             out.append({"sample": s, "profile": label, "plan_min_margin": res.min_margin, "plan_min_deflected": defl,
                         "max_deflection_alpha_rad": dmax, "motion_min_margin": row["min_type2_margin"],

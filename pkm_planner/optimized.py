@@ -507,6 +507,33 @@ def optimize_zeta_profile(
     return res
 
 
+ROBUST_GRID = 9  #: values per active slider of the robust attempt's grid of constant positions
+
+
+def _robust_constant(smp: _Samples, s1_eff: np.ndarray, act: np.ndarray, zlim: float, start) -> tuple:
+    """(zeta (3,), its deflected margin, its margin): of the constant slider positions on a grid of
+    :data:`ROBUST_GRID` values per active slider (within +-zlim; only ``start`` where one is imposed), the
+    one that keeps the largest deflected margin over the samples, the legs' reach bound s1_eff (N, 1) kept
+    (a position that misses it scores -1 - the miss)."""
+    if start is not None:
+        combos = np.asarray(start, dtype=float)[act][None, :]
+    else:
+        vals = zlim * np.linspace(-1.0, 1.0, ROBUST_GRID)
+        vals[np.abs(vals) < 1e-15] = 0.0
+        combos = np.array(list(itertools.product(vals, repeat=act.size)))
+    C, Ns = combos.shape[0], smp.X.shape[0]
+    Zc = np.zeros((C, 3))
+    Zc[:, act] = combos
+    big = smp.with_poses(np.repeat(smp.X, C, axis=0))
+    Zt = np.tile(Zc, (Ns, 1))
+    mg, _, s2, _, _ = big.evaluate(Zt, gradient=False)
+    md = big.deflected(Zt, gradient=False)[0].min(axis=1).reshape(Ns, C)
+    viol = np.maximum(s1_eff[:, :, None] - s2[:, act].reshape(Ns, C, act.size), 0.0).sum(axis=-1)
+    score = np.where(viol > 0.0, -1.0 - viol, md).min(axis=0)
+    j = int(np.argmax(score))
+    return Zc[j], float(score[j]), float(mg.reshape(Ns, C)[:, j].min())
+
+
 def _replace(res: OptimizationResult, **kw) -> OptimizationResult:
     d = {f.name: getattr(res, f.name) for f in fields(res)}
     d.update(kw)
@@ -843,11 +870,15 @@ def _optimize(robot: RobotDescription, path: PosePath, s, opts: OptimizerOptions
         stage["robust"] = True  # the deflected states of the nominal optimum: at the floor already, or not
         m_def = float(np.min(smp.deflected(zeta_of(unpack(best[4]), Phi), gradient=False)[0]))
         history["deflected_margin_nominal"] = m_def
-        if m_def < floor:  # robustness costs margin here: from the nominal optimum, the floor imposed (capped)
+        if m_def < floor:  # robustness costs margin here: the floor imposed, from the start grid's most robust point
             nominal = best
-            best = refine([(nominal[3].split("+")[0], nominal[4])], rounds=2,
-                          run_opts=replace(opts, maxiter=min(opts.maxiter, 30)))
-            if not best[1]:  # no profile found keeps the floor: the nominal one, said so (feasible False)
+            zr, m_r, margin_r = _robust_constant(smp, s1_eff, act, zlim, start)
+            history["robust_constant"] = {"zeta": zr.tolist(), "deflected_margin": m_r, "margin": margin_r}
+            if m_r > 0.0:  # else no constant position keeps the deflected states off type II: no attempt
+                x_r = x_from(np.repeat(zr[act][None, :], n_poses, axis=0), max(0.0, margin_r))
+                best = refine([("robust_constant", x_r)], rounds=2,
+                              run_opts=replace(opts, maxiter=min(opts.maxiter, 30)))
+            if not best[1] or best is nominal:  # no profile found keeps the floor: the nominal one, said so (feasible False)
                 history["deflected_floor_unmet"] = {"floor": floor, "deflected_margin": m_def}
                 best = nominal
                 stage["robust"] = False

@@ -1,6 +1,6 @@
 """Compile (first run after installation) or load from numba's on-disk cache every kernel of the
 compiled backend (:mod:`pkm_sim.fast`, the gradient flow of :mod:`pkm_sim.fast_flow`, the study loop
-of :mod:`pkm_sim.fast_loop`): ``python -m pkm_sim.fast_warmup`` (:func:`warmup`), a minute or two
+of :mod:`pkm_sim.fast_loop`, the optimised profile's :mod:`pkm_sim.fast_profile`): ``python -m pkm_sim.fast_warmup`` (:func:`warmup`), a minute or two
 once; a cached start then takes about 0.8 s, most of it importing numba.
 """
 from __future__ import annotations
@@ -15,6 +15,7 @@ from .fast_chains import pack_path
 from .fast_flow import flow_extend, flow_sample_many, flow_start, pack_flow
 from .fast_layout import FAST_INTEGRATORS, ST_Q, pack_params
 from .fast_loop import M_SIZE, study_loop
+from .fast_profile import profile_deflected, profile_kinematics
 from .fast_stepper import FastStepper
 
 __all__ = ["warmup"]
@@ -76,6 +77,11 @@ def _study_kernels(robot, q: np.ndarray, qd: np.ndarray) -> None:
     out = [np.zeros((4, 3)) for _ in range(3)]
     flow_sample_many(f, Z, V, A, 0, 0.0, ts, *out)
     inverse_dynamics_kernel(w, q, qd, np.zeros(12), np.zeros(6))
+    X, Zs, b = q[None, 9:12].copy(), q[None, [0, 3, 6]].copy(), np.ones(3)  # the optimised profile's kernels
+    m3, m2 = [np.zeros((1, 3)) for _ in range(2)], np.zeros((1, 2))
+    profile_kinematics(w, X, Zs, b, True, np.zeros(1), m3[0], m3[1], np.zeros((1, 3)), np.zeros(1, dtype=np.bool_))
+    profile_deflected(w, X, Zs, b, np.full(6, 1e-3), np.zeros(3), np.ones(3, dtype=np.bool_), 1e-6, True, m2,
+                      np.zeros((1, 2, 3)))
     s = FastStepper(robot, "kkt_rk4", 2e-4, 1)
     s.reset(q, qd)
     n = 4

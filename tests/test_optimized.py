@@ -242,3 +242,39 @@ def test_deflected_margin_is_the_margin_where_the_wrench_pushes_the_platform():
     for name in ("3prrr", "2prrr_rrr", "prrr_2rrr"):
         res = R.make_strategy("optimized", name, paper_path(), cache_dir="").result
         assert res.feasible and res.min_deflected_margin >= 0.1, (name, res.min_deflected_margin)
+
+
+def test_a_profile_that_misses_the_deflected_floor_is_reoptimised_robust_and_its_motion_keeps_the_margin():
+    """Sample 5 of config/studies/random_moves.yaml, the 3PRRR with the study's optimiser options
+    (docs/model.md, "A margin on paper and in motion"): the nominal optimum (design wrench 0) keeps a
+    margin on paper, its deflected states cross type II and so does its motion in the study's compiled
+    loop; the robust attempt starts from the most robust constant slider position, keeps the floor (0.1)
+    on the dense grid, and its motion keeps a margin."""
+    import warnings
+    from pathlib import Path
+
+    from pkm_tools.experiment.runs import make_planner
+    from pkm_tools.sweep import runner
+    from pkm_tools.sweep.study import load_study, nominal_robot
+
+    st = load_study(Path(__file__).resolve().parents[1] / "config/studies/random_moves.yaml")
+    combo = next(i for i, c in enumerate(st.combinations) if c["configuration"] == "3prrr" and c["planner"] == "optimized")
+    p = st.run(5 * len(st.combinations) + combo)
+    rows, results = {}, {}
+    for label, extra in (("nominal", {"optimized.design_wrench": [0.0, 0.0, 0.0]}), ("robust", {})):
+        st.planner_params.update(extra)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            rows[label] = runner.run_one(st, p)
+            results[label] = make_planner(st.spec(p), nominal_robot("3prrr"), runner.planner_overrides(st, p))
+        for k in extra:
+            st.planner_params.pop(k)
+    nominal, robust = results["nominal"].strategy.result, results["robust"].strategy.result
+    ts = np.linspace(0.0, p.move_time, 101)
+    X, Z = results["nominal"].path.sample(ts)[0], nominal.profile.sample(ts)[0]
+    defl = min(K.deflected_margin(nominal_robot("3prrr"), x, z, None, robust.options.design_stiffness, p.wrench)
+               for x, z in zip(X, Z))
+    assert nominal.min_margin > 0.2 and defl < 0.0  # the plan keeps its margin, its deflected states do not
+    assert rows["nominal"]["crossed_plan"] is False and rows["nominal"]["crossed_actual"] is True
+    assert "robust_constant" in robust.history and robust.feasible and robust.min_deflected_margin >= 0.099
+    assert rows["robust"]["crossed_actual"] is False and rows["robust"]["min_type2_margin"] > 0.1
