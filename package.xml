@@ -8,7 +8,8 @@
   <license>Apache-2.0</license>
 
   <!-- What the code imports (tests/test_package_xml.py compares this list with the imports
-       of pkm_sim, pkm_planner, pkm_control and launch/, and with those of tests/). -->
+       of pkm_sim, pkm_planner, pkm_control and launch/, and with those of tests/, and every key
+       with rosdistro's names in tests/data/rosdep_keys.yaml). -->
   <!-- ROS 2 packages -->
   <exec_depend>rclpy</exec_depend>
   <exec_depend>pkm_msgs</exec_depend>
@@ -34,10 +35,8 @@
   <exec_depend>python3-pil</exec_depend>
   <!-- pip key: rosdep installs rosbags from PyPI with pip -->
   <exec_depend>python3-rosbags-pip</exec_depend>
-  <!-- pkm sweep only (design studies on Dask); keys named after the Debian/Ubuntu packages -->
-  <exec_depend>python3-dask</exec_depend>
-  <exec_depend>python3-distributed</exec_depend>
-  <exec_depend>python3-pyarrow</exec_depend>
+  <!-- pkm sweep (the design studies) also needs dask, distributed and pyarrow, which have no rosdep
+       key: the pip extra "studies" of setup.py (docs/install.md) -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-catkin-pkg</test_depend>

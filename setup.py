@@ -6,6 +6,12 @@ from setuptools import find_packages, setup
 
 PACKAGE = "redundant_pkm"
 
+#: pip extras: what only some tools need and rosdep has no key for (``pip install 'redundant_pkm[studies]'``;
+#: tests/test_package_xml.py checks the studies' imports against it).
+EXTRAS = {
+    "studies": ["dask[distributed]", "pyarrow"],  # pkm sweep: the design studies on Dask, results as Parquet
+}
+
 NODES = {
     "simulator": "pkm_sim.simulator_node:main",
     "planner": "pkm_planner.planner_node:main",
@@ -32,6 +38,7 @@ setup(
         (f"share/{PACKAGE}/launch", glob("launch/*.py")),
     ],
     install_requires=["setuptools"],
+    extras_require=EXTRAS,
     zip_safe=False,
     python_requires=">=3.10",
     entry_points={

@@ -308,7 +308,7 @@ class ControllerNode(HotNode):
 
 def main(args: Sequence[str] | None = None) -> int:
     """Console entry point (``pkm-controller``, ``ros2 run redundant_pkm controller``)."""
-    return run_node_main(lambda fast_path: ControllerNode(fast_path=fast_path), args)
+    return run_node_main(lambda fast_path: ControllerNode(fast_path=fast_path), args, name="controller")
 
 
 if __name__ == "__main__":

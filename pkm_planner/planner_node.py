@@ -313,7 +313,7 @@ class PlannerNode(HotNode):
 
 def main(args: Sequence[str] | None = None) -> int:
     """Console entry point (``pkm-planner``, ``ros2 run redundant_pkm planner``)."""
-    return run_node_main(lambda fast_path: PlannerNode(fast_path=fast_path), args)
+    return run_node_main(lambda fast_path: PlannerNode(fast_path=fast_path), args, name="planner")
 
 
 if __name__ == "__main__":

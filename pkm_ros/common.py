@@ -14,7 +14,7 @@ topic                       type                            publisher
 ``joint_states``            sensor_msgs/JointState          simulator (9 chain joints)
 ``pkm/end_effector_pose``   geometry_msgs/PoseStamped       simulator
 ``pkm/kinematic_state``     pkm_msgs/KinematicState         simulator
-``pkm/disturbance``         geometry_msgs/WrenchStamped     simulator (when it changes)
+``pkm/disturbance``         geometry_msgs/WrenchStamped     simulator (when it changes; transient local)
 ``pkm/markers``             visualization_msgs/MarkerArray  simulator (display rate)
 ``pkm/setpoints``           pkm_msgs/ActuatorSetpoints      planner
 ``pkm/planned_pose``        geometry_msgs/PoseStamped       planner
@@ -73,7 +73,7 @@ from . import cdr
 from pkm_sim.param_spec import REALTIME_PRIORITY, ParamSpec  # the parameter tables are data (ROS-free)
 
 __all__ = [
-    "TOPICS", "SERVICES", "control_qos", "status_qos", "tf_qos", "tf_static_qos", "stamp_ns",
+    "TOPICS", "SERVICES", "LATCHED_TOPICS", "control_qos", "status_qos", "tf_qos", "latched_qos", "stamp_ns",
     "set_stamp", "ParamSpec", "REALTIME_PRIORITY", "declare_parameters", "check_parameter",
     "own_parameters", "parameter_changes", "parameters_result", "steady_clock", "DeferredReplies",
     "DirectCallbackGroup", "spin_node", "run_node_main", "topic_types",
@@ -104,6 +104,11 @@ SERVICES: dict[str, str] = {
     "set_simulation_state": "pkm/set_simulation_state",
     "get_simulation_state": "pkm/get_simulation_state",
 }
+
+
+#: Keys of :data:`TOPICS` published transient local, keep-last 1 (:func:`latched_qos`): a reader
+#: that joins late still gets the last message (the rails' frames, the wrench acting now).
+LATCHED_TOPICS = ("tf_static", "disturbance")
 
 
 def topic_types() -> dict[str, str]:
@@ -141,9 +146,9 @@ def tf_qos(depth: int = 100) -> QoSProfile:
                       durability=DurabilityPolicy.VOLATILE)
 
 
-def tf_static_qos() -> QoSProfile:
-    """QoS of ``/tf_static``: reliable, keep-last 1, transient local (tf2_ros' StaticTransformBroadcaster):
-    a listener that starts later still gets the static frames."""
+def latched_qos() -> QoSProfile:
+    """QoS of :data:`LATCHED_TOPICS`: reliable, keep-last 1, transient local (tf2_ros'
+    StaticTransformBroadcaster's for ``/tf_static``): a reader that starts later still gets the last message."""
     return QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
@@ -403,6 +408,12 @@ def parameter_changes(specs: dict[str, ParamSpec], params: Iterable[Parameter]) 
     return changes, None
 
 
+#: A numeric parameter type -> the other one a value of it converts to where exact (integer <-> double, and arrays).
+_NUMERIC_TWINS = {Parameter.Type.INTEGER: Parameter.Type.DOUBLE, Parameter.Type.DOUBLE: Parameter.Type.INTEGER,
+                  Parameter.Type.INTEGER_ARRAY: Parameter.Type.DOUBLE_ARRAY,
+                  Parameter.Type.DOUBLE_ARRAY: Parameter.Type.INTEGER_ARRAY}
+
+
 # ----------------------------------------------------------------------------- deferred replies
 class DeferredReplies:
     """Answer some requests of a service later, without holding the executor.
@@ -526,6 +537,26 @@ class HotNode(Node):
         after_set = getattr(self, "add_post_set_parameters_callback", None)  # rclpy >= Iron
         if self.fast_path and after_set is not None:
             after_set(self._after_parameters)
+        before_set = getattr(self, "add_pre_set_parameters_callback", None)  # rclpy >= Iron
+        if before_set is not None:
+            before_set(self._as_declared_types)
+
+    def _as_declared_types(self, params: list[Parameter]) -> list[Parameter]:
+        """rclpy's pre-set callback: a number given as the other numeric type than the one declared is
+        converted where that is exact (``ros2 param set /controller rotary.p 120`` sends the integer
+        120 for a double: 120.0; 2.0 for an integer: 2), before rclpy's type check refuses it."""
+        out = []
+        for prm in params:
+            declared = _NUMERIC_TWINS.get(prm.type_)
+            if declared is not None and self.has_parameter(prm.name):
+                have = self.describe_parameter(prm.name).type or self.get_parameter(prm.name).type_
+                if int(have) == int(declared):
+                    try:
+                        prm = Parameter(prm.name, declared, coerce_parameter_value(prm.name, prm.value, int(declared)))
+                    except ValueError:  # not exact (an integer beyond 2^53): rclpy says which type it wants
+                        pass
+            out.append(prm)
+        return out
 
     # ------------------------------------------------------------------ sim time on the fast path
     def take_clock_on_fast_path(self) -> None:
@@ -586,9 +617,12 @@ class HotNode(Node):
         they are refused (the reason the set request reports; nothing is changed then)."""
         return "this node takes no parameter changes at run time"
 
-    def hot_subscription(self, msg_type: Any, topic: str, callback: Callable[[Any], None], qos: QoSProfile,
-                         raw: bool = False, stamps_clock: bool = False) -> Any:
+    def hot_subscription(self, msg_type: Any, topic: str, callback: Callable[..., None], qos: QoSProfile,
+                         raw: bool = False, stamps_clock: bool = False, with_info: bool = False) -> Any:
         """A per-period subscription; an exception in ``callback`` is logged, never fatal (any executor).
+
+        ``with_info``: ``callback(msg, info)`` with rclpy's message info (``publisher_gid`` ...), on
+        the fast path as on an executor; else ``callback(msg)``.
 
         ``stamps_clock``: the messages (raw, a ``std_msgs/Header`` first) are stamped with the
         simulator's clock of the period they belong to, published with that ``/clock``: with
@@ -613,7 +647,15 @@ class HotNode(Node):
             except Exception as exc:  # noqa: BLE001 - one bad message must not stop the node
                 logger.error(f"callback on {topic} failed: {type(exc).__name__}: {exc}", throttle_duration_sec=1.0)
 
-        sub = self.create_subscription(msg_type, topic, guarded, qos, raw=raw, callback_group=self._direct_group)
+        def guarded_with_info(msg: Any, info: Any) -> None:  # (rclpy's executors pass the info to a 2-argument callback)
+            try:
+                callback(msg, info)
+            except Exception as exc:  # noqa: BLE001 - as above
+                logger.error(f"callback on {topic} failed: {type(exc).__name__}: {exc}", throttle_duration_sec=1.0)
+
+        sub = self.create_subscription(msg_type, topic, guarded_with_info if with_info else guarded, qos, raw=raw,
+                                       callback_group=self._direct_group)
+        sub.pkm_with_info = with_info  # read by the fast loop
         self.hot_subscriptions.append(sub)
         if clock and not stamps_clock:
             self._clock_sub = sub
@@ -740,7 +782,7 @@ def _spin_fast(node: HotNode, until: Callable[[], bool] | None) -> None:
                 version = node.hot_version  # read before the list: a change after it is seen next time
                 subs = list(node.hot_subscriptions)
                 ws = _rclpy.WaitSet(len(subs), 2, 0, 0, 0, 0, ctx.handle)
-                pointers = [(s.handle.pointer, s) for s in subs]
+                pointers = [(s.handle.pointer, s, getattr(s, "pkm_with_info", False)) for s in subs]
             dl = node.hot_deadline_ns()
             timeout = max_wait
             if dl is not None:
@@ -766,7 +808,7 @@ def _spin_fast(node: HotNode, until: Callable[[], bool] | None) -> None:
                 break
             ready = ws.get_ready_entities("subscription")
             if ready:
-                for ptr, s in pointers:
+                for ptr, s, with_info in pointers:
                     if ptr in ready:
                         while True:
                             taken = s.handle.take_message(s.msg_type, s.raw)
@@ -774,7 +816,10 @@ def _spin_fast(node: HotNode, until: Callable[[], bool] | None) -> None:
                                 break
                             stats["messages"] += 1
                             try:
-                                s.callback(taken[0])
+                                if with_info:
+                                    s.callback(taken[0], taken[1])
+                                else:
+                                    s.callback(taken[0])
                             except Exception as exc:  # noqa: BLE001 - one bad message must not stop the node
                                 node.get_logger().error(
                                     f"callback on {s.topic_name} failed: {type(exc).__name__}: {exc}",
@@ -893,13 +938,17 @@ def _protect_clean_up() -> None:
         pass
 
 
-def run_node_main(make_node: Callable[..., Node], args: Sequence[str] | None = None) -> int:
+def run_node_main(make_node: Callable[..., Node], args: Sequence[str] | None = None, *,
+                  name: str | None = None) -> int:
     """The body of every node's ``main``: init, build, spin (fast path unless PKM_STANDARD_EXECUTOR=1), shut down.
 
     Errors in the parameters are reported on one line and exit with status 2 (no traceback):
     a value out of range or of the wrong type, a parameter given with ``-p`` that the node
     does not declare (the nearest name is suggested; one from a parameter file is a warning,
-    since a ``/**`` section serves every node), a missing ``--params-file``, an unreadable file.
+    since a ``/**`` section serves every node), a missing ``--params-file``, a file that is not
+    valid YAML (its line and column), an unreadable file.  ``name``: the node's name before the
+    remaps; a live node of the same fully qualified name on the domain stops the start before the
+    node is built, on one line with status 2 (:mod:`pkm_ros.live_nodes`).
     Under ``pkm launch`` the node also stops when the launcher dies (:mod:`pkm_sim.parent_death`).
     SIGINT and SIGTERM stop it cleanly (status 0) at any point, while it is built too.
     """
@@ -907,25 +956,42 @@ def run_node_main(make_node: Callable[..., Node], args: Sequence[str] | None = N
     if main_thread:
         _stop_on_signals()
     try:
-        return _run_node(make_node, args, main_thread)
+        return _run_node(make_node, args, main_thread, name)
     except KeyboardInterrupt:  # stopped before there was a node: at follow_parent, in rclpy.init
         return 0
 
 
-def _run_node(make_node: Callable[..., Node], args: Sequence[str] | None, main_thread: bool) -> int:
+def _params_file_error(argv: Sequence[str]) -> str | None:
+    """Why a ``--params-file`` of ``argv`` cannot be read (missing, not a regular file, not YAML), or
+    None: checked before rcl reads them, which logs several lines of its own for each of these."""
+    from pkm_sim.config_files import load_config_yaml
+
+    for f in ros_argument_values(argv, ("--params-file",)):
+        if not os.path.isfile(f):
+            return f"--params-file {f!r}: {'not a regular file' if os.path.exists(f) else 'no such file'}"
+        try:
+            load_config_yaml(f, "--params-file")
+        except ValueError as exc:
+            return str(exc)
+    return None
+
+
+def _run_node(make_node: Callable[..., Node], args: Sequence[str] | None, main_thread: bool,
+              name: str | None) -> int:
     from rclpy.exceptions import ParameterException
     from rclpy.signals import SignalHandlerOptions
 
     from pkm_sim.parent_death import follow_parent
 
+    from .live_nodes import NAMES_CHECKED_ENV, already_running, live_nodes
+
     follow_parent()
 
     argv = list(sys.argv[1:] if args is None else args)
-    for f in ros_argument_values(argv, ("--params-file",)):  # rcl would log its own lines first
-        if not os.path.isfile(f):
-            print(f"[ERROR] --params-file {f!r}: {'not a regular file' if os.path.exists(f) else 'no such file'}",
-                  file=sys.stderr, flush=True)
-            return 2
+    why = _params_file_error(argv)
+    if why:
+        print(f"[ERROR] {why}", file=sys.stderr, flush=True)
+        return 2
     try:
         # rclpy's own handlers off: they shut the context down from a signal thread at any moment,
         # so a Ctrl-C while the node was being built failed its next create_publisher (exit 1)
@@ -937,6 +1003,12 @@ def _run_node(make_node: Callable[..., Node], args: Sequence[str] | None, main_t
     node = None
     code = 0
     try:
+        if name is not None and os.environ.get(NAMES_CHECKED_ENV) != "1":
+            running = live_nodes(None, probe=name)  # before the node exists: it would join the other set
+            if running:
+                print(f"[ERROR] {already_running(running, rclpy.get_default_context().get_domain_id())}",
+                      file=sys.stderr, flush=True)
+                return 2
         fast = os.environ.get("PKM_STANDARD_EXECUTOR", "") not in ("1", "true", "yes")
         node = make_node(fast_path=fast)
         _check_overrides(node, argv)

@@ -3,8 +3,9 @@ broadcaster idea: the node steps the model, the broadcaster publishes what it re
 
 Every control period ``/clock`` and ``joint_states`` (serialized by hand, :mod:`pkm_ros.cdr`:
 the hot path); every ``state_decimation`` periods the pose and the kinematic state; every
-``tf_decimation`` periods ``/tf``; ``pkm/disturbance`` when the wrench changes; the markers at
-``marker_rate`` (Hz of sim time).  Pose, kinematic state and markers are built only while
+``tf_decimation`` periods ``/tf``; ``pkm/disturbance`` when the wrench changes (transient local,
+keep-last 1: a late reader gets the wrench acting now); the markers at ``marker_rate`` (Hz of sim
+time).  Pose, kinematic state and markers are built only while
 someone listens.  ``/tf_static`` (the rails) goes out once (:meth:`StateBroadcaster.publish_static`).
 """
 from __future__ import annotations
@@ -28,7 +29,7 @@ from pkm_sim.robot import BETA_IDX, JOINT_NAMES, POSE_IDX, THETA_IDX, ZETA_IDX, 
 from pkm_sim.sim_state import SimState
 
 from . import cdr
-from .common import TOPICS, HotNode, control_qos, set_stamp, tf_qos, tf_static_qos
+from .common import TOPICS, HotNode, control_qos, latched_qos, set_stamp, tf_qos
 from .markers import mechanism_markers
 
 __all__ = ["StateBroadcaster"]
@@ -54,10 +55,10 @@ class StateBroadcaster:
         self.joints = node.create_publisher(JointState, TOPICS["joint_states"], qos)
         self.pose = node.optional_publisher(PoseStamped, TOPICS["pose"], qos)
         self.kin = node.optional_publisher(KinematicState, TOPICS["kinematic_state"], qos)
-        self.wrench = node.create_publisher(WrenchStamped, TOPICS["disturbance"], qos)
+        self.wrench = node.create_publisher(WrenchStamped, TOPICS["disturbance"], latched_qos())
         self.markers = node.optional_publisher(MarkerArray, TOPICS["markers"], control_qos(10))
         self.tf = node.create_publisher(TFMessage, TOPICS["tf"], tf_qos(depth))
-        self.tf_static = node.create_publisher(TFMessage, TOPICS["tf_static"], tf_static_qos())
+        self.tf_static = node.create_publisher(TFMessage, TOPICS["tf_static"], latched_qos())
         self.robot = robot
         self.p = params
         self._listened = node.listened

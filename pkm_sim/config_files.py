@@ -92,23 +92,34 @@ def read_config_text(path: str | os.PathLike, what: str = "file", limit: int = M
         raise ConfigError(f"{what} {str(p)!r} is not UTF-8 text (byte {exc.start}); valid: a YAML text file") from None
 
 
-# a quoted stretch of a YAML error message: a token of the file (alias, tag, ...), except
-# one or two characters ('\t') and the names of token kinds ('<block end>')
-_QUOTED = re.compile(r"'(?!<)[^']{3,}'|\"(?!<)[^\"]{3,}\"")
+# the quoted stretches of a YAML error message, in order ("expected ',' or ']', but got '<stream end>'")
+_QUOTED = re.compile(r"'[^']*'|\"[^\"]*\"")
+
+
+def _token(m: re.Match) -> str:
+    """A quoted token of the file (alias, tag, ...) as '...'; one or two characters (',', '\t') and
+    the names of token kinds ('<block end>') are PyYAML's words, kept."""
+    inner = m.group(0)[1:-1]
+    return m.group(0) if len(inner) <= 2 or inner.startswith("<") else "'...'"
 
 
 def yaml_problem(exc: Exception) -> str:
     """What a PyYAML error says, without the excerpt of the file it prints: the problem (quoted
-    tokens of the file replaced by '...') and where (line, column, 1-based)."""
+    tokens of the file replaced by '...'), where (line, column, 1-based) and, for a construct left
+    open, where it started."""
     import yaml
 
     if not isinstance(exc, yaml.MarkedYAMLError):
         return type(exc).__name__
-    parts = [s for s in (exc.context, exc.problem) if s]
-    text = _QUOTED.sub("'...'", ", ".join(parts) or type(exc).__name__)
-    mark = exc.problem_mark or exc.context_mark
-    if mark is not None:
-        text += f" at line {mark.line + 1}, column {mark.column + 1}"
+    where = exc.problem_mark or exc.context_mark
+    started = exc.context_mark if exc.problem_mark is not None and exc.context_mark is not None else None
+    context = _QUOTED.sub(_token, exc.context) if exc.context else ""
+    if context and started is not None and (started.line, started.column) != (where.line, where.column):
+        context += f" (from line {started.line + 1}, column {started.column + 1})"
+    problem = _QUOTED.sub(_token, exc.problem) if exc.problem else ""
+    text = ", ".join(s for s in (context, problem) if s) or type(exc).__name__
+    if where is not None:
+        text += f" at line {where.line + 1}, column {where.column + 1}"
     return text
 
 

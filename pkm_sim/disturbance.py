@@ -97,13 +97,28 @@ class DisturbanceSchedule:
     def request(self, force: tuple[float, float, float], torque: tuple[float, float, float], start_time: float,
                 duration: float, ramp: float, now_ns: int, max_force: float, max_torque: float) -> tuple[bool, str, int]:
         """An InjectDisturbance request in plain numbers (N, N m, s): checked (:func:`check_disturbance`),
-        then scheduled from ``start_time`` (< 0: ``now_ns``) for ``duration`` (< 0: until cleared).
-        Returns (success, message, id); the id is 0 for a refused request."""
+        then scheduled from ``start_time`` (0, the field's default, or < 0: ``now_ns``, the sim time
+        the request is handled at) for ``duration`` (< 0: until cleared).  A window that would end
+        by ``now_ns`` (it could never act) is refused, naming the sim time.
+        Returns (success, message, id); the id is 0 for a refused request.
+
+        >>> s = DisturbanceSchedule()
+        >>> s.request((0, 0, 0), (0, 0, 0.3), 0.0, 0.5, 0.0, 2_400_000_000, 1e3, 1e2)[:2]
+        (True, 'scheduled disturbance 1: Fx = 0 N, Fy = 0 N, Mz = 0.3 N m from t = 2.4 s for 0.5 s')
+        >>> s.request((0, 0, 0), (0, 0, 0.3), 1.0, 0.5, 0.0, 2_400_000_000, 1e3, 1e2)[1]
+        'rejected: start_time = 1 s, duration = 0.5 s, ramp = 0 s: the disturbance would end at t = 1.5 s, \
+before the current sim time t = 2.4 s (start_time 0 means now)'
+        """
         why = check_disturbance(force, torque, start_time, duration, ramp, max_force, max_torque)
         if why:
             return False, f"rejected: {why}", 0
-        d = self.inject((force[0], force[1], torque[2]), now_ns if start_time < 0 else seconds_to_ns(start_time),
-                        None if duration < 0 else seconds_to_ns(duration), seconds_to_ns(ramp))
+        start_ns = now_ns if start_time <= 0.0 else seconds_to_ns(start_time)
+        duration_ns, ramp_ns = None if duration < 0 else seconds_to_ns(duration), seconds_to_ns(ramp)
+        if duration_ns is not None and start_ns + 2 * ramp_ns + duration_ns <= now_ns:
+            return False, (f"rejected: start_time = {start_time:g} s, duration = {duration:g} s, ramp = {ramp:g} s: the "
+                           f"disturbance would end at t = {(start_ns + 2 * ramp_ns + duration_ns) * 1e-9:.9g} s, before "
+                           f"the current sim time t = {now_ns * 1e-9:.9g} s (start_time 0 means now)"), 0
+        d = self.inject((force[0], force[1], torque[2]), start_ns, duration_ns, ramp_ns)
         return True, "scheduled " + d.describe(), d.id
 
     def clear_request(self, id_: int) -> tuple[bool, str, int]:

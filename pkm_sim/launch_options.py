@@ -81,12 +81,12 @@ def check_cpu_layout(value: Any, what: str = "cpu_layout") -> str:
 
 
 def read_launcher_options(scenario: str | Path) -> LauncherOptions:
-    """The ``launcher`` section of a scenario file (defaults if it has none)."""
-    import yaml
-
+    """The ``launcher`` section of a scenario file (defaults if it has none); the file is parsed whole,
+    so a YAML syntax error anywhere in it is a one-line ConfigError with its line and column."""
+    from pkm_sim.config_files import load_config_yaml
     from pkm_sim.errors import ConfigError
 
-    doc = yaml.safe_load(Path(scenario).read_text()) or {}
+    doc = load_config_yaml(scenario, "scenario") or {}
     sec = doc.get(SECTION) if isinstance(doc, dict) else None
     if sec is None:
         return LauncherOptions()

@@ -45,7 +45,7 @@ def check_disturbance(force: tuple[float, float, float], torque: tuple[float, fl
     """Why an InjectDisturbance request (or the start-up ``disturbance.*`` parameters) must be refused.
 
     ``force`` (N) and ``torque`` (N m) in the base frame: only force x, y and torque z may be
-    non-zero (a planar robot).  ``start_time`` s (< 0: now), ``duration`` s (> 0, or < 0:
+    non-zero (a planar robot).  ``start_time`` s (0 or < 0: now), ``duration`` s (> 0, or < 0:
     until cleared; 0 would act for no time and is refused), ``ramp`` s in [0, MAX_RAMP].
     ``max_force``/``max_torque``: the simulator's limits on |(Fx, Fy)| and |Mz| (None: unchecked,
     e.g. by a tool that does not know the node's values).

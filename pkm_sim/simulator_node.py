@@ -293,7 +293,7 @@ class SimulatorNode(HotNode):
 
 def main(args: Sequence[str] | None = None) -> int:
     """Console entry point (``pkm-simulator``, ``ros2 run redundant_pkm simulator``)."""
-    return run_node_main(lambda fast_path: SimulatorNode(fast_path=fast_path), args)
+    return run_node_main(lambda fast_path: SimulatorNode(fast_path=fast_path), args, name="simulator")
 
 
 if __name__ == "__main__":

@@ -15,9 +15,14 @@ Timestamps: sim time (the latest ``/clock`` the recorder has seen, in ns), like
 
 QoS: each topic's entry in ``metadata.yaml`` carries ``offered_qos_profiles``, the QoS of
 its publishers as the ROS graph reports them when the topic's first message arrives (as
-``ros2 bag record`` does), so ``ros2 bag play`` offers the same again (``tf_static``
-transient local).  ``tf_static`` is subscribed transient local: the recorder gets the
-static frames even when it starts after the simulator.
+``ros2 bag record`` does), so ``ros2 bag play`` offers the same again (``tf_static`` and
+``pkm/disturbance`` transient local).  Those two are subscribed transient local: the recorder
+gets the static frames and the wrench acting now even when it starts after the simulator.
+
+Only the node set's own messages: with ``own_nodes`` (the set's fully qualified node names) a
+message is written only if its publisher (the GID in the message info) is an endpoint of one of
+those nodes in the ROS graph (``get_publishers_info_by_topic``); others, a second node set or a
+peer publishing on the same topics, are counted in :attr:`Recorder.foreign` and left out.
 """
 from __future__ import annotations
 
@@ -25,13 +30,14 @@ import importlib
 import os
 import struct
 import threading
+import time
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
 from .bag_types import pkm_msgs_definitions, typestore  # part of this module's API
 
 __all__ = ["pkm_msgs_definitions", "typestore", "Recorder", "bag_info", "read_bag", "import_type",
-           "lower_thread_priorities", "restore_thread_priorities", "REALTIME_RECORDER_NICE"]
+           "lower_thread_priorities", "restore_thread_priorities", "REALTIME_RECORDER_NICE", "check_new_bag"]
 
 
 def import_type(type_name: str) -> Any:
@@ -57,13 +63,35 @@ def bag_qos(profile: Any) -> Any:
 
 
 def _latched(topic: str) -> bool:
-    """Topics published once, transient local (subscribed likewise, to get what came before)."""
-    return topic.rstrip("/").rsplit("/", 1)[-1] == "tf_static"
+    """Topics published transient local, keep-last 1 (subscribed likewise, to get what came before)."""
+    from pkm_ros.common import LATCHED_TOPICS, TOPICS
+
+    return any(topic.rstrip("/").endswith("/" + TOPICS[k].lstrip("/")) for k in LATCHED_TOPICS)
+
+
+def check_new_bag(path: str | os.PathLike, what: str = "bag") -> Path:
+    """``path`` as a Path if a new bag can be written there (rosbags writes only a folder that does
+    not exist yet); ConfigError on one line otherwise, before anything starts (the old bag is untouched)."""
+    from pkm_sim.errors import ConfigError
+
+    p = Path(path)
+    if p.exists() or p.is_symlink():
+        if p.is_dir():
+            held = ("already holds a bag" if (p / "metadata.yaml").exists() or any(p.glob("*.mcap"))
+                    else "exists already")
+        else:
+            held = "is an existing file"
+        raise ConfigError(f"{what} {str(p)!r} {held}; valid: a folder that does not exist yet "
+                          "(a new bag is never written over an old one)")
+    return p
 
 
 #: An MCAP Message record's head: opcode 0x05, record length, channel id, sequence, log time, publish time.
 _MCAP_MESSAGE = struct.Struct("<BQHIQQ")
 _MCAP_CHUNK_BYTES = 2**20  #: rosbags closes a chunk once it holds more than this (McapWriter.write)
+#: s a message whose publisher the graph does not list yet is held before it is left out
+#: (a new node's name reaches the graph a little after its first endpoints).
+HOLD_S = 5.0
 
 
 class _McapAppender:
@@ -145,12 +173,21 @@ class Recorder:
     """
 
     def __init__(self, path: str | Path | None, topics: dict[str, str], depth: int = 10000,
-                 batch_s: float = 0.01) -> None:
+                 batch_s: float = 0.01, own_nodes: Iterable[str] | None = None) -> None:
         self.path = None if path is None else Path(path)
         self.topics = dict(topics)
         self.depth = depth
         self.batch_s = float(batch_s)
         self.counts: dict[str, int] = {t: 0 for t in topics}
+        #: the fully qualified names of the nodes whose messages are recorded (None: every publisher's)
+        self.own_nodes = None if own_nodes is None else frozenset(own_nodes)
+        #: messages left out per topic: their publisher is no node of own_nodes
+        self.foreign: dict[str, int] = {t: 0 for t in topics}
+        #: fully qualified names of the nodes whose messages were left out
+        self.foreign_nodes: set[str] = set()
+        self._own_gids: set[bytes] = set()  # publisher GIDs of own_nodes (from the graph)
+        self._foreign_gids: set[bytes] = set()
+        self._held: list[tuple[str, int, bytes, bytes, float]] = []  # publisher not in the graph yet, and when taken
         self.clock_ns = 0
         self.last_stamp: dict[str, int] = {}
         self.subscriptions: list[Any] = []
@@ -159,7 +196,7 @@ class Recorder:
         self._node: Any = None
         self._store: Any = None
         self._lock = threading.Lock()
-        self._pending: list[tuple[str, int, bytes]] = []  # taken, not yet written (written in batches)
+        self._pending: list[tuple[str, int, bytes, bytes]] = []  # taken, not yet written (written in batches)
         self._batched = False  # True on the fast path: the loop calls flush() after each batch
         self._append: _McapAppender | None = None
         if self.path is not None:
@@ -184,7 +221,7 @@ class Recorder:
             if _latched(topic):
                 qos.durability = DurabilityPolicy.TRANSIENT_LOCAL
             if hasattr(node, "hot_subscription"):
-                sub = node.hot_subscription(cls, topic, cb, qos, raw=True)
+                sub = node.hot_subscription(cls, topic, cb, qos, raw=True, with_info=True)
             else:
                 sub = node.create_subscription(cls, topic, cb, qos, raw=True)
             self.subscriptions.append(sub)
@@ -203,6 +240,7 @@ class Recorder:
         """Add every topic's bag connection now, with its publishers' QoS (call it once they are
         matched, before the traffic starts: not at a first message, in the middle of the run)."""
         with self._lock:
+            self._read_publishers()  # the set's publishers, known before their first message
             for topic in self.topics:
                 self._connection(topic)
 
@@ -222,38 +260,109 @@ class Recorder:
 
     def _make_callback(self, topic: str):
         is_clock = topic.rstrip("/").endswith("clock")
-        counts = self.counts
 
-        def cb(data: bytes) -> None:
-            if is_clock and len(data) >= 12:
+        def cb(data: bytes, info: dict) -> None:
+            gid = info["publisher_gid"]["data"]
+            if is_clock and len(data) >= 12 and self._own(gid):  # bag time: the set's own clock only
                 sec, nsec = struct.unpack_from("<iI" if data[1] == 1 else ">iI", data, 4)
                 ns = sec * 1_000_000_000 + nsec
                 if ns > self.clock_ns:
                     self.clock_ns = ns
                 self.last_stamp[topic] = ns
             pending = self._pending
-            pending.append((topic, self.clock_ns, data))
-            counts[topic] += 1
+            pending.append((topic, self.clock_ns, data, gid))
             if not self._batched or len(pending) >= 4096:
                 self.flush()
         return cb
 
-    def flush(self) -> None:
-        """Write the messages taken so far into the bag (in the order they were taken)."""
-        if not self._pending:
+    def _own(self, gid: bytes) -> bool:
+        """Is ``gid`` a publisher of the set (every one is without ``own_nodes``)? Not known yet: the
+        graph is read again (once per new publisher, not per message)."""
+        if self.own_nodes is None or gid in self._own_gids:
+            return True
+        if gid not in self._foreign_gids:
+            self._read_publishers()
+        return gid in self._own_gids
+
+    def _read_publishers(self) -> None:
+        """Sort the publishers the graph lists for the topics into the set's and the others'."""
+        if self._node is None or self.own_nodes is None:
+            return
+        for topic in self.topics:
+            try:
+                infos = self._node.get_publishers_info_by_topic(topic)
+            except Exception:  # noqa: BLE001 - a node being destroyed: nothing more is sorted
+                return
+            for i in infos:
+                if i.node_name.startswith("_"):  # "_NODE_NAME_UNKNOWN_": its node not discovered yet
+                    continue
+                fqn = f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                gid = bytes(i.endpoint_gid)
+                if fqn in self.own_nodes:
+                    self._own_gids.add(gid)
+                else:
+                    self._foreign_gids.add(gid)
+                    self.foreign_nodes.add(fqn)
+
+    def flush(self, final: bool = False) -> None:
+        """Write the set's messages taken so far into the bag (in the order they were taken).
+
+        A message whose publisher the graph does not list yet (a node that just started) is held
+        and sorted at a later flush; one still unknown after :data:`HOLD_S` (or at ``final``) is
+        left out."""
+        if not self._pending and not self._held:
             return
         with self._lock:
             items, self._pending = self._pending, []
             writer = self._writer
             if writer is None:
                 return
+            if self.own_nodes is not None:
+                items = self._sort(items, final)
+            counts = self.counts
+            for t, _, _, _ in items:
+                counts[t] += 1
             conns = self._conns
-            rows = [((conns.get(t) or self._connection(t)), ts, d) for t, ts, d in items]
+            rows = [((conns.get(t) or self._connection(t)), ts, d) for t, ts, d, _ in items]
             if self._append is not None:
                 self._append.write([(c.id, ts, d) for c, ts, d in rows])
             else:
                 for c, ts, d in rows:
                     writer.write(c, ts, d)
+
+    def _sort(self, items: list[tuple[str, int, bytes, bytes]], final: bool) -> list[tuple[str, int, bytes, bytes]]:
+        """``items`` (and the held ones) of the set's publishers; the others counted in :attr:`foreign`."""
+        own, other = self._own_gids, self._foreign_gids
+        if self._held or any(g not in own and g not in other for _, _, _, g in items):
+            self._read_publishers()
+            now = time.monotonic()
+            held, self._held = self._held, []
+            resolved = []
+            for t, ts, d, g, since in held:
+                if g in own:
+                    resolved.append((t, ts, d, g))
+                elif g in other or final or now - since > HOLD_S:
+                    self.foreign[t] += 1
+                else:
+                    self._held.append((t, ts, d, g, since))
+            for t, ts, d, g in items:
+                if g not in own and g not in other and not final:
+                    self._held.append((t, ts, d, g, now))
+            items = resolved + items  # (taken before this batch)
+        keep = [it for it in items if it[3] in own]
+        if len(keep) < len(items):
+            for t, _, _, g in items:
+                if g not in own and (g in other or final):
+                    self.foreign[t] += 1
+        return keep
+
+    def left_out(self) -> str:
+        """What was not recorded, on one line ("" if nothing): messages per topic, and the nodes that sent them."""
+        if not any(self.foreign.values()):
+            return ""
+        counts = ", ".join(f"{t} {n}" for t, n in sorted(self.foreign.items()) if n)
+        nodes = ", ".join(sorted(self.foreign_nodes)) or "nodes not in the graph"
+        return f"{sum(self.foreign.values())} messages from publishers outside the node set ({nodes}): {counts}"
 
     def matched(self) -> dict[str, int]:
         """Publishers matched per topic (recording starts losslessly once they are all > 0)."""
@@ -261,7 +370,7 @@ class Recorder:
 
     def close(self) -> None:
         """Finish the bag; topics that had no message are listed too (count 0)."""
-        self.flush()
+        self.flush(final=True)
         with self._lock:
             if self._writer is not None:
                 for topic in self.topics:

@@ -139,6 +139,8 @@ def cmd_launch(a: argparse.Namespace) -> int:
           f"({r.wall_time:.1f} s wall{'; ' + r.message if r.message else ''})", file=sys.stderr)
     if r.bag:
         print(f"pkm launch: bag {r.bag}: {sum(r.counts.values())} messages", file=sys.stderr)
+    if r.foreign:
+        print(f"pkm launch: not recorded: {r.foreign}", file=sys.stderr)
     bad = {n: c for n, c in r.returncodes.items() if c not in (0, None, -2, 130)}
     if bad:
         print(f"pkm launch: node exit codes {bad}", file=sys.stderr)
@@ -155,6 +157,21 @@ def _discover(node: Any, topic: str, timeout: float) -> str:
                 return types[0]
         time.sleep(0.05)
     raise SystemExit(f"pkm topic: {topic} not found within {timeout:g} s")
+
+
+def _echo_qos(node: Any, topic: str) -> Any:
+    """The QoS ``pkm topic echo`` subscribes with: that of the loop topics, transient local where every
+    publisher offers it (``tf_static``, ``pkm/disturbance``: the last message, sent before the echo
+    started, comes too), as ``ros2 topic echo`` adapts its QoS to the publishers'."""
+    from rclpy.qos import DurabilityPolicy
+
+    from pkm_ros.common import control_qos
+
+    qos = control_qos(100)
+    offered = node.get_publishers_info_by_topic(topic)
+    if offered and all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in offered):
+        qos.durability = DurabilityPolicy.TRANSIENT_LOCAL
+    return qos
 
 
 def _wait_matched(sub: Any, timeout: float) -> None:
@@ -202,7 +219,7 @@ def cmd_topic(a: argparse.Namespace) -> int:
                 print(message_to_yaml(m) + "\n---", flush=True)
                 n["count"] += 1
 
-            _wait_matched(node.hot_subscription(cls, topic, on_msg, control_qos(100)), a.wait)
+            _wait_matched(node.hot_subscription(cls, topic, on_msg, _echo_qos(node, topic)), a.wait)
             spin_node(node, until=lambda: bool(a.count) and n["count"] >= a.count)
             node.destroy_node()
             return 0
@@ -402,11 +419,17 @@ def cmd_bag(a: argparse.Namespace) -> int:
 
     from .bag import Recorder, default_topics, lower_thread_priorities, restore_thread_priorities
 
+    from pkm_ros.names import node_fqn
+
+    from .bag import check_new_bag
+    from .launch import NODE_MODULES
+
     ns = _ns(a)
     topics = default_topics(a.topics or None, namespace=ns)
+    check_new_bag(a.bag, "bag record")  # before anything: the old bag stays as it is
     ctx = _ctx(a.domain_id)
     node = HotNode("pkm_bag_record", fast_path=True, context=ctx, start_parameter_services=False)
-    rec = Recorder(a.bag, topics)
+    rec = Recorder(a.bag, topics, own_nodes=[node_fqn(n, ns) for n in NODE_MODULES])
     rec.attach(node)
     batched = lower_thread_priorities(0, batch=True)  # as pkm launch --record: it must not preempt the loop
     until_ns = None if a.until is None else int(round(a.until * 1e9))
@@ -426,6 +449,8 @@ def cmd_bag(a: argparse.Namespace) -> int:
         rclpy.try_shutdown(context=ctx)
         restore_thread_priorities(batched)
     print(f"pkm bag record: {sum(rec.counts.values())} messages", file=sys.stderr)
+    if rec.left_out():
+        print(f"pkm bag record: not recorded: {rec.left_out()}", file=sys.stderr)
     return 0
 
 
@@ -551,7 +576,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--fz", type=_finite, default=0.0, help=argparse.SUPPRESS)
     s.add_argument("--mx", type=_finite, default=0.0, help=argparse.SUPPRESS)
     s.add_argument("--my", type=_finite, default=0.0, help=argparse.SUPPRESS)
-    s.add_argument("--start", type=_finite, default=-1.0, help="s of sim time, <= 1e9 (default, or < 0: now)")
+    s.add_argument("--start", type=_finite, default=0.0,
+                   help="s of sim time, <= 1e9 (default 0: now; a window that would end before now is refused)")
     s.add_argument("--duration", type=_finite, default=-1.0,
                    help="s at full value, > 0 (default, or < 0: until cleared; 0 is refused)")
     s.add_argument("--ramp", type=_finite, default=0.0, help="s of linear ramp in and out, 0-100 (default 0)")

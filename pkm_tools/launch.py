@@ -31,7 +31,7 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 __all__ = ["NODE_MODULES", "SIM_TIME_NODES", "scenario_path", "node_command", "launch", "LaunchResult", "scenarios_dir",
-           "config_dir"]
+           "config_dir", "NodeSetRunningError"]
 
 #: Node name -> module with ``main`` (the console scripts pkm-simulator etc. run the same).
 NODE_MODULES = {
@@ -108,6 +108,10 @@ def node_command(node: str, scenario: Path | None, overrides: dict[str, Any] | N
     return cmd
 
 
+class NodeSetRunningError(ValueError):
+    """A live node of the names of the set to launch is on the domain (the message says how to run beside it)."""
+
+
 @dataclass
 class LaunchResult:
     """What a launch did: exit codes, sim time and steps reached, wall time, bag, counts."""
@@ -125,6 +129,7 @@ class LaunchResult:
     processes: dict[str, int] = field(default_factory=dict)  #: pids
     sim_status: str = ""  #: the simulator's latest status text (pkm/get_simulation_state)
     respawns: dict[str, int] = field(default_factory=dict)  #: restarts per node (respawn)
+    foreign: str = ""  #: what the recorder left out (publishers outside the node set), "" if nothing
 
 
 #: Signals on which ``launch`` stops its node set cleanly (SIGINT: Ctrl-C; SIGTERM: kill; SIGHUP: terminal closed).
@@ -191,10 +196,12 @@ class NodeProcesses:
     stopped by the kernel if the launcher dies (:mod:`pkm_sim.parent_death`)."""
 
     def __init__(self, env: dict[str, str], log_dir: Path | None = None, echo: bool = True) -> None:
+        from pkm_ros.live_nodes import NAMES_CHECKED_ENV
         from pkm_sim.parent_death import ENV_VAR
 
         self.env = dict(env)
         self.env[ENV_VAR] = str(os.getpid())
+        self.env[NAMES_CHECKED_ENV] = "1"  # launch() checked the names before it started any
         self.log_dir = log_dir
         self.echo = echo
         self.procs: dict[str, subprocess.Popen] = {}
@@ -320,7 +327,8 @@ def launch(
     import rclpy
 
     from pkm_msgs.srv import GetSimulationState, SetSimulationState
-    from pkm_ros.names import normalize_namespace, resolve_name, resolve_topic
+    from pkm_ros.live_nodes import already_running, live_nodes
+    from pkm_ros.names import node_fqn, normalize_namespace, resolve_name, resolve_topic
     from pkm_ros.common import SERVICES, HotNode, spin_node
     from pkm_ros.service_call import first_answer
 
@@ -328,10 +336,13 @@ def launch(
 
     from . import cpu_layout as cpu
 
-    from .bag import REALTIME_RECORDER_NICE, Recorder, default_topics, lower_thread_priorities, restore_thread_priorities
+    from .bag import (REALTIME_RECORDER_NICE, Recorder, check_new_bag, default_topics, lower_thread_priorities,
+                      restore_thread_priorities)
     from .overrides import check_until, checked_overrides
 
     ns = normalize_namespace(namespace)  # a bad name fails here, before any process starts
+    if record is not None:
+        check_new_bag(record, "--record")  # the bag is written only at the end: refused now, not then
     scen = scenario_path(scenario)
     until = check_until(until)  # and a bad --until or --set (ConfigError)
     overrides = checked_overrides(overrides or {}, tuple(NODE_MODULES))
@@ -351,20 +362,27 @@ def launch(
     say = progress or (lambda m: print(m, file=sys.stderr, flush=True))
     result = status if status is not None else LaunchResult()
     result.bag = None if record is None else str(record)
-    procs = NodeProcesses(env, None if log_dir is None else Path(log_dir), echo=echo)
     realtime = _realtime(scen, ov["simulator"])
     placement = cpu.layout(opts.cpu_layout if cpu_layout is None else check_cpu_layout(cpu_layout, "--cpu-layout"),
                            recording=record is not None, realtime=realtime)
-    if placement is not None:
-        procs.cpus = {n: placement[n] for n in NODE_MODULES}
     t_start = time.monotonic()
 
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=None if domain_id is None else int(domain_id),
                signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    try:  # a live node of the set's names on the domain: refused before anything starts (the nodes skip it then)
+        running = live_nodes(ctx, [node_fqn(n, ns) for n in NODE_MODULES], probe="pkm_launch_check")
+        if running:
+            raise NodeSetRunningError(already_running(running, ctx.get_domain_id()))
+    except BaseException:
+        rclpy.try_shutdown(context=ctx)
+        raise
+    procs = NodeProcesses(env, None if log_dir is None else Path(log_dir), echo=echo)
+    if placement is not None:
+        procs.cpus = {n: placement[n] for n in NODE_MODULES}
     node = HotNode("pkm_launch", fast_path=True, context=ctx, start_parameter_services=False, namespace=ns or None)
     topics = default_topics(namespace=ns) if record is not None else {}  # not recording: no per-period reader
-    recorder = Recorder(record, topics)
+    recorder = Recorder(record, topics, own_nodes=[node_fqn(n, ns) for n in NODE_MODULES])
     recorder.attach(node)
     niced: dict[int, tuple[int, int, int]] = {}
     if record is not None:  # SCHED_BATCH: a waking recorder does not preempt a loop; beside a realtime one, nice +10 too
@@ -564,6 +582,7 @@ def launch(
             except Exception:  # noqa: BLE001 - the bag is closed below whatever happens
                 pass
         recorder.close()
+        result.foreign = recorder.left_out()
         restore_thread_priorities(niced)
         cpu.unpin(pinned)
         result.counts = dict(recorder.counts)

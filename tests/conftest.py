@@ -8,6 +8,9 @@
   shut down afterwards.
 * ``ros_processes``: start node processes through it; they are stopped at the end of the
   test and the test fails if any process of its domain is left behind.
+* Every test has a domain of its own, so no node's start-up check for a live node of its name
+  (:mod:`pkm_ros.live_nodes`) can find one: the session shortens its discovery wait to
+  :data:`SUITE_DISCOVERY_WAIT` s (a test of the check starts its processes without it).
 """
 from __future__ import annotations
 
@@ -25,6 +28,8 @@ from pkm_tools.launch import stop_process_group
 _LOCK_DIR = Path(os.environ.get("TMPDIR", "/tmp")) / "pkm_ros_domains"
 _RANGE = range(120, 230)  # Fast DDS domains are 0..232; stay clear of the common low ids
 _claimed: list[Path] = []
+#: s of PKM_DISCOVERY_WAIT for the session (the nodes' default waits out Fast DDS's 3 s announcement period)
+SUITE_DISCOVERY_WAIT = "0.2"
 
 
 def _alive(pid: int) -> bool:
@@ -94,9 +99,12 @@ def processes_in_domain(domain: int) -> list[int]:
 
 @pytest.fixture(scope="session", autouse=True)
 def _ros_session_isolation() -> Iterator[None]:
-    old = {k: os.environ.get(k) for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
+    from pkm_ros.live_nodes import WAIT_ENV
+
+    old = {k: os.environ.get(k) for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", WAIT_ENV)}
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ["ROS_DOMAIN_ID"] = str(claim_domain())
+    os.environ[WAIT_ENV] = SUITE_DISCOVERY_WAIT
     yield
     release_domains()
     for k, v in old.items():

@@ -5,7 +5,10 @@ Read from the source with ``ast`` (every ``import`` and ``from ... import``, als
 functions), plus the ROS type names the code imports by string (``"pkg/msg/Type"``, as
 :func:`pkm_tools.bag.import_type` does).  Each top-level module maps to its rosdep key by
 the explicit table :data:`KEYS`; the standard library (``sys.stdlib_module_names``) and the
-project's own packages need none.
+project's own packages need none; the modules without a rosdep key that only the design studies
+import are setup.py's pip extra (:data:`PIP_EXTRAS`).  Every declared key is one of rosdistro's
+names (tests/data/rosdep_keys.yaml, with its source and date): a key rosdep does not know stops
+``rosdep install`` for every other dependency too.
 """
 from __future__ import annotations
 
@@ -14,6 +17,7 @@ import re
 import sys
 from pathlib import Path
 
+import yaml
 from catkin_pkg.package import parse_package
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -22,8 +26,8 @@ INSTALLED = ("pkm_sim", "pkm_planner", "pkm_control", "pkm_ros", "pkm_tools")
 #: Modules of the project itself (the installed packages and the tests' helpers).
 OWN = set(INSTALLED) | {p.stem for p in (ROOT / "tests").glob("*.py")}  # the project and the suite's own helpers
 
-#: top-level module -> rosdep key. Keys as in rosdistro's rosdep/python.yaml; "-pip" keys (and
-#: mcap-ros2-support) are installed by rosdep with pip. A ROS package's module is its name.
+#: top-level module -> rosdep key (each one of rosdistro's, tests/data/rosdep_keys.yaml); "-pip"
+#: keys (and mcap-ros2-support) are installed by rosdep with pip. A ROS package's module is its name.
 KEYS: dict[str, str] = {
     # Python packages
     "numpy": "python3-numpy",
@@ -33,9 +37,6 @@ KEYS: dict[str, str] = {
     "matplotlib": "python3-matplotlib",
     "PIL": "python3-pil",
     "rosbags": "python3-rosbags-pip",
-    "dask": "python3-dask",
-    "distributed": "python3-distributed",
-    "pyarrow": "python3-pyarrow",
     "psutil": "python3-psutil",
     "pytest": "python3-pytest",
     "catkin_pkg": "python3-catkin-pkg",
@@ -49,12 +50,15 @@ KEYS: dict[str, str] = {
     )},
 }
 
-#: exec_depends that no module needs to import, each with the reason.
-NOT_IMPORTED: dict[str, str] = {
-    # the /tf publisher (tf2_msgs/TFMessage, issue 10 section 4) is written on another branch;
-    # declared here so that package.xml and that code land together
-    "tf2_msgs": "/tf publishing",
+#: top-level module -> (pip extra of setup.py's EXTRAS, the requirement there that installs it): what
+#: has no rosdep key and only some tools import (the design studies of ``pkm sweep``).
+PIP_EXTRAS: dict[str, tuple[str, str]] = {
+    "dask": ("studies", "dask[distributed]"),
+    "distributed": ("studies", "dask[distributed]"),
+    "pyarrow": ("studies", "pyarrow"),
 }
+#: rosdistro's names (tests/data/rosdep_keys.yaml): rosdep keys, ROS packages, and names that are no key.
+ROSDISTRO = yaml.safe_load((ROOT / "tests" / "data" / "rosdep_keys.yaml").read_text())
 
 _TYPE_NAME = re.compile(r"^([a-z][a-z0-9_]*)/(?:msg|srv|action)/[A-Z][A-Za-z0-9]*$")
 
@@ -88,7 +92,7 @@ def needed(kind: str) -> dict[str, list[str]]:
     keys: dict[str, list[str]] = {}
     for path in _sources(kind):
         for mod in sorted(imports_of(path)):
-            if mod in OWN or mod in sys.stdlib_module_names:
+            if mod in OWN or mod in sys.stdlib_module_names or mod in PIP_EXTRAS:
                 continue
             key = KEYS.get(mod, f"?{mod}")
             keys.setdefault(key, []).append(str(path.relative_to(ROOT)))
@@ -128,8 +132,55 @@ def test_every_import_of_the_installed_modules_is_an_exec_depend():
 def test_every_exec_depend_is_imported():
     pkg = _manifest(ROOT / "package.xml")
     used = set(needed("installed"))
-    unused = sorted(d.name for d in pkg.exec_depends if d.name not in used and d.name not in NOT_IMPORTED)
+    unused = sorted(d.name for d in pkg.exec_depends if d.name not in used)
     assert not unused, f"package.xml declares <exec_depend> that no module imports: {unused}"
+
+
+def _declared(path: Path) -> set[str]:
+    pkg = _manifest(path)
+    return {d.name for kind in ("build_depends", "buildtool_depends", "build_export_depends", "exec_depends",
+                                "test_depends", "doc_depends") for d in getattr(pkg, kind)}
+
+
+def test_every_declared_key_is_one_rosdep_resolves():
+    """rosdep stops at a key it cannot locate, for every dependency: each name the two package.xml
+    files declare is a rosdep key or a ROS package of rosdistro (tests/data/rosdep_keys.yaml), or a
+    package of this repository (built from source: ``--ignore-src``)."""
+    own = {_manifest(ROOT / "package.xml").name, _manifest(ROOT / "msgs" / "package.xml").name}
+    known = set(ROSDISTRO["rosdep_keys"]) | set(ROSDISTRO["ros_packages"])
+    assert not known & set(ROSDISTRO["not_keys"])
+    for path in (ROOT / "package.xml", ROOT / "msgs" / "package.xml"):
+        unknown = sorted(_declared(path) - known - own)
+        assert not unknown, (f"{path.relative_to(ROOT)} declares {unknown}: not in rosdistro's rosdep files or "
+                             "distributions (tests/data/rosdep_keys.yaml); a Python package without a key belongs "
+                             "in a pip extra of setup.py")
+
+
+def _setup_extras() -> dict[str, list[str]]:
+    """setup.py's EXTRAS (the ``extras_require`` of the package), read without running setup.py."""
+    tree = ast.parse((ROOT / "setup.py").read_text())
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and any(isinstance(t, ast.Name) and t.id == "EXTRAS" for t in node.targets):
+            return ast.literal_eval(node.value)
+    raise AssertionError("setup.py has no EXTRAS")
+
+
+def test_the_modules_without_a_rosdep_key_are_a_pip_extra():
+    """dask, distributed and pyarrow (the design studies) have no rosdep key: they are setup.py's
+    ``studies`` extra, every one of them that the installed modules import, and only they are."""
+    extras = _setup_extras()
+    imported: dict[str, list[str]] = {}
+    for path in _sources("installed"):
+        for mod in imports_of(path) & set(PIP_EXTRAS):
+            imported.setdefault(mod, []).append(str(path.relative_to(ROOT)))
+    assert set(imported) == set(PIP_EXTRAS), imported  # the table names what is imported, no more
+    for mod, (extra, requirement) in PIP_EXTRAS.items():
+        assert requirement in extras.get(extra, []), f"{mod} (imported by {imported[mod]}): setup.py EXTRAS[{extra!r}]"
+    from pkm_tools.sweep.cli import STUDY_MODULES
+
+    assert set(STUDY_MODULES) == set(PIP_EXTRAS)  # what pkm sweep names when one is missing
+    declared = _declared(ROOT / "package.xml")
+    assert not declared & set(ROSDISTRO["not_keys"]), declared & set(ROSDISTRO["not_keys"])
 
 
 def test_every_import_of_the_tests_is_a_test_or_exec_depend():

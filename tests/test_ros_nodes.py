@@ -354,14 +354,14 @@ def test_tf_frames_follow_the_state_at_the_decimated_rate(ros_context):
     /tf_static (transient local) reaches a subscriber that comes after it was sent; tf_decimation
     changes at run time and bad values are refused naming the parameter."""
     from pkm_sim import frames
-    from pkm_ros.common import tf_qos, tf_static_qos
+    from pkm_ros.common import latched_qos, tf_qos
 
     ns = NodeSet(ros_context, sim=[("start_paused", True)])
     try:
         ns.spin_for(0.3)  # the static frames went out at start-up
         tf, static = [], []
         ns.client.create_subscription(TFMessage, TOPICS["tf"], tf.append, tf_qos())
-        ns.client.create_subscription(TFMessage, TOPICS["tf_static"], static.append, tf_static_qos())
+        ns.client.create_subscription(TFMessage, TOPICS["tf_static"], static.append, latched_qos())
         ns.spin_until(lambda: static)
         ns.spin_for(0.3)
         robot = ns.sim.robot

@@ -13,7 +13,10 @@ from typing import Sequence
 
 from pkm_sim.errors import ConfigError
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "STUDY_MODULES"]
+
+#: What the studies import beyond the package's rosdep keys: the ``studies`` extra of setup.py.
+STUDY_MODULES = ("dask", "distributed", "pyarrow")
 
 
 def _positive(name: str):
@@ -72,6 +75,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                                                serial=a.serial, resume=a.resume, limit=a.limit, chunk=a.chunk))
     except KeyboardInterrupt:
         return 130
+    except ModuleNotFoundError as exc:
+        if exc.name not in STUDY_MODULES:
+            raise
+        print(f"pkm sweep: the design studies need {', '.join(STUDY_MODULES)} ({exc}); install them with "
+              "pip install 'redundant_pkm[studies]' or pip install dask distributed pyarrow (docs/install.md)",
+              file=sys.stderr)
+        return 2
     except (ConfigError, ValueError, OSError) as exc:
         print(f"pkm sweep: {exc}", file=sys.stderr)
         return 2

@@ -49,7 +49,6 @@ from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
-import yaml
 
 from pkm_sim.errors import ConfigError
 from pkm_tools.experiment.spec import CONFIGURATIONS, FIXED_ZETA, REDUNDANT_PLANNERS, RunSpec
@@ -297,13 +296,12 @@ def sample_move(study: "Study", rng: np.random.Generator, batch: int = 64, max_b
 # ------------------------------------------------------------------------ loading
 def load_study(path: str | Path) -> Study:
     """Read and validate a study file (errors name the file and the key)."""
+    from pkm_sim.config_files import load_config_yaml
+
     p = Path(path)
     if not p.is_file():
         raise ConfigError(f"study file {str(p)!r} does not exist")
-    try:
-        data = yaml.safe_load(p.read_text())
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{p}: not valid YAML: {exc}") from exc
+    data = load_config_yaml(p, "study file")  # a syntax error: one line, with its line and column
     return study_from_dict(data, source=str(p))
 
 
