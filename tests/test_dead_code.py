@@ -131,4 +131,5 @@ def test_requirements_in_names_no_unused_pytest_plugin():
     where = ["tests", "setup.cfg", "Makefile", "scripts", ":!tests/test_dead_code.py"]
     uses = subprocess.run(["git", "grep", "-n", "-E", r"reruns|flaky|mark\.repeat|--count=", "--", *where],
                           cwd=ROOT, capture_output=True, text=True, timeout=60)
-    assert uses.stdout == "", uses.stdout
+    # git grep: 1 = searched and found nothing; 0 = found; anything else = it could not search
+    assert uses.returncode == 1 and uses.stdout == "", (uses.returncode, uses.stdout, uses.stderr)

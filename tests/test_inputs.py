@@ -25,7 +25,7 @@ from pkm_msgs.srv import ClearDisturbance, GetSimulationState, InjectDisturbance
 from pkm_ros import cdr
 from pkm_sim.errors import ConfigError
 from pkm_sim.robot import ACTUATOR_NAMES, load_robot
-from pkm_ros.common import SERVICES, coerce_parameter_value
+from pkm_ros.common import SERVICES, TOPICS, coerce_parameter_value, stamp_ns
 from pkm_sim.service_limits import MAX_STEPS, check_disturbance, check_disturbance_id, check_steps
 from pkm_tools.cli import build_parser, main as pkm_main
 from pkm_tools.overrides import check_until, checked_overrides
@@ -132,6 +132,137 @@ def test_simulator_services_check_their_fields(ros_context):
         assert st.state == GetSimulationState.Response.STATE_PAUSED and st.step == 0 and st.failure == ""
     finally:
         ns.close()
+
+
+def test_a_disturbance_at_the_default_start_time_acts_now_and_one_in_the_past_is_refused(ros_context):
+    """``ros2 service call .../inject_disturbance "{wrench: {torque: {z: 0.3}}, duration: 0.5}"`` at sim
+    time t > 0: start_time's default 0 means now (the wrench acts from t, it was scheduled at t = 0,
+    long past, with success=True); a window that would end before t is refused, naming t; a reader
+    that joins after the wrench was published still gets the wrench acting now (transient local, as
+    ``pkm topic echo`` subscribes to it)."""
+    from geometry_msgs.msg import WrenchStamped
+
+    from pkm_tools.cli import _echo_qos
+
+    ns = NodeSet(ros_context, sim=[("start_paused", True)])
+    try:
+        r = ns.call(StepSimulation, "/" + SERVICES["step_simulation"], StepSimulation.Request(steps=100))
+        assert r.success, r.message
+        ns.spin_until(lambda: ns.sim.k == 100, 60.0)
+        assert ns.sim.stamp == 100 * DT_NS
+        req = InjectDisturbance.Request(duration=0.5)  # start_time and ramp at their defaults: 0
+        req.wrench.torque.z = 0.3
+        r = ns.call(InjectDisturbance, "/" + SERVICES["inject_disturbance"], req)
+        assert r.success and "from t = 0.02 s for 0.5 s" in r.message, r.message
+        assert ns.sim._disturbances.wrench_at(100 * DT_NS).tolist() == [0.0, 0.0, 0.3]
+        past = InjectDisturbance.Request(start_time=0.001, duration=0.005)
+        past.wrench.torque.z = 0.3
+        r = ns.call(InjectDisturbance, "/" + SERVICES["inject_disturbance"], past)
+        assert not r.success and r.id == 0 and "would end at t = 0.006 s" in r.message, r.message
+        assert "before the current sim time t = 0.02 s" in r.message, r.message
+        r = ns.call(StepSimulation, "/" + SERVICES["step_simulation"], StepSimulation.Request(steps=1))
+        assert r.success, r.message
+        ns.spin_until(lambda: ns.sim.k == 101, 30.0)
+        got: list = []
+        qos = _echo_qos(ns.client, "/" + TOPICS["disturbance"])
+        late = ns.client.create_subscription(WrenchStamped, TOPICS["disturbance"], got.append, qos)
+        ns.spin_until(lambda: got, 10.0)
+        assert got[-1].wrench.torque.z == 0.3 and stamp_ns(got[-1].header.stamp) == 101 * DT_NS  # (published with the next state)
+        ns.client.destroy_subscription(late)
+    finally:
+        ns.close()
+
+
+def test_ros2_param_set_of_an_integer_for_a_double_is_converted(ros_context):
+    """What ``ros2 param set /controller rotary.p 120`` sends: a SetParameters request whose
+    ParameterValue is an INTEGER for a parameter declared DOUBLE, over DDS to the running node.
+    rclpy refused it ("Wrong parameter type, expected '3' got '2'"); the node's pre-set callback
+    converts it where exact (and a double 2.0 for an integer), a string stays refused."""
+    from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+
+    from pkm_control.controller_node import ControllerNode
+
+    node = ControllerNode(context=ros_context)
+    client = rclpy.create_node("ros2cli", context=ros_context, start_parameter_services=False)
+    ex = rclpy.executors.SingleThreadedExecutor(context=ros_context)
+    ex.add_node(node)
+    ex.add_node(client)
+    cli = client.create_client(SetParameters, "/controller/set_parameters")
+
+    def send(name, **value):
+        fut = cli.call_async(SetParameters.Request(parameters=[ParameterMsg(name=name, value=ParameterValue(**value))]))
+        t0 = time.monotonic()
+        while not fut.done():
+            assert time.monotonic() - t0 < 10.0
+            ex.spin_once(timeout_sec=0.05)
+        return fut.result().results[0]
+
+    try:
+        t0 = time.monotonic()
+        while not cli.service_is_ready():
+            assert time.monotonic() - t0 < 10.0
+            ex.spin_once(timeout_sec=0.05)
+        r = send("rotary.p", type=ParameterType.PARAMETER_INTEGER, integer_value=120)
+        assert r.successful, r.reason
+        p = node.get_parameter("rotary.p")
+        assert p.type_ == Parameter.Type.DOUBLE and p.value == 120.0 and isinstance(p.value, float)
+        r = send("state_decimation", type=ParameterType.PARAMETER_DOUBLE, double_value=2.0)
+        assert r.successful and node.get_parameter("state_decimation").value == 2, r.reason
+        r = send("rotary.p", type=ParameterType.PARAMETER_STRING, string_value="fast")
+        assert not r.successful and node.get_parameter("rotary.p").value == 120.0
+        r = send("rotary.p", type=ParameterType.PARAMETER_INTEGER, integer_value=-3)  # converted, then range-checked
+        assert not r.successful and "rotary.p" in r.reason and "-3.0" in r.reason, r.reason
+    finally:
+        ex.shutdown()
+        client.destroy_node()
+        node.destroy_node()
+
+
+_BAD_YAML = "/**:\n  ros__parameters:\n    robot: [3prrr\n"  # a flow sequence never closed
+
+
+def test_a_yaml_syntax_error_in_any_file_the_tools_read_is_one_line_with_line_and_column(ros_domain, tmp_path):
+    """Scenario (``pkm launch``), study (``pkm sweep``), ``--params-file`` and robot file (a node): one
+    line naming the file, the line and column, what was expected; exit 2; nothing started (the
+    scenario gave a 40-line PyYAML traceback, exit 1)."""
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(_BAD_YAML)
+    study = tmp_path / "study.yaml"
+    study.write_text("name: s\nseed: [1\n")
+    node = [sys.executable, "-m", "pkm_sim.simulator_node", "--ros-args"]
+    cases = [(PKM + ["launch", str(bad), "--log-dir", str(tmp_path / "logs")], "scenario", "line 4, column 1"),
+             (PKM + ["sweep", str(study), "--out", str(tmp_path / "out")], "study file", "line 3, column 1"),
+             (node + ["--params-file", str(bad)], "--params-file", "line 4, column 1"),
+             (node + ["-p", f"robot:={bad}"], "robot description", "line 4, column 1")]
+    procs = [(cmd, what, where, subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
+             for cmd, what, where in cases]
+    for cmd, what, where, p in procs:
+        out, err = p.communicate(timeout=120)
+        lines = _lines(out + err)
+        assert p.returncode == 2 and len(lines) == 1, (cmd, p.returncode, out + err)
+        for word in (what, where, "expected ',' or ']'", "not valid YAML"):
+            assert word in lines[0], (cmd, lines[0])
+        assert str(bad) in lines[0] or str(study) in lines[0], lines[0]
+    assert not (tmp_path / "logs").exists() and not (tmp_path / "out").exists()  # nothing started
+
+
+def test_recording_into_an_existing_bag_is_refused_before_anything_starts(ros_domain, tmp_path):
+    """``pkm launch --record DIR`` and ``pkm bag record DIR`` where DIR holds a bag: one line, exit 2,
+    no node started, the old bag as it was (the nodes started, then rosbags' WriterError, exit 1)."""
+    old = tmp_path / "old"
+    old.mkdir()
+    files = {"metadata.yaml": "rosbag2_bagfile_information: {version: 9}\n", "old_0.mcap": "\x89MCAP0\r\n"}
+    for name, text in files.items():
+        (old / name).write_text(text)
+    before = {f.name: (f.read_bytes(), f.stat().st_mtime_ns) for f in old.iterdir()}
+    for args in (["launch", "--record", str(old), "--log-dir", str(tmp_path / "logs")], ["bag", "record", str(old)]):
+        p = subprocess.run(PKM + args, capture_output=True, text=True, timeout=120)
+        err = _lines(p.stderr + p.stdout)
+        assert p.returncode == 2 and len(err) == 1, (args, p.returncode, p.stderr[-2000:])
+        assert str(old) in err[0] and "already holds a bag" in err[0], err
+    assert {f.name: (f.read_bytes(), f.stat().st_mtime_ns) for f in old.iterdir()} == before
+    assert not (tmp_path / "logs").exists()
 
 
 # ----------------------------------------------------------------------------- parameter values and names
@@ -364,7 +495,8 @@ def test_reset_request_fields_are_checked_with_the_reason():
 
 
 def test_effort_clamp_warning_is_throttled_not_once(ros_context):
-    """Two clamps 1.5 s apart: both are logged (the warning came once per process)."""
+    """Two bursts of clamps, CLAMP_WARNING_PERIOD + 0.5 s apart: one warning per burst (the warning
+    came once per process; one on every clamp would flood the log)."""
     from pkm_sim.simulator_node import CLAMP_WARNING_PERIOD, SimulatorNode
 
     sim = SimulatorNode(context=ros_context, parameter_overrides=[Parameter("start_paused", value=True)])
@@ -375,18 +507,25 @@ def test_effort_clamp_warning_is_throttled_not_once(ros_context):
                                          durability=DurabilityPolicy.TRANSIENT_LOCAL))
     ex = rclpy.executors.SingleThreadedExecutor(context=ros_context)
     ex.add_node(probe)
+
+    def warnings() -> int:
+        return sum("exceed the robot's limits" in g for g in got)
+
     try:
         t0 = time.monotonic()
         while probe.count_publishers("/rosout") < 1 and time.monotonic() - t0 < 10:
             ex.spin_once(timeout_sec=0.05)
         too_big = np.array([1e6, 0, 0, 0, 0, 0])
-        sim._parse_efforts(list(ACTUATOR_NAMES), too_big)
-        time.sleep(CLAMP_WARNING_PERIOD + 0.5)
-        sim._parse_efforts(list(ACTUATOR_NAMES), too_big)
+        for _ in range(2):
+            t_burst = time.monotonic()
+            for _ in range(20):
+                sim._parse_efforts(list(ACTUATOR_NAMES), too_big)
+            assert time.monotonic() - t_burst < CLAMP_WARNING_PERIOD  # (the burst lies within one period)
+            time.sleep(CLAMP_WARNING_PERIOD + 0.5)
         t0 = time.monotonic()
-        while sum("exceed the robot's limits" in g for g in got) < 2 and time.monotonic() - t0 < 10:
+        while time.monotonic() - t0 < 2.0:  # every warning sent is in by now
             ex.spin_once(timeout_sec=0.05)
-        assert sum("exceed the robot's limits" in g for g in got) == 2, got
+        assert warnings() == 2, got
     finally:
         ex.shutdown()
         probe.destroy_node()
@@ -395,39 +534,47 @@ def test_effort_clamp_warning_is_throttled_not_once(ros_context):
 
 @pytest.mark.parametrize("repeatable", [True, False])
 def test_cli_call_resends_only_a_repeatable_request(ros_context, ros_domain, repeatable):
-    """``pkm``'s service call (pkm_tools.cli._call) against a real server whose first answer comes
-    after 1.5 s: a repeatable request (a query, a value to set) is sent again after 1 s and the
-    first answer wins; any other (a step, a disturbance) is sent once and its answer awaited."""
+    """``pkm``'s service call (pkm_tools.cli._call) against a real server that answers its first
+    request after 1.5 s and any later one at once (its callbacks run in parallel, so each request's
+    arrival is seen when it arrives): a repeatable request (a query, a value to set) is sent again
+    once, :data:`~pkm_tools.cli._RESEND_S` after the first and before that one was answered, and the
+    first answer to arrive wins (the resend's); any other (a step, a disturbance) is sent once and
+    its own answer awaited."""
+    from rclpy.callback_groups import ReentrantCallbackGroup
+
     from pkm_msgs.srv import GetSimulationState
 
     from pkm_tools import cli
 
-    seen = []
+    seen, answered = [], []
 
     def answer(req, res):
         seen.append(time.monotonic())
-        if len(seen) == 1:
-            time.sleep(1.5)
         res.step = len(seen)
+        if res.step == 1:
+            time.sleep(1.5)
+        answered.append((res.step, time.monotonic()))
         return res
 
     node = rclpy.create_node("slow_server", context=ros_context)
-    node.create_service(GetSimulationState, "slow_state", answer)
-    ex = rclpy.executors.SingleThreadedExecutor(context=ros_context)
+    node.create_service(GetSimulationState, "slow_state", answer, callback_group=ReentrantCallbackGroup())
+    ex = rclpy.executors.MultiThreadedExecutor(num_threads=3, context=ros_context)
     ex.add_node(node)
     th = threading.Thread(target=ex.spin, daemon=True)
     th.start()
     ctx = cli._ctx(ros_domain)
     try:
         res = cli._call(ctx, GetSimulationState, "/slow_state", GetSimulationState.Request(), repeatable=repeatable)
-        time.sleep(2.0)  # a resend would have come by now
+        time.sleep(2.0)  # a further resend would have come by now
     finally:
         rclpy.try_shutdown(context=ctx)
         ex.shutdown()
         node.destroy_node()
+    first_answered = dict(answered)[1]
     if repeatable:
-        assert len(seen) == 2 and seen[1] - seen[0] >= 0.9, seen
-        assert res.step in (1, 2)
+        assert len(seen) == 2, seen
+        assert 0.9 * cli._RESEND_S <= seen[1] - seen[0] and seen[1] < first_answered, (seen, answered)
+        assert answered[0][0] == 2 and res.step == 2  # the resend's answer came first, and won
     else:
         assert len(seen) == 1 and res.step == 1
 

@@ -122,13 +122,16 @@ def test_assembly_modes(robot):
             np.testing.assert_allclose(np.linalg.norm(C_pts - B_pts, axis=1), robot.l3, rtol=0, atol=1e-10)
         assert min(np.max(np.abs(kin.wrap_angle(m - pose))) for m in modes) < 1e-10
         # every mode Newton reaches from random starts is in the list (independent search)
+        reached = 0
         for _ in range(25):
             guess = np.array([rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3), rng.uniform(-math.pi, math.pi)])
             try:
                 X = kin.forward_kinematics(robot, theta, zeta, guess)
             except pkm_sim.ConvergenceError:
                 continue
+            reached += 1
             assert min(np.max(np.abs(kin.wrap_angle(m - X))) for m in modes) < 1e-8, X
+        assert reached >= 5, reached  # the search compared something
 
 
 def test_assembly_modes_do_not_depend_on_the_sweep_grid():

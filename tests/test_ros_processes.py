@@ -5,6 +5,7 @@ through the ``pkm`` tools.  Each test has its own ROS domain and leaves no proce
 """
 from __future__ import annotations
 
+import re
 import signal
 import subprocess
 import sys
@@ -80,6 +81,45 @@ def test_launch_records_a_complete_bag(ros_processes, tmp_path):
     assert info.returncode == 0 and "Topic: /joint_states | Type: sensor_msgs/msg/JointState | Count: 151" in info.stdout
 
 
+class _SimState:
+    """``with _SimState(domain) as steps: steps()``: the simulator's step count, from its
+    ``pkm/get_simulation_state`` service, asked anew at each call."""
+
+    def __init__(self, domain):
+        import rclpy
+
+        from pkm_msgs.srv import GetSimulationState
+
+        self._ctx = rclpy.Context()
+        rclpy.init(context=self._ctx, domain_id=domain)
+        self._node = rclpy.create_node("sim_state", context=self._ctx, start_parameter_services=False)
+        self._cli = self._node.create_client(GetSimulationState, "/pkm/get_simulation_state")
+        self._req = GetSimulationState.Request()
+        self._ex = rclpy.executors.SingleThreadedExecutor(context=self._ctx)
+        self._ex.add_node(self._node)
+
+    def __enter__(self):
+        t0 = time.monotonic()
+        while not self._cli.service_is_ready():
+            assert time.monotonic() - t0 < 30.0, "no pkm/get_simulation_state"
+            self._ex.spin_once(timeout_sec=0.05)
+        return self
+
+    def __call__(self) -> int:
+        from pkm_ros.service_call import first_answer
+
+        r = first_answer(self._cli, self._req, 10.0, 1.0, lambda: self._ex.spin_once(timeout_sec=0.02))
+        assert r is not None, "pkm/get_simulation_state did not answer"
+        return int(r.step)
+
+    def __exit__(self, *exc):
+        import rclpy
+
+        self._ex.shutdown()
+        self._node.destroy_node()
+        rclpy.try_shutdown(context=self._ctx)
+
+
 class _Launch:
     """``launch`` in a thread, with its processes and live status reachable from the test."""
 
@@ -145,10 +185,16 @@ def test_controller_killed_and_restarted_in_lockstep(ros_processes, ros_domain, 
     try:
         L.wait_steps(100)
         L.kill("controller")
-        time.sleep(0.3)
-        k_held = L.status.steps
-        time.sleep(1.2)
-        assert L.status.steps == k_held, "lockstep must wait while the controller is gone"
+        # the simulator's own step count, asked now (the launcher's status is polled, and may be stale):
+        # once the killed controller's last answer is in, it does not move while the controller is gone
+        with _SimState(ros_domain) as sim_state:
+            held = [sim_state() for _ in range(2)]
+            while held[-1] != held[-2]:  # (an answer sent just before the kill may still come)
+                held.append(sim_state())
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < 1.2:
+                assert sim_state() == held[-1], "lockstep must wait while the controller is gone"
+                time.sleep(0.1)
         assert L.procs.alive()["simulator"] and L.procs.alive()["planner"]
         L.restart("controller")
         r = L.join()
@@ -220,7 +266,16 @@ def test_controller_killed_in_realtime_holds_then_zeroes_efforts(ros_processes, 
             i += 1
     first = int(np.argmin(zero))  # the controller's first efforts (before them the start-up run)
     length, z0, z1 = max(r for r in runs if r[1] > first)
-    assert length >= 100, runs  # zero efforts (stale, then timed out) until the controller is back
+    # zero efforts (stale, then timed out) until the controller is back: at least from the simulator's
+    # "applying zero efforts" to its "loop resumed" (the run's own diagnostics, stamped with sim time)
+    said = [(stamp_ns(d.header.stamp), s.message) for _, d in read_bag(L.bag, ["/diagnostics"])["/diagnostics"]
+            for s in d.status]
+    t_zero = next(t for t, m in said if "applying zero efforts" in m)
+    t_back = next(t for t, m in said if "loop resumed" in m and t > t_zero)
+    stamps = [stamp_ns(m.header.stamp) for _, m in msgs["/joint_states"]]
+    period = stamps[z0] - stamps[z0 - 1]  # (the scenario's control period)
+    assert stamps[z0 - 1] <= t_zero and stamps[z1] >= t_back and length >= (t_back - t_zero) // period, (
+        runs, t_zero, t_back)
     # before it, the last efforts the controller sent were held (the same values over several
     # periods; the bag may lack the very last effort messages of the killed process)
     before = applied[z0 - 1]
@@ -230,16 +285,17 @@ def test_controller_killed_in_realtime_holds_then_zeroes_efforts(ros_processes, 
         hold += 1
     # held while current: the effort_max_age rule (the answer to a state more than 3 periods back
     # is stale), not a count of periods (that depends on how late the last answer came: 1 in CI)
+    # joint_states at t_k carry the efforts applied from t_(k-1), held while t_(k-1) minus the state
+    # they answer is at most max_age periods: held over at most max_age + 1 states, then zero
+    assert 1 <= hold <= MAX_EFFORT_AGE_PERIODS + 1, hold
     answered = [stamp_ns(m.header.stamp) for _, m in msgs["/pkm/actuator_efforts"] if np.array_equal(m.effort, before)]
-    if answered:  # (the bag may lack the killed process's very last message: then this is all we know)
-        # joint_states at t_k carry the efforts applied from t_(k-1), held while t_(k-1) - a <= max_age
-        # periods: the last held state is max_age + 1 periods after the answered one, the next is zero
-        stamps = [stamp_ns(m.header.stamp) for _, m in msgs["/joint_states"]]
+    if answered:  # the answer itself is in the bag (it may not be: the killed process's very last message)
         last_held = (stamps[z0 - 1] - answered[-1]) / (stamps[z0] - stamps[z0 - 1])
         assert MAX_EFFORT_AGE_PERIODS < last_held <= MAX_EFFORT_AGE_PERIODS + 1, (hold, last_held)
-    # after it, the restarted controller's efforts are applied again
-    # (a stall of the new process longer than the timeout would zero them again: allowed)
-    assert sum(bool(np.any(e != 0.0)) for e in applied[z1:]) >= 100
+    # after it, the restarted controller's efforts are applied again: on most of the states that
+    # follow (a stall of the new process longer than the timeout would zero some again: allowed)
+    after = [bool(np.any(e != 0.0)) for e in applied[z1:]]
+    assert sum(after) > len(after) / 2, (sum(after), len(after))
     # and bring the robot back from where it drifted (late answers to old states, applied as they
     # came, were a loop delay that threw the links several rad through singular poses; a hold of
     # a few periods on a loaded machine may overshoot by some tenths of a radian)
@@ -266,6 +322,8 @@ def test_pkm_tools_against_running_processes(ros_processes, ros_domain, tmp_path
                  {"nan": ["disturb", "--mz", "nan"],
                   "fz": ["disturb", "--fz", "1.0"],
                   "ok": ["disturb", "--mz", "0.2", "--duration", "0.01"],
+                  "zero": ["disturb", "--mz", "0.1", "--start", "0", "--duration", "0.01"],  # 0: now
+                  "past": ["disturb", "--mz", "0.1", "--start", "0.0001", "--duration", "0.0001"],
                   "goal": ["param", "set", "planner", "path.poses", unreachable],
                   "gain": ["param", "set", "controller", "rotary.p", "-3.0"]}]
         out = {}
@@ -283,11 +341,21 @@ def test_pkm_tools_against_running_processes(ros_processes, ros_domain, tmp_path
         docs = [d for d in yaml.safe_load_all(text) if d]
         assert code == 0 and len(docs) == 2 and docs[0]["type2_margin"] > 0.5, text
         code, text = out["hz"]
-        assert code == 0 and "msgs per wall s" in text and "per sim s" in text, text
+        rates = [tuple(float(x) for x in m) for m in
+                 re.findall(r"/clock: ([\d.]+) msgs per wall s over (\d+) msgs, ([\d.]+) per sim s", text)]
+        assert code == 0 and rates, text
+        for wall, n, sim in rates:  # /clock comes once per control period: 1/control_period per sim s
+            assert n >= 2 and abs(sim * DT_NS * 1e-9 - 1.0) < 0.01, text
+            assert wall >= (n - 1) / 1.5, text  # n messages within one report's ~1 s
         for k, word in (("nan", "finite"), ("fz", "planar")):  # refused before sending (issue 13)
             code, text = out[k]
             assert code == 2 and "success" not in text and word in text, text
         assert out["ok"][0] == 0 and "success: True" in out["ok"][1]
+        for k in ("ok", "zero"):  # scheduled at the sim time the request came, not at t = 0, long past
+            start = float(re.search(r"from t = ([\d.e+-]+) s", out[k][1]).group(1))
+            assert out[k][0] == 0 and start >= 20 * DT_NS * 1e-9, out[k]
+        code, text = out["past"]
+        assert code == 1 and "success: False" in text and "before the current sim time" in text, text
         code, text = out["goal"]
         assert code == 1 and "unreachable" in text, text
         code, text = out["gain"]

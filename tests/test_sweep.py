@@ -163,7 +163,7 @@ def test_the_shipped_random_moves_include_3rrr_plans_that_cross_type_ii():
         d = _line_det(r3, a, b, np.zeros(3))
         if np.any(np.sign(d[:-1]) * np.sign(d[1:]) < 0):
             crossing.append(s)
-    assert len(crossing) >= 1, crossing
+    assert crossing == [5, 15], crossing  # the seed fixes the moves: exactly the two named above
     big = load_study(ROOT / "config" / "studies" / "random_moves_cluster.yaml")
     unreachable = 0
     for s in range(60):
