@@ -1,12 +1,14 @@
 """``pkm``: the project's command line, standing in for the ros2cli verbs that cannot be
-installed from PyPI (ros2 launch / topic / param / service / bag).
+installed from PyPI (ros2 launch / topic / param / bag; the simulator's services through
+``pkm sim`` and ``pkm disturb``).
 
-    pkm launch [SCENARIO] [--record BAG_DIR] [--until SIM_SECONDS] [--namespace NS] [--respawn [NODE ...]]
-    pkm topic list [-t] | echo TOPIC [-n N] | hz TOPIC [--duration S]
+    pkm launch [SCENARIO] [--record BAG_DIR] [--until SIM_SECONDS] [--set NODE.PARAM=VALUE] [--namespace NS]
+               [--keep-running] [--log-dir LOG_DIR] [--respawn [NODE ...]] [--respawn-delay S] [--cpu-layout auto|off]
+    pkm topic list [-t] [--wait S] | echo TOPIC [-n N] [--wait S] | hz TOPIC [--duration S] [--wait S]
     pkm disturb [--fx N] [--fy N] [--mz N_M] [--start S] [--duration S] [--ramp S] | --clear [--id ID]
-    pkm sim state | pause | play | stop | step N [--wait] | reset
+    pkm sim state | pause | play | stop | step N [--wait] [--timeout S] | reset
     pkm param get NODE NAME | set NODE NAME VALUE | list NODE
-    pkm bag record BAG_DIR [--topics ...] [--until SIM_SECONDS] | info BAG_DIR | reindex BAG_DIR
+    pkm bag record BAG_DIR [--topics ...] [--until SIM_SECONDS] [--duration S] | info BAG_DIR | reindex BAG_DIR
     pkm experiment ...            (python -m pkm_tools.experiment)
     pkm sweep STUDY.yaml --out DIR [--workers N] [--scheduler ADDRESS] [--resume] [--limit N]
     pkm sweep report DIR          (design studies on Dask: pkm_tools.sweep)

@@ -5,7 +5,7 @@
 # project editable.  Idempotent: each stage is redone only when its inputs
 # change (a hash of them is kept in .venv/.pkm-stamps).  See docs/install.md.
 #
-#   scripts/setup_venv.sh [all|deps|msgs|project|warmup|bench]
+#   scripts/setup_venv.sh [all|deps|tf2_msgs|msgs|project|warmup|bench]
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -179,9 +179,10 @@ exec 9>"$ROOT/.venv.lock"
 flock 9
 case "$STAGE" in
     deps) stage_deps ;;
+    tf2_msgs) stage_tf2_msgs ;;
     msgs) stage_msgs ;;
     project) stage_project ;;
     all|warmup) stage_warmup ;;
     bench) stage_bench ;;
-    *) die "unknown stage '$STAGE' (all|deps|msgs|project|warmup|bench)" ;;
+    *) die "unknown stage '$STAGE' (all|deps|tf2_msgs|msgs|project|warmup|bench)" ;;
 esac

@@ -1,0 +1,118 @@
+"""What the docs say about the code, checked against the code: the ``pkm`` synopses (docs/ros.md and
+the ``pkm`` docstring) name every option of the parser, every ``python -m MODULE`` the docs name
+runs a module that exists, docs/install.md lists every stage of the set-up script, and the
+constants the docs quote are those of the code.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")), ROOT / "bench" / "README.md"]
+
+
+def _synopsis(text: str) -> dict[str, str]:
+    """Top-level verb -> its synopsis (the indented lines ``pkm VERB ...`` and their continuations)."""
+    out: dict[str, str] = {}
+    verb = None
+    for line in text.splitlines():
+        m = re.match(r"^ {4}pkm ([a-z]+)\b(.*)$", line)
+        if m:
+            verb = m.group(1)
+            out[verb] = (out.get(verb, "") + " " + m.group(2).strip()).strip()
+        elif verb is not None and re.match(r"^ {8,}\S", line):
+            out[verb] += " " + line.strip()
+        else:
+            verb = None
+    return out
+
+
+def _options(parser: argparse.ArgumentParser) -> dict[str, set[tuple[str, ...]]]:
+    """Top-level verb -> the options of it and its sub-verbs a user sees (not --help, --namespace),
+    each as its spellings (``("-n", "--count")``: a synopsis names one of them)."""
+    out: dict[str, set[tuple[str, ...]]] = {}
+
+    def walk(p: argparse.ArgumentParser, into: set[tuple[str, ...]]) -> None:
+        for a in p._actions:
+            if isinstance(a, argparse._SubParsersAction):
+                for child in a.choices.values():
+                    walk(child, into)
+            elif a.help != argparse.SUPPRESS and a.option_strings and "--help" not in a.option_strings \
+                    and "--namespace" not in a.option_strings:
+                into.add(tuple(a.option_strings))
+
+    for a in parser._actions:
+        if isinstance(a, argparse._SubParsersAction):
+            for verb, child in a.choices.items():
+                walk(child, out.setdefault(verb, set()))
+    return out
+
+
+@pytest.mark.parametrize("where", ["docs/ros.md", "pkm_tools/cli.py"])
+def test_the_synopses_name_every_option(where):
+    from pkm_tools import cli
+
+    text = (ROOT / where).read_text() if where.endswith(".md") else cli.__doc__
+    synopsis = _synopsis(text)
+    for verb, options in _options(cli.build_parser()).items():
+        if verb in ("experiment", "sweep"):  # their own parsers, their own synopses
+            continue
+        assert verb in synopsis, f"{where}: no synopsis of pkm {verb}"
+        words = set(re.findall(r"-{1,2}[\w-]+", synopsis[verb]))
+        missing = sorted(o[-1] for o in options if not set(o) & words)
+        assert not missing, f"{where}: the synopsis of pkm {verb} lacks {missing}"
+
+
+def test_the_synopsis_check_sees_a_missing_option():
+    assert _synopsis("    pkm launch [--until S]\n               [--record B]\ntext\n") == {"launch": "[--until S] [--record B]"}
+    parser = argparse.ArgumentParser()
+    sub = parser.add_subparsers()
+    s = sub.add_parser("launch")
+    s.add_argument("--until")
+    s.add_argument("--keep-running", action="store_true")
+    s.add_argument("--hidden", help=argparse.SUPPRESS)
+    assert _options(parser) == {"launch": {("--until",), ("--keep-running",)}}
+
+
+def test_every_python_m_module_the_docs_name_exists():
+    """A command a reader copies runs: the README's Results header named ``python -m
+    pkm_sim.experiment``, a module moved to pkm_tools."""
+    named = {(doc.relative_to(ROOT), m) for doc in DOCS
+             for m in re.findall(r"python3? -m ([A-Za-z_][\w.]*)", doc.read_text())}
+    assert named
+    missing = sorted((str(d), m) for d, m in named if importlib.util.find_spec(m.split(" ")[0]) is None)
+    assert not missing, f"modules the docs run that do not exist: {missing}"
+
+
+def test_install_md_lists_every_stage_of_the_set_up():
+    script = (ROOT / "scripts" / "setup_venv.sh").read_text()
+    stages = re.findall(r"^stage_(\w+)\(\)", script, flags=re.MULTILINE)
+    runnable = [w for ws in re.findall(r"^ {4}([\w|]+)\) stage_\w+ ;;", script, flags=re.MULTILINE)
+                for w in ws.split("|") if w != "all"]
+    doc = (ROOT / "docs" / "install.md").read_text()
+    listed = re.findall(r"^\d+\. \*\*`(\w+)`", doc, flags=re.MULTILINE)
+    assert listed == stages, (listed, stages)  # in the order they run
+    alone = re.search(r"`scripts/setup_venv\.sh (\w+(?:\|\w+)+)`", doc).group(1).split("|")
+    assert alone == runnable, (alone, runnable)
+
+
+def test_the_constants_the_docs_quote_are_the_codes():
+    from pkm_ros import common, live_nodes
+    from pkm_tools.bag import REALTIME_RECORDER_NICE, Recorder
+
+    ros = (ROOT / "docs" / "ros.md").read_text()
+    quoted = {
+        f"waits up to {live_nodes.DISCOVERY_WAIT_S:g} s (`DISCOVERY_WAIT_S`": True,
+        f"within {live_nodes.ANSWER_TIMEOUT_S:g} s (`ANSWER_TIMEOUT_S`)": True,
+        f"wakes once every {Recorder(None, {}).batch_s * 1e3:g} ms (`Recorder.batch_s`)": True,
+        f"nice +{REALTIME_RECORDER_NICE}\n(`REALTIME_RECORDER_NICE`)": True,
+        f"until {common._SLEEP_MARGIN_NS * 1e-6:g} ms before each period": True,
+        f"GIL switch interval to {common._REALTIME_SWITCH_INTERVAL * 1e3:g} ms": True,
+    }
+    missing = [q for q in quoted if q not in ros]
+    assert not missing, f"docs/ros.md does not say (any more) what the code does: {missing}"
