@@ -261,9 +261,11 @@ class Recorder:
     def _make_callback(self, topic: str):
         is_clock = topic.rstrip("/").endswith("clock")
 
+        own = self._own_gids
+
         def cb(data: bytes, info: dict) -> None:
             gid = info["publisher_gid"]["data"]
-            if is_clock and len(data) >= 12 and self._own(gid):  # bag time: the set's own clock only
+            if is_clock and len(data) >= 12 and (gid in own or self._own(gid)):  # bag time: the set's own clock only
                 sec, nsec = struct.unpack_from("<iI" if data[1] == 1 else ">iI", data, 4)
                 ns = sec * 1_000_000_000 + nsec
                 if ns > self.clock_ns:
@@ -333,6 +335,9 @@ class Recorder:
     def _sort(self, items: list[tuple[str, int, bytes, bytes]], final: bool) -> list[tuple[str, int, bytes, bytes]]:
         """``items`` (and the held ones) of the set's publishers; the others counted in :attr:`foreign`."""
         own, other = self._own_gids, self._foreign_gids
+        keep = [it for it in items if it[3] in own]
+        if len(keep) == len(items) and not self._held:  # (every batch of a set recorded alone)
+            return keep
         if self._held or any(g not in own and g not in other for _, _, _, g in items):
             self._read_publishers()
             now = time.monotonic()
