@@ -116,3 +116,30 @@ def test_the_constants_the_docs_quote_are_the_codes():
     }
     missing = [q for q in quoted if q not in ros]
     assert not missing, f"docs/ros.md does not say (any more) what the code does: {missing}"
+
+
+def test_the_readme_says_keep_running_before_a_second_terminal():
+    """A newcomer follows "Using it": ``pkm launch`` ends with the scenario (1.2 s of sim time), so
+    the ``pkm topic`` commands for a second terminal come after a ``pkm launch --keep-running``."""
+    text = (ROOT / "README.md").read_text()
+    block = text[text.index("## Using it"):]
+    block = block[block.index("```bash"):block.index("```", block.index("```bash") + 7)]
+    lines = [ln.strip() for ln in block.splitlines()]
+    first_topic = next(i for i, ln in enumerate(lines) if ln.startswith("pkm topic"))
+    assert any(ln.startswith("pkm launch") and "--keep-running" in ln for ln in lines[:first_topic]), lines
+
+
+def test_security_md_names_every_place_the_nodes_write():
+    """docs/security.md's table of what the nodes read and write names each environment variable
+    the code takes a cache folder from."""
+    import inspect
+
+    from pkm_planner import optimized
+    from pkm_sim import fast_layout
+
+    text = (ROOT / "docs" / "security.md").read_text()
+    code = inspect.getsource(optimized.default_cache_dir) + inspect.getsource(fast_layout.default_cache_dir)
+    for var in sorted(set(re.findall(r"\b(PKM_CACHE_DIR|XDG_CACHE_HOME|NUMBA_CACHE_DIR)\b", code)) | {"NUMBA_CACHE_DIR"}):
+        assert f"${var}" in text, var
+    for where in ("/dev/shm/fastdds_*", "~/.ros/log", "var/numba-cache", "cache/redundant_pkm"):
+        assert where in text, where
