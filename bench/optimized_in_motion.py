@@ -45,8 +45,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
     print(f"The optimised profile of {a.configuration} on moves of config/studies/random_moves.yaml, in the study's "
           "compiled closed loop (Table 3 PID, Mz = 0.2 N m):")
     print("| sample | profile | plan: min margin | plan: min deflected margin | plan: max static deflection of "
-          "alpha [rad] | robust start: deflected margin | ... without the legs' reach bound | motion: min margin | motion crosses type II at [s] | "
-          "motion: peak orient. err. [rad] |")
+          "alpha [rad] | robust start: deflected margin | ... without the legs' reach bound | motion: min margin | "
+          "motion crosses type II at [s] | motion: peak orient. err. [rad] |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     combo = next(i for i, c in enumerate(st.combinations) if c["configuration"] == a.configuration
                  and c["planner"] == "optimized")

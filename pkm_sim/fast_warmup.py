@@ -1,7 +1,8 @@
 """Compile (first run after installation) or load from numba's on-disk cache every kernel of the
 compiled backend (:mod:`pkm_sim.fast`, the gradient flow of :mod:`pkm_sim.fast_flow`, the study loop
-of :mod:`pkm_sim.fast_loop`, the optimised profile's :mod:`pkm_sim.fast_profile`): ``python -m pkm_sim.fast_warmup`` (:func:`warmup`), a minute or two
-once; a cached start then takes about 0.8 s, most of it importing numba.
+of :mod:`pkm_sim.fast_loop`, the optimised profile's :mod:`pkm_sim.fast_profile`):
+``python -m pkm_sim.fast_warmup`` (:func:`warmup`), a minute or two once; a cached start is mostly
+numba's import.
 """
 from __future__ import annotations
 
