@@ -196,12 +196,16 @@ def _million(c: dict, res: list[dict]) -> list[str]:
            f"{per_run:.4f} s of a worker with Dask's overhead, so 10^6 runs are {1e6 * per_run / 3600:.0f} worker-hours "
            f"(config/studies/random_moves_cluster.yaml: 80 000 moves x 13 runs). In tasks of {MAX_DEFAULT_CHUNK} runs they are "
            f"{tasks:,.0f} tasks; at {driver_ms:.2f} ms of driver CPU per task the driver spends {tasks * driver_ms / 1e3:.0f} s "
-           f"in all and could take {ceiling:,.0f} runs / s, far above what the workers below send it; its memory stays "
-           f"at the {res[-1]['driver_peak_mb']:.0f} MB measured, and the parts take {1e6 * c['bytes_per_run'] / 1e9:.1f} GB.", "",
-           "| workers | wall time of 10^6 runs |", "|---|---|"]
+           f"in all and writes at most {ceiling:,.0f} runs / s, which {ceiling * per_run:.0f} workers reach: beyond that "
+           "the driver sets the pace (a larger `--chunk` raises the ceiling in proportion, as far as the driver's cost "
+           "per task stays that of these tasks, which this bench does not measure). Its memory stays at the "
+           f"{res[-1]['driver_peak_mb']:.0f} MB measured, and the parts take {1e6 * c['bytes_per_run'] / 1e9:.1f} GB.", "",
+           "| workers | runs / s | wall time of 10^6 runs | set by |", "|---|---|---|---|"]
     for n in (2, 32, 128, 320, 1024):
-        h = 1e6 * per_run / n / 3600
-        out.append(f"| {n} | {h:.1f} h |" if h >= 1 else f"| {n} | {60 * h:.0f} min |")
+        rate = min(n / per_run, ceiling)
+        h = 1e6 / rate / 3600
+        wall = f"{h:.1f} h" if h >= 1 else f"{60 * h:.0f} min"
+        out.append(f"| {n} | {rate:,.0f} | {wall} | {'the workers' if n / per_run < ceiling else 'the driver'} |")
     return out
 
 
@@ -212,18 +216,23 @@ def _slurm(c: dict, res: list[dict]) -> list[str]:
     # Dask pauses a worker at 80 % of its memory limit: the limit gives the peak a margin of 1 / 0.6
     limit = 100 * math.ceil(peak / 0.6 / 100)
     task_s = MAX_DEFAULT_CHUNK * c["mix_cpu_per_run_s"]
+    per_run = c["mix_cpu_per_run_s"] * (1.0 + max(0.0, c["dask_overhead"]))
+    ceiling = 1e3 * MAX_DEFAULT_CHUNK / _marginal_ms(res[-2], res[-1])
+    jobs = max(1, int(ceiling * per_run // 32))  # as many workers as the driver keeps busy
+    wall_min = 1e6 * per_run / (32 * jobs) / 60
     return [f"Sized from the measured peak of a worker ({peak:.0f} MB): a memory limit of {limit} MB per worker process "
             f"keeps that peak at {100 * peak / limit:.0f} % of it, below Dask's pause threshold (80 %); 32 worker "
             f"processes of one thread per 32-core job ask for {32 * limit / 1000:.1f} GB. A task of {MAX_DEFAULT_CHUNK} runs "
             f"takes about {task_s:.1f} s, so a job's end loses at most that much per worker, and `--lifetime` retires a "
-            "worker before its job's walltime, its tasks going to the others.", "",
+            f"worker before its job's walltime, its tasks going to the others. {jobs} jobs ({32 * jobs} workers) are as "
+            f"many as the driver keeps busy (the table above): 10^6 runs in about {wall_min:.0f} min.", "",
             "    # slurm_cluster.py: holds the cluster while the sweep runs (pip install dask-jobqueue in the same venv)",
             "    from dask_jobqueue import SLURMCluster",
             f"    cluster = SLURMCluster(queue=\"normal\", cores=32, processes=32, memory=\"{32 * limit / 1000:.1f}GB\",",
             "                           walltime=\"01:00:00\",",
             "                           worker_extra_args=[\"--lifetime\", \"55m\", \"--lifetime-stagger\", \"4m\"],",
             "                           job_script_prologue=[\"source /path/to/venv/bin/activate\"])",
-            "    cluster.adapt(minimum_jobs=10, maximum_jobs=10)   # 320 workers; a job that ends is resubmitted",
+            f"    cluster.adapt(minimum_jobs={jobs}, maximum_jobs={jobs})  # {32 * jobs} workers; an ended job is resubmitted",
             "    print(cluster.scheduler_address, flush=True)",
             "    input(\"sweep running; Enter stops the cluster\\n\")",
             "",
@@ -253,8 +262,13 @@ def main(argv: list[str] | None = None) -> list[dict]:
     ap.add_argument("--workers", type=int, default=2, help="worker processes of the LocalCluster")
     ap.add_argument("--samples", type=int, default=10, help="moves of random_moves.yaml timed per planner")
     ap.add_argument("--doc", type=Path, default=None, help="write the tables into this file (docs/scaling.md)")
+    ap.add_argument("--from-json", type=Path, default=None,
+                    help="no measuring: the tables of an earlier run's output (its last line, the JSON of its figures)")
     ap.add_argument("--one", type=int, default=0, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
+    if a.from_json is not None:
+        saved = json.loads(a.from_json.read_text().strip().splitlines()[-1])
+        return render(saved["scale"], saved["cost"], a.workers, saved["loads"], a.doc)
     if a.one:
         print("RESULT " + json.dumps(one(a.one, a.workers)), flush=True)
         return []
@@ -266,18 +280,22 @@ def main(argv: list[str] | None = None) -> list[dict]:
         if r.returncode != 0 or not lines:
             raise RuntimeError(f"size {n}: {r.stderr[-3000:]}")
         res.append(json.loads(lines[-1][7:]))
-    scale = _scale_table(res, a.workers, os.getloadavg()[0])
-    print(f"pkm sweep at scale, {time.strftime('%Y-%m-%d')}:")
-    print("\n".join(scale))
+    loads = [os.getloadavg()[0]]
     cost = per_planner(a.samples, a.workers)
-    costs = _cost_table(cost, os.getloadavg()[0])
-    print("\n" + "\n".join(costs))
-    sections = {"record": scale, "cost": costs, "million": _million(cost, res), "slurm": _slurm(cost, res)}
-    print("\n" + "\n".join(sections["million"]))
-    if a.doc is not None:
-        cmd = " ".join(["python bench/bench_sweep_scale.py"] + list(sys.argv[1:] if argv is None else argv))
-        write_doc(a.doc, sections, cmd)
-    print("\n" + json.dumps({"scale": res, "cost": cost}))
+    loads.append(os.getloadavg()[0])
+    render(res, cost, a.workers, loads, a.doc)
+    print("\n" + json.dumps({"scale": res, "cost": cost, "loads": loads, "date": time.strftime("%Y-%m-%d")}))
+    return res
+
+
+def render(res: list[dict], cost: dict, workers: int, loads: list[float], doc: Path | None) -> list[dict]:
+    """Print the tables of the figures measured (and write them into ``doc``)."""
+    sections = {"record": _scale_table(res, workers, loads[0]), "cost": _cost_table(cost, loads[1]),
+                "million": _million(cost, res), "slurm": _slurm(cost, res)}
+    for lines in sections.values():
+        print("\n".join(lines) + "\n")
+    if doc is not None:
+        write_doc(doc, sections, f"python bench/bench_sweep_scale.py --doc {doc}")
     return res
 
 

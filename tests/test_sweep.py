@@ -609,7 +609,7 @@ def test_compiled_loop_equals_the_python_loop(tmp_path, pid):
     vectorised functions and LAPACK against scalar compiled code), so each evaluation differs by a few
     ulp (1e-16 relative); the closed loop passes such differences on, and over the 200 runs of the
     first 20 moves of config/studies/random_moves.yaml (crossings of type II included) the largest
-    relative difference of a metric was 2e-11 (docs/scaling.md).  1e-8 keeps a margin of 500 over that,
+    relative difference of a metric is of order 1e-11 (this comparison on that study).  1e-8 keeps a margin of 1000 over that,
     and is 1e5 finer than the 3 significant figures the report shows."""
     sf = tmp_path / "both.yaml"
     sf.write_text(BOTH_LOOPS.replace("PID", PID_VARIANTS[pid]))
