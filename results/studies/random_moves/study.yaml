@@ -21,13 +21,16 @@ planner_params:
   # at their sliders; the optimised profile at its first knot, which it optimises with the rest).
   gradient.settle_time: 1.0
   # The optimised profile at a fraction of the cost of its defaults (bench/bench_optimizer.py): SLSQP from
-  # the best-scoring starting point only, on 10 ms samples (its checks stay on the 1 ms grid), to ftol 1e-6,
-  # without the phase that trades 2 % of the margin for gentler accelerations.  It is made robust to the run's closed loop (the run's disturbance and P gains:
+  # the best-scoring starting point of a 5-value grid per slider only, on 10 ms samples (its checks stay on
+  # the 1 ms grid), to ftol 1e-6 or 50 iterations, without the phase that trades 2 % of the margin for
+  # gentler accelerations.  It is made robust to the run's closed loop (the run's disturbance and P gains:
   # pkm_tools.sweep.runner.planner_overrides).
   optimized.refine_starts: 1
   optimized.sample_dt: 0.01
   optimized.relax: 0.0
   optimized.ftol: 1.0e-6
+  optimized.n_start: 5
+  optimized.maxiter: 50
 disturbance: {fx: 0.0, fy: 0.0, mz: 0.2}
 # Moves: both rest poses reachable in the working mode at mid-stroke (zeta = 0) with the legs away from
 # their reach limit and a type-II margin, the straight line between them reachable; the line is not
