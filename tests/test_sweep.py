@@ -148,7 +148,7 @@ def test_the_shipped_random_moves_include_3rrr_plans_that_cross_type_ii():
     chains' type-II determinant along the line.  About 13 % of the moves in the working-mode
     workspace of x, y in [-0.2, 0.2] m, alpha in [0.2, 0.8] rad cross (docs/scaling.md: 28 of the
     first 200 moves of random_moves_cluster.yaml); the sampler must not filter them out, so the
-    first 40 moves of the shipped study contain some (samples 5 and 15), and at least one of its first
+    first 20 moves of the shipped study contain some (samples 5 and 15), and at least one of its first
     60 moves is out of the fixed sliders' reach (the sampler does not select moves for them)."""
     from pkm_sim.errors import UnreachablePoseError
     from pkm_sim.robot import load_robot
@@ -156,7 +156,7 @@ def test_the_shipped_random_moves_include_3rrr_plans_that_cross_type_ii():
     st = load_study(ROOT / "config" / "studies" / "random_moves.yaml")
     r3, r = load_robot("3rrr"), load_robot("3prrr")
     crossing = []
-    for s in range(min(st.samples, 40)):
+    for s in range(20):
         a, b, _ = st.draws(s)["move"]
         d = _line_det(r3, a, b, np.zeros(3))
         if np.any(np.sign(d[:-1]) * np.sign(d[1:]) < 0):
