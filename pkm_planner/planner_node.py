@@ -61,8 +61,8 @@ _GRADIENT_DOC = {
                "normalised A (unit-free)",
     "margin_target": "unit-free; > 0: the margin term acts only while the margin is below it (not with log_det)",
     "weight_type2": "unit-free weight of the margin term of phi",
-    "weight_type1": "unit-free weight of the reach penalty (legs near stretched/folded)",
-    "type1_threshold": "unit-free |sin(beta_i - theta_i)| below which the type-I factor and penalty act",
+    "weight_leg_reach": "unit-free weight of the reach penalty (legs near stretched/folded)",
+    "leg_reach_threshold": "unit-free leg reach measure |sin(beta_i - theta_i)| below which the reach factor and penalty act",
     "gain": "m^2/s^2, k_phi in zeta'' = k_phi grad phi + Gamma (eq. 22)",
     "damping": "1/s, Gamma damping -c zeta'",
     "stroke_margin": "m, width of the end-of-stroke zone at each end",
@@ -148,7 +148,8 @@ def _planner_specs() -> tuple[ParamSpec, ...]:
 
         for f in dataclasses.fields(OptimizerOptions):
             doc = "see pkm_planner.optimized.OptimizerOptions (SI units)"
-            specs.append(ParamSpec(f"optimized.{f.name}", f.default, doc, dynamic=True))
+            default = [float(x) for x in f.default] if isinstance(f.default, tuple) else f.default
+            specs.append(ParamSpec(f"optimized.{f.name}", default, doc, dynamic=True))
         specs.append(ParamSpec("optimized.start_zeta", None, "m, (3,) start of the optimised profile; unset/[]: "
                                "optimised too", ptype=_DA, dynamic=True))
         specs.append(ParamSpec("optimized.cache_dir", "default", "profile cache: 'default', '' (none) or a folder",

@@ -278,27 +278,27 @@ class PhiParams:
       ``log_det``: log of the combined margin (a barrier; its gradient grows as it shrinks),
       ``sigma``: smallest singular value of the normalised A (rows / l3, alpha column / h; not
       smooth where singular values cross; gradient by finite differences only).
-    type1_threshold s1: below |sin(beta_i - theta_i)| = s1 the type-I factor w_i < 1 (legs near
+    leg_reach_threshold s1: below the leg reach measure |sin(beta_i - theta_i)| = s1 the reach factor w_i < 1 (legs near
       stretched/folded, det B = 0, the reach limit of IK).
     margin_target M*: > 0 makes the margin term a one-sided barrier -((M* - M)_+ / M*)^2 that acts
       only while the combined margin M < M* (the sliders do not chase a far maximiser while the
       margin is ample); 0 (default) uses M itself (not with ``log_det``).
     weight_type2 w2: weight of the margin term.
-    weight_type1 w1: weight of the additive reach penalty, which pulls a chain that is near or
+    weight_leg_reach w1: weight of the additive reach penalty, which pulls a chain that is near or
       beyond its reach limit back (also where IK has no solution).
     """
 
     measure: str = "det"
     margin_target: float = 0.0
     weight_type2: float = 1.0
-    weight_type1: float = 1.0
-    type1_threshold: float = 0.3
+    weight_leg_reach: float = 1.0
+    leg_reach_threshold: float = 0.3
 
     def validate(self) -> None:
         if self.measure not in MEASURES:
             raise ConfigError(f"parameter 'measure' has value {self.measure!r}; valid: one of {list(MEASURES)}")
-        for k, lo, hi in (("margin_target", 0.0, 10.0), ("weight_type2", 0.0, 1e6), ("weight_type1", 0.0, 1e6),
-                          ("type1_threshold", 1e-3, 1.0)):
+        for k, lo, hi in (("margin_target", 0.0, 10.0), ("weight_type2", 0.0, 1e6), ("weight_leg_reach", 0.0, 1e6),
+                          ("leg_reach_threshold", 1e-3, 1.0)):
             v = getattr(self, k)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and lo <= v <= hi):
                 raise ConfigError(f"parameter {k!r} has value {v!r}; valid: a number in [{lo}, {hi}] (unit-free)")
@@ -306,7 +306,7 @@ class PhiParams:
             raise ConfigError("parameter 'margin_target' must be 0 with measure 'log_det' (the log is a barrier already)")
 
 
-def type1_factor(sin2: np.ndarray, threshold: float) -> tuple[np.ndarray, np.ndarray]:
+def leg_reach_factor(sin2: np.ndarray, threshold: float) -> tuple[np.ndarray, np.ndarray]:
     """w(u) = u/u0 (2 - u/u0) for u = sin^2(beta - theta) < u0 = threshold^2, else 1; and dw/du.
 
     w(0) = 0 at the reach limit, w(u0) = 1 with zero slope (C1); continued linearly-negative below 0.
@@ -323,7 +323,7 @@ def phi_terms(robot: RobotDescription, pose: np.ndarray, zeta: np.ndarray, branc
     """phi(zeta) at a fixed pose, its analytic gradient (1/m) and the combined margin, for N slider vectors.
 
     Combined margin M = m * prod_{active i} w(sin^2(beta_i - theta_i)) (m the type-II margin,
-    w of :func:`type1_factor`): equal to m away from type-I configurations and going to 0 at a
+    w of :func:`leg_reach_factor`): equal to m away from the legs' reach limits and going to 0 at a
     leg's reach limit, which also cancels the 1/sin growth of d beta / d zeta there.
 
     phi = w2 T2(M) - w1 sum_active ((u0 - sin^2_i)_+ / u0)^2 with T2(M) = M (``det``, ``sigma``),
@@ -343,7 +343,7 @@ def phi_terms(robot: RobotDescription, pose: np.ndarray, zeta: np.ndarray, branc
         det = np.where(ok, ev.det_n, 0.0)
         m = np.abs(det)
         dm = np.where(ok[:, None], np.sign(det)[:, None] * np.nan_to_num(ev.ddet_dzeta), 0.0)
-    w, dw = type1_factor(ev.sin2, p.type1_threshold)
+    w, dw = leg_reach_factor(ev.sin2, p.leg_reach_threshold)
     w = np.where(active, w, 1.0)
     dw = np.where(active, dw, 0.0)
     W = np.prod(w, axis=-1)
@@ -361,10 +361,10 @@ def phi_terms(robot: RobotDescription, pose: np.ndarray, zeta: np.ndarray, branc
         dT2 = (2.0 * short / p.margin_target)[:, None] * dM
     else:
         T2, dT2 = M, dM
-    u0 = p.type1_threshold ** 2
+    u0 = p.leg_reach_threshold ** 2
     lack = np.where(active, np.maximum(u0 - ev.sin2, 0.0) / u0, 0.0)
-    T1 = -p.weight_type1 * np.sum(lack * lack, axis=-1)
-    dT1 = p.weight_type1 * 2.0 * lack / u0 * ev.dsin2_dzeta
+    T1 = -p.weight_leg_reach * np.sum(lack * lack, axis=-1)
+    dT1 = p.weight_leg_reach * 2.0 * lack / u0 * ev.dsin2_dzeta
     phi = p.weight_type2 * T2 + T1
     grad = np.where(active, p.weight_type2 * dT2 + dT1, 0.0) if gradient else np.zeros_like(dT1)
     return phi, grad, M, m, ev
@@ -381,7 +381,7 @@ class _ScalarPhi:
         self.chains = K.ScalarChains(robot, branches)  # eq. 2-5 and the rows of A, scalar
         self.l2, self.l3 = robot.l2, robot.l3
         self.p = p
-        self.u0 = p.type1_threshold ** 2
+        self.u0 = p.leg_reach_threshold ** 2
         self.active = [bool(v) for v in active]
 
     def grad(self, pose: Sequence[float], zeta: Sequence[float]) -> list[float]:
@@ -445,7 +445,7 @@ class _ScalarPhi:
                 grad[i] = 0.0
                 continue
             lack = max(u0 - sin2[i], 0.0) / u0
-            grad[i] += p.weight_type1 * 2.0 * lack / u0 * dsin2[i]
+            grad[i] += p.weight_leg_reach * 2.0 * lack / u0 * dsin2[i]
         return grad
 
 
@@ -516,23 +516,30 @@ class GradientFlow(RedundancyStrategy):
 
     ``initial_zeta`` (m) is the start position (locked chains 0); with ``settle_time`` > 0 (s) the
     flow first runs that long at the frozen start pose X(t0), and starts at rest where it settled.
+
+    The integration runs in the compiled backend (:mod:`pkm_sim.fast_flow`, the same step the study
+    loop uses) unless ``integration="python"`` (the readable :meth:`_drive` and :meth:`_advance`
+    below, the reference the compiled step is tested against), ``gradient="central_difference"``
+    (Python only) or numba cannot be imported (then Python, with one warning per process).
     """
 
     DEFAULTS: dict[str, Any] = dict(
-        measure="log_det", margin_target=0.0, weight_type2=1.0, weight_type1=1.0, type1_threshold=0.3,
+        measure="log_det", margin_target=0.0, weight_type2=1.0, weight_leg_reach=1.0, leg_reach_threshold=0.3,
         gain=5.0, damping=30.0, stroke_margin=0.015, stroke_stiffness=4.0e4, stroke_damping=400.0,
         max_acceleration=80.0, step=2e-4, gradient="analytic", fd_step=1e-6,
         initial_zeta=(0.0, 0.0, 0.0), settle_time=0.0, preview_time=0.15,
     )
 
-    def __init__(self, robot, path, branches=None, **params: Any) -> None:
+    def __init__(self, robot, path, branches=None, *, integration: str = "compiled", **params: Any) -> None:
         super().__init__(robot, path, branches)
+        if integration not in ("compiled", "python"):
+            raise ConfigError(f"parameter 'integration' has value {integration!r}; valid: 'compiled' or 'python'")
         unknown = set(params) - set(self.DEFAULTS)
         if unknown:
             raise ConfigError(f"strategy 'gradient': unknown parameter(s) {sorted(unknown)}; valid: {sorted(self.DEFAULTS)}")
         p = {**self.DEFAULTS, **params}
-        self.phi_params = PhiParams(p["measure"], p["margin_target"], p["weight_type2"], p["weight_type1"],
-                                    p["type1_threshold"])
+        self.phi_params = PhiParams(p["measure"], p["margin_target"], p["weight_type2"], p["weight_leg_reach"],
+                                    p["leg_reach_threshold"])
         self.phi_params.validate()
         self.gain = _num("gain", p["gain"], 0.0, 1e6, "m^2/s^2")
         self.damping = _num("damping", p["damping"], 0.0, 1e5, "1/s")
@@ -558,9 +565,56 @@ class GradientFlow(RedundancyStrategy):
         self._soft_hi = lim[:, 1] - self.stroke_margin
         self._stop_lo = lim[:, 0] + 0.5 * self.stroke_margin
         self._stop_hi = lim[:, 1] - 0.5 * self.stroke_margin
-        self.stroke_hits = 0
-        self.governor_steps = 0
+        self._counters = np.zeros(2, dtype=np.int64)  # steps that hit the stroke's end, braking steps
+        self._fast = self._compiled_kernels() if integration == "compiled" and self.gradient_mode == "analytic" else None
         self.reset(path.start_time)
+        if self._fast is not None:  # the kernels loaded now (numba: from its cache, some ms), not in a period
+            self._fast[0].flow_extend(self._fast[1], self._fast[2], self._path_rows, self._Z, self._V, self._A, 0, 0,
+                                      self._t0, 0, np.zeros(2, dtype=np.int64))
+            e = np.zeros((0, 3))
+            self._fast[0].flow_sample_many(self._fast[2], self._Z, self._V, self._A, 0, self._t0, np.zeros(0), e, e, e)
+
+    @property
+    def integration(self) -> str:
+        """"compiled" (:mod:`pkm_sim.fast_flow`) or "python" (the readable :meth:`_advance`)."""
+        return "python" if self._fast is None else "compiled"
+
+    @property
+    def stroke_hits(self) -> int:
+        """Integration steps since the last reset in which a slider reached the end of its stroke."""
+        return int(self._counters[0])
+
+    @property
+    def governor_steps(self) -> int:
+        """Integration steps since the last reset in which the braking governor acted."""
+        return int(self._counters[1])
+
+    def _compiled_kernels(self) -> Any:
+        """The compiled flow (:mod:`pkm_sim.fast_flow`) and its packed parameters; None (the Python
+        integration, said once) where numba cannot be imported."""
+        try:
+            from pkm_sim import fast_flow, fast_layout
+        except ImportError as exc:
+            from pkm_sim import fast_stepper
+
+            fast_stepper.warn_numpy_fallback("gradient_flow", exc)
+            return None
+        pp = self.phi_params
+        lim = self.limits
+        f = fast_flow.pack_flow(
+            gain=self.gain, damping=self.damping, stroke_stiffness=self.stroke_stiffness,
+            stroke_damping=self.stroke_damping, max_acceleration=self.max_acceleration, step=self.step,
+            measure=pp.measure, margin_target=pp.margin_target, weight_type2=pp.weight_type2,
+            weight_leg_reach=pp.weight_leg_reach, leg_reach_threshold=pp.leg_reach_threshold, preview_time=self.preview_time,
+            soft=np.column_stack([self._soft_lo, self._soft_hi]), stop=np.column_stack([self._stop_lo, self._stop_hi]),
+            limits=lim, active=self.active, branches=self.branches)
+        return fast_flow, fast_layout.pack_params(self.robot), f
+
+    def _packed_path(self) -> np.ndarray:
+        """The path as the compiled kernels take it (:func:`pkm_sim.fast_chains.pack_path`)."""
+        from pkm_sim.fast_chains import pack_path
+
+        return pack_path(self.path.poses, self.path.move_start_times, self.path.durations)
 
     def params(self) -> dict[str, Any]:
         out = dict(self._p)
@@ -612,7 +666,7 @@ class GradientFlow(RedundancyStrategy):
         lim = self.limits
         hit = (zn < lim[:, 0]) | (zn > lim[:, 1])
         if np.any(hit & self.active):
-            self.stroke_hits += 1
+            self._counters[0] += 1
         zn = np.clip(zn, lim[:, 0], lim[:, 1])
         g, C = self._drive(zn, poses_next)
         vn = (v + 0.5 * h * (a + g)) / (1.0 + 0.5 * h * C)
@@ -631,7 +685,7 @@ class GradientFlow(RedundancyStrategy):
             if np.any(brake):
                 an = np.where(brake, -np.sign(vn) * need, an)
                 vn = v + 0.5 * h * (a + an)
-                self.governor_steps += 1
+                self._counters[1] += 1
         vn[hit] = 0.0
         zn[~self.active] = 0.0
         vn[~self.active] = 0.0
@@ -648,20 +702,21 @@ class GradientFlow(RedundancyStrategy):
         if not np.all(np.isfinite(v)):
             raise ConfigError(f"parameter 'zeta_d0' has value {v.tolist()}; valid: finite slider rates (m/s)")
         v[~self.active] = 0.0
-        self.stroke_hits = 0
-        self.governor_steps = 0
-        pose0 = [self.path.evaluate(self._t0)[0]] * (2 if self.preview_time > 0.0 else 1)
-        if self.settle_time > 0.0 and zeta0 is None:
-            g, C = self._drive(z, pose0)
-            a = g - C * v
-            for _ in range(int(round(self.settle_time / self.step))):
-                z, v, a = self._advance(z, v, a, pose0)
-            v = np.zeros(3)
-        g, C = self._drive(z, self.poses_at(self._t0))
-        a = g - C * v
-        if self.max_acceleration > 0.0:
-            a = np.clip(a, -self.max_acceleration, self.max_acceleration)
-        a[~self.active] = 0.0
+        self._counters[:] = 0
+        settle = int(round(self.settle_time / self.step)) if self.settle_time > 0.0 and zeta0 is None else 0
+        key = (self._t0, self.path, self.integration, z.tobytes(), v.tobytes(), settle)
+        start = getattr(self, "_start", None)
+        if start is not None and start[0] == key:  # the same start again (a planner resets what it built): kept
+            z, v, a, counters = (x.copy() for x in start[1:])
+            self._counters[:] = counters
+        elif self._fast is not None:
+            fast_flow, w, f = self._fast
+            self._path_rows = self._packed_path()
+            a = np.zeros(3)
+            fast_flow.flow_start(w, f, self._path_rows, self._t0, z, v, settle, a, self._counters)
+        else:
+            a = self._start_python(z, v, settle)
+        self._start = (key, z.copy(), v.copy(), a.copy(), self._counters.copy())
         cap = 4096
         self._Z = np.empty((cap, 3))
         self._V = np.empty((cap, 3))
@@ -669,6 +724,25 @@ class GradientFlow(RedundancyStrategy):
         self._Z[0], self._V[0], self._A[0] = z, v, a
         self._k0 = 0  # grid index of row 0 of the buffers
         self._n = 1  # rows filled
+
+    def _start_python(self, z: np.ndarray, v: np.ndarray, settle: int) -> np.ndarray:
+        """The readable start of :meth:`reset`: ``settle`` steps at the frozen start pose from (z, v),
+        then at rest; z and v are updated in place; returns the acceleration at t0."""
+        pose0 = [self.path.evaluate(self._t0)[0]] * (2 if self.preview_time > 0.0 else 1)
+        if settle > 0:
+            g, C = self._drive(z, pose0)
+            a = g - C * v
+            zz, vv = z, v
+            for _ in range(settle):
+                zz, vv, a = self._advance(zz, vv, a, pose0)
+            z[:] = zz
+            v[:] = 0.0
+        g, C = self._drive(z, self.poses_at(self._t0))
+        a = g - C * v
+        if self.max_acceleration > 0.0:
+            a = np.clip(a, -self.max_acceleration, self.max_acceleration)
+        a[~self.active] = 0.0
+        return a
 
     def _extend_to(self, k: int) -> None:
         """Integrate until grid node k is available."""
@@ -687,6 +761,13 @@ class GradientFlow(RedundancyStrategy):
                         new[: self._n] = old[: self._n]
                         setattr(self, name, new)
             j = self._n - 1
+            if self._fast is not None:  # as many nodes as fit in the buffers, in one compiled call
+                fast_flow, w, f = self._fast
+                j1 = min(k - self._k0, self._Z.shape[0] - 1)
+                fast_flow.flow_extend(w, f, self._path_rows, self._Z, self._V, self._A, j, j1, self._t0, self._k0,
+                                      self._counters)
+                self._n = j1 + 1
+                continue
             kn = self._k0 + j + 1
             poses = self.poses_at(self._t0 + kn * self.step)
             self._Z[j + 1], self._V[j + 1], self._A[j + 1] = self._advance(self._Z[j], self._V[j], self._A[j], poses)
@@ -712,6 +793,28 @@ class GradientFlow(RedundancyStrategy):
             raise ValueError(f"parameter 't' = {t!r} s is older than the kept history (from {self._t0 + self._k0 * self.step} s)")
         return hermite_quintic(t, self._t0 + k * self.step, self.step, self._Z[j], self._V[j], self._A[j],
                                self._Z[j + 1], self._V[j + 1], self._A[j + 1])
+
+    def sample_many(self, ts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`sample` at the non-decreasing times ``ts`` (s): the grid integrated up to the last of
+        them, then one compiled evaluation (the Python integration: :meth:`sample` per time)."""
+        if self._fast is None:
+            return super().sample_many(ts)
+        tv = np.ascontiguousarray(ts, dtype=float).reshape(-1)
+        n = tv.size
+        Z, Zd, Zdd = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+        if n == 0:
+            return Z, Zd, Zdd
+        if not np.all(np.isfinite(tv)):
+            raise ValueError(f"parameter 't' has value {tv.tolist()!r}; valid: finite times (s)")
+        if tv[-1] > self._t0:
+            u = (float(tv[-1]) - self._t0) / self.step
+            k = int(math.floor(u))
+            self._extend_to(k if u - k < 1e-9 else k + 1)
+        bad = self._fast[0].flow_sample_many(self._fast[2], self._Z, self._V, self._A, self._k0, self._t0, tv, Z, Zd, Zdd)
+        if bad >= 0:
+            raise ValueError(f"parameter 't' = {float(tv[bad])!r} s is older than the kept history (from "
+                             f"{self._t0 + self._k0 * self.step} s)")
+        return Z, Zd, Zdd
 
     def _row(self, k: int):
         j = k - self._k0

@@ -26,7 +26,7 @@ def opt3(path):
 
 
 def _margins(robot, path, zeta_of_t, ts):
-    """Type-II margin and type-I indicator by per-pose IK + eq. 7 (None where IK fails)."""
+    """Type-II margin and leg reach measure by per-pose IK + eq. 7 (None where IK fails)."""
     out, t1 = [], []
     for t in ts:
         X = path.evaluate(float(t))[0]
@@ -34,7 +34,7 @@ def _margins(robot, path, zeta_of_t, ts):
         th, be = K.inverse_kinematics(robot, X, z)
         A, _ = K.jacobian_matrices(robot, X, th, be, z)
         out.append(K.type2_margin(A, robot))
-        t1.append(K.type1_indicator(th, be))
+        t1.append(K.leg_reach_indicator(th, be))
     return np.array(out), np.array(t1)
 
 
@@ -78,7 +78,7 @@ def test_min_margin_beats_fixed_and_zero_zeta(opt3, path):
     assert m_fix.min() == pytest.approx(1.06, abs=0.01)  # docs/model.md
     assert m_opt.min() >= m_fix.min() and m_opt.min() >= m_zero.min()
     assert m_opt.min() > 1.3  # measurably better, not a tie
-    assert t1_opt.min() >= 0.99 * opt3.options.type1_threshold  # away from type I
+    assert t1_opt.min() >= 0.99 * opt3.options.leg_reach_threshold  # away from type I
     assert opt3.result.feasible and opt3.result.min_margin == pytest.approx(m_opt.min(), abs=0.01)
     assert opt3.result.min_margin >= opt3.result.best_constant_margin
 
@@ -105,7 +105,7 @@ def test_margin_gradients_match_finite_differences(path):
         np.testing.assert_allclose(ds2[:, i], (s2p[:, i] - s2m[:, i]) / (2 * h), rtol=1e-5, atol=1e-6)
     # sin^2 is |sin(beta - theta)|^2 of the IK
     ev = K.evaluate_grid(robot, smp.X, Z)
-    np.testing.assert_allclose(np.sqrt(s2[ok].min(axis=1)), ev.type1_indicator[ok], atol=1e-12)
+    np.testing.assert_allclose(np.sqrt(s2[ok].min(axis=1)), ev.leg_reach[ok], atol=1e-12)
 
 
 def test_locked_chains_stay_zero_and_configurations(path):
@@ -208,3 +208,73 @@ def test_planner_core_accepts_the_strategy(path):
     sp = p.setpoint(0.15)
     assert sp.valid and np.all(np.abs(sp.zeta) <= 0.2492 / 2)
     assert math.isfinite(float(np.sum(sp.acceleration)))
+
+
+def test_deflected_margin_is_the_margin_where_the_wrench_pushes_the_platform():
+    """kinematics.deflected_margin against its definition computed here: the static deflection of a
+    spring-held mechanism solves K dTheta = J^T w with J = A^-1 B, so it is checked against the finite
+    difference of the actuators' forward kinematics (a small wrench: dX = J dTheta to first order); the
+    optimiser's compiled twin (pkm_sim.fast_profile) equals the readable function; and the paper path's
+    optimised profiles keep the default floor (0.1) with the default design wrench (Mz = 0.2 N m)."""
+    from pkm_sim import fast_profile
+    from pkm_sim.fast_layout import pack_params
+
+    robot = load_robot("3prrr")
+    X, z = np.array([0.03, -0.02, 0.4]), np.array([0.05, -0.03, 0.02])
+    th, be = K.inverse_kinematics(robot, X, z)
+    w, stiff = np.array([0.3, -0.2, 0.01]), (113.4, 3360.0)
+    dX, dT = K.static_deflection(robot, X, th, be, stiff, w * 1e-4)
+    # the actuators moved by dT: forward kinematics of the deflected actuators (from X) moves the pose by dX
+    X2 = K.forward_kinematics(robot, th + dT[:3], z + dT[3:], X)
+    np.testing.assert_allclose(X2 - X, dX, rtol=1e-3, atol=1e-12)
+    # and dT = K^-1 J^T w: the virtual work of the wrench equals that of the actuator loads
+    tau = np.r_[np.full(3, stiff[0]), np.full(3, stiff[1])] * dT
+    J = K.jacobian(robot, X, th, be, z)
+    np.testing.assert_allclose(tau, J.T @ (w * 1e-4), rtol=1e-10, atol=1e-15)
+    # the compiled twin
+    P = paper_path().sample(np.linspace(0.0, 0.3, 31))[0]
+    Z = np.tile(z, (31, 1))
+    m, dm = np.zeros((31, 2)), np.zeros((31, 2, 3))
+    kinv = np.r_[np.full(3, 1 / stiff[0]), np.full(3, 1 / stiff[1])]
+    fast_profile.profile_deflected(pack_params(robot), P, Z, np.ones(3), kinv, w, np.ones(3, bool), 1e-6, False, m, dm)
+    ref = np.array([K.deflected_margin(robot, P[k], z, None, stiff, w) for k in range(31)])
+    np.testing.assert_allclose(m.min(axis=1), ref, rtol=0, atol=1e-12)
+    for name in ("3prrr", "2prrr_rrr", "prrr_2rrr"):
+        res = R.make_strategy("optimized", name, paper_path(), cache_dir="").result
+        assert res.feasible and res.min_deflected_margin >= 0.1, (name, res.min_deflected_margin)
+
+
+def test_a_profile_that_misses_the_deflected_floor_is_reoptimised_robust_and_its_motion_keeps_the_margin():
+    """Sample 5 of config/studies/random_moves.yaml, the 3PRRR with the study's optimiser options
+    (docs/model.md, "A margin on paper and in motion"): the nominal optimum (design wrench 0) keeps a
+    margin on paper, its deflected states cross type II and so does its motion in the study's compiled
+    loop; the robust attempt starts from the most robust constant slider position, keeps the floor (0.1)
+    on the dense grid, and its motion keeps a margin."""
+    import warnings
+    from pathlib import Path
+
+    from pkm_tools.experiment.runs import make_planner
+    from pkm_tools.sweep import runner
+    from pkm_tools.sweep.study import load_study, nominal_robot
+
+    st = load_study(Path(__file__).resolve().parents[1] / "config/studies/random_moves.yaml")
+    combo = next(i for i, c in enumerate(st.combinations) if c["configuration"] == "3prrr" and c["planner"] == "optimized")
+    p = st.run(5 * len(st.combinations) + combo)
+    rows, results = {}, {}
+    for label, extra in (("nominal", {"optimized.design_wrench": [0.0, 0.0, 0.0]}), ("robust", {})):
+        st.planner_params.update(extra)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            rows[label] = runner.run_one(st, p)
+            results[label] = make_planner(st.spec(p), nominal_robot("3prrr"), runner.planner_overrides(st, p))
+        for k in extra:
+            st.planner_params.pop(k)
+    nominal, robust = results["nominal"].strategy.result, results["robust"].strategy.result
+    ts = np.linspace(0.0, p.move_time, 101)
+    X, Z = results["nominal"].path.sample(ts)[0], nominal.profile.sample(ts)[0]
+    defl = min(K.deflected_margin(nominal_robot("3prrr"), x, z, None, robust.options.design_stiffness, p.wrench)
+               for x, z in zip(X, Z))
+    assert nominal.min_margin > 0.2 and defl < 0.0  # the plan keeps its margin, its deflected states do not
+    assert rows["nominal"]["crossed_plan"] is False and rows["nominal"]["crossed_actual"] is True
+    assert "robust_constant" in robust.history and robust.feasible and robust.min_deflected_margin >= 0.099
+    assert rows["robust"]["crossed_actual"] is False and rows["robust"]["min_type2_margin"] > 0.1

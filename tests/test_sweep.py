@@ -6,7 +6,6 @@ worker processes (Nanny-managed, so a killed worker is replaced, as on a real cl
 """
 from __future__ import annotations
 
-import json
 import os
 import signal
 import subprocess
@@ -76,9 +75,8 @@ def _wait_manifest(out: Path, n_tasks: int, proc: subprocess.Popen, timeout: flo
         if proc.poll() is not None:
             raise AssertionError(f"sweep ended early (rc {proc.returncode}): {proc.stderr.read()}")
         try:
-            m = json.loads((out / "manifest.json").read_text())
-            if len(m["tasks"]) >= n_tasks:
-                return m
+            if (out / "manifest.json").exists() and len(Store(out).tasks()) >= n_tasks:
+                return Store(out).manifest()
         except (OSError, ValueError):
             pass
         time.sleep(0.05)
@@ -150,7 +148,7 @@ def test_the_shipped_random_moves_include_3rrr_plans_that_cross_type_ii():
     chains' type-II determinant along the line.  About 13 % of the moves in the working-mode
     workspace of x, y in [-0.2, 0.2] m, alpha in [0.2, 0.8] rad cross (docs/scaling.md: 28 of the
     first 200 moves of random_moves_cluster.yaml); the sampler must not filter them out, so the
-    20 moves of the shipped study contain some (samples 5 and 15), and at least one of its first
+    first 20 moves of the shipped study contain some (samples 5 and 15), and at least one of its first
     60 moves is out of the fixed sliders' reach (the sampler does not select moves for them)."""
     from pkm_sim.errors import UnreachablePoseError
     from pkm_sim.robot import load_robot
@@ -158,7 +156,7 @@ def test_the_shipped_random_moves_include_3rrr_plans_that_cross_type_ii():
     st = load_study(ROOT / "config" / "studies" / "random_moves.yaml")
     r3, r = load_robot("3rrr"), load_robot("3prrr")
     crossing = []
-    for s in range(st.samples):
+    for s in range(20):
         a, b, _ = st.draws(s)["move"]
         d = _line_det(r3, a, b, np.zeros(3))
         if np.any(np.sign(d[:-1]) * np.sign(d[1:]) < 0):
@@ -242,7 +240,7 @@ def test_resume_grows_a_limited_study_to_the_whole_study(study_file, reference, 
     first = (out / "runs" / "part-000000.parquet").stat()
     assert run_sweep(study_file, SweepOptions(out=out, serial=True, resume=True)) == 0
     m = Store(out).manifest()
-    assert m["n_runs"] == N_RUNS and m["n_tasks"] == 3 and m["tasks"]["0"]["session"] == 1
+    assert m["n_runs"] == N_RUNS and m["n_tasks"] == 3 and Store(out).tasks()[0]["session"] == 1
     now = (out / "runs" / "part-000000.parquet").stat()
     assert (now.st_ino, now.st_mtime_ns) == (first.st_ino, first.st_mtime_ns)
     assert _physics(read_table(out)).equals(_physics(reference))
@@ -265,7 +263,7 @@ def test_worker_killed_mid_study_every_run_once_and_table_unchanged(study_file, 
             pids = client.run(os.getpid, workers=busy[:1])
             (victim,) = pids.values()
             os.kill(victim, signal.SIGKILL)
-            killed_at = len(json.loads((out / "manifest.json").read_text())["tasks"])
+            killed_at = len(Store(out).tasks())
             assert proc.wait(timeout=600) == 0, proc.stderr.read()
         finally:
             if proc.poll() is None:
@@ -294,17 +292,16 @@ def test_sigint_then_resume_recomputes_no_finished_task(study_file, reference, t
     assert rc == 130, err
     assert "--resume" in err
     store = Store(out)
-    m1 = store.manifest()
-    first = {t: (store.out / v["file"]).stat() for t, v in m1["tasks"].items()}
+    first = {t: (store.out / v["file"]).stat() for t, v in store.tasks().items()}
     assert 2 <= len(first) < N_RUNS
     assert run_sweep(study_file, SweepOptions(out=out, serial=True, resume=True)) == 0
-    m2 = store.manifest()
-    assert len(m2["tasks"]) == N_RUNS and len(m2["sessions"]) == 2
+    tasks = store.tasks()
+    assert len(tasks) == N_RUNS and len(store.manifest()["sessions"]) == 2
     for t, st in first.items():
-        assert m2["tasks"][t]["session"] == 1
-        now = (store.out / m2["tasks"][t]["file"]).stat()
+        assert tasks[t]["session"] == 1
+        now = (store.out / tasks[t]["file"]).stat()
         assert (now.st_ino, now.st_mtime_ns) == (st.st_ino, st.st_mtime_ns)
-    assert all(v["session"] == 2 for t, v in m2["tasks"].items() if t not in first)
+    assert all(v["session"] == 2 for t, v in tasks.items() if t not in first)
     assert _physics(read_table(out)).equals(_physics(reference))
 
 
@@ -350,18 +347,17 @@ def test_sigterm_or_sighup_on_a_local_cluster_stops_like_sigint_then_resume_fini
     assert len(resume_lines) == 1 and f"({signame})" in resume_lines[0], err
     assert f"pkm sweep {study_file} --out {out} --resume" in resume_lines[0]
     store = Store(out)
-    m1 = store.manifest()
-    first = {t: (store.out / v["file"]).stat() for t, v in m1["tasks"].items()}
+    first = {t: (store.out / v["file"]).stat() for t, v in store.tasks().items()}
     assert 2 <= len(first) < N_RUNS, "the signal came after the last task"
     assert not list((out / "runs").glob(".*tmp*")), "a part was left half written"
     kept = read_table(out)  # the kept rows are those of the serial run (reference row i is run i)
     assert _physics(kept).equals(_physics(reference.take(kept.column("run"))))
     assert run_sweep(study_file, SweepOptions(out=out, serial=True, resume=True)) == 0
-    m2 = store.manifest()
-    assert len(m2["tasks"]) == N_RUNS and len(m2["sessions"]) == 2
+    tasks = store.tasks()
+    assert len(tasks) == N_RUNS and len(store.manifest()["sessions"]) == 2
     for t, st in first.items():
-        now = (store.out / m2["tasks"][t]["file"]).stat()
-        assert m2["tasks"][t]["session"] == 1 and (now.st_ino, now.st_mtime_ns) == (st.st_ino, st.st_mtime_ns)
+        now = (store.out / tasks[t]["file"]).stat()
+        assert tasks[t]["session"] == 1 and (now.st_ino, now.st_mtime_ns) == (st.st_ino, st.st_mtime_ns)
     assert _physics(read_table(out)).equals(_physics(reference))
 
 
@@ -468,13 +464,26 @@ PAPER_STUDY = textwrap.dedent("""\
 
 
 def _pct(x: float) -> str:
-    return f"{100.0 * x:.0f} %"
+    """A rate as the report prints its estimate: a whole percent, one decimal below 10 % (the report
+    also takes its interval's ends into that choice; the tables here have none above 10 % then)."""
+    return f"{100.0 * x:.1f} %" if 100.0 * x < 10.0 else f"{100.0 * x:.0f} %"
 
 
 def _med(v: np.ndarray) -> str:
     """A median as the report prints it: 3 significant digits, '–' where the column is all null."""
     v = v[np.isfinite(v)]
     return f"{np.median(v):.3g}" if v.size else "–"
+
+
+def _estimate(cell: str) -> str:
+    """The estimate of a report cell "estimate [lower, upper]" (its interval checked to hold it)."""
+    if "[" not in cell:
+        return cell
+    est, ci = cell.split(" [")
+    lo, hi = (float(v) for v in ci.rstrip("]").split(","))
+    value = float(est.rstrip(" %"))
+    assert lo <= value <= hi or abs(value - lo) < 1e-9 or abs(value - hi) < 1e-9, cell
+    return est
 
 
 def _md_rows(section: str, heading: str) -> list[list[str]]:
@@ -521,24 +530,26 @@ def test_report_figures_and_readme_section_from_the_tables(reference_dir, tmp_pa
         assert (d / "summary.json").exists() and (d / "summary.md").exists()
     assert "](random/fig_cdf.png)" in section and "](paper/fig_cdf.png)" in section
 
-    # random moves: per configuration and planner, from the columns
+    # random moves: per configuration and planner, from the columns (each cell: the estimate, then its interval)
     t = read_table(rand).to_pydict()
     rows = _md_rows(section, "## Beyond the paper: random moves")
     assert len(rows) == 3
     for cells in rows:
         sel = [i for i in range(len(t["run"])) if t["configuration"][i] == cells[0] and t["planner"][i] == cells[1]]
         col = {k: np.array([np.nan if t[k][i] is None else t[k][i] for i in sel], dtype=float) for k in
-               ("completed", "crossed_plan", "crossed_actual", "min_type2_margin", "peak_orientation_error_rad",
-                "peak_force_N")}
-        assert cells[2:] == [str(len(sel)), _pct(col["completed"].mean()), _pct(col["crossed_plan"].mean()),
-                             _pct(col["crossed_actual"].mean()), _med(col["min_type2_margin"]),
-                             _med(col["peak_orientation_error_rad"] * 1e3), _med(col["peak_force_N"])], cells
+               ("completed", "crossed_plan", "crossed_actual", "min_type2_margin_plan", "min_type2_margin",
+                "peak_orientation_error_rad", "peak_force_N")}
+        est = [_estimate(c) for c in cells[3:]]
+        assert [cells[2]] + est == [str(len(sel)), _pct(col["completed"].mean()), _pct(col["crossed_plan"].mean()),
+                                    _pct(col["crossed_actual"].mean()), _med(col["min_type2_margin_plan"]),
+                                    _med(col["min_type2_margin"]), _med(col["peak_orientation_error_rad"] * 1e3),
+                                    _med(col["peak_force_N"])], cells
     # the paired comparison: 3prrr gradient vs fixed on the same samples
-    (pair,) = _md_rows(section, "Paired comparison")
+    pair = [p for p in _md_rows(section, "Paired comparison") if p[1:3] == ["fixed", "gradient"]][0]
     mf = {t["sample"][i]: t["min_type2_margin"][i] for i in range(len(t["run"])) if t["planner"][i] == "fixed"}
     mg = {t["sample"][i]: t["min_type2_margin"][i] for i in range(len(t["run"])) if t["planner"][i] == "gradient"}
-    assert pair[:5] == ["3prrr", "fixed", "gradient", "3", _pct(np.mean([mg[k] > mf[k] for k in mf]))]
-    assert pair[5] == f"{np.median([mg[k] / mf[k] for k in mf]):.3g}"
+    assert pair[:4] == ["3prrr", "fixed", "gradient", "3"] and _estimate(pair[4]) == _pct(np.mean([mg[k] > mf[k] for k in mf]))
+    assert _estimate(pair[5]) == f"{np.median([mg[k] / mf[k] for k in mf]):.3g}"
 
     # model errors: the 3PRRR's peak errors over the 3RRR's on the same draw and Mz
     t = read_table(paper).to_pydict()
@@ -550,6 +561,168 @@ def test_report_figures_and_readme_section_from_the_tables(reference_dir, tmp_pa
     rp = np.array([t["peak_position_error_m"][i] / t["peak_position_error_m"][base[key(i)]] for i in red])
     rows = _md_rows(section, "### How robust is each configuration's advantage?")
     assert rows[0][:2] == ["3rrr", "none"]
-    assert rows[1][:9] == ["3prrr", "fixed", "4", _pct(np.mean(ra < 1)), f"{np.median(ra):.3g}", f"{ra.max():.3g}",
-                           _pct(np.mean(rp < 1)), f"{np.median(rp):.3g}", f"{rp.max():.3g}"], rows[1]
+    assert [_estimate(c) for c in rows[1][:9]] == ["3prrr", "fixed", "4", _pct(np.mean(ra < 1)), f"{np.median(ra):.3g}",
+                                                   f"{ra.max():.3g}", _pct(np.mean(rp < 1)), f"{np.median(rp):.3g}",
+                                                   f"{rp.max():.3g}"], rows[1]
     assert "Mz in {0, 0.3} N m" in section
+
+
+# ----------------------------------------------------------------------------- the two loops
+BOTH_LOOPS = textwrap.dedent("""\
+    name: both_loops
+    seed: 37
+    samples: 3
+    configurations: [3rrr, prrr_2rrr, 3prrr]
+    planners: [fixed, gradient, optimized]
+    feedforward: [false, true]
+    planner_params: {gradient.settle_time: 0.05}
+    pid: {params: PID}
+    disturbance: {mz: 0.2}
+    move: {type: random, x: [-0.15, 0.15], y: [-0.15, 0.15], alpha: [0.3, 0.7], time: [0.06, 0.09], hold: 0.02,
+           min_distance: 0.03}
+    model: {scale: {m1: {uniform: [0.9, 1.1]}, l3: {uniform: [0.95, 1.05]}}}
+    """)
+#: The controller options the comparison runs with: Table 3 (the studies'), and every PID feature the
+#: compiled loop mirrors (clamps, back-calculation, deadband, derivative filter, backward difference).
+PID_VARIANTS = {
+    "table3": "{}",
+    "clamps_filter_difference": "{rotary.i_clamp_min: -0.02, rotary.i_clamp_max: 0.02, linear.u_clamp_min: -15.0, "
+                                "linear.u_clamp_max: 15.0, linear.antiwindup_strategy: back_calculation, "
+                                "rotary.error_deadband: 1.0e-4, rotary.derivative_filter_time_constant: 5.0e-4, "
+                                "derivative_source: difference}",
+}
+#: Relative tolerance of every float metric, and the absolute floor of each kind (see the test).
+REL_TOL = 1e-8
+ABS_TOL = {"max_constraint_residual_m": 1e-13}
+ABS_FLOOR = 1e-12
+
+
+@pytest.mark.parametrize("pid", list(PID_VARIANTS))
+def test_compiled_loop_equals_the_python_loop(tmp_path, pid):
+    """pkm sweep --loop compiled (the default) and --loop python give the same table: the same runs
+    (3RRR, PRRR+2RRR and 3PRRR x fixed, gradient, optimized x feed-forward off and on, model errors,
+    the 0.2 N m disturbance), every metric equal within REL_TOL = 1e-8 relative (and 1e-12 absolute,
+    1e-13 m for the constraint residual, which both keep at rounding level, 1e-14 m), the counts, the
+    crossing flags and the completed flags identical, an error in both or in neither.
+
+    Why these tolerances: the two loops evaluate the same formulas in other orders (numpy's
+    vectorised functions and LAPACK against scalar compiled code), so each evaluation differs by a few
+    ulp (1e-16 relative); the closed loop passes such differences on, and over the 200 runs of the
+    first 20 moves of config/studies/random_moves.yaml (crossings of type II included) the largest
+    relative difference of a metric is of order 1e-11 (this comparison on that study).  1e-8 keeps a margin of 1000 over that,
+    and is 1e5 finer than the 3 significant figures the report shows."""
+    sf = tmp_path / "both.yaml"
+    sf.write_text(BOTH_LOOPS.replace("PID", PID_VARIANTS[pid]))
+    tables = {}
+    for loop in ("python", "compiled"):
+        out = tmp_path / loop
+        assert run_sweep(sf, SweepOptions(out=out, serial=True, loop=loop)) == 0
+        tables[loop] = read_table(out).to_pylist()
+    py, co = tables["python"], tables["compiled"]
+    assert len(py) == len(co) == 3 * (1 + 2 * 3) * 2
+    floats = 0
+    for a, b in zip(py, co):
+        assert a["run"] == b["run"]
+        for k, x in a.items():
+            y = b[k]
+            if k == "wall_time_s":
+                continue
+            if k == "error":
+                assert bool(x) == bool(y) and x.split(":")[0] == y.split(":")[0], (a["run"], x, y)
+            elif x is None or y is None or isinstance(x, (bool, int, str)):
+                assert x == y, (a["run"], a["configuration"], a["planner"], k, x, y)
+            else:
+                floats += 1
+                tol = max(REL_TOL * max(abs(x), abs(y)), ABS_TOL.get(k, ABS_FLOOR))
+                assert abs(x - y) <= tol, (a["run"], a["configuration"], a["planner"], k, x, y, abs(x - y))
+    assert floats > 1000  # the comparison is not vacuous
+    assert any(r["crossed_plan"] for r in py)  # a 3RRR move of this seed crosses type II: the sensitive case
+
+
+def test_report_intervals_cover_known_truths_and_the_findings_follow_them():
+    """The report's 95 % bootstrap intervals over moves, on synthetic tables whose truth is known: a
+    crossing rate of 0.3 over 2000 moves (the interval holds 0.3 and is as wide as the binomial's,
+    2 x 1.96 sqrt(p (1 - p) / n) within 20 %), a median of normal margins (width 2 x 1.96 x 1.2533
+    sigma / sqrt(n) within 20 %), and paired margin ratios of 1.1 (the interval excludes 1: "larger")
+    and of 1 (it holds 1: "cannot be told apart")."""
+    from pkm_tools.sweep.report import summarise
+
+    rng = np.random.default_rng(4)
+    n = 2000
+    rows = []
+    for s in range(n):
+        m_fixed = float(rng.normal(1.0, 0.2))
+        common = dict(sample=s, feedforward=False, pid_scale=1.0, mz_Nm=0.2, fx_N=0.0, fy_N=0.0, x0_m=0.0, completed=True,
+                      peak_orientation_error_rad=0.01, peak_position_error_m=0.001, peak_force_N=5.0,
+                      peak_carriage_acceleration_m_s2=1.0,
+                      min_type2_margin_plan=1.0)
+        rows.append({**common, "configuration": "3rrr", "planner": "none", "crossed_plan": bool(rng.random() < 0.3),
+                     "crossed_actual": bool(rng.random() < 0.3), "min_type2_margin": m_fixed})
+        rows.append({**common, "configuration": "3prrr", "planner": "fixed", "crossed_plan": False,
+                     "crossed_actual": False, "min_type2_margin": m_fixed})
+        rows.append({**common, "configuration": "3prrr", "planner": "gradient", "crossed_plan": False,
+                     "crossed_actual": False, "min_type2_margin": m_fixed * 1.1 * float(rng.lognormal(0.0, 0.05))})
+        rows.append({**common, "configuration": "3prrr", "planner": "optimized", "crossed_plan": False,
+                     "crossed_actual": False, "min_type2_margin": m_fixed * float(rng.lognormal(0.0, 0.05))})
+    summary = summarise(rows, seed=1)
+    g = {(e["configuration"], e["planner"]): e for e in summary["groups"]}
+    c = g[("3rrr", "none")]["crossed_actual"]
+    assert c["lo"] < 0.3 < c["hi"]
+    assert (c["hi"] - c["lo"]) == pytest.approx(2 * 1.96 * np.sqrt(0.3 * 0.7 / n), rel=0.2)
+    med = g[("3rrr", "none")]["median_min_margin"]
+    assert med["lo"] < 1.0 < med["hi"] and (med["hi"] - med["lo"]) == pytest.approx(2 * 1.96 * 1.2533 * 0.2 / np.sqrt(n),
+                                                                                     rel=0.2)
+    p = {(e["a"], e["b"]): e for e in summary["paired"]}
+    assert p[("fixed", "gradient")]["median_margin_ratio_b_over_a"]["lo"] > 1.05
+    r0 = p[("fixed", "optimized")]["median_margin_ratio_b_over_a"]
+    assert r0["lo"] < 1.0 < r0["hi"]
+    summary["manifest"] = {"study": "synthetic", "study_file": "-", "n_runs": 4 * n, "n_runs_study": 4 * n, "chunk": 64,
+                           "n_tasks": 1, "tasks_finished": 1}
+    from pkm_tools.sweep.report import _findings
+
+    words = " ".join(_findings(summary))
+    assert "*gradient* keeps a larger minimum margin in motion than *fixed*" in words
+    assert "*optimized* cannot be told apart, in the median minimum margin of the motion, from *fixed*" in words
+    assert "3prrr crosses in motion, against the 3RRR on the same moves: with *fixed* less often" in words
+
+
+# ----------------------------------------------------------------------------- the cluster path at scale
+def test_scheduler_sizes_the_chunk_from_the_clusters_workers(study_file, reference, tmp_path):
+    """With --scheduler and no --chunk the default chunk comes from the workers of that cluster (3 here),
+    not from the driver's cores."""
+    from distributed import Client, LocalCluster
+
+    from pkm_tools.sweep.execute import default_chunk
+
+    out = tmp_path / "sized"
+    with LocalCluster(n_workers=3, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster):
+        assert run_sweep(study_file, SweepOptions(out=out, scheduler=cluster.scheduler_address)) == 0
+    m = Store(out).manifest()
+    assert m["chunk"] == default_chunk(N_RUNS, 3) != default_chunk(N_RUNS, 2)
+    assert "3 workers" in m["sessions"][-1]["mode"]
+    assert _physics(read_table(out)).equals(_physics(reference))
+
+
+def test_the_driver_holds_a_bounded_number_of_tasks_and_appends_one_line_per_task(study_file, reference, tmp_path):
+    """At most ``in_flight`` tasks are submitted at a time and each result is released once its part is
+    written (the client holds no more futures than that: their rows leave the workers), and finishing a
+    task appends one line to tasks.jsonl while manifest.json is not rewritten: the driver's cost per task
+    does not grow with the study."""
+    from distributed import Client, LocalCluster
+
+    out = tmp_path / "bounded"
+    held, manifests, lines = [], [], []
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        def on_task(t: int) -> None:
+            held.append(sum(1 for k in client.futures if str(k).startswith("sweep-")))
+            manifests.append((out / "manifest.json").stat().st_mtime_ns)
+            lines.append(len((out / "tasks.jsonl").read_text().splitlines()))
+
+        assert run_sweep(study_file, SweepOptions(out=out, scheduler=cluster.scheduler_address, chunk=1, in_flight=2),
+                         on_task=on_task) == 0
+    assert len(held) == N_RUNS and max(held) <= 2, held
+    assert len(set(manifests)) == 1  # the manifest of the session's start, untouched until its end
+    assert lines == list(range(1, N_RUNS + 1))
+    assert _physics(read_table(out)).equals(_physics(reference))
