@@ -35,6 +35,18 @@
       fd_step: 1.0e-6            # m, central-difference step
       initial_zeta: [0.0, 0.0, 0.0]  # m, start positions (the simulator should start here)
       settle_time: 0.0           # s, > 0: first run the flow at the frozen start pose, start at rest where it settles
+    goal:                        # goals at run time (goal_pose, pkm/move_to; pkm_planner.goals): limits of a move
+      linear_speed: 0.5          # m/s, peak |(x', y')|
+      linear_acceleration: 5.0   # m/s^2, peak |(x'', y'')|
+      angular_speed: 2.0         # rad/s, peak |alpha'|
+      angular_acceleration: 20.0 # rad/s^2, peak |alpha''|
+      stop_time: 0.3             # s, the longest a cancel takes to bring the platform to rest
+      feedback_rate: 20.0        # Hz of sim time, feedback and pkm/goal_progress
+      position_tolerance: 0.001  # m, a goal has succeeded once its plan ended and |(x, y)| error is below this ...
+      orientation_tolerance: 0.01  # rad, ... and |alpha| error below this (the paper run: 0.5 mm, 6 mrad at 1.2 s)
+      settle_time: 1.0           # s of sim time after the plan's end within which that must happen
+      max_delay: 60.0            # s, a goal stamped further ahead of the sim time starts at once (a wall-clock stamp)
+      measure_from_start: false  # read joint_states from the start (true: every goal sees its whole run); false: from the first goal
     optimized:                   # offline optimisation of the whole zeta(t) profile (pkm_planner.optimized)
       sample_dt: 0.005           # s, spacing of the margin / type-I samples along each move
       dense_dt: 0.001            # s, spacing of the final checks and reported metrics

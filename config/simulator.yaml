@@ -26,6 +26,7 @@
     effort_max_age: 3            # control periods: realtime ignores older answers, zeroes older held efforts
     lockstep_timeout_action: wait   # wait | hold (step with the last efforts at each watchdog check)
     wait_for_subscribers: true   # first state (and the clock) only once controller and planner are connected
+    wait_for_planner: true       # false: the controller alone (it follows pkm/joint_trajectory; pkm launch --no-planner)
     start_paused: false          # start paused (pkm/set_simulation_state to play)
     end_time: 0.0                # s of sim time at which to stop (0 = never)
     qos_depth: 100               # keep-last depth of the published topics

@@ -4,6 +4,8 @@
     ros2 launch redundant_pkm pkm.launch.py scenario:=paper_3rrr
     ros2 launch redundant_pkm pkm.launch.py scenario:=/path/to/my_scenario.yaml
     ros2 launch redundant_pkm pkm.launch.py namespace:=r1     # a second robot: namespace:=r2
+    ros2 launch redundant_pkm pkm.launch.py scenario:=goals_3prrr start_paused:=true
+    ros2 launch redundant_pkm pkm.launch.py planner:=false    # your planner: pkm/joint_trajectory
 
 Each node gets its own parameter file (config/<node>.yaml) and then the scenario file
 (config/scenarios/<scenario>, a ROS 2 parameter file with "/**", "simulator", "planner" and
@@ -15,7 +17,9 @@ remapped to /r1/clock etc. (pkm_ros.names), so two robots share a domain without
 In the PyPI venv, where the launch package is not available,
 `pkm launch [SCENARIO] [--namespace NS]` does the same.  The scenario's `launcher` section
 (respawn, respawn_delay: pkm_sim.launch_options) sets launch_ros's respawn of the planner
-and controller.
+and controller.  `planner:=false` (`pkm launch --no-planner`) leaves the planner out: the
+controller follows trajectory_msgs/JointTrajectory on pkm/joint_trajectory and the simulator
+starts without a planner; `start_paused:=true` (`--start-paused`) starts the simulation paused.
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
@@ -24,7 +28,7 @@ from launch_ros.actions import Node
 
 from pkm_ros.names import namespace_remaps, normalize_namespace
 from pkm_sim.launch_options import read_launcher_options
-from pkm_tools.launch import NODE_MODULES, SIM_TIME_NODES, config_dir, scenario_path
+from pkm_tools.launch import NODE_MODULES, SIM_TIME_NODES, config_dir, mode_overrides, scenario_path
 
 PACKAGE = "redundant_pkm"
 
@@ -33,15 +37,29 @@ def _nodes(context, *args, **kwargs):
     scenario = str(scenario_path(LaunchConfiguration("scenario").perform(context)))
     namespace = normalize_namespace(LaunchConfiguration("namespace").perform(context), "launch argument namespace")
     opts = read_launcher_options(scenario)  # the scenario's launcher section: respawn (planner, controller)
+    with_planner = _flag(context, "planner")
+    extra = mode_overrides(with_planner, _flag(context, "start_paused"))  # as pkm launch --no-planner, --start-paused
     nodes = []
     for name in NODE_MODULES:  # simulator, planner, controller (the executables of setup.py)
+        if name == "planner" and not with_planner:
+            continue
         params = [str(config_dir() / f"{name}.yaml"), scenario]
         if name in SIM_TIME_NODES:
             params.append({"use_sim_time": True})
+        if extra[name]:
+            params.append(extra[name])
         nodes.append(Node(package=PACKAGE, executable=name, name=name, namespace=namespace or None, output="screen",
                           parameters=params, remappings=namespace_remaps(namespace),
                           respawn=name in opts.respawn, respawn_delay=opts.respawn_delay))
     return nodes
+
+
+def _flag(context, name):
+    """A true/false launch argument (launch's own spelling: true, false, 1, 0, in any case)."""
+    value = LaunchConfiguration(name).perform(context).strip().lower()
+    if value not in ("true", "false", "1", "0"):
+        raise ValueError(f"launch argument {name}:={value!r}: valid: true or false")
+    return value in ("true", "1")
 
 
 def generate_launch_description():
@@ -52,5 +70,10 @@ def generate_launch_description():
         DeclareLaunchArgument("namespace", default_value="",
                               description="ROS namespace of the node set (e.g. r1; empty = root); /clock, /tf, "
                                           "/tf_static and /diagnostics are remapped under it"),
+        DeclareLaunchArgument("planner", default_value="true",
+                              description="start the planner (false: the controller follows pkm/joint_trajectory, "
+                                          "a planner of your own)"),
+        DeclareLaunchArgument("start_paused", default_value="false",
+                              description="start the simulation paused (pkm/set_simulation_state plays it)"),
         OpaqueFunction(function=_nodes),
     ])

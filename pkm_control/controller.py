@@ -418,8 +418,8 @@ class Controller:
         """Efforts (6,) for one control period (actuator order, N m / N).
 
         setpoint_position/velocity, measured_position/velocity: (6,) actuator order (rad, m;
-        rad/s, m/s).  q, qd, qdd: the planned full state (12,) for the feed-forward (needed
-        when ``feedforward`` is on; ignored otherwise).
+        rad/s, m/s).  q, qd, qdd: the planned full state (12,) for the feed-forward (ignored
+        when it is off; without them it is 0 and ``feedforward_ok`` False).
         """
         if self._pending_cfg is not None:
             self.config = self._pending_cfg
@@ -444,9 +444,9 @@ class Controller:
             ed[self._locked6] = 0.0
         ff = np.zeros(6)
         ff_ok = True
-        if self.config.feedforward:
-            if q is None or qd is None or qdd is None:
-                raise ValueError("feed-forward is on: parameters 'q', 'qd', 'qdd' (12,) of the setpoint are required")
+        if self.config.feedforward and (q is None or qd is None or qdd is None):
+            ff_ok = False  # a setpoint without the planned full state (a JointTrajectory): the PID alone
+        elif self.config.feedforward:
             try:
                 ff = self.feedforward(q, qd, qdd)
                 if not np.all(np.isfinite(ff)):

@@ -24,6 +24,12 @@ A setpoint beyond the robot's limits (a slider beyond the stroke, an absurd rota
 non-finite value) is limited by :meth:`pkm_control.Controller.limit_setpoint` and answered at
 once; it is reported by a throttled warning and on ``/diagnostics`` when it starts and ends.
 
+Setpoints come from one source at a time (``setpoint_source``): ``planner`` (``pkm/setpoints``,
+default) or ``trajectory``: a user's own planner's trajectory_msgs/JointTrajectory on
+``pkm/joint_trajectory``, sampled on the control grid by :mod:`pkm_control.trajectory_input` (as
+ros2_control's joint_trajectory_controller does; ``pkm launch --no-planner``).  A message from the
+other source is ignored and said once (log and ``/diagnostics``) until the source changes.
+
 Gains change at run time through ROS parameters (``rotary.p``, ``linear.d``, ...,
 ``rotary.antiwindup_strategy``, ``feedforward``, ``derivative_source``; control_toolbox's
 PidROS names per group, see docs/ros.md); they are validated by the core
@@ -39,6 +45,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
 
 from pkm_msgs.msg import ActuatorSetpoints, ControllerState
 
@@ -50,6 +57,7 @@ from pkm_sim.robot import ACTUATOR_NAMES, JOINT_NAMES, load_robot
 from pkm_sim.sim_time import period_ns
 
 from .controller import ANTIWINDUP_STRATEGIES, DERIVATIVE_SOURCES, Controller, ControllerConfig
+from .trajectory_input import ActuatorTrajectory, TrajectoryFollower, TrajectoryRejected
 
 __all__ = ["ControllerNode", "CONTROLLER_PARAMETERS", "main"]
 
@@ -95,6 +103,9 @@ def _controller_specs() -> tuple[ParamSpec, ...]:
                   "difference: on (e_k - e_k-1) / dt", choices=tuple(DERIVATIVE_SOURCES), dynamic=True),
         ParamSpec("qos_depth", 100, "keep-last depth of the published topics", lo=1, hi=100000),
         ParamSpec("state_decimation", 1, "publish pkm/controller_state every N steps", lo=1, hi=1000000, dynamic=True),
+        ParamSpec("setpoint_source", "planner", "planner: the setpoints of pkm/setpoints; trajectory: a "
+                  "trajectory_msgs/JointTrajectory on pkm/joint_trajectory (the six actuators), interpolated on the "
+                  "control grid", choices=SETPOINT_SOURCES, dynamic=True),
         REALTIME_PRIORITY,
     ]
     for kind, g in (("rotary", d.rotary), ("linear", d.linear)):
@@ -111,16 +122,19 @@ def _controller_specs() -> tuple[ParamSpec, ...]:
     return tuple(specs)
 
 
+#: where the controller's setpoints come from (one at a time)
+SETPOINT_SOURCES = ("planner", "trajectory")
 #: s (wall) between two warnings about limited setpoints (rclpy's throttle_duration_sec)
 SETPOINT_WARNING_PERIOD = 1.0
 
 #: Parameters of the controller node (defaults = config/controller.yaml).
 CONTROLLER_PARAMETERS: tuple[ParamSpec, ...] = _controller_specs()
-_NODE_ONLY = ("qos_depth", "state_decimation", "realtime_priority")
+_NODE_ONLY = ("qos_depth", "state_decimation", "realtime_priority", "setpoint_source")
 
 #: Index in the 9 joint_states joints (q order) of each actuator (eq. 8 order).
 _JOINT_OF_ACTUATOR = np.array([JOINT_NAMES.index(n) for n in ACTUATOR_NAMES])
 _ACTUATORS = np.arange(6)  # setpoints without names: actuator order
+_NO_STATE = np.zeros(0)  # a sampled trajectory carries no planned full state
 
 
 class ControllerNode(HotNode):
@@ -145,7 +159,10 @@ class ControllerNode(HotNode):
         self.hot_subscription(JointState, TOPICS["joint_states"], self._on_state, control_qos(50), raw=True,
                               stamps_clock=True)  # sim time: the state's stamp is the simulator's clock
         self.hot_subscription(ActuatorSetpoints, TOPICS["setpoints"], self._on_setpoint, control_qos(200), raw=True)
+        self.create_subscription(JointTrajectory, TOPICS["joint_trajectory"], self._on_trajectory, 10)
         self.watch_parameters(CONTROLLER_PARAMETERS)
+        self.follower = TrajectoryFollower()  # setpoint_source trajectory
+        self._said: set[str] = set()  # what is being ignored, said once (until the source changes)
 
         #: states (measured x, v) and setpoints (decoded ActuatorSetpoints) by stamp; the serialized efforts
         self._pairs: StampPairer[tuple[np.ndarray, np.ndarray], tuple, bytes] = StampPairer()
@@ -203,6 +220,10 @@ class ControllerNode(HotNode):
                 self.get_logger().warning(f"joint_states at {s * 1e-9:.6f} s has non-finite values: ignored",
                                           throttle_duration_sec=2.0)
                 return
+            if self.p["setpoint_source"] == "trajectory":  # this state's setpoint, sampled here
+                xs, vs, acc = self.follower.sample(s, xm, vm)
+                self._pairs.put_setpoint(s, (s, ActuatorSetpoints.STATUS_OK, ACTUATOR_NAMES, xs, vs, acc,
+                                             _NO_STATE, _NO_STATE, _NO_STATE))
             if self._pairs.put_state(s, (xm, vm)) and not self.fast_path:  # supersedes an unanswered one
                 self._answer(s)
 
@@ -214,8 +235,41 @@ class ControllerNode(HotNode):
             return
         s = msg[0]
         with self._lock:
+            if self.p["setpoint_source"] != "planner":
+                self._ignore("planner", f"setpoints from a planner on {TOPICS['setpoints']} are ignored: "
+                                        "setpoint_source is 'trajectory' (one source at a time)", s)
+                return
             if self._pairs.put_setpoint(s, msg) and not self.fast_path:
                 self._answer(s)
+
+    def _ignore(self, what: str, why: str, s: int | None) -> None:
+        """Something ignored (a message of the source not in use): said once (log and /diagnostics)
+        until the source changes."""
+        if what not in self._said:
+            self._said.add(what)
+            self._publish_diag(1, why, s)
+
+    def _on_trajectory(self, msg: JointTrajectory) -> None:
+        """pkm/joint_trajectory: checked at once, followed from the next state (setpoint_source trajectory)."""
+        with self._lock:
+            now = self._pairs.last
+            if self.p["setpoint_source"] != "trajectory":
+                self._ignore("trajectory", f"a JointTrajectory on {TOPICS['joint_trajectory']} is ignored: "
+                                           "setpoint_source is 'planner' (one source at a time; pkm launch --no-planner, "
+                                           "or set setpoint_source to trajectory)", now)
+                return
+            st = msg.header.stamp
+            try:
+                traj = ActuatorTrajectory(self.robot, msg.joint_names,
+                                          [(pt.positions, pt.velocities, pt.accelerations,
+                                            pt.time_from_start.sec * 1_000_000_000 + pt.time_from_start.nanosec)
+                                           for pt in msg.points], st.sec * 1_000_000_000 + st.nanosec)
+                self.follower.accept(traj, now)
+            except TrajectoryRejected as exc:
+                self._publish_diag(1, f"JointTrajectory rejected: {exc}", now)
+                return
+            self.get_logger().info(f"JointTrajectory of {len(traj.points)} point(s), {traj.duration:g} s: followed "
+                                   f"from {'the next state' if not traj.stamp_ns else f't = {traj.stamp_ns * 1e-9:g} s'}")
 
     def on_hot_batch(self) -> None:
         """Fast path: answer the newest state once the queued messages are taken.  States that
@@ -227,8 +281,10 @@ class ControllerNode(HotNode):
                 self._answer(s)
 
     def _restart(self, s: int) -> None:
-        """Time went back (the pairer has dropped what it held from before): restart the PID."""
+        """Time went back (the pairer has dropped what it held from before): restart the PID (and hold
+        the first state's position until a trajectory comes)."""
         self.controller.reset()
+        self.follower.restart()
         self._publish_diag(0, f"time jumped back to {s * 1e-9:.6f} s (simulation reset): PID restarted", s)
 
     # ------------------------------------------------------------------ one step
@@ -246,9 +302,10 @@ class ControllerNode(HotNode):
         qd = qd if qd.shape[0] == 12 else None
         qdd = qdd if qdd.shape[0] == 12 else None
         ctl = self.controller
+        if ctl.config.feedforward and q is None:  # (a trajectory: the actuators only)
+            self._ignore("feedforward", "feed-forward is off while the setpoints carry no planned full state q, qd, "
+                                        "qdd (a JointTrajectory has the actuators only): the PID alone", s)
         try:
-            if ctl.config.feedforward and q is None:
-                raise ValueError("the setpoint carries no q, qd, qdd: feed-forward needs them")
             t0 = time.thread_time()
             out = ctl.step(xs, vs, xm, vm, q, qd, qdd)
             self.core_time += time.thread_time() - t0
@@ -296,6 +353,9 @@ class ControllerNode(HotNode):
         """Checked changes (HotNode.watch_parameters): the core validates its own, applied at the next step."""
         core = {k: v for k, v in changes.items() if k not in _NODE_ONLY}
         with self._lock:
+            if changes.get("setpoint_source", self.p["setpoint_source"]) != self.p["setpoint_source"]:
+                self.follower.restart()  # from the next state: its position held until a trajectory comes
+                self._said.clear()
             if core:
                 try:
                     self.controller.set_parameters(core)  # validated now, applied at the next step

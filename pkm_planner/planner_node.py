@@ -19,12 +19,19 @@ restarted controller finds them; a clock that goes back (a reset) restarts the p
 unreachable planned pose is reported on the log and ``/diagnostics`` and the last valid
 setpoint is held (status ``STATUS_HOLDING``).
 
+Goals (docs/ros.md, "Commanding the robot"; the rules are :mod:`pkm_planner.goals`'):
+``goal_pose`` (geometry_msgs/PoseStamped, as RViz's and Foxglove's goal tools publish it) and
+the action ``pkm/move_to`` (pkm_msgs/MoveTo: feedback, result, cancel) start a move from where
+the platform is planned to be; ``pkm/goal_progress`` (pkm_msgs/GoalProgress) reports it.  From
+the first goal on the node also reads ``joint_states`` (the measured pose and margin of the
+feedback and of the success check); ``pkm/start_state`` tells it where a reset restarted.
+
 Parameters: the core's (``robot``, ``branches``, ``path.*``, ``strategy``,
-``<strategy>.*``, see ``config/planner.yaml``) and the node's (``control_period``,
-``lookahead_steps``, ``frame_id``, ``qos_depth``).  The core's parameters may be changed
-while running (but ``robot`` and ``optimized.cache_dir``: they name files, docs/security.md):
-a change is validated at once (a plan that leaves the workspace is rejected with the
-reason) and takes effect at the next reset of the simulation.
+``<strategy>.*``, see ``config/planner.yaml``), the goals' (``goal.*``) and the node's
+(``control_period``, ``lookahead_steps``, ``frame_id``, ``qos_depth``).  The core's parameters
+may be changed while running (but ``robot`` and ``optimized.cache_dir``: they name files,
+docs/security.md): a change is validated at once (a plan that leaves the workspace is rejected
+with the reason) and takes effect at the next reset of the simulation; ``goal.*`` from the next goal.
 """
 from __future__ import annotations
 
@@ -35,20 +42,28 @@ from typing import Any, Sequence
 
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import ParameterType
+from rclpy.action import CancelResponse, GoalResponse
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
 
-from pkm_msgs.msg import ActuatorSetpoints
+from pkm_msgs.action import MoveTo
+from pkm_msgs.msg import ActuatorSetpoints, GoalProgress
+from pkm_msgs.srv import GetSimulationState
 
 from pkm_ros import cdr
-from pkm_ros.common import (TOPICS, HotNode, ParamSpec, control_qos, declare_parameters, diagnostic_array, log_at,
-                            run_node_main, status_qos)
+from pkm_ros.common import (ACTIONS, SERVICES, TOPICS, HotNode, ParamSpec, control_qos, declare_parameters,
+                            diagnostic_array, log_at, run_node_main, set_stamp, status_qos, steady_clock, tf_static_qos)
+from pkm_ros.deferred_action import DeferredResultActionServer
 from pkm_ros.lockstep import Arrival, StampSequence
+from pkm_sim.params import flatten_params
 from pkm_sim.sim_time import period_ns
 from pkm_sim.errors import ConfigError, SingularConfigurationError, UnreachablePoseError
-from pkm_sim.robot import ACTUATOR_NAMES, load_robot
+from pkm_sim.robot import ACTUATOR_NAMES, JOINT_NAMES, load_robot
 
+from . import goals as G
+from .moves import MoveLimits
 from .redundancy import GradientFlow, strategy_names
-from .setpoints import GridSetpoints, Planner, unreachable_reason
+from .setpoints import Planner, strategy_parameters, unreachable_reason
 from .trajectory import paper_path
 
 __all__ = ["PlannerNode", "planner_parameters", "main"]
@@ -136,6 +151,25 @@ def _planner_specs() -> tuple[ParamSpec, ...]:
         ParamSpec("frame_id", "world", "frame of the planned pose"),
         ParamSpec("qos_depth", 200, "keep-last depth of the published topics (>= lookahead_steps)", lo=1, hi=100000),
     ]
+    lim, gs = MoveLimits(), G.GoalSettings()
+    specs += [ParamSpec(f"goal.{name}", float(v), doc, lo=lo, hi=1e6, dynamic=True) for name, v, doc, lo in (
+        ("linear_speed", lim.linear_speed, "m/s, peak |(x', y')| of a move planned for a goal", 1e-6),
+        ("linear_acceleration", lim.linear_acceleration, "m/s^2, peak |(x'', y'')| of a goal's move", 1e-6),
+        ("angular_speed", lim.angular_speed, "rad/s, peak |alpha'| of a goal's move", 1e-6),
+        ("angular_acceleration", lim.angular_acceleration, "rad/s^2, peak |alpha''| of a goal's move", 1e-6),
+        ("stop_time", lim.stop_time, "s, the longest a cancel takes to bring the platform to rest", 1e-3),
+        ("feedback_rate", gs.feedback_rate, "Hz of sim time, goal feedback (pkm/move_to, pkm/goal_progress)", 1e-3),
+        ("position_tolerance", gs.position_tolerance, "m, |(x, y)| error below which a goal has succeeded", 1e-9),
+        ("orientation_tolerance", gs.orientation_tolerance, "rad, |alpha| error below which a goal has succeeded",
+         1e-9),
+        ("settle_time", gs.settle_time, "s of sim time after the planned end within which the pose must settle",
+         1e-6),
+        ("max_delay", gs.max_delay, "s, a goal stamped further ahead of the sim time starts at once (a wall-clock "
+         "stamp)", 1e-3))]
+    specs.append(ParamSpec("goal.measure_from_start", False, "read joint_states (the measured pose and margin of a "
+                           "goal's feedback and result) from the start; false: from the first goal on (one reader less "
+                           "per period until then; the first goal's feedback may miss the states before the reader is "
+                           "matched)"))
     for k, v in GradientFlow.DEFAULTS.items():
         if isinstance(v, tuple):
             v = [float(x) for x in v]
@@ -162,10 +196,42 @@ _NODE_ONLY = ("control_period", "lookahead_steps", "frame_id", "qos_depth")
 
 
 def _core_params(p: dict[str, Any]) -> dict[str, Any]:
-    out = {k: v for k, v in p.items() if k not in _NODE_ONLY}
+    out = {k: v for k, v in p.items() if k not in _NODE_ONLY and not k.startswith("goal.")}
     if out.get("branches") is not None and len(out["branches"]) == 0:
         out["branches"] = None
     return out
+
+
+def _goal_settings(p: dict[str, Any]) -> G.GoalSettings:
+    lim = MoveLimits(*(p[f"goal.{k}"] for k in ("linear_speed", "linear_acceleration", "angular_speed",
+                                                "angular_acceleration", "stop_time")))
+    return G.GoalSettings(lim, *(p[f"goal.{k}"] for k in ("feedback_rate", "position_tolerance",
+                                                          "orientation_tolerance", "settle_time", "max_delay")))
+
+
+def _strategy_params(p: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    flat = flatten_params(_core_params(p))
+    return {name: strategy_parameters(flat, name) for name in strategy_names()}
+
+
+def _pose_of(msg: PoseStamped, frame: str) -> Any:
+    """[x, y, alpha] of a PoseStamped in ``frame`` (GoalRejected says why not)."""
+    q, x = msg.pose.orientation, msg.pose.position
+    return G.planar_pose(msg.header.frame_id, frame, (x.x, x.y, x.z), (q.x, q.y, q.z, q.w))
+
+
+def _progress_message(pr: G.Progress, frame: str) -> GoalProgress:
+    m = GoalProgress()
+    set_stamp(m.header.stamp, pr.stamp_ns)
+    m.header.frame_id = frame
+    m.goal, m.phase, m.progress, m.time_remaining = pr.label, pr.phase, pr.progress, pr.time_remaining
+    m.planned_pose = [float(v) for v in pr.planned_pose]
+    if pr.measured is not None:
+        m.measured_pose = [float(v) for v in pr.measured.pose]
+        m.position_error, m.orientation_error = pr.position_error, pr.orientation_error
+        m.distance_remaining, m.type2_margin = pr.distance_remaining, pr.measured.margin
+        m.zeta = [float(v) for v in pr.measured.zeta]
+    return m
 
 
 class PlannerNode(HotNode):
@@ -178,11 +244,12 @@ class PlannerNode(HotNode):
         p = declare_parameters(self, specs)
         self.p = p
         self.dt_ns = period_ns("control_period", p["control_period"])
-        self.planner = Planner.from_params(_core_params(p))
-        self.grid = GridSetpoints(self.planner, self.dt_ns)
+        self.core = G.GoalPlanner(lambda: Planner.from_params(_core_params(self.p)), self.dt_ns, _goal_settings(p),
+                                  _strategy_params(p), p["strategy"])
         depth = max(p["qos_depth"], p["lookahead_steps"] + 10)
         self.pub_sp = self.create_publisher(ActuatorSetpoints, TOPICS["setpoints"], control_qos(depth))
         self.pub_pose = self.optional_publisher(PoseStamped, TOPICS["planned_pose"], control_qos(depth))
+        self.pub_progress = self.optional_publisher(GoalProgress, TOPICS["goal_progress"], status_qos())
         from diagnostic_msgs.msg import DiagnosticArray
 
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPICS["diagnostics"], status_qos())
@@ -195,6 +262,25 @@ class PlannerNode(HotNode):
         self._holding = False
         self._no_plan_reported = False
         self.published = 0
+        self._goals: dict[bytes, G.Goal] = {}  # action goals by goal id
+        self._accepted: G.Goal | None = None  # accepted by goal_callback, bound to its handle next
+        self._joints: Any = None  # the joint_states subscription (from the first goal on)
+        self._measured = 0  # joint_states taken by it
+        self._start_q9: list[float] | None = None  # pkm/start_state: the joints the run (re)started with
+        self._start_count = 0  # start states received, and used by a reset
+        self._start_used = 0
+        self._awaiting: tuple[int, Planner | None, int] | None = None  # a reset waiting for its start state
+        self.create_subscription(PoseStamped, TOPICS["goal_pose"], self._on_goal_pose, 10)
+        self.create_subscription(JointState, TOPICS["start_state"], self._on_start_state, tf_static_qos())
+        self.action = DeferredResultActionServer(
+            self, MoveTo, ACTIONS["move_to"], self._execute, goal_callback=self._on_goal,
+            handle_accepted_callback=self._on_accepted, cancel_callback=self._on_cancel)
+        # lockstep or realtime: whether publishing waits for a plan computed at run time (pkm_planner.goals)
+        self._mode_client = self.create_client(GetSimulationState, SERVICES["get_simulation_state"])
+        self._mode_future: Any = None
+        self._mode_timer = self.create_timer(0.5, self._ask_mode, clock=steady_clock())
+        if p["goal.measure_from_start"]:
+            self._measure()
         why = unreachable_reason(self.planner)
         if why:
             self._diag(2, f"the configured path leaves the workspace: {why}; the last valid setpoint will be held")
@@ -202,6 +288,11 @@ class PlannerNode(HotNode):
             f"{self.planner.robot.name}: strategy {self.planner.strategy_name}, path {self.planner.path.poses.tolist()} "
             f"(ends {self.planner.path.end_time:g} s), setpoints every {self.dt_ns * 1e-9:g} s, "
             f"{p['lookahead_steps']} ahead")
+
+    @property
+    def planner(self) -> Planner:
+        """The plan being followed (the core's)."""
+        return self.core.planner
 
     # ------------------------------------------------------------------ clock
     def _on_clock(self, data: bytes) -> None:
@@ -218,46 +309,89 @@ class PlannerNode(HotNode):
                     if pose:
                         self.pub_pose.publish(pose)
                 return
+            if self._stamps.last is None:  # the first clock (of the run): who listens now, not at the last event
+                self.refresh_listeners()
             if arrival is Arrival.BACK:
                 self._restart(c)
+            elif self._awaiting is not None and time.monotonic_ns() >= self._awaiting[2]:
+                self._reset_now()  # no start state came: the latest one (or none) it is
             self._stamps.mark(c)
-            k_now = -(-c // self.dt_ns)  # first grid point at or after the clock
-            if self._next_k is None or self._next_k < k_now:
-                self._next_k = k_now
-            ahead = self.p["lookahead_steps"]
-            # refill in chunks (when half the look-ahead is used up): the controller then wakes
-            # once for several setpoints instead of once per period; whole grid chunks of the
-            # batched planner (GridSetpoints), as the ROS-free loop computes them
-            if self._next_k > k_now + ahead // 2:
-                return
-            last = self.grid.chunk_end(k_now + ahead)
-            while self._next_k <= last:
-                if not self._publish(self._next_k):
-                    break
-                self._next_k += 1
-            if self._stamps.sent_count() > 4 * (self.p["lookahead_steps"] + 1) + 16:
-                self._stamps.forget_before(c)  # the grid points before the clock (k < k_now)
+            self._refill(c)
+            self._events()
+
+    def _refill(self, c: int, now: bool = False) -> None:
+        """Publish the grid points up to ``lookahead_steps`` ahead of the clock ``c`` (ns): in chunks,
+        when half the look-ahead is used up (the controller then wakes once for several setpoints
+        instead of once per period), whole grid chunks of the batched planner (GridSetpoints), as the
+        ROS-free loop computes them; ``now``: at least the chunk of the next point (a new plan)."""
+        if self._awaiting is not None:
+            return
+        k_now = -(-c // self.dt_ns)  # first grid point at or after the clock
+        if self._next_k is None or self._next_k < k_now:
+            self._next_k = k_now
+        ahead = self.p["lookahead_steps"]
+        if self._next_k > k_now + ahead // 2 and not now:
+            return
+        last = self.core.grid.chunk_end(max(k_now + ahead, self._next_k if now else 0))
+        while self._next_k <= last:
+            if not self.core.may_publish(self._next_k) or not self._publish(self._next_k):
+                break
+            self._next_k += 1
+        if self._stamps.sent_count() > 4 * (self.p["lookahead_steps"] + 1) + 16:
+            self._stamps.forget_before(c)  # the grid points before the clock (k < k_now)
 
     def _restart(self, c: int) -> None:
-        """Time went back (what was sent is forgotten already): the new plan, if any, from the start."""
-        if self._pending is not None:
-            self.planner = self._pending
-            self.grid = GridSetpoints(self.planner, self.dt_ns)
-            self._pending = None
-            self.get_logger().info(f"new plan in effect: strategy {self.planner.strategy_name}, path "
-                                   f"{self.planner.path.poses.tolist()}")
-        self.planner.reset()
-        self.grid.clear()
+        """Time went back (what was sent is forgotten already): the new plan, if any, from the start,
+        once the simulator's start state of this run is in (at most 0.5 s of wall time later)."""
         self._next_k = None
         self._holding = False
+        self._awaiting = (c, self._pending, time.monotonic_ns() + 500_000_000)
+        self._pending = None
+        if self._start_count > self._start_used or not self._start_count:  # in already, or never sent
+            self._reset_now()
+
+    def _reset_now(self) -> None:
+        assert self._awaiting is not None
+        c, pending, _ = self._awaiting
+        self._awaiting = None
+        self._start_used = self._start_count
+        self.core.reset(self._start_q9, pending)
+        if pending is not None:
+            self.get_logger().info(f"new plan in effect: strategy {self.planner.strategy_name}, path "
+                                   f"{self.planner.path.poses.tolist()}")
         self._diag(0, f"time jumped back to {c * 1e-9:.6f} s (simulation reset): plan restarted", c)
+        self._events()
+
+    def _on_start_state(self, msg: JointState) -> None:
+        """pkm/start_state: the joints at t = 0 of the run; a reset waiting for it goes on."""
+        names = list(msg.name)
+        if not all(n in names for n in JOINT_NAMES) or len(msg.position) != len(names):
+            self.get_logger().warning(f"ignored a {TOPICS['start_state']} message: names {names}")
+            return
+        with self._lock:
+            self._start_q9 = [float(msg.position[names.index(n)]) for n in JOINT_NAMES]
+            self._start_count += 1
+            if self._awaiting is not None:
+                c = self._awaiting[0]
+                self._reset_now()
+                self._refill(c)
+
+    def hot_deadline_ns(self) -> int | None:
+        return None if self._awaiting is None else self._awaiting[2]
+
+    def on_hot_deadline(self) -> None:
+        with self._lock:
+            if self._awaiting is not None and time.monotonic_ns() >= self._awaiting[2]:
+                c = self._awaiting[0]
+                self._reset_now()
+                self._refill(c)
 
     def _publish(self, k: int) -> bool:
         ns = k * self.dt_ns
         t = ns * 1e-9
         t0 = time.thread_time()
         try:
-            sp = self.grid.get(k)
+            sp = self.core.setpoint(k)
             self.core_time += time.thread_time() - t0
         except (UnreachablePoseError, SingularConfigurationError, ValueError, ArithmeticError) as exc:
             if not self._no_plan_reported:
@@ -283,9 +417,195 @@ class PlannerNode(HotNode):
         self.published += 1
         return True
 
-    def _diag(self, level: int, message: str, s: int | None = None) -> None:
+    def _diag(self, level: int, message: str, s: int | None = None, goal: str | None = None) -> None:
         log_at(self.get_logger(), level, message)
-        self.pub_diag.publish(diagnostic_array(self, level, message, {"strategy": self.planner.strategy_name}, s))
+        values = {"strategy": self.planner.strategy_name}
+        if goal is not None:
+            values["goal"] = goal
+        self.pub_diag.publish(diagnostic_array(self, level, message, values, s))
+
+    # ------------------------------------------------------------------ goals
+    def _k_next(self) -> int:
+        """The first grid point not published yet."""
+        if self._next_k is not None:
+            return self._next_k
+        c = self._stamps.last
+        return 0 if c is None else -(-c // self.dt_ns)
+
+    def _submit(self, req: G.GoalRequest) -> G.Goal:
+        """Under the lock: the core's checks and the new plan, published at once from the next grid point."""
+        try:
+            g = self.core.submit(req, self._k_next(), self._stamps.last)
+        except G.GoalRejected as exc:
+            why = exc
+        except Exception as exc:  # noqa: BLE001 - a bad goal never stops the node: it is refused, with what went wrong
+            why = G.GoalRejected(f"{type(exc).__name__}: {exc}")
+        else:
+            why = None
+        if why is not None:
+            self._events()
+            self._diag(1, f"goal {req.label!r} rejected: {why}", self._stamps.last, req.label)
+            raise why
+        job = self.core.take_work()
+        if job is not None:
+            threading.Thread(target=self._work, args=(job,), name="planner-goal-work", daemon=True).start()
+        self._refill(self._stamps.last or 0, now=True)
+        self._events()
+        return g
+
+    def _work(self, job: Any) -> None:
+        """A goal's slow job (an optimised profile), outside the lock; then publishing goes on."""
+        job()
+        with self._lock:
+            self.core.work_done()
+            self._refill(self._stamps.last or 0, now=True)
+            self._events()
+
+    def _on_goal_pose(self, msg: PoseStamped) -> None:
+        label = TOPICS["goal_pose"]
+        with self._lock:
+            try:
+                pose = _pose_of(msg, self.p["frame_id"])
+            except G.GoalRejected as exc:
+                self._diag(1, f"goal {label!r} rejected: {exc}", self._stamps.last, label)
+                return
+            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            try:
+                self._submit(G.GoalRequest([pose], label=label, stamp_ns=stamp))
+            except G.GoalRejected:  # (said by _submit)
+                pass
+
+    def _on_goal(self, goal: MoveTo.Goal) -> GoalResponse:
+        label = goal.label or "move_to"
+        with self._lock:
+            self._accepted = None
+            try:
+                if not goal.poses:
+                    raise G.GoalRejected("no pose: valid: one or more poses")
+                poses = [_pose_of(p, self.p["frame_id"]) for p in goal.poses]
+                st = goal.poses[0].header.stamp
+                req = G.GoalRequest(poses, list(goal.durations), list(goal.holds), goal.strategy, list(goal.zeta),
+                                    bool(goal.allow_singular), label, st.sec * 1_000_000_000 + st.nanosec)
+            except G.GoalRejected as exc:
+                self._diag(1, f"goal {label!r} rejected: {exc}", self._stamps.last, label)
+                return GoalResponse.REJECT
+            try:
+                self._accepted = self._submit(req)
+            except G.GoalRejected:
+                return GoalResponse.REJECT
+        return GoalResponse.ACCEPT
+
+    def _on_accepted(self, handle: Any) -> None:
+        with self._lock:
+            g, self._accepted = self._accepted, None
+            if g is not None:
+                g.handle = handle
+                self._goals[bytes(handle.goal_id.uuid)] = g
+        handle.execute()
+        if g is None or g.outcome is not None:  # over already (or unknown): its result now
+            self.action.finish(handle)
+
+    def _on_cancel(self, handle: Any) -> CancelResponse:
+        with self._lock:
+            g = self._goals.get(bytes(handle.goal_id.uuid))
+            if g is None or g.outcome is not None:
+                return CancelResponse.REJECT
+            self.core.cancel(g, self._k_next())
+            self._refill(self._stamps.last or 0, now=True)
+            self._events()
+        return CancelResponse.ACCEPT
+
+    def _execute(self, handle: Any) -> MoveTo.Result:
+        """Runs once the goal is over (DeferredResultActionServer.finish): its final state and result."""
+        with self._lock:
+            g = self._goals.pop(bytes(handle.goal_id.uuid), None)
+        r = MoveTo.Result()
+        oc = None if g is None else g.outcome
+        if oc is None:
+            r.code, r.message = G.SHUTDOWN, "no such goal"
+            handle.abort()
+            return r
+        r.code, r.success, r.message = oc.code, oc.success, oc.message
+        if oc.final_pose is not None:
+            r.final_pose = [float(v) for v in oc.final_pose]
+            r.position_error, r.orientation_error = oc.position_error, oc.orientation_error
+        r.min_type2_margin = oc.min_margin
+        set_stamp(r.start_time, oc.start_ns)
+        r.duration = oc.duration
+        if oc.success:
+            handle.succeed()
+        elif oc.code == G.CANCELED and handle.is_cancel_requested:
+            handle.canceled()
+        else:
+            handle.abort()
+        return r
+
+    def _events(self) -> None:
+        """Under the lock: what the core has to say (feedback, ends, diagnostics); the measurements
+        start with the first goal."""
+        ev, self.core.events = self.core.events, []
+        for item in ev:
+            if item[0] == "progress":
+                _, g, pr = item
+                if g.handle is not None or self.listened(self.pub_progress):
+                    msg = _progress_message(pr, self.p["frame_id"])
+                    self.pub_progress.publish(msg)
+                    if g.handle is not None:
+                        g.handle.publish_feedback(MoveTo.Feedback(progress=msg))
+            elif item[0] == "done":
+                g = item[1]
+                if g.handle is not None:
+                    self.action.finish(g.handle)
+            else:
+                _, level, message, stamp, label = item
+                self._diag(level, message, stamp, label)
+        if self.core.active and self._joints is None:
+            self._measure()
+
+    def _measure(self) -> None:
+        """Read joint_states from now on (the measured state of goals: goal.measure_from_start, or the first goal)."""
+        self._joints = self.hot_subscription(JointState, TOPICS["joint_states"], self._on_joints, control_qos(50),
+                                             raw=True)
+
+    def _on_joints(self, data: bytes) -> None:
+        """joint_states (from the first goal on): the measured state, the goal's checks at its stamp."""
+        try:
+            s, names, pos, _, _ = cdr.decode_joint_state(data)
+        except cdr.CdrError as exc:
+            self.get_logger().warning(f"ignored a joint_states message: {exc}", throttle_duration_sec=2.0)
+            return
+        if tuple(names) != JOINT_NAMES or pos.shape[0] != 9:
+            self.get_logger().warning(f"ignored a joint_states message: names {list(names)}", throttle_duration_sec=2.0)
+            return
+        with self._lock:
+            self._measured += 1
+            t0 = time.thread_time()
+            self.core.measure(s, pos)
+            self.core.tick(s)
+            self.core_time += time.thread_time() - t0
+            if self.core.events:
+                self._events()
+
+    def _ask_mode(self) -> None:
+        """Ask the simulator once whether it runs in lockstep (a plan computed at run time is waited
+        for) or in realtime (the platform rests until it is ready)."""
+        f = self._mode_future
+        if f is not None and f.done():
+            r = f.result()
+            if r is not None:
+                with self._lock:
+                    self.core.wait_for_plans = r.mode != "realtime"
+                self.destroy_timer(self._mode_timer)
+                return
+            self._mode_future = None
+        if self._mode_future is None and self._mode_client.service_is_ready():
+            self._mode_future = self._mode_client.call_async(GetSimulationState.Request())
+
+    def close(self) -> None:
+        """Shutting down: the goals end (SHUTDOWN) and their results go out."""
+        with self._lock:
+            self.core.shutdown()
+            self._events()
 
     # ------------------------------------------------------------------ parameters
     def apply_parameters(self, changes: dict[str, Any]) -> str | None:
@@ -296,18 +616,27 @@ class PlannerNode(HotNode):
             load_robot(new["robot"])
             cand = Planner.from_params(_core_params(new))
         except (ConfigError, ValueError, UnreachablePoseError, SingularConfigurationError) as exc:
-            return f"rejected: {exc}"
+            alone = {k for k in changes if k.startswith("path.")}
+            hint = ("; path.poses, path.durations and path.holds change together: set them in one request "
+                    "(pkm param set planner path.poses [...] path.durations [...] path.holds [...], or the "
+                    "set_parameters_atomically service)") if alone and len(alone) < 3 and "entries" in str(exc) else ""
+            return f"rejected: {exc}{hint}"
         why = unreachable_reason(cand)
         if why:
             return f"rejected: {why}"
         try:
             cand.setpoint(cand.path.start_time)
+            settings = _goal_settings(new).validate()
         except (UnreachablePoseError, SingularConfigurationError, ValueError) as exc:
             return f"rejected: the plan has no valid start: {exc}"
         with self._lock:
             self.p.update(changes)
             self._pending = cand
-        self.get_logger().info(f"plan parameters changed {sorted(changes)}: in effect at the next reset")
+            self.core.settings = settings
+            self.core.strategy_params = _strategy_params(self.p)
+            self.core.default_strategy = self.p["strategy"]
+        self.get_logger().info(f"plan parameters changed {sorted(changes)}: in effect at the next reset (for goals: "
+                               "from the next one)")
         return None
 
 

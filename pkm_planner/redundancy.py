@@ -132,6 +132,12 @@ class RedundancyStrategy(ABC):
         """m, zeta at the reset time (the simulator should start there)."""
         return self.sample(self._t0)[0]
 
+    def continue_on(self, path: PosePath, t: float) -> None:
+        """Go on along a new pose path from time ``t`` (s) on: samples up to ``t`` stay as they
+        were, later ones follow ``path`` (a move planned at run time; see :mod:`pkm_planner.goals`).
+        This default switches the path: right for a strategy whose zeta(t) does not depend on it."""
+        self.path = path
+
     def params(self) -> dict[str, Any]:
         """The parameters that rebuild this strategy (for logs and bags)."""
         return {}
@@ -691,6 +697,15 @@ class GradientFlow(RedundancyStrategy):
             poses = self.poses_at(self._t0 + kn * self.step)
             self._Z[j + 1], self._V[j + 1], self._A[j + 1] = self._advance(self._Z[j], self._V[j], self._A[j], poses)
             self._n += 1
+
+    def continue_on(self, path: PosePath, t: float) -> None:
+        """The flow goes on from its state at ``t`` (s): the grid nodes up to the first one at or
+        after ``t`` are kept (every sample up to ``t`` is unchanged), the later ones are integrated
+        again with phi on ``path``."""
+        k = max(0, math.ceil((t - self._t0) / self.step - 1e-9))
+        self._extend_to(k)
+        self._n = max(1, k - self._k0 + 1)
+        self.path = path
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if not math.isfinite(t):

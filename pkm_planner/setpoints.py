@@ -24,7 +24,8 @@ from .redundancy import RedundancyStrategy, make_strategy, strategy_names
 from .trajectory import PosePath, finite_times, paper_path
 
 __all__ = ["Setpoint", "actuator_setpoints", "complete_states", "Planner", "GridSetpoints", "GRID_CHUNK",
-           "load_planner_params", "unreachable_reason", "UnreachablePoseError"]
+           "load_planner_params", "unreachable_reason", "unreachable_chains", "stroke_samples", "strategy_parameters",
+           "UnreachablePoseError"]
 
 #: grid points per batch of :meth:`Planner.setpoints` on the control grid (:class:`GridSetpoints`): the
 #: planner node and the ROS-free loop both compute the grid in these aligned chunks, so they get
@@ -281,7 +282,8 @@ class Planner:
         Keys: ``robot``, ``branches`` (empty = the robot's default), ``path.poses`` (flat
         [x0 y0 alpha0 x1 ...], m and rad), ``path.durations`` (s), ``path.holds`` (s),
         ``path.start_time`` (s), ``strategy`` (a registered name), and ``<strategy>.<param>``
-        for the strategy's parameters (only the selected strategy's are used).  Keys in ``ignore``
+        for the strategy's parameters (only the selected strategy's are used); ``goal.*`` (the settings
+        of goals, :class:`pkm_planner.goals.GoalSettings`) are not the plan's and are skipped.  Keys in ``ignore``
         (and ``use_sim_time``) are skipped, e.g. a node's own publishing parameters; any other
         unknown key is a ConfigError.
         """
@@ -295,11 +297,11 @@ class Planner:
         name = flat.get("strategy", "none")
         if name not in strategy_names():
             raise ConfigError(f"parameter 'strategy' has value {name!r}; valid: one of {strategy_names()}")
-        sp = {k[len(name) + 1:]: _plain(v) for k, v in flat.items() if k.startswith(name + ".")}
+        sp = strategy_parameters(flat, name)
         branches = flat.get("branches")
         if branches is not None and len(branches) == 0:
             branches = None
-        known_prefixes = tuple(f"{n}." for n in strategy_names()) + ("path.",)
+        known_prefixes = tuple(f"{n}." for n in strategy_names()) + ("path.", "goal.")  # goal.*: pkm_planner.goals
         skip = {"strategy", "branches", "use_sim_time", *ignore}
         unknown = [k for k in flat if not k.startswith(known_prefixes) and k not in skip]
         if unknown:
@@ -325,9 +327,19 @@ class GridSetpoints:
         self.dt_ns = int(dt_ns)
         self.chunk = int(chunk)
         self._sp: dict[int, Setpoint] = {}
+        self._first = -1  # a plan changed here (replan_from): its chunk is computed from here
 
     def clear(self) -> None:
         self._sp.clear()
+        self._first = -1
+
+    def replan_from(self, k: int) -> None:
+        """The plan changed from grid index ``k`` on: forget the setpoints computed from there; the
+        chunk holding k is computed again from k (the points before it stay as they were), later
+        chunks whole."""
+        for j in [j for j in self._sp if j >= k]:
+            del self._sp[j]
+        self._first = int(k)
 
     def chunk_end(self, k: int) -> int:
         """The last grid index of the chunk holding k."""
@@ -338,7 +350,9 @@ class GridSetpoints:
         sp = self._sp.get(k)
         if sp is None:
             k0 = (k // self.chunk) * self.chunk
-            ks = range(k0, k0 + self.chunk)
+            if k0 <= self._first <= k:
+                k0 = self._first
+            ks = range(k0, (k // self.chunk + 1) * self.chunk)
             sps = self.planner.setpoints([kk * self.dt_ns * 1e-9 for kk in ks])
             for j in [j for j in self._sp if j < k0]:
                 del self._sp[j]
@@ -357,8 +371,6 @@ def unreachable_reason(planner: Planner, samples_per_move: int = 25, zeta_sample
     is >= 0 there.
     The planner node checks a configured or changed plan with it.
     """
-    from pkm_sim import kinematics as kin
-
     robot = planner.robot
     path = planner.path
     P = path.poses
@@ -371,13 +383,8 @@ def unreachable_reason(planner: Planner, samples_per_move: int = 25, zeta_sample
     if planner.strategy_name in ("none", "fixed"):
         zs = np.asarray(getattr(strat, "zeta", np.zeros(3)), dtype=float)[None, :]  # (1, 3)
     else:
-        lim = robot.zeta_limits
-        zs = np.stack([np.linspace(lim[i, 0], lim[i, 1], zeta_samples) for i in range(3)], axis=1)  # (Z, 3)
-    ok_any = np.zeros((X.shape[0], 3), dtype=bool)
-    for z in zs:
-        rho = kin.rho(robot, X, np.broadcast_to(z, X.shape), check_stroke=False)  # (N, 3, 2)
-        ok_any |= kin.ik_discriminant(*kin.ik_coefficients(robot, rho)) >= 0.0  # eq. 4 has a root
-    bad = ~ok_any
+        zs = stroke_samples(robot, zeta_samples)
+    bad = unreachable_chains(robot, X, zs)
     if not bad.any():
         return None
     n, i = np.argwhere(bad)[0]
@@ -385,6 +392,30 @@ def unreachable_reason(planner: Planner, samples_per_move: int = 25, zeta_sample
     how = "with zeta = " + str(zs[0].tolist()) + " m" if zs.shape[0] == 1 else "at any slider position in its stroke"
     return (f"the planned pose (x = {x[0]:.4f} m, y = {x[1]:.4f} m, alpha = {x[2]:.4f} rad) is unreachable for chain "
             f"{i + 1} {how} ({int(bad.any(axis=1).sum())} of {X.shape[0]} sampled poses of the path are)")
+
+
+def stroke_samples(robot: RobotDescription, n: int = 33) -> np.ndarray:
+    """(n, 3) m: slider positions spread over each chain's stroke (the candidates of a reach check)."""
+    lim = robot.zeta_limits
+    return np.stack([np.linspace(lim[i, 0], lim[i, 1], n) for i in range(3)], axis=1)
+
+
+def unreachable_chains(robot: RobotDescription, X: np.ndarray, zs: np.ndarray) -> np.ndarray:
+    """(N, 3) bool: chain i cannot reach pose X[n] ((N, 3), m, m, rad) at any of the slider vectors
+    ``zs`` ((Z, 3) m): the discriminant of eq. 4 (:func:`pkm_sim.kinematics.ik_discriminant`) is
+    negative at every one of them (the chains are independent given the pose)."""
+    from pkm_sim import kinematics as kin
+
+    ok_any = np.zeros((X.shape[0], 3), dtype=bool)
+    for z in zs:
+        rho = kin.rho(robot, X, np.broadcast_to(z, X.shape), check_stroke=False)  # (N, 3, 2)
+        ok_any |= kin.ik_discriminant(*kin.ik_coefficients(robot, rho)) >= 0.0  # eq. 4 has a root
+    return ~ok_any
+
+
+def strategy_parameters(flat: Mapping[str, Any], name: str) -> dict[str, Any]:
+    """The parameters of strategy ``name`` among flat planner parameters (``gradient.gain`` -> ``gain``)."""
+    return {k[len(name) + 1:]: _plain(v) for k, v in flat.items() if k.startswith(name + ".")}
 
 
 def _plain(v: Any) -> Any:

@@ -14,6 +14,14 @@ The move between two poses is ``X(t) = X_a + s(tau) (X_b - X_a)`` with
 quintic with ``s(0) = 0, s(1) = 1`` and zero first and second derivatives at both
 ends.  alpha is interpolated as given (no wrapping): a path from 170 deg to
 -170 deg turns through 340 deg, as written.
+
+A path may start moving (a move planned at run time from a platform in motion): with
+``start_velocity`` V0 and ``start_acceleration`` A0 the first move is the quintic with the
+initial conditions ``X(0) = X_a, X'(0) = V0, X''(0) = A0`` that rests at ``X_b``:
+``X = X_a + s(tau) (X_b - X_a) + T V0 b1(tau) + T^2 A0 b2(tau)`` with the Hermite basis
+``b1 = tau - 6 tau^3 + 8 tau^4 - 3 tau^5`` and ``b2 = (tau^2 - 3 tau^3 + 3 tau^4 - tau^5) / 2``
+(:func:`start_basis`: b1'(0) = 1, b2''(0) = 1, every other end value 0), per coordinate;
+the deviation from the straight line decays over the move.
 """
 from __future__ import annotations
 
@@ -26,7 +34,7 @@ import numpy as np
 from pkm_sim.errors import ConfigError
 from pkm_sim.robot import PAPER_END, PAPER_START  # the paper's path ends (m, m, rad), defined with the robots
 
-__all__ = ["quintic", "finite_times", "PosePath", "PickAndPlace", "paper_path", "PAPER_START", "PAPER_END"]
+__all__ = ["quintic", "start_basis", "finite_times", "PosePath", "PickAndPlace", "paper_path", "PAPER_START", "PAPER_END"]
 
 #: Duration of the paper's move (s) and the end of the simulation (s).
 PAPER_MOVE_TIME = 0.3
@@ -59,6 +67,27 @@ def quintic(tau: float | np.ndarray) -> tuple[Any, Any, Any]:
     return s, ds, dds
 
 
+def start_basis(tau: float | np.ndarray) -> tuple[Any, ...]:
+    """The quintic Hermite basis of a move's initial rate and acceleration, and their tau-derivatives:
+    ``(b1, b1', b1'', b2, b2', b2'')`` with b1(0) = b1''(0) = 0, b1'(0) = 1, b2(0) = b2'(0) = 0,
+    b2''(0) = 1, and value, first and second derivative 0 at tau = 1 (tau clipped to [0, 1]).
+
+    >>> [round(float(v), 12) for v in start_basis(1.0)]
+    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    >>> [round(float(v), 12) for v in start_basis(0.0)]
+    [0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+    """
+    t = np.clip(tau, 0.0, 1.0)
+    t2 = t * t
+    b1 = t * (1.0 + t2 * (-6.0 + t * (8.0 - 3.0 * t)))
+    db1 = 1.0 + t2 * (-18.0 + t * (32.0 - 15.0 * t))
+    ddb1 = t * (-36.0 + t * (96.0 - 60.0 * t))
+    b2 = 0.5 * t2 * (1.0 + t * (-3.0 + t * (3.0 - t)))
+    db2 = t * (1.0 + t * (-4.5 + t * (6.0 - 2.5 * t)))
+    ddb2 = 1.0 + t * (-9.0 + t * (18.0 - 10.0 * t))
+    return b1, db1, ddb1, b2, db2, ddb2
+
+
 def _finite(name: str, value: Any, valid: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
         raise ConfigError(f"parameter {name!r} has value {value!r}; valid: {valid}")
@@ -74,6 +103,15 @@ class _Move:
     T: float  # s, duration
     xa: np.ndarray  # (3,) start pose
     dx: np.ndarray  # (3,) end - start
+    v0: np.ndarray | None = None  # (3,) rate at the start (a path that starts moving), else None
+    a0: np.ndarray | None = None  # (3,) acceleration at the start
+
+    def start_terms(self, tau: Any) -> tuple[Any, Any, Any]:
+        """The terms of the initial rate and acceleration (:func:`start_basis`) in X, X', X''
+        (shapes tau.shape + (3,)); zeros for a move that starts at rest."""
+        b1, db1, ddb1, b2, db2, ddb2 = (np.asarray(b)[..., None] for b in start_basis(tau))
+        T, v, a = self.T, self.v0, self.a0
+        return T * v * b1 + T * T * a * b2, v * db1 + T * a * db2, v * ddb1 / T + a * ddb2
 
 
 class PosePath:
@@ -90,6 +128,9 @@ class PosePath:
         ``holds[-1]`` is the final hold.  Default: all 0.
     start_time:
         time at which the first hold starts (s).
+    start_velocity, start_acceleration:
+        ``(3,)`` rate (m/s, m/s, rad/s) and acceleration (m/s^2, m/s^2, rad/s^2) at the start of
+        the first move (default 0: at rest); nonzero ones need a first move and ``holds[0] = 0``.
     """
 
     def __init__(
@@ -98,6 +139,8 @@ class PosePath:
         durations: Sequence[float] | np.ndarray,
         holds: Sequence[float] | np.ndarray | None = None,
         start_time: float = 0.0,
+        start_velocity: Sequence[float] | np.ndarray | None = None,
+        start_acceleration: Sequence[float] | np.ndarray | None = None,
     ) -> None:
         try:
             P = np.array(poses, dtype=float)
@@ -131,6 +174,19 @@ class PosePath:
             if not math.isfinite(hk) or hk < 0.0:
                 raise ConfigError(f"parameter 'holds[{k}]' has value {float(hk)!r}; valid: a finite time >= 0 s")
         t0 = _finite("start_time", start_time, "a finite time (s)")
+        rates = []
+        for name, r in (("start_velocity", start_velocity), ("start_acceleration", start_acceleration)):
+            rv = np.zeros(3) if r is None else np.array(r, dtype=float).reshape(-1)
+            if rv.shape != (3,) or not np.all(np.isfinite(rv)):
+                raise ConfigError(f"parameter {name!r} has value {rv.tolist()}; valid: three finite numbers "
+                                  "(rates of x, y, alpha: m, m, rad per s or s^2)")
+            rates.append(rv)
+        moving = bool(np.any(rates[0] != 0.0) or np.any(rates[1] != 0.0))
+        if moving and (n < 2 or H[0] != 0.0):
+            raise ConfigError(f"parameter 'holds[0]' has value {float(H[0])!r} with {n} pose(s); valid: a path that "
+                              "starts moving (start_velocity or start_acceleration nonzero) has a first move and no "
+                              "first hold (0)")
+        self.start_velocity, self.start_acceleration = rates
         self.poses = P
         self.durations = D
         self.holds = H
@@ -138,7 +194,8 @@ class PosePath:
         moves = []
         t = t0 + H[0]
         for k in range(n - 1):
-            moves.append(_Move(t, D[k], P[k].copy(), P[k + 1] - P[k]))
+            start = (rates[0], rates[1]) if moving and k == 0 else (None, None)
+            moves.append(_Move(t, D[k], P[k].copy(), P[k + 1] - P[k], *start))
             t += D[k] + H[k + 1]
         self._moves = moves
         self._t_starts = np.array([m.t0 for m in moves])
@@ -168,7 +225,11 @@ class PosePath:
         if tau >= 1.0:
             return self.poses[k + 1].copy(), zero, zero.copy()
         s, ds, dds = quintic(tau)
-        return m.xa + s * m.dx, (ds / m.T) * m.dx, (dds / (m.T * m.T)) * m.dx
+        X, Xd, Xdd = m.xa + s * m.dx, (ds / m.T) * m.dx, (dds / (m.T * m.T)) * m.dx
+        if m.v0 is not None:
+            dX, dXd, dXdd = m.start_terms(tau)
+            X, Xd, Xdd = X + dX, Xd + dXd, Xdd + dXdd
+        return X, Xd, Xdd
 
     __call__ = evaluate
 
@@ -195,23 +256,34 @@ class PosePath:
             X[go] = m.xa + s[:, None] * m.dx
             Xd[go] = (ds / m.T)[:, None] * m.dx
             Xdd[go] = (dds / (m.T * m.T))[:, None] * m.dx
+            if m.v0 is not None:
+                dX, dXd, dXdd = m.start_terms(tau[~done])
+                X[go] += dX
+                Xd[go] += dXd
+                Xdd[go] += dXdd
         return X, Xd, Xdd
 
     # --- parameters ---------------------------------------------------------
     def to_params(self) -> dict[str, Any]:
         """Flat parameters (ROS 2 friendly: double arrays), inverse of :meth:`from_params`."""
-        return {
+        out = {
             "poses": [float(v) for v in self.poses.ravel()],
             "durations": [float(v) for v in self.durations],
             "holds": [float(v) for v in self.holds],
             "start_time": float(self.start_time),
         }
+        for name in ("start_velocity", "start_acceleration"):  # only a path that starts moving has them
+            if np.any(getattr(self, name) != 0.0):
+                out[name] = [float(v) for v in getattr(self, name)]
+        return out
 
     @classmethod
     def from_params(cls, params: Mapping[str, Any]) -> "PosePath":
         """Build from a mapping with keys ``poses`` (flat [x0 y0 a0 x1 ...] or (n, 3); m, rad),
-        ``durations`` (s), optional ``holds`` (s) and ``start_time`` (s)."""
-        valid = {"poses", "durations", "holds", "start_time"}
+        ``durations`` (s), optional ``holds`` (s), ``start_time`` (s), ``start_velocity`` and
+        ``start_acceleration``.  An empty or unset (None: ``[]`` in a ROS parameter file) list of
+        durations or holds is empty."""
+        valid = {"poses", "durations", "holds", "start_time", "start_velocity", "start_acceleration"}
         unknown = set(params) - valid
         if unknown:
             raise ConfigError(f"path parameters: unknown key(s) {sorted(unknown)}; valid: {sorted(valid)}")
@@ -220,7 +292,9 @@ class PosePath:
         holds = params.get("holds")
         if holds is not None and len(holds) == 0:
             holds = None
-        return cls(params["poses"], params["durations"], holds, params.get("start_time", 0.0))
+        durations = params["durations"] if params["durations"] is not None else []
+        return cls(params["poses"], durations, holds, params.get("start_time", 0.0),
+                   params.get("start_velocity"), params.get("start_acceleration"))
 
     def __repr__(self) -> str:
         return (

@@ -23,7 +23,13 @@ topic                       type                            publisher
 ``/diagnostics``            diagnostic_msgs/DiagnosticArray all three (status changes)
 ``tf``                      tf2_msgs/TFMessage              simulator (``tf_decimation``)
 ``tf_static``               tf2_msgs/TFMessage              simulator (once, transient local)
+``pkm/start_state``         sensor_msgs/JointState          simulator (start and resets, transient local)
+``goal_pose``               geometry_msgs/PoseStamped       a user, RViz, Foxglove (the planner's goals)
+``pkm/goal_progress``       pkm_msgs/GoalProgress           planner (while a goal is active)
+``pkm/joint_trajectory``    trajectory_msgs/JointTrajectory a user's planner (the controller's input)
 ==========================  ==============================  ==========================
+
+The planner serves the action ``pkm/move_to`` (pkm_msgs/MoveTo).
 
 ``tf`` and ``tf_static`` are relative like the rest: ``/tf`` and ``/tf_static`` in the root
 namespace, ``/NS/tf`` in a namespace (one tf tree per robot; a viewer remaps to it).
@@ -73,7 +79,7 @@ from . import cdr
 from pkm_sim.param_spec import REALTIME_PRIORITY, ParamSpec  # the parameter tables are data (ROS-free)
 
 __all__ = [
-    "TOPICS", "SERVICES", "control_qos", "status_qos", "tf_qos", "tf_static_qos", "stamp_ns",
+    "TOPICS", "SERVICES", "ACTIONS", "INPUT_TOPICS", "COMMAND_TOPICS", "PLANNER_TOPICS", "control_qos", "status_qos", "tf_qos", "tf_static_qos", "stamp_ns",
     "set_stamp", "ParamSpec", "REALTIME_PRIORITY", "declare_parameters", "check_parameter",
     "own_parameters", "parameter_changes", "parameters_result", "steady_clock", "DeferredReplies",
     "DirectCallbackGroup", "spin_node", "run_node_main", "topic_types",
@@ -94,6 +100,22 @@ TOPICS: dict[str, str] = {
     "diagnostics": "/diagnostics",
     "tf": "tf",
     "tf_static": "tf_static",
+    "start_state": "pkm/start_state",
+    "goal_pose": "goal_pose",
+    "goal_progress": "pkm/goal_progress",
+    "joint_trajectory": "pkm/joint_trajectory",
+}
+
+#: Keys of the topics the node set reads from its users: nobody publishes them unless a user does.
+INPUT_TOPICS = ("goal_pose", "joint_trajectory")
+#: Keys of the topics with messages only while someone commands the robot (a bag of a scripted run lacks them).
+COMMAND_TOPICS = INPUT_TOPICS + ("goal_progress",)
+#: Keys of the topics the planner publishes (absent with ``pkm launch --no-planner``).
+PLANNER_TOPICS = ("setpoints", "planned_pose", "goal_progress")
+
+#: Actions (served by the planner).
+ACTIONS: dict[str, str] = {
+    "move_to": "pkm/move_to",
 }
 
 SERVICES: dict[str, str] = {
@@ -122,6 +144,10 @@ def topic_types() -> dict[str, str]:
         "diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
         "tf": "tf2_msgs/msg/TFMessage",
         "tf_static": "tf2_msgs/msg/TFMessage",
+        "start_state": "sensor_msgs/msg/JointState",
+        "goal_pose": "geometry_msgs/msg/PoseStamped",
+        "goal_progress": "pkm_msgs/msg/GoalProgress",
+        "joint_trajectory": "trajectory_msgs/msg/JointTrajectory",
     }
 
 
@@ -507,6 +533,7 @@ class HotNode(Node):
         super().__init__(name, **kwargs)
         self.fast_path = bool(fast_path)
         self.hot_subscriptions: list[Any] = []
+        self._hot_retired: list[Any] = []  # removed hot subscriptions the fast loop destroys (remove_hot_subscription)
         self._direct_group = DirectCallbackGroup() if self.fast_path else None
         #: s of CPU time (this thread) spent in the ROS-free core (sim.step, planner.setpoint, controller.step)
         self.core_time = 0.0
@@ -617,7 +644,22 @@ class HotNode(Node):
         self.hot_subscriptions.append(sub)
         if clock and not stamps_clock:
             self._clock_sub = sub
+        self.hot_version += 1  # made at run time (from another thread): the fast loop waits on it from its next round
+        self.wake_hot_loop()
         return sub
+
+    def remove_hot_subscription(self, sub: Any) -> None:
+        """Stop taking a hot subscription and destroy it: at once if no fast loop waits on it, else
+        by the fast loop once it has rebuilt its wait set without it (a subscription destroyed under
+        a wait would fail the loop)."""
+        if sub in self.hot_subscriptions:
+            self.hot_subscriptions.remove(sub)
+        if getattr(self, "_hot_wake", None) is None:
+            self.destroy_subscription(sub)
+            return
+        self._hot_retired.append(sub)
+        self.hot_version += 1
+        self.wake_hot_loop()
 
     def optional_publisher(self, msg_type: Any, topic: str, qos: QoSProfile) -> Any:
         """A publisher whose messages are built only while someone subscribes (see :meth:`listened`).
@@ -741,6 +783,8 @@ def _spin_fast(node: HotNode, until: Callable[[], bool] | None) -> None:
                 subs = list(node.hot_subscriptions)
                 ws = _rclpy.WaitSet(len(subs), 2, 0, 0, 0, 0, ctx.handle)
                 pointers = [(s.handle.pointer, s) for s in subs]
+                while node._hot_retired:  # no longer waited on: safe to destroy
+                    node.destroy_subscription(node._hot_retired.pop())
             dl = node.hot_deadline_ns()
             timeout = max_wait
             if dl is not None:

@@ -5,7 +5,8 @@ Every control period ``/clock`` and ``joint_states`` (serialized by hand, :mod:`
 the hot path); every ``state_decimation`` periods the pose and the kinematic state; every
 ``tf_decimation`` periods ``/tf``; ``pkm/disturbance`` when the wrench changes; the markers at
 ``marker_rate`` (Hz of sim time).  Pose, kinematic state and markers are built only while
-someone listens.  ``/tf_static`` (the rails) goes out once (:meth:`StateBroadcaster.publish_static`).
+someone listens.  ``/tf_static`` (the rails) goes out once (:meth:`StateBroadcaster.publish_static`),
+``pkm/start_state`` at start-up and after every reset (:meth:`StateBroadcaster.publish_start`).
 """
 from __future__ import annotations
 
@@ -58,6 +59,7 @@ class StateBroadcaster:
         self.markers = node.optional_publisher(MarkerArray, TOPICS["markers"], control_qos(10))
         self.tf = node.create_publisher(TFMessage, TOPICS["tf"], tf_qos(depth))
         self.tf_static = node.create_publisher(TFMessage, TOPICS["tf_static"], tf_static_qos())
+        self.start = node.create_publisher(JointState, TOPICS["start_state"], tf_static_qos())
         self.robot = robot
         self.p = params
         self._listened = node.listened
@@ -74,6 +76,11 @@ class StateBroadcaster:
         """``/tf_static``: the rails never move, so they are sent once (transient local: kept for late joiners)."""
         rails = frames.static_frames(self.robot)
         self.tf_static.publish(cdr.TfMessageEncoder(self._frame, rails.names).encode(0, rails.xy, rails.yaw))
+
+    def publish_start(self, s: SimState) -> None:
+        """``pkm/start_state``: the joint state at t = 0 the run (re)starts from, at rest (transient
+        local: the planner, started later or not, holds that pose if its path does not start there)."""
+        self.start.publish(cdr.encode_joint_state(0, JOINT_NAMES, s.q[:9], np.zeros(9), np.zeros(9)))
 
     def reset(self) -> None:
         """After a reset to t = 0: the wrench and the markers go out again at the next state."""

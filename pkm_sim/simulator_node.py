@@ -101,6 +101,7 @@ class SimulatorNode(HotNode):
         self._last_effort = np.zeros(6)
         self._answers.applied = None
         self.out.reset()
+        self.out.publish_start(state)
         self.run.reset()
         self._disturbances.reset(startup_disturbance(self.p))
 
@@ -195,9 +196,12 @@ class SimulatorNode(HotNode):
 
     # ------------------------------------------------------------------ timers
     def _loop_ready(self) -> bool:
-        """Lockstep start-up: a controller (efforts publisher, state subscriber) and a planner are connected."""
-        return (self.sub_efforts.get_publisher_count() >= 1 and self.out.joints.get_subscription_count() >= 1
-                and self.out.clock.get_subscription_count() >= 1
+        """Start-up: a controller (efforts publisher, state subscriber) and, with ``wait_for_planner``, a
+        planner (clock subscriber, setpoints publisher) are connected."""
+        controller = self.sub_efforts.get_publisher_count() >= 1 and self.out.joints.get_subscription_count() >= 1
+        if not self.p["wait_for_planner"]:  # the controller follows trajectories of its own (pkm launch --no-planner)
+            return controller
+        return (controller and self.out.clock.get_subscription_count() >= 1
                 and self.count_publishers(TOPICS["setpoints"]) >= 1)  # a relative name: expanded in the namespace
 
     def _start(self) -> None:

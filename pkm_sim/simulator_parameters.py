@@ -63,6 +63,8 @@ SIMULATOR_PARAMETERS: tuple[ParamSpec, ...] = (
               "effort_timeout / 5 s, 0.02 to 0.1 s)", choices=("wait", "hold"), dynamic=True),
     ParamSpec("wait_for_subscribers", True, "publish the first state (and start the clock) only once a controller "
               "and a planner are connected: no message lost at start-up"),
+    ParamSpec("wait_for_planner", True, "with wait_for_subscribers, wait for a planner too (false: a controller "
+              "that follows trajectories of its own, pkm launch --no-planner)"),
     ParamSpec("start_paused", False, "start paused (resume with pkm/set_simulation_state)"),
     ParamSpec("end_time", 0.0, "s of sim time at which the simulation stops (0 = never)", lo=0.0, hi=1e9, dynamic=True),
     ParamSpec("qos_depth", 100, "keep-last depth of the published topics (a recorder may lag this many messages)",

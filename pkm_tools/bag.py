@@ -57,8 +57,9 @@ def bag_qos(profile: Any) -> Any:
 
 
 def _latched(topic: str) -> bool:
-    """Topics published once, transient local (subscribed likewise, to get what came before)."""
-    return topic.rstrip("/").rsplit("/", 1)[-1] == "tf_static"
+    """Topics published once (``tf_static``) or at start-up and resets (``pkm/start_state``), transient
+    local (subscribed likewise, to get what came before)."""
+    return topic.rstrip("/").rsplit("/", 1)[-1] in ("tf_static", "start_state")
 
 
 #: An MCAP Message record's head: opcode 0x05, record length, channel id, sequence, log time, publish time.

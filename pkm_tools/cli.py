@@ -2,10 +2,12 @@
 installed from PyPI (ros2 launch / topic / param / service / bag).
 
     pkm launch [SCENARIO] [--record BAG_DIR] [--until SIM_SECONDS] [--namespace NS] [--respawn [NODE ...]]
+               [--no-planner] [--start-paused]
+    pkm move X Y ALPHA [--duration S] [--strategy NAME] [--zeta Z1 Z2 Z3] [--allow-singular]
     pkm topic list [-t] | echo TOPIC [-n N] | hz TOPIC [--duration S]
     pkm disturb [--fx N] [--fy N] [--mz N_M] [--start S] [--duration S] [--ramp S] | --clear [--id ID]
-    pkm sim state | pause | play | stop | step N [--wait] | reset
-    pkm param get NODE NAME | set NODE NAME VALUE | list NODE
+    pkm sim state | pause | play | stop | step N [--wait] | reset [X Y ALPHA] [--zeta Z1 Z2 Z3] [--branches S1 S2 S3]
+    pkm param get NODE NAME | set NODE NAME VALUE [NAME VALUE ...] | list NODE
     pkm bag record BAG_DIR [--topics ...] [--until SIM_SECONDS] | info BAG_DIR | reindex BAG_DIR
     pkm experiment ...            (python -m pkm_tools.experiment)
     pkm sweep STUDY.yaml --out DIR [--workers N] [--scheduler ADDRESS] [--resume] [--limit N]
@@ -133,7 +135,7 @@ def cmd_launch(a: argparse.Namespace) -> int:
     r = launch(a.scenario, record=a.record, until=a.until, overrides=overrides, domain_id=a.domain_id,
                log_dir=a.log_dir, exit_when_finished=not a.keep_running, namespace=_ns(a),
                respawn=None if a.respawn is None else (a.respawn or ["all"]), respawn_delay=a.respawn_delay,
-               cpu_layout=a.cpu_layout)
+               cpu_layout=a.cpu_layout, planner=not a.no_planner, start_paused=a.start_paused)
     word = "failed" if r.failed else "finished" if r.finished else "stopped"
     print(f"pkm launch: {word} at t = {r.sim_time:.6f} s after {r.steps} steps "
           f"({r.wall_time:.1f} s wall{'; ' + r.message if r.message else ''})", file=sys.stderr)
@@ -321,7 +323,11 @@ def cmd_sim(a: argparse.Namespace) -> int:
             r = _call(ctx, StepSimulation, resolve_name(SERVICES["step_simulation"], ns),
                       StepSimulation.Request(steps=a.steps, wait_until_done=a.wait), timeout=a.timeout)
         else:
-            r = _call(ctx, ResetSimulation, resolve_name(SERVICES["reset_simulation"], ns), ResetSimulation.Request())
+            if len(a.pose) not in (0, 3):
+                raise ValueError(f"sim reset: pose {a.pose}: valid: none (the simulator's initial_pose) or X Y ALPHA "
+                                 "(m, m, rad)")
+            req = ResetSimulation.Request(pose=list(a.pose), zeta=list(a.zeta or []), branches=list(a.branches or []))
+            r = _call(ctx, ResetSimulation, resolve_name(SERVICES["reset_simulation"], ns), req)
         print(f"success: {r.success}\nmessage: {r.message}")
         return 0 if r.success else 1
     finally:
@@ -356,24 +362,35 @@ def cmd_param(a: argparse.Namespace) -> int:
 
         from pkm_ros.common import coerce_parameter_value, nearest_name
 
-        value = yaml.safe_load(a.value)
-        d = _call(ctx, DescribeParameters, f"{node}/describe_parameters", DescribeParameters.Request(names=[a.name]),
-                  repeatable=True)
-        ptype = d.descriptors[0].type if d.descriptors else 0
-        if ptype == 0:  # PARAMETER_NOT_SET: the node has no such parameter
-            names = _call(ctx, ListParameters, f"{node}/list_parameters", ListParameters.Request(),
-                          repeatable=True).result.names
-            print(f"pkm param set: node {node} has no parameter {a.name!r}{nearest_name(a.name, names)}",
-                  file=sys.stderr)
+        if len(a.more) % 2:
+            print(f"pkm param set: {a.more[-1]!r} has no value: valid: NAME VALUE pairs", file=sys.stderr)
             return 2
-        try:  # the declared type where the conversion is exact (100 -> 100.0), else the type in words
-            value = coerce_parameter_value(a.name, value, ptype)
-        except ValueError as exc:
-            print(f"pkm param set: {exc}", file=sys.stderr)
-            return 2
-        r = _call(ctx, SetParameters, f"{node}/set_parameters",
-                  SetParameters.Request(parameters=[Parameter(a.name, value=value).to_parameter_msg()]), repeatable=True)
-        res = r.results[0]
+        params = []
+        for name, text in [(a.name, a.value), *zip(a.more[0::2], a.more[1::2])]:
+            value = yaml.safe_load(text)
+            d = _call(ctx, DescribeParameters, f"{node}/describe_parameters", DescribeParameters.Request(names=[name]),
+                      repeatable=True)
+            ptype = d.descriptors[0].type if d.descriptors else 0
+            if ptype == 0:  # PARAMETER_NOT_SET: the node has no such parameter
+                names = _call(ctx, ListParameters, f"{node}/list_parameters", ListParameters.Request(),
+                              repeatable=True).result.names
+                print(f"pkm param set: node {node} has no parameter {name!r}{nearest_name(name, names)}",
+                      file=sys.stderr)
+                return 2
+            try:  # the declared type where the conversion is exact (100 -> 100.0), else the type in words
+                value = coerce_parameter_value(name, value, ptype)
+            except ValueError as exc:
+                print(f"pkm param set: {exc}", file=sys.stderr)
+                return 2
+            params.append(Parameter(name, value=value).to_parameter_msg())
+        if len(params) > 1:  # one request, checked and applied together (path.poses with path.durations ...)
+            from rcl_interfaces.srv import SetParametersAtomically
+
+            res = _call(ctx, SetParametersAtomically, f"{node}/set_parameters_atomically",
+                        SetParametersAtomically.Request(parameters=params), repeatable=True).result
+        else:
+            res = _call(ctx, SetParameters, f"{node}/set_parameters", SetParameters.Request(parameters=params),
+                        repeatable=True).results[0]
         print("Set parameter successful" if res.successful else f"Setting parameter failed: {res.reason}")
         return 0 if res.successful else 1
     finally:
@@ -427,6 +444,13 @@ def cmd_bag(a: argparse.Namespace) -> int:
         restore_thread_priorities(batched)
     print(f"pkm bag record: {sum(rec.counts.values())} messages", file=sys.stderr)
     return 0
+
+
+def cmd_move(a: argparse.Namespace) -> int:
+    from .move import move
+
+    return move(a.x, a.y, a.alpha, duration=a.duration, strategy=a.strategy, zeta=a.zeta or (),
+                allow_singular=a.allow_singular, namespace=_ns(a), domain_id=a.domain_id)
 
 
 def cmd_experiment(a: argparse.Namespace, rest: Sequence[str]) -> int:
@@ -523,6 +547,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "default: the scenario's launcher section (the simulator is never respawned)")
     s.add_argument("--respawn-delay", type=float, metavar="S", default=None,
                    help="wall s between a node's exit and its restart (default: the scenario's, else 1)")
+    s.add_argument("--no-planner", action="store_true",
+                   help="leave the planner out: the controller follows trajectory_msgs/JointTrajectory on "
+                        "pkm/joint_trajectory (a planner of your own)")
+    s.add_argument("--start-paused", action="store_true", help="start paused (pkm sim play starts the simulation)")
     s.add_argument("--cpu-layout", choices=("auto", "off"), default=None,
                    help="auto: recording a realtime run on 2-3 CPUs, simulator and controller share one CPU, planner "
                         "and recorder the others (docs/ros.md); off: the OS places them (default: the scenario's, "
@@ -561,8 +589,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("sim", help="simulation control: state, pause, play, stop (pause + reset), step N, reset")
     sv = s.add_subparsers(dest="verb", required=True)
-    for v in ("state", "pause", "play", "stop", "reset"):
+    for v in ("state", "pause", "play", "stop"):
         sv.add_parser(v)
+    t = sv.add_parser("reset", help="back to t = 0 at rest, at the simulator's initial pose or at X Y ALPHA")
+    t.add_argument("pose", nargs="*", type=_finite, metavar="X Y ALPHA", help="m, m, rad (default: initial_pose)")
+    t.add_argument("--zeta", nargs=3, type=_finite, metavar="Z", help="m, slider positions (default: initial_zeta)")
+    t.add_argument("--branches", nargs=3, type=_ranged(int, -1, 1), metavar="S",
+                   help="IK working mode per chain, +1 or -1 (default: the simulator's branches)")
     t = sv.add_parser("step")
     t.add_argument("steps", type=_checked(int, check_steps), help="control periods, 1-1000000000")
     t.add_argument("--wait", action="store_true", help="return once the steps were taken")
@@ -581,6 +614,21 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("name")
     t.add_argument("value", help="YAML value, e.g. 100.0, true, [1, 2, 3], -.inf (converted to the parameter's "
                    "declared type where that is exact: 100 -> 100.0)")
+    t.add_argument("more", nargs="*", metavar="NAME VALUE",
+                   help="more parameters, set with the first in one atomic request (path.poses with path.durations "
+                        "and path.holds)")
+
+    s = sub.add_parser("move", help="send the planner a goal (pkm/move_to) and follow it: exit 0 reached, 1 aborted, "
+                                    "2 rejected; Ctrl-C cancels it")
+    s.add_argument("x", type=_finite, help="m")
+    s.add_argument("y", type=_finite, help="m")
+    s.add_argument("alpha", type=_finite, help="rad")
+    s.add_argument("--duration", type=_ranged(_number, 0.0, 1e6, open_lo=True, what="s"), default=None,
+                   help="s of the move (default: from the planner's goal.* velocity and acceleration limits)")
+    s.add_argument("--strategy", default="", help="redundancy strategy of this goal (default: the planner's)")
+    s.add_argument("--zeta", nargs=3, type=_finite, metavar="Z", help="m, strategy fixed: slider positions to move to")
+    s.add_argument("--allow-singular", action="store_true",
+                   help="accept a plan that crosses a type-II singularity (sliders that do not move)")
 
     s = sub.add_parser("bag", help="record or describe rosbag2 bags")
     bv = s.add_subparsers(dest="verb", required=True)
@@ -626,7 +674,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     a = build_parser().parse_args(argv)
     try:
         return {"launch": cmd_launch, "topic": cmd_topic, "disturb": cmd_disturb, "sim": cmd_sim,
-                "param": cmd_param, "bag": cmd_bag}[a.cmd](a)
+                "param": cmd_param, "bag": cmd_bag, "move": cmd_move}[a.cmd](a)
     except KeyboardInterrupt:
         return 130
     except ValueError as exc:  # ConfigError etc.: one line, no traceback

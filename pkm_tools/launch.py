@@ -10,7 +10,10 @@ or later) the simulator stops there and everything is shut down cleanly once the
 messages are in; Ctrl-C, SIGTERM and SIGHUP do the same at any time (the simulator is
 paused first, so the bag holds every message up to its last step).  The nodes also stop if
 the launcher is killed (:mod:`pkm_sim.parent_death`), and planner and controller may be
-respawned (:mod:`pkm_sim.launch_options`).
+respawned (:mod:`pkm_sim.launch_options`).  Without the planner (``planner=False``, ``pkm launch
+--no-planner``) the controller follows ``pkm/joint_trajectory`` (``setpoint_source: trajectory``)
+and the simulator starts without waiting for a planner; ``start_paused`` leaves the simulation
+paused (recording too) until ``pkm/set_simulation_state`` plays it.
 
 With ``namespace`` (``pkm launch --namespace r1``) each node also gets ``-r __ns:=/r1`` and
 the remaps of :func:`pkm_ros.names.namespace_remaps` (``/clock``, ``/tf``, ``/tf_static``,
@@ -31,7 +34,7 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 __all__ = ["NODE_MODULES", "SIM_TIME_NODES", "scenario_path", "node_command", "launch", "LaunchResult", "scenarios_dir",
-           "config_dir"]
+           "config_dir", "mode_overrides"]
 
 #: Node name -> module with ``main`` (the console scripts pkm-simulator etc. run the same).
 NODE_MODULES = {
@@ -44,6 +47,19 @@ NODE_MODULES = {
 #: The nodes that run on the simulator's /clock (use_sim_time: true), here and in launch/pkm.launch.py.
 #: The simulator itself keeps the wall clock: it is the source of /clock.
 SIM_TIME_NODES = ("planner", "controller")
+
+
+def mode_overrides(planner: bool = True, start_paused: bool = False) -> dict[str, dict[str, Any]]:
+    """{node: {parameter: value}} of ``--no-planner`` (``planner:=false``: the controller follows
+    pkm/joint_trajectory, the simulator starts without a planner) and ``--start-paused``
+    (``start_paused:=true``), for ``pkm launch`` and launch/pkm.launch.py alike."""
+    out: dict[str, dict[str, Any]] = {n: {} for n in NODE_MODULES}
+    if not planner:
+        out["simulator"]["wait_for_planner"] = False
+        out["controller"]["setpoint_source"] = "trajectory"
+    if start_paused:
+        out["simulator"]["start_paused"] = True
+    return out
 
 
 def config_dir() -> Path:
@@ -299,6 +315,8 @@ def launch(
     respawn: Sequence[str] | None = None,
     respawn_delay: float | None = None,
     cpu_layout: str | None = None,
+    planner: bool = True,
+    start_paused: bool = False,
 ) -> LaunchResult:
     """Run the node set of ``scenario`` as three processes (see the module docstring).
 
@@ -313,7 +331,9 @@ def launch(
     ``respawn``: nodes restarted (after ``respawn_delay`` s) when their process exits, as
     launch_ros's ``Node(respawn=True)`` (planner, controller; :mod:`pkm_sim.launch_options`);
     None: the scenario's ``launcher`` section, which also gives the default delay;
-    ``cpu_layout``: ``auto`` or ``off`` (:mod:`pkm_tools.cpu_layout`; None: the scenario's, else auto).
+    ``cpu_layout``: ``auto`` or ``off`` (:mod:`pkm_tools.cpu_layout`; None: the scenario's, else auto);
+    ``planner``: start the planner (False: the controller follows pkm/joint_trajectory instead);
+    ``start_paused``: the simulation waits paused for a play (pkm sim play).
     Returns when the simulation finished (``exit_when_finished``), on Ctrl-C/``stop_event``,
     when a node process exits on its own, or at ``timeout``.
     """
@@ -321,7 +341,7 @@ def launch(
 
     from pkm_msgs.srv import GetSimulationState, SetSimulationState
     from pkm_ros.names import normalize_namespace, resolve_name, resolve_topic
-    from pkm_ros.common import SERVICES, HotNode, spin_node
+    from pkm_ros.common import INPUT_TOPICS, PLANNER_TOPICS, SERVICES, TOPICS, HotNode, spin_node
     from pkm_ros.service_call import first_answer
 
     from pkm_sim.launch_options import check_cpu_layout, check_delay, read_launcher_options, respawn_set
@@ -337,15 +357,17 @@ def launch(
     overrides = checked_overrides(overrides or {}, tuple(NODE_MODULES))
     opts = read_launcher_options(scen)  # a bad section fails here, before any process starts
     respawning = opts.respawn if respawn is None else respawn_set(respawn, "--respawn")
+    respawning = tuple(n for n in respawning if planner or n != "planner")
     delay = opts.respawn_delay if respawn_delay is None else check_delay(respawn_delay, "--respawn-delay")
     env = dict(os.environ)
     if domain_id is not None:
         env["ROS_DOMAIN_ID"] = str(int(domain_id))
-    ov = {n: dict((overrides or {}).get(n, {})) for n in NODE_MODULES}
+    nodes = [n for n in NODE_MODULES if planner or n != "planner"]
+    modes = mode_overrides(planner, start_paused or record is not None)  # a recording plays once it hears every topic
+    ov = {n: {**modes[n], **(overrides or {}).get(n, {})} for n in NODE_MODULES}
     if until is not None:
         ov["simulator"]["end_time"] = float(until)
     if record is not None:
-        ov["simulator"]["start_paused"] = True
         for n in NODE_MODULES:  # a recorder may lag: let the writers keep what it has not read
             ov[n].setdefault("qos_depth", 20000)
     say = progress or (lambda m: print(m, file=sys.stderr, flush=True))
@@ -356,7 +378,7 @@ def launch(
     placement = cpu.layout(opts.cpu_layout if cpu_layout is None else check_cpu_layout(cpu_layout, "--cpu-layout"),
                            recording=record is not None, realtime=realtime)
     if placement is not None:
-        procs.cpus = {n: placement[n] for n in NODE_MODULES}
+        procs.cpus = {n: placement[n] for n in nodes}
     t_start = time.monotonic()
 
     ctx = rclpy.Context()
@@ -389,19 +411,21 @@ def launch(
 
     def supervise() -> None:
         try:
-            for name in NODE_MODULES:
+            for name in nodes:
                 procs.start(name, node_command(name, scen, ov[name], namespace=ns))
                 result.processes[name] = procs.procs[name].pid
             if on_started:
                 on_started(procs)
-            say(f"pkm launch: {scen.name}: simulator, planner, controller started" + (f" in {ns}" if ns else "")
+            say(f"pkm launch: {scen.name}: {', '.join(nodes)} started" + (f" in {ns}" if ns else "")
                 + (f", recording to {record}" if record else "") + (f", until t = {until:g} s" if until else "")
+                + (", paused (pkm sim play starts it)" if start_paused else "")
                 + (f"; {cpu.describe(placement)}" if placement else "")
                 + (f", respawning {', '.join(respawning)} after {delay:g} s" if respawning else ""))
             if record is not None:  # start only once the recorder hears every publisher
                 t0 = time.monotonic()
+                absent = {resolve_topic(TOPICS[k], ns) for k in INPUT_TOPICS + (() if planner else PLANNER_TOPICS)}
                 while not stop.is_set():
-                    m = recorder.matched()
+                    m = {t: v for t, v in recorder.matched().items() if t not in absent}
                     if all(v >= 1 for v in m.values()):  # every publisher exists from its node's start
                         break
                     if time.monotonic() - t0 > 60.0:
@@ -413,7 +437,7 @@ def launch(
                 time.sleep(0.3)  # let the node pairs match among themselves
                 req = SetSimulationState.Request(state=SetSimulationState.Request.STATE_PLAYING)
                 r = None
-                while r is None and not stop.is_set():
+                while r is None and not stop.is_set() and not start_paused:
                     r = call(set_cli, req)
                     if not all(procs.alive().values()):
                         return

@@ -137,7 +137,7 @@ stage_msgs() {
     local build="$VENV/var/build/pkm_msgs"
     rm -rf "$build"; mkdir -p "$build"
     rosidl_build pkm_msgs "$ROOT/msgs" "$build"
-    "$VENV/bin/python" -c 'import pkm_msgs.msg, pkm_msgs.srv' || die "pkm_msgs built but does not import"
+    "$VENV/bin/python" -c 'import pkm_msgs.msg, pkm_msgs.srv, pkm_msgs.action' || die "pkm_msgs built but does not import"
     mark msgs "$h"
 }
 

@@ -133,3 +133,16 @@ def core_run(n_steps: int, schedule: tuple = (), strategy: str = "gradient", rob
     Returns stamp (ns) -> q (12,) after each period (cached: several tests share runs).
     """
     return _core_run(int(n_steps), tuple(schedule), strategy, robot, tuple(float(z) for z in zeta0))
+
+
+def bag_plain(v):
+    """A message read from a bag as nested lists and dicts of Python numbers and strings."""
+    import dataclasses
+
+    if dataclasses.is_dataclass(v):
+        return {f.name: bag_plain(getattr(v, f.name)) for f in dataclasses.fields(v)}
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, (list, tuple)):
+        return [bag_plain(x) for x in v]
+    return v

@@ -83,7 +83,7 @@ def test_bag_topics_are_named_by_key_or_topic():
     want = {"/joint_states": "sensor_msgs/msg/JointState", "/pkm/setpoints": "pkm_msgs/msg/ActuatorSetpoints",
             "/pkm/actuator_efforts": "sensor_msgs/msg/JointState"}
     assert default_topics(["joint_states", "/pkm/setpoints", "pkm/actuator_efforts"]) == want
-    assert len(default_topics()) == 13
+    assert len(default_topics()) == 17
     with pytest.raises(ValueError, match="'/pkm/setpoint'.*did you mean '/pkm/setpoints'"):
         default_topics(["/pkm/setpoint"])
 

@@ -73,7 +73,8 @@ def test_launch_file_starts_only_installed_executables_with_existing_parameter_f
     assert "use_sim_time" in consts  # planner and controller on the simulator's /clock
     # the default scenario resolves
     decl = [n for n in ast.walk(tree) if isinstance(n, ast.Call) and getattr(n.func, "id", None) == "DeclareLaunchArgument"]
-    assert [ast.literal_eval(d.args[0]) for d in decl] == ["scenario", "namespace"]
+    assert [ast.literal_eval(d.args[0]) for d in decl] == ["scenario", "namespace", "planner", "start_paused"]
+    assert "mode_overrides(" in LAUNCH.read_text()  # planner:=false, start_paused:=true: pkm launch's parameters
     default = ast.literal_eval({k.arg: k.value for k in decl[0].keywords}["default_value"])
     assert scenario_path(default) == (ROOT / "config" / "scenarios" / "paper_3prrr.yaml").resolve()
 

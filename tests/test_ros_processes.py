@@ -19,9 +19,17 @@ from pkm_sim.simulator_parameters import MAX_EFFORT_AGE_PERIODS
 from pkm_tools.bag import default_topics, read_bag
 from pkm_tools.launch import LaunchResult, launch, node_command, scenario_path
 
-from ros_helpers import DT_NS, core_run
+from ros_helpers import DT_NS, bag_plain as _plain, core_run
 
 PKM = [sys.executable, "-m", "pkm_tools.cli"]
+
+
+def _scripted_topics(ns: str = "") -> set[str]:
+    """The topics with messages in a bag of a scripted run: all of the node set's but the commands'."""
+    from pkm_ros.common import COMMAND_TOPICS, TOPICS
+    from pkm_ros.names import resolve_topic
+
+    return set(default_topics(namespace=ns)) - {resolve_topic(TOPICS[k], ns) for k in COMMAND_TOPICS}
 
 
 def _run(ros_processes, args, timeout=120.0, check=True):
@@ -50,7 +58,7 @@ def test_launch_records_a_complete_bag(ros_processes, tmp_path):
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["version"] == 9 and meta["storage_identifier"] == "mcap"
     msgs = read_bag(bag)  # every message deserializes with the definitions stored in the bag's typestore
-    assert set(msgs) == set(default_topics()), set(default_topics()) ^ set(msgs)
+    assert set(msgs) == _scripted_topics(), _scripted_topics() ^ set(msgs)
     grid = [k * DT_NS for k in range(n + 1)]
 
     def stamps(topic):
@@ -301,19 +309,6 @@ def test_pkm_tools_against_running_processes(ros_processes, ros_domain, tmp_path
         L.thread.join(60.0)
 
 
-def _plain(v):
-    """A message read from a bag as nested lists and dicts of Python numbers and strings."""
-    import dataclasses
-
-    if dataclasses.is_dataclass(v):
-        return {f.name: _plain(getattr(v, f.name)) for f in dataclasses.fields(v)}
-    if isinstance(v, np.ndarray):
-        return v.tolist()
-    if isinstance(v, (list, tuple)):
-        return [_plain(x) for x in v]
-    return v
-
-
 def _stamp(m):
     return m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
 
@@ -365,9 +360,9 @@ def test_two_robots_in_two_namespaces_share_a_domain(ros_processes, tmp_path):
     grid = [k * DT_NS for k in range(n + 1)]
     for ns in runs:
         msgs, ref = read_bag(bags[ns]), read_bag(alone[ns])
-        assert set(msgs) == set(default_topics(namespace=ns)), set(msgs) ^ set(default_topics(namespace=ns))
+        assert set(msgs) == _scripted_topics(ns), set(msgs) ^ _scripted_topics(ns)
         assert all(t.startswith(f"/{ns}/") for t in msgs), sorted(msgs)  # its clock and diagnostics too
-        assert set(ref) == set(default_topics())
+        assert set(ref) == _scripted_topics()
         # only its own nodes' diagnostics (the status names are the nodes' full names)
         assert {s.name for _, d in msgs[f"/{ns}/diagnostics"] for s in d.status} <= {
             f"/{ns}/simulator", f"/{ns}/planner", f"/{ns}/controller"}
