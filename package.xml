@@ -20,6 +20,7 @@
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>tf2_msgs</exec_depend>  <!-- /tf: tf2_msgs/TFMessage -->
+  <exec_depend>trajectory_msgs</exec_depend>  <!-- the controller's input: pkm/joint_trajectory -->
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>

@@ -100,6 +100,10 @@ def _ros_loop(quick: bool) -> None:
            "--repeat", "1" if quick else "3"]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
     print("```\n" + (r.stdout.strip() or r.stderr.strip()[-2000:]) + "\n```")
+    print("\n## The cost of a goal (pkm/move_to on goals_3prrr, lockstep): goal to first setpoint, planner CPU\n")
+    cmd = [sys.executable, str(Path(__file__).with_name("bench_goals.py")), "--goals", "1" if quick else "3"]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+    print(r.stdout.strip() if r.returncode == 0 else "```\n" + r.stderr.strip()[-2000:] + "\n```")
     print("\n## ROS 2 closed loop in realtime mode (1 kHz wall clock): lateness of the period starts\n")
     for prio in (0, 50):
         cmd = [sys.executable, str(Path(__file__).with_name("bench_ros_loop.py")), "--realtime", "--until", "1.2",

@@ -185,8 +185,3 @@ class TrajectoryFollower:
                 return interpolate(ta, a, tb, b, t)
         return pts[-1].p.copy(), np.zeros(6), np.zeros(6)
 
-    @property
-    def following(self) -> bool:
-        """A trajectory has come (it is followed, or its last point is held)."""
-        return self._traj is not None or self._new is not None
-

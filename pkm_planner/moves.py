@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Sequence
 
 import numpy as np
 
@@ -281,14 +281,3 @@ def plan_problem(robot: RobotDescription, branches: Sequence[int], path: PosePat
                 "allow_singular to follow it anyway")
     return None
 
-
-def as_array(value: Any, name: str, n: int | None = None) -> np.ndarray:
-    """``value`` as a float array of finite numbers (of ``n`` entries if given), else a ConfigError naming ``name``."""
-    try:
-        a = np.array(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise ConfigError(f"parameter {name!r} has value {value!r}; valid: numbers") from None
-    if (n is not None and a.size != n) or not np.all(np.isfinite(a)):
-        raise ConfigError(f"parameter {name!r} has value {a.tolist()}; valid: "
-                          f"{'' if n is None else f'{n} '}finite numbers")
-    return a

@@ -265,7 +265,6 @@ class PlannerNode(HotNode):
         self._goals: dict[bytes, G.Goal] = {}  # action goals by goal id
         self._accepted: G.Goal | None = None  # accepted by goal_callback, bound to its handle next
         self._joints: Any = None  # the joint_states subscription (from the first goal on)
-        self._measured = 0  # joint_states taken by it
         self._start_q9: list[float] | None = None  # pkm/start_state: the joints the run (re)started with
         self._start_count = 0  # start states received, and used by a reset
         self._start_used = 0
@@ -578,7 +577,6 @@ class PlannerNode(HotNode):
             self.get_logger().warning(f"ignored a joint_states message: names {list(names)}", throttle_duration_sec=2.0)
             return
         with self._lock:
-            self._measured += 1
             t0 = time.thread_time()
             self.core.measure(s, pos)
             self.core.tick(s)

@@ -74,7 +74,7 @@ def start_basis(tau: float | np.ndarray) -> tuple[Any, ...]:
 
     >>> [round(float(v), 12) for v in start_basis(1.0)]
     [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-    >>> [round(float(v), 12) for v in start_basis(0.0)]
+    >>> [round(float(v), 12) + 0.0 for v in start_basis(0.0)]
     [0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
     """
     t = np.clip(tau, 0.0, 1.0)

@@ -79,7 +79,8 @@ from . import cdr
 from pkm_sim.param_spec import REALTIME_PRIORITY, ParamSpec  # the parameter tables are data (ROS-free)
 
 __all__ = [
-    "TOPICS", "SERVICES", "ACTIONS", "INPUT_TOPICS", "COMMAND_TOPICS", "PLANNER_TOPICS", "control_qos", "status_qos", "tf_qos", "tf_static_qos", "stamp_ns",
+    "TOPICS", "SERVICES", "ACTIONS", "INPUT_TOPICS", "COMMAND_TOPICS", "PLANNER_TOPICS",
+    "control_qos", "status_qos", "tf_qos", "tf_static_qos", "stamp_ns",
     "set_stamp", "ParamSpec", "REALTIME_PRIORITY", "declare_parameters", "check_parameter",
     "own_parameters", "parameter_changes", "parameters_result", "steady_clock", "DeferredReplies",
     "DirectCallbackGroup", "spin_node", "run_node_main", "topic_types",
@@ -533,7 +534,6 @@ class HotNode(Node):
         super().__init__(name, **kwargs)
         self.fast_path = bool(fast_path)
         self.hot_subscriptions: list[Any] = []
-        self._hot_retired: list[Any] = []  # removed hot subscriptions the fast loop destroys (remove_hot_subscription)
         self._direct_group = DirectCallbackGroup() if self.fast_path else None
         #: s of CPU time (this thread) spent in the ROS-free core (sim.step, planner.setpoint, controller.step)
         self.core_time = 0.0
@@ -647,19 +647,6 @@ class HotNode(Node):
         self.hot_version += 1  # made at run time (from another thread): the fast loop waits on it from its next round
         self.wake_hot_loop()
         return sub
-
-    def remove_hot_subscription(self, sub: Any) -> None:
-        """Stop taking a hot subscription and destroy it: at once if no fast loop waits on it, else
-        by the fast loop once it has rebuilt its wait set without it (a subscription destroyed under
-        a wait would fail the loop)."""
-        if sub in self.hot_subscriptions:
-            self.hot_subscriptions.remove(sub)
-        if getattr(self, "_hot_wake", None) is None:
-            self.destroy_subscription(sub)
-            return
-        self._hot_retired.append(sub)
-        self.hot_version += 1
-        self.wake_hot_loop()
 
     def optional_publisher(self, msg_type: Any, topic: str, qos: QoSProfile) -> Any:
         """A publisher whose messages are built only while someone subscribes (see :meth:`listened`).
@@ -783,8 +770,6 @@ def _spin_fast(node: HotNode, until: Callable[[], bool] | None) -> None:
                 subs = list(node.hot_subscriptions)
                 ws = _rclpy.WaitSet(len(subs), 2, 0, 0, 0, 0, ctx.handle)
                 pointers = [(s.handle.pointer, s) for s in subs]
-                while node._hot_retired:  # no longer waited on: safe to destroy
-                    node.destroy_subscription(node._hot_retired.pop())
             dl = node.hot_deadline_ns()
             timeout = max_wait
             if dl is not None:

@@ -35,12 +35,19 @@ __all__ = ["pkm_msgs_definitions", "typestore", "Recorder", "bag_info", "read_ba
 
 
 def import_type(type_name: str) -> Any:
-    """'pkg/msg/Type' (or 'pkg/Type') -> the Python message class."""
+    """'pkg/msg/Type' (or 'pkg/Type') -> the Python message class; an action's topic types too
+    ('pkg/action/Name_FeedbackMessage', '_Goal', '_Result', '_Feedback': rosidl puts them on the
+    action class, ``Name.Impl.FeedbackMessage``)."""
     parts = type_name.split("/")
     if len(parts) == 2:
         parts = [parts[0], "msg", parts[1]]
     pkg, kind, name = parts
-    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+    mod = importlib.import_module(f"{pkg}.{kind}")
+    if kind == "action" and not hasattr(mod, name) and "_" in name:
+        action, part = name.rsplit("_", 1)
+        cls = getattr(mod, action)
+        return getattr(cls, part) if part in ("Goal", "Result", "Feedback") else getattr(cls.Impl, part)
+    return getattr(mod, name)
 
 
 def bag_qos(profile: Any) -> Any:

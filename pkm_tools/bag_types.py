@@ -26,12 +26,33 @@ def _msg_dirs() -> list[Path]:
 
 
 def pkm_msgs_definitions() -> dict[str, str]:
-    """'pkm_msgs/msg/Name' -> .msg text, from the installed package (or the source tree)."""
+    """'pkm_msgs/msg/Name' -> .msg text, from the installed package (or the source tree); and the
+    message types of each action's topics ('pkm_msgs/action/Name_Goal', '_Result', '_Feedback',
+    '_FeedbackMessage'), from its .action text, as rosidl derives them."""
     for d in _msg_dirs():
         files = sorted(d.glob("*.msg"))
         if files:
-            return {f"pkm_msgs/msg/{f.stem}": f.read_text() for f in files}
+            out = {f"pkm_msgs/msg/{f.stem}": f.read_text() for f in files}
+            for f in sorted((d.parent / "action").glob("*.action")):
+                out.update(_action_definitions(f.stem, f.read_text(), {p.stem for p in files}))
+            return out
     raise FileNotFoundError("pkm_msgs .msg files not found (looked in the ament index, <prefix>/share and msgs/msg)")
+
+
+def _action_definitions(name: str, text: str, local: set[str]) -> dict[str, str]:
+    """The goal, result and feedback messages of an .action and its feedback topic's message
+    (goal id and feedback), the package's own types named in full."""
+    def full(section: str) -> str:
+        lines = []
+        for line in section.splitlines():
+            head = line.split()[0].split("[", 1)[0] if line.split() else ""
+            lines.append(line.replace(head, f"pkm_msgs/msg/{head}", 1) if head in local else line)
+        return "\n".join(lines)
+
+    goal, result, feedback = (full(x) for x in text.split("\n---\n"))
+    base = f"pkm_msgs/action/{name}"
+    return {f"{base}_Goal": goal, f"{base}_Result": result, f"{base}_Feedback": feedback,
+            f"{base}_FeedbackMessage": f"unique_identifier_msgs/UUID goal_id\n{base}_Feedback feedback\n"}
 
 
 def typestore() -> Any:

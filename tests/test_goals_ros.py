@@ -27,12 +27,12 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from sensor_msgs.msg import JointState
-from trajectory_msgs.msg import JointTrajectory
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from pkm_msgs.msg import ActuatorSetpoints, GoalProgress
 from pkm_ros.common import TOPICS, control_qos, set_stamp, stamp_ns, status_qos
 from pkm_ros.names import resolve_topic
-from pkm_sim.robot import PAPER_END, load_robot
+from pkm_sim.robot import ACTUATOR_NAMES, PAPER_END, load_robot
 from pkm_tools.bag import read_bag
 
 from ros_helpers import DT_NS, bag_plain, core_run
@@ -316,6 +316,118 @@ def test_goals_move_the_robot_preempt_cancel_and_are_rejected_with_a_reason(ros_
 
         poses = np.array([measured_state(robot, s, q).pose for s, q in list(probe.joints)[-400:]])
         assert np.abs(poses - [0.05, -0.02, 0.4]).max() < 2e-3, poses[-1]
+    finally:
+        probe.close()
+        ros_processes.stop(launch, timeout=30.0)
+
+
+# ----------------------------------------------------------------------------- 3RRR: a type-II crossing
+def test_a_3rrr_goal_through_a_type2_singularity_is_rejected_with_its_time_and_margin(ros_context):
+    """The planner node (3RRR, sliders locked) refuses the paper's move, which crosses det A = 0, saying
+    when and with what margin, on /diagnostics; with allow_singular it takes it.  Truth: the planned
+    pose at the time it names is singular (|det A|/(l3^3 h) from pkm_sim.kinematics near 0), and the
+    crossing lies between the paper path's ends."""
+    from rclpy.action import ActionClient
+    from rclpy.parameter import Parameter
+
+    from pkm_msgs.action import MoveTo
+    from pkm_planner.planner_node import PlannerNode
+    from pkm_sim import kinematics as K
+    from pkm_sim.robot import PAPER_START
+
+    over = [Parameter("robot", value="3rrr"), Parameter("strategy", value="none")]  # the paper path: at rest at t = 0
+    planner = PlannerNode(context=ros_context, parameter_overrides=over)
+    client_node = rclpy.create_node("client", context=ros_context, start_parameter_services=False)
+    diags: list[str] = []
+    client_node.create_subscription(DiagnosticArray, TOPICS["diagnostics"],
+                                    lambda m: diags.extend(s.message for s in m.status), status_qos())
+    client = ActionClient(client_node, MoveTo, "pkm/move_to")
+    ex = rclpy.executors.SingleThreadedExecutor(context=ros_context)
+    for n in (planner, client_node):
+        ex.add_node(n)
+
+    def spin_until(cond, timeout=30.0):
+        t0 = time.monotonic()
+        while not cond():
+            assert time.monotonic() - t0 < timeout
+            ex.spin_once(timeout_sec=0.02)
+
+    def send(**kw):
+        f = client.send_goal_async(MoveTo.Goal(poses=[_pose_msg(*PAPER_END)], **kw))
+        spin_until(f.done)
+        return f.result()
+    try:
+        spin_until(client.server_is_ready)
+        assert not send(label="through").accepted
+        spin_until(lambda: any("goal 'through' rejected" in d for d in diags))
+        why = next(d for d in diags if "goal 'through' rejected" in d)
+        m = re.search(r"crosses a type-II singularity at t = ([0-9.]+) s .* \(([0-9.]+) at the nearest sample", why)
+        assert m, why
+        t_c, margin = float(m.group(1)), float(m.group(2))
+        assert 0.0 < margin < 0.05, why
+        # the planned pose there: the quintic from rest of the move the planner planned (duration from its limits)
+        from pkm_planner.moves import MoveLimits, move_duration
+        from pkm_planner.trajectory import quintic
+
+        T = move_duration(np.array(PAPER_START), np.zeros(3), np.zeros(3), np.array(PAPER_END), MoveLimits())
+        s = float(quintic(t_c / T)[0])
+        X = np.array(PAPER_START) + s * (np.array(PAPER_END) - np.array(PAPER_START))
+        robot = load_robot("3rrr")
+        det = K.evaluate_grid(robot, X[None, :], np.zeros(3), (1, 1, 1)).det_A_normalized[0]
+        assert abs(det) < 2e-3, (t_c, det)
+        h = send(label="allowed", allow_singular=True)
+        assert h.accepted
+    finally:
+        client.destroy()
+        ex.shutdown()
+        planner.destroy_node()
+        client_node.destroy_node()
+
+
+# ----------------------------------------------------------------------------- a planner of your own
+def test_the_controller_follows_a_joint_trajectory_without_the_planner(ros_processes, ros_domain, tmp_path):
+    """pkm launch --no-planner: no planner node; the controller holds the start, then follows a
+    trajectory_msgs/JointTrajectory (the six actuators in another order) to its last point, which
+    the measured joints reach; a setpoints message from a planner that appears is ignored with one
+    clear word; a trajectory without an actuator is refused with the reason."""
+    from pkm_sim import kinematics as K
+    from pkm_sim.robot import JOINT_NAMES
+
+    robot = load_robot("3prrr")
+    pose, zeta = np.array([0.12, 0.02, 0.5]), np.array([0.02, -0.01, 0.0])
+    theta = K.inverse_kinematics(robot, pose, zeta, (1, 1, 1))[0]
+    target = dict(zip(ACTUATOR_NAMES, [*theta, *zeta]))
+    launch = _launch(ros_processes, tmp_path, "goals_3prrr", "--no-planner", "--set", "simulator.effort_timeout=60.0")
+    probe = _Probe(ros_domain)
+    try:
+        probe.matched(probe.traj_pub, "controller")
+        probe.wait(lambda: len(probe.joints) > 200, what="states (the controller answering without a planner)")
+        assert "planner" not in probe.node.get_node_names()
+        names = list(reversed(ACTUATOR_NAMES))  # any order
+        tr = JointTrajectory(joint_names=names)
+        for t, frac, vel in ((0.3, 0.5, True), (0.6, 1.0, True)):
+            js = probe.joints[-1][1]
+            start = dict(zip(ACTUATOR_NAMES, [js[JOINT_NAMES.index(n)] for n in ACTUATOR_NAMES]))
+            pt = JointTrajectoryPoint(positions=[start[n] + frac * (target[n] - start[n]) for n in names])
+            if vel:
+                pt.velocities = [0.0] * 6
+            pt.time_from_start.sec, pt.time_from_start.nanosec = 0, int(t * 1e9)
+            tr.points.append(pt)
+        t_sent = probe.joints[-1][0]
+        probe.traj_pub.publish(tr)
+        probe.wait(lambda: probe.joints[-1][0] > t_sent + 1.5e9, what="1.5 s of sim time after the trajectory")
+        js = probe.joints[-1][1]
+        got = np.array([js[JOINT_NAMES.index(n)] for n in ACTUATOR_NAMES])
+        assert np.abs(got - np.array([target[n] for n in ACTUATOR_NAMES])).max() < 2e-3, got
+        # a second source: a planner's setpoints are ignored, said once
+        sp_pub = probe.node.create_publisher(ActuatorSetpoints, TOPICS["setpoints"], control_qos(10))
+        probe.matched(sp_pub, "controller")
+        sp_pub.publish(ActuatorSetpoints(name=list(ACTUATOR_NAMES), position=[0.0] * 6, velocity=[0.0] * 6))
+        probe.wait(lambda: any("setpoints from a planner on pkm/setpoints are ignored" in d for d in probe.diags),
+                   what="the controller's word on a second source")
+        bad = JointTrajectory(joint_names=names[:5], points=[JointTrajectoryPoint(positions=[0.0] * 5)])
+        probe.traj_pub.publish(bad)
+        probe.wait(lambda: any("JointTrajectory rejected: joint_names" in d for d in probe.diags), what="a refusal")
     finally:
         probe.close()
         ros_processes.stop(launch, timeout=30.0)

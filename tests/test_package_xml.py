@@ -144,9 +144,14 @@ def test_every_import_of_the_tests_is_a_test_or_exec_depend():
 
 
 def _interface_packages(msgs: Path) -> dict[str, list[str]]:
-    """Package -> the .msg/.srv files whose fields use one of its types (``pkg/Type``)."""
+    """Package -> the .msg/.srv/.action files whose fields use one of its types (``pkg/Type``); an
+    action uses action_msgs and unique_identifier_msgs too (the goal id and status types rosidl
+    generates for every action)."""
     used: dict[str, list[str]] = {}
-    for f in sorted(msgs.glob("msg/*.msg")) + sorted(msgs.glob("srv/*.srv")):
+    for f in sorted(msgs.glob("action/*.action")):
+        for pkg in ("action_msgs", "unique_identifier_msgs"):
+            used.setdefault(pkg, []).append(f.name)
+    for f in sorted(msgs.glob("msg/*.msg")) + sorted(msgs.glob("srv/*.srv")) + sorted(msgs.glob("action/*.action")):
         for line in f.read_text().splitlines():
             line = line.split("#", 1)[0].strip()
             if not line or line == "---":

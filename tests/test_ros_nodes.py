@@ -27,7 +27,7 @@ from pkm_sim import kinematics as kin
 from pkm_sim.errors import UnreachablePoseError
 from pkm_sim.params import load_node_parameters
 from pkm_sim.robot import BETA_IDX, POSE_IDX, THETA_IDX, ZETA_IDX
-from pkm_ros.common import SERVICES, TOPICS, control_qos, stamp_ns
+from pkm_ros.common import ACTIONS, SERVICES, TOPICS, control_qos, stamp_ns
 from pkm_sim.simulator_node import SIMULATOR_PARAMETERS
 
 from ros_helpers import CONFIG, DT, DT_NS, NodeSet, core_run
@@ -407,14 +407,22 @@ def test_run_time_gain_change_applies_from_the_next_step(ros_context):
 
 
 def test_bag_types_are_the_types_the_middleware_advertises(ros_context):
-    """The rosbags definitions registered from the .msg text (and rosbags' own ROS 2 tf2_msgs)
-    hash to what rosidl generated."""
+    """The rosbags definitions registered from the .msg and .action text (and rosbags' own ROS 2
+    tf2_msgs) hash to what rosidl generated."""
+    from rclpy.action import ActionServer
+
+    from pkm_msgs.action import MoveTo
+    from pkm_msgs.msg import GoalProgress
     from pkm_tools.bag import typestore
 
     node = rclpy.create_node("hashes", context=ros_context)
+    server = ActionServer(node, MoveTo, "move_to", lambda goal: MoveTo.Result())
     try:
         store = typestore()
-        names = {"a": (KinematicState, "pkm_msgs/msg/KinematicState"),
+        info = node.get_publishers_info_by_topic("/move_to/_action/feedback")
+        assert str(info[0].topic_type_hash) == store.hash_rihs01("pkm_msgs/action/MoveTo_FeedbackMessage")
+        names = {"f": (GoalProgress, "pkm_msgs/msg/GoalProgress"),
+                 "a": (KinematicState, "pkm_msgs/msg/KinematicState"),
                  "b": (ActuatorSetpoints, "pkm_msgs/msg/ActuatorSetpoints"),
                  "c": (ControllerState, "pkm_msgs/msg/ControllerState"),
                  "d": (JointState, "sensor_msgs/msg/JointState"),
@@ -427,6 +435,7 @@ def test_bag_types_are_the_types_the_middleware_advertises(ros_context):
             assert info, topic
             assert str(info[0].topic_type_hash) == store.hash_rihs01(tname), tname
     finally:
+        server.destroy()
         node.destroy_node()
 
 
@@ -465,7 +474,7 @@ def test_docs_list_every_parameter_topic_and_service():
     text = ros_doc.doc_path().read_text()
     assert ros_doc.generated_section(text) == ros_doc.parameter_tables(), \
         "docs/ros.md is stale: run python -m pkm_tools.ros_doc --write"
-    for name in (*TOPICS.values(), *SERVICES.values()):
+    for name in (*TOPICS.values(), *SERVICES.values(), *ACTIONS.values()):
         assert f"`{name}`" in text, name
 
 

@@ -10,13 +10,14 @@ from pathlib import Path
 import yaml
 
 from geometry_msgs.msg import PoseStamped
-from pkm_msgs.msg import KinematicState
+from pkm_msgs.msg import GoalProgress, KinematicState
 from pkm_ros.common import TOPICS, topic_types
 from pkm_sim.simulator_node import SIMULATOR_PARAMETERS
 
 ROOT = Path(__file__).resolve().parents[1]
 FRAME = next(s.default for s in SIMULATOR_PARAMETERS if s.name == "frame_id")
-MSG_CLASSES = {"geometry_msgs/msg/PoseStamped": PoseStamped, "pkm_msgs/msg/KinematicState": KinematicState}
+MSG_CLASSES = {"geometry_msgs/msg/PoseStamped": PoseStamped, "pkm_msgs/msg/KinematicState": KinematicState,
+               "pkm_msgs/msg/GoalProgress": GoalProgress}
 
 
 def _displays(cfg):
@@ -33,6 +34,9 @@ def test_rviz_config_shows_tf_and_the_markers_in_world():
     assert markers["Topic"]["Value"] == "/" + TOPICS["markers"] and markers["Enabled"] is True
     assert markers["Topic"]["Reliability Policy"] == "Reliable"  # the simulator publishes reliable
     assert vm["Views"]["Current"]["Class"] == "rviz_default_plugins/TopDownOrtho"
+    # "2D Goal Pose" sends to the planner's goal topic (relative: /goal_pose in the root namespace)
+    goal = next(t for t in vm["Tools"] if t["Class"] == "rviz_default_plugins/SetGoal")
+    assert goal["Topic"]["Value"] == "/" + TOPICS["goal_pose"]
 
 
 def _field_exists(cls, path: list[str]) -> bool:
@@ -61,6 +65,9 @@ def test_foxglove_layout_names_published_topics_and_fields():
             assert _field_exists(MSG_CLASSES[published[topic]], fields), p["value"]
             plotted.append(p["value"])
     assert "/pkm/end_effector_pose.pose.position.x" in plotted and "/pkm/kinematic_state.type2_margin" in plotted
+    # the publish tool sends poses to the planner's goal topic; the goal's error and margin are plotted live
+    assert scene["publish"]["type"] == "pose" and scene["publish"]["poseTopic"] == "/" + TOPICS["goal_pose"]
+    assert {"/pkm/goal_progress.position_error", "/pkm/goal_progress.type2_margin"} <= set(plotted)
     # every panel of the arrangement is configured
     tree = json.dumps(layout["layout"])
     assert set(re.findall(r'"([A-Za-z0-9]+![A-Za-z0-9_-]+)"', tree)) == set(panels)
