@@ -16,8 +16,10 @@ Timestamps: sim time (the latest ``/clock`` the recorder has seen, in ns), like
 QoS: each topic's entry in ``metadata.yaml`` carries ``offered_qos_profiles``, the QoS of
 its publishers as the ROS graph reports them when the topic's first message arrives (as
 ``ros2 bag record`` does), so ``ros2 bag play`` offers the same again (``tf_static``
-transient local).  ``tf_static`` is subscribed transient local: the recorder gets the
-static frames even when it starts after the simulator.
+transient local).  A topic nobody publishes yet (a user's ``goal_pose``, ``pkm/joint_trajectory``)
+gets the QoS it is subscribed with, the QoS a publisher must offer to be recorded.  ``tf_static``
+and ``pkm/start_state`` are subscribed transient local: the recorder gets them even when it starts
+after the simulator.
 """
 from __future__ import annotations
 
@@ -164,6 +166,7 @@ class Recorder:
         self.subscriptions: list[Any] = []
         self._writer = None
         self._conns: dict[str, Any] = {}  # added by prepare(), or at a topic's first message
+        self._qos: dict[str, Any] = {}  # the QoS each topic is subscribed with (attach)
         self._node: Any = None
         self._store: Any = None
         self._lock = threading.Lock()
@@ -191,6 +194,7 @@ class Recorder:
             qos = control_qos(self.depth)
             if _latched(topic):
                 qos.durability = DurabilityPolicy.TRANSIENT_LOCAL
+            self._qos[topic] = qos
             if hasattr(node, "hot_subscription"):
                 sub = node.hot_subscription(cls, topic, cb, qos, raw=True)
             else:
@@ -224,6 +228,8 @@ class Recorder:
                     offered = [bag_qos(i.qos_profile) for i in self._node.get_publishers_info_by_topic(topic)]
                 except Exception:  # noqa: BLE001 - a node being destroyed: record without the profiles
                     offered = []
+                if not offered and topic in self._qos:  # nobody publishes it yet: what it is subscribed with
+                    offered = [bag_qos(self._qos[topic])]
             conn = self._conns[topic] = self._writer.add_connection(
                 topic, self.topics[topic], typestore=self._store, offered_qos_profiles=offered)
         return conn

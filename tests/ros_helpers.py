@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import functools
 import math
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -146,3 +148,23 @@ def bag_plain(v):
     if isinstance(v, (list, tuple)):
         return [bag_plain(x) for x in v]
     return v
+
+
+#: the pkm command of this venv (python -m pkm_tools.cli)
+PKM = [sys.executable, "-m", "pkm_tools.cli"]
+
+
+def run_pkm(ros_processes, args, timeout=120.0, check=True) -> tuple[int, str]:
+    """``pkm ARGS`` as a process of the test's domain: (exit code, stdout and stderr); ``check``:
+    it must exit 0."""
+    p = ros_processes.start(PKM + list(args))
+    try:
+        out, _ = p.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        ros_processes.stop(p)
+        out, _ = p.communicate()
+        raise AssertionError(f"pkm {' '.join(args)} timed out:\n{out.decode(errors='replace')[-3000:]}") from None
+    text = out.decode(errors="replace")
+    if check:
+        assert p.returncode == 0, f"pkm {' '.join(args)} exited {p.returncode}:\n{text[-3000:]}"
+    return p.returncode, text

@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 import re
 import signal
-import subprocess
 import sys
 import threading
 import time
@@ -35,10 +34,9 @@ from pkm_ros.names import resolve_topic
 from pkm_sim.robot import ACTUATOR_NAMES, PAPER_END, load_robot
 from pkm_tools.bag import read_bag
 
-from ros_helpers import DT_NS, bag_plain, core_run
+from ros_helpers import DT_NS, PKM, bag_plain, core_run, run_pkm
 
 ROOT = Path(__file__).resolve().parents[1]
-PKM = [sys.executable, "-m", "pkm_tools.cli"]
 
 
 def _quaternion_z(alpha: float) -> tuple[float, float]:
@@ -134,14 +132,7 @@ class _Probe:
 
 def _pkm(ros_processes, args, timeout=120.0):
     """``pkm ARGS``: (exit code, stdout + stderr)."""
-    p = ros_processes.start(PKM + list(args))
-    try:
-        out, _ = p.communicate(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        ros_processes.stop(p)
-        out, _ = p.communicate()
-        raise AssertionError(f"pkm {' '.join(args)} timed out:\n{out.decode(errors='replace')[-3000:]}") from None
-    return p.returncode, out.decode(errors="replace")
+    return run_pkm(ros_processes, args, timeout, check=False)
 
 
 def _launch(ros_processes, tmp_path, *args):

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import signal
 import subprocess
-import sys
 import threading
 import time
 
@@ -19,9 +18,8 @@ from pkm_sim.simulator_parameters import MAX_EFFORT_AGE_PERIODS
 from pkm_tools.bag import default_topics, read_bag
 from pkm_tools.launch import LaunchResult, launch, node_command, scenario_path
 
-from ros_helpers import DT_NS, bag_plain as _plain, core_run
+from ros_helpers import DT_NS, PKM, bag_plain as _plain, core_run, run_pkm as _run
 
-PKM = [sys.executable, "-m", "pkm_tools.cli"]
 
 
 def _scripted_topics(ns: str = "") -> set[str]:
@@ -30,20 +28,6 @@ def _scripted_topics(ns: str = "") -> set[str]:
     from pkm_ros.names import resolve_topic
 
     return set(default_topics(namespace=ns)) - {resolve_topic(TOPICS[k], ns) for k in COMMAND_TOPICS}
-
-
-def _run(ros_processes, args, timeout=120.0, check=True):
-    p = ros_processes.start(PKM + list(args))
-    try:
-        out, _ = p.communicate(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        ros_processes.stop(p)
-        out, _ = p.communicate()
-        raise AssertionError(f"pkm {' '.join(args)} timed out:\n{out.decode(errors='replace')[-3000:]}") from None
-    text = out.decode(errors="replace")
-    if check:
-        assert p.returncode == 0, f"pkm {' '.join(args)} exited {p.returncode}:\n{text[-3000:]}"
-    return p.returncode, text
 
 
 def test_launch_records_a_complete_bag(ros_processes, tmp_path):
