@@ -52,7 +52,7 @@ from pkm_msgs.srv import GetSimulationState
 
 from pkm_ros import cdr
 from pkm_ros.common import (ACTIONS, SERVICES, TOPICS, HotNode, ParamSpec, control_qos, declare_parameters,
-                            diagnostic_array, log_at, run_node_main, set_stamp, status_qos, steady_clock, tf_static_qos)
+                            diagnostic_array, log_at, run_node_main, set_stamp, status_qos, tf_static_qos)
 from pkm_ros.deferred_action import DeferredResultActionServer
 from pkm_ros.lockstep import Arrival, StampSequence
 from pkm_sim.params import flatten_params
@@ -274,10 +274,11 @@ class PlannerNode(HotNode):
         self.action = DeferredResultActionServer(
             self, MoveTo, ACTIONS["move_to"], self._execute, goal_callback=self._on_goal,
             handle_accepted_callback=self._on_accepted, cancel_callback=self._on_cancel)
-        # lockstep or realtime: whether publishing waits for a plan computed at run time (pkm_planner.goals)
+        # lockstep or realtime: whether publishing waits for a plan computed at run time (pkm_planner.goals);
+        # asked once, at a clock (no polling timer)
         self._mode_client = self.create_client(GetSimulationState, SERVICES["get_simulation_state"])
-        self._mode_future: Any = None
-        self._mode_timer = self.create_timer(0.5, self._ask_mode, clock=steady_clock())
+        self._mode_asked = False
+        self._initial_start = False  # the first start state that comes is the initial run's (not a reset's)
         if p["goal.measure_from_start"]:
             self._measure()
         why = unreachable_reason(self.planner)
@@ -310,6 +311,12 @@ class PlannerNode(HotNode):
                 return
             if self._stamps.last is None:  # the first clock (of the run): who listens now, not at the last event
                 self.refresh_listeners()
+                if arrival is Arrival.NEW and not self._start_used:  # the initial run: its start state is no reset's
+                    self._start_used = self._start_count
+                    self._initial_start = not self._start_count
+            if not self._mode_asked and self._mode_client.service_is_ready():
+                self._mode_asked = True
+                self._mode_client.call_async(GetSimulationState.Request()).add_done_callback(self._on_mode)
             if arrival is Arrival.BACK:
                 self._restart(c)
             elif self._awaiting is not None and time.monotonic_ns() >= self._awaiting[2]:
@@ -370,7 +377,10 @@ class PlannerNode(HotNode):
         with self._lock:
             self._start_q9 = [float(msg.position[names.index(n)]) for n in JOINT_NAMES]
             self._start_count += 1
-            if self._awaiting is not None:
+            if self._initial_start:  # it came after the first clock: the initial run's
+                self._initial_start = False
+                self._start_used = self._start_count
+            elif self._awaiting is not None:
                 c = self._awaiting[0]
                 self._reset_now()
                 self._refill(c)
@@ -584,20 +594,13 @@ class PlannerNode(HotNode):
             if self.core.events:
                 self._events()
 
-    def _ask_mode(self) -> None:
-        """Ask the simulator once whether it runs in lockstep (a plan computed at run time is waited
-        for) or in realtime (the platform rests until it is ready)."""
-        f = self._mode_future
-        if f is not None and f.done():
-            r = f.result()
-            if r is not None:
-                with self._lock:
-                    self.core.wait_for_plans = r.mode != "realtime"
-                self.destroy_timer(self._mode_timer)
-                return
-            self._mode_future = None
-        if self._mode_future is None and self._mode_client.service_is_ready():
-            self._mode_future = self._mode_client.call_async(GetSimulationState.Request())
+    def _on_mode(self, future: Any) -> None:
+        """The simulator's mode: in lockstep a plan computed at run time is waited for, in realtime the
+        platform rests until it is ready (pkm_planner.goals)."""
+        r = future.result()
+        if r is not None:
+            with self._lock:
+                self.core.wait_for_plans = r.mode != "realtime"
 
     def close(self) -> None:
         """Shutting down: the goals end (SHUTDOWN) and their results go out."""

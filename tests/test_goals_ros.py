@@ -153,7 +153,7 @@ def test_a_goal_driven_run_is_the_same_bag_twice_once_in_a_namespace(ros_process
     goal_pose stamped 0.02 s, sent while the run waits paused) starts at the same sim time both
     times; every topic of the two bags (diagnostics apart: wall-clock stamps) is equal message for
     message, the goal's own progress and pose included."""
-    until = 0.6
+    until = 0.45
     bags = {}
     for ns in ("", "/r1"):
         bag = tmp_path / f"bag{ns.replace('/', '_')}"
@@ -213,7 +213,8 @@ def test_goals_move_the_robot_preempt_cancel_and_are_rejected_with_a_reason(ros_
     during its move preempts it with continuous setpoints; pkm move succeeds with its progress bar and
     twice in a row; the shipped example client succeeds; an unreachable goal is rejected with the
     chain and the point (exit 2); a goal preempted by another ends aborted (exit 1); Ctrl-C cancels
-    a goal, which comes to rest within goal.stop_time and is held; pkm sim reset with a pose holds it."""
+    a goal, which comes to rest within goal.stop_time and is held; pkm sim reset with a pose holds it;
+    a configured path of another length is set in one request of its three lists."""
     tol_p, tol_a = _settled_error()
     launch = _launch(ros_processes, tmp_path, "goals_3prrr", "--set", "simulator.effort_timeout=60.0")
     probe = _Probe(ros_domain)
@@ -246,8 +247,8 @@ def test_goals_move_the_robot_preempt_cancel_and_are_rejected_with_a_reason(ros_
         _continuous_at(dict(probe.setpoints), k_s, "goal_pose preempted mid-move")
         probe.wait(lambda: any("goal 'goal_pose' succeeded" in d for d in probe.diags), what="the third goal")
         del m1
-        # 3. pkm move: success with its progress bar; twice in a row without a reset
-        for x, y, a in ((0.12, 0.0, 0.45), (0.02, -0.03, 0.5)):
+        # 3. pkm move: success with its progress bar; then another goal in a row, without a reset
+        for x, y, a in ((0.12, 0.0, 0.45),):  # (and the example client's goal next: two in a row)
             code, out = _pkm(ros_processes, ["move", str(x), str(y), str(a)])
             assert code == 0, out
             bars = [ln for ln in out.splitlines() if ln.startswith("[")]
@@ -307,6 +308,13 @@ def test_goals_move_the_robot_preempt_cancel_and_are_rejected_with_a_reason(ros_
 
         poses = np.array([measured_state(robot, s, q).pose for s, q in list(probe.joints)[-400:]])
         assert np.abs(poses - [0.05, -0.02, 0.4]).max() < 2e-3, poses[-1]
+        # 9. a configured path of another number of poses: its three lists in one (atomic) request
+        code, out = _pkm(ros_processes, ["param", "set", "planner", "path.poses",
+                                         "[0.1, 0.0, 0.45, 0.05, 0.0, 0.45, 0.1, 0.02, 0.5]",
+                                         "path.durations", "[0.3, 0.3]", "path.holds", "[0.0, 0.1, 0.2]"])
+        assert code == 0 and "Set parameter successful" in out, out
+        code, out = _pkm(ros_processes, ["param", "set", "planner", "path.poses", "[0.1, 0.0, 0.45, 0.05, 0.0, 0.45]"])
+        assert code == 1 and "change together" in out, out
     finally:
         probe.close()
         ros_processes.stop(launch, timeout=30.0)

@@ -20,10 +20,10 @@
     branches: [1, 1, 1]
     goal:
       measure_from_start: true         # the measured state from t = 0: a goal's feedback is the same run after run
-    path:                              # one pose, held: no scripted move
-      poses: [0.150, 0.000, 0.4363323129985824]
-      durations: []
-      holds: [0.0]
+    path:                              # the start pose held (a move of length 0 to itself): no scripted move
+      poses: [0.150, 0.000, 0.4363323129985824, 0.150, 0.000, 0.4363323129985824]
+      durations: [1.0]                 # (an empty list, [], is no value to rcl's parameter files)
+      holds: [0.0, 0.0]
 /**/controller:
   ros__parameters:
     feedforward: false
