@@ -616,6 +616,9 @@ class GoalPlanner:
         planned = self.planner.path.evaluate(t)[0]
         span = g.t_end - g.t_start
         frac = 1.0 if span <= 0.0 else min(1.0, max(0.0, (t - g.t_start) / span))
+        remaining = max(0.0, g.t_end - t)
+        if g.stage is not None and not g.stage.started:  # resting until its optimised move starts
+            frac, remaining = 0.0, span
         m = self.measured
         if m is None:
             dp = da = dr = math.nan
@@ -623,7 +626,7 @@ class GoalPlanner:
             dp = math.hypot(planned[0] - m.pose[0], planned[1] - m.pose[1])
             da = _wrap(float(planned[2] - m.pose[2]))
             dr = math.hypot(g.target[0] - m.pose[0], g.target[1] - m.pose[1])
-        return Progress(clock_ns, g.label, g.phase, frac, max(0.0, g.t_end - t), planned, m, dp, da, dr)
+        return Progress(clock_ns, g.label, g.phase, frac, remaining, planned, m, dp, da, dr)
 
     def _finish(self, g: Goal, code: int, message: str, now_ns: int) -> None:
         if g.outcome is not None:
