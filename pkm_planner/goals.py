@@ -59,6 +59,8 @@ OUTCOME_NAMES = ("succeeded", "preempted", "canceled", "reset", "not settled", "
 MOVING, SETTLING, STOPPING = range(3)
 #: m/s, m/s^2 (and rad): rates below this count as rest (an optimised move starts from rest)
 _REST = 1e-9
+#: the most poses a goal's path may have (each is checked along its move at once)
+MAX_POSES = 256
 
 
 class GoalRejected(ValueError):
@@ -334,15 +336,16 @@ class GoalPlanner:
         P = np.array(req.poses, dtype=float)
         if P.ndim == 1 and P.size == 3:
             P = P[None, :]
-        if P.ndim != 2 or P.shape[1] != 3 or P.shape[0] < 1 or not np.all(np.isfinite(P)):
-            raise GoalRejected(f"poses {np.asarray(req.poses).tolist()}: valid: one or more finite [x m, y m, alpha rad]")
+        if P.ndim != 2 or P.shape[1] != 3 or not 1 <= P.shape[0] <= MAX_POSES or not np.all(np.isfinite(P)):
+            shown = np.asarray(req.poses).tolist() if np.asarray(req.poses).size <= 30 else f"{P.shape} array"
+            raise GoalRejected(f"poses {shown}: valid: 1 to {MAX_POSES} finite [x m, y m, alpha rad]")
         n = P.shape[0]
-        for name, vals, lo_ok in (("durations", req.durations, "> 0 s, or 0: from the limits"),
-                                  ("holds", req.holds, ">= 0 s")):
+        for name, vals, lo, lo_ok in (("durations", req.durations, self.dt, "0 (from the limits) or >= one control "
+                                       f"period, {self.dt:g} s"), ("holds", req.holds, 0.0, ">= 0 s")):
             v = np.array(list(vals), dtype=float)
             if v.size > n:
                 raise GoalRejected(f"{name} has {v.size} entries for {n} pose(s); valid: at most one per pose")
-            bad = ~np.isfinite(v) | (v < 0.0) | (v > 1e6)
+            bad = ~np.isfinite(v) | (v < 0.0) | (v > 1e6) | ((v > 0.0) & (v < lo))
             if bad.any():
                 j = int(np.argmax(bad))
                 raise GoalRejected(f"{name}[{j}] = {v[j]!r}; valid: {lo_ok}, at most 1e6 s")

@@ -38,6 +38,8 @@ __all__ = ["MoveLimits", "MIN_DURATION", "nearest_angle", "move_duration", "stop
 MIN_DURATION = 0.01
 #: s, spacing of the samples of a plan check (a type-II crossing shows as a sign change of det A)
 CHECK_DT = 0.002
+#: the most samples of one move in a plan check
+MAX_CHECKS = 2000
 _TAU = np.linspace(0.0, 1.0, 101)  # samples of a move for its peak rates
 _S, _DS, _DDS = quintic(_TAU)
 _B1, _DB1, _DDB1, _B2, _DB2, _DDB2 = start_basis(_TAU)
@@ -225,11 +227,11 @@ class TimeShifted(RedundancyStrategy):
 
 def _check_times(path: PosePath, t_from: float) -> tuple[np.ndarray, np.ndarray]:
     """Sample times (s) of a plan from ``t_from`` to its last move's end, about every
-    :data:`CHECK_DT` s and at least 25 per move, and the index of the path pose each move goes to."""
+    :data:`CHECK_DT` s, 25 to :data:`MAX_CHECKS` per move, and the index of the path pose each move goes to."""
     ts, to = [np.array([t_from])], [np.array([1])]
     t = path.start_time + float(path.holds[0])
     for k, T in enumerate(path.durations):
-        n = max(25, int(math.ceil(float(T) / CHECK_DT)))
+        n = min(MAX_CHECKS, max(25, int(math.ceil(float(T) / CHECK_DT))))  # (a slow move: the same poses, spread)
         s = t + np.linspace(0.0, float(T), n + 1)[1:]
         keep = s > t_from
         ts.append(s[keep])

@@ -117,6 +117,8 @@ def _core(robot="3prrr", strategy="gradient", **kw) -> G.GoalPlanner:
     (G.GoalRequest([0.1, 0.0, 0.5], strategy="fixed", zeta=[0.0, 0.3, 0.0]), ["zeta[1]", "0.3", "valid"]),
     (G.GoalRequest([0.1, 0.0, 0.5], strategy="sideways"), ["strategy 'sideways'", "valid: one of"]),
     (G.GoalRequest([0.1, 0.0, 0.5], durations=[-1.0]), ["durations[0]", "valid"]),
+    (G.GoalRequest([0.1, 0.0, 0.5], durations=[1e-6]), ["durations[0]", "one control period"]),
+    (G.GoalRequest([[0.1, 0.0, 0.5]] * 300), ["poses", "1 to 256"]),
     (G.GoalRequest([[0.1, 0.0, math.nan]]), ["poses", "finite"]),
     (G.GoalRequest([0.1, 0.0, 0.5], zeta=[0.0, 0.0, 0.0]), ["zeta", "strategy 'fixed'"]),
 ])
