@@ -3,6 +3,8 @@
 * :mod:`.pid`: a vectorised discrete PID with control_toolbox semantics.
 * :mod:`.controller`: per-actuator PID with Table 3 gains, angle wrapping, optional
   inverse-dynamics feed-forward and effort saturation; the core the ROS controller node wraps.
+* :mod:`.trajectory_input`: trajectory_msgs/JointTrajectory sampled on the control grid (the
+  controller's setpoints from a planner of your own).
 """
 from .controller import (
     DEFAULT_CONTROL_PERIOD,

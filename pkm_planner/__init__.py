@@ -4,7 +4,11 @@
 * :mod:`.redundancy`: strategies for the redundant sliders zeta(t) (``none``, ``fixed``,
   ``gradient`` = the gradient flow of eq. 22), registered by name (:func:`register_strategy`).
 * :mod:`.setpoints`: actuator setpoints from the pose and zeta (IK + Jacobians), the
-  :class:`Planner` that the ROS planner node wraps, :func:`unreachable_reason` (does a plan leave the workspace).
+  :class:`Planner`, :func:`unreachable_reason` (does a plan leave the workspace).
+* :mod:`.moves`: moves planned at run time from a moving state, their durations from limits, stops,
+  the checks of a plan (reach, type-II crossings).
+* :mod:`.goals`: the rules of goals (acceptance, preemption, cancel, success) and the planner core
+  the ROS planner node wraps (:class:`~pkm_planner.goals.GoalPlanner`).
 """
 from .redundancy import (
     STRATEGIES,
