@@ -269,6 +269,7 @@ class PlannerNode(HotNode):
         self._start_count = 0  # start states received, and used by a reset
         self._start_used = 0
         self._awaiting: tuple[int, Planner | None, int] | None = None  # a reset waiting for its start state
+        self._awaiting_clock = 0  # ns, the clock of the last reset
         self.create_subscription(PoseStamped, TOPICS["goal_pose"], self._on_goal_pose, 10)
         self.create_subscription(JointState, TOPICS["start_state"], self._on_start_state, tf_static_qos())
         self.action = DeferredResultActionServer(
@@ -303,6 +304,9 @@ class PlannerNode(HotNode):
             return
         with self._lock:
             arrival = self._stamps.arrive(c)
+            if self._awaiting is not None and arrival is not Arrival.BACK and time.monotonic_ns() >= self._awaiting[2]:
+                self._reset_now()  # no start state came: the latest one (or none) it is
+                self._refill(self._awaiting_clock)
             if arrival is Arrival.REPEAT:  # the state re-published: re-send from c on, for a restarted controller
                 for sp, pose in self._stamps.resend(c):
                     self.pub_sp.publish(sp)
@@ -319,8 +323,6 @@ class PlannerNode(HotNode):
                 self._mode_client.call_async(GetSimulationState.Request()).add_done_callback(self._on_mode)
             if arrival is Arrival.BACK:
                 self._restart(c)
-            elif self._awaiting is not None and time.monotonic_ns() >= self._awaiting[2]:
-                self._reset_now()  # no start state came: the latest one (or none) it is
             self._stamps.mark(c)
             self._refill(c)
             self._events()
@@ -360,6 +362,7 @@ class PlannerNode(HotNode):
         assert self._awaiting is not None
         c, pending, _ = self._awaiting
         self._awaiting = None
+        self._awaiting_clock = c
         self._start_used = self._start_count
         self.core.reset(self._start_q9, pending)
         if pending is not None:
