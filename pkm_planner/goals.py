@@ -233,8 +233,9 @@ class _Stage:
         try:
             self.path = self.build(t_rest)
             self.strategy = self.make(self.path)
-        except (ConfigError, UnreachablePoseError, ValueError, ArithmeticError) as exc:
-            self.error = str(exc)
+        except Exception as exc:  # noqa: BLE001 - whatever the optimiser raised, the goal ends with it (never waits on)
+            self.error = f"{type(exc).__name__}: {exc}" if not isinstance(exc, (ConfigError, UnreachablePoseError)) \
+                else str(exc)
         self.done = True
 
 
