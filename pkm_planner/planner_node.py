@@ -52,7 +52,7 @@ from pkm_msgs.srv import GetSimulationState
 
 from pkm_ros import cdr
 from pkm_ros.common import (ACTIONS, SERVICES, TOPICS, HotNode, ParamSpec, control_qos, declare_parameters,
-                            diagnostic_array, log_at, run_node_main, set_stamp, status_qos, tf_static_qos)
+                            diagnostic_array, log_at, run_node_main, set_stamp, status_qos, latched_qos)
 from pkm_ros.deferred_action import DeferredResultActionServer
 from pkm_ros.lockstep import Arrival, StampSequence
 from pkm_sim.params import flatten_params
@@ -271,7 +271,7 @@ class PlannerNode(HotNode):
         self._awaiting: tuple[int, Planner | None, int] | None = None  # a reset waiting for its start state
         self._awaiting_clock = 0  # ns, the clock of the last reset
         self.create_subscription(PoseStamped, TOPICS["goal_pose"], self._on_goal_pose, 10)
-        self.create_subscription(JointState, TOPICS["start_state"], self._on_start_state, tf_static_qos())
+        self.create_subscription(JointState, TOPICS["start_state"], self._on_start_state, latched_qos())
         self.action = DeferredResultActionServer(
             self, MoveTo, ACTIONS["move_to"], self._execute, goal_callback=self._on_goal,
             handle_accepted_callback=self._on_accepted, cancel_callback=self._on_cancel)
@@ -646,7 +646,7 @@ class PlannerNode(HotNode):
 
 def main(args: Sequence[str] | None = None) -> int:
     """Console entry point (``pkm-planner``, ``ros2 run redundant_pkm planner``)."""
-    return run_node_main(lambda fast_path: PlannerNode(fast_path=fast_path), args)
+    return run_node_main(lambda fast_path: PlannerNode(fast_path=fast_path), args, name="planner")
 
 
 if __name__ == "__main__":
