@@ -195,11 +195,10 @@ class ControllerNode(HotNode):
         return idx
 
     def _on_state(self, data: bytes) -> None:
-        try:
-            s, names, pos, vel, _ = cdr.decode_joint_state(data)
-        except cdr.CdrError as exc:
-            self.get_logger().warning(f"ignored a joint_states message: {exc}", throttle_duration_sec=2.0)
+        decoded = self.decoded_joint_state(data)
+        if decoded is None:
             return
+        s, names, pos, vel, _ = decoded
         with self._lock:
             arrival = self._pairs.arrive(s)
             if arrival is Arrival.REPEAT:  # re-published state: same answer, no second PID step

@@ -581,11 +581,10 @@ class PlannerNode(HotNode):
 
     def _on_joints(self, data: bytes) -> None:
         """joint_states (from the first goal on): the measured state, the goal's checks at its stamp."""
-        try:
-            s, names, pos, _, _ = cdr.decode_joint_state(data)
-        except cdr.CdrError as exc:
-            self.get_logger().warning(f"ignored a joint_states message: {exc}", throttle_duration_sec=2.0)
+        decoded = self.decoded_joint_state(data)
+        if decoded is None:
             return
+        s, names, pos, _, _ = decoded
         if tuple(names) != JOINT_NAMES or pos.shape[0] != 9:
             self.get_logger().warning(f"ignored a joint_states message: names {list(names)}", throttle_duration_sec=2.0)
             return

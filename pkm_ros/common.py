@@ -690,6 +690,15 @@ class HotNode(Node):
         self.wake_hot_loop()
         return sub
 
+    def decoded_joint_state(self, data: bytes) -> tuple | None:
+        """A raw ``joint_states`` message decoded (:func:`pkm_ros.cdr.decode_joint_state`), or None with
+        a throttled warning for one that is not a JointState (a bad message never stops the node)."""
+        try:
+            return cdr.decode_joint_state(data)
+        except cdr.CdrError as exc:
+            self.get_logger().warning(f"ignored a joint_states message: {exc}", throttle_duration_sec=2.0)
+            return None
+
     def optional_publisher(self, msg_type: Any, topic: str, qos: QoSProfile) -> Any:
         """A publisher whose messages are built only while someone subscribes (see :meth:`listened`).
 
