@@ -15,7 +15,9 @@ import threading
 import time
 
 import rclpy
+from geometry_msgs.msg import PoseStamped
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Header
 
 from pkm_ros.common import HotNode, control_qos, spin_node, stamp_ns
 from pkm_ros.live_nodes import ANSWER_TIMEOUT_S, live_nodes
@@ -153,30 +155,36 @@ def test_a_second_launch_on_the_domain_refuses_before_it_starts_anything(ros_pro
 
 def test_a_recorder_writes_only_its_own_sets_messages(ros_context, tmp_path):
     """A peer publishes on the set's topic: its messages are left out of the bag and counted,
-    naming its node; every message of the set's own publisher is in the bag."""
+    naming its node; every message of the set's own publisher is in the bag.  On an input of the
+    set (goal_pose: a user's goals) every publisher's messages are recorded."""
     talker = rclpy.create_node("simulator", context=ros_context)
     intruder = rclpy.create_node("intruder", context=ros_context)
     rec_node = HotNode("pkm_bag_record", fast_path=True, context=ros_context, start_parameter_services=False)
-    rec = Recorder(tmp_path / "bag", {"/joint_states": "sensor_msgs/msg/JointState"},
-                   own_nodes=["/simulator", "/planner", "/controller"])
+    rec = Recorder(tmp_path / "bag", {"/joint_states": "sensor_msgs/msg/JointState",
+                                      "/goal_pose": "geometry_msgs/msg/PoseStamped"},
+                   own_nodes=["/simulator", "/planner", "/controller"], open_topics=["/goal_pose"])
     rec.attach(rec_node)
     own = talker.create_publisher(JointState, "joint_states", control_qos(100))
     other = intruder.create_publisher(JointState, "joint_states", control_qos(100))
+    goals = intruder.create_publisher(PoseStamped, "goal_pose", control_qos(100))
     done = threading.Event()
     th = threading.Thread(target=spin_node, args=(rec_node,), kwargs={"until": done.is_set}, daemon=True)
     th.start()
     try:
         t0 = time.monotonic()
-        while rec.matched()["/joint_states"] < 2:
+        while rec.matched()["/joint_states"] < 2 or rec.matched()["/goal_pose"] < 1:
             assert time.monotonic() - t0 < 30.0
             time.sleep(0.02)
         n = 200
         for i in range(n):
             own.publish(JointState(name=["own"], position=[float(i)]))
             other.publish(JointState(name=["foreign"], position=[float(i)]))
+            if i % 20 == 0:
+                goals.publish(PoseStamped(header=Header(frame_id=f"goal {i}")))
             time.sleep(0.001)
         t0 = time.monotonic()
-        while rec.counts["/joint_states"] + rec.foreign["/joint_states"] < 2 * n and time.monotonic() - t0 < 30.0:
+        while (rec.counts["/joint_states"] + rec.foreign["/joint_states"] < 2 * n
+               or rec.counts["/goal_pose"] < n // 20) and time.monotonic() - t0 < 30.0:
             time.sleep(0.05)
     finally:
         done.set()
@@ -184,10 +192,12 @@ def test_a_recorder_writes_only_its_own_sets_messages(ros_context, tmp_path):
         rec.close()
         for node in (rec_node, talker, intruder):
             node.destroy_node()
-    msgs = read_bag(tmp_path / "bag")["/joint_states"]
+    bag = read_bag(tmp_path / "bag")
+    msgs = bag["/joint_states"]
     assert [m.name for _, m in msgs] == [["own"]] * n
     assert [m.position[0] for _, m in msgs] == [float(i) for i in range(n)]
-    assert rec.foreign == {"/joint_states": n} and rec.foreign_nodes == {"/intruder"}
+    assert [m.header.frame_id for _, m in bag["/goal_pose"]] == [f"goal {i}" for i in range(0, n, 20)]
+    assert rec.foreign == {"/joint_states": n, "/goal_pose": 0} and rec.foreign_nodes == {"/intruder"}
     assert "/intruder" in rec.left_out() and f"{n} messages" in rec.left_out()
 
 
