@@ -453,6 +453,8 @@ def launch(
                     time.sleep(0.05)
                 recorder.prepare()  # the bag's connections, before the traffic (not at first messages, mid-run)
                 time.sleep(0.3)  # let the node pairs match among themselves
+                if start_paused:  # what is sent from now on is in the bag (a goal before play included)
+                    say("pkm launch: recording: every publisher matched; paused until pkm sim play")
                 req = SetSimulationState.Request(state=SetSimulationState.Request.STATE_PLAYING)
                 r = None
                 while r is None and not stop.is_set() and not start_paused:

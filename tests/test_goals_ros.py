@@ -130,6 +130,22 @@ class _Probe:
         rclpy.try_shutdown(context=self.ctx)
 
 
+class _Lines(list):
+    reader: threading.Thread
+
+
+def _lines_of(proc) -> _Lines:
+    """The lines of ``proc``'s output as they come (read on a thread: the test goes on meanwhile)."""
+    lines = _Lines()
+
+    def read():
+        for raw in proc.stdout:
+            lines.append(raw.decode(errors="replace"))
+    lines.reader = threading.Thread(target=read, daemon=True)
+    lines.reader.start()
+    return lines
+
+
 def _pkm(ros_processes, args, timeout=120.0):
     """``pkm ARGS``: (exit code, stdout + stderr)."""
     return run_pkm(ros_processes, args, timeout, check=False)
@@ -161,16 +177,20 @@ def test_a_goal_driven_run_is_the_same_bag_twice_once_in_a_namespace(ros_process
         extra = ["--namespace", ns] if ns else []
         launch = _launch(ros_processes, tmp_path, "goals_3prrr", "--record", str(bag), "--until", str(until),
                          "--start-paused", "--set", "simulator.effort_timeout=60.0", *extra)
+        lines = _lines_of(launch)
         probe = _Probe(ros_domain, ns)
         try:
             probe.matched(probe.goal_pub, "planner")
+            probe.wait(lambda: any("recording: every publisher matched" in ln for ln in lines),
+                       what="the recorder matched (what the planner sends from then on is in the bag)")
             probe.goal_pub.publish(_pose_msg(0.12, 0.02, 0.5, stamp_ns_=20_000_000))
             m = probe.accepted("goal_pose")
             assert float(m.group(1)) == pytest.approx(0.02, abs=1e-9)
             code, out = _pkm(ros_processes, ["sim", "play", *extra])
             assert code == 0, out
-            out, _ = launch.communicate(timeout=300)
-            text = out.decode(errors="replace")
+            launch.wait(timeout=300)
+            lines.reader.join(10.0)
+            text = "".join(lines)
             assert launch.returncode == 0 and f"finished at t = {until:.6f} s" in text, text[-3000:]
         finally:
             probe.close()

@@ -17,7 +17,6 @@ import time
 import rclpy
 from geometry_msgs.msg import PoseStamped
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Header
 
 from pkm_ros.common import HotNode, control_qos, spin_node, stamp_ns
 from pkm_ros.live_nodes import ANSWER_TIMEOUT_S, live_nodes
@@ -180,7 +179,9 @@ def test_a_recorder_writes_only_its_own_sets_messages(ros_context, tmp_path):
             own.publish(JointState(name=["own"], position=[float(i)]))
             other.publish(JointState(name=["foreign"], position=[float(i)]))
             if i % 20 == 0:
-                goals.publish(PoseStamped(header=Header(frame_id=f"goal {i}")))
+                goal = PoseStamped()
+                goal.header.frame_id = f"goal {i}"
+                goals.publish(goal)
             time.sleep(0.001)
         t0 = time.monotonic()
         while (rec.counts["/joint_states"] + rec.foreign["/joint_states"] < 2 * n
