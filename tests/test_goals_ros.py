@@ -181,7 +181,7 @@ def test_a_goal_driven_run_is_the_same_bag_twice_once_in_a_namespace(ros_process
         probe = _Probe(ros_domain, ns)
         try:
             probe.matched(probe.goal_pub, "planner")
-            probe.wait(lambda: any("recording: every publisher matched" in ln for ln in lines),
+            probe.wait(lambda lines=lines: any("recording: every publisher matched" in ln for ln in lines),
                        what="the recorder matched (what the planner sends from then on is in the bag)")
             probe.goal_pub.publish(_pose_msg(0.12, 0.02, 0.5, stamp_ns_=20_000_000))
             m = probe.accepted("goal_pose")
