@@ -23,7 +23,13 @@ topic                       type                            publisher
 ``/diagnostics``            diagnostic_msgs/DiagnosticArray all three (status changes)
 ``tf``                      tf2_msgs/TFMessage              simulator (``tf_decimation``)
 ``tf_static``               tf2_msgs/TFMessage              simulator (once, transient local)
+``pkm/start_state``         sensor_msgs/JointState          simulator (start and resets, transient local)
+``goal_pose``               geometry_msgs/PoseStamped       a user, RViz, Foxglove (the planner's goals)
+``pkm/goal_progress``       pkm_msgs/GoalProgress           planner (while a goal is active)
+``pkm/joint_trajectory``    trajectory_msgs/JointTrajectory a user's planner (the controller's input)
 ==========================  ==============================  ==========================
+
+The planner serves the action ``pkm/move_to`` (pkm_msgs/MoveTo).
 
 ``tf`` and ``tf_static`` are relative like the rest: ``/tf`` and ``/tf_static`` in the root
 namespace, ``/NS/tf`` in a namespace (one tf tree per robot; a viewer remaps to it).
@@ -73,7 +79,8 @@ from . import cdr
 from pkm_sim.param_spec import REALTIME_PRIORITY, ParamSpec  # the parameter tables are data (ROS-free)
 
 __all__ = [
-    "TOPICS", "SERVICES", "LATCHED_TOPICS", "control_qos", "status_qos", "tf_qos", "latched_qos", "stamp_ns",
+    "TOPICS", "SERVICES", "ACTIONS", "INPUT_TOPICS", "COMMAND_TOPICS", "PLANNER_TOPICS", "LATCHED_TOPICS",
+    "control_qos", "status_qos", "tf_qos", "latched_qos", "stamp_ns",
     "set_stamp", "ParamSpec", "REALTIME_PRIORITY", "declare_parameters", "check_parameter",
     "own_parameters", "parameter_changes", "parameters_result", "steady_clock", "DeferredReplies",
     "DirectCallbackGroup", "spin_node", "run_node_main", "topic_types",
@@ -94,6 +101,22 @@ TOPICS: dict[str, str] = {
     "diagnostics": "/diagnostics",
     "tf": "tf",
     "tf_static": "tf_static",
+    "start_state": "pkm/start_state",
+    "goal_pose": "goal_pose",
+    "goal_progress": "pkm/goal_progress",
+    "joint_trajectory": "pkm/joint_trajectory",
+}
+
+#: Keys of the topics the node set reads from its users: nobody publishes them unless a user does.
+INPUT_TOPICS = ("goal_pose", "joint_trajectory")
+#: Keys of the topics with messages only while someone commands the robot (a bag of a scripted run lacks them).
+COMMAND_TOPICS = INPUT_TOPICS + ("goal_progress",)
+#: Keys of the topics the planner publishes (absent with ``pkm launch --no-planner``).
+PLANNER_TOPICS = ("setpoints", "planned_pose", "goal_progress")
+
+#: Actions (served by the planner).
+ACTIONS: dict[str, str] = {
+    "move_to": "pkm/move_to",
 }
 
 SERVICES: dict[str, str] = {
@@ -107,8 +130,8 @@ SERVICES: dict[str, str] = {
 
 
 #: Keys of :data:`TOPICS` published transient local, keep-last 1 (:func:`latched_qos`): a reader
-#: that joins late still gets the last message (the rails' frames, the wrench acting now).
-LATCHED_TOPICS = ("tf_static", "disturbance")
+#: that joins late still gets the last message (the rails' frames, the wrench acting now, the start state).
+LATCHED_TOPICS = ("tf_static", "disturbance", "start_state")
 
 
 def topic_types() -> dict[str, str]:
@@ -127,6 +150,10 @@ def topic_types() -> dict[str, str]:
         "diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
         "tf": "tf2_msgs/msg/TFMessage",
         "tf_static": "tf2_msgs/msg/TFMessage",
+        "start_state": "sensor_msgs/msg/JointState",
+        "goal_pose": "geometry_msgs/msg/PoseStamped",
+        "goal_progress": "pkm_msgs/msg/GoalProgress",
+        "joint_trajectory": "trajectory_msgs/msg/JointTrajectory",
     }
 
 
@@ -659,7 +686,18 @@ class HotNode(Node):
         self.hot_subscriptions.append(sub)
         if clock and not stamps_clock:
             self._clock_sub = sub
+        self.hot_version += 1  # made at run time (from another thread): the fast loop waits on it from its next round
+        self.wake_hot_loop()
         return sub
+
+    def decoded_joint_state(self, data: bytes) -> tuple | None:
+        """A raw ``joint_states`` message decoded (:func:`pkm_ros.cdr.decode_joint_state`), or None with
+        a throttled warning for one that is not a JointState (a bad message never stops the node)."""
+        try:
+            return cdr.decode_joint_state(data)
+        except cdr.CdrError as exc:
+            self.get_logger().warning(f"ignored a joint_states message: {exc}", throttle_duration_sec=2.0)
+            return None
 
     def optional_publisher(self, msg_type: Any, topic: str, qos: QoSProfile) -> Any:
         """A publisher whose messages are built only while someone subscribes (see :meth:`listened`).

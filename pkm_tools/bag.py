@@ -15,14 +15,19 @@ Timestamps: sim time (the latest ``/clock`` the recorder has seen, in ns), like
 
 QoS: each topic's entry in ``metadata.yaml`` carries ``offered_qos_profiles``, the QoS of
 its publishers as the ROS graph reports them when the topic's first message arrives (as
-``ros2 bag record`` does), so ``ros2 bag play`` offers the same again (``tf_static`` and
-``pkm/disturbance`` transient local).  Those two are subscribed transient local: the recorder
-gets the static frames and the wrench acting now even when it starts after the simulator.
+``ros2 bag record`` does), so ``ros2 bag play`` offers the same again (``tf_static``,
+``pkm/disturbance`` and ``pkm/start_state`` transient local).  Those are subscribed transient
+local: the recorder gets the static frames, the wrench acting now and the start state even when it
+starts after the simulator.  A topic nobody publishes yet (a user's ``goal_pose``,
+``pkm/joint_trajectory``) gets the QoS it is subscribed with, the QoS a publisher must offer to be
+recorded.
 
 Only the node set's own messages: with ``own_nodes`` (the set's fully qualified node names) a
 message is written only if its publisher (the GID in the message info) is an endpoint of one of
 those nodes in the ROS graph (``get_publishers_info_by_topic``); others, a second node set or a
 peer publishing on the same topics, are counted in :attr:`Recorder.foreign` and left out.
+The set's inputs (``open_topics``: a user's ``goal_pose`` and ``pkm/joint_trajectory``, and the
+planner's topics when a user's planner takes its place) are recorded whoever publishes them.
 """
 from __future__ import annotations
 
@@ -41,12 +46,19 @@ __all__ = ["pkm_msgs_definitions", "typestore", "Recorder", "bag_info", "read_ba
 
 
 def import_type(type_name: str) -> Any:
-    """'pkg/msg/Type' (or 'pkg/Type') -> the Python message class."""
+    """'pkg/msg/Type' (or 'pkg/Type') -> the Python message class; an action's topic types too
+    ('pkg/action/Name_FeedbackMessage', '_Goal', '_Result', '_Feedback': rosidl puts them on the
+    action class, ``Name.Impl.FeedbackMessage``)."""
     parts = type_name.split("/")
     if len(parts) == 2:
         parts = [parts[0], "msg", parts[1]]
     pkg, kind, name = parts
-    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+    mod = importlib.import_module(f"{pkg}.{kind}")
+    if kind == "action" and not hasattr(mod, name) and "_" in name:
+        action, part = name.rsplit("_", 1)
+        cls = getattr(mod, action)
+        return getattr(cls, part) if part in ("Goal", "Result", "Feedback") else getattr(cls.Impl, part)
+    return getattr(mod, name)
 
 
 def bag_qos(profile: Any) -> Any:
@@ -173,7 +185,8 @@ class Recorder:
     """
 
     def __init__(self, path: str | Path | None, topics: dict[str, str], depth: int = 10000,
-                 batch_s: float = 0.01, own_nodes: Iterable[str] | None = None) -> None:
+                 batch_s: float = 0.01, own_nodes: Iterable[str] | None = None,
+                 open_topics: Iterable[str] = ()) -> None:
         self.path = None if path is None else Path(path)
         self.topics = dict(topics)
         self.depth = depth
@@ -181,6 +194,8 @@ class Recorder:
         self.counts: dict[str, int] = {t: 0 for t in topics}
         #: the fully qualified names of the nodes whose messages are recorded (None: every publisher's)
         self.own_nodes = None if own_nodes is None else frozenset(own_nodes)
+        #: topics recorded whoever publishes them (the set's inputs: a user's goals and trajectories)
+        self.open_topics = frozenset(open_topics)
         #: messages left out per topic: their publisher is no node of own_nodes
         self.foreign: dict[str, int] = {t: 0 for t in topics}
         #: fully qualified names of the nodes whose messages were left out
@@ -193,6 +208,7 @@ class Recorder:
         self.subscriptions: list[Any] = []
         self._writer = None
         self._conns: dict[str, Any] = {}  # added by prepare(), or at a topic's first message
+        self._qos: dict[str, Any] = {}  # the QoS each topic is subscribed with (attach)
         self._node: Any = None
         self._store: Any = None
         self._lock = threading.Lock()
@@ -220,6 +236,7 @@ class Recorder:
             qos = control_qos(self.depth)
             if _latched(topic):
                 qos.durability = DurabilityPolicy.TRANSIENT_LOCAL
+            self._qos[topic] = qos
             if hasattr(node, "hot_subscription"):
                 sub = node.hot_subscription(cls, topic, cb, qos, raw=True, with_info=True)
             else:
@@ -254,6 +271,8 @@ class Recorder:
                     offered = [bag_qos(i.qos_profile) for i in self._node.get_publishers_info_by_topic(topic)]
                 except Exception:  # noqa: BLE001 - a node being destroyed: record without the profiles
                     offered = []
+                if not offered and topic in self._qos:  # nobody publishes it yet: what it is subscribed with
+                    offered = [bag_qos(self._qos[topic])]
             conn = self._conns[topic] = self._writer.add_connection(
                 topic, self.topics[topic], typestore=self._store, offered_qos_profiles=offered)
         return conn
@@ -334,11 +353,11 @@ class Recorder:
 
     def _sort(self, items: list[tuple[str, int, bytes, bytes]], final: bool) -> list[tuple[str, int, bytes, bytes]]:
         """``items`` (and the held ones) of the set's publishers; the others counted in :attr:`foreign`."""
-        own, other = self._own_gids, self._foreign_gids
-        keep = [it for it in items if it[3] in own]
+        own, other, anyone = self._own_gids, self._foreign_gids, self.open_topics
+        keep = [it for it in items if it[3] in own or it[0] in anyone]
         if len(keep) == len(items) and not self._held:  # (every batch of a set recorded alone)
             return keep
-        if self._held or any(g not in own and g not in other for _, _, _, g in items):
+        if self._held or any(g not in own and g not in other and t not in anyone for t, _, _, g in items):
             self._read_publishers()
             now = time.monotonic()
             held, self._held = self._held, []
@@ -351,13 +370,13 @@ class Recorder:
                 else:
                     self._held.append((t, ts, d, g, since))
             for t, ts, d, g in items:
-                if g not in own and g not in other and not final:
+                if g not in own and g not in other and t not in anyone and not final:
                     self._held.append((t, ts, d, g, now))
             items = resolved + items  # (taken before this batch)
-        keep = [it for it in items if it[3] in own]
+        keep = [it for it in items if it[3] in own or it[0] in anyone]
         if len(keep) < len(items):
             for t, _, _, g in items:
-                if g not in own and (g in other or final):
+                if g not in own and t not in anyone and (g in other or final):
                     self.foreign[t] += 1
         return keep
 
