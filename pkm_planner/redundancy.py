@@ -618,9 +618,7 @@ class GradientFlow(RedundancyStrategy):
 
     def _packed_path(self) -> np.ndarray:
         """The path as the compiled kernels take it (:func:`pkm_sim.fast_chains.pack_path`)."""
-        from pkm_sim.fast_chains import pack_path
-
-        return pack_path(self.path.poses, self.path.move_start_times, self.path.durations)
+        return self.path.compiled_rows()
 
     def params(self) -> dict[str, Any]:
         out = dict(self._p)

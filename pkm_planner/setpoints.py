@@ -256,10 +256,10 @@ class Planner:
     def _compiled_batch(self, tv: np.ndarray, Z: np.ndarray, Zd: np.ndarray, Zdd: np.ndarray):
         """(X, Xd, Xdd, q, qd, qdd, ok) of the batch by the compiled kernel; X is None where a slider
         position leaves the stroke (the readable path then says so)."""
-        plan_setpoints, pack_path, w, lo, hi = self._kernel
+        plan_setpoints, w, lo, hi = self._kernel
         if self._rows is None or self._rows[0] is not self.path:
             p = self.path
-            self._rows = (p, pack_path(p.poses, p.move_start_times, p.durations), np.asarray(self.branches, dtype=float))
+            self._rows = (p, p.compiled_rows(), np.asarray(self.branches, dtype=float))
         n = tv.size
         P = np.empty((n, 9))
         q, qd, qdd = np.empty((n, 12)), np.empty((n, 12)), np.empty((n, 12))
@@ -342,15 +342,14 @@ class Planner:
 
 
 def _compiled_setpoints(robot: RobotDescription) -> tuple | None:
-    """(pkm_sim.fast_loop.plan_setpoints, pkm_sim.fast_chains.pack_path, a workspace of ``robot``, the
-    stroke's lower and upper ends) for :meth:`Planner.setpoints`; None where numba cannot be imported."""
+    """(pkm_sim.fast_loop.plan_setpoints, a workspace of ``robot``, the stroke's lower and upper ends) for :meth:`Planner.setpoints`; None where numba cannot be imported."""
     try:
-        from pkm_sim import fast_chains, fast_loop
+        from pkm_sim import fast_loop
         from pkm_sim.fast_layout import pack_params
     except ImportError:
         return None
     lim = np.asarray(robot.zeta_limits, dtype=float)
-    return (fast_loop.plan_setpoints, fast_chains.pack_path, pack_params(robot), np.ascontiguousarray(lim[:, 0]),
+    return (fast_loop.plan_setpoints, pack_params(robot), np.ascontiguousarray(lim[:, 0]),
             np.ascontiguousarray(lim[:, 1]))
 
 

@@ -207,6 +207,14 @@ class PosePath:
         """s, the time at which each move starts (after the hold at its first pose)."""
         return self._t_starts.copy()
 
+    def compiled_rows(self) -> np.ndarray:
+        """The path as the compiled kernels take it (:func:`pkm_sim.fast_chains.pack_path`): one row
+        per move, the first with the rate and acceleration the path starts with."""
+        from pkm_sim.fast_chains import pack_path
+
+        return pack_path(self.poses, self.move_start_times, self.durations, self.start_velocity,
+                         self.start_acceleration)
+
     @property
     def motion_end_time(self) -> float:
         """s, time at which the last move ends (before the final hold)."""

@@ -51,6 +51,7 @@ from __future__ import annotations
 
 import math
 import os
+import zlib
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -84,7 +85,7 @@ if not numba.config.CACHE_DIR:  # numba was imported before us: use the same fol
 from .errors import ConvergenceError
 
 __all__ = [
-    "FAST_INTEGRATORS", "cache_dir",
+    "FAST_INTEGRATORS", "cache_dir", "backend_fingerprint", "package_cache_dir",
     "model_terms", "mass_matrix", "bias_forces", "constraints", "constraint_jacobian", "constraint_bias",
     "accelerations", "pack_params", "step_kernel", "load_kernel", "jit_kernels",
     "dense_terms", "pid_update", "wrap_angle", "batch_kernel", "ANTIWINDUP_CODE", "JIT", "JIT_INLINE", "njit",
@@ -1615,22 +1616,49 @@ def batch_kernel(ws, sp_pos, sp_vel, sp_idx, gains, ff, ff_idx, wrench, desired,
         err_alpha[n] = eal
 
 
-# ================================================================ a cache compiled for another layout
-@njit(cache=True)
-def _compiled_layout():
-    """LAYOUT_FINGERPRINT as the cached kernels of this module were compiled with."""
-    return LAYOUT_FINGERPRINT
+# ================================================================ a cache compiled from other sources
+def backend_fingerprint() -> str:
+    """crc32 (hex) of the compiled backend's sources (every ``pkm_sim/fast*.py``) and of the
+    workspace offsets (:data:`pkm_sim.fast_layout.LAYOUT_FINGERPRINT`)."""
+    h = zlib.crc32(str(LAYOUT_FINGERPRINT).encode())
+    for path in sorted(Path(__file__).parent.glob("fast*.py")):
+        h = zlib.crc32(path.read_bytes(), h)
+    return f"{h:08x}"
+
+
+def package_cache_dir() -> Path:
+    """The folder of numba's cache files of this package's kernels (numba's own naming)."""
+    from numba.core.caching import _CacheLocator
+
+    return cache_dir() / _CacheLocator.get_suitable_cache_subpath(__file__)
 
 
 def _drop_stale_cache() -> None:
-    """Recompile every kernel if the offsets of :mod:`pkm_sim.fast_layout` changed since the
-    cache was written: numba would otherwise load kernels with the old offsets (it checks the
-    time stamp of this file only), which read and write a workspace of the new size out of place."""
-    if _compiled_layout() == LAYOUT_FINGERPRINT:
+    """Remove the package's cached kernels if they were compiled from other sources.
+
+    numba checks a cached kernel against the time stamp of its own file only, but a kernel inlines
+    kernels of the other ``fast_*`` modules and the offsets of :mod:`pkm_sim.fast_layout`: after an
+    edit of one of those it would load code built from the old ones.  The fingerprint the cache was
+    written with is kept beside it; when it differs, the cache files go before any kernel loads.
+    """
+    folder = package_cache_dir()
+    stamp = folder / "backend.fingerprint"
+    now = backend_fingerprint()
+    try:
+        if stamp.read_text() == now:
+            return
+    except OSError:
+        pass
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        for f in folder.glob("*.nb[ic]"):
+            f.unlink(missing_ok=True)
+        stamp.write_text(now)
+    except OSError:  # a read-only cache: numba then compiles in memory
         return
     for obj in list(globals().values()):
         if isinstance(obj, numba.core.dispatcher.Dispatcher):
-            obj.recompile()  # drops its cache entries; compiled again on first use, with the new offsets
+            obj.recompile()  # drops entries already loaded in this process
 
 
 _drop_stale_cache()

@@ -27,11 +27,13 @@ from .fast import JIT_INLINE, njit, wrap_angle
 from .fast_layout import P_AX, P_AY, P_CG, P_H, P_L2, P_L3, P_SG
 
 __all__ = ["chain_rho", "chain_ik", "chain_rates", "path_point", "pack_path",
-           "PATH_T0", "PATH_T", "PATH_XA", "PATH_DX", "PATH_XB", "PATH_ROW"]
+           "PATH_T0", "PATH_T", "PATH_XA", "PATH_DX", "PATH_XB", "PATH_V0", "PATH_A0", "PATH_MOVING", "PATH_ROW"]
 
 #: Columns of a row of :func:`pack_path` (one row per move; row 0 also holds the first pose in PATH_XA
-#: when the path has no move): start time (s), duration (s), start pose, pose change, end pose (m, m, rad).
-PATH_T0, PATH_T, PATH_XA, PATH_DX, PATH_XB, PATH_ROW = 0, 1, 2, 5, 8, 11
+#: when the path has no move): start time (s), duration (s), start pose, pose change, end pose (m, m, rad),
+#: the rate and acceleration the move starts with (m/s, rad/s and their rates; row 0 of a path that starts
+#: moving), and 1.0 where those are not zero.
+PATH_T0, PATH_T, PATH_XA, PATH_DX, PATH_XB, PATH_V0, PATH_A0, PATH_MOVING, PATH_ROW = 0, 1, 2, 5, 8, 11, 14, 17, 18
 
 
 @njit(**JIT_INLINE)
@@ -104,7 +106,8 @@ def path_point(path, t, out):
     """The pose, its rate and acceleration at t (s) of the path packed by :func:`pack_path`, into
     out[0:3], out[3:6], out[6:9] (m, m, rad and rates): before the first move its first pose, at
     rest; after a move's end its end pose, at rest; in a move the start pose plus the quintic
-    s(tau) times the pose change."""
+    s(tau) times the pose change, plus, for a move that starts moving, the Hermite terms of its start
+    rate and acceleration (:func:`pkm_planner.trajectory.start_basis`)."""
     n = path.shape[0]
     k = -1
     for j in range(n):
@@ -133,12 +136,28 @@ def path_point(path, t, out):
         out[c] = path[k, PATH_XA + c] + s * dx
         out[3 + c] = (ds / T) * dx
         out[6 + c] = (dds / (T * T)) * dx
+    if path[k, PATH_MOVING] != 0.0:
+        t2 = tau * tau
+        b1 = tau * (1.0 + t2 * (-6.0 + tau * (8.0 - 3.0 * tau)))
+        db1 = 1.0 + t2 * (-18.0 + tau * (32.0 - 15.0 * tau))
+        ddb1 = tau * (-36.0 + tau * (96.0 - 60.0 * tau))
+        b2 = 0.5 * t2 * (1.0 + tau * (-3.0 + tau * (3.0 - tau)))
+        db2 = tau * (1.0 + tau * (-4.5 + tau * (6.0 - 2.5 * tau)))
+        ddb2 = 1.0 + tau * (-9.0 + tau * (18.0 - 10.0 * tau))
+        for c in range(3):
+            v = path[k, PATH_V0 + c]
+            a = path[k, PATH_A0 + c]
+            out[c] += T * v * b1 + T * T * a * b2
+            out[3 + c] += v * db1 + T * a * db2
+            out[6 + c] += v * ddb1 / T + a * ddb2
 
 
-def pack_path(poses: Any, starts: Any, durations: Any) -> np.ndarray:
+def pack_path(poses: Any, starts: Any, durations: Any, start_velocity: Any = None,
+              start_acceleration: Any = None) -> np.ndarray:
     """The rows of :func:`path_point` for moves k from ``poses[k]`` to ``poses[k + 1]`` (m, m, rad)
-    starting at ``starts[k]`` (s) and lasting ``durations[k]`` (s); one row of duration 0 holding the
-    first pose for a path without a move."""
+    starting at ``starts[k]`` (s) and lasting ``durations[k]`` (s), the first move starting with the
+    rate ``start_velocity`` and acceleration ``start_acceleration`` (None: at rest); one row of
+    duration 0 holding the first pose for a path without a move."""
     P = np.asarray(poses, dtype=float).reshape(-1, 3)
     n = max(P.shape[0] - 1, 0)
     out = np.zeros((max(n, 1), PATH_ROW))
@@ -150,4 +169,9 @@ def pack_path(poses: Any, starts: Any, durations: Any) -> np.ndarray:
         out[k, PATH_XA:PATH_XA + 3] = P[k]
         out[k, PATH_DX:PATH_DX + 3] = P[k + 1] - P[k]
         out[k, PATH_XB:PATH_XB + 3] = P[k + 1]
+    if n > 0:
+        for col, r in ((PATH_V0, start_velocity), (PATH_A0, start_acceleration)):
+            if r is not None:
+                out[0, col:col + 3] = np.asarray(r, dtype=float).reshape(3)
+        out[0, PATH_MOVING] = float(np.any(out[0, PATH_V0:PATH_A0 + 3] != 0.0))
     return out

@@ -484,19 +484,35 @@ def test_states_survive_the_state_pool_rollover():
     assert all(b.t > a.t for a, b in zip(states + more, (states + more)[1:]))
 
 
-def test_a_cache_compiled_for_other_offsets_is_dropped(monkeypatch):
-    """numba checks a cached kernel only against the time stamp of fast.py, but the offsets are
-    constants of fast_layout.py frozen into the compiled code: fast compares the layout fingerprint
-    its cached kernels were compiled with, and recompiles every kernel when it differs."""
+def test_a_cache_compiled_from_other_sources_is_dropped(monkeypatch, tmp_path):
+    """numba checks a cached kernel only against the time stamp of its own file, but kernels inline
+    kernels of the other fast_* modules and the offsets of fast_layout.py: fast compares the
+    fingerprint of all of them with the one the cache was written with, and drops the package's
+    cache files when it differs."""
     import numba
 
-    from pkm_sim import fast_layout
-
-    assert fast._compiled_layout() == fast_layout.LAYOUT_FINGERPRINT  # this process: one layout
+    folder = tmp_path / "pkm_sim_cache"
+    monkeypatch.setattr(fast, "package_cache_dir", lambda: folder)
     dropped: list[str] = []
     monkeypatch.setattr(numba.core.dispatcher.Dispatcher, "recompile", lambda d: dropped.append(d.py_func.__name__))
+    fast._drop_stale_cache()  # no stamp yet: a cache of unknown sources
+    assert (folder / "backend.fingerprint").read_text() == fast.backend_fingerprint()
+    dropped.clear()
+    (folder / "fast_loop.plan_setpoints-86.py311.nbi").write_bytes(b"x")
     fast._drop_stale_cache()
-    assert dropped == []
-    monkeypatch.setattr(fast, "LAYOUT_FINGERPRINT", fast_layout.LAYOUT_FINGERPRINT + 1)  # as after an edit of the offsets
+    assert dropped == [] and (folder / "fast_loop.plan_setpoints-86.py311.nbi").exists()
+    monkeypatch.setattr(fast, "LAYOUT_FINGERPRINT", fast.LAYOUT_FINGERPRINT + 1)  # as after an edit of the offsets
     fast._drop_stale_cache()
-    assert {"step_kernel", "step_out_kernel", "load_kernel", "batch_kernel", "_factor_m", "_compiled_layout"} <= set(dropped)
+    assert not (folder / "fast_loop.plan_setpoints-86.py311.nbi").exists()
+    assert {"step_kernel", "step_out_kernel", "load_kernel", "batch_kernel", "_factor_m"} <= set(dropped)
+
+
+def test_the_backend_fingerprint_covers_every_compiled_module(monkeypatch):
+    """An edit of any fast_*.py, here the path kernel that the planner's and the study's loops
+    inline, changes the fingerprint."""
+    from pathlib import Path
+
+    before = fast.backend_fingerprint()
+    read = Path.read_bytes
+    monkeypatch.setattr(Path, "read_bytes", lambda p: read(p) + (b"#" if p.name == "fast_chains.py" else b""))
+    assert fast.backend_fingerprint() != before

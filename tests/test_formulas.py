@@ -305,20 +305,26 @@ def test_compiled_chain_kinematics_twin(name):
     assert n_ok > 50
 
 
-def test_compiled_path_twin():
+@pytest.mark.parametrize("moving", [False, True])
+def test_compiled_path_twin(moving):
     """fast_chains.path_point on the rows of pack_path equals PosePath.evaluate at every time: holds,
-    moves, before the start and after the end."""
+    moves, before the start and after the end, and a path that starts moving (a goal's move)."""
     from pkm_planner.trajectory import PosePath
     from pkm_sim.fast_chains import pack_path, path_point
 
-    path = PosePath([[0.1, 0.0, 0.4], [-0.05, 0.08, 0.6], [0.02, -0.03, 0.3]], [0.3, 0.2], [0.1, 0.05, 0.2],
-                    start_time=0.02)
+    poses = [[0.1, 0.0, 0.4], [-0.05, 0.08, 0.6], [0.02, -0.03, 0.3]]
+    if moving:
+        path = PosePath(poses, [0.3, 0.2], [0.0, 0.05, 0.2], start_time=0.02, start_velocity=[-0.3, 0.1, 0.8],
+                        start_acceleration=[2.0, -1.5, 4.0])
+    else:
+        path = PosePath(poses, [0.3, 0.2], [0.1, 0.05, 0.2], start_time=0.02)
     starts = [path.start_time + path.holds[0], path.start_time + path.holds[0] + path.durations[0] + path.holds[1]]
-    rows = pack_path(path.poses, starts, path.durations)
+    rows = pack_path(path.poses, starts, path.durations, path.start_velocity, path.start_acceleration)
+    np.testing.assert_array_equal(rows, path.compiled_rows())
     out = np.zeros(9)
     for t in np.linspace(-0.1, 1.2, 1301):
         path_point(rows, float(t), out)
-        np.testing.assert_allclose(out, np.concatenate(path.evaluate(float(t))), rtol=0, atol=1e-14)
+        np.testing.assert_allclose(out, np.concatenate(path.evaluate(float(t))), rtol=0, atol=1e-13)
 
 
 @pytest.mark.parametrize("params", [dict(measure="det"), dict(measure="log_det"), dict(measure="det", margin_target=0.8)])

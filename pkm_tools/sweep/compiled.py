@@ -72,7 +72,6 @@ def run_compiled(spec: Any, robot: RobotDescription, sim_robot: RobotDescription
     same); ``planner_params`` / ``controller_params`` override the nodes' defaults.  A planner that
     cannot start raises as in the Python loop (UnreachablePoseError, ConfigError)."""
     from pkm_sim import dynamics as dy
-    from pkm_sim.fast_chains import pack_path
     from pkm_sim.fast_layout import STATUS_TEXT, pack_params
     from pkm_sim.fast_loop import DERIVATIVE_SOURCE_CODE, M_SIZE, METRICS, study_loop
     from pkm_sim.fast_stepper import FastStepper, step_failure_message
@@ -94,7 +93,7 @@ def run_compiled(spec: Any, robot: RobotDescription, sim_robot: RobotDescription
                                    (0.0, 0.0, 0.0), planner.branches)
     stepper.reset(q0, qd0)
     ws = stepper.workspace()
-    rows = pack_path(path.poses, path.move_start_times, path.durations)
+    rows = path.compiled_rows()
     gains, aw = _gains(controller)
     cfg = controller.config
     active6 = controller.active.astype(float)
