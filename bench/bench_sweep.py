@@ -16,7 +16,8 @@ the same moves) are timed three ways:
    overhead per run (wall(1) - cluster start - loop) / loop, with loop the mean of the plain
    loop run before and again after the cluster runs (the machine's speed drifts over minutes).
 
-The optimized planner's disk cache is off (``PKM_CACHE_DIR=""``) and its memory cache cleared
+The loop runs with the thread counts of a Dask worker (:data:`WORKER_THREAD_ENV`, one BLAS thread), and
+the optimized planner's disk cache is off (``PKM_CACHE_DIR=""``) and its memory cache cleared
 before each mode, so that every mode optimises every move (as a study of distinct moves does).
 
 A load probe first: the plain-numpy simulator row of ``make bench`` (100 periods of the paper
@@ -38,6 +39,12 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 sys.path.insert(1, str(HERE.parent))
 os.environ["PKM_CACHE_DIR"] = ""  # every mode optimises every move (no disk cache, workers inherit it)
+#: The thread counts a Dask nanny exports to each worker it starts (``distributed.nanny.pre-spawn-environ``):
+#: the plain loop runs as a sweep's worker does, and so does every process started from here.  With the
+#: default BLAS pools (one thread per core) the idle pool threads of a process that runs compiled
+#: kernels take CPU time that a worker does not spend (the process's CPU above its own thread's).
+WORKER_THREAD_ENV = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+os.environ.update(WORKER_THREAD_ENV)  # before numpy loads its BLAS
 
 #: us per 1 ms period of "plain numpy (Simulator backend=numpy) kkt_rk4" in the README's
 #: `make bench` table, measured on this 2-core machine at load average 0.98 (2026-12-14).
@@ -220,6 +227,14 @@ def main(argv: list[str] | None = None) -> dict:
         load = os.getloadavg()
         print(f"load probe: {probe:.0f} us/period vs {IDLE_PROBE_US:.0f} idle: load factor {res['load_factor']:.2f} "
               f"(load average {load[0]:.1f}, {os.cpu_count()} cores)")
+        import dask
+        import distributed  # noqa: F401 - its defaults in dask.config
+
+        spawn = dask.config.get("distributed.nanny.pre-spawn-environ", {})
+        off = {k: spawn.get(k) for k in WORKER_THREAD_ENV if str(spawn.get(k)) != WORKER_THREAD_ENV[k]}
+        print("threads: " + " ".join(f"{k}={v}" for k, v in WORKER_THREAD_ENV.items())
+              + (" (as Dask's nanny sets them for its workers)" if not off else
+                 f" (Dask's nanny sets {off} for its workers: the plain loop is not run as a worker)"))
         sf = _study_file(a.samples, tmp)
         _, per, n = in_process(sf, ("python", "compiled"))
         res["per_planner"] = {f"{lp}/{pl}": statistics.mean(c for _, c in v) for (lp, pl), v in per.items()}
