@@ -57,6 +57,7 @@ its margin on the paper path, 0.1 lets it reach 2.45 with nearly stretched legs)
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import itertools
 import json
@@ -166,27 +167,39 @@ def _path_moves(path: PosePath) -> list[tuple[float, float]]:
     return out
 
 
+@functools.lru_cache(maxsize=8)
+def _legendre_columns(n_bumps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Legendre-series coefficients (n_bumps, n_bumps), column m: P_m, dP_m/dx and d^2P_m/dx^2 (legder of
+    the unit series; zero rows above the derivative's degree), read-only."""
+    C = np.eye(n_bumps)
+    D1 = np.zeros((n_bumps, n_bumps))
+    D2 = np.zeros((n_bumps, n_bumps))
+    for m in range(1, n_bumps):
+        D1[:m, m] = npleg.legder(C[:m + 1, m], 1)
+        if m >= 2:
+            D2[:m - 1, m] = npleg.legder(C[:m + 1, m], 2)
+    for a in (C, D1, D2):
+        a.setflags(write=False)
+    return C, D1, D2
+
+
 def _bump_basis(tau: np.ndarray, n_bumps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """64 (tau (1 - tau))^3 P_m(2 tau - 1), m < n_bumps, and its first two tau-derivatives, (N, n_bumps)."""
+    """64 (tau (1 - tau))^3 P_m(2 tau - 1), m < n_bumps, and its first two tau-derivatives, (N, n_bumps).
+    The n_bumps polynomials are evaluated together (legval of a coefficient matrix: column by column the
+    numbers of the series one at a time)."""
     w = tau * (1.0 - tau)
     wd = 1.0 - 2.0 * tau
-    f = 64.0 * w**3
-    fd = 192.0 * w**2 * wd
-    fdd = 384.0 * w * wd**2 - 384.0 * w**2
+    f = (64.0 * w**3)[:, None]
+    fd = (192.0 * w**2 * wd)[:, None]
+    fdd = (384.0 * w * wd**2 - 384.0 * w**2)[:, None]
+    if n_bumps == 0:
+        return np.empty((tau.size, 0)), np.empty((tau.size, 0)), np.empty((tau.size, 0))
     x = 2.0 * tau - 1.0
-    B = np.empty((tau.size, n_bumps))
-    Bd = np.empty_like(B)
-    Bdd = np.empty_like(B)
-    for m in range(n_bumps):
-        c = np.zeros(m + 1)
-        c[m] = 1.0
-        P = npleg.legval(x, c)
-        Pd = 2.0 * npleg.legval(x, npleg.legder(c, 1)) if m >= 1 else np.zeros_like(x)
-        Pdd = 4.0 * npleg.legval(x, npleg.legder(c, 2)) if m >= 2 else np.zeros_like(x)
-        B[:, m] = f * P
-        Bd[:, m] = fd * P + f * Pd
-        Bdd[:, m] = fdd * P + 2.0 * fd * Pd + f * Pdd
-    return B, Bd, Bdd
+    C, D1, D2 = _legendre_columns(n_bumps)
+    P = npleg.legval(x, C).T
+    Pd = 2.0 * npleg.legval(x, D1).T
+    Pdd = 4.0 * npleg.legval(x, D2).T
+    return f * P, fd * P + f * Pd, fdd * P + 2.0 * fd * Pd + f * Pdd
 
 
 def _design(moves: list[tuple[float, float]], n_poses: int, n_bumps: int, k: np.ndarray, tau: np.ndarray):
