@@ -1,7 +1,7 @@
 """`pkm sweep` throughput: runs per second per planner, compiled and Python loop side by side, Dask
 scaling 1 -> 2 workers, overhead.
 
-    python bench/bench_sweep.py                 # the first 2 samples of config/studies/random_moves.yaml
+    python bench/bench_sweep.py                 # the first 4 samples of config/studies/random_moves.yaml
     python bench/bench_sweep.py --samples 1 --no-dask
 
 The same runs (the first ``--samples`` draws of the study: every configuration and planner on
@@ -194,7 +194,7 @@ def main(argv: list[str] | None = None) -> dict:
     from pkm_tools.sweep.execute import default_chunk
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--samples", type=int, default=2, help="draws of random_moves.yaml (10 runs each)")
+    ap.add_argument("--samples", type=int, default=4, help="draws of random_moves.yaml (13 runs each)")
     ap.add_argument("--no-dask", action="store_true", help="only the in-process loop")
     ap.add_argument("--worker-vs-process", type=int, metavar="ROUNDS", default=0,
                     help="only: the same loop here and in a 1-worker LocalCluster, alternating, ROUNDS rounds")

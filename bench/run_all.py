@@ -137,7 +137,7 @@ def _sweep(quick: bool) -> None:
     1 -> 2 Dask workers, overhead), verbatim."""
     print("\n## pkm sweep: runs per second per planner (compiled and Python loop), Dask scaling 1 -> 2 workers, "
           "overhead per run\n")
-    cmd = [sys.executable, str(Path(__file__).with_name("bench_sweep.py")), "--samples", "1" if quick else "2"]
+    cmd = [sys.executable, str(Path(__file__).with_name("bench_sweep.py")), "--samples", "1" if quick else "4"]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=3600)
     print(r.stdout.strip() if r.returncode == 0 else "```\n" + r.stderr.strip()[-2000:] + "\n```")
 
