@@ -193,14 +193,19 @@ class SliderMove(RedundancyStrategy):
         self._t0 = float(t0)
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        Z, Zd, Zdd = self.sliders.evaluate(t)
-        a = self.active
-        return np.where(a, Z, 0.0), np.where(a, Zd, 0.0), np.where(a, Zdd, 0.0)
+        Z, Zd, Zdd = self.sample_many(np.array([t], dtype=float))
+        return Z[0], Zd[0], Zdd[0]
 
     def sample_many(self, ts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The slider path at ``ts`` (s), kept within the stroke: a move that starts moving towards a
+        stroke end it stops at overshoots it by a little (the quintic of its start rate), and rests at
+        the end instead (its rates 0 there)."""
         Z, Zd, Zdd = self.sliders.sample(ts)
+        lim = self.robot.zeta_limits
         a = self.active
-        return np.where(a, Z, 0.0), np.where(a, Zd, 0.0), np.where(a, Zdd, 0.0)
+        inside = (Z >= lim[:, 0]) & (Z <= lim[:, 1])
+        Z = np.clip(Z, lim[:, 0], lim[:, 1])
+        return np.where(a, Z, 0.0), np.where(a & inside, Zd, 0.0), np.where(a & inside, Zdd, 0.0)
 
 
 class TimeShifted(RedundancyStrategy):

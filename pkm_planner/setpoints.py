@@ -275,7 +275,7 @@ class Planner:
         borderline pose), else the held last valid setpoint."""
         try:
             pos, vel, acc, q, qd, qdd = actuator_setpoints(self.robot, X, Xd, Xdd, z, zd, zdd, self.branches)
-        except (UnreachablePoseError, SingularConfigurationError) as exc:
+        except (ValueError, SingularConfigurationError) as exc:  # unreachable, beyond the stroke
             self.last_error = f"t = {t:.6f} s: {exc}"
             if self.last_valid is None:
                 raise

@@ -354,3 +354,28 @@ def test_paper_path_end_is_reachable_from_goal_start():
     robot = load_robot("3prrr")
     for X in ([0.10, 0.03, 0.55], [-0.05, 0.0, 0.35], [0.05, 0.05, 0.6], PAPER_END):
         assert K.evaluate_grid(robot, np.array([X]), np.zeros(3), (1, 1, 1)).reachable[0]
+
+
+def test_sliders_moving_into_their_stroke_end_rest_there_and_every_setpoint_is_valid():
+    """A fixed goal whose sliders start next to a stroke end, moving towards it (as the gradient flow
+    leaves them at its stroke stop): the quintic of their start rate overshoots the end by about a
+    micrometre; the slider plan rests at the end instead, so no setpoint is beyond the stroke."""
+    from pkm_planner.moves import SliderMove
+
+    robot = load_robot("3prrr")
+    lo = robot.zeta_limits[:, 0]
+    z0 = lo + np.array([2e-6, 0.01, 0.02])
+    zd0 = np.array([-0.02, 0.0, 0.0])  # m/s, towards chain 1's lower end
+    path = PosePath([PAPER_START, PAPER_START], [0.3], [0.0, 0.0])
+    sliders = PosePath([z0, np.maximum(z0 - 0.01, lo)], [0.3], [0.0, 0.0], start_velocity=zd0)
+    raw = sliders.sample(np.linspace(0.0, 0.3, 301))[0]
+    assert raw[:, 0].min() < lo[0] - 1e-7  # the bare quintic leaves the stroke
+    strat = SliderMove(robot, path, None, sliders)
+    ts = np.linspace(0.0, 0.3, 301)
+    Z, Zd, _ = strat.sample_many(ts)
+    assert np.all(Z >= lo) and np.all(Zd[Z[:, 0] == lo[0], 0] == 0.0)
+    for t in (0.0, 0.05, 0.2):
+        np.testing.assert_array_equal(strat.sample(t)[0], Z[int(round(t / 0.001))])
+    planner = Planner("3prrr", path, strategy="none")
+    planner.strategy = strat
+    assert all(sp.valid for sp in planner.setpoints(ts))
