@@ -331,7 +331,7 @@ def _capacity(a: argparse.Namespace, runs: dict[bool, list[dict]], need: dict[bo
     ``need``: the median total CPU us per period, unrecorded (False) and recorded (True).  A run
     that needs more than its CPUs give in a period cannot keep the schedule, whatever the
     placement; under the CPU layout the simulator and the controller also share one CPU."""
-    from pkm_tools import cpu_layout
+    from pkm_tools.launch import cpu_layout
 
     f = 1.0 if a.realtime_factor is None else a.realtime_factor
     period_us = 1000.0 / f  # realtime_1khz: 1 ms of sim time per period

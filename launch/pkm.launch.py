@@ -16,7 +16,7 @@ With `namespace:=r1` the nodes run in /r1 and /clock, /tf, /tf_static and /diagn
 remapped to /r1/clock etc. (pkm_ros.names), so two robots share a domain without crosstalk.
 In the PyPI venv, where the launch package is not available,
 `pkm launch [SCENARIO] [--namespace NS]` does the same.  The scenario's `launcher` section
-(respawn, respawn_delay: pkm_sim.launch_options) sets launch_ros's respawn of the planner
+(respawn, respawn_delay: pkm_tools.launch.launcher_options) sets launch_ros's respawn of the planner
 and controller.  `planner:=false` (`pkm launch --no-planner`) leaves the planner out: the
 controller follows trajectory_msgs/JointTrajectory on pkm/joint_trajectory and the simulator
 starts without a planner; `start_paused:=true` (`--start-paused`) starts the simulation paused.
@@ -27,8 +27,8 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from pkm_ros.names import namespace_remaps, normalize_namespace
-from pkm_sim.launch_options import read_launcher_options
-from pkm_tools.launch import NODE_MODULES, SIM_TIME_NODES, config_dir, mode_overrides, scenario_path
+from pkm_tools.launch import (NODE_MODULES, SIM_TIME_NODES, config_dir, mode_overrides, read_launcher_options,
+                              scenario_path)
 
 PACKAGE = "redundant_pkm"
 

@@ -1,7 +1,7 @@
 """The mechanism as a visualization_msgs/MarkerArray for RViz (a closed chain has no URDF).
 
 ROS message glue only: the points come from :func:`pkm_sim.kinematics.chain_points` and
-:func:`pkm_sim.frames.static_frames`, the colour from :func:`pkm_sim.colours.margin_colour`.
+:func:`pkm_sim.frames.static_frames`, the colour from :func:`pkm_ros.colours.margin_colour`.
 """
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from pkm_sim import frames
 from pkm_sim import kinematics as kin
-from pkm_sim.colours import margin_colour
+from .colours import margin_colour
 from pkm_sim.robot import BETA_IDX, POSE_IDX, THETA_IDX, ZETA_IDX
 
 __all__ = ["mechanism_markers"]

@@ -19,14 +19,13 @@ def _cell(text: str) -> str:
 
 
 def parameter_tables() -> str:
-    from pkm_control.controller_node import CONTROLLER_PARAMETERS
-    from pkm_planner.planner_node import planner_parameters
-    from pkm_sim.simulator_parameters import SIMULATOR_PARAMETERS
+    from .launch.node_set import NODE_MODULES
+    from .node_parameters import node_parameter_specs
 
     out = []
-    for title, specs in (("simulator", SIMULATOR_PARAMETERS), ("planner", planner_parameters()),
-                         ("controller", CONTROLLER_PARAMETERS)):
-        out.append(f"### {title}\n")
+    for node in NODE_MODULES:
+        specs = node_parameter_specs(node).values()
+        out.append(f"### {node}\n")
         out.append("| parameter | default | changes at run time | description |")
         out.append("|---|---|---|---|")
         for s in specs:

@@ -126,7 +126,7 @@ def test_the_import_contracts_hold():
 def test_no_import_cycle_between_modules_or_packages():
     graph = import_graph()
     assert {"pkm_sim.kinematics", "pkm_tools.cli", "pkm_ros.common", *NODE_MODULES} <= set(graph)
-    assert graph["pkm_tools.cli"]["pkm_ros.names"]  # imported inside functions only: they count
+    assert graph["pkm_tools.cli.ros_session"]["pkm_ros.names"]  # imported inside functions only: they count
     found = cycles(module_edges(graph))
     assert not found, "import cycles (imports inside functions count):\n" + "\n".join(
         _describe(graph, c) for c in found)

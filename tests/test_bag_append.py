@@ -1,4 +1,4 @@
-"""The recorder's batched MCAP writing (pkm_tools.bag._McapAppender) against rosbags' own
+"""The recorder's batched MCAP writing (pkm_tools.bag.mcap_append.McapAppender) against rosbags' own
 ``Writer.write``: the same messages give the same file, byte for byte, across chunk boundaries,
 and the independent ``mcap`` reader gets every message back in order with its log time."""
 from __future__ import annotations
@@ -8,7 +8,8 @@ import random
 from mcap.reader import make_reader
 from rosbags.rosbag2 import StoragePlugin, Writer
 
-from pkm_tools.bag import _McapAppender, typestore
+from pkm_tools.bag import typestore
+from pkm_tools.bag.mcap_append import McapAppender
 
 TOPICS = {"/clock": "rosgraph_msgs/msg/Clock", "/joint_states": "sensor_msgs/msg/JointState",
           "/pkm/kinematic_state": "pkm_msgs/msg/KinematicState", "/tf_static": "tf2_msgs/msg/TFMessage"}
@@ -30,8 +31,8 @@ def _write(path, msgs, batched: bool) -> None:
     w.open()
     conns = {t: w.add_connection(t, ty, typestore=store) for t, ty in TOPICS.items()}
     if batched:
-        assert _McapAppender.usable(w)
-        app = _McapAppender(w)
+        assert McapAppender.usable(w)
+        app = McapAppender(w)
         for i in range(0, len(msgs), 97):  # batches of odd sizes, some straddling a chunk's end
             app.write([(conns[t].id, ts, d) for t, ts, d in msgs[i:i + 97]])
     else:

@@ -1,4 +1,4 @@
-"""Where ``pkm launch`` places its processes (pkm_tools.cpu_layout): the rule, the scenario key and
+"""Where ``pkm launch`` places its processes (pkm_tools.launch.cpu_layout): the rule, the scenario key and
 the CLI option, and a real recorded realtime launch whose node processes run where the rule says
 while the caller's own CPUs are given back at the end."""
 from __future__ import annotations
@@ -7,7 +7,7 @@ import os
 
 import pytest
 
-from pkm_tools import cpu_layout as cpu
+from pkm_tools.launch import cpu_layout as cpu
 
 
 def test_auto_lays_out_only_a_realtime_recording_on_two_or_three_cpus():
@@ -27,7 +27,7 @@ def test_auto_lays_out_only_a_realtime_recording_on_two_or_three_cpus():
 
 def test_the_scenario_key_and_the_option_are_checked(tmp_path):
     from pkm_sim.errors import ConfigError
-    from pkm_sim.launch_options import read_launcher_options
+    from pkm_tools.launch import read_launcher_options
 
     f = tmp_path / "s.yaml"
     for text in ("off", "'off'"):  # YAML 1.1 reads a bare off as false

@@ -12,7 +12,7 @@ EXAMPLES = {
     "pkm_sim.dynamics": ("mass_matrix", "constraints", "inverse_dynamics"),
     "pkm_sim.integrators": ("make_integrator",),
     "pkm_sim.simulator": ("Simulator.step",),
-    "pkm_sim.colours": ("margin_colour",),
+    "pkm_ros.colours": ("margin_colour",),
     "pkm_sim.disturbance": ("Disturbance.factor",),
     "pkm_sim.efforts": ("EffortInput.parse",),
     "pkm_sim.sim_time": ("seconds_to_ns", "period_ns"),

@@ -9,7 +9,7 @@ import pytest
 
 import pkm_sim
 from pkm_sim import kinematics as K
-from pkm_sim.colours import margin_colour
+from pkm_ros.colours import margin_colour
 
 ROBOTS = ("3rrr", "prrr_2rrr", "2prrr_rrr", "3prrr")
 
@@ -82,7 +82,8 @@ def test_wrap_angle_one_definition():
 def test_start_pose_one_definition():
     """The paper's start (0.150 m, 0 m, 25 deg) and end (-0.190 m, 0.020 m, 37 deg), one object each."""
     import pkm_planner
-    from pkm_sim import report, robot, workspace
+    from pkm_sim import robot, workspace
+    from pkm_tools import kinematic_report as report
 
     assert robot.PAPER_START == pytest.approx((0.150, 0.0, math.radians(25.0)), abs=1e-15)
     assert robot.PAPER_END == pytest.approx((-0.190, 0.020, math.radians(37.0)), abs=1e-15)

@@ -28,7 +28,7 @@ from pkm_sim.robot import ACTUATOR_NAMES, load_robot
 from pkm_ros.common import SERVICES, TOPICS, coerce_parameter_value, stamp_ns
 from pkm_sim.service_limits import MAX_STEPS, check_disturbance, check_disturbance_id, check_steps
 from pkm_tools.cli import build_parser, main as pkm_main
-from pkm_tools.overrides import check_until, checked_overrides
+from pkm_tools.launch.overrides import check_until, checked_overrides
 
 from ros_helpers import DT_NS, NodeSet
 
@@ -142,7 +142,7 @@ def test_a_disturbance_at_the_default_start_time_acts_now_and_one_in_the_past_is
     ``pkm topic echo`` subscribes to it)."""
     from geometry_msgs.msg import WrenchStamped
 
-    from pkm_tools.cli import _echo_qos
+    from pkm_tools.cli.topic import echo_qos
 
     ns = NodeSet(ros_context, sim=[("start_paused", True)])
     try:
@@ -164,7 +164,7 @@ def test_a_disturbance_at_the_default_start_time_acts_now_and_one_in_the_past_is
         assert r.success, r.message
         ns.spin_until(lambda: ns.sim.k == 101, 30.0)
         got: list = []
-        qos = _echo_qos(ns.client, "/" + TOPICS["disturbance"])
+        qos = echo_qos(ns.client, "/" + TOPICS["disturbance"])
         late = ns.client.create_subscription(WrenchStamped, TOPICS["disturbance"], got.append, qos)
         ns.spin_until(lambda: got, 10.0)
         assert got[-1].wrench.torque.z == 0.3 and stamp_ns(got[-1].header.stamp) == 101 * DT_NS  # (published with the next state)
@@ -534,17 +534,17 @@ def test_effort_clamp_warning_is_throttled_not_once(ros_context):
 
 @pytest.mark.parametrize("repeatable", [True, False])
 def test_cli_call_resends_only_a_repeatable_request(ros_context, ros_domain, repeatable):
-    """``pkm``'s service call (pkm_tools.cli._call) against a real server that answers its first
+    """``pkm``'s service call (pkm_tools.cli.ros_session.call_service) against a real server that answers its first
     request after 1.5 s and any later one at once (its callbacks run in parallel, so each request's
     arrival is seen when it arrives): a repeatable request (a query, a value to set) is sent again
-    once, :data:`~pkm_tools.cli._RESEND_S` after the first and before that one was answered, and the
+    once, :data:`~pkm_tools.cli.ros_session.RESEND_S` after the first and before that one was answered, and the
     first answer to arrive wins (the resend's); any other (a step, a disturbance) is sent once and
     its own answer awaited."""
     from rclpy.callback_groups import ReentrantCallbackGroup
 
     from pkm_msgs.srv import GetSimulationState
 
-    from pkm_tools import cli
+    from pkm_tools.cli import ros_session
 
     seen, answered = [], []
 
@@ -562,9 +562,10 @@ def test_cli_call_resends_only_a_repeatable_request(ros_context, ros_domain, rep
     ex.add_node(node)
     th = threading.Thread(target=ex.spin, daemon=True)
     th.start()
-    ctx = cli._ctx(ros_domain)
+    ctx = ros_session.ros_context(ros_domain)
     try:
-        res = cli._call(ctx, GetSimulationState, "/slow_state", GetSimulationState.Request(), repeatable=repeatable)
+        res = ros_session.call_service(ctx, GetSimulationState, "/slow_state", GetSimulationState.Request(),
+                                       repeatable=repeatable)
         time.sleep(2.0)  # a further resend would have come by now
     finally:
         rclpy.try_shutdown(context=ctx)
@@ -573,7 +574,7 @@ def test_cli_call_resends_only_a_repeatable_request(ros_context, ros_domain, rep
     first_answered = dict(answered)[1]
     if repeatable:
         assert len(seen) == 2, seen
-        assert 0.9 * cli._RESEND_S <= seen[1] - seen[0] and seen[1] < first_answered, (seen, answered)
+        assert 0.9 * ros_session.RESEND_S <= seen[1] - seen[0] and seen[1] < first_answered, (seen, answered)
         assert answered[0][0] == 2 and res.step == 2  # the resend's answer came first, and won
     else:
         assert len(seen) == 1 and res.step == 1

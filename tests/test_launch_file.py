@@ -13,9 +13,8 @@ from pathlib import Path
 
 import pytest
 
-import pkm_tools.launch as tools_launch
 from pkm_sim.errors import ConfigError
-from pkm_tools.launch import NODE_MODULES, SIM_TIME_NODES, config_dir, node_command, scenario_path
+from pkm_tools.launch import NODE_MODULES, SIM_TIME_NODES, config_dir, node_command, plan, scenario_path
 
 ROOT = Path(__file__).resolve().parents[1]
 LAUNCH = ROOT / "launch" / "pkm.launch.py"
@@ -101,7 +100,7 @@ def test_scenario_resolver_takes_names_names_without_yaml_and_paths(tmp_path, mo
 def test_pkm_launch_and_the_launch_file_share_the_resolver_and_the_sim_time_nodes():
     src = LAUNCH.read_text()
     assert "scenario_path(" in src and "SIM_TIME_NODES" in src
-    assert tools_launch.launch.__code__.co_names.count("scenario_path") >= 1
+    assert "scenario_path" in plan.plan_launch.__code__.co_names  # pkm launch resolves its scenario there
     assert set(SIM_TIME_NODES) == {"planner", "controller"}
     for name in NODE_MODULES:
         cmd = node_command(name, scenario_path(None))

@@ -383,8 +383,7 @@ def test_respawn_resumes_the_run_after_the_controller_and_the_planner_are_killed
 def test_launcher_section_and_respawn_options_are_checked(tmp_path):
     """ROS-free: the scenario's launcher section and --respawn; the simulator is refused with the reason."""
     from pkm_sim.errors import ConfigError
-    from pkm_sim.launch_options import read_launcher_options, respawn_set
-    from pkm_tools.launch import scenario_path
+    from pkm_tools.launch import read_launcher_options, respawn_set, scenario_path
 
     assert read_launcher_options(scenario_path("paper_3prrr")).respawn == ()
     f = tmp_path / "s.yaml"

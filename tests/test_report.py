@@ -1,5 +1,5 @@
-"""The kinematic report (make demo before the experiment existed) covers all four configurations."""
-from pkm_sim import report
+"""The kinematic report (python -m pkm_tools.kinematic_report) covers all four configurations."""
+from pkm_tools import kinematic_report as report
 
 
 def test_report_lists_every_configuration_and_measure(capsys):

@@ -20,7 +20,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from PIL import Image
 
 from pkm_sim import kinematics as kin
-from pkm_sim.colours import margin_colour
+from pkm_ros.colours import margin_colour
 from pkm_sim.robot import load_robot
 
 from .figures import draw_mechanism, run_label

@@ -1,11 +1,12 @@
-"""rosbag2 bags (MCAP storage, metadata version 9) written with ``rosbags`` from raw CDR.
+"""The recorder: the node set's topics into a new rosbag2 bag (MCAP storage, metadata version 9),
+written with ``rosbags`` from raw CDR.
 
 The :class:`Recorder` node subscribes with ``raw=True`` (the serialized CDR bytes are
 written as received; nothing is deserialized on the way), on the fast path of
 :mod:`pkm_ros.common`.  Recording must not slow the loop it records (it shares the
 cores), so the per-message Python is kept to a list append: the fast loop takes every
 queued message, one wake every ``batch_s`` (not one per message), and the batch is appended
-to the MCAP chunk in one pass (:class:`_McapAppender`, the same bytes as rosbags'
+to the MCAP chunk in one pass (:class:`~.mcap_append.McapAppender`, the same bytes as rosbags'
 ``Writer.write``).  The bag's typestore is the ROS 2 one of ``rosbags`` plus
 the pkm_msgs definitions registered from their ``.msg`` text, so the bag carries the
 definitions of every type it holds (MCAP schemas) and reads back anywhere.
@@ -31,34 +32,21 @@ planner's topics when a user's planner takes its place) are recorded whoever pub
 """
 from __future__ import annotations
 
-import importlib
-import os
 import struct
 import threading
 import time
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any, Iterable
 
-from .bag_types import pkm_msgs_definitions, typestore  # part of this module's API
+from .mcap_append import McapAppender
+from .message_types import import_type, typestore
+from .topics import is_latched
 
-__all__ = ["pkm_msgs_definitions", "typestore", "Recorder", "bag_info", "read_bag", "import_type",
-           "lower_thread_priorities", "restore_thread_priorities", "REALTIME_RECORDER_NICE", "check_new_bag"]
+__all__ = ["Recorder"]
 
-
-def import_type(type_name: str) -> Any:
-    """'pkg/msg/Type' (or 'pkg/Type') -> the Python message class; an action's topic types too
-    ('pkg/action/Name_FeedbackMessage', '_Goal', '_Result', '_Feedback': rosidl puts them on the
-    action class, ``Name.Impl.FeedbackMessage``)."""
-    parts = type_name.split("/")
-    if len(parts) == 2:
-        parts = [parts[0], "msg", parts[1]]
-    pkg, kind, name = parts
-    mod = importlib.import_module(f"{pkg}.{kind}")
-    if kind == "action" and not hasattr(mod, name) and "_" in name:
-        action, part = name.rsplit("_", 1)
-        cls = getattr(mod, action)
-        return getattr(cls, part) if part in ("Goal", "Result", "Feedback") else getattr(cls.Impl, part)
-    return getattr(mod, name)
+#: s a message whose publisher the graph does not list yet is held before it is left out
+#: (a new node's name reaches the graph a little after its first endpoints).
+HOLD_S = 5.0
 
 
 def bag_qos(profile: Any) -> Any:
@@ -74,98 +62,6 @@ def bag_qos(profile: Any) -> Any:
                bool(profile.avoid_ros_namespace_conventions))
 
 
-def _latched(topic: str) -> bool:
-    """Topics published transient local, keep-last 1 (subscribed likewise, to get what came before)."""
-    from pkm_ros.common import LATCHED_TOPICS, TOPICS
-
-    return any(topic.rstrip("/").endswith("/" + TOPICS[k].lstrip("/")) for k in LATCHED_TOPICS)
-
-
-def check_new_bag(path: str | os.PathLike, what: str = "bag") -> Path:
-    """``path`` as a Path if a new bag can be written there (rosbags writes only a folder that does
-    not exist yet); ConfigError on one line otherwise, before anything starts (the old bag is untouched)."""
-    from pkm_sim.errors import ConfigError
-
-    p = Path(path)
-    if p.exists() or p.is_symlink():
-        if p.is_dir():
-            held = ("already holds a bag" if (p / "metadata.yaml").exists() or any(p.glob("*.mcap"))
-                    else "exists already")
-        else:
-            held = "is an existing file"
-        raise ConfigError(f"{what} {str(p)!r} {held}; valid: a folder that does not exist yet "
-                          "(a new bag is never written over an old one)")
-    return p
-
-
-#: An MCAP Message record's head: opcode 0x05, record length, channel id, sequence, log time, publish time.
-_MCAP_MESSAGE = struct.Struct("<BQHIQQ")
-_MCAP_CHUNK_BYTES = 2**20  #: rosbags closes a chunk once it holds more than this (McapWriter.write)
-#: s a message whose publisher the graph does not list yet is held before it is left out
-#: (a new node's name reaches the graph a little after its first endpoints).
-HOLD_S = 5.0
-
-
-class _McapAppender:
-    """Appends a batch of messages to the open chunk of rosbags' MCAP storage in one pass.
-
-    ``Writer.write`` costs ~12 us of Python per message (a record built field by field in a
-    BytesIO, a linear connection check); this does the same bookkeeping (chunk index, times,
-    counts, the chunk closed past 1 MiB) with one ``struct.pack`` per message, so the file
-    holds the same bytes (tests/test_bag_mcap.py compares the two).  It relies on rosbags'
-    MCAP writer layout (the pinned rosbags); where that is not found, :meth:`usable` is False
-    and the recorder calls ``Writer.write``.
-    """
-
-    def __init__(self, writer: Any) -> None:
-        self.writer = writer
-        self.storage = writer.storage
-
-    @staticmethod
-    def usable(writer: Any) -> bool:
-        from rosbags.rosbag2.enums import CompressionMode
-
-        st = getattr(writer, "storage", None)
-        chunk = getattr(st, "chunk", None)
-        return (type(st).__name__ == "McapWriter" and writer.compression_mode == CompressionMode.NONE
-                and all(hasattr(chunk, a) for a in ("bio", "msgs", "message_start_time", "message_end_time"))
-                and all(hasattr(st, a) for a in ("channel_stats", "message_start_time", "message_end_time",
-                                                 "close_chunk"))
-                and all(hasattr(writer, a) for a in ("counts", "min_timestamp", "max_timestamp")))
-
-    def write(self, items: Sequence[tuple[int, int, bytes]]) -> None:
-        """``items``: (connection id, timestamp ns, CDR bytes), in bag order."""
-        if not items:
-            return
-        st, w, pack = self.storage, self.writer, _MCAP_MESSAGE.pack
-        lo, hi = min(t for _, t, _ in items), max(t for _, t, _ in items)
-        st.message_start_time = min(lo, st.message_start_time)
-        st.message_end_time = max(hi, st.message_end_time)
-        w.min_timestamp = min(lo, w.min_timestamp)
-        w.max_timestamp = max(hi, w.max_timestamp)
-        chunk = st.chunk
-        bio, index = chunk.bio, chunk.msgs
-        c_lo, c_hi = chunk.message_start_time, chunk.message_end_time
-        stats, counts = st.channel_stats, w.counts
-        for cid, ts, data in items:
-            if ts < c_lo:
-                c_lo = ts
-            if ts > c_hi:
-                c_hi = ts
-            index[cid].append((ts, bio.tell()))
-            bio.write(pack(5, 22 + len(data), cid, 0, ts, ts))
-            bio.write(data)
-            stats[cid] += 1
-            counts[cid] += 1
-            if bio.tell() > _MCAP_CHUNK_BYTES:
-                chunk.message_start_time, chunk.message_end_time = c_lo, c_hi
-                st.close_chunk()
-                chunk = st.chunk
-                bio, index = chunk.bio, chunk.msgs
-                c_lo, c_hi = chunk.message_start_time, chunk.message_end_time
-        chunk.message_start_time, chunk.message_end_time = c_lo, c_hi
-
-
 class Recorder:
     """Record topics (raw CDR) into a new rosbag2 MCAP bag at ``path`` while spun.
 
@@ -178,10 +74,7 @@ class Recorder:
     ``batch_s``: on the fast path, s the loop waits after taking what was queued, so that the
     next wake finds a batch (one wake per ``batch_s`` instead of one per message: a wake costs
     a context switch on a core the recorded loop needs).  The subscriptions' ``depth`` must
-    hold what arrives meanwhile.  Default 10 ms (one wake per ~6 periods of a lockstep run at 600
-    periods/s): against 2 ms, the launcher's main thread used ~30 % less CPU in a 5,000-period
-    recorded run, and the recorded rate was 3 % higher (medians of 4 interleaved pairs); a stop's
-    drain takes at most 10 ms longer.
+    hold what arrives meanwhile; a stop's drain takes at most ``batch_s`` longer.
     """
 
     def __init__(self, path: str | Path | None, topics: dict[str, str], depth: int = 10000,
@@ -214,15 +107,15 @@ class Recorder:
         self._lock = threading.Lock()
         self._pending: list[tuple[str, int, bytes, bytes]] = []  # taken, not yet written (written in batches)
         self._batched = False  # True on the fast path: the loop calls flush() after each batch
-        self._append: _McapAppender | None = None
+        self._append: McapAppender | None = None
         if self.path is not None:
             from rosbags.rosbag2 import StoragePlugin, Writer
 
             self._store = typestore()
             self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
             self._writer.open()
-            if _McapAppender.usable(self._writer):
-                self._append = _McapAppender(self._writer)
+            if McapAppender.usable(self._writer):
+                self._append = McapAppender(self._writer)
 
     def attach(self, node: Any) -> None:
         from rclpy.qos import DurabilityPolicy
@@ -234,7 +127,7 @@ class Recorder:
             cls = import_type(tname)
             cb = self._make_callback(topic)
             qos = control_qos(self.depth)
-            if _latched(topic):
+            if is_latched(topic):
                 qos.durability = DurabilityPolicy.TRANSIENT_LOCAL
             self._qos[topic] = qos
             if hasattr(node, "hot_subscription"):
@@ -401,143 +294,3 @@ class Recorder:
                     self._connection(topic)
                 self._writer.close()
                 self._writer = None
-
-
-#: The nice increment of a recorder beside a realtime loop (``pkm launch --record`` of a scenario
-#: in ``mode: realtime``): on a machine with few cores the fast loops then win the cores at
-#: each period start, and the recorder catches up in the idle rest of the period.
-REALTIME_RECORDER_NICE = 10
-
-
-def lower_thread_priorities(increment: int, keep: Iterable[int] = (), batch: bool = False
-                            ) -> dict[int, tuple[int, int, int]]:
-    """Raise the nice value of every thread of this process by ``increment`` (Linux: nice is per
-    thread) and, with ``batch``, put it under SCHED_BATCH, except the native thread ids ``keep``
-    (a thread that forks the nodes: they inherit its nice value and policy).  Threads started
-    later by a lowered thread inherit its values.
-
-    SCHED_BATCH (sched(7)) keeps a thread's fair share of the CPU but its wake-ups do not
-    preempt a running thread: a recorder woken by a message waits for the next tick or a free
-    core instead of interrupting the loop it records (a lockstep loop's turns are short and
-    latency-bound).  Unlike SCHED_IDLE it cannot starve under load, and an unprivileged
-    thread may switch back.  Returns {thread id: (nice, policy, priority) before} for
-    :func:`restore_thread_priorities`; {} where not supported."""
-    out: dict[int, tuple[int, int, int]] = {}
-    policy = getattr(os, "SCHED_BATCH", None) if batch else None
-    if (increment <= 0 and policy is None) or not hasattr(os, "setpriority"):
-        return out
-    try:
-        tids = [int(t) for t in os.listdir("/proc/self/task")]
-    except OSError:
-        return out
-    keep = set(keep)
-    for tid in tids:
-        if tid in keep:
-            continue
-        try:
-            nice = os.getpriority(os.PRIO_PROCESS, tid)
-            out[tid] = (nice, os.sched_getscheduler(tid), os.sched_getparam(tid).sched_priority)
-            if policy is not None and out[tid][1] == os.SCHED_OTHER:
-                os.sched_setscheduler(tid, policy, os.sched_param(0))
-            if increment > 0:
-                os.setpriority(os.PRIO_PROCESS, tid, min(19, nice + int(increment)))
-        except OSError:  # a thread that just ended
-            pass
-    return out
-
-
-def restore_thread_priorities(before: dict[int, tuple[int, int, int]]) -> None:
-    """Undo :func:`lower_thread_priorities` where allowed (the policy always goes back; lowering a
-    nice value again needs CAP_SYS_NICE or an RLIMIT_NICE: refused, the thread keeps the higher one)."""
-    for tid, (nice, policy, prio) in before.items():
-        try:
-            os.sched_setscheduler(tid, policy, os.sched_param(prio))
-        except OSError:  # (a thread that ended)
-            pass
-        try:
-            os.setpriority(os.PRIO_PROCESS, tid, nice)
-        except OSError:
-            pass
-
-
-def read_bag(path: str | Path, topics: Iterable[str] | None = None) -> dict[str, list[tuple[int, Any]]]:
-    """Every message of the bag, deserialized: topic -> [(timestamp ns, message)], in bag order."""
-    from rosbags.rosbag2 import Reader
-
-    store = typestore()
-    out: dict[str, list[tuple[int, Any]]] = {}
-    with Reader(path) as reader:
-        conns = [c for c in reader.connections if topics is None or c.topic in set(topics)]
-        for conn, ts, raw in reader.messages(connections=conns):
-            out.setdefault(conn.topic, []).append((ts, store.deserialize_cdr(raw, conn.msgtype)))
-    return out
-
-
-def bag_info(path: str | Path) -> str:
-    """A summary like ``ros2 bag info``: storage, duration, counts and types per topic.
-
-    Not a bag, or a damaged one: :class:`~pkm_tools.bag_reindex.BagError` (one line).
-    """
-    from rosbags.rosbag2 import Reader
-
-    from .bag_reindex import check_bag_folder, damaged
-
-    check_bag_folder(Path(path))
-    try:
-        reader = Reader(path)
-        reader.open()
-    except Exception as exc:  # rosbags' errors for a truncated or foreign file
-        raise damaged(Path(path), exc) from exc
-    try:
-        dur = reader.duration * 1e-9 if reader.message_count else 0.0
-        import yaml
-
-        meta = yaml.safe_load((Path(path) / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-        files = [Path(path) / f for f in meta.get("relative_file_paths", [])]
-        lines = [
-            f"Files:             {', '.join(f.name for f in files)}",
-            f"Bag size:          {sum(f.stat().st_size for f in files if f.exists()) / 1e6:.2f} MB",
-            f"Storage id:        {meta.get('storage_identifier', '?')}",
-            f"Version:           {meta.get('version', '?')}",
-            f"Duration:          {dur:.6f} s (sim time)",
-            f"Start:             {reader.start_time * 1e-9 if reader.message_count else 0.0:.6f} s",
-            f"End:               {reader.end_time * 1e-9 if reader.message_count else 0.0:.6f} s",
-            f"Messages:          {reader.message_count}",
-            "Topic information:",
-        ]
-        for c in sorted(reader.connections, key=lambda c: c.topic):
-            lines.append(f"  Topic: {c.topic} | Type: {c.msgtype} | Count: {c.msgcount} | "
-                         f"Serialization Format: {c.ext.serialization_format}")
-    finally:
-        reader.close()
-    return "\n".join(lines)
-
-
-def topic_counts(path: str | Path) -> dict[str, int]:
-    """Messages per topic in a bag."""
-    from rosbags.rosbag2 import Reader
-
-    with Reader(path) as reader:
-        return {c.topic: c.msgcount for c in reader.connections}
-
-
-def default_topics(names: Sequence[str] | None = None, namespace: str = "") -> dict[str, str]:
-    """{resolved topic: type} of the node set's topics (all of them, or those of ``names``), as
-    the nodes of a set in ``namespace`` name them (:func:`pkm_ros.names.resolve_topic`).
-
-    A name is a key of :data:`~pkm_ros.common.TOPICS` (``joint_states``), its topic as the nodes
-    give it (``pkm/setpoints``) or resolved (``/pkm/setpoints``).  Any other: ValueError naming it.
-    """
-    from pkm_ros.names import resolve_topic
-    from pkm_ros.common import TOPICS, nearest_name, topic_types
-
-    types = topic_types()
-    forms = {key: {key, topic, resolve_topic(topic, namespace)} for key, topic in TOPICS.items()}
-    unknown = [n for n in (names or ()) if not any(n in f for f in forms.values())]
-    if unknown:
-        valid = sorted(resolve_topic(t, namespace) for t in TOPICS.values())
-        raise ValueError(f"topics: {unknown[0]!r} is not a topic of the node set"
-                         f"{nearest_name(unknown[0], [f for fs in forms.values() for f in fs])}; "
-                         f"valid: {', '.join(valid)} (or their keys: {', '.join(TOPICS)})")
-    return {resolve_topic(TOPICS[key], namespace): types[key] for key, f in forms.items()
-            if names is None or f & set(names)}

@@ -1,5 +1,5 @@
 """Checks of ``pkm launch``'s own inputs before any process starts: ``--set NODE.PARAM=VALUE``
-against the nodes' declared parameters (their ParamSpec lists), and ``--until``.
+against the nodes' declared parameters (:mod:`pkm_tools.node_parameters`), and ``--until``.
 
 A ``--set`` for an unknown node or parameter is an error naming it and the nearest valid
 name; a value is converted to the declared type where that is exact (``100`` -> ``100.0``
@@ -14,7 +14,7 @@ from typing import Any, Mapping
 
 from pkm_sim.errors import ConfigError
 
-__all__ = ["node_parameter_specs", "checked_overrides", "check_until", "MAX_UNTIL"]
+__all__ = ["checked_overrides", "check_until", "MAX_UNTIL"]
 
 #: s, the largest --until (the simulator's end_time range)
 MAX_UNTIL = 1e9
@@ -23,25 +23,12 @@ MAX_UNTIL = 1e9
 _RCLPY_PARAMETERS = {"use_sim_time": 1, "start_type_description_service": 1}
 
 
-def node_parameter_specs(node: str) -> dict[str, Any]:
-    """name -> ParamSpec of the parameters node ``node`` (simulator, planner, controller) declares."""
-    if node == "simulator":
-        from pkm_sim.simulator_parameters import SIMULATOR_PARAMETERS as specs
-    elif node == "planner":
-        from pkm_planner.planner_node import planner_parameters
-
-        specs = planner_parameters()
-    elif node == "controller":
-        from pkm_control.controller_node import CONTROLLER_PARAMETERS as specs
-    else:
-        raise KeyError(node)
-    return {s.name: s for s in specs}
-
-
 def checked_overrides(overrides: Mapping[str, Mapping[str, Any]], nodes: tuple[str, ...]) -> dict[str, dict[str, Any]]:
     """``overrides`` ({node: {parameter: value}}) checked and converted; ConfigError naming the
     first unknown node or parameter (with the nearest valid name) or invalid value."""
     from pkm_ros.common import check_parameter, coerce_parameter_value, nearest_name, parameter_type
+
+    from ..node_parameters import node_parameter_specs
 
     out: dict[str, dict[str, Any]] = {}
     for node, params in overrides.items():

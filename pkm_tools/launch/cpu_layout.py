@@ -3,19 +3,13 @@
 The loop's critical path is the simulator and the controller taking turns: the simulator
 publishes a state, the controller answers, the simulator applies the answer.  The planner
 publishes ahead of the clock and the recorder takes its messages in batches, so both have
-slack.  On 2 CPUs a recorder's wake (~8 per control period) usually preempts one of the
-pair.  In realtime a late answer is a period stepped with zero efforts.
+slack.  On 2 CPUs a recorder's wake usually preempts one of the pair, and in realtime a late
+answer is a period stepped with zero efforts.
 
 :func:`layout` puts the pair on the first allowed CPU and the planner and the launcher (the
-recorder) on the others.  Measured on a 2-vCPU guest, realtime 1 kHz with ``--record``, 3 s
-runs (the machine cannot hold 1 kHz even unrecorded): zero-effort periods 0, 0, 0, 0, 0, 2,
-37, 72 and, in one run, 329 with the layout (median 0); 46, 52, 75, 76, 109, 172 and 249
-without it (median 76).  The p99 lateness did not change: 13.3-15.6 ms with the layout,
-14.0-15.0 ms without.
+recorder) on the others.  It is not applied to:
 
-It is not applied to:
-
-- lockstep: auto against off, interleaved over 6 pairs, medians 0.97x (no gain);
+- lockstep: a late answer delays the step and costs no effort, and the layout gains nothing;
 - unrecorded runs: the pair gains from a CPU each;
 - machines with 4 or more CPUs: they have room for every process.
 
@@ -27,7 +21,7 @@ from __future__ import annotations
 import os
 from typing import Iterable
 
-from pkm_sim.launch_options import CPU_LAYOUTS as MODES
+from .launcher_options import CPU_LAYOUTS as MODES
 
 __all__ = ["MODES", "MAX_CPUS", "allowed_cpus", "layout", "pin", "pin_self", "unpin", "describe"]
 

@@ -26,39 +26,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterator
 
-__all__ = ["MAGIC", "BagError", "ReindexReport", "check_bag_folder", "scan_mcap", "reindex"]
+from .folders import BagError, mcap_files
+
+__all__ = ["MAGIC", "ReindexReport", "scan_mcap", "reindex"]
 
 MAGIC = b"\x89MCAP0\r\n"
 _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK, _OP_DATA_END, _OP_FOOTER = 0x03, 0x04, 0x05, 0x06, 0x0F, 0x02
-
-
-class BagError(ValueError):
-    """A path that is not a bag (``exit_code`` 2: a wrong argument) or a damaged bag (1); the
-    message is one line for the user."""
-
-    def __init__(self, message: str, exit_code: int = 2) -> None:
-        super().__init__(message)
-        self.exit_code = exit_code
-
-
-def check_bag_folder(folder: Path) -> None:
-    """Raise :class:`BagError` unless ``folder`` looks like a bag with its metadata."""
-    if not folder.exists():
-        raise BagError(f"{folder}: no such bag folder")
-    if not folder.is_dir():
-        raise BagError(f"{folder}: not a bag folder (a bag is a folder with metadata.yaml and its storage file)")
-    if not (folder / "metadata.yaml").is_file():
-        if mcap_files(folder):
-            raise BagError(f"{folder}: no metadata.yaml beside {mcap_files(folder)[0].name} (recorder killed?); "
-                           f"rebuild it with: pkm bag reindex {folder}", exit_code=1)
-        raise BagError(f"{folder}: not a bag (no metadata.yaml, no .mcap file)")
-
-
-def damaged(folder: Path, exc: Exception) -> BagError:
-    """The one-line error for a bag whose files do not read (truncated, overwritten)."""
-    reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-    return BagError(f"{folder}: cannot read the bag ({reason}): truncated or damaged? "
-                    f"recover what is complete with: pkm bag reindex {folder}", exit_code=1)
 
 
 @dataclass
@@ -219,13 +192,9 @@ def _rihs01(msgtype: str, msgdef: str) -> str:
         store.register(get_types_from_msg(msgdef, msgtype))
         return store.hash_rihs01(msgtype)
     except Exception:  # noqa: BLE001 - an IDL definition or a type unknown here: the bundled typestore
-        from .bag_types import typestore
+        from .message_types import typestore
 
         return typestore().hash_rihs01(msgtype)
-
-
-def mcap_files(folder: Path) -> list[Path]:
-    return sorted(p for p in folder.glob("*.mcap") if p.is_file())
 
 
 def reindex(folder: str | Path) -> ReindexReport:

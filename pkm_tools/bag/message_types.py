@@ -1,15 +1,14 @@
-"""The rosbags typestore of the bags: the ROS 2 types of ``rosbags`` plus the pkm_msgs
-definitions registered from their ``.msg`` text.  Its own module so that the recorder
-(:mod:`.bag`) and the reindexer (:mod:`.bag_reindex`) both use it and neither imports the
-other's caller.
+"""The message types of the bags: the rosbags typestore (the ROS 2 types of ``rosbags`` plus the
+pkm_msgs definitions registered from their ``.msg`` text) and a type name's Python class.
 """
 from __future__ import annotations
 
+import importlib
 import sys
 from pathlib import Path
 from typing import Any
 
-__all__ = ["pkm_msgs_definitions", "typestore"]
+__all__ = ["pkm_msgs_definitions", "typestore", "import_type"]
 
 
 def _msg_dirs() -> list[Path]:
@@ -21,7 +20,7 @@ def _msg_dirs() -> list[Path]:
     except Exception:  # noqa: BLE001 - not in an ament index: fall back below
         pass
     dirs.append(Path(sys.prefix) / "share" / "pkm_msgs" / "msg")
-    dirs.append(Path(__file__).resolve().parents[1] / "msgs" / "msg")
+    dirs.append(Path(__file__).resolve().parents[2] / "msgs" / "msg")
     return [d for d in dirs if d.is_dir()]
 
 
@@ -65,3 +64,19 @@ def typestore() -> Any:
         types.update(get_types_from_msg(text, name))
     store.register(types)
     return store
+
+
+def import_type(type_name: str) -> Any:
+    """'pkg/msg/Type' (or 'pkg/Type') -> the Python message class; an action's topic types too
+    ('pkg/action/Name_FeedbackMessage', '_Goal', '_Result', '_Feedback': rosidl puts them on the
+    action class, ``Name.Impl.FeedbackMessage``)."""
+    parts = type_name.split("/")
+    if len(parts) == 2:
+        parts = [parts[0], "msg", parts[1]]
+    pkg, kind, name = parts
+    mod = importlib.import_module(f"{pkg}.{kind}")
+    if kind == "action" and not hasattr(mod, name) and "_" in name:
+        action, part = name.rsplit("_", 1)
+        cls = getattr(mod, action)
+        return getattr(cls, part) if part in ("Goal", "Result", "Feedback") else getattr(cls.Impl, part)
+    return getattr(mod, name)

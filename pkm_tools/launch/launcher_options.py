@@ -29,7 +29,7 @@ RESPAWNABLE = ("planner", "controller")
 #: The scenario's section for the launcher.
 SECTION = "launcher"
 DEFAULT_RESPAWN_DELAY = 1.0
-#: ``cpu_layout`` values (pkm_tools.cpu_layout: what ``auto`` does)
+#: ``cpu_layout`` values (:mod:`.cpu_layout`: what ``auto`` does)
 CPU_LAYOUTS = ("auto", "off")
 
 

@@ -1,6 +1,6 @@
 """A short kinematic report of the four configurations at a few poses.
 
-``python -m pkm_sim.report`` prints, per robot and pose: the IK solution
+``python -m pkm_tools.kinematic_report`` prints, per robot and pose: the IK solution
 (theta, beta), det(A) normalised by l3^3 h, the type-II margin, the type-I
 indicator, the singular values of J and the classification.  Angles are shown
 in degrees and lengths in mm (for a person); everything computed is SI.
@@ -14,9 +14,9 @@ from typing import Sequence
 
 import numpy as np
 
-from . import kinematics as kin
-from .errors import UnreachablePoseError
-from .robot import PAPER_END, PAPER_START, load_robot, robot_names
+from pkm_sim import kinematics as kin
+from pkm_sim.errors import UnreachablePoseError
+from pkm_sim.robot import PAPER_END, PAPER_START, load_robot, robot_names
 
 #: (label, pose [m, m, rad]) -- the paper path's start and end and a pose between them.
 POSES: tuple[tuple[str, tuple[float, float, float]], ...] = (
@@ -58,7 +58,7 @@ def report_lines(names: Sequence[str], poses=POSES) -> list[str]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m pkm_sim.report", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m pkm_tools.kinematic_report", description=__doc__.splitlines()[0])
     ap.add_argument("robots", nargs="*", default=None, help="robot names (default: all bundled)")
     args = ap.parse_args(argv)
     names = args.robots or ["3rrr", "prrr_2rrr", "2prrr_rrr", "3prrr"]

@@ -8,17 +8,40 @@ cancels the goal first (the platform is brought to rest and held) and waits for 
 """
 from __future__ import annotations
 
+import argparse
 import math
 import os
 import sys
 import time
 from typing import Any, Sequence
 
-__all__ = ["move"]
+from .arguments import finite, ranged, yaml_float
+from .ros_session import namespace_of
+
+__all__ = ["add_parser", "run", "move"]
 
 #: s the command waits for the action server, for the answer to a goal, for a rejection's reason
 SERVER_WAIT = 10.0
 REASON_WAIT = 2.0
+
+
+def add_parser(sub: Any) -> None:
+    s = sub.add_parser("move", help="send the planner a goal (pkm/move_to) and follow it: exit 0 reached, 1 aborted, "
+                                    "2 rejected; Ctrl-C cancels it")
+    s.add_argument("x", type=finite, help="m")
+    s.add_argument("y", type=finite, help="m")
+    s.add_argument("alpha", type=finite, help="rad")
+    s.add_argument("--duration", type=ranged(yaml_float, 0.0, 1e6, open_lo=True, what="s"), default=None,
+                   help="s of the move (default: from the planner's goal.* velocity and acceleration limits)")
+    s.add_argument("--strategy", default="", help="redundancy strategy of this goal (default: the planner's)")
+    s.add_argument("--zeta", nargs=3, type=finite, metavar="Z", help="m, strategy fixed: slider positions to move to")
+    s.add_argument("--allow-singular", action="store_true",
+                   help="accept a plan that crosses a type-II singularity (sliders that do not move)")
+
+
+def run(a: argparse.Namespace) -> int:
+    return move(a.x, a.y, a.alpha, duration=a.duration, strategy=a.strategy, zeta=a.zeta or (),
+                allow_singular=a.allow_singular, namespace=namespace_of(a), domain_id=a.domain_id)
 
 
 def _bar(fraction: float, width: int = 24) -> str:
