@@ -562,13 +562,12 @@ def test_cli_call_resends_only_a_repeatable_request(ros_context, ros_domain, rep
     ex.add_node(node)
     th = threading.Thread(target=ex.spin, daemon=True)
     th.start()
-    ctx = ros_session.ros_context(ros_domain)
     try:
-        res = ros_session.call_service(ctx, GetSimulationState, "/slow_state", GetSimulationState.Request(),
-                                       repeatable=repeatable)
-        time.sleep(2.0)  # a further resend would have come by now
+        with ros_session.ros_context(ros_domain) as ctx:
+            res = ros_session.call_service(ctx, GetSimulationState, "/slow_state", GetSimulationState.Request(),
+                                           repeatable=repeatable)
+            time.sleep(2.0)  # a further resend would have come by now
     finally:
-        rclpy.try_shutdown(context=ctx)
         ex.shutdown()
         node.destroy_node()
     first_answered = dict(answered)[1]

@@ -31,8 +31,6 @@ def add_parser(sub: Any) -> None:
 
 def record(a: argparse.Namespace) -> int:
     """Record until ``--until`` s of sim time, ``--duration`` wall s or Ctrl-C; the counts on stderr."""
-    import rclpy
-
     from pkm_ros.common import INPUT_TOPICS, TOPICS, HotNode, spin_node
     from pkm_ros.names import node_fqn, resolve_topic
 
@@ -42,28 +40,27 @@ def record(a: argparse.Namespace) -> int:
     ns = namespace_of(a)
     topics = default_topics(a.topics or None, namespace=ns)
     check_new_bag(a.bag, "bag record")  # before anything: the old bag stays as it is
-    ctx = ros_context(a.domain_id)
-    node = HotNode("pkm_bag_record", fast_path=True, context=ctx, start_parameter_services=False)
-    rec = Recorder(a.bag, topics, own_nodes=[node_fqn(n, ns) for n in NODE_MODULES],
-                   open_topics=[resolve_topic(TOPICS[k], ns) for k in INPUT_TOPICS])  # a user's commands
-    rec.attach(node)
-    batched = lower_thread_priorities(0, batch=True)  # as pkm launch --record: it must not preempt the loop
-    until_ns = None if a.until is None else int(round(a.until * 1e9))
-    t_end = None if a.duration is None else time.monotonic() + a.duration
-    print(f"pkm bag record: {a.bag}: {len(topics)} topics; Ctrl-C to stop", file=sys.stderr)
-    try:
-        spin_node(node, until=lambda: (until_ns is not None and rec.clock_ns >= until_ns)
-                  or (t_end is not None and time.monotonic() >= t_end))
-        if until_ns is not None:  # the messages of the last step are on their way
-            t0 = time.monotonic()
-            spin_node(node, until=lambda: time.monotonic() - t0 > 0.5)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        rec.close()
-        node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
-        restore_thread_priorities(batched)
+    with ros_context(a.domain_id) as ctx:
+        node = HotNode("pkm_bag_record", fast_path=True, context=ctx, start_parameter_services=False)
+        rec = Recorder(a.bag, topics, own_nodes=[node_fqn(n, ns) for n in NODE_MODULES],
+                       open_topics=[resolve_topic(TOPICS[k], ns) for k in INPUT_TOPICS])  # a user's commands
+        rec.attach(node)
+        batched = lower_thread_priorities(0, batch=True)  # as pkm launch --record: it must not preempt the loop
+        until_ns = None if a.until is None else int(round(a.until * 1e9))
+        t_end = None if a.duration is None else time.monotonic() + a.duration
+        print(f"pkm bag record: {a.bag}: {len(topics)} topics; Ctrl-C to stop", file=sys.stderr)
+        try:
+            spin_node(node, until=lambda: (until_ns is not None and rec.clock_ns >= until_ns)
+                      or (t_end is not None and time.monotonic() >= t_end))
+            if until_ns is not None:  # the messages of the last step are on their way
+                t0 = time.monotonic()
+                spin_node(node, until=lambda: time.monotonic() - t0 > 0.5)
+        except KeyboardInterrupt:
+            pass
+        finally:
+            rec.close()
+            node.destroy_node()
+    restore_thread_priorities(batched)
     print(f"pkm bag record: {sum(rec.counts.values())} messages", file=sys.stderr)
     if rec.left_out():
         print(f"pkm bag record: not recorded: {rec.left_out()}", file=sys.stderr)

@@ -32,8 +32,6 @@ def add_parser(sub: Any) -> None:
 
 
 def run(a: argparse.Namespace) -> int:
-    import rclpy
-
     from pkm_msgs.srv import ClearDisturbance, InjectDisturbance
     from pkm_ros.common import SERVICES
     from pkm_ros.names import resolve_name
@@ -44,8 +42,7 @@ def run(a: argparse.Namespace) -> int:
     if why:  # refused before anything is sent (the simulator checks the same, and max_force / max_torque)
         raise ValueError(f"disturb: {why}")
     ns = namespace_of(a)
-    ctx = ros_context(a.domain_id)
-    try:
+    with ros_context(a.domain_id) as ctx:
         if a.clear:
             r = call_service(ctx, ClearDisturbance, resolve_name(SERVICES["clear_disturbance"], ns),
                              ClearDisturbance.Request(id=a.id))
@@ -56,7 +53,5 @@ def run(a: argparse.Namespace) -> int:
         req.wrench.force.z, req.wrench.torque.x, req.wrench.torque.y = a.fz, a.mx, a.my
         req.start_time, req.duration, req.ramp = a.start, a.duration, a.ramp
         r = call_service(ctx, InjectDisturbance, resolve_name(SERVICES["inject_disturbance"], ns), req)
-        print(f"success: {r.success}\nmessage: {r.message}\nid: {r.id}")
-        return 0 if r.success else 1
-    finally:
-        rclpy.try_shutdown(context=ctx)
+    print(f"success: {r.success}\nmessage: {r.message}\nid: {r.id}")
+    return 0 if r.success else 1

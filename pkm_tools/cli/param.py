@@ -85,21 +85,16 @@ def set_parameters(ctx: Any, node: str, pairs: list[tuple[str, str]]) -> int:
 
 
 def run(a: argparse.Namespace) -> int:
-    import rclpy
-
     from pkm_ros.names import node_fqn
 
     node = a.node if a.node.startswith("/") else node_fqn(a.node, namespace_of(a))
     if a.verb == "set" and len(a.more) % 2:
         print(f"pkm param set: {a.more[-1]!r} has no value: valid: NAME VALUE pairs", file=sys.stderr)
         return 2
-    ctx = ros_context(a.domain_id)
-    try:
+    with ros_context(a.domain_id) as ctx:
         if a.verb == "list":
             print("\n".join(sorted(_parameter_names(ctx, node))))
             return 0
         if a.verb == "get":
             return get_parameter(ctx, node, a.name)
         return set_parameters(ctx, node, [(a.name, a.value), *zip(a.more[0::2], a.more[1::2])])
-    finally:
-        rclpy.try_shutdown(context=ctx)

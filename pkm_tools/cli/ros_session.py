@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import argparse
 import time
-from typing import Any
+from contextlib import contextmanager
+from typing import Any, Iterator
 
 __all__ = ["namespace_of", "ros_context", "plain_node", "call_service", "SETTLE_S", "RESEND_S"]
 
@@ -22,13 +23,17 @@ def namespace_of(args: argparse.Namespace) -> str:
     return normalize_namespace(getattr(args, "namespace", None), "--namespace")
 
 
-def ros_context(domain_id: int | None) -> Any:
-    """An initialised rclpy context on ``domain_id`` (None: the environment's ROS_DOMAIN_ID)."""
+@contextmanager
+def ros_context(domain_id: int | None) -> Iterator[Any]:
+    """An initialised rclpy context on ``domain_id`` (None: the environment's ROS_DOMAIN_ID), shut down at the end."""
     import rclpy
 
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain_id)
-    return ctx
+    try:
+        yield ctx
+    finally:
+        rclpy.try_shutdown(context=ctx)
 
 
 def plain_node(ctx: Any, name: str) -> Any:

@@ -50,15 +50,12 @@ def print_state(ctx: Any, ns: str) -> int:
 
 
 def run(a: argparse.Namespace) -> int:
-    import rclpy
-
     from pkm_msgs.srv import ResetSimulation, SetSimulationState, StepSimulation
     from pkm_ros.common import SERVICES
     from pkm_ros.names import resolve_name
 
     ns = namespace_of(a)
-    ctx = ros_context(a.domain_id)
-    try:
+    with ros_context(a.domain_id) as ctx:
         if a.verb == "state":
             return print_state(ctx, ns)
         if a.verb in ("pause", "play", "stop"):
@@ -75,7 +72,5 @@ def run(a: argparse.Namespace) -> int:
                                  "(m, m, rad)")
             req = ResetSimulation.Request(pose=list(a.pose), zeta=list(a.zeta or []), branches=list(a.branches or []))
             r = call_service(ctx, ResetSimulation, resolve_name(SERVICES["reset_simulation"], ns), req)
-        print(f"success: {r.success}\nmessage: {r.message}")
-        return 0 if r.success else 1
-    finally:
-        rclpy.try_shutdown(context=ctx)
+    print(f"success: {r.success}\nmessage: {r.message}")
+    return 0 if r.success else 1

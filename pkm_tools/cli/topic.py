@@ -173,27 +173,23 @@ def hz(node: Any, cls: Any, tname: str, topic: str, a: argparse.Namespace) -> in
 
 
 def run(a: argparse.Namespace) -> int:
-    import rclpy
-
     from pkm_ros.common import HotNode
     from pkm_ros.names import resolve_topic
 
     from ..bag import import_type
 
     ns = namespace_of(a)
-    ctx = ros_context(a.domain_id)
-    try:
-        if a.verb == "list":
-            return list_topics(ctx, a, ns)
-        topic = resolve_topic(a.topic, ns)
-        node = HotNode("pkm_topic", fast_path=True, context=ctx, start_parameter_services=False)
-        tname = discover_type(node, topic, a.wait)
-        cls = import_type(tname)
+    with ros_context(a.domain_id) as ctx:
         try:
-            return echo(node, cls, topic, a) if a.verb == "echo" else hz(node, cls, tname, topic, a)
-        finally:
-            node.destroy_node()
-    except KeyboardInterrupt:
-        return 0
-    finally:
-        rclpy.try_shutdown(context=ctx)
+            if a.verb == "list":
+                return list_topics(ctx, a, ns)
+            topic = resolve_topic(a.topic, ns)
+            node = HotNode("pkm_topic", fast_path=True, context=ctx, start_parameter_services=False)
+            tname = discover_type(node, topic, a.wait)
+            cls = import_type(tname)
+            try:
+                return echo(node, cls, topic, a) if a.verb == "echo" else hz(node, cls, tname, topic, a)
+            finally:
+                node.destroy_node()
+        except KeyboardInterrupt:
+            return 0

@@ -1,4 +1,4 @@
-"""The paper's experiment (issue 5): run matrix, runs on the ROS-free core or through the
+"""The paper's experiment: run matrix, runs on the ROS-free core or through the
 node set, summary, figures, animation and the README results section.
 
     python -m pkm_tools.experiment [--no-ros] [--out results] [--runs PATTERN]

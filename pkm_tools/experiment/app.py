@@ -1,4 +1,4 @@
-"""``python -m pkm_tools.experiment``: the paper's experiment for all configurations (issue 5).
+"""``python -m pkm_tools.experiment``: the paper's experiment for all configurations.
 
     python -m pkm_tools.experiment [--no-ros] [--out results] [--runs PATTERN] [--duration 1.2] ...
 
@@ -49,7 +49,7 @@ def available_planners() -> list[str]:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="python -m pkm_tools.experiment",
-        description="Run the paper's experiment (issue 5) for the four configurations and write results/.",
+        description="Run the paper's experiment for the four configurations and write results/.",
     )
     p.add_argument("--no-ros", action="store_true", help="run on the ROS-free cores (no nodes, no bags)")
     p.add_argument("--out", default="results", help="output folder (default: results)")
@@ -170,7 +170,7 @@ def workspace_map_summary(configurations: Sequence[str] = CONFIGURATIONS) -> tup
 
 
 #: unit-free type-II margins at which the workspace map is reported: 0.05 (the default threshold,
-#: where the locus is a thin curve and every configuration is ~98 % free) up to margins that only
+#: where the locus is a thin curve and almost every pose is free) up to margins that only
 #: the stroke can give.
 WORKSPACE_THRESHOLDS = (0.05, 0.5, 1.0, 2.0)
 

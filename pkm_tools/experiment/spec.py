@@ -1,4 +1,4 @@
-"""The run matrix of the paper experiment (issue 5) and the settings shared by every run.
+"""The run matrix of the paper experiment and the settings shared by every run.
 
 A :class:`RunSpec` names one simulation: a robot configuration, a redundancy
 planner, with or without inverse-dynamics feed-forward, on the pick-and-place
@@ -122,10 +122,8 @@ class RunSpec:
         return int(round(self.id_time_step / self.control_period))
 
     def disturbance_at(self, t: float) -> tuple[float, float, float]:
-        """Wrench [Fx, Fy, Mz] (N, N, N m) held over the control period that starts at ``t`` (s).
-
-        The schedule of :mod:`pkm_sim.disturbance` (a step: no ramp), compared in integer
-        nanoseconds (ROS time), so 0.1 s + 0.2 s ends at 0.3 s exactly, as in the simulator node."""
+        """Wrench [Fx, Fy, Mz] (N, N, N m) over the control period from ``t`` (s): the step of
+        :mod:`pkm_sim.disturbance` in integer ns, as in the simulator node (0.1 s + 0.2 s ends at 0.3 s)."""
         d = Disturbance.from_seconds(0, self.disturbance_wrench, self.disturbance_start, self.disturbance_duration)
         f = d.factor(seconds_to_ns(t))
         return tuple(float(f * w) for w in d.wrench) if f else (0.0, 0.0, 0.0)
@@ -150,7 +148,7 @@ def run_matrix(
     feedforward: Iterable[bool] = (False, True),
     **settings: Any,
 ) -> list[RunSpec]:
-    """Every run of issue 5: 3rrr/none, and each redundant configuration with each of ``planners``;
+    """Every run of the experiment: 3rrr/none, and each redundant configuration with each of ``planners``;
     each with and without feed-forward.  ``settings`` (duration, control_period, disturbance_*,
     ...) apply to every run."""
     ffs = tuple(feedforward)

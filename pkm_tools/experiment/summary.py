@@ -4,7 +4,7 @@ Every number is computed from a :class:`~pkm_tools.experiment.record.RunRecord`
 (the ROS-free core run or the time series read back from the ROS run's bag),
 so the two modes give the same summary when the nodes do not change the physics.
 
-Keys of one run (issue 5, SI units and radians):
+Keys of one run (SI units and radians):
 
 ``configuration``, ``planner``, ``feedforward``, ``completed``;
 ``peak_position_error_m`` / ``final_position_error_m``: max over the run / value at
@@ -59,7 +59,7 @@ __all__ = [
     "write_summary", "summary_markdown", "load_summary", "workspace_markdown",
 ]
 
-#: Keys every run entry has (issue 5).
+#: Keys every run entry has.
 REQUIRED_KEYS: tuple[str, ...] = (
     "configuration", "planner", "feedforward", "completed",
     "peak_position_error_m", "peak_orientation_error_rad",
@@ -381,7 +381,7 @@ def workspace_markdown(wm: Mapping[str, Any], labels: Mapping[str, str] | None =
     lab = dict(labels or {})
     name = lambda c: lab.get(c, c)  # noqa: E731
     thr = [str(t) for t in next(iter(rows.values())).get("fraction_by_threshold", {})]
-    if not thr:  # a summary written before the thresholds were reported
+    if not thr:  # a workspace map of one threshold (no fraction per threshold)
         out = [f"Poses of a {wm.get('n_grid')}x{wm.get('n_grid')} grid at alpha = {math.degrees(wm['alpha_rad']):.1f} deg "
                f"reachable at zeta = 0: fraction with a type-II margin >= {wm['threshold']:g}.\n",
                "| configuration | at zeta = 0 | at the best stroke position |", "|---|---|---|"]

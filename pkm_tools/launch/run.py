@@ -82,15 +82,33 @@ class LaunchRun:
     # ------------------------------------------------------------------ the launcher's process
     def run(self) -> LaunchResult:
         """Start, spin the launcher's node until the supervisor is done, shut everything down."""
+        from pkm_ros.common import spin_node
+
+        self.t_start = time.monotonic()
+        self.ctx = self._checked_context()
+        self._set_up_launcher()
+        supervisor = threading.Thread(target=self.supervise, name="pkm-launch", daemon=True)
+        supervisor.start()
+        try:
+            spin_node(self.node, until=self.done.is_set)  # the supervisor ends it, after winding down on a stop
+        finally:
+            self.done.set()
+            supervisor.join(timeout=15.0)
+            self._shut_down()
+        if self.stop.is_set() and not self.result.finished:
+            self.result.interrupted = True
+        return self.result
+
+    def _set_up_launcher(self) -> None:
+        """The node processes (not started yet), the launcher's node with the recorder and the
+        simulation-state clients, the recorder's scheduling and CPUs, the stop signals."""
         from pkm_msgs.srv import GetSimulationState, SetSimulationState
-        from pkm_ros.common import SERVICES, HotNode, spin_node
+        from pkm_ros.common import SERVICES, HotNode
         from pkm_ros.names import resolve_name
 
         from ..bag import REALTIME_RECORDER_NICE, lower_thread_priorities
         from . import cpu_layout
 
-        self.t_start = time.monotonic()
-        self.ctx = self._checked_context()
         plan = self.plan
         self.procs = NodeProcesses(plan.env, plan.log_dir, echo=plan.echo)
         if plan.placement is not None:
@@ -99,8 +117,8 @@ class LaunchRun:
                             namespace=plan.namespace or None)
         self.launch_recorder = LaunchRecorder(plan, self.node)
         self._niced: dict[int, tuple[int, int, int]] = {}
-        if plan.record is not None:  # SCHED_BATCH: a waking recorder does not preempt a loop; beside a realtime one, nice +10 too
-            self._niced = lower_thread_priorities(REALTIME_RECORDER_NICE if plan.realtime else 0,
+        if plan.record is not None:  # SCHED_BATCH: a waking recorder does not preempt a loop; beside a realtime one,
+            self._niced = lower_thread_priorities(REALTIME_RECORDER_NICE if plan.realtime else 0,  # a higher nice too
                                                   keep=[self.procs.spawner_thread_id], batch=True)
         self.get_state = self.node.create_client(GetSimulationState,
                                                  resolve_name(SERVICES["get_simulation_state"], plan.namespace))
@@ -113,17 +131,6 @@ class LaunchRun:
         # the recorder, the DDS threads, the spawner (a node starts on its CPUs: NodeProcesses.start);
         # undone below (an in-process caller, a test, keeps its CPUs)
         self._pinned = cpu_layout.pin_self(plan.placement["launcher"]) if plan.placement is not None else {}
-        supervisor = threading.Thread(target=self.supervise, name="pkm-launch", daemon=True)
-        supervisor.start()
-        try:
-            spin_node(self.node, until=self.done.is_set)  # the supervisor ends it, after winding down on a stop
-        finally:
-            self.done.set()
-            supervisor.join(timeout=15.0)
-            self._shut_down()
-        if self.stop.is_set() and not self.result.finished:
-            self.result.interrupted = True
-        return self.result
 
     def _checked_context(self) -> Any:
         """An rclpy context on the plan's domain, once no live node has a name of the set to start

@@ -1,4 +1,4 @@
-"""Design studies on Dask (issue 12): many closed-loop runs of the ROS-free core.
+"""Design studies on Dask: many closed-loop runs of the ROS-free core.
 
     pkm sweep STUDY.yaml --out DIR [--workers N] [--scheduler ADDRESS] [--resume] [--limit N]
     pkm sweep report DIR

@@ -47,7 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="runs per task (default: at least 4 tasks per worker of the cluster, at most 64 runs per task)")
     p.add_argument("--loop", choices=("compiled", "python"), default="compiled",
                    help="the closed loop of the runs: compiled (one compiled call per run, the default) or python "
-                        "(the readable loop of the experiment, the reference; about 30 times slower)")
+                        "(the readable loop of the experiment, the reference; much slower)")
     return p
 
 

@@ -52,8 +52,7 @@ MAX_DEFAULT_CHUNK = 64
 
 
 def default_chunk(n_runs: int, workers: int) -> int:
-    """Runs per task: at least 4 tasks per worker (balance, little lost to a killed worker), at
-    most :data:`MAX_DEFAULT_CHUNK` runs per task."""
+    """Runs per task: >= 4 tasks per worker (balance, little lost to a killed worker), <= MAX_DEFAULT_CHUNK."""
     return max(1, min(MAX_DEFAULT_CHUNK, math.ceil(n_runs / (4 * max(1, workers)))))
 
 
@@ -180,10 +179,10 @@ def run_sweep(study_file: str | Path, opt: SweepOptions, *, on_task: Callable[[i
 
 
 #: The Dask configuration of the workers of a sweep's LocalCluster (docs/scaling.md says the same for a
-#: cluster's workers).  Dask's nannies export MALLOC_TRIM_THRESHOLD_=65536 to their workers by default;
-#: with it 20 runs, which allocate many small numpy temporaries, took 26 % longer in a plain process:
-#: None unsets it (glibc's own, dynamic threshold).  The workers' sampling profiler keeps an hour of
-#: call trees: 60 kB more per task on a worker of a long study (bench/bench_sweep_scale.py), so it is off.
+#: cluster's workers).  Dask's nannies export MALLOC_TRIM_THRESHOLD_=65536 to their workers by default,
+#: which slows runs that allocate many small numpy temporaries: None unsets it (glibc's own, dynamic
+#: threshold).  The workers' sampling profiler keeps an hour of call trees, memory that grows with every
+#: task on a worker of a long study (bench/bench_sweep_scale.py), so it is off.
 WORKER_CONFIG: dict[str, Any] = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
                                  "distributed.worker.profile.enabled": False}
 

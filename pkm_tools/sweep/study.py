@@ -34,9 +34,8 @@ of the straight line between them is reachable there too (else the move does not
 singularity, since that is what the study measures.  Nor is anything asked of the fixed
 planner's slider positions: where its sliders cannot reach a pose of the move, its run says so
 (``completed`` false and the reason in ``error``, or the large errors of a held setpoint).
-Asking that every robot and start could rest at both ends (as this sampler once did) selected
-moves away from the 3RRR's type-II locus: 5 % of the accepted moves crossed it instead of 13 %
-(docs/scaling.md).
+Asking that every robot and start could rest at both ends would select moves away from the
+3RRR's type-II locus (docs/scaling.md).
 """
 from __future__ import annotations
 
