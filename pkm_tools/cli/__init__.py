@@ -82,9 +82,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         from pkm_tools.sweep.cli import main as sweep_main
 
         return sweep_main(argv[i + 1:])
-    a = build_parser().parse_args(argv)
+    args = build_parser().parse_args(argv)
     try:
-        return VERBS[a.cmd].run(a)
+        return VERBS[args.cmd].run(args)
     except KeyboardInterrupt:
         return 130
     except ValueError as exc:  # ConfigError etc.: one line, no traceback

@@ -29,7 +29,7 @@ def add_parser(sub: Any) -> None:
     t.add_argument("bag")
 
 
-def record(a: argparse.Namespace) -> int:
+def record(args: argparse.Namespace) -> int:
     """Record until ``--until`` s of sim time, ``--duration`` wall s or Ctrl-C; the counts on stderr."""
     from pkm_ros.common import INPUT_TOPICS, TOPICS, HotNode, spin_node
     from pkm_ros.names import node_fqn, resolve_topic
@@ -37,18 +37,18 @@ def record(a: argparse.Namespace) -> int:
     from ..bag import Recorder, check_new_bag, default_topics, lower_thread_priorities, restore_thread_priorities
     from ..launch import NODE_MODULES
 
-    ns = namespace_of(a)
-    topics = default_topics(a.topics or None, namespace=ns)
-    check_new_bag(a.bag, "bag record")  # before anything: the old bag stays as it is
-    with ros_context(a.domain_id) as ctx:
+    ns = namespace_of(args)
+    topics = default_topics(args.topics or None, namespace=ns)
+    check_new_bag(args.bag, "bag record")  # before anything: the old bag stays as it is
+    with ros_context(args.domain_id) as ctx:
         node = HotNode("pkm_bag_record", fast_path=True, context=ctx, start_parameter_services=False)
-        rec = Recorder(a.bag, topics, own_nodes=[node_fqn(n, ns) for n in NODE_MODULES],
+        rec = Recorder(args.bag, topics, own_nodes=[node_fqn(n, ns) for n in NODE_MODULES],
                        open_topics=[resolve_topic(TOPICS[k], ns) for k in INPUT_TOPICS])  # a user's commands
         rec.attach(node)
         batched = lower_thread_priorities(0, batch=True)  # as pkm launch --record: it must not preempt the loop
-        until_ns = None if a.until is None else int(round(a.until * 1e9))
-        t_end = None if a.duration is None else time.monotonic() + a.duration
-        print(f"pkm bag record: {a.bag}: {len(topics)} topics; Ctrl-C to stop", file=sys.stderr)
+        until_ns = None if args.until is None else int(round(args.until * 1e9))
+        t_end = None if args.duration is None else time.monotonic() + args.duration
+        print(f"pkm bag record: {args.bag}: {len(topics)} topics; Ctrl-C to stop", file=sys.stderr)
         try:
             spin_node(node, until=lambda: (until_ns is not None and rec.clock_ns >= until_ns)
                       or (t_end is not None and time.monotonic() >= t_end))
@@ -67,16 +67,16 @@ def record(a: argparse.Namespace) -> int:
     return 0
 
 
-def run(a: argparse.Namespace) -> int:
+def run(args: argparse.Namespace) -> int:
     from ..bag import BagError, bag_info, reindex
 
-    if a.verb == "record":
-        return record(a)
+    if args.verb == "record":
+        return record(args)
     try:
-        if a.verb == "reindex":
-            print(f"pkm bag reindex: {reindex(a.bag).summary()}")
-        print(bag_info(a.bag))
+        if args.verb == "reindex":
+            print(f"pkm bag reindex: {reindex(args.bag).summary()}")
+        print(bag_info(args.bag))
         return 0
     except BagError as exc:  # not a bag (2) or a damaged one (1): one line
-        print(f"pkm bag {a.verb}: {exc}", file=sys.stderr)
+        print(f"pkm bag {args.verb}: {exc}", file=sys.stderr)
         return exc.exit_code

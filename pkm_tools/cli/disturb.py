@@ -31,27 +31,27 @@ def add_parser(sub: Any) -> None:
                    help="with --clear: the id to clear (default 0 = all)")
 
 
-def run(a: argparse.Namespace) -> int:
+def run(args: argparse.Namespace) -> int:
     from pkm_msgs.srv import ClearDisturbance, InjectDisturbance
     from pkm_ros.common import SERVICES
     from pkm_ros.names import resolve_name
     from pkm_sim.service_limits import check_disturbance, check_disturbance_id
 
-    why = (check_disturbance_id(a.id) if a.clear else
-           check_disturbance((a.fx, a.fy, a.fz), (a.mx, a.my, a.mz), a.start, a.duration, a.ramp))
+    why = (check_disturbance_id(args.id) if args.clear else
+           check_disturbance((args.fx, args.fy, args.fz), (args.mx, args.my, args.mz), args.start, args.duration, args.ramp))
     if why:  # refused before anything is sent (the simulator checks the same, and max_force / max_torque)
         raise ValueError(f"disturb: {why}")
-    ns = namespace_of(a)
-    with ros_context(a.domain_id) as ctx:
-        if a.clear:
+    ns = namespace_of(args)
+    with ros_context(args.domain_id) as ctx:
+        if args.clear:
             r = call_service(ctx, ClearDisturbance, resolve_name(SERVICES["clear_disturbance"], ns),
-                             ClearDisturbance.Request(id=a.id))
+                             ClearDisturbance.Request(id=args.id))
             print(f"success: {r.success}\nmessage: {r.message}\ncleared: {r.cleared}")
             return 0 if r.success else 1
         req = InjectDisturbance.Request()
-        req.wrench.force.x, req.wrench.force.y, req.wrench.torque.z = a.fx, a.fy, a.mz
-        req.wrench.force.z, req.wrench.torque.x, req.wrench.torque.y = a.fz, a.mx, a.my
-        req.start_time, req.duration, req.ramp = a.start, a.duration, a.ramp
+        req.wrench.force.x, req.wrench.force.y, req.wrench.torque.z = args.fx, args.fy, args.mz
+        req.wrench.force.z, req.wrench.torque.x, req.wrench.torque.y = args.fz, args.mx, args.my
+        req.start_time, req.duration, req.ramp = args.start, args.duration, args.ramp
         r = call_service(ctx, InjectDisturbance, resolve_name(SERVICES["inject_disturbance"], ns), req)
     print(f"success: {r.success}\nmessage: {r.message}\nid: {r.id}")
     return 0 if r.success else 1

@@ -51,13 +51,14 @@ def parameter_overrides(items: list[str] | None) -> dict[str, dict[str, Any]]:
     return overrides
 
 
-def run(a: argparse.Namespace) -> int:
+def run(args: argparse.Namespace) -> int:
     from ..launch import launch
 
-    r = launch(a.scenario, record=a.record, until=a.until, overrides=parameter_overrides(a.set), domain_id=a.domain_id,
-               log_dir=a.log_dir, exit_when_finished=not a.keep_running, namespace=namespace_of(a),
-               respawn=None if a.respawn is None else (a.respawn or ["all"]), respawn_delay=a.respawn_delay,
-               cpu_layout=a.cpu_layout, planner=not a.no_planner, start_paused=a.start_paused)
+    r = launch(args.scenario, record=args.record, until=args.until, overrides=parameter_overrides(args.set),
+               domain_id=args.domain_id, log_dir=args.log_dir, exit_when_finished=not args.keep_running,
+               namespace=namespace_of(args), respawn=None if args.respawn is None else (args.respawn or ["all"]),
+               respawn_delay=args.respawn_delay, cpu_layout=args.cpu_layout, planner=not args.no_planner,
+               start_paused=args.start_paused)
     word = "failed" if r.failed else "finished" if r.finished else "stopped"
     print(f"pkm launch: {word} at t = {r.sim_time:.6f} s after {r.steps} steps "
           f"({r.wall_time:.1f} s wall{'; ' + r.message if r.message else ''})", file=sys.stderr)

@@ -39,9 +39,9 @@ def add_parser(sub: Any) -> None:
                    help="accept a plan that crosses a type-II singularity (sliders that do not move)")
 
 
-def run(a: argparse.Namespace) -> int:
-    return move(a.x, a.y, a.alpha, duration=a.duration, strategy=a.strategy, zeta=a.zeta or (),
-                allow_singular=a.allow_singular, namespace=namespace_of(a), domain_id=a.domain_id)
+def run(args: argparse.Namespace) -> int:
+    return move(args.x, args.y, args.alpha, duration=args.duration, strategy=args.strategy, zeta=args.zeta or (),
+                allow_singular=args.allow_singular, namespace=namespace_of(args), domain_id=args.domain_id)
 
 
 def _bar(fraction: float, width: int = 24) -> str:

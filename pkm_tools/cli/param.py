@@ -84,17 +84,17 @@ def set_parameters(ctx: Any, node: str, pairs: list[tuple[str, str]]) -> int:
     return 0 if res.successful else 1
 
 
-def run(a: argparse.Namespace) -> int:
+def run(args: argparse.Namespace) -> int:
     from pkm_ros.names import node_fqn
 
-    node = a.node if a.node.startswith("/") else node_fqn(a.node, namespace_of(a))
-    if a.verb == "set" and len(a.more) % 2:
-        print(f"pkm param set: {a.more[-1]!r} has no value: valid: NAME VALUE pairs", file=sys.stderr)
+    node = args.node if args.node.startswith("/") else node_fqn(args.node, namespace_of(args))
+    if args.verb == "set" and len(args.more) % 2:
+        print(f"pkm param set: {args.more[-1]!r} has no value: valid: NAME VALUE pairs", file=sys.stderr)
         return 2
-    with ros_context(a.domain_id) as ctx:
-        if a.verb == "list":
+    with ros_context(args.domain_id) as ctx:
+        if args.verb == "list":
             print("\n".join(sorted(_parameter_names(ctx, node))))
             return 0
-        if a.verb == "get":
-            return get_parameter(ctx, node, a.name)
-        return set_parameters(ctx, node, [(a.name, a.value), *zip(a.more[0::2], a.more[1::2])])
+        if args.verb == "get":
+            return get_parameter(ctx, node, args.name)
+        return set_parameters(ctx, node, [(args.name, args.value), *zip(args.more[0::2], args.more[1::2])])

@@ -49,28 +49,28 @@ def print_state(ctx: Any, ns: str) -> int:
     return 0
 
 
-def run(a: argparse.Namespace) -> int:
+def run(args: argparse.Namespace) -> int:
     from pkm_msgs.srv import ResetSimulation, SetSimulationState, StepSimulation
     from pkm_ros.common import SERVICES
     from pkm_ros.names import resolve_name
 
-    ns = namespace_of(a)
-    with ros_context(a.domain_id) as ctx:
-        if a.verb == "state":
+    ns = namespace_of(args)
+    with ros_context(args.domain_id) as ctx:
+        if args.verb == "state":
             return print_state(ctx, ns)
-        if a.verb in ("pause", "play", "stop"):
+        if args.verb in ("pause", "play", "stop"):
             S = SetSimulationState.Request
-            st = {"pause": S.STATE_PAUSED, "play": S.STATE_PLAYING, "stop": S.STATE_STOPPED}[a.verb]
+            st = {"pause": S.STATE_PAUSED, "play": S.STATE_PLAYING, "stop": S.STATE_STOPPED}[args.verb]
             r = call_service(ctx, SetSimulationState, resolve_name(SERVICES["set_simulation_state"], ns),
                              SetSimulationState.Request(state=st), repeatable=True)
-        elif a.verb == "step":
+        elif args.verb == "step":
             r = call_service(ctx, StepSimulation, resolve_name(SERVICES["step_simulation"], ns),
-                             StepSimulation.Request(steps=a.steps, wait_until_done=a.wait), timeout=a.timeout)
+                             StepSimulation.Request(steps=args.steps, wait_until_done=args.wait), timeout=args.timeout)
         else:
-            if len(a.pose) not in (0, 3):
-                raise ValueError(f"sim reset: pose {a.pose}: valid: none (the simulator's initial_pose) or X Y ALPHA "
+            if len(args.pose) not in (0, 3):
+                raise ValueError(f"sim reset: pose {args.pose}: valid: none (the simulator's initial_pose) or X Y ALPHA "
                                  "(m, m, rad)")
-            req = ResetSimulation.Request(pose=list(a.pose), zeta=list(a.zeta or []), branches=list(a.branches or []))
+            req = ResetSimulation.Request(pose=list(args.pose), zeta=list(args.zeta or []), branches=list(args.branches or []))
             r = call_service(ctx, ResetSimulation, resolve_name(SERVICES["reset_simulation"], ns), req)
     print(f"success: {r.success}\nmessage: {r.message}")
     return 0 if r.success else 1

@@ -84,7 +84,7 @@ def _wait_matched(sub: Any, timeout: float) -> None:
         time.sleep(0.02)
 
 
-def list_topics(ctx: Any, a: argparse.Namespace, ns: str) -> int:
+def list_topics(ctx: Any, args: argparse.Namespace, ns: str) -> int:
     """Print the graph's topics (those of namespace ``ns`` if given) after ``--wait`` s of discovery."""
     import rclpy
 
@@ -92,18 +92,18 @@ def list_topics(ctx: Any, a: argparse.Namespace, ns: str) -> int:
     ex = rclpy.executors.SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
     t0 = time.monotonic()
-    while time.monotonic() - t0 < a.wait:
+    while time.monotonic() - t0 < args.wait:
         ex.spin_once(timeout_sec=0.05)
     for name, types in sorted(node.get_topic_names_and_types()):
         if ns and not name.startswith(ns + "/"):  # the namespace's topics (its clock is one)
             continue
-        print(f"{name} [{', '.join(types)}]" if a.show_types else name)
+        print(f"{name} [{', '.join(types)}]" if args.show_types else name)
     ex.shutdown()
     node.destroy_node()
     return 0
 
 
-def echo(node: Any, cls: Any, topic: str, a: argparse.Namespace) -> int:
+def echo(node: Any, cls: Any, topic: str, args: argparse.Namespace) -> int:
     """Print each message of ``topic`` as YAML, ``--count`` of them (0: until Ctrl-C)."""
     from pkm_ros.common import spin_node
 
@@ -111,13 +111,13 @@ def echo(node: Any, cls: Any, topic: str, a: argparse.Namespace) -> int:
 
     def on_msg(m: Any) -> None:
         nonlocal seen
-        if a.count and seen >= a.count:
+        if args.count and seen >= args.count:
             return
         print(message_to_yaml(m) + "\n---", flush=True)
         seen += 1
 
-    _wait_matched(node.hot_subscription(cls, topic, on_msg, echo_qos(node, topic)), a.wait)
-    spin_node(node, until=lambda: bool(a.count) and seen >= a.count)
+    _wait_matched(node.hot_subscription(cls, topic, on_msg, echo_qos(node, topic)), args.wait)
+    spin_node(node, until=lambda: bool(args.count) and seen >= args.count)
     return 0
 
 
@@ -131,7 +131,7 @@ def _rate_line(topic: str, new: list[tuple[float, int | None]]) -> str:
     return line
 
 
-def hz(node: Any, cls: Any, tname: str, topic: str, a: argparse.Namespace) -> int:
+def hz(node: Any, cls: Any, tname: str, topic: str, args: argparse.Namespace) -> int:
     """Print the rate of ``topic`` once a second from its raw messages, for ``--duration`` s from
     the first one (or until Ctrl-C); status 1 if none came within ``--wait`` s."""
     from pkm_ros.common import control_qos, spin_node
@@ -146,49 +146,49 @@ def hz(node: Any, cls: Any, tname: str, topic: str, a: argparse.Namespace) -> in
             s = sec * 1_000_000_000 + nsec
         stamps.append((time.monotonic(), s))
 
-    _wait_matched(node.hot_subscription(cls, topic, on_raw, control_qos(1000), raw=True), a.wait)
+    _wait_matched(node.hot_subscription(cls, topic, on_raw, control_qos(1000), raw=True), args.wait)
     # --duration counts from the first message, which may come some s after the match (a writer
     # discovers a new reader later than the reader discovers it); that wait is bounded by --wait
-    first_by = time.monotonic() + a.wait
+    first_by = time.monotonic() + args.wait
     last_report, reported, end = time.monotonic(), 0, None
 
     def report() -> bool:
         nonlocal last_report, reported, end
         now = time.monotonic()
-        if a.duration and end is None and stamps:
-            end = stamps[0][0] + a.duration
+        if args.duration and end is None and stamps:
+            end = stamps[0][0] + args.duration
         if now - last_report >= 1.0:
             new, reported = stamps[reported:], len(stamps)
             print(_rate_line(topic, new), flush=True)
             last_report = now
-        if a.duration and not stamps and now >= first_by:
+        if args.duration and not stamps and now >= first_by:
             return True
         return end is not None and now >= end
 
     spin_node(node, until=report)
-    if a.duration and not stamps:
-        print(f"pkm topic hz: no message on {topic} within {a.wait:g} s", file=sys.stderr)
+    if args.duration and not stamps:
+        print(f"pkm topic hz: no message on {topic} within {args.wait:g} s", file=sys.stderr)
         return 1
     return 0
 
 
-def run(a: argparse.Namespace) -> int:
+def run(args: argparse.Namespace) -> int:
     from pkm_ros.common import HotNode
     from pkm_ros.names import resolve_topic
 
     from ..bag import import_type
 
-    ns = namespace_of(a)
-    with ros_context(a.domain_id) as ctx:
+    ns = namespace_of(args)
+    with ros_context(args.domain_id) as ctx:
         try:
-            if a.verb == "list":
-                return list_topics(ctx, a, ns)
-            topic = resolve_topic(a.topic, ns)
+            if args.verb == "list":
+                return list_topics(ctx, args, ns)
+            topic = resolve_topic(args.topic, ns)
             node = HotNode("pkm_topic", fast_path=True, context=ctx, start_parameter_services=False)
-            tname = discover_type(node, topic, a.wait)
+            tname = discover_type(node, topic, args.wait)
             cls = import_type(tname)
             try:
-                return echo(node, cls, topic, a) if a.verb == "echo" else hz(node, cls, tname, topic, a)
+                return echo(node, cls, topic, args) if args.verb == "echo" else hz(node, cls, tname, topic, args)
             finally:
                 node.destroy_node()
         except KeyboardInterrupt:
