@@ -52,7 +52,8 @@ def main(argv=None) -> int:
     from pkm_msgs.action import MoveTo
     from pkm_msgs.msg import ActuatorSetpoints
     from pkm_msgs.srv import GetSimulationState
-    from pkm_ros.common import ACTIONS, SERVICES, TOPICS, control_qos, stamp_ns
+    from pkm_ros.interfaces import ACTIONS, SERVICES, TOPICS, control_qos
+    from pkm_ros.stamps import stamp_ns
     from pkm_tools.launch import LaunchResult, launch
 
     from bench_sim import machine

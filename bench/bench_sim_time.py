@@ -4,13 +4,13 @@
     python bench/bench_sim_time.py --rounds 5 --messages 5000
 
 A controller node (the real :class:`pkm_control.controller_node.ControllerNode`, spun by its
-fast loop, :func:`pkm_ros.common.spin_node`, as its process runs it) and a publisher in one
+fast loop, :func:`pkm_ros.wait_set_loop.spin_node`, as its process runs it) and a publisher in one
 process over Fast DDS; the publisher sends ``/clock`` at 1 kHz of wall time.  Three ways, in
 alternating order round by round, each in a fresh process:
 
 - ``wall``: ``use_sim_time`` false (the node takes no /clock: the publisher's own cost);
 - ``rclpy``: ``use_sim_time`` true, with rclpy's TimeSource serving /clock in the executor
-  thread, as before the fast loop took it (``HotNode.take_clock_on_fast_path`` disabled);
+  thread, as before the fast loop took it (``WaitSetNode.take_clock_on_fast_path`` disabled);
 - ``fast``: ``use_sim_time`` true, /clock taken by the fast loop (the default).
 
 It prints the process CPU time per /clock message (us: the publisher, the executor thread and
@@ -40,10 +40,12 @@ def one(mode: str, messages: int, domain: int) -> float:
     from rosgraph_msgs.msg import Clock
 
     from pkm_control.controller_node import ControllerNode
-    from pkm_ros.common import TOPICS, HotNode, control_qos, spin_node
+    from pkm_ros.interfaces import TOPICS, control_qos
+    from pkm_ros.wait_set_loop import spin_node
+    from pkm_ros.wait_set_node import WaitSetNode
 
     if mode == "rclpy":
-        HotNode.take_clock_on_fast_path = lambda self: None  # the baseline: rclpy's TimeSource keeps /clock
+        WaitSetNode.take_clock_on_fast_path = lambda self: None  # the baseline: rclpy's TimeSource keeps /clock
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain)
     node = ControllerNode(context=ctx, fast_path=True,

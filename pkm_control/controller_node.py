@@ -13,7 +13,7 @@ cannot change the result), runs one PID step and publishes
 * ``pkm/controller_state``: pkm_msgs/ControllerState (setpoint, measured, error, p/i/d
   and feed-forward terms, output, saturated), stamped t.
 
-The stamp rules are :class:`pkm_ros.lockstep.StampPairer`'s: a state seen twice (the
+The stamp rules are :class:`pkm_sim.lockstep.StampPairer`'s: a state seen twice (the
 simulator re-publishes after an effort timeout) is answered with the same efforts again,
 without another PID step; a state older than the last one answered means the simulation
 was reset: the PID restarts; only the newest state is answered.  On the fast path the
@@ -50,9 +50,13 @@ from trajectory_msgs.msg import JointTrajectory
 from pkm_msgs.msg import ActuatorSetpoints, ControllerState
 
 from pkm_ros import cdr
-from pkm_ros.common import (REALTIME_PRIORITY, TOPICS, HotNode, ParamSpec, control_qos, declare_parameters,
-                            diagnostic_array, log_at, run_node_main, status_qos)
-from pkm_ros.lockstep import Arrival, StampPairer
+from pkm_ros.diagnostics import diagnostic_array, log_at
+from pkm_ros.interfaces import TOPICS, control_qos, status_qos
+from pkm_ros.node_main import run_node_main
+from pkm_ros.param_spec import REALTIME_PRIORITY, ParamSpec
+from pkm_ros.parameters import declare_parameters
+from pkm_ros.wait_set_node import WaitSetNode
+from pkm_sim.lockstep import Arrival, StampPairer
 from pkm_sim.robot import ACTUATOR_NAMES, JOINT_NAMES, load_robot
 from pkm_sim.sim_time import period_ns
 
@@ -137,7 +141,7 @@ _ACTUATORS = np.arange(6)  # setpoints without names: actuator order
 _NO_STATE = np.zeros(0)  # a sampled trajectory carries no planned full state
 
 
-class ControllerNode(HotNode):
+class ControllerNode(WaitSetNode):
     """The controller node (see the module docstring)."""
 
     def __init__(self, *, fast_path: bool = False, node_name: str = "controller", **kwargs: Any) -> None:
@@ -145,7 +149,7 @@ class ControllerNode(HotNode):
         self._lock = threading.RLock()
         p = declare_parameters(self, CONTROLLER_PARAMETERS)
         self.p = p
-        self.realtime_priority = int(p["realtime_priority"])  # read by the fast loop (pkm_ros.common)
+        self.realtime_priority = int(p["realtime_priority"])  # read by the wait-set loop (pkm_ros.wait_set_loop)
         period_ns("control_period", p["control_period"])
         self.robot = load_robot(p["robot"])
         cfg = ControllerConfig.from_params({k: v for k, v in p.items() if k not in _NODE_ONLY})
@@ -349,7 +353,7 @@ class ControllerNode(HotNode):
 
     # ------------------------------------------------------------------ parameters
     def apply_parameters(self, changes: dict[str, Any]) -> str | None:
-        """Checked changes (HotNode.watch_parameters): the core validates its own, applied at the next step."""
+        """Checked changes (WaitSetNode.watch_parameters): the core validates its own, applied at the next step."""
         core = {k: v for k, v in changes.items() if k not in _NODE_ONLY}
         with self._lock:
             if changes.get("setpoint_source", self.p["setpoint_source"]) != self.p["setpoint_source"]:

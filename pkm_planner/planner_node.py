@@ -13,7 +13,7 @@ the setpoint of t_k waiting when the state of t_k arrives):
   it is for;
 * ``pkm/planned_pose``: geometry_msgs/PoseStamped of the planned end-effector pose.
 
-The stamp rules are :class:`pkm_ros.lockstep.StampSequence`'s: a repeated clock (the
+The stamp rules are :class:`pkm_sim.lockstep.StampSequence`'s: a repeated clock (the
 simulator re-publishes after an effort timeout) re-sends the setpoints from t_k on, so a
 restarted controller finds them; a clock that goes back (a reset) restarts the plan.  An
 unreachable planned pose is reported on the log and ``/diagnostics`` and the last valid
@@ -51,10 +51,15 @@ from pkm_msgs.msg import ActuatorSetpoints, GoalProgress
 from pkm_msgs.srv import GetSimulationState
 
 from pkm_ros import cdr
-from pkm_ros.common import (ACTIONS, SERVICES, TOPICS, HotNode, ParamSpec, control_qos, declare_parameters,
-                            diagnostic_array, log_at, run_node_main, set_stamp, status_qos, latched_qos)
-from pkm_ros.deferred_action import DeferredResultActionServer
-from pkm_ros.lockstep import Arrival, StampSequence
+from pkm_ros.deferred_replies import DeferredResultActionServer
+from pkm_ros.diagnostics import diagnostic_array, log_at
+from pkm_ros.interfaces import ACTIONS, SERVICES, TOPICS, control_qos, latched_qos, status_qos
+from pkm_ros.node_main import run_node_main
+from pkm_ros.param_spec import ParamSpec
+from pkm_ros.parameters import declare_parameters
+from pkm_ros.stamps import set_stamp
+from pkm_ros.wait_set_node import WaitSetNode
+from pkm_sim.lockstep import Arrival, StampSequence
 from pkm_sim.params import flatten_params
 from pkm_sim.sim_time import period_ns
 from pkm_sim.errors import ConfigError, SingularConfigurationError, UnreachablePoseError
@@ -235,7 +240,7 @@ def _progress_message(pr: G.Progress, frame: str) -> GoalProgress:
     return m
 
 
-class PlannerNode(HotNode):
+class PlannerNode(WaitSetNode):
     """The planner node (see the module docstring)."""
 
     def __init__(self, *, fast_path: bool = False, node_name: str = "planner", **kwargs: Any) -> None:
@@ -613,7 +618,7 @@ class PlannerNode(HotNode):
 
     # ------------------------------------------------------------------ parameters
     def apply_parameters(self, changes: dict[str, Any]) -> str | None:
-        """Checked changes (HotNode.watch_parameters): a new plan, validated now, in effect at the next reset."""
+        """Checked changes (WaitSetNode.watch_parameters): a new plan, validated now, in effect at the next reset."""
         new = dict(self.p)
         new.update(changes)
         try:

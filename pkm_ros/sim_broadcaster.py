@@ -30,7 +30,9 @@ from pkm_sim.robot import BETA_IDX, JOINT_NAMES, POSE_IDX, THETA_IDX, ZETA_IDX, 
 from pkm_sim.sim_state import SimState
 
 from . import cdr
-from .common import TOPICS, HotNode, control_qos, latched_qos, set_stamp, tf_qos
+from .interfaces import TOPICS, control_qos, latched_qos, tf_qos
+from .stamps import set_stamp
+from .wait_set_node import WaitSetNode
 from .markers import mechanism_markers
 
 __all__ = ["StateBroadcaster"]
@@ -48,7 +50,7 @@ class StateBroadcaster:
     ``wrench_at``: the applied wrench [Fx N, Fy N, Mz N m] at a stamp (ns), the disturbance schedule's.
     """
 
-    def __init__(self, node: HotNode, robot: RobotDescription, params: dict[str, Any], branches: list[int],
+    def __init__(self, node: WaitSetNode, robot: RobotDescription, params: dict[str, Any], branches: list[int],
                  wrench_at: Callable[[int], np.ndarray]) -> None:
         depth = params["qos_depth"]
         qos = control_qos(depth)

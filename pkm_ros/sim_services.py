@@ -6,7 +6,7 @@ their answer into the response.
 ``pkm/step_simulation``, ``pkm/set_simulation_state`` and ``pkm/get_simulation_state`` to the
 run control (:class:`pkm_sim.run_control.RunControl`); ``pkm/reset_simulation`` and the
 ``STATE_STOPPED`` request to the node's reset.  A StepSimulation with ``wait_until_done`` is
-answered once its steps are taken (:class:`pkm_ros.common.DeferredReplies`), from the executor.
+answered once its steps are taken (:class:`pkm_ros.deferred_replies.DeferredReplies`), from the executor.
 """
 from __future__ import annotations
 
@@ -18,7 +18,10 @@ from pkm_msgs.srv import (ClearDisturbance, GetSimulationState, InjectDisturbanc
 
 from pkm_sim.disturbance import DisturbanceSchedule
 
-from .common import SERVICES, DeferredReplies, HotNode, set_stamp
+from .deferred_replies import DeferredReplies
+from .interfaces import SERVICES
+from .stamps import set_stamp
+from .wait_set_node import WaitSetNode
 
 __all__ = ["SimulationServices"]
 
@@ -33,7 +36,7 @@ class SimulationServices:
     its state?  The node calls :meth:`settle_soon` when ``run.must_settle()`` (any thread).
     """
 
-    def __init__(self, node: HotNode, lock: threading.RLock, schedule: DisturbanceSchedule,
+    def __init__(self, node: WaitSetNode, lock: threading.RLock, schedule: DisturbanceSchedule,
                  initial: tuple[list, list, list], reset: Callable[..., tuple[bool, str]], kick: Callable[[], None],
                  waiting: Callable[[], bool]) -> None:
         self.node = node

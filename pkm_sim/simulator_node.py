@@ -8,7 +8,7 @@ Steps on the efforts answering the published state (lockstep) or every control p
 time (realtime) under the wrench scheduled at t_k.  :class:`pkm_ros.sim_broadcaster.StateBroadcaster`
 publishes each state, :class:`pkm_ros.sim_services.SimulationServices` serves the requests; the
 decisions live in the cores (:mod:`pkm_sim.run_control`, :mod:`pkm_sim.disturbance`,
-:mod:`pkm_ros.lockstep`), the parameters in :mod:`pkm_sim.simulator_parameters`.
+:mod:`pkm_sim.lockstep`), the parameters in :mod:`pkm_sim.ros.parameters`.
 """
 from __future__ import annotations
 
@@ -21,12 +21,17 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 
-from pkm_ros import cdr, lockstep
-from pkm_ros.common import (TOPICS, HotNode, control_qos, declare_parameters, diagnostic_array, log_at, run_node_main,
-                            status_qos, steady_clock)
+from pkm_ros import cdr
+from pkm_ros.diagnostics import diagnostic_array, log_at
+from pkm_ros.interfaces import TOPICS, control_qos, status_qos
+from pkm_ros.node_main import run_node_main
+from pkm_ros.parameters import declare_parameters
+from pkm_ros.stamps import steady_clock
+from pkm_ros.wait_set_node import WaitSetNode
 from pkm_ros.sim_broadcaster import StateBroadcaster
 from pkm_ros.sim_services import SimulationServices
-from pkm_ros.timing import PeriodClock
+from pkm_sim import lockstep
+from pkm_sim.period_clock import PeriodClock
 
 from .disturbance import DisturbanceSchedule, startup_disturbance
 from .efforts import EffortInput
@@ -34,7 +39,7 @@ from .errors import ConvergenceError
 from .run_control import EffortWatch, RunControl, StartGate, reset_checked
 from .sim_state import SimState
 from .sim_time import period_ns
-from .simulator_parameters import MAX_EFFORT_AGE_PERIODS, SIMULATOR_PARAMETERS, simulator_from_parameters
+from .ros.parameters import MAX_EFFORT_AGE_PERIODS, SIMULATOR_PARAMETERS, simulator_from_parameters
 
 __all__ = ["SimulatorNode", "SIMULATOR_PARAMETERS", "MAX_EFFORT_AGE_PERIODS", "main"]
 
@@ -43,14 +48,14 @@ CLAMP_WARNING_PERIOD = 1.0
 _ZERO_EFFORT = np.zeros(6)  # N m, N: applied instead of stale efforts (never written)
 
 
-class SimulatorNode(HotNode):
-    """The simulator node (see the module docstring). ``fast_path``: see :func:`pkm_ros.common.spin_node`."""
+class SimulatorNode(WaitSetNode):
+    """The simulator node (see the module docstring). ``fast_path``: see :func:`pkm_ros.wait_set_loop.spin_node`."""
 
     def __init__(self, *, fast_path: bool = False, node_name: str = "simulator", **kwargs: Any) -> None:
         super().__init__(node_name, fast_path=fast_path, **kwargs)
         self._lock = threading.RLock()
         p = declare_parameters(self, SIMULATOR_PARAMETERS)
-        self.realtime_priority = int(p["realtime_priority"])  # read by the fast loop (pkm_ros.common)
+        self.realtime_priority = int(p["realtime_priority"])  # read by the wait-set loop (pkm_ros.wait_set_loop)
         self.p = p
         self.sim = simulator_from_parameters(p)
         self.robot = self.sim.robot
@@ -287,7 +292,7 @@ class SimulatorNode(HotNode):
 
     # ------------------------------------------------------------------ parameters
     def apply_parameters(self, changes: dict[str, Any]) -> str | None:
-        """Checked changes (HotNode.watch_parameters): read from the next period on."""
+        """Checked changes (WaitSetNode.watch_parameters): read from the next period on."""
         with self._lock:
             self.p.update(changes)
             if "effort_timeout" in changes:

@@ -2,7 +2,7 @@
 
 The :class:`Recorder` node subscribes with ``raw=True`` (the serialized CDR bytes are
 written as received; nothing is deserialized on the way), on the fast path of
-:mod:`pkm_ros.common`.  Recording must not slow the loop it records (it shares the
+:mod:`pkm_ros.wait_set_loop`.  Recording must not slow the loop it records (it shares the
 cores), so the per-message Python is kept to a list append: the fast loop takes every
 queued message, one wake every ``batch_s`` (not one per message), and the batch is appended
 to the MCAP chunk in one pass (:class:`_McapAppender`, the same bytes as rosbags'
@@ -76,7 +76,7 @@ def bag_qos(profile: Any) -> Any:
 
 def _latched(topic: str) -> bool:
     """Topics published transient local, keep-last 1 (subscribed likewise, to get what came before)."""
-    from pkm_ros.common import LATCHED_TOPICS, TOPICS
+    from pkm_ros.interfaces import LATCHED_TOPICS, TOPICS
 
     return any(topic.rstrip("/").endswith("/" + TOPICS[k].lstrip("/")) for k in LATCHED_TOPICS)
 
@@ -170,7 +170,7 @@ class Recorder:
     """Record topics (raw CDR) into a new rosbag2 MCAP bag at ``path`` while spun.
 
     ``topics``: {topic name: 'pkg/msg/Type'}.  Call :meth:`attach` with a node (a
-    :class:`~pkm_ros.common.HotNode` for the fast path) before spinning it, and
+    :class:`~pkm_ros.wait_set_node.WaitSetNode` for the fast path) before spinning it, and
     :meth:`close` at the end; :meth:`prepare` once the publishers are matched adds the bag's
     connections before the traffic starts.  :attr:`counts` holds the messages recorded per
     topic (in the bag once the batch they came in is written, at the latest by :meth:`close`).
@@ -227,7 +227,7 @@ class Recorder:
     def attach(self, node: Any) -> None:
         from rclpy.qos import DurabilityPolicy
 
-        from pkm_ros.common import control_qos
+        from pkm_ros.interfaces import control_qos
 
         self._node = node
         for topic, tname in self.topics.items():
@@ -525,11 +525,12 @@ def default_topics(names: Sequence[str] | None = None, namespace: str = "") -> d
     """{resolved topic: type} of the node set's topics (all of them, or those of ``names``), as
     the nodes of a set in ``namespace`` name them (:func:`pkm_ros.names.resolve_topic`).
 
-    A name is a key of :data:`~pkm_ros.common.TOPICS` (``joint_states``), its topic as the nodes
+    A name is a key of :data:`~pkm_ros.interfaces.TOPICS` (``joint_states``), its topic as the nodes
     give it (``pkm/setpoints``) or resolved (``/pkm/setpoints``).  Any other: ValueError naming it.
     """
     from pkm_ros.names import resolve_topic
-    from pkm_ros.common import TOPICS, nearest_name, topic_types
+    from pkm_ros.interfaces import TOPICS, topic_types
+    from pkm_ros.parameters import nearest_name
 
     types = topic_types()
     forms = {key: {key, topic, resolve_topic(topic, namespace)} for key, topic in TOPICS.items()}

@@ -170,7 +170,7 @@ def _echo_qos(node: Any, topic: str) -> Any:
     started, comes too), as ``ros2 topic echo`` adapts its QoS to the publishers'."""
     from rclpy.qos import DurabilityPolicy
 
-    from pkm_ros.common import control_qos
+    from pkm_ros.interfaces import control_qos
 
     qos = control_qos(100)
     offered = node.get_publishers_info_by_topic(topic)
@@ -188,7 +188,9 @@ def _wait_matched(sub: Any, timeout: float) -> None:
 def cmd_topic(a: argparse.Namespace) -> int:
     import rclpy
 
-    from pkm_ros.common import HotNode, control_qos, spin_node
+    from pkm_ros.interfaces import control_qos
+    from pkm_ros.wait_set_loop import spin_node
+    from pkm_ros.wait_set_node import WaitSetNode
 
     from pkm_ros.names import resolve_topic
 
@@ -212,7 +214,7 @@ def cmd_topic(a: argparse.Namespace) -> int:
             node.destroy_node()
             return 0
         topic = resolve_topic(a.topic, ns)
-        node = HotNode("pkm_topic", fast_path=True, context=ctx, start_parameter_services=False)
+        node = WaitSetNode("pkm_topic", fast_path=True, context=ctx, start_parameter_services=False)
         tname = _discover(node, topic, a.wait)
         cls = import_type(tname)
         if a.verb == "echo":
@@ -285,7 +287,7 @@ def cmd_disturb(a: argparse.Namespace) -> int:
 
     from pkm_msgs.srv import ClearDisturbance, InjectDisturbance
     from pkm_ros.names import resolve_name
-    from pkm_ros.common import SERVICES
+    from pkm_ros.interfaces import SERVICES
 
     from pkm_sim.service_limits import check_disturbance, check_disturbance_id
 
@@ -316,7 +318,7 @@ def cmd_sim(a: argparse.Namespace) -> int:
 
     from pkm_msgs.srv import GetSimulationState, ResetSimulation, SetSimulationState, StepSimulation
     from pkm_ros.names import resolve_name
-    from pkm_ros.common import SERVICES
+    from pkm_ros.interfaces import SERVICES
 
     ns = _ns(a)
     ctx = _ctx(a.domain_id)
@@ -380,7 +382,7 @@ def cmd_param(a: argparse.Namespace) -> int:
             return 0
         from rcl_interfaces.srv import DescribeParameters
 
-        from pkm_ros.common import coerce_parameter_value, nearest_name
+        from pkm_ros.parameters import coerce_parameter_value, nearest_name
 
         if len(a.more) % 2:
             print(f"pkm param set: {a.more[-1]!r} has no value: valid: NAME VALUE pairs", file=sys.stderr)
@@ -435,11 +437,12 @@ def cmd_bag(a: argparse.Namespace) -> int:
         return exc.exit_code
     import rclpy
 
-    from pkm_ros.common import HotNode, spin_node
+    from pkm_ros.wait_set_loop import spin_node
+    from pkm_ros.wait_set_node import WaitSetNode
 
     from .bag import Recorder, default_topics, lower_thread_priorities, restore_thread_priorities
 
-    from pkm_ros.common import INPUT_TOPICS, TOPICS
+    from pkm_ros.interfaces import INPUT_TOPICS, TOPICS
     from pkm_ros.names import node_fqn, resolve_topic
 
     from .bag import check_new_bag
@@ -449,7 +452,7 @@ def cmd_bag(a: argparse.Namespace) -> int:
     topics = default_topics(a.topics or None, namespace=ns)
     check_new_bag(a.bag, "bag record")  # before anything: the old bag stays as it is
     ctx = _ctx(a.domain_id)
-    node = HotNode("pkm_bag_record", fast_path=True, context=ctx, start_parameter_services=False)
+    node = WaitSetNode("pkm_bag_record", fast_path=True, context=ctx, start_parameter_services=False)
     rec = Recorder(a.bag, topics, own_nodes=[node_fqn(n, ns) for n in NODE_MODULES],
                    open_topics=[resolve_topic(TOPICS[k], ns) for k in INPUT_TOPICS])  # a user's commands
     rec.attach(node)

@@ -9,7 +9,7 @@ first one.  With ``until`` (s of sim time, > 0; it replaces the scenario's ``end
 or later) the simulator stops there and everything is shut down cleanly once the last
 messages are in; Ctrl-C, SIGTERM and SIGHUP do the same at any time (the simulator is
 paused first, so the bag holds every message up to its last step).  The nodes also stop if
-the launcher is killed (:mod:`pkm_sim.parent_death`), and planner and controller may be
+the launcher is killed (:mod:`pkm_ros.parent_death`), and planner and controller may be
 respawned (:mod:`pkm_sim.launch_options`).  Without the planner (``planner=False``, ``pkm launch
 --no-planner``) the controller follows ``pkm/joint_trajectory`` (``setpoint_source: trajectory``)
 and the simulator starts without waiting for a planner; ``start_paused`` leaves the simulation
@@ -172,7 +172,7 @@ def stop_process_group(p: subprocess.Popen, steps: Sequence[tuple[int, float]]) 
 class _Spawner:
     """Starts processes from one thread that lives until :meth:`close`.
 
-    A node arms its parent-death signal (:mod:`pkm_sim.parent_death`) against the thread that
+    A node arms its parent-death signal (:mod:`pkm_ros.parent_death`) against the thread that
     forked it: started from a short-lived thread (the launch's supervisor, a test's thread) it
     would be stopped when that thread ends, not when the launcher does.
     """
@@ -209,11 +209,11 @@ class _Spawner:
 
 class NodeProcesses:
     """The node processes of a launch; each in its own process group (clean shutdown), each
-    stopped by the kernel if the launcher dies (:mod:`pkm_sim.parent_death`)."""
+    stopped by the kernel if the launcher dies (:mod:`pkm_ros.parent_death`)."""
 
     def __init__(self, env: dict[str, str], log_dir: Path | None = None, echo: bool = True) -> None:
         from pkm_ros.live_nodes import NAMES_CHECKED_ENV
-        from pkm_sim.parent_death import ENV_VAR
+        from pkm_ros.parent_death import ENV_VAR
 
         self.env = dict(env)
         self.env[ENV_VAR] = str(os.getpid())
@@ -349,7 +349,9 @@ def launch(
     from pkm_msgs.srv import GetSimulationState, SetSimulationState
     from pkm_ros.live_nodes import already_running, live_nodes
     from pkm_ros.names import node_fqn, normalize_namespace, resolve_name, resolve_topic
-    from pkm_ros.common import INPUT_TOPICS, PLANNER_TOPICS, SERVICES, TOPICS, HotNode, spin_node
+    from pkm_ros.interfaces import INPUT_TOPICS, PLANNER_TOPICS, SERVICES, TOPICS
+    from pkm_ros.wait_set_loop import spin_node
+    from pkm_ros.wait_set_node import WaitSetNode
     from pkm_ros.service_call import first_answer
 
     from pkm_sim.launch_options import check_cpu_layout, check_delay, read_launcher_options, respawn_set
@@ -402,7 +404,7 @@ def launch(
     procs = NodeProcesses(env, None if log_dir is None else Path(log_dir), echo=echo)
     if placement is not None:
         procs.cpus = {n: placement[n] for n in nodes}
-    node = HotNode("pkm_launch", fast_path=True, context=ctx, start_parameter_services=False, namespace=ns or None)
+    node = WaitSetNode("pkm_launch", fast_path=True, context=ctx, start_parameter_services=False, namespace=ns or None)
     topics = default_topics(namespace=ns) if record is not None else {}  # not recording: no per-period reader
     inputs = {resolve_topic(TOPICS[k], ns) for k in INPUT_TOPICS + (() if planner else PLANNER_TOPICS)}
     recorder = Recorder(record, topics, own_nodes=[node_fqn(n, ns) for n in nodes], open_topics=inputs)
@@ -545,7 +547,7 @@ def launch(
     def _wait_quiet(ready: Callable[[], bool], quiet: float = 1.0, stall: float = 15.0, limit: float = 60.0) -> None:
         """Until ``ready()`` and no state for ``quiet`` s (or ``stall`` s without any progress, or
         ``limit`` s in all: a paused realtime simulator may still publish now and then)."""
-        from pkm_ros.common import TOPICS
+        from pkm_ros.interfaces import TOPICS
 
         per_step = [resolve_topic(TOPICS[k], ns) for k in ("clock", "joint_states")]
         last_total, since, t0 = -1, time.monotonic(), time.monotonic()
@@ -575,7 +577,7 @@ def launch(
         The recorder may lag far behind the loop on a loaded machine: the wait is bounded by
         a lack of progress (15 s without a new message), not by a total time.
         """
-        from pkm_ros.common import TOPICS
+        from pkm_ros.interfaces import TOPICS
 
         if record is None:  # nothing subscribed, nothing to wait for
             return

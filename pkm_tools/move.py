@@ -45,7 +45,7 @@ def move(x: float, y: float, alpha: float, *, duration: float | None = None, str
     from rclpy.action import ActionClient
 
     from pkm_msgs.action import MoveTo
-    from pkm_ros.common import ACTIONS, TOPICS, status_qos
+    from pkm_ros.interfaces import ACTIONS, TOPICS, status_qos
     from pkm_ros.names import resolve_name, resolve_topic
 
     out = out or sys.stdout

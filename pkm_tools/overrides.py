@@ -3,9 +3,9 @@ against the nodes' declared parameters (their ParamSpec lists), and ``--until``.
 
 A ``--set`` for an unknown node or parameter is an error naming it and the nearest valid
 name; a value is converted to the declared type where that is exact (``100`` -> ``100.0``
-for a double) by :func:`pkm_ros.common.coerce_parameter_value`, the one conversion the
+for a double) by :func:`pkm_ros.parameters.coerce_parameter_value`, the one conversion the
 nodes also apply to their start-up overrides, and range-checked by the same
-:func:`pkm_ros.common.check_parameter` as the nodes.
+:func:`pkm_ros.parameters.check_parameter` as the nodes.
 """
 from __future__ import annotations
 
@@ -26,7 +26,7 @@ _RCLPY_PARAMETERS = {"use_sim_time": 1, "start_type_description_service": 1}
 def node_parameter_specs(node: str) -> dict[str, Any]:
     """name -> ParamSpec of the parameters node ``node`` (simulator, planner, controller) declares."""
     if node == "simulator":
-        from pkm_sim.simulator_parameters import SIMULATOR_PARAMETERS as specs
+        from pkm_sim.ros.parameters import SIMULATOR_PARAMETERS as specs
     elif node == "planner":
         from pkm_planner.planner_node import planner_parameters
 
@@ -41,7 +41,7 @@ def node_parameter_specs(node: str) -> dict[str, Any]:
 def checked_overrides(overrides: Mapping[str, Mapping[str, Any]], nodes: tuple[str, ...]) -> dict[str, dict[str, Any]]:
     """``overrides`` ({node: {parameter: value}}) checked and converted; ConfigError naming the
     first unknown node or parameter (with the nearest valid name) or invalid value."""
-    from pkm_ros.common import check_parameter, coerce_parameter_value, nearest_name, parameter_type
+    from pkm_ros.parameters import check_parameter, coerce_parameter_value, nearest_name, parameter_type
 
     out: dict[str, dict[str, Any]] = {}
     for node, params in overrides.items():

@@ -21,7 +21,7 @@ def _cell(text: str) -> str:
 def parameter_tables() -> str:
     from pkm_control.controller_node import CONTROLLER_PARAMETERS
     from pkm_planner.planner_node import planner_parameters
-    from pkm_sim.simulator_parameters import SIMULATOR_PARAMETERS
+    from pkm_sim.ros.parameters import SIMULATOR_PARAMETERS
 
     out = []
     for title, specs in (("simulator", SIMULATOR_PARAMETERS), ("planner", planner_parameters()),

@@ -21,7 +21,8 @@ from pkm_planner.planner_node import PlannerNode
 from pkm_planner.setpoints import GridSetpoints, Planner, load_planner_params
 from pkm_sim import Simulator
 from pkm_sim.robot import robots_dir
-from pkm_ros.common import TOPICS, control_qos, stamp_ns
+from pkm_ros.interfaces import TOPICS, control_qos
+from pkm_ros.stamps import stamp_ns
 from pkm_sim.simulator_node import SimulatorNode
 
 CONFIG = robots_dir().parent

@@ -104,7 +104,7 @@ def package_edges(graph: dict[str, dict[str, list[int]]]) -> dict[str, set[str]]
     modules as a layer of their own (``nodes``: they sit in their core's package but above
     pkm_ros, which itself uses pkm_sim)."""
     def layer(m: str) -> str:
-        return "nodes" if m in NODE_MODULES else m.split(".")[0]
+        return "nodes" if m in NODE_MODULES or m.split(".")[1:2] == ["ros"] else m.split(".")[0]
 
     out: dict[str, set[str]] = {p: set() for p in (*PACKAGES, "nodes")}
     for m, targets in module_edges(graph).items():
@@ -125,7 +125,7 @@ def test_the_import_contracts_hold():
 
 def test_no_import_cycle_between_modules_or_packages():
     graph = import_graph()
-    assert {"pkm_sim.kinematics", "pkm_tools.cli", "pkm_ros.common", *NODE_MODULES} <= set(graph)
+    assert {"pkm_sim.kinematics", "pkm_tools.cli", "pkm_ros.wait_set_loop", *NODE_MODULES} <= set(graph)
     assert graph["pkm_tools.cli"]["pkm_ros.names"]  # imported inside functions only: they count
     found = cycles(module_edges(graph))
     assert not found, "import cycles (imports inside functions count):\n" + "\n".join(

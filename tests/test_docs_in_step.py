@@ -102,7 +102,7 @@ def test_install_md_lists_every_stage_of_the_set_up():
 
 
 def test_the_constants_the_docs_quote_are_the_codes():
-    from pkm_ros import common, live_nodes
+    from pkm_ros import live_nodes, realtime, wait_set_loop
     from pkm_tools.bag import REALTIME_RECORDER_NICE, Recorder
 
     ros = (ROOT / "docs" / "ros.md").read_text()
@@ -111,8 +111,8 @@ def test_the_constants_the_docs_quote_are_the_codes():
         f"within {live_nodes.ANSWER_TIMEOUT_S:g} s (`ANSWER_TIMEOUT_S`)": True,
         f"wakes once every {Recorder(None, {}).batch_s * 1e3:g} ms (`Recorder.batch_s`)": True,
         f"nice +{REALTIME_RECORDER_NICE}\n(`REALTIME_RECORDER_NICE`)": True,
-        f"until {common._SLEEP_MARGIN_NS * 1e-6:g} ms before each period": True,
-        f"GIL switch interval to {common._REALTIME_SWITCH_INTERVAL * 1e3:g} ms": True,
+        f"until {wait_set_loop._SLEEP_MARGIN_NS * 1e-6:g} ms before each period": True,
+        f"GIL switch interval to {realtime.REALTIME_SWITCH_INTERVAL * 1e3:g} ms": True,
     }
     missing = [q for q in quoted if q not in ros]
     assert not missing, f"docs/ros.md does not say (any more) what the code does: {missing}"

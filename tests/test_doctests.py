@@ -17,7 +17,7 @@ EXAMPLES = {
     "pkm_sim.efforts": ("EffortInput.parse",),
     "pkm_sim.sim_time": ("seconds_to_ns", "period_ns"),
     "pkm_sim.run_control": ("RunControl", "EffortWatch", "StartGate"),
-    "pkm_ros.timing": ("PeriodClock.summary",),
+    "pkm_sim.period_clock": ("PeriodClock.summary",),
     "pkm_control.pid": ("VectorPid.compute",),
     "pkm_planner.trajectory": ("quintic",),
     "pkm_planner.setpoints": ("Planner.setpoint",),

@@ -29,7 +29,8 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from pkm_msgs.msg import ActuatorSetpoints, GoalProgress
-from pkm_ros.common import TOPICS, control_qos, set_stamp, stamp_ns, status_qos
+from pkm_ros.interfaces import TOPICS, control_qos, status_qos
+from pkm_ros.stamps import set_stamp, stamp_ns
 from pkm_ros.names import resolve_topic
 from pkm_sim.robot import ACTUATOR_NAMES, PAPER_END, load_robot
 from pkm_tools.bag import read_bag

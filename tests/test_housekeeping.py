@@ -11,7 +11,7 @@ from __future__ import annotations
 from geometry_msgs.msg import PoseStamped
 from rclpy.timer import Timer
 
-from pkm_ros.common import TOPICS, control_qos
+from pkm_ros.interfaces import TOPICS, control_qos
 
 from ros_helpers import NodeSet
 

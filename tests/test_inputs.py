@@ -25,7 +25,9 @@ from pkm_msgs.srv import ClearDisturbance, GetSimulationState, InjectDisturbance
 from pkm_ros import cdr
 from pkm_sim.errors import ConfigError
 from pkm_sim.robot import ACTUATOR_NAMES, load_robot
-from pkm_ros.common import SERVICES, TOPICS, coerce_parameter_value, stamp_ns
+from pkm_ros.interfaces import SERVICES, TOPICS
+from pkm_ros.parameters import coerce_parameter_value
+from pkm_ros.stamps import stamp_ns
 from pkm_sim.service_limits import MAX_STEPS, check_disturbance, check_disturbance_id, check_steps
 from pkm_tools.cli import build_parser, main as pkm_main
 from pkm_tools.overrides import check_until, checked_overrides
@@ -420,7 +422,8 @@ def test_controller_answers_a_bad_setpoint_at_once_with_the_limited_one(ros_cont
 
     from pkm_control.controller import Controller
     from pkm_control.controller_node import ControllerNode
-    from pkm_ros.common import TOPICS, control_qos, stamp_ns, status_qos
+    from pkm_ros.interfaces import TOPICS, control_qos, status_qos
+    from pkm_ros.stamps import stamp_ns
 
     node = ControllerNode(context=ros_context, fast_path=True)
     probe = rclpy.create_node("probe", context=ros_context, start_parameter_services=False)

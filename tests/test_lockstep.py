@@ -1,4 +1,4 @@
-"""The stamp rules of the control loop (``pkm_ros.lockstep``), without ROS: pairing by stamp
+"""The stamp rules of the control loop (``pkm_sim.lockstep``), without ROS: pairing by stamp
 whatever the arrival order, only the newest state answered, a stamp going back resets,
 a repeated stamp re-sends, and the realtime ages.
 
@@ -19,18 +19,18 @@ from pathlib import Path
 
 import pytest
 
-from pkm_ros import lockstep
-from pkm_ros.lockstep import Arrival, Freshness, StampPairer, StampSequence, classify
+from pkm_sim import lockstep
+from pkm_sim.lockstep import Arrival, Freshness, StampPairer, StampSequence, classify
 
 ROOT = Path(__file__).resolve().parents[1]
 DT = 200_000  # ns, the default control period
 
 
 def test_the_module_imports_without_rclpy():
-    code = "import sys, pkm_ros.lockstep; sys.exit(int(any(m.split('.')[0] == 'rclpy' for m in sys.modules)))"
+    code = "import sys, pkm_sim.lockstep; sys.exit(int(any(m.split('.')[0] == 'rclpy' for m in sys.modules)))"
     res = subprocess.run([sys.executable, "-c", code], check=False, cwd=ROOT, capture_output=True, text=True, timeout=60,
                          env={**os.environ, "PYTHONPATH": str(ROOT)})
-    assert res.returncode == 0, res.stderr or "pkm_ros.lockstep pulled in rclpy"
+    assert res.returncode == 0, res.stderr or "pkm_sim.lockstep pulled in rclpy"
 
 
 def test_docstring_examples():
@@ -235,7 +235,7 @@ def test_realtime_ages():
 
 
 def test_realtime_answers_keep_the_applied_stamp_and_say_why_once():
-    """The simulator's realtime side (pkm_ros.lockstep.RealtimeAnswers): what is applied, what is
+    """The simulator's realtime side (pkm_sim.lockstep.RealtimeAnswers): what is applied, what is
     ignored with which line, and the stale line said once per applied answer."""
     ra = lockstep.RealtimeAnswers()
     now = 20 * DT

@@ -1,4 +1,4 @@
-"""The one set-parameters callback of the nodes (``pkm_ros.common.HotNode.watch_parameters``):
+"""The one set-parameters callback of the nodes (``pkm_ros.wait_set_node.WaitSetNode.watch_parameters``):
 a request's own parameters are checked against the node's ParamSpecs, refused with the
 parameter, its value and the valid range, or handed to the node's apply hook; rclpy's own
 parameters are passed over.
@@ -12,7 +12,9 @@ import array
 
 from rclpy.parameter import Parameter
 
-from pkm_ros.common import HotNode, ParamSpec, declare_parameters, parameter_changes
+from pkm_ros.param_spec import ParamSpec
+from pkm_ros.parameters import declare_parameters, parameter_changes
+from pkm_ros.wait_set_node import WaitSetNode
 
 SPECS = (
     ParamSpec("gain", 2.0, "N m/rad, a gain", lo=0.0, hi=10.0, dynamic=True),
@@ -39,7 +41,7 @@ def test_changes_are_checked_against_the_specs():
         "parameter 'zeta' has value [0.1, 0.2]; valid: 3 entries")
 
 
-class _Node(HotNode):
+class _Node(WaitSetNode):
     """A node with the shared callback and an apply hook that records and may refuse."""
 
     def __init__(self, **kwargs):

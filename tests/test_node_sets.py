@@ -18,7 +18,10 @@ import rclpy
 from geometry_msgs.msg import PoseStamped
 from sensor_msgs.msg import JointState
 
-from pkm_ros.common import HotNode, control_qos, spin_node, stamp_ns
+from pkm_ros.interfaces import control_qos
+from pkm_ros.stamps import stamp_ns
+from pkm_ros.wait_set_loop import spin_node
+from pkm_ros.wait_set_node import WaitSetNode
 from pkm_ros.live_nodes import ANSWER_TIMEOUT_S, live_nodes
 from pkm_tools.bag import Recorder, read_bag
 from pkm_tools.launch import LaunchResult, launch
@@ -158,7 +161,7 @@ def test_a_recorder_writes_only_its_own_sets_messages(ros_context, tmp_path):
     set (goal_pose: a user's goals) every publisher's messages are recorded."""
     talker = rclpy.create_node("simulator", context=ros_context)
     intruder = rclpy.create_node("intruder", context=ros_context)
-    rec_node = HotNode("pkm_bag_record", fast_path=True, context=ros_context, start_parameter_services=False)
+    rec_node = WaitSetNode("pkm_bag_record", fast_path=True, context=ros_context, start_parameter_services=False)
     rec = Recorder(tmp_path / "bag", {"/joint_states": "sensor_msgs/msg/JointState",
                                       "/goal_pose": "geometry_msgs/msg/PoseStamped"},
                    own_nodes=["/simulator", "/planner", "/controller"], open_topics=["/goal_pose"])

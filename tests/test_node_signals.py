@@ -1,4 +1,4 @@
-"""How a node process (``pkm_ros.common.run_node_main``) answers SIGINT and SIGTERM.
+"""How a node process (``pkm_ros.node_main.run_node_main``) answers SIGINT and SIGTERM.
 
 Real processes with real rclpy.  The node factories below stand in for a node's constructor
 at the moment a stop arrives: built halfway (a publisher made, another to come) or stuck in
@@ -23,7 +23,7 @@ BUILDING = textwrap.dedent("""
     import rclpy
     from rclpy.node import Node
     from std_msgs.msg import Float64
-    from pkm_ros.common import run_node_main
+    from pkm_ros.node_main import run_node_main
 
     def make_node(fast_path):
         node = Node("signal_probe")
@@ -43,7 +43,7 @@ BUILDING = textwrap.dedent("""
 STUCK = textwrap.dedent("""
     import time
     from rclpy.node import Node
-    from pkm_ros.common import run_node_main
+    from pkm_ros.node_main import run_node_main
 
     class Stuck(Node):
         def __init__(self):
@@ -61,7 +61,7 @@ STUCK = textwrap.dedent("""
 # a node that says when it is built
 PLAIN = textwrap.dedent("""
     from rclpy.node import Node
-    from pkm_ros.common import run_node_main
+    from pkm_ros.node_main import run_node_main
 
     def make_node(fast_path):
         print("BUILT", flush=True)
@@ -109,7 +109,7 @@ def test_a_node_whose_launcher_is_gone_stops_before_it_is_built(ros_domain):
     """PKM_LAUNCHER_PID names a process that is not the node's parent (the launcher died before
     the node armed its parent-death signal): the node sends itself that signal and stops at
     once, status 0, no traceback."""
-    from pkm_sim.parent_death import ENV_VAR
+    from pkm_ros.parent_death import ENV_VAR
 
     p = _run(PLAIN, env={ENV_VAR: "1"})
     out, _ = p.communicate(timeout=60.0)

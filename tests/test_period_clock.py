@@ -1,7 +1,7 @@
-"""The realtime period clock of the simulator node (pkm_ros.timing), on given clock readings."""
+"""The realtime period clock of the simulator node (pkm_sim.period_clock), on given clock readings."""
 from __future__ import annotations
 
-from pkm_ros.timing import PeriodClock
+from pkm_sim.period_clock import PeriodClock
 
 MS = 1_000_000  # ns
 

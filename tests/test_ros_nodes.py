@@ -27,7 +27,8 @@ from pkm_sim import kinematics as kin
 from pkm_sim.errors import UnreachablePoseError
 from pkm_sim.params import load_node_parameters
 from pkm_sim.robot import BETA_IDX, POSE_IDX, THETA_IDX, ZETA_IDX
-from pkm_ros.common import ACTIONS, SERVICES, TOPICS, control_qos, stamp_ns
+from pkm_ros.interfaces import ACTIONS, SERVICES, TOPICS, control_qos
+from pkm_ros.stamps import stamp_ns
 from pkm_sim.simulator_node import SIMULATOR_PARAMETERS
 
 from ros_helpers import CONFIG, DT, DT_NS, NodeSet, core_run
@@ -354,7 +355,7 @@ def test_tf_frames_follow_the_state_at_the_decimated_rate(ros_context):
     /tf_static (transient local) reaches a subscriber that comes after it was sent; tf_decimation
     changes at run time and bad values are refused naming the parameter."""
     from pkm_sim import frames
-    from pkm_ros.common import latched_qos, tf_qos
+    from pkm_ros.interfaces import latched_qos, tf_qos
 
     ns = NodeSet(ros_context, sim=[("start_paused", True)])
     try:

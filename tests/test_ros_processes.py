@@ -14,8 +14,8 @@ import time
 import numpy as np
 import yaml
 
-from pkm_ros.common import stamp_ns
-from pkm_sim.simulator_parameters import MAX_EFFORT_AGE_PERIODS
+from pkm_ros.stamps import stamp_ns
+from pkm_sim.ros.parameters import MAX_EFFORT_AGE_PERIODS
 from pkm_tools.bag import default_topics, read_bag
 from pkm_tools.launch import LaunchResult, launch, node_command, scenario_path
 
@@ -25,7 +25,7 @@ from ros_helpers import DT_NS, PKM, bag_plain as _plain, core_run, run_pkm as _r
 
 def _scripted_topics(ns: str = "") -> set[str]:
     """The topics with messages in a bag of a scripted run: all of the node set's but the commands'."""
-    from pkm_ros.common import COMMAND_TOPICS, TOPICS
+    from pkm_ros.interfaces import COMMAND_TOPICS, TOPICS
     from pkm_ros.names import resolve_topic
 
     return set(default_topics(namespace=ns)) - {resolve_topic(TOPICS[k], ns) for k in COMMAND_TOPICS}

@@ -13,7 +13,7 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
 
 from pkm_msgs.srv import SetSimulationState, StepSimulation
-from pkm_ros.common import SERVICES
+from pkm_ros.interfaces import SERVICES
 
 from ros_helpers import DT_NS, NodeSet
 
@@ -111,11 +111,11 @@ def test_step_with_wait_until_done_replies_after_the_steps_and_reports_interrupt
         ns.close()
 
 
-def _spin_fast_in_thread(node):
-    """The node's fast loop (pkm_ros.common.spin_node, as its process runs it) on a thread; stop() ends it."""
+def _spin_wait_set_in_thread(node):
+    """The node's fast loop (pkm_ros.wait_set_loop.spin_node, as its process runs it) on a thread; stop() ends it."""
     import threading
 
-    from pkm_ros.common import spin_node
+    from pkm_ros.wait_set_loop import spin_node
 
     done = threading.Event()
     th = threading.Thread(target=spin_node, args=(node,), kwargs={"until": done.is_set}, daemon=True)
@@ -143,7 +143,8 @@ def test_fast_path_node_clock_follows_clock_and_the_executor_never_takes_it(ros_
     from pkm_control.controller_node import ControllerNode
     from pkm_planner.planner_node import PlannerNode
     from pkm_ros import cdr
-    from pkm_ros.common import TOPICS, HotNode, control_qos
+    from pkm_ros.interfaces import TOPICS, control_qos
+    from pkm_ros.wait_set_node import WaitSetNode
     from pkm_sim.robot import JOINT_NAMES
 
     src = rclpy.create_node("clock_source", context=ros_context, start_parameter_services=False)
@@ -153,11 +154,11 @@ def test_fast_path_node_clock_follows_clock_and_the_executor_never_takes_it(ros_
     ex.add_node(src)
     sim_time = [Parameter("use_sim_time", value=True)]
     planner = PlannerNode(context=ros_context, fast_path=True, parameter_overrides=sim_time)
-    bare = HotNode("bare_hot_node", context=ros_context, fast_path=True, parameter_overrides=sim_time)
-    later = HotNode("bare_hot_node_later", context=ros_context, fast_path=True)
+    bare = WaitSetNode("bare_hot_node", context=ros_context, fast_path=True, parameter_overrides=sim_time)
+    later = WaitSetNode("bare_hot_node_later", context=ros_context, fast_path=True)
     ctl = ControllerNode(context=ros_context, fast_path=True, parameter_overrides=sim_time)
     nodes = (planner, bare, later, ctl)
-    stops = [_spin_fast_in_thread(n) for n in nodes]
+    stops = [_spin_wait_set_in_thread(n) for n in nodes]
     try:
         def publish_until(node, ns, state=False):
             msg = Clock()

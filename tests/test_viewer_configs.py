@@ -1,5 +1,5 @@
 """The shipped RViz config and Foxglove layout parse (YAML / JSON) and name the frames and topics
-the nodes really publish (the node's frame_id default, pkm_ros.common.TOPICS, fields that
+the nodes really publish (the node's frame_id default, pkm_ros.interfaces.TOPICS, fields that
 exist in the message types); setup.py installs both."""
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import yaml
 
 from geometry_msgs.msg import PoseStamped
 from pkm_msgs.msg import GoalProgress, KinematicState
-from pkm_ros.common import TOPICS, topic_types
+from pkm_ros.interfaces import TOPICS, topic_types
 from pkm_sim.simulator_node import SIMULATOR_PARAMETERS
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -113,7 +113,7 @@ def _by_stamp(msgs: list[tuple[int, Any]]) -> dict[int, Any]:
 
 def record_from_bag(bag: str | os.PathLike, spec: RunSpec, planner=None) -> RunRecord:
     """The run's time series from its bag (states k = 0..N, setpoints/efforts k = 0..N-1)."""
-    from pkm_ros.common import TOPICS
+    from pkm_ros.interfaces import TOPICS
     from pkm_sim.sim_time import period_ns
     from pkm_tools.bag import read_bag
 

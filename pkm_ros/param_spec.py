@@ -1,9 +1,8 @@
 """A node parameter as data (ROS-free): name, default, description with its unit, range or choices.
 
-The nodes' parameter tables (:mod:`pkm_sim.simulator_parameters`, the planner's and the
-controller's) are lists of :class:`ParamSpec`; :mod:`pkm_ros.common` declares them on a node
-(with a ParameterDescriptor ROS enforces) and checks every change against them.  Tools read
-the same tables without ROS (``pkm launch --set``, the parameter reference of docs/ros.md).
+The nodes' parameter tables are lists of :class:`ParamSpec`; :mod:`pkm_ros.parameters` declares
+them on a node (with a ParameterDescriptor ROS enforces) and checks every change against them.
+Tools read the same tables (``pkm launch --set``, the parameter reference of docs/ros.md).
 """
 from __future__ import annotations
 
@@ -18,7 +17,7 @@ class ParamSpec:
     """One ROS parameter: name, default, description (with its unit), optional range/choices.
 
     ``lo``/``hi`` give a FloatingPointRange (float) or IntegerRange (int) that ROS itself
-    enforces; ``choices`` is checked by :func:`pkm_ros.common.check_parameter`; ``ptype`` (an
+    enforces; ``choices`` is checked by :func:`pkm_ros.parameters.check_parameter`; ``ptype`` (an
     rcl_interfaces/ParameterType value) is needed only when the default is an empty list or
     None (e.g. ``ParameterType.PARAMETER_DOUBLE_ARRAY``).
     ``dynamic``: may change while running (otherwise read-only after start).

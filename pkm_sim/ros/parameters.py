@@ -1,24 +1,24 @@
-"""The simulator node's parameters as data (ROS-free): :data:`SIMULATOR_PARAMETERS`, the defaults of
+"""The simulator node's parameters as data: :data:`SIMULATOR_PARAMETERS`, the defaults of
 config/simulator.yaml, each with its unit and valid range (declared by
-:func:`pkm_ros.common.declare_parameters`; listed in docs/ros.md by ``pkm_tools.ros_doc``), and the
+:func:`pkm_ros.parameters.declare_parameters`; listed in docs/ros.md by ``pkm_tools.ros_doc``), and the
 simulator core they describe (:func:`simulator_from_parameters`).
 """
 from __future__ import annotations
 
 from typing import Any, Mapping
 
-from . import kinematics as kin
-from .disturbance import startup_disturbance_error
-from .integrators import INTEGRATORS
-from .param_spec import REALTIME_PRIORITY, ParamSpec
-from .robot import PAPER_START, load_robot
-from .sim_time import period_ns
-from .simulator import Simulator
+from pkm_ros.param_spec import REALTIME_PRIORITY, ParamSpec
+from pkm_sim import kinematics as kin
+from pkm_sim.disturbance import startup_disturbance_error
+from pkm_sim.integrators import INTEGRATORS
+from pkm_sim.robot import PAPER_START, load_robot
+from pkm_sim.sim_time import period_ns
+from pkm_sim.simulator import Simulator
 
 __all__ = ["SIMULATOR_PARAMETERS", "MAX_EFFORT_AGE_PERIODS", "TF_DECIMATION", "simulator_from_parameters"]
 
 #: Realtime: default ``effort_max_age``, the control periods by which the state that efforts answer
-#: may lag the simulation (later answers are ignored, older held efforts zeroed: :class:`pkm_ros.lockstep.RealtimeAnswers`).
+#: may lag the simulation (later answers are ignored, older held efforts zeroed: :class:`pkm_sim.lockstep.RealtimeAnswers`).
 MAX_EFFORT_AGE_PERIODS = 3
 #: Default ``tf_decimation``: /tf every 5 control periods (1 kHz of sim time at the 0.2 ms period).
 TF_DECIMATION = 5

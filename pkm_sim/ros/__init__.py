@@ -1,0 +1,1 @@
+"""The simulator node and its ROS glue: the parameter table (:mod:`.parameters`)."""
