@@ -13,7 +13,7 @@ EXTRAS = {
 }
 
 NODES = {
-    "simulator": "pkm_sim.simulator_node:main",
+    "simulator": "pkm_sim.ros.node:main",
     "planner": "pkm_planner.planner_node:main",
     "controller": "pkm_control.controller_node:main",
 }

@@ -2,8 +2,8 @@
 
 The nodes publish serialized bytes (``publisher.publish(bytes)``) and take raw bytes
 (``raw=True`` subscriptions) on the hot path: the generated Python message classes
-convert every field through Python on each publish and take (tens of microseconds per
-message), while packing the few numbers here takes a few.  The middleware sees the
+convert every field through Python on each publish and take, while this packs the few
+numbers in one pass.  The middleware sees the
 same bytes either way; ``tests/test_cdr.py`` checks every encoder against rosidl's own
 deserializer and every decoder against its serializer.
 

@@ -104,7 +104,7 @@ def _run_node(make_node: Callable[..., Node], args: Sequence[str] | None, main_t
         return 2
     try:
         # rclpy's own handlers off: they shut the context down from a signal thread at any moment,
-        # so a Ctrl-C while the node was being built failed its next create_publisher (exit 1)
+        # so a Ctrl-C while the node is built would fail its next create_publisher (exit 1)
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # noqa: BLE001 - rcl's argument errors (a missing --params-file ...)
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__

@@ -45,13 +45,14 @@ class WaitSetNode(CheckedParameters, Node):
     ``time.monotonic_ns``, used by the simulator's realtime mode instead of a timer).
     """
 
+    #: s of CPU time (the stepping thread) spent in the ROS-free core (sim.step, planner.setpoint, controller.step)
+    core_time = 0.0
+
     def __init__(self, name: str, *, fast_path: bool = False, **kwargs: Any) -> None:
         super().__init__(name, **kwargs)
         self.fast_path = bool(fast_path)
         self.hot_subscriptions: list[Any] = []
         self._direct_group = DirectCallbackGroup() if self.fast_path else None
-        #: s of CPU time (this thread) spent in the ROS-free core (sim.step, planner.setpoint, controller.step)
-        self.core_time = 0.0
         #: hot-path accounting of the wait-set loop: messages taken, wall and CPU s in their callbacks
         #: (CPU time does not count the time the OS gives other processes), wall s waiting
         self.hot_stats = {"messages": 0, "callback_s": 0.0, "callback_cpu_s": 0.0, "wait_s": 0.0, "loops": 0}

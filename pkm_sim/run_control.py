@@ -1,11 +1,11 @@
 """Run control of a simulation (ROS-free): play, pause, step N, stop at ``end_time``.
 
-The bookkeeping behind the simulator node's StepSimulation, SetSimulationState and
+The bookkeeping behind the simulator's StepSimulation, SetSimulationState and
 GetSimulationState services (:class:`RunControl`: whether a step may be taken, how many paused
 steps are left, whether the run finished, which waiting StepSimulation requests can be
 answered), the wall-time watch on the efforts (:class:`EffortWatch`: when the node warns,
-holds or applies zero efforts), the start-up gate (:class:`StartGate`) and the checked reset (:func:`reset_checked`).  The node
-converts messages and publishes; the decisions live here, so they are tested without ROS.
+holds or applies zero efforts), the start-up gate (:class:`StartGate`) and the checked reset
+(:func:`reset_checked`): the parts of :class:`pkm_sim.simulation_loop.SimulationLoop`.
 """
 from __future__ import annotations
 
@@ -164,8 +164,8 @@ class EffortWatch:
     def check_period(cls, started: bool, timeout: float) -> float:
         """s between two calls of :meth:`check` (the simulator's watchdog timer): 0.02 until the
         first state is out, then ``timeout`` / 5 within [0.02, 0.1].  A check costs an executor
-        spin (about 1 ms of CPU on a slow machine); once running it only has to see a timeout of
-        ``timeout`` s in time, and a hold steps once per check.
+        spin; once running it only has to see a timeout of ``timeout`` s in time, and a hold
+        steps once per check.
 
         >>> EffortWatch.check_period(False, 0.5), EffortWatch.check_period(True, 0.5)
         (0.02, 0.1)

@@ -38,7 +38,7 @@ __all__ = ["NODE_MODULES", "SIM_TIME_NODES", "scenario_path", "node_command", "l
 
 #: Node name -> module with ``main`` (the console scripts pkm-simulator etc. run the same).
 NODE_MODULES = {
-    "simulator": "pkm_sim.simulator_node",
+    "simulator": "pkm_sim.ros.node",
     "planner": "pkm_planner.planner_node",
     "controller": "pkm_control.controller_node",
 }

@@ -23,7 +23,7 @@ from pkm_sim import Simulator
 from pkm_sim.robot import robots_dir
 from pkm_ros.interfaces import TOPICS, control_qos
 from pkm_ros.stamps import stamp_ns
-from pkm_sim.simulator_node import SimulatorNode
+from pkm_sim.ros.node import SimulatorNode
 
 CONFIG = robots_dir().parent
 DT = 2e-4

@@ -1,7 +1,7 @@
 """The layers of docs/architecture.md hold: the import contracts of ``.importlinter`` (run by
 import-linter's ``lint-imports``) and no import cycle, imports inside functions included.
 
-    pkm_sim core  <-  pkm_planner, pkm_control cores  <-  pkm_ros  <-  node modules  <-  pkm_tools
+    pkm_sim core  <-  pkm_planner, pkm_control cores  <-  pkm_ros  <-  */ros (the nodes)  <-  pkm_tools
 
 Both checks are also shown to fail: on a copy of the packages with one offending import
 added, ``lint-imports`` names the broken contract and the cycle search finds the cycle.
@@ -17,7 +17,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("pkm_sim", "pkm_planner", "pkm_control", "pkm_ros", "pkm_tools")
-NODE_MODULES = ("pkm_sim.simulator_node", "pkm_planner.planner_node", "pkm_control.controller_node")
+#: The subpackages that hold the nodes, one per core package: the only ones of the cores that import ROS.
+ROS_PACKAGES = ("pkm_sim.ros", "pkm_planner.ros", "pkm_control.ros")
 
 
 def lint_imports(root: Path) -> subprocess.CompletedProcess:
@@ -100,11 +101,11 @@ def module_edges(graph: dict[str, dict[str, list[int]]]) -> dict[str, set[str]]:
 
 
 def package_edges(graph: dict[str, dict[str, list[int]]]) -> dict[str, set[str]]:
-    """Imports between the layers of packages: the top-level packages, with the three node
-    modules as a layer of their own (``nodes``: they sit in their core's package but above
+    """Imports between the layers of packages: the top-level packages, with the ``ros``
+    subpackages as a layer of their own (``nodes``: they sit in their core's package but above
     pkm_ros, which itself uses pkm_sim)."""
     def layer(m: str) -> str:
-        return "nodes" if m in NODE_MODULES or m.split(".")[1:2] == ["ros"] else m.split(".")[0]
+        return "nodes" if m.split(".")[1:2] == ["ros"] else m.split(".")[0]
 
     out: dict[str, set[str]] = {p: set() for p in (*PACKAGES, "nodes")}
     for m, targets in module_edges(graph).items():
@@ -120,12 +121,12 @@ def _describe(graph: dict[str, dict[str, list[int]]], comp: list[str]) -> str:
 def test_the_import_contracts_hold():
     res = lint_imports(ROOT)
     assert res.returncode == 0, f"lint-imports: a contract of .importlinter is broken:\n{res.stdout}\n{res.stderr}"
-    assert "5 kept, 0 broken" in res.stdout, res.stdout
+    assert "6 kept, 0 broken" in res.stdout, res.stdout
 
 
 def test_no_import_cycle_between_modules_or_packages():
     graph = import_graph()
-    assert {"pkm_sim.kinematics", "pkm_tools.cli", "pkm_ros.wait_set_loop", *NODE_MODULES} <= set(graph)
+    assert {"pkm_sim.kinematics", "pkm_tools.cli", "pkm_ros.wait_set_loop", *ROS_PACKAGES} <= set(graph)
     assert graph["pkm_tools.cli"]["pkm_ros.names"]  # imported inside functions only: they count
     found = cycles(module_edges(graph))
     assert not found, "import cycles (imports inside functions count):\n" + "\n".join(
@@ -134,12 +135,13 @@ def test_no_import_cycle_between_modules_or_packages():
 
 
 def test_only_the_tools_import_the_node_modules():
-    """The node modules sit at the top of their core's package: no core, and not pkm_ros,
+    """The ros subpackages sit at the top of their core's package: no core, and not pkm_ros,
     imports one (a core module importing its node would pull rclpy into the core)."""
     graph = import_graph()
-    for node in NODE_MODULES:
-        importers = {m for m, targets in graph.items() if node in targets}
-        assert all(m.startswith("pkm_tools.") for m in importers), (node, sorted(importers))
+    for pkg in ROS_PACKAGES:
+        inside = {m for m in graph if m == pkg or m.startswith(pkg + ".")}
+        importers = {m for m, targets in graph.items() if inside & set(targets)} - inside
+        assert inside and all(m.startswith("pkm_tools.") for m in importers), (pkg, sorted(importers))
 
 
 def _copy_tree(tmp: Path) -> Path:
@@ -150,21 +152,23 @@ def _copy_tree(tmp: Path) -> Path:
 
 
 def test_the_checks_fail_on_an_offending_import(tmp_path):
-    """A function-level ``import rclpy`` in the model breaks the ROS-free contract; a
-    function-level import of the planner in the model breaks two more (pkm_sim at the bottom, the layers) and makes a cycle
+    """Function-level imports in the model of rclpy, of pkm_ros and of the planner break four
+    contracts (ROS-free cores, the ros layer, pkm_sim at the bottom, and the planner's independence
+    of the controller, which now reaches it through pkm_sim) and make a cycle
     (pkm_planner.trajectory imports nothing of pkm_sim, so the cycle goes through setpoints)."""
     tree = _copy_tree(tmp_path)
     kin = tree / "pkm_sim" / "kinematics.py"
     kin.write_text(kin.read_text() + "\n\ndef _probe():\n    import rclpy  # noqa: F401\n"
+                   "    from pkm_ros import stamps  # noqa: F401\n"
                    "    from pkm_planner import setpoints  # noqa: F401\n")
     res = lint_imports(tree)
     assert res.returncode != 0
-    assert "2 kept, 3 broken" in res.stdout, res.stdout  # ROS-free cores, model at the bottom, layers
-    assert "pkm_sim.kinematics -> rclpy" in res.stdout, res.stdout
+    assert "2 kept, 4 broken" in res.stdout, res.stdout
+    assert "pkm_sim.kinematics -> rclpy" in res.stdout and "pkm_sim.kinematics -> pkm_ros.stamps" in res.stdout, res.stdout
     graph = import_graph(tree)
     found = cycles(module_edges(graph))
     assert any({"pkm_sim.kinematics", "pkm_planner.setpoints"} <= set(c) for c in found), found
-    assert ["pkm_planner", "pkm_sim"] in cycles(package_edges(graph))
+    assert any({"pkm_planner", "pkm_sim"} <= set(c) for c in cycles(package_edges(graph)))
 
 
 def test_the_cycle_search_on_a_known_graph():

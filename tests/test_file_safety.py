@@ -36,7 +36,7 @@ from pkm_planner.setpoints import load_planner_params
 from pkm_sim.config_files import MAX_CONFIG_BYTES, read_config_text
 from pkm_sim.robot import robots_dir
 from pkm_ros.param_spec import ParamSpec
-from pkm_sim.simulator_node import SIMULATOR_PARAMETERS
+from pkm_sim.ros.node import SIMULATOR_PARAMETERS
 from pkm_tools.launch import scenario_path
 
 from ros_helpers import NodeSet

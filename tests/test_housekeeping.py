@@ -8,6 +8,8 @@ watchdog checks every 0.02 s until the first state is out, then every effort_tim
 """
 from __future__ import annotations
 
+import numpy as np
+
 from geometry_msgs.msg import PoseStamped
 from rclpy.timer import Timer
 
@@ -19,14 +21,14 @@ from ros_helpers import NodeSet
 def test_a_subscriber_switches_an_optional_stream_on_and_off_without_a_polling_timer(ros_context):
     ns = NodeSet(ros_context, sim=[("start_paused", True)])
     try:
-        sim, pose = ns.sim, ns.sim.out.pose
+        sim, pose = ns.sim, ns.sim.outputs.pose
         ns.spin_for(0.3)  # the probe's subscriptions (controller state, kinematic state) match
         assert not sim.listened(pose)  # nobody subscribes to the pose
-        assert sim.listened(sim.out.kin) and ns.controller.listened(ns.controller.pub_state)  # the probe does
+        assert sim.listened(sim.outputs.kinematic_state) and ns.controller.listened(ns.controller.pub_state)  # the probe does
         got: list[PoseStamped] = []
         sub = ns.client.create_subscription(PoseStamped, TOPICS["pose"], got.append, control_qos(100))
         ns.spin_until(lambda: sim.listened(pose), 10.0)  # the matched event, not a timer, switched it on
-        sim.out.publish(sim.k, sim.stamp, sim.state)
+        sim.outputs.publish(sim.loop.k, sim.loop.stamp, sim.loop.state, np.zeros(3))
         ns.spin_until(lambda: len(got) >= 1, 10.0)
         ns.client.destroy_subscription(sub)
         ns.spin_until(lambda: not sim.listened(pose), 10.0)  # and off again when it left
@@ -41,8 +43,8 @@ def test_the_watchdog_checks_often_until_the_start_and_then_at_a_fifth_of_the_ef
     ns = NodeSet(ros_context)
     try:
         sim = ns.sim
-        assert not sim._started and sim._watchdog.timer_period_ns == 20_000_000
-        ns.spin_until(lambda: sim.k > 3, 30.0)  # started: the lockstep loop runs
+        assert not sim.loop.started and sim._watchdog.timer_period_ns == 20_000_000
+        ns.spin_until(lambda: sim.loop.k > 3, 30.0)  # started: the lockstep loop runs
         assert sim._watchdog.timer_period_ns == 100_000_000  # effort_timeout 0.5 s / 5
         assert ns.set_params(sim, effort_timeout=0.3)[0].successful
         assert sim._watchdog.timer_period_ns == 60_000_000

@@ -120,10 +120,10 @@ def test_simulator_services_check_their_fields(ros_context):
     the old client sent for -5), an id beyond the range, a disturbance of duration 0."""
     ns = NodeSet(ros_context, sim=[("start_paused", True)])
     try:
-        ns.spin_until(lambda: ns.sim._started or ns.sim.run.status.startswith("paused"), 30.0)
+        ns.spin_until(lambda: ns.sim.loop.started or ns.sim.loop.run.status.startswith("paused"), 30.0)
         r = ns.call(StepSimulation, "/" + SERVICES["step_simulation"], StepSimulation.Request(steps=2**64 - 1))
         assert not r.success and "steps" in r.message and "1000000000" in r.message, r.message
-        assert ns.sim.run.steps_left == 0
+        assert ns.sim.loop.run.steps_left == 0
         r = ns.call(ClearDisturbance, "/" + SERVICES["clear_disturbance"], ClearDisturbance.Request(id=2**32 - 1))
         assert not r.success and "id" in r.message and "2147483647" in r.message, r.message
         req = InjectDisturbance.Request(start_time=-1.0, duration=0.0, ramp=0.0)
@@ -150,13 +150,13 @@ def test_a_disturbance_at_the_default_start_time_acts_now_and_one_in_the_past_is
     try:
         r = ns.call(StepSimulation, "/" + SERVICES["step_simulation"], StepSimulation.Request(steps=100))
         assert r.success, r.message
-        ns.spin_until(lambda: ns.sim.k == 100, 60.0)
-        assert ns.sim.stamp == 100 * DT_NS
+        ns.spin_until(lambda: ns.sim.loop.k == 100, 60.0)
+        assert ns.sim.loop.stamp == 100 * DT_NS
         req = InjectDisturbance.Request(duration=0.5)  # start_time and ramp at their defaults: 0
         req.wrench.torque.z = 0.3
         r = ns.call(InjectDisturbance, "/" + SERVICES["inject_disturbance"], req)
         assert r.success and "from t = 0.02 s for 0.5 s" in r.message, r.message
-        assert ns.sim._disturbances.wrench_at(100 * DT_NS).tolist() == [0.0, 0.0, 0.3]
+        assert ns.sim.loop.disturbances.wrench_at(100 * DT_NS).tolist() == [0.0, 0.0, 0.3]
         past = InjectDisturbance.Request(start_time=0.001, duration=0.005)
         past.wrench.torque.z = 0.3
         r = ns.call(InjectDisturbance, "/" + SERVICES["inject_disturbance"], past)
@@ -164,7 +164,7 @@ def test_a_disturbance_at_the_default_start_time_acts_now_and_one_in_the_past_is
         assert "before the current sim time t = 0.02 s" in r.message, r.message
         r = ns.call(StepSimulation, "/" + SERVICES["step_simulation"], StepSimulation.Request(steps=1))
         assert r.success, r.message
-        ns.spin_until(lambda: ns.sim.k == 101, 30.0)
+        ns.spin_until(lambda: ns.sim.loop.k == 101, 30.0)
         got: list = []
         qos = _echo_qos(ns.client, "/" + TOPICS["disturbance"])
         late = ns.client.create_subscription(WrenchStamped, TOPICS["disturbance"], got.append, qos)
@@ -232,7 +232,7 @@ def test_a_yaml_syntax_error_in_any_file_the_tools_read_is_one_line_with_line_an
     bad.write_text(_BAD_YAML)
     study = tmp_path / "study.yaml"
     study.write_text("name: s\nseed: [1\n")
-    node = [sys.executable, "-m", "pkm_sim.simulator_node", "--ros-args"]
+    node = [sys.executable, "-m", "pkm_sim.ros.node", "--ros-args"]
     cases = [(PKM + ["launch", str(bad), "--log-dir", str(tmp_path / "logs")], "scenario", "line 4, column 1"),
              (PKM + ["sweep", str(study), "--out", str(tmp_path / "out")], "study file", "line 3, column 1"),
              (node + ["--params-file", str(bad)], "--params-file", "line 4, column 1"),
@@ -326,17 +326,17 @@ def test_pkm_param_set_converts_to_the_declared_type(ros_context, ros_domain):
 
 # ----------------------------------------------------------------------------- node start-up
 _STARTUP_CASES = [
-    ("pkm_sim.simulator_node", ["-p", "control_period:=-1.0"], "control_period"),
-    ("pkm_sim.simulator_node", ["-p", "control_period:=0.0"], "control_period"),
-    ("pkm_sim.simulator_node", ["-p", "control_period:=nan"], "control_period"),
-    ("pkm_sim.simulator_node", ["-p", "substeps:=0"], "substeps"),
-    ("pkm_sim.simulator_node", ["-p", "substeps:=2.5"], "an integer"),
-    ("pkm_sim.simulator_node", ["-p", "qos_depth:=0"], "qos_depth"),
-    ("pkm_sim.simulator_node", ["--params-file", "/nonexistent/params.yaml"], "params-file"),
-    ("pkm_sim.simulator_node", ["-p", "robot:=/tmp"], "/tmp"),
-    ("pkm_sim.simulator_node", ["-p", "foo_bar:=1.0"], "foo_bar"),
-    ("pkm_sim.simulator_node", ["-p", "disturbance.wrench:=[0.0,0.0,1.0e12]"], "max_torque"),
-    ("pkm_sim.simulator_node", ["-p", "disturbance.wrench:=[0.0,0.0,0.1]", "-p", "disturbance.duration:=0.0"],
+    ("pkm_sim.ros.node", ["-p", "control_period:=-1.0"], "control_period"),
+    ("pkm_sim.ros.node", ["-p", "control_period:=0.0"], "control_period"),
+    ("pkm_sim.ros.node", ["-p", "control_period:=nan"], "control_period"),
+    ("pkm_sim.ros.node", ["-p", "substeps:=0"], "substeps"),
+    ("pkm_sim.ros.node", ["-p", "substeps:=2.5"], "an integer"),
+    ("pkm_sim.ros.node", ["-p", "qos_depth:=0"], "qos_depth"),
+    ("pkm_sim.ros.node", ["--params-file", "/nonexistent/params.yaml"], "params-file"),
+    ("pkm_sim.ros.node", ["-p", "robot:=/tmp"], "/tmp"),
+    ("pkm_sim.ros.node", ["-p", "foo_bar:=1.0"], "foo_bar"),
+    ("pkm_sim.ros.node", ["-p", "disturbance.wrench:=[0.0,0.0,1.0e12]"], "max_torque"),
+    ("pkm_sim.ros.node", ["-p", "disturbance.wrench:=[0.0,0.0,0.1]", "-p", "disturbance.duration:=0.0"],
      "duration"),
     ("pkm_control.controller_node", ["-p", "qos_dept:=3"], "did you mean 'qos_depth'"),
 ]
@@ -500,7 +500,7 @@ def test_reset_request_fields_are_checked_with_the_reason():
 def test_effort_clamp_warning_is_throttled_not_once(ros_context):
     """Two bursts of clamps, CLAMP_WARNING_PERIOD + 0.5 s apart: one warning per burst (the warning
     came once per process; one on every clamp would flood the log)."""
-    from pkm_sim.simulator_node import CLAMP_WARNING_PERIOD, SimulatorNode
+    from pkm_sim.ros.node import CLAMP_WARNING_PERIOD, SimulatorNode
 
     sim = SimulatorNode(context=ros_context, parameter_overrides=[Parameter("start_paused", value=True)])
     probe = rclpy.create_node("rosout_probe", context=ros_context, start_parameter_services=False)

@@ -29,7 +29,7 @@ from pkm_tools.launch import LaunchResult, launch
 from ros_helpers import DT_NS
 
 PKM = [sys.executable, "-m", "pkm_tools.cli"]
-SIMULATOR = [sys.executable, "-m", "pkm_sim.simulator_node", "--ros-args", "-p", "wait_for_subscribers:=false"]
+SIMULATOR = [sys.executable, "-m", "pkm_sim.ros.node", "--ros-args", "-p", "wait_for_subscribers:=false"]
 
 
 def _wait_live(ctx, fqn: str, timeout: float = 60.0) -> None:

@@ -29,7 +29,7 @@ from pkm_sim.params import load_node_parameters
 from pkm_sim.robot import BETA_IDX, POSE_IDX, THETA_IDX, ZETA_IDX
 from pkm_ros.interfaces import ACTIONS, SERVICES, TOPICS, control_qos
 from pkm_ros.stamps import stamp_ns
-from pkm_sim.simulator_node import SIMULATOR_PARAMETERS
+from pkm_sim.ros.node import SIMULATOR_PARAMETERS
 
 from ros_helpers import CONFIG, DT, DT_NS, NodeSet, core_run
 
@@ -73,7 +73,7 @@ def test_closed_loop_in_process_follows_the_plan_and_matches_the_core(ros_contex
     n = 2000  # 0.4 s: the 0.3 s move and 0.1 s of the hold
     ns = NodeSet(ros_context, sim=[("end_time", n * DT)])
     try:
-        ns.spin_until(lambda: ns.sim.run.finished and ns.probe.counts["efforts"] >= n + 1, timeout=300.0)
+        ns.spin_until(lambda: ns.sim.loop.run.finished and ns.probe.counts["efforts"] >= n + 1, timeout=300.0)
         ns.spin_for(0.2)
         p = ns.probe
         grid = [k * DT_NS for k in range(n + 1)]
@@ -94,7 +94,7 @@ def test_closed_loop_in_process_follows_the_plan_and_matches_the_core(ros_contex
         planner = Planner.from_params(load_planner_params(CONFIG / "planner.yaml"))
         X_start, X_plan = planner.path.evaluate(0.0)[0], planner.path.evaluate(n * DT)[0]
         assert abs(X_plan[2] - X_start[2]) > 0.2 and np.linalg.norm(X_plan[:2] - X_start[:2]) > 0.3
-        pose = ns.sim.state.pose
+        pose = ns.sim.loop.state.pose
         assert np.linalg.norm(pose[:2] - X_plan[:2]) < 1.5e-3
         assert abs(pose[2] - X_plan[2]) < 1.2e-2
         # measured = what the simulator published; error = setpoint - measured
@@ -103,9 +103,9 @@ def test_closed_loop_in_process_follows_the_plan_and_matches_the_core(ros_contex
         # kinematic state: finite, and its margin is the one of the state it describes
         assert p.kin and all(math.isfinite(k.type2_margin) and k.type2_margin > 0.5 for k in p.kin)
         assert all(np.all(np.isfinite(np.array(k.singular_values_j))) for k in p.kin)
-        assert p.kin[-1].type2_margin == pytest.approx(ns.sim.state.type2_margin, rel=1e-12)
+        assert p.kin[-1].type2_margin == pytest.approx(ns.sim.loop.state.type2_margin, rel=1e-12)
         assert p.kin[-1].constraint_residual < 1e-9
-        q = ns.sim.state.q  # the published measures are those of pkm_sim.kinematics at the published state
+        q = ns.sim.loop.state.q  # the published measures are those of pkm_sim.kinematics at the published state
         A, B = kin.jacobian_matrices(ns.sim.robot, q[POSE_IDX], q[THETA_IDX], q[BETA_IDX], q[ZETA_IDX])
         sv = kin.jacobian_singular_values(kin.jacobian(ns.sim.robot, q[POSE_IDX], q[THETA_IDX], q[BETA_IDX],
                                                        q[ZETA_IDX]), ns.sim.robot)
@@ -131,7 +131,7 @@ def test_lockstep_is_deterministic_whatever_the_interleaving(ros_domain):
         rclpy.init(context=ctx, domain_id=ros_domain)
         ns = NodeSet(ctx, sim=[("end_time", n * DT)], planner=[("lookahead_steps", lookahead)])
         try:
-            ns.spin_until(lambda ns=ns: ns.sim.run.finished)
+            ns.spin_until(lambda ns=ns: ns.sim.loop.run.finished)
             ns.spin_for(0.1)
             runs.append({k: v[0] for k, v in ns.probe.joints.items()})
         finally:
@@ -146,10 +146,10 @@ def test_lockstep_is_deterministic_whatever_the_interleaving(ros_domain):
 
 # ----------------------------------------------------------------------------- disturbance
 def _step(ns, steps):
-    k0 = ns.sim.k
+    k0 = ns.sim.loop.k
     r = ns.call(StepSimulation, "/" + SERVICES["step_simulation"], StepSimulation.Request(steps=steps))
     assert r.success, r.message
-    ns.spin_until(lambda: ns.sim.k == k0 + steps)
+    ns.spin_until(lambda: ns.sim.loop.k == k0 + steps)
 
 
 def test_disturbance_service_changes_the_response_and_clearing_restores_it(ros_context):
@@ -161,11 +161,11 @@ def test_disturbance_service_changes_the_response_and_clearing_restores_it(ros_c
         r = ns.call(InjectDisturbance, "/" + SERVICES["inject_disturbance"], req)
         assert r.success and r.id > 0, r.message
         _step(ns, n1)  # returns at once; applied by sim time while stepping
-        alpha_dist = ns.sim.state.pose[2]
+        alpha_dist = ns.sim.loop.state.pose[2]
         c = ns.call(ClearDisturbance, "/" + SERVICES["clear_disturbance"], ClearDisturbance.Request(id=r.id))
         assert c.success and c.cleared == 1
         _step(ns, n2)
-        alpha_cleared = ns.sim.state.pose[2]
+        alpha_cleared = ns.sim.loop.state.pose[2]
         joints = {k: v[0] for k, v in ns.probe.joints.items()}
     finally:
         ns.close()
@@ -230,7 +230,7 @@ def test_bad_requests_are_rejected_with_reasons_and_nothing_dies(ros_context):
             bad.header.stamp.nanosec = DT_NS
             pub.publish(bad)
         ns.spin_for(0.3)
-        assert ns.sim.k == 1
+        assert ns.sim.loop.k == 1
         _step(ns, 1)
         ns.spin_until(lambda: 2 * DT_NS in ns.probe.joints)
         position, velocity, effort = ns.probe.joints[2 * DT_NS]
@@ -261,7 +261,7 @@ def test_bad_requests_are_rejected_with_reasons_and_nothing_dies(ros_context):
         # still alive: it answers and still steps
         st = ns.call(GetSimulationState, "/" + SERVICES["get_simulation_state"], GetSimulationState.Request())
         assert st.state == GetSimulationState.Response.STATE_PAUSED
-        k0 = ns.sim.k
+        k0 = ns.sim.loop.k
         _step(ns, 5)
         assert all(np.all(np.isfinite(v[0])) and np.all(np.isfinite(v[2])) for v in ns.probe.joints.values())
         # the new gain acts: on the topic, the rotary P terms are 150 times the errors (in the answers
@@ -293,7 +293,7 @@ def test_unreachable_planned_pose_holds_the_last_valid_setpoint(ros_context):
         ns.probe.node.create_subscription(DiagnosticArray, TOPICS["diagnostics"], diag.append, control_qos(100))
         ns.probe.node.create_subscription(ActuatorSetpoints, TOPICS["setpoints"],
                                           lambda m: sps.__setitem__(stamp_ns(m.header.stamp), m), control_qos(1000))
-        ns.spin_until(lambda: ns.sim.run.finished)
+        ns.spin_until(lambda: ns.sim.loop.run.finished)
         ns.spin_for(0.2)
         last = max(sps)
         assert last >= 200 * DT_NS
@@ -338,7 +338,7 @@ def test_reset_restarts_plan_and_controller_and_repeats_the_run(ros_context):
         first = list(ns.probe.joint_list)
         r = ns.call(ResetSimulation, "/" + SERVICES["reset_simulation"], ResetSimulation.Request())
         assert r.success, r.message
-        assert ns.sim.k == 0 and ns.sim.state.t == 0.0
+        assert ns.sim.loop.k == 0 and ns.sim.loop.state.t == 0.0
         _step(ns, n)
         ns.spin_until(lambda: len(ns.probe.joint_list) >= 2 * (n + 1))
         second = ns.probe.joint_list[n + 1:]
@@ -372,7 +372,7 @@ def test_tf_frames_follow_the_state_at_the_decimated_rate(ros_context):
                                        atol=1e-15)
         _step(ns, 10)
         ns.spin_until(lambda: any(stamp_ns(m.transforms[0].header.stamp) == 10 * DT_NS for m in tf))
-        pose = ns.sim.state.pose
+        pose = ns.sim.loop.state.pose
         last = {t.child_frame_id: t for t in tf[-1].transforms}
         assert all(t.header.frame_id == "world" for t in last.values()) and list(last) == list(frames.DYNAMIC_FRAMES)
         assert (last["platform"].transform.translation.x, last["platform"].transform.translation.y) == tuple(pose[:2])
@@ -445,7 +445,7 @@ def test_markers_draw_the_mechanism_and_its_margin():
     from visualization_msgs.msg import Marker
 
     from pkm_sim.robot import load_robot
-    from pkm_ros.markers import mechanism_markers
+    from pkm_sim.ros.markers import mechanism_markers
 
     robot = load_robot("3prrr")
     pose = np.array([0.05, 0.02, 0.4])
@@ -501,16 +501,17 @@ def test_realtime_simulator_ignores_late_and_out_of_order_efforts(ros_context):
 
     from pkm_ros import cdr
     from pkm_sim.robot import ACTUATOR_NAMES
-    from pkm_sim.simulator_node import MAX_EFFORT_AGE_PERIODS, SimulatorNode
+    from pkm_sim.ros.node import MAX_EFFORT_AGE_PERIODS, SimulatorNode
 
     node = SimulatorNode(context=ros_context, parameter_overrides=[Parameter("mode", value="realtime")])
     try:
-        dt = node.dt_ns
-        node.stamp = 20 * dt  # as if 20 periods were simulated
+        loop = node.loop
+        dt = loop.dt_ns
+        loop.stamp = 20 * dt  # as if 20 periods were simulated
 
         def send(k, value):
             node._on_efforts(cdr.encode_joint_state(k * dt, ACTUATOR_NAMES, (), (), [value] * 6))
-            return float(node._last_effort[0])
+            return float(loop._last_effort[0])
 
         assert send(20 - MAX_EFFORT_AGE_PERIODS - 1, 1.0) == 0.0  # late: not applied
         assert send(21, 1.0) == 0.0  # a state not simulated yet
@@ -518,12 +519,12 @@ def test_realtime_simulator_ignores_late_and_out_of_order_efforts(ros_context):
         assert send(20 - MAX_EFFORT_AGE_PERIODS, 3.0) == 3.0  # the same state again (its latest answer)
         assert send(19, 4.0) == 4.0
         assert send(18, 5.0) == 4.0  # out of order
-        node.stamp = (19 + MAX_EFFORT_AGE_PERIODS) * dt
-        assert node._effort_current()  # held while the state they answer is recent
-        node.stamp += dt
-        assert not node._effort_current()  # then stale: zero efforts are applied
-        node.stamp = 0
-        assert node._reset_to(*node._initial)[0]  # a reset: answers to the new run's states apply again
+        loop.stamp = (19 + MAX_EFFORT_AGE_PERIODS) * dt
+        assert loop._held_efforts_fresh()[0]  # held while the state they answer is recent
+        loop.stamp += dt
+        assert not loop._held_efforts_fresh()[0]  # then stale: zero efforts are applied
+        loop.stamp = 0
+        assert loop.reset_to(*loop.initial)[0]  # a reset: answers to the new run's states apply again
         assert send(0, 6.0) == 6.0
     finally:
         node.destroy_node()

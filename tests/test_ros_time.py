@@ -58,10 +58,10 @@ def test_node_clock_follows_the_simulator_clock_once_use_sim_time_is_set(ros_con
             r = ns.call(StepSimulation, "/" + SERVICES["step_simulation"],
                         StepSimulation.Request(steps=steps, wait_until_done=True))
             assert r.success, r.message
-            target = ns.sim.k * DT_NS  # the stamp of the last /clock published
+            target = ns.sim.loop.k * DT_NS  # the stamp of the last /clock published
             ns.spin_until(lambda target=target: ctl.get_clock().now().nanoseconds == target, 10.0)
-            assert ctl.get_clock().now().nanoseconds == target == ns.sim.stamp
-        assert ns.sim.k == 65
+            assert ctl.get_clock().now().nanoseconds == target == ns.sim.loop.stamp
+        assert ns.sim.loop.k == 65
         # off again: back on wall time
         assert _set_remote(ns, ctl, "use_sim_time", False)[0].successful
         assert abs(ctl.get_clock().now().nanoseconds * 1e-9 - time.time()) < 1.0
@@ -98,11 +98,11 @@ def test_step_with_wait_until_done_replies_after_the_steps_and_reports_interrupt
         # without wait_until_done the reply does not wait for the steps
         r = ns.call(StepSimulation, step, StepSimulation.Request(steps=5))
         assert r.success and "scheduled" in r.message
-        ns.spin_until(lambda: ns.sim.run.steps_left == 0)
+        ns.spin_until(lambda: ns.sim.loop.run.steps_left == 0)
         # STATE_STOPPED (simulation_interfaces: paused and reset): t = 0, paused
         s = ns.call(SetSimulationState, "/" + SERVICES["set_simulation_state"],
                     SetSimulationState.Request(state=SetSimulationState.Request.STATE_STOPPED))
-        assert s.success and ns.sim.stamp == 0 and not ns.sim.run.playing, s.message
+        assert s.success and ns.sim.loop.stamp == 0 and not ns.sim.loop.run.playing, s.message
         q = ns.call(SetSimulationState, "/" + SERVICES["set_simulation_state"],
                     SetSimulationState.Request(state=SetSimulationState.Request.STATE_QUITTING))
         assert not q.success and "QUITTING" in q.message

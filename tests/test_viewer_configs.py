@@ -12,7 +12,7 @@ import yaml
 from geometry_msgs.msg import PoseStamped
 from pkm_msgs.msg import GoalProgress, KinematicState
 from pkm_ros.interfaces import TOPICS, topic_types
-from pkm_sim.simulator_node import SIMULATOR_PARAMETERS
+from pkm_sim.ros.node import SIMULATOR_PARAMETERS
 
 ROOT = Path(__file__).resolve().parents[1]
 FRAME = next(s.default for s in SIMULATOR_PARAMETERS if s.name == "frame_id")
