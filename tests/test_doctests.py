@@ -14,7 +14,7 @@ EXAMPLES = {
     "pkm_sim.simulator": ("Simulator.step",),
     "pkm_sim.colours": ("margin_colour",),
     "pkm_sim.disturbance": ("Disturbance.factor",),
-    "pkm_sim.efforts": ("EffortInput.parse",),
+    "pkm_sim.ros.efforts": ("EffortInput.parse",),
     "pkm_sim.sim_time": ("seconds_to_ns", "period_ns"),
     "pkm_sim.run_control": ("RunControl", "EffortWatch", "StartGate"),
     "pkm_sim.period_clock": ("PeriodClock.summary",),

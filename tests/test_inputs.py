@@ -468,10 +468,10 @@ def test_controller_answers_a_bad_setpoint_at_once_with_the_limited_one(ros_cont
 
 # ----------------------------------------------------------------------------- clamp warning
 def test_effort_input_maps_names_refuses_and_clamps():
-    """pkm_sim.efforts (the simulator node's effort parsing): by name into actuator order, the
+    """pkm_sim.ros.efforts (the simulator node's effort parsing): by name into actuator order, the
     rest 0; unknown or repeated names, a wrong count and non-finite values refused with the reason;
     values beyond the limits clamped, the asked ones returned for the warning."""
-    from pkm_sim.efforts import EffortInput
+    from pkm_sim.ros.efforts import EffortInput
 
     inp = EffortInput(np.array([1.0, 2.0, 3.0, 10.0, 20.0, 30.0]))
     out, asked = inp.parse(["zeta_3", "theta_2"], np.array([5.0, -1.5]))

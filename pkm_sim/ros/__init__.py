@@ -1,2 +1,3 @@
 """The simulator node (:mod:`.node`) over :class:`pkm_sim.simulation_loop.SimulationLoop`: its publishers
-(:mod:`.outputs`, :mod:`.markers`), its services (:mod:`.services`) and its parameter table (:mod:`.parameters`)."""
+(:mod:`.outputs`, :mod:`.markers`), its services (:mod:`.services`), its parameter table (:mod:`.parameters`)
+and the efforts it takes (:mod:`.efforts`)."""

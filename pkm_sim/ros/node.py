@@ -23,9 +23,9 @@ from pkm_ros.node_main import run_node_main
 from pkm_ros.parameters import declare_parameters
 from pkm_ros.stamps import steady_clock
 from pkm_ros.wait_set_node import WaitSetNode
-from pkm_sim.efforts import EffortInput
 from pkm_sim.simulation_loop import SimulationLoop
 
+from .efforts import EffortInput
 from .outputs import SimulatorOutputs
 from .parameters import MAX_EFFORT_AGE_PERIODS, SIMULATOR_PARAMETERS, simulator_from_parameters
 from .services import SimulationServices

@@ -11,7 +11,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .robot import ACTUATOR_NAMES
+from pkm_sim.robot import ACTUATOR_NAMES
 
 __all__ = ["EffortInput"]
 
