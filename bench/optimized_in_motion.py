@@ -31,7 +31,9 @@ os.environ.setdefault("PKM_CACHE_DIR", "")
 
 
 def main(argv: list[str] | None = None) -> list[dict]:
-    from pkm_planner import optimized as O
+    from pkm_planner.optimized.basis import path_moves
+    from pkm_planner.optimized.samples import ProfileSamples
+    from pkm_planner.optimized.solver import robust_constant
     from pkm_sim import kinematics as kin
     from pkm_tools.sweep import runner
     from pkm_tools.sweep.study import load_study, nominal_robot
@@ -83,8 +85,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
             rc = res.history.get("robust_constant", {}).get("deflected_margin")
             rc_free = None
             if rc is not None:  # the same grid of constant positions, the legs' reach bound dropped
-                smp = O._Samples(robot, planner.path, planner.branches, O._path_moves(planner.path), opts.sample_dt, opts)
-                rc_free = O._robust_constant(smp, np.zeros((smp.X.shape[0], 1)), np.flatnonzero(robot.prismatic_active),
+                smp = ProfileSamples(robot, planner.path, planner.branches, path_moves(planner.path), opts.sample_dt, opts)
+                rc_free = robust_constant(smp, np.zeros((smp.X.shape[0], 1)), np.flatnonzero(robot.prismatic_active),
                                              0.5 * robot.stroke - opts.stroke_clearance, None)[1]
             print(f"| {s} | {label} | {res.min_margin:.3f} | {defl:.3f} | {dmax:.3f} | {'-' if rc is None else f'{rc:.3f}'} | "
                   f"{'-' if rc_free is None else f'{rc_free:.3f}'} | "

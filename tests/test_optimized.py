@@ -7,6 +7,8 @@ import pytest
 
 from pkm_planner import redundancy as R
 from pkm_planner import optimized as O
+from pkm_planner.optimized.basis import path_moves
+from pkm_planner.optimized.samples import ProfileSamples
 from pkm_planner.trajectory import PosePath, paper_path
 from pkm_sim import kinematics as K
 from pkm_sim.errors import ConfigError, UnreachablePoseError
@@ -85,8 +87,8 @@ def test_min_margin_beats_fixed_and_zero_zeta(opt3, path):
 
 def test_margin_gradients_match_finite_differences(path):
     robot = load_robot("3prrr")
-    moves = O._path_moves(path)
-    smp = O._Samples(robot, path, robot.default_branches, moves, 0.03)
+    moves = path_moves(path)
+    smp = ProfileSamples(robot, path, robot.default_branches, moves, 0.03)
     rng = np.random.default_rng(1)
     Z = rng.uniform(-0.1, 0.1, size=(smp.X.shape[0], 3))
     m, dm, s2, ds2, ok = smp.evaluate(Z)
