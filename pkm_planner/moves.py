@@ -27,7 +27,8 @@ from pkm_sim import kinematics as K
 from pkm_sim.errors import ConfigError
 from pkm_sim.robot import RobotDescription
 
-from .redundancy import GradientFlow, RedundancyStrategy
+from .gradient_flow import GradientFlow
+from .redundancy import RedundancyStrategy
 from .setpoints import stroke_samples, unreachable_chains
 from .trajectory import PosePath, quintic, start_basis
 

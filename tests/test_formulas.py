@@ -190,7 +190,7 @@ def test_sigma_margin_one_definition(name):
     """The 'sigma' type-II margin (smallest singular value of the unit-free A) has one home,
     kinematics.sigma_min_normalized: it is the square root of the smallest eigenvalue of An^T An
     (an independent route), and type2_margin, evaluate_grid and the planner's phi_terms give it."""
-    from pkm_planner.redundancy import PhiParams, phi_terms
+    from pkm_planner.phi import PhiParams, phi_terms
 
     robot = pkm_sim.load_robot(name)
     rng = np.random.default_rng(5)
@@ -216,8 +216,8 @@ def test_sigma_margin_one_definition(name):
 def test_elbow_cosine_one_definition(name):
     """kinematics.elbow_cosine (the law of cosines the planners use for the reach penalty) is
     cos and sin^2 of beta_i - theta_i at IK solutions, its zeta-derivative a central difference,
-    and redundancy.evaluate_chains returns exactly its values."""
-    from pkm_planner.redundancy import evaluate_chains
+    and phi.evaluate_chains returns exactly its values."""
+    from pkm_planner.phi import evaluate_chains
 
     robot = pkm_sim.load_robot(name)
     rng = np.random.default_rng(7)
@@ -331,7 +331,7 @@ def test_compiled_path_twin(moving):
 def test_compiled_phi_gradient_twin(params):
     """fast_flow.phi_gradient (the compiled flow's) equals the analytic gradient of phi_terms, the
     leg reach penalty included (reachable and unreachable slider positions)."""
-    from pkm_planner.redundancy import PhiParams, phi_terms
+    from pkm_planner.phi import PhiParams, phi_terms
     from pkm_sim import fast_flow
     from pkm_sim.fast_layout import pack_params
 
@@ -356,8 +356,8 @@ def test_compiled_phi_gradient_twin(params):
 
 def test_compiled_hermite_quintic_twin():
     """fast_flow.hermite_quintic (the compiled flow's sampling between its grid nodes) equals
-    pkm_planner.redundancy.hermite_quintic, coordinate by coordinate."""
-    from pkm_planner.redundancy import hermite_quintic
+    pkm_planner.gradient_flow.hermite_quintic, coordinate by coordinate."""
+    from pkm_planner.gradient_flow import hermite_quintic
     from pkm_sim import fast_flow
 
     rng = np.random.default_rng(11)

@@ -6,10 +6,9 @@ import numpy as np
 import pytest
 
 from pkm_planner import paper_path
-from pkm_planner.redundancy import (
-    STRATEGIES, FixedZeta, GradientFlow, PhiParams, RedundancyStrategy, _ScalarPhi, evaluate_chains,
-    hermite_quintic, make_strategy, phi_terms, register_strategy, strategy_names,
-)
+from pkm_planner.gradient_flow import GradientFlow, hermite_quintic
+from pkm_planner.phi import PhiParams, ScalarPhi, evaluate_chains, phi_terms
+from pkm_planner.redundancy import STRATEGIES, FixedZeta, RedundancyStrategy, make_strategy, register_strategy, strategy_names
 from pkm_planner.trajectory import PosePath
 from pkm_sim import kinematics as K
 from pkm_sim import load_robot
@@ -79,7 +78,7 @@ def test_phi_gradient_matches_finite_differences(params):
             continue
         np.testing.assert_allclose(g[0], fd_grad(params, X, z, active), rtol=1e-6, atol=1e-6)
         # the plain-float fast path gives the same gradient
-        np.testing.assert_allclose(_ScalarPhi(R3P, (1, 1, 1), params, active).grad(X, z), g[0], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(ScalarPhi(R3P, (1, 1, 1), params, active).grad(X, z), g[0], rtol=1e-12, atol=1e-12)
         checked += 1
     assert checked >= 5
 
