@@ -232,11 +232,7 @@ class _CompiledTerms:
 
 
 def load_controller_config(path: str | Path, node: str = "/controller") -> tuple[ControllerConfig, str | None]:
-    """Read ``config/controller.yaml`` (ROS 2 parameter file): (config, robot name or None).
-
-    ``node``: the fully qualified node name whose sections apply (wildcards as in rcl,
-    :func:`pkm_sim.params.node_parameters`).
-    """
+    """(config, robot name or None) of a controller parameter file (``config/controller.yaml``) for node ``node``."""
     params = load_node_parameters(path, node, "controller parameter file")
     return ControllerConfig.from_params(params), params.get("robot")
 

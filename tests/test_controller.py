@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from pkm_control import Controller, ControllerConfig, load_controller_config, wrap_angle
-from pkm_control.controller import STABLE_1KHZ_GAINS, ActuatorGains
+from pkm_control.controller import STABLE_1KHZ_GAINS, THETA_SETPOINT_LIMIT, ActuatorGains
 from pkm_planner import Planner, paper_path
 from pkm_sim import dynamics as D
 from pkm_sim import kinematics as K
@@ -239,3 +239,111 @@ def test_compiled_feedforward_equals_the_numpy_inverse_dynamics(robot, strategy)
     for sp in pl.setpoints(np.linspace(0.0, 0.6, 61)):
         ref = np.where(c.active, D.inverse_dynamics(c.robot, sp.q, sp.qd, sp.qdd), 0.0)
         np.testing.assert_allclose(c.feedforward(sp.q, sp.qd, sp.qdd), ref, rtol=0, atol=1e-12 * max(1.0, np.abs(ref).max()))
+
+
+# ----------------------------------------------------------------------------- setpoints limited to the robot
+def test_setpoints_are_limited_to_the_robot():
+    robot = load_robot("3prrr")
+    half = robot.stroke / 2  # the stroke of the robot description (Table 1)
+    c = Controller(robot)
+    xm = np.array([0.1, 0.2, 0.3, 0.0, 0.0, 0.0])
+    xs, vs, why = c.limit_setpoint([0.1, 0.2, 0.3, 0.5, -0.5, 0.01], [0, 0, 0, 1.0, 1.0, 1.0], xm)
+    np.testing.assert_array_equal(xs, [0.1, 0.2, 0.3, half, -half, 0.01])
+    np.testing.assert_array_equal(vs, [0, 0, 0, 0.0, 0.0, 1.0])
+    assert "zeta_1" in why and "zeta_2" in why and "stroke" in why
+    xs, vs, why = c.limit_setpoint([1e9, 0.2, 0.3, 0.0, 0.0, 0.0], np.zeros(6), xm)
+    assert abs(xs[0]) <= math.pi and math.isclose(math.sin(xs[0]), math.sin(1e9), abs_tol=1e-6)
+    assert "theta_1" in why and abs(1e9) > THETA_SETPOINT_LIMIT
+    good = [0.1, 0.2, 0.3, 0.01, 0.0, 0.0]
+    assert c.limit_setpoint(good, np.zeros(6), xm)[2] == ""
+    xs, vs, why = c.limit_setpoint([math.nan] * 6, np.zeros(6), xm)
+    np.testing.assert_array_equal(xs, good)  # the last valid setpoint, at rest
+    np.testing.assert_array_equal(vs, np.zeros(6))
+    assert "holding" in why
+
+
+# ----------------------------------------------------------------------------- the answer policy
+def _setpoint(s, xs, vs=Z6, names=None):
+    from pkm_sim.robot import ACTUATOR_NAMES
+
+    q = np.zeros(0)  # no planned full state
+    return (s, 0, ACTUATOR_NAMES if names is None else names, np.asarray(xs, dtype=float), np.asarray(vs, dtype=float),
+            Z6, q, q, q)
+
+
+def test_the_answer_is_the_pid_step_of_the_limited_setpoint_and_limiting_is_said_at_its_start_and_end():
+    from pkm_control.answer_policy import AnswerPolicy
+
+    robot = load_robot("3prrr")
+    policy = AnswerPolicy(Controller(robot))
+    ref = Controller(robot)
+    xm = np.array([0.1, 0.2, 0.3, 0.0, 0.0, 0.0])
+    good = [0.1, 0.2, 0.3, 0.01, 0.0, 0.0]
+    for k, xs in enumerate(([0.1, 0.2, 0.3, 0.5, 0.0, 0.0], [math.nan] * 6, good, good)):
+        ans = policy.answer(k, xm, Z6, _setpoint(k, xs))
+        expected_xs, _, why = ref.limit_setpoint(xs, Z6, xm)
+        np.testing.assert_array_equal(ans.efforts, ref.step(expected_xs, Z6, xm, Z6))
+        assert ans.limited == why and ans.error == "" and ans.publish_state
+    assert policy.steps == 4 and policy.setpoints_limited == 2
+    said = [(level, s) for level, _, s in policy.events]
+    assert said == [(1, 0), (0, 2)], policy.events  # limited from k = 0, within the limits again at k = 2
+    assert "stroke" in policy.events[0][1] and "2 limited so far" in policy.events[1][1]
+
+
+def test_an_unusable_setpoint_is_held_at_once_and_unknown_names_are_said_once():
+    from pkm_control.answer_policy import AnswerPolicy
+
+    policy = AnswerPolicy(Controller(load_robot("3prrr")))
+    xm = np.array([0.1, 0.2, 0.3, 0.0, 0.0, 0.0])
+    policy.answer(0, xm, Z6, _setpoint(0, [0.1, 0.2, 0.3, 0.01, 0.0, 0.0]))
+    for s in (1, 2):
+        ans = policy.answer(s, xm, Z6, _setpoint(s, [0.0] * 2, [0.0] * 2, names=("theta_1", "beta_1")))
+        assert ans.efforts is not None and np.all(np.isfinite(ans.efforts)) and "holding" in ans.limited
+        assert ("lack actuator" in ans.unknown_names) == (s == 1)  # said the first time only
+
+
+def test_one_setpoint_source_at_a_time_and_the_other_is_said_once_until_the_source_changes():
+    from pkm_control.answer_policy import AnswerPolicy
+
+    policy = AnswerPolicy(Controller(load_robot("3prrr")), "planner")
+    xm = np.array([0.1, 0.2, 0.3, 0.0, 0.0, 0.0])
+    assert policy.takes("planner", "-", 0) and policy.sampled_setpoint(0, xm, Z6) is None
+    assert not policy.takes("trajectory", "ignored", 0) and not policy.takes("trajectory", "ignored", 1)
+    assert [e[1] for e in policy.events] == ["ignored"]
+    policy.set_source("trajectory")
+    assert not policy.takes("planner", "planner ignored", 2) and policy.takes("trajectory", "-", 2)
+    sp = policy.sampled_setpoint(3, xm, Z6)  # no trajectory yet: the measured position held
+    np.testing.assert_array_equal(sp[3], xm)
+    assert sp[0] == 3 and sp[6].shape == (0,)
+    policy.set_source("planner")
+    assert not policy.takes("trajectory", "ignored again", 4)
+    assert [e[1] for e in policy.events] == ["ignored", "planner ignored", "ignored again"]
+
+
+def test_feedforward_without_a_planned_state_is_said_once_and_decimation_and_nan_guard():
+    from pkm_control.answer_policy import AnswerPolicy
+
+    robot = load_robot("3prrr")
+    policy = AnswerPolicy(Controller(robot, ControllerConfig(feedforward=True)), state_decimation=3)
+    xm = np.array([0.1, 0.2, 0.3, 0.0, 0.0, 0.0])
+    answers = [policy.answer(k, xm, Z6, _setpoint(k, xm)) for k in range(6)]
+    assert [a.publish_state for a in answers] == [False, False, True, False, False, True]
+    assert sum("feed-forward is off" in e[1] for e in policy.events) == 1
+    policy.controller.step = lambda *a, **k: np.full(6, math.nan)  # a step gone wrong: zeros, said
+    ans = policy.answer(6, xm, Z6, _setpoint(6, xm))
+    assert np.array_equal(ans.efforts, Z6) and "non-finite" in ans.error
+
+
+def test_measured_states_are_taken_by_name_and_bad_ones_ignored_with_the_reason():
+    from pkm_control.answer_policy import AnswerPolicy
+    from pkm_sim.robot import ACTUATOR_NAMES, JOINT_NAMES
+
+    policy = AnswerPolicy(Controller(load_robot("3prrr")))
+    q9 = np.arange(9.0)
+    state, warning, error = policy.measured(0, JOINT_NAMES, q9, -q9)
+    expected = [q9[JOINT_NAMES.index(n)] for n in ACTUATOR_NAMES]
+    assert np.array_equal(state[0], expected) and np.array_equal(state[1], -np.array(expected)) and not warning
+    assert policy.measured(0, JOINT_NAMES, q9[:3], q9)[1] == "joint_states without positions/velocities ignored"
+    assert "non-finite" in policy.measured(0, JOINT_NAMES, np.full(9, math.nan), q9)[1]
+    assert "lack actuator" in policy.measured(0, ("a", "b"), q9[:2], q9[:2])[2]
+    assert policy.measured(0, ("a", "b"), q9[:2], q9[:2])[2] == ""  # said once

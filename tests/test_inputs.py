@@ -181,7 +181,7 @@ def test_ros2_param_set_of_an_integer_for_a_double_is_converted(ros_context):
     from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
     from rcl_interfaces.srv import SetParameters
 
-    from pkm_control.controller_node import ControllerNode
+    from pkm_control.ros.node import ControllerNode
 
     node = ControllerNode(context=ros_context)
     client = rclpy.create_node("ros2cli", context=ros_context, start_parameter_services=False)
@@ -297,7 +297,7 @@ def test_launch_set_names_and_types_are_checked():
 def test_pkm_param_set_converts_to_the_declared_type(ros_context, ros_domain):
     """``pkm param set controller rotary.p 100`` sets 100.0 (the node declared a double);
     a wrong type is refused in words; an unknown name is named with the nearest."""
-    from pkm_control.controller_node import ControllerNode
+    from pkm_control.ros.node import ControllerNode
 
     node = ControllerNode(context=ros_context)
     ex = rclpy.executors.SingleThreadedExecutor(context=ros_context)
@@ -336,7 +336,7 @@ _STARTUP_CASES = [
     ("pkm_sim.simulator_node", ["-p", "disturbance.wrench:=[0.0,0.0,1.0e12]"], "max_torque"),
     ("pkm_sim.simulator_node", ["-p", "disturbance.wrench:=[0.0,0.0,0.1]", "-p", "disturbance.duration:=0.0"],
      "duration"),
-    ("pkm_control.controller_node", ["-p", "qos_dept:=3"], "did you mean 'qos_depth'"),
+    ("pkm_control.ros.node", ["-p", "qos_dept:=3"], "did you mean 'qos_depth'"),
 ]
 
 
@@ -358,7 +358,7 @@ def test_bad_start_up_parameters_are_one_line_and_exit_2(ros_domain):
 
 
 def test_integer_for_a_double_at_start_up_is_converted(ros_context):
-    from pkm_control.controller_node import ControllerNode
+    from pkm_control.ros.node import ControllerNode
 
     node = ControllerNode(context=ros_context, parameter_overrides=[Parameter("rotary.p", value=100)])
     try:
@@ -389,28 +389,6 @@ def test_start_up_disturbance_beyond_the_limits_fails_the_launch(ros_processes):
 
 
 # ----------------------------------------------------------------------------- setpoints
-def test_setpoints_are_limited_to_the_robot():
-    from pkm_control.controller import THETA_SETPOINT_LIMIT, Controller
-
-    robot = load_robot("3prrr")
-    half = robot.stroke / 2  # the stroke of the robot description (Table 1)
-    c = Controller(robot)
-    xm = np.array([0.1, 0.2, 0.3, 0.0, 0.0, 0.0])
-    xs, vs, why = c.limit_setpoint([0.1, 0.2, 0.3, 0.5, -0.5, 0.01], [0, 0, 0, 1.0, 1.0, 1.0], xm)
-    np.testing.assert_array_equal(xs, [0.1, 0.2, 0.3, half, -half, 0.01])
-    np.testing.assert_array_equal(vs, [0, 0, 0, 0.0, 0.0, 1.0])
-    assert "zeta_1" in why and "zeta_2" in why and "stroke" in why
-    xs, vs, why = c.limit_setpoint([1e9, 0.2, 0.3, 0.0, 0.0, 0.0], np.zeros(6), xm)
-    assert abs(xs[0]) <= math.pi and math.isclose(math.sin(xs[0]), math.sin(1e9), abs_tol=1e-6)
-    assert "theta_1" in why and abs(1e9) > THETA_SETPOINT_LIMIT
-    good = [0.1, 0.2, 0.3, 0.01, 0.0, 0.0]
-    assert c.limit_setpoint(good, np.zeros(6), xm)[2] == ""
-    xs, vs, why = c.limit_setpoint([math.nan] * 6, np.zeros(6), xm)
-    np.testing.assert_array_equal(xs, good)  # the last valid setpoint, at rest
-    np.testing.assert_array_equal(vs, np.zeros(6))
-    assert "holding" in why
-
-
 def test_controller_answers_a_bad_setpoint_at_once_with_the_limited_one(ros_context):
     """zeta 0.5 m and NaN setpoints: the efforts for that state go out at once (no stall until
     the simulator's effort_timeout), computed from the clamped / held setpoint; reported on
@@ -419,7 +397,7 @@ def test_controller_answers_a_bad_setpoint_at_once_with_the_limited_one(ros_cont
     from sensor_msgs.msg import JointState
 
     from pkm_control.controller import Controller
-    from pkm_control.controller_node import ControllerNode
+    from pkm_control.ros.node import ControllerNode
     from pkm_ros.common import TOPICS, control_qos, stamp_ns, status_qos
 
     node = ControllerNode(context=ros_context, fast_path=True)
@@ -451,11 +429,11 @@ def test_controller_answers_a_bad_setpoint_at_once_with_the_limited_one(ros_cont
                                                             [0.0] * 6, (), (), ()))
             node._on_state(cdr.encode_joint_state(k * DT_NS, ACTUATOR_NAMES, xm, [0.0] * 6, ()))
             node.on_hot_batch()
-            assert node.steps == k, f"no answer for the state at step {k}"
+            assert node.policy.steps == k, f"no answer for the state at step {k}"
             assert spin_until(lambda k=k: k * DT_NS in efforts), f"no efforts for step {k} on the topic"
             expected = ref.step(np.array(clamped), np.zeros(6), np.array(xm), np.zeros(6))
             np.testing.assert_allclose(efforts[k * DT_NS], expected, rtol=0, atol=1e-12)
-        assert node.setpoints_limited == 2
+        assert node.policy.setpoints_limited == 2
         assert spin_until(lambda: any("limited" in d and "stroke" in d for d in diags)), diags
     finally:
         ex.shutdown()
