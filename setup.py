@@ -14,8 +14,8 @@ EXTRAS = {
 
 NODES = {
     "simulator": "pkm_sim.simulator_node:main",
-    "planner": "pkm_planner.planner_node:main",
-    "controller": "pkm_control.controller_node:main",
+    "planner": "pkm_planner.ros.node:main",
+    "controller": "pkm_control.ros.node:main",
 }
 
 setup(

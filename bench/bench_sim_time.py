@@ -3,7 +3,7 @@
     python bench/bench_sim_time.py               # 3 rounds of 3000 /clock messages at 1 kHz
     python bench/bench_sim_time.py --rounds 5 --messages 5000
 
-A controller node (the real :class:`pkm_control.controller_node.ControllerNode`, spun by its
+A controller node (the real :class:`pkm_control.ros.node.ControllerNode`, spun by its
 fast loop, :func:`pkm_ros.common.spin_node`, as its process runs it) and a publisher in one
 process over Fast DDS; the publisher sends ``/clock`` at 1 kHz of wall time.  Three ways, in
 alternating order round by round, each in a fresh process:
@@ -39,7 +39,7 @@ def one(mode: str, messages: int, domain: int) -> float:
     from rclpy.parameter import Parameter
     from rosgraph_msgs.msg import Clock
 
-    from pkm_control.controller_node import ControllerNode
+    from pkm_control.ros.node import ControllerNode
     from pkm_ros.common import TOPICS, HotNode, control_qos, spin_node
 
     if mode == "rclpy":

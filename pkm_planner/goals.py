@@ -34,231 +34,24 @@ without (realtime) the platform rests until it is ready and the move starts then
 """
 from __future__ import annotations
 
+
 import math
-from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
 import numpy as np
 
 from pkm_sim.errors import ConfigError, SingularConfigurationError, UnreachablePoseError
-from pkm_sim.robot import RobotDescription
 
-from .moves import MoveLimits, SliderMove, TimeShifted, goal_path, plan_problem, rest_offset, stop_duration, stop_path
-from .redundancy import GradientFlow, RedundancyStrategy, check_zeta, make_strategy, strategy_names
+from .goal_types import (CANCELED, MAX_POSES, NOT_SETTLED, OUTCOME_NAMES, PREEMPTED, REST, RESET, SETTLING, SHUTDOWN,
+                         STOPPING, SUCCEEDED, UNREACHABLE, Goal, GoalRejected, GoalRequest, GoalSettings, Measured,
+                         OptimizedStage, Outcome, Progress, measured_state, wrap)
+from .moves import SliderMove, TimeShifted, goal_path, plan_problem, rest_offset, stop_duration, stop_path
+from .gradient_flow import GradientFlow
+from .redundancy import RedundancyStrategy, check_zeta, make_strategy, strategy_names
 from .setpoints import GridSetpoints, Planner, Setpoint
 from .trajectory import PosePath
 
-__all__ = ["GoalPlanner", "GoalRequest", "GoalSettings", "GoalRejected", "Goal", "Outcome", "Progress", "Measured",
-           "measured_state", "planar_pose", "SUCCEEDED", "PREEMPTED", "CANCELED", "RESET", "NOT_SETTLED",
-           "UNREACHABLE", "SHUTDOWN", "MOVING", "SETTLING", "STOPPING", "OUTCOME_NAMES"]
-
-#: outcome codes (the constants of pkm_msgs/action/MoveTo's result, same values)
-SUCCEEDED, PREEMPTED, CANCELED, RESET, NOT_SETTLED, UNREACHABLE, SHUTDOWN = range(7)
-OUTCOME_NAMES = ("succeeded", "preempted", "canceled", "reset", "not settled", "unreachable", "shutdown")
-#: phases of a goal (pkm_msgs/GoalProgress PHASE_*)
-MOVING, SETTLING, STOPPING = range(3)
-#: m/s, m/s^2 (and rad): rates below this count as rest (an optimised move starts from rest)
-_REST = 1e-9
-#: the most poses a goal's path may have (each is checked along its move at once)
-MAX_POSES = 256
-
-
-class GoalRejected(ValueError):
-    """A goal the planner cannot follow; ``str()`` is the reason on one line."""
-
-
-@dataclass(frozen=True)
-class GoalRequest:
-    """A goal: ``poses`` (n, 3) [x m, y m, alpha rad]; ``durations`` (s, per move, 0: from the
-    limits); ``holds`` (s, rest at each pose); ``strategy`` ("" = the planner's); ``zeta`` (m, for
-    ``fixed``); ``allow_singular``; ``label`` (for logs); ``stamp_ns`` (sim time from which it may
-    start, 0: at once)."""
-
-    poses: Any
-    durations: Sequence[float] = ()
-    holds: Sequence[float] = ()
-    strategy: str = ""
-    zeta: Sequence[float] = ()
-    allow_singular: bool = False
-    label: str = "goal"
-    stamp_ns: int = 0
-
-
-@dataclass(frozen=True)
-class GoalSettings:
-    """The ``goal.*`` parameters of the planner node (SI): move limits, feedback rate (Hz of sim
-    time), the tolerances of success (m, rad), the settle time (s), the largest stamp lead (s)."""
-
-    limits: MoveLimits = field(default_factory=MoveLimits)
-    feedback_rate: float = 20.0
-    position_tolerance: float = 1e-3
-    orientation_tolerance: float = 0.01
-    settle_time: float = 1.0
-    max_delay: float = 60.0
-
-    def validate(self) -> "GoalSettings":
-        self.limits.validate()
-        for name, lo, unit in (("feedback_rate", 0.0, "Hz of sim time"), ("position_tolerance", 0.0, "m"),
-                               ("orientation_tolerance", 0.0, "rad"), ("settle_time", 0.0, "s"),
-                               ("max_delay", 0.0, "s")):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and lo < v <= 1e9):
-                raise ConfigError(f"parameter 'goal.{name}' has value {v!r}; valid: a number in ({lo:g}, 1e9] {unit}")
-        return self
-
-
-@dataclass(frozen=True)
-class Measured:
-    """The measured state of one joint_states message: stamp (ns), pose (3,) (m, m, rad), type-II
-    margin |det A|/(l3^3 h) (unit-free), slider positions (3,) m."""
-
-    stamp_ns: int
-    pose: np.ndarray
-    margin: float
-    zeta: np.ndarray
-
-
-def measured_state(robot: RobotDescription, stamp_ns: int, q9: Sequence[float]) -> Measured:
-    """Pose and type-II margin from the 9 chain joints of joint_states (q order, m and rad).
-
-    The platform points C_i = A_i + l2 e(theta_i) + l3 e(beta_i) (eq. 1-2) give alpha from the
-    direction of C_2 - C_1 (which is h (e(alpha + gamma_2 + pi/2) - e(alpha + gamma_1 + pi/2)))
-    and the centre as the mean of C_i - h e(alpha + gamma_i + pi/2); the margin is |det| of the
-    normalised A (:func:`pkm_sim.kinematics.normalized_A_rows`), in plain floats (once per period).
-    """
-    g = robot.gamma
-    C = []
-    for i in range(3):
-        z, th, be = float(q9[3 * i]), float(q9[3 * i + 1]), float(q9[3 * i + 2])
-        gi = float(g[i])
-        C.append((robot.a * math.cos(gi + math.pi / 2) + z * math.cos(gi) + robot.l2 * math.cos(th)
-                  + robot.l3 * math.cos(be),
-                  robot.a * math.sin(gi + math.pi / 2) + z * math.sin(gi) + robot.l2 * math.sin(th)
-                  + robot.l3 * math.sin(be)))
-    ref = math.atan2(math.sin(g[1] + math.pi / 2) - math.sin(g[0] + math.pi / 2),
-                     math.cos(g[1] + math.pi / 2) - math.cos(g[0] + math.pi / 2))
-    al = math.atan2(C[1][1] - C[0][1], C[1][0] - C[0][0]) - ref
-    al = math.atan2(math.sin(al), math.cos(al))
-    h = robot.h
-    x = sum(C[i][0] - h * math.cos(al + g[i] + math.pi / 2) for i in range(3)) / 3.0
-    y = sum(C[i][1] - h * math.sin(al + g[i] + math.pi / 2) for i in range(3)) / 3.0
-    rows = []
-    for i in range(3):
-        be = float(q9[3 * i + 2])
-        rows.append((math.cos(be), math.sin(be), math.sin(be - g[i] - al - math.pi / 2)))
-    r0, r1, r2 = rows
-    det = (r0[0] * (r1[1] * r2[2] - r1[2] * r2[1]) - r0[1] * (r1[0] * r2[2] - r1[2] * r2[0])
-           + r0[2] * (r1[0] * r2[1] - r1[1] * r2[0]))
-    return Measured(int(stamp_ns), np.array([x, y, al]), abs(det),
-                    np.array([float(q9[0]), float(q9[3]), float(q9[6])]))
-
-
-@dataclass(frozen=True)
-class Outcome:
-    """How a goal ended: ``code`` (SUCCEEDED ...), a one-line ``message``, the measured pose at the
-    end (None if never measured), its errors to the goal (m, rad), the smallest measured margin, the
-    start (ns) and duration (s) of the move."""
-
-    code: int
-    message: str
-    final_pose: np.ndarray | None
-    position_error: float
-    orientation_error: float
-    min_margin: float
-    start_ns: int
-    duration: float
-
-    @property
-    def success(self) -> bool:
-        return self.code == SUCCEEDED
-
-
-@dataclass(frozen=True)
-class Progress:
-    """What a feedback says (pkm_msgs/GoalProgress): see the message for the fields."""
-
-    stamp_ns: int
-    label: str
-    phase: int
-    progress: float
-    time_remaining: float
-    planned_pose: np.ndarray
-    measured: Measured | None
-    position_error: float
-    orientation_error: float
-    distance_remaining: float
-
-
-def _wrap(a: float) -> float:
-    return math.atan2(math.sin(a), math.cos(a))
-
-
-def planar_pose(frame_id: str, frame: str, position: Sequence[float], orientation: Sequence[float]) -> np.ndarray:
-    """[x m, y m, alpha rad] of a pose message (``position`` x, y, z; ``orientation`` the quaternion
-    x, y, z, w) in ``frame`` ("" counts as it); z is ignored and alpha is the yaw.  GoalRejected for
-    another frame, a non-finite value or an orientation that is not a rotation about z.
-
-    >>> [round(float(v), 6) for v in planar_pose("", "world", (0.1, 0.0, 0.3), (0.0, 0.0, 0.0, 1.0))]
-    [0.1, 0.0, 0.0]
-    """
-    if frame_id not in ("", frame):
-        raise GoalRejected(f"frame_id {frame_id!r}: valid: the planner's frame_id {frame!r} (or empty)")
-    x, y, _ = (float(v) for v in position)
-    qx, qy, qz, qw = (float(v) for v in orientation)
-    if not all(math.isfinite(v) for v in (x, y, qx, qy, qz, qw)):
-        raise GoalRejected(f"pose ({x}, {y}) / orientation ({qx}, {qy}, {qz}, {qw}): valid: finite numbers")
-    norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-    if norm < 1e-9 or math.hypot(qx, qy) > 1e-6 * norm:
-        raise GoalRejected(f"orientation (x, y, z, w) = ({qx:g}, {qy:g}, {qz:g}, {qw:g}) is not a rotation about z "
-                           "(x and y must be 0, the norm > 0): a planar robot turns about z only")
-    return np.array([x, y, 2.0 * math.atan2(qz, qw)])
-
-
-class _Stage:
-    """The optimised move of a goal, computed outside the lock: from rest at ``k_rest``."""
-
-    def __init__(self, build: Callable[[float], PosePath], make: Callable[[PosePath], RedundancyStrategy],
-                 k_rest: int) -> None:
-        self.build = build
-        self.make = make
-        self.k_rest = k_rest
-        self.path: PosePath | None = None
-        self.strategy: RedundancyStrategy | None = None
-        self.error: str | None = None
-        self.done = False
-        self.started = False
-
-    def compute(self, t_rest: float) -> None:
-        """The profile for the move from rest at ``t_rest`` (s): seconds of SLSQP, once."""
-        try:
-            self.path = self.build(t_rest)
-            self.strategy = self.make(self.path)
-        except Exception as exc:  # noqa: BLE001 - whatever the optimiser raised, the goal ends with it (never waits on)
-            self.error = f"{type(exc).__name__}: {exc}" if not isinstance(exc, (ConfigError, UnreachablePoseError)) \
-                else str(exc)
-        self.done = True
-
-
-class Goal:
-    """A goal the planner follows (or will, from ``k_start``)."""
-
-    def __init__(self, number: int, request: GoalRequest, target: np.ndarray, k_start: int, dt: float) -> None:
-        self.number = number
-        self.request = request
-        self.label = request.label
-        self.target = target  #: (3,) the last pose of the goal, alpha as the plan reaches it
-        self.k_start = k_start
-        self.t_start = k_start * dt  #: s, when its move starts (the optimised move: when it does)
-        self.t_end = self.t_start  #: s, when its plan ends (then it settles)
-        self.t_stop = self.t_start  #: s, when a cancel's stop began
-        self.phase = MOVING
-        self.started = False
-        self.min_margin = math.inf
-        self.outcome: Outcome | None = None
-        self.handle: Any = None  #: the adapter's (an action goal handle), None for the goal topic
-        self.plan: tuple[PosePath, RedundancyStrategy] | None = None  # followed from k_start
-        self.stage: _Stage | None = None  # the optimised move, after the plan (a stop or a hold)
-        self.next_feedback = self.t_start
+__all__ = ["GoalPlanner"]
 
 
 class GoalPlanner:
@@ -369,7 +162,7 @@ class GoalPlanner:
         if stamp > 0:
             late = clock_ns is not None and stamp > clock_ns + self.settings.max_delay * 1e9
             if late:
-                self._say(1, f"goal {req.label!r}: its stamp {stamp * 1e-9:.3f} s is more than goal.max_delay = "
+                self.say(1, f"goal {req.label!r}: its stamp {stamp * 1e-9:.3f} s is more than goal.max_delay = "
                              f"{self.settings.max_delay:g} s ahead of the sim time {(clock_ns or 0) * 1e-9:.3f} s (a "
                              "wall-clock stamp?): it starts at once", clock_ns, req.label)
             else:
@@ -427,7 +220,7 @@ class GoalPlanner:
             raise GoalRejected(f"strategy 'optimized' is not applicable to robot {robot.name!r}: it has no active "
                                "slider; use strategy 'none'")
         t_s = k_s * self.dt
-        moving = max(np.abs(Xd).max(), np.abs(Xdd).max(), np.abs(zd).max(), np.abs(zdd).max()) > _REST
+        moving = max(np.abs(Xd).max(), np.abs(Xdd).max(), np.abs(zd).max(), np.abs(zdd).max()) > REST
         X_rest, z_rest, k_rest = X, z, k_s
         # the platform rests from k_rest until the optimised move starts: what the plan was before
         # must not go on (the configured path, say, moving on while the profile is computed)
@@ -469,7 +262,7 @@ class GoalPlanner:
                 raise UnreachablePoseError(f"the optimised profile: {why}")
             return s
 
-        goal.stage = _Stage(build, make, k_rest)
+        goal.stage = OptimizedStage(build, make, k_rest)
         goal.t_end = probe.end_time
         stage = goal.stage
         self._work.append(lambda: stage.compute(stage.k_rest * self.dt))
@@ -519,7 +312,7 @@ class GoalPlanner:
         if old is not None and old.outcome is None:
             self._finish(old, PREEMPTED, f"preempted by goal {goal.label!r}", k_next * self.dt_ns)
         self.goal = goal
-        self._say(0, f"goal {goal.label!r} accepted: {self._describe(goal)}", goal.k_start * self.dt_ns, goal.label)
+        self.say(0, f"goal {goal.label!r} accepted: {self._describe(goal)}", goal.k_start * self.dt_ns, goal.label)
         if goal.k_start <= k_next:
             self._start(goal, k_next)
 
@@ -613,7 +406,7 @@ class GoalPlanner:
 
     @staticmethod
     def _errors(target: np.ndarray, m: Measured) -> tuple[float, float]:
-        return math.hypot(target[0] - m.pose[0], target[1] - m.pose[1]), _wrap(float(target[2] - m.pose[2]))
+        return math.hypot(target[0] - m.pose[0], target[1] - m.pose[1]), wrap(float(target[2] - m.pose[2]))
 
     def _progress(self, g: Goal, clock_ns: int) -> Progress:
         t = clock_ns * 1e-9
@@ -628,7 +421,7 @@ class GoalPlanner:
             dp = da = dr = math.nan
         else:
             dp = math.hypot(planned[0] - m.pose[0], planned[1] - m.pose[1])
-            da = _wrap(float(planned[2] - m.pose[2]))
+            da = wrap(float(planned[2] - m.pose[2]))
             dr = math.hypot(g.target[0] - m.pose[0], g.target[1] - m.pose[1])
         return Progress(clock_ns, g.label, g.phase, frac, remaining, planned, m, dp, da, dr)
 
@@ -647,9 +440,9 @@ class GoalPlanner:
             self.goal = None
         self.events.append(("done", g, g.outcome))
         level = 0 if code in (SUCCEEDED, PREEMPTED, CANCELED) else 1
-        self._say(level, f"goal {g.label!r} {OUTCOME_NAMES[code]}: {message}", now_ns, g.label)
+        self.say(level, f"goal {g.label!r} {OUTCOME_NAMES[code]}: {message}", now_ns, g.label)
 
-    def _say(self, level: int, message: str, stamp_ns: int | None, label: str | None = None) -> None:
+    def say(self, level: int, message: str, stamp_ns: int | None, label: str | None = None) -> None:
         """A diagnostic for the adapter: level 0 OK, 1 WARN; stamped with the sim time it is about."""
         self.events.append(("diag", level, message, stamp_ns, label))
 
@@ -670,7 +463,7 @@ class GoalPlanner:
         m = measured_state(self.robot, 0, start_q9)
         p = self.planner
         start = p.path.poses[0]
-        if np.max(np.abs(m.pose[:2] - start[:2])) > 1e-6 or abs(_wrap(float(m.pose[2] - start[2]))) > 1e-6:
+        if np.max(np.abs(m.pose[:2] - start[:2])) > 1e-6 or abs(wrap(float(m.pose[2] - start[2]))) > 1e-6:
             hold = PosePath([m.pose], [], [0.0])
             z = np.where(self.robot.prismatic_active, m.zeta, 0.0)
             if isinstance(p.strategy, GradientFlow):
@@ -681,7 +474,7 @@ class GoalPlanner:
                 p.path = hold
                 p.strategy = SliderMove(self.robot, hold, p.branches, PosePath([z], [], [0.0]), p.strategy.name)
             self.grid.clear()
-            self._say(0, f"the simulation restarted at (x = {m.pose[0]:.4f} m, y = {m.pose[1]:.4f} m, alpha = "
+            self.say(0, f"the simulation restarted at (x = {m.pose[0]:.4f} m, y = {m.pose[1]:.4f} m, alpha = "
                          f"{m.pose[2]:.4f} rad), not where the configured path starts: holding it there", 0)
 
     def shutdown(self) -> None:

@@ -68,12 +68,9 @@ def actuator_setpoints(
     zeta: Sequence[float], zeta_d: Sequence[float], zeta_dd: Sequence[float],
     branches: Sequence[int] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(position, velocity, acceleration) in actuator order (6,) each, and (q, qd, qdd) (12,) each.
-
-    X, Xd, Xdd: pose [x, y, alpha] (m, m, rad) and its rates; zeta, zeta_d, zeta_dd: (3,) m and rates.
-    Raises :class:`~pkm_sim.errors.UnreachablePoseError` if a chain cannot reach the pose and
-    :class:`~pkm_sim.errors.SingularConfigurationError` at a type-I singularity (joint rates undefined).
-    """
+    """(position, velocity, acceleration) (6,) in actuator order and (q, qd, qdd) (12,) of the pose
+    [x m, y m, alpha rad] and sliders (3,) m with their rates; UnreachablePoseError, or
+    SingularConfigurationError at a type-I singularity."""
     from pkm_sim.dynamics import complete_state
 
     q, qd, qdd = complete_state(robot, X, Xd, Xdd, zeta, zeta_d, zeta_dd, branches)
@@ -470,9 +467,5 @@ def _plain(v: Any) -> Any:
 
 
 def load_planner_params(path: str | Path, node: str = "/planner") -> dict[str, Any]:
-    """The parameters of a planner parameter file (``config/planner.yaml``), flattened.
-
-    ``node``: the fully qualified node name whose sections apply (wildcards as in rcl,
-    :func:`pkm_sim.params.node_parameters`).
-    """
+    """The parameters of a planner parameter file (``config/planner.yaml``) for node ``node``, flattened."""
     return load_node_parameters(path, node, "planner parameter file")

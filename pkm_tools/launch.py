@@ -39,8 +39,8 @@ __all__ = ["NODE_MODULES", "SIM_TIME_NODES", "scenario_path", "node_command", "l
 #: Node name -> module with ``main`` (the console scripts pkm-simulator etc. run the same).
 NODE_MODULES = {
     "simulator": "pkm_sim.simulator_node",
-    "planner": "pkm_planner.planner_node",
-    "controller": "pkm_control.controller_node",
+    "planner": "pkm_planner.ros.node",
+    "controller": "pkm_control.ros.node",
 }
 
 

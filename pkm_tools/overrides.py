@@ -28,11 +28,11 @@ def node_parameter_specs(node: str) -> dict[str, Any]:
     if node == "simulator":
         from pkm_sim.simulator_parameters import SIMULATOR_PARAMETERS as specs
     elif node == "planner":
-        from pkm_planner.planner_node import planner_parameters
+        from pkm_planner.ros.parameters import planner_parameters
 
         specs = planner_parameters()
     elif node == "controller":
-        from pkm_control.controller_node import CONTROLLER_PARAMETERS as specs
+        from pkm_control.ros.parameters import CONTROLLER_PARAMETERS as specs
     else:
         raise KeyError(node)
     return {s.name: s for s in specs}

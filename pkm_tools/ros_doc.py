@@ -19,8 +19,8 @@ def _cell(text: str) -> str:
 
 
 def parameter_tables() -> str:
-    from pkm_control.controller_node import CONTROLLER_PARAMETERS
-    from pkm_planner.planner_node import planner_parameters
+    from pkm_control.ros.parameters import CONTROLLER_PARAMETERS
+    from pkm_planner.ros.parameters import planner_parameters
     from pkm_sim.simulator_parameters import SIMULATOR_PARAMETERS
 
     out = []

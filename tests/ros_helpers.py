@@ -15,9 +15,9 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
 from pkm_control.controller import Controller, load_controller_config
-from pkm_control.controller_node import ControllerNode
+from pkm_control.ros.node import ControllerNode
 from pkm_msgs.msg import ActuatorSetpoints, ControllerState, KinematicState
-from pkm_planner.planner_node import PlannerNode
+from pkm_planner.ros.node import PlannerNode
 from pkm_planner.setpoints import GridSetpoints, Planner, load_planner_params
 from pkm_sim import Simulator
 from pkm_sim.robot import robots_dir

@@ -17,7 +17,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("pkm_sim", "pkm_planner", "pkm_control", "pkm_ros", "pkm_tools")
-NODE_MODULES = ("pkm_sim.simulator_node", "pkm_planner.planner_node", "pkm_control.controller_node")
+NODE_MODULES = ("pkm_sim.simulator_node", "pkm_planner.ros.node", "pkm_control.ros.node")
+#: the cores' ROS adapters (a node module with its parameter table and interfaces)
+ADAPTER_PACKAGES = ("pkm_planner.ros", "pkm_control.ros")
 
 
 def lint_imports(root: Path) -> subprocess.CompletedProcess:
@@ -100,11 +102,12 @@ def module_edges(graph: dict[str, dict[str, list[int]]]) -> dict[str, set[str]]:
 
 
 def package_edges(graph: dict[str, dict[str, list[int]]]) -> dict[str, set[str]]:
-    """Imports between the layers of packages: the top-level packages, with the three node
-    modules as a layer of their own (``nodes``: they sit in their core's package but above
-    pkm_ros, which itself uses pkm_sim)."""
+    """Imports between the layers of packages: the top-level packages, with the node modules and
+    the cores' ROS adapters as a layer of their own (``nodes``: they sit in their core's package
+    but above pkm_ros, which itself uses pkm_sim)."""
     def layer(m: str) -> str:
-        return "nodes" if m in NODE_MODULES else m.split(".")[0]
+        adapter = any(m == p or m.startswith(p + ".") for p in ADAPTER_PACKAGES)
+        return "nodes" if m in NODE_MODULES or adapter else m.split(".")[0]
 
     out: dict[str, set[str]] = {p: set() for p in (*PACKAGES, "nodes")}
     for m, targets in module_edges(graph).items():

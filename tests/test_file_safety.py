@@ -30,8 +30,8 @@ from rclpy.parameter import Parameter
 
 import pkm_sim
 from pkm_control.controller import load_controller_config
-from pkm_control.controller_node import CONTROLLER_PARAMETERS
-from pkm_planner.planner_node import planner_parameters
+from pkm_control.ros.parameters import CONTROLLER_PARAMETERS
+from pkm_planner.ros.parameters import planner_parameters
 from pkm_planner.setpoints import load_planner_params
 from pkm_sim.config_files import MAX_CONFIG_BYTES, read_config_text
 from pkm_sim.robot import robots_dir

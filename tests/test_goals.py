@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from pkm_control.trajectory_input import ActuatorTrajectory, TrajectoryFollower, TrajectoryRejected, interpolate
+from pkm_planner import goal_types as GT
 from pkm_planner import goals as G
 from pkm_planner.moves import MoveLimits, goal_path, move_duration, plan_problem, stop_path
 from pkm_planner.redundancy import make_strategy
@@ -109,22 +110,22 @@ def test_the_3rrr_paper_move_crosses_type2_at_the_time_the_check_names():
 
 def _core(robot="3prrr", strategy="gradient", **kw) -> G.GoalPlanner:
     return G.GoalPlanner(lambda: Planner(robot, PosePath([PAPER_START], [], [0.0]), strategy), DT_NS,
-                         G.GoalSettings(**kw), {}, strategy)
+                         GT.GoalSettings(**kw), {}, strategy)
 
 
 @pytest.mark.parametrize("req, words", [
-    (G.GoalRequest([0.6, 0.0, 0.5]), ["unreachable: chain 2", "(x = ", "at any slider position"]),
-    (G.GoalRequest([0.1, 0.0, 0.5], strategy="fixed", zeta=[0.0, 0.3, 0.0]), ["zeta[1]", "0.3", "valid"]),
-    (G.GoalRequest([0.1, 0.0, 0.5], strategy="sideways"), ["strategy 'sideways'", "valid: one of"]),
-    (G.GoalRequest([0.1, 0.0, 0.5], durations=[-1.0]), ["durations[0]", "valid"]),
-    (G.GoalRequest([0.1, 0.0, 0.5], durations=[1e-6]), ["durations[0]", "one control period"]),
-    (G.GoalRequest([[0.1, 0.0, 0.5]] * 300), ["poses", "1 to 256"]),
-    (G.GoalRequest([[0.1, 0.0, math.nan]]), ["poses", "finite"]),
-    (G.GoalRequest([0.1, 0.0, 0.5], zeta=[0.0, 0.0, 0.0]), ["zeta", "strategy 'fixed'"]),
+    (GT.GoalRequest([0.6, 0.0, 0.5]), ["unreachable: chain 2", "(x = ", "at any slider position"]),
+    (GT.GoalRequest([0.1, 0.0, 0.5], strategy="fixed", zeta=[0.0, 0.3, 0.0]), ["zeta[1]", "0.3", "valid"]),
+    (GT.GoalRequest([0.1, 0.0, 0.5], strategy="sideways"), ["strategy 'sideways'", "valid: one of"]),
+    (GT.GoalRequest([0.1, 0.0, 0.5], durations=[-1.0]), ["durations[0]", "valid"]),
+    (GT.GoalRequest([0.1, 0.0, 0.5], durations=[1e-6]), ["durations[0]", "one control period"]),
+    (GT.GoalRequest([[0.1, 0.0, 0.5]] * 300), ["poses", "1 to 256"]),
+    (GT.GoalRequest([[0.1, 0.0, math.nan]]), ["poses", "finite"]),
+    (GT.GoalRequest([0.1, 0.0, 0.5], zeta=[0.0, 0.0, 0.0]), ["zeta", "strategy 'fixed'"]),
 ])
 def test_a_goal_it_cannot_follow_is_rejected_on_one_line(req, words):
     core = _core()
-    with pytest.raises(G.GoalRejected) as e:
+    with pytest.raises(GT.GoalRejected) as e:
         core.submit(req, 0, None)
     msg = str(e.value)
     assert all(w in msg for w in words) and "\n" not in msg, msg
@@ -132,8 +133,8 @@ def test_a_goal_it_cannot_follow_is_rejected_on_one_line(req, words):
 
 
 def test_optimized_is_refused_for_a_robot_without_sliders():
-    with pytest.raises(G.GoalRejected, match="no active slider"):
-        _core("3rrr", "none").submit(G.GoalRequest(PAPER_START, strategy="optimized"), 0, None)
+    with pytest.raises(GT.GoalRejected, match="no active slider"):
+        _core("3rrr", "none").submit(GT.GoalRequest(PAPER_START, strategy="optimized"), 0, None)
 
 
 # ----------------------------------------------------------------------------- following goals
@@ -156,13 +157,13 @@ def test_a_goal_during_a_move_goes_on_from_the_planned_state_with_continuous_set
     core, ref = _core(), _core()
     sps, ref_sps = {}, {}
     for c in (core, ref):
-        c.submit(G.GoalRequest([0.0, 0.0, 0.5], label="first"), 0, 0)
+        c.submit(GT.GoalRequest([0.0, 0.0, 0.5], label="first"), 0, 0)
     k_s = 800  # mid-move (the first move lasts about 0.37 s = 1850 periods)
     _publish(core, sps, 0, k_s - 1)
     _publish(ref, ref_sps, 0, k_s + 5)
     g1 = core.goal
-    g2 = core.submit(G.GoalRequest([0.1, 0.03, 0.4], label="second"), k_s, k_s * DT_NS)
-    assert g1.outcome.code == G.PREEMPTED and g2.k_start == k_s
+    g2 = core.submit(GT.GoalRequest([0.1, 0.03, 0.4], label="second"), k_s, k_s * DT_NS)
+    assert g1.outcome.code == GT.PREEMPTED and g2.k_start == k_s
     _publish(core, sps, k_s, k_s + 3000, _q9)
     old, new = ref_sps[k_s], sps[k_s]  # the new plan starts from the old plan's state at t_s
     for f in ("pose", "pose_d", "pose_dd", "zeta"):
@@ -175,33 +176,33 @@ def test_a_goal_during_a_move_goes_on_from_the_planned_state_with_continuous_set
     V = np.array([sps[k].velocity for k in range(k_s - 20, k_s + 20)])
     steps = np.abs(np.diff(V, axis=0)).max(axis=1)
     assert steps[19] <= 4 * np.delete(steps, 19).max()
-    assert g2.outcome.code == G.SUCCEEDED and g2.outcome.position_error < 1e-6
+    assert g2.outcome.code == GT.SUCCEEDED and g2.outcome.position_error < 1e-6
 
 
 def test_cancel_brings_the_plan_to_rest_and_holds_it_and_other_endings():
     core = _core()
     sps = {}
-    g = core.submit(G.GoalRequest([0.05, 0.02, 0.5], label="c"), 0, 0)
+    g = core.submit(GT.GoalRequest([0.05, 0.02, 0.5], label="c"), 0, 0)
     k = _publish(core, sps, 0, 700, _q9)
     core.cancel(g, k)
-    assert g.outcome is None and g.phase == G.STOPPING
+    assert g.outcome is None and g.phase == GT.STOPPING
     k = _publish(core, sps, k, k + 3000, _q9)
-    assert g.outcome.code == G.CANCELED and "after a stop of" in g.outcome.message
+    assert g.outcome.code == GT.CANCELED and "after a stop of" in g.outcome.message
     assert np.abs(sps[k - 1].pose_d).max() == 0.0 and np.abs(sps[k - 1000].pose_d).max() == 0.0
     # preempted, reset, not settled (nobody measures), a far stamp starts at once
-    g = core.submit(G.GoalRequest([0.05, 0.0, 0.5], label="r"), k, k * DT_NS)
+    g = core.submit(GT.GoalRequest([0.05, 0.0, 0.5], label="r"), k, k * DT_NS)
     core.reset()
-    assert g.outcome.code == G.RESET and core.goal is None
-    g = core.submit(G.GoalRequest([0.12, 0.0, 0.45], label="n"), 0, 0)
+    assert g.outcome.code == GT.RESET and core.goal is None
+    g = core.submit(GT.GoalRequest([0.12, 0.0, 0.45], label="n"), 0, 0)
     _publish(core, {}, 0, int((g.t_end + 1.1) * 1e9 / DT_NS))
-    assert g.outcome.code == G.NOT_SETTLED and "no joint_states" in g.outcome.message
-    late = core.submit(G.GoalRequest([0.1, 0.0, 0.45], stamp_ns=10**18), 5, 5 * DT_NS)
+    assert g.outcome.code == GT.NOT_SETTLED and "no joint_states" in g.outcome.message
+    late = core.submit(GT.GoalRequest([0.1, 0.0, 0.45], stamp_ns=10**18), 5, 5 * DT_NS)
     assert late.k_start == 5 and any("max_delay" in e[2] for e in core.events if e[0] == "diag")
 
 
 def test_a_stamped_goal_starts_at_its_stamp_from_the_state_then():
     core, ref = _core(), _core()
-    g = core.submit(G.GoalRequest([0.1, 0.0, 0.45], stamp_ns=40_000_000), 10, 10 * DT_NS)
+    g = core.submit(GT.GoalRequest([0.1, 0.0, 0.45], stamp_ns=40_000_000), 10, 10 * DT_NS)
     assert g.k_start == 200 and not g.started
     sps, ref_sps = {}, {}
     _publish(core, sps, 0, 400)
@@ -217,9 +218,9 @@ def test_success_needs_the_measured_pose_within_the_tolerances():
     q9 = np.ravel(np.column_stack([np.zeros(3), th[0], beta]))
     off = q9.copy()
     off[1] += 0.02  # a rotary actuator 20 mrad off: the platform is elsewhere
-    for meas, code in ((q9, G.SUCCEEDED), (off, G.NOT_SETTLED)):
+    for meas, code in ((q9, GT.SUCCEEDED), (off, GT.NOT_SETTLED)):
         core = _core(settle_time=0.2)
-        g = core.submit(G.GoalRequest(goal, label="s"), 0, 0)
+        g = core.submit(GT.GoalRequest(goal, label="s"), 0, 0)
         _publish(core, {}, 0, int((g.t_end + 0.3) * 1e9 / DT_NS), lambda sp, m=meas: m)
         assert g.outcome.code == code, g.outcome
 
@@ -231,7 +232,7 @@ def test_measured_state_is_forward_kinematics_of_the_joints():
         X = np.array([0.1, 0.0, 0.45]) + rng.uniform(-0.05, 0.05, 3)
         z = rng.uniform(-0.05, 0.05, 3)
         th, be = K.inverse_kinematics(robot, X, z, (1, 1, 1))[:2]
-        m = G.measured_state(robot, 7, np.ravel(np.column_stack([z, th, be])))
+        m = GT.measured_state(robot, 7, np.ravel(np.column_stack([z, th, be])))
         assert np.allclose(m.pose, X, rtol=0, atol=1e-12) and np.allclose(m.zeta, z)
         det = K.evaluate_grid(robot, X[None, :], z, (1, 1, 1)).det_A_normalized[0]
         assert m.margin == pytest.approx(abs(det), rel=1e-10)
@@ -239,14 +240,14 @@ def test_measured_state_is_forward_kinematics_of_the_joints():
 
 def test_pose_messages_give_the_yaw_and_refuse_what_is_not_planar():
     a = 0.7
-    assert G.planar_pose("world", "world", (0.1, 0.2, 5.0), (0, 0, math.sin(a / 2), math.cos(a / 2)))[2] == \
+    assert GT.planar_pose("world", "world", (0.1, 0.2, 5.0), (0, 0, math.sin(a / 2), math.cos(a / 2)))[2] == \
         pytest.approx(a)
-    with pytest.raises(G.GoalRejected, match="frame_id 'map'"):
-        G.planar_pose("map", "world", (0, 0, 0), (0, 0, 0, 1))
-    with pytest.raises(G.GoalRejected, match="not a rotation about z"):
-        G.planar_pose("", "world", (0, 0, 0), (0.3, 0, 0, 0.95))
-    with pytest.raises(G.GoalRejected, match="not a rotation about z"):
-        G.planar_pose("", "world", (0, 0, 0), (0, 0, 0, 0))
+    with pytest.raises(GT.GoalRejected, match="frame_id 'map'"):
+        GT.planar_pose("map", "world", (0, 0, 0), (0, 0, 0, 1))
+    with pytest.raises(GT.GoalRejected, match="not a rotation about z"):
+        GT.planar_pose("", "world", (0, 0, 0), (0.3, 0, 0, 0.95))
+    with pytest.raises(GT.GoalRejected, match="not a rotation about z"):
+        GT.planar_pose("", "world", (0, 0, 0), (0, 0, 0, 0))
 
 
 def test_the_outcomes_and_phases_are_the_messages_constants():
@@ -255,9 +256,9 @@ def test_the_outcomes_and_phases_are_the_messages_constants():
 
     R = MoveTo.Result
     assert (R.SUCCEEDED, R.PREEMPTED, R.CANCELED, R.RESET, R.NOT_SETTLED, R.UNREACHABLE, R.SHUTDOWN) == \
-        (G.SUCCEEDED, G.PREEMPTED, G.CANCELED, G.RESET, G.NOT_SETTLED, G.UNREACHABLE, G.SHUTDOWN)
+        (GT.SUCCEEDED, GT.PREEMPTED, GT.CANCELED, GT.RESET, GT.NOT_SETTLED, GT.UNREACHABLE, GT.SHUTDOWN)
     assert (GoalProgress.PHASE_MOVING, GoalProgress.PHASE_SETTLING, GoalProgress.PHASE_STOPPING) == \
-        (G.MOVING, G.SETTLING, G.STOPPING)
+        (GT.MOVING, GT.SETTLING, GT.STOPPING)
 
 
 def test_the_grid_is_replanned_from_a_point_on_and_the_flow_goes_on_from_its_state():
@@ -274,7 +275,7 @@ def test_an_optimized_goal_waits_for_its_profile_in_lockstep_and_rests_until_it_
     for wait in (True, False):
         core = _core(strategy="fixed")
         core.wait_for_plans = wait
-        g = core.submit(G.GoalRequest([0.1, 0.02, 0.45], strategy="optimized", label="o"), 10, 10 * DT_NS)
+        g = core.submit(GT.GoalRequest([0.1, 0.02, 0.45], strategy="optimized", label="o"), 10, 10 * DT_NS)
         job = core.take_work()
         assert job is not None
         k = _publish(core, {}, 10, 400)
@@ -287,6 +288,35 @@ def test_an_optimized_goal_waits_for_its_profile_in_lockstep_and_rests_until_it_
         sps = {}
         k1 = _publish(core, sps, k, k + 200)
         assert g.stage.started and g.t_start == pytest.approx(k * DT_NS * 1e-9) and k1 == k + 201
+
+
+def test_through_the_stream_a_goal_preempts_from_the_next_unpublished_point_and_an_optimized_move_waits():
+    """SetpointStream over the goal core: a goal takes effect at the first point not yet published
+    (what was published stays), the next goal preempts it, and in lockstep publishing stops at the
+    optimised move's start until its profile is ready, then goes on from there."""
+    from pkm_planner.stream import SetpointStream
+
+    stream, ref = SetpointStream(_core(strategy="fixed"), 20), SetpointStream(_core(strategy="fixed"), 20)
+    sent = {ns // DT_NS: sp for k in range(0, 30) for ns, sp in stream.due(k * DT_NS)}
+    ref_sent = {ns // DT_NS: sp for k in range(0, 30) for ns, sp in ref.due(k * DT_NS)}
+    k_next = stream.k_next(29 * DT_NS)
+    assert k_next == max(sent) + 1
+    first = stream.core.submit(GT.GoalRequest([0.1, 0.02, 0.45], label="a"), k_next, 29 * DT_NS)
+    new = stream.due(29 * DT_NS, now=True)
+    assert new[0][0] == k_next * DT_NS and first.k_start == k_next
+    assert all(np.array_equal(sent[k].position, ref_sent[k].position) for k in sent)
+    second = stream.core.submit(GT.GoalRequest([0.05, 0.0, 0.4], strategy="optimized", label="b"),
+                                stream.k_next(29 * DT_NS), 29 * DT_NS)
+    assert first.outcome.code == GT.PREEMPTED
+    job = stream.core.take_work()
+    k_wait = stream.next_k
+    for k in range(30, 5000):
+        stream.due(k * DT_NS)
+    assert second.stage is not None and stream.next_k == max(k_wait, second.stage.k_rest) < 5000  # waits there
+    job()
+    stream.core.work_done()
+    out = stream.due(4999 * DT_NS, now=True)
+    assert out and out[0][0] == stream.core.goal.stage.k_rest * DT_NS and second.stage.started
 
 
 # ----------------------------------------------------------------------------- the controller's trajectories

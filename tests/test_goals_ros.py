@@ -324,7 +324,7 @@ def test_goals_move_the_robot_preempt_cancel_and_are_rejected_with_a_reason(ros_
         with probe.lock:
             probe.joints.clear()
         probe.wait(lambda: len(probe.joints) > 500, what="states after the reset")
-        from pkm_planner.goals import measured_state
+        from pkm_planner.goal_types import measured_state
 
         poses = np.array([measured_state(robot, s, q).pose for s, q in list(probe.joints)[-400:]])
         assert np.abs(poses - [0.05, -0.02, 0.4]).max() < 2e-3, poses[-1]
@@ -350,7 +350,7 @@ def test_a_3rrr_goal_through_a_type2_singularity_is_rejected_with_its_time_and_m
     from rclpy.parameter import Parameter
 
     from pkm_msgs.action import MoveTo
-    from pkm_planner.planner_node import PlannerNode
+    from pkm_planner.ros.node import PlannerNode
     from pkm_sim import kinematics as K
     from pkm_sim.robot import PAPER_START
 

@@ -356,8 +356,8 @@ def test_respawn_resumes_the_run_after_the_controller_and_the_planner_are_killed
                                           "--set", "simulator.effort_timeout=0.3", "--log-dir", str(tmp_path / "logs")])
     out.wait_for(lambda line: "respawning planner, controller after 0.2 s" in line)
     steps = _steps_probe(ros_context)
-    for node, module, at in (("controller", "pkm_control.controller_node", 100),
-                             ("planner", "pkm_planner.planner_node", 300)):
+    for node, module, at in (("controller", "pkm_control.ros.node", 100),
+                             ("planner", "pkm_planner.ros.node", 300)):
         t0 = time.monotonic()
         while steps() < at:
             assert time.monotonic() - t0 < 180 and p.poll() is None, out.text()[-2000:]

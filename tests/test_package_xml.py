@@ -107,7 +107,7 @@ def _manifest(path: Path):
 
 def test_the_scan_sees_function_level_imports_and_type_names():
     """The walk is not only over module-level imports (the scan itself checked on known files)."""
-    assert "diagnostic_msgs" in imports_of(ROOT / "pkm_control" / "controller_node.py")  # inside a method
+    assert "diagnostic_msgs" in imports_of(ROOT / "pkm_control" / "ros" / "node.py")  # inside a method
     assert "rosbags" in imports_of(ROOT / "pkm_tools" / "bag.py")  # inside functions
     assert {"rosgraph_msgs", "diagnostic_msgs", "pkm_msgs"} <= imports_of(ROOT / "pkm_ros" / "common.py")
     assert {"launch", "launch_ros"} <= imports_of(ROOT / "launch" / "pkm.launch.py")

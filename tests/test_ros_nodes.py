@@ -17,11 +17,11 @@ from geometry_msgs.msg import Wrench
 from sensor_msgs.msg import JointState
 from tf2_msgs.msg import TFMessage
 
-from pkm_control.controller_node import CONTROLLER_PARAMETERS
+from pkm_control.ros.parameters import CONTROLLER_PARAMETERS
 from pkm_msgs.msg import ActuatorSetpoints, ControllerState, KinematicState
 from pkm_msgs.srv import (ClearDisturbance, GetSimulationState, InjectDisturbance, ResetSimulation, SetSimulationState,
                           StepSimulation)
-from pkm_planner.planner_node import planner_parameters
+from pkm_planner.ros.parameters import planner_parameters
 from pkm_planner.setpoints import Planner, load_planner_params
 from pkm_sim import kinematics as kin
 from pkm_sim.errors import UnreachablePoseError
@@ -530,7 +530,7 @@ def test_realtime_simulator_ignores_late_and_out_of_order_efforts(ros_context):
 
 def test_fast_path_controller_answers_only_the_newest_queued_state(ros_context):
     """States queued while the controller was busy are superseded: one PID step, for the newest."""
-    from pkm_control.controller_node import ControllerNode
+    from pkm_control.ros.node import ControllerNode
     from pkm_ros import cdr
     from pkm_sim.robot import ACTUATOR_NAMES, JOINT_NAMES
 
@@ -541,10 +541,10 @@ def test_fast_path_controller_answers_only_the_newest_queued_state(ros_context):
                                                             [0.0] * 6, (), (), ()))
         for k in range(1, 6):
             node._on_state(cdr.encode_joint_state(k * DT_NS, JOINT_NAMES, [0.01] * 9, [0.0] * 9, [0.0] * 9))
-        assert node.steps == 0  # the answer waits until the queue is taken
+        assert node.policy.steps == 0  # the answer waits until the queue is taken
         node.on_hot_batch()
-        assert node.steps == 1 and node._pairs.last == 5 * DT_NS
+        assert node.policy.steps == 1 and node._pairs.last == 5 * DT_NS
         node.on_hot_batch()
-        assert node.steps == 1  # answered once
+        assert node.policy.steps == 1  # answered once
     finally:
         node.destroy_node()

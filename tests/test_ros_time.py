@@ -140,8 +140,8 @@ def test_fast_path_node_clock_follows_clock_and_the_executor_never_takes_it(ros_
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
 
-    from pkm_control.controller_node import ControllerNode
-    from pkm_planner.planner_node import PlannerNode
+    from pkm_control.ros.node import ControllerNode
+    from pkm_planner.ros.node import PlannerNode
     from pkm_ros import cdr
     from pkm_ros.common import TOPICS, HotNode, control_qos
     from pkm_sim.robot import JOINT_NAMES

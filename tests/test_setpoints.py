@@ -10,7 +10,7 @@ from pkm_sim import dynamics as D
 from pkm_sim import kinematics as K
 from pkm_sim import load_robot
 from pkm_sim.errors import ConfigError, UnreachablePoseError
-from pkm_sim.robot import ACTUATOR_IDX
+from pkm_sim.robot import ACTUATOR_IDX, PAPER_START
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -138,3 +138,107 @@ def test_batched_setpoints_hold_on_unreachable_poses_and_grid_chunks_are_order_f
     s2 = [g2.get(k) for k in (5, 3)] and [g2.get(k) for k in range(40)]
     for x, y in zip(s1, s2):
         np.testing.assert_array_equal(x.qdd, y.qdd)
+
+
+# ----------------------------------------------------------------------------- the stream on the control grid
+STREAM_DT_NS = 200_000
+
+
+def _stream(path=None, strategy="gradient", robot="3prrr", lookahead=20):
+    from pkm_planner.goals import GoalPlanner
+    from pkm_planner.stream import SetpointStream
+
+    path = path if path is not None else paper_path()
+    core = GoalPlanner(lambda: Planner(robot, path, strategy), STREAM_DT_NS, None, {}, strategy)
+    return SetpointStream(core, lookahead)
+
+
+def _diags(stream):
+    out = [e for e in stream.core.events if e[0] == "diag"]
+    stream.core.events.clear()
+    return out
+
+
+def test_the_stream_publishes_the_look_ahead_in_chunks_and_each_point_once():
+    """Up to lookahead periods ahead of the clock, topped up only when half of it is used, to the
+    end of a grid chunk; every grid point once, in order, the setpoints of the grid."""
+    from pkm_planner.setpoints import GridSetpoints
+
+    lookahead = 20
+    stream = _stream(lookahead=lookahead)
+    ref = GridSetpoints(Planner("3prrr", paper_path(), "gradient"), STREAM_DT_NS)
+    sent: list[int] = []
+    top_ups = 0
+    for k_clock in range(0, 400):
+        before = stream.next_k
+        points = stream.due(k_clock * STREAM_DT_NS)
+        if points:
+            top_ups += 1
+            assert before is None or before <= k_clock + lookahead // 2  # half the look-ahead used up
+            assert stream.next_k - 1 == stream.core.grid.chunk_end(k_clock + lookahead)
+        else:
+            assert before > k_clock + lookahead // 2
+        for ns, sp in points:
+            np.testing.assert_array_equal(sp.position, ref.get(ns // STREAM_DT_NS).position)
+            sent.append(ns // STREAM_DT_NS)
+        assert sent[-1] >= k_clock + lookahead // 2  # the setpoint of the clock is always out
+    assert sent == list(range(len(sent)))
+    assert top_ups < 400 // 8  # once per several periods, not every period
+    # a new plan: at least the chunk of the next point, at once
+    k_next = stream.next_k
+    assert stream.due(399 * STREAM_DT_NS) == []
+    now = stream.due(399 * STREAM_DT_NS, now=True)
+    assert now and now[0][0] == k_next * STREAM_DT_NS
+
+
+def test_the_stream_holds_the_last_valid_setpoint_and_says_when_it_starts_and_ends():
+    far = PosePath([[0.0, 0.0, 0.0], [0.6, 0.0, 0.0], [0.0, 0.0, 0.0]], [1.0, 1.0])  # out and back again
+    stream = _stream(far, "none", "3rrr", lookahead=100)
+    statuses = []
+    for k_clock in range(0, 10_000, 50):
+        for _, sp in stream.due(k_clock * STREAM_DT_NS):
+            statuses.append(sp.valid)
+    held = [i for i, v in enumerate(statuses) if not v]
+    assert held and statuses[0] and statuses[-1], "the path was meant to leave the workspace and come back"
+    assert held == list(range(held[0], held[-1] + 1))  # one stretch
+    said = _diags(stream)
+    assert [e[1] for e in said] == [1, 0], said  # unreachable (warning), reachable again (ok)
+    assert "holding the last valid setpoint" in said[0][2] and "reachable again" in said[1][2]
+    assert said[0][3] == held[0] * STREAM_DT_NS and said[1][3] == (held[-1] + 1) * STREAM_DT_NS
+
+
+def test_the_stream_without_any_valid_setpoint_publishes_nothing_and_says_it_once():
+    stream = _stream(PosePath([[0.6, 0.0, 0.0]], []), "none", "3rrr")
+    assert stream.due(0) == [] and stream.due(STREAM_DT_NS) == []
+    said = _diags(stream)
+    assert len(said) == 1 and said[0][1] == 2 and "none to hold" in said[0][2]
+
+
+def test_a_changed_plan_starts_at_the_next_reset_once_the_start_state_is_in():
+    """change_plan waits for the clock going back; the reset then waits for the simulator's start
+    state of the new run (at most START_STATE_WAIT_NS of wall time) and restarts the plan from 0."""
+    from pkm_planner.stream import START_STATE_WAIT_NS
+
+    stream = _stream(strategy="fixed")
+    stream.first_clock(new=True)  # the initial run, no start state yet
+    assert stream.start_state(np.zeros(9)) is None  # the initial run's start state: no reset
+    stream.due(0)
+    other = Planner("3prrr", PosePath([PAPER_START], [], [0.0]), "fixed")
+    stream.change_plan(other)
+    assert stream.core.planner is not other  # not before the reset
+    for k in range(1, 100):
+        stream.due(k * STREAM_DT_NS)
+    wall = 10**12
+    stream.restart(0, wall)  # the clock went back, no new start state yet: waits
+    assert stream.waiting is not None and stream.due(0) == [] and stream.core.planner is not other
+    assert stream.deadline_ns == wall + START_STATE_WAIT_NS
+    q9 = stream.core.planner.initial_state()[0][:9]
+    assert stream.start_state(q9) == 0  # it came: the reset goes on from clock 0
+    assert stream.core.planner is other and stream.waiting is None
+    assert any(e[0] == "log" and "new plan in effect" in e[1] for e in stream.core.events)
+    assert any("plan restarted" in e[2] for e in _diags(stream))
+    assert stream.due(0)[0][0] == 0  # from the start
+    # a reset without a start state goes on at its deadline, with the plan configured
+    stream.restart(0, wall)
+    assert stream.overdue(wall + START_STATE_WAIT_NS - 1) is None
+    assert stream.overdue(wall + START_STATE_WAIT_NS) == 0 and stream.waiting is None
