@@ -4,11 +4,9 @@
     pkm-controller --ros-args -p feedforward:=true            # in the venv
 
 For each ``joint_states`` state stamped t it takes the setpoint stamped t (``pkm/setpoints``, or
-sampled from ``pkm/joint_trajectory``: ``setpoint_source``), runs one PID step and publishes
-``pkm/actuator_efforts`` (sensor_msgs/JointState, effort N m / N) and ``pkm/controller_state``,
-stamped t.  Stamps follow :class:`pkm_ros.lockstep.StampPairer`; on the fast path the newest
-state is answered once the queued messages are taken (a backlog is skipped, not answered late).
-Gains change at run time through parameters (:mod:`.parameters`), from the next step.
+sampled from ``pkm/joint_trajectory``), runs one PID step and publishes ``pkm/actuator_efforts``
+(effort N m / N) and ``pkm/controller_state``, stamped t (:class:`pkm_sim.lockstep.StampPairer`);
+on the fast path once the queued messages are taken.  Parameters: :mod:`.parameters`.
 """
 from __future__ import annotations
 
@@ -24,8 +22,13 @@ from trajectory_msgs.msg import JointTrajectory
 from pkm_msgs.msg import ActuatorSetpoints, ControllerState
 
 from pkm_ros import cdr
-from pkm_ros.common import TOPICS, HotNode, control_qos, declare_parameters, diagnostic_array, log_at, run_node_main, status_qos
-from pkm_ros.lockstep import Arrival, StampPairer
+from pkm_ros.diagnostics import diagnostic_array, log_at
+from pkm_ros.interfaces import TOPICS, control_qos, status_qos
+from pkm_ros.node_main import run_node_main
+from pkm_ros.parameters import declare_parameters
+from pkm_ros.stamps import stamp_ns
+from pkm_ros.wait_set_node import WaitSetNode
+from pkm_sim.lockstep import Arrival, StampPairer
 from pkm_sim.robot import ACTUATOR_NAMES, load_robot
 from pkm_sim.sim_time import period_ns
 
@@ -37,18 +40,14 @@ from .parameters import CONTROLLER_PARAMETERS, NODE_PARAMETERS
 __all__ = ["ControllerNode", "main"]
 
 
-def _ns(t: Any) -> int:
-    return t.sec * 1_000_000_000 + t.nanosec
-
-
-class ControllerNode(HotNode):
+class ControllerNode(WaitSetNode):
     """The controller node (see the module docstring)."""
 
     def __init__(self, *, fast_path: bool = False, node_name: str = "controller", **kwargs: Any) -> None:
         super().__init__(node_name, fast_path=fast_path, **kwargs)
         self._lock = threading.RLock()
         params = declare_parameters(self, CONTROLLER_PARAMETERS)
-        self.realtime_priority = int(params["realtime_priority"])  # read by the fast loop (pkm_ros.common)
+        self.realtime_priority = int(params["realtime_priority"])  # read by the wait-set loop (pkm_ros.wait_set_loop)
         period_ns("control_period", params["control_period"])
         self.robot = load_robot(params["robot"])
         cfg = ControllerConfig.from_params({k: v for k, v in params.items() if k not in NODE_PARAMETERS})
@@ -124,8 +123,8 @@ class ControllerNode(HotNode):
                 return
             try:
                 traj = ActuatorTrajectory(self.robot, msg.joint_names, [
-                    (pt.positions, pt.velocities, pt.accelerations, _ns(pt.time_from_start)) for pt in msg.points],
-                    _ns(msg.header.stamp))
+                    (pt.positions, pt.velocities, pt.accelerations, stamp_ns(pt.time_from_start)) for pt in msg.points],
+                    stamp_ns(msg.header.stamp))
                 self.policy.follower.accept(traj, now)
             except TrajectoryRejected as exc:
                 self._publish_diag(1, f"JointTrajectory rejected: {exc}", now)
@@ -177,7 +176,7 @@ class ControllerNode(HotNode):
         self.pub_diag.publish(diagnostic_array(self, level, message, self.policy.status(), s))
 
     def apply_parameters(self, changes: dict[str, Any]) -> str | None:
-        """Checked changes (HotNode.watch_parameters): the core validates its own, applied at the next step."""
+        """Checked changes (WaitSetNode.watch_parameters): the core validates its own, applied at the next step."""
         core = {k: v for k, v in changes.items() if k not in NODE_PARAMETERS}
         with self._lock:
             if core:

@@ -1,8 +1,8 @@
-"""The controller node's parameter table (data: :class:`~pkm_sim.param_spec.ParamSpec` rows),
+"""The controller node's parameter table (data: :class:`~pkm_ros.param_spec.ParamSpec` rows),
 its defaults from config/controller.yaml."""
 from __future__ import annotations
 
-from pkm_sim.param_spec import REALTIME_PRIORITY, ParamSpec
+from pkm_ros.param_spec import REALTIME_PRIORITY, ParamSpec
 
 from ..answer_policy import SETPOINT_SOURCES
 from ..controller import DERIVATIVE_SOURCES, ControllerConfig

@@ -15,8 +15,9 @@ from pkm_msgs.msg import GoalProgress
 from pkm_msgs.srv import GetSimulationState
 from sensor_msgs.msg import JointState
 
-from pkm_ros.common import ACTIONS, SERVICES, TOPICS, control_qos, set_stamp, status_qos
-from pkm_ros.deferred_action import DeferredResultActionServer
+from pkm_ros.deferred_replies import DeferredResultActionServer
+from pkm_ros.interfaces import ACTIONS, SERVICES, TOPICS, control_qos, status_qos
+from pkm_ros.stamps import set_stamp, stamp_ns
 from pkm_sim.robot import JOINT_NAMES
 
 from ..goal_types import CANCELED, SHUTDOWN, Goal, GoalRejected, GoalRequest, Progress, planar_pose
@@ -42,10 +43,6 @@ def progress_message(pr: Progress, frame: str) -> GoalProgress:
         m.distance_remaining, m.type2_margin = pr.distance_remaining, pr.measured.margin
         m.zeta = [float(v) for v in pr.measured.zeta]
     return m
-
-
-def _stamp(t: Any) -> int:
-    return t.sec * 1_000_000_000 + t.nanosec
 
 
 class GoalInterfaces:
@@ -105,7 +102,7 @@ class GoalInterfaces:
                 self._rejected(label, exc)
                 return
             try:
-                self._submit(GoalRequest([pose], label=label, stamp_ns=_stamp(msg.header.stamp)))
+                self._submit(GoalRequest([pose], label=label, stamp_ns=stamp_ns(msg.header.stamp)))
             except GoalRejected:  # (said by _submit)
                 pass
 
@@ -118,7 +115,7 @@ class GoalInterfaces:
                     raise GoalRejected("no pose: valid: one or more poses")
                 poses = [pose_of(p, self.node.frame_id) for p in goal.poses]
                 req = GoalRequest(poses, list(goal.durations), list(goal.holds), goal.strategy, list(goal.zeta),
-                                  bool(goal.allow_singular), label, _stamp(goal.poses[0].header.stamp))
+                                  bool(goal.allow_singular), label, stamp_ns(goal.poses[0].header.stamp))
             except GoalRejected as exc:
                 self._rejected(label, exc)
                 return GoalResponse.REJECT

@@ -3,13 +3,10 @@
     ros2 run redundant_pkm planner --ros-args --params-file config/planner.yaml
     pkm-planner --ros-args -p strategy:=fixed                 # in the venv
 
-On ``/clock`` (sim time t_k) it publishes ``pkm/setpoints`` (pkm_msgs/ActuatorSetpoints: the
-actuators' position, velocity, acceleration and the planned q, qd, qdd) and ``pkm/planned_pose``
-(geometry_msgs/PoseStamped) on the grid k * control_period up to ``lookahead_steps`` ahead of
-t_k, each stamped with the time it is for.  Stamps follow :class:`pkm_ros.lockstep.StampSequence`
-(a repeated clock re-sends from t_k on, a clock going back restarts the plan); look-ahead, hold
-and the plan pending until the next reset are the stream's rules, goals :mod:`.move_to`'s.
-Parameters: :mod:`.parameters`; the plan's are checked at once and apply at the next reset.
+On ``/clock`` (sim time t_k) it publishes ``pkm/setpoints`` (ActuatorSetpoints) and
+``pkm/planned_pose`` on the grid k * control_period up to ``lookahead_steps`` ahead of t_k, stamped
+with the time each is for; stamps follow :class:`pkm_sim.lockstep.StampSequence`.  The rules are the
+stream's, goals :mod:`.move_to`'s, parameters :mod:`.parameters` (the plan's apply at the next reset).
 """
 from __future__ import annotations
 
@@ -25,9 +22,12 @@ from sensor_msgs.msg import JointState
 from pkm_msgs.msg import ActuatorSetpoints
 
 from pkm_ros import cdr
-from pkm_ros.common import (TOPICS, HotNode, control_qos, declare_parameters, diagnostic_array, latched_qos,
-                            log_at, run_node_main, status_qos)
-from pkm_ros.lockstep import Arrival, StampSequence
+from pkm_ros.diagnostics import diagnostic_array, log_at
+from pkm_ros.interfaces import TOPICS, control_qos, latched_qos, status_qos
+from pkm_ros.node_main import run_node_main
+from pkm_ros.parameters import declare_parameters
+from pkm_ros.wait_set_node import WaitSetNode
+from pkm_sim.lockstep import Arrival, StampSequence
 from pkm_sim.robot import ACTUATOR_NAMES, JOINT_NAMES
 from pkm_sim.sim_time import period_ns
 
@@ -41,7 +41,7 @@ from .parameters import planner_parameters
 __all__ = ["PlannerNode", "main"]
 
 
-class PlannerNode(HotNode):
+class PlannerNode(WaitSetNode):
     """The planner node (see the module docstring)."""
 
     def __init__(self, *, fast_path: bool = False, node_name: str = "planner", **kwargs: Any) -> None:
@@ -176,7 +176,7 @@ class PlannerNode(HotNode):
             self.handle_events()
 
     def apply_parameters(self, changes: dict[str, Any]) -> str | None:
-        """Checked changes (HotNode.watch_parameters): a new plan, in effect at the next reset."""
+        """Checked changes (WaitSetNode.watch_parameters): a new plan, in effect at the next reset."""
         try:
             plan, settings = checked_change(self.params, changes)
         except ValueError as exc:

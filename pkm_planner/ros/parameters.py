@@ -1,4 +1,4 @@
-"""The planner node's parameter table (data: :class:`~pkm_sim.param_spec.ParamSpec` rows), its
+"""The planner node's parameter table (data: :class:`~pkm_ros.param_spec.ParamSpec` rows), its
 defaults from config/planner.yaml where it has them."""
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from typing import Any
 
 from rcl_interfaces.msg import ParameterType
 
-from pkm_sim.param_spec import ParamSpec
+from pkm_ros.param_spec import ParamSpec
 
 from ..goal_types import GoalSettings
 from ..moves import MoveLimits
