@@ -1,8 +1,10 @@
-"""pkm_control: the ROS-free controller core.
+"""pkm_control: the ROS-free controller core, and its ROS adapter in :mod:`.ros`.
 
 * :mod:`.pid`: a vectorised discrete PID with control_toolbox semantics.
 * :mod:`.controller`: per-actuator PID with Table 3 gains, angle wrapping, optional
-  inverse-dynamics feed-forward and effort saturation; the core the ROS controller node wraps.
+  inverse-dynamics feed-forward and effort saturation.
+* :mod:`.answer_policy`: how a state is answered (the active setpoint source, the setpoint limited
+  to the robot, no non-finite effort), what the controller node wraps.
 * :mod:`.trajectory_input`: trajectory_msgs/JointTrajectory sampled on the control grid (the
   controller's setpoints from a planner of your own).
 """

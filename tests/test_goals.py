@@ -309,14 +309,14 @@ def test_through_the_stream_a_goal_preempts_from_the_next_unpublished_point_and_
                                 stream.k_next(29 * DT_NS), 29 * DT_NS)
     assert first.outcome.code == GT.PREEMPTED
     job = stream.core.take_work()
-    k_wait = stream.next_k
-    for k in range(30, 5000):
+    k_rest = second.stage.k_rest
+    for k in range(30, k_rest):  # in lockstep the clock does not pass the last setpoint published
         stream.due(k * DT_NS)
-    assert second.stage is not None and stream.next_k == max(k_wait, second.stage.k_rest) < 5000  # waits there
+    assert stream.next_k == k_rest and stream.due((k_rest - 1) * DT_NS, now=True) == []  # waits there
     job()
     stream.core.work_done()
-    out = stream.due(4999 * DT_NS, now=True)
-    assert out and out[0][0] == stream.core.goal.stage.k_rest * DT_NS and second.stage.started
+    out = stream.due((k_rest - 1) * DT_NS, now=True)
+    assert out and out[0][0] == k_rest * DT_NS and second.stage.started
 
 
 # ----------------------------------------------------------------------------- the controller's trajectories
