@@ -43,7 +43,7 @@ class ParamSpec:
             raise AssertionError(f"ParamSpec {self.name}: a parameter naming a file or folder must be read-only")
 
 
-#: The SCHED_FIFO priority of a fast loop (simulator, controller): shared by the nodes that have one.
+#: The SCHED_FIFO priority of a wait-set loop (simulator, controller): shared by the nodes that have one.
 REALTIME_PRIORITY = ParamSpec(
     "realtime_priority", 0, "SCHED_FIFO priority (1-99) of the fast loop's thread (the executor thread gets one "
     "less); 0 = normal scheduling. Needs root, CAP_SYS_NICE or an rtprio limit; refused, the node warns and runs on",

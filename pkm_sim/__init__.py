@@ -1,7 +1,8 @@
 """pkm_sim: the ROS-free model of planar (P)RRR parallel manipulators.
 
 Kinematics (paper eq. 1-8), dynamics (eq. 9-20), forward dynamics of the DAE
-(eq. 21) and the :class:`Simulator` that the ROS simulator node wraps.
+(eq. 21), the :class:`Simulator`, and the session over it that the ROS simulator node
+(:mod:`pkm_sim.ros`) wraps (:mod:`pkm_sim.simulation_loop`).
 """
 from .errors import ConfigError, ConvergenceError, SingularConfigurationError, UnreachablePoseError
 from .robot import (
