@@ -37,7 +37,7 @@ if str(ROOT) not in sys.path:
 
 import pkm_sim  # noqa: E402
 from pkm_sim import dynamics as dy  # noqa: E402
-from pkm_sim import fast, fast_batch, fast_stepper  # noqa: E402
+from pkm_sim.compiled import closed_loop, layout, stepper  # noqa: E402
 from pkm_sim.robot import ACTUATOR_IDX  # noqa: E402
 
 ZETA = (0.10, -0.05, 0.02)  # m, the fixed-zeta baseline of docs/model.md (constant slider positions)
@@ -95,11 +95,11 @@ def paper_feedforward(robot_name: str = "3prrr", T: float = 1e-3, duration: floa
 
 
 def reference_poses(robot: Any, T: float, q0: np.ndarray, qd0: np.ndarray, E: np.ndarray, substeps: int) -> np.ndarray:
-    st = fast_stepper.FastStepper(robot, "kkt_rk4", T, substeps)
+    st = stepper.CompiledStepper(robot, "kkt_rk4", T, substeps)
     st.reset(q0, qd0)
     out = [q0[9:12].copy()]
     for e in E:
-        out.append(st.step(e)[fast.ST_Q + 9:fast.ST_Q + 12])
+        out.append(st.step(e)[layout.ST_Q + 9:layout.ST_Q + 12])
     return np.array(out)
 
 
@@ -145,7 +145,7 @@ def measure(items: list[Pending]) -> list[Row]:
 # ------------------------------------------------------------------ our methods
 def bench_fast(sc: Scenario, integrator: str, substeps: int, repeats: int = 41) -> Pending:
     """The compiled stepper (FastStepper.step per period)."""
-    st = fast_stepper.FastStepper(sc.robot, integrator, sc.T, substeps)
+    st = stepper.CompiledStepper(sc.robot, integrator, sc.T, substeps)
     blocks: list[np.ndarray] = []
 
     def run() -> float:
@@ -158,8 +158,8 @@ def bench_fast(sc: Scenario, integrator: str, substeps: int, repeats: int = 41) 
         return time.perf_counter() - t0
 
     run()
-    poses = np.array([sc.q0[9:12]] + [b[fast.ST_Q + 9:fast.ST_Q + 12] for b in blocks])
-    res = max(b[fast.ST_RESG] for b in blocks)
+    poses = np.array([sc.q0[9:12]] + [b[layout.ST_Q + 9:layout.ST_Q + 12] for b in blocks])
+    res = max(b[layout.ST_RESG] for b in blocks)
     return _pending(Row(f"fast {integrator}", sc.T / substeps, math.nan, math.nan,
                         deviation(sc.robot, poses, sc.ref_pose), res), run, sc.K, repeats, sc.T)
 
@@ -266,8 +266,8 @@ sim = pkm_sim.Simulator("3prrr", dt=1e-3)
 sim.reset((0.0, 0.0, 0.0), (0.10, -0.05, 0.02))
 sim.step(np.zeros(6))
 t2 = time.perf_counter()
-from pkm_sim import fast
-print(sum(fast.step_out_kernel.stats.cache_misses.values()), t1 - t0, t2 - t1)
+from pkm_sim.compiled import step
+print(sum(step.step_out_kernel.stats.cache_misses.values()), t1 - t0, t2 - t1)
 """
 
 
@@ -285,7 +285,7 @@ def bench_startup(repeats: int = 7) -> list[dict[str, Any]]:
         wall = time.perf_counter() - t0
         misses, a, b = out.stdout.split()
         if int(misses):
-            raise RuntimeError("bench_startup: the step kernel was compiled, not loaded (run python -m pkm_sim.fast_warmup)")
+            raise RuntimeError("bench_startup: the step kernel was compiled, not loaded (run python -m pkm_sim.compiled.warmup)")
         runs.append((float(a), float(b), wall))
     imp, first, wall = (statistics.median(x) for x in zip(*runs))
     return [dict(kernels="numba JIT, on-disk cache", imports=imp, first_step=first, total=imp + first, wall=wall,
@@ -326,7 +326,7 @@ def bench_closed_loop(repeats: int = 3) -> dict[str, Any]:
     dt, K = 2e-4, sp.shape[0]
     walls, res = [], None
     for _ in range(repeats):
-        res = fast_batch.run_batch(robot, q0, qd0, sp, sv, TABLE3, wrench=wrench, desired_pose=des, dt=dt, threads=1)
+        res = closed_loop.run_batch(robot, q0, qd0, sp, sv, TABLE3, wrench=wrench, desired_pose=des, dt=dt, threads=1)
         walls.append(res.wall_time)
     compiled = dict(wall=statistics.median(walls), err=float(res.max_position_error[0]),
                     err_alpha=float(res.max_alpha_error[0]), status=int(res.status[0]))
@@ -353,7 +353,7 @@ def bench_batch(n: int = 64, threads: tuple[int, ...] = (1, 2)) -> list[dict[str
     gains = np.stack([TABLE3 * s for s in np.linspace(0.5, 1.5, n)])
     out = []
     for th in threads:
-        r = fast_batch.run_batch(robot, q0, qd0, sp, sv, gains, wrench=wrench, desired_pose=des, dt=2e-4, threads=th)
+        r = closed_loop.run_batch(robot, q0, qd0, sp, sv, gains, wrench=wrench, desired_pose=des, dt=2e-4, threads=th)
         out.append(dict(n=n, threads=th, wall=r.wall_time, sims_per_second=r.simulations_per_second,
                         steps_per_second=r.steps_per_second, ok=int((r.status == 0).sum()),
                         duration=sp.shape[0] * 2e-4))

@@ -26,7 +26,7 @@ sys.path.insert(1, str(HERE.parent))
 
 import bench_sim as B  # noqa: E402
 import pkm_sim  # noqa: E402
-from pkm_sim import fast_warmup  # noqa: E402
+from pkm_sim.compiled import warmup  # noqa: E402
 
 HEADER = ("| method | step h | us / period (median) | best run | real-time factor (median) "
           "| max deviation (m) | max residual (m) | note |\n"
@@ -148,7 +148,7 @@ def _sweep(quick: bool) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     rep = 9 if args.quick else 41
-    fast_warmup.warmup()
+    warmup.warmup()
     m = B.machine()
     print(f"# pkm_sim simulation benchmark\n\n{m['date']}; {m['cpu']}, {m['cores']} cores "
           f"(load average {m['load']} at start); {m['versions']}\n")

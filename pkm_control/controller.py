@@ -36,7 +36,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from pkm_sim.kinematics import wrap_angle as _wrap_all
+from pkm_sim.compiled.fallback import compiled_inverse_dynamics
+from pkm_sim.numerics import wrap_angle
 from pkm_sim.params import flatten_params, load_node_parameters
 from pkm_sim.robot import ACTUATOR_NAMES, RobotDescription, load_robot
 
@@ -54,15 +55,6 @@ DERIVATIVE_SOURCES = ("velocity", "difference")
 #: The numeric PID parameters of a group (control_toolbox's PidROS names, but the filter: ours).
 GAIN_KEYS = ("p", "i", "d", "i_clamp_min", "i_clamp_max", "u_clamp_min", "u_clamp_max",
              "tracking_time_constant", "derivative_filter_time_constant", "error_deadband")
-
-
-def wrap_angle(x: np.ndarray | float) -> np.ndarray | float:
-    """Wrap angles (rad) to (-pi, pi]; values already inside are returned unchanged (bit for bit).
-
-    The wrapping itself is :func:`pkm_sim.kinematics.wrap_angle`."""
-    a = np.asarray(x, dtype=float)
-    inside = (a > -math.pi) & (a <= math.pi)
-    return np.where(inside, a, _wrap_all(a))
 
 
 @dataclass
@@ -191,46 +183,6 @@ class ControllerConfig:
         return cls().with_params(params, ignore)
 
 
-class _CompiledTerms:
-    """Eq. 20 (inverse dynamics, no external wrench) on the dense M, b, G of the compiled
-    kernels, with preallocated buffers: the feed-forward's hot path."""
-
-    def __init__(self, robot: RobotDescription) -> None:
-        from pkm_sim import dynamics as D
-        from pkm_sim import fast_layout, fast_stepper
-
-        self._w = fast_layout.pack_params(robot)
-        self._kernel = fast_stepper.dense_terms_kernel()  # preallocated outputs, no dict per call
-        self._q, self._qd = np.zeros(12), np.zeros(12)
-        self._M, self._b, self._G = np.zeros((12, 12)), np.zeros(12), np.zeros((6, 12))
-        self._gdq, self._g = np.zeros(6), np.zeros(6)
-        self._passive = D.PASSIVE_IDX
-        self._act = np.asarray(D.ACTUATOR_IDX)
-        self._solve = D.passive_multipliers  # the same singularity test as inverse_dynamics
-        # first call: the kernel is loaded (numba: its cache, ~1 s; or compiled) at start-up, not in a period
-        self._kernel(self._w, self._q, self._qd, self._M, self._b, self._G, self._gdq, self._g)
-
-    @classmethod
-    def build(cls, robot: RobotDescription) -> "_CompiledTerms | bool":
-        try:
-            return cls(robot)
-        except ImportError as exc:  # no numba: the numpy reference, said once
-            from pkm_sim import fast_stepper
-
-            fast_stepper.warn_numpy_fallback("feedforward", exc)
-            return False
-
-    def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
-        """Actuator efforts (6,) (N m, N) by eq. 20 at (q, qd, qdd) (12,) each."""
-        self._q[:] = q  # contiguous writable float64 copies: one compiled signature
-        self._qd[:] = qd
-        self._kernel(self._w, self._q, self._qd, self._M, self._b, self._G, self._gdq, self._g)
-        r = self._M @ np.asarray(qdd, dtype=float) + self._b  # = tau - G^T lam
-        lam, _, _ = self._solve(self._G, -r[self._passive], math.inf)
-        tau = r + self._G.T @ lam
-        return tau[self._act]
-
-
 def load_controller_config(path: str | Path, node: str = "/controller") -> tuple[ControllerConfig, str | None]:
     """Read ``config/controller.yaml`` (ROS 2 parameter file): (config, robot name or None).
 
@@ -299,9 +251,9 @@ class Controller:
         self._sp_lo = np.concatenate([np.full(3, -np.inf), np.where(self.active[3:], zl[:, 0], -np.inf)])
         self._sp_hi = np.concatenate([np.full(3, np.inf), np.where(self.active[3:], zl[:, 1], np.inf)])
         self._last_valid_sp: np.ndarray | None = None
-        self._id_terms: _CompiledTerms | None | bool = None
+        self._id_terms: Any = None  # the compiled eq. 20 (InverseDynamics), False: the numpy reference
         if self.config.feedforward:  # load the kernels now, not in the first control period
-            self._id_terms = _CompiledTerms.build(self.robot)
+            self._id_terms = compiled_inverse_dynamics(self.robot) or False
 
     @property
     def dt(self) -> float:
@@ -339,7 +291,7 @@ class Controller:
             )
         self._pid.set_gains(self._gains(cfg))
         if cfg.feedforward and self._id_terms is None:
-            self._id_terms = _CompiledTerms.build(self.robot)
+            self._id_terms = compiled_inverse_dynamics(self.robot) or False
         self._pending_cfg = cfg
 
     def reset(self) -> None:
@@ -378,7 +330,7 @@ class Controller:
         if big.any():
             why.append(f"{', '.join(f'{ACTUATOR_NAMES[j]} = {xs[j]:g} rad' for j in np.flatnonzero(big))} beyond "
                        f"+-{THETA_SETPOINT_LIMIT:g} rad: wrapped to (-pi, pi]")
-            xs[:3] = np.where(big, _wrap_all(xs[:3]), xs[:3])
+            xs[:3] = np.where(big, wrap_angle(xs[:3]), xs[:3])
         self._last_valid_sp = xs.copy()
         return xs, vs, "; ".join(why)
 
@@ -386,17 +338,17 @@ class Controller:
         """Inverse-dynamics efforts (6,) (N m, N) for the planned state q, qd, qdd (12,) (eq. 14
         order, m, rad and rates), 0 on locked sliders.
 
-        Eq. 20 with M, b and G from the compiled kernels of :mod:`pkm_sim.fast` (one call instead
+        Eq. 20 with M, b and G from the compiled kernels (:mod:`pkm_sim.compiled.inverse_dynamics`, one call instead
         of three numpy ones); :meth:`feedforward_reference` is the readable numpy path (equal to
         rounding), and the one used, with one warning per process, where numba cannot be imported.
         A singular G_kc (type-II singularity) raises
         as there.
         """
         if self._id_terms is None:
-            self._id_terms = _CompiledTerms.build(self.robot)
+            self._id_terms = compiled_inverse_dynamics(self.robot) or False
         if self._id_terms is False:
             return self.feedforward_reference(q, qd, qdd)
-        tau = self._id_terms.inverse_dynamics(q, qd, qdd)
+        tau = self._id_terms.efforts(q, qd, qdd)
         return np.where(self.active, tau, 0.0)
 
     def feedforward_reference(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:

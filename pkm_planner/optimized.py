@@ -419,8 +419,8 @@ def _profile_kernels(robot: RobotDescription, branches, opts: OptimizerOptions) 
     """(profile_kinematics, profile_deflected, a workspace, the branch signs, the actuators' compliance
     (6,), the design wrench (3,)) of :mod:`pkm_sim.fast_profile`; None where numba cannot be imported."""
     try:
-        from pkm_sim import fast_profile
-        from pkm_sim.fast_layout import pack_params
+        from pkm_sim.compiled import profile as fast_profile
+        from pkm_sim.compiled.layout import pack_params
     except ImportError:
         return None
     k_rot, k_lin = opts.design_stiffness

@@ -28,6 +28,7 @@ import numpy as np
 
 from pkm_sim import kinematics as K
 from pkm_sim.errors import ConfigError
+from pkm_sim.numerics import det3
 from pkm_sim.robot import RobotDescription, load_robot
 
 from .trajectory import PosePath
@@ -254,11 +255,6 @@ def evaluate_chains(robot: RobotDescription, pose: np.ndarray, zeta: np.ndarray,
     n0, n1, n2 = rows_n[..., 0], rows_n[..., 1], rows_n[..., 2]
     m0, m1, m2 = rows_m[..., 0], rows_m[..., 1], rows_m[..., 2]
 
-    def det3(r0, r1, r2):
-        return (r0[0] * (r1[1] * r2[2] - r1[2] * r2[1])
-                - r0[1] * (r1[0] * r2[2] - r1[2] * r2[0])
-                + r0[2] * (r1[0] * r2[1] - r1[1] * r2[0]))
-
     rows = [(n0[:, i], n1[:, i], n2[:, i]) for i in range(3)]
     drows = [(m0[:, i], m1[:, i], m2[:, i]) for i in range(3)]
     det_n = det3(*rows)
@@ -416,10 +412,6 @@ class _ScalarPhi:
             dbeta[i] = math.cos(ch.g[i] - th) / (l3 * sbt) if sbt != 0.0 else 0.0
         grad = [0.0, 0.0, 0.0]
         if ok:
-            def det3(r0, r1, r2):
-                return (r0[0] * (r1[1] * r2[2] - r1[2] * r2[1]) - r0[1] * (r1[0] * r2[2] - r1[2] * r2[0])
-                        + r0[2] * (r1[0] * r2[1] - r1[1] * r2[0]))
-
             det = det3(n[0], n[1], n[2])
             sgn = 1.0 if det > 0.0 else (-1.0 if det < 0.0 else 0.0)
             m = abs(det)
@@ -599,11 +591,11 @@ class GradientFlow(RedundancyStrategy):
         """The compiled flow (:mod:`pkm_sim.fast_flow`) and its packed parameters; None (the Python
         integration, said once) where numba cannot be imported."""
         try:
-            from pkm_sim import fast_flow, fast_layout
+            from pkm_sim.compiled import flow as fast_flow, layout as fast_layout
         except ImportError as exc:
-            from pkm_sim import fast_stepper
+            from pkm_sim.compiled.fallback import warn_numpy_fallback
 
-            fast_stepper.warn_numpy_fallback("gradient_flow", exc)
+            warn_numpy_fallback("gradient_flow", exc)
             return None
         pp = self.phi_params
         lim = self.limits

@@ -345,8 +345,8 @@ def _compiled_setpoints(robot: RobotDescription) -> tuple | None:
     """(pkm_sim.fast_loop.plan_setpoints, a workspace of ``robot``, the stroke's lower and upper ends)
     for :meth:`Planner.setpoints`; None where numba cannot be imported."""
     try:
-        from pkm_sim import fast_loop
-        from pkm_sim.fast_layout import pack_params
+        from pkm_sim.compiled import study_loop as fast_loop
+        from pkm_sim.compiled.layout import pack_params
     except ImportError:
         return None
     lim = np.asarray(robot.zeta_limits, dtype=float)

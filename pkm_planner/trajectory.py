@@ -210,7 +210,7 @@ class PosePath:
     def compiled_rows(self) -> np.ndarray:
         """The path as the compiled kernels take it (:func:`pkm_sim.fast_chains.pack_path`): one row
         per move, the first with the rate and acceleration the path starts with."""
-        from pkm_sim.fast_chains import pack_path
+        from pkm_sim.compiled.chains import pack_path
 
         return pack_path(self.poses, self.move_start_times, self.durations, self.start_velocity,
                          self.start_acceleration)

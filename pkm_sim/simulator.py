@@ -101,13 +101,13 @@ class Simulator:
         self.backend = backend
         self._fast = None
         if backend == "fast":  # the same method compiled (pkm_sim.fast), tested against this reference
-            from . import fast_stepper
+            from .compiled import fallback, stepper
 
             try:
-                self._fast = fast_stepper.make_stepper(self.robot, integrator, self.dt, self.substeps,
-                                                       margin_measure=margin_measure, **integrator_options)
+                self._fast = stepper.make_stepper(self.robot, integrator, self.dt, self.substeps,
+                                                  margin_measure=margin_measure, **integrator_options)
             except ImportError as exc:  # no numba: the reference, said once
-                fast_stepper.warn_numpy_fallback("simulator", exc)
+                fallback.warn_numpy_fallback("simulator", exc)
                 self.backend = "numpy"
             else:
                 self.step = self._held_step()  # type: ignore[method-assign]  # held efforts: one call less
@@ -240,7 +240,7 @@ class Simulator:
         to the stepper (about 0.3 us less per period than through the method), anything else
         (callables, a step before reset) to :meth:`step` itself."""
         general = Simulator.step.__get__(self)
-        from .fast_stepper import ZERO_WRENCH as zero
+        from .compiled.stepper import ZERO_WRENCH as zero
 
         step_state, no_wrench = self._fast.step_state, _NO_WRENCH
 

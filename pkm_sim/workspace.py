@@ -1,5 +1,5 @@
 """Workspace map: how much of a planar workspace slice is type-II free, at zeta = 0 and at the
-best stroke position of each pose (beyond the paper; issue 5).
+best stroke position of each pose (beyond the paper).
 
 On a grid of platform positions (x, y) (m) at a fixed orientation alpha (rad), for the
 robot's working mode (IK branches), every pose gets
@@ -19,7 +19,7 @@ per-chain rows evaluated once per zeta value: ``kinematics.evaluate_grid`` is ca
 active chain at the same grid value (n_zeta calls' worth of poses in one vectorised call), and
 the n_zeta^n_active combinations are formed by broadcasting (a loop over the first chain's zeta
 values only, never over poses).  Default sizes: 61 x 61 poses (12 mm step) and 13 zeta values
-per active chain (13^3 = 2197 combinations for the 3PRRR): about 0.2 s on one core.
+per active chain (13^3 = 2197 combinations for the 3PRRR).
 
 With the default threshold most of the zeta = 0 slice is already type-II free (the locus
 is a thin curve); the gain of redundancy shows more in the reach (``n_reachable_any``), in the

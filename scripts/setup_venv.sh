@@ -155,11 +155,11 @@ stage_project() {
 # so that a user's first run starts at once.
 stage_warmup() {
     stage_project
-    local h; h="$(hash_of "$ROOT"/pkm_sim/fast*.py "$ROOT"/pkm_sim/fast/*.py "$ROOT/requirements.txt")"
+    local h; h="$(hash_of "$ROOT"/pkm_sim/compiled/*.py "$ROOT/requirements.txt")"
     if up_to_date warmup "$h"; then return; fi
-    if "$VENV/bin/python" -c 'import pkm_sim.fast' 2>/dev/null; then
-        say "compiling the fast kernels (once; cached on disk)"
-        "$VENV/bin/python" -c 'from pkm_sim.fast_warmup import warmup; warmup()'
+    if "$VENV/bin/python" -c 'import pkm_sim.compiled.jit' 2>/dev/null; then
+        say "compiling the numba kernels (once; cached on disk)"
+        "$VENV/bin/python" -c 'from pkm_sim.compiled.warmup import warmup; warmup()'
     fi
     mark warmup "$h"
 }

@@ -154,16 +154,16 @@ def test_the_checks_fail_on_an_offending_import(tmp_path):
     function-level import of the planner in the model breaks two more (pkm_sim at the bottom, the layers) and makes a cycle
     (pkm_planner.trajectory imports nothing of pkm_sim, so the cycle goes through setpoints)."""
     tree = _copy_tree(tmp_path)
-    kin = tree / "pkm_sim" / "kinematics.py"
+    kin = tree / "pkm_sim" / "kinematics" / "ik.py"
     kin.write_text(kin.read_text() + "\n\ndef _probe():\n    import rclpy  # noqa: F401\n"
                    "    from pkm_planner import setpoints  # noqa: F401\n")
     res = lint_imports(tree)
     assert res.returncode != 0
     assert "2 kept, 3 broken" in res.stdout, res.stdout  # ROS-free cores, model at the bottom, layers
-    assert "pkm_sim.kinematics -> rclpy" in res.stdout, res.stdout
+    assert "pkm_sim.kinematics.ik -> rclpy" in res.stdout, res.stdout
     graph = import_graph(tree)
     found = cycles(module_edges(graph))
-    assert any({"pkm_sim.kinematics", "pkm_planner.setpoints"} <= set(c) for c in found), found
+    assert any({"pkm_sim.kinematics.ik", "pkm_planner.setpoints"} <= set(c) for c in found), found
     assert ["pkm_planner", "pkm_sim"] in cycles(package_edges(graph))
 
 

@@ -135,10 +135,10 @@ def test_security_md_names_every_place_the_nodes_write():
     import inspect
 
     from pkm_planner import optimized
-    from pkm_sim import fast_layout
+    from pkm_sim.compiled import cache
 
     text = (ROOT / "docs" / "security.md").read_text()
-    code = inspect.getsource(optimized.default_cache_dir) + inspect.getsource(fast_layout.default_cache_dir)
+    code = inspect.getsource(optimized.default_cache_dir) + inspect.getsource(cache.default_cache_dir)
     for var in sorted(set(re.findall(r"\b(PKM_CACHE_DIR|XDG_CACHE_HOME|NUMBA_CACHE_DIR)\b", code)) | {"NUMBA_CACHE_DIR"}):
         assert f"${var}" in text, var
     for where in ("/dev/shm/fastdds_*", "~/.ros/log", "var/numba-cache", "cache/redundant_pkm"):

@@ -8,8 +8,12 @@ import pytest
 
 #: module -> the functions whose docstring carries a worked example (each must have one)
 EXAMPLES = {
-    "pkm_sim.kinematics": ("inverse_kinematics", "normalized_A_rows", "type2_margin"),
-    "pkm_sim.dynamics": ("mass_matrix", "constraints", "inverse_dynamics"),
+    "pkm_sim.kinematics.ik": ("inverse_kinematics",),
+    "pkm_sim.kinematics.jacobians": ("normalized_A_rows",),
+    "pkm_sim.kinematics.singularity": ("type2_margin",),
+    "pkm_sim.dynamics.inertia": ("mass_matrix",),
+    "pkm_sim.dynamics.constraints": ("constraints",),
+    "pkm_sim.dynamics.inverse": ("inverse_dynamics",),
     "pkm_sim.integrators": ("make_integrator",),
     "pkm_sim.simulator": ("Simulator.step",),
     "pkm_sim.colours": ("margin_colour",),

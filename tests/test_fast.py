@@ -1,4 +1,4 @@
-"""The compiled fast path (pkm_sim.fast) against the readable numpy reference and against
+"""The compiled backend (pkm_sim.compiled) against the readable numpy reference and against
 independent truths (tests/data/reference_cases.json, the equations of motion, energy).  No timing assertions."""
 from __future__ import annotations
 
@@ -10,8 +10,7 @@ import pytest
 
 import pkm_sim
 from pkm_sim import dynamics as dy
-from pkm_sim import fast
-from pkm_sim import fast_batch, fast_stepper
+from pkm_sim.compiled import cache, closed_loop, inverse_dynamics, layout, model, numerics, stepper
 from pkm_sim import integrators as itg
 from pkm_sim.robot import ACTUATOR_IDX, ZETA_IDX
 from reference_cases import reference_cases
@@ -42,10 +41,10 @@ def test_cache_is_outside_the_source_tree():
     import sys
 
     root = Path(__file__).resolve().parents[1]
-    cache = fast.cache_dir().resolve()
-    pkg = Path(fast.__file__).resolve().parent
-    assert pkg not in cache.parents and cache != pkg
-    assert root not in cache.parents or Path(sys.prefix).resolve() in cache.parents
+    folder = cache.cache_dir().resolve()
+    pkg = Path(cache.__file__).resolve().parent
+    assert pkg not in folder.parents and folder != pkg
+    assert root not in folder.parents or Path(sys.prefix).resolve() in folder.parents
 
 
 _CACHED_START = """
@@ -59,11 +58,11 @@ class _Listener(event.Listener):
         pass
 event.register("numba:compile", _Listener())
 import pkm_sim
-from pkm_sim import fast
+from pkm_sim.compiled import step
 sim = pkm_sim.Simulator("3prrr", dt=1e-3)
 sim.reset((0.0, 0.0, 0.0), (0.10, -0.05, 0.02))
 s = sim.step(np.array([0.1, 0.0, 0.0, 0.0, 0.0, 0.0]))
-hits = {k: sum(getattr(fast, k).stats.cache_hits.values()) for k in ("step_kernel", "step_out_kernel", "load_kernel")}
+hits = {k: sum(getattr(step, k).stats.cache_hits.values()) for k in ("step_kernel", "step_out_kernel", "load_kernel")}
 print(repr((compiled, hits, s.t)))
 """
 
@@ -92,16 +91,16 @@ def test_terms_and_accelerations_against_cases_json():
     robot = pkm_sim.load_robot("3prrr")
     for case in reference_cases():
         q, qd, qdd = (np.array(case[k]) for k in ("q", "qd", "qdd"))
-        t = fast.model_terms(robot, q, qd)
+        t = model.model_terms(robot, q, qd)
         for k in ("M", "b", "G", "g"):
             np.testing.assert_allclose(t[k], np.array(case[k]), rtol=0, atol=1e-12)
         for effort, wrench in ((case["effort"], (0.0, 0.0, 0.0)), (case["effort_with_wrench"], case["wrench"])):
             for dense in (False, True):
-                a, _ = fast.accelerations(robot, q, qd, effort, wrench, dense=dense)
+                a, _ = model.accelerations(robot, q, qd, effort, wrench, dense=dense)
                 np.testing.assert_allclose(a, qdd, rtol=0, atol=1e-11 * np.abs(qdd).max())
 
 
-# -- every compiled twin (pkm_sim.fast) beside the readable function it mirrors
+# -- every compiled twin (pkm_sim.compiled) beside the readable function it mirrors
 def _pid_pair(robot, k, q, qd, rng):
     """pid_update (run_batch's PID) against pkm_control.pid.VectorPid over 40 periods that
     saturate now and then, for both anti-windup modes of the batch."""
@@ -117,7 +116,7 @@ def _pid_pair(robot, k, q, qd, rng):
             e, ed = rng.normal(0, 0.3, 6), rng.normal(0, 3.0, 6)
             lo, hi = -rng.uniform(1.0, 10.0, 6), rng.uniform(1.0, 10.0, 6)
             ref.append(np.concatenate([pid.compute(e, ed, u_min=lo, u_max=hi), pid.i_term]))
-            out = [fast.pid_update(p[j], i[j], d[j], e[j], ed[j], lo[j], hi[j], aw, dt, i_term[j]) for j in range(6)]
+            out = [closed_loop.pid_update(p[j], i[j], d[j], e[j], ed[j], lo[j], hi[j], aw, dt, i_term[j]) for j in range(6)]
             i_term = np.array([o[1] for o in out])
             got.append(np.concatenate([[o[0] for o in out], i_term]))
     return np.array(got), np.array(ref)
@@ -148,7 +147,7 @@ def _pid_clamps_pair(robot, k, q, qd, rng):
         lo, hi = -rng.uniform(1.0, 10.0, 6), rng.uniform(1.0, 10.0, 6)
         u_ref = pid.compute(e, ed, u_min=lo, u_max=hi)
         ref.append(np.concatenate([u_ref, pid.i_term, pid.saturated]))
-        out = [fast.pid_update(p[j], i[j], d[j], e[j], ed[j], max(gains.u_clamp_min[j], lo[j]),
+        out = [closed_loop.pid_update(p[j], i[j], d[j], e[j], ed[j], max(gains.u_clamp_min[j], lo[j]),
                                min(gains.u_clamp_max[j], hi[j]), codes[j], dt, i_term[j], gains.i_clamp_min[j],
                                gains.i_clamp_max[j], tt[j], gains.error_deadband[j]) for j in range(6)]
         i_term = np.array([o[1] for o in out])
@@ -162,19 +161,19 @@ def _inverse_dynamics_pair(robot, k, q, qd, rng):
     _, _, qdd = moving_state(robot, int(rng.integers(100)))
     qq, qqd, qqdd = dy.complete_state(robot, q[9:12], qd[9:12], qdd[9:12], q[ZETA_IDX], qd[ZETA_IDX], qdd[ZETA_IDX])
     effort = np.zeros(6)
-    assert fast.inverse_dynamics_kernel(pkm_sim.fast_layout.pack_params(robot), qq, qqd, qqdd, effort) == 0
+    assert inverse_dynamics.inverse_dynamics_kernel(layout.pack_params(robot), qq, qqd, qqdd, effort) == 0
     return effort, dy.inverse_dynamics_full(k, qq, qqd, qqdd).effort
 
 
 def _type1_pair(robot, k, q, qd, rng):
     """_finish's type-I indicator of a loaded state = kinematics.type1_indicator (the rank of B)."""
-    v = fast_stepper.state_views(fast_stepper.FastStepper(robot).reset(q, qd), int(robot.locked.sum()))
+    v = stepper.state_views(stepper.CompiledStepper(robot).reset(q, qd), int(robot.locked.sum()))
     return [v["type1_indicator"]], [pkm_sim.kinematics.type1_indicator(robot, q[[1, 4, 7]], q[[2, 5, 8]])]
 
 
 def _kkt_pair(robot, k, q, qd, rng):
     effort, wrench = rng.normal(0, [1, 1, 1, 5, 5, 5]), rng.normal(0, [1, 1, 0.2])
-    a, lam = fast.accelerations(robot, q, qd, effort, wrench)
+    a, lam = model.accelerations(robot, q, qd, effort, wrench)
     a_ref, lam_ref = itg.kkt_accelerations(k, q, qd, dy.generalized_force(k, effort, wrench))
     return np.concatenate([a, lam]), np.concatenate([a_ref, lam_ref])
 
@@ -182,7 +181,7 @@ def _kkt_pair(robot, k, q, qd, rng):
 def _state_outputs_pair(robot, k, q, qd, rng):
     """_finish and _set_tau through a state load: det(A) normalised, max |g|, the force in q order."""
     effort, wrench = rng.normal(0, [1, 1, 1, 5, 5, 5]) * np.r_[1, 1, 1, ~robot.locked], rng.normal(0, [1, 1, 0.2])
-    v = fast_stepper.state_views(fast_stepper.FastStepper(robot).reset(q, qd, 0.0, effort, wrench), int(robot.locked.sum()))
+    v = stepper.state_views(stepper.CompiledStepper(robot).reset(q, qd, 0.0, effort, wrench), int(robot.locked.sum()))
     A, _ = pkm_sim.kinematics.jacobian_matrices(robot, q[9:], q[[1, 4, 7]], q[[2, 5, 8]], q[ZETA_IDX],
                                                 check_stroke=False)
     got = np.r_[v["det_A_normalized"], v["constraint_residual"], v["f_last"]]
@@ -193,21 +192,21 @@ def _state_outputs_pair(robot, k, q, qd, rng):
 
 def _constraints_pair(robot, k, q, qd, rng):
     dq = rng.normal(0, 1e-3, 12)  # off the constraint manifold: g != 0
-    return fast.constraints(robot, q + dq), dy.constraints(k, q + dq)
+    return model.constraints(robot, q + dq), dy.constraints(k, q + dq)
 
 
 def _wrap_pair(robot, k, q, qd, rng):
     x = np.r_[rng.uniform(-20.0, 20.0, 50), math.pi, -math.pi, 3 * math.pi]
-    return np.array([fast.wrap_angle(a) for a in x]), pkm_sim.kinematics.wrap_angle(x)
+    return np.array([numerics.wrap_angle(a) for a in x]), pkm_sim.kinematics.wrap_angle(x)
 
 
-TWINS = {  # compiled twin in pkm_sim.fast -> (its outputs, the readable function's) at a consistent state
-    "dense_terms M = dynamics.mass_matrix": lambda r, k, q, qd, g: (fast.mass_matrix(r, q), dy.mass_matrix(k, q)),
-    "dense_terms b = dynamics.bias_forces": lambda r, k, q, qd, g: (fast.bias_forces(r, q, qd), dy.bias_forces(k, q, qd)),
+TWINS = {  # compiled twin in pkm_sim.compiled -> (its outputs, the readable function's) at a consistent state
+    "dense_terms M = dynamics.mass_matrix": lambda r, k, q, qd, g: (model.mass_matrix(r, q), dy.mass_matrix(k, q)),
+    "dense_terms b = dynamics.bias_forces": lambda r, k, q, qd, g: (model.bias_forces(r, q, qd), dy.bias_forces(k, q, qd)),
     "dense_terms g = dynamics.constraints": _constraints_pair,
-    "dense_terms G = dynamics.constraint_jacobian": lambda r, k, q, qd, g: (fast.constraint_jacobian(r, q),
+    "dense_terms G = dynamics.constraint_jacobian": lambda r, k, q, qd, g: (model.constraint_jacobian(r, q),
                                                                            dy.constraint_jacobian(k, q)),
-    "dense_terms Gdot qd = dynamics.constraint_bias": lambda r, k, q, qd, g: (fast.constraint_bias(r, q, qd),
+    "dense_terms Gdot qd = dynamics.constraint_bias": lambda r, k, q, qd, g: (model.constraint_bias(r, q, qd),
                                                                              dy.constraint_bias(k, q, qd)),
     "_accel_kernel = integrators.kkt_accelerations": _kkt_pair,
     "_finish, _set_tau = kinematics.det_A_normalized, dynamics.generalized_force": _state_outputs_pair,
@@ -249,7 +248,7 @@ def test_accelerations_against_reference_and_equations(name):
         a_ref, lam_ref = itg.kkt_accelerations(k, q, qd, f)
         scale_a, scale_l = 1.0 + np.abs(a_ref).max(), 1.0 + np.abs(lam_ref).max()
         for dense in (False, True):
-            a, lam = fast.accelerations(robot, q, qd, effort, wrench, dense=dense)
+            a, lam = model.accelerations(robot, q, qd, effort, wrench, dense=dense)
             assert lam.shape == lam_ref.shape == (6 + int(robot.locked.sum()),)
             np.testing.assert_allclose(a, a_ref, rtol=0, atol=1e-12 * scale_a)
             np.testing.assert_allclose(lam, lam_ref, rtol=0, atol=1e-12 * scale_l)
@@ -261,12 +260,12 @@ def test_accelerations_against_reference_and_equations(name):
 
 
 def test_inverse_dynamics_round_trip():
-    """The fast forward dynamics under eq. 20 efforts returns the planned accelerations."""
+    """The compiled forward dynamics under eq. 20 efforts returns the planned accelerations."""
     for name in ROBOTS:
         robot = pkm_sim.load_robot(name)
         q, qd, qdd = moving_state(robot, 7)
         effort = dy.inverse_dynamics(robot, q, qd, qdd, (0.2, -0.1, 0.05))
-        a, _ = fast.accelerations(robot, q, qd, effort, (0.2, -0.1, 0.05))
+        a, _ = model.accelerations(robot, q, qd, effort, (0.2, -0.1, 0.05))
         np.testing.assert_allclose(a, qdd, rtol=0, atol=1e-10 * (1 + np.abs(qdd).max()))
 
 
@@ -278,10 +277,10 @@ def _run_both(name, integrator, substeps, n=25, dense_tol=None, **options):
     h = dt / substeps
     ref = itg.make_integrator(integrator, k, **options)
     y = ref.initial_state(q, qd, dy.generalized_force(k, np.zeros(6)), h)
-    st = fast_stepper.FastStepper(robot, integrator, dt, substeps, **options,
+    st = stepper.CompiledStepper(robot, integrator, dt, substeps, **options,
                           **({} if dense_tol is None else {"dense_tol": dense_tol}))
     block = st.reset(q, qd)
-    np.testing.assert_allclose(block[fast.ST_QDD:fast.ST_QDD + 12], y.qdd, rtol=0, atol=1e-12 * (1 + np.abs(y.qdd).max()))
+    np.testing.assert_allclose(block[layout.ST_QDD:layout.ST_QDD + 12], y.qdd, rtol=0, atol=1e-12 * (1 + np.abs(y.qdd).max()))
     worst = dict(q=0.0, qd=0.0, lam=0.0)
     for e in effort_sequence(n):
         f = dy.generalized_force(k, e)
@@ -290,7 +289,7 @@ def _run_both(name, integrator, substeps, n=25, dense_tol=None, **options):
             y = ref.step(j * h, h, y, lambda _t, f=f: f, held=(j == 0))
             iters += y.newton_iterations
         block = st.step(e)
-        v = fast_stepper.state_views(block, st.n_locked)
+        v = stepper.state_views(block, st.n_locked)
         worst["q"] = max(worst["q"], np.abs(v["q"] - y.q).max())
         worst["qd"] = max(worst["qd"], np.abs(v["qd"] - y.qd).max() / (1 + np.abs(y.qd).max()))
         worst["lam"] = max(worst["lam"], np.abs(v["lam"] - y.lam).max() / (1 + np.abs(y.lam).max()))
@@ -318,21 +317,21 @@ def test_bdf_trajectory_matches_reference(name, integrator, options):
     assert worst["q"] <= 1e-11 and worst["qd"] <= 1e-7 and worst["lam"] <= 1e-6, worst
 
 
-@pytest.mark.parametrize("integrator", fast.FAST_INTEGRATORS)
+@pytest.mark.parametrize("integrator", layout.COMPILED_INTEGRATORS)
 def test_dense_fallback_path_matches_reference(integrator):
     """The dense 6x6 Schur solve (forced everywhere) gives the same trajectories."""
     worst = _run_both("2prrr_rrr", integrator, 2, n=10, dense_tol=1e300)
     assert worst["q"] <= 1e-11 and worst["qd"] <= 1e-7, worst
 
 
-@pytest.mark.parametrize("integrator", fast.FAST_INTEGRATORS)
+@pytest.mark.parametrize("integrator", layout.COMPILED_INTEGRATORS)
 def test_state_metrics_are_the_reference_ones(integrator):
     robot = pkm_sim.load_robot("2prrr_rrr")
     k = dy.model_constants(robot)
     q, qd, _ = moving_state(robot, 5)
-    st = fast_stepper.FastStepper(robot, integrator, 1e-3, 2)
+    st = stepper.CompiledStepper(robot, integrator, 1e-3, 2)
     st.reset(q, qd)
-    v = fast_stepper.state_views(st.step(np.array([0.1, -0.2, 0.3, 2.0, -1.0, 5.0]), np.array([0.1, 0.2, 0.05])), st.n_locked)
+    v = stepper.state_views(st.step(np.array([0.1, -0.2, 0.3, 2.0, -1.0, 5.0]), np.array([0.1, 0.2, 0.05])), st.n_locked)
     A, _ = pkm_sim.kinematics.jacobian_matrices(robot, v["q"][9:], v["q"][[1, 4, 7]], v["q"][[2, 5, 8]],
                                                 v["q"][ZETA_IDX], check_stroke=False)
     assert v["det_A_normalized"] == pytest.approx(pkm_sim.kinematics.det_A_normalized(A, robot), abs=1e-13)
@@ -347,12 +346,12 @@ def test_state_metrics_are_the_reference_ones(integrator):
 def test_load_restores_a_state_exactly():
     robot = pkm_sim.load_robot("3prrr")
     q, qd, _ = moving_state(robot, 2)
-    a = fast_stepper.FastStepper(robot, "bdf2", 1e-3, 2)
+    a = stepper.CompiledStepper(robot, "bdf2", 1e-3, 2)
     a.reset(q, qd)
     for e in effort_sequence(3):
         a.step(e)
-    v = fast_stepper.state_views(a.state_block(), 0)
-    b = fast_stepper.FastStepper(robot, "bdf2", 1e-3, 2)
+    v = stepper.state_views(a.state_block(), 0)
+    b = stepper.CompiledStepper(robot, "bdf2", 1e-3, 2)
     b.load(v["t"], v["q"], v["qd"], v["qdd"], v["lam"], v["memory"], v["f_last"])
     e = effort_sequence(4)[3]
     np.testing.assert_array_equal(a.step(e), b.step(e))
@@ -363,12 +362,12 @@ def test_kinetic_energy_is_conserved_in_free_motion():
     robot = pkm_sim.load_robot("3prrr")
     k = dy.model_constants(robot)
     q, qd, _ = moving_state(robot, 4)
-    st = fast_stepper.FastStepper(robot, "kkt_rk4", 1e-3, 2)
+    st = stepper.CompiledStepper(robot, "kkt_rk4", 1e-3, 2)
     st.reset(q, qd)
     T0 = dy.kinetic_energy(k, q, qd)
     zero = np.zeros(6)
     for _ in range(300):
-        v = fast_stepper.state_views(st.step(zero), 0)
+        v = stepper.state_views(st.step(zero), 0)
     assert abs(dy.kinetic_energy(k, v["q"], v["qd"]) / T0 - 1.0) <= 1e-6
     assert v["constraint_residual"] <= 1e-13 and v["velocity_residual"] <= 1e-12
 
@@ -376,7 +375,7 @@ def test_kinetic_energy_is_conserved_in_free_motion():
 def test_bad_input_and_failures_keep_the_state():
     robot = pkm_sim.load_robot("3prrr")
     q, qd, _ = moving_state(robot, 1)
-    st = fast_stepper.FastStepper(robot, "bdf2", 1e-3, 1, max_iterations=2)
+    st = stepper.CompiledStepper(robot, "bdf2", 1e-3, 1, max_iterations=2)
     before = st.reset(q, qd)
     with pytest.raises(ValueError, match="effort"):
         st.step(np.array([0.0, math.nan, 0, 0, 0, 0]))
@@ -386,9 +385,9 @@ def test_bad_input_and_failures_keep_the_state():
         st.step(np.full(6, 1e7))  # far beyond what 2 Newton iterations can absorb
     np.testing.assert_array_equal(st.state_block(), before)
     with pytest.raises(ValueError, match="integrator"):
-        fast_stepper.FastStepper(robot, "rk45")
+        stepper.CompiledStepper(robot, "rk45")
     with pytest.raises(ValueError, match="substeps"):
-        fast_stepper.FastStepper(robot, "kkt_rk4", 1e-3, 0)
+        stepper.CompiledStepper(robot, "kkt_rk4", 1e-3, 0)
 
 
 def test_batch_matches_the_python_controller_loop():
@@ -406,20 +405,20 @@ def test_batch_matches_the_python_controller_loop():
     base = np.array([[113.4, 46.7, 12.3]] * 3 + [[3360.0, 8774.0, 218.0]] * 3)
     scales = [1.0, 0.5, 2.0]
     gains = np.stack([base * s for s in scales])
-    res = fast_batch.run_batch(robot, q0, qd0, sp, sv, gains, wrench=wrench, dt=dt, threads=2, record_every=20)
+    res = closed_loop.run_batch(robot, q0, qd0, sp, sv, gains, wrench=wrench, dt=dt, threads=2, record_every=20)
     assert res.status.tolist() == [0, 0, 0] and res.steps.tolist() == [n_k] * 3
     assert res.poses.shape == (3, n_k // 20 + 1, 3) and res.simulations_per_second > 0
     for j, s in enumerate(scales):
         c = Controller(robot)
         c.set_parameters({f"{a}.{g}": base[0 if a == "rotary" else 3][m] * s
                           for a in ("rotary", "linear") for m, g in enumerate("pid")})
-        st = fast_stepper.FastStepper(robot, "kkt_rk4", dt, 1)
+        st = stepper.CompiledStepper(robot, "kkt_rk4", dt, 1)
         b = st.reset(q0, qd0)
         for kk in range(n_k):
-            qq, vv = b[fast.ST_Q:fast.ST_Q + 12], b[fast.ST_QD:fast.ST_QD + 12]
+            qq, vv = b[layout.ST_Q:layout.ST_Q + 12], b[layout.ST_QD:layout.ST_QD + 12]
             b = st.step(c.step(sp[kk], sv[kk], qq[ACTUATOR_IDX], vv[ACTUATOR_IDX]), wrench[kk])
-        np.testing.assert_allclose(res.final_q[j], b[fast.ST_Q:fast.ST_Q + 12], rtol=0, atol=1e-12)
-        np.testing.assert_allclose(res.poses[j, -1], b[fast.ST_Q + 9:fast.ST_Q + 12], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(res.final_q[j], b[layout.ST_Q:layout.ST_Q + 12], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(res.poses[j, -1], b[layout.ST_Q + 9:layout.ST_Q + 12], rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("integrator,measure", [("kkt_rk4", "det"), ("bdf2", "sigma")])
@@ -435,7 +434,7 @@ def test_simstate_hook_matches_the_numpy_simulator(integrator, measure):
     pose, zeta = (0.05, 0.02, 0.3), (0.05, 0.0, 0.0)
     ref = [sim.reset(pose, zeta)]
     q0, qd0 = ref[0].q, ref[0].qd
-    st = fast_stepper.FastStepper(robot, integrator, 1e-3, 2, margin_measure=measure)
+    st = stepper.CompiledStepper(robot, integrator, 1e-3, 2, margin_measure=measure)
     got = [st.reset_state(q0, qd0)]
     efforts = effort_sequence(6)
     for e in efforts:
@@ -474,45 +473,45 @@ def test_states_survive_the_state_pool_rollover():
     """step_state hands out read-only rows of a pool; a full pool is replaced, never reused."""
     robot = pkm_sim.load_robot("3prrr")
     q, qd, _ = moving_state(robot, 3)
-    st = fast_stepper.FastStepper(robot)
+    st = stepper.CompiledStepper(robot)
     st.reset(q, qd)
     e = np.array([0.05, -0.05, 0.02, 0.5, -0.5, 0.2])
-    states = [st.step_state(e) for _ in range(fast_stepper._POOL_ROWS + 10)]
+    states = [st.step_state(e) for _ in range(stepper._POOL_ROWS + 10)]
     first = states[0].q.copy()
-    more = [st.step_state(e) for _ in range(fast_stepper._POOL_ROWS)]
+    more = [st.step_state(e) for _ in range(stepper._POOL_ROWS)]
     np.testing.assert_array_equal(states[0].q, first)
     assert all(b.t > a.t for a, b in zip(states + more, (states + more)[1:]))
 
 
 def test_a_cache_compiled_from_other_sources_is_dropped(monkeypatch, tmp_path):
     """numba checks a cached kernel only against the time stamp of its own file, but kernels inline
-    kernels of the other fast_* modules and the offsets of fast_layout.py: fast compares the
+    kernels of the other modules of pkm_sim.compiled and the offsets of its layout: the cache compares the
     fingerprint of all of them with the one the cache was written with, and drops the package's
     cache files when it differs."""
     import numba
 
     folder = tmp_path / "pkm_sim_cache"
-    monkeypatch.setattr(fast, "package_cache_dir", lambda: folder)
+    monkeypatch.setattr(cache, "package_cache_dir", lambda: folder)
     dropped: list[str] = []
     monkeypatch.setattr(numba.core.dispatcher.Dispatcher, "recompile", lambda d: dropped.append(d.py_func.__name__))
-    fast._drop_stale_cache()  # no stamp yet: a cache of unknown sources
-    assert (folder / "backend.fingerprint").read_text() == fast.backend_fingerprint()
+    cache.drop_stale_cache()  # no stamp yet: a cache of unknown sources
+    assert (folder / "backend.fingerprint").read_text() == cache.backend_fingerprint()
     dropped.clear()
-    (folder / "fast_loop.plan_setpoints-86.py311.nbi").write_bytes(b"x")
-    fast._drop_stale_cache()
-    assert dropped == [] and (folder / "fast_loop.plan_setpoints-86.py311.nbi").exists()
-    monkeypatch.setattr(fast, "LAYOUT_FINGERPRINT", fast.LAYOUT_FINGERPRINT + 1)  # as after an edit of the offsets
-    fast._drop_stale_cache()
-    assert not (folder / "fast_loop.plan_setpoints-86.py311.nbi").exists()
-    assert {"step_kernel", "step_out_kernel", "load_kernel", "batch_kernel", "_factor_m"} <= set(dropped)
+    (folder / "study_loop.plan_setpoints-86.py311.nbi").write_bytes(b"x")
+    cache.drop_stale_cache()
+    assert dropped == [] and (folder / "study_loop.plan_setpoints-86.py311.nbi").exists()
+    monkeypatch.setattr(cache, "LAYOUT_FINGERPRINT", cache.LAYOUT_FINGERPRINT + 1)  # as after an edit of the offsets
+    cache.drop_stale_cache()
+    assert not (folder / "study_loop.plan_setpoints-86.py311.nbi").exists()
+    assert {"step_kernel", "step_out_kernel", "load_kernel", "batch_kernel", "factor_mass_kkt"} <= set(dropped)
 
 
 def test_the_backend_fingerprint_covers_every_compiled_module(monkeypatch):
-    """An edit of any fast_*.py, here the path kernel that the planner's and the study's loops
+    """An edit of any module of pkm_sim.compiled, here the path kernel that the planner's and the study's loops
     inline, changes the fingerprint."""
     from pathlib import Path
 
-    before = fast.backend_fingerprint()
+    before = cache.backend_fingerprint()
     read = Path.read_bytes
-    monkeypatch.setattr(Path, "read_bytes", lambda p: read(p) + (b"#" if p.name == "fast_chains.py" else b""))
-    assert fast.backend_fingerprint() != before
+    monkeypatch.setattr(Path, "read_bytes", lambda p: read(p) + (b"#" if p.name == "chains.py" else b""))
+    assert cache.backend_fingerprint() != before

@@ -1,5 +1,5 @@
 """Each formula once: the shared definitions agree with independent truths, the scalar twin with
-the vectorised functions, and the callers that used to re-derive them now call them."""
+the vectorised functions, the compiled twins with the readable ones, and the callers call them."""
 from __future__ import annotations
 
 import math
@@ -68,15 +68,43 @@ def test_normalized_rows_are_A_and_their_derivative():
 
 
 def test_wrap_angle_one_definition():
-    """(-pi, pi], by hand; the controller's variant returns inside values unchanged and wraps the rest alike."""
+    """(-pi, pi], by hand; values inside come back unchanged (bit for bit); the controller's and the
+    kinematics' names are the one function, and its compiled twin returns the same bits."""
     from pkm_control.controller import wrap_angle as controller_wrap
+    from pkm_sim.compiled import numerics as compiled
+    from pkm_sim.numerics import wrap_angle
 
+    assert controller_wrap is wrap_angle and K.wrap_angle is wrap_angle
     a = np.array([-math.pi, math.pi, 3 * math.pi, -3 * math.pi + 1e-3, 0.1, 7.0])
     want = np.array([math.pi, math.pi, math.pi, -math.pi + 1e-3, 0.1, 7.0 - 2 * math.pi])
-    assert np.allclose(K.wrap_angle(a), want, rtol=0, atol=1e-12)
-    inside = np.array([0.1, -3.0, math.pi])
-    assert np.array_equal(controller_wrap(inside), inside)
-    assert np.array_equal(controller_wrap(a[[0, 2, 3, 5]]), K.wrap_angle(a[[0, 2, 3, 5]]))
+    assert np.allclose(wrap_angle(a), want, rtol=0, atol=1e-12)
+    inside = np.array([0.1, -3.0, math.pi, 1e-20, -math.pi + 1e-15])
+    assert np.array_equal(wrap_angle(inside), inside)
+    grid = np.concatenate([np.linspace(-40.0, 40.0, 2001), a, inside, [-math.pi, math.inf, math.nan]])
+    scalar = [wrap_angle(float(v)) for v in grid]
+    assert all(type(v) is float for v in scalar)
+    np.testing.assert_array_equal(np.array(scalar), wrap_angle(grid))
+    np.testing.assert_array_equal(np.array([compiled.wrap_angle(float(v)) for v in grid]), wrap_angle(grid))
+
+
+def test_det3_one_definition():
+    """det3 of rows equals numpy's determinant, on scalars and on arrays of rows, and its compiled twin
+    (the kernels') returns the same bits; the kernels' 3x3 inverse and solve equal numpy's."""
+    from pkm_sim.compiled import numerics as compiled
+    from pkm_sim.numerics import det3
+
+    rng = np.random.default_rng(7)
+    A = rng.normal(size=(200, 3, 3))
+    batch = det3(*(A[:, r, :].T for r in range(3)))
+    np.testing.assert_allclose(batch, np.linalg.det(A), rtol=1e-12, atol=1e-12)
+    for a, d in zip(A, batch):
+        rows = [[float(v) for v in r] for r in a]
+        assert det3(*rows) == d == compiled.det3(*(v for r in rows for v in r))
+        out = compiled.inverse3(*a.ravel())
+        assert out[0] == pytest.approx(np.linalg.det(a), rel=1e-12, abs=1e-12)
+        np.testing.assert_allclose(np.array(out[1:]).reshape(3, 3), np.linalg.inv(a), rtol=1e-9, atol=1e-9)
+        b = rng.normal(size=3)
+        np.testing.assert_allclose(compiled.solve3(*a.ravel(), *b)[:3], np.linalg.solve(a, b), rtol=1e-9, atol=1e-9)
 
 
 def test_start_pose_one_definition():
@@ -265,12 +293,12 @@ def test_beta_rate_by_zeta_is_the_ik_derivative():
 # -------------------------------------------------------------------- the compiled loops' twins
 @pytest.mark.parametrize("name", ROBOTS)
 def test_compiled_chain_kinematics_twin(name):
-    """pkm_sim.fast_chains (the compiled study loop's IK and rates) equals rho / the IK of eq. 2-5 and
+    """pkm_sim.compiled.chains (the compiled study loop's IK and rates) equals rho / the IK of eq. 2-5 and
     the batched rate completion of pkm_planner.setpoints.complete_states, chain by chain, to rounding;
     a chain flagged unreachable there is one with D < 0."""
     from pkm_planner.setpoints import complete_states
-    from pkm_sim import fast_chains as fc
-    from pkm_sim.fast_layout import pack_params
+    from pkm_sim.compiled import chains as fc
+    from pkm_sim.compiled.layout import pack_params
 
     robot = pkm_sim.load_robot(name)
     w = pack_params(robot)
@@ -307,10 +335,10 @@ def test_compiled_chain_kinematics_twin(name):
 
 @pytest.mark.parametrize("moving", [False, True])
 def test_compiled_path_twin(moving):
-    """fast_chains.path_point on the rows of pack_path equals PosePath.evaluate at every time: holds,
+    """compiled.chains.path_point on the rows of pack_path equals PosePath.evaluate at every time: holds,
     moves, before the start and after the end, and a path that starts moving (a goal's move)."""
     from pkm_planner.trajectory import PosePath
-    from pkm_sim.fast_chains import pack_path, path_point
+    from pkm_sim.compiled.chains import pack_path, path_point
 
     poses = [[0.1, 0.0, 0.4], [-0.05, 0.08, 0.6], [0.02, -0.03, 0.3]]
     if moving:
@@ -329,17 +357,17 @@ def test_compiled_path_twin(moving):
 
 @pytest.mark.parametrize("params", [dict(measure="det"), dict(measure="log_det"), dict(measure="det", margin_target=0.8)])
 def test_compiled_phi_gradient_twin(params):
-    """fast_flow.phi_gradient (the compiled flow's) equals the analytic gradient of phi_terms, the
+    """flow.phi_gradient (the compiled flow's) equals the analytic gradient of phi_terms, the
     leg reach penalty included (reachable and unreachable slider positions)."""
     from pkm_planner.redundancy import PhiParams, phi_terms
-    from pkm_sim import fast_flow
-    from pkm_sim.fast_layout import pack_params
+    from pkm_sim.compiled import flow
+    from pkm_sim.compiled.layout import pack_params
 
     for name in ("3prrr", "2prrr_rrr", "prrr_2rrr"):
         robot = pkm_sim.load_robot(name)
         p = PhiParams(**params)
         lim = robot.zeta_limits
-        f = fast_flow.pack_flow(gain=1.0, damping=0.0, stroke_stiffness=0.0, stroke_damping=0.0, max_acceleration=0.0,
+        f = flow.pack_flow(gain=1.0, damping=0.0, stroke_stiffness=0.0, stroke_damping=0.0, max_acceleration=0.0,
                                 step=1e-3, measure=p.measure, margin_target=p.margin_target, weight_type2=p.weight_type2,
                                 weight_leg_reach=p.weight_leg_reach, leg_reach_threshold=p.leg_reach_threshold, preview_time=0.0,
                                 soft=lim, stop=lim, limits=lim, active=robot.prismatic_active, branches=(1, 1, 1))
@@ -350,15 +378,15 @@ def test_compiled_phi_gradient_twin(params):
         for pose in _poses(40, seed=9):
             Z = rng.uniform(-0.12, 0.12, (1, 3)) * active
             _, g, _, _, _ = phi_terms(robot, pose, Z, (1, 1, 1), p, active)
-            fast_flow.phi_gradient(w, f, *pose, Z[0], out, work)
+            flow.phi_gradient(w, f, *pose, Z[0], out, work)
             np.testing.assert_allclose(out, g[0], rtol=1e-11, atol=1e-11 * (1.0 + np.abs(g[0]).max()))
 
 
 def test_compiled_hermite_quintic_twin():
-    """fast_flow.hermite_quintic (the compiled flow's sampling between its grid nodes) equals
+    """flow.hermite_quintic (the compiled flow's sampling between its grid nodes) equals
     pkm_planner.redundancy.hermite_quintic, coordinate by coordinate."""
     from pkm_planner.redundancy import hermite_quintic
-    from pkm_sim import fast_flow
+    from pkm_sim.compiled import flow
 
     rng = np.random.default_rng(11)
     for _ in range(50):
@@ -366,5 +394,5 @@ def test_compiled_hermite_quintic_twin():
         ends = rng.normal(0.0, [0.1, 1.0, 10.0, 0.1, 1.0, 10.0], (3, 6))
         t = t0 + rng.uniform(0.0, 1.0) * h
         ref = hermite_quintic(t, t0, h, *(ends[:, c] for c in range(6)))
-        got = np.array([fast_flow.hermite_quintic(t, t0, h, *ends[i]) for i in range(3)]).T
+        got = np.array([flow.hermite_quintic(t, t0, h, *ends[i]) for i in range(3)]).T
         np.testing.assert_allclose(got, np.array(ref), rtol=1e-13, atol=1e-13)

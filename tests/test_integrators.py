@@ -143,9 +143,9 @@ def test_energy_conserved_kkt_rk4(name):
 
 
 def test_energy_bdf2_dissipates_slightly():
-    """BDF2 is dissipative: the drift over 1 s at 1 ms is small and negative (measured -5.4e-5,
-    bounded within 2x). Its numerical damping of a mode of frequency w is O((w h)^4) per step,
-    O(w^4 h^3) per second: doubling h multiplies the drift by about 2^3 = 8 (measured 7.6)."""
+    """BDF2 is dissipative: the drift over 1 s at 1 ms is small and negative. Its numerical damping
+    of a mode of frequency w is O((w h)^4) per step, O(w^4 h^3) per second: doubling h multiplies
+    the drift by about 2^3 = 8."""
     drifts = []
     for h in (1e-3, 2e-3):
         s, T0, T1, worst_g, _ = free_run("3prrr", "bdf2", h, 1.0)

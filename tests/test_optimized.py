@@ -214,10 +214,10 @@ def test_deflected_margin_is_the_margin_where_the_wrench_pushes_the_platform():
     """kinematics.deflected_margin against its definition computed here: the static deflection of a
     spring-held mechanism solves K dTheta = J^T w with J = A^-1 B, so it is checked against the finite
     difference of the actuators' forward kinematics (a small wrench: dX = J dTheta to first order); the
-    optimiser's compiled twin (pkm_sim.fast_profile) equals the readable function; and the paper path's
+    optimiser's compiled twin (pkm_sim.compiled.profile) equals the readable function; and the paper path's
     optimised profiles keep the default floor (0.1) with the default design wrench (Mz = 0.2 N m)."""
-    from pkm_sim import fast_profile
-    from pkm_sim.fast_layout import pack_params
+    from pkm_sim.compiled import profile as fast_profile
+    from pkm_sim.compiled.layout import pack_params
 
     robot = load_robot("3prrr")
     X, z = np.array([0.03, -0.02, 0.4]), np.array([0.05, -0.03, 0.02])

@@ -25,16 +25,16 @@ __all__ = ["run_compiled", "compiled_loop_available"]
 
 def compiled_loop_available(spec: Any) -> bool:
     """True if the compiled loop can run ``spec``: numba imports and the integrator has a compiled step."""
-    from pkm_sim.fast_layout import FAST_INTEGRATORS
+    from pkm_sim.compiled.layout import COMPILED_INTEGRATORS
 
     try:
-        from pkm_sim import fast_loop  # noqa: F401
+        from pkm_sim.compiled import study_loop  # noqa: F401
     except ImportError as exc:
-        from pkm_sim.fast_stepper import warn_numpy_fallback
+        from pkm_sim.compiled.fallback import warn_numpy_fallback
 
         warn_numpy_fallback("study_loop", exc)
         return False
-    return (spec.integrator or FAST_INTEGRATORS[0]) in FAST_INTEGRATORS
+    return (spec.integrator or COMPILED_INTEGRATORS[0]) in COMPILED_INTEGRATORS
 
 
 def _disturbance_factors(spec: Any, n: int, dt_ns: int) -> np.ndarray:
@@ -53,7 +53,7 @@ def _disturbance_factors(spec: Any, n: int, dt_ns: int) -> np.ndarray:
 def _gains(controller: Any) -> tuple[np.ndarray, np.ndarray]:
     """The gains table of :func:`pkm_sim.fast_loop.study_loop` (6, 10) and the anti-windup codes (6,)."""
     from pkm_control.pid import ANTIWINDUP_STRATEGIES
-    from pkm_sim.fast_loop import GAIN_FIELDS
+    from pkm_sim.compiled.study_loop import GAIN_FIELDS
 
     pid = controller.pid
     g = pid.gains
@@ -72,9 +72,9 @@ def run_compiled(spec: Any, robot: RobotDescription, sim_robot: RobotDescription
     same); ``planner_params`` / ``controller_params`` override the nodes' defaults.  A planner that
     cannot start raises as in the Python loop (UnreachablePoseError, ConfigError)."""
     from pkm_sim import dynamics as dy
-    from pkm_sim.fast_layout import STATUS_TEXT, pack_params
-    from pkm_sim.fast_loop import DERIVATIVE_SOURCE_CODE, M_SIZE, METRICS, study_loop
-    from pkm_sim.fast_stepper import FastStepper, step_failure_message
+    from pkm_sim.compiled.layout import STATUS_TEXT, pack_params
+    from pkm_sim.compiled.study_loop import DERIVATIVE_SOURCE_CODE, M_SIZE, METRICS, study_loop
+    from pkm_sim.compiled.stepper import CompiledStepper, step_failure_message
     from pkm_tools.experiment.runs import make_controller, make_planner
     from pkm_tools.experiment.summary import assembly_mode_changed
 
@@ -88,7 +88,7 @@ def run_compiled(spec: Any, robot: RobotDescription, sim_robot: RobotDescription
     ts = np.arange(n) * dt_ns * 1e-9
     sp0 = planner.setpoint(path.start_time)  # raises where the plan cannot start, as run_core does
     Z, Zd, Zdd = (np.ascontiguousarray(a, dtype=float) for a in planner.strategy.sample_many(ts))
-    stepper = FastStepper(sim_robot, spec.integrator or "kkt_rk4", dt_ns * 1e-9, 1)
+    stepper = CompiledStepper(sim_robot, spec.integrator or "kkt_rk4", dt_ns * 1e-9, 1)
     q0, qd0, _ = dy.complete_state(sim_robot, sp0.pose, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), sp0.zeta, (0.0, 0.0, 0.0),
                                    (0.0, 0.0, 0.0), planner.branches)
     stepper.reset(q0, qd0)

@@ -1,5 +1,5 @@
 """The compiled (numba) gradient flow of paper eq. 22: the integration step behind
-:class:`pkm_planner.redundancy.GradientFlow` and the study loop (:mod:`pkm_sim.fast_loop`).
+:class:`pkm_planner.redundancy.GradientFlow` and the study loop (:mod:`pkm_sim.compiled.study_loop`).
 
 Twins of the readable flow in :mod:`pkm_planner.redundancy` (which stays the reference; the tests
 compare them to rounding):
@@ -14,8 +14,8 @@ compare them to rounding):
   ``GradientFlow.sample`` at many times (grid values, or the quintic Hermite interpolant between them).
 
 The flow's parameters are one float64 vector (:func:`pack_flow`, offsets ``F_*``); the robot's
-geometry is read from a workspace of :func:`pkm_sim.fast_layout.pack_params`; the path from the rows
-of :func:`pkm_sim.fast_chains.pack_path`.  Units: zeta m, rates m/s, m/s^2; phi is unit-free and its
+geometry is read from a workspace of :func:`pkm_sim.compiled.layout.pack_params`; the path from the rows
+of :func:`pkm_sim.compiled.chains.pack_path`.  Units: zeta m, rates m/s, m/s^2; phi is unit-free and its
 gradient 1/m.
 """
 from __future__ import annotations
@@ -25,9 +25,10 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .fast import JIT, JIT_INLINE, det3, njit
-from .fast_chains import chain_ik, chain_rho, path_point
-from .fast_layout import P_CG, P_L2, P_L3, P_SG
+from .chains import chain_ik, chain_rho, path_point
+from .jit import JIT, JIT_INLINE, njit
+from .layout import P_CG, P_L2, P_L3, P_SG
+from .numerics import det3
 
 __all__ = ["pack_flow", "phi_gradient", "flow_drive", "flow_advance", "flow_start", "flow_extend",
            "flow_sample_many", "hermite_quintic", "F_STEP", "F_SIZE", "MEASURE_CODE"]

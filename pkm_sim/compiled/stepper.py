@@ -1,70 +1,35 @@
-"""The compiled stepper behind :class:`pkm_sim.Simulator`: :class:`FastStepper` and its states.
+"""The compiled stepper behind :class:`pkm_sim.Simulator`: :class:`CompiledStepper` and its states.
 
-A :class:`FastStepper` holds one workspace (:mod:`pkm_sim.fast_layout`) and calls three
-compiled kernels of :mod:`pkm_sim.fast` (a whole control step, the step writing its state
+A :class:`CompiledStepper` holds one workspace (:mod:`pkm_sim.compiled.layout`) and calls three
+compiled kernels of :mod:`pkm_sim.compiled` (a whole control step, the step writing its state
 into a pool row, and the load of a state), loaded from numba's on-disk cache (compiled
-once by ``python -m pkm_sim.fast_warmup``; a cached start takes about 0.8 s, most of it
-importing numba and initialising LLVM).
+once by ``python -m pkm_sim.compiled.warmup``; a cached start is mostly importing numba and
+initialising LLVM).
 
-Where numba cannot be imported, :func:`kernels` and :func:`dense_terms_kernel` raise
-ImportError; the simulator and the controller's feed-forward then run the numpy reference
-and say so once per process (:func:`warn_numpy_fallback`).
+Where numba cannot be imported, :func:`kernels` raises ImportError; the simulator then runs the
+numpy reference and says so once per process (:func:`pkm_sim.compiled.fallback.warn_numpy_fallback`).
 """
 from __future__ import annotations
 
 import math
-import warnings
 from typing import Any, NamedTuple, Sequence
 
 import numpy as np
 
-from .errors import ConvergenceError
-from .fast_layout import (
-    C_DENSE_TOL, C_DT, C_FTOL, C_HSHIFT, C_MAXIT, C_METHOD, C_PMAXIT, C_PTOL, C_SUB, C_XTOL, FAST_INTEGRATORS,
+from ..errors import ConvergenceError
+from .layout import (
+    C_DENSE_TOL, C_DT, C_FTOL, C_HSHIFT, C_MAXIT, C_METHOD, C_PMAXIT, C_PTOL, C_SUB, C_XTOL, COMPILED_INTEGRATORS,
     METHOD_CODE, P_NLOCK, S0, ST_DETA, ST_EFF, ST_FLAST, ST_ITERS, ST_LAM, ST_MEMQ, ST_MEMQD, ST_NMEM, ST_Q,
     ST_QD, ST_QDD, ST_RESG, ST_RESV, ST_SIZE, ST_T, ST_TYPE1, ST_WR, STATUS_TEXT, as_robot, kernel_vector,
     pack_params,
 )
 
-__all__ = ["FastStepper", "make_stepper", "step_failure_message", "state_views", "state_class", "kernels", "Kernels",
-           "ZERO_WRENCH", "dense_terms_kernel", "NumpyFallbackWarning", "NUMPY_FALLBACKS", "warn_numpy_fallback"]
-
-
-class NumpyFallbackWarning(RuntimeWarning):
-    """The compiled kernels cannot be had (numba cannot be imported): a numpy reference runs."""
-
-
-#: What runs on numpy instead of the compiled kernels, and how much slower it is (per call, measured
-#: on 2 cores: simulator step 3PRRR kkt_rk4 150-210x, feed-forward 2-4x).
-NUMPY_FALLBACKS: dict[str, str] = {
-    "simulator": "the simulator steps with the numpy reference model (pkm_sim.integrators), "
-                 "about 150 times slower per control period",
-    "feedforward": "the controller's inverse-dynamics feed-forward uses the numpy reference "
-                   "(pkm_sim.dynamics.inverse_dynamics), about 3 times slower",
-    "gradient_flow": "the planner's gradient flow (eq. 22) integrates in Python (pkm_planner.redundancy), "
-                     "about 50 times slower per step",
-    "study_loop": "the study's runs use the Python loop (pkm_tools.experiment.runs.run_core), "
-                  "about 20 times slower",
-}
-_WARNED: set[str] = set()
-
-
-def warn_numpy_fallback(what: str, exc: BaseException) -> None:
-    """Warn (:class:`NumpyFallbackWarning`, once per process for each ``what`` of
-    :data:`NUMPY_FALLBACKS`) that the numpy reference replaces the compiled kernels, why
-    (``exc``, the ImportError) and how to get them back."""
-    if what in _WARNED:
-        return
-    _WARNED.add(what)
-    warnings.warn(
-        f"numba cannot be imported ({exc}): "
-        f"{NUMPY_FALLBACKS[what]}; install numba (pip install numba, apt install python3-numba) "
-        "and run python3 -m pkm_sim.fast_warmup once",
-        NumpyFallbackWarning, stacklevel=3)
+__all__ = ["CompiledStepper", "make_stepper", "step_failure_message", "state_views", "state_class", "kernels", "Kernels",
+           "ZERO_WRENCH"]
 
 
 class Kernels(NamedTuple):
-    """The compiled kernels a :class:`FastStepper` calls (numba entry points, see :mod:`pkm_sim.fast`)."""
+    """The compiled kernels a :class:`CompiledStepper` calls (numba entry points, see :mod:`pkm_sim.compiled`)."""
 
     step: Any  #: step_kernel(w, effort, wrench) -> status
     step_out: Any  #: step_out_kernel(w, effort, wrench, pool, row) -> status
@@ -74,21 +39,13 @@ class Kernels(NamedTuple):
 _KERNELS: Kernels | None = None
 
 
-def dense_terms_kernel() -> Any:
-    """:func:`pkm_sim.fast.dense_terms` (w, q, qd, M, b, G, gdot_qd, g), all arguments
-    C-contiguous float64 arrays (the controller's feed-forward)."""
-    from . import fast
-
-    return fast.dense_terms
-
-
 def kernels() -> Kernels:
     """numba's entry points of the stepper's kernels (loaded from its on-disk cache)."""
     global _KERNELS
     if _KERNELS is None:
-        from . import fast
+        from .step import jit_kernels
 
-        _KERNELS = Kernels(*fast.jit_kernels())
+        _KERNELS = Kernels(*jit_kernels())
     return _KERNELS
 
 
@@ -108,15 +65,15 @@ def _arg(x: Any) -> np.ndarray:
     return a
 # never written (kept writable: numba compiles read-only arrays as another type)
 _ZERO3 = np.zeros(3)
-#: The zero wrench (3,), the default of :meth:`FastStepper.step` and :meth:`FastStepper.step_state` (never written).
+#: The zero wrench (3,), the default of :meth:`CompiledStepper.step` and :meth:`CompiledStepper.step_state` (never written).
 ZERO_WRENCH = _ZERO3
 _ZERO12 = np.zeros(12)
 
 
-class FastStepper:
+class CompiledStepper:
     """Compiled control steps of one robot: the engine behind :class:`pkm_sim.Simulator`.
 
-    ``integrator`` one of :data:`FAST_INTEGRATORS`; ``dt`` the control period (s);
+    ``integrator`` one of :data:`COMPILED_INTEGRATORS`; ``dt`` the control period (s);
     ``substeps`` integrator steps per period; options as in :mod:`pkm_sim.integrators`:
     ``projection_tol`` (m) and ``max_projection_iterations`` (kkt_rk4), ``ftol``,
     ``xtol``, ``max_iterations`` and ``history_shift`` (bdf1/bdf2; the Newton step is
@@ -139,7 +96,7 @@ class FastStepper:
         history_shift: bool = True, margin_measure: str = "det", dense_tol: float = 1e-9,
     ):
         if integrator not in METHOD_CODE:
-            raise ValueError(f"integrator: expected one of {list(FAST_INTEGRATORS)}, got {integrator!r}")
+            raise ValueError(f"integrator: expected one of {list(COMPILED_INTEGRATORS)}, got {integrator!r}")
         if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not (math.isfinite(dt) and dt > 0.0):
             raise ValueError(f"dt: expected a control period > 0 s, got {dt!r}")
         if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
@@ -211,7 +168,7 @@ class FastStepper:
 
     def workspace(self) -> np.ndarray:
         """A copy of the whole workspace (W_SIZE,): parameters, configuration, state and scratch
-        (:mod:`pkm_sim.fast_layout`); :func:`pkm_sim.fast_batch.run_batch` starts each of its
+        (:mod:`pkm_sim.compiled.layout`); :func:`pkm_sim.compiled.closed_loop.run_batch` starts each of its
         simulations from one."""
         return self._w.copy()
 
@@ -286,11 +243,11 @@ class FastStepper:
         raise ConvergenceError(step_failure_message(self, what, float(self._w[S0 + ST_T]), STATUS_TEXT.get(st, str(st))))
 
     def __repr__(self) -> str:
-        return (f"FastStepper(robot={self.robot.name!r}, integrator={self.integrator!r}, dt={self.dt:g}, "
+        return (f"CompiledStepper(robot={self.robot.name!r}, integrator={self.integrator!r}, dt={self.dt:g}, "
                 f"substeps={self.substeps})")
 
 
-def step_failure_message(stepper: FastStepper, what: str, t: float, reason: str) -> str:
+def step_failure_message(stepper: CompiledStepper, what: str, t: float, reason: str) -> str:
     """The words of a failed step of ``stepper`` (its integrator and step) from t (s) for ``reason``,
     as :class:`~pkm_sim.errors.ConvergenceError` carries them (the state is left at t)."""
     return (f"{stepper.integrator} (compiled, h = {stepper.dt / stepper.substeps:g} s): {what} from t = {t:.9g} s failed: "
@@ -302,25 +259,25 @@ _SET_BLOCK: Any = None  # the slot setter of BlockSimState._b
 
 
 def _plain_state(fields: dict) -> Any:
-    from .sim_state import SimState
+    from ..sim_state import SimState
 
     return SimState(**fields)
 
 
 def state_class() -> type:
     """:class:`pkm_sim.SimState` subclass whose fields are read-only views of one state block
-    (what :meth:`FastStepper.step_state` returns): same attributes, nothing computed until
+    (what :meth:`CompiledStepper.step_state` returns): same attributes, nothing computed until
     read.  ``type2_margin`` with ``margin_measure="sigma"`` is computed from q on access."""
     global _STATE_CLASS
     if _STATE_CLASS is not None:
         return _STATE_CLASS
-    from .sim_state import SimState
+    from ..sim_state import SimState
 
     def _field(off: int, n: int):
         return property(lambda self: self._b[off:off + n])
 
     class BlockSimState(SimState):
-        """A :class:`pkm_sim.SimState` backed by a read-only state block of pkm_sim.fast."""
+        """A :class:`pkm_sim.SimState` backed by a read-only state block of the workspace (pkm_sim.compiled.layout)."""
 
         __slots__ = ("_b",)  # the block; set through the slot (the dataclass is frozen)
 
@@ -351,7 +308,7 @@ def state_class() -> type:
         def type2_margin(self) -> float:
             if self._mm == "det":
                 return abs(float(self._b[ST_DETA]))
-            from . import kinematics as kin
+            from .. import kinematics as kin
 
             q = self.q
             A, _ = kin.jacobian_matrices(self._robot, q[9:12], q[[1, 4, 7]], q[[2, 5, 8]], q[[0, 3, 6]],
@@ -377,7 +334,7 @@ def state_class() -> type:
 
         @property
         def block(self) -> np.ndarray:
-            """The read-only state block (pkm_sim.fast layout)."""
+            """The read-only state block (pkm_sim.compiled layout)."""
             return self._b
 
         def __reduce__(self):
@@ -406,6 +363,6 @@ def state_views(block: np.ndarray, n_locked: int) -> dict[str, Any]:
     )
 
 
-def make_stepper(robot: Any, integrator: str = "kkt_rk4", dt: float = 1e-3, substeps: int = 1, **options) -> FastStepper:
-    """The :class:`FastStepper` for ``robot`` (the hook :class:`pkm_sim.Simulator` calls)."""
-    return FastStepper(robot, integrator, dt, substeps, **options)
+def make_stepper(robot: Any, integrator: str = "kkt_rk4", dt: float = 1e-3, substeps: int = 1, **options) -> CompiledStepper:
+    """The :class:`CompiledStepper` for ``robot`` (the hook :class:`pkm_sim.Simulator` calls)."""
+    return CompiledStepper(robot, integrator, dt, substeps, **options)

@@ -4,16 +4,16 @@ run's metrics in one compiled call (:func:`study_loop`), no Python per control p
 Per control period k (t_k = k dt_ns ns), in the lockstep order of :mod:`pkm_tools.experiment.runs`
 (the readable loop it is tested against, ``pkm sweep --loop python``):
 
-1. the setpoint of t_k: the pose of the path (:func:`pkm_sim.fast_chains.path_point`), the sliders'
-   plan zeta_k (a table: fixed sliders, the gradient flow's grid (:mod:`pkm_sim.fast_flow`) or an
+1. the setpoint of t_k: the pose of the path (:func:`pkm_sim.compiled.chains.path_point`), the sliders'
+   plan zeta_k (a table: fixed sliders, the gradient flow's grid (:mod:`pkm_sim.compiled.flow`) or an
    optimised profile, sampled on the control grid), inverse kinematics and the rates
-   (:func:`~pkm_sim.fast_chains.chain_rates`); a pose out of reach holds the last valid setpoint at
+   (:func:`~pkm_sim.compiled.chains.chain_rates`); a pose out of reach holds the last valid setpoint at
    rest, as :class:`pkm_planner.setpoints.Planner` does;
 2. the controller of :class:`pkm_control.Controller`: the wrapped rotary error, the velocity error
-   (or the backward difference), the derivative filter, :func:`pkm_sim.fast.pid_update` with its
+   (or the backward difference), the derivative filter, :func:`pkm_sim.compiled.closed_loop.pid_update` with its
    clamps and anti-windup, the optional inverse-dynamics feed-forward
-   (:func:`pkm_sim.fast.inverse_dynamics_kernel`), the effort limits, locked sliders at 0;
-3. the disturbance wrench scheduled at t_k and one :func:`pkm_sim.fast.step_kernel` period;
+   (:func:`pkm_sim.compiled.inverse_dynamics.inverse_dynamics_kernel`), the effort limits, locked sliders at 0;
+3. the disturbance wrench scheduled at t_k and one :func:`pkm_sim.compiled.step.step_kernel` period;
 4. the metrics of :func:`pkm_tools.experiment.summary.run_summary`, accumulated per period (offsets
    ``M_*`` of the metrics vector): pose errors against the path, effort peaks and saturation, the
    inverse dynamics along the plan every ``id_stride`` periods, the type-II margin and the first sign
@@ -28,9 +28,14 @@ import math
 
 import numpy as np
 
-from .fast import JIT, inverse_dynamics_kernel, njit, normalized_det, pid_update, step_kernel, type1_of_chain, wrap_angle
-from .fast_chains import chain_ik, chain_rates, chain_rho, path_point
-from .fast_layout import P_CG, P_SG, S0, ST_DETA, ST_Q, ST_QD, ST_RESG
+from .chains import chain_ik, chain_rates, chain_rho, path_point
+from .closed_loop import pid_update
+from .inverse_dynamics import inverse_dynamics_kernel
+from .jit import JIT, njit
+from .layout import P_CG, P_SG, S0, ST_DETA, ST_Q, ST_QD, ST_RESG
+from .numerics import wrap_angle
+from .step import step_kernel
+from .terms import normalized_det, type1_of_chain
 
 __all__ = ["study_loop", "plan_setpoints", "METRICS", "M_SIZE", "GAIN_FIELDS", "DERIVATIVE_SOURCE_CODE"]
 
@@ -177,14 +182,14 @@ def _state_metrics(w, ws, path, t, m, first, prev, X):
 @njit(**JIT)
 def study_loop(w, ws, path, branches, Z, Zd, Zdd, n, dt_ns, gains, aw, dsrc, ff_on, lim, active6, wrench, wfac,
                id_stride, m, q_final):
-    """Run n control periods of dt_ns ns from the state loaded in ws (a :class:`pkm_sim.FastStepper`
+    """Run n control periods of dt_ns ns from the state loaded in ws (a :class:`pkm_sim.compiled.stepper.CompiledStepper`
     workspace of the simulated robot, at t = 0) and fill the metrics m (M_SIZE,) (see the module
     docstring; ``M_STATUS`` 0, or the step's status code where it failed).
 
-    ``w``: a workspace of :func:`pkm_sim.fast_layout.pack_params` of the model of planner and
-    controller; ``path``: :func:`pkm_sim.fast_chains.pack_path` rows; ``branches`` (3,) IK signs;
+    ``w``: a workspace of :func:`pkm_sim.compiled.layout.pack_params` of the model of planner and
+    controller; ``path``: :func:`pkm_sim.compiled.chains.pack_path` rows; ``branches`` (3,) IK signs;
     ``Z``, ``Zd``, ``Zdd`` (n, 3) the sliders' plan at t_k (m, m/s, m/s^2); ``gains`` (6, 10) by
-    :data:`GAIN_FIELDS`, ``aw`` (6,) :data:`pkm_sim.fast.ANTIWINDUP_CODE`, ``dsrc``
+    :data:`GAIN_FIELDS`, ``aw`` (6,) :data:`pkm_sim.compiled.closed_loop.ANTIWINDUP_CODE`, ``dsrc``
     :data:`DERIVATIVE_SOURCE_CODE`, ``ff_on`` the feed-forward, ``lim`` (6,) effort limits (N m, N),
     ``active6`` (6,) 1.0 for the actuators that exist; ``wrench`` (3,) (N, N, N m) times ``wfac[k]``
     over period k; ``id_stride`` periods between the inverse-dynamics samples of the plan.  q_final

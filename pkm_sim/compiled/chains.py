@@ -1,7 +1,7 @@
 """Compiled (numba) kinematics of the chains, one chain at a time, for the compiled loops.
 
 Twins of the readable formulas, in plain floats, reading the robot's geometry from a workspace of
-:func:`pkm_sim.fast_layout.pack_params` (``P_H``, ``P_L2``, ``P_L3``, ``P_CG``, ``P_SG``, ``P_AX``,
+:func:`pkm_sim.compiled.layout.pack_params` (``P_H``, ``P_L2``, ``P_L3``, ``P_CG``, ``P_SG``, ``P_AX``,
 ``P_AY``, ``P_LOCK``):
 
 * :func:`chain_rho`: eq. 2, the vector A_i C_i (:func:`pkm_sim.kinematics.rho`);
@@ -13,7 +13,7 @@ Twins of the readable formulas, in plain floats, reading the robot's geometry fr
   from the rows of :func:`pack_path`.
 
 The type-I indicator of a chain and det(A) / (l3^3 h) of the normalised rows are
-:func:`pkm_sim.fast.type1_of_chain` and :func:`pkm_sim.fast.normalized_det` (the stepper's).
+:func:`pkm_sim.compiled.terms.type1_of_chain` and :func:`pkm_sim.compiled.terms.normalized_det` (the stepper's).
 ``tests/test_formulas.py`` pins each to its readable twin.  Angles in rad, lengths in m.
 """
 from __future__ import annotations
@@ -23,8 +23,9 @@ from typing import Any
 
 import numpy as np
 
-from .fast import JIT_INLINE, njit, wrap_angle
-from .fast_layout import P_AX, P_AY, P_CG, P_H, P_L2, P_L3, P_SG
+from .jit import JIT_INLINE, njit
+from .layout import P_AX, P_AY, P_CG, P_H, P_L2, P_L3, P_SG
+from .numerics import wrap_angle
 
 __all__ = ["chain_rho", "chain_ik", "chain_rates", "path_point", "pack_path",
            "PATH_T0", "PATH_T", "PATH_XA", "PATH_DX", "PATH_XB", "PATH_V0", "PATH_A0", "PATH_MOVING", "PATH_ROW"]

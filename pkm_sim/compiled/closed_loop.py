@@ -1,6 +1,7 @@
-"""N independent closed-loop simulations in compiled code: :func:`run_batch` (a gain sweep,
-a path sweep), the PID and the step of :mod:`pkm_sim.fast` (its ``batch_kernel``) on all
-cores, each simulation started from the consistent state a :class:`~pkm_sim.fast_stepper.FastStepper` makes.
+"""The closed loop in compiled code: the compiled twin of the controller's PID (:func:`pid_update`)
+and N independent closed-loop simulations (:func:`batch_kernel`, run on all cores by :func:`run_batch`:
+a gain sweep, a path sweep), each started from the consistent state a
+:class:`~pkm_sim.compiled.stepper.CompiledStepper` makes.
 """
 from __future__ import annotations
 
@@ -12,18 +13,108 @@ from typing import Any
 
 import numpy as np
 
-from .fast import ANTIWINDUP_CODE, batch_kernel
-from .fast_layout import S0, ST_Q, ST_QD, W_SIZE, as_robot
-from .fast_stepper import FastStepper
+from .jit import JIT, JIT_INLINE, njit
+from .layout import P_LOCK, Q_ALPHA, Q_X, Q_Y, S0, ST_Q, ST_QD, W_SIZE, as_robot
+from .numerics import wrap_angle
+from .step import step_kernel
+from .stepper import CompiledStepper
 
-__all__ = ["BatchResult", "run_batch"]
+__all__ = ["ANTIWINDUP_CODE", "pid_update", "batch_kernel", "BatchResult", "run_batch"]
+
+
+#: The ``antiwindup`` argument of :func:`pid_update` for each anti-windup strategy of
+#: :data:`pkm_control.pid.ANTIWINDUP_STRATEGIES` (:func:`batch_kernel` takes "none" and "conditional_integration").
+ANTIWINDUP_CODE = {"none": 0, "back_calculation": 1, "conditional_integration": 2}
+
+
+@njit(**JIT_INLINE)
+def pid_update(p, i, d, e, r, u_min, u_max, antiwindup, dt, i_term, i_min=-math.inf, i_max=math.inf, tt_inv=0.0,
+               deadband=0.0):
+    """Compiled twin of :meth:`pkm_control.pid.VectorPid.compute` for one channel, given the derivative
+    signal ``r`` (the error rate, filtered by the caller where the channel has a filter):
+    ``u = clip(p e + i_term + d r, u_min, u_max)``, then the integral update (``antiwindup`` 0 none:
+    ``i_term += dt i e``; 1 back-calculation: ``+= dt (i e + (u - u_unsat) tt_inv)`` where i != 0; 2
+    conditional integration: ``+= dt i e`` unless saturated and ``e u_unsat > 0``), none where
+    |e| < ``deadband``, then clamped to [i_min, i_max].  Returns ``(u, i_term, saturated)`` (command
+    units, as the gains)."""
+    u_unsat = p * e + i_term + d * r
+    u = min(max(u_unsat, u_min), u_max)
+    sat = u != u_unsat
+    if antiwindup == 1:
+        inc = dt * (i * e + ((u - u_unsat) * tt_inv if i != 0.0 else 0.0))
+    elif antiwindup == 2 and sat and e * u_unsat > 0.0:
+        inc = 0.0
+    else:
+        inc = dt * i * e
+    if abs(e) < deadband:
+        inc = 0.0
+    return u, min(max(i_term + inc, i_min), i_max), sat
+
+
+@njit(**JIT)
+def batch_kernel(ws, sp_pos, sp_vel, sp_idx, gains, ff, ff_idx, wrench, desired, lim, aw, dt, record_every,
+                  poses, err_xy, err_alpha, status, steps_done, n_first, n_stop):
+    """Closed-loop simulations n_first .. n_stop - 1 (rows of ws), without the GIL so that
+    threads run them in parallel: per control
+    period the PID of :class:`pkm_control.Controller` (:func:`pid_update` on the wrapped
+    rotary error and the velocity error, anti-windup ``aw`` 0 none / 2 conditional
+    integration, total clamped to ``lim``) plus the feed-forward row, then one :func:`step_kernel`.  Pose errors (max
+    over time of |(x, y) - desired| in m and |alpha - desired| in rad) at t_1 .. t_K."""
+    n_k = sp_pos.shape[1]
+    for n in range(n_first, n_stop):
+        w = ws[n]
+        s = sp_idx[n]
+        fi = ff_idx[n]
+        i_term = np.zeros(6)
+        effort = np.zeros(6)
+        wr = np.zeros(3)
+        exy = 0.0
+        eal = 0.0
+        st = 0
+        k_done = 0
+        for k in range(n_k):
+            # errors at t_k (actuator order: theta_i at q[3i+1], zeta_i at q[3i])
+            for j in range(6):
+                iq = 3 * j + 1 if j < 3 else 3 * (j - 3)
+                locked = j >= 3 and w[P_LOCK + j - 3] != 0.0
+                e = sp_pos[s, k, j] - w[S0 + ST_Q + iq]
+                if j < 3 and (e > math.pi or e <= -math.pi):
+                    e = wrap_angle(e)
+                ed = sp_vel[s, k, j] - w[S0 + ST_QD + iq]
+                if locked:
+                    e = 0.0
+                    ed = 0.0
+                f = ff[fi, k, j] if ff.shape[0] > 0 else 0.0
+                u, i_term[j], _ = pid_update(gains[n, j, 0], gains[n, j, 1], gains[n, j, 2], e, ed, -lim[j] - f,
+                                             lim[j] - f, aw, dt, i_term[j])
+                total = min(max(u + f, -lim[j]), lim[j])
+                effort[j] = 0.0 if locked else total
+            for j in range(3):
+                wr[j] = wrench[k, j] if wrench.shape[0] > 0 else 0.0
+            st = step_kernel(w, effort, wr)
+            if st != 0:
+                break
+            k_done = k + 1
+            if desired.shape[0] > 0:  # platform pose error at t_{k+1}
+                dx = w[S0 + ST_Q + Q_X] - desired[s, k + 1, 0]
+                dy = w[S0 + ST_Q + Q_Y] - desired[s, k + 1, 1]
+                exy = max(exy, math.sqrt(dx * dx + dy * dy))
+                eal = max(eal, abs(w[S0 + ST_Q + Q_ALPHA] - desired[s, k + 1, 2]))
+            if record_every > 0 and (k + 1) % record_every == 0:
+                m = (k + 1) // record_every
+                for j in range(3):
+                    poses[n, m, j] = w[S0 + ST_Q + 9 + j]
+        status[n] = st
+        steps_done[n] = k_done
+        err_xy[n] = exy
+        err_alpha[n] = eal
 
 
 @dataclass
 class BatchResult:
     """Result of :func:`run_batch` for N simulations.
 
-    ``status`` (N,) 0 ok, else the :data:`~pkm_sim.fast_layout.STATUS_TEXT` code of the failed step;
+    ``status`` (N,) 0 ok, else the :data:`~pkm_sim.compiled.layout.STATUS_TEXT` code of the failed step;
     ``steps`` (N,) periods completed; ``final_q``, ``final_qd`` (N, 12);
     ``max_position_error`` (N,) m and ``max_alpha_error`` (N,) rad: max over t_1..t_K of
     the platform pose error against ``desired_pose`` (NaN without it); ``poses``
@@ -57,7 +148,7 @@ def run_batch(
     (PID per actuator on the wrapped position error and the velocity error, anti-windup
     ``"conditional_integration"`` or ``"none"``, no PID clamps, total clamped to
     ``effort_limits`` (default the robot's), locked sliders 0) plus an optional
-    feed-forward, then one :class:`FastStepper` period (``integrator``, ``substeps``).
+    feed-forward, then one :class:`CompiledStepper` period (``integrator``, ``substeps``).
 
     ``setpoint_position`` / ``setpoint_velocity``: (K, 6) or (S, K, 6) actuator order
     (rad, m; rad/s, m/s) at t_0 .. t_{K-1}; ``setpoint_index`` (N,) picks the set of each
@@ -128,7 +219,7 @@ def run_batch(
         raise ValueError(f"effort_limits: expected 6 values > 0 (N m, N), got {lim}")
     if not all(np.isfinite(a).all() for a in (sp, sv, g, q0, qd0, ff, wr, des)):
         raise ValueError("run_batch: all inputs must be finite")
-    proto = FastStepper(r, integrator, dt, substeps, **options)
+    proto = CompiledStepper(r, integrator, dt, substeps, **options)
     ws = np.empty((n, W_SIZE))
     for j in range(n):  # consistent initial states: qdd, lam and the BDF2 history as reset() makes them
         proto.reset(q0[j], qd0[j])

@@ -1,7 +1,7 @@
 """Compile (first run after installation) or load from numba's on-disk cache every kernel of the
-compiled backend (:mod:`pkm_sim.fast`, the gradient flow of :mod:`pkm_sim.fast_flow`, the study loop
-of :mod:`pkm_sim.fast_loop`, the optimised profile's :mod:`pkm_sim.fast_profile`):
-``python -m pkm_sim.fast_warmup`` (:func:`warmup`), a minute or two once; a cached start is mostly
+compiled backend (:mod:`pkm_sim.compiled`, the gradient flow of :mod:`pkm_sim.compiled.flow`, the study loop
+of :mod:`pkm_sim.compiled.study_loop`, the optimised profile's :mod:`pkm_sim.compiled.profile`):
+``python -m pkm_sim.compiled.warmup`` (:func:`warmup`), a minute or two once; a cached start is mostly
 numba's import.
 """
 from __future__ import annotations
@@ -10,40 +10,43 @@ import time
 
 import numpy as np
 
-from .fast import accelerations, cache_dir, inverse_dynamics_kernel, model_terms, numba  # numba after fast's cache folder
-from .fast_batch import run_batch
-from .fast_chains import pack_path
-from .fast_flow import flow_extend, flow_sample_many, flow_start, pack_flow
-from .fast_layout import FAST_INTEGRATORS, ST_Q, pack_params
-from .fast_loop import M_SIZE, study_loop
-from .fast_profile import profile_deflected, profile_kinematics
-from .fast_stepper import FastStepper
+from .cache import cache_dir
+from .chains import pack_path
+from .closed_loop import run_batch
+from .flow import flow_extend, flow_sample_many, flow_start, pack_flow
+from .inverse_dynamics import inverse_dynamics_kernel
+from .jit import numba
+from .layout import COMPILED_INTEGRATORS, ST_Q, pack_params
+from .model import accelerations, model_terms
+from .profile import profile_deflected, profile_kinematics
+from .stepper import CompiledStepper
+from .study_loop import M_SIZE, study_loop
 
 __all__ = ["warmup"]
 
 
 def warmup(verbose: bool = False) -> float:
     """Compile (first run after installation) or load from the on-disk cache every kernel
-    of :mod:`pkm_sim.fast`, by running each once on the bundled 3PRRR.  Returns the time taken (s).
+    of :mod:`pkm_sim.compiled`, by running each once on the bundled 3PRRR.  Returns the time taken (s).
 
-    Run once after installation: ``python -m pkm_sim.fast_warmup``."""
-    from .robot import load_robot
+    Run once after installation: ``python -m pkm_sim.compiled.warmup``."""
+    from ..robot import load_robot
 
     t0 = time.perf_counter()
     robot = load_robot("3prrr")
     q = np.array([0.1, 2.0, 0.5, -0.05, -1.0, 0.8, 0.02, 1.5, -2.6, 0.03, 0.09, 0.56])
     model_terms(robot, q, np.zeros(12))
-    for name in FAST_INTEGRATORS:
-        s = FastStepper(robot, name, 1e-3, 1)
+    for name in COMPILED_INTEGRATORS:
+        s = CompiledStepper(robot, name, 1e-3, 1)
         s.load(0.0, q, np.zeros(12), np.zeros(12), np.zeros(6))
         s.reset(s.state_block()[ST_Q:ST_Q + 12], np.zeros(12))
     try:
-        from .kinematics import inverse_kinematics  # noqa: F401  (a consistent state for one step)
-        from . import dynamics as dy
+        from ..kinematics import inverse_kinematics  # noqa: F401  (a consistent state for one step)
+        from .. import dynamics as dy
 
         qq, qqd, _ = dy.complete_state(robot, (0.05, 0.0, 0.4), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
-        for name in FAST_INTEGRATORS:
-            s = FastStepper(robot, name, 1e-3, 1)
+        for name in COMPILED_INTEGRATORS:
+            s = CompiledStepper(robot, name, 1e-3, 1)
             s.reset(qq, qqd)
             s.step(np.zeros(6), np.zeros(3))
             s.step_state(np.zeros(6), np.zeros(3))
@@ -55,7 +58,7 @@ def warmup(verbose: bool = False) -> float:
         pass
     dt = time.perf_counter() - t0
     if verbose:
-        print(f"pkm_sim.fast: kernels ready in {dt:.2f} s (numba {numba.__version__}, cache {cache_dir()})")
+        print(f"pkm_sim.compiled: kernels ready in {dt:.2f} s (numba {numba.__version__}, cache {cache_dir()})")
     return dt
 
 
@@ -83,7 +86,7 @@ def _study_kernels(robot, q: np.ndarray, qd: np.ndarray) -> None:
     profile_kinematics(w, X, Zs, b, True, np.zeros(1), m3[0], m3[1], np.zeros((1, 3)), np.zeros(1, dtype=np.bool_))
     profile_deflected(w, X, Zs, b, np.full(6, 1e-3), np.zeros(3), np.ones(3, dtype=np.bool_), 1e-6, True, m2,
                       np.zeros((1, 2, 3)))
-    s = FastStepper(robot, "kkt_rk4", 2e-4, 1)
+    s = CompiledStepper(robot, "kkt_rk4", 2e-4, 1)
     s.reset(q, qd)
     n = 4
     zt = np.tile(q[[0, 3, 6]], (n, 1))
@@ -93,5 +96,5 @@ def _study_kernels(robot, q: np.ndarray, qd: np.ndarray) -> None:
                np.zeros(M_SIZE), np.zeros(12))
 
 
-if __name__ == "__main__":  # python -m pkm_sim.fast_warmup
+if __name__ == "__main__":  # python -m pkm_sim.compiled.warmup
     warmup(verbose=True)

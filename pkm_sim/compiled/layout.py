@@ -1,36 +1,22 @@
 """Workspace layout and parameters of the compiled kernels (no numba needed to read it).
 
 One float64 array per simulation (the *workspace* ``w``) holds the robot parameters, the
-stepper configuration, the state block and every scratch value of :mod:`pkm_sim.fast`.
-This module holds the offsets into it, :func:`pack_params` (a workspace for a robot), the
-input checks shared by the Python wrappers and the folder of the on-disk caches.  It is
-imported by the kernels (:mod:`pkm_sim.fast`) and by the stepper (:mod:`pkm_sim.fast_stepper`).
+stepper configuration, the state block and every scratch value of the kernels.
+This module holds the offsets into it, :func:`pack_params` (a workspace for a robot) and the
+input checks shared by the Python wrappers; the kernels and the stepper import it.
 """
 from __future__ import annotations
 
 import math
-import os
-import sys
 import zlib
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .dynamics import as_vector, model_constants
-
-# -- the folder of numba's on-disk cache
-def default_cache_dir() -> Path:
-    """Folder for numba's on-disk cache, never inside the source tree."""
-    if sys.prefix != sys.base_prefix and os.access(sys.prefix, os.W_OK):
-        return Path(sys.prefix) / "var" / "numba-cache"
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "pkm_sim" / "numba"
-
-
+from ..dynamics import as_vector, model_constants
 
 #: Integrators with a compiled step (the names of :data:`pkm_sim.INTEGRATORS`).
-FAST_INTEGRATORS: tuple[str, ...] = ("kkt_rk4", "bdf2", "bdf1")
+COMPILED_INTEGRATORS: tuple[str, ...] = ("kkt_rk4", "bdf2", "bdf1")
 
 # ============================================================== workspace layout
 # One float64 array per simulation holds the parameters, the configuration, the state
@@ -199,7 +185,7 @@ def pack_params(robot: Any, w: np.ndarray | None = None) -> np.ndarray:
 def kernel_vector(name: str, value: Any, n: int) -> np.ndarray:
     """A finite contiguous writable float64 (n,) copy-or-view of ``value``, as the kernels take
     their vector inputs, else a ValueError naming it ``name`` (used by every Python wrapper
-    of :mod:`pkm_sim.fast`, :mod:`pkm_sim.fast_stepper` and :mod:`pkm_sim.fast_batch`)."""
+    of :mod:`pkm_sim.compiled`, :mod:`pkm_sim.compiled.stepper` and :mod:`pkm_sim.compiled.closed_loop`)."""
     a = np.ascontiguousarray(as_vector(name, value, n))
     if not a.flags.writeable:  # numba would compile a read-only variant
         a = a.copy()
@@ -207,10 +193,10 @@ def kernel_vector(name: str, value: Any, n: int) -> np.ndarray:
 
 
 def as_robot(robot: Any):
-    """The :class:`~pkm_sim.robot.RobotDescription` that the fast wrappers accept as ``robot``:
+    """The :class:`~pkm_sim.robot.RobotDescription` that the Python wrappers of the kernels accept as ``robot``:
     a description itself, a robot name (:func:`~pkm_sim.robot.load_robot`) or the
     :class:`~pkm_sim.dynamics.ModelConstants` of one; else a TypeError."""
-    from .robot import RobotDescription, load_robot
+    from ..robot import RobotDescription, load_robot
 
     if isinstance(robot, RobotDescription):
         return robot
@@ -223,7 +209,6 @@ def as_robot(robot: Any):
 
 
 #: A checksum of every integer constant of this module (the offsets: compile-time constants of the
-#: kernels).  numba checks a cached kernel against the time stamp of its own file (fast.py) only,
-#: so :mod:`pkm_sim.fast` compares this with the value its cached kernels were compiled with.
+#: kernels), part of :func:`pkm_sim.compiled.cache.backend_fingerprint`.
 LAYOUT_FINGERPRINT = zlib.crc32(repr(sorted(
     (k, v) for k, v in dict(globals()).items() if k.isupper() and type(v) is int)).encode())

@@ -8,7 +8,7 @@ the optimised profile (:mod:`pkm_planner.optimized`), so that its optimisation i
   deflected states of :func:`pkm_sim.kinematics.deflected_margin`, the wrench either way) and its
   zeta-gradient by central differences.
 
-The robot's geometry is read from a workspace of :func:`pkm_sim.fast_layout.pack_params`; ``branches``
+The robot's geometry is read from a workspace of :func:`pkm_sim.compiled.layout.pack_params`; ``branches``
 (3,) are the IK signs.  Units: m, rad; the margins are unit-free, their gradients 1/m.
 """
 from __future__ import annotations
@@ -17,9 +17,10 @@ import math
 
 import numpy as np
 
-from .fast import JIT, JIT_INLINE, det3, njit, solve3
-from .fast_chains import chain_ik, chain_rho
-from .fast_layout import P_CG, P_H, P_L2, P_L3, P_LOCK, P_SG
+from .chains import chain_ik, chain_rho
+from .jit import JIT, JIT_INLINE, njit
+from .layout import P_CG, P_H, P_L2, P_L3, P_LOCK, P_SG
+from .numerics import det3, solve3
 
 __all__ = ["profile_kinematics", "profile_deflected"]
 
