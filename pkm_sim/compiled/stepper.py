@@ -167,9 +167,7 @@ class CompiledStepper:
         return self._w[S0:S0 + ST_SIZE].copy()
 
     def workspace(self) -> np.ndarray:
-        """A copy of the whole workspace (W_SIZE,): parameters, configuration, state and scratch
-        (:mod:`pkm_sim.compiled.layout`); :func:`pkm_sim.compiled.closed_loop.run_batch` starts each of its
-        simulations from one."""
+        """A copy of the whole workspace (W_SIZE,), from which :func:`~pkm_sim.compiled.closed_loop.run_batch` starts."""
         return self._w.copy()
 
     # -- stepping

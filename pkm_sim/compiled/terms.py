@@ -171,18 +171,15 @@ def constraint_times(w, ov, oo):
 
 @njit(**JIT_INLINE)
 def normalized_det(c0, s0, k0, c1, s1, k1, c2, s2, k2):
-    """det(A) / (l3^3 h) (eq. 7; twin of :func:`pkm_sim.kinematics.det_A_normalized`) from the normalised
-    rows [cos b_i, sin b_i, -cos(b_i - alpha - gamma_i)] (rows / l3, alpha column / h), given
-    c_i = cos b_i, s_i = sin b_i and k_i = cos(b_i - alpha - gamma_i)."""
+    """det(A) / (l3^3 h) (eq. 7) of c_i, s_i, k_i = cos b_i, sin b_i, cos(b_i - alpha - gamma_i); twin of K.det_A_normalized."""
     return det3(c0, s0, -k0, c1, s1, -k1, c2, s2, -k2)
 
 
 @njit(**JIT_INLINE)
 def type1_of_chain(w, i, sbt, cbg):
-    """Chain i's type-I indicator (twin of :func:`pkm_sim.kinematics.type1_indicator`): the norm of its
-    row of B (eq. 7) normalised (theta column / (l2 l3), zeta column / l3), zero only where that row
-    vanishes (B loses rank): |sin(beta_i - theta_i)| for a locked chain, hypot(sin(beta_i - theta_i),
-    cos(beta_i - gamma_i)) with an active slider (``sbt``, ``cbg``)."""
+    """Chain i's type-I indicator (twin of :func:`pkm_sim.kinematics.type1_indicator`): |sbt| for a locked
+    chain, hypot(sbt, cbg) with an active slider; ``sbt`` = sin(beta_i - theta_i), ``cbg`` =
+    cos(beta_i - gamma_i)."""
     if w[P_LOCK + i] != 0.0:
         return abs(sbt)
     return math.sqrt(sbt * sbt + cbg * cbg)

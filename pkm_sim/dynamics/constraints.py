@@ -91,10 +91,7 @@ def constraint_bias(robot: RobotLike, q: Sequence[float], qd: Sequence[float]) -
 
 
 def lock_matrix(robot: RobotLike) -> np.ndarray:
-    """L (n_locked x 12): one row selecting zeta_i per locked chain; the lock is L q = 0.
-
-    Read-only; (0, 12) for a robot without locked chains.
-    """
+    """L (n_locked x 12, read-only): one row selecting zeta_i per locked chain; the lock is L q = 0."""
     return model_constants(robot).lock
 
 

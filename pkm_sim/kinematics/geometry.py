@@ -35,10 +35,7 @@ def base_points(robot: RobotDescription, zeta, *, check_stroke: bool = True) -> 
 
 
 def platform_points(robot: RobotDescription, pose) -> np.ndarray:
-    """C_i = [x, y] + h e(alpha + gamma_i + pi/2) (eq. 6 corrected), m, shape (..., 3, 2).
-
-    ``pose`` is ``[x, y, alpha]`` (m, m, rad), shape (..., 3).
-    """
+    """C_i = [x, y] + h e(alpha + gamma_i + pi/2) (eq. 6 corrected), m, (..., 3, 2), of pose (..., 3)."""
     return _platform_points(robot, _vector(pose, "pose", batch=True))
 
 
@@ -47,11 +44,7 @@ def _rho(robot: RobotDescription, pose: np.ndarray, zeta: np.ndarray) -> np.ndar
 
 
 def rho(robot: RobotDescription, pose, zeta, *, check_stroke: bool = True) -> np.ndarray:
-    """Eq. 2 ("+pi/2" variant): rho_i = [x, y] + h e(alpha + gamma_i + pi/2) - zeta_i e(gamma_i) - a e(gamma_i + pi/2).
-
-    The vector A_i C_i in m, rows ``[rho_xi, rho_yi]``, shape (..., 3, 2), for
-    ``pose`` (..., 3) in (m, m, rad) and ``zeta`` (..., 3) in m.
-    """
+    """Eq. 2: rho_i = A_i C_i (m, (..., 3, 2)) for ``pose`` (..., 3) (m, m, rad) and ``zeta`` (..., 3) (m)."""
     return _rho(robot, _vector(pose, "pose", batch=True), _zeta(robot, zeta, check_stroke, batch=True))
 
 

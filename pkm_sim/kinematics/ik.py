@@ -38,18 +38,12 @@ def ik_discriminant(e1: np.ndarray, e2: np.ndarray, e3: np.ndarray) -> np.ndarra
 
 
 def theta_eq4(e1: np.ndarray, e2: np.ndarray, e3: np.ndarray, disc: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """Eq. 4 with atan2 (docs/model.md, item 1): theta = 2 atan2(-e1 + s sqrt(D), e3 - e2) (rad), wrapped.
-
-    Arrays broadcast together (the coefficients of :func:`ik_coefficients`, m^2; D = e1^2 +
-    e2^2 - e3^2 >= 0, m^4, unchecked; s the branch signs): the vectorised core of
-    :func:`inverse_kinematics` for callers that checked D themselves."""
+    """Eq. 4 with atan2: theta = 2 atan2(-e1 + s sqrt(D), e3 - e2) (rad), wrapped; D >= 0 unchecked."""
     return wrap_angle(2.0 * np.arctan2(-e1 + s * np.sqrt(disc), e3 - e2))
 
 
 def beta_eq5(robot: RobotDescription, rho_i: np.ndarray, theta: np.ndarray) -> np.ndarray:
-    """Eq. 5 with atan2: beta = atan2(rho_y - l2 sin theta, rho_x - l2 cos theta) (rad), in (-pi, pi].
-
-    ``rho_i`` (..., 2) the vectors A_i C_i (m, :func:`rho`), ``theta`` (...) rad; unchecked."""
+    """Eq. 5 with atan2: beta = atan2(rho_y - l2 sin theta, rho_x - l2 cos theta) (rad), wrapped."""
     return wrap_angle(np.arctan2(rho_i[..., 1] - robot.l2 * np.sin(theta), rho_i[..., 0] - robot.l2 * np.cos(theta)))
 
 
@@ -60,7 +54,6 @@ def elbow_cosine(robot: RobotDescription, rho_i: np.ndarray) -> tuple[np.ndarray
     du / dzeta_i at a fixed pose (1/m), from dc / dzeta_i = -(rho_i . e(gamma_i)) / (l2 l3).
 
     >>> from pkm_sim import load_robot
-    >>> from pkm_sim.kinematics import chain_points
     >>> r = load_robot("3rrr")  # a leg stretched straight: |rho| = l2 + l3, c = 1, u = 0
     >>> c, u, _ = elbow_cosine(r, np.array([[r.l2 + r.l3, 0.0]] * 3))
     >>> np.round(c, 12).tolist(), np.round(u, 12).tolist()
@@ -74,9 +67,8 @@ def elbow_cosine(robot: RobotDescription, rho_i: np.ndarray) -> tuple[np.ndarray
 
 
 def beta_rate_by_zeta(robot: RobotDescription, theta: np.ndarray, beta: np.ndarray) -> np.ndarray:
-    """d beta_i / d zeta_i with the pose held (1/m): cos(gamma_i - theta_i) / (l3 sin(beta_i - theta_i)),
-    from differentiating B_i + l3 e(beta_i) = C_i along e(theta_i); ``theta``, ``beta`` (..., 3) rad.
-    Infinite (or NaN) at the reach limit sin(beta_i - theta_i) = 0, without a warning."""
+    """d beta_i / d zeta_i at a held pose (1/m): cos(gamma_i - theta_i) / (l3 sin(beta_i - theta_i)),
+    infinite (or NaN) at the reach limit, without a warning; ``theta``, ``beta`` (..., 3) rad."""
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.cos(robot.gamma - theta) / (robot.l3 * np.sin(beta - theta))
 

@@ -35,8 +35,7 @@ def normalized_A(A: np.ndarray, robot: RobotDescription) -> np.ndarray:
 
 
 def sigma_min_normalized(An: np.ndarray) -> np.ndarray:
-    """Smallest singular value of a unit-free A (..., 3, 3) (:func:`normalized_A`, or the rows of
-    :func:`normalized_A_rows`): the ``"sigma"`` type-II margin, 0 at a type-II singularity."""
+    """The ``"sigma"`` type-II margin: the smallest singular value of a unit-free A (..., 3, 3)."""
     return np.linalg.svd(An, compute_uv=False)[..., -1]
 
 
@@ -74,10 +73,8 @@ def type2_margin(A: np.ndarray, robot: RobotDescription, measure: str = "det") -
 
 
 def leg_reach_indicator(theta, beta) -> np.ndarray | float:
-    """The leg reach measure min_i |sin(beta_i - theta_i)| = min_i |b_ii| / (l2 l3): zero when a leg is
-    stretched or folded (the reach limit of IK at the given sliders, where the chain's joint rates
-    for a planned motion are undefined).  theta, beta (..., 3) in rad.  For a chain with an active
-    slider this is not a type-I singularity (see :func:`type1_indicator`)."""
+    """min_i |sin(beta_i - theta_i)| (theta, beta (..., 3) rad): zero where a leg is stretched or folded,
+    the reach limit of IK at the given sliders (a type-I singularity only for a locked chain)."""
     v = np.min(np.abs(np.sin(np.asarray(beta, dtype=float) - np.asarray(theta, dtype=float))), axis=-1)
     return float(v) if np.ndim(v) == 0 else v
 
