@@ -44,6 +44,7 @@ two coincide.
 """
 from __future__ import annotations
 
+from ..errors import ConvergenceError, SingularConfigurationError, UnreachablePoseError
 from ..numerics import wrap_angle
 from .fk import assembly_modes, forward_kinematics, loop_residuals, only_assembly_mode_near
 from .geometry import base_points, chain_points, platform_points, rho
@@ -63,6 +64,7 @@ from .singularity import (
 )
 
 __all__ = [
+    "ConvergenceError", "SingularConfigurationError", "UnreachablePoseError",  # what the functions raise
     "STROKE_TOL", "TYPE1_THRESHOLD", "TYPE2_THRESHOLD",
     "wrap_angle", "base_points", "platform_points", "rho", "ik_coefficients", "theta_eq4", "beta_eq5",
     "ik_discriminant", "elbow_cosine", "beta_rate_by_zeta", "ScalarChains", "normalized_A_rows", "normalized_A_rows_dbeta",
