@@ -82,7 +82,7 @@ class GradientFlow(RedundancyStrategy):
     ``initial_zeta`` (m) is the start position (locked chains 0); with ``settle_time`` > 0 (s) the
     flow first runs that long at the frozen start pose X(t0), and starts at rest where it settled.
 
-    The integration runs in the compiled backend (:mod:`pkm_sim.fast_flow`, the same step the study
+    The integration runs in the compiled backend (:mod:`pkm_sim.compiled.flow`, the same step the study
     loop uses) unless ``integration="python"`` (the readable :meth:`_drive` and :meth:`_advance`
     below, the reference the compiled step is tested against), ``gradient="central_difference"``
     (Python only) or numba cannot be imported (then Python, with one warning per process).
@@ -141,7 +141,7 @@ class GradientFlow(RedundancyStrategy):
 
     @property
     def integration(self) -> str:
-        """"compiled" (:mod:`pkm_sim.fast_flow`) or "python" (the readable :meth:`_advance`)."""
+        """"compiled" (:mod:`pkm_sim.compiled.flow`) or "python" (the readable :meth:`_advance`)."""
         return "python" if self._fast is None else "compiled"
 
     @property
@@ -155,14 +155,14 @@ class GradientFlow(RedundancyStrategy):
         return int(self._counters[1])
 
     def _compiled_kernels(self) -> Any:
-        """The compiled flow (:mod:`pkm_sim.fast_flow`) and its packed parameters; None (the Python
+        """The compiled flow (:mod:`pkm_sim.compiled.flow`) and its packed parameters; None (the Python
         integration, said once) where numba cannot be imported."""
         try:
-            from pkm_sim import fast_flow, fast_layout
+            from pkm_sim.compiled import flow as fast_flow, layout as fast_layout
         except ImportError as exc:
-            from pkm_sim import fast_stepper
+            from pkm_sim.compiled.fallback import warn_numpy_fallback
 
-            fast_stepper.warn_numpy_fallback("gradient_flow", exc)
+            warn_numpy_fallback("gradient_flow", exc)
             return None
         pp = self.phi_params
         lim = self.limits
@@ -176,7 +176,7 @@ class GradientFlow(RedundancyStrategy):
         return fast_flow, fast_layout.pack_params(self.robot), f
 
     def _packed_path(self) -> np.ndarray:
-        """The path as the compiled kernels take it (:func:`pkm_sim.fast_chains.pack_path`)."""
+        """The path as the compiled kernels take it (:func:`pkm_sim.compiled.chains.pack_path`)."""
         return self.path.compiled_rows()
 
     def params(self) -> dict[str, Any]:

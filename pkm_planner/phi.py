@@ -11,6 +11,7 @@ import numpy as np
 
 from pkm_sim import kinematics as K
 from pkm_sim.errors import ConfigError
+from pkm_sim.numerics import det3
 from pkm_sim.robot import RobotDescription
 
 __all__ = ["ChainEvaluation", "evaluate_chains", "MEASURES", "PhiParams", "leg_reach_factor", "phi_terms", "ScalarPhi"]
@@ -65,11 +66,6 @@ def evaluate_chains(robot: RobotDescription, pose: np.ndarray, zeta: np.ndarray,
     rows_m = K.normalized_A_rows_dbeta(robot, al, beta)
     n0, n1, n2 = rows_n[..., 0], rows_n[..., 1], rows_n[..., 2]
     m0, m1, m2 = rows_m[..., 0], rows_m[..., 1], rows_m[..., 2]
-
-    def det3(r0, r1, r2):
-        return (r0[0] * (r1[1] * r2[2] - r1[2] * r2[1])
-                - r0[1] * (r1[0] * r2[2] - r1[2] * r2[0])
-                + r0[2] * (r1[0] * r2[1] - r1[1] * r2[0]))
 
     rows = [(n0[:, i], n1[:, i], n2[:, i]) for i in range(3)]
     drows = [(m0[:, i], m1[:, i], m2[:, i]) for i in range(3)]
@@ -228,10 +224,6 @@ class ScalarPhi:
             dbeta[i] = math.cos(ch.g[i] - th) / (l3 * sbt) if sbt != 0.0 else 0.0
         grad = [0.0, 0.0, 0.0]
         if ok:
-            def det3(r0, r1, r2):
-                return (r0[0] * (r1[1] * r2[2] - r1[2] * r2[1]) - r0[1] * (r1[0] * r2[2] - r1[2] * r2[0])
-                        + r0[2] * (r1[0] * r2[1] - r1[1] * r2[0]))
-
             det = det3(n[0], n[1], n[2])
             sgn = 1.0 if det > 0.0 else (-1.0 if det < 0.0 else 0.0)
             m = abs(det)

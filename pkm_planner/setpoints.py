@@ -213,7 +213,7 @@ class Planner:
 
         The strategy is sampled over the batch (:meth:`RedundancyStrategy.sample_many`), then the path,
         inverse kinematics and the rate and acceleration completion run in one compiled call
-        (:func:`pkm_sim.fast_loop.plan_setpoints`, the study loop's), or, where numba cannot be
+        (:func:`pkm_sim.compiled.study_loop.plan_setpoints`, the study loop's), or, where numba cannot be
         imported, vectorised over the batch (:meth:`PosePath.sample`, :func:`complete_states`, the
         readable reference it is tested against).  An unreachable or type-I singular time holds the
         last valid setpoint as :meth:`setpoint` does (its reason from the scalar path); with no valid
@@ -339,11 +339,11 @@ class Planner:
 
 
 def _compiled_setpoints(robot: RobotDescription) -> tuple | None:
-    """(pkm_sim.fast_loop.plan_setpoints, a workspace of ``robot``, the stroke's lower and upper ends)
+    """(pkm_sim.compiled.study_loop.plan_setpoints, a workspace of ``robot``, the stroke's lower and upper ends)
     for :meth:`Planner.setpoints`; None where numba cannot be imported."""
     try:
-        from pkm_sim import fast_loop
-        from pkm_sim.fast_layout import pack_params
+        from pkm_sim.compiled import study_loop as fast_loop
+        from pkm_sim.compiled.layout import pack_params
     except ImportError:
         return None
     lim = np.asarray(robot.zeta_limits, dtype=float)

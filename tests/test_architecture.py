@@ -157,17 +157,17 @@ def test_the_checks_fail_on_an_offending_import(tmp_path):
     of the controller, which now reaches it through pkm_sim) and make a cycle
     (pkm_planner.trajectory imports nothing of pkm_sim, so the cycle goes through setpoints)."""
     tree = _copy_tree(tmp_path)
-    kin = tree / "pkm_sim" / "kinematics.py"
+    kin = tree / "pkm_sim" / "kinematics" / "ik.py"
     kin.write_text(kin.read_text() + "\n\ndef _probe():\n    import rclpy  # noqa: F401\n"
                    "    from pkm_ros import stamps  # noqa: F401\n"
                    "    from pkm_planner import setpoints  # noqa: F401\n")
     res = lint_imports(tree)
     assert res.returncode != 0
     assert "2 kept, 4 broken" in res.stdout, res.stdout
-    assert "pkm_sim.kinematics -> rclpy" in res.stdout and "pkm_sim.kinematics -> pkm_ros.stamps" in res.stdout, res.stdout
+    assert "pkm_sim.kinematics.ik -> rclpy" in res.stdout and "pkm_sim.kinematics.ik -> pkm_ros.stamps" in res.stdout, res.stdout
     graph = import_graph(tree)
     found = cycles(module_edges(graph))
-    assert any({"pkm_sim.kinematics", "pkm_planner.setpoints"} <= set(c) for c in found), found
+    assert any({"pkm_sim.kinematics.ik", "pkm_planner.setpoints"} <= set(c) for c in found), found
     assert any({"pkm_planner", "pkm_sim"} <= set(c) for c in cycles(package_edges(graph)))
 
 

@@ -100,7 +100,7 @@ def test_planner_from_config_file():
 @pytest.mark.parametrize("robot, strategy", [("3rrr", "none"), ("3prrr", "fixed"), ("3prrr", "gradient"),
                                              ("prrr_2rrr", "gradient"), ("2prrr_rrr", "gradient")])
 def test_batched_setpoints_equal_the_scalar_path(robot, strategy):
-    """Planner.setpoints (the compiled batch, pkm_sim.fast_loop.plan_setpoints) against Planner.setpoint
+    """Planner.setpoints (the compiled batch, pkm_sim.compiled.study_loop.plan_setpoints) against Planner.setpoint
     (LAPACK per time) over the paper path: positions to rounding (the same IK formulas in other
     operation orders: 1e-13 rad), rates and accelerations to rounding."""
     ts = np.linspace(0.0, 0.6, 241)

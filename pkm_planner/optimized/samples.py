@@ -17,7 +17,7 @@ __all__ = ["ProfileSamples", "profile_kernels"]
 
 class ProfileSamples:
     """Poses along the path at (move k, tau) samples and the kinematic constraint values: by the compiled
-    kernels of :mod:`pkm_sim.fast_profile` where numba imports (:meth:`evaluate_numpy` is the readable
+    kernels of :mod:`pkm_sim.compiled.profile` where numba imports (:meth:`evaluate_numpy` is the readable
     reference they are tested against), the deflected margins of ``opts.design_wrench`` too."""
 
     def __init__(self, robot: RobotDescription, path: PosePath, branches, moves, dt: float,
@@ -108,10 +108,10 @@ class ProfileSamples:
 
 def profile_kernels(robot: RobotDescription, branches, opts: OptimizerOptions) -> tuple | None:
     """(profile_kinematics, profile_deflected, a workspace, the branch signs, the actuators' compliance
-    (6,), the design wrench (3,)) of :mod:`pkm_sim.fast_profile`; None where numba cannot be imported."""
+    (6,), the design wrench (3,)) of :mod:`pkm_sim.compiled.profile`; None where numba cannot be imported."""
     try:
-        from pkm_sim import fast_profile
-        from pkm_sim.fast_layout import pack_params
+        from pkm_sim.compiled import profile as fast_profile
+        from pkm_sim.compiled.layout import pack_params
     except ImportError:
         return None
     k_rot, k_lin = opts.design_stiffness

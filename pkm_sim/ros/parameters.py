@@ -28,7 +28,7 @@ SIMULATOR_PARAMETERS: tuple[ParamSpec, ...] = (
               names_file=True),
     ParamSpec("integrator", INTEGRATORS[0], "integrator of the DAE (pkm_sim.INTEGRATORS)", choices=tuple(INTEGRATORS)),
     ParamSpec("substeps", 1, "integrator steps per control period (1)", lo=1, hi=10000),
-    ParamSpec("backend", "fast", "fast: the compiled kernels of pkm_sim.fast; numpy: the readable reference "
+    ParamSpec("backend", "fast", "fast: the compiled kernels of pkm_sim.compiled; numpy: the readable reference "
               "(pkm_sim.Simulator backend)", choices=("fast", "numpy")),
     ParamSpec("control_period", 0.0002, "s, control period = one simulator step (default 0.2 ms: the Table 3 "
               "gains are unstable sampled at 1 kHz); a whole number of ns", lo=1e-6, hi=0.1),

@@ -6,7 +6,7 @@ path, gains and simulated model, and its row is the experiment's per-run metrics
 (:data:`LOOPS`):
 
 * ``compiled`` (the default): :func:`pkm_tools.sweep.compiled.run_compiled`, the whole run and its
-  metrics in one compiled call (:func:`pkm_sim.fast_loop.study_loop`);
+  metrics in one compiled call (:func:`pkm_sim.compiled.study_loop.study_loop`);
 * ``python``: :func:`pkm_tools.experiment.runs.run_core`, the readable loop of the experiment
   (planner core, controller core, the compiled stepper one period at a time), then
   :func:`~pkm_tools.experiment.summary.run_summary` on its record: the reference the compiled loop
