@@ -13,9 +13,9 @@ EXTRAS = {
 }
 
 NODES = {
-    "simulator": "pkm_sim.simulator_node:main",
-    "planner": "pkm_planner.planner_node:main",
-    "controller": "pkm_control.controller_node:main",
+    "simulator": "pkm_sim.ros.node:main",
+    "planner": "pkm_planner.ros.node:main",
+    "controller": "pkm_control.ros.node:main",
 }
 
 setup(

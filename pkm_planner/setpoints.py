@@ -68,12 +68,9 @@ def actuator_setpoints(
     zeta: Sequence[float], zeta_d: Sequence[float], zeta_dd: Sequence[float],
     branches: Sequence[int] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(position, velocity, acceleration) in actuator order (6,) each, and (q, qd, qdd) (12,) each.
-
-    X, Xd, Xdd: pose [x, y, alpha] (m, m, rad) and its rates; zeta, zeta_d, zeta_dd: (3,) m and rates.
-    Raises :class:`~pkm_sim.errors.UnreachablePoseError` if a chain cannot reach the pose and
-    :class:`~pkm_sim.errors.SingularConfigurationError` at a type-I singularity (joint rates undefined).
-    """
+    """(position, velocity, acceleration) (6,) in actuator order and (q, qd, qdd) (12,) of the pose
+    [x m, y m, alpha rad] and sliders (3,) m with their rates; UnreachablePoseError, or
+    SingularConfigurationError at a type-I singularity."""
     from pkm_sim.dynamics import complete_state
 
     q, qd, qdd = complete_state(robot, X, Xd, Xdd, zeta, zeta_d, zeta_dd, branches)
@@ -216,7 +213,7 @@ class Planner:
 
         The strategy is sampled over the batch (:meth:`RedundancyStrategy.sample_many`), then the path,
         inverse kinematics and the rate and acceleration completion run in one compiled call
-        (:func:`pkm_sim.fast_loop.plan_setpoints`, the study loop's), or, where numba cannot be
+        (:func:`pkm_sim.compiled.study_loop.plan_setpoints`, the study loop's), or, where numba cannot be
         imported, vectorised over the batch (:meth:`PosePath.sample`, :func:`complete_states`, the
         readable reference it is tested against).  An unreachable or type-I singular time holds the
         last valid setpoint as :meth:`setpoint` does (its reason from the scalar path); with no valid
@@ -342,11 +339,11 @@ class Planner:
 
 
 def _compiled_setpoints(robot: RobotDescription) -> tuple | None:
-    """(pkm_sim.fast_loop.plan_setpoints, a workspace of ``robot``, the stroke's lower and upper ends)
+    """(pkm_sim.compiled.study_loop.plan_setpoints, a workspace of ``robot``, the stroke's lower and upper ends)
     for :meth:`Planner.setpoints`; None where numba cannot be imported."""
     try:
-        from pkm_sim import fast_loop
-        from pkm_sim.fast_layout import pack_params
+        from pkm_sim.compiled import study_loop as fast_loop
+        from pkm_sim.compiled.layout import pack_params
     except ImportError:
         return None
     lim = np.asarray(robot.zeta_limits, dtype=float)
@@ -470,9 +467,5 @@ def _plain(v: Any) -> Any:
 
 
 def load_planner_params(path: str | Path, node: str = "/planner") -> dict[str, Any]:
-    """The parameters of a planner parameter file (``config/planner.yaml``), flattened.
-
-    ``node``: the fully qualified node name whose sections apply (wildcards as in rcl,
-    :func:`pkm_sim.params.node_parameters`).
-    """
+    """The parameters of a planner parameter file (``config/planner.yaml``) for node ``node``, flattened."""
     return load_node_parameters(path, node, "planner parameter file")

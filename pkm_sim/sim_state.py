@@ -1,6 +1,6 @@
 """The simulation state :class:`SimState` (immutable), what every backend of
 :class:`pkm_sim.Simulator` returns: the numpy reference (:mod:`pkm_sim.simulator`) and the
-compiled stepper (:mod:`pkm_sim.fast_stepper`, whose block-backed states subclass it).
+compiled stepper (:mod:`pkm_sim.compiled.stepper`, whose block-backed states subclass it).
 """
 from __future__ import annotations
 

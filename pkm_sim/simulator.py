@@ -57,11 +57,11 @@ class Simulator:
     ``integrator_options`` go to the integrator (e.g. ``ftol``, ``xtol``,
     ``max_iterations`` for BDF, ``projection_tol`` for kkt_rk4).  ``backend``
     ``"fast"`` (default) steps held efforts with the compiled kernels of
-    :mod:`pkm_sim.fast` (:mod:`pkm_sim.fast_stepper`); ``"numpy"`` with the readable reference of
+    :mod:`pkm_sim.compiled` (:mod:`pkm_sim.compiled.stepper`); ``"numpy"`` with the readable reference of
     :mod:`pkm_sim.integrators` (callable efforts always run on the reference; with
     ``"fast"`` each instance's ``step`` is bound to :meth:`_held_step`, which sends held
     efforts straight to the compiled stepper).  Where the compiled kernels cannot be had (numba
-    cannot be imported), ``"fast"`` runs the reference with one :class:`~pkm_sim.fast_stepper.NumpyFallbackWarning`
+    cannot be imported), ``"fast"`` runs the reference with one :class:`~pkm_sim.compiled.fallback.NumpyFallbackWarning`
     per process, and :attr:`backend` reads ``"numpy"``.
 
     The simulator must be :meth:`reset` before the first :meth:`step`.
@@ -96,18 +96,18 @@ class Simulator:
         self._integrator = make_integrator(integrator, self._k, **integrator_options)
         self._state: SimState | None = None
         if backend not in ("fast", "numpy"):
-            raise ValueError(f"backend: expected 'fast' (compiled, pkm_sim.fast) or 'numpy' (the readable reference), "
+            raise ValueError(f"backend: expected 'fast' (compiled, pkm_sim.compiled) or 'numpy' (the readable reference), "
                              f"got {backend!r}")
         self.backend = backend
         self._fast = None
-        if backend == "fast":  # the same method compiled (pkm_sim.fast), tested against this reference
-            from . import fast_stepper
+        if backend == "fast":  # the same method compiled (pkm_sim.compiled), tested against this reference
+            from .compiled import fallback, stepper
 
             try:
-                self._fast = fast_stepper.make_stepper(self.robot, integrator, self.dt, self.substeps,
-                                                       margin_measure=margin_measure, **integrator_options)
+                self._fast = stepper.make_stepper(self.robot, integrator, self.dt, self.substeps,
+                                                  margin_measure=margin_measure, **integrator_options)
             except ImportError as exc:  # no numba: the reference, said once
-                fast_stepper.warn_numpy_fallback("simulator", exc)
+                fallback.warn_numpy_fallback("simulator", exc)
                 self.backend = "numpy"
             else:
                 self.step = self._held_step()  # type: ignore[method-assign]  # held efforts: one call less
@@ -240,7 +240,7 @@ class Simulator:
         to the stepper (about 0.3 us less per period than through the method), anything else
         (callables, a step before reset) to :meth:`step` itself."""
         general = Simulator.step.__get__(self)
-        from .fast_stepper import ZERO_WRENCH as zero
+        from .compiled.stepper import ZERO_WRENCH as zero
 
         step_state, no_wrench = self._fast.step_state, _NO_WRENCH
 

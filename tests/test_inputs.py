@@ -25,7 +25,9 @@ from pkm_msgs.srv import ClearDisturbance, GetSimulationState, InjectDisturbance
 from pkm_ros import cdr
 from pkm_sim.errors import ConfigError
 from pkm_sim.robot import ACTUATOR_NAMES, load_robot
-from pkm_ros.common import SERVICES, TOPICS, coerce_parameter_value, stamp_ns
+from pkm_ros.interfaces import SERVICES, TOPICS
+from pkm_ros.parameters import coerce_parameter_value
+from pkm_ros.stamps import stamp_ns
 from pkm_sim.service_limits import MAX_STEPS, check_disturbance, check_disturbance_id, check_steps
 from pkm_tools.cli import build_parser, main as pkm_main
 from pkm_tools.launch.overrides import check_until, checked_overrides
@@ -118,10 +120,10 @@ def test_simulator_services_check_their_fields(ros_context):
     the old client sent for -5), an id beyond the range, a disturbance of duration 0."""
     ns = NodeSet(ros_context, sim=[("start_paused", True)])
     try:
-        ns.spin_until(lambda: ns.sim._started or ns.sim.run.status.startswith("paused"), 30.0)
+        ns.spin_until(lambda: ns.sim.loop.started or ns.sim.loop.run.status.startswith("paused"), 30.0)
         r = ns.call(StepSimulation, "/" + SERVICES["step_simulation"], StepSimulation.Request(steps=2**64 - 1))
         assert not r.success and "steps" in r.message and "1000000000" in r.message, r.message
-        assert ns.sim.run.steps_left == 0
+        assert ns.sim.loop.run.steps_left == 0
         r = ns.call(ClearDisturbance, "/" + SERVICES["clear_disturbance"], ClearDisturbance.Request(id=2**32 - 1))
         assert not r.success and "id" in r.message and "2147483647" in r.message, r.message
         req = InjectDisturbance.Request(start_time=-1.0, duration=0.0, ramp=0.0)
@@ -148,13 +150,13 @@ def test_a_disturbance_at_the_default_start_time_acts_now_and_one_in_the_past_is
     try:
         r = ns.call(StepSimulation, "/" + SERVICES["step_simulation"], StepSimulation.Request(steps=100))
         assert r.success, r.message
-        ns.spin_until(lambda: ns.sim.k == 100, 60.0)
-        assert ns.sim.stamp == 100 * DT_NS
+        ns.spin_until(lambda: ns.sim.loop.k == 100, 60.0)
+        assert ns.sim.loop.stamp == 100 * DT_NS
         req = InjectDisturbance.Request(duration=0.5)  # start_time and ramp at their defaults: 0
         req.wrench.torque.z = 0.3
         r = ns.call(InjectDisturbance, "/" + SERVICES["inject_disturbance"], req)
         assert r.success and "from t = 0.02 s for 0.5 s" in r.message, r.message
-        assert ns.sim._disturbances.wrench_at(100 * DT_NS).tolist() == [0.0, 0.0, 0.3]
+        assert ns.sim.loop.disturbances.wrench_at(100 * DT_NS).tolist() == [0.0, 0.0, 0.3]
         past = InjectDisturbance.Request(start_time=0.001, duration=0.005)
         past.wrench.torque.z = 0.3
         r = ns.call(InjectDisturbance, "/" + SERVICES["inject_disturbance"], past)
@@ -162,7 +164,7 @@ def test_a_disturbance_at_the_default_start_time_acts_now_and_one_in_the_past_is
         assert "before the current sim time t = 0.02 s" in r.message, r.message
         r = ns.call(StepSimulation, "/" + SERVICES["step_simulation"], StepSimulation.Request(steps=1))
         assert r.success, r.message
-        ns.spin_until(lambda: ns.sim.k == 101, 30.0)
+        ns.spin_until(lambda: ns.sim.loop.k == 101, 30.0)
         got: list = []
         qos = echo_qos(ns.client, "/" + TOPICS["disturbance"])
         late = ns.client.create_subscription(WrenchStamped, TOPICS["disturbance"], got.append, qos)
@@ -181,7 +183,7 @@ def test_ros2_param_set_of_an_integer_for_a_double_is_converted(ros_context):
     from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
     from rcl_interfaces.srv import SetParameters
 
-    from pkm_control.controller_node import ControllerNode
+    from pkm_control.ros.node import ControllerNode
 
     node = ControllerNode(context=ros_context)
     client = rclpy.create_node("ros2cli", context=ros_context, start_parameter_services=False)
@@ -230,7 +232,7 @@ def test_a_yaml_syntax_error_in_any_file_the_tools_read_is_one_line_with_line_an
     bad.write_text(_BAD_YAML)
     study = tmp_path / "study.yaml"
     study.write_text("name: s\nseed: [1\n")
-    node = [sys.executable, "-m", "pkm_sim.simulator_node", "--ros-args"]
+    node = [sys.executable, "-m", "pkm_sim.ros.node", "--ros-args"]
     cases = [(PKM + ["launch", str(bad), "--log-dir", str(tmp_path / "logs")], "scenario", "line 4, column 1"),
              (PKM + ["sweep", str(study), "--out", str(tmp_path / "out")], "study file", "line 3, column 1"),
              (node + ["--params-file", str(bad)], "--params-file", "line 4, column 1"),
@@ -297,7 +299,7 @@ def test_launch_set_names_and_types_are_checked():
 def test_pkm_param_set_converts_to_the_declared_type(ros_context, ros_domain):
     """``pkm param set controller rotary.p 100`` sets 100.0 (the node declared a double);
     a wrong type is refused in words; an unknown name is named with the nearest."""
-    from pkm_control.controller_node import ControllerNode
+    from pkm_control.ros.node import ControllerNode
 
     node = ControllerNode(context=ros_context)
     ex = rclpy.executors.SingleThreadedExecutor(context=ros_context)
@@ -324,19 +326,19 @@ def test_pkm_param_set_converts_to_the_declared_type(ros_context, ros_domain):
 
 # ----------------------------------------------------------------------------- node start-up
 _STARTUP_CASES = [
-    ("pkm_sim.simulator_node", ["-p", "control_period:=-1.0"], "control_period"),
-    ("pkm_sim.simulator_node", ["-p", "control_period:=0.0"], "control_period"),
-    ("pkm_sim.simulator_node", ["-p", "control_period:=nan"], "control_period"),
-    ("pkm_sim.simulator_node", ["-p", "substeps:=0"], "substeps"),
-    ("pkm_sim.simulator_node", ["-p", "substeps:=2.5"], "an integer"),
-    ("pkm_sim.simulator_node", ["-p", "qos_depth:=0"], "qos_depth"),
-    ("pkm_sim.simulator_node", ["--params-file", "/nonexistent/params.yaml"], "params-file"),
-    ("pkm_sim.simulator_node", ["-p", "robot:=/tmp"], "/tmp"),
-    ("pkm_sim.simulator_node", ["-p", "foo_bar:=1.0"], "foo_bar"),
-    ("pkm_sim.simulator_node", ["-p", "disturbance.wrench:=[0.0,0.0,1.0e12]"], "max_torque"),
-    ("pkm_sim.simulator_node", ["-p", "disturbance.wrench:=[0.0,0.0,0.1]", "-p", "disturbance.duration:=0.0"],
+    ("pkm_sim.ros.node", ["-p", "control_period:=-1.0"], "control_period"),
+    ("pkm_sim.ros.node", ["-p", "control_period:=0.0"], "control_period"),
+    ("pkm_sim.ros.node", ["-p", "control_period:=nan"], "control_period"),
+    ("pkm_sim.ros.node", ["-p", "substeps:=0"], "substeps"),
+    ("pkm_sim.ros.node", ["-p", "substeps:=2.5"], "an integer"),
+    ("pkm_sim.ros.node", ["-p", "qos_depth:=0"], "qos_depth"),
+    ("pkm_sim.ros.node", ["--params-file", "/nonexistent/params.yaml"], "params-file"),
+    ("pkm_sim.ros.node", ["-p", "robot:=/tmp"], "/tmp"),
+    ("pkm_sim.ros.node", ["-p", "foo_bar:=1.0"], "foo_bar"),
+    ("pkm_sim.ros.node", ["-p", "disturbance.wrench:=[0.0,0.0,1.0e12]"], "max_torque"),
+    ("pkm_sim.ros.node", ["-p", "disturbance.wrench:=[0.0,0.0,0.1]", "-p", "disturbance.duration:=0.0"],
      "duration"),
-    ("pkm_control.controller_node", ["-p", "qos_dept:=3"], "did you mean 'qos_depth'"),
+    ("pkm_control.ros.node", ["-p", "qos_dept:=3"], "did you mean 'qos_depth'"),
 ]
 
 
@@ -358,7 +360,7 @@ def test_bad_start_up_parameters_are_one_line_and_exit_2(ros_domain):
 
 
 def test_integer_for_a_double_at_start_up_is_converted(ros_context):
-    from pkm_control.controller_node import ControllerNode
+    from pkm_control.ros.node import ControllerNode
 
     node = ControllerNode(context=ros_context, parameter_overrides=[Parameter("rotary.p", value=100)])
     try:
@@ -389,28 +391,6 @@ def test_start_up_disturbance_beyond_the_limits_fails_the_launch(ros_processes):
 
 
 # ----------------------------------------------------------------------------- setpoints
-def test_setpoints_are_limited_to_the_robot():
-    from pkm_control.controller import THETA_SETPOINT_LIMIT, Controller
-
-    robot = load_robot("3prrr")
-    half = robot.stroke / 2  # the stroke of the robot description (Table 1)
-    c = Controller(robot)
-    xm = np.array([0.1, 0.2, 0.3, 0.0, 0.0, 0.0])
-    xs, vs, why = c.limit_setpoint([0.1, 0.2, 0.3, 0.5, -0.5, 0.01], [0, 0, 0, 1.0, 1.0, 1.0], xm)
-    np.testing.assert_array_equal(xs, [0.1, 0.2, 0.3, half, -half, 0.01])
-    np.testing.assert_array_equal(vs, [0, 0, 0, 0.0, 0.0, 1.0])
-    assert "zeta_1" in why and "zeta_2" in why and "stroke" in why
-    xs, vs, why = c.limit_setpoint([1e9, 0.2, 0.3, 0.0, 0.0, 0.0], np.zeros(6), xm)
-    assert abs(xs[0]) <= math.pi and math.isclose(math.sin(xs[0]), math.sin(1e9), abs_tol=1e-6)
-    assert "theta_1" in why and abs(1e9) > THETA_SETPOINT_LIMIT
-    good = [0.1, 0.2, 0.3, 0.01, 0.0, 0.0]
-    assert c.limit_setpoint(good, np.zeros(6), xm)[2] == ""
-    xs, vs, why = c.limit_setpoint([math.nan] * 6, np.zeros(6), xm)
-    np.testing.assert_array_equal(xs, good)  # the last valid setpoint, at rest
-    np.testing.assert_array_equal(vs, np.zeros(6))
-    assert "holding" in why
-
-
 def test_controller_answers_a_bad_setpoint_at_once_with_the_limited_one(ros_context):
     """zeta 0.5 m and NaN setpoints: the efforts for that state go out at once (no stall until
     the simulator's effort_timeout), computed from the clamped / held setpoint; reported on
@@ -419,8 +399,9 @@ def test_controller_answers_a_bad_setpoint_at_once_with_the_limited_one(ros_cont
     from sensor_msgs.msg import JointState
 
     from pkm_control.controller import Controller
-    from pkm_control.controller_node import ControllerNode
-    from pkm_ros.common import TOPICS, control_qos, stamp_ns, status_qos
+    from pkm_control.ros.node import ControllerNode
+    from pkm_ros.interfaces import TOPICS, control_qos, status_qos
+    from pkm_ros.stamps import stamp_ns
 
     node = ControllerNode(context=ros_context, fast_path=True)
     probe = rclpy.create_node("probe", context=ros_context, start_parameter_services=False)
@@ -451,11 +432,11 @@ def test_controller_answers_a_bad_setpoint_at_once_with_the_limited_one(ros_cont
                                                             [0.0] * 6, (), (), ()))
             node._on_state(cdr.encode_joint_state(k * DT_NS, ACTUATOR_NAMES, xm, [0.0] * 6, ()))
             node.on_hot_batch()
-            assert node.steps == k, f"no answer for the state at step {k}"
+            assert node.policy.steps == k, f"no answer for the state at step {k}"
             assert spin_until(lambda k=k: k * DT_NS in efforts), f"no efforts for step {k} on the topic"
             expected = ref.step(np.array(clamped), np.zeros(6), np.array(xm), np.zeros(6))
             np.testing.assert_allclose(efforts[k * DT_NS], expected, rtol=0, atol=1e-12)
-        assert node.setpoints_limited == 2
+        assert node.policy.setpoints_limited == 2
         assert spin_until(lambda: any("limited" in d and "stroke" in d for d in diags)), diags
     finally:
         ex.shutdown()
@@ -465,10 +446,10 @@ def test_controller_answers_a_bad_setpoint_at_once_with_the_limited_one(ros_cont
 
 # ----------------------------------------------------------------------------- clamp warning
 def test_effort_input_maps_names_refuses_and_clamps():
-    """pkm_sim.efforts (the simulator node's effort parsing): by name into actuator order, the
+    """pkm_sim.ros.efforts (the simulator node's effort parsing): by name into actuator order, the
     rest 0; unknown or repeated names, a wrong count and non-finite values refused with the reason;
     values beyond the limits clamped, the asked ones returned for the warning."""
-    from pkm_sim.efforts import EffortInput
+    from pkm_sim.ros.efforts import EffortInput
 
     inp = EffortInput(np.array([1.0, 2.0, 3.0, 10.0, 20.0, 30.0]))
     out, asked = inp.parse(["zeta_3", "theta_2"], np.array([5.0, -1.5]))
@@ -497,7 +478,7 @@ def test_reset_request_fields_are_checked_with_the_reason():
 def test_effort_clamp_warning_is_throttled_not_once(ros_context):
     """Two bursts of clamps, CLAMP_WARNING_PERIOD + 0.5 s apart: one warning per burst (the warning
     came once per process; one on every clamp would flood the log)."""
-    from pkm_sim.simulator_node import CLAMP_WARNING_PERIOD, SimulatorNode
+    from pkm_sim.ros.node import CLAMP_WARNING_PERIOD, SimulatorNode
 
     sim = SimulatorNode(context=ros_context, parameter_overrides=[Parameter("start_paused", value=True)])
     probe = rclpy.create_node("rosout_probe", context=ros_context, start_parameter_services=False)

@@ -7,6 +7,8 @@ import pytest
 
 from pkm_planner import redundancy as R
 from pkm_planner import optimized as O
+from pkm_planner.optimized.basis import path_moves
+from pkm_planner.optimized.samples import ProfileSamples
 from pkm_planner.trajectory import PosePath, paper_path
 from pkm_sim import kinematics as K
 from pkm_sim.errors import ConfigError, UnreachablePoseError
@@ -85,8 +87,8 @@ def test_min_margin_beats_fixed_and_zero_zeta(opt3, path):
 
 def test_margin_gradients_match_finite_differences(path):
     robot = load_robot("3prrr")
-    moves = O._path_moves(path)
-    smp = O._Samples(robot, path, robot.default_branches, moves, 0.03)
+    moves = path_moves(path)
+    smp = ProfileSamples(robot, path, robot.default_branches, moves, 0.03)
     rng = np.random.default_rng(1)
     Z = rng.uniform(-0.1, 0.1, size=(smp.X.shape[0], 3))
     m, dm, s2, ds2, ok = smp.evaluate(Z)
@@ -214,10 +216,10 @@ def test_deflected_margin_is_the_margin_where_the_wrench_pushes_the_platform():
     """kinematics.deflected_margin against its definition computed here: the static deflection of a
     spring-held mechanism solves K dTheta = J^T w with J = A^-1 B, so it is checked against the finite
     difference of the actuators' forward kinematics (a small wrench: dX = J dTheta to first order); the
-    optimiser's compiled twin (pkm_sim.fast_profile) equals the readable function; and the paper path's
+    optimiser's compiled twin (pkm_sim.compiled.profile) equals the readable function; and the paper path's
     optimised profiles keep the default floor (0.1) with the default design wrench (Mz = 0.2 N m)."""
-    from pkm_sim import fast_profile
-    from pkm_sim.fast_layout import pack_params
+    from pkm_sim.compiled import profile as fast_profile
+    from pkm_sim.compiled.layout import pack_params
 
     robot = load_robot("3prrr")
     X, z = np.array([0.03, -0.02, 0.4]), np.array([0.05, -0.03, 0.02])

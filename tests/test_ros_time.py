@@ -13,7 +13,7 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
 
 from pkm_msgs.srv import SetSimulationState, StepSimulation
-from pkm_ros.common import SERVICES
+from pkm_ros.interfaces import SERVICES
 
 from ros_helpers import DT_NS, NodeSet
 
@@ -58,10 +58,10 @@ def test_node_clock_follows_the_simulator_clock_once_use_sim_time_is_set(ros_con
             r = ns.call(StepSimulation, "/" + SERVICES["step_simulation"],
                         StepSimulation.Request(steps=steps, wait_until_done=True))
             assert r.success, r.message
-            target = ns.sim.k * DT_NS  # the stamp of the last /clock published
+            target = ns.sim.loop.k * DT_NS  # the stamp of the last /clock published
             ns.spin_until(lambda target=target: ctl.get_clock().now().nanoseconds == target, 10.0)
-            assert ctl.get_clock().now().nanoseconds == target == ns.sim.stamp
-        assert ns.sim.k == 65
+            assert ctl.get_clock().now().nanoseconds == target == ns.sim.loop.stamp
+        assert ns.sim.loop.k == 65
         # off again: back on wall time
         assert _set_remote(ns, ctl, "use_sim_time", False)[0].successful
         assert abs(ctl.get_clock().now().nanoseconds * 1e-9 - time.time()) < 1.0
@@ -98,11 +98,11 @@ def test_step_with_wait_until_done_replies_after_the_steps_and_reports_interrupt
         # without wait_until_done the reply does not wait for the steps
         r = ns.call(StepSimulation, step, StepSimulation.Request(steps=5))
         assert r.success and "scheduled" in r.message
-        ns.spin_until(lambda: ns.sim.run.steps_left == 0)
+        ns.spin_until(lambda: ns.sim.loop.run.steps_left == 0)
         # STATE_STOPPED (simulation_interfaces: paused and reset): t = 0, paused
         s = ns.call(SetSimulationState, "/" + SERVICES["set_simulation_state"],
                     SetSimulationState.Request(state=SetSimulationState.Request.STATE_STOPPED))
-        assert s.success and ns.sim.stamp == 0 and not ns.sim.run.playing, s.message
+        assert s.success and ns.sim.loop.stamp == 0 and not ns.sim.loop.run.playing, s.message
         q = ns.call(SetSimulationState, "/" + SERVICES["set_simulation_state"],
                     SetSimulationState.Request(state=SetSimulationState.Request.STATE_QUITTING))
         assert not q.success and "QUITTING" in q.message
@@ -111,11 +111,11 @@ def test_step_with_wait_until_done_replies_after_the_steps_and_reports_interrupt
         ns.close()
 
 
-def _spin_fast_in_thread(node):
-    """The node's fast loop (pkm_ros.common.spin_node, as its process runs it) on a thread; stop() ends it."""
+def _spin_wait_set_in_thread(node):
+    """The node's fast loop (pkm_ros.wait_set_loop.spin_node, as its process runs it) on a thread; stop() ends it."""
     import threading
 
-    from pkm_ros.common import spin_node
+    from pkm_ros.wait_set_loop import spin_node
 
     done = threading.Event()
     th = threading.Thread(target=spin_node, args=(node,), kwargs={"until": done.is_set}, daemon=True)
@@ -140,10 +140,11 @@ def test_fast_path_node_clock_follows_clock_and_the_executor_never_takes_it(ros_
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
 
-    from pkm_control.controller_node import ControllerNode
-    from pkm_planner.planner_node import PlannerNode
+    from pkm_control.ros.node import ControllerNode
+    from pkm_planner.ros.node import PlannerNode
     from pkm_ros import cdr
-    from pkm_ros.common import TOPICS, HotNode, control_qos
+    from pkm_ros.interfaces import TOPICS, control_qos
+    from pkm_ros.wait_set_node import WaitSetNode
     from pkm_sim.robot import JOINT_NAMES
 
     src = rclpy.create_node("clock_source", context=ros_context, start_parameter_services=False)
@@ -153,11 +154,11 @@ def test_fast_path_node_clock_follows_clock_and_the_executor_never_takes_it(ros_
     ex.add_node(src)
     sim_time = [Parameter("use_sim_time", value=True)]
     planner = PlannerNode(context=ros_context, fast_path=True, parameter_overrides=sim_time)
-    bare = HotNode("bare_hot_node", context=ros_context, fast_path=True, parameter_overrides=sim_time)
-    later = HotNode("bare_hot_node_later", context=ros_context, fast_path=True)
+    bare = WaitSetNode("bare_hot_node", context=ros_context, fast_path=True, parameter_overrides=sim_time)
+    later = WaitSetNode("bare_hot_node_later", context=ros_context, fast_path=True)
     ctl = ControllerNode(context=ros_context, fast_path=True, parameter_overrides=sim_time)
     nodes = (planner, bare, later, ctl)
-    stops = [_spin_fast_in_thread(n) for n in nodes]
+    stops = [_spin_wait_set_in_thread(n) for n in nodes]
     try:
         def publish_until(node, ns, state=False):
             msg = Clock()

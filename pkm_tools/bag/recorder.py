@@ -3,7 +3,7 @@ written with ``rosbags`` from raw CDR.
 
 The :class:`Recorder` node subscribes with ``raw=True`` (the serialized CDR bytes are
 written as received; nothing is deserialized on the way), on the fast path of
-:mod:`pkm_ros.common`.  Recording must not slow the loop it records (it shares the
+:mod:`pkm_ros.wait_set_loop`.  Recording must not slow the loop it records (it shares the
 cores), so the per-message Python is kept to a list append: the fast loop takes every
 queued message, one wake every ``batch_s`` (not one per message), and the batch is appended
 to the MCAP chunk in one pass (:class:`~.mcap_append.McapAppender`, the same bytes as rosbags'
@@ -66,7 +66,7 @@ class Recorder:
     """Record topics (raw CDR) into a new rosbag2 MCAP bag at ``path`` while spun.
 
     ``topics``: {topic name: 'pkg/msg/Type'}.  Call :meth:`attach` with a node (a
-    :class:`~pkm_ros.common.HotNode` for the fast path) before spinning it, and
+    :class:`~pkm_ros.wait_set_node.WaitSetNode` for the fast path) before spinning it, and
     :meth:`close` at the end; :meth:`prepare` once the publishers are matched adds the bag's
     connections before the traffic starts.  :attr:`counts` holds the messages recorded per
     topic (in the bag once the batch they came in is written, at the latest by :meth:`close`).
@@ -120,7 +120,7 @@ class Recorder:
     def attach(self, node: Any) -> None:
         from rclpy.qos import DurabilityPolicy
 
-        from pkm_ros.common import control_qos
+        from pkm_ros.interfaces import control_qos
 
         self._node = node
         for topic, tname in self.topics.items():

@@ -11,11 +11,12 @@ def default_topics(names: Sequence[str] | None = None, namespace: str = "") -> d
     """{resolved topic: type} of the node set's topics (all of them, or those of ``names``), as
     the nodes of a set in ``namespace`` name them (:func:`pkm_ros.names.resolve_topic`).
 
-    A name is a key of :data:`~pkm_ros.common.TOPICS` (``joint_states``), its topic as the nodes
+    A name is a key of :data:`~pkm_ros.interfaces.TOPICS` (``joint_states``), its topic as the nodes
     give it (``pkm/setpoints``) or resolved (``/pkm/setpoints``).  Any other: ValueError naming it.
     """
     from pkm_ros.names import resolve_topic
-    from pkm_ros.common import TOPICS, nearest_name, topic_types
+    from pkm_ros.interfaces import TOPICS, topic_types
+    from pkm_ros.parameters import nearest_name
 
     types = topic_types()
     forms = {key: {key, topic, resolve_topic(topic, namespace)} for key, topic in TOPICS.items()}
@@ -31,6 +32,6 @@ def default_topics(names: Sequence[str] | None = None, namespace: str = "") -> d
 
 def is_latched(topic: str) -> bool:
     """Topics published transient local, keep-last 1 (subscribed likewise, to get what came before)."""
-    from pkm_ros.common import LATCHED_TOPICS, TOPICS
+    from pkm_ros.interfaces import LATCHED_TOPICS, TOPICS
 
     return any(topic.rstrip("/").endswith("/" + TOPICS[k].lstrip("/")) for k in LATCHED_TOPICS)

@@ -31,7 +31,9 @@ def add_parser(sub: Any) -> None:
 
 def record(args: argparse.Namespace) -> int:
     """Record until ``--until`` s of sim time, ``--duration`` wall s or Ctrl-C; the counts on stderr."""
-    from pkm_ros.common import INPUT_TOPICS, TOPICS, HotNode, spin_node
+    from pkm_ros.interfaces import INPUT_TOPICS, TOPICS
+    from pkm_ros.wait_set_loop import spin_node
+    from pkm_ros.wait_set_node import WaitSetNode
     from pkm_ros.names import node_fqn, resolve_topic
 
     from ..bag import Recorder, check_new_bag, default_topics, lower_thread_priorities, restore_thread_priorities
@@ -41,7 +43,7 @@ def record(args: argparse.Namespace) -> int:
     topics = default_topics(args.topics or None, namespace=ns)
     check_new_bag(args.bag, "bag record")  # before anything: the old bag stays as it is
     with ros_context(args.domain_id) as ctx:
-        node = HotNode("pkm_bag_record", fast_path=True, context=ctx, start_parameter_services=False)
+        node = WaitSetNode("pkm_bag_record", fast_path=True, context=ctx, start_parameter_services=False)
         rec = Recorder(args.bag, topics, own_nodes=[node_fqn(n, ns) for n in NODE_MODULES],
                        open_topics=[resolve_topic(TOPICS[k], ns) for k in INPUT_TOPICS])  # a user's commands
         rec.attach(node)

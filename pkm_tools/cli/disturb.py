@@ -33,7 +33,7 @@ def add_parser(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from pkm_msgs.srv import ClearDisturbance, InjectDisturbance
-    from pkm_ros.common import SERVICES
+    from pkm_ros.interfaces import SERVICES
     from pkm_ros.names import resolve_name
     from pkm_sim.service_limits import check_disturbance, check_disturbance_id
 

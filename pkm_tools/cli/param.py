@@ -56,7 +56,7 @@ def set_parameters(ctx: Any, node: str, pairs: list[tuple[str, str]]) -> int:
     from rcl_interfaces.srv import DescribeParameters, SetParameters, SetParametersAtomically
     from rclpy.parameter import Parameter
 
-    from pkm_ros.common import coerce_parameter_value, nearest_name
+    from pkm_ros.parameters import coerce_parameter_value, nearest_name
 
     params = []
     for name, text in pairs:

@@ -34,7 +34,7 @@ def print_state(ctx: Any, ns: str) -> int:
     import yaml
 
     from pkm_msgs.srv import GetSimulationState
-    from pkm_ros.common import SERVICES
+    from pkm_ros.interfaces import SERVICES
     from pkm_ros.names import resolve_name
 
     r = call_service(ctx, GetSimulationState, resolve_name(SERVICES["get_simulation_state"], ns),
@@ -51,7 +51,7 @@ def print_state(ctx: Any, ns: str) -> int:
 
 def run(args: argparse.Namespace) -> int:
     from pkm_msgs.srv import ResetSimulation, SetSimulationState, StepSimulation
-    from pkm_ros.common import SERVICES
+    from pkm_ros.interfaces import SERVICES
     from pkm_ros.names import resolve_name
 
     ns = namespace_of(args)

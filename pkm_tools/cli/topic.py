@@ -69,7 +69,7 @@ def echo_qos(node: Any, topic: str) -> Any:
     started, comes too), as ``ros2 topic echo`` adapts its QoS to the publishers'."""
     from rclpy.qos import DurabilityPolicy
 
-    from pkm_ros.common import control_qos
+    from pkm_ros.interfaces import control_qos
 
     qos = control_qos(100)
     offered = node.get_publishers_info_by_topic(topic)
@@ -105,7 +105,7 @@ def list_topics(ctx: Any, args: argparse.Namespace, ns: str) -> int:
 
 def echo(node: Any, cls: Any, topic: str, args: argparse.Namespace) -> int:
     """Print each message of ``topic`` as YAML, ``--count`` of them (0: until Ctrl-C)."""
-    from pkm_ros.common import spin_node
+    from pkm_ros.wait_set_loop import spin_node
 
     seen = 0
 
@@ -134,7 +134,8 @@ def _rate_line(topic: str, new: list[tuple[float, int | None]]) -> str:
 def hz(node: Any, cls: Any, tname: str, topic: str, args: argparse.Namespace) -> int:
     """Print the rate of ``topic`` once a second from its raw messages, for ``--duration`` s from
     the first one (or until Ctrl-C); status 1 if none came within ``--wait`` s."""
-    from pkm_ros.common import control_qos, spin_node
+    from pkm_ros.interfaces import control_qos
+    from pkm_ros.wait_set_loop import spin_node
 
     stamps: list[tuple[float, int | None]] = []  # (wall s, header stamp ns or None)
     stamped = "header" in getattr(cls, "get_fields_and_field_types", lambda: {})() or tname.endswith("/Clock")
@@ -173,7 +174,7 @@ def hz(node: Any, cls: Any, tname: str, topic: str, args: argparse.Namespace) ->
 
 
 def run(args: argparse.Namespace) -> int:
-    from pkm_ros.common import HotNode
+    from pkm_ros.wait_set_node import WaitSetNode
     from pkm_ros.names import resolve_topic
 
     from ..bag import import_type
@@ -184,7 +185,7 @@ def run(args: argparse.Namespace) -> int:
             if args.verb == "list":
                 return list_topics(ctx, args, ns)
             topic = resolve_topic(args.topic, ns)
-            node = HotNode("pkm_topic", fast_path=True, context=ctx, start_parameter_services=False)
+            node = WaitSetNode("pkm_topic", fast_path=True, context=ctx, start_parameter_services=False)
             tname = discover_type(node, topic, args.wait)
             cls = import_type(tname)
             try:

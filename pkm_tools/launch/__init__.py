@@ -9,7 +9,7 @@ first one.  With ``until`` (s of sim time, > 0; it replaces the scenario's ``end
 or later) the simulator stops there and everything is shut down cleanly once the last
 messages are in; Ctrl-C, SIGTERM and SIGHUP do the same at any time (the simulator is
 paused first, so the bag holds every message up to its last step).  The nodes also stop if
-the launcher is killed (:mod:`pkm_sim.parent_death`), and planner and controller may be
+the launcher is killed (:mod:`pkm_ros.parent_death`), and planner and controller may be
 respawned (:mod:`.launcher_options`).  Without the planner (``planner=False``, ``pkm launch
 --no-planner``) the controller follows ``pkm/joint_trajectory`` (``setpoint_source: trajectory``)
 and the simulator starts without waiting for a planner; ``start_paused`` leaves the simulation

@@ -3,9 +3,9 @@ against the nodes' declared parameters (:mod:`pkm_tools.node_parameters`), and `
 
 A ``--set`` for an unknown node or parameter is an error naming it and the nearest valid
 name; a value is converted to the declared type where that is exact (``100`` -> ``100.0``
-for a double) by :func:`pkm_ros.common.coerce_parameter_value`, the one conversion the
+for a double) by :func:`pkm_ros.parameters.coerce_parameter_value`, the one conversion the
 nodes also apply to their start-up overrides, and range-checked by the same
-:func:`pkm_ros.common.check_parameter` as the nodes.
+:func:`pkm_ros.parameters.check_parameter` as the nodes.
 """
 from __future__ import annotations
 
@@ -26,7 +26,7 @@ _RCLPY_PARAMETERS = {"use_sim_time": 1, "start_type_description_service": 1}
 def checked_overrides(overrides: Mapping[str, Mapping[str, Any]], nodes: tuple[str, ...]) -> dict[str, dict[str, Any]]:
     """``overrides`` ({node: {parameter: value}}) checked and converted; ConfigError naming the
     first unknown node or parameter (with the nearest valid name) or invalid value."""
-    from pkm_ros.common import check_parameter, coerce_parameter_value, nearest_name, parameter_type
+    from pkm_ros.parameters import check_parameter, coerce_parameter_value, nearest_name, parameter_type
 
     from ..node_parameters import node_parameter_specs
 

@@ -38,7 +38,7 @@ def stop_process_group(p: subprocess.Popen, steps: Sequence[tuple[int, float]]) 
 class ProcessSpawner:
     """Starts processes from one thread that lives until :meth:`close`.
 
-    A node arms its parent-death signal (:mod:`pkm_sim.parent_death`) against the thread that
+    A node arms its parent-death signal (:mod:`pkm_ros.parent_death`) against the thread that
     forked it: started from a short-lived thread (the launch's supervisor, a test's thread) it
     would be stopped when that thread ends, not when the launcher does.
     """
@@ -75,11 +75,11 @@ class ProcessSpawner:
 
 class NodeProcesses:
     """The node processes of a launch; each in its own process group (clean shutdown), each
-    stopped by the kernel if the launcher dies (:mod:`pkm_sim.parent_death`)."""
+    stopped by the kernel if the launcher dies (:mod:`pkm_ros.parent_death`)."""
 
     def __init__(self, env: dict[str, str], log_dir: Path | None = None, echo: bool = True) -> None:
         from pkm_ros.live_nodes import NAMES_CHECKED_ENV
-        from pkm_sim.parent_death import ENV_VAR
+        from pkm_ros.parent_death import ENV_VAR
 
         self.env = dict(env)
         self.env[ENV_VAR] = str(os.getpid())

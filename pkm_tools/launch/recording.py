@@ -20,7 +20,7 @@ class LaunchRecorder:
     bag, or nothing (no subscription, no bag) when the plan does not record."""
 
     def __init__(self, plan: LaunchPlan, node: Any) -> None:
-        from pkm_ros.common import INPUT_TOPICS, PLANNER_TOPICS, TOPICS
+        from pkm_ros.interfaces import INPUT_TOPICS, PLANNER_TOPICS, TOPICS
         from pkm_ros.names import node_fqn, resolve_topic
 
         from ..bag import Recorder, default_topics
@@ -37,7 +37,7 @@ class LaunchRecorder:
         self.recorder.attach(node)
 
     def _topic(self, key: str) -> str:
-        from pkm_ros.common import TOPICS
+        from pkm_ros.interfaces import TOPICS
         from pkm_ros.names import resolve_topic
 
         return resolve_topic(TOPICS[key], self.namespace)
@@ -96,7 +96,7 @@ class LaunchRecorder:
     def take_the_rest(self, quiet: float = 0.5, limit: float = 5.0) -> None:
         """After the nodes stopped: spin the launcher's node for what is still queued for the
         recorder (their last words), until ``quiet`` s without one or ``limit`` s in all."""
-        from pkm_ros.common import spin_node
+        from pkm_ros.wait_set_loop import spin_node
 
         t0 = time.monotonic()
         last_total, last_change = sum(self.recorder.counts.values()), time.monotonic()

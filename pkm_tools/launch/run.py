@@ -82,7 +82,7 @@ class LaunchRun:
     # ------------------------------------------------------------------ the launcher's process
     def run(self) -> LaunchResult:
         """Start, spin the launcher's node until the supervisor is done, shut everything down."""
-        from pkm_ros.common import spin_node
+        from pkm_ros.wait_set_loop import spin_node
 
         self.t_start = time.monotonic()
         self.ctx = self._checked_context()
@@ -103,7 +103,8 @@ class LaunchRun:
         """The node processes (not started yet), the launcher's node with the recorder and the
         simulation-state clients, the recorder's scheduling and CPUs, the stop signals."""
         from pkm_msgs.srv import GetSimulationState, SetSimulationState
-        from pkm_ros.common import SERVICES, HotNode
+        from pkm_ros.interfaces import SERVICES
+        from pkm_ros.wait_set_node import WaitSetNode
         from pkm_ros.names import resolve_name
 
         from ..bag import REALTIME_RECORDER_NICE, lower_thread_priorities
@@ -113,7 +114,7 @@ class LaunchRun:
         self.procs = NodeProcesses(plan.env, plan.log_dir, echo=plan.echo)
         if plan.placement is not None:
             self.procs.cpus = {n: plan.placement[n] for n in plan.nodes}
-        self.node = HotNode("pkm_launch", fast_path=True, context=self.ctx, start_parameter_services=False,
+        self.node = WaitSetNode("pkm_launch", fast_path=True, context=self.ctx, start_parameter_services=False,
                             namespace=plan.namespace or None)
         self.launch_recorder = LaunchRecorder(plan, self.node)
         self._niced: dict[int, tuple[int, int, int]] = {}
