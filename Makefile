@@ -1,9 +1,9 @@
 # redundant_pkm: every target sets up what it needs from nothing (scripts/setup_venv.sh).
 #   make test    set up .venv (ROS 2 wheels, pkm_msgs, this package) and run the whole test suite
-#   make demo    set up, then run the project's main job (see README)
-#   make bench   set up (plus benchmark-only packages), then print the speed tables
+#   make demo    set up, then run the paper's experiment through the node set (docs/results.md)
+#   make bench   set up (plus benchmark-only packages), then print the speed tables (docs/performance.md)
 #   make study   set up, run config/studies/random_moves.yaml and model_errors.yaml on a local Dask cluster
-#                (pkm sweep, about 10 minutes on 2 idle cores), regenerate their README section
+#                (pkm sweep, about 10 minutes on 2 idle cores), regenerate docs/studies.md
 #   make bench-compare BASE=<commit>  the headline bench figures of this tree and BASE, side by side
 #   make colcon  build both packages as a normal ROS 2 workspace would (into .build/colcon)
 SHELL := /bin/bash
@@ -32,11 +32,11 @@ STUDY_OUTS := $(foreach s,$(STUDIES),results/studies/$(basename $(notdir $(s))))
 
 study: venv
 	@set -e; for s in $(STUDIES); do $(PY) -m pkm_tools.sweep $$s --out results/studies/$$(basename $$s .yaml) --resume; done
-	$(PY) -m pkm_tools.sweep report $(STUDY_OUTS) --readme README.md
+	$(PY) -m pkm_tools.sweep report $(STUDY_OUTS) --doc docs/studies.md --headline README.md
 
 bench: venv
 	@scripts/setup_venv.sh bench
-	$(PY) bench/run_all.py --readme README.md
+	$(PY) bench/run_all.py --doc docs/performance.md --headline README.md
 
 bench-compare: venv
 	@test -n "$(BASE)" || { echo "make bench-compare: set BASE=<commit>, e.g. BASE=main~5" >&2; exit 2; }

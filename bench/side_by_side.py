@@ -55,6 +55,17 @@ ROS_RECORD_FIGURES: tuple[tuple[str, str, str], ...] = (
 )
 
 
+def headline(tables: str, doc_link: str) -> str:
+    """README's lines on speed (its block ``bench-headline``, written by run_all.py --headline):
+    the figures above as read from run_all's tables, a figure the run did not measure left out."""
+    found = []
+    for label, pattern, _ in (*FIGURES, ROS_FIGURE):
+        m = re.search(pattern, tables)
+        if m:
+            found.append(f"{label}: {m.group(1)}")
+    return f"Speed ([{doc_link}]({doc_link}), `make bench`, medians on the machine named there): " + "; ".join(found) + "."
+
+
 def checkout(rev: str, dest: Path) -> Path:
     """The tree of ``rev`` (a commit of this repository) extracted into ``dest``."""
     tar = dest / "tree.tar"

@@ -11,7 +11,7 @@ import pytest
 
 from pkm_sim.errors import ConfigError
 from pkm_tools.experiment import RunSpec, run_matrix, select_runs
-from pkm_tools.experiment.readme import END, START, update_readme
+from pkm_tools.experiment.results_doc import END, START, write_results
 from pkm_tools.experiment.runs import run_core
 from pkm_tools.experiment.spec import split_run_name
 from pkm_tools.experiment.summary import NON_PHYSICS_KEYS, REQUIRED_KEYS, run_summary, write_summary
@@ -112,23 +112,29 @@ def test_3prrr_keeps_its_margin(core_runs):
     assert np.ptp(rec.zeta_planned, axis=0).max() > 0.01  # the planner moved the sliders
 
 
-def test_summary_files_and_readme_section(core_runs, tmp_path):
+def test_summary_files_and_results_section(core_runs, tmp_path):
     specs = [v[0] for v in core_runs.values()]
     entries = [v[2] for v in core_runs.values()]
     jpath, mpath = write_summary(entries, specs, tmp_path / "results")
     doc = json.loads(jpath.read_text())
     assert [r["run"] for r in doc["runs"]] == [s.name for s in specs]
     assert "| 3rrr | none |" in mpath.read_text()
-    readme = tmp_path / "README.md"
+    readme = tmp_path / "results.md"
     readme.write_text(f"# title\n\nintro\n\n{START}\nold text 12345\n{END}\n\n## After\n")
-    update_readme(jpath, readme)
+    headline = tmp_path / "README.md"
+    headline.write_text("# README\n")
+    write_results(jpath, readme, headline)
     text = readme.read_text()
     assert text.startswith("# title\n\nintro\n\n") and text.rstrip().endswith("## After")
     assert "old text 12345" not in text and text.count(START) == 1 and text.count(END) == 1
     r0 = doc["runs"][0]
     assert f"{r0['peak_id_torque_Nm']:.3g} N m" in text  # the numbers come from the summary
-    update_readme(jpath, readme)
-    assert readme.read_text() == text  # idempotent
+    head = headline.read_text()  # the README's headline block: its numbers from the summary too
+    rrr = [r for r in doc["runs"] if r["configuration"] == "3rrr" and not r["feedforward"]]
+    assert head.startswith("# README\n") and "(results.md)" in head
+    assert all(f"{r['min_type2_margin']:.3g}" in head for r in rrr)
+    write_results(jpath, readme, headline)
+    assert readme.read_text() == text and headline.read_text() == head  # idempotent
 
 
 def _assert_same_physics(a: dict, b: dict, tol: float = 1e-9) -> None:

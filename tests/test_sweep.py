@@ -515,12 +515,15 @@ def test_report_figures_and_readme_section_from_the_tables(reference_dir, tmp_pa
     assert run_sweep(pf, SweepOptions(out=paper, serial=True)) == 0
     readme = tmp_path / "README.md"
     readme.write_text("# Title\n\nbefore\n\n<!-- sweep:start -->\nold text 42 %\n<!-- sweep:end -->\n\nafter\n")
+    headline = tmp_path / "headline.md"
     for _ in range(2):
-        assert main(["report", str(rand), str(paper), "--readme", str(readme)]) == 0
+        assert main(["report", str(rand), str(paper), "--doc", str(readme), "--headline", str(headline)]) == 0
     text = readme.read_text()
     assert text.count("<!-- sweep:start -->") == 1 and text.count("<!-- sweep:end -->") == 1
     assert text.startswith("# Title\n\nbefore\n\n<!-- sweep:start -->\n") and text.endswith("<!-- sweep:end -->\n\nafter\n")
     assert "old text" not in text
+    head = headline.read_text()
+    assert head.count("<!-- sweep-headline:start -->") == 1 and "[README.md](README.md)" in head
     section = text[text.index("<!-- sweep:start -->"):text.index("<!-- sweep:end -->")]
     for d in (rand, paper):
         for f in ("fig_cdf.png", "fig_crossings.png", "fig_paired.png"):
@@ -645,7 +648,7 @@ def test_report_intervals_cover_known_truths_and_the_findings_follow_them():
     2 x 1.96 sqrt(p (1 - p) / n) within 20 %), a median of normal margins (width 2 x 1.96 x 1.2533
     sigma / sqrt(n) within 20 %), and paired margin ratios of 1.1 (the interval excludes 1: "larger")
     and of 1 (it holds 1: "cannot be told apart")."""
-    from pkm_tools.sweep.report import summarise
+    from pkm_tools.sweep.statistics import summarise
 
     rng = np.random.default_rng(4)
     n = 2000
@@ -678,7 +681,7 @@ def test_report_intervals_cover_known_truths_and_the_findings_follow_them():
     assert r0["lo"] < 1.0 < r0["hi"]
     summary["manifest"] = {"study": "synthetic", "study_file": "-", "n_runs": 4 * n, "n_runs_study": 4 * n, "chunk": 64,
                            "n_tasks": 1, "tasks_finished": 1}
-    from pkm_tools.sweep.report import _findings
+    from pkm_tools.sweep.study_doc import _findings
 
     words = " ".join(_findings(summary))
     assert "*gradient* keeps a larger minimum margin in motion than *fixed*" in words

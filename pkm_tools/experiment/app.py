@@ -5,7 +5,8 @@
 Runs the run matrix (:func:`pkm_tools.experiment.spec.run_matrix`) through the ROS 2
 node set in lockstep (one rosbag2 MCAP bag per run under ``OUT/bags/<run>/``) or,
 with ``--no-ros``, on the ROS-free cores; then writes ``OUT/summary.json``,
-``OUT/summary.md``, the figures, the animation, and the results section of README.md.
+``OUT/summary.md``, the figures, the animation, the results section of docs/results.md and its
+headline in README.md.
 Progress goes to stderr.
 """
 from __future__ import annotations
@@ -70,9 +71,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="ROS_DOMAIN_ID of the node sets (default 57; parallel runs use the next ones)")
     p.add_argument("--no-figures", action="store_true", help="skip figures and animation")
     p.add_argument("--no-animation", action="store_true", help="skip the GIF")
-    p.add_argument("--readme", default=None,
-                   help="README whose results section is regenerated (default: README.md when the whole "
-                        "experiment is written to the default --out results, else none; '' to skip)")
+    p.add_argument("--doc", default=None,
+                   help="Markdown file whose results section is regenerated (default: docs/results.md when the "
+                        "whole experiment is written to the default --out results, else none; '' to skip)")
+    p.add_argument("--headline", default=None,
+                   help="Markdown file whose results headline block is regenerated (default: README.md when "
+                        "--doc is the default; '' to skip)")
     p.add_argument("--save-records", action="store_true",
                    help="also save each run's time series as OUT/records/<run>.npz")
     p.add_argument("--from-records", default=None, metavar="DIR",
@@ -176,9 +180,10 @@ WORKSPACE_THRESHOLDS = (0.05, 0.5, 1.0, 2.0)
 
 
 def make_outputs(specs: Sequence[RunSpec], records: Sequence[RunRecord], out: Path, *, figures: bool = True,
-                 animation: bool = True, readme: str | None = "README.md", command: str = "",
-                 wall_time_s: float = 0.0) -> dict[str, Any]:
-    """Summary files, figures, animation and README section from the records; returns the summary doc."""
+                 animation: bool = True, doc: str | None = "docs/results.md", headline: str | None = "README.md",
+                 command: str = "", wall_time_s: float = 0.0) -> dict[str, Any]:
+    """Summary files, figures, animation, the results section of ``doc`` and the headline block of
+    ``headline`` from the records; returns the summary doc."""
     from pkm_sim.robot import load_robot
 
     from . import summary as S
@@ -198,11 +203,11 @@ def make_outputs(specs: Sequence[RunSpec], records: Sequence[RunRecord], out: Pa
     extra["figures"] = figs
     jpath, mpath = S.write_summary(entries, specs, out, extra=extra)
     _log(f"wrote {jpath} and {mpath}")
-    if readme:
-        from .readme import update_readme
+    if doc:
+        from .results_doc import write_results
 
-        update_readme(jpath, readme)
-        _log(f"updated the results section of {readme}")
+        write_results(jpath, doc, headline or None)
+        _log(f"updated the results section of {doc}" + (f" and its headline in {headline}" if headline else ""))
     return json.loads(jpath.read_text())
 
 
@@ -255,13 +260,14 @@ def _figures(specs, records, entries, maps, out: Path, animation: bool) -> dict[
     return figs
 
 
-def _readme_target(args: argparse.Namespace) -> str | None:
-    """The README to regenerate: the one asked for, or README.md for the whole experiment in the
-    default folder only (a run written elsewhere, or a subset, must not rewrite the README's
-    results, whose links point into results/)."""
-    if args.readme is not None:
-        return args.readme or None
-    return "README.md" if not args.runs and Path(args.out) == Path("results") else None
+def _doc_targets(args: argparse.Namespace) -> tuple[str | None, str | None]:
+    """The results doc and headline file to regenerate: those asked for, or docs/results.md and
+    README.md for the whole experiment in the default folder only (a run written elsewhere, or a
+    subset, must not rewrite the published results, whose links point into results/)."""
+    default = not args.runs and Path(args.out) == Path("results")
+    doc = args.doc if args.doc is not None else ("docs/results.md" if default else "")
+    headline = args.headline if args.headline is not None else ("README.md" if default and args.doc is None else "")
+    return doc or None, headline or None
 
 
 def run_experiment(argv: Sequence[str] | None = None) -> int:
@@ -299,8 +305,9 @@ def run_experiment(argv: Sequence[str] | None = None) -> int:
     if args.save_records:
         for r in records:
             r.save(out / "records" / f"{r.name}.npz")
+    doc, headline = _doc_targets(args)
     command = "python -m pkm_tools.experiment " + " ".join(argv if argv is not None else sys.argv[1:])
     make_outputs(specs, records, out, figures=not args.no_figures, animation=not args.no_animation,
-                 readme=_readme_target(args), command=command.strip(), wall_time_s=time.perf_counter() - t0)
+                 doc=doc, headline=headline, command=command.strip(), wall_time_s=time.perf_counter() - t0)
     _log(f"experiment done in {time.perf_counter() - t0:.0f} s")
     return 0  # a run that stopped early is a result (reported in the summary), not a failure

@@ -5,7 +5,8 @@
 
 Modules: :mod:`.study` (study files, validation, the runs of a study), :mod:`.runner` (one run,
 one task), :mod:`.store` (Parquet parts and the manifest), :mod:`.execute` (serial or Dask,
-progress), :mod:`.report` (figures, summary, README section), :mod:`.cli`.
+progress), :mod:`.report` (summary, figures and docs section: :mod:`.statistics`, :mod:`.figures`,
+:mod:`.study_doc`), :mod:`.cli`.
 Importing this package imports neither Dask nor rclpy.
 """
 from .study import RunParams, Study, load_study, study_from_dict

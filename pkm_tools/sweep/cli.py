@@ -2,7 +2,7 @@
 
     pkm sweep STUDY.yaml --out DIR [--workers N] [--scheduler ADDRESS] [--serial] [--resume]
                                    [--limit N] [--chunk N] [--loop compiled|python]
-    pkm sweep report DIR [DIR ...] [--readme README.md]
+    pkm sweep report DIR [DIR ...] [--doc docs/studies.md] [--headline README.md]
 """
 from __future__ import annotations
 
@@ -53,8 +53,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def build_report_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="pkm sweep report", description="Figures and summary of a study's results.")
-    p.add_argument("dir", nargs="+", help="output folder(s) of pkm sweep (the README section holds them in this order)")
-    p.add_argument("--readme", default="", help="README whose 'Beyond the paper' section is regenerated ('' = none)")
+    p.add_argument("dir", nargs="+", help="output folder(s) of pkm sweep (the docs section holds them in this order)")
+    p.add_argument("--doc", default="", help="Markdown file whose 'Beyond the paper' section is regenerated ('' = none)")
+    p.add_argument("--headline", default="", help="Markdown file whose studies headline block is regenerated, with --doc "
+                                                  "('' = none)")
     return p
 
 
@@ -65,7 +67,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             a = build_report_parser().parse_args(argv[1:])
             from .report import make_report
 
-            make_report([Path(d) for d in a.dir], readme=a.readme or None)
+            make_report([Path(d) for d in a.dir], doc=a.doc or None, headline=a.headline or None)
             return 0
         a = build_parser().parse_args(argv)
         if a.serial and (a.workers or a.scheduler):

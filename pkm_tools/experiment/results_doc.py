@@ -1,23 +1,23 @@
-"""The "Results" section of README.md, regenerated from ``summary.json``.
+"""The "Results" section of docs/results.md and its headline block in README.md, both built
+from ``summary.json``.
 
-Everything between the markers ``<!-- results:start -->`` and ``<!-- results:end -->``
-is replaced; every number in it is read from the summary (no number is typed by
-hand here: the text only says how to read them).  If the markers are missing, a
-``## Results`` section with them is appended.
+The section is the block ``results`` (between ``<!-- results:start -->`` and
+``<!-- results:end -->``), the headline the block ``results-headline``; every number in them is
+read from the summary (the text only says how to read them).  A file without the markers gets
+the block appended.
 """
 from __future__ import annotations
 
 import math
-import os
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
+from ..doc_blocks import link, markers, write_block
 from .summary import load_summary, summary_table, workspace_markdown
 
-__all__ = ["START", "END", "results_section", "update_readme"]
+__all__ = ["START", "END", "results_section", "results_headline", "write_results"]
 
-START = "<!-- results:start -->"
-END = "<!-- results:end -->"
+START, END = markers("results")
 
 _LABEL = {"3rrr": "3RRR", "prrr_2rrr": "PRRR+2RRR", "2prrr_rrr": "2PRRR+RRR", "3prrr": "3PRRR"}
 
@@ -215,19 +215,31 @@ def results_section(doc: Mapping[str, Any], results_rel: str = "results") -> str
     return "\n".join(lines)
 
 
-def update_readme(summary_path: str | Path, readme_path: str | Path) -> Path:
-    """Replace the results section of ``readme_path`` with one built from ``summary_path``."""
-    summary_path = Path(summary_path)
-    readme_path = Path(readme_path)
+def results_headline(doc: Mapping[str, Any], doc_link: str) -> str:
+    """The README's lines on the results: the 3RRR on the paper's path beside the best
+    redundant run of each configuration (by minimum margin, no FF), with a link to the section."""
+    runs = [r for r in doc["runs"] if not r["feedforward"]]
+    r0 = _find(runs, "3rrr", "none")
+    parts = []
+    if r0:
+        parts.append(f"the 3RRR reaches a type-II margin of {_g(r0['min_type2_margin'])} and a peak orientation error "
+                     f"of {_mrad(r0['peak_orientation_error_rad'])}")
+    for cfg in ("3prrr", "2prrr_rrr", "prrr_2rrr"):
+        b = _best([r for r in runs if r["configuration"] == cfg], "min_type2_margin")
+        if b:
+            parts.append(f"the {_LABEL[cfg]} ({b['planner']}) {_g(b['min_type2_margin'])} and "
+                         f"{_mrad(b['peak_orientation_error_rad'])}")
+    where = "through the node set" if any(r.get("bag") for r in doc["runs"]) else "on the ROS-free core"
+    return (f"On the paper's pick-and-place path, {len(doc['runs'])} runs {where} "
+            f"([{doc_link}]({doc_link}), `make demo`): " + "; ".join(parts) + ".")
+
+
+def write_results(summary_path: str | Path, doc_path: str | Path, headline_path: str | Path | None = None) -> Path:
+    """Replace the results section of ``doc_path`` with one built from ``summary_path``, and the
+    headline block of ``headline_path`` (README.md) where one is given."""
+    summary_path, doc_path = Path(summary_path), Path(doc_path)
     doc = load_summary(summary_path)
-    rel = os.path.relpath(summary_path.parent.resolve(), readme_path.parent.resolve())
-    body = results_section(doc, rel.replace(os.sep, "/"))
-    text = readme_path.read_text() if readme_path.exists() else ""
-    block = f"{START}\n{body}\n{END}"
-    if START in text and END in text and text.index(START) < text.index(END):
-        i, j = text.index(START), text.index(END) + len(END)
-        text = text[:i] + block + text[j:]
-    else:
-        text = text.rstrip("\n") + "\n\n" + block + "\n"
-    readme_path.write_text(text)
-    return readme_path
+    write_block(doc_path, "results", results_section(doc, link(summary_path.parent, doc_path)))
+    if headline_path is not None:
+        write_block(headline_path, "results-headline", results_headline(doc, link(doc_path, headline_path)))
+    return doc_path
