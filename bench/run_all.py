@@ -229,7 +229,7 @@ def _run(args: argparse.Namespace) -> int:
     print(f"| pkm_control.Controller + pkm_sim.Simulator (Python loop, {p['backend']}) | {p['wall']:.2f} | "
           f"{cl['duration'] / p['wall']:.1f}x | {p['err']:.2e} |")
 
-    print("\n## Batch: gain sweep of the closed-loop scenario (gains x 0.5 .. 1.5), fast_batch.run_batch\n")
+    print("\n## Batch: gain sweep of the closed-loop scenario (gains x 0.5 .. 1.5), closed_loop.run_batch\n")
     print("| simulations | threads | wall (s) | simulations / s | control periods / s |\n|---|---|---|---|---|")
     for b in B.bench_batch(n=16 if args.quick else 64):
         print(f"| {b['n']} x {b['duration']:g} s | {b['threads']} | {b['wall']:.2f} | {b['sims_per_second']:.1f} | "

@@ -29,7 +29,7 @@ USED_ELSEWHERE = {
     "ending_execution": "rclpy's CallbackGroup interface",
     "entity": "the argument of rclpy's CallbackGroup methods",
     "governor_steps": "GradientFlow's documented diagnostic counter, for the caller",
-    "final_qd": "a field of fast_batch.BatchResult, for the caller",
+    "final_qd": "a field of closed_loop.BatchResult, for the caller",
     "_watchdog": "the simulator node keeps its timer alive by holding it",
     "_realtime_timer": "the simulator node keeps its timer alive by holding it",
     "sim_services": "the simulator node holds its services (their callbacks are its methods)",
