@@ -308,6 +308,9 @@ class GoalPlanner:
         if st is not None and not st.started and k >= st.k_rest:
             if not st.done:
                 return not self.wait_for_plans
+            if st.error:  # (done before the caller's work_done: the goal ends here, holding the rest)
+                self.work_done()
+                return True
             self._start_stage(g, k)
         return True
 

@@ -379,3 +379,24 @@ def test_sliders_moving_into_their_stroke_end_rest_there_and_every_setpoint_is_v
     planner = Planner("3prrr", path, strategy="none")
     planner.strategy = strat
     assert all(sp.valid for sp in planner.setpoints(ts))
+
+
+def test_an_optimized_goal_whose_profile_fails_before_work_done_ends_unreachable_and_publishing_goes_on():
+    """The profile's job runs outside the lock and may fail (here: the sliders rest at a stroke end, where
+    the optimiser's clearance refuses a start) before the adapter calls work_done; publishing in between
+    (the goal's own submit, the next clock) ends the goal with the reason and holds the rest."""
+    core = _core(strategy="fixed")
+    lo = load_robot("3prrr").zeta_limits[:, 0]
+    g0 = core.submit(G.GoalRequest([0.1, 0.02, 0.45], strategy="fixed", zeta=list(lo), label="f"), 0, 0)
+    k = _publish(core, {}, 0, 20000, _q9)
+    assert g0.outcome.code == G.SUCCEEDED
+    g = core.submit(G.GoalRequest([0.05, 0.0, 0.5], strategy="optimized", label="o"), k, k * DT_NS)
+    job = core.take_work()
+    job()  # fails: start_zeta at the stroke end
+    assert g.stage.done and "start_zeta" in g.stage.error and g.outcome is None
+    sps = {}
+    k1 = _publish(core, sps, k, k + 50)  # before work_done
+    assert k1 == k + 51 and g.outcome.code == G.UNREACHABLE and "no optimised profile" in g.outcome.message
+    assert all(sp.valid for sp in sps.values()) and np.abs(sps[k + 50].pose_d).max() == 0.0
+    core.work_done()  # (nothing left to end)
+    assert core.goal is None and sum(e[0] == "done" and e[1] is g for e in core.events) == 1
