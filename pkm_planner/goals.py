@@ -430,7 +430,17 @@ class GoalPlanner:
             raise GoalRejected(f"strategy 'optimized' is not applicable to robot {robot.name!r}: it has no active "
                                "slider; use strategy 'none'")
         t_s = k_s * self.dt
-        moving = max(np.abs(Xd).max(), np.abs(Xdd).max(), np.abs(zd).max(), np.abs(zdd).max()) > _REST
+        # the optimised move starts within the optimiser's stroke clearance: sliders resting nearer a
+        # stroke end (where a fixed plan or a stop may leave them) are first moved in, with the stop
+        lim = robot.zeta_limits
+        c = self.strategy_params.get("optimized", {}).get("stroke_clearance")
+        if c is None:
+            from .optimized import OptimizerOptions
+
+            c = OptimizerOptions().stroke_clearance
+        band_lo, band_hi = lim[:, 0] + float(c), lim[:, 1] - float(c)
+        moving = max(np.abs(Xd).max(), np.abs(Xdd).max(), np.abs(zd).max(), np.abs(zdd).max()) > _REST or \
+            bool(np.any((z < band_lo) | (z > band_hi)))
         X_rest, z_rest, k_rest = X, z, k_s
         # the platform rests from k_rest until the optimised move starts: what the plan was before
         # must not go on (the configured path, say, moving on while the profile is computed)
@@ -440,8 +450,7 @@ class GoalPlanner:
             stop = stop_path(t_s, X, Xd, Xdd, self.settings.limits)
             T = max(float(stop.durations[0]), stop_duration(zd, zdd, self.settings.limits))
             stop = PosePath(stop.poses, [T], [0.0, 0.0], start_time=t_s, start_velocity=Xd, start_acceleration=Xdd)
-            lim = robot.zeta_limits
-            z_rest = np.clip(z + rest_offset(zd, zdd, T), lim[:, 0], lim[:, 1])
+            z_rest = np.clip(z + rest_offset(zd, zdd, T), band_lo, band_hi)
             sl = SliderMove(robot, stop, br, PosePath([z, z_rest], [T], [0.0, 0.0], start_time=t_s,
                                                      start_velocity=zd, start_acceleration=zdd), "optimized")
             why = plan_problem(robot, br, stop, sl, t_s, req.allow_singular)

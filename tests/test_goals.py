@@ -381,22 +381,46 @@ def test_sliders_moving_into_their_stroke_end_rest_there_and_every_setpoint_is_v
     assert all(sp.valid for sp in planner.setpoints(ts))
 
 
+
 def test_an_optimized_goal_whose_profile_fails_before_work_done_ends_unreachable_and_publishing_goes_on():
-    """The profile's job runs outside the lock and may fail (here: the sliders rest at a stroke end, where
-    the optimiser's clearance refuses a start) before the adapter calls work_done; publishing in between
-    (the goal's own submit, the next clock) ends the goal with the reason and holds the rest."""
-    core = _core(strategy="fixed")
-    lo = load_robot("3prrr").zeta_limits[:, 0]
-    g0 = core.submit(G.GoalRequest([0.1, 0.02, 0.45], strategy="fixed", zeta=list(lo), label="f"), 0, 0)
-    k = _publish(core, {}, 0, 20000, _q9)
-    assert g0.outcome.code == G.SUCCEEDED
-    g = core.submit(G.GoalRequest([0.05, 0.0, 0.5], strategy="optimized", label="o"), k, k * DT_NS)
+    """The profile's job runs outside the lock and may fail (here: a parameter the optimiser refuses)
+    before the adapter calls work_done; publishing in between (the goal's own submit, the next clock)
+    ends the goal with the reason and holds the rest, once."""
+    core = G.GoalPlanner(lambda: Planner("3prrr", PosePath([PAPER_START], [], [0.0]), "fixed"), DT_NS,
+                         G.GoalSettings(), {"optimized": {"cache_dir": 5}}, "fixed")
+    g = core.submit(G.GoalRequest([0.05, 0.0, 0.5], strategy="optimized", label="o"), 10, 10 * DT_NS)
     job = core.take_work()
-    job()  # fails: start_zeta at the stroke end
-    assert g.stage.done and "start_zeta" in g.stage.error and g.outcome is None
+    job()
+    assert g.stage.done and "cache_dir" in g.stage.error and g.outcome is None
     sps = {}
-    k1 = _publish(core, sps, k, k + 50)  # before work_done
-    assert k1 == k + 51 and g.outcome.code == G.UNREACHABLE and "no optimised profile" in g.outcome.message
-    assert all(sp.valid for sp in sps.values()) and np.abs(sps[k + 50].pose_d).max() == 0.0
+    k = _publish(core, sps, 10, 60)  # before work_done
+    assert k == 61 and g.outcome.code == G.UNREACHABLE and "no optimised profile" in g.outcome.message
+    assert all(sp.valid for sp in sps.values()) and np.abs(sps[60].pose_d).max() == 0.0
     core.work_done()  # (nothing left to end)
     assert core.goal is None and sum(e[0] == "done" and e[1] is g for e in core.events) == 1
+
+
+def test_an_optimized_goal_from_sliders_at_a_stroke_end_first_moves_them_within_the_clearance():
+    """A fixed goal leaves chain 1's slider at its lower stroke end, inside the optimiser's clearance,
+    where its profile cannot start: the optimised goal's stop moves it in (continuously, within the
+    stroke) and the profile starts from there; the goal succeeds."""
+    core = _core(strategy="fixed")
+    robot = load_robot("3prrr")
+    lim = robot.zeta_limits
+    g0 = core.submit(G.GoalRequest([0.1, 0.02, 0.45], strategy="fixed", zeta=[lim[0, 0], 0.0, 0.0], label="f"), 0, 0)
+    sps = {}
+    k = _publish(core, sps, 0, 20000, _q9)
+    assert g0.outcome.code == G.SUCCEEDED and sps[k - 1].zeta[0] == lim[0, 0]
+    g = core.submit(G.GoalRequest([0.05, 0.0, 0.5], strategy="optimized", label="o"), k, k * DT_NS)
+    job = core.take_work()
+    job()
+    core.work_done()
+    assert g.stage.error is None and g.outcome is None
+    k1 = _publish(core, sps, k, k + 20000, _q9)
+    assert g.outcome is not None and g.outcome.code == G.SUCCEEDED, g.outcome
+    Z = np.array([sps[j].zeta for j in range(k - 1, k1)])
+    assert np.all((Z >= lim[:, 0]) & (Z <= lim[:, 1]))
+    c = 1e-4  # m, the optimiser's default stroke clearance
+    start = sps[int(round(g.t_start * 1e9 / DT_NS))].zeta
+    assert start[0] >= lim[0, 0] + c - 1e-12 and start[0] <= lim[0, 0] + c + 1e-9
+    assert np.abs(np.diff(Z, axis=0)).max() < 1e-5  # m per period: no jump
