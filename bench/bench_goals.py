@@ -78,21 +78,22 @@ def main(argv=None) -> int:
     client = ActionClient(node, MoveTo, ACTIONS["move_to"])
     state = node.create_client(GetSimulationState, SERVICES["get_simulation_state"])
 
-    def spin_until(cond, timeout=120.0) -> None:
+    def spin_until(cond, timeout=120.0, what="") -> None:
         t0 = time.monotonic()
         while not cond():
             if time.monotonic() - t0 > timeout:
-                raise RuntimeError("bench_goals: timed out")
+                raise RuntimeError(f"bench_goals: timed out after {timeout:g} s waiting for {what}")
             ex.spin_once(timeout_sec=0.002)
 
     def steps() -> int:
         f = state.call_async(GetSimulationState.Request())
-        spin_until(f.done, 10.0)
+        spin_until(f.done, 10.0, what="pkm/get_simulation_state")
         return int(f.result().step)
 
     rows: dict[str, list[tuple[float, float, float]]] = {s: [] for s in STRATEGIES}
     try:
-        spin_until(lambda: client.server_is_ready() and state.service_is_ready() and status.steps > 100, 120.0)
+        spin_until(lambda: client.server_is_ready() and state.service_is_ready() and status.steps > 100, 120.0,
+                   what="the action server, the state service and 100 steps")
         k0, c0 = steps(), _cpu_s(pids["planner"])  # before the first goal: no joint_states reader in the planner
         t_idle = time.monotonic() + 2.0
         spin_until(lambda: time.monotonic() >= t_idle)
@@ -113,15 +114,17 @@ def main(argv=None) -> int:
                 goal.poses = [p]
                 sent_at = time.monotonic()
                 f = client.send_goal_async(goal)
-                spin_until(f.done)
+                spin_until(f.done, what=f"the answer to goal {goal.label}")
                 if not f.result().accepted:
                     raise RuntimeError(f"bench_goals: goal {goal.label} rejected")
                 r = f.result().get_result_async()
-                spin_until(r.done)
+                spin_until(r.done, what=f"the result of goal {goal.label}")
                 k2, c2 = steps(), _cpu_s(pids["planner"])
                 res = r.result().result
+                if not res.success:  # (its start and CPU would not be a goal's cost)
+                    raise RuntimeError(f"bench_goals: goal {goal.label} ended {res.message!r}")
                 t_s = stamp_ns(res.start_time)
-                spin_until(lambda t_s=t_s: t_s in arrivals, 10.0)
+                spin_until(lambda t_s=t_s: t_s in arrivals, 10.0, what="the first setpoint of the move")
                 idle = 1e6 * (c1 - c0) / max(1, k1 - k0)
                 busy = 1e6 * (c2 - c1) / max(1, k2 - k1)
                 rows[strategy].append((1e3 * (arrivals[t_s] - sent_at), busy, idle))
