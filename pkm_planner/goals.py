@@ -26,7 +26,8 @@ The slider strategy of a goal: ``gradient`` goes on from the sliders' present st
 continues, :meth:`pkm_planner.redundancy.RedundancyStrategy.continue_on`, or starts there);
 ``fixed`` and ``none`` move the sliders with the first move to the goal's ``zeta`` (or to 0)
 or hold them where they come to rest (:class:`pkm_planner.moves.SliderMove`); ``optimized``
-first brings pose and sliders to rest (if they move), then follows the profile optimised for the
+first brings pose and sliders to rest (if they move; sliders within the optimiser's stroke
+clearance of a stroke end are moved in to it), then follows the profile optimised for the
 move from there (:mod:`pkm_planner.optimized`), which :meth:`GoalPlanner.take_work` hands out to
 be computed outside the caller's lock.  With ``wait_for_plans`` (lockstep) publishing waits at the
 start of that move until the profile is ready, so the run does not depend on how long it took;
