@@ -340,6 +340,35 @@ def test_goals_move_the_robot_preempt_cancel_and_are_rejected_with_a_reason(ros_
         ros_processes.stop(launch, timeout=30.0)
 
 
+def test_an_optimized_goal_from_a_slider_at_its_stroke_end_is_answered_and_succeeds(ros_processes, ros_domain,
+                                                                                    tmp_path):
+    """goals_3prrr in lockstep: pkm move with strategy fixed leaves chain 1's slider at its lower stroke
+    end (inside the optimiser's stroke clearance, as a fixed goal after the gradient flow does); then
+    an optimised goal, each from a fresh pkm move process.  Its goal request is answered (accepted)
+    and it succeeds within the paper run's settled error; the sliders stay within the stroke."""
+    tol_p, _ = _settled_error()
+    lim = load_robot("3prrr").zeta_limits
+    launch = _launch(ros_processes, tmp_path, "goals_3prrr", "--set", "simulator.effort_timeout=60.0")
+    probe = _Probe(ros_domain)
+    try:
+        probe.matched(probe.goal_pub, "planner")
+        code, out = _pkm(ros_processes, ["move", "0.10", "0.0", "0.45", "--strategy", "fixed",
+                                         "--zeta", repr(float(lim[0, 0])), "0.0", "0.0"])
+        assert code == 0 and "pkm move: succeeded" in out, out
+        probe.diags.clear()
+        code, out = _pkm(ros_processes, ["move", "0.03", "0.06", "0.55", "--strategy", "optimized"])
+        assert "no answer" not in out, (out, probe.diags[-5:])
+        assert code == 0 and "pkm move: succeeded" in out, (out, probe.diags[-5:])
+        err_mm = float(re.search(r"final pose \(.*\), error ([0-9.]+) mm", out).group(1))
+        assert err_mm * 1e-3 <= tol_p, out
+        with probe.lock:
+            Z = np.array([p for p, _, _ in probe.setpoints.values()])[:, 3:]  # the sliders' setpoints, m
+        assert Z.size and np.all((Z >= lim[:, 0] - 1e-12) & (Z <= lim[:, 1] + 1e-12)), Z.min(axis=0)
+    finally:
+        probe.close()
+        ros_processes.stop(launch, timeout=30.0)
+
+
 # ----------------------------------------------------------------------------- 3RRR: a type-II crossing
 def test_a_3rrr_goal_through_a_type2_singularity_is_rejected_with_its_time_and_margin(ros_context):
     """The planner node (3RRR, sliders locked) refuses the paper's move, which crosses det A = 0, saying
