@@ -26,7 +26,8 @@ The slider strategy of a goal: ``gradient`` goes on from the sliders' present st
 continues, :meth:`pkm_planner.redundancy.RedundancyStrategy.continue_on`, or starts there);
 ``fixed`` and ``none`` move the sliders with the first move to the goal's ``zeta`` (or to 0)
 or hold them where they come to rest (:class:`pkm_planner.moves.SliderMove`); ``optimized``
-first brings pose and sliders to rest (if they move), then follows the profile optimised for the
+first brings pose and sliders to rest (if they move; sliders within the optimiser's stroke
+clearance of a stroke end are moved in to it), then follows the profile optimised for the
 move from there (:mod:`pkm_planner.optimized`), which :meth:`GoalPlanner.take_work` hands out to
 be computed outside the caller's lock.  With ``wait_for_plans`` (lockstep) publishing waits at the
 start of that move until the profile is ready, so the run does not depend on how long it took;
@@ -101,6 +102,9 @@ class GoalPlanner:
         if st is not None and not st.started and k >= st.k_rest:
             if not st.done:
                 return not self.wait_for_plans
+            if st.error:  # (done before the caller's work_done: the goal ends here, holding the rest)
+                self.work_done()
+                return True
             self._start_stage(g, k)
         return True
 
@@ -220,7 +224,17 @@ class GoalPlanner:
             raise GoalRejected(f"strategy 'optimized' is not applicable to robot {robot.name!r}: it has no active "
                                "slider; use strategy 'none'")
         t_s = k_s * self.dt
-        moving = max(np.abs(Xd).max(), np.abs(Xdd).max(), np.abs(zd).max(), np.abs(zdd).max()) > REST
+        # the optimised move starts within the optimiser's stroke clearance: sliders resting nearer a
+        # stroke end (where a fixed plan or a stop may leave them) are first moved in, with the stop
+        lim = robot.zeta_limits
+        c = self.strategy_params.get("optimized", {}).get("stroke_clearance")
+        if c is None:
+            from .optimized import OptimizerOptions
+
+            c = OptimizerOptions().stroke_clearance
+        band_lo, band_hi = lim[:, 0] + float(c), lim[:, 1] - float(c)
+        moving = max(np.abs(Xd).max(), np.abs(Xdd).max(), np.abs(zd).max(), np.abs(zdd).max()) > REST or \
+            bool(np.any((z < band_lo) | (z > band_hi)))
         X_rest, z_rest, k_rest = X, z, k_s
         # the platform rests from k_rest until the optimised move starts: what the plan was before
         # must not go on (the configured path, say, moving on while the profile is computed)
@@ -230,8 +244,7 @@ class GoalPlanner:
             stop = stop_path(t_s, X, Xd, Xdd, self.settings.limits)
             T = max(float(stop.durations[0]), stop_duration(zd, zdd, self.settings.limits))
             stop = PosePath(stop.poses, [T], [0.0, 0.0], start_time=t_s, start_velocity=Xd, start_acceleration=Xdd)
-            lim = robot.zeta_limits
-            z_rest = np.clip(z + rest_offset(zd, zdd, T), lim[:, 0], lim[:, 1])
+            z_rest = np.clip(z + rest_offset(zd, zdd, T), band_lo, band_hi)
             sl = SliderMove(robot, stop, br, PosePath([z, z_rest], [T], [0.0, 0.0], start_time=t_s,
                                                      start_velocity=zd, start_acceleration=zdd), "optimized")
             why = plan_problem(robot, br, stop, sl, t_s, req.allow_singular)
