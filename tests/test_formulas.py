@@ -83,8 +83,10 @@ def test_wrap_angle_one_definition():
     grid = np.concatenate([np.linspace(-40.0, 40.0, 2001), a, inside, [-math.pi, math.inf, math.nan]])
     scalar = [wrap_angle(float(v)) for v in grid]
     assert all(type(v) is float for v in scalar)
-    np.testing.assert_array_equal(np.array(scalar), wrap_angle(grid))
-    np.testing.assert_array_equal(np.array([compiled.wrap_angle(float(v)) for v in grid]), wrap_angle(grid))
+    with np.errstate(invalid="ignore"):  # inf wraps to NaN
+        vector = wrap_angle(grid)
+    np.testing.assert_array_equal(np.array(scalar), vector)
+    np.testing.assert_array_equal(np.array([compiled.wrap_angle(float(v)) for v in grid]), vector)
 
 
 def test_det3_one_definition():
