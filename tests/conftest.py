@@ -11,6 +11,10 @@
 * Every test has a domain of its own, so no node's start-up check for a live node of its name
   (:mod:`pkm_ros.live_nodes`) can find one: the session shortens its discovery wait to
   :data:`SUITE_DISCOVERY_WAIT` s (a test of the check starts its processes without it).
+* The tests live in folders by package (:data:`FOLDER_MARKERS`); each test carries the markers
+  of its folder, ``ros`` and ``processes``, so ``pytest -m "not ros and not processes"`` runs
+  the model, planner and controller tests alone.  The helpers beside this file (ros_helpers,
+  reference_cases, data/) serve every folder.
 """
 from __future__ import annotations
 
@@ -170,3 +174,40 @@ def ros_processes(ros_domain: int) -> Iterator[ProcessGroup]:
         except ProcessLookupError:
             pass
     assert not left, f"processes left behind in ROS domain {ros_domain}: {left}"
+
+
+# ------------------------------------------------------------------ markers by folder
+
+#: The folders of tests/ by package, and the markers every test in one carries:
+#: ``pytest -m "not ros and not processes"`` runs model/, planner/ and control/ alone.
+FOLDER_MARKERS: dict[str, tuple[str, ...]] = {
+    "model": (),                        # pkm_sim: the model, the simulator, the compiled kernels
+    "planner": (),                      # pkm_planner's core
+    "control": (),                      # pkm_control's core
+    "ros": ("ros",),                    # pkm_ros and the nodes in this process, over real rclpy and Fast DDS
+    "processes": ("ros", "processes"),  # node sets, launches and bags as processes
+    "tools": ("processes",),            # pkm_tools: the experiment's node sets, the studies' Dask workers
+    "repo": ("processes",),             # the repository: linters, builds, docs in step with the code
+}
+MARKERS = {
+    "ros": "uses rclpy and Fast DDS (tests/ros/, tests/processes/)",
+    "processes": "starts processes of its own: node sets, Dask workers, builds, linters "
+                 "(tests/processes/, tests/tools/, tests/repo/)",
+}
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    for name, what in MARKERS.items():
+        config.addinivalue_line("markers", f"{name}: {what}")
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Each test gets the markers of its folder (a test file outside the folders gets none)."""
+    here = Path(__file__).resolve().parent
+    for item in items:
+        try:
+            folder = item.path.resolve().relative_to(here).parts[0]
+        except ValueError:
+            continue
+        for name in FOLDER_MARKERS.get(folder, ()):
+            item.add_marker(name)
