@@ -14,7 +14,7 @@ from pkm_sim import kinematics as K
 from pkm_sim import load_robot
 from pkm_sim.robot import BETA_IDX, POSE_IDX, THETA_IDX, ZETA_IDX
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 Z6 = np.zeros(6)
 
 

@@ -40,7 +40,7 @@ def test_cache_is_outside_the_source_tree():
     the sources (numba's default is __pycache__ beside the module)."""
     import sys
 
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     folder = cache.cache_dir().resolve()
     pkg = Path(cache.__file__).resolve().parent
     assert pkg not in folder.parents and folder != pkg
@@ -75,7 +75,7 @@ def test_a_second_start_loads_the_kernels_from_the_disk_cache_without_compiling(
     import subprocess
     import sys
 
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(Path(__file__).resolve().parents[1])] + sys.path))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(Path(__file__).resolve().parents[2])] + sys.path))
     runs = [subprocess.run([sys.executable, "-c", _CACHED_START], capture_output=True, text=True, env=env,
                            timeout=900) for _ in range(2)]
     for r in runs:

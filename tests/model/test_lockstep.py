@@ -22,7 +22,7 @@ import pytest
 from pkm_sim import lockstep
 from pkm_sim.lockstep import Arrival, Freshness, StampPairer, StampSequence, classify
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 DT = 200_000  # ns, the default control period
 
 

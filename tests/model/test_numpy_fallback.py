@@ -19,7 +19,7 @@ import pkm_sim
 from pkm_control.controller import Controller, ControllerConfig
 from pkm_sim import dynamics as dy
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 X0 = (0.150, 0.000, math.radians(25.0))
 ZETA = (0.10, -0.05, 0.02)
 EFFORTS = [[0.2, -0.1, 0.05, 1.0, -2.0, 0.5], [-0.3, 0.2, 0.1, -1.5, 0.5, 2.0]] * 5  # N m, N; 10 periods

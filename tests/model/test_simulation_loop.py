@@ -14,7 +14,7 @@ import pytest
 from pkm_sim.ros.parameters import SIMULATOR_PARAMETERS, simulator_from_parameters
 from pkm_sim.simulation_loop import SimulationLoop
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 DT = 200_000  # ns, the default control period
 EFFORT = np.array([0.2, -0.1, 0.05, 1.0, -0.5, 0.3])  # N m, N
 

@@ -259,7 +259,7 @@ def test_a_profile_that_misses_the_deflected_floor_is_reoptimised_robust_and_its
     from pkm_tools.sweep import runner
     from pkm_tools.sweep.study import load_study, nominal_robot
 
-    st = load_study(Path(__file__).resolve().parents[1] / "config/studies/random_moves.yaml")
+    st = load_study(Path(__file__).resolve().parents[2] / "config/studies/random_moves.yaml")
     combo = next(i for i, c in enumerate(st.combinations) if c["configuration"] == "3prrr" and c["planner"] == "optimized")
     p = st.run(5 * len(st.combinations) + combo)
     rows, results = {}, {}

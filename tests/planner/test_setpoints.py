@@ -12,7 +12,7 @@ from pkm_sim import load_robot
 from pkm_sim.errors import ConfigError, UnreachablePoseError
 from pkm_sim.robot import ACTUATOR_IDX, PAPER_START
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def unwrap_diff(a, b):

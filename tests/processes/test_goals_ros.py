@@ -37,7 +37,7 @@ from pkm_tools.bag import read_bag
 
 from ros_helpers import DT_NS, PKM, bag_plain, core_run, run_pkm
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _quaternion_z(alpha: float) -> tuple[float, float]:

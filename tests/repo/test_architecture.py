@@ -15,7 +15,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 PACKAGES = ("pkm_sim", "pkm_planner", "pkm_control", "pkm_ros", "pkm_tools")
 #: The subpackages that hold the nodes, one per core package: the only ones of the cores that import ROS.
 ROS_PACKAGES = ("pkm_sim.ros", "pkm_planner.ros", "pkm_control.ros")

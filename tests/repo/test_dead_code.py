@@ -13,7 +13,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 #: What vulture reads: everything that may hold or use a name of the project.
 SOURCES = ("pkm_sim", "pkm_ros", "pkm_planner", "pkm_control", "pkm_tools", "bench", "scripts", "launch", "tests",
            "setup.py")
@@ -35,6 +35,8 @@ USED_ELSEWHERE = {
     "sim_services": "the simulator node holds its services (their callbacks are its methods)",
     "_negative_number_matcher": "argparse reads it to tell negative numbers from options",
     "_ros_session_isolation": "an autouse pytest fixture",
+    "pytest_configure": "a pytest hook (tests/conftest.py: the markers)",
+    "pytest_collection_modifyitems": "a pytest hook (tests/conftest.py: the markers by folder)",
     "Offset": "a test strategy registered by its decorator",
 }
 
@@ -129,7 +131,7 @@ def test_requirements_in_names_no_unused_pytest_plugin():
              for ln in (ROOT / "requirements.in").read_text().splitlines() if ln.strip() and not ln.startswith("#")]
     assert "pytest" in names
     assert [n for n in names if n.startswith("pytest-")] == [], names
-    where = ["tests", "setup.cfg", "Makefile", "scripts", ":!tests/test_dead_code.py"]
+    where = ["tests", "setup.cfg", "Makefile", "scripts", ":!tests/repo/test_dead_code.py"]
     uses = subprocess.run(["git", "grep", "-n", "-E", r"reruns|flaky|mark\.repeat|--count=", "--", *where],
                           cwd=ROOT, capture_output=True, text=True, timeout=60)
     # git grep: 1 = searched and found nothing; 0 = found; anything else = it could not search

@@ -6,7 +6,7 @@ import sysconfig
 from pathlib import Path
 
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_rclpy_is_real_and_uses_fast_dds():

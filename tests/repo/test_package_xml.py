@@ -20,7 +20,7 @@ from pathlib import Path
 import yaml
 from catkin_pkg.package import parse_package
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 #: The installed Python packages (setup.py) and the launch file: their imports are exec_depends.
 INSTALLED = ("pkm_sim", "pkm_planner", "pkm_control", "pkm_ros", "pkm_tools")
 #: Modules of the project itself (the installed packages and the tests' helpers).

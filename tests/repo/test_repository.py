@@ -16,7 +16,7 @@ import subprocess
 from functools import lru_cache
 from pathlib import Path, PurePosixPath
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 # Folders that are never part of the sources (the venv, build trees, caches), for the walk
 # used when the tree is not a git checkout (an unpacked archive).

@@ -42,7 +42,7 @@ from pkm_tools.launch import scenario_path
 from ros_helpers import NodeSet
 
 SECRET = "hunter2-S3CRET-token"
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 #: every parameter of the three nodes that names a file or folder
 FILE_PARAMETERS = {"simulator": {"robot"}, "planner": {"robot", "optimized.cache_dir"}, "controller": {"robot"}}

@@ -25,7 +25,7 @@ from pkm_sim.params import load_node_parameters, node_key_matches, node_paramete
 from pkm_tools.bag import default_topics
 from pkm_tools.launch import node_command
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 CONFIG = ROOT / "config"
 SCENARIOS = sorted((CONFIG / "scenarios").glob("*.yaml"))
 

@@ -14,7 +14,7 @@ from pkm_msgs.msg import GoalProgress, KinematicState
 from pkm_ros.interfaces import TOPICS, topic_types
 from pkm_sim.ros.node import SIMULATOR_PARAMETERS
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 FRAME = next(s.default for s in SIMULATOR_PARAMETERS if s.name == "frame_id")
 MSG_CLASSES = {"geometry_msgs/msg/PoseStamped": PoseStamped, "pkm_msgs/msg/KinematicState": KinematicState,
                "pkm_msgs/msg/GoalProgress": GoalProgress}

@@ -16,7 +16,7 @@ import pytest
 from pkm_sim.errors import ConfigError
 from pkm_tools.launch import NODE_MODULES, SIM_TIME_NODES, config_dir, node_command, plan, scenario_path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 LAUNCH = ROOT / "launch" / "pkm.launch.py"
 
 

@@ -22,7 +22,7 @@ from pkm_tools.sweep.execute import SweepOptions, run_sweep
 from pkm_tools.sweep.store import Store, read_table
 from pkm_tools.sweep.study import load_study, perturbed_robot
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 STUDY = textwrap.dedent("""\
     name: tiny
