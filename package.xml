@@ -7,7 +7,7 @@
   <maintainer email="dev@example.com">redundant_pkm developers</maintainer>
   <license>Apache-2.0</license>
 
-  <!-- What the code imports (tests/test_package_xml.py compares this list with the imports
+  <!-- What the code imports (tests/repo/test_package_xml.py compares this list with the imports
        of pkm_sim, pkm_planner, pkm_control and launch/, and with those of tests/, and every key
        with rosdistro's names in tests/data/rosdep_keys.yaml). -->
   <!-- ROS 2 packages -->

@@ -7,7 +7,7 @@ from setuptools import find_packages, setup
 PACKAGE = "redundant_pkm"
 
 #: pip extras: what only some tools need and rosdep has no key for (``pip install 'redundant_pkm[studies]'``;
-#: tests/test_package_xml.py checks the studies' imports against it).
+#: tests/repo/test_package_xml.py checks the studies' imports against it).
 EXTRAS = {
     "studies": ["dask[distributed]", "pyarrow"],  # pkm sweep: the design studies on Dask, results as Parquet
 }

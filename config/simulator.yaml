@@ -1,5 +1,5 @@
 # Simulator node parameters (pkm_sim.ros.node), ROS 2 parameter-file format.
-# SI units, radians.  These are the node's defaults (tests/test_ros_nodes.py checks that
+# SI units, radians.  These are the node's defaults (tests/ros/test_ros_nodes.py checks that
 # they match the code).  A scenario (config/scenarios/*.yaml) overrides some of them.
 # "/**/simulator" matches a node named simulator in any namespace (pkm launch --namespace).
 /**/simulator:

@@ -1,6 +1,6 @@
 """Two elementary formulas of the model, each with one home: :func:`wrap_angle` and :func:`det3`.
 
-Their compiled twins (:mod:`pkm_sim.compiled.numerics`) are pinned to them by tests/test_formulas.py.
+Their compiled twins (:mod:`pkm_sim.compiled.numerics`) are pinned to them by tests/model/test_formulas.py.
 """
 from __future__ import annotations
 

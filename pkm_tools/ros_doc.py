@@ -3,7 +3,7 @@
     python -m pkm_tools.ros_doc          # print the tables
     python -m pkm_tools.ros_doc --write  # replace the generated part of docs/ros.md
 
-tests/test_ros_nodes.py checks that docs/ros.md holds exactly what this prints.
+tests/ros/test_ros_nodes.py checks that docs/ros.md holds exactly what this prints.
 """
 from __future__ import annotations
 

@@ -6,7 +6,7 @@
 # realtime_priority (simulator, controller) stays 0 here.  With 50 on both (SCHED_FIFO, and a
 # 0.1 ms GIL switch interval) the period starts keep p99 ~0.3 ms instead of 1-3 ms
 # (bench/bench_ros_loop.py --realtime --priority 50), but the recovery after a controller
-# restart (tests/test_ros_processes.py) then fails in about 2 of 5 runs, cause not found yet.
+# restart (tests/processes/test_ros_processes.py) then fails in about 2 of 5 runs, cause not found yet.
 /**:
   ros__parameters:
     robot: 3prrr

@@ -5,7 +5,7 @@ The nodes publish serialized bytes (``publisher.publish(bytes)``) and take raw b
 (``raw=True`` subscriptions) on the hot path: the generated Python message classes
 convert every field through Python on each publish and take, while this packs the few
 numbers in one pass.  The middleware sees the
-same bytes either way; ``tests/test_cdr.py`` checks every encoder against rosidl's own
+same bytes either way; ``tests/ros/test_cdr.py`` checks every encoder against rosidl's own
 deserializer and every decoder against its serializer.
 
 Format (what rmw_fastrtps writes): a 4-byte encapsulation header ``00 01 00 00``

@@ -20,7 +20,7 @@ class _Layout:
     relative to the payload start as ``x`` pad bytes) and every message is then one
     ``Struct.pack`` of the encapsulation header, the stamp, the fixed parts (:attr:`fixed`,
     lengths and string bytes, in field order) and the numbers: a few microseconds instead of
-    one Python call per field (``tests/test_cdr.py`` reads every layout back with rosidl).
+    one Python call per field (``tests/ros/test_cdr.py`` reads every layout back with rosidl).
     """
 
     __slots__ = ("fmt", "o", "fixed")

@@ -1,6 +1,6 @@
 """The compiled (numba) backend: the model, the integrators and whole control periods as kernels
 on one float64 workspace per simulation, tested against the readable model (:mod:`pkm_sim.dynamics`,
-:mod:`pkm_sim.integrators`) by tests/test_fast.py and tests/test_formulas.py.
+:mod:`pkm_sim.integrators`) by tests/model/test_fast.py and tests/model/test_formulas.py.
 
 Modules, in import order: :mod:`.layout` (the workspace offsets, no numba), :mod:`.cache` (numba's
 on-disk cache and the sources' fingerprint), :mod:`.jit` (numba's options), :mod:`.numerics`

@@ -14,7 +14,7 @@ Twins of the readable formulas, in plain floats, reading the robot's geometry fr
 
 The type-I indicator of a chain and det(A) / (l3^3 h) of the normalised rows are
 :func:`pkm_sim.compiled.terms.type1_of_chain` and :func:`pkm_sim.compiled.terms.normalized_det` (the stepper's).
-``tests/test_formulas.py`` pins each to its readable twin.  Angles in rad, lengths in m.
+``tests/model/test_formulas.py`` pins each to its readable twin.  Angles in rad, lengths in m.
 """
 from __future__ import annotations
 

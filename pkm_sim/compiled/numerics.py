@@ -1,5 +1,5 @@
 """Scalar formulas the kernels inline: the compiled twins of :mod:`pkm_sim.numerics`
-(:func:`wrap_angle`, :func:`det3`, pinned against them by tests/test_formulas.py), the one 3x3
+(:func:`wrap_angle`, :func:`det3`, pinned against them by tests/model/test_formulas.py), the one 3x3
 inverse of the kernels (:func:`inverse3`) and a 3x3 solve by Cramer's rule (:func:`solve3`)."""
 from __future__ import annotations
 

@@ -125,7 +125,7 @@ class ScalarChains:
 
     For per-step loops (the gradient flow's analytic gradient) where numpy's per-call
     overhead would dominate; the same formulas in the same order, pinned to the
-    vectorised functions by ``tests/test_formulas.py::test_scalar_chains_twin``.
+    vectorised functions by ``tests/model/test_formulas.py::test_scalar_chains_twin``.
     ``branches`` the signs s_i of eq. 4.
     """
 
@@ -171,7 +171,7 @@ class ScalarChains:
         B is diagonal per chain (b_ii on theta_i, b_i,i+3 on zeta_i), so J J^T = A^-1 D A^-T with
         D = diag(b_ii^2 + [active_i] b_i,i+3^2): a 3x3 symmetric eigenproblem instead of an SVD
         of the 3x6 J, a few microseconds (the simulator node, per published kinematic state).
-        Pinned to the readable pair by ``tests/test_formulas.py::test_scalar_singular_values_twin``.
+        Pinned to the readable pair by ``tests/model/test_formulas.py::test_scalar_singular_values_twin``.
         """
         l2, l3 = self.l2, self.l3
         l3h = l3 * self.h

@@ -18,7 +18,7 @@ class McapAppender:
     ``Writer.write`` builds each record field by field in a BytesIO and checks the connection
     linearly; this does the same bookkeeping (chunk index, times, counts, the chunk closed past
     1 MiB) with one ``struct.pack`` per message, so the file holds the same bytes
-    (tests/test_bag_mcap.py and tests/test_bag_append.py compare the two).  It relies on rosbags'
+    (tests/processes/test_bag_mcap.py and tests/tools/test_bag_append.py compare the two).  It relies on rosbags'
     MCAP writer layout (the pinned rosbags); where that is not found, :meth:`usable` is False
     and the recorder calls ``Writer.write``.
     """

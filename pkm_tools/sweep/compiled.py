@@ -6,7 +6,7 @@ The planner and the controller are built as :func:`pkm_tools.experiment.runs.run
 (:meth:`~pkm_planner.redundancy.RedundancyStrategy.sample_many` on the control grid: the fixed
 sliders, the compiled gradient flow, the optimised profile), the simulator starts where the Python
 loop's does, and one compiled call runs the periods and returns the metrics of
-:func:`pkm_tools.experiment.summary.run_summary`.  ``tests/test_sweep.py`` runs a study both ways
+:func:`pkm_tools.experiment.summary.run_summary`.  ``tests/tools/test_sweep.py`` runs a study both ways
 and compares every metric.
 """
 from __future__ import annotations

@@ -10,7 +10,7 @@ path, gains and simulated model, and its row is the experiment's per-run metrics
 * ``python``: :func:`pkm_tools.experiment.runs.run_core`, the readable loop of the experiment
   (planner core, controller core, the compiled stepper one period at a time), then
   :func:`~pkm_tools.experiment.summary.run_summary` on its record: the reference the compiled loop
-  is tested against (``tests/test_sweep.py``).
+  is tested against (``tests/tools/test_sweep.py``).
 """
 from __future__ import annotations
 

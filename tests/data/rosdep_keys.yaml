@@ -1,4 +1,4 @@
-# Names rosdep resolves, for tests/test_package_xml.py: every dependency the two package.xml
+# Names rosdep resolves, for tests/repo/test_package_xml.py: every dependency the two package.xml
 # files declare must be one of them (or a package of this repository), so that
 # `rosdep install --from-paths . msgs --ignore-src -y` finds a definition for each.
 #

@@ -5,7 +5,7 @@ a repeated stamp re-sends, and the realtime ages.
 Truths: the protocol of docs/architecture.md and docs/ros.md written out by hand (the state
 stamped t_k pairs with the setpoint stamped t_k and nothing else; a re-published state gets
 the answer already sent), and stamps built here on the 0.2 ms grid.  The nodes' use of the
-rules runs on real rclpy in tests/test_ros_nodes.py, test_ros_processes.py and
+rules runs on real rclpy in tests/ros/test_ros_nodes.py, test_ros_processes.py and
 test_launcher_faults.py (determinism, reset, respawn).
 """
 from __future__ import annotations

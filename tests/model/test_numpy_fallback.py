@@ -89,7 +89,7 @@ def test_without_numba_the_numpy_reference_runs_with_one_warning_each():
     assert "feed-forward uses the numpy reference" in ff_msg and "about 3 times slower" in ff_msg
     # both default simulators ran the numpy reference itself: bit for bit backend="numpy"
     assert out["q"][0] == out["q"][1] == out["q"][2] and out["qd"][0] == out["qd"][2]
-    # and the motion of the compiled kernels (same method; they agree to rounding, tests/test_fast.py)
+    # and the motion of the compiled kernels (same method; they agree to rounding, tests/model/test_fast.py)
     qs, ff = _compiled_reference()
     np.testing.assert_allclose(np.array(out["q"][0]), qs, rtol=0, atol=1e-10)
     np.testing.assert_allclose(np.array(out["ff"]), np.tile(ff, (4, 1)), rtol=0, atol=1e-9 * max(1.0, np.abs(ff).max()))

@@ -118,7 +118,7 @@ def test_the_scan_sees_function_level_imports_and_type_names():
 def test_every_imported_module_has_a_rosdep_key_in_the_table():
     unknown = {k[1:]: files for kind in ("installed", "tests") for k, files in needed(kind).items()
                if k.startswith("?")}
-    assert not unknown, "modules without a rosdep key in tests/test_package_xml.py KEYS: " + "; ".join(
+    assert not unknown, "modules without a rosdep key in tests/repo/test_package_xml.py KEYS: " + "; ".join(
         f"{m} (imported by {', '.join(sorted(set(f)))})" for m, f in sorted(unknown.items()))
 
 
