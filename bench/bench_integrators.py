@@ -1,4 +1,4 @@
-"""Benchmark of the forward-dynamics integrators (issue 3): prints a markdown table.
+"""Benchmark of the forward-dynamics integrators: prints a markdown table.
 
 The run: the paper's pick-and-place path (docs/model.md: (0.150, 0.000, 25 deg) ->
 (-0.190, 0.020, 37 deg), straight line, rest-to-rest quintic in 0.3 s, branches

@@ -1,5 +1,5 @@
 """The ROS 2 closed loop as three processes in lockstep: control periods per wall second,
-and where the time goes in each node (issue 6, item 4).
+and where the time goes in each node.
 
     python bench/bench_ros_loop.py                       # paper 3PRRR scenario, 0.3 s of sim time
     python bench/bench_ros_loop.py --scenario paper_3prrr_fixed --until 0.6 --repeat 3

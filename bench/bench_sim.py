@@ -1,4 +1,4 @@
-"""Speed and accuracy of the simulation paths, side by side in one run (issue 6).
+"""Speed and accuracy of the simulation paths, side by side in one run.
 
 Scenario (docs/model.md, reference path): the 3PRRR on the paper's pick-and-place path with the sliders held
 at zeta = (0.10, -0.05, 0.02) m; the inverse-dynamics efforts of the planned motion

@@ -10,7 +10,7 @@ alternating order round by round, each in a fresh process:
 
 - ``wall``: ``use_sim_time`` false (the node takes no /clock: the publisher's own cost);
 - ``rclpy``: ``use_sim_time`` true, with rclpy's TimeSource serving /clock in the executor
-  thread, as before the fast loop took it (``WaitSetNode.take_clock_on_fast_path`` disabled);
+  thread (``WaitSetNode.take_clock_on_fast_path`` disabled);
 - ``fast``: ``use_sim_time`` true, /clock taken by the fast loop (the default).
 
 It prints the process CPU time per /clock message (us: the publisher, the executor thread and

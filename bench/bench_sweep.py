@@ -46,8 +46,8 @@ os.environ["PKM_CACHE_DIR"] = ""  # every mode optimises every move (no disk cac
 WORKER_THREAD_ENV = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
 os.environ.update(WORKER_THREAD_ENV)  # before numpy loads its BLAS
 
-#: us per 1 ms period of "plain numpy (Simulator backend=numpy) kkt_rk4" in the README's
-#: `make bench` table, measured on this 2-core machine at load average 0.98 (2026-12-14).
+#: us per 1 ms period of "plain numpy (Simulator backend=numpy) kkt_rk4" on an idle machine of
+#: the bench's kind (2 cores): the load probe's reference.
 IDLE_PROBE_US = 476.28
 
 

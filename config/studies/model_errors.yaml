@@ -1,4 +1,4 @@
-# Model errors and disturbance on the paper's path (issue 12): the simulated robot's masses,
+# Model errors and disturbance on the paper's path: the simulated robot's masses,
 # inertia and link lengths drawn within +-10 % (planner and controller keep the nominal model),
 # and the disturbance torque Mz at 0, 0.2 (the paper's) and 0.4 N m.  How robust is each
 # configuration's advantage?  4 draws x 3 torques x 7 (configuration, planner) = 84 runs of 1.2 s,

@@ -339,7 +339,7 @@ def test_pkm_tools_against_running_processes(ros_processes, ros_domain, tmp_path
         for wall, n, sim in rates:  # /clock comes once per control period: 1/control_period per sim s
             assert n >= 2 and abs(sim * DT_NS * 1e-9 - 1.0) < 0.01, text
             assert wall >= (n - 1) / 1.5, text  # n messages within one report's ~1 s
-        for k, word in (("nan", "finite"), ("fz", "planar")):  # refused before sending (issue 13)
+        for k, word in (("nan", "finite"), ("fz", "planar")):  # refused before sending
             code, text = out[k]
             assert code == 2 and "success" not in text and word in text, text
         assert out["ok"][0] == 0 and "success: True" in out["ok"][1]

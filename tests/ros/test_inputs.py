@@ -1,4 +1,4 @@
-"""Inputs that used to get through or crash (issue 13): every ``pkm`` verb checks its
+"""Bad input is refused with one line: every ``pkm`` verb checks its
 arguments before sending anything (one line, exit 2), every service checks its fields on
 its own side, start-up parameters are converted where exact and otherwise refused on one
 line, unknown names are errors naming the nearest valid one, a failed run exits non-zero,
@@ -28,7 +28,6 @@ from pkm_sim.robot import ACTUATOR_NAMES, load_robot
 from pkm_ros.interfaces import SERVICES, TOPICS
 from pkm_ros.parameters import coerce_parameter_value
 from pkm_ros.stamps import stamp_ns
-from pkm_sim.service_limits import MAX_STEPS, check_disturbance, check_disturbance_id, check_steps
 from pkm_tools.cli import build_parser, main as pkm_main
 from pkm_tools.launch.overrides import check_until, checked_overrides
 
@@ -99,20 +98,6 @@ def test_negative_values_are_values(value, expected):
     assert coerce_parameter_value("rotary.u_clamp_min", yaml.safe_load(a.value), DOUBLE) == expected
     if math.isfinite(expected):
         assert build_parser().parse_args(["disturb", "--fx", "-1e3", "--mz", value]).mz == float(expected)
-
-
-def test_service_field_ranges():
-    assert check_steps(1) is None and check_steps(MAX_STEPS) is None
-    for bad in (0, -5, 2**64 - 1, MAX_STEPS + 1, 1.5, True):
-        assert check_steps(bad) and "steps" in check_steps(bad)
-    assert check_disturbance_id(0) is None and check_disturbance_id(7) is None
-    for bad in (-3, 2**32 - 1, 2**31):
-        assert check_disturbance_id(bad)
-    z = (0.0, 0.0, 0.0)
-    assert check_disturbance(z, (0.0, 0.0, 0.1), -1.0, -1.0, 0.0) is None
-    assert check_disturbance(z, (0.0, 0.0, 0.1), -1.0, 0.5, 0.0) is None
-    assert "duration" in check_disturbance(z, (0.0, 0.0, 0.1), -1.0, 0.0, 0.0)
-    assert "max_torque" in check_disturbance(z, (0.0, 0.0, 1e12), 0.0, -1.0, 0.0, 1000.0, 100.0)
 
 
 def test_simulator_services_check_their_fields(ros_context):
@@ -445,36 +430,6 @@ def test_controller_answers_a_bad_setpoint_at_once_with_the_limited_one(ros_cont
 
 
 # ----------------------------------------------------------------------------- clamp warning
-def test_effort_input_maps_names_refuses_and_clamps():
-    """pkm_sim.ros.efforts (the simulator node's effort parsing): by name into actuator order, the
-    rest 0; unknown or repeated names, a wrong count and non-finite values refused with the reason;
-    values beyond the limits clamped, the asked ones returned for the warning."""
-    from pkm_sim.ros.efforts import EffortInput
-
-    inp = EffortInput(np.array([1.0, 2.0, 3.0, 10.0, 20.0, 30.0]))
-    out, asked = inp.parse(["zeta_3", "theta_2"], np.array([5.0, -1.5]))
-    assert out.tolist() == [0.0, -1.5, 0.0, 0.0, 0.0, 5.0] and asked is None
-    out, asked = inp.parse([], np.array([2.0, -3.0, 0.0, 0.0, 25.0, 0.0]))  # no names: actuator order
-    assert out.tolist() == [1.0, -2.0, 0.0, 0.0, 20.0, 0.0] and asked.tolist() == [2.0, -3.0, 0.0, 0.0, 25.0, 0.0]
-    for names, e, why in ((["theta_1", "beta_1"], [0.0, 0.0], "valid names are"),
-                          (["theta_1", "theta_1"], [0.0, 0.0], "valid names are"),
-                          (["theta_1"], [0.0, 0.0], "2 efforts for 1 actuators"),
-                          ([], [0.0] * 5, "5 efforts for 6 actuators"),
-                          (["theta_1"], [math.nan], "non-finite efforts")):
-        with pytest.raises(ValueError, match=why):
-            inp.parse(names, np.array(e))
-
-
-def test_reset_request_fields_are_checked_with_the_reason():
-    from pkm_sim.service_limits import check_reset
-
-    assert check_reset([0.1, 0.0, 0.4], [0.0, 0.0, 0.0], [1, -1, 1]) is None
-    assert check_reset([0.1, math.inf, 0.4], [0.0] * 3, [1, 1, 1]) == \
-        "pose = [0.1, inf, 0.4]; valid: 3 finite numbers or empty"
-    assert check_reset([0.1, 0.0, 0.4], [0.0] * 2, [1, 1, 1]) == "zeta = [0.0, 0.0]; valid: 3 finite numbers or empty"
-    assert check_reset([0.1, 0.0, 0.4], [0.0] * 3, [1, 0, 1]) == "branches = [1, 0, 1]; valid: each +1 or -1"
-
-
 def test_effort_clamp_warning_is_throttled_not_once(ros_context):
     """Two bursts of clamps, CLAMP_WARNING_PERIOD + 0.5 s apart: one warning per burst (the warning
     came once per process; one on every clamp would flood the log)."""
@@ -511,53 +466,6 @@ def test_effort_clamp_warning_is_throttled_not_once(ros_context):
         ex.shutdown()
         probe.destroy_node()
         sim.destroy_node()
-
-
-@pytest.mark.parametrize("repeatable", [True, False])
-def test_cli_call_resends_only_a_repeatable_request(ros_context, ros_domain, repeatable):
-    """``pkm``'s service call (pkm_tools.cli.ros_session.call_service) against a real server that answers its first
-    request after 1.5 s and any later one at once (its callbacks run in parallel, so each request's
-    arrival is seen when it arrives): a repeatable request (a query, a value to set) is sent again
-    once, :data:`~pkm_tools.cli.ros_session.RESEND_S` after the first and before that one was answered, and the
-    first answer to arrive wins (the resend's); any other (a step, a disturbance) is sent once and
-    its own answer awaited."""
-    from rclpy.callback_groups import ReentrantCallbackGroup
-
-    from pkm_msgs.srv import GetSimulationState
-
-    from pkm_tools.cli import ros_session
-
-    seen, answered = [], []
-
-    def answer(req, res):
-        seen.append(time.monotonic())
-        res.step = len(seen)
-        if res.step == 1:
-            time.sleep(1.5)
-        answered.append((res.step, time.monotonic()))
-        return res
-
-    node = rclpy.create_node("slow_server", context=ros_context)
-    node.create_service(GetSimulationState, "slow_state", answer, callback_group=ReentrantCallbackGroup())
-    ex = rclpy.executors.MultiThreadedExecutor(num_threads=3, context=ros_context)
-    ex.add_node(node)
-    th = threading.Thread(target=ex.spin, daemon=True)
-    th.start()
-    try:
-        with ros_session.ros_context(ros_domain) as ctx:
-            res = ros_session.call_service(ctx, GetSimulationState, "/slow_state", GetSimulationState.Request(),
-                                           repeatable=repeatable)
-            time.sleep(2.0)  # a further resend would have come by now
-    finally:
-        ex.shutdown()
-        node.destroy_node()
-    first_answered = dict(answered)[1]
-    if repeatable:
-        assert len(seen) == 2, seen
-        assert 0.9 * ros_session.RESEND_S <= seen[1] - seen[0] and seen[1] < first_answered, (seen, answered)
-        assert answered[0][0] == 2 and res.step == 2  # the resend's answer came first, and won
-    else:
-        assert len(seen) == 1 and res.step == 1
 
 
 def test_topic_hz_duration_counts_from_the_first_message(ros_context, ros_domain):

@@ -1,4 +1,4 @@
-"""The paper experiment (issue 5): summary keys, the 3RRR's singularity crossing and the
+"""The paper experiment: summary keys, the 3RRR's singularity crossing and the
 redundant robot's margin, against the reference path of docs/model.md; the README
 section; and the ROS node set reproducing the ROS-free summary (test_ros_run_matches_core)."""
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""pkm sweep (issue 12): study files, and the sweep on a real Dask cluster of worker processes.
+"""pkm sweep: study files, and the sweep on a real Dask cluster of worker processes.
 
 The runs are the experiment's ROS-free core on short random moves (a few hundred control
 periods each), so that a whole study costs seconds; the Dask tests use a LocalCluster of two
