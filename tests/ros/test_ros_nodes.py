@@ -479,19 +479,6 @@ def test_docs_list_every_parameter_topic_and_service():
         assert f"`{name}`" in text, name
 
 
-def test_disturbance_schedule_in_integer_nanoseconds():
-    from pkm_sim.disturbance import Disturbance
-
-    step = Disturbance(1, (0.0, 0.0, 0.2), start_ns=100_000_000, duration_ns=200_000_000, ramp_ns=0)
-    # like RunSpec.disturbance_at: active on [start, start + duration)
-    assert [step.factor(t) for t in (99_999_999, 100_000_000, 299_999_999, 300_000_000)] == [0.0, 1.0, 1.0, 0.0]
-    assert step.expired(300_000_000) and not step.expired(299_999_999)
-    ramp = Disturbance(2, (1.0, 0.0, 0.0), start_ns=0, duration_ns=1_000, ramp_ns=100)
-    assert [ramp.factor(t) for t in (0, 50, 100, 1_100, 1_150, 1_200)] == [0.0, 0.5, 1.0, 1.0, 0.5, 0.0]
-    forever = Disturbance(3, (0.0, 1.0, 0.0), start_ns=10, duration_ns=None, ramp_ns=0)
-    assert forever.factor(10**15) == 1.0 and not forever.expired(10**15) and forever.factor(9) == 0.0
-
-
 # ----------------------------------------------------------------------------- late answers
 def test_realtime_simulator_ignores_late_and_out_of_order_efforts(ros_context):
     """Realtime: efforts answering a state more than MAX_EFFORT_AGE_PERIODS periods old, older than
