@@ -119,7 +119,7 @@ class RunControl:
         return bool(self._waiters) and (self.finished or self.steps_taken >= self._waiters[0][0])
 
     def settle(self, stamp_ns: int) -> list[tuple[Any, bool, str]]:
-        """The waiters whose steps were taken or can no longer be: (token, success, message) each."""
+        """The waiters whose steps were taken or cannot be taken any more: (token, success, message) each."""
         done, keep = [], []
         for target, n, token in self._waiters:
             if self.steps_taken >= target:

@@ -12,7 +12,7 @@ if not os.environ.get("NUMBA_CACHE_DIR"):
 import numba
 from numba import njit
 
-if not numba.config.CACHE_DIR:  # numba was imported before us: use the same folder
+if not numba.config.CACHE_DIR:  # numba read its config before NUMBA_CACHE_DIR was set: give it the folder now
     numba.config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
 
 __all__ = ["JIT", "JIT_INLINE", "njit", "numba"]

@@ -41,7 +41,7 @@ class SimulationServices:
         node.create_service(GetSimulationState, SERVICES["get_simulation_state"], self._get_state)
 
     def settle(self) -> None:
-        """Answer the waiting StepSimulation requests whose steps were taken or can no longer be."""
+        """Answer the waiting StepSimulation requests whose steps were taken or cannot be taken any more."""
         for res, ok, message in self.loop.settle():
             res.success, res.message = ok, message
             self._step_replies.send(res)
